@@ -1,0 +1,1 @@
+//! Biology: layers, living and necrotic cells, proliferation, growth and active edge tensions.

@@ -1,0 +1,1 @@
+//! Initial conditions: disordered aggregates by Voronoi tessellation.

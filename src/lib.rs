@@ -1,0 +1,24 @@
+//! `spheroid`: a 3D vertex-model simulator for growing tumor spheroids.
+//!
+//! Cells are polyhedra with a free outer surface; they grow and divide by a
+//! graph rewrite of the polyhedral mesh, rearrange by 3D topological
+//! transitions, and feel active, fluctuating edge tensions. See the README for
+//! the model and `MODEL.md` for its full statement.
+//!
+//! Modules follow the model: [`mesh`] (topology store and validation),
+//! [`geometry`] (measures), [`energy`] (terms and forces), [`integrate`]
+//! (time stepping), [`rewrite`] (division, I→H, H→I), [`biology`] (layers,
+//! proliferation, growth, active tensions), [`init`] (aggregates),
+//! [`analysis`] (shape measures, cross-sections), [`io`] (files), [`cli`].
+#![forbid(unsafe_code)]
+
+pub mod analysis;
+pub mod biology;
+pub mod cli;
+pub mod energy;
+pub mod geometry;
+pub mod init;
+pub mod integrate;
+pub mod io;
+pub mod mesh;
+pub mod rewrite;

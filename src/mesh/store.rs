@@ -1,0 +1,787 @@
+//! The topology store: vertices, oriented edges, faces as oriented edge loops and
+//! cells as signed face sets, with the reverse incidences kept in step.
+//!
+//! Forward incidence (what a face or cell *is*) is set through a handful of
+//! primitive mutations; each primitive updates the reverse incidences
+//! (vertex → edges, edge → faces, face → cells) at once, so queries never scan
+//! the mesh. Removed elements leave a hole whose slot is reused (last freed,
+//! first reused), so live handles stay valid for ever. Every primitive can be
+//! journaled ([`Mesh::begin`], [`Mesh::rollback`], [`Mesh::commit`]): a rewrite
+//! that fails a check is undone exactly.
+
+use super::ids::{CellId, EdgeId, FaceId, Region, Sign, VertexId};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// A point or vector in 3D.
+pub type Vec3 = Vector3<f64>;
+
+/// An oriented edge.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Edge {
+    pub tail: VertexId,
+    pub head: VertexId,
+}
+
+impl Edge {
+    /// The vertex at which this edge starts when traversed with sign `s`.
+    #[inline]
+    pub fn start(&self, s: Sign) -> VertexId {
+        match s {
+            Sign::Pos => self.tail,
+            Sign::Neg => self.head,
+        }
+    }
+    /// The vertex at which this edge ends when traversed with sign `s`.
+    #[inline]
+    pub fn end(&self, s: Sign) -> VertexId {
+        match s {
+            Sign::Pos => self.head,
+            Sign::Neg => self.tail,
+        }
+    }
+    /// The other end of the edge, if `v` is one of its ends.
+    pub fn other(&self, v: VertexId) -> Option<VertexId> {
+        if v == self.tail {
+            Some(self.head)
+        } else if v == self.head {
+            Some(self.tail)
+        } else {
+            None
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Face {
+    edges: Vec<(EdgeId, Sign)>,
+    /// `verts[k]` is the start of the `k`-th oriented edge (derived, kept in step).
+    verts: Vec<VertexId>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+enum Undo {
+    AddVertex(VertexId),
+    SetPos(VertexId, Vec3),
+    AddEdge(EdgeId),
+    SetEdge(EdgeId, Edge),
+    RemoveEdge(EdgeId, Edge),
+    AddFace(FaceId),
+    SetFace(FaceId, Vec<(EdgeId, Sign)>),
+    RemoveFace(FaceId, Vec<(EdgeId, Sign)>),
+    AddCell(CellId),
+    SetCell(CellId, Vec<(FaceId, Sign)>),
+    RemoveCell(CellId, Vec<(FaceId, Sign)>),
+    RemoveVertex(VertexId, Vec3),
+}
+
+/// The topology and vertex positions of a tissue.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Mesh {
+    positions: Vec<Vec3>,
+    vertex_alive: Vec<bool>,
+    vertex_edges: Vec<Vec<EdgeId>>,
+    edges: Vec<Option<Edge>>,
+    edge_faces: Vec<Vec<FaceId>>,
+    faces: Vec<Option<Face>>,
+    face_cells: Vec<Vec<(CellId, Sign)>>,
+    cells: Vec<Option<Vec<(FaceId, Sign)>>>,
+    free_vertices: Vec<VertexId>,
+    free_edges: Vec<EdgeId>,
+    free_faces: Vec<FaceId>,
+    free_cells: Vec<CellId>,
+    n_live: [usize; 4],
+    /// Incremented by every topological change; caches compare against it.
+    topology_version: u64,
+    #[serde(skip)]
+    journal: Option<Vec<Undo>>,
+}
+
+fn remove_item<T: PartialEq>(v: &mut Vec<T>, x: &T) {
+    if let Some(i) = v.iter().position(|y| y == x) {
+        v.remove(i);
+    }
+}
+
+impl Mesh {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    // ----- sizes and iteration -------------------------------------------------
+
+    pub fn n_vertices(&self) -> usize {
+        self.n_live[0]
+    }
+    pub fn n_edges(&self) -> usize {
+        self.n_live[1]
+    }
+    pub fn n_faces(&self) -> usize {
+        self.n_live[2]
+    }
+    pub fn n_cells(&self) -> usize {
+        self.n_live[3]
+    }
+    /// Number of vertex slots (live or not): the length of vertex property arrays.
+    pub fn vertex_capacity(&self) -> usize {
+        self.positions.len()
+    }
+    pub fn edge_capacity(&self) -> usize {
+        self.edges.len()
+    }
+    pub fn face_capacity(&self) -> usize {
+        self.faces.len()
+    }
+    pub fn cell_capacity(&self) -> usize {
+        self.cells.len()
+    }
+    pub fn topology_version(&self) -> u64 {
+        self.topology_version
+    }
+
+    pub fn vertices(&self) -> impl Iterator<Item = VertexId> + '_ {
+        self.vertex_alive
+            .iter()
+            .enumerate()
+            .filter(|(_, a)| **a)
+            .map(|(i, _)| VertexId::from_idx(i))
+    }
+    pub fn edges(&self) -> impl Iterator<Item = EdgeId> + '_ {
+        self.edges
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.is_some())
+            .map(|(i, _)| EdgeId::from_idx(i))
+    }
+    pub fn faces(&self) -> impl Iterator<Item = FaceId> + '_ {
+        self.faces
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.is_some())
+            .map(|(i, _)| FaceId::from_idx(i))
+    }
+    pub fn cells(&self) -> impl Iterator<Item = CellId> + '_ {
+        self.cells
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.is_some())
+            .map(|(i, _)| CellId::from_idx(i))
+    }
+
+    pub fn vertex_alive(&self, v: VertexId) -> bool {
+        self.vertex_alive.get(v.idx()).copied().unwrap_or(false)
+    }
+    pub fn edge_alive(&self, e: EdgeId) -> bool {
+        matches!(self.edges.get(e.idx()), Some(Some(_)))
+    }
+    pub fn face_alive(&self, f: FaceId) -> bool {
+        matches!(self.faces.get(f.idx()), Some(Some(_)))
+    }
+    pub fn cell_alive(&self, c: CellId) -> bool {
+        matches!(self.cells.get(c.idx()), Some(Some(_)))
+    }
+
+    // ----- element access ----------------------------------------------------------
+
+    #[inline]
+    pub fn pos(&self, v: VertexId) -> Vec3 {
+        self.positions[v.idx()]
+    }
+    /// All vertex positions, indexed by [`VertexId::idx`] (dead slots included).
+    #[inline]
+    pub fn positions(&self) -> &[Vec3] {
+        &self.positions
+    }
+    /// Mutable positions for the integrator (not journaled: geometry, not topology).
+    #[inline]
+    pub fn positions_mut(&mut self) -> &mut [Vec3] {
+        &mut self.positions
+    }
+    #[inline]
+    pub fn edge(&self, e: EdgeId) -> Edge {
+        self.edges[e.idx()].expect("dead edge")
+    }
+    #[inline]
+    pub fn face_edges(&self, f: FaceId) -> &[(EdgeId, Sign)] {
+        &self.faces[f.idx()].as_ref().expect("dead face").edges
+    }
+    /// The face's vertices in loop order (`k`-th = start of the `k`-th edge).
+    #[inline]
+    pub fn face_vertices(&self, f: FaceId) -> &[VertexId] {
+        &self.faces[f.idx()].as_ref().expect("dead face").verts
+    }
+    #[inline]
+    pub fn cell_faces(&self, c: CellId) -> &[(FaceId, Sign)] {
+        self.cells[c.idx()].as_ref().expect("dead cell")
+    }
+    #[inline]
+    pub fn vertex_edges(&self, v: VertexId) -> &[EdgeId] {
+        &self.vertex_edges[v.idx()]
+    }
+    #[inline]
+    pub fn edge_faces(&self, e: EdgeId) -> &[FaceId] {
+        &self.edge_faces[e.idx()]
+    }
+    /// The real cells bounded by a face, with the face's `Σ` for each.
+    #[inline]
+    pub fn face_cells(&self, f: FaceId) -> &[(CellId, Sign)] {
+        &self.face_cells[f.idx()]
+    }
+
+    // ----- region queries: the exterior is a cell --------------------------------------
+
+    /// The two regions a face separates, each with the face's `Σ` for it.
+    /// A face bounded by one real cell has the exterior on its other side.
+    /// `None` for a face with no cell or more than two.
+    pub fn face_regions(&self, f: FaceId) -> Option<[(Region, Sign); 2]> {
+        match self.face_cells(f) {
+            [(a, sa), (b, sb)] => Some([(Region::Cell(*a), *sa), (Region::Cell(*b), *sb)]),
+            [(a, sa)] => Some([(Region::Cell(*a), *sa), (Region::Exterior, sa.flip())]),
+            _ => None,
+        }
+    }
+    /// The face's `Σ` as seen from `r`, if `r` is on one of its sides.
+    pub fn face_sign_in(&self, f: FaceId, r: Region) -> Option<Sign> {
+        self.face_regions(f)?
+            .iter()
+            .find(|(q, _)| *q == r)
+            .map(|(_, s)| *s)
+    }
+    /// The region on the other side of `f` from `r`.
+    pub fn other_region(&self, f: FaceId, r: Region) -> Option<Region> {
+        let [(a, _), (b, _)] = self.face_regions(f)?;
+        if a == r {
+            Some(b)
+        } else if b == r {
+            Some(a)
+        } else {
+            None
+        }
+    }
+    /// Whether a face bounds the exterior.
+    #[inline]
+    pub fn is_exterior_face(&self, f: FaceId) -> bool {
+        self.face_cells(f).len() == 1
+    }
+    /// The faces bounding a region, with their `Σ` for it. For the exterior, every
+    /// exterior face with the sign the exterior sees (opposite to its cell's).
+    pub fn region_faces(&self, r: Region) -> Vec<(FaceId, Sign)> {
+        match r {
+            Region::Cell(c) => self.cell_faces(c).to_vec(),
+            Region::Exterior => self
+                .faces()
+                .filter(|&f| self.is_exterior_face(f))
+                .map(|f| (f, self.face_cells(f)[0].1.flip()))
+                .collect(),
+        }
+    }
+    /// A cell's exterior faces (exactly one for a surface cell of a valid tissue).
+    pub fn exterior_faces_of(&self, c: CellId) -> impl Iterator<Item = FaceId> + '_ {
+        self.cell_faces(c)
+            .iter()
+            .map(|(f, _)| *f)
+            .filter(|&f| self.is_exterior_face(f))
+    }
+    pub fn is_surface_cell(&self, c: CellId) -> bool {
+        self.exterior_faces_of(c).next().is_some()
+    }
+    /// The regions adjacent to a cell across its faces, in face order.
+    pub fn cell_neighbors(&self, c: CellId) -> Vec<(Region, FaceId)> {
+        let me = Region::Cell(c);
+        self.cell_faces(c)
+            .iter()
+            .filter_map(|&(f, _)| self.other_region(f, me).map(|r| (r, f)))
+            .collect()
+    }
+    /// The face between two regions, if any (the first found).
+    pub fn shared_face(&self, a: Region, b: Region) -> Option<FaceId> {
+        let (c, other) = match (a, b) {
+            (Region::Cell(c), o) => (c, o),
+            (Region::Exterior, Region::Cell(c)) => (c, Region::Exterior),
+            _ => return None,
+        };
+        self.cell_faces(c)
+            .iter()
+            .map(|(f, _)| *f)
+            .find(|&f| self.other_region(f, Region::Cell(c)) == Some(other))
+    }
+    /// The distinct regions around an edge, sorted.
+    pub fn edge_regions(&self, e: EdgeId) -> Vec<Region> {
+        let mut out = Vec::with_capacity(3);
+        for &f in self.edge_faces(e) {
+            if let Some(rs) = self.face_regions(f) {
+                for (r, _) in rs {
+                    if !out.contains(&r) {
+                        out.push(r);
+                    }
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+    /// The distinct regions around a vertex, sorted.
+    pub fn vertex_regions(&self, v: VertexId) -> Vec<Region> {
+        let mut out = Vec::with_capacity(4);
+        for &e in self.vertex_edges(v) {
+            for r in self.edge_regions(e) {
+                if !out.contains(&r) {
+                    out.push(r);
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+    /// The distinct faces around a vertex.
+    pub fn vertex_faces(&self, v: VertexId) -> Vec<FaceId> {
+        let mut out = Vec::with_capacity(6);
+        for &e in self.vertex_edges(v) {
+            for &f in self.edge_faces(e) {
+                if !out.contains(&f) {
+                    out.push(f);
+                }
+            }
+        }
+        out
+    }
+    /// The faces around an edge in cyclic order: consecutive faces share a region.
+    /// Falls back to storage order when the faces do not form one cycle.
+    pub fn faces_around_edge_cyclic(&self, e: EdgeId) -> Vec<FaceId> {
+        let fs = self.edge_faces(e);
+        let n = fs.len();
+        if n <= 3 {
+            // Any order of at most three faces is cyclic (up to direction).
+            return fs.to_vec();
+        }
+        let regs: Vec<Option<[(Region, Sign); 2]>> =
+            fs.iter().map(|&f| self.face_regions(f)).collect();
+        let mut order = vec![0usize];
+        let mut used = vec![false; n];
+        used[0] = true;
+        let Some(first) = regs[0] else {
+            return fs.to_vec();
+        };
+        let mut via = first[1].0;
+        for _ in 1..n {
+            let next = (0..n).find(|&j| {
+                !used[j] && regs[j].is_some_and(|r| r[0].0 == via || r[1].0 == via)
+            });
+            let Some(j) = next else {
+                return fs.to_vec();
+            };
+            used[j] = true;
+            order.push(j);
+            let r = regs[j].unwrap();
+            via = if r[0].0 == via { r[1].0 } else { r[0].0 };
+        }
+        order.into_iter().map(|j| fs[j]).collect()
+    }
+    /// The distinct vertices of a cell.
+    pub fn cell_vertices(&self, c: CellId) -> Vec<VertexId> {
+        let mut out: Vec<VertexId> = self
+            .cell_faces(c)
+            .iter()
+            .flat_map(|&(f, _)| self.face_vertices(f).iter().copied())
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+    /// The distinct edges of a cell.
+    pub fn cell_edges(&self, c: CellId) -> Vec<EdgeId> {
+        let mut out: Vec<EdgeId> = self
+            .cell_faces(c)
+            .iter()
+            .flat_map(|&(f, _)| self.face_edges(f).iter().map(|(e, _)| *e))
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+    /// The edge joining two vertices, if any.
+    pub fn edge_between(&self, a: VertexId, b: VertexId) -> Option<EdgeId> {
+        self.vertex_edges(a)
+            .iter()
+            .copied()
+            .find(|&e| self.edge(e).other(a) == Some(b))
+    }
+    /// The position of `e`'s occurrence in `f`'s loop.
+    pub fn edge_position_in_face(&self, f: FaceId, e: EdgeId) -> Option<usize> {
+        self.face_edges(f).iter().position(|(x, _)| *x == e)
+    }
+    pub fn edge_length(&self, e: EdgeId) -> f64 {
+        let ed = self.edge(e);
+        (self.pos(ed.head) - self.pos(ed.tail)).norm()
+    }
+
+    // ----- journal ---------------------------------------------------------------
+
+    /// Start recording primitive mutations so that they can be undone.
+    pub fn begin(&mut self) {
+        self.journal = Some(Vec::new());
+    }
+    /// Keep the mutations made since [`Mesh::begin`].
+    pub fn commit(&mut self) {
+        self.journal = None;
+    }
+    /// Undo every mutation made since [`Mesh::begin`], in reverse order.
+    pub fn rollback(&mut self) {
+        let Some(mut j) = self.journal.take() else {
+            return;
+        };
+        while let Some(u) = j.pop() {
+            match u {
+                Undo::AddVertex(v) => self.remove_vertex(v),
+                Undo::SetPos(v, p) => self.positions[v.idx()] = p,
+                Undo::AddEdge(e) => self.remove_edge(e),
+                Undo::SetEdge(e, ed) => self.set_edge_ends(e, ed.tail, ed.head),
+                Undo::RemoveEdge(e, ed) => self.revive_edge(e, ed),
+                Undo::AddFace(f) => self.remove_face(f),
+                Undo::SetFace(f, l) => self.set_face_edges(f, l),
+                Undo::RemoveFace(f, l) => self.revive_face(f, l),
+                Undo::AddCell(c) => self.remove_cell(c),
+                Undo::SetCell(c, l) => self.set_cell_faces(c, l),
+                Undo::RemoveCell(c, l) => self.revive_cell(c, l),
+                Undo::RemoveVertex(v, p) => self.revive_vertex(v, p),
+            }
+        }
+        self.journal = None;
+    }
+    fn log(&mut self, u: Undo) {
+        if let Some(j) = self.journal.as_mut() {
+            j.push(u);
+        }
+    }
+
+    // ----- primitive mutations -----------------------------------------------------
+
+    pub fn add_vertex(&mut self, p: Vec3) -> VertexId {
+        self.topology_version += 1;
+        self.n_live[0] += 1;
+        let v = if let Some(v) = self.free_vertices.pop() {
+            self.positions[v.idx()] = p;
+            self.vertex_alive[v.idx()] = true;
+            v
+        } else {
+            self.positions.push(p);
+            self.vertex_alive.push(true);
+            self.vertex_edges.push(Vec::new());
+            VertexId::from_idx(self.positions.len() - 1)
+        };
+        self.log(Undo::AddVertex(v));
+        v
+    }
+    fn revive_vertex(&mut self, v: VertexId, p: Vec3) {
+        remove_item(&mut self.free_vertices, &v);
+        self.positions[v.idx()] = p;
+        self.vertex_alive[v.idx()] = true;
+        self.n_live[0] += 1;
+        self.topology_version += 1;
+    }
+    /// Move a vertex as part of a rewrite (journaled).
+    pub fn set_pos(&mut self, v: VertexId, p: Vec3) {
+        let old = self.positions[v.idx()];
+        self.log(Undo::SetPos(v, old));
+        self.positions[v.idx()] = p;
+    }
+    /// Remove a vertex that no edge uses any more.
+    pub fn remove_vertex(&mut self, v: VertexId) {
+        debug_assert!(self.vertex_edges[v.idx()].is_empty(), "{v} still has edges");
+        if !self.vertex_alive[v.idx()] {
+            return;
+        }
+        self.log(Undo::RemoveVertex(v, self.positions[v.idx()]));
+        self.vertex_alive[v.idx()] = false;
+        self.free_vertices.push(v);
+        self.n_live[0] -= 1;
+        self.topology_version += 1;
+    }
+
+    pub fn add_edge(&mut self, tail: VertexId, head: VertexId) -> EdgeId {
+        self.topology_version += 1;
+        self.n_live[1] += 1;
+        let ed = Edge { tail, head };
+        let e = if let Some(e) = self.free_edges.pop() {
+            self.edges[e.idx()] = Some(ed);
+            e
+        } else {
+            self.edges.push(Some(ed));
+            self.edge_faces.push(Vec::new());
+            EdgeId::from_idx(self.edges.len() - 1)
+        };
+        self.vertex_edges[tail.idx()].push(e);
+        self.vertex_edges[head.idx()].push(e);
+        self.log(Undo::AddEdge(e));
+        e
+    }
+    fn revive_edge(&mut self, e: EdgeId, ed: Edge) {
+        remove_item(&mut self.free_edges, &e);
+        self.edges[e.idx()] = Some(ed);
+        self.vertex_edges[ed.tail.idx()].push(e);
+        self.vertex_edges[ed.head.idx()].push(e);
+        self.n_live[1] += 1;
+        self.topology_version += 1;
+    }
+    /// Re-attach an edge to new end vertices; faces using it follow.
+    pub fn set_edge_ends(&mut self, e: EdgeId, tail: VertexId, head: VertexId) {
+        let old = self.edge(e);
+        self.log(Undo::SetEdge(e, old));
+        remove_item(&mut self.vertex_edges[old.tail.idx()], &e);
+        remove_item(&mut self.vertex_edges[old.head.idx()], &e);
+        self.edges[e.idx()] = Some(Edge { tail, head });
+        self.vertex_edges[tail.idx()].push(e);
+        self.vertex_edges[head.idx()].push(e);
+        for f in self.edge_faces[e.idx()].clone() {
+            self.refresh_face_vertices(f);
+        }
+        self.topology_version += 1;
+    }
+    /// Remove an edge that no face uses any more.
+    pub fn remove_edge(&mut self, e: EdgeId) {
+        debug_assert!(self.edge_faces[e.idx()].is_empty(), "{e} still in faces");
+        let Some(ed) = self.edges[e.idx()] else {
+            return;
+        };
+        self.log(Undo::RemoveEdge(e, ed));
+        remove_item(&mut self.vertex_edges[ed.tail.idx()], &e);
+        remove_item(&mut self.vertex_edges[ed.head.idx()], &e);
+        self.edges[e.idx()] = None;
+        self.free_edges.push(e);
+        self.n_live[1] -= 1;
+        self.topology_version += 1;
+    }
+
+    fn loop_vertices(&self, edges: &[(EdgeId, Sign)]) -> Vec<VertexId> {
+        edges.iter().map(|&(e, s)| self.edge(e).start(s)).collect()
+    }
+    fn refresh_face_vertices(&mut self, f: FaceId) {
+        let verts = self.loop_vertices(self.face_edges(f));
+        self.faces[f.idx()].as_mut().unwrap().verts = verts;
+    }
+    fn attach_face(&mut self, f: FaceId, edges: &[(EdgeId, Sign)]) {
+        for &(e, _) in edges {
+            let ef = &mut self.edge_faces[e.idx()];
+            if !ef.contains(&f) {
+                ef.push(f);
+            }
+        }
+    }
+    fn detach_face(&mut self, f: FaceId, edges: &[(EdgeId, Sign)]) {
+        for &(e, _) in edges {
+            remove_item(&mut self.edge_faces[e.idx()], &f);
+        }
+    }
+
+    /// A new face with the given oriented edge loop (no cell yet).
+    pub fn add_face(&mut self, edges: Vec<(EdgeId, Sign)>) -> FaceId {
+        self.topology_version += 1;
+        self.n_live[2] += 1;
+        let verts = self.loop_vertices(&edges);
+        let face = Face {
+            edges: edges.clone(),
+            verts,
+        };
+        let f = if let Some(f) = self.free_faces.pop() {
+            self.faces[f.idx()] = Some(face);
+            f
+        } else {
+            self.faces.push(Some(face));
+            self.face_cells.push(Vec::new());
+            FaceId::from_idx(self.faces.len() - 1)
+        };
+        self.attach_face(f, &edges);
+        self.log(Undo::AddFace(f));
+        f
+    }
+    fn revive_face(&mut self, f: FaceId, edges: Vec<(EdgeId, Sign)>) {
+        remove_item(&mut self.free_faces, &f);
+        let verts = self.loop_vertices(&edges);
+        self.attach_face(f, &edges);
+        self.faces[f.idx()] = Some(Face { edges, verts });
+        self.n_live[2] += 1;
+        self.topology_version += 1;
+    }
+    /// Replace a face's edge loop.
+    pub fn set_face_edges(&mut self, f: FaceId, edges: Vec<(EdgeId, Sign)>) {
+        let old = self.face_edges(f).to_vec();
+        self.detach_face(f, &old);
+        self.attach_face(f, &edges);
+        let verts = self.loop_vertices(&edges);
+        self.faces[f.idx()] = Some(Face { edges, verts });
+        self.log(Undo::SetFace(f, old));
+        self.topology_version += 1;
+    }
+    /// Remove a face that no cell uses any more.
+    pub fn remove_face(&mut self, f: FaceId) {
+        debug_assert!(self.face_cells[f.idx()].is_empty(), "{f} still in cells");
+        let Some(face) = self.faces[f.idx()].take() else {
+            return;
+        };
+        self.detach_face(f, &face.edges);
+        self.log(Undo::RemoveFace(f, face.edges));
+        self.free_faces.push(f);
+        self.n_live[2] -= 1;
+        self.topology_version += 1;
+    }
+
+    fn attach_cell(&mut self, c: CellId, faces: &[(FaceId, Sign)]) {
+        for &(f, s) in faces {
+            let fc = &mut self.face_cells[f.idx()];
+            if !fc.iter().any(|(x, _)| *x == c) {
+                fc.push((c, s));
+            }
+        }
+    }
+    fn detach_cell(&mut self, c: CellId, faces: &[(FaceId, Sign)]) {
+        for &(f, _) in faces {
+            self.face_cells[f.idx()].retain(|(x, _)| *x != c);
+        }
+    }
+    /// A new cell bounded by the given signed faces.
+    pub fn add_cell(&mut self, faces: Vec<(FaceId, Sign)>) -> CellId {
+        self.topology_version += 1;
+        self.n_live[3] += 1;
+        let c = if let Some(c) = self.free_cells.pop() {
+            c
+        } else {
+            self.cells.push(None);
+            CellId::from_idx(self.cells.len() - 1)
+        };
+        self.attach_cell(c, &faces);
+        self.cells[c.idx()] = Some(faces);
+        self.log(Undo::AddCell(c));
+        c
+    }
+    fn revive_cell(&mut self, c: CellId, faces: Vec<(FaceId, Sign)>) {
+        remove_item(&mut self.free_cells, &c);
+        self.attach_cell(c, &faces);
+        self.cells[c.idx()] = Some(faces);
+        self.n_live[3] += 1;
+        self.topology_version += 1;
+    }
+    /// Replace a cell's signed face set.
+    pub fn set_cell_faces(&mut self, c: CellId, faces: Vec<(FaceId, Sign)>) {
+        let old = self.cell_faces(c).to_vec();
+        self.detach_cell(c, &old);
+        self.attach_cell(c, &faces);
+        self.cells[c.idx()] = Some(faces);
+        self.log(Undo::SetCell(c, old));
+        self.topology_version += 1;
+    }
+    /// Remove a cell (its faces stay).
+    pub fn remove_cell(&mut self, c: CellId) {
+        let Some(faces) = self.cells[c.idx()].take() else {
+            return;
+        };
+        self.detach_cell(c, &faces);
+        self.log(Undo::RemoveCell(c, faces));
+        self.free_cells.push(c);
+        self.n_live[3] -= 1;
+        self.topology_version += 1;
+    }
+
+    // ----- construction and compaction --------------------------------------------
+
+    /// Build a mesh from polygons given as vertex loops. Each face names the
+    /// cell(s) it bounds: `inner` is the cell its loop's right-hand normal points
+    /// out of (`Σ = +1`), `outer` the cell on the other side (`Σ = −1`), or `None`
+    /// for the exterior. Edges are created once per vertex pair, directed from the
+    /// lower to the higher vertex index.
+    pub fn from_polygons(
+        positions: Vec<Vec3>,
+        faces: &[(Vec<usize>, usize, Option<usize>)],
+        n_cells: usize,
+    ) -> Result<Mesh, super::MeshError> {
+        use std::collections::HashMap;
+        let nv = positions.len();
+        let mut m = Mesh::new();
+        for p in positions {
+            m.add_vertex(p);
+        }
+        let mut edge_of: HashMap<(usize, usize), EdgeId> = HashMap::new();
+        let mut cell_faces: Vec<Vec<(FaceId, Sign)>> = vec![Vec::new(); n_cells];
+        for (fi, (loop_, inner, outer)) in faces.iter().enumerate() {
+            if loop_.len() < 3 {
+                return Err(super::MeshError::Invalid(format!(
+                    "polygon {fi} has {} vertices (at least 3 needed)",
+                    loop_.len()
+                )));
+            }
+            let mut edges = Vec::with_capacity(loop_.len());
+            for k in 0..loop_.len() {
+                let a = loop_[k];
+                let b = loop_[(k + 1) % loop_.len()];
+                if a >= nv || b >= nv || a == b {
+                    return Err(super::MeshError::Invalid(format!(
+                        "polygon {fi} has a bad vertex pair ({a}, {b})"
+                    )));
+                }
+                let key = (a.min(b), a.max(b));
+                let e = *edge_of.entry(key).or_insert_with(|| {
+                    m.add_edge(VertexId::from_idx(key.0), VertexId::from_idx(key.1))
+                });
+                edges.push((e, Sign::from_bool(a < b)));
+            }
+            let f = m.add_face(edges);
+            if *inner >= n_cells || outer.is_some_and(|o| o >= n_cells) {
+                return Err(super::MeshError::Invalid(format!(
+                    "polygon {fi} names a cell beyond {n_cells}"
+                )));
+            }
+            cell_faces[*inner].push((f, Sign::Pos));
+            if let Some(o) = outer {
+                cell_faces[*o].push((f, Sign::Neg));
+            }
+        }
+        for cf in cell_faces {
+            m.add_cell(cf);
+        }
+        Ok(m)
+    }
+
+    /// Renumber every element densely (live elements keep their relative order).
+    /// Returns the maps old slot → new handle, for property arrays.
+    pub fn compact(&self) -> (Mesh, Renumbering) {
+        let mut r = Renumbering::default();
+        let mut m = Mesh::new();
+        r.vertex = vec![None; self.vertex_capacity()];
+        for v in self.vertices() {
+            r.vertex[v.idx()] = Some(m.add_vertex(self.pos(v)));
+        }
+        r.edge = vec![None; self.edge_capacity()];
+        for e in self.edges() {
+            let ed = self.edge(e);
+            r.edge[e.idx()] =
+                Some(m.add_edge(r.vertex[ed.tail.idx()].unwrap(), r.vertex[ed.head.idx()].unwrap()));
+        }
+        r.face = vec![None; self.face_capacity()];
+        for f in self.faces() {
+            let l = self
+                .face_edges(f)
+                .iter()
+                .map(|&(e, s)| (r.edge[e.idx()].unwrap(), s))
+                .collect();
+            r.face[f.idx()] = Some(m.add_face(l));
+        }
+        r.cell = vec![None; self.cell_capacity()];
+        for c in self.cells() {
+            let l = self
+                .cell_faces(c)
+                .iter()
+                .map(|&(f, s)| (r.face[f.idx()].unwrap(), s))
+                .collect();
+            r.cell[c.idx()] = Some(m.add_cell(l));
+        }
+        (m, r)
+    }
+}
+
+/// Old slot → new handle maps produced by [`Mesh::compact`].
+#[derive(Clone, Debug, Default)]
+pub struct Renumbering {
+    pub vertex: Vec<Option<VertexId>>,
+    pub edge: Vec<Option<EdgeId>>,
+    pub face: Vec<Option<FaceId>>,
+    pub cell: Vec<Option<CellId>>,
+}

@@ -1,0 +1,1 @@
+//! Topological rewrites: cell division, I→H and H→I.
