@@ -405,7 +405,12 @@ impl Config {
 
     /// This configuration with the dotted `key` set to `value`, checked like an
     /// override (errors name `source_name`). For sweeps' grid points.
-    pub fn with_value(&self, key: &str, value: Value, source_name: &str) -> Result<Config, ConfigError> {
+    pub fn with_value(
+        &self,
+        key: &str,
+        value: Value,
+        source_name: &str,
+    ) -> Result<Config, ConfigError> {
         let mut r = Resolver::from_config(self)?;
         r.set(key, value, source_name)?;
         r.finish()
@@ -452,10 +457,17 @@ impl Config {
     /// Check every range rule (see the module docs). Errors name the origin
     /// `"config"`; [`Config::load`] names the file or `--set` instead.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.validate_with(&|_| "config".to_string())
+        self.validate_with(&|_| None, "config")
     }
 
-    fn validate_with(&self, origin: &dyn Fn(&str) -> String) -> Result<(), ConfigError> {
+    /// `set_by(key)` is the origin that set `key`, if any; `fallback` is named
+    /// for keys nobody set.
+    fn validate_with(
+        &self,
+        set_by: &dyn Fn(&str) -> Option<String>,
+        fallback: &str,
+    ) -> Result<(), ConfigError> {
+        let origin = |key: &str| set_by(key).unwrap_or_else(|| fallback.to_string());
         let invalid = |key: &str, msg: String| ConfigError::Invalid {
             origin: origin(key),
             key: key.to_string(),
@@ -516,13 +528,17 @@ impl Config {
         float("rearrangement.l_th", re.l_th, Gt(0.0))?;
         float("rearrangement.l_new", re.l_new, Gt(0.0))?;
         if re.l_new >= re.l_th {
-            return Err(invalid(
-                "rearrangement.l_new",
-                format!(
+            // Blame whichever of the two the user set (l_new if both).
+            return Err(ConfigError::Invalid {
+                origin: set_by("rearrangement.l_new")
+                    .or_else(|| set_by("rearrangement.l_th"))
+                    .unwrap_or_else(|| fallback.to_string()),
+                key: "rearrangement.l_new".to_string(),
+                msg: format!(
                     "must be < rearrangement.l_th (= {}), got {}",
                     re.l_th, re.l_new
                 ),
-            ));
+            });
         }
         float("rearrangement.min_age", re.min_age, Ge(0.0))?;
 
@@ -575,7 +591,9 @@ fn parse_override(arg: &str) -> Result<(String, Value), ConfigError> {
         arg: arg.to_string(),
         msg: msg.to_string(),
     };
-    let (key, raw) = arg.split_once('=').ok_or_else(|| bad("expected KEY=VALUE"))?;
+    let (key, raw) = arg
+        .split_once('=')
+        .ok_or_else(|| bad("expected KEY=VALUE"))?;
     let key = key.trim();
     if key.is_empty() {
         return Err(bad("empty key, expected KEY=VALUE"));
@@ -625,13 +643,6 @@ impl Resolver {
                 msg: "cannot be represented as TOML".into(),
             }),
         }
-    }
-
-    fn origin(&self, key: &str) -> String {
-        self.origins
-            .get(key)
-            .cloned()
-            .unwrap_or_else(|| self.fallback.to_string())
     }
 
     fn merge_text(&mut self, text: &str, origin: &str) -> Result<(), ConfigError> {
@@ -730,7 +741,7 @@ impl Resolver {
             Ok(c) => c,
             Err(e) => return Err(self.locate(e)),
         };
-        config.validate_with(&|k| self.origin(k))?;
+        config.validate_with(&|k| self.origins.get(k).cloned(), self.fallback)?;
         Ok(config)
     }
 
@@ -877,7 +888,11 @@ fn collect_keys(t: &Table, prefix: &str, out: &mut Vec<String>) {
 /// The 1-based line of byte offset `pos` in `text`.
 fn line_of(text: &str, pos: usize) -> usize {
     let pos = pos.min(text.len());
-    text.as_bytes()[..pos].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..pos]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// The closest schema key to a misspelt one, if it is close (edit distance ≤ 3
@@ -885,7 +900,12 @@ fn line_of(text: &str, pos: usize) -> usize {
 fn suggest(key: &str) -> Option<String> {
     let mut all = Config::keys();
     // Section names are keys too (`[mechanics]`).
-    all.extend(default_table().iter().filter(|(_, v)| v.is_table()).map(|(k, _)| k.clone()));
+    all.extend(
+        default_table()
+            .iter()
+            .filter(|(_, v)| v.is_table())
+            .map(|(k, _)| k.clone()),
+    );
     all.into_iter()
         .map(|k| (edit_distance(key, &k), k))
         .filter(|(d, k)| *d > 0 && *d <= 3 && 2 * *d < k.chars().count())
@@ -922,7 +942,11 @@ mod tests {
         let (_, v) = parse_override("analysis.section_normal=[1, 0.5, 0]").unwrap();
         assert_eq!(
             v,
-            Value::Array(vec![Value::Integer(1), Value::Float(0.5), Value::Integer(0)])
+            Value::Array(vec![
+                Value::Integer(1),
+                Value::Float(0.5),
+                Value::Integer(0)
+            ])
         );
         // A newline cannot smuggle in a second key.
         let (_, v) = parse_override("seed=1\nx = 2").unwrap();
@@ -933,7 +957,10 @@ mod tests {
 
     #[test]
     fn conform_promotes_integers_to_floats_only() {
-        assert_eq!(conform(&Value::Float(1.0), Value::Integer(3)).ok(), Some(Value::Float(3.0)));
+        assert_eq!(
+            conform(&Value::Float(1.0), Value::Integer(3)).ok(),
+            Some(Value::Float(3.0))
+        );
         assert!(conform(&Value::Integer(1), Value::Float(3.0)).is_err());
         assert!(matches!(
             conform(&Value::Integer(1), Value::Integer(-2)),
@@ -943,7 +970,10 @@ mod tests {
 
     #[test]
     fn suggestions_find_near_misses_only() {
-        assert_eq!(suggest("mechanics.gama_lni").as_deref(), Some("mechanics.gamma_lni"));
+        assert_eq!(
+            suggest("mechanics.gama_lni").as_deref(),
+            Some("mechanics.gamma_lni")
+        );
         assert_eq!(suggest("mechanic").as_deref(), Some("mechanics"));
         assert_eq!(suggest("zzzzzzzzzzzz"), None);
     }
