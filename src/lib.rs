@@ -22,3 +22,4 @@ pub mod integrate;
 pub mod io;
 pub mod mesh;
 pub mod rewrite;
+pub mod tissue;

@@ -1,1 +1,12 @@
-//! Biology: layers, living and necrotic cells, proliferation, growth and active edge tensions.
+//! Biology: layers, living and necrotic cells, proliferation, growth and
+//! active edge tensions (MODEL.md §4–5).
+//!
+//! **Layers.** `l = 1` for a cell that owns an exterior face; `l = n + 1` for a
+//! cell that shares a face with a cell of layer `n` and has no smaller layer:
+//! a breadth-first search over face adjacency from the surface cells. A cell
+//! with `l ≤ λ` is living, deeper ones necrotic; necrosis follows the current
+//! layer and is reversible.
+
+mod layers;
+
+pub use layers::{face_class, layers, FaceClass};

@@ -1,0 +1,100 @@
+//! The state of a simulated tissue: the mesh plus the per-element properties
+//! that the dynamics need, kept in dense arrays indexed by handle.
+//!
+//! Property arrays are as long as the mesh's slot capacities; slots of removed
+//! elements hold stale values that nothing reads. A rewrite reports the
+//! elements it created, and the caller gives them their properties
+//! ([`Tissue::adopt_edges`], [`Tissue::adopt_faces`]), so a reused slot never
+//! keeps an old element's values.
+
+use crate::mesh::{CellId, EdgeId, FaceId, Mesh};
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Tissue {
+    pub mesh: Mesh,
+    /// Simulated time.
+    pub time: f64,
+    /// Preferred volume `V0` of each cell.
+    pub target_volume: Vec<f64>,
+    /// Whether each cell is growing (its `V0` rising towards division).
+    pub growing: Vec<bool>,
+    /// Layer index `l` of each cell (1 = owns an exterior face); derived.
+    pub layer: Vec<u32>,
+    /// Active line tension `γ_e` of each edge.
+    pub edge_tension: Vec<f64>,
+    /// Time at which each edge was made (its age is `time − birth`).
+    pub edge_birth: Vec<f64>,
+    /// Time at which each face was made.
+    pub face_birth: Vec<f64>,
+}
+
+impl Tissue {
+    /// A tissue at rest at time 0: every `V0 = 1`, no cell growing, every edge
+    /// tension `gamma0`, and every element old enough to transform.
+    pub fn new(mesh: Mesh, gamma0: f64) -> Self {
+        let mut t = Tissue {
+            mesh,
+            time: 0.0,
+            target_volume: Vec::new(),
+            growing: Vec::new(),
+            layer: Vec::new(),
+            edge_tension: Vec::new(),
+            edge_birth: Vec::new(),
+            face_birth: Vec::new(),
+        };
+        t.sync_capacity();
+        for x in t.edge_tension.iter_mut() {
+            *x = gamma0;
+        }
+        t.layer = crate::biology::layers(&t.mesh);
+        t
+    }
+
+    /// Grow the property arrays to the mesh's capacities (new slots get
+    /// neutral values: `V0 = 1`, not growing, tension 0, born long ago); a
+    /// rewrite's caller then adopts the new elements.
+    pub fn sync_capacity(&mut self) {
+        self.target_volume.resize(self.mesh.cell_capacity(), 1.0);
+        self.growing.resize(self.mesh.cell_capacity(), false);
+        self.layer.resize(self.mesh.cell_capacity(), 0);
+        self.edge_tension.resize(self.mesh.edge_capacity(), 0.0);
+        self.edge_birth.resize(self.mesh.edge_capacity(), f64::NEG_INFINITY);
+        self.face_birth.resize(self.mesh.face_capacity(), f64::NEG_INFINITY);
+    }
+
+    /// Give newly made edges their birth time and a tension from `draw`.
+    pub fn adopt_edges(&mut self, edges: &[EdgeId], mut draw: impl FnMut(EdgeId) -> f64) {
+        self.sync_capacity();
+        for &e in edges {
+            self.edge_birth[e.idx()] = self.time;
+            self.edge_tension[e.idx()] = draw(e);
+        }
+    }
+
+    /// Give newly made faces their birth time.
+    pub fn adopt_faces(&mut self, faces: &[FaceId]) {
+        self.sync_capacity();
+        for &f in faces {
+            self.face_birth[f.idx()] = self.time;
+        }
+    }
+
+    /// Give a newly made cell its properties.
+    pub fn adopt_cell(&mut self, c: CellId, target_volume: f64) {
+        self.sync_capacity();
+        self.target_volume[c.idx()] = target_volume;
+        self.growing[c.idx()] = false;
+    }
+
+    /// Age of an edge at the current time.
+    pub fn edge_age(&self, e: EdgeId) -> f64 {
+        self.time - self.edge_birth[e.idx()]
+    }
+
+    /// Recompute the layers after a topological change.
+    pub fn update_layers(&mut self) {
+        self.sync_capacity();
+        self.layer = crate::biology::layers(&self.mesh);
+    }
+}
