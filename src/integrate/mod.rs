@@ -1,1 +1,8 @@
-//! Time integration.
+//! Time integration of the overdamped dynamics `η dr_i/dt = −∇_i W` (MODEL.md §3).
+//!
+//! **Explicit Euler** (the reference): `r ← r + (dt/η) F(r)`, `dt = 1e-3` as in
+//! the published runs. Units: `τ = η/Γ0 = 1`, so `η = 1`.
+
+mod explicit;
+
+pub use explicit::{relax, Explicit, StepError};

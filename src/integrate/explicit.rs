@@ -1,0 +1,116 @@
+use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
+use crate::mesh::{VertexId, Vec3};
+use crate::tissue::Tissue;
+
+/// Why a step could not be taken.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum StepError {
+    #[error("non-finite force on {vertex} at t = {time}")]
+    NonFiniteForce { vertex: VertexId, time: f64 },
+}
+
+/// Explicit Euler stepper with a reusable force buffer.
+#[derive(Clone, Debug, Default)]
+pub struct Explicit {
+    forces: Vec<Vec3>,
+}
+
+impl Explicit {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The forces of the last step (by vertex slot).
+    pub fn forces(&self) -> &[Vec3] {
+        &self.forces
+    }
+
+    /// One step of length `dt` (friction `η = 1`). Returns the energy at the
+    /// start of the step; the cell volumes in `mech` are those of the start too.
+    /// On a non-finite force nothing moves.
+    pub fn step(
+        &mut self,
+        t: &mut Tissue,
+        mech: &mut Mechanics,
+        p: &EnergyParams,
+        dt: f64,
+    ) -> Result<EnergyTerms, StepError> {
+        mech.prepare(t, p);
+        self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
+        let terms = mech.forces(t, p, &mut self.forces);
+        if let Some(bad) = self
+            .forces
+            .iter()
+            .position(|f| !(f.x.is_finite() && f.y.is_finite() && f.z.is_finite()))
+        {
+            // Nothing moves: a state with non-finite positions is never kept.
+            return Err(StepError::NonFiniteForce {
+                vertex: VertexId::from_idx(bad),
+                time: t.time,
+            });
+        }
+        for (r, f) in t.mesh.positions_mut().iter_mut().zip(&self.forces) {
+            *r += dt * f;
+        }
+        t.time += dt;
+        Ok(terms)
+    }
+}
+
+/// Relax a tissue mechanically (no biology) for `duration` time units.
+/// Returns the energy after the last step.
+pub fn relax(t: &mut Tissue, p: &EnergyParams, dt: f64, duration: f64) -> Result<EnergyTerms, StepError> {
+    let mut mech = Mechanics::new();
+    let mut stepper = Explicit::new();
+    let steps = (duration / dt).round() as usize;
+    for _ in 0..steps {
+        stepper.step(t, &mut mech, p, dt)?;
+    }
+    mech.prepare(t, p);
+    Ok(mech.energy(t, p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Without rearrangements the dynamics is a gradient flow: W falls at every
+    /// step while every edge is longer than the rearrangement threshold (below
+    /// it, the run loop's I→H transitions take over; an edge left to collapse
+    /// overshoots zero length, where the line tension's gradient is singular).
+    #[test]
+    fn energy_decreases_at_every_step_without_biology() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+        let mut t = Tissue::new(crate::io::vt3d::read(std::path::Path::new(path)).unwrap(), 1.0);
+        let p = EnergyParams::default();
+        let mut mech = Mechanics::new();
+        let mut st = Explicit::new();
+        let mut last = f64::INFINITY;
+        let mut steps = 0;
+        loop {
+            let lmin = t.mesh.edges().map(|x| t.mesh.edge_length(x)).fold(f64::INFINITY, f64::min);
+            if lmin < 0.01 || steps == 5000 {
+                break;
+            }
+            let e = st.step(&mut t, &mut mech, &p, 1e-3).unwrap().total();
+            assert!(e < last, "step {steps}: W rose from {last} to {e}");
+            last = e;
+            steps += 1;
+        }
+        assert!(steps > 100, "an edge reached the threshold after only {steps} steps");
+        crate::mesh::validate(&t.mesh).unwrap();
+    }
+
+    #[test]
+    fn a_non_finite_force_moves_nothing() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+        let mut t = Tissue::new(crate::io::vt3d::read(std::path::Path::new(path)).unwrap(), 1.0);
+        t.edge_tension[3] = f64::NAN;
+        let before = t.mesh.positions().to_vec();
+        let p = EnergyParams::default();
+        let err = Explicit::new().step(&mut t, &mut Mechanics::new(), &p, 1e-3).unwrap_err();
+        assert!(matches!(err, StepError::NonFiniteForce { .. }));
+        assert_eq!(t.mesh.positions(), &before[..]);
+        assert_eq!(t.time, 0.0);
+    }
+}
