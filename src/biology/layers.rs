@@ -53,3 +53,108 @@ pub fn face_class(m: &Mesh, f: FaceId, layer: &[u32], lambda: u32) -> FaceClass 
         FaceClass::Bulk
     }
 }
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::mesh::Vec3;
+
+    /// An `n × n × n` block of unit cubes; cell `(i, j, k)` has index `i + n(j + n k)`.
+    pub(crate) fn cube_block(n: usize) -> Mesh {
+        let q = n + 1;
+        let vid = |i: usize, j: usize, k: usize| i + q * (j + q * k);
+        let mut pos = Vec::new();
+        for k in 0..q {
+            for j in 0..q {
+                for i in 0..q {
+                    pos.push(Vec3::new(i as f64, j as f64, k as f64));
+                }
+            }
+        }
+        let cid = |i: usize, j: usize, k: usize| i + n * (j + n * k);
+        let mut faces = Vec::new();
+        // Faces normal to each axis at every grid plane; the loop's normal
+        // points along +axis, out of the cell below and into the cell above.
+        for axis in 0..3 {
+            for a in 0..=n {
+                for b in 0..n {
+                    for c in 0..n {
+                        let at = |u: usize, v: usize| match axis {
+                            0 => vid(a, b + u, c + v),
+                            1 => vid(c + v, a, b + u),
+                            _ => vid(b + u, c + v, a),
+                        };
+                        let cell = |x: usize| match axis {
+                            0 => cid(x, b, c),
+                            1 => cid(c, x, b),
+                            _ => cid(b, c, x),
+                        };
+                        let loop_ = vec![at(0, 0), at(1, 0), at(1, 1), at(0, 1)];
+                        let below = (a > 0).then(|| cell(a - 1));
+                        let above = (a < n).then(|| cell(a));
+                        match (below, above) {
+                            (Some(i), o) => faces.push((loop_, i, o)),
+                            (None, Some(o)) => faces.push((loop_.into_iter().rev().collect(), o, None)),
+                            (None, None) => unreachable!(),
+                        }
+                    }
+                }
+            }
+        }
+        Mesh::from_polygons(pos, &faces, n * n * n).unwrap()
+    }
+
+    #[test]
+    fn layers_of_a_cube_block_count_from_the_surface() {
+        let n = 5;
+        let m = cube_block(n);
+        for c in m.cells() {
+            assert!((crate::geometry::cell_volume(&m, c) - 1.0).abs() < 1e-12);
+        }
+        let l = layers(&m);
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let d = [i, j, k, n - 1 - i, n - 1 - j, n - 1 - k].into_iter().min().unwrap();
+                    assert_eq!(l[i + n * (j + n * k)], d as u32 + 1, "cell ({i},{j},{k})");
+                }
+            }
+        }
+        // λ = 1: the LNI is the boundary between the outer shell and the 3×3×3 core.
+        let lni = m
+            .faces()
+            .filter(|&f| face_class(&m, f, &l, 1) == FaceClass::LivingNecrotic)
+            .count();
+        assert_eq!(lni, 6 * 9);
+        let ext = m
+            .faces()
+            .filter(|&f| face_class(&m, f, &l, 1) == FaceClass::Exterior)
+            .count();
+        assert_eq!(ext, 6 * 25);
+        // λ = 3: everything living, no LNI.
+        assert!(m.faces().all(|f| face_class(&m, f, &l, 3) != FaceClass::LivingNecrotic));
+    }
+
+    #[test]
+    fn layers_of_the_published_aggregate() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+        let m = crate::io::vt3d::read(std::path::Path::new(path)).unwrap();
+        let l = layers(&m);
+        let ones = m.cells().filter(|c| l[c.idx()] == 1).count();
+        assert_eq!(ones, 43);
+        // Every deeper cell touches a cell one layer up and none two up.
+        for c in m.cells() {
+            let lc = l[c.idx()];
+            assert!(lc >= 1);
+            let ns: Vec<u32> = m
+                .cell_neighbors(c)
+                .iter()
+                .filter_map(|(r, _)| r.cell().map(|n| l[n.idx()]))
+                .collect();
+            if lc > 1 {
+                assert!(ns.contains(&(lc - 1)));
+            }
+            assert!(ns.iter().all(|&x| x + 1 >= lc));
+        }
+    }
+}

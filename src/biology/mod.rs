@@ -10,3 +10,4 @@
 mod layers;
 
 pub use layers::{face_class, layers, FaceClass};
+pub mod proliferation;
