@@ -87,11 +87,11 @@ fn two_exterior_faces_of_one_cell_are_caught() {
     let opt = ValidateOptions { strict_degrees: false, positive_volumes: true };
     match validate_with(&m, opt) {
         Err(MeshError::Violation { what, .. }) => {
-            assert!(what.contains(&format!("{other} has two exterior faces")), "{what}")
+            assert!(what.contains(&format!("{c} has two exterior faces")), "{what}")
         }
         r => panic!("{r:?}"),
     }
-    let _ = c;
+
 }
 
 #[test]
