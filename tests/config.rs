@@ -1,8 +1,11 @@
 //! The run configuration: defaults, partial files, overrides, round trips, and
 //! an error naming the file and the key for every kind of bad input.
 
+use spheroid::biology::proliferation::ProliferationParams;
+use spheroid::energy::EnergyParams;
 use spheroid::io::config::{
-    Config, ConfigError, InitialMesh, IntegratorKind, Profile, DEFAULT_TOML,
+    Config, ConfigError, InitialMesh, IntegratorConfig, IntegratorKind, MechanicsConfig, Profile,
+    DEFAULT_TOML,
 };
 use std::path::{Path, PathBuf};
 
@@ -91,6 +94,27 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
 }
 
 #[test]
+fn parameter_structs_of_other_modules_follow_the_config() {
+    // The modules' own defaults agree with the published default file.
+    let c = Config::default();
+    assert_eq!(c.energy_params(), EnergyParams::default());
+    assert_eq!(c.proliferation_params(), ProliferationParams::default());
+    let c = Config::load(
+        None,
+        &[
+            "mechanics.gamma_surface=2".into(),
+            "proliferation.lambda=3".into(),
+            "proliferation.profile=uniform".into(),
+        ],
+    )
+    .unwrap();
+    let e = c.energy_params();
+    assert_eq!((e.gamma_surface, e.lambda), (2.0, 3));
+    let p = c.proliferation_params();
+    assert_eq!((p.lambda, p.profile), (3, Profile::Uniform));
+}
+
+#[test]
 fn every_default_key_has_a_comment_and_a_module_doc_row() {
     let lines: Vec<&str> = DEFAULT_TOML.lines().collect();
     for (i, line) in lines.iter().enumerate() {
@@ -120,10 +144,20 @@ fn a_partial_file_fills_in_defaults() {
     let (_dir, p) =
         file_with("seed = 7\n[mechanics]\ngamma_lni = 3\n[integrator]\nkind = \"implicit\"\n");
     let c = Config::load(Some(&p), &[]).unwrap();
-    let mut expected = Config::default();
-    expected.seed = 7;
-    expected.mechanics.gamma_lni = 3.0; // the integer 3 is taken as a float
-    expected.integrator.kind = IntegratorKind::Implicit;
+    let d = Config::default();
+    let expected = Config {
+        seed: 7,
+        // The integer 3 is taken as a float.
+        mechanics: MechanicsConfig {
+            gamma_lni: 3.0,
+            ..d.mechanics.clone()
+        },
+        integrator: IntegratorConfig {
+            kind: IntegratorKind::Implicit,
+            ..d.integrator.clone()
+        },
+        ..d.clone()
+    };
     assert_eq!(c, expected);
     // An empty file is the default.
     assert_eq!(

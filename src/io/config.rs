@@ -68,6 +68,9 @@ use std::sync::OnceLock;
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 
+pub use crate::biology::proliferation::Profile;
+use crate::biology::proliferation::ProliferationParams;
+use crate::energy::EnergyParams;
 use crate::mesh::Vec3;
 
 /// The published default configuration (`configs/default.toml`), compiled in.
@@ -215,7 +218,7 @@ pub struct MechanicsConfig {
 #[serde(deny_unknown_fields)]
 pub struct ProliferationConfig {
     /// λ, the proliferative depth (cells of layer ≤ λ live).
-    pub lambda: usize,
+    pub lambda: u32,
     /// k0, the rate of starting to grow.
     pub k0: f64,
     /// g, the rate of rise of the preferred volume.
@@ -224,30 +227,6 @@ pub struct ProliferationConfig {
     pub profile: Profile,
     /// Actual volume at which a growing cell divides.
     pub division_volume: f64,
-}
-
-/// The depth profile `f(l)` of the growth-start rate (zero for `l > λ`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Profile {
-    /// `f(l) = 2^−(l−1)`: nutrient halving per layer.
-    Exponential,
-    /// `f(l) = 1`.
-    Uniform,
-}
-
-impl Profile {
-    /// `f(l)` for a cell of layer `layer` (1 = surface) and depth `lambda`.
-    pub fn factor(self, layer: usize, lambda: usize) -> f64 {
-        if layer == 0 || layer > lambda {
-            return 0.0;
-        }
-        match self {
-            Profile::Uniform => 1.0,
-            // powi takes i32; beyond ~1075 layers 2^-(l-1) is 0 in f64 anyway.
-            Profile::Exponential => 0.5f64.powi(i32::try_from(layer - 1).unwrap_or(i32::MAX)),
-        }
-    }
 }
 
 /// `[activity]`: the Ornstein–Uhlenbeck edge tensions.
@@ -437,6 +416,30 @@ impl Config {
         )
     }
 
+    /// The energy's parameters (`[mechanics]`, and λ for the face classes).
+    pub fn energy_params(&self) -> EnergyParams {
+        let m = &self.mechanics;
+        EnergyParams {
+            kappa_v: m.kappa_v,
+            gamma_surface: m.gamma_surface,
+            gamma_lni: m.gamma_lni,
+            gamma_bulk: m.gamma_bulk,
+            lambda: self.proliferation.lambda,
+        }
+    }
+
+    /// The proliferation parameters (`[proliferation]`).
+    pub fn proliferation_params(&self) -> ProliferationParams {
+        let p = &self.proliferation;
+        ProliferationParams {
+            lambda: p.lambda,
+            k0: p.k0,
+            growth_rate: p.growth_rate,
+            profile: p.profile,
+            division_volume: p.division_volume,
+        }
+    }
+
     /// The value at a dotted key (e.g. `"mechanics.gamma_lni"`), if the key exists.
     pub fn value(&self, key: &str) -> Option<Value> {
         let v = Value::try_from(self).ok()?;
@@ -488,7 +491,7 @@ impl Config {
                 Err(invalid(key, format!("must be {rule}, got {v}")))
             }
         };
-        let int_ge = |key: &str, v: usize, min: usize| -> Result<(), ConfigError> {
+        let int_ge = |key: &str, v: u64, min: u64| -> Result<(), ConfigError> {
             if v >= min {
                 Ok(())
             } else {
@@ -505,7 +508,7 @@ impl Config {
                 ));
             }
         }
-        int_ge("mesh.cells", self.mesh.cells, 1)?;
+        int_ge("mesh.cells", self.mesh.cells as u64, 1)?;
 
         let m = &self.mechanics;
         float("mechanics.kappa_v", m.kappa_v, Ge(0.0))?;
@@ -514,7 +517,7 @@ impl Config {
         float("mechanics.gamma_bulk", m.gamma_bulk, Ge(0.0))?;
 
         let p = &self.proliferation;
-        int_ge("proliferation.lambda", p.lambda, 1)?;
+        int_ge("proliferation.lambda", u64::from(p.lambda), 1)?;
         float("proliferation.k0", p.k0, Ge(0.0))?;
         float("proliferation.growth_rate", p.growth_rate, Ge(0.0))?;
         float("proliferation.division_volume", p.division_volume, Gt(1.0))?;
@@ -542,12 +545,12 @@ impl Config {
         }
         float("rearrangement.min_age", re.min_age, Ge(0.0))?;
 
-        int_ge("division.max_tries", self.division.max_tries, 1)?;
+        int_ge("division.max_tries", self.division.max_tries as u64, 1)?;
 
         float("integrator.dt", self.integrator.dt, Gt(0.0))?;
 
         let run = &self.run;
-        int_ge("run.target_cells", run.target_cells, 1)?;
+        int_ge("run.target_cells", run.target_cells as u64, 1)?;
         float("run.t_max", run.t_max, Gt(0.0))?;
         float("run.output_every", run.output_every, Gt(0.0))?;
         float("run.checkpoint_every", run.checkpoint_every, Gt(0.0))?;
@@ -983,14 +986,5 @@ mod tests {
         assert_eq!(line_of("a\nb\nc", 0), 1);
         assert_eq!(line_of("a\nb\nc", 2), 2);
         assert_eq!(line_of("a\nb\nc", 99), 3);
-    }
-
-    #[test]
-    fn profile_factor_halves_per_layer_and_stops_below_lambda() {
-        assert_eq!(Profile::Exponential.factor(1, 3), 1.0);
-        assert_eq!(Profile::Exponential.factor(3, 3), 0.25);
-        assert_eq!(Profile::Exponential.factor(4, 3), 0.0);
-        assert_eq!(Profile::Uniform.factor(3, 3), 1.0);
-        assert_eq!(Profile::Uniform.factor(4, 3), 0.0);
     }
 }
