@@ -22,4 +22,5 @@ pub mod integrate;
 pub mod io;
 pub mod mesh;
 pub mod rewrite;
+pub mod sim;
 pub mod tissue;

@@ -1,3 +1,3 @@
-fn main() {
-    println!("spheroid");
+fn main() -> std::process::ExitCode {
+    spheroid::cli::main()
 }

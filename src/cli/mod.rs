@@ -1,1 +1,163 @@
-//! The command-line program.
+//! The command-line program (INTERFACE.md, "Commands").
+//!
+//! Errors: bad input (configuration, mesh file, arguments) exits with code 2
+//! and a one-line message naming the file and the problem; any other failure
+//! exits with code 1, also with a message. No panic reaches a user.
+
+mod commands;
+mod progress;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+pub use progress::Progress;
+
+/// A failure at the command line: bad input (exit 2) or anything else (exit 1).
+#[derive(Debug)]
+pub enum Failure {
+    Input(anyhow::Error),
+    Other(anyhow::Error),
+}
+
+impl Failure {
+    pub fn input(e: impl Into<anyhow::Error>) -> Self {
+        Failure::Input(e.into())
+    }
+    pub fn other(e: impl Into<anyhow::Error>) -> Self {
+        Failure::Other(e.into())
+    }
+}
+
+impl From<crate::io::config::ConfigError> for Failure {
+    fn from(e: crate::io::config::ConfigError) -> Self {
+        Failure::Input(e.into())
+    }
+}
+
+impl From<crate::io::InputError> for Failure {
+    fn from(e: crate::io::InputError) -> Self {
+        Failure::Input(e.into())
+    }
+}
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "spheroid",
+    version,
+    about = "A fast 3D vertex-model simulator for growing tumor spheroids",
+    long_about = "A fast 3D vertex-model simulator for growing tumor spheroids.\n\n\
+        Cells are polyhedra with a free outer surface; they grow and divide by a graph \
+        rewrite of the mesh, rearrange by 3D topological transitions (I→H, H→I) and feel \
+        active, fluctuating edge tensions. See README.md for the model, every configuration \
+        key and every output file."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run one simulation (with no CONFIG: the built-in default, configs/default.toml).
+    Run {
+        /// A TOML configuration file (keys of configs/default.toml; missing keys take the defaults).
+        config: Option<PathBuf>,
+        /// The run's output folder (must not exist yet, or be empty).
+        #[arg(long)]
+        out: PathBuf,
+        /// Override a configuration key: --set mechanics.gamma_lni=9 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Worker threads for the force evaluation (results do not depend on it).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Continue a run from its last checkpoint.
+    Resume {
+        /// The run's folder.
+        dir: PathBuf,
+        /// Worker threads for the force evaluation.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Generate a disordered aggregate of about N cells.
+    Init {
+        /// Number of cells wanted (the result is within about 20%).
+        #[arg(long)]
+        cells: usize,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output mesh (.vt3d or .vtu).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Evaluate energy and forces of a mesh once (no dynamics).
+    Forces {
+        /// The mesh (.vt3d or .vtu).
+        mesh: PathBuf,
+        /// A configuration for the mechanical parameters.
+        config: Option<PathBuf>,
+        /// Override a configuration key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// The forces table (CSV: vertex,fx,fy,fz).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Convert a mesh between .vt3d and .vtu (by extension).
+    Convert {
+        input: PathBuf,
+        output: PathBuf,
+    },
+    /// Measurements and pictures from a run's output.
+    Analyze {
+        /// The run's folder.
+        dir: PathBuf,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+/// Run the program; returns the process exit code.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match commands::dispatch(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(e)) => {
+            eprintln!("error: {}", one_line(&e));
+            ExitCode::from(2)
+        }
+        Err(Failure::Other(e)) => {
+            eprintln!("error: {}", one_line(&e));
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn one_line(e: &anyhow::Error) -> String {
+    let mut s = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !s.contains(&c) {
+            s.push_str(": ");
+            s.push_str(&c);
+        }
+    }
+    s.replace('\n', " ")
+}

@@ -1,0 +1,42 @@
+//! One explicit step (forces + update) at several spheroid sizes.
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use spheroid::energy::{EnergyParams, Mechanics};
+use spheroid::integrate::Explicit;
+use spheroid::tissue::Tissue;
+use std::path::Path;
+
+fn tissues() -> Vec<(String, Tissue)> {
+    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+    let mut out = vec![(
+        "aggregate50".to_string(),
+        Tissue::new(spheroid::io::vt3d::read(Path::new(p)).unwrap(), 1.0),
+    )];
+    for n in [500usize, 2000, 5000] {
+        if let Ok(m) = spheroid::init::generate(n, 1) {
+            out.push((format!("{}cells", m.n_cells()), Tissue::new(m, 1.0)));
+        }
+    }
+    out
+}
+
+fn bench_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("explicit_step");
+    let p = EnergyParams::default();
+    for (name, tissue) in tissues() {
+        for threads in [1usize, 2] {
+            let mut t = tissue.clone();
+            let mut mech = Mechanics::new();
+            mech.parallel = threads > 1;
+            let mut st = Explicit::new();
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let id = BenchmarkId::new(format!("{threads}thread"), &name);
+            g.bench_function(id, |b| {
+                b.iter(|| pool.install(|| st.step(&mut t, &mut mech, &p, 1e-4).unwrap()))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_step);
+criterion_main!(benches);

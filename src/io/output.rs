@@ -1,0 +1,122 @@
+//! A run's folder (INTERFACE.md, "A run's folder").
+//!
+//! | file | content |
+//! | --- | --- |
+//! | `config.toml` | the resolved configuration |
+//! | `timeseries.csv` | one row per output time |
+//! | `sides.csv` | exterior faces by side count, one row per output time |
+//! | `summary.json` | the final state and the reason the run stopped |
+//! | `snapshots/snap_NNNNN.vtu`, `snapshots.pvd` | polyhedral VTK snapshots |
+//! | `final.vt3d` | the final tissue |
+//! | `cross_section.svg` | the final cross-section picture |
+//! | `checkpoint.json` | the complete state, for `spheroid resume` |
+//!
+//! Every file is written atomically (temporary file, then rename). The table
+//! files are rewritten whole from rows kept in the checkpointed state, so a
+//! resumed run's tables have neither duplicated nor missing rows.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The measurements of one output time.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Observation {
+    pub t: f64,
+    pub steps: u64,
+    pub cells: usize,
+    pub living: usize,
+    pub necrotic: usize,
+    pub volume: f64,
+    pub area: f64,
+    pub v: f64,
+    #[serde(rename = "S")]
+    pub s: f64,
+    pub energy: f64,
+    pub divisions: u64,
+    pub i_to_h: u64,
+    pub h_to_i: u64,
+    /// Cells by layer (index 0: layer 1).
+    pub layer_census: Vec<usize>,
+    /// Exterior faces by side count.
+    pub side_histogram: BTreeMap<usize, usize>,
+}
+
+pub const TIMESERIES_HEADER: &str =
+    "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers";
+
+/// Render the time series table.
+pub fn timeseries_csv(rows: &[Observation]) -> String {
+    let mut s = String::new();
+    s.push_str(TIMESERIES_HEADER);
+    s.push('\n');
+    for r in rows {
+        let layers: Vec<String> = r.layer_census.iter().map(|x| x.to_string()).collect();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.t,
+            r.cells,
+            r.living,
+            r.necrotic,
+            r.volume,
+            r.area,
+            r.v,
+            r.s,
+            r.energy,
+            r.divisions,
+            r.i_to_h,
+            r.h_to_i,
+            r.steps,
+            layers.join(";")
+        );
+    }
+    s
+}
+
+/// Render the side-number table: one column per side count seen in any row.
+pub fn sides_csv(rows: &[Observation]) -> String {
+    let mut ns: Vec<usize> = rows
+        .iter()
+        .flat_map(|r| r.side_histogram.keys().copied())
+        .collect();
+    ns.sort_unstable();
+    ns.dedup();
+    let mut s = String::from("t");
+    for n in &ns {
+        let _ = write!(s, ",n{n}");
+    }
+    s.push('\n');
+    for r in rows {
+        let _ = write!(s, "{}", r.t);
+        for n in &ns {
+            let _ = write!(s, ",{}", r.side_histogram.get(n).copied().unwrap_or(0));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Paths inside a run folder.
+#[derive(Clone, Debug)]
+pub struct RunFolder {
+    pub dir: PathBuf,
+}
+
+impl RunFolder {
+    pub fn new(dir: &Path) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+        }
+    }
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+    pub fn snapshot_name(index: usize) -> String {
+        format!("snapshots/snap_{index:05}.vtu")
+    }
+    pub fn write(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
+        super::write_atomic(&self.path(name), bytes)
+    }
+}
