@@ -2,6 +2,7 @@
 //! run folders and checkpoints.
 
 pub mod config;
+pub mod output;
 pub mod vt3d;
 
 use std::path::{Path, PathBuf};
