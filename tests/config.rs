@@ -312,7 +312,10 @@ fn wrong_types_are_named() {
     assert!(m.contains("linear"), "{m}");
     file_error("[integrator]\nkind = \"rk4\"\n", "integrator.kind");
     // Too large for the field's integer type.
-    let m = file_error("[proliferation]\nlambda = 5000000000\n", "proliferation.lambda");
+    let m = file_error(
+        "[proliferation]\nlambda = 5000000000\n",
+        "proliferation.lambda",
+    );
     assert!(m.contains("5000000000"), "{m}");
 }
 
