@@ -2,6 +2,7 @@
 //! run folders and checkpoints.
 
 pub mod vt3d;
+pub mod vtu;
 
 use std::path::{Path, PathBuf};
 
