@@ -4,6 +4,7 @@
 pub mod config;
 pub mod output;
 pub mod vt3d;
+pub mod vtu;
 
 use std::path::{Path, PathBuf};
 
