@@ -59,8 +59,10 @@ impl Tissue {
         self.growing.resize(self.mesh.cell_capacity(), false);
         self.layer.resize(self.mesh.cell_capacity(), 0);
         self.edge_tension.resize(self.mesh.edge_capacity(), 0.0);
-        self.edge_birth.resize(self.mesh.edge_capacity(), f64::NEG_INFINITY);
-        self.face_birth.resize(self.mesh.face_capacity(), f64::NEG_INFINITY);
+        self.edge_birth
+            .resize(self.mesh.edge_capacity(), f64::NEG_INFINITY);
+        self.face_birth
+            .resize(self.mesh.face_capacity(), f64::NEG_INFINITY);
     }
 
     /// Give newly made edges their birth time and a tension from `draw`.

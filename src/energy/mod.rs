@@ -300,8 +300,11 @@ impl Mechanics {
         {
             let nf = self.face_tension.len();
             let mut jobs = Vec::with_capacity(nf / FACE_CHUNK + 1);
-            let (mut c_rest, mut a_rest, mut ar_rest) =
-                (&mut self.centre[..], &mut self.vec_area[..], &mut self.area[..]);
+            let (mut c_rest, mut a_rest, mut ar_rest) = (
+                &mut self.centre[..],
+                &mut self.vec_area[..],
+                &mut self.area[..],
+            );
             let (mut ga_rest, mut gv_rest) = (&mut self.grad_area[..], &mut self.grad_vol[..]);
             let mut f0 = 0;
             while f0 < nf {
@@ -423,7 +426,10 @@ impl Mechanics {
         let par = self.parallel && self.face_tension.len() >= PAR_MIN_FACES;
         let run = |(ch, out): (usize, &mut [Vec3])| ctx.run(ch * VERTEX_CHUNK, out);
         if par {
-            forces.par_chunks_mut(VERTEX_CHUNK).enumerate().for_each(run);
+            forces
+                .par_chunks_mut(VERTEX_CHUNK)
+                .enumerate()
+                .for_each(run);
         } else {
             forces.chunks_mut(VERTEX_CHUNK).enumerate().for_each(run);
         }
@@ -575,7 +581,8 @@ impl VertexCtx<'_> {
             for k in self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize {
                 let s = self.vert_corner[k] as usize;
                 let f = self.corner_face[s] as usize;
-                g += self.face_tension[f] * self.grad_area[s] + self.face_pressure[f] * self.grad_vol[s];
+                g += self.face_tension[f] * self.grad_area[s]
+                    + self.face_pressure[f] * self.grad_vol[s];
             }
             let r = self.pos[v];
             for k in self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize {
@@ -630,14 +637,24 @@ mod tests {
     use rand::{RngExt, SeedableRng};
 
     fn aggregate() -> Tissue {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
-        Tissue::new(crate::io::vt3d::read(std::path::Path::new(path)).unwrap(), 1.0)
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
+        Tissue::new(
+            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
+            1.0,
+        )
     }
 
     fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
         for v in t.mesh.vertices().collect::<Vec<_>>() {
-            let d = Vec3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
+            let d = Vec3::new(
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+            );
             t.mesh.positions_mut()[v.idx()] += amp * d;
         }
         for x in t.target_volume.iter_mut() {
@@ -708,7 +725,10 @@ mod tests {
         let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
         let mut fb = fa.clone();
         let ea = a.forces(&t, &p, &mut fa);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
         let eb = pool.install(|| b.forces(&t, &p, &mut fb));
         assert_eq!(ea, eb);
         assert_eq!(fa, fb);

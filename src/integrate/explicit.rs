@@ -1,5 +1,5 @@
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use crate::mesh::{VertexId, Vec3};
+use crate::mesh::{Vec3, VertexId};
 use crate::tissue::Tissue;
 
 /// Why a step could not be taken.
@@ -59,7 +59,12 @@ impl Explicit {
 
 /// Relax a tissue mechanically (no biology) for `duration` time units.
 /// Returns the energy after the last step.
-pub fn relax(t: &mut Tissue, p: &EnergyParams, dt: f64, duration: f64) -> Result<EnergyTerms, StepError> {
+pub fn relax(
+    t: &mut Tissue,
+    p: &EnergyParams,
+    dt: f64,
+    duration: f64,
+) -> Result<EnergyTerms, StepError> {
     let mut mech = Mechanics::new();
     let mut stepper = Explicit::new();
     let steps = (duration / dt).round() as usize;
@@ -81,15 +86,25 @@ mod tests {
     /// overshoots zero length, where the line tension's gradient is singular).
     #[test]
     fn energy_decreases_at_every_step_without_biology() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
-        let mut t = Tissue::new(crate::io::vt3d::read(std::path::Path::new(path)).unwrap(), 1.0);
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
+        let mut t = Tissue::new(
+            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
+            1.0,
+        );
         let p = EnergyParams::default();
         let mut mech = Mechanics::new();
         let mut st = Explicit::new();
         let mut last = f64::INFINITY;
         let mut steps = 0;
         loop {
-            let lmin = t.mesh.edges().map(|x| t.mesh.edge_length(x)).fold(f64::INFINITY, f64::min);
+            let lmin = t
+                .mesh
+                .edges()
+                .map(|x| t.mesh.edge_length(x))
+                .fold(f64::INFINITY, f64::min);
             if lmin < 1e-3 || steps == 5000 {
                 break;
             }
@@ -98,18 +113,29 @@ mod tests {
             last = e;
             steps += 1;
         }
-        assert!(steps > 10, "an edge reached the threshold after only {steps} steps");
+        assert!(
+            steps > 10,
+            "an edge reached the threshold after only {steps} steps"
+        );
         crate::mesh::validate(&t.mesh).unwrap();
     }
 
     #[test]
     fn a_non_finite_force_moves_nothing() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
-        let mut t = Tissue::new(crate::io::vt3d::read(std::path::Path::new(path)).unwrap(), 1.0);
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
+        let mut t = Tissue::new(
+            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
+            1.0,
+        );
         t.edge_tension[3] = f64::NAN;
         let before = t.mesh.positions().to_vec();
         let p = EnergyParams::default();
-        let err = Explicit::new().step(&mut t, &mut Mechanics::new(), &p, 1e-3).unwrap_err();
+        let err = Explicit::new()
+            .step(&mut t, &mut Mechanics::new(), &p, 1e-3)
+            .unwrap_err();
         assert!(matches!(err, StepError::NonFiniteForce { .. }));
         assert_eq!(t.mesh.positions(), &before[..]);
         assert_eq!(t.time, 0.0);

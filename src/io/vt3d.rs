@@ -60,17 +60,28 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
     }
     let last_line = text.lines().count().max(1);
     let Some(head) = blocks.first() else {
-        return Err(InputError::file(path, "empty file (expected the counts Nv Ne Np Nc)"));
+        return Err(InputError::file(
+            path,
+            "empty file (expected the counts Nv Ne Np Nc)",
+        ));
     };
     let h = &head[0];
     if head.len() != 1 || h.fields.len() != 4 {
-        return Err(InputError::line(path, h.no, "expected one line 'Nv Ne Np Nc'"));
+        return Err(InputError::line(
+            path,
+            h.no,
+            "expected one line 'Nv Ne Np Nc'",
+        ));
     }
     let mut counts = [0usize; 4];
     for (k, s) in h.fields.iter().enumerate() {
         let n = int(path, h, s)?;
         if n <= 0 {
-            return Err(InputError::line(path, h.no, format!("count '{s}' must be positive")));
+            return Err(InputError::line(
+                path,
+                h.no,
+                format!("count '{s}' must be positive"),
+            ));
         }
         // Each element needs at least one line of text: a count beyond the
         // file's length is wrong, whatever the content.
@@ -87,7 +98,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
     let names = ["box size", "vertex", "edge", "face", "cell"];
     let expect = [1, nv, ne, np, nc];
     if blocks.len() < 6 {
-        let at = blocks.last().and_then(|b| b.last()).map(|l| l.no).unwrap_or(1);
+        let at = blocks
+            .last()
+            .and_then(|b| b.last())
+            .map(|l| l.no)
+            .unwrap_or(1);
         return Err(InputError::line(
             path,
             at,
@@ -150,10 +165,18 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
         let (t, st) = index(l, l.fields[0], nv, "vertex")?;
         let (h, sh) = index(l, l.fields[1], nv, "vertex")?;
         if st == Sign::Neg || sh == Sign::Neg {
-            return Err(InputError::line(path, l.no, "vertex indices must be positive"));
+            return Err(InputError::line(
+                path,
+                l.no,
+                "vertex indices must be positive",
+            ));
         }
         if t == h {
-            return Err(InputError::line(path, l.no, "edge joins a vertex to itself"));
+            return Err(InputError::line(
+                path,
+                l.no,
+                "edge joins a vertex to itself",
+            ));
         }
         m.add_edge(VertexId::from_idx(t), VertexId::from_idx(h));
     }
@@ -163,10 +186,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
             return Err(InputError::line(
                 path,
                 l.no,
-                format!(
-                    "the line says {k} {what}s but lists {}",
-                    l.fields.len() - 1
-                ),
+                format!("the line says {k} {what}s but lists {}", l.fields.len() - 1),
             ));
         }
         l.fields[1..].iter().map(|s| index(l, s, n, what)).collect()
@@ -174,7 +194,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
     for l in &blocks[4] {
         let list = signed_list(l, ne, "edge")?;
         if list.len() < 3 {
-            return Err(InputError::line(path, l.no, "a face needs at least 3 edges"));
+            return Err(InputError::line(
+                path,
+                l.no,
+                "a face needs at least 3 edges",
+            ));
         }
         let loop_ = order_loop(&m, &list).map_err(|msg| InputError::line(path, l.no, msg))?;
         m.add_face(loop_);
@@ -185,7 +209,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
         for (k, s) in list {
             let f = FaceId::from_idx(k);
             if faces.iter().any(|(g, _)| *g == f) {
-                return Err(InputError::line(path, l.no, format!("face {} listed twice", k + 1)));
+                return Err(InputError::line(
+                    path,
+                    l.no,
+                    format!("face {} listed twice", k + 1),
+                ));
             }
             if m.face_cells(f).len() >= 2 {
                 return Err(InputError::line(
@@ -216,9 +244,11 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
         }
     }
     validate(&m).map_err(|err| match &err {
-        MeshError::Violation { entity, .. } => {
-            InputError::line(path, line_of(entity), format!("invalid tissue: {err} (1-based: add 1)"))
-        }
+        MeshError::Violation { entity, .. } => InputError::line(
+            path,
+            line_of(entity),
+            format!("invalid tissue: {err} (1-based: add 1)"),
+        ),
         MeshError::Invalid(_) => InputError::file(path, format!("invalid tissue: {err}")),
     })?;
     Ok(m)
@@ -229,12 +259,18 @@ pub fn parse(text: &str, path: &Path) -> Result<Mesh, InputError> {
 /// face: the loop is rebuilt by chaining each oriented edge's end to the next
 /// one's start, beginning with the first edge listed.
 fn order_loop(m: &Mesh, list: &[(usize, Sign)]) -> Result<Vec<(EdgeId, Sign)>, String> {
-    let items: Vec<(EdgeId, Sign)> = list.iter().map(|&(k, s)| (EdgeId::from_idx(k), s)).collect();
+    let items: Vec<(EdgeId, Sign)> = list
+        .iter()
+        .map(|&(k, s)| (EdgeId::from_idx(k), s))
+        .collect();
     let n = items.len();
     for i in 0..n {
         for j in i + 1..n {
             if items[i].0 == items[j].0 {
-                return Err(format!("edge {} appears twice in the face", items[i].0 .0 + 1));
+                return Err(format!(
+                    "edge {} appears twice in the face",
+                    items[i].0 .0 + 1
+                ));
             }
             if m.edge(items[i].0).start(items[i].1) == m.edge(items[j].0).start(items[j].1) {
                 return Err(format!(
@@ -258,8 +294,8 @@ fn order_loop(m: &Mesh, list: &[(usize, Sign)]) -> Result<Vec<(EdgeId, Sign)>, S
             None => break,
         }
     }
-    let closes = m.edge(out[out.len() - 1].0).end(out[out.len() - 1].1)
-        == m.edge(out[0].0).start(out[0].1);
+    let closes =
+        m.edge(out[out.len() - 1].0).end(out[out.len() - 1].1) == m.edge(out[0].0).start(out[0].1);
     if out.len() != n || !closes {
         return Err("the signed edges do not form one closed oriented loop".into());
     }

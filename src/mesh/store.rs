@@ -364,9 +364,8 @@ impl Mesh {
         };
         let mut via = first[1].0;
         for _ in 1..n {
-            let next = (0..n).find(|&j| {
-                !used[j] && regs[j].is_some_and(|r| r[0].0 == via || r[1].0 == via)
-            });
+            let next = (0..n)
+                .find(|&j| !used[j] && regs[j].is_some_and(|r| r[0].0 == via || r[1].0 == via));
             let Some(j) = next else {
                 return fs.to_vec();
             };
@@ -752,8 +751,10 @@ impl Mesh {
         r.edge = vec![None; self.edge_capacity()];
         for e in self.edges() {
             let ed = self.edge(e);
-            r.edge[e.idx()] =
-                Some(m.add_edge(r.vertex[ed.tail.idx()].unwrap(), r.vertex[ed.head.idx()].unwrap()));
+            r.edge[e.idx()] = Some(m.add_edge(
+                r.vertex[ed.tail.idx()].unwrap(),
+                r.vertex[ed.head.idx()].unwrap(),
+            ));
         }
         r.face = vec![None; self.face_capacity()];
         for f in self.faces() {

@@ -70,7 +70,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
                 return bad(Entity::Vertex(v), format!("lists dead {e}"));
             }
             if m.edge(e).other(v).is_none() {
-                return bad(Entity::Vertex(v), format!("lists {e}, which does not end at it"));
+                return bad(
+                    Entity::Vertex(v),
+                    format!("lists {e}, which does not end at it"),
+                );
             }
         }
     }
@@ -83,7 +86,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
                 return bad(Entity::Edge(e), format!("ends at dead {v}"));
             }
             if !m.vertex_edges(v).contains(&e) {
-                return bad(Entity::Edge(e), format!("is missing from the edge list of {v}"));
+                return bad(
+                    Entity::Edge(e),
+                    format!("is missing from the edge list of {v}"),
+                );
             }
         }
         if ed.tail == ed.head {
@@ -95,7 +101,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
         }
         for &f in m.edge_faces(e) {
             if !m.face_alive(f) || m.edge_position_in_face(f, e).is_none() {
-                return bad(Entity::Edge(e), format!("lists {f}, which does not contain it"));
+                return bad(
+                    Entity::Edge(e),
+                    format!("lists {f}, which does not contain it"),
+                );
             }
         }
         if opt.strict_degrees {
@@ -105,7 +114,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
             }
             let nr = m.edge_regions(e).len();
             if nr != 3 {
-                return bad(Entity::Edge(e), format!("lies between {nr} regions (3 expected)"));
+                return bad(
+                    Entity::Edge(e),
+                    format!("lies between {nr} regions (3 expected)"),
+                );
             }
         }
     }
@@ -115,7 +127,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
         let edges = m.face_edges(f);
         let n = edges.len();
         if n < 3 {
-            return bad(Entity::Face(f), format!("has {n} sides (at least 3 needed)"));
+            return bad(
+                Entity::Face(f),
+                format!("has {n} sides (at least 3 needed)"),
+            );
         }
         let mut seen_e = HashSet::new();
         let mut seen_v = HashSet::new();
@@ -125,7 +140,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
                 return bad(Entity::Face(f), format!("uses dead {e}"));
             }
             if !m.edge_faces(e).contains(&f) {
-                return bad(Entity::Face(f), format!("is missing from the face list of {e}"));
+                return bad(
+                    Entity::Face(f),
+                    format!("is missing from the face list of {e}"),
+                );
             }
             if !seen_e.insert(e) {
                 return bad(Entity::Face(f), format!("uses {e} twice"));
@@ -214,7 +232,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
             }
             let nr = m.vertex_regions(v).len();
             if nr != 4 {
-                return bad(Entity::Vertex(v), format!("touches {nr} regions (4 expected)"));
+                return bad(
+                    Entity::Vertex(v),
+                    format!("touches {nr} regions (4 expected)"),
+                );
             }
         }
     }
@@ -222,7 +243,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
     for c in m.cells() {
         let faces = m.cell_faces(c);
         if faces.len() < 4 {
-            return bad(Entity::Cell(c), format!("has {} faces (at least 4 needed)", faces.len()));
+            return bad(
+                Entity::Cell(c),
+                format!("has {} faces (at least 4 needed)", faces.len()),
+            );
         }
         let mut seen_f = HashSet::new();
         let mut dir_use: HashMap<EdgeId, [u32; 2]> = HashMap::new();
@@ -235,7 +259,10 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
                 return bad(Entity::Cell(c), format!("uses {f} twice"));
             }
             if !m.face_cells(f).contains(&(c, s)) {
-                return bad(Entity::Cell(c), format!("is missing from the cell list of {f}"));
+                return bad(
+                    Entity::Cell(c),
+                    format!("is missing from the cell list of {f}"),
+                );
             }
             for &(e, se) in m.face_edges(f) {
                 let d = se.mul(s);
@@ -260,12 +287,18 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
         }
         let chi = verts.len() as i64 - dir_use.len() as i64 + faces.len() as i64;
         if chi != 2 {
-            return bad(Entity::Cell(c), format!("has Euler characteristic {chi} (2 expected)"));
+            return bad(
+                Entity::Cell(c),
+                format!("has Euler characteristic {chi} (2 expected)"),
+            );
         }
         if opt.positive_volumes {
             let vol = crate::geometry::cell_volume(m, c);
             if !(vol > 0.0) {
-                return bad(Entity::Cell(c), format!("has non-positive volume {vol:.6e}"));
+                return bad(
+                    Entity::Cell(c),
+                    format!("has non-positive volume {vol:.6e}"),
+                );
             }
         }
     }

@@ -1,0 +1,858 @@
+//! Cell division as a graph rewrite (MODEL.md §6, REWRITES.md "Division").
+//!
+//! # The cut
+//!
+//! A cell is cut by the plane through a point `c` with unit normal `n`. A vertex
+//! `v` of the cell has the signed distance `d_v = (r_v − c)·n`; it is *above*
+//! when `d_v > 0`. An edge of the cell is cut when its ends lie on opposite
+//! sides. The plane is rejected (the mesh is not touched) when
+//!
+//! * some vertex of the cell lies within `ε` of it (`|d_v| ≤ ε`): the new vertex
+//!   on an edge through it would (nearly) coincide with it, a degenerate edge;
+//! * it does not cut the cell (every vertex on one side);
+//! * the cut is not one simple loop: every cut face must have exactly two cut
+//!   edges, and walking from cut edge to cut face to cut edge across the cell's
+//!   surface must visit every cut edge in a single cycle `k_0 f_0 k_1 f_1 …
+//!   k_{m−1} f_{m−1}` (`f_i` holds `k_i` and `k_{i+1}`);
+//! * the cell is a surface cell and its exterior face is not cut (then one
+//!   daughter would lose the exterior; the published plane contains the radial
+//!   axis, so this normally cannot happen).
+//!
+//! On a closed genus-0 cell one simple loop splits the surface into two discs
+//! (Jordan), one holding the vertices above and the other those below, so each
+//! daughter closed by the cleavage face is again a sphere (`V − E + F = 2`).
+//!
+//! # The rewrite
+//!
+//! 1. Each cut edge `k_i = (t, h)` gets a new vertex `w_i` at the exact
+//!    intersection `r_t + (r_h − r_t)·((c − r_t)·n)/((r_h − r_t)·n)`. Since
+//!    `|d_t|, |d_h| > ε`, `w_i` is farther than `ε` from both ends. The edge
+//!    keeps its id for the half `(t, w_i)`; a new edge `(w_i, h)` is the other
+//!    half. Every face holding `k_i` (the cell's two faces and the one face
+//!    between the two neighbouring regions) gets `w_i` in its loop, with both
+//!    halves traversed in `k_i`'s old sense.
+//! 2. Each cut face `f_i` is split along a new edge `(w_i, w_{i+1})` into its
+//!    upper and lower halves. Both halves keep the face's loop direction, so
+//!    both keep the face's `Σ` for each side; the upper half keeps the id `f_i`,
+//!    the lower half is a new face that the region on `f_i`'s other side (a
+//!    neighbour cell, or the exterior) gains with the same `Σ`.
+//! 3. The cleavage face is the loop `w_0 … w_{m−1}` of the new edges, oriented
+//!    so that its `Σ` is `+1` for the upper daughter and `−1` for the lower.
+//! 4. A flood fill over the parent's faces (after the splits) from the upper
+//!    halves, never crossing a new edge `(w_i, w_{i+1})`, collects the upper
+//!    side; the rest is the lower side. The parent keeps its id for the
+//!    **upper** daughter (the side `n` points to); the lower daughter is a new
+//!    cell.
+//!
+//! Counts: vertices `+m`, edges `+2m`, faces `+m+1`, cells `+1`.
+//!
+//! # Checks after, and all-or-nothing
+//!
+//! The mutations are journaled ([`Mesh::begin`]); any failed check is undone
+//! with [`Mesh::rollback`], which restores every element exactly (slots of the
+//! removed new elements join the free lists; the next additions reuse them in
+//! the original order). The checks: the two daughters' volumes are positive
+//! and add up, within `1e-12` relative, to the volume enclosed by the parent's
+//! split surface; a surface parent gives two daughters with exactly one
+//! exterior face each, a bulk parent two bulk daughters; and a local
+//! validation of every element the rewrite touched (the daughters, the
+//! neighbours across the cut faces, their faces, edges and vertices) against
+//! the invariants of [`crate::mesh::validate`]. Builds with debug assertions
+//! (tests) run the full [`crate::mesh::validate`] as well, so there a division
+//! of a mesh that was already invalid elsewhere is refused too.
+//!
+//! **Volume.** No vertex moves, so the region enclosed by the parent's faces
+//! is unchanged when those faces are planar: then the daughters' volumes sum to
+//! the parent's to rounding. A non-planar face is measured by its fan about
+//! its vertex mean; its halves have their own centres, and a face that gains
+//! a vertex on an edge has its centre shifted, so on non-planar faces the
+//! enclosed volume of the parent (and of the neighbours) changes by an amount
+//! of the order of the faces' non-planarity. [`Division::parent_volume`] and
+//! [`Division::daughter_volumes`] report both sides.
+//!
+//! **Precondition.** The journal of [`Mesh`] is not nested: do not call
+//! [`divide`] while a transaction of the caller is open.
+//!
+//! # The published plane
+//!
+//! [`division_plane`]: the plane passes through the cell's centre (the vertex
+//! mean, [`crate::geometry::cell_centre`]) and contains the axis `a` from the
+//! spheroid's centre to the cell's centre; its rotation about `a` is uniform:
+//! `n = cos θ u + sin θ w`, `θ ~ U[0, 2π)`, for an orthonormal pair `(u, w)`
+//! perpendicular to `a`. If the two centres coincide, `a` is a uniformly random
+//! direction. [`divide_random`] redraws the rotation up to a given number of
+//! times when a plane is rejected; then the caller postpones the division.
+
+use crate::geometry::{cell_centre, cell_volume, face_area_vector, face_centre};
+use crate::mesh::{CellId, EdgeId, FaceId, Mesh, Region, Sign, Vec3, VertexId};
+use rand::{Rng, RngExt};
+use rand_distr::{Distribution, UnitSphere};
+use std::collections::BTreeMap;
+
+/// The rearrangement threshold `ℓ_th` of the published runs (MODEL.md §7).
+pub const REFERENCE_L_TH: f64 = 0.01;
+
+/// The default near-vertex tolerance `ε = 1e-3 · ℓ_th = 1e-5`: small against
+/// every length the model resolves, large against rounding.
+pub const DEFAULT_EPS: f64 = 1e-3 * REFERENCE_L_TH;
+
+/// The near-vertex tolerance for a given rearrangement threshold: `1e-3 · ℓ_th`.
+pub fn near_vertex_eps(l_th: f64) -> f64 {
+    1e-3 * l_th
+}
+
+/// Relative tolerance of the volume check.
+const VOLUME_RTOL: f64 = 1e-12;
+
+/// What a division created and changed. Handles of new elements may be slots
+/// of elements removed earlier: give them fresh properties
+/// ([`crate::tissue::Tissue::adopt_edges`] etc.).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Division {
+    /// The dividing cell's id, kept by the upper daughter (the side the plane's
+    /// normal points to).
+    pub parent: CellId,
+    /// The new lower daughter.
+    pub daughter: CellId,
+    /// The new vertices `w_0 … w_{m−1}`, one on each cut edge, in loop order.
+    pub new_vertices: Vec<VertexId>,
+    /// The `2m` new edges: the new halves `(w_i, head)` of the cut edges
+    /// (first `m`, in loop order), then the cleavage face's edges
+    /// `(w_i, w_{i+1})`.
+    pub new_edges: Vec<EdgeId>,
+    /// The `m + 1` new faces: the lower halves of the cut faces (in loop
+    /// order), then the cleavage face.
+    pub new_faces: Vec<FaceId>,
+    /// The face between the two daughters (`Σ = +1` for [`Division::parent`]).
+    pub cleavage_face: FaceId,
+    /// The cut edges `k_i` in loop order; each keeps its id for its half
+    /// `(tail, w_i)`, so its length changed.
+    pub cut_edges: Vec<EdgeId>,
+    /// The cut faces `f_i` in loop order; each keeps its id for its upper half.
+    pub cut_faces: Vec<FaceId>,
+    /// The parent's volume before the division.
+    pub parent_volume: f64,
+    /// The volumes of ([`Division::parent`], [`Division::daughter`]) after it.
+    pub daughter_volumes: (f64, f64),
+}
+
+/// Why a cell was not divided. In every case the mesh is as before.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DivisionError {
+    #[error("{cell} cannot divide: it is not a live cell")]
+    NoSuchCell { cell: CellId },
+    #[error("{cell} cannot divide: bad cleavage plane ({why})")]
+    BadPlane { cell: CellId, why: String },
+    #[error(
+        "{cell} cannot divide: {vertex} lies {distance:.3e} from the cleavage plane (within eps = {eps:.3e})"
+    )]
+    NearVertex {
+        cell: CellId,
+        vertex: VertexId,
+        distance: f64,
+        eps: f64,
+    },
+    #[error("{cell} cannot divide: the plane does not cut it (all its vertices lie on one side)")]
+    PlaneMissesCell { cell: CellId },
+    #[error("{cell} cannot divide: the cut is not one simple loop ({why})")]
+    NonSimpleCut { cell: CellId, why: String },
+    #[error("{cell} cannot divide: the plane does not cut its exterior {face}")]
+    ExteriorFaceNotCut { cell: CellId, face: FaceId },
+    #[error("{cell} division undone: {why}")]
+    CheckFailed { cell: CellId, why: String },
+    #[error("{cell} cannot divide: no valid plane in {tries} tries{}", last_reason(.last))]
+    NoValidPlane {
+        cell: CellId,
+        tries: usize,
+        last: Option<Box<DivisionError>>,
+    },
+}
+
+fn last_reason(last: &Option<Box<DivisionError>>) -> String {
+    last.as_ref()
+        .map(|e| format!(" (last: {e})"))
+        .unwrap_or_default()
+}
+
+impl DivisionError {
+    /// Whether another plane might succeed (the rest concern the cell or the
+    /// arguments themselves).
+    pub fn is_plane_specific(&self) -> bool {
+        matches!(
+            self,
+            DivisionError::NearVertex { .. }
+                | DivisionError::PlaneMissesCell { .. }
+                | DivisionError::NonSimpleCut { .. }
+                | DivisionError::ExteriorFaceNotCut { .. }
+                | DivisionError::CheckFailed { .. }
+        )
+    }
+}
+
+/// A planned cut: everything computed before the mesh is touched.
+struct Cut {
+    point: Vec3,
+    normal: Vec3,
+    /// The cell's vertices (sorted) with their signed distances.
+    side: Vec<(VertexId, f64)>,
+    edges: Vec<EdgeId>,
+    faces: Vec<FaceId>,
+    parent_volume: f64,
+    /// Whether the parent owns an exterior face.
+    surface: bool,
+}
+
+impl Cut {
+    fn distance(&self, v: VertexId) -> Option<f64> {
+        self.side
+            .binary_search_by_key(&v, |(u, _)| *u)
+            .ok()
+            .map(|i| self.side[i].1)
+    }
+    fn above(&self, v: VertexId) -> Option<bool> {
+        self.distance(v).map(|d| d > 0.0)
+    }
+}
+
+fn finite(v: &Vec3) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// Cut `cell` by the plane through `point` with normal `normal` (normalised
+/// here; it must be non-zero); `eps` is the near-vertex tolerance (see the
+/// module docs, [`DEFAULT_EPS`]). On success the parent's id is kept by the
+/// upper daughter (the side `normal` points to). On error the mesh is as
+/// before.
+pub fn divide(
+    mesh: &mut Mesh,
+    cell: CellId,
+    point: Vec3,
+    normal: Vec3,
+    eps: f64,
+) -> Result<Division, DivisionError> {
+    let cut = plan(mesh, cell, point, normal, eps)?;
+    mesh.begin();
+    let result = apply(mesh, cell, &cut).and_then(|d| {
+        post_check(mesh, &cut, &d).map_err(|why| DivisionError::CheckFailed { cell, why })?;
+        Ok(d)
+    });
+    match result {
+        Ok(d) => {
+            mesh.commit();
+            Ok(d)
+        }
+        Err(e) => {
+            mesh.rollback();
+            Err(e)
+        }
+    }
+}
+
+/// Compute the cut loop, or say why the plane is rejected. Reads only.
+fn plan(
+    mesh: &Mesh,
+    cell: CellId,
+    point: Vec3,
+    normal: Vec3,
+    eps: f64,
+) -> Result<Cut, DivisionError> {
+    if !mesh.cell_alive(cell) {
+        return Err(DivisionError::NoSuchCell { cell });
+    }
+    let bad = |why: String| DivisionError::BadPlane { cell, why };
+    if !finite(&point) || !finite(&normal) {
+        return Err(bad(format!(
+            "non-finite point {:?} or normal {:?}",
+            point.as_slice(),
+            normal.as_slice()
+        )));
+    }
+    let len = normal.norm();
+    if !(len > 0.0 && len.is_finite()) {
+        return Err(bad("zero normal".into()));
+    }
+    if !(eps >= 0.0 && eps.is_finite()) {
+        return Err(bad(format!(
+            "eps = {eps} is not a finite non-negative length"
+        )));
+    }
+    let n = normal / len;
+    let side: Vec<(VertexId, f64)> = mesh
+        .cell_vertices(cell)
+        .into_iter()
+        .map(|v| (v, (mesh.pos(v) - point).dot(&n)))
+        .collect();
+    if let Some(&(vertex, d)) = side.iter().min_by(|a, b| a.1.abs().total_cmp(&b.1.abs())) {
+        if !d.is_finite() {
+            return Err(bad(format!("{vertex} has a non-finite position")));
+        }
+        if d.abs() <= eps {
+            return Err(DivisionError::NearVertex {
+                cell,
+                vertex,
+                distance: d.abs(),
+                eps,
+            });
+        }
+    }
+    if side.iter().all(|s| s.1 > 0.0) || side.iter().all(|s| s.1 < 0.0) {
+        return Err(DivisionError::PlaneMissesCell { cell });
+    }
+    let mut cut = Cut {
+        point,
+        normal: n,
+        side,
+        edges: Vec::new(),
+        faces: Vec::new(),
+        parent_volume: cell_volume(mesh, cell),
+        surface: mesh.is_surface_cell(cell),
+    };
+    let non_simple = |why: String| DivisionError::NonSimpleCut { cell, why };
+    let is_cut = |e: EdgeId| -> Result<bool, DivisionError> {
+        let ed = mesh.edge(e);
+        match (cut.above(ed.tail), cut.above(ed.head)) {
+            (Some(a), Some(b)) => Ok(a != b),
+            _ => Err(non_simple(format!("{e} has an end outside the cell"))),
+        }
+    };
+    // Cut faces with their two cut edges; cut edge → indices of its cut faces.
+    let mut cut_faces: Vec<(FaceId, [EdgeId; 2])> = Vec::new();
+    let mut faces_of_edge: BTreeMap<EdgeId, Vec<usize>> = BTreeMap::new();
+    for &(f, _) in mesh.cell_faces(cell) {
+        let mut ks = Vec::new();
+        for &(e, _) in mesh.face_edges(f) {
+            if is_cut(e)? {
+                ks.push(e);
+            }
+        }
+        match ks.len() {
+            0 => {}
+            2 => {
+                for &k in &ks {
+                    faces_of_edge.entry(k).or_default().push(cut_faces.len());
+                }
+                cut_faces.push((f, [ks[0], ks[1]]));
+            }
+            k => return Err(non_simple(format!("{f} has {k} cut edges (2 expected)"))),
+        }
+    }
+    for (e, fs) in &faces_of_edge {
+        if fs.len() != 2 {
+            return Err(non_simple(format!(
+                "{e} lies in {} cut faces of the cell",
+                fs.len()
+            )));
+        }
+    }
+    // Walk the cycle from the lowest cut edge (deterministic).
+    let Some((&k0, fs0)) = faces_of_edge.iter().next() else {
+        return Err(DivisionError::PlaneMissesCell { cell });
+    };
+    let (mut k, mut fi) = (k0, fs0[0]);
+    loop {
+        cut.edges.push(k);
+        cut.faces.push(cut_faces[fi].0);
+        let [a, b] = cut_faces[fi].1;
+        k = if a == k { b } else { a };
+        if k == k0 {
+            break;
+        }
+        let fs = &faces_of_edge[&k];
+        fi = if fs[0] == fi { fs[1] } else { fs[0] };
+        if cut.edges.len() > faces_of_edge.len() {
+            return Err(non_simple("the walk does not close".into()));
+        }
+    }
+    if cut.edges.len() != faces_of_edge.len() {
+        return Err(non_simple(format!(
+            "{} cut edges form several loops (the first has {})",
+            faces_of_edge.len(),
+            cut.edges.len()
+        )));
+    }
+    if cut.edges.len() < 3 {
+        return Err(non_simple(format!(
+            "the loop has only {} edges",
+            cut.edges.len()
+        )));
+    }
+    if let Some(face) = mesh
+        .exterior_faces_of(cell)
+        .find(|f| !cut.faces.contains(f))
+    {
+        return Err(DivisionError::ExteriorFaceNotCut { cell, face });
+    }
+    Ok(cut)
+}
+
+/// Carry out the planned cut (journaled by the caller).
+fn apply(mesh: &mut Mesh, cell: CellId, cut: &Cut) -> Result<Division, DivisionError> {
+    let internal = |why: String| DivisionError::CheckFailed { cell, why };
+    let m = cut.edges.len();
+    let (c, n) = (cut.point, cut.normal);
+    let mut w = Vec::with_capacity(m);
+    let mut new_edges = Vec::with_capacity(2 * m);
+
+    // 1. Split every cut edge at its intersection with the plane.
+    for &k in &cut.edges {
+        let ed = mesh.edge(k);
+        let (r1, r2) = (mesh.pos(ed.tail), mesh.pos(ed.head));
+        let p = r1 + (r2 - r1) * ((c - r1).dot(&n) / (r2 - r1).dot(&n));
+        let wk = mesh.add_vertex(p);
+        let faces = mesh.edge_faces(k).to_vec();
+        mesh.set_edge_ends(k, ed.tail, wk);
+        let k2 = mesh.add_edge(wk, ed.head);
+        for f in faces {
+            let mut l = mesh.face_edges(f).to_vec();
+            let Some(i) = l.iter().position(|(e, _)| *e == k) else {
+                return Err(internal(format!(
+                    "{f} is listed by {k} but does not hold it"
+                )));
+            };
+            let halves = match l[i].1 {
+                Sign::Pos => [(k, Sign::Pos), (k2, Sign::Pos)],
+                Sign::Neg => [(k2, Sign::Neg), (k, Sign::Neg)],
+            };
+            l.splice(i..=i, halves);
+            mesh.set_face_edges(f, l);
+        }
+        w.push(wk);
+        new_edges.push(k2);
+    }
+
+    // 2. Split every cut face along (w_i, w_{i+1}).
+    let sigma_parent = |mesh: &Mesh, f: FaceId| mesh.face_sign_in(f, Region::Cell(cell));
+    let mut new_faces = Vec::with_capacity(m + 1);
+    let mut lower_halves = Vec::with_capacity(m);
+    let mut upper_dir = None; // the direction in which the upper daughter uses (w_0, w_1)
+    let mut chords = Vec::with_capacity(m);
+    for i in 0..m {
+        let f = cut.faces[i];
+        let (wa, wb) = (w[i], w[(i + 1) % m]);
+        let verts = mesh.face_vertices(f).to_vec();
+        let l = mesh.face_edges(f).to_vec();
+        let len = l.len();
+        let (Some(a), Some(b)) = (
+            verts.iter().position(|&v| v == wa),
+            verts.iter().position(|&v| v == wb),
+        ) else {
+            return Err(internal(format!("{f} lacks a new vertex of its cut edges")));
+        };
+        let chain = |from: usize, to: usize| {
+            let mut out = Vec::new();
+            let mut j = from;
+            while j != to {
+                out.push(l[j]);
+                j = (j + 1) % len;
+            }
+            out
+        };
+        let chord = mesh.add_edge(wa, wb);
+        let mut half_ab = chain(a, b); // w_i → … → w_{i+1}
+        half_ab.push((chord, Sign::Neg));
+        let mut half_ba = chain(b, a); // w_{i+1} → … → w_i
+        half_ba.push((chord, Sign::Pos));
+        // The vertex after w_i is an old vertex: the far end of a half of k_i.
+        let Some(ab_above) = cut.above(verts[(a + 1) % len]) else {
+            return Err(internal(format!(
+                "{f}: the vertex after the new one is not the cell's"
+            )));
+        };
+        let (upper, lower, chord_sign) = if ab_above {
+            (half_ab, half_ba, Sign::Neg)
+        } else {
+            (half_ba, half_ab, Sign::Pos)
+        };
+        let Some(sf) = sigma_parent(mesh, f) else {
+            return Err(internal(format!("{f} does not bound the dividing cell")));
+        };
+        if i == 0 {
+            upper_dir = Some(chord_sign.mul(sf));
+        }
+        let others: Vec<(CellId, Sign)> = mesh
+            .face_cells(f)
+            .iter()
+            .copied()
+            .filter(|(x, _)| *x != cell)
+            .collect();
+        mesh.set_face_edges(f, upper);
+        let g = mesh.add_face(lower);
+        for (nb, s) in others {
+            let mut fs = mesh.cell_faces(nb).to_vec();
+            let at = fs
+                .iter()
+                .position(|(x, _)| *x == f)
+                .map_or(fs.len(), |p| p + 1);
+            fs.insert(at, (g, s));
+            mesh.set_cell_faces(nb, fs);
+        }
+        lower_halves.push((g, sf));
+        new_faces.push(g);
+        chords.push(chord);
+    }
+
+    // 3. The cleavage face, Σ = +1 for the upper daughter: the upper daughter
+    // uses the chord (w_0, w_1) in direction `upper_dir`, so the cleavage face
+    // must use it against that.
+    let forward: Vec<(EdgeId, Sign)> = chords.iter().map(|&e| (e, Sign::Pos)).collect();
+    let cleave_loop = if upper_dir == Some(Sign::Neg) {
+        forward
+    } else {
+        chords.iter().rev().map(|&e| (e, Sign::Neg)).collect()
+    };
+    let cleavage_face = mesh.add_face(cleave_loop);
+    new_faces.push(cleavage_face);
+    new_edges.extend_from_slice(&chords);
+
+    // 4. Flood fill from the upper halves over the parent's split surface,
+    // never crossing a chord.
+    let mut surface: Vec<(FaceId, Sign)> = mesh.cell_faces(cell).to_vec();
+    surface.extend_from_slice(&lower_halves);
+    let mut upper_side = vec![false; surface.len()];
+    let mut stack: Vec<usize> = Vec::new();
+    for (j, (f, _)) in surface.iter().enumerate() {
+        if cut.faces.contains(f) {
+            upper_side[j] = true;
+            stack.push(j);
+        }
+    }
+    while let Some(j) = stack.pop() {
+        for &(e, _) in mesh.face_edges(surface[j].0) {
+            if chords.contains(&e) {
+                continue;
+            }
+            for &g in mesh.edge_faces(e) {
+                if let Some(q) = surface.iter().position(|(x, _)| *x == g) {
+                    if !upper_side[q] {
+                        upper_side[q] = true;
+                        stack.push(q);
+                    }
+                }
+            }
+        }
+    }
+    let mut upper_faces = Vec::new();
+    let mut lower_faces = Vec::new();
+    for (j, &(f, s)) in surface.iter().enumerate() {
+        // Each old vertex must lie on its face's side of the plane.
+        for &v in mesh.face_vertices(f) {
+            if let Some(above) = cut.above(v) {
+                if above != upper_side[j] {
+                    return Err(internal(format!(
+                        "the flood fill put {f} on the wrong side of {v}"
+                    )));
+                }
+            }
+        }
+        if upper_side[j] {
+            upper_faces.push((f, s));
+        } else {
+            lower_faces.push((f, s));
+        }
+    }
+    upper_faces.push((cleavage_face, Sign::Pos));
+    lower_faces.push((cleavage_face, Sign::Neg));
+    mesh.set_cell_faces(cell, upper_faces);
+    let daughter = mesh.add_cell(lower_faces);
+
+    Ok(Division {
+        parent: cell,
+        daughter,
+        new_vertices: w,
+        new_edges,
+        new_faces,
+        cleavage_face,
+        cut_edges: cut.edges.clone(),
+        cut_faces: cut.faces.clone(),
+        parent_volume: cut.parent_volume,
+        daughter_volumes: (cell_volume(mesh, cell), cell_volume(mesh, daughter)),
+    })
+}
+
+/// The volume enclosed by a closed set of signed faces (as [`cell_volume`]).
+fn enclosed_volume(mesh: &Mesh, faces: &[(FaceId, Sign)]) -> f64 {
+    let Some(&(f0, _)) = faces.first() else {
+        return 0.0;
+    };
+    let o = face_centre(mesh, f0);
+    faces
+        .iter()
+        .map(|&(f, s)| s.f() * (face_centre(mesh, f) - o).dot(&face_area_vector(mesh, f).1))
+        .sum::<f64>()
+        / 3.0
+}
+
+fn post_check(mesh: &Mesh, cut: &Cut, d: &Division) -> Result<(), String> {
+    let (va, vb) = d.daughter_volumes;
+    for (c, v) in [(d.parent, va), (d.daughter, vb)] {
+        if !(v > 0.0) {
+            return Err(format!("daughter {c} has non-positive volume {v:.6e}"));
+        }
+    }
+    // The parent's split surface = both daughters without the cleavage face.
+    let surface: Vec<(FaceId, Sign)> = mesh
+        .cell_faces(d.parent)
+        .iter()
+        .chain(mesh.cell_faces(d.daughter))
+        .copied()
+        .filter(|(f, _)| *f != d.cleavage_face)
+        .collect();
+    let vs = enclosed_volume(mesh, &surface);
+    if (va + vb - vs).abs() > VOLUME_RTOL * vs.abs() {
+        return Err(format!(
+            "daughter volumes {va:.15e} + {vb:.15e} differ from the enclosed {vs:.15e}"
+        ));
+    }
+    let expect = usize::from(cut.surface);
+    for c in [d.parent, d.daughter] {
+        let k = mesh.exterior_faces_of(c).count();
+        if k != expect {
+            return Err(format!(
+                "daughter {c} has {k} exterior faces ({expect} expected)"
+            ));
+        }
+    }
+    check_local(mesh, d)?;
+    if cfg!(debug_assertions) {
+        crate::mesh::validate(mesh).map_err(|e| format!("validation: {e}"))?;
+    }
+    Ok(())
+}
+
+fn push_unique<T: PartialEq>(v: &mut Vec<T>, x: T) {
+    if !v.contains(&x) {
+        v.push(x);
+    }
+}
+
+/// The invariants of [`crate::mesh::validate`], restricted to the elements a
+/// division touched.
+fn check_local(mesh: &Mesh, d: &Division) -> Result<(), String> {
+    let mut faces: Vec<FaceId> = Vec::new();
+    for c in [d.parent, d.daughter] {
+        for &(f, _) in mesh.cell_faces(c) {
+            push_unique(&mut faces, f);
+        }
+    }
+    for &e in d.new_edges.iter().chain(&d.cut_edges) {
+        for &f in mesh.edge_faces(e) {
+            push_unique(&mut faces, f);
+        }
+    }
+    let mut cells: Vec<CellId> = vec![d.parent, d.daughter];
+    let mut edges: Vec<EdgeId> = Vec::new();
+    let mut verts: Vec<VertexId> = Vec::new();
+    for &f in &faces {
+        if !mesh.face_alive(f) {
+            return Err(format!("{f} is dead"));
+        }
+        for &(c, _) in mesh.face_cells(f) {
+            push_unique(&mut cells, c);
+        }
+        for &(e, _) in mesh.face_edges(f) {
+            push_unique(&mut edges, e);
+        }
+    }
+    for &e in &edges {
+        if !mesh.edge_alive(e) {
+            return Err(format!("an affected face uses dead {e}"));
+        }
+        let ed = mesh.edge(e);
+        push_unique(&mut verts, ed.tail);
+        push_unique(&mut verts, ed.head);
+    }
+
+    for &f in &faces {
+        let l = mesh.face_edges(f);
+        let n = l.len();
+        if n < 3 {
+            return Err(format!("{f} has {n} sides"));
+        }
+        let vs = mesh.face_vertices(f);
+        for k in 0..n {
+            let (e, s) = l[k];
+            let (en, sn) = l[(k + 1) % n];
+            if mesh.edge(e).end(s) != mesh.edge(en).start(sn) {
+                return Err(format!("{f}: loop broken between {e} and {en}"));
+            }
+            if vs[k] != mesh.edge(e).start(s) {
+                return Err(format!("{f}: vertex cache out of step"));
+            }
+            if vs[..k].contains(&vs[k]) {
+                return Err(format!("{f} passes through {} twice", vs[k]));
+            }
+            if !mesh.edge_faces(e).contains(&f) {
+                return Err(format!("{f} is missing from the face list of {e}"));
+            }
+        }
+        match mesh.face_cells(f) {
+            [(a, sa)] => {
+                if !mesh.cell_faces(*a).contains(&(f, *sa)) {
+                    return Err(format!("{f} lists {a}, which does not hold it"));
+                }
+            }
+            [(a, sa), (b, sb)] => {
+                if a == b || sa == sb {
+                    return Err(format!("{f} is seen alike by {a} and {b}"));
+                }
+                for (c, s) in [(a, sa), (b, sb)] {
+                    if !mesh.cell_faces(*c).contains(&(f, *s)) {
+                        return Err(format!("{f} lists {c}, which does not hold it"));
+                    }
+                }
+            }
+            other => return Err(format!("{f} bounds {} cells", other.len())),
+        }
+        // Two faces share at most one edge.
+        let mut seen: Vec<FaceId> = Vec::new();
+        for &(e, _) in l {
+            for &g in mesh.edge_faces(e) {
+                if g != f {
+                    if seen.contains(&g) {
+                        return Err(format!("{f} shares two edges with {g}"));
+                    }
+                    seen.push(g);
+                }
+            }
+        }
+    }
+    for &e in &edges {
+        let ed = mesh.edge(e);
+        if ed.tail == ed.head {
+            return Err(format!("{e} is degenerate"));
+        }
+        if mesh
+            .vertex_edges(ed.tail)
+            .iter()
+            .any(|&o| o != e && mesh.edge(o).other(ed.tail) == Some(ed.head))
+        {
+            return Err(format!("{e} has a parallel edge"));
+        }
+        let nf = mesh.edge_faces(e).len();
+        let nr = mesh.edge_regions(e).len();
+        if nf != 3 || nr != 3 {
+            return Err(format!(
+                "{e} lies in {nf} faces and between {nr} regions (3 and 3 expected)"
+            ));
+        }
+    }
+    for &v in &verts {
+        let ne = mesh.vertex_edges(v).len();
+        let nr = mesh.vertex_regions(v).len();
+        if ne != 4 || nr != 4 {
+            return Err(format!(
+                "{v} joins {ne} edges and {nr} regions (4 and 4 expected)"
+            ));
+        }
+    }
+    for &c in &cells {
+        let fs = mesh.cell_faces(c);
+        if fs.len() < 4 {
+            return Err(format!("{c} has {} faces", fs.len()));
+        }
+        let mut uses: BTreeMap<EdgeId, [u32; 2]> = BTreeMap::new();
+        let mut cv: Vec<VertexId> = Vec::new();
+        let mut across: Vec<Region> = Vec::new();
+        for &(f, s) in fs {
+            for &(e, se) in mesh.face_edges(f) {
+                uses.entry(e).or_insert([0, 0])[usize::from(se.mul(s) == Sign::Neg)] += 1;
+            }
+            cv.extend_from_slice(mesh.face_vertices(f));
+            match mesh.other_region(f, Region::Cell(c)) {
+                Some(r) if across.contains(&r) => {
+                    return Err(format!("{c} shares two faces with {r}"));
+                }
+                Some(r) => across.push(r),
+                None => return Err(format!("{c}: {f} does not bound it")),
+            }
+        }
+        if let Some((e, _)) = uses.iter().find(|(_, u)| **u != [1, 1]) {
+            return Err(format!(
+                "{c} is not closed and consistently oriented along {e}"
+            ));
+        }
+        cv.sort_unstable();
+        cv.dedup();
+        let chi = cv.len() as i64 - uses.len() as i64 + fs.len() as i64;
+        if chi != 2 {
+            return Err(format!("{c} has Euler characteristic {chi}"));
+        }
+        let vol = cell_volume(mesh, c);
+        if !(vol > 0.0) {
+            return Err(format!("{c} has non-positive volume {vol:.6e}"));
+        }
+    }
+    Ok(())
+}
+
+/// An orthonormal pair perpendicular to the unit vector `a`.
+fn perpendicular_pair(a: &Vec3) -> (Vec3, Vec3) {
+    // Cross with the coordinate axis least aligned with `a` (well conditioned).
+    let i = a.iamin();
+    let mut e = Vec3::zeros();
+    e[i] = 1.0;
+    let u = a.cross(&e).normalize();
+    let w = a.cross(&u);
+    (u, w)
+}
+
+/// The published cleavage plane of `cell` (see the module docs): through its
+/// centre, containing the axis from `spheroid_centre`, uniformly rotated about
+/// that axis. Returns `(point, unit normal)`.
+pub fn division_plane<R: Rng + ?Sized>(
+    mesh: &Mesh,
+    cell: CellId,
+    spheroid_centre: Vec3,
+    rng: &mut R,
+) -> Result<(Vec3, Vec3), DivisionError> {
+    if !mesh.cell_alive(cell) {
+        return Err(DivisionError::NoSuchCell { cell });
+    }
+    let c = cell_centre(mesh, cell);
+    if !finite(&c) || !finite(&spheroid_centre) {
+        return Err(DivisionError::BadPlane {
+            cell,
+            why: "non-finite cell or spheroid centre".into(),
+        });
+    }
+    let d = c - spheroid_centre;
+    let len = d.norm();
+    // A centre that coincides with the spheroid's (to rounding) gives no axis.
+    let axis = if len > 1e-12 * (1.0 + c.norm()) {
+        d / len
+    } else {
+        let [x, y, z]: [f64; 3] = UnitSphere.sample(rng);
+        Vec3::new(x, y, z)
+    };
+    let (u, w) = perpendicular_pair(&axis);
+    let theta = rng.random::<f64>() * std::f64::consts::TAU;
+    Ok((c, u * theta.cos() + w * theta.sin()))
+}
+
+/// Divide `cell` by the published plane ([`division_plane`]), redrawing the
+/// rotation up to `max_tries` times while the plane is rejected. Then
+/// [`DivisionError::NoValidPlane`] (with the last rejection): the caller
+/// postpones the division. The mesh is unchanged on every error.
+pub fn divide_random<R: Rng + ?Sized>(
+    mesh: &mut Mesh,
+    cell: CellId,
+    spheroid_centre: Vec3,
+    rng: &mut R,
+    max_tries: usize,
+    eps: f64,
+) -> Result<Division, DivisionError> {
+    let mut last = None;
+    for _ in 0..max_tries {
+        let (p, n) = division_plane(mesh, cell, spheroid_centre, rng)?;
+        match divide(mesh, cell, p, n, eps) {
+            Ok(d) => return Ok(d),
+            Err(e) if e.is_plane_specific() => last = Some(Box::new(e)),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(DivisionError::NoValidPlane {
+        cell,
+        tries: max_tries,
+        last,
+    })
+}

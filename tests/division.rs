@@ -1,0 +1,612 @@
+//! Cell division as a graph rewrite (MODEL.md §6, REWRITES.md "Division").
+
+use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64;
+use spheroid::geometry::{cell_centre, cell_volume, tissue_centre};
+use spheroid::io::vt3d;
+use spheroid::mesh::{validate, CellId, FaceId, Mesh, Sign, Vec3};
+use spheroid::rewrite::division::{
+    divide, divide_random, division_plane, Division, DivisionError, DEFAULT_EPS,
+};
+use std::fmt::Write as _;
+use std::path::Path;
+use std::sync::OnceLock;
+use std::time::Instant;
+
+const EPS: f64 = DEFAULT_EPS;
+
+fn aggregate() -> Mesh {
+    static M: OnceLock<Mesh> = OnceLock::new();
+    M.get_or_init(|| {
+        let p = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
+        vt3d::read(Path::new(p)).unwrap()
+    })
+    .clone()
+}
+
+/// Every live element with its handle and forward incidence (positions bitwise):
+/// stricter than the compacted `.vt3d` text, since it keeps the handles.
+fn id_dump(m: &Mesh) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{} {} {} {}",
+        m.n_vertices(),
+        m.n_edges(),
+        m.n_faces(),
+        m.n_cells()
+    );
+    for v in m.vertices() {
+        let p = m.pos(v);
+        let _ = writeln!(
+            s,
+            "{v}: {:x} {:x} {:x}",
+            p.x.to_bits(),
+            p.y.to_bits(),
+            p.z.to_bits()
+        );
+    }
+    for e in m.edges() {
+        let _ = writeln!(s, "{e}: {:?}", m.edge(e));
+    }
+    for f in m.faces() {
+        let _ = writeln!(s, "{f}: {:?}", m.face_edges(f));
+    }
+    for c in m.cells() {
+        let _ = writeln!(s, "{c}: {:?}", m.cell_faces(c));
+    }
+    s
+}
+
+fn counts(m: &Mesh) -> [usize; 4] {
+    [m.n_vertices(), m.n_edges(), m.n_faces(), m.n_cells()]
+}
+
+/// The checks every successful division must pass. `vol_rtol`: tolerance on
+/// the daughters' volume sum against the parent's volume before (planar faces).
+fn check_division(
+    m: &Mesh,
+    d: &Division,
+    before: [usize; 4],
+    was_surface: bool,
+    vol_rtol: Option<f64>,
+) {
+    validate(m).unwrap_or_else(|e| panic!("after dividing {}: {e}", d.parent));
+    let k = d.new_vertices.len();
+    assert!(k >= 3, "{}: cut loop of {k} edges", d.parent);
+    assert_eq!(
+        counts(m),
+        [
+            before[0] + k,
+            before[1] + 2 * k,
+            before[2] + k + 1,
+            before[3] + 1
+        ],
+        "{}: counts",
+        d.parent
+    );
+    assert_eq!(d.new_edges.len(), 2 * k);
+    assert_eq!(d.new_faces.len(), k + 1);
+    assert_eq!(d.new_faces.last(), Some(&d.cleavage_face));
+    let (va, vb) = (cell_volume(m, d.parent), cell_volume(m, d.daughter));
+    assert_eq!((va, vb), d.daughter_volumes);
+    assert!(va > 0.0 && vb > 0.0);
+    // The daughters fill exactly what the parent's split surface encloses.
+    let split: Vec<_> = m
+        .cell_faces(d.parent)
+        .iter()
+        .chain(m.cell_faces(d.daughter))
+        .copied()
+        .filter(|(f, _)| *f != d.cleavage_face)
+        .collect();
+    let enclosed = enclosed_volume(m, &split);
+    assert!(
+        (va + vb - enclosed).abs() <= 1e-12 * enclosed,
+        "{}: {va} + {vb} vs enclosed {enclosed}",
+        d.parent
+    );
+    if let Some(rtol) = vol_rtol {
+        let rel = (va + vb - d.parent_volume).abs() / d.parent_volume;
+        assert!(
+            rel <= rtol,
+            "{}: volumes {va} + {vb} vs {} (rel {rel:e})",
+            d.parent,
+            d.parent_volume
+        );
+    }
+    // The daughters share exactly the cleavage face.
+    let shared: Vec<_> = m
+        .cell_faces(d.parent)
+        .iter()
+        .filter(|(f, _)| m.face_cells(*f).iter().any(|(c, _)| *c == d.daughter))
+        .collect();
+    assert_eq!(shared.len(), 1);
+    assert_eq!(shared[0].0, d.cleavage_face);
+    let expect = usize::from(was_surface);
+    for c in [d.parent, d.daughter] {
+        assert_eq!(
+            m.exterior_faces_of(c).count(),
+            expect,
+            "{c} (parent surface: {was_surface})"
+        );
+    }
+    // No new edge is degenerate.
+    for &e in d.new_edges.iter().chain(&d.cut_edges) {
+        assert!(m.edge_length(e) > 0.0, "{e} has zero length");
+    }
+}
+
+/// The volume enclosed by closed signed faces (divergence theorem over the
+/// fan triangles, as `geometry::cell_volume`), with the origin as reference.
+fn enclosed_volume(m: &Mesh, faces: &[(FaceId, Sign)]) -> f64 {
+    let o = spheroid::geometry::face_centre(m, faces[0].0);
+    faces
+        .iter()
+        .map(|&(f, s)| {
+            let c = spheroid::geometry::face_centre(m, f) - o;
+            s.f() * c.dot(&spheroid::geometry::face_area_vector(m, f).1)
+        })
+        .sum::<f64>()
+        / 3.0
+}
+
+/// How far from planar the faces of a mesh are: the largest distance of a
+/// vertex from the plane through its face's centre normal to its vector area.
+fn max_nonplanarity(m: &Mesh) -> f64 {
+    let mut worst: f64 = 0.0;
+    for f in m.faces() {
+        let c = spheroid::geometry::face_centre(m, f);
+        let n = spheroid::geometry::face_area_vector(m, f).1.normalize();
+        for &v in m.face_vertices(f) {
+            worst = worst.max((m.pos(v) - c).dot(&n).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn every_cell_of_the_aggregate_divides_once() {
+    let mut m = aggregate();
+    // The aggregate's faces are far from planar (relaxed Voronoi cells), so the
+    // fan-triangulated halves enclose a little more or less than their parent
+    // face: the sum is checked against the split surface (in check_division).
+    let planar = max_nonplanarity(&m);
+    assert!(
+        planar > 1e-3,
+        "aggregate50 became planar ({planar:e}): tighten this test"
+    );
+    let vol_rtol = Some(0.1);
+    let mut rng = Pcg64::seed_from_u64(7);
+    let originals: Vec<CellId> = m.cells().collect();
+    let mut surface_divisions = 0;
+    let mut max_err: f64 = 0.0;
+    for c in originals {
+        let before = counts(&m);
+        let was_surface = m.is_surface_cell(c);
+        let centre = tissue_centre(&m);
+        let d =
+            divide_random(&mut m, c, centre, &mut rng, 20, EPS).unwrap_or_else(|e| panic!("{e}"));
+        check_division(&m, &d, before, was_surface, vol_rtol);
+        let (va, vb) = d.daughter_volumes;
+        max_err = max_err.max((va + vb - d.parent_volume).abs() / d.parent_volume);
+        surface_divisions += usize::from(was_surface);
+    }
+    eprintln!("non-planarity {planar:e}; largest relative change of the summed volume {max_err:e}");
+    assert_eq!(surface_divisions, 43);
+    assert_eq!(m.n_cells(), 100);
+}
+
+/// The smallest valid tissue: a tetrahedron split from an interior point into
+/// four tetrahedral cells. Every face is a triangle, hence planar, and every
+/// division keeps every face planar (halves of planar faces, a cleavage face in
+/// the plane), so volumes are conserved to rounding through any sequence.
+fn four_tetrahedra() -> Mesh {
+    let s = 1.2;
+    let p = [
+        Vec3::new(s, s, s),
+        Vec3::new(s, -s, -s),
+        Vec3::new(-s, s, -s),
+        Vec3::new(-s, -s, s),
+        Vec3::new(0.1, -0.05, 0.07),
+    ];
+    // Cell k holds the exterior face opposite corner k, and O = vertex 4.
+    let others = |k: usize| -> Vec<usize> { (0..4).filter(|&j| j != k).collect() };
+    let cell_centre = |k: usize| (others(k).iter().map(|&j| p[j]).sum::<Vec3>() + p[4]) / 4.0;
+    let orient = |mut l: Vec<usize>, inner: usize| {
+        let c = (p[l[0]] + p[l[1]] + p[l[2]]) / 3.0;
+        let n = (p[l[1]] - p[l[0]]).cross(&(p[l[2]] - p[l[0]]));
+        if n.dot(&(cell_centre(inner) - c)) > 0.0 {
+            l.reverse();
+        }
+        l
+    };
+    let mut faces = Vec::new();
+    for k in 0..4 {
+        faces.push((orient(others(k), k), k, None));
+        for l in k + 1..4 {
+            let ab: Vec<usize> = (0..4).filter(|&j| j != k && j != l).collect();
+            faces.push((orient(vec![4, ab[0], ab[1]], k), k, Some(l)));
+        }
+    }
+    Mesh::from_polygons(p.to_vec(), &faces, 4).unwrap()
+}
+
+#[test]
+fn planar_faces_conserve_volume_to_rounding_through_many_divisions() {
+    let mut m = four_tetrahedra();
+    validate(&m).unwrap();
+    let total: f64 = m.cells().map(|c| cell_volume(&m, c)).sum();
+    let mut rng = Pcg64::seed_from_u64(13);
+    let mut postponed = 0;
+    for _ in 0..300 {
+        // The largest cell, to keep shapes reasonable.
+        let c = m
+            .cells()
+            .max_by(|a, b| cell_volume(&m, *a).total_cmp(&cell_volume(&m, *b)))
+            .unwrap();
+        let before = counts(&m);
+        let was_surface = m.is_surface_cell(c);
+        let centre = tissue_centre(&m);
+        match divide_random(&mut m, c, centre, &mut rng, 20, EPS) {
+            Ok(d) => check_division(&m, &d, before, was_surface, Some(1e-12)),
+            Err(DivisionError::NoValidPlane { .. }) => {
+                postponed += 1;
+                assert!(postponed < 10, "too many postponed divisions");
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+    let after: f64 = m.cells().map(|c| cell_volume(&m, c)).sum();
+    assert!(
+        (after - total).abs() <= 1e-12 * total,
+        "{total} became {after}"
+    );
+    assert!(max_nonplanarity(&m) < 1e-12);
+    assert!(m.n_cells() >= 300);
+}
+
+/// A unit vector perpendicular to `a`.
+fn perp(a: Vec3, rng: &mut Pcg64) -> Vec3 {
+    loop {
+        let r = Vec3::new(
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+        );
+        let p = r - a * r.dot(&a) / a.norm_squared();
+        if p.norm() > 1e-3 {
+            return p.normalize();
+        }
+    }
+}
+
+#[test]
+fn a_plane_within_eps_of_a_vertex_is_rejected_and_nothing_changes() {
+    let mut m = aggregate();
+    let mut rng = Pcg64::seed_from_u64(3);
+    let text = vt3d::to_string(&m);
+    let ids = id_dump(&m);
+    let mut tried = 0;
+    for c in m.cells().collect::<Vec<_>>() {
+        let centre = cell_centre(&m, c);
+        for v in m.cell_vertices(c).into_iter().take(3) {
+            // The plane through the centre and (nearly) through v.
+            let n = perp(m.pos(v) - centre, &mut rng);
+            for off in [0.0, 0.5 * EPS, -0.99 * EPS] {
+                let p = m.pos(v) + off * n;
+                match divide(&mut m, c, p, n, EPS) {
+                    Err(DivisionError::NearVertex { cell, distance, .. }) => {
+                        assert_eq!(cell, c);
+                        assert!(distance <= EPS);
+                    }
+                    other => panic!("{c}, {v}, offset {off}: expected NearVertex, got {other:?}"),
+                }
+                tried += 1;
+            }
+        }
+    }
+    assert_eq!(tried, 50 * 3 * 3);
+    assert_eq!(vt3d::to_string(&m), text);
+    assert_eq!(id_dump(&m), ids);
+}
+
+#[test]
+fn a_plane_that_misses_the_cell_is_rejected() {
+    let mut m = aggregate();
+    let ids = id_dump(&m);
+    for c in m.cells().collect::<Vec<_>>() {
+        let centre = cell_centre(&m, c);
+        let n = Vec3::new(0.3, -0.4, 0.5).normalize();
+        let err = divide(&mut m, c, centre + 5.0 * n, n, EPS).unwrap_err();
+        assert_eq!(err, DivisionError::PlaneMissesCell { cell: c });
+        assert!(err.to_string().contains(&c.to_string()));
+    }
+    assert_eq!(id_dump(&m), ids);
+    // A dead cell and a zero normal are errors too, not panics.
+    let dead = CellId::from_idx(m.cell_capacity() + 3);
+    assert_eq!(
+        divide(&mut m, dead, Vec3::zeros(), Vec3::x(), EPS).unwrap_err(),
+        DivisionError::NoSuchCell { cell: dead }
+    );
+    let c0 = CellId::from_idx(0);
+    let p0 = cell_centre(&m, c0);
+    assert!(matches!(
+        divide(&mut m, c0, p0, Vec3::zeros(), EPS),
+        Err(DivisionError::BadPlane { .. })
+    ));
+    assert!(matches!(
+        divide(&mut m, c0, p0, Vec3::new(f64::NAN, 0.0, 1.0), EPS),
+        Err(DivisionError::BadPlane { .. })
+    ));
+    assert_eq!(id_dump(&m), ids);
+}
+
+/// Make one face of a cell zig-zag across its own plane, so that this plane
+/// cuts the face in four or more edges: not one simple loop.
+#[test]
+fn a_cut_that_is_not_one_simple_loop_is_rejected() {
+    let m = aggregate();
+    let mut done = 0;
+    for c in m.cells().collect::<Vec<_>>() {
+        let Some(&(f, _)) = m
+            .cell_faces(c)
+            .iter()
+            .find(|(f, _)| m.face_vertices(*f).len() >= 5 && !m.is_exterior_face(*f))
+        else {
+            continue;
+        };
+        let mut z = m.clone();
+        let centre = spheroid::geometry::face_centre(&z, f);
+        let n = spheroid::geometry::face_area_vector(&z, f).1.normalize();
+        for (k, &v) in m.face_vertices(f).iter().enumerate() {
+            let d = (z.pos(v) - centre).dot(&n);
+            let target = if k % 2 == 0 { 0.02 } else { -0.02 };
+            z.positions_mut()[v.idx()] += (target - d) * n;
+        }
+        let ids = id_dump(&z);
+        match divide(&mut z, c, centre, n, EPS) {
+            Err(DivisionError::NonSimpleCut { cell, why }) => {
+                assert_eq!(cell, c);
+                assert!(!why.is_empty());
+            }
+            Err(DivisionError::NearVertex { .. }) => continue,
+            other => panic!("{c}, {f}: expected NonSimpleCut, got {other:?}"),
+        }
+        assert_eq!(id_dump(&z), ids);
+        done += 1;
+    }
+    assert!(done >= 20, "only {done} cells tried");
+}
+
+#[test]
+fn a_plane_just_beyond_eps_of_a_vertex_divides_cleanly() {
+    let mut rng = Pcg64::seed_from_u64(11);
+    let base = aggregate();
+    let mut ok = 0;
+    let mut min_len = f64::INFINITY;
+    for c in base.cells().collect::<Vec<_>>() {
+        let centre = cell_centre(&base, c);
+        for v in base.cell_vertices(c).into_iter().take(2) {
+            for off in [1.5 * EPS, 5.0 * EPS, 9.9 * EPS] {
+                let mut m = base.clone();
+                let before = counts(&m);
+                let was_surface = m.is_surface_cell(c);
+                // Bisecting planes through the centre, shifted to pass `off` from v.
+                let n = perp(m.pos(v) - centre, &mut rng);
+                let p = m.pos(v) + off * n;
+                match divide(&mut m, c, p, n, EPS) {
+                    Ok(d) => {
+                        check_division(&m, &d, before, was_surface, None);
+                        for &e in d.new_edges.iter().chain(&d.cut_edges) {
+                            min_len = min_len.min(m.edge_length(e));
+                        }
+                        ok += 1;
+                    }
+                    // The rotation may miss the exterior face or pass near another vertex.
+                    // (or, the faces not being planar, cross a face four times).
+                    Err(
+                        DivisionError::ExteriorFaceNotCut { .. }
+                        | DivisionError::NearVertex { .. }
+                        | DivisionError::NonSimpleCut { .. },
+                    ) => {
+                        assert_eq!(id_dump(&m), id_dump(&base));
+                    }
+                    Err(e) => panic!("{c}, {v}, offset {off}: {e}"),
+                }
+            }
+        }
+        // A corner cut: the plane `off` below the vertex farthest along a direction.
+        let dir = Vec3::new(
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+        )
+        .normalize();
+        let far = base
+            .cell_vertices(c)
+            .into_iter()
+            .max_by(|a, b| base.pos(*a).dot(&dir).total_cmp(&base.pos(*b).dot(&dir)))
+            .unwrap();
+        let mut m = base.clone();
+        let before = counts(&m);
+        match divide(&mut m, c, base.pos(far) - 5.0 * EPS * dir, dir, EPS) {
+            Ok(d) => {
+                check_division(&m, &d, before, base.is_surface_cell(c), None);
+                for &e in d.new_edges.iter().chain(&d.cut_edges) {
+                    min_len = min_len.min(m.edge_length(e));
+                }
+                ok += 1;
+            }
+            Err(
+                DivisionError::ExteriorFaceNotCut { .. }
+                | DivisionError::NearVertex { .. }
+                | DivisionError::NonSimpleCut { .. },
+            ) => assert_eq!(id_dump(&m), id_dump(&base)),
+            Err(e) => panic!("{c}, corner cut at {far}: {e}"),
+        }
+    }
+    eprintln!("{ok} near-vertex divisions; shortest new edge {min_len:e}");
+    assert!(ok >= 100, "only {ok} succeeded");
+    assert!(min_len > EPS, "shortest new edge {min_len:e}");
+}
+
+#[test]
+fn the_published_plane_contains_the_radial_axis() {
+    let m = aggregate();
+    let mut rng = Pcg64::seed_from_u64(5);
+    let o = tissue_centre(&m);
+    for c in m.cells() {
+        let (p, n) = division_plane(&m, c, o, &mut rng).unwrap();
+        assert_eq!(p, cell_centre(&m, c));
+        assert!((n.norm() - 1.0).abs() < 1e-12);
+        let axis = (p - o).normalize();
+        assert!(
+            n.dot(&axis).abs() < 1e-12,
+            "{c}: normal not perpendicular to the axis"
+        );
+    }
+    // A cell at the spheroid's centre: a random axis, still a unit normal.
+    let c = CellId::from_idx(0);
+    let (p, n) = division_plane(&m, c, cell_centre(&m, c), &mut rng).unwrap();
+    assert_eq!(p, cell_centre(&m, c));
+    assert!((n.norm() - 1.0).abs() < 1e-12);
+}
+
+// ----- many divisions with mechanical relaxation -------------------------------
+
+/// Divide the largest cell `n` times, relaxing the tissue between divisions
+/// with the explicit integrator (daughters get `V0 = 1`, so the tissue grows);
+/// `validate` after every division.
+fn divide_many(n: usize, seed: u64) {
+    use spheroid::energy::EnergyParams;
+    use spheroid::integrate::Explicit;
+    use spheroid::tissue::Tissue;
+    let mut t = Tissue::new(aggregate(), 1.0);
+    let p = EnergyParams {
+        gamma_lni: 1.0,
+        lambda: u32::MAX,
+        ..EnergyParams::default()
+    };
+    let mut mech = spheroid::energy::Mechanics::new();
+    let mut stepper = Explicit::new();
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let t0 = Instant::now();
+    let mut postponed = 0;
+    let mut divided = 0;
+    while divided < n {
+        let mut cells: Vec<(f64, CellId)> = t
+            .mesh
+            .cells()
+            .map(|c| (cell_volume(&t.mesh, c), c))
+            .collect();
+        cells.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let centre = tissue_centre(&t.mesh);
+        let mut done = false;
+        for &(_, c) in cells.iter().take(5) {
+            let before = counts(&t.mesh);
+            let was_surface = t.mesh.is_surface_cell(c);
+            match divide_random(&mut t.mesh, c, centre, &mut rng, 10, EPS) {
+                Ok(d) => {
+                    check_division(&t.mesh, &d, before, was_surface, None);
+                    t.adopt_edges(&d.new_edges, |_| 1.0);
+                    t.adopt_faces(&d.new_faces);
+                    t.adopt_cell(d.daughter, 1.0);
+                    t.adopt_cell(d.parent, 1.0);
+                    t.update_layers();
+                    done = true;
+                    break;
+                }
+                Err(e @ DivisionError::NoValidPlane { .. }) => {
+                    let _ = e;
+                    postponed += 1;
+                }
+                Err(e) => panic!("division {divided}: {e}"),
+            }
+        }
+        assert!(done, "division {divided}: five largest cells all postponed");
+        divided += 1;
+        for _ in 0..20 {
+            stepper.step(&mut t, &mut mech, &p, 1e-3).unwrap();
+        }
+        validate(&t.mesh).unwrap_or_else(|e| panic!("after relaxing division {divided}: {e}"));
+    }
+    let lmin = t
+        .mesh
+        .edges()
+        .map(|e| t.mesh.edge_length(e))
+        .fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "{n} divisions in {:.1} s: {} cells, {postponed} postponed, shortest edge {lmin:e}",
+        t0.elapsed().as_secs_f64(),
+        t.mesh.n_cells()
+    );
+    assert_eq!(t.mesh.n_cells(), 50 + n);
+}
+
+#[test]
+fn three_hundred_divisions_with_relaxation_stay_valid() {
+    divide_many(300, 1);
+}
+
+#[test]
+#[ignore = "about a minute or more; run with --ignored"]
+fn two_thousand_divisions_with_relaxation_stay_valid() {
+    divide_many(2000, 2);
+}
+
+// ----- property test -------------------------------------------------------------
+
+fn unit(v: [f64; 3]) -> Option<Vec3> {
+    let v = Vec3::new(v[0], v[1], v[2]);
+    (v.norm() > 1e-3).then(|| v.normalize())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// Random planes through random cells, after a few random divisions: the
+    /// rewrite succeeds and the mesh is valid, or it fails and nothing changed.
+    #[test]
+    fn random_planes_divide_validly_or_change_nothing(
+        seed in any::<u64>(),
+        pre in 0usize..4,
+        cell_pick in any::<prop::sample::Index>(),
+        normal in prop::array::uniform3(-1.0f64..1.0),
+        offset in 0.0f64..1.0,
+        toward in any::<prop::sample::Index>(),
+    ) {
+        let Some(n) = unit(normal) else { return Ok(()); };
+        let mut m = aggregate();
+        let mut rng = Pcg64::seed_from_u64(seed);
+        for _ in 0..pre {
+            let cells: Vec<CellId> = m.cells().collect();
+            let c = cells[rng.random_range(0..cells.len())];
+            let centre = tissue_centre(&m);
+            let _ = divide_random(&mut m, c, centre, &mut rng, 20, EPS);
+        }
+        validate(&m).unwrap();
+        let cells: Vec<CellId> = m.cells().collect();
+        let c = *cell_pick.get(&cells);
+        let verts = m.cell_vertices(c);
+        let centre = cell_centre(&m, c);
+        // A point between the centre and a vertex: inside the cell (or on it).
+        let p = centre + offset * (m.pos(*toward.get(&verts)) - centre);
+        let text = vt3d::to_string(&m);
+        let ids = id_dump(&m);
+        let before = counts(&m);
+        let was_surface = m.is_surface_cell(c);
+        match divide(&mut m, c, p, n, EPS) {
+            Ok(d) => check_division(&m, &d, before, was_surface, None),
+            Err(e) => {
+                prop_assert!(e.is_plane_specific(), "{e}");
+                prop_assert!(e.to_string().contains(&c.to_string()));
+                prop_assert_eq!(vt3d::to_string(&m), text);
+                prop_assert_eq!(id_dump(&m), ids);
+            }
+        }
+    }
+}
