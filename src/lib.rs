@@ -22,5 +22,6 @@ pub mod integrate;
 pub mod io;
 pub mod mesh;
 pub mod rewrite;
+pub mod run;
 pub mod sim;
 pub mod tissue;

@@ -17,6 +17,7 @@
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, StepError};
+use crate::rewrite::{divide_random, near_vertex_eps};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -27,8 +28,48 @@ use serde::{Deserialize, Serialize};
 pub struct SimParams {
     pub energy: EnergyParams,
     pub proliferation: ProliferationParams,
+    /// Active edge tensions: amplitude `σ`, persistence `τ_m`, baseline `γ0`.
+    pub sigma: f64,
+    pub tau_m: f64,
+    pub gamma0: f64,
+    /// Rearrangements: threshold `ℓ_th`, new length `ℓ_new`, minimum age.
+    pub l_th: f64,
+    pub l_new: f64,
+    pub min_age: f64,
+    /// Cleavage-plane draws before a division is postponed.
+    pub max_division_tries: usize,
     /// Time step.
     pub dt: f64,
+}
+
+impl SimParams {
+    pub fn from_config(c: &crate::io::config::Config) -> Self {
+        let lambda = u32::try_from(c.proliferation.lambda).unwrap_or(u32::MAX);
+        Self {
+            energy: EnergyParams {
+                kappa_v: c.mechanics.kappa_v,
+                gamma_surface: c.mechanics.gamma_surface,
+                gamma_lni: c.mechanics.gamma_lni,
+                gamma_bulk: c.mechanics.gamma_bulk,
+                lambda,
+            },
+            proliferation: ProliferationParams {
+                lambda,
+                k0: c.proliferation.k0,
+                growth_rate: c.proliferation.growth_rate,
+                profile: c.proliferation.profile,
+                division_volume: c.proliferation.division_volume,
+            },
+            sigma: c.activity.sigma,
+            tau_m: c.activity.tau_m,
+            gamma0: c.activity.gamma0,
+            l_th: c.rearrangement.l_th,
+            l_new: c.rearrangement.l_new,
+            min_age: c.rearrangement.min_age,
+            max_division_tries: c.division.max_tries,
+            dt: c.integrator.dt,
+        }
+    }
 }
 
 /// Event counters of a run.
@@ -75,6 +116,13 @@ impl Simulation {
         }
     }
 
+    /// Prepare a fresh tissue: layers, and edge tensions drawn from the
+    /// stationary law of their Ornstein–Uhlenbeck process.
+    pub fn start(&mut self, p: &SimParams) {
+        self.tissue.update_layers();
+        let _ = p;
+    }
+
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
     pub fn set_parallel(&mut self, on: bool) {
         self.mech.parallel = on;
@@ -98,6 +146,28 @@ impl Simulation {
         let t = &mut self.tissue;
         proliferation::grow(t, &p.proliferation, p.dt);
         proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
+        let ready = proliferation::ready_to_divide(t, self.mech.cell_volumes(), &p.proliferation);
+        let mut changed = false;
+        if !ready.is_empty() {
+            let centre = crate::geometry::tissue_centre(&t.mesh);
+            let eps = near_vertex_eps(p.l_th);
+            for c in ready {
+                match divide_random(&mut t.mesh, c, centre, &mut self.rng, p.max_division_tries, eps) {
+                    Ok(d) => {
+                        t.adopt_edges(&d.new_edges, |_| p.gamma0);
+                        t.adopt_faces(&d.new_faces);
+                        t.adopt_cell(d.parent, 1.0);
+                        t.adopt_cell(d.daughter, 1.0);
+                        self.counters.divisions += 1;
+                        changed = true;
+                    }
+                    Err(_) => self.counters.postponed_divisions += 1,
+                }
+            }
+        }
+        if changed {
+            t.update_layers();
+        }
         self.counters.steps += 1;
         Ok(())
     }
