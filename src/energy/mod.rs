@@ -101,9 +101,9 @@ impl EnergyTerms {
     }
 }
 
-const FACE_CHUNK: usize = 512;
-const CELL_CHUNK: usize = 512;
-const VERTEX_CHUNK: usize = 1024;
+/// Faces, cells and vertices are processed in chunks of this many elements;
+/// chunks of one pass are independent, so any split gives the same bits.
+const CHUNK: usize = 512;
 /// Below this many faces the passes run on the calling thread.
 const PAR_MIN_FACES: usize = 4096;
 const NONE: u32 = u32::MAX;
@@ -111,39 +111,54 @@ const NONE: u32 = u32::MAX;
 /// Flattened topology and reusable buffers for energy and force evaluations.
 ///
 /// [`Mechanics::prepare`] rebuilds the flat arrays when the mesh's topology
-/// (or the tension parameters) changed; evaluations allocate nothing.
+/// (or the tension parameters, or the layers) changed; evaluations allocate
+/// nothing.
 #[derive(Clone, Debug, Default)]
 pub struct Mechanics {
     version: Option<(u64, u64)>,
     params: Option<EnergyParams>,
-    // Faces (dense index i over live faces).
+    // Faces (dense index over live faces, in `mesh.faces()` order); a face's
+    // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
     face_ptr: Vec<u32>,
     corner_vertex: Vec<u32>,
+    corner_face: Vec<u32>,
     face_tension: Vec<f64>,
     face_cells: Vec<[u32; 2]>,
     face_signs: Vec<[f64; 2]>,
-    // Cells (by slot): their faces as dense face indices with Σ.
+    // Cells (by slot): their faces as dense face indices with Σ, and a
+    // reference vertex for the volume sum.
     cell_ptr: Vec<u32>,
     cell_face: Vec<u32>,
     cell_sign: Vec<f64>,
     cell_ref: Vec<u32>,
-    // Vertices (by slot): their corners and edges.
+    // Edges (dense over live edges): slot, tail, head.
+    edge_list: Vec<(u32, u32, u32)>,
+    // Vertices (by slot): their corners, and their edges as (dense edge, ±1).
     vert_ptr: Vec<u32>,
     vert_corner: Vec<u32>,
     vert_edge_ptr: Vec<u32>,
-    vert_edge: Vec<(u32, u32)>,
+    vert_edge: Vec<(u32, f64)>,
     live_vertices: Vec<u32>,
-    edge_list: Vec<(u32, u32, u32)>,
-    corner_face: Vec<u32>,
     // Per-evaluation results.
     centre: Vec<Vec3>,
     vec_area: Vec<Vec3>,
     area: Vec<f64>,
+    /// Per face: `∂A/∂c / n`, shared by its corners.
+    face_grad_c: Vec<Vec3>,
+    /// Per corner: the fan triangles' own area gradient.
     grad_area: Vec<Vec3>,
+    /// Per corner: `⅙ (r_{j+1} − r_{j−1}) × (c − o)`; the shared `a_f/(3n)`
+    /// part of the volume gradient is added from `vec_area` in the vertex pass.
     grad_vol: Vec<Vec3>,
     volume: Vec<f64>,
     pressure: Vec<f64>,
     face_pressure: Vec<f64>,
+    /// Per face: `Γ_f ∂A/∂c / n + b_f a_f / (3n)`, the part of every corner's
+    /// gradient that the face's corners share.
+    face_shared: Vec<Vec3>,
+    /// Per edge: `γ_e (r_head − r_tail) / L_e`.
+    edge_pull: Vec<Vec3>,
+    edge_len: Vec<f64>,
     /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
     pub parallel: bool,
 }
@@ -153,7 +168,8 @@ impl Mechanics {
         Self::default()
     }
 
-    /// Flatten the topology and face tensions if the mesh or the parameters changed.
+    /// Flatten the topology and face tensions if the mesh, the layers or the
+    /// parameters changed.
     pub fn prepare(&mut self, t: &Tissue, p: &EnergyParams) {
         let key = (t.mesh.topology_version(), layer_hash(&t.layer));
         if self.version == Some(key) && self.params == Some(*p) {
@@ -162,17 +178,16 @@ impl Mechanics {
         self.version = Some(key);
         self.params = Some(*p);
         let m = &t.mesh;
-        let nf_cap = m.face_capacity();
-        let mut dense = vec![NONE; nf_cap];
+        let mut dense_face = vec![NONE; m.face_capacity()];
         self.face_ptr.clear();
         self.corner_vertex.clear();
+        self.corner_face.clear();
         self.face_tension.clear();
         self.face_cells.clear();
         self.face_signs.clear();
-        self.corner_face.clear();
         self.face_ptr.push(0);
         for (i, f) in m.faces().enumerate() {
-            dense[f.idx()] = i as u32;
+            dense_face[f.idx()] = i as u32;
             for &v in m.face_vertices(f) {
                 self.corner_vertex.push(v.0);
                 self.corner_face.push(i as u32);
@@ -180,28 +195,26 @@ impl Mechanics {
             self.face_ptr.push(self.corner_vertex.len() as u32);
             let class = face_class(m, f, &t.layer, p.lambda);
             self.face_tension.push(p.face_tension(class));
-            let fc = m.face_cells(f);
             let mut cells = [NONE; 2];
             let mut signs = [0.0; 2];
-            for (k, &(c, s)) in fc.iter().take(2).enumerate() {
+            for (k, &(c, s)) in m.face_cells(f).iter().take(2).enumerate() {
                 cells[k] = c.0;
                 signs[k] = s.f();
             }
             self.face_cells.push(cells);
             self.face_signs.push(signs);
         }
-        let nc_cap = m.cell_capacity();
         self.cell_ptr.clear();
         self.cell_face.clear();
         self.cell_sign.clear();
         self.cell_ref.clear();
         self.cell_ptr.push(0);
-        for slot in 0..nc_cap {
+        for slot in 0..m.cell_capacity() {
             let c = crate::mesh::CellId::from_idx(slot);
             if m.cell_alive(c) {
                 let faces = m.cell_faces(c);
                 for &(f, s) in faces {
-                    self.cell_face.push(dense[f.idx()]);
+                    self.cell_face.push(dense_face[f.idx()]);
                     self.cell_sign.push(s.f());
                 }
                 self.cell_ref.push(m.face_vertices(faces[0].0)[0].0);
@@ -209,6 +222,13 @@ impl Mechanics {
                 self.cell_ref.push(NONE);
             }
             self.cell_ptr.push(self.cell_face.len() as u32);
+        }
+        let mut dense_edge = vec![NONE; m.edge_capacity()];
+        self.edge_list.clear();
+        for (i, e) in m.edges().enumerate() {
+            dense_edge[e.idx()] = i as u32;
+            let ed = m.edge(e);
+            self.edge_list.push((e.0, ed.tail.0, ed.head.0));
         }
         let nv_cap = m.vertex_capacity();
         let mut count = vec![0u32; nv_cap + 1];
@@ -218,8 +238,6 @@ impl Mechanics {
         for i in 0..nv_cap {
             count[i + 1] += count[i];
         }
-        self.vert_ptr.clear();
-        self.vert_ptr.extend_from_slice(&count);
         self.vert_corner.clear();
         self.vert_corner.resize(self.corner_vertex.len(), 0);
         let mut fill = count.clone();
@@ -228,6 +246,8 @@ impl Mechanics {
             self.vert_corner[*at as usize] = slot as u32;
             *at += 1;
         }
+        self.vert_ptr.clear();
+        self.vert_ptr.extend_from_slice(&count);
         self.vert_edge_ptr.clear();
         self.vert_edge.clear();
         self.live_vertices.clear();
@@ -236,31 +256,34 @@ impl Mechanics {
             let v = crate::mesh::VertexId::from_idx(slot);
             if m.vertex_alive(v) {
                 self.live_vertices.push(slot as u32);
-                let mut es: Vec<(u32, u32)> = m
+                let mut es: Vec<(u32, f64)> = m
                     .vertex_edges(v)
                     .iter()
-                    .map(|&e| (m.edge(e).other(v).unwrap().0, e.0))
+                    .map(|&e| {
+                        let sign = if m.edge(e).head == v { 1.0 } else { -1.0 };
+                        (dense_edge[e.idx()], sign)
+                    })
                     .collect();
-                es.sort_unstable_by_key(|x| x.1);
+                es.sort_unstable_by_key(|x| x.0);
                 self.vert_edge.extend(es);
             }
             self.vert_edge_ptr.push(self.vert_edge.len() as u32);
         }
-        self.edge_list.clear();
-        for e in m.edges() {
-            let ed = m.edge(e);
-            self.edge_list.push((e.0, ed.tail.0, ed.head.0));
-        }
         let nf = self.face_tension.len();
         let ncorner = self.corner_vertex.len();
+        let ne = self.edge_list.len();
         self.centre.resize(nf, Vec3::zeros());
         self.vec_area.resize(nf, Vec3::zeros());
         self.area.resize(nf, 0.0);
+        self.face_grad_c.resize(nf, Vec3::zeros());
         self.face_pressure.resize(nf, 0.0);
+        self.face_shared.resize(nf, Vec3::zeros());
         self.grad_area.resize(ncorner, Vec3::zeros());
         self.grad_vol.resize(ncorner, Vec3::zeros());
-        self.volume.resize(nc_cap, 0.0);
-        self.pressure.resize(nc_cap, 0.0);
+        self.volume.resize(m.cell_capacity(), 0.0);
+        self.pressure.resize(m.cell_capacity(), 0.0);
+        self.edge_pull.resize(ne, Vec3::zeros());
+        self.edge_len.resize(ne, 0.0);
     }
 
     /// Volumes of the cells (by slot) from the last evaluation.
@@ -273,75 +296,52 @@ impl Mechanics {
         &self.area
     }
 
-    /// Energy and forces `F = −∇W` (written into `forces`, by vertex slot).
-    /// Call [`Mechanics::prepare`] first.
+    /// Energy and forces `F = −∇W` (written into `forces`, by vertex slot;
+    /// dead slots get zero). Call [`Mechanics::prepare`] first.
     pub fn forces(&mut self, t: &Tissue, p: &EnergyParams, forces: &mut [Vec3]) -> EnergyTerms {
-        let terms = self.geometry_pass(t, p, true);
+        let terms = self.evaluate(t, p, true);
         self.vertex_pass(t, forces);
         terms
     }
 
     /// Energy only (volumes and areas are updated too).
     pub fn energy(&mut self, t: &Tissue, p: &EnergyParams) -> EnergyTerms {
-        self.geometry_pass(t, p, false)
+        self.evaluate(t, p, false)
     }
 
-    fn geometry_pass(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
+    fn par(&self) -> bool {
+        self.parallel && self.face_tension.len() >= PAR_MIN_FACES
+    }
+
+    fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
         let pos = t.mesh.positions();
-        let origin = {
-            let mut s = Vec3::zeros();
-            for &v in &self.live_vertices {
-                s += pos[v as usize];
-            }
-            s / self.live_vertices.len().max(1) as f64
-        };
-        let par = self.parallel && self.face_tension.len() >= PAR_MIN_FACES;
+        let mut origin = Vec3::zeros();
+        for &v in &self.live_vertices {
+            origin += pos[v as usize];
+        }
+        origin /= self.live_vertices.len().max(1) as f64;
+        let par = self.par();
         // Pass 1: faces.
-        {
-            let nf = self.face_tension.len();
-            let mut jobs = Vec::with_capacity(nf / FACE_CHUNK + 1);
-            let (mut c_rest, mut a_rest, mut ar_rest) = (
-                &mut self.centre[..],
-                &mut self.vec_area[..],
-                &mut self.area[..],
-            );
-            let (mut ga_rest, mut gv_rest) = (&mut self.grad_area[..], &mut self.grad_vol[..]);
-            let mut f0 = 0;
-            while f0 < nf {
-                let f1 = (f0 + FACE_CHUNK).min(nf);
-                let (c, cr) = c_rest.split_at_mut(f1 - f0);
-                let (a, arr) = a_rest.split_at_mut(f1 - f0);
-                let (ar, arr2) = ar_rest.split_at_mut(f1 - f0);
-                let ns = (self.face_ptr[f1] - self.face_ptr[f0]) as usize;
-                let (ga, gar) = ga_rest.split_at_mut(ns);
-                let (gv, gvr) = gv_rest.split_at_mut(ns);
-                jobs.push(FaceJob {
-                    f0,
-                    centre: c,
-                    vec_area: a,
-                    area: ar,
-                    grad_area: ga,
-                    grad_vol: gv,
-                });
-                c_rest = cr;
-                a_rest = arr;
-                ar_rest = arr2;
-                ga_rest = gar;
-                gv_rest = gvr;
-                f0 = f1;
-            }
-            let ctx = FaceCtx {
-                face_ptr: &self.face_ptr,
-                corner_vertex: &self.corner_vertex,
-                pos,
-                origin,
-                grads,
-            };
-            if par {
-                jobs.par_iter_mut().for_each(|j| j.run(&ctx));
-            } else {
-                jobs.iter_mut().for_each(|j| j.run(&ctx));
-            }
+        let ctx = FaceCtx {
+            face_ptr: &self.face_ptr,
+            corner_vertex: &self.corner_vertex,
+            pos,
+            origin,
+            grads,
+        };
+        let out = FaceOut {
+            f0: 0,
+            centre: &mut self.centre,
+            vec_area: &mut self.vec_area,
+            area: &mut self.area,
+            grad_c: &mut self.face_grad_c,
+            grad_area: &mut self.grad_area,
+            grad_vol: &mut self.grad_vol,
+        };
+        if par {
+            out.run_par(&ctx);
+        } else {
+            out.run(&ctx);
         }
         // Pass 2: cells.
         {
@@ -356,21 +356,43 @@ impl Mechanics {
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
-            let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| {
-                ctx.run(ch * CELL_CHUNK, vol, pr)
-            };
+            let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| ctx.run(ch * CHUNK, vol, pr);
             let vol = &mut self.volume[..];
             let pr = &mut self.pressure[..];
             if par {
-                vol.par_chunks_mut(CELL_CHUNK)
-                    .zip(pr.par_chunks_mut(CELL_CHUNK))
+                vol.par_chunks_mut(CHUNK)
+                    .zip(pr.par_chunks_mut(CHUNK))
                     .enumerate()
                     .for_each(run);
             } else {
-                vol.chunks_mut(CELL_CHUNK)
-                    .zip(pr.chunks_mut(CELL_CHUNK))
+                vol.chunks_mut(CHUNK).zip(pr.chunks_mut(CHUNK)).enumerate().for_each(run);
+            }
+        }
+        // Pass 3: edges.
+        {
+            let run = |(ch, (pull, len)): (usize, (&mut [Vec3], &mut [f64]))| {
+                let e0 = ch * CHUNK;
+                for i in 0..pull.len() {
+                    let (e, a, b) = self.edge_list[e0 + i];
+                    let d = pos[b as usize] - pos[a as usize];
+                    let l = d.norm();
+                    len[i] = l;
+                    pull[i] = if l > 0.0 {
+                        d * (t.edge_tension[e as usize] / l)
+                    } else {
+                        Vec3::zeros()
+                    };
+                }
+            };
+            let pull = &mut self.edge_pull[..];
+            let len = &mut self.edge_len[..];
+            if par {
+                pull.par_chunks_mut(CHUNK)
+                    .zip(len.par_chunks_mut(CHUNK))
                     .enumerate()
                     .for_each(run);
+            } else {
+                pull.chunks_mut(CHUNK).zip(len.chunks_mut(CHUNK)).enumerate().for_each(run);
             }
         }
         // Face pressure coefficients b_f and the energy terms (fixed-order sums).
@@ -387,17 +409,22 @@ impl Mechanics {
             }
             *fp = b;
             area_e += self.face_tension[i] * self.area[i];
+            if grads {
+                let n = (self.face_ptr[i + 1] - self.face_ptr[i]) as f64;
+                self.face_shared[i] = self.face_grad_c[i] * self.face_tension[i]
+                    + self.vec_area[i] * (b / (3.0 * n));
+            }
         }
         let mut vol_e = 0.0;
-        for slot in 0..self.cell_ref.len() {
-            if self.cell_ref[slot] != NONE {
+        for (slot, &r) in self.cell_ref.iter().enumerate() {
+            if r != NONE {
                 let d = self.volume[slot] - t.target_volume[slot];
                 vol_e += p.kappa_v * d * d;
             }
         }
         let mut line_e = 0.0;
-        for &(e, a, b) in &self.edge_list {
-            line_e += t.edge_tension[e as usize] * (pos[b as usize] - pos[a as usize]).norm();
+        for (i, &(e, _, _)) in self.edge_list.iter().enumerate() {
+            line_e += t.edge_tension[e as usize] * self.edge_len[i];
         }
         EnergyTerms {
             area: area_e,
@@ -407,7 +434,6 @@ impl Mechanics {
     }
 
     fn vertex_pass(&mut self, t: &Tissue, forces: &mut [Vec3]) {
-        let pos = t.mesh.positions();
         let ctx = VertexCtx {
             vert_ptr: &self.vert_ptr,
             vert_corner: &self.vert_corner,
@@ -416,23 +442,23 @@ impl Mechanics {
             vert_edge: &self.vert_edge,
             grad_area: &self.grad_area,
             grad_vol: &self.grad_vol,
+            face_shared: &self.face_shared,
             face_tension: &self.face_tension,
             face_pressure: &self.face_pressure,
-            edge_tension: &t.edge_tension,
-            pos,
+            edge_pull: &self.edge_pull,
         };
         let n = forces.len().min(self.vert_ptr.len() - 1);
-        let forces = &mut forces[..n];
-        let par = self.parallel && self.face_tension.len() >= PAR_MIN_FACES;
-        let run = |(ch, out): (usize, &mut [Vec3])| ctx.run(ch * VERTEX_CHUNK, out);
-        if par {
-            forces
-                .par_chunks_mut(VERTEX_CHUNK)
-                .enumerate()
-                .for_each(run);
-        } else {
-            forces.chunks_mut(VERTEX_CHUNK).enumerate().for_each(run);
+        for f in forces[n..].iter_mut() {
+            *f = Vec3::zeros();
         }
+        let forces = &mut forces[..n];
+        let run = |(ch, out): (usize, &mut [Vec3])| ctx.run(ch * CHUNK, out);
+        if self.par() {
+            forces.par_chunks_mut(CHUNK).enumerate().for_each(run);
+        } else {
+            forces.chunks_mut(CHUNK).enumerate().for_each(run);
+        }
+        let _ = t;
     }
 }
 
@@ -454,17 +480,61 @@ struct FaceCtx<'a> {
     grads: bool,
 }
 
-struct FaceJob<'a> {
+/// The outputs of the face pass for faces `f0..f0 + centre.len()`.
+struct FaceOut<'a> {
     f0: usize,
     centre: &'a mut [Vec3],
     vec_area: &'a mut [Vec3],
     area: &'a mut [f64],
+    grad_c: &'a mut [Vec3],
     grad_area: &'a mut [Vec3],
     grad_vol: &'a mut [Vec3],
 }
 
-impl FaceJob<'_> {
-    fn run(&mut self, ctx: &FaceCtx) {
+impl<'a> FaceOut<'a> {
+    /// Split at face `k` (relative), keeping each half's corner slices.
+    fn split(self, k: usize, ctx: &FaceCtx) -> (FaceOut<'a>, FaceOut<'a>) {
+        let s_base = ctx.face_ptr[self.f0] as usize;
+        let s_mid = ctx.face_ptr[self.f0 + k] as usize - s_base;
+        let (c0, c1) = self.centre.split_at_mut(k);
+        let (a0, a1) = self.vec_area.split_at_mut(k);
+        let (r0, r1) = self.area.split_at_mut(k);
+        let (g0, g1) = self.grad_c.split_at_mut(k);
+        let (ga0, ga1) = self.grad_area.split_at_mut(s_mid);
+        let (gv0, gv1) = self.grad_vol.split_at_mut(s_mid);
+        (
+            FaceOut {
+                f0: self.f0,
+                centre: c0,
+                vec_area: a0,
+                area: r0,
+                grad_c: g0,
+                grad_area: ga0,
+                grad_vol: gv0,
+            },
+            FaceOut {
+                f0: self.f0 + k,
+                centre: c1,
+                vec_area: a1,
+                area: r1,
+                grad_c: g1,
+                grad_area: ga1,
+                grad_vol: gv1,
+            },
+        )
+    }
+
+    fn run_par(self, ctx: &FaceCtx) {
+        let n = self.centre.len();
+        if n <= CHUNK {
+            return self.run(ctx);
+        }
+        let k = (n / 2).div_ceil(CHUNK) * CHUNK;
+        let (a, b) = self.split(k, ctx);
+        rayon::join(|| a.run_par(ctx), || b.run_par(ctx));
+    }
+
+    fn run(self, ctx: &FaceCtx) {
         let s_base = ctx.face_ptr[self.f0] as usize;
         for i in 0..self.centre.len() {
             let f = self.f0 + i;
@@ -472,55 +542,65 @@ impl FaceJob<'_> {
             let s1 = ctx.face_ptr[f + 1] as usize;
             let corners = &ctx.corner_vertex[s0..s1];
             let n = corners.len();
+            let inv_n = 1.0 / n as f64;
             let mut c = Vec3::zeros();
             for &v in corners {
                 c += ctx.pos[v as usize];
             }
-            let inv_n = 1.0 / n as f64;
             c *= inv_n;
+            let rel = |k: usize| ctx.pos[corners[k] as usize] - c;
             let mut area = 0.0;
             let mut vec = Vec3::zeros();
-            let mut gc = Vec3::zeros();
-            let ga = &mut self.grad_area[s0 - s_base..s1 - s_base];
-            if ctx.grads {
-                for g in ga.iter_mut() {
-                    *g = Vec3::zeros();
+            if !ctx.grads {
+                let mut a = rel(0);
+                for k in 0..n {
+                    let b = rel(if k + 1 == n { 0 } else { k + 1 });
+                    let t = a.cross(&b);
+                    area += t.norm();
+                    vec += t;
+                    a = b;
                 }
-            }
-            let mut a = ctx.pos[corners[0] as usize] - c;
-            for k in 0..n {
-                let kn = if k + 1 == n { 0 } else { k + 1 };
-                let b = ctx.pos[corners[kn] as usize] - c;
-                let t = 0.5 * a.cross(&b);
-                let tn = t.norm();
-                area += tn;
-                vec += t;
-                if ctx.grads && tn > 0.0 {
-                    let nh = t / tn;
-                    ga[k] += 0.5 * b.cross(&nh);
-                    ga[kn] += 0.5 * nh.cross(&a);
-                    gc += 0.5 * nh.cross(&(b - a));
+            } else {
+                let ga = &mut self.grad_area[s0 - s_base..s1 - s_base];
+                let gv = &mut self.grad_vol[s0 - s_base..s1 - s_base];
+                let co = (c - ctx.origin) * (1.0 / 6.0);
+                // Triangle k = (c, r_k, r_{k+1}) gives ½ b × n̂ to corner k and
+                // ½ n̂ × a to corner k + 1; `carry` holds the latter.
+                let mut prev = rel(n - 1);
+                let mut a = rel(0);
+                let mut carry = Vec3::zeros();
+                let mut first = Vec3::zeros();
+                let mut sum = Vec3::zeros();
+                for k in 0..n {
+                    let b = rel(if k + 1 == n { 0 } else { k + 1 });
+                    let t = a.cross(&b);
+                    let tn = t.norm();
+                    area += tn;
+                    vec += t;
+                    let (mine, next) = if tn > 0.0 {
+                        let nh = t * (0.5 / tn);
+                        (b.cross(&nh), nh.cross(&a))
+                    } else {
+                        (Vec3::zeros(), Vec3::zeros())
+                    };
+                    if k == 0 {
+                        first = mine;
+                    } else {
+                        ga[k] = mine + carry;
+                    }
+                    sum += mine + next;
+                    carry = next;
+                    gv[k] = (b - prev).cross(&co);
+                    prev = a;
+                    a = b;
                 }
-                a = b;
+                ga[0] = first + carry;
+                // Translation invariance: ∂A/∂c = −Σ_k (corner gradients).
+                self.grad_c[i] = sum * (-inv_n);
             }
             self.centre[i] = c;
-            self.vec_area[i] = vec;
-            self.area[i] = area;
-            if ctx.grads {
-                let gc = gc * inv_n;
-                for g in ga.iter_mut() {
-                    *g += gc;
-                }
-                let gv = &mut self.grad_vol[s0 - s_base..s1 - s_base];
-                let co = c - ctx.origin;
-                let base = vec * (inv_n / 3.0);
-                for j in 0..n {
-                    let jp = if j + 1 == n { 0 } else { j + 1 };
-                    let jm = if j == 0 { n - 1 } else { j - 1 };
-                    let d = ctx.pos[corners[jp] as usize] - ctx.pos[corners[jm] as usize];
-                    gv[j] = base + d.cross(&co) * (1.0 / 6.0);
-                }
-            }
+            self.vec_area[i] = vec * 0.5;
+            self.area[i] = area * 0.5;
         }
     }
 }
@@ -564,13 +644,13 @@ struct VertexCtx<'a> {
     vert_corner: &'a [u32],
     corner_face: &'a [u32],
     vert_edge_ptr: &'a [u32],
-    vert_edge: &'a [(u32, u32)],
+    vert_edge: &'a [(u32, f64)],
     grad_area: &'a [Vec3],
     grad_vol: &'a [Vec3],
+    face_shared: &'a [Vec3],
     face_tension: &'a [f64],
     face_pressure: &'a [f64],
-    edge_tension: &'a [f64],
-    pos: &'a [Vec3],
+    edge_pull: &'a [Vec3],
 }
 
 impl VertexCtx<'_> {
@@ -581,17 +661,13 @@ impl VertexCtx<'_> {
             for k in self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize {
                 let s = self.vert_corner[k] as usize;
                 let f = self.corner_face[s] as usize;
-                g += self.face_tension[f] * self.grad_area[s]
-                    + self.face_pressure[f] * self.grad_vol[s];
+                g += self.grad_area[s] * self.face_tension[f]
+                    + self.grad_vol[s] * self.face_pressure[f]
+                    + self.face_shared[f];
             }
-            let r = self.pos[v];
             for k in self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize {
-                let (w, e) = self.vert_edge[k];
-                let d = r - self.pos[w as usize];
-                let l = d.norm();
-                if l > 0.0 {
-                    g += d * (self.edge_tension[e as usize] / l);
-                }
+                let (e, sign) = self.vert_edge[k];
+                g += self.edge_pull[e as usize] * sign;
             }
             *o = -g;
         }
