@@ -1,0 +1,461 @@
+//! Choosing the cells of the aggregate from a tessellation and rebuilding its
+//! surface into a valid tissue.
+//!
+//! Let `K` be the kept cells. A Voronoi vertex is shared by four cells; with
+//! `k` of them in `K` it becomes: `k = 4` an inner vertex, `k = 3` a surface
+//! vertex (three cells and the exterior), `k = 2` a point inside an edge (it
+//! is dropped and its two edges become one), `k ≤ 1` nothing. A kept cell's
+//! faces towards cells outside `K` merge into its one exterior face, whose
+//! loop is the boundary of that patch. The result is a valid tissue exactly
+//! when, for every kept surface cell `a`:
+//!
+//! 1. its exterior patch and the rest of its surface are each connected (on
+//!    a simple polyhedron, three faces at each vertex, this makes the patch a
+//!    disk), and it keeps at least three inner faces;
+//! 2. the exterior loop keeps at least three vertices (`k = 3`);
+//! 3. every face `ab` between two kept cells meets the exterior along at most
+//!    one run of edges (else `ab` would share two edges with `a`'s exterior
+//!    face) and keeps at least three vertices (else it would be a 2-gon or a
+//!    double edge).
+//!
+//! Cells failing a test are repaired one at a time, nearest to the problem
+//! first: a dropped neighbour that is mostly enclosed by `K` (more than half of
+//! its area borders `K`) is added, filling the notch; otherwise the offending
+//! kept cell (for a face, the more exposed of its two cells) is dropped. A
+//! cell dropped by repair is never added back, so the process terminates.
+//! Between rounds, `K` is reduced to its largest face-connected component and
+//! enclosed cavities are filled, so the exterior is one region.
+
+use super::voronoi::Tessellation;
+use crate::mesh::{Mesh, Vec3};
+use std::collections::{BTreeSet, VecDeque};
+
+/// What fails at a kept cell.
+#[derive(Clone, Copy, Debug)]
+enum Problem {
+    /// Tests 1–2 of the module docs fail at this cell.
+    Cell(usize),
+    /// Test 3 fails at the face (index into the tessellation) of the first cell.
+    Face(usize, usize),
+}
+
+/// The kept set over a tessellation, with the repair state.
+pub(crate) struct Selection<'a> {
+    t: &'a Tessellation,
+    pub kept: Vec<bool>,
+    wall_free: Vec<bool>,
+    banned: Vec<bool>,
+    pub added: usize,
+    pub dropped: usize,
+    max_ops: usize,
+}
+
+impl<'a> Selection<'a> {
+    /// The `n_cells` cells nearest the centre by farthest-vertex distance, among
+    /// the cells not touching the box. Returns the selection and the radius.
+    pub fn ball(t: &'a Tessellation, n_cells: usize) -> Result<(Selection<'a>, f64), String> {
+        let n = t.n_gen;
+        let wall_free: Vec<bool> = (0..n)
+            .map(|i| t.faces_of(i).all(|f| (t.face_nb[f] as usize) < n))
+            .collect();
+        let mut by_radius: Vec<(f64, usize)> = (0..n)
+            .filter(|&i| wall_free[i])
+            .map(|i| {
+                let r = t
+                    .faces_of(i)
+                    .flat_map(|f| t.face(f).iter())
+                    .map(|&v| t.vpos[v as usize].norm())
+                    .fold(0.0, f64::max);
+                (r, i)
+            })
+            .collect();
+        if by_radius.len() < n_cells {
+            return Err(format!(
+                "only {} whole cells in the box, {n_cells} wanted",
+                by_radius.len()
+            ));
+        }
+        by_radius.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut kept = vec![false; n];
+        for &(_, i) in &by_radius[..n_cells] {
+            kept[i] = true;
+        }
+        let radius = by_radius[n_cells - 1].0;
+        Ok((
+            Selection {
+                t,
+                kept,
+                wall_free,
+                banned: vec![false; n],
+                added: 0,
+                dropped: 0,
+                max_ops: 2 * n + 100,
+            },
+            radius,
+        ))
+    }
+
+    fn is_kept(&self, x: u32) -> bool {
+        (x as usize) < self.t.n_gen && self.kept[x as usize]
+    }
+
+    /// Number of kept cells among a vertex's four.
+    fn n_kept(&self, v: u32) -> usize {
+        self.t.vkey[v as usize]
+            .iter()
+            .filter(|&&x| self.is_kept(x))
+            .count()
+    }
+
+    /// Area fraction of cell `i` bordering kept cells.
+    fn kept_fraction(&self, i: usize) -> f64 {
+        let (mut k, mut all) = (0.0, 0.0);
+        for f in self.t.faces_of(i) {
+            all += self.t.face_area[f];
+            if self.is_kept(self.t.face_nb[f]) {
+                k += self.t.face_area[f];
+            }
+        }
+        if all > 0.0 {
+            k / all
+        } else {
+            0.0
+        }
+    }
+
+    /// The local index (in `a`'s faces) of `a`'s face towards plane `nb`.
+    fn local_face(&self, a: usize, nb: u32) -> Option<usize> {
+        self.t.faces_of(a).position(|f| self.t.face_nb[f] == nb)
+    }
+
+    /// Tests 1–3 of the module docs at kept cell `a`.
+    fn check(&self, a: usize) -> Option<Problem> {
+        let t = self.t;
+        let faces = t.faces_of(a);
+        let m = faces.len();
+        let ext: Vec<bool> = faces.clone().map(|f| !self.is_kept(t.face_nb[f])).collect();
+        if !ext.iter().any(|&e| e) {
+            return None;
+        }
+        if ext.iter().filter(|&&e| !e).count() < 3 {
+            return Some(Problem::Cell(a));
+        }
+        // Components of the exterior patch and of the rest, by shared edges.
+        let mut parent: Vec<usize> = (0..m).collect();
+        fn root(p: &mut [usize], mut x: usize) -> usize {
+            while p[x] != x {
+                p[x] = p[p[x]];
+                x = p[x];
+            }
+            x
+        }
+        let mut boundary_kept = 0;
+        for (lf, f) in faces.clone().enumerate() {
+            for (k, &nb) in t.face_edge_nbs(f).iter().enumerate() {
+                let Some(lg) = self.local_face(a, nb) else {
+                    return Some(Problem::Cell(a));
+                };
+                if ext[lf] == ext[lg] {
+                    let (x, y) = (root(&mut parent, lf), root(&mut parent, lg));
+                    parent[x] = y;
+                } else if ext[lf] && self.n_kept(t.face(f)[k]) >= 3 {
+                    // A boundary edge starts here, and its start survives.
+                    boundary_kept += 1;
+                }
+            }
+        }
+        let mut roots = [BTreeSet::new(), BTreeSet::new()];
+        for lf in 0..m {
+            let r = root(&mut parent, lf);
+            roots[ext[lf] as usize].insert(r);
+        }
+        if roots[0].len() != 1 || roots[1].len() != 1 || boundary_kept < 3 {
+            return Some(Problem::Cell(a));
+        }
+        // Faces to kept neighbours: one exterior run at most, three vertices at least.
+        for (lf, f) in faces.enumerate() {
+            if ext[lf] {
+                continue;
+            }
+            let nbs = t.face_edge_nbs(f);
+            let n = nbs.len();
+            let out: Vec<bool> = nbs.iter().map(|&c| !self.is_kept(c)).collect();
+            let runs = (0..n).filter(|&k| out[k] && !out[(k + n - 1) % n]).count();
+            let all_out = out.iter().all(|&o| o);
+            let left = t.face(f).iter().filter(|&&v| self.n_kept(v) >= 3).count();
+            if runs > 1 || all_out || left < 3 {
+                return Some(Problem::Face(a, f));
+            }
+        }
+        None
+    }
+
+    /// The cells whose tests can change when `x` flips: `x` and every cell
+    /// sharing a vertex with it.
+    fn affected(&self, x: usize, out: &mut Vec<usize>) {
+        out.clear();
+        out.push(x);
+        for f in self.t.faces_of(x) {
+            for &v in self.t.face(f) {
+                for &c in &self.t.vkey[v as usize] {
+                    if (c as usize) < self.t.n_gen {
+                        out.push(c as usize);
+                    }
+                }
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+    }
+
+    fn n_problems(&self, cells: &[usize]) -> usize {
+        cells
+            .iter()
+            .filter(|&&c| self.kept[c] && self.check(c).is_some())
+            .count()
+    }
+
+    /// The repair for a problem: the cell to flip (add or drop). Candidates are
+    /// the culprit cells (dropped) and the dropped cells next to the problem
+    /// (added); the one leaving the fewest failing cells nearby wins, ties
+    /// going to the flip that least changes the shape (adding the most
+    /// enclosed cell, dropping the most exposed one), then to the lower index.
+    fn decide(&mut self, p: Problem) -> usize {
+        let t = self.t;
+        let mut cands: Vec<usize> = Vec::new();
+        let add_ok = |s: &Self, c: u32| {
+            let c = c as usize;
+            c < t.n_gen && !s.kept[c] && !s.banned[c] && s.wall_free[c]
+        };
+        match p {
+            Problem::Cell(a) => {
+                cands.push(a);
+                for f in t.faces_of(a) {
+                    if add_ok(self, t.face_nb[f]) {
+                        cands.push(t.face_nb[f] as usize);
+                    }
+                }
+            }
+            Problem::Face(a, f) => {
+                cands.push(a);
+                cands.push(t.face_nb[f] as usize);
+                for &c in t.face_edge_nbs(f) {
+                    if add_ok(self, c) {
+                        cands.push(c as usize);
+                    }
+                }
+            }
+        }
+        cands.sort_unstable();
+        cands.dedup();
+        let mut aff = Vec::new();
+        let mut best: Option<(i64, f64, usize)> = None;
+        for &x in &cands {
+            self.affected(x, &mut aff);
+            let before = self.n_problems(&aff) as i64;
+            let shape = if self.kept[x] {
+                self.kept_fraction(x)
+            } else {
+                1.0 - self.kept_fraction(x)
+            };
+            self.kept[x] = !self.kept[x];
+            let after = self.n_problems(&aff) as i64;
+            self.kept[x] = !self.kept[x];
+            let key = (after - before, shape, x);
+            if best.is_none_or(|b| key.0 < b.0 || (key.0 == b.0 && key.1 < b.1)) {
+                best = Some(key);
+            }
+        }
+        best.map_or(cands[0], |b| b.2)
+    }
+
+    /// Flip cell `x` in or out of the kept set and queue the cells it affects.
+    fn toggle(&mut self, x: usize, work: &mut BTreeSet<usize>) {
+        if self.kept[x] {
+            self.kept[x] = false;
+            self.banned[x] = true;
+            self.dropped += 1;
+        } else {
+            self.kept[x] = true;
+            self.added += 1;
+            work.insert(x);
+        }
+        for f in self.t.faces_of(x) {
+            for &v in self.t.face(f) {
+                for &c in &self.t.vkey[v as usize] {
+                    if self.is_kept(c) {
+                        work.insert(c as usize);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Keep the largest connected part of `K` and fill enclosed cavities.
+    fn global_fix(&mut self, work: &mut BTreeSet<usize>) -> bool {
+        let t = self.t;
+        let n = t.n_gen;
+        let mut comp = vec![usize::MAX; n];
+        let mut sizes = Vec::new();
+        let mut queue = VecDeque::new();
+        for s in 0..n {
+            if !self.kept[s] || comp[s] != usize::MAX {
+                continue;
+            }
+            let id = sizes.len();
+            comp[s] = id;
+            queue.push_back(s);
+            let mut size = 0;
+            while let Some(c) = queue.pop_front() {
+                size += 1;
+                for f in t.faces_of(c) {
+                    let d = t.face_nb[f] as usize;
+                    if d < n && self.kept[d] && comp[d] == usize::MAX {
+                        comp[d] = id;
+                        queue.push_back(d);
+                    }
+                }
+            }
+            sizes.push(size);
+        }
+        let mut changed = false;
+        if sizes.len() > 1 {
+            let big = (0..sizes.len())
+                .max_by(|&a, &b| sizes[a].cmp(&sizes[b]).then(b.cmp(&a)))
+                .unwrap_or(0);
+            for (c, &k) in comp.iter().enumerate() {
+                if self.kept[c] && k != big {
+                    self.toggle(c, work);
+                    changed = true;
+                }
+            }
+        }
+        // The exterior: dropped cells reachable from the cells touching the box.
+        let mut outside: Vec<bool> = (0..n)
+            .map(|c| !self.kept[c] && !self.wall_free[c])
+            .collect();
+        queue.extend((0..n).filter(|&c| outside[c]));
+        while let Some(c) = queue.pop_front() {
+            for f in t.faces_of(c) {
+                let d = t.face_nb[f] as usize;
+                if d < n && !self.kept[d] && !outside[d] {
+                    outside[d] = true;
+                    queue.push_back(d);
+                }
+            }
+        }
+        for (c, &out) in outside.iter().enumerate() {
+            if !self.kept[c] && !out {
+                self.toggle(c, work);
+                changed = true;
+            }
+        }
+        changed
+    }
+
+    /// Repair the kept set until every test passes.
+    pub fn repair(&mut self) -> Result<(), String> {
+        let mut work: BTreeSet<usize> = (0..self.t.n_gen).filter(|&c| self.kept[c]).collect();
+        loop {
+            while let Some(a) = work.pop_first() {
+                if !self.kept[a] {
+                    continue;
+                }
+                if let Some(p) = self.check(a) {
+                    let x = self.decide(p);
+                    self.toggle(x, &mut work);
+                    if self.added + self.dropped > self.max_ops {
+                        return Err(format!(
+                            "surface repair did not settle after {} changes",
+                            self.max_ops
+                        ));
+                    }
+                }
+            }
+            if !self.global_fix(&mut work) {
+                break;
+            }
+        }
+        if self.kept.iter().filter(|&&k| k).count() < 2 {
+            return Err("surface repair removed every cell".into());
+        }
+        Ok(())
+    }
+
+    /// The tissue of the kept cells: shared inner faces, one merged exterior face
+    /// per surface cell, vertices with two kept cells removed.
+    pub fn build(&self) -> Result<Mesh, String> {
+        let t = self.t;
+        let n = t.n_gen;
+        let mut cell_id = vec![usize::MAX; n];
+        let mut n_cells = 0;
+        for (id, &k) in cell_id.iter_mut().zip(&self.kept) {
+            if k {
+                *id = n_cells;
+                n_cells += 1;
+            }
+        }
+        let mut vid = vec![usize::MAX; t.vkey.len()];
+        let mut positions: Vec<Vec3> = Vec::new();
+        let mut polys: Vec<(Vec<usize>, usize, Option<usize>)> = Vec::new();
+        let mut take = |v: u32, positions: &mut Vec<Vec3>| -> usize {
+            let s = &mut vid[v as usize];
+            if *s == usize::MAX {
+                *s = positions.len();
+                positions.push(t.vpos[v as usize]);
+            }
+            *s
+        };
+        let mut boundary: Vec<(u32, u32)> = Vec::new();
+        for a in 0..n {
+            if !self.kept[a] {
+                continue;
+            }
+            boundary.clear();
+            for f in t.faces_of(a) {
+                let nb = t.face_nb[f];
+                let cyc = t.face(f);
+                if self.is_kept(nb) {
+                    if (nb as usize) > a {
+                        let l: Vec<usize> = cyc
+                            .iter()
+                            .filter(|&&v| self.n_kept(v) >= 3)
+                            .map(|&v| take(v, &mut positions))
+                            .collect();
+                        polys.push((l, cell_id[a], Some(cell_id[nb as usize])));
+                    }
+                } else {
+                    for (k, &c) in t.face_edge_nbs(f).iter().enumerate() {
+                        if self.is_kept(c) {
+                            boundary.push((cyc[k], cyc[(k + 1) % cyc.len()]));
+                        }
+                    }
+                }
+            }
+            if boundary.is_empty() {
+                continue;
+            }
+            // Chain the patch's boundary edges (each start is unique) into its loop.
+            let mut sorted = boundary.clone();
+            sorted.sort_unstable();
+            let mut l = Vec::new();
+            let mut v = boundary[0].0;
+            for _ in 0..boundary.len() {
+                if self.n_kept(v) >= 3 {
+                    l.push(take(v, &mut positions));
+                }
+                let k = sorted
+                    .binary_search_by(|e| e.0.cmp(&v))
+                    .map_err(|_| format!("the exterior patch of generator {a} is open"))?;
+                v = sorted[k].1;
+            }
+            if v != boundary[0].0 {
+                return Err(format!(
+                    "the exterior patch of generator {a} is not one disk"
+                ));
+            }
+            polys.push((l, cell_id[a], None));
+        }
+        Mesh::from_polygons(positions, &polys, n_cells).map_err(|e| e.to_string())
+    }
+}
