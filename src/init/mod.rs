@@ -86,6 +86,8 @@ pub struct AggregateOptions {
     pub margin: f64,
     /// How many packings to try before giving up.
     pub max_packings: usize,
+    /// Compute Voronoi cells on the rayon thread pool (same result either way).
+    pub parallel: bool,
 }
 
 impl AggregateOptions {
@@ -96,6 +98,7 @@ impl AggregateOptions {
             diameter: 0.5,
             margin: 1.0,
             max_packings: 20,
+            parallel: true,
         }
     }
 
@@ -168,7 +171,7 @@ pub fn generate_with(
     let mut last = String::new();
     for attempt in 1..=opts.max_packings {
         let pts = packing::rsa(spheres, h, opts.diameter, rng)?;
-        let t = match voronoi::tessellate(&pts, h) {
+        let t = match voronoi::tessellate(&pts, h, opts.parallel) {
             Ok(t) => t,
             Err(d) => {
                 last = format!(
@@ -178,11 +181,7 @@ pub fn generate_with(
                 continue;
             }
         };
-        let built = surface::Selection::ball(&t, opts.n_cells).and_then(|(mut sel, radius)| {
-            sel.repair()?;
-            let m = sel.build()?;
-            Ok((m, radius, sel.added, sel.dropped))
-        });
+        let built = select(&t, opts.n_cells);
         let (mut m, radius, added, dropped) = match built {
             Ok(x) => x,
             Err(e) => {
@@ -210,6 +209,42 @@ pub fn generate_with(
         attempts: opts.max_packings,
         last,
     })
+}
+
+/// The repaired selection whose final count is nearest `n_cells`: the repair
+/// changes the count a little, so the ball's count is corrected by the
+/// difference and the selection redone (a few times at most, same
+/// tessellation). Returns the mesh, radius, and cells added and dropped.
+fn select(t: &voronoi::Tessellation, n_cells: usize) -> Result<(Mesh, f64, usize, usize), String> {
+    let mut tried: Vec<usize> = Vec::new();
+    let mut best: Option<(usize, surface::Selection, f64)> = None;
+    let mut last_err = String::new();
+    let mut ask = n_cells;
+    for _ in 0..6 {
+        if tried.contains(&ask) {
+            break;
+        }
+        tried.push(ask);
+        let (mut sel, radius) = surface::Selection::ball(t, ask)?;
+        if let Err(e) = sel.repair() {
+            last_err = e;
+            break;
+        }
+        let got = sel.kept.iter().filter(|&&k| k).count();
+        let miss = got.abs_diff(n_cells);
+        if best.as_ref().is_none_or(|b| miss < b.0) {
+            best = Some((miss, sel, radius));
+        }
+        if got == n_cells {
+            break;
+        }
+        ask = (ask + n_cells).saturating_sub(got).max(MIN_CELLS);
+    }
+    let Some((_, sel, radius)) = best else {
+        return Err(last_err);
+    };
+    let m = sel.build()?;
+    Ok((m, radius, sel.added, sel.dropped))
 }
 
 /// Scale positions about the origin to unit mean cell volume; returns the scale.

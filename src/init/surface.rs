@@ -28,6 +28,7 @@
 
 use super::voronoi::Tessellation;
 use crate::mesh::{Mesh, Vec3};
+use std::cmp::Ordering;
 use std::collections::{BTreeSet, VecDeque};
 
 /// What fails at a kept cell.
@@ -48,6 +49,7 @@ pub(crate) struct Selection<'a> {
     pub added: usize,
     pub dropped: usize,
     max_ops: usize,
+    target: usize,
 }
 
 impl<'a> Selection<'a> {
@@ -90,6 +92,7 @@ impl<'a> Selection<'a> {
                 added: 0,
                 dropped: 0,
                 max_ops: 2 * n + 100,
+                target: n_cells,
             },
             radius,
         ))
@@ -249,7 +252,8 @@ impl<'a> Selection<'a> {
         cands.sort_unstable();
         cands.dedup();
         let mut aff = Vec::new();
-        let mut best: Option<(i64, f64, usize)> = None;
+        let n_kept = self.kept.iter().filter(|&&k| k).count();
+        let mut best: Option<(i64, bool, f64, usize)> = None;
         for &x in &cands {
             self.affected(x, &mut aff);
             let before = self.n_problems(&aff) as i64;
@@ -261,12 +265,21 @@ impl<'a> Selection<'a> {
             self.kept[x] = !self.kept[x];
             let after = self.n_problems(&aff) as i64;
             self.kept[x] = !self.kept[x];
-            let key = (after - before, shape, x);
-            if best.is_none_or(|b| key.0 < b.0 || (key.0 == b.0 && key.1 < b.1)) {
+            // Does the flip move the count away from the target?
+            let away = if self.kept[x] {
+                n_kept <= self.target
+            } else {
+                n_kept >= self.target
+            };
+            let key = (after - before, away, shape, x);
+            let better = |b: &(i64, bool, f64, usize)| {
+                (key.0, key.1).cmp(&(b.0, b.1)).then(key.2.total_cmp(&b.2)) == Ordering::Less
+            };
+            if best.as_ref().is_none_or(better) {
                 best = Some(key);
             }
         }
-        best.map_or(cands[0], |b| b.2)
+        best.map_or(cands[0], |b| b.3)
     }
 
     /// Flip cell `x` in or out of the kept set and queue the cells it affects.

@@ -24,7 +24,6 @@
 
 use super::packing::Grid;
 use crate::mesh::Vec3;
-use std::collections::HashMap;
 
 /// Closest distance of a vertex to a cutting plane treated as non-degenerate.
 pub(crate) const EPS: f64 = 1e-9;
@@ -283,31 +282,38 @@ impl Tessellation {
     }
 }
 
-/// One cell's faces as (plane, vertex keys) with the key positions.
+/// Cells computed by one worker, appended to flat arrays; vertex numbers in
+/// `fverts` are local to their cell.
 #[derive(Default)]
-struct CellOut {
-    faces: Vec<(u32, u32, u32)>,
-    edge_nb: Vec<u32>,
+struct Chunk {
+    /// Cell `k` of the chunk owns `keys[cell_v[k]..cell_v[k + 1]]` and faces
+    /// `cell_f[k]..cell_f[k + 1]`.
+    cell_v: Vec<u32>,
+    cell_f: Vec<u32>,
     keys: Vec<[u32; 4]>,
     pos: Vec<Vec3>,
-    area: Vec<f64>,
+    face_plane: Vec<u32>,
+    face_area: Vec<f64>,
+    /// Face `f` is `fverts[face_end[f - 1]..face_end[f]]` (0 for the first).
+    face_end: Vec<u32>,
+    fverts: Vec<u32>,
+    edge_nb: Vec<u32>,
 }
 
-/// The cell of generator `i` in the box `[-h, h]³`.
-fn cell(
+/// Clip the cell of generator `i` in the box `[-h, h]³` (left in `clip.cur`).
+fn clip_cell(
     i: usize,
     pts: &[Vec3],
     h: f64,
     grid: &Grid,
     clip: &mut Clipper,
     cand: &mut Vec<(f64, u32)>,
-    out: &mut CellOut,
 ) -> Result<(), Degenerate> {
     let n = pts.len();
     let x = pts[i];
     let bad = Degenerate { generator: i };
     let mut half = 2.0;
-    'retry: loop {
+    loop {
         // Local cube, shrunk to the box where the box is nearer.
         let mut lo = Vec3::zeros();
         let mut hi = Vec3::zeros();
@@ -352,59 +358,108 @@ fn cell(
             searched = reach;
             reach = 2.0 * clip.rmax + 0.1;
         }
-        let s = &clip.cur;
-        if s.planes.iter().flatten().any(|&p| p >= local_wall(n, 0)) {
-            half *= 2.0;
-            if half > 4.0 * h {
-                return Err(bad);
-            }
-            continue 'retry;
+        if !clip
+            .cur
+            .planes
+            .iter()
+            .flatten()
+            .any(|&p| p >= local_wall(n, 0))
+        {
+            return Ok(());
         }
-        out.faces.clear();
-        out.keys.clear();
-        out.pos.clear();
-        out.area.clear();
-        out.edge_nb.clear();
-        for (k, pl) in s.planes.iter().enumerate() {
-            let mut key = [i as u32, pl[0], pl[1], pl[2]];
-            key.sort_unstable();
-            if key.windows(2).any(|w| w[0] == w[1]) {
-                return Err(bad);
-            }
-            out.keys.push(key);
-            out.pos.push(s.pos[k] + x);
+        // The local cube was too small: redo with a larger one.
+        half *= 2.0;
+        if half > 4.0 * h {
+            return Err(bad);
         }
-        for f in 0..s.n_faces() {
-            let cyc = s.face(f);
-            let c: Vec3 = cyc.iter().map(|&u| s.pos[u as usize]).sum::<Vec3>() / cyc.len() as f64;
-            let mut area = Vec3::zeros();
-            for k in 0..cyc.len() {
-                let a = s.pos[cyc[k] as usize] - c;
-                let b = s.pos[cyc[(k + 1) % cyc.len()] as usize] - c;
-                area += a.cross(&b);
-            }
-            out.area.push(0.5 * area.norm());
-            for k in 0..cyc.len() {
-                let (pu, pw) = (
-                    s.planes[cyc[k] as usize],
-                    s.planes[cyc[(k + 1) % cyc.len()] as usize],
-                );
-                let mut other = pu.iter().filter(|&&p| p != s.fplane[f] && pw.contains(&p));
-                match (other.next(), other.next()) {
-                    (Some(&q), None) => out.edge_nb.push(q),
-                    _ => return Err(bad),
-                }
-            }
-            out.faces.push((s.fplane[f], s.fstart[f], s.fstart[f + 1]));
-        }
-        return Ok(());
     }
 }
 
-/// The Voronoi tessellation of `pts` (all inside `[-h, h]³`) clipped to that box.
-pub(crate) fn tessellate(pts: &[Vec3], h: f64) -> Result<Tessellation, Degenerate> {
+/// Compute the cell of generator `i` and append it to `out`.
+fn cell(
+    i: usize,
+    pts: &[Vec3],
+    h: f64,
+    grid: &Grid,
+    clip: &mut Clipper,
+    cand: &mut Vec<(f64, u32)>,
+    out: &mut Chunk,
+) -> Result<(), Degenerate> {
+    clip_cell(i, pts, h, grid, clip, cand)?;
+    let bad = Degenerate { generator: i };
+    let s = &clip.cur;
+    let x = pts[i];
+    if out.cell_v.is_empty() {
+        out.cell_v.push(0);
+        out.cell_f.push(0);
+    }
+    for (k, pl) in s.planes.iter().enumerate() {
+        let mut key = [i as u32, pl[0], pl[1], pl[2]];
+        key.sort_unstable();
+        if key.windows(2).any(|w| w[0] == w[1]) {
+            return Err(bad);
+        }
+        out.keys.push(key);
+        out.pos.push(s.pos[k] + x);
+    }
+    for f in 0..s.n_faces() {
+        let cyc = s.face(f);
+        let m = cyc.len();
+        let c: Vec3 = cyc.iter().map(|&u| s.pos[u as usize]).sum::<Vec3>() / m as f64;
+        let mut area = Vec3::zeros();
+        for k in 0..m {
+            let (u, w) = (cyc[k] as usize, cyc[(k + 1) % m] as usize);
+            area += (s.pos[u] - c).cross(&(s.pos[w] - c));
+            // The edge u–w lies on this face's plane and one other: its third region.
+            let (pu, pw) = (s.planes[u], s.planes[w]);
+            let mut other = pu.iter().filter(|&&p| p != s.fplane[f] && pw.contains(&p));
+            match (other.next(), other.next()) {
+                (Some(&q), None) => out.edge_nb.push(q),
+                _ => return Err(bad),
+            }
+        }
+        out.face_area.push(0.5 * area.norm());
+        out.face_plane.push(s.fplane[f]);
+        out.fverts.extend_from_slice(cyc);
+        out.face_end.push(out.fverts.len() as u32);
+    }
+    out.cell_v.push(out.keys.len() as u32);
+    out.cell_f.push(out.face_plane.len() as u32);
+    Ok(())
+}
+
+/// Generators per parallel work item.
+const CHUNK: usize = 256;
+
+/// The Voronoi tessellation of `pts` (all inside `[-h, h]³`) clipped to that
+/// box. Cells are computed in parallel when `parallel` is set; the result is
+/// the same either way.
+pub(crate) fn tessellate(pts: &[Vec3], h: f64, parallel: bool) -> Result<Tessellation, Degenerate> {
+    use rayon::prelude::*;
     let n = pts.len();
     let grid = Grid::new(pts, h, 1.0);
+    let run = |c: usize, clip: &mut Clipper, cand: &mut Vec<(f64, u32)>| {
+        let mut out = Chunk::default();
+        for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+            cell(i, pts, h, &grid, clip, cand, &mut out)?;
+        }
+        Ok(out)
+    };
+    let n_chunks = n.div_ceil(CHUNK);
+    let chunks: Vec<Result<Chunk, Degenerate>> = if parallel {
+        (0..n_chunks)
+            .into_par_iter()
+            .map_init(
+                || (Clipper::default(), Vec::new()),
+                |(clip, cand), c| run(c, clip, cand),
+            )
+            .collect()
+    } else {
+        let (mut clip, mut cand) = (Clipper::default(), Vec::new());
+        (0..n_chunks)
+            .map(|c| run(c, &mut clip, &mut cand))
+            .collect()
+    };
     let mut t = Tessellation {
         n_gen: n,
         vkey: Vec::new(),
@@ -416,37 +471,58 @@ pub(crate) fn tessellate(pts: &[Vec3], h: f64) -> Result<Tessellation, Degenerat
         face_verts: Vec::new(),
         edge_nb: Vec::new(),
     };
-    // Lookups only: ids are handed out in order of first appearance.
-    let mut index: HashMap<[u32; 4], u32> = HashMap::new();
-    let mut clip = Clipper::default();
-    let mut cand = Vec::new();
-    let mut out = CellOut::default();
-    let mut local_ids = Vec::new();
-    for i in 0..n {
-        cell(i, pts, h, &grid, &mut clip, &mut cand, &mut out)?;
-        local_ids.clear();
-        for (k, key) in out.keys.iter().enumerate() {
-            let id = *index.entry(*key).or_insert_with(|| {
-                t.vkey.push(*key);
-                t.vpos.push(out.pos[k]);
-                (t.vkey.len() - 1) as u32
-            });
-            local_ids.push(id);
+    // A vertex is created by its owner, the lowest generator in its key (cells
+    // run in index order, so owners come first); later cells find it by binary
+    // search in the owner's sorted list. No hashing, and ids follow cell order.
+    let mut owned: Vec<([u32; 4], u32)> = Vec::new();
+    let mut owned_start: Vec<u32> = vec![0];
+    let mut local_ids: Vec<u32> = Vec::new();
+    let mut i = 0usize;
+    for chunk in chunks {
+        let ch = chunk?;
+        for k in 0..ch.cell_v.len().saturating_sub(1) {
+            let bad = Degenerate { generator: i };
+            let (v0, v1) = (ch.cell_v[k] as usize, ch.cell_v[k + 1] as usize);
+            local_ids.clear();
+            let first_owned = owned.len();
+            for v in v0..v1 {
+                let key = ch.keys[v];
+                let o = key[0] as usize;
+                let id = if o == i {
+                    let id = t.vkey.len() as u32;
+                    t.vkey.push(key);
+                    t.vpos.push(ch.pos[v]);
+                    owned.push((key, id));
+                    id
+                } else {
+                    let list = &owned[owned_start[o] as usize..owned_start[o + 1] as usize];
+                    let at = list.binary_search_by(|e| e.0.cmp(&key)).map_err(|_| bad)?;
+                    list[at].1
+                };
+                local_ids.push(id);
+            }
+            owned[first_owned..].sort_unstable();
+            owned_start.push(owned.len() as u32);
+            for f in ch.cell_f[k] as usize..ch.cell_f[k + 1] as usize {
+                let a = if f == 0 {
+                    0
+                } else {
+                    ch.face_end[f - 1] as usize
+                };
+                let b = ch.face_end[f] as usize;
+                t.face_nb.push(ch.face_plane[f]);
+                t.face_area.push(ch.face_area[f]);
+                t.face_verts
+                    .extend(ch.fverts[a..b].iter().map(|&u| local_ids[u as usize]));
+                t.edge_nb.extend_from_slice(&ch.edge_nb[a..b]);
+                t.face_start.push(t.face_verts.len() as u32);
+            }
+            t.cell_start.push(t.face_nb.len() as u32);
+            i += 1;
         }
-        let fv = &clip.cur.fverts;
-        for (f, &(plane, a, b)) in out.faces.iter().enumerate() {
-            t.face_nb.push(plane);
-            t.face_area.push(out.area[f]);
-            t.face_verts.extend(
-                fv[a as usize..b as usize]
-                    .iter()
-                    .map(|&u| local_ids[u as usize]),
-            );
-            t.edge_nb
-                .extend_from_slice(&out.edge_nb[a as usize..b as usize]);
-            t.face_start.push(t.face_verts.len() as u32);
-        }
-        t.cell_start.push(t.face_nb.len() as u32);
+    }
+    if i != n {
+        return Err(Degenerate { generator: i });
     }
     check_faces_match(&t)?;
     Ok(t)
@@ -504,7 +580,7 @@ mod tests {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
         let h = 3.0;
         let pts = rsa(216, h, 0.5, &mut rng).unwrap();
-        let t = tessellate(&pts, h).unwrap();
+        let t = tessellate(&pts, h, false).unwrap();
         let mut total = 0.0;
         for i in 0..pts.len() {
             let v = volume(&t, i);
@@ -552,6 +628,7 @@ mod tests {
                 if k & 4 == 4 { 1.0 } else { -1.0 },
             ));
         }
-        assert!(tessellate(&pts, 3.0).is_err());
+        assert!(tessellate(&pts, 3.0, false).is_err());
+        assert!(tessellate(&pts, 3.0, true).is_err());
     }
 }
