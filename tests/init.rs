@@ -75,6 +75,16 @@ fn many_small_aggregates_are_valid() {
 }
 
 #[test]
+fn parallel_and_serial_runs_agree() {
+    let mut o = AggregateOptions::new(800);
+    let (a, ia) = generate_with(&o, &mut rand_pcg::Pcg64::seed_from_u64(9)).unwrap();
+    o.parallel = false;
+    let (b, ib) = generate_with(&o, &mut rand_pcg::Pcg64::seed_from_u64(9)).unwrap();
+    assert_eq!(ia, ib);
+    assert_eq!(vt3d::to_string(&a), vt3d::to_string(&b));
+}
+
+#[test]
 fn bad_options_are_errors() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(0);
     assert!(matches!(

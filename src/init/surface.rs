@@ -18,13 +18,20 @@
 //!    face) and keeps at least three vertices (else it would be a 2-gon or a
 //!    double edge).
 //!
-//! Cells failing a test are repaired one at a time, nearest to the problem
-//! first: a dropped neighbour that is mostly enclosed by `K` (more than half of
-//! its area borders `K`) is added, filling the notch; otherwise the offending
-//! kept cell (for a face, the more exposed of its two cells) is dropped. A
-//! cell dropped by repair is never added back, so the process terminates.
-//! Between rounds, `K` is reduced to its largest face-connected component and
-//! enclosed cavities are filled, so the exterior is one region.
+//! Cells failing a test are repaired one at a time, lowest index first. The
+//! candidate flips for a problem are: dropping the cell at fault (for a face,
+//! either of its two cells) or adding a dropped neighbour next to the problem
+//! (for a face, a dropped cell along its exterior edges). Each candidate is
+//! tried and the one leaving the fewest failing cells among those it can
+//! affect (the cells sharing a vertex with it) wins; ties go to the flip that
+//! brings the count towards the target, then to the one that least changes
+//! the shape (adding the cell most enclosed by `K`, by area, or dropping the
+//! most exposed one). Cells touching the box are never added, and a cell
+//! dropped by the repair is never added back, so each cell flips at most
+//! twice. Between rounds, `K` is reduced to its largest face-connected
+//! component and enclosed cavities are filled (even with dropped cells), so
+//! the tissue is one piece and the exterior one region; a cap of `2 n + 100`
+//! flips turns a non-settling repair into an error instead of a loop.
 
 use super::voronoi::Tessellation;
 use crate::mesh::{Mesh, Vec3};
@@ -470,5 +477,64 @@ impl<'a> Selection<'a> {
             polys.push((l, cell_id[a], None));
         }
         Mesh::from_polygons(positions, &polys, n_cells).map_err(|e| e.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::init::{packing::rsa, voronoi::tessellate};
+    use crate::mesh::validate;
+    use rand::SeedableRng;
+
+    /// The local tests are exact: a connected, cavity-free selection builds a
+    /// valid tissue if and only if no kept cell fails them.
+    #[test]
+    fn local_tests_agree_with_full_validation() {
+        let (mut clean, mut failing) = (0, 0);
+        for seed in 0..20 {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            let h = 4.0;
+            let pts = rsa(512, h, 0.5, &mut rng).unwrap();
+            let t = tessellate(&pts, h, false).unwrap();
+            for n in [20, 60, 120] {
+                let (mut sel, _) = Selection::ball(&t, n).unwrap();
+                let mut work = BTreeSet::new();
+                while sel.global_fix(&mut work) {}
+                let bad: Vec<usize> = (0..t.n_gen)
+                    .filter(|&c| sel.kept[c] && sel.check(c).is_some())
+                    .collect();
+                let built = sel.build();
+                let valid = built.as_ref().is_ok_and(|m| validate(m).is_ok());
+                assert_eq!(
+                    valid,
+                    bad.is_empty(),
+                    "seed {seed}, n {n}: failing cells {bad:?}, build {:?}",
+                    built.map(|m| validate(&m))
+                );
+                if valid {
+                    clean += 1;
+                } else {
+                    failing += 1;
+                }
+            }
+        }
+        assert!(clean > 0 && failing > 0, "{clean} clean, {failing} failing");
+    }
+
+    #[test]
+    fn repair_removes_every_problem() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let h = 5.0;
+        let pts = rsa(1000, h, 0.5, &mut rng).unwrap();
+        let t = tessellate(&pts, h, false).unwrap();
+        let (mut sel, _) = Selection::ball(&t, 120).unwrap();
+        let before = (0..t.n_gen)
+            .filter(|&c| sel.kept[c] && sel.check(c).is_some())
+            .count();
+        assert!(before > 0, "the raw ball has no problem to repair");
+        sel.repair().unwrap();
+        assert!((0..t.n_gen).all(|c| !sel.kept[c] || sel.check(c).is_none()));
+        validate(&sel.build().unwrap()).unwrap();
     }
 }
