@@ -1,0 +1,338 @@
+//! Shape measures and cross-sections against exact values.
+
+use spheroid::analysis::plots::{parse_timeseries, timeseries_svgs};
+use spheroid::analysis::svg::{classes_from_layers, cross_section_svg, CellClass};
+use spheroid::analysis::{
+    central_section, cross_section, reduced_volume, side_histogram, CrossSection,
+};
+use spheroid::geometry::{cell_volume, tissue_centre};
+use spheroid::io::vt3d;
+use spheroid::mesh::{CellId, Mesh, Vec3};
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+use std::path::Path;
+
+fn aggregate() -> Mesh {
+    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d"));
+    vt3d::read(p).unwrap()
+}
+
+/// Boxes `[x_k, x_{k+1}] × [0, b] × [0, c]` side by side along x, one cell each.
+fn boxes(xs: &[f64], b: f64, c: f64) -> Mesh {
+    let n = xs.len() - 1;
+    let mut pos = Vec::new();
+    for &x in xs {
+        for (y, z) in [(0.0, 0.0), (b, 0.0), (b, c), (0.0, c)] {
+            pos.push(Vec3::new(x, y, z));
+        }
+    }
+    // Ring k: vertices 4k..4k+3 at x = xs[k], anticlockwise seen from +x.
+    let ring = |k: usize| [4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3];
+    let mut faces = Vec::new();
+    for k in 0..=n {
+        let r = ring(k);
+        let wall = vec![r[0], r[1], r[2], r[3]]; // normal +x
+        match k {
+            0 => faces.push((wall.into_iter().rev().collect(), 0, None)),
+            k if k == n => faces.push((wall, n - 1, None)),
+            k => faces.push((wall, k - 1, Some(k))),
+        }
+    }
+    for k in 0..n {
+        let (a, d) = (ring(k), ring(k + 1));
+        for j in 0..4 {
+            let j1 = (j + 1) % 4;
+            // Side quad between the rings; outward for cell k.
+            faces.push((vec![a[j], a[j1], d[j1], d[j]], k, None));
+        }
+    }
+    Mesh::from_polygons(pos, &faces, n).unwrap()
+}
+
+fn unit_cube() -> Mesh {
+    boxes(&[0.0, 1.0], 1.0, 1.0)
+}
+
+/// One cell bounded by a subdivided icosahedron on the unit sphere.
+fn icosphere(levels: usize) -> Mesh {
+    let g = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut pos: Vec<Vec3> = [
+        (-1.0, g, 0.0),
+        (1.0, g, 0.0),
+        (-1.0, -g, 0.0),
+        (1.0, -g, 0.0),
+        (0.0, -1.0, g),
+        (0.0, 1.0, g),
+        (0.0, -1.0, -g),
+        (0.0, 1.0, -g),
+        (g, 0.0, -1.0),
+        (g, 0.0, 1.0),
+        (-g, 0.0, -1.0),
+        (-g, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
+    .collect();
+    let mut tris: Vec<[usize; 3]> = vec![
+        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
+        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
+        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut mid: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        let mut m = |a: usize, b: usize, pos: &mut Vec<Vec3>| -> usize {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                pos.push(((pos[a] + pos[b]) / 2.0).normalize());
+                pos.len() - 1
+            })
+        };
+        let mut next = Vec::with_capacity(4 * tris.len());
+        for [a, b, c] in tris {
+            let (ab, bc, ca) = (m(a, b, &mut pos), m(b, c, &mut pos), m(c, a, &mut pos));
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        tris = next;
+    }
+    let faces: Vec<(Vec<usize>, usize, Option<usize>)> =
+        tris.iter().map(|t| (t.to_vec(), 0, None)).collect();
+    Mesh::from_polygons(pos, &faces, 1).unwrap()
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+#[test]
+fn cube_reduced_volume_and_sides() {
+    let m = unit_cube();
+    assert!(close(cell_volume(&m, CellId(0)), 1.0, 1e-14));
+    let v = reduced_volume(&m);
+    assert!(close(v, (PI / 6.0).sqrt(), 1e-14), "v = {v}");
+    assert_eq!(side_histogram(&m), BTreeMap::from([(4, 6)]));
+}
+
+#[test]
+fn cube_section_through_the_centre() {
+    let m = unit_cube();
+    // The plane z = 1/2 passes exactly through the centres of the four side faces.
+    let s = cross_section(&m, Vec3::new(0.5, 0.5, 0.5), Vec3::z()).unwrap();
+    assert_eq!(s.outline.len(), 1);
+    assert!(close(s.perimeter(), 4.0, 1e-14), "P = {}", s.perimeter());
+    assert!(close(s.area(), 1.0, 1e-14), "A = {}", s.area());
+    assert!(close(s.cells_area(), 1.0, 1e-14));
+    let sv = s.reduced_perimeter().unwrap();
+    assert!(close(sv, 4.0 / (4.0 * PI).sqrt(), 1e-14), "S = {sv}");
+    assert!((sv - 1.128).abs() < 1e-3);
+    // Tilted: the regular hexagon of side √2/2 through six edge midpoints.
+    let s = cross_section(&m, Vec3::new(0.5, 0.5, 0.5), Vec3::new(1.0, 1.0, 1.0)).unwrap();
+    assert!(close(s.area(), 3.0 * 3f64.sqrt() / 4.0, 1e-14), "A = {}", s.area());
+    assert!(close(s.perimeter(), 3.0 * 2f64.sqrt(), 1e-14), "P = {}", s.perimeter());
+}
+
+#[test]
+fn planes_through_vertices_and_faces_follow_the_limit_from_below() {
+    let m = unit_cube();
+    // Through two opposite vertical edges: a √2 × 1 rectangle.
+    let s = cross_section(&m, Vec3::new(1.0, 0.0, 0.3), Vec3::new(1.0, 1.0, 0.0)).unwrap();
+    assert!(close(s.area(), 2f64.sqrt(), 1e-14), "A = {}", s.area());
+    assert!(close(s.perimeter(), 2.0 + 2.0 * 2f64.sqrt(), 1e-14));
+    // Through one corner only, tilted: the cut is empty or a point.
+    let s = cross_section(&m, Vec3::new(1.0, 1.0, 1.0), Vec3::new(1.0, 1.0, 1.0)).unwrap();
+    assert!(s.area().abs() < 1e-14 && s.reduced_perimeter().is_none());
+    // The top face lies in the plane z = 1: the cut is the limit from below (the square).
+    let s = cross_section(&m, Vec3::new(0.0, 0.0, 1.0), Vec3::z()).unwrap();
+    assert!(close(s.area(), 1.0, 1e-14) && close(s.perimeter(), 4.0, 1e-14));
+    // The bottom face lies in z = 0: the limit from below is empty.
+    let s = cross_section(&m, Vec3::zeros(), Vec3::z()).unwrap();
+    assert!(s.cells.is_empty() && s.outline.is_empty());
+    assert!(cross_section(&m, Vec3::zeros(), Vec3::zeros()).is_err());
+}
+
+#[test]
+fn elongated_box_measures_are_exact() {
+    let (a, b, c) = (3.0, 1.0, 0.5);
+    let m = boxes(&[0.0, a], b, c);
+    let v_exact = 6.0 * PI.sqrt() * a * b * c / (2.0 * (a * b + b * c + c * a)).powf(1.5);
+    assert!(close(reduced_volume(&m), v_exact, 1e-14), "{} vs {v_exact}", reduced_volume(&m));
+    let mid = Vec3::new(a / 2.0, b / 2.0, c / 2.0);
+    let s = cross_section(&m, mid, Vec3::z()).unwrap();
+    let s_exact = 2.0 * (a + b) / (4.0 * PI * a * b).sqrt();
+    assert!(close(s.reduced_perimeter().unwrap(), s_exact, 1e-14));
+    let s = cross_section(&m, mid, Vec3::x()).unwrap();
+    let s_exact = 2.0 * (b + c) / (4.0 * PI * b * c).sqrt();
+    assert!(close(s.reduced_perimeter().unwrap(), s_exact, 1e-14));
+}
+
+#[test]
+fn sphere_approximations_converge_to_one() {
+    // Inscribed polyhedra: the errors in v and S fall like h², by about 4 per level.
+    let mut prev: Option<(f64, f64)> = None;
+    for level in 2..=5 {
+        let m = icosphere(level);
+        assert!(cell_volume(&m, CellId(0)) > 0.0);
+        let v = reduced_volume(&m);
+        let s = central_section(&m, Vec3::new(0.3, 0.2, 1.0)).unwrap();
+        let sv = s.reduced_perimeter().unwrap();
+        let (ev, es) = (1.0 - v, sv - 1.0);
+        assert!(ev > 0.0 && es > 0.0, "level {level}: v = {v}, S = {sv}");
+        if let Some((pv, ps)) = prev {
+            assert!(ev < pv / 3.0 && es < ps / 3.0, "level {level}: {ev} {es} after {pv} {ps}");
+        }
+        prev = Some((ev, es));
+        if level == 5 {
+            // 20480 faces.
+            assert!(ev < 2e-4, "v = {v}");
+            assert!(es < 2e-4, "S = {sv}");
+            assert!(close(s.area(), PI, 5e-3), "A = {}", s.area());
+        }
+    }
+}
+
+/// `∫ A(z) dz` by Simpson's rule between consecutive heights of the points that
+/// bound the fan triangles: exact, since the section area of a triangulated
+/// surface is quadratic in `z` between them. Equals the volume (Cavalieri).
+fn integrate_sections(
+    m: &Mesh,
+    n: Vec3,
+    heights: &[f64],
+    area: impl Fn(&CrossSection) -> f64,
+) -> f64 {
+    let n = n.normalize();
+    let mut hs = heights.to_vec();
+    hs.sort_by(f64::total_cmp);
+    hs.dedup();
+    let a_at = |h: f64| area(&cross_section(m, n * h, n).unwrap());
+    let mut total = 0.0;
+    for w in hs.windows(2) {
+        let (lo, hi) = (w[0], w[1]);
+        if hi - lo < 1e-12 {
+            continue;
+        }
+        total += (hi - lo) / 6.0 * (a_at(lo) + 4.0 * a_at(0.5 * (lo + hi)) + a_at(hi));
+    }
+    total
+}
+
+fn fan_heights(m: &Mesh, n: Vec3, faces: impl Iterator<Item = spheroid::mesh::FaceId>) -> Vec<f64> {
+    let n = n.normalize();
+    let mut hs = Vec::new();
+    for f in faces {
+        hs.push(spheroid::geometry::face_centre(m, f).dot(&n));
+        hs.extend(m.face_vertices(f).iter().map(|&v| m.pos(v).dot(&n)));
+    }
+    hs
+}
+
+#[test]
+fn sections_integrate_to_the_cell_volumes() {
+    let m = aggregate();
+    let n = Vec3::new(0.2, -0.4, 1.0);
+    for c in [CellId(0), CellId(17), CellId(42)] {
+        let hs = fan_heights(&m, n, m.cell_faces(c).iter().map(|(f, _)| *f));
+        let vol = integrate_sections(&m, n, &hs, |s| s.cell(c).map_or(0.0, |x| x.area));
+        let exact = cell_volume(&m, c);
+        assert!(close(vol, exact, 1e-10), "{c}: ∫A = {vol}, V = {exact}");
+    }
+    // The whole tissue through its outline.
+    let hs = fan_heights(&m, n, m.faces());
+    let vol = integrate_sections(&m, n, &hs, |s| s.area());
+    let exact: f64 = m.cells().map(|c| cell_volume(&m, c)).sum();
+    assert!(close(vol, exact, 1e-9), "∫A = {vol}, V = {exact}");
+}
+
+#[test]
+fn aggregate_measures_are_sane() {
+    let m = aggregate();
+    let v = reduced_volume(&m);
+    assert!(v > 0.5 && v < 1.0, "v = {v}");
+    let h = side_histogram(&m);
+    assert_eq!(h.values().sum::<usize>(), 43);
+    for normal in [Vec3::z(), Vec3::x(), Vec3::y(), Vec3::new(1.0, 2.0, 3.0)] {
+        let s = central_section(&m, normal).unwrap();
+        let sv = s.reduced_perimeter().unwrap();
+        assert!(sv >= 1.0 && sv < 2.0, "S = {sv} for normal {normal:?}");
+        assert!(close(s.area(), s.cells_area(), 1e-10 * s.area()));
+        for c in &s.cells {
+            assert!(c.area > 0.0, "{} has section area {}", c.cell, c.area);
+        }
+        // Every cut cell touching the outline is a surface cell.
+        assert!(s.cells.len() >= 5);
+    }
+}
+
+#[test]
+fn living_necrotic_interface_of_two_boxes() {
+    let m = boxes(&[0.0, 1.0, 2.0], 1.0, 1.0);
+    let s = cross_section(&m, Vec3::new(1.0, 0.5, 0.5), Vec3::new(0.0, 0.3, 1.0)).unwrap();
+    // The plane goes through the shared wall x = 1; tilted, the wall's cut has
+    // length √(1 + 0.3²)... of the unit square's chord: from y = 0 to y = 1 at slope 0.3.
+    let necrotic = |c: CellId| c == CellId(0);
+    let len = s.interface_length(necrotic);
+    assert!(close(len, (1.0f64 + 0.09).sqrt(), 1e-14), "LNI length {len}");
+    assert!(close(s.interface_length(|_| true), 0.0, 0.0));
+    assert_eq!(s.cells.len(), 2);
+    assert!(close(s.cells[0].area, s.cells[1].area, 1e-14));
+}
+
+#[test]
+fn svg_picture_has_cells_outline_lni_and_legend() {
+    let m = aggregate();
+    let layers = spheroid::biology::layers(&m);
+    let classes = classes_from_layers(&layers, 1);
+    assert!(classes.iter().any(|c| *c == Some(CellClass::Necrotic)));
+    let s = central_section(&m, Vec3::z()).unwrap();
+    let legend = vec![("Γ_LNI".to_string(), "9".to_string()), ("λ".to_string(), "1 <&>".to_string())];
+    let svg = cross_section_svg(&s, &classes, &legend);
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert_eq!(svg.matches("<title>cell ").count(), s.cells.len());
+    assert!(svg.contains("id=\"outline\""));
+    let has_lni = !s
+        .interface_segments(|c| matches!(classes[c.idx()], Some(CellClass::Necrotic)))
+        .is_empty();
+    assert_eq!(svg.contains("id=\"lni\""), has_lni);
+    assert!(svg.contains("Γ_LNI = 9") && svg.contains("λ = 1 &lt;&amp;&gt;"));
+    assert!(svg.contains("#9a9a9a") && svg.contains("#e8141c"));
+    // Deterministic.
+    assert_eq!(svg, cross_section_svg(&s, &classes, &legend));
+    if let Ok(dir) = std::env::var("SPHEROID_TEST_OUT") {
+        std::fs::write(Path::new(&dir).join("cross_section.svg"), &svg).unwrap();
+    }
+}
+
+#[test]
+fn timeseries_plots() {
+    let csv = "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i\n\
+               0,50,43,7,49,70,0.9,1.05,80,0,0,0\n\
+               10,60,50,10,59,80,0.91,1.04,90,10,2,1\n\
+               20,72,55,17,nan,,0.92,1.06,95,22,5,3\n";
+    let ts = parse_timeseries(csv, Path::new("ts.csv")).unwrap();
+    assert_eq!(ts.rows.len(), 3);
+    assert!(ts.column("volume").unwrap()[2].is_nan());
+    let plots = timeseries_svgs(&ts).unwrap();
+    let names: Vec<&str> = plots.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["cells.svg", "shape.svg", "living_necrotic.svg", "events.svg", "energy.svg"]);
+    for (n, svg) in &plots {
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{n}");
+        assert!(!svg.contains("NaN") && !svg.contains("inf"), "{n}");
+    }
+    assert!(plots[1].1.contains("S (reduced perimeter)"));
+    assert_eq!(plots[3].1.matches("<path").count(), 3);
+    let e = parse_timeseries("t,cells\n1,2\n3\n", Path::new("ts.csv")).unwrap_err();
+    assert!(e.to_string().contains("ts.csv: line 3"), "{e}");
+    let ts = parse_timeseries("cells\n1\n", Path::new("x.csv")).unwrap();
+    assert!(timeseries_svgs(&ts).is_err());
+    if let Ok(dir) = std::env::var("SPHEROID_TEST_OUT") {
+        for (n, svg) in &plots {
+            std::fs::write(Path::new(&dir).join(n), svg).unwrap();
+        }
+    }
+}
+
+#[test]
+fn the_tissue_centre_section_is_the_central_section() {
+    let m = aggregate();
+    let a = central_section(&m, Vec3::z()).unwrap();
+    let b = cross_section(&m, tissue_centre(&m), Vec3::z()).unwrap();
+    assert_eq!(a, b);
+}
