@@ -13,7 +13,10 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 fn aggregate() -> Mesh {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d"));
+    let p = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    ));
     vt3d::read(p).unwrap()
 }
 
@@ -74,10 +77,26 @@ fn icosphere(levels: usize) -> Mesh {
     .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
     .collect();
     let mut tris: Vec<[usize; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..levels {
         let mut mid: BTreeMap<(usize, usize), usize> = BTreeMap::new();
@@ -126,8 +145,16 @@ fn cube_section_through_the_centre() {
     assert!((sv - 1.128).abs() < 1e-3);
     // Tilted: the regular hexagon of side √2/2 through six edge midpoints.
     let s = cross_section(&m, Vec3::new(0.5, 0.5, 0.5), Vec3::new(1.0, 1.0, 1.0)).unwrap();
-    assert!(close(s.area(), 3.0 * 3f64.sqrt() / 4.0, 1e-14), "A = {}", s.area());
-    assert!(close(s.perimeter(), 3.0 * 2f64.sqrt(), 1e-14), "P = {}", s.perimeter());
+    assert!(
+        close(s.area(), 3.0 * 3f64.sqrt() / 4.0, 1e-14),
+        "A = {}",
+        s.area()
+    );
+    assert!(
+        close(s.perimeter(), 3.0 * 2f64.sqrt(), 1e-14),
+        "P = {}",
+        s.perimeter()
+    );
 }
 
 #[test]
@@ -154,7 +181,11 @@ fn elongated_box_measures_are_exact() {
     let (a, b, c) = (3.0, 1.0, 0.5);
     let m = boxes(&[0.0, a], b, c);
     let v_exact = 6.0 * PI.sqrt() * a * b * c / (2.0 * (a * b + b * c + c * a)).powf(1.5);
-    assert!(close(reduced_volume(&m), v_exact, 1e-14), "{} vs {v_exact}", reduced_volume(&m));
+    assert!(
+        close(reduced_volume(&m), v_exact, 1e-14),
+        "{} vs {v_exact}",
+        reduced_volume(&m)
+    );
     let mid = Vec3::new(a / 2.0, b / 2.0, c / 2.0);
     let s = cross_section(&m, mid, Vec3::z()).unwrap();
     let s_exact = 2.0 * (a + b) / (4.0 * PI * a * b).sqrt();
@@ -177,7 +208,10 @@ fn sphere_approximations_converge_to_one() {
         let (ev, es) = (1.0 - v, sv - 1.0);
         assert!(ev > 0.0 && es > 0.0, "level {level}: v = {v}, S = {sv}");
         if let Some((pv, ps)) = prev {
-            assert!(ev < pv / 3.0 && es < ps / 3.0, "level {level}: {ev} {es} after {pv} {ps}");
+            assert!(
+                ev < pv / 3.0 && es < ps / 3.0,
+                "level {level}: {ev} {es} after {pv} {ps}"
+            );
         }
         prev = Some((ev, es));
         if level == 5 {
@@ -251,7 +285,7 @@ fn aggregate_measures_are_sane() {
     for normal in [Vec3::z(), Vec3::x(), Vec3::y(), Vec3::new(1.0, 2.0, 3.0)] {
         let s = central_section(&m, normal).unwrap();
         let sv = s.reduced_perimeter().unwrap();
-        assert!(sv >= 1.0 && sv < 2.0, "S = {sv} for normal {normal:?}");
+        assert!((1.0..2.0).contains(&sv), "S = {sv} for normal {normal:?}");
         assert!(close(s.area(), s.cells_area(), 1e-10 * s.area()));
         for c in &s.cells {
             assert!(c.area > 0.0, "{} has section area {}", c.cell, c.area);
@@ -269,7 +303,10 @@ fn living_necrotic_interface_of_two_boxes() {
     // length √(1 + 0.3²)... of the unit square's chord: from y = 0 to y = 1 at slope 0.3.
     let necrotic = |c: CellId| c == CellId(0);
     let len = s.interface_length(necrotic);
-    assert!(close(len, (1.0f64 + 0.09).sqrt(), 1e-14), "LNI length {len}");
+    assert!(
+        close(len, (1.0f64 + 0.09).sqrt(), 1e-14),
+        "LNI length {len}"
+    );
     assert!(close(s.interface_length(|_| true), 0.0, 0.0));
     assert_eq!(s.cells.len(), 2);
     assert!(close(s.cells[0].area, s.cells[1].area, 1e-14));
@@ -280,9 +317,12 @@ fn svg_picture_has_cells_outline_lni_and_legend() {
     let m = aggregate();
     let layers = spheroid::biology::layers(&m);
     let classes = classes_from_layers(&layers, 1);
-    assert!(classes.iter().any(|c| *c == Some(CellClass::Necrotic)));
+    assert!(classes.contains(&Some(CellClass::Necrotic)));
     let s = central_section(&m, Vec3::z()).unwrap();
-    let legend = vec![("Γ_LNI".to_string(), "9".to_string()), ("λ".to_string(), "1 <&>".to_string())];
+    let legend = vec![
+        ("Γ_LNI".to_string(), "9".to_string()),
+        ("λ".to_string(), "1 <&>".to_string()),
+    ];
     let svg = cross_section_svg(&s, &classes, &legend);
     assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
     assert_eq!(svg.matches("<title>cell ").count(), s.cells.len());
@@ -311,9 +351,21 @@ fn timeseries_plots() {
     assert!(ts.column("volume").unwrap()[2].is_nan());
     let plots = timeseries_svgs(&ts).unwrap();
     let names: Vec<&str> = plots.iter().map(|(n, _)| n.as_str()).collect();
-    assert_eq!(names, ["cells.svg", "shape.svg", "living_necrotic.svg", "events.svg", "energy.svg"]);
+    assert_eq!(
+        names,
+        [
+            "cells.svg",
+            "shape.svg",
+            "living_necrotic.svg",
+            "events.svg",
+            "energy.svg"
+        ]
+    );
     for (n, svg) in &plots {
-        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{n}");
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{n}"
+        );
         assert!(!svg.contains("NaN") && !svg.contains("inf"), "{n}");
     }
     assert!(plots[1].1.contains("S (reduced perimeter)"));
@@ -335,4 +387,27 @@ fn the_tissue_centre_section_is_the_central_section() {
     let a = central_section(&m, Vec3::z()).unwrap();
     let b = cross_section(&m, tissue_centre(&m), Vec3::z()).unwrap();
     assert_eq!(a, b);
+}
+
+#[test]
+fn shape_measures_agree_with_the_parts() {
+    let m = aggregate();
+    let sm = spheroid::analysis::shape_measures(&m).unwrap();
+    assert_eq!(sm.v, reduced_volume(&m));
+    assert_eq!(
+        sm.s,
+        central_section(&m, Vec3::z()).unwrap().reduced_perimeter()
+    );
+    let mean: f64 = [Vec3::x(), Vec3::y(), Vec3::z()]
+        .iter()
+        .map(|&n| central_section(&m, n).unwrap().reduced_perimeter().unwrap())
+        .sum::<f64>()
+        / 3.0;
+    assert!(close(sm.s_mean_xyz.unwrap(), mean, 1e-15));
+    let vol: f64 = m.cells().map(|c| cell_volume(&m, c)).sum();
+    assert!(close(sm.volume, vol, 1e-12));
+    eprintln!(
+        "aggregate50: V = {}, A = {}, v = {}, S = {:?}, S_xyz = {:?}",
+        sm.volume, sm.area, sm.v, sm.s, sm.s_mean_xyz
+    );
 }

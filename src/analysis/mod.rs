@@ -64,3 +64,48 @@ pub fn side_distribution(mesh: &Mesh) -> BTreeMap<usize, f64> {
         .map(|(n, k)| (n, k as f64 / total.max(1) as f64))
         .collect()
 }
+
+/// The shape measures a run records at each output time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShapeMeasures {
+    /// `V`, the sum of the cell volumes.
+    pub volume: f64,
+    /// `A`, the exterior area.
+    pub area: f64,
+    /// `v = 6 √π V / A^{3/2}`.
+    pub v: f64,
+    /// `S` of the section through the tissue centre normal to `z` (`None` if empty).
+    pub s: Option<f64>,
+    /// The mean of `S` over the three central sections normal to `x`, `y`, `z`
+    /// (less noisy than one section; `None` if any is empty).
+    pub s_mean_xyz: Option<f64>,
+}
+
+/// Volume, exterior area, `v` and `S` of a tissue.
+pub fn shape_measures(mesh: &Mesh) -> Result<ShapeMeasures, SectionError> {
+    let volume = tissue_volume(mesh);
+    let area = exterior_area(mesh);
+    let centre = crate::geometry::tissue_centre(mesh);
+    let mut s_axes = [None; 3];
+    for (k, n) in [
+        crate::mesh::Vec3::x(),
+        crate::mesh::Vec3::y(),
+        crate::mesh::Vec3::z(),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        s_axes[k] = cross_section(mesh, centre, n)?.reduced_perimeter();
+    }
+    let s_mean_xyz = match s_axes {
+        [Some(a), Some(b), Some(c)] => Some((a + b + c) / 3.0),
+        _ => None,
+    };
+    Ok(ShapeMeasures {
+        volume,
+        area,
+        v: reduced_volume_of(volume, area),
+        s: s_axes[2],
+        s_mean_xyz,
+    })
+}

@@ -31,9 +31,15 @@ impl TimeSeries {
 /// Parse CSV text: a header of column names, then rows of numbers (empty
 /// fields, `nan` and non-numeric text such as a status word become NaN).
 pub fn parse_timeseries(text: &str, path: &Path) -> Result<TimeSeries, crate::io::InputError> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     let Some((_, head)) = lines.next() else {
-        return Err(crate::io::InputError::file(path, "empty file (expected a header row)"));
+        return Err(crate::io::InputError::file(
+            path,
+            "empty file (expected a header row)",
+        ));
     };
     let columns: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
     let mut rows = Vec::new();
@@ -183,10 +189,20 @@ impl LinePlot {
         let xt = ticks(x_lo, x_hi);
         let yt = ticks(y_lo, y_hi);
         for &x in &xt {
-            let _ = writeln!(s, "<line x1=\"{0:.2}\" y1=\"{t}\" x2=\"{0:.2}\" y2=\"{1:.2}\"/>", px(x), t + ph);
+            let _ = writeln!(
+                s,
+                "<line x1=\"{0:.2}\" y1=\"{t}\" x2=\"{0:.2}\" y2=\"{1:.2}\"/>",
+                px(x),
+                t + ph
+            );
         }
         for &y in &yt {
-            let _ = writeln!(s, "<line x1=\"{l}\" y1=\"{0:.2}\" x2=\"{1:.2}\" y2=\"{0:.2}\"/>", py(y), l + pw);
+            let _ = writeln!(
+                s,
+                "<line x1=\"{l}\" y1=\"{0:.2}\" x2=\"{1:.2}\" y2=\"{0:.2}\"/>",
+                py(y),
+                l + pw
+            );
         }
         s.push_str("</g>\n");
         let _ = writeln!(
@@ -238,7 +254,13 @@ impl LinePlot {
             let mut pen_down = false;
             for &(x, y) in &ser.points {
                 if x.is_finite() && y.is_finite() {
-                    let _ = write!(d, "{}{:.2} {:.2} ", if pen_down { "L" } else { "M" }, px(x), py(y));
+                    let _ = write!(
+                        d,
+                        "{}{:.2} {:.2} ",
+                        if pen_down { "L" } else { "M" },
+                        px(x),
+                        py(y)
+                    );
                     pen_down = true;
                 } else {
                     pen_down = false;
@@ -279,6 +301,21 @@ impl LinePlot {
         }
         // Legend, top left inside the frame.
         if self.series.len() > 1 || self.series.iter().any(|s| !s.label.is_empty()) {
+            let chars = self
+                .series
+                .iter()
+                .map(|s| s.label.chars().count())
+                .max()
+                .unwrap_or(0);
+            let _ = writeln!(
+                s,
+                "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"white\" \
+                 fill-opacity=\"0.85\" stroke=\"#c0c0c0\"/>",
+                l + 4.0,
+                t + 4.0,
+                44.0 + 7.5 * chars as f64,
+                8.0 + 18.0 * self.series.len() as f64
+            );
             let mut ly = t + 18.0;
             for ser in &self.series {
                 let _ = writeln!(
@@ -312,21 +349,38 @@ pub fn timeseries_svgs(ts: &TimeSeries) -> Result<Vec<(String, String)>, String>
         .ok_or_else(|| "the time series has no 't' column".to_string())?;
     let series = |name: &str, label: &str, colour: &str| -> Option<Series> {
         let y = ts.column(name)?;
-        Some(Series::line(label, colour, t.iter().copied().zip(y).collect()))
+        Some(Series::line(
+            label,
+            colour,
+            t.iter().copied().zip(y).collect(),
+        ))
     };
-    let specs: [(&str, &str, &str, Vec<(&str, &str, &str)>); 5] = [
-        ("cells.svg", "Cell count", "cells", vec![("cells", "cells", "#1f4fb4")]),
+    // (file, title, y label, [(column, label, colour)]).
+    type Spec<'a> = (&'a str, &'a str, &'a str, Vec<(&'a str, &'a str, &'a str)>);
+    let specs: [Spec; 5] = [
+        (
+            "cells.svg",
+            "Cell count",
+            "cells",
+            vec![("cells", "cells", "#1f4fb4")],
+        ),
         (
             "shape.svg",
             "Reduced volume v and reduced perimeter S",
             "v, S",
-            vec![("v", "v (reduced volume)", "#1f4fb4"), ("S", "S (reduced perimeter)", "#d0402a")],
+            vec![
+                ("v", "v (reduced volume)", "#1f4fb4"),
+                ("S", "S (reduced perimeter)", "#d0402a"),
+            ],
         ),
         (
             "living_necrotic.svg",
             "Living and necrotic cells",
             "cells",
-            vec![("living", "living", "#e8141c"), ("necrotic", "necrotic", "#707070")],
+            vec![
+                ("living", "living", "#e8141c"),
+                ("necrotic", "necrotic", "#707070"),
+            ],
         ),
         (
             "events.svg",
@@ -338,7 +392,12 @@ pub fn timeseries_svgs(ts: &TimeSeries) -> Result<Vec<(String, String)>, String>
                 ("h_to_i", "H→I", "#d0402a"),
             ],
         ),
-        ("energy.svg", "Energy", "W", vec![("energy", "energy", "#1f4fb4")]),
+        (
+            "energy.svg",
+            "Energy",
+            "W",
+            vec![("energy", "energy", "#1f4fb4")],
+        ),
     ];
     let mut out = Vec::new();
     for (file, title, y_label, cols) in specs {

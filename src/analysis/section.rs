@@ -47,11 +47,15 @@ impl Plane {
     /// zero or non-finite normal or point. For `normal = z`, `u = x` and `v = y`.
     pub fn new(point: Vec3, normal: Vec3) -> Option<Plane> {
         let len = normal.norm();
-        if !(len.is_finite() && len > 0.0) || !point.iter().all(|x| x.is_finite()) {
+        if !len.is_finite() || len <= 0.0 || !point.iter().all(|x| x.is_finite()) {
             return None;
         }
         let n = normal / len;
-        let a = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+        let a = if n.x.abs() < 0.9 {
+            Vec3::x()
+        } else {
+            Vec3::y()
+        };
         let u = (a - n * a.dot(&n)).normalize();
         let v = n.cross(&u);
         Some(Plane {
@@ -197,6 +201,10 @@ pub fn cross_section(mesh: &Mesh, point: Vec3, normal: Vec3) -> Result<CrossSect
     let mut by_cell: BTreeMap<CellId, Vec<Seg>> = BTreeMap::new();
     let mut outline_segs: Vec<Seg> = Vec::new();
     for f in mesh.faces() {
+        let fc = mesh.face_cells(f);
+        if fc.is_empty() {
+            continue;
+        }
         let vs = mesh.face_vertices(f);
         let es = mesh.face_edges(f);
         let up = |d: f64| d >= 0.0;
@@ -204,7 +212,8 @@ pub fn cross_section(mesh: &Mesh, point: Vec3, normal: Vec3) -> Result<CrossSect
         let any_down = vs.iter().any(|v| !up(dist[v.idx()]));
         let c = face_centre(mesh, f);
         let dc = plane.distance(&c);
-        if !(any_down || !up(dc)) || !(any_up || up(dc)) {
+        let (some_up, some_down) = (any_up || up(dc), any_down || !up(dc));
+        if !(some_up && some_down) {
             continue;
         }
         let edge_point = |e: EdgeId| -> Vec3 {
@@ -254,7 +263,6 @@ pub fn cross_section(mesh: &Mesh, point: Vec3, normal: Vec3) -> Result<CrossSect
         if segs.is_empty() {
             continue;
         }
-        let fc = mesh.face_cells(f);
         let mut sides = [Region::Exterior; 2];
         for &(cell, s) in fc {
             let list = by_cell.entry(cell).or_default();

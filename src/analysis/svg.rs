@@ -10,7 +10,9 @@ use std::fmt::Write as _;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CellClass {
     /// A living cell of the given layer (1 = surface).
-    Living { layer: u32 },
+    Living {
+        layer: u32,
+    },
     Necrotic,
 }
 
@@ -131,8 +133,13 @@ pub fn cross_section_svg(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
          viewBox=\"0 0 {width} {height}\" font-family=\"Helvetica, Arial, sans-serif\">"
     );
-    let _ = writeln!(s, "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>");
-    s.push_str("<g id=\"cells\" stroke=\"#303030\" stroke-width=\"0.6\" stroke-linejoin=\"round\">\n");
+    let _ = writeln!(
+        s,
+        "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>"
+    );
+    s.push_str(
+        "<g id=\"cells\" stroke=\"#303030\" stroke-width=\"0.6\" stroke-linejoin=\"round\">\n",
+    );
     for c in &section.cells {
         let _ = writeln!(
             s,
@@ -179,8 +186,8 @@ pub fn cross_section_svg(
             PLOT / 2.0
         );
     }
-    // Scale bar, about a fifth of the picture.
-    let bar = nice_floor(extent / 5.0);
+    // Scale bar, about a quarter of the picture.
+    let bar = nice_floor(extent / 4.0);
     let (bx, by) = (MARGIN, PLOT - 12.0);
     let _ = writeln!(
         s,
