@@ -5,6 +5,8 @@ An independent check of spheroid's VTU writer (run by tests/vtu.rs when the `vtk
 Python package is importable; `pip install vtk`).
 
 Usage: independent_vtu_check.py FILE.vtu
+       independent_vtu_check.py --rewrite IN.vtu OUT.vtu   (VTK re-saves IN in its
+       own default form: appended raw binary, zlib, its current polyhedron layout)
 
 Prints `cells N`, `points N`, then one line per cell:
 `cell I TYPE FAN_VOLUME VTK_VOLUME VALIDITY` where
@@ -45,7 +47,22 @@ def fan_volume(points, faces):
     return vol
 
 
+def rewrite(src, dst):
+    reader = vtk.vtkXMLUnstructuredGridReader()
+    reader.SetFileName(src)
+    reader.Update()
+    writer = vtk.vtkXMLUnstructuredGridWriter()
+    writer.SetInputData(reader.GetOutput())
+    writer.SetFileName(dst)
+    writer.SetDataModeToAppended()
+    writer.EncodeAppendedDataOff()
+    writer.SetCompressorTypeToZLib()
+    return 0 if writer.Write() == 1 else 2
+
+
 def main():
+    if len(sys.argv) == 4 and sys.argv[1] == "--rewrite":
+        return rewrite(sys.argv[2], sys.argv[3])
     if len(sys.argv) != 2:
         print(__doc__, file=sys.stderr)
         return 2

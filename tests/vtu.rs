@@ -161,13 +161,17 @@ fn pvd_lists_the_snapshots() {
 }
 
 #[test]
-fn reads_every_uncompressed_mode_that_vtk_writes() {
+fn reads_every_mode_that_vtk_writes() {
     for name in [
         "two_cubes_ascii.vtu",
         "two_cubes_binary.vtu",
         "two_cubes_binary_u64.vtu",
         "two_cubes_appended_raw.vtu",
         "two_cubes_appended_base64.vtu",
+        "two_cubes_zlib.vtu",
+        "two_cubes_zlib_binary.vtu",
+        "two_cubes_zlib_appended_base64.vtu",
+        "two_cubes_zlib_blocks64.vtu",
     ] {
         let (m, data) = vtu::read_with(&vtk_fixture(name), None).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(
@@ -189,13 +193,34 @@ fn reads_every_uncompressed_mode_that_vtk_writes() {
 }
 
 #[test]
-fn compressed_files_give_a_clear_error() {
-    let p = vtk_fixture("two_cubes_zlib.vtu");
+fn other_compressors_give_a_clear_error() {
+    let p = vtk_fixture("two_cubes_lz4.vtu");
     let e = vtu::read_with(&p, None).unwrap_err().to_string();
     assert!(
-        e.contains("two_cubes_zlib.vtu") && e.contains("compressed"),
+        e.contains("two_cubes_lz4.vtu") && e.contains("vtkLZ4DataCompressor"),
         "{e}"
     );
+}
+
+#[test]
+fn corrupt_zlib_data_is_an_error() {
+    let mut b = std::fs::read(vtk_fixture("two_cubes_zlib.vtu")).unwrap();
+    let tag = b
+        .windows(15)
+        .position(|w| w == b"encoding=\"raw\">")
+        .unwrap();
+    let data = tag + b[tag..].iter().position(|&c| c == b'_').unwrap() + 1;
+    // The first block is the cell array `label` (2 doubles): a 16-byte header
+    // (1 block of 16 bytes, compressed to 18), then its zlib stream. Corrupt the stream.
+    assert_eq!(
+        &b[data..data + 16],
+        &[1, 0, 0, 0, 0, 128, 0, 0, 16, 0, 0, 0, 18, 0, 0, 0]
+    );
+    for x in &mut b[data + 18..data + 30] {
+        *x ^= 0x5a;
+    }
+    let e = read_text(&b).unwrap_err().to_string();
+    assert!(e.contains("label") && e.contains("zlib block 0"), "{e}");
 }
 
 /// A valid VTU text of two cubes in the classic encoding, to corrupt.
@@ -205,10 +230,8 @@ fn two_cubes_text() -> String {
 }
 
 fn read_text(text: &[u8]) -> Result<Mesh, InputError> {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("bad.vtu");
-    std::fs::write(&p, text).unwrap();
-    let r = vtu::read_with(&p, None).map(|(m, _)| m);
+    // Parse in memory (writing thousands of files is slow here); errors still name "the file".
+    let r = vtu::parse_with(text, Path::new("bad.vtu"), None).map(|(m, _)| m);
     if let Err(e) = &r {
         assert!(
             e.to_string().contains("bad.vtu"),
@@ -325,11 +348,56 @@ fn every_truncation_is_an_error_not_a_panic() {
     for cut in (0..body).step_by(7) {
         assert!(read_text(&b[..cut]).is_err(), "cut at {cut} accepted");
     }
-    // Raw binary files too: every truncation of VTK's appended raw file fails cleanly.
-    let raw = std::fs::read(vtk_fixture("two_cubes_appended_raw.vtu")).unwrap();
-    for cut in (0..raw.len() - 30).step_by(5) {
-        assert!(read_text(&raw[..cut]).is_err(), "raw cut at {cut} accepted");
+    // Binary files too: every truncation of VTK's appended files fails cleanly.
+    for name in [
+        "two_cubes_appended_raw.vtu",
+        "two_cubes_zlib.vtu",
+        "two_cubes_zlib_blocks64.vtu",
+    ] {
+        let raw = std::fs::read(vtk_fixture(name)).unwrap();
+        for cut in (0..raw.len() - 30).step_by(3) {
+            assert!(
+                read_text(&raw[..cut]).is_err(),
+                "{name} cut at {cut} accepted"
+            );
+        }
     }
+}
+
+#[test]
+fn random_byte_damage_never_panics() {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+    let mut files = vec![two_cubes_text().into_bytes()];
+    for name in [
+        "two_cubes_binary.vtu",
+        "two_cubes_appended_base64.vtu",
+        "two_cubes_zlib_blocks64.vtu",
+    ] {
+        files.push(std::fs::read(vtk_fixture(name)).unwrap());
+    }
+    let mut rejected = 0;
+    for round in 0..3000 {
+        let mut b = files[round % files.len()].clone();
+        for _ in 0..rng.random_range(1..4) {
+            let i = rng.random_range(0..b.len());
+            b[i] = match rng.random_range(0..4) {
+                0 => rng.random(),
+                1 => b'9',
+                2 => b'"',
+                _ => b' ',
+            };
+        }
+        // Must return (Ok or Err), never panic; an error names the file.
+        if read_text(&b).is_err() {
+            rejected += 1;
+        }
+    }
+    eprintln!("{rejected} of 3000 damaged files rejected");
+    assert!(
+        rejected > 100,
+        "only {rejected} of 3000 damaged files rejected"
+    );
 }
 
 #[test]
@@ -449,4 +517,40 @@ fn vtk_computes_the_same_volumes_for_planar_polyhedra() {
         );
         assert_eq!(c.validity & 32, 0, "cell {k}");
     }
+}
+
+#[test]
+fn reads_back_the_aggregate_as_vtk_resaves_it() {
+    let Some(py) = python_vtk() else {
+        eprintln!("SKIPPED: python3 with the `vtk` package is not available (pip install vtk)");
+        return;
+    };
+    let m = aggregate();
+    let dir = tempfile::tempdir().unwrap();
+    let (ours, theirs) = (dir.path().join("a.vtu"), dir.path().join("b.vtu"));
+    vtu::write(&m, &[("volume", volumes(&m).into())], &ours).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/independent_vtu_check.py");
+    let st = Command::new(py)
+        .arg(script)
+        .arg("--rewrite")
+        .arg(&ours)
+        .arg(&theirs)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read(&theirs).unwrap();
+    assert!(
+        text.windows(17).any(|w| w == b"face_connectivity"),
+        "VTK wrote the classic layout"
+    );
+    let (r, data) = vtu::read_with(&theirs, Some(Default::default())).unwrap();
+    assert_eq!(
+        (r.n_vertices(), r.n_edges(), r.n_faces(), r.n_cells()),
+        (m.n_vertices(), m.n_edges(), m.n_faces(), m.n_cells())
+    );
+    for (k, (a, b)) in volumes(&m).iter().zip(volumes(&r)).enumerate() {
+        assert!((a - b).abs() < 1e-12, "cell {k}: {a} vs {b}");
+    }
+    let vol = data.iter().find(|(n, _)| n == "volume").unwrap();
+    assert_eq!(vol.1, CellValues::Float64(volumes(&m)));
 }

@@ -15,7 +15,8 @@
 //! **Reading.** [`read`] accepts the classic encoding and the one VTK ≥ 9.4
 //! writes (`face_connectivity`, `face_offsets`, `polyhedron_to_faces`,
 //! `polyhedron_offsets`), with data in `ascii`, inline `binary` (base64) or
-//! `appended` (raw or base64) form, uncompressed. The shared topology is
+//! `appended` (raw or base64) form, uncompressed or zlib-compressed (ParaView's
+//! default); other compressors are refused by name. The shared topology is
 //! rebuilt: two face loops of different cells with the same vertex set are one
 //! face (they must run in opposite directions); a loop used by one cell only is
 //! an exterior face. Each cell's `Σ` comes from the direction of its own loop
@@ -416,14 +417,12 @@ impl Ctx<'_> {
                 };
             }
             "binary" => {
-                self.no_compression(el, what)?;
                 let text = el.text(self.bytes);
                 let bytes = base64::decode(text.as_bytes(), None)
                     .map_err(|m| Located::at(el.at, format!("{what}: {m}")))?;
                 self.payload(&bytes, el, what)?
             }
             "appended" => {
-                self.no_compression(el, what)?;
                 let Some((start, raw)) = self.appended else {
                     return Err(Located::at(
                         el.at,
@@ -448,18 +447,26 @@ impl Ctx<'_> {
                             format!("{what}: offset {off} lies beyond the end of the file"),
                         )
                     })?;
-                let hs: usize = if self.header64 { 8 } else { 4 };
                 if raw {
-                    let data = &self.bytes[from..];
-                    self.payload(data, el, what)?
+                    self.payload(&self.bytes[from..], el, what)?
                 } else {
-                    // Decode the header first, then as many bytes as it announces.
-                    let head = base64::decode(&self.bytes[from..], Some(hs))
-                        .map_err(|m| Located::at(el.at, format!("{what}: {m}")))?;
-                    let n = self.header_len(&head, el, what)?;
-                    let all = base64::decode(&self.bytes[from..], Some(hs.saturating_add(n)))
-                        .map_err(|m| Located::at(el.at, format!("{what}: {m}")))?;
-                    self.payload(&all, el, what)?
+                    // Decode the header's words first, then as many bytes as it announces.
+                    let dec = |want: usize| {
+                        base64::decode(&self.bytes[from..], Some(want))
+                            .map_err(|m| Located::at(el.at, format!("{what}: {m}")))
+                    };
+                    let hs = self.header_size();
+                    let mut head = dec(hs)?;
+                    if self.compressed.is_some() {
+                        let nb = self.word(&head, 0, el, what)?;
+                        let words = nb.checked_add(3).and_then(|w| w.checked_mul(hs));
+                        let words = words.ok_or_else(|| {
+                            Located::at(el.at, format!("{what}: {nb} blocks is too many"))
+                        })?;
+                        head = dec(words)?;
+                    }
+                    let total = self.block_extent(&head, el, what)?;
+                    self.payload(&dec(total)?, el, what)?
                 }
             }
             other => {
@@ -520,50 +527,103 @@ impl Ctx<'_> {
         })
     }
 
-    fn no_compression(&self, el: &xml::Element, what: &str) -> Result<(), Located> {
-        match &self.compressed {
-            Some(c) => Err(Located::at(
-                el.at,
-                format!("{what}: compressed data ({c}) is not supported; save the file uncompressed or as ASCII"),
-            )),
-            None => Ok(()),
+    fn header_size(&self) -> usize {
+        if self.header64 {
+            8
+        } else {
+            4
         }
     }
 
-    fn header_len(&self, bytes: &[u8], el: &xml::Element, what: &str) -> Result<usize, Located> {
-        let hs: usize = if self.header64 { 8 } else { 4 };
-        if bytes.len() < hs {
+    /// Header word `k` of a binary block.
+    fn word(&self, b: &[u8], k: usize, el: &xml::Element, what: &str) -> Result<usize, Located> {
+        let hs = self.header_size();
+        let Some(c) = b.get(k * hs..(k + 1) * hs) else {
             return Err(Located::at(
                 el.at,
                 format!("{what}: binary block shorter than its header"),
             ));
-        }
-        let mut b = [0u8; 8];
-        let n = if self.little {
-            b[..hs].copy_from_slice(&bytes[..hs]);
-            u64::from_le_bytes(b)
-        } else {
-            b[8 - hs..].copy_from_slice(&bytes[..hs]);
-            u64::from_be_bytes(b)
         };
-        usize::try_from(n)
-            .map_err(|_| Located::at(el.at, format!("{what}: block size {n} too large")))
+        let mut w = [0u8; 8];
+        let n = if self.little {
+            w[..hs].copy_from_slice(c);
+            u64::from_le_bytes(w)
+        } else {
+            w[8 - hs..].copy_from_slice(c);
+            u64::from_be_bytes(w)
+        };
+        usize::try_from(n).map_err(|_| Located::at(el.at, format!("{what}: size {n} too large")))
     }
 
-    /// The data bytes of a binary block `[byte count][data]`.
-    fn payload(&self, bytes: &[u8], el: &xml::Element, what: &str) -> Result<Vec<u8>, Located> {
-        let hs: usize = if self.header64 { 8 } else { 4 };
-        let n = self.header_len(bytes, el, what)?;
-        let end = hs
-            .checked_add(n)
-            .filter(|&e| e <= bytes.len())
-            .ok_or_else(|| {
-                Located::at(
+    /// Total bytes of a binary block, header included, from its header. An
+    /// uncompressed block is `[n][n bytes]`; a compressed one
+    /// `[blocks][block size][last block size][compressed sizes…][zlib streams…]`.
+    fn block_extent(&self, b: &[u8], el: &xml::Element, what: &str) -> Result<usize, Located> {
+        let hs = self.header_size();
+        let too_big = || Located::at(el.at, format!("{what}: block sizes overflow"));
+        if self.compressed.is_none() {
+            return hs
+                .checked_add(self.word(b, 0, el, what)?)
+                .ok_or_else(too_big);
+        }
+        let nb = self.word(b, 0, el, what)?;
+        let mut total = nb
+            .checked_add(3)
+            .and_then(|w| w.checked_mul(hs))
+            .ok_or_else(too_big)?;
+        for k in 0..nb {
+            total = total
+                .checked_add(self.word(b, 3 + k, el, what)?)
+                .ok_or_else(too_big)?;
+        }
+        Ok(total)
+    }
+
+    /// The data bytes of a binary block (decompressed if the file says so).
+    fn payload(&self, b: &[u8], el: &xml::Element, what: &str) -> Result<Vec<u8>, Located> {
+        let hs = self.header_size();
+        let end = self.block_extent(b, el, what)?;
+        if end > b.len() {
+            return Err(Located::at(
+                el.at,
+                format!("{what}: block announces {end} bytes but the data is shorter"),
+            ));
+        }
+        let Some(c) = &self.compressed else {
+            return Ok(b[hs..end].to_vec());
+        };
+        if c != "vtkZLibDataCompressor" {
+            return Err(Located::at(
+                el.at,
+                format!("{what}: compressor {c} is not supported (zlib is, or save uncompressed)"),
+            ));
+        }
+        let nb = self.word(b, 0, el, what)?;
+        let bs = self.word(b, 1, el, what)?;
+        let last = self.word(b, 2, el, what)?;
+        let mut out = Vec::new();
+        let mut at = (3 + nb) * hs;
+        for k in 0..nb {
+            let cs = self.word(b, 3 + k, el, what)?;
+            let want = if k + 1 == nb && last != 0 { last } else { bs };
+            let block =
+                miniz_oxide::inflate::decompress_to_vec_zlib_with_limit(&b[at..at + cs], want)
+                    .map_err(|e| {
+                        Located::at(el.at, format!("{what}: zlib block {k}: {:?}", e.status))
+                    })?;
+            if block.len() != want {
+                return Err(Located::at(
                     el.at,
-                    format!("{what}: block announces {n} bytes but the data is shorter"),
-                )
-            })?;
-        Ok(bytes[hs..end].to_vec())
+                    format!(
+                        "{what}: zlib block {k} holds {} bytes, {want} announced",
+                        block.len()
+                    ),
+                ));
+            }
+            out.extend_from_slice(&block);
+            at += cs;
+        }
+        Ok(out)
     }
 
     fn ints(&self, el: &xml::Element, what: &str) -> Result<Vec<i64>, Located> {
@@ -699,13 +759,12 @@ impl Grid {
             Num::Float(v) => v,
             Num::Int(v) => v.into_iter().map(|x| x as f64).collect(),
         };
-        if coords.len() != 3 * np {
+        if coords.len() / 3 != np || coords.len() % 3 != 0 {
             return Err(Located::at(
                 pts_el.at,
                 format!(
-                    "Points has {} numbers, but NumberOfPoints=\"{np}\" needs {}",
-                    coords.len(),
-                    3 * np
+                    "Points has {} numbers, but NumberOfPoints=\"{np}\" needs three per point",
+                    coords.len()
                 ),
             ));
         }
