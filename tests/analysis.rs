@@ -206,6 +206,7 @@ fn sphere_approximations_converge_to_one() {
         let s = central_section(&m, Vec3::new(0.3, 0.2, 1.0)).unwrap();
         let sv = s.reduced_perimeter().unwrap();
         let (ev, es) = (1.0 - v, sv - 1.0);
+        eprintln!("icosphere level {level}: 1 - v = {ev:.3e}, S - 1 = {es:.3e}");
         assert!(ev > 0.0 && es > 0.0, "level {level}: v = {v}, S = {sv}");
         if let Some((pv, ps)) = prev {
             assert!(
@@ -266,13 +267,15 @@ fn sections_integrate_to_the_cell_volumes() {
         let hs = fan_heights(&m, n, m.cell_faces(c).iter().map(|(f, _)| *f));
         let vol = integrate_sections(&m, n, &hs, |s| s.cell(c).map_or(0.0, |x| x.area));
         let exact = cell_volume(&m, c);
-        assert!(close(vol, exact, 1e-10), "{c}: ∫A = {vol}, V = {exact}");
+        eprintln!("{c}: ∫A dz - V = {:.2e}", vol - exact);
+        assert!(close(vol, exact, 1e-12), "{c}: ∫A = {vol}, V = {exact}");
     }
     // The whole tissue through its outline.
     let hs = fan_heights(&m, n, m.faces());
     let vol = integrate_sections(&m, n, &hs, |s| s.area());
     let exact: f64 = m.cells().map(|c| cell_volume(&m, c)).sum();
-    assert!(close(vol, exact, 1e-9), "∫A = {vol}, V = {exact}");
+    eprintln!("tissue: ∫A dz - V = {:.2e}", vol - exact);
+    assert!(close(vol, exact, 1e-11), "∫A = {vol}, V = {exact}");
 }
 
 #[test]
@@ -409,5 +412,33 @@ fn shape_measures_agree_with_the_parts() {
     eprintln!(
         "aggregate50: V = {}, A = {}, v = {}, S = {:?}, S_xyz = {:?}",
         sm.volume, sm.area, sm.v, sm.s, sm.s_mean_xyz
+    );
+}
+
+#[test]
+fn plots_and_pictures_are_written_to_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("timeseries.csv");
+    std::fs::write(&csv, "t,cells,v,S\n0,50,0.9,1.1\n1,55,0.91,1.08\n").unwrap();
+    let files = spheroid::analysis::plots::write_timeseries_plots(&csv, dir.path()).unwrap();
+    let names: Vec<String> = files
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["cells.svg", "shape.svg"]);
+    for f in &files {
+        assert!(std::fs::read_to_string(f).unwrap().starts_with("<svg"));
+    }
+    let missing = dir.path().join("nope.csv");
+    let e = spheroid::analysis::plots::write_timeseries_plots(&missing, dir.path()).unwrap_err();
+    assert!(e.to_string().contains("nope.csv"));
+
+    let m = aggregate();
+    let layers = spheroid::biology::layers(&m);
+    let svg = spheroid::analysis::svg::central_section_svg(&m, &layers, 2, &[]).unwrap();
+    let s = central_section(&m, Vec3::z()).unwrap();
+    assert_eq!(
+        svg,
+        cross_section_svg(&s, &classes_from_layers(&layers, 2), &[])
     );
 }

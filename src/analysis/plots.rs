@@ -418,3 +418,25 @@ pub fn timeseries_svgs(ts: &TimeSeries) -> Result<Vec<(String, String)>, String>
     }
     Ok(out)
 }
+
+/// Read `csv` and write the standard plots ([`timeseries_svgs`]) into `out_dir`
+/// (atomically); returns the files written.
+pub fn write_timeseries_plots(
+    csv: &Path,
+    out_dir: &Path,
+) -> Result<Vec<std::path::PathBuf>, crate::io::InputError> {
+    let ts = read_timeseries(csv)?;
+    let plots = timeseries_svgs(&ts).map_err(|m| crate::io::InputError::file(csv, m))?;
+    let mut out = Vec::with_capacity(plots.len());
+    for (name, svg) in plots {
+        let p = out_dir.join(name);
+        crate::io::write_atomic(&p, svg.as_bytes()).map_err(|source| {
+            crate::io::InputError::Io {
+                file: p.clone(),
+                source,
+            }
+        })?;
+        out.push(p);
+    }
+    Ok(out)
+}

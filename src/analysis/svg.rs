@@ -247,3 +247,20 @@ pub fn cross_section_svg(
     s.push_str("</g>\n</svg>\n");
     s
 }
+
+/// The picture of the central section normal to `z` (through the tissue
+/// centre), cells classed by `layers` (indexed by cell slot, as
+/// [`crate::biology::layers`] returns them) and the proliferative depth `λ`.
+pub fn central_section_svg(
+    mesh: &crate::mesh::Mesh,
+    layers: &[u32],
+    lambda: u32,
+    legend: &[(String, String)],
+) -> Result<String, super::SectionError> {
+    let section = super::central_section(mesh, crate::mesh::Vec3::z())?;
+    Ok(cross_section_svg(
+        &section,
+        &classes_from_layers(layers, lambda),
+        legend,
+    ))
+}
