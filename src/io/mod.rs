@@ -1,6 +1,8 @@
 //! Input and output: configuration, the `.vt3d` text format, VTK XML files,
 //! run folders and checkpoints.
 
+pub mod config;
+pub mod output;
 pub mod vt3d;
 pub mod vtu;
 
