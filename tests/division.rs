@@ -495,7 +495,7 @@ fn divide_many(n: usize, seed: u64) {
     let mut stepper = Explicit::new();
     let mut rng = Pcg64::seed_from_u64(seed);
     let t0 = Instant::now();
-    let mut postponed = 0;
+    let mut postponed = std::collections::BTreeMap::new();
     let mut divided = 0;
     while divided < n {
         let mut cells: Vec<(f64, CellId)> = t
@@ -506,7 +506,7 @@ fn divide_many(n: usize, seed: u64) {
         cells.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         let centre = tissue_centre(&t.mesh);
         let mut done = false;
-        for &(_, c) in cells.iter().take(5) {
+        for &(_, c) in &cells {
             let before = counts(&t.mesh);
             let was_surface = t.mesh.is_surface_cell(c);
             match divide_random(&mut t.mesh, c, centre, &mut rng, 10, EPS) {
@@ -520,14 +520,20 @@ fn divide_many(n: usize, seed: u64) {
                     done = true;
                     break;
                 }
-                Err(e @ DivisionError::NoValidPlane { .. }) => {
-                    let _ = e;
-                    postponed += 1;
+                Err(DivisionError::NoValidPlane {
+                    last: Some(last), ..
+                }) => {
+                    // Without rearrangements buried surface cells keep tiny
+                    // exterior faces that few radial planes hit.
+                    assert!(last.is_plane_specific(), "{c}: {last}");
+                    let why = format!("{last:?}");
+                    let key = why.split([' ', '{']).next().unwrap_or("").to_string();
+                    *postponed.entry(key).or_insert(0usize) += 1;
                 }
                 Err(e) => panic!("division {divided}: {e}"),
             }
         }
-        assert!(done, "division {divided}: five largest cells all postponed");
+        assert!(done, "division {divided}: every cell postponed");
         divided += 1;
         for _ in 0..20 {
             stepper.step(&mut t, &mut mech, &p, 1e-3).unwrap();
@@ -540,7 +546,7 @@ fn divide_many(n: usize, seed: u64) {
         .map(|e| t.mesh.edge_length(e))
         .fold(f64::INFINITY, f64::min);
     eprintln!(
-        "{n} divisions in {:.1} s: {} cells, {postponed} postponed, shortest edge {lmin:e}",
+        "{n} divisions in {:.1} s: {} cells, postponed {postponed:?}, shortest edge {lmin:e}",
         t0.elapsed().as_secs_f64(),
         t.mesh.n_cells()
     );

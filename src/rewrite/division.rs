@@ -585,7 +585,7 @@ fn enclosed_volume(mesh: &Mesh, faces: &[(FaceId, Sign)]) -> f64 {
 fn post_check(mesh: &Mesh, cut: &Cut, d: &Division) -> Result<(), String> {
     let (va, vb) = d.daughter_volumes;
     for (c, v) in [(d.parent, va), (d.daughter, vb)] {
-        if !(v > 0.0) {
+        if v.is_nan() || v <= 0.0 {
             return Err(format!("daughter {c} has non-positive volume {v:.6e}"));
         }
     }
@@ -778,7 +778,7 @@ fn check_local(mesh: &Mesh, d: &Division) -> Result<(), String> {
             return Err(format!("{c} has Euler characteristic {chi}"));
         }
         let vol = cell_volume(mesh, c);
-        if !(vol > 0.0) {
+        if vol.is_nan() || vol <= 0.0 {
             return Err(format!("{c} has non-positive volume {vol:.6e}"));
         }
     }
