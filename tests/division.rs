@@ -345,6 +345,59 @@ fn a_plane_that_misses_the_cell_is_rejected() {
     assert_eq!(id_dump(&m), ids);
 }
 
+/// A failure after the mesh was changed (here: the full validation of debug
+/// builds, tripped by a defect far from the dividing cell) is rolled back.
+#[cfg(debug_assertions)]
+#[test]
+fn a_failed_post_check_rolls_everything_back() {
+    let mut m = aggregate();
+    let far = CellId::from_idx(49);
+    let mut faces = m.cell_faces(far).to_vec();
+    faces[0].1 = faces[0].1.flip();
+    m.set_cell_faces(far, faces);
+    assert!(validate(&m).is_err());
+    let mut rng = Pcg64::seed_from_u64(9);
+    let c = CellId::from_idx(0);
+    assert!(!m
+        .cell_faces(c)
+        .iter()
+        .any(|(f, _)| m.face_cells(*f).iter().any(|(x, _)| *x == far)));
+    let ids = id_dump(&m);
+    let mut undone = 0;
+    for _ in 0..10 {
+        let (p, n) = division_plane(&m, c, tissue_centre(&m), &mut rng).unwrap();
+        match divide(&mut m, c, p, n, EPS) {
+            Err(DivisionError::CheckFailed { cell, why }) => {
+                assert_eq!(cell, c);
+                assert!(why.contains("validation"), "{why}");
+                undone += 1;
+            }
+            Err(e) if e.is_plane_specific() => {}
+            other => panic!("expected a rolled-back division, got {other:?}"),
+        }
+        assert_eq!(id_dump(&m), ids);
+    }
+    assert!(undone > 0);
+    // Repaired, the mesh divides exactly as if the undone attempts never happened:
+    // the freed slots are reused in their original order.
+    let mut faces = m.cell_faces(far).to_vec();
+    faces[0].1 = faces[0].1.flip();
+    m.set_cell_faces(far, faces);
+    let mut fresh = aggregate();
+    assert_eq!(id_dump(&m), id_dump(&fresh));
+    let mut planes = Pcg64::seed_from_u64(10);
+    loop {
+        let (p, n) = division_plane(&m, c, tissue_centre(&m), &mut planes).unwrap();
+        let a = divide(&mut m, c, p, n, EPS);
+        let b = divide(&mut fresh, c, p, n, EPS);
+        assert_eq!(a, b);
+        if a.is_ok() {
+            break;
+        }
+    }
+    assert_eq!(id_dump(&m), id_dump(&fresh));
+}
+
 /// Make one face of a cell zig-zag across its own plane, so that this plane
 /// cuts the face in four or more edges: not one simple loop.
 #[test]
@@ -571,6 +624,86 @@ fn unit(v: [f64; 3]) -> Option<Vec3> {
     (v.norm() > 1e-3).then(|| v.normalize())
 }
 
+/// One random plane through a random cell after `pre` random divisions: the
+/// rewrite succeeds with a valid mesh, or fails leaving it unchanged. Returns
+/// the outcome (`Ok` = divided, `Err` = the rejection).
+fn random_plane_trial(
+    seed: u64,
+    pre: usize,
+    pick: (usize, usize),
+    n: Vec3,
+    offset: f64,
+) -> Result<(), DivisionError> {
+    let mut m = aggregate();
+    let mut rng = Pcg64::seed_from_u64(seed);
+    for _ in 0..pre {
+        let cells: Vec<CellId> = m.cells().collect();
+        let c = cells[rng.random_range(0..cells.len())];
+        let centre = tissue_centre(&m);
+        let _ = divide_random(&mut m, c, centre, &mut rng, 20, EPS);
+    }
+    validate(&m).unwrap();
+    let cells: Vec<CellId> = m.cells().collect();
+    let c = cells[pick.0 % cells.len()];
+    let verts = m.cell_vertices(c);
+    let centre = cell_centre(&m, c);
+    // A point between the centre and a vertex: inside the cell (or on it).
+    let p = centre + offset * (m.pos(verts[pick.1 % verts.len()]) - centre);
+    let text = vt3d::to_string(&m);
+    let ids = id_dump(&m);
+    let before = counts(&m);
+    let was_surface = m.is_surface_cell(c);
+    match divide(&mut m, c, p, n, EPS) {
+        Ok(d) => {
+            check_division(&m, &d, before, was_surface, None);
+            Ok(())
+        }
+        Err(e) => {
+            assert!(e.is_plane_specific(), "{e}");
+            assert!(e.to_string().contains(&c.to_string()), "{e}");
+            assert_eq!(vt3d::to_string(&m), text, "{e}");
+            assert_eq!(id_dump(&m), ids, "{e}");
+            Err(e)
+        }
+    }
+}
+
+/// The trials of the property test, drawn here with a fixed seed, exercise
+/// both outcomes and every plane-specific rejection that random planes meet.
+#[test]
+fn random_planes_meet_both_outcomes() {
+    let mut rng = Pcg64::seed_from_u64(21);
+    let mut outcomes = std::collections::BTreeMap::new();
+    for _ in 0..300 {
+        let n = loop {
+            let v = [0, 1, 2].map(|_| rng.random::<f64>() * 2.0 - 1.0);
+            if let Some(n) = unit(v) {
+                break n;
+            }
+        };
+        let pick = (rng.random::<u32>() as usize, rng.random::<u32>() as usize);
+        let r = random_plane_trial(rng.random(), rng.random_range(0..4), pick, n, rng.random());
+        let key = match r {
+            Ok(()) => "divided".to_string(),
+            Err(e) => format!("{e:?}")
+                .split([' ', '{'])
+                .next()
+                .unwrap_or("")
+                .to_string(),
+        };
+        *outcomes.entry(key).or_insert(0usize) += 1;
+    }
+    eprintln!("random planes: {outcomes:?}");
+    assert!(
+        outcomes.get("divided").copied().unwrap_or(0) >= 50,
+        "{outcomes:?}"
+    );
+    assert!(
+        outcomes.get("ExteriorFaceNotCut").copied().unwrap_or(0) >= 10,
+        "{outcomes:?}"
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
@@ -580,39 +713,11 @@ proptest! {
     fn random_planes_divide_validly_or_change_nothing(
         seed in any::<u64>(),
         pre in 0usize..4,
-        cell_pick in any::<prop::sample::Index>(),
+        pick in (any::<usize>(), any::<usize>()),
         normal in prop::array::uniform3(-1.0f64..1.0),
         offset in 0.0f64..1.0,
-        toward in any::<prop::sample::Index>(),
     ) {
         let Some(n) = unit(normal) else { return Ok(()); };
-        let mut m = aggregate();
-        let mut rng = Pcg64::seed_from_u64(seed);
-        for _ in 0..pre {
-            let cells: Vec<CellId> = m.cells().collect();
-            let c = cells[rng.random_range(0..cells.len())];
-            let centre = tissue_centre(&m);
-            let _ = divide_random(&mut m, c, centre, &mut rng, 20, EPS);
-        }
-        validate(&m).unwrap();
-        let cells: Vec<CellId> = m.cells().collect();
-        let c = *cell_pick.get(&cells);
-        let verts = m.cell_vertices(c);
-        let centre = cell_centre(&m, c);
-        // A point between the centre and a vertex: inside the cell (or on it).
-        let p = centre + offset * (m.pos(*toward.get(&verts)) - centre);
-        let text = vt3d::to_string(&m);
-        let ids = id_dump(&m);
-        let before = counts(&m);
-        let was_surface = m.is_surface_cell(c);
-        match divide(&mut m, c, p, n, EPS) {
-            Ok(d) => check_division(&m, &d, before, was_surface, None),
-            Err(e) => {
-                prop_assert!(e.is_plane_specific(), "{e}");
-                prop_assert!(e.to_string().contains(&c.to_string()));
-                prop_assert_eq!(vt3d::to_string(&m), text);
-                prop_assert_eq!(id_dump(&m), ids);
-            }
-        }
+        let _ = random_plane_trial(seed, pre, pick, n, offset);
     }
 }

@@ -856,3 +856,101 @@ pub fn divide_random<R: Rng + ?Sized>(
         last,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn aggregate() -> Mesh {
+        let p = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
+        crate::io::vt3d::read(std::path::Path::new(p)).unwrap()
+    }
+
+    /// A successful division of the first cell by its published plane.
+    fn divided() -> (Mesh, Division, Vec3, Vec3) {
+        let mut m = aggregate();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+        let c = CellId::from_idx(0);
+        let o = crate::geometry::tissue_centre(&m);
+        for _ in 0..20 {
+            let (p, n) = division_plane(&m, c, o, &mut rng).unwrap();
+            if let Ok(d) = divide(&mut m, c, p, n, DEFAULT_EPS) {
+                return (m, d, p, n);
+            }
+        }
+        panic!("no plane divided cell 0");
+    }
+
+    #[test]
+    fn perpendicular_pairs_are_orthonormal() {
+        for a in [Vec3::x(), Vec3::new(0.3, -0.2, 0.9).normalize(), -Vec3::z()] {
+            let (u, w) = perpendicular_pair(&a);
+            for (x, y) in [(u, a), (w, a), (u, w)] {
+                assert!(x.dot(&y).abs() < 1e-15);
+            }
+            assert!((u.norm() - 1.0).abs() < 1e-15 && (w.norm() - 1.0).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn the_parent_keeps_the_upper_side_and_the_new_vertices_lie_on_the_plane() {
+        let (m, d, p, n) = divided();
+        for &w in &d.new_vertices {
+            assert!((m.pos(w) - p).dot(&n).abs() < 1e-12);
+        }
+        for (c, sign) in [(d.parent, 1.0), (d.daughter, -1.0)] {
+            for v in m.cell_vertices(c) {
+                if !d.new_vertices.contains(&v) {
+                    assert!(sign * (m.pos(v) - p).dot(&n) > DEFAULT_EPS, "{c}: {v}");
+                }
+            }
+        }
+        assert_eq!(
+            m.face_sign_in(d.cleavage_face, Region::Cell(d.parent)),
+            Some(Sign::Pos)
+        );
+        assert_eq!(
+            m.face_sign_in(d.cleavage_face, Region::Cell(d.daughter)),
+            Some(Sign::Neg)
+        );
+        // The cleavage face's normal points out of the upper daughter: along −n.
+        assert!(face_area_vector(&m, d.cleavage_face).1.dot(&n) < 0.0);
+        check_local(&m, &d).unwrap();
+    }
+
+    #[test]
+    fn the_local_check_catches_a_wrong_sign_and_an_open_cell() {
+        let (mut m, d, _, _) = divided();
+        let good = m.cell_faces(d.daughter).to_vec();
+        let mut flipped = good.clone();
+        let last = flipped.len() - 1;
+        flipped[last].1 = flipped[last].1.flip();
+        m.set_cell_faces(d.daughter, flipped);
+        assert!(check_local(&m, &d).is_err());
+        m.set_cell_faces(d.daughter, good[1..].to_vec());
+        assert!(check_local(&m, &d).is_err());
+        m.set_cell_faces(d.daughter, good);
+        check_local(&m, &d).unwrap();
+    }
+
+    #[test]
+    fn errors_name_the_cell() {
+        let c = CellId::from_idx(7);
+        let e = DivisionError::NoValidPlane {
+            cell: c,
+            tries: 3,
+            last: Some(Box::new(DivisionError::PlaneMissesCell { cell: c })),
+        };
+        let s = e.to_string();
+        assert!(
+            s.starts_with("cell 7 cannot divide: no valid plane in 3 tries (last: cell 7"),
+            "{s}"
+        );
+        assert!(!e.is_plane_specific());
+        assert_eq!(near_vertex_eps(REFERENCE_L_TH), DEFAULT_EPS);
+    }
+}
