@@ -76,6 +76,17 @@ fn check_division(
     vol_rtol: Option<f64>,
 ) {
     validate(m).unwrap_or_else(|e| panic!("after dividing {}: {e}", d.parent));
+    check_division_locally(m, d, before, was_surface, vol_rtol);
+}
+
+/// [`check_division`] without the full validation.
+fn check_division_locally(
+    m: &Mesh,
+    d: &Division,
+    before: [usize; 4],
+    was_surface: bool,
+    vol_rtol: Option<f64>,
+) {
     let k = d.new_vertices.len();
     assert!(k >= 3, "{}: cut loop of {k} edges", d.parent);
     assert_eq!(
@@ -550,6 +561,8 @@ fn divide_many(n: usize, seed: u64) {
     let t0 = Instant::now();
     let mut postponed = std::collections::BTreeMap::new();
     let mut divided = 0;
+    // Wall time in the rewrite, in the checks and in the relaxation.
+    let (mut t_div, mut t_check, mut t_relax) = (0.0, 0.0, 0.0);
     while divided < n {
         let mut cells: Vec<(f64, CellId)> = t
             .mesh
@@ -562,9 +575,15 @@ fn divide_many(n: usize, seed: u64) {
         for &(_, c) in &cells {
             let before = counts(&t.mesh);
             let was_surface = t.mesh.is_surface_cell(c);
-            match divide_random(&mut t.mesh, c, centre, &mut rng, 10, EPS) {
+            let clock = Instant::now();
+            let r = divide_random(&mut t.mesh, c, centre, &mut rng, 10, EPS);
+            t_div += clock.elapsed().as_secs_f64();
+            match r {
                 Ok(d) => {
-                    check_division(&t.mesh, &d, before, was_surface, None);
+                    let clock = Instant::now();
+                    // `validate` runs after the relaxation below.
+                    check_division_locally(&t.mesh, &d, before, was_surface, None);
+                    t_check += clock.elapsed().as_secs_f64();
                     t.adopt_edges(&d.new_edges, |_| 1.0);
                     t.adopt_faces(&d.new_faces);
                     t.adopt_cell(d.daughter, 1.0);
@@ -588,10 +607,14 @@ fn divide_many(n: usize, seed: u64) {
         }
         assert!(done, "division {divided}: every cell postponed");
         divided += 1;
+        let clock = Instant::now();
         for _ in 0..20 {
             stepper.step(&mut t, &mut mech, &p, 1e-3).unwrap();
         }
+        t_relax += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
         validate(&t.mesh).unwrap_or_else(|e| panic!("after relaxing division {divided}: {e}"));
+        t_check += clock.elapsed().as_secs_f64();
     }
     let lmin = t
         .mesh
@@ -599,7 +622,8 @@ fn divide_many(n: usize, seed: u64) {
         .map(|e| t.mesh.edge_length(e))
         .fold(f64::INFINITY, f64::min);
     eprintln!(
-        "{n} divisions in {:.1} s: {} cells, postponed {postponed:?}, shortest edge {lmin:e}",
+        "{n} divisions in {:.1} s (divide_random {t_div:.1} s, test checks {t_check:.1} s, \
+         relaxation {t_relax:.1} s): {} cells, postponed {postponed:?}, shortest edge {lmin:e}",
         t0.elapsed().as_secs_f64(),
         t.mesh.n_cells()
     );
