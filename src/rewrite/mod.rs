@@ -1,1 +1,8 @@
 //! Topological rewrites: cell division, I→H and H→I.
+
+pub mod transitions;
+
+pub use transitions::{
+    h_to_i, h_to_i_allowed, i_to_h, i_to_h_allowed, sweep, HToI, IToH, RearrangementParams,
+    RearrangementTracker, SweepReport, TransitionError,
+};
