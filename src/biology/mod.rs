@@ -8,5 +8,7 @@
 //! layer and is reversible.
 
 mod layers;
+mod tensions;
 
 pub use layers::{face_class, layers, FaceClass};
+pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams};

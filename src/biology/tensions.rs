@@ -1,0 +1,104 @@
+//! Active edge tensions: an Ornstein–Uhlenbeck process per edge (MODEL.md §5).
+//!
+//! `dγ_e = −(γ_e − γ0)/τ_m dt + sqrt(2 σ_e²/τ_m) dW_e`, integrated exactly over
+//! a step `dt`:
+//!
+//! `γ ← γ0 + (γ − γ0) e^{−dt/τ_m} + σ_e sqrt(1 − e^{−2 dt/τ_m}) ξ`, `ξ ~ N(0, 1)`,
+//!
+//! then clamped at 0 (a tension is never negative). The stationary law is
+//! `N(γ0, σ_e²)` with autocorrelation `e^{−|Δt|/τ_m}`; new edges draw from it
+//! ([`stationary_draw`]). `σ_e = σ` on an edge that belongs to at least one
+//! living cell (layer `1 ≤ l ≤ λ`) and 0 otherwise, so necrotic edges relax
+//! deterministically to `γ0`.
+//!
+//! **Random stream.** [`update_tensions`] visits the live edges in ascending
+//! id order and draws exactly one normal for each, whatever its `σ_e`. The
+//! draws an edge receives therefore depend only on the set of live edges, not
+//! on the layer pattern: changing `λ` (or a cell turning necrotic) never shifts
+//! the noise of the other edges.
+
+use crate::mesh::{EdgeId, Mesh};
+use crate::tissue::Tissue;
+use rand::{Rng, RngExt};
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the active tensions (config section `[activity]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActivityParams {
+    /// Stationary standard deviation `σ` on living edges.
+    pub sigma: f64,
+    /// Persistence time `τ_m`.
+    pub tau_m: f64,
+    /// Mean tension `γ0`.
+    pub gamma0: f64,
+}
+
+impl Default for ActivityParams {
+    /// `σ = 0`, `τ_m = 1`, `γ0 = 1` (MODEL.md §5).
+    fn default() -> Self {
+        Self {
+            sigma: 0.0,
+            tau_m: 1.0,
+            gamma0: 1.0,
+        }
+    }
+}
+
+/// Whether a cell of layer `l` is living for proliferative depth `λ`.
+#[inline]
+fn living(l: u32, lambda: u32) -> bool {
+    l >= 1 && l <= lambda
+}
+
+/// The noise amplitude `σ_e` of edge `e`: `sigma` if one of the cells around
+/// it is living (`1 ≤ layer ≤ lambda`), else 0. `layer` is indexed by cell slot
+/// (as [`Tissue::layer`]); a cell beyond its end counts as not living.
+pub fn edge_sigma(mesh: &Mesh, layer: &[u32], lambda: u32, sigma: f64, e: EdgeId) -> f64 {
+    let alive = mesh.edge_faces(e).iter().any(|&f| {
+        mesh.face_cells(f)
+            .iter()
+            .any(|(c, _)| layer.get(c.idx()).is_some_and(|&l| living(l, lambda)))
+    });
+    if alive {
+        sigma
+    } else {
+        0.0
+    }
+}
+
+/// A tension drawn from the stationary law `N(γ0, σ_e²)`, clamped at 0.
+pub fn stationary_draw<R: Rng + ?Sized>(gamma0: f64, sigma_e: f64, rng: &mut R) -> f64 {
+    let xi: f64 = rng.sample(StandardNormal);
+    (gamma0 + sigma_e * xi).max(0.0)
+}
+
+/// Advance every live edge's tension by one exact OU step of length `dt`
+/// (module docs), with `σ_e` from the tissue's current layers and depth
+/// `lambda`. Draws one normal per live edge, in ascending id order.
+pub fn update_tensions<R: Rng + ?Sized>(
+    tissue: &mut Tissue,
+    params: &ActivityParams,
+    lambda: u32,
+    dt: f64,
+    rng: &mut R,
+) {
+    tissue.sync_capacity();
+    let x = dt / params.tau_m;
+    let decay = (-x).exp();
+    // 1 − e^{−2x} without cancellation for small steps.
+    let spread = (-(-2.0 * x).exp_m1()).sqrt();
+    let g0 = params.gamma0;
+    let Tissue {
+        mesh,
+        layer,
+        edge_tension,
+        ..
+    } = tissue;
+    for e in mesh.edges() {
+        let xi: f64 = rng.sample(StandardNormal);
+        let s = edge_sigma(mesh, layer, lambda, params.sigma, e);
+        let g = &mut edge_tension[e.idx()];
+        *g = (g0 + (*g - g0) * decay + s * spread * xi).max(0.0);
+    }
+}
