@@ -172,12 +172,20 @@ fn mixed_layers_and_random_stream_independent_of_layers() {
         })
     };
     let edges: Vec<EdgeId> = mixed.mesh.edges().collect();
-    let (live, dead): (Vec<EdgeId>, Vec<EdgeId>) =
-        edges.iter().partition(|&&e| living(&mixed, e));
-    assert!(!live.is_empty() && !dead.is_empty(), "{} / {}", live.len(), dead.len());
+    let (live, dead): (Vec<EdgeId>, Vec<EdgeId>) = edges.iter().partition(|&&e| living(&mixed, e));
+    assert!(
+        !live.is_empty() && !dead.is_empty(),
+        "{} / {}",
+        live.len(),
+        dead.len()
+    );
     for &e in &edges {
         let want = if living(&mixed, e) { p.sigma } else { 0.0 };
-        assert_eq!(edge_sigma(&mixed.mesh, &mixed.layer, lambda, p.sigma, e), want, "{e}");
+        assert_eq!(
+            edge_sigma(&mixed.mesh, &mixed.layer, lambda, p.sigma, e),
+            want,
+            "{e}"
+        );
     }
     let mut all = tissue();
     let mut r1 = Pcg64::seed_from_u64(11);
@@ -201,7 +209,11 @@ fn mixed_layers_and_random_stream_independent_of_layers() {
         .iter()
         .filter(|&&e| (mixed.edge_tension[e.idx()] - p.gamma0).abs() > 1e-3)
         .count();
-    assert!(moved > live.len() / 2, "only {moved} of {} living edges moved", live.len());
+    assert!(
+        moved > live.len() / 2,
+        "only {moved} of {} living edges moved",
+        live.len()
+    );
 }
 
 #[test]

@@ -271,17 +271,25 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
     let (a, b) = (ed.tail, ed.head);
     let faces = m.edge_faces(e).to_vec();
     if faces.len() != 3 {
-        return Err(malformed(Entity::Edge(e), format!("lies in {} faces", faces.len())));
+        return Err(malformed(
+            Entity::Edge(e),
+            format!("lies in {} faces", faces.len()),
+        ));
     }
     let regs = m.edge_regions(e);
-    let c: [Region; 3] = regs
-        .as_slice()
-        .try_into()
-        .map_err(|_| malformed(Entity::Edge(e), format!("lies between {} regions", regs.len())))?;
+    let c: [Region; 3] = regs.as_slice().try_into().map_err(|_| {
+        malformed(
+            Entity::Edge(e),
+            format!("lies between {} regions", regs.len()),
+        )
+    })?;
     let mut f = [FaceId(0); 3];
     for k in 0..3 {
         f[k] = face_between(m, &faces, c[k], c[(k + 1) % 3]).ok_or_else(|| {
-            malformed(Entity::Edge(e), format!("has no face between {} and {}", c[k], c[(k + 1) % 3]))
+            malformed(
+                Entity::Edge(e),
+                format!("has no face between {} and {}", c[k], c[(k + 1) % 3]),
+            )
         })?;
     }
     let fourth = |v: VertexId| -> Result<Region, TransitionError> {
@@ -300,7 +308,12 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
     let c4 = fourth(a)?;
     let c5 = fourth(b)?;
     let side = |v: VertexId, cx: Region| -> Result<([EdgeId; 3], [FaceId; 3]), TransitionError> {
-        let edges: Vec<EdgeId> = m.vertex_edges(v).iter().copied().filter(|&x| x != e).collect();
+        let edges: Vec<EdgeId> = m
+            .vertex_edges(v)
+            .iter()
+            .copied()
+            .filter(|&x| x != e)
+            .collect();
         let vfaces = m.vertex_faces(v);
         let mut es = [EdgeId(0); 3];
         let mut gs = [FaceId(0); 3];
@@ -312,7 +325,10 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
                 )
             })?;
             gs[k] = face_between(m, &vfaces, cx, c[k]).ok_or_else(|| {
-                malformed(Entity::Vertex(v), format!("has no face between {cx} and {}", c[k]))
+                malformed(
+                    Entity::Vertex(v),
+                    format!("has no face between {cx} and {}", c[k]),
+                )
             })?;
         }
         Ok((es, gs))
@@ -335,7 +351,17 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
 
 /// Check the I → H preconditions of REWRITES.md on a valid tissue (the age,
 /// length and shrinking rules are the trigger's, see [`sweep`]).
+///
+/// The triangle rule comes first: at the ends of an edge of a triangle the
+/// fourth regions always share a face (the triangle's ring cells meet
+/// pairwise), and "this is H → I territory" is the informative reason.
 fn i_to_h_preconditions(m: &Mesh, e: EdgeId, s: &EdgeStar) -> Result<(), TransitionError> {
+    for &f in &s.f {
+        if m.face_edges(f).len() < 4 {
+            return Err(TransitionError::EdgeInTriangle { edge: e, face: f });
+        }
+    }
+
     if s.c4 == s.c5 {
         return Err(TransitionError::SameEndRegions {
             edge: e,
@@ -349,11 +375,6 @@ fn i_to_h_preconditions(m: &Mesh, e: EdgeId, s: &EdgeStar) -> Result<(), Transit
             c5: s.c5,
             face,
         });
-    }
-    for &f in &s.f {
-        if m.face_edges(f).len() < 4 {
-            return Err(TransitionError::EdgeInTriangle { edge: e, face: f });
-        }
     }
     Ok(())
 }
@@ -377,27 +398,27 @@ pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, Transition
 
     let mid = 0.5 * (mesh.pos(s.a) + mesh.pos(s.b));
     let mut pos = [Vec3::zeros(); 3];
-    for k in 0..3 {
-        let d = unit(face_centre(mesh, s.f[k]) - mid).ok_or_else(|| TransitionError::Degenerate {
-            entity: Entity::Face(s.f[k]),
+    for (p, &f) in pos.iter_mut().zip(&s.f) {
+        let d = unit(face_centre(mesh, f) - mid).ok_or_else(|| TransitionError::Degenerate {
+            entity: Entity::Face(f),
             what: format!("its centre is the midpoint of {e}"),
         })?;
-        pos[k] = mid + l_new * d;
+        *p = mid + l_new * d;
     }
 
     mesh.begin();
     let u = pos.map(|p| mesh.add_vertex(p));
     // t_k lies between C4, C5 and c[k]: it joins the two u that involve c[k].
     let t = [0, 1, 2].map(|k| mesh.add_edge(u[(k + 2) % 3], u[k]));
-    for k in 0..3 {
-        re_end(mesh, s.ea[k], s.a, u[k]);
-        re_end(mesh, s.eb[k], s.b, u[k]);
+    for (k, &uk) in u.iter().enumerate() {
+        re_end(mesh, s.ea[k], s.a, uk);
+        re_end(mesh, s.eb[k], s.b, uk);
     }
     let mut ok = true;
-    for k in 0..3 {
+    for (k, &tk) in t.iter().enumerate() {
         let fl = relink(mesh, mesh.face_edges(s.f[k]), &[e], &[]);
-        let gl = relink(mesh, mesh.face_edges(s.g[k]), &[], &[t[k]]);
-        let hl = relink(mesh, mesh.face_edges(s.h[k]), &[], &[t[k]]);
+        let gl = relink(mesh, mesh.face_edges(s.g[k]), &[], &[tk]);
+        let hl = relink(mesh, mesh.face_edges(s.h[k]), &[], &[tk]);
         match (fl, gl, hl) {
             (Some(fl), Some(gl), Some(hl)) => {
                 mesh.set_face_edges(s.f[k], fl);
@@ -409,15 +430,25 @@ pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, Transition
     }
     if !ok {
         mesh.rollback();
-        return Err(malformed(Entity::Edge(e), "a face loop around it could not be relinked"));
+        return Err(malformed(
+            Entity::Edge(e),
+            "a face loop around it could not be relinked",
+        ));
     }
     let tri = mesh.add_face(t.iter().map(|&x| (x, Sign::Pos)).collect());
     // Σ of T for C4: C4's surface must use t1 once each way; G1 already uses it.
-    let sigma_g = mesh.face_edges(s.g[0]).iter().find(|(x, _)| *x == t[0]).map(|(_, sg)| *sg);
+    let sigma_g = mesh
+        .face_edges(s.g[0])
+        .iter()
+        .find(|(x, _)| *x == t[0])
+        .map(|(_, sg)| *sg);
     let big_sigma_g = mesh.face_sign_in(s.g[0], s.c4);
     let (Some(sg), Some(bg)) = (sigma_g, big_sigma_g) else {
         mesh.rollback();
-        return Err(malformed(Entity::Face(s.g[0]), "lost its edge to the new triangle"));
+        return Err(malformed(
+            Entity::Face(s.g[0]),
+            "lost its edge to the new triangle",
+        ));
     };
     let sig4 = sg.mul(bg).flip();
     for (r, sig) in [(s.c4, sig4), (s.c5, sig4.flip())] {
@@ -448,7 +479,9 @@ pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, Transition
         triangle: tri,
         new_vertices: u,
         new_edges: t,
-        changed_faces: [s.f[0], s.f[1], s.f[2], s.g[0], s.g[1], s.g[2], s.h[0], s.h[1], s.h[2]],
+        changed_faces: [
+            s.f[0], s.f[1], s.f[2], s.g[0], s.g[1], s.g[2], s.h[0], s.h[1], s.h[2],
+        ],
         changed_edges: [s.ea[0], s.ea[1], s.ea[2], s.eb[0], s.eb[1], s.eb[2]],
     })
 }
@@ -498,7 +531,11 @@ fn triangle_star(m: &Mesh, tri: FaceId) -> Result<TriangleStar, TransitionError>
     let mut c = [Region::Exterior; 3];
     for k in 0..3 {
         let regs = m.edge_regions(t[k]);
-        let others: Vec<Region> = regs.iter().copied().filter(|r| *r != c4 && *r != c5).collect();
+        let others: Vec<Region> = regs
+            .iter()
+            .copied()
+            .filter(|r| *r != c4 && *r != c5)
+            .collect();
         if regs.len() != 3 || others.len() != 1 {
             return Err(malformed(
                 Entity::Edge(t[k]),
@@ -533,13 +570,22 @@ fn triangle_star(m: &Mesh, tri: FaceId) -> Result<TriangleStar, TransitionError>
             .collect();
         let (ci, cj) = (c[k], c[(k + 1) % 3]);
         ea[k] = edge_among(m, &rest, &triple(c4, ci, cj)).ok_or_else(|| {
-            malformed(Entity::Vertex(v), format!("has no edge between {c4}, {ci} and {cj}"))
+            malformed(
+                Entity::Vertex(v),
+                format!("has no edge between {c4}, {ci} and {cj}"),
+            )
         })?;
         eb[k] = edge_among(m, &rest, &triple(c5, ci, cj)).ok_or_else(|| {
-            malformed(Entity::Vertex(v), format!("has no edge between {c5}, {ci} and {cj}"))
+            malformed(
+                Entity::Vertex(v),
+                format!("has no edge between {c5}, {ci} and {cj}"),
+            )
         })?;
         f[k] = face_between(m, &m.vertex_faces(v), ci, cj).ok_or_else(|| {
-            malformed(Entity::Vertex(v), format!("has no face between {ci} and {cj}"))
+            malformed(
+                Entity::Vertex(v),
+                format!("has no face between {ci} and {cj}"),
+            )
         })?;
     }
     let mut g = [FaceId(0); 3];
@@ -547,10 +593,16 @@ fn triangle_star(m: &Mesh, tri: FaceId) -> Result<TriangleStar, TransitionError>
     for k in 0..3 {
         let fs = m.edge_faces(t[k]);
         g[k] = face_between(m, fs, c4, c[k]).ok_or_else(|| {
-            malformed(Entity::Edge(t[k]), format!("has no face between {c4} and {}", c[k]))
+            malformed(
+                Entity::Edge(t[k]),
+                format!("has no face between {c4} and {}", c[k]),
+            )
         })?;
         h[k] = face_between(m, fs, c5, c[k]).ok_or_else(|| {
-            malformed(Entity::Edge(t[k]), format!("has no face between {c5} and {}", c[k]))
+            malformed(
+                Entity::Edge(t[k]),
+                format!("has no face between {c5} and {}", c[k]),
+            )
         })?;
     }
     Ok(TriangleStar {
@@ -646,7 +698,10 @@ pub fn h_to_i(mesh: &mut Mesh, t: FaceId, l_new: f64) -> Result<HToI, Transition
     }
     if !ok {
         mesh.rollback();
-        return Err(malformed(Entity::Face(t), "a face loop around it could not be relinked"));
+        return Err(malformed(
+            Entity::Face(t),
+            "a face loop around it could not be relinked",
+        ));
     }
     for r in [s.c4, s.c5] {
         if let Region::Cell(cc) = r {
@@ -683,7 +738,9 @@ pub fn h_to_i(mesh: &mut Mesh, t: FaceId, l_new: f64) -> Result<HToI, Transition
     Ok(HToI {
         edge: e,
         new_vertices: [a, b],
-        changed_faces: [s.f[0], s.f[1], s.f[2], s.g[0], s.g[1], s.g[2], s.h[0], s.h[1], s.h[2]],
+        changed_faces: [
+            s.f[0], s.f[1], s.f[2], s.g[0], s.g[1], s.g[2], s.h[0], s.h[1], s.h[2],
+        ],
         changed_edges: [s.ea[0], s.ea[1], s.ea[2], s.eb[0], s.eb[1], s.eb[2]],
     })
 }
@@ -718,7 +775,10 @@ fn check_local(
         }
         let nr = m.vertex_regions(v).len();
         if nr != 4 {
-            return violation(Entity::Vertex(v), format!("touches {nr} regions (4 expected)"));
+            return violation(
+                Entity::Vertex(v),
+                format!("touches {nr} regions (4 expected)"),
+            );
         }
     }
     for &e in es {
@@ -740,20 +800,29 @@ fn check_local(
         }
         let nr = m.edge_regions(e).len();
         if nr != 3 {
-            return violation(Entity::Edge(e), format!("lies between {nr} regions (3 expected)"));
+            return violation(
+                Entity::Edge(e),
+                format!("lies between {nr} regions (3 expected)"),
+            );
         }
     }
     for &f in fs {
         let edges = m.face_edges(f);
         let n = edges.len();
         if n < 3 {
-            return violation(Entity::Face(f), format!("has {n} sides (at least 3 needed)"));
+            return violation(
+                Entity::Face(f),
+                format!("has {n} sides (at least 3 needed)"),
+            );
         }
         for k in 0..n {
             let (e, s) = edges[k];
             let (en, sn) = edges[(k + 1) % n];
             if m.edge(e).end(s) != m.edge(en).start(sn) {
-                return violation(Entity::Face(f), format!("loop is broken between {e} and {en}"));
+                return violation(
+                    Entity::Face(f),
+                    format!("loop is broken between {e} and {en}"),
+                );
             }
         }
         let verts = m.face_vertices(f);
@@ -766,7 +835,10 @@ fn check_local(
             [_] => {}
             [(a, sa), (b, sb)] if a != b && sa != sb => {}
             fc => {
-                return violation(Entity::Face(f), format!("is bounded badly by {} cells", fc.len()));
+                return violation(
+                    Entity::Face(f),
+                    format!("is bounded badly by {} cells", fc.len()),
+                );
             }
         }
         // Two faces share at most one edge.
@@ -783,12 +855,18 @@ fn check_local(
     for &c in cs {
         let faces = m.cell_faces(c);
         if faces.len() < 4 {
-            return violation(Entity::Cell(c), format!("has {} faces (at least 4 needed)", faces.len()));
+            return violation(
+                Entity::Cell(c),
+                format!("has {} faces (at least 4 needed)", faces.len()),
+            );
         }
         // At most one face per neighbouring region (one exterior face at most).
         let mut nb: Vec<Region> = m.cell_neighbors(c).into_iter().map(|(r, _)| r).collect();
         if nb.len() != faces.len() {
-            return violation(Entity::Cell(c), "has a face that does not separate two regions");
+            return violation(
+                Entity::Cell(c),
+                "has a face that does not separate two regions",
+            );
         }
         nb.sort_unstable();
         if let Some(w) = nb.windows(2).find(|w| w[0] == w[1]) {
@@ -812,7 +890,10 @@ fn check_local(
             if pair[0].0 != pair[1].0 || pair[0].1 == pair[1].1 {
                 return violation(
                     Entity::Cell(c),
-                    format!("is not closed or inconsistently oriented along {}", pair[0].0),
+                    format!(
+                        "is not closed or inconsistently oriented along {}",
+                        pair[0].0
+                    ),
                 );
             }
         }
@@ -820,11 +901,17 @@ fn check_local(
         let nv = m.cell_vertices(c).len();
         let chi = nv as i64 - ne as i64 + faces.len() as i64;
         if chi != 2 {
-            return violation(Entity::Cell(c), format!("has Euler characteristic {chi} (2 expected)"));
+            return violation(
+                Entity::Cell(c),
+                format!("has Euler characteristic {chi} (2 expected)"),
+            );
         }
         let vol = cell_volume(m, c);
-        if !(vol > 0.0) {
-            return violation(Entity::Cell(c), format!("has non-positive volume {vol:.6e}"));
+        if vol.is_nan() || vol <= 0.0 {
+            return violation(
+                Entity::Cell(c),
+                format!("has non-positive volume {vol:.6e}"),
+            );
         }
     }
     Ok(())
@@ -920,7 +1007,10 @@ pub fn sweep(
         .filter(|&e| edge_ready(tissue, e, prev_edge_len, params))
         .collect();
     for e in edges {
-        if !tissue.mesh.edge_alive(e) || touched.edge(e) || !edge_ready(tissue, e, prev_edge_len, params) {
+        if !tissue.mesh.edge_alive(e)
+            || touched.edge(e)
+            || !edge_ready(tissue, e, prev_edge_len, params)
+        {
             continue;
         }
         match i_to_h(&mut tissue.mesh, e, params.l_new) {
@@ -945,7 +1035,11 @@ pub fn sweep(
     for f in faces {
         if !tissue.mesh.face_alive(f)
             || touched.face(f)
-            || tissue.mesh.face_edges(f).iter().any(|&(e, _)| touched.edge(e))
+            || tissue
+                .mesh
+                .face_edges(f)
+                .iter()
+                .any(|&(e, _)| touched.edge(e))
             || !triangle_ready(tissue, f, prev_face_area, params)
         {
             continue;
