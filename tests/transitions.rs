@@ -4,7 +4,9 @@
 use proptest::prelude::*;
 use spheroid::geometry::{cell_volume, face_area, face_centre};
 use spheroid::io::vt3d;
-use spheroid::mesh::{validate, CellId, EdgeId, FaceId, Mesh, Region, Sign, Vec3, VertexId};
+use spheroid::mesh::{
+    validate, CellId, EdgeId, Entity, FaceId, Mesh, Region, Sign, Vec3, VertexId,
+};
 use spheroid::rewrite::{
     h_to_i, i_to_h, i_to_h_allowed, RearrangementParams, RearrangementTracker, TransitionError,
 };
@@ -874,6 +876,43 @@ fn rejects_a_malformed_neighbourhood() {
     println!("{err}");
 }
 
+/// A face of the edge whose centre is the edge's midpoint gives no direction
+/// for its new vertex: refused before anything changes.
+#[test]
+fn rejects_degenerate_geometry() {
+    let mut m = load();
+    let (e, q) = m
+        .edges()
+        .filter(|&e| i_to_h_allowed(&m, e).is_ok())
+        .find_map(|e| {
+            m.edge_faces(e)
+                .iter()
+                .copied()
+                .find(|&f| m.face_edges(f).len() == 4)
+                .map(|q| (e, q))
+        })
+        .unwrap();
+    // Put the quadrilateral (a, b, p, q) symmetric about the origin, which is
+    // then both the midpoint of e and (exactly) the face's centre.
+    let ed = m.edge(e);
+    let others: Vec<VertexId> = m
+        .face_vertices(q)
+        .iter()
+        .copied()
+        .filter(|&v| v != ed.tail && v != ed.head)
+        .collect();
+    m.set_pos(ed.tail, Vec3::new(-0.5, 0.0, 0.0));
+    m.set_pos(ed.head, Vec3::new(0.5, 0.0, 0.0));
+    m.set_pos(others[0], Vec3::new(0.0, 1.0, 0.0));
+    m.set_pos(others[1], Vec3::new(0.0, -1.0, 0.0));
+    assert_eq!(face_centre(&m, q), Vec3::zeros());
+    let err = assert_rejected_unchanged(&mut m, |m| i_to_h(m, e, L_NEW));
+    assert!(
+        matches!(err, TransitionError::Degenerate { entity: Entity::Face(f), .. } if f == q),
+        "{err}"
+    );
+}
+
 /// With ℓ_new far too large the new vertices fold cells inside out: the local
 /// check after the rewrite fails and the rewrite is rolled back exactly.
 #[test]
@@ -904,7 +943,11 @@ fn rolls_back_when_the_local_check_fails() {
 // ----- property test -------------------------------------------------------------
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig {
+        cases: 64,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     /// A random sequence of edges, each forced short by moving its ends
     /// towards its midpoint: each I → H either completes (and the tissue
