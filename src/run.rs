@@ -8,6 +8,7 @@
 //! is in [`RunState`], which the checkpoint stores whole; `resume` therefore
 //! continues exactly as if the run had not been interrupted.
 
+use crate::analysis;
 use crate::io::config::Config;
 use crate::io::output::{sides_csv, timeseries_csv, Observation, RunFolder};
 use crate::io::{vt3d, vtu};
@@ -150,7 +151,7 @@ impl RunState {
                 necrotic += 1;
             }
         }
-        let shape = measure(t, lambda, self.config.analysis.unit_section_normal());
+        let shape = measure(m, self.config.analysis.unit_section_normal());
         let c = &self.sim.counters;
         Observation {
             t: t.time,
@@ -254,21 +255,21 @@ struct Shape {
     side_histogram: std::collections::BTreeMap<usize, usize>,
 }
 
-fn measure(t: &crate::tissue::Tissue, _lambda: u32, _normal: crate::mesh::Vec3) -> Shape {
-    let m = &t.mesh;
-    let volume: f64 = m.cells().map(|c| crate::geometry::cell_volume(m, c)).sum();
-    let mut area = 0.0;
-    let mut side_histogram = std::collections::BTreeMap::new();
-    for f in m.faces().filter(|&f| m.is_exterior_face(f)) {
-        area += crate::geometry::face_area(m, f);
-        *side_histogram.entry(m.face_edges(f).len()).or_insert(0) += 1;
-    }
+/// `V`, `A`, `v`, side numbers and `S` of the central section normal to
+/// `normal` (NaN when the section is empty or does not close).
+fn measure(m: &crate::mesh::Mesh, normal: crate::mesh::Vec3) -> Shape {
+    let volume = analysis::tissue_volume(m);
+    let area = analysis::exterior_area(m);
+    let s = analysis::central_section(m, normal)
+        .ok()
+        .and_then(|x| x.reduced_perimeter())
+        .unwrap_or(f64::NAN);
     Shape {
         volume,
         area,
-        reduced_volume: 6.0 * std::f64::consts::PI.sqrt() * volume / area.powf(1.5),
-        reduced_perimeter: f64::NAN,
-        side_histogram,
+        reduced_volume: analysis::reduced_volume_of(volume, area),
+        reduced_perimeter: s,
+        side_histogram: analysis::side_histogram(m),
     }
 }
 
@@ -294,14 +295,122 @@ fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::
     ]
 }
 
-fn cross_section_picture(_t: &crate::tissue::Tissue, _lambda: u32, _config: &Config) -> String {
-    String::from("<svg xmlns=\"http://www.w3.org/2000/svg\"/>")
+/// The legend of a cross-section picture: the parameters that shape a spheroid.
+fn legend(config: &Config, m: &crate::mesh::Mesh, time: f64) -> Vec<(String, String)> {
+    vec![
+        ("cells".into(), m.n_cells().to_string()),
+        ("t".into(), format!("{time:.2}")),
+        ("Γ".into(), config.mechanics.gamma_surface.to_string()),
+        ("Γ_LNI".into(), format!("{:.4}", config.mechanics.gamma_lni)),
+        ("λ".into(), config.proliferation.lambda.to_string()),
+        ("profile".into(), format!("{:?}", config.proliferation.profile).to_lowercase()),
+        ("σ".into(), config.activity.sigma.to_string()),
+        ("seed".into(), config.seed.to_string()),
+    ]
 }
 
-/// `spheroid analyze DIR`.
-pub fn analyze_folder(dir: &std::path::Path, _quiet: bool) -> Result<(), crate::cli::Failure> {
-    Err(crate::cli::Failure::other(anyhow::anyhow!(
-        "{}: analyze is not available yet",
-        dir.display()
-    )))
+/// The cross-section picture of a tissue (an SVG; a note in it if the section is empty).
+pub fn section_picture(m: &crate::mesh::Mesh, layers: &[u32], lambda: u32, config: &Config, time: f64) -> String {
+    let normal = config.analysis.unit_section_normal();
+    match analysis::central_section(m, normal) {
+        Ok(sec) => analysis::svg::cross_section_svg(
+            &sec,
+            &analysis::svg::classes_from_layers(layers, lambda),
+            &legend(config, m, time),
+        ),
+        Err(e) => format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"600\" height=\"60\"><text x=\"10\" y=\"30\">no cross-section: {e}</text></svg>\n"
+        ),
+    }
+}
+
+fn cross_section_picture(t: &crate::tissue::Tissue, lambda: u32, config: &Config) -> String {
+    section_picture(&t.mesh, &t.layer, lambda, config, t.time)
+}
+
+/// `spheroid analyze DIR`: recompute the measurements of every snapshot of a
+/// run (`analysis.csv`), draw each snapshot's cross-section
+/// (`analysis/section_NNNNN.svg`) and the time-series plots (`plots/*.svg`).
+pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::cli::Failure> {
+    use crate::cli::Failure;
+    use anyhow::anyhow;
+    let cfg_path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&cfg_path)
+        .map_err(|e| Failure::input(anyhow!("{}: cannot read: {e}", cfg_path.display())))?;
+    let config = Config::from_toml_str(&text, &cfg_path.display().to_string())?;
+    let lambda = config.proliferation.lambda;
+    let pvd = dir.join("snapshots.pvd");
+    let snaps = read_pvd(&pvd)?;
+    let normal = config.analysis.unit_section_normal();
+    let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S\n");
+    let out_dir = dir.join("analysis");
+    let mut bar = crate::cli::Progress::new(snaps.len() as u64, "snapshots", quiet);
+    for (k, (t, file)) in snaps.iter().enumerate() {
+        let path = dir.join(file);
+        let m = vtu::read(&path)?;
+        let layers = crate::biology::layers(&m);
+        let living = m
+            .cells()
+            .filter(|c| crate::biology::proliferation::is_living(layers[c.idx()], lambda))
+            .count();
+        let sh = measure(&m, normal);
+        csv.push_str(&format!(
+            "{t},{file},{},{living},{},{},{},{},{}\n",
+            m.n_cells(),
+            m.n_cells() - living,
+            sh.volume,
+            sh.area,
+            sh.reduced_volume,
+            sh.reduced_perimeter
+        ));
+        let svg = section_picture(&m, &layers, lambda, &config, *t);
+        let name = out_dir.join(format!("section_{k:05}.svg"));
+        crate::io::write_atomic(&name, svg.as_bytes())
+            .map_err(|e| Failure::other(anyhow!("{}: {e}", name.display())))?;
+        bar.update(k as u64 + 1, snaps.len() as u64, file);
+    }
+    let out = dir.join("analysis.csv");
+    crate::io::write_atomic(&out, csv.as_bytes())
+        .map_err(|e| Failure::other(anyhow!("{}: {e}", out.display())))?;
+    let plots = analysis::plots::write_timeseries_plots(&dir.join("timeseries.csv"), &dir.join("plots"))?;
+    bar.finish(&format!(
+        "{} snapshots analysed; {} plots in {}",
+        snaps.len(),
+        plots.len(),
+        dir.join("plots").display()
+    ));
+    Ok(())
+}
+
+/// The `(time, file)` entries of a `.pvd` collection that `spheroid` wrote.
+fn read_pvd(path: &std::path::Path) -> Result<Vec<(f64, String)>, crate::io::InputError> {
+    use crate::io::InputError;
+    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let attr = |line: &str, key: &str| -> Option<String> {
+        let at = line.find(&format!("{key}=\""))? + key.len() + 2;
+        let end = line[at..].find('"')? + at;
+        Some(line[at..end].to_string())
+    };
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if !line.contains("<DataSet") {
+            continue;
+        }
+        let t = attr(line, "timestep").and_then(|x| x.parse::<f64>().ok());
+        let f = attr(line, "file");
+        match (t, f) {
+            (Some(t), Some(f)) if !f.contains("..") && !f.starts_with('/') => out.push((t, f)),
+            _ => {
+                return Err(InputError::line(
+                    path,
+                    i + 1,
+                    "a DataSet entry needs a numeric timestep and a file inside the run folder",
+                ))
+            }
+        }
+    }
+    Ok(out)
 }

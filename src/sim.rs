@@ -12,12 +12,16 @@
 //! 6. layers and face classes recomputed if the topology changed.
 //!
 //! All randomness comes from one seeded generator, consumed in this order, so
-//! a seed fixes the trajectory whatever the thread count.
+//! a seed fixes the trajectory whatever the thread count. New edges (from
+//! divisions and rearrangements) draw their tension from the stationary law
+//! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
+//! layers before the rewrite.
 
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, StepError};
-use crate::rewrite::{divide_random, near_vertex_eps};
+use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
+use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, RearrangementTracker};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -96,6 +100,7 @@ pub struct Simulation {
     pub tissue: Tissue,
     pub rng: Pcg64,
     pub counters: Counters,
+    pub tracker: RearrangementTracker,
     #[serde(skip)]
     mech: Mechanics,
     #[serde(skip)]
@@ -107,6 +112,7 @@ pub struct Simulation {
 impl Simulation {
     pub fn new(tissue: Tissue, seed: u64) -> Self {
         Self {
+            tracker: RearrangementTracker::new(&tissue.mesh),
             tissue,
             rng: Pcg64::seed_from_u64(seed),
             counters: Counters::default(),
@@ -120,7 +126,15 @@ impl Simulation {
     /// stationary law of their Ornstein–Uhlenbeck process.
     pub fn start(&mut self, p: &SimParams) {
         self.tissue.update_layers();
-        let _ = p;
+        if p.sigma > 0.0 {
+            let t = &mut self.tissue;
+            let lambda = p.proliferation.lambda;
+            for e in t.mesh.edges().collect::<Vec<_>>() {
+                let s = edge_sigma(&t.mesh, &t.layer, lambda, p.sigma, e);
+                t.edge_tension[e.idx()] = stationary_draw(p.gamma0, s, &mut self.rng);
+            }
+        }
+        self.tracker = RearrangementTracker::new(&self.tissue.mesh);
     }
 
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
@@ -144,31 +158,50 @@ impl Simulation {
         let terms = self.stepper.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
+        let lambda = p.proliferation.lambda;
         proliferation::grow(t, &p.proliferation, p.dt);
         proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
+        let activity = ActivityParams {
+            sigma: p.sigma,
+            tau_m: p.tau_m,
+            gamma0: p.gamma0,
+        };
+        update_tensions(t, &activity, lambda, p.dt, &mut self.rng);
+        let rng = &mut self.rng;
         let ready = proliferation::ready_to_divide(t, self.mech.cell_volumes(), &p.proliferation);
-        let mut changed = false;
         if !ready.is_empty() {
             let centre = crate::geometry::tissue_centre(&t.mesh);
             let eps = near_vertex_eps(p.l_th);
             for c in ready {
-                match divide_random(&mut t.mesh, c, centre, &mut self.rng, p.max_division_tries, eps) {
+                let tries = p.max_division_tries;
+                match divide_random(&mut t.mesh, c, centre, rng, tries, eps) {
                     Ok(d) => {
-                        t.adopt_edges(&d.new_edges, |_| p.gamma0);
+                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, rng));
                         t.adopt_faces(&d.new_faces);
                         t.adopt_cell(d.parent, 1.0);
                         t.adopt_cell(d.daughter, 1.0);
                         self.counters.divisions += 1;
-                        changed = true;
                     }
                     Err(_) => self.counters.postponed_divisions += 1,
                 }
             }
-        }
-        if changed {
             t.update_layers();
         }
+        let rp = RearrangementParams {
+            l_th: p.l_th,
+            l_new: p.l_new,
+            min_age: p.min_age,
+        };
+        let rep = self.tracker.sweep(t, &rp, |t, e| new_tension(t, e, p, rng));
+        self.counters.i_to_h += rep.i_to_h as u64;
+        self.counters.h_to_i += rep.h_to_i as u64;
         self.counters.steps += 1;
         Ok(())
     }
+}
+
+/// The tension of a new edge: a draw from its stationary law.
+fn new_tension(t: &Tissue, e: crate::mesh::EdgeId, p: &SimParams, rng: &mut Pcg64) -> f64 {
+    let s = edge_sigma(&t.mesh, &t.layer, p.proliferation.lambda, p.sigma, e);
+    stationary_draw(p.gamma0, s, rng)
 }

@@ -65,12 +65,14 @@ impl Tissue {
             .resize(self.mesh.face_capacity(), f64::NEG_INFINITY);
     }
 
-    /// Give newly made edges their birth time and a tension from `draw`.
-    pub fn adopt_edges(&mut self, edges: &[EdgeId], mut draw: impl FnMut(EdgeId) -> f64) {
+    /// Give newly made edges their birth time and a tension from `draw`
+    /// (which sees the tissue with the new edges in place).
+    pub fn adopt_edges(&mut self, edges: &[EdgeId], mut draw: impl FnMut(&Tissue, EdgeId) -> f64) {
         self.sync_capacity();
         for &e in edges {
+            let g = draw(self, e);
             self.edge_birth[e.idx()] = self.time;
-            self.edge_tension[e.idx()] = draw(e);
+            self.edge_tension[e.idx()] = g;
         }
     }
 

@@ -584,7 +584,7 @@ fn divide_many(n: usize, seed: u64) {
                     // `validate` runs after the relaxation below.
                     check_division_locally(&t.mesh, &d, before, was_surface, None);
                     t_check += clock.elapsed().as_secs_f64();
-                    t.adopt_edges(&d.new_edges, |_| 1.0);
+                    t.adopt_edges(&d.new_edges, |_, _| 1.0);
                     t.adopt_faces(&d.new_faces);
                     t.adopt_cell(d.daughter, 1.0);
                     t.adopt_cell(d.parent, 1.0);

@@ -996,7 +996,7 @@ fn sweep_runs_i_to_h_then_h_to_i() {
     let e = pick_allowed(&t.mesh, Kind::InSurface);
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
     let before = canon(&t.mesh);
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.25);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.25);
     assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (1, 0, 0));
     validate(&t.mesh).unwrap();
     let born: Vec<FaceId> = t
@@ -1016,15 +1016,15 @@ fn sweep_runs_i_to_h_then_h_to_i() {
     // Too young: shrinking, short, but age 0.001 < min_age.
     t.time += 0.001;
     shrink_face(&mut t.mesh, tri, 0.8 * L_NEW);
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.0);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 0, 0));
     // Old enough but not shrinking: nothing.
     t.time += 0.05;
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.0);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 0, 0));
     // Old enough and shrinking: H → I.
     shrink_face(&mut t.mesh, tri, 0.5 * L_NEW);
-    let rep = tracker.sweep(&mut t, &params(), |_| 0.75);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 0.75);
     // T's own edges are short, old and shrinking too: I → H refuses them
     // (an edge of a triangle), then H → I takes the triangle.
     assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 1, 3));
@@ -1040,7 +1040,7 @@ fn sweep_runs_i_to_h_then_h_to_i() {
     // The new edge is short and old edges around it are not: no immediate I → H.
     t.time += 0.001;
     shrink_edge(&mut t.mesh, fresh[0], L_NEW);
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.0);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!(rep.i_to_h, 0);
 }
 
@@ -1053,13 +1053,13 @@ fn sweep_needs_shrinking_and_age() {
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
     let mut tracker = RearrangementTracker::new(&t.mesh);
     shrink_edge(&mut t.mesh, e, 0.8 * L_TH); // grows, still below ℓ_th
-    assert_eq!(tracker.sweep(&mut t, &params(), |_| 1.0).i_to_h, 0);
+    assert_eq!(tracker.sweep(&mut t, &params(), |_, _| 1.0).i_to_h, 0);
     t.edge_birth[e.idx()] = t.time - 0.01; // younger than min_age
     shrink_edge(&mut t.mesh, e, 0.6 * L_TH);
-    assert_eq!(tracker.sweep(&mut t, &params(), |_| 1.0).i_to_h, 0);
+    assert_eq!(tracker.sweep(&mut t, &params(), |_, _| 1.0).i_to_h, 0);
     t.edge_birth[e.idx()] = t.time - 0.03;
     shrink_edge(&mut t.mesh, e, 0.4 * L_TH);
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.0);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!((rep.i_to_h, rep.rejected), (1, 0));
     validate(&t.mesh).unwrap();
 }
@@ -1076,7 +1076,7 @@ fn sweep_counts_rejections() {
         .unwrap();
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
     let before = vt3d::to_string(&t.mesh);
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.0);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 0, 1));
     assert_eq!(vt3d::to_string(&t.mesh), before);
 }
@@ -1108,7 +1108,7 @@ fn sweep_skips_elements_changed_in_the_same_sweep() {
             .set_pos(other, pa + 0.5 * L_TH * (po - pa).normalize());
     }
     assert!(t.mesh.edge_length(e1) < L_TH && t.mesh.edge_length(e2) < L_TH);
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.0);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!((rep.i_to_h, rep.rejected), (1, 0));
     assert!(!t.mesh.edge_alive(e1));
     assert!(t.mesh.edge_alive(e2));
@@ -1119,7 +1119,7 @@ fn sweep_skips_elements_changed_in_the_same_sweep() {
         tracker.previous_edge_length(&t.mesh, e2),
         Some(t.mesh.edge_length(e2))
     );
-    let rep = tracker.sweep(&mut t, &params(), |_| 1.0);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!(rep.i_to_h + rep.rejected, 0);
 }
 

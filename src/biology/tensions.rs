@@ -95,6 +95,16 @@ pub fn update_tensions<R: Rng + ?Sized>(
         edge_tension,
         ..
     } = tissue;
+    if params.sigma == 0.0 {
+        // No fluctuations anywhere: every tension relaxes deterministically
+        // and no random number is drawn (the stream then serves the other
+        // random events alone, whatever the topology).
+        for e in mesh.edges() {
+            let g = &mut edge_tension[e.idx()];
+            *g = (g0 + (*g - g0) * decay).max(0.0);
+        }
+        return;
+    }
     for e in mesh.edges() {
         let xi: f64 = rng.sample(StandardNormal);
         let s = edge_sigma(mesh, layer, lambda, params.sigma, e);

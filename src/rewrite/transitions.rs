@@ -995,7 +995,7 @@ pub fn sweep(
     prev_edge_len: &[f64],
     prev_face_area: &[f64],
     params: &RearrangementParams,
-    mut draw_tension: impl FnMut(EdgeId) -> f64,
+    mut draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
 ) -> SweepReport {
     tissue.sync_capacity();
     let mut report = SweepReport::default();
@@ -1154,7 +1154,7 @@ impl RearrangementTracker {
         &mut self,
         tissue: &mut Tissue,
         params: &RearrangementParams,
-        draw_tension: impl FnMut(EdgeId) -> f64,
+        draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
     ) -> SweepReport {
         let m = &tissue.mesh;
         let mut prev_len = std::mem::take(&mut self.prev_len);
