@@ -226,6 +226,7 @@ impl RunState {
             "postponed_divisions": c.postponed_divisions,
             "i_to_h": c.i_to_h,
             "h_to_i": c.h_to_i,
+            "rejected_transitions": c.rejected_transitions,
             "seed": self.config.seed,
             "wall_seconds": self.wall_seconds,
         })

@@ -21,7 +21,7 @@ use crate::biology::proliferation::{self, ProliferationParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, StepError};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
-use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, RearrangementTracker};
+use crate::rewrite::{divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -85,6 +85,8 @@ pub struct Counters {
     pub postponed_divisions: u64,
     pub i_to_h: u64,
     pub h_to_i: u64,
+    /// Triggered transitions that a topological rule rejected.
+    pub rejected_transitions: u64,
 }
 
 /// Why the simulation stopped mid-step.
@@ -100,25 +102,29 @@ pub struct Simulation {
     pub tissue: Tissue,
     pub rng: Pcg64,
     pub counters: Counters,
-    pub tracker: RearrangementTracker,
     #[serde(skip)]
     mech: Mechanics,
     #[serde(skip)]
     stepper: Explicit,
     #[serde(skip)]
     last_energy: Option<EnergyTerms>,
+    #[serde(skip)]
+    short_edges: Vec<crate::mesh::EdgeId>,
+    #[serde(skip)]
+    memo: RejectionMemo,
 }
 
 impl Simulation {
     pub fn new(tissue: Tissue, seed: u64) -> Self {
         Self {
-            tracker: RearrangementTracker::new(&tissue.mesh),
             tissue,
             rng: Pcg64::seed_from_u64(seed),
             counters: Counters::default(),
             mech: Mechanics::new(),
             stepper: Explicit::new(),
             last_energy: None,
+            short_edges: Vec::new(),
+            memo: RejectionMemo::default(),
         }
     }
 
@@ -134,7 +140,7 @@ impl Simulation {
                 t.edge_tension[e.idx()] = stationary_draw(p.gamma0, s, &mut self.rng);
             }
         }
-        self.tracker = RearrangementTracker::new(&self.tissue.mesh);
+
     }
 
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
@@ -192,9 +198,38 @@ impl Simulation {
             l_new: p.l_new,
             min_age: p.min_age,
         };
-        let rep = self.tracker.sweep(t, &rp, |t, e| new_tension(t, e, p, rng));
+        // Candidates: edges that were short at the start of the step (a
+        // margin of 2 ℓ_th catches edges that crossed the threshold during
+        // it); their previous lengths and areas come from that evaluation.
+        let mut short = std::mem::take(&mut self.short_edges);
+        self.mech.edges_shorter_than(2.0 * p.l_th, &mut short);
+        let mut triangles: Vec<crate::mesh::FaceId> = Vec::new();
+        for &e in &short {
+            if t.mesh.edge_alive(e) {
+                for &f in t.mesh.edge_faces(e) {
+                    if t.mesh.face_edges(f).len() == 3 {
+                        triangles.push(f);
+                    }
+                }
+            }
+        }
+        triangles.sort_unstable();
+        triangles.dedup();
+        let mech = &self.mech;
+        let rep = sweep_candidates(
+            t,
+            &short,
+            &triangles,
+            |m, e| mech.last_edge_length(m, e),
+            |m, f| mech.last_face_area(m, f),
+            &rp,
+            &mut self.memo,
+            |t, e| new_tension(t, e, p, rng),
+        );
+        self.short_edges = short;
         self.counters.i_to_h += rep.i_to_h as u64;
         self.counters.h_to_i += rep.h_to_i as u64;
+        self.counters.rejected_transitions += rep.rejected as u64;
         self.counters.steps += 1;
         Ok(())
     }

@@ -133,6 +133,9 @@ pub struct Mechanics {
     cell_ref: Vec<u32>,
     // Edges (dense over live edges): slot, tail, head.
     edge_list: Vec<(u32, u32, u32)>,
+    // Slot → dense index of edges and faces at the last `prepare`.
+    edge_dense: Vec<u32>,
+    face_dense: Vec<u32>,
     // Vertices (by slot): their corners, and their edges as (dense edge, ±1).
     vert_ptr: Vec<u32>,
     vert_corner: Vec<u32>,
@@ -178,7 +181,9 @@ impl Mechanics {
         self.version = Some(key);
         self.params = Some(*p);
         let m = &t.mesh;
-        let mut dense_face = vec![NONE; m.face_capacity()];
+        let mut dense_face = std::mem::take(&mut self.face_dense);
+        dense_face.clear();
+        dense_face.resize(m.face_capacity(), NONE);
         self.face_ptr.clear();
         self.corner_vertex.clear();
         self.corner_face.clear();
@@ -223,7 +228,9 @@ impl Mechanics {
             }
             self.cell_ptr.push(self.cell_face.len() as u32);
         }
-        let mut dense_edge = vec![NONE; m.edge_capacity()];
+        let mut dense_edge = std::mem::take(&mut self.edge_dense);
+        dense_edge.clear();
+        dense_edge.resize(m.edge_capacity(), NONE);
         self.edge_list.clear();
         for (i, e) in m.edges().enumerate() {
             dense_edge[e.idx()] = i as u32;
@@ -269,6 +276,8 @@ impl Mechanics {
             }
             self.vert_edge_ptr.push(self.vert_edge.len() as u32);
         }
+        self.edge_dense = dense_edge;
+        self.face_dense = dense_face;
         let nf = self.face_tension.len();
         let ncorner = self.corner_vertex.len();
         let ne = self.edge_list.len();
@@ -289,6 +298,41 @@ impl Mechanics {
     /// Volumes of the cells (by slot) from the last evaluation.
     pub fn cell_volumes(&self) -> &[f64] {
         &self.volume
+    }
+
+    /// The length of edge `e` at the last evaluation, if the slot held the
+    /// same edge (same ends) then.
+    pub fn last_edge_length(&self, m: &crate::mesh::Mesh, e: crate::mesh::EdgeId) -> Option<f64> {
+        let d = *self.edge_dense.get(e.idx())?;
+        if d == NONE || !m.edge_alive(e) {
+            return None;
+        }
+        let (slot, a, b) = self.edge_list[d as usize];
+        let ed = m.edge(e);
+        (slot == e.0 && ed.tail.0 == a && ed.head.0 == b).then(|| self.edge_len[d as usize])
+    }
+
+    /// The area of face `f` at the last evaluation, if the slot held a face
+    /// with the same vertex loop then.
+    pub fn last_face_area(&self, m: &crate::mesh::Mesh, f: crate::mesh::FaceId) -> Option<f64> {
+        let d = *self.face_dense.get(f.idx())? as usize;
+        if d == NONE as usize || !m.face_alive(f) {
+            return None;
+        }
+        let corners = &self.corner_vertex[self.face_ptr[d] as usize..self.face_ptr[d + 1] as usize];
+        let same = corners.len() == m.face_vertices(f).len()
+            && corners.iter().zip(m.face_vertices(f)).all(|(a, b)| *a == b.0);
+        same.then(|| self.area[d])
+    }
+
+    /// The edges shorter than `below` at the last evaluation, in ascending slot order.
+    pub fn edges_shorter_than(&self, below: f64, out: &mut Vec<crate::mesh::EdgeId>) {
+        out.clear();
+        for (d, &l) in self.edge_len.iter().enumerate() {
+            if l < below {
+                out.push(crate::mesh::EdgeId(self.edge_list[d].0));
+            }
+        }
     }
 
     /// Face areas (dense over live faces, in `mesh.faces()` order) from the last evaluation.

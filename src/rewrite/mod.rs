@@ -8,5 +8,5 @@ pub use division::{
 };
 pub use transitions::{
     h_to_i, h_to_i_allowed, i_to_h, i_to_h_allowed, sweep, HToI, IToH, RearrangementParams,
-    RearrangementTracker, SweepReport, TransitionError,
+    RearrangementTracker, RejectionMemo, SweepReport, TransitionError, sweep_candidates,
 };

@@ -156,6 +156,39 @@ pub enum TransitionError {
     Check(MeshError),
 }
 
+impl TransitionError {
+    /// Whether the rejection depends on the topology alone (so it holds
+    /// until the topology changes), not on positions.
+    pub fn is_topological(&self) -> bool {
+        !matches!(
+            self,
+            TransitionError::Degenerate { .. } | TransitionError::Check(_)
+        )
+    }
+}
+
+/// Candidates rejected for topological reasons since the mesh's topology
+/// last changed: they are skipped without re-deriving their neighbourhood.
+/// A pure cache — a skipped candidate would be rejected again — so results
+/// do not depend on it (a run resumed with an empty memo takes the same
+/// decisions).
+#[derive(Clone, Debug, Default)]
+pub struct RejectionMemo {
+    version: u64,
+    edges: Vec<EdgeId>,
+    faces: Vec<FaceId>,
+}
+
+impl RejectionMemo {
+    fn sync(&mut self, m: &Mesh) {
+        if self.version != m.topology_version() {
+            self.version = m.topology_version();
+            self.edges.clear();
+            self.faces.clear();
+        }
+    }
+}
+
 fn malformed(entity: Entity, what: impl Into<String>) -> TransitionError {
     TransitionError::Malformed {
         entity,
@@ -355,6 +388,18 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
 /// The triangle rule comes first: at the ends of an edge of a triangle the
 /// fourth regions always share a face (the triangle's ring cells meet
 /// pairwise), and "this is H → I territory" is the informative reason.
+/// The cheapest rule first: a short edge of a collapsing triangle is the
+/// common case in a run (H → I territory), rejected without building its star.
+fn edge_not_in_triangle(m: &Mesh, e: EdgeId) -> Result<(), TransitionError> {
+    if !m.edge_alive(e) {
+        return Err(TransitionError::NoSuchEdge(e));
+    }
+    match m.edge_faces(e).iter().find(|&&f| m.face_edges(f).len() < 4) {
+        Some(&face) => Err(TransitionError::EdgeInTriangle { edge: e, face }),
+        None => Ok(()),
+    }
+}
+
 fn i_to_h_preconditions(m: &Mesh, e: EdgeId, s: &EdgeStar) -> Result<(), TransitionError> {
     for &f in &s.f {
         if m.face_edges(f).len() < 4 {
@@ -393,6 +438,7 @@ pub fn i_to_h_allowed(mesh: &Mesh, e: EdgeId) -> Result<(), TransitionError> {
 ///
 /// Invalidates `e`, `a` and `b`.
 pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, TransitionError> {
+    edge_not_in_triangle(mesh, e)?;
     let s = edge_star(mesh, e)?;
     i_to_h_preconditions(mesh, e, &s)?;
 
@@ -960,26 +1006,19 @@ impl Touched {
     }
 }
 
-/// Whether a value is known and smaller than the previous one. A missing or
-/// NaN previous value (an element not seen at the previous step) is "not
-/// shrinking".
-fn shrinking(now: f64, prev: &[f64], i: usize) -> bool {
-    prev.get(i).is_some_and(|&p| now < p)
-}
-
-fn edge_ready(t: &Tissue, e: EdgeId, prev_len: &[f64], p: &RearrangementParams) -> bool {
+fn edge_ready(t: &Tissue, e: EdgeId, prev: Option<f64>, p: &RearrangementParams) -> bool {
     let len = t.mesh.edge_length(e);
-    len < p.l_th && t.edge_age(e) > p.min_age && shrinking(len, prev_len, e.idx())
+    len < p.l_th && t.edge_age(e) > p.min_age && prev.is_some_and(|q| len < q)
 }
 
-fn triangle_ready(t: &Tissue, f: FaceId, prev_area: &[f64], p: &RearrangementParams) -> bool {
+fn triangle_ready(t: &Tissue, f: FaceId, prev: Option<f64>, p: &RearrangementParams) -> bool {
     let m = &t.mesh;
     let loop_ = m.face_edges(f);
     loop_.len() == 3
         && loop_
             .iter()
             .all(|&(e, _)| m.edge_length(e) < p.l_th && t.edge_age(e) > p.min_age)
-        && shrinking(face_area(m, f), prev_area, f.idx())
+        && prev.is_some_and(|q| face_area(m, f) < q)
 }
 
 /// One pass of the rearrangement rules over the tissue (module docs): I → H
@@ -995,22 +1034,63 @@ pub fn sweep(
     prev_edge_len: &[f64],
     prev_face_area: &[f64],
     params: &RearrangementParams,
+    draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
+) -> SweepReport {
+    let edges: Vec<EdgeId> = tissue.mesh.edges().collect();
+    let triangles: Vec<FaceId> = tissue
+        .mesh
+        .faces()
+        .filter(|&f| tissue.mesh.face_edges(f).len() == 3)
+        .collect();
+    let by_slot = |v: &[f64], i: usize| v.get(i).copied().filter(|x| !x.is_nan());
+    sweep_candidates(
+        tissue,
+        &edges,
+        &triangles,
+        |_, e| by_slot(prev_edge_len, e.idx()),
+        |_, f| by_slot(prev_face_area, f.idx()),
+        params,
+        &mut RejectionMemo::default(),
+        draw_tension,
+    )
+}
+
+/// [`sweep`] restricted to candidate edges and triangles (each list in
+/// ascending id order), with the previous lengths and areas given by lookups
+/// (`None` = unknown, never shrinking). The run loop feeds it the short
+/// elements of the last force evaluation, so a step does not scan the mesh,
+/// and a [`RejectionMemo`] kept across steps, so a short edge that a rule
+/// rejects is not re-examined at every step while the topology stands still.
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_candidates(
+    tissue: &mut Tissue,
+    edges: &[EdgeId],
+    triangles: &[FaceId],
+    prev_edge_len: impl Fn(&Mesh, EdgeId) -> Option<f64>,
+    prev_face_area: impl Fn(&Mesh, FaceId) -> Option<f64>,
+    params: &RearrangementParams,
+    memo: &mut RejectionMemo,
     mut draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
 ) -> SweepReport {
     tissue.sync_capacity();
+    memo.sync(&tissue.mesh);
     let mut report = SweepReport::default();
     let mut touched = Touched::default();
-
-    let edges: Vec<EdgeId> = tissue
-        .mesh
-        .edges()
-        .filter(|&e| edge_ready(tissue, e, prev_edge_len, params))
+    let ready_edges: Vec<EdgeId> = edges
+        .iter()
+        .copied()
+        .filter(|&e| {
+            tissue.mesh.edge_alive(e)
+                && edge_ready(tissue, e, prev_edge_len(&tissue.mesh, e), params)
+        })
         .collect();
-    for e in edges {
-        if !tissue.mesh.edge_alive(e)
-            || touched.edge(e)
-            || !edge_ready(tissue, e, prev_edge_len, params)
-        {
+    for e in ready_edges {
+        if !tissue.mesh.edge_alive(e) || touched.edge(e) {
+            continue;
+        }
+        memo.sync(&tissue.mesh);
+        if memo.edges.contains(&e) {
+            report.rejected += 1;
             continue;
         }
         match i_to_h(&mut tissue.mesh, e, params.l_new) {
@@ -1023,16 +1103,24 @@ pub fn sweep(
                 touched.mark_faces(&r.changed_faces);
                 touched.mark_faces(&[r.triangle]);
             }
-            Err(_) => report.rejected += 1,
+            Err(err) => {
+                report.rejected += 1;
+                if err.is_topological() {
+                    memo.edges.push(e);
+                }
+            }
         }
     }
-
-    let faces: Vec<FaceId> = tissue
-        .mesh
-        .faces()
-        .filter(|&f| triangle_ready(tissue, f, prev_face_area, params))
+    let ready_faces: Vec<FaceId> = triangles
+        .iter()
+        .copied()
+        .filter(|&f| {
+            tissue.mesh.face_alive(f)
+                && !touched.face(f)
+                && triangle_ready(tissue, f, prev_face_area(&tissue.mesh, f), params)
+        })
         .collect();
-    for f in faces {
+    for f in ready_faces {
         if !tissue.mesh.face_alive(f)
             || touched.face(f)
             || tissue
@@ -1040,8 +1128,12 @@ pub fn sweep(
                 .face_edges(f)
                 .iter()
                 .any(|&(e, _)| touched.edge(e))
-            || !triangle_ready(tissue, f, prev_face_area, params)
         {
+            continue;
+        }
+        memo.sync(&tissue.mesh);
+        if memo.faces.contains(&f) {
+            report.rejected += 1;
             continue;
         }
         match h_to_i(&mut tissue.mesh, f, params.l_new) {
@@ -1052,10 +1144,14 @@ pub fn sweep(
                 touched.mark_edges(&r.changed_edges);
                 touched.mark_faces(&r.changed_faces);
             }
-            Err(_) => report.rejected += 1,
+            Err(err) => {
+                report.rejected += 1;
+                if err.is_topological() {
+                    memo.faces.push(f);
+                }
+            }
         }
     }
-
     if report.i_to_h + report.h_to_i > 0 {
         tissue.update_layers();
     }
