@@ -255,27 +255,29 @@ impl Mechanics {
         }
         self.vert_ptr.clear();
         self.vert_ptr.extend_from_slice(&count);
+        // Each vertex's edges in ascending dense order: a counting sort over
+        // the edges (which are already in that order).
         self.vert_edge_ptr.clear();
-        self.vert_edge.clear();
-        self.live_vertices.clear();
-        self.vert_edge_ptr.push(0);
-        for slot in 0..nv_cap {
-            let v = crate::mesh::VertexId::from_idx(slot);
-            if m.vertex_alive(v) {
-                self.live_vertices.push(slot as u32);
-                let mut es: Vec<(u32, f64)> = m
-                    .vertex_edges(v)
-                    .iter()
-                    .map(|&e| {
-                        let sign = if m.edge(e).head == v { 1.0 } else { -1.0 };
-                        (dense_edge[e.idx()], sign)
-                    })
-                    .collect();
-                es.sort_unstable_by_key(|x| x.0);
-                self.vert_edge.extend(es);
-            }
-            self.vert_edge_ptr.push(self.vert_edge.len() as u32);
+        self.vert_edge_ptr.resize(nv_cap + 1, 0);
+        for &(_, a, b) in &self.edge_list {
+            self.vert_edge_ptr[a as usize + 1] += 1;
+            self.vert_edge_ptr[b as usize + 1] += 1;
         }
+        for i in 0..nv_cap {
+            self.vert_edge_ptr[i + 1] += self.vert_edge_ptr[i];
+        }
+        self.vert_edge.clear();
+        self.vert_edge.resize(2 * self.edge_list.len(), (0, 0.0));
+        fill.clear();
+        fill.extend_from_slice(&self.vert_edge_ptr);
+        for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
+            self.vert_edge[fill[a as usize] as usize] = (d as u32, -1.0);
+            fill[a as usize] += 1;
+            self.vert_edge[fill[b as usize] as usize] = (d as u32, 1.0);
+            fill[b as usize] += 1;
+        }
+        self.live_vertices.clear();
+        self.live_vertices.extend(m.vertices().map(|v| v.0));
         self.edge_dense = dense_edge;
         self.face_dense = dense_face;
         let nf = self.face_tension.len();
