@@ -2,7 +2,7 @@
 //! and (when Python's `vtk` package is importable) an independent reader check.
 
 use spheroid::geometry::cell_volume;
-use spheroid::io::vtu::{self, CellValues};
+use spheroid::io::vtu::{self, CellValues, Encoding};
 use spheroid::io::{vt3d, InputError};
 use spheroid::mesh::{validate, Mesh, Vec3};
 use std::path::{Path, PathBuf};
@@ -118,6 +118,38 @@ fn aggregate_round_trip_keeps_counts_and_volumes() {
     // The plain reader validates too.
     let r2 = vtu::read(&path).unwrap();
     assert_eq!(r2.n_cells(), 50);
+}
+
+#[test]
+fn every_encoding_round_trips_exactly() {
+    let m = aggregate();
+    let vols = volumes(&m);
+    let layer: Vec<u32> = m.cells().map(|c| 1 + m.is_surface_cell(c) as u32).collect();
+    let data = [
+        ("volume", CellValues::from(vols.clone())),
+        ("layer", layer.into()),
+    ];
+    let mut sizes = Vec::new();
+    for enc in [Encoding::Ascii, Encoding::Binary, Encoding::Zlib] {
+        let bytes = vtu::to_bytes(&m, &data, enc).unwrap();
+        sizes.push(bytes.len());
+        let (r, back) = vtu::parse_with(&bytes, Path::new("x.vtu"), Some(Default::default()))
+            .unwrap_or_else(|e| panic!("{enc:?}: {e}"));
+        assert_eq!(r.n_faces(), m.n_faces(), "{enc:?}");
+        for (v, w) in m.vertices().zip(r.vertices()) {
+            assert_eq!(m.pos(v), r.pos(w), "{enc:?}");
+        }
+        for (a, b) in vols.iter().zip(volumes(&r)) {
+            assert!((a - b).abs() < 1e-12, "{enc:?}");
+        }
+        assert_eq!(back[1].1, data[0].1, "{enc:?}");
+        assert_eq!(back[2].1, data[1].1, "{enc:?}");
+    }
+    eprintln!(
+        "aggregate50 VTU bytes: ascii {}, binary {}, zlib {}",
+        sizes[0], sizes[1], sizes[2]
+    );
+    assert!(sizes[2] < sizes[1] && sizes[1] < sizes[0], "{sizes:?}");
 }
 
 #[test]
@@ -305,7 +337,7 @@ fn malformed_files_give_errors_that_say_what_is_wrong() {
         ),
         (
             good.replace(
-                "type=\"Int64\" Name=\"faces\"",
+                "type=\"Int32\" Name=\"faces\"",
                 "type=\"Float64\" Name=\"faces\"",
             ),
             "integer type",
@@ -470,22 +502,24 @@ fn vtk_reads_the_aggregate_with_the_same_cells_and_volumes() {
     };
     let m = aggregate();
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("a.vtu");
-    vtu::write(&m, &[], &path).unwrap();
-    let cells = run_vtk_check(py, &path);
-    assert_eq!(cells.len(), m.n_cells());
-    for (k, (ours, vtk)) in volumes(&m).iter().zip(&cells).enumerate() {
-        assert!(
-            (ours - vtk.fan_volume).abs() < 1e-9,
-            "cell {k}: {ours} vs VTK-parsed {}",
-            vtk.fan_volume
-        );
-        // Bit 32 of vtkCellValidator: faces oriented incorrectly.
-        assert_eq!(
-            vtk.validity & 32,
-            0,
-            "cell {k}: VTK says its faces are misoriented"
-        );
+    for enc in [Encoding::Ascii, Encoding::Binary, Encoding::Zlib] {
+        let path = dir.path().join(format!("a_{enc:?}.vtu"));
+        vtu::write_with(&m, &[], &path, enc).unwrap();
+        let cells = run_vtk_check(py, &path);
+        assert_eq!(cells.len(), m.n_cells(), "{enc:?}");
+        for (k, (ours, vtk)) in volumes(&m).iter().zip(&cells).enumerate() {
+            assert!(
+                (ours - vtk.fan_volume).abs() < 1e-9,
+                "{enc:?} cell {k}: {ours} vs VTK-parsed {}",
+                vtk.fan_volume
+            );
+            // Bit 32 of vtkCellValidator: faces oriented incorrectly.
+            assert_eq!(
+                vtk.validity & 32,
+                0,
+                "cell {k}: VTK says its faces are misoriented"
+            );
+        }
     }
 }
 
