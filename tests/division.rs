@@ -76,6 +76,17 @@ fn check_division(
     vol_rtol: Option<f64>,
 ) {
     validate(m).unwrap_or_else(|e| panic!("after dividing {}: {e}", d.parent));
+    check_division_locally(m, d, before, was_surface, vol_rtol);
+}
+
+/// [`check_division`] without the full validation.
+fn check_division_locally(
+    m: &Mesh,
+    d: &Division,
+    before: [usize; 4],
+    was_surface: bool,
+    vol_rtol: Option<f64>,
+) {
     let k = d.new_vertices.len();
     assert!(k >= 3, "{}: cut loop of {k} edges", d.parent);
     assert_eq!(
@@ -345,6 +356,59 @@ fn a_plane_that_misses_the_cell_is_rejected() {
     assert_eq!(id_dump(&m), ids);
 }
 
+/// A failure after the mesh was changed (here: the full validation of debug
+/// builds, tripped by a defect far from the dividing cell) is rolled back.
+#[cfg(debug_assertions)]
+#[test]
+fn a_failed_post_check_rolls_everything_back() {
+    let mut m = aggregate();
+    let far = CellId::from_idx(49);
+    let mut faces = m.cell_faces(far).to_vec();
+    faces[0].1 = faces[0].1.flip();
+    m.set_cell_faces(far, faces);
+    assert!(validate(&m).is_err());
+    let mut rng = Pcg64::seed_from_u64(9);
+    let c = CellId::from_idx(0);
+    assert!(!m
+        .cell_faces(c)
+        .iter()
+        .any(|(f, _)| m.face_cells(*f).iter().any(|(x, _)| *x == far)));
+    let ids = id_dump(&m);
+    let mut undone = 0;
+    for _ in 0..10 {
+        let (p, n) = division_plane(&m, c, tissue_centre(&m), &mut rng).unwrap();
+        match divide(&mut m, c, p, n, EPS) {
+            Err(DivisionError::CheckFailed { cell, why }) => {
+                assert_eq!(cell, c);
+                assert!(why.contains("validation"), "{why}");
+                undone += 1;
+            }
+            Err(e) if e.is_plane_specific() => {}
+            other => panic!("expected a rolled-back division, got {other:?}"),
+        }
+        assert_eq!(id_dump(&m), ids);
+    }
+    assert!(undone > 0);
+    // Repaired, the mesh divides exactly as if the undone attempts never happened:
+    // the freed slots are reused in their original order.
+    let mut faces = m.cell_faces(far).to_vec();
+    faces[0].1 = faces[0].1.flip();
+    m.set_cell_faces(far, faces);
+    let mut fresh = aggregate();
+    assert_eq!(id_dump(&m), id_dump(&fresh));
+    let mut planes = Pcg64::seed_from_u64(10);
+    loop {
+        let (p, n) = division_plane(&m, c, tissue_centre(&m), &mut planes).unwrap();
+        let a = divide(&mut m, c, p, n, EPS);
+        let b = divide(&mut fresh, c, p, n, EPS);
+        assert_eq!(a, b);
+        if a.is_ok() {
+            break;
+        }
+    }
+    assert_eq!(id_dump(&m), id_dump(&fresh));
+}
+
 /// Make one face of a cell zig-zag across its own plane, so that this plane
 /// cuts the face in four or more edges: not one simple loop.
 #[test]
@@ -495,8 +559,10 @@ fn divide_many(n: usize, seed: u64) {
     let mut stepper = Explicit::new();
     let mut rng = Pcg64::seed_from_u64(seed);
     let t0 = Instant::now();
-    let mut postponed = 0;
+    let mut postponed = std::collections::BTreeMap::new();
     let mut divided = 0;
+    // Wall time in the rewrite, in the checks and in the relaxation.
+    let (mut t_div, mut t_check, mut t_relax) = (0.0, 0.0, 0.0);
     while divided < n {
         let mut cells: Vec<(f64, CellId)> = t
             .mesh
@@ -506,13 +572,19 @@ fn divide_many(n: usize, seed: u64) {
         cells.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
         let centre = tissue_centre(&t.mesh);
         let mut done = false;
-        for &(_, c) in cells.iter().take(5) {
+        for &(_, c) in &cells {
             let before = counts(&t.mesh);
             let was_surface = t.mesh.is_surface_cell(c);
-            match divide_random(&mut t.mesh, c, centre, &mut rng, 10, EPS) {
+            let clock = Instant::now();
+            let r = divide_random(&mut t.mesh, c, centre, &mut rng, 10, EPS);
+            t_div += clock.elapsed().as_secs_f64();
+            match r {
                 Ok(d) => {
-                    check_division(&t.mesh, &d, before, was_surface, None);
-                    t.adopt_edges(&d.new_edges, |_| 1.0);
+                    let clock = Instant::now();
+                    // `validate` runs after the relaxation below.
+                    check_division_locally(&t.mesh, &d, before, was_surface, None);
+                    t_check += clock.elapsed().as_secs_f64();
+                    t.adopt_edges(&d.new_edges, |_, _| 1.0);
                     t.adopt_faces(&d.new_faces);
                     t.adopt_cell(d.daughter, 1.0);
                     t.adopt_cell(d.parent, 1.0);
@@ -520,19 +592,29 @@ fn divide_many(n: usize, seed: u64) {
                     done = true;
                     break;
                 }
-                Err(e @ DivisionError::NoValidPlane { .. }) => {
-                    let _ = e;
-                    postponed += 1;
+                Err(DivisionError::NoValidPlane {
+                    last: Some(last), ..
+                }) => {
+                    // Without rearrangements buried surface cells keep tiny
+                    // exterior faces that few radial planes hit.
+                    assert!(last.is_plane_specific(), "{c}: {last}");
+                    let why = format!("{last:?}");
+                    let key = why.split([' ', '{']).next().unwrap_or("").to_string();
+                    *postponed.entry(key).or_insert(0usize) += 1;
                 }
                 Err(e) => panic!("division {divided}: {e}"),
             }
         }
-        assert!(done, "division {divided}: five largest cells all postponed");
+        assert!(done, "division {divided}: every cell postponed");
         divided += 1;
+        let clock = Instant::now();
         for _ in 0..20 {
             stepper.step(&mut t, &mut mech, &p, 1e-3).unwrap();
         }
+        t_relax += clock.elapsed().as_secs_f64();
+        let clock = Instant::now();
         validate(&t.mesh).unwrap_or_else(|e| panic!("after relaxing division {divided}: {e}"));
+        t_check += clock.elapsed().as_secs_f64();
     }
     let lmin = t
         .mesh
@@ -540,7 +622,8 @@ fn divide_many(n: usize, seed: u64) {
         .map(|e| t.mesh.edge_length(e))
         .fold(f64::INFINITY, f64::min);
     eprintln!(
-        "{n} divisions in {:.1} s: {} cells, {postponed} postponed, shortest edge {lmin:e}",
+        "{n} divisions in {:.1} s (divide_random {t_div:.1} s, test checks {t_check:.1} s, \
+         relaxation {t_relax:.1} s): {} cells, postponed {postponed:?}, shortest edge {lmin:e}",
         t0.elapsed().as_secs_f64(),
         t.mesh.n_cells()
     );
@@ -565,6 +648,86 @@ fn unit(v: [f64; 3]) -> Option<Vec3> {
     (v.norm() > 1e-3).then(|| v.normalize())
 }
 
+/// One random plane through a random cell after `pre` random divisions: the
+/// rewrite succeeds with a valid mesh, or fails leaving it unchanged. Returns
+/// the outcome (`Ok` = divided, `Err` = the rejection).
+fn random_plane_trial(
+    seed: u64,
+    pre: usize,
+    pick: (usize, usize),
+    n: Vec3,
+    offset: f64,
+) -> Result<(), DivisionError> {
+    let mut m = aggregate();
+    let mut rng = Pcg64::seed_from_u64(seed);
+    for _ in 0..pre {
+        let cells: Vec<CellId> = m.cells().collect();
+        let c = cells[rng.random_range(0..cells.len())];
+        let centre = tissue_centre(&m);
+        let _ = divide_random(&mut m, c, centre, &mut rng, 20, EPS);
+    }
+    validate(&m).unwrap();
+    let cells: Vec<CellId> = m.cells().collect();
+    let c = cells[pick.0 % cells.len()];
+    let verts = m.cell_vertices(c);
+    let centre = cell_centre(&m, c);
+    // A point between the centre and a vertex: inside the cell (or on it).
+    let p = centre + offset * (m.pos(verts[pick.1 % verts.len()]) - centre);
+    let text = vt3d::to_string(&m);
+    let ids = id_dump(&m);
+    let before = counts(&m);
+    let was_surface = m.is_surface_cell(c);
+    match divide(&mut m, c, p, n, EPS) {
+        Ok(d) => {
+            check_division(&m, &d, before, was_surface, None);
+            Ok(())
+        }
+        Err(e) => {
+            assert!(e.is_plane_specific(), "{e}");
+            assert!(e.to_string().contains(&c.to_string()), "{e}");
+            assert_eq!(vt3d::to_string(&m), text, "{e}");
+            assert_eq!(id_dump(&m), ids, "{e}");
+            Err(e)
+        }
+    }
+}
+
+/// The trials of the property test, drawn here with a fixed seed, exercise
+/// both outcomes and every plane-specific rejection that random planes meet.
+#[test]
+fn random_planes_meet_both_outcomes() {
+    let mut rng = Pcg64::seed_from_u64(21);
+    let mut outcomes = std::collections::BTreeMap::new();
+    for _ in 0..300 {
+        let n = loop {
+            let v = [0, 1, 2].map(|_| rng.random::<f64>() * 2.0 - 1.0);
+            if let Some(n) = unit(v) {
+                break n;
+            }
+        };
+        let pick = (rng.random::<u32>() as usize, rng.random::<u32>() as usize);
+        let r = random_plane_trial(rng.random(), rng.random_range(0..4), pick, n, rng.random());
+        let key = match r {
+            Ok(()) => "divided".to_string(),
+            Err(e) => format!("{e:?}")
+                .split([' ', '{'])
+                .next()
+                .unwrap_or("")
+                .to_string(),
+        };
+        *outcomes.entry(key).or_insert(0usize) += 1;
+    }
+    eprintln!("random planes: {outcomes:?}");
+    assert!(
+        outcomes.get("divided").copied().unwrap_or(0) >= 50,
+        "{outcomes:?}"
+    );
+    assert!(
+        outcomes.get("ExteriorFaceNotCut").copied().unwrap_or(0) >= 10,
+        "{outcomes:?}"
+    );
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
@@ -574,39 +737,11 @@ proptest! {
     fn random_planes_divide_validly_or_change_nothing(
         seed in any::<u64>(),
         pre in 0usize..4,
-        cell_pick in any::<prop::sample::Index>(),
+        pick in (any::<usize>(), any::<usize>()),
         normal in prop::array::uniform3(-1.0f64..1.0),
         offset in 0.0f64..1.0,
-        toward in any::<prop::sample::Index>(),
     ) {
         let Some(n) = unit(normal) else { return Ok(()); };
-        let mut m = aggregate();
-        let mut rng = Pcg64::seed_from_u64(seed);
-        for _ in 0..pre {
-            let cells: Vec<CellId> = m.cells().collect();
-            let c = cells[rng.random_range(0..cells.len())];
-            let centre = tissue_centre(&m);
-            let _ = divide_random(&mut m, c, centre, &mut rng, 20, EPS);
-        }
-        validate(&m).unwrap();
-        let cells: Vec<CellId> = m.cells().collect();
-        let c = *cell_pick.get(&cells);
-        let verts = m.cell_vertices(c);
-        let centre = cell_centre(&m, c);
-        // A point between the centre and a vertex: inside the cell (or on it).
-        let p = centre + offset * (m.pos(*toward.get(&verts)) - centre);
-        let text = vt3d::to_string(&m);
-        let ids = id_dump(&m);
-        let before = counts(&m);
-        let was_surface = m.is_surface_cell(c);
-        match divide(&mut m, c, p, n, EPS) {
-            Ok(d) => check_division(&m, &d, before, was_surface, None),
-            Err(e) => {
-                prop_assert!(e.is_plane_specific(), "{e}");
-                prop_assert!(e.to_string().contains(&c.to_string()));
-                prop_assert_eq!(vt3d::to_string(&m), text);
-                prop_assert_eq!(id_dump(&m), ids);
-            }
-        }
+        let _ = random_plane_trial(seed, pre, pick, n, offset);
     }
 }
