@@ -8,7 +8,7 @@
 //! `n_faces, (n_pts, p_1 … p_n)…` with `faceoffsets[i]` the *end* of cell `i`'s
 //! stream. VTK wants every face loop of a polyhedron ordered so that its
 //! right-hand normal points out of that cell, so a face with `Σ = −1` in a cell
-//! is written reversed. [`write`] writes ASCII with the shortest text that reads
+//! is written reversed. [`write()`] writes ASCII with the shortest text that reads
 //! back to the same `f64`; [`write_with`] can also write appended raw binary or
 //! zlib-compressed binary (ParaView's default, about a third of the ASCII size).
 //! Every encoding round-trips positions bit for bit. Integer arrays are `Int32`
@@ -385,7 +385,7 @@ pub fn write(mesh: &Mesh, cell_data: &[(&str, CellValues)], path: &Path) -> Resu
     write_with(mesh, cell_data, path, Encoding::Ascii)
 }
 
-/// [`write`] in a chosen encoding.
+/// [`write()`] in a chosen encoding.
 pub fn write_with(
     mesh: &Mesh,
     cell_data: &[(&str, CellValues)],
