@@ -636,7 +636,7 @@ fn three_hundred_divisions_with_relaxation_stay_valid() {
 }
 
 #[test]
-#[ignore = "about a minute or more; run with --ignored"]
+#[ignore = "several minutes (2000 full validations of a growing mesh); run with --ignored"]
 fn two_thousand_divisions_with_relaxation_stay_valid() {
     divide_many(2000, 2);
 }
