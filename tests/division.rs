@@ -446,6 +446,34 @@ fn a_cut_that_is_not_one_simple_loop_is_rejected() {
     assert!(done >= 20, "only {done} cells tried");
 }
 
+/// Push a vertex through its cell (a deep dent): a plane between the dent and
+/// the vertex's old neighbours cuts the cell in two loops.
+#[test]
+fn a_cut_in_several_loops_is_rejected() {
+    let base = aggregate();
+    let mut loops = 0;
+    for c in base.cells().collect::<Vec<_>>() {
+        let centre = cell_centre(&base, c);
+        let v = base.cell_vertices(c)[0];
+        let d = centre - base.pos(v);
+        let u = d.normalize();
+        let mut m = base.clone();
+        m.positions_mut()[v.idx()] = centre + 0.3 * d;
+        let ids = id_dump(&m);
+        match divide(&mut m, c, centre + 0.1 * d, u, EPS) {
+            Err(DivisionError::NonSimpleCut { cell, why }) => {
+                assert_eq!(cell, c);
+                loops += usize::from(why.contains("several loops"));
+            }
+            Err(DivisionError::NearVertex { .. }) => {}
+            other => panic!("{c}: expected NonSimpleCut, got {other:?}"),
+        }
+        assert_eq!(id_dump(&m), ids);
+    }
+    eprintln!("{loops} cuts in several loops");
+    assert!(loops >= 5, "only {loops} cuts in several loops");
+}
+
 #[test]
 fn a_plane_just_beyond_eps_of_a_vertex_divides_cleanly() {
     let mut rng = Pcg64::seed_from_u64(11);
