@@ -183,7 +183,8 @@ impl RunState {
             source: std::io::Error::other(e.to_string()),
         })?;
         self.snapshots.push((obs.t, name));
-        vtu::write_pvd(&folder.path("snapshots.pvd"), &self.snapshots).map_err(werr("snapshots.pvd"))?;
+        vtu::write_pvd(&folder.path("snapshots.pvd"), &self.snapshots)
+            .map_err(werr("snapshots.pvd"))?;
         self.rows.push(obs);
         self.next_output += 1;
         folder
@@ -284,7 +285,10 @@ fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::
         .iter()
         .map(|c| !crate::biology::proliferation::is_living(t.layer[c.idx()], lambda) as u8)
         .collect();
-    let volume: Vec<f64> = cells.iter().map(|&c| crate::geometry::cell_volume(m, c)).collect();
+    let volume: Vec<f64> = cells
+        .iter()
+        .map(|&c| crate::geometry::cell_volume(m, c))
+        .collect();
     let target: Vec<f64> = cells.iter().map(|c| t.target_volume[c.idx()]).collect();
     let growing: Vec<u8> = cells.iter().map(|c| t.growing[c.idx()] as u8).collect();
     vec![
@@ -304,14 +308,23 @@ fn legend(config: &Config, m: &crate::mesh::Mesh, time: f64) -> Vec<(String, Str
         ("Γ".into(), config.mechanics.gamma_surface.to_string()),
         ("Γ_LNI".into(), format!("{:.4}", config.mechanics.gamma_lni)),
         ("λ".into(), config.proliferation.lambda.to_string()),
-        ("profile".into(), format!("{:?}", config.proliferation.profile).to_lowercase()),
+        (
+            "profile".into(),
+            format!("{:?}", config.proliferation.profile).to_lowercase(),
+        ),
         ("σ".into(), config.activity.sigma.to_string()),
         ("seed".into(), config.seed.to_string()),
     ]
 }
 
 /// The cross-section picture of a tissue (an SVG; a note in it if the section is empty).
-pub fn section_picture(m: &crate::mesh::Mesh, layers: &[u32], lambda: u32, config: &Config, time: f64) -> String {
+pub fn section_picture(
+    m: &crate::mesh::Mesh,
+    layers: &[u32],
+    lambda: u32,
+    config: &Config,
+    time: f64,
+) -> String {
     let normal = config.analysis.unit_section_normal();
     match analysis::central_section(m, normal) {
         Ok(sec) => analysis::svg::cross_section_svg(
@@ -373,7 +386,8 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
     let out = dir.join("analysis.csv");
     crate::io::write_atomic(&out, csv.as_bytes())
         .map_err(|e| Failure::other(anyhow!("{}: {e}", out.display())))?;
-    let plots = analysis::plots::write_timeseries_plots(&dir.join("timeseries.csv"), &dir.join("plots"))?;
+    let plots =
+        analysis::plots::write_timeseries_plots(&dir.join("timeseries.csv"), &dir.join("plots"))?;
     bar.finish(&format!(
         "{} snapshots analysed; {} plots in {}",
         snaps.len(),

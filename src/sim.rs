@@ -18,10 +18,12 @@
 //! layers before the rewrite.
 
 use crate::biology::proliferation::{self, ProliferationParams};
+use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, StepError};
-use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
-use crate::rewrite::{divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo};
+use crate::rewrite::{
+    divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo,
+};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -140,7 +142,6 @@ impl Simulation {
                 t.edge_tension[e.idx()] = stationary_draw(p.gamma0, s, &mut self.rng);
             }
         }
-
     }
 
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
@@ -161,7 +162,9 @@ impl Simulation {
 
     /// One step of the full model.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
-        let terms = self.stepper.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let terms = self
+            .stepper
+            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;
