@@ -488,7 +488,8 @@ mod tests {
     use rand::SeedableRng;
 
     /// The local tests are exact: a connected, cavity-free selection builds a
-    /// valid tissue if and only if no kept cell fails them.
+    /// valid tissue if and only if no kept cell fails them. Raw balls mostly
+    /// fail; repaired ones pass.
     #[test]
     fn local_tests_agree_with_full_validation() {
         let (mut clean, mut failing) = (0, 0);
@@ -501,25 +502,30 @@ mod tests {
                 let (mut sel, _) = Selection::ball(&t, n).unwrap();
                 let mut work = BTreeSet::new();
                 while sel.global_fix(&mut work) {}
-                let bad: Vec<usize> = (0..t.n_gen)
-                    .filter(|&c| sel.kept[c] && sel.check(c).is_some())
-                    .collect();
-                let built = sel.build();
-                let valid = built.as_ref().is_ok_and(|m| validate(m).is_ok());
-                assert_eq!(
-                    valid,
-                    bad.is_empty(),
-                    "seed {seed}, n {n}: failing cells {bad:?}, build {:?}",
-                    built.map(|m| validate(&m))
-                );
-                if valid {
-                    clean += 1;
-                } else {
-                    failing += 1;
+                for repaired in [false, true] {
+                    if repaired {
+                        sel.repair().unwrap();
+                    }
+                    let bad: Vec<usize> = (0..t.n_gen)
+                        .filter(|&c| sel.kept[c] && sel.check(c).is_some())
+                        .collect();
+                    let built = sel.build();
+                    let valid = built.as_ref().is_ok_and(|m| validate(m).is_ok());
+                    assert_eq!(
+                        valid,
+                        bad.is_empty(),
+                        "seed {seed}, n {n}: failing cells {bad:?}, build {:?}",
+                        built.map(|m| validate(&m))
+                    );
+                    if valid {
+                        clean += 1;
+                    } else {
+                        failing += 1;
+                    }
                 }
             }
         }
-        assert!(clean > 0 && failing > 0, "{clean} clean, {failing} failing");
+        assert!(failing > 20 && clean >= 60, "{clean} clean, {failing} failing");
     }
 
     #[test]
