@@ -525,7 +525,10 @@ mod tests {
                 }
             }
         }
-        assert!(failing > 20 && clean >= 60, "{clean} clean, {failing} failing");
+        assert!(
+            failing > 20 && clean >= 60,
+            "{clean} clean, {failing} failing"
+        );
     }
 
     #[test]
