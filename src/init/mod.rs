@@ -220,22 +220,33 @@ fn select(t: &voronoi::Tessellation, n_cells: usize) -> Result<(Mesh, f64, usize
     let mut best: Option<(usize, surface::Selection, f64)> = None;
     let mut last_err = String::new();
     let mut ask = n_cells;
-    for _ in 0..6 {
+    for _ in 0..8 {
         if tried.contains(&ask) {
-            break;
+            ask += 1;
         }
         tried.push(ask);
         let (mut sel, radius) = surface::Selection::ball(t, ask)?;
         if let Err(e) = sel.repair() {
+            // A different ball (one more cell) has a different surface.
+            if std::env::var("INIT_DEBUG").is_ok() {
+                eprintln!("ask {ask}: {e}");
+            }
             last_err = e;
-            break;
+            ask += 1;
+            continue;
         }
         let got = sel.kept.iter().filter(|&&k| k).count();
+        if std::env::var("INIT_DEBUG").is_ok() {
+            eprintln!(
+                "ask {ask} got {got} radius {radius} added {} dropped {}",
+                sel.added, sel.dropped
+            );
+        }
         let miss = got.abs_diff(n_cells);
         if best.as_ref().is_none_or(|b| miss < b.0) {
             best = Some((miss, sel, radius));
         }
-        if got == n_cells {
+        if miss <= n_cells / 200 {
             break;
         }
         ask = (ask + n_cells).saturating_sub(got).max(MIN_CELLS);

@@ -52,12 +52,26 @@ pub(crate) struct Selection<'a> {
     t: &'a Tessellation,
     pub kept: Vec<bool>,
     wall_free: Vec<bool>,
-    banned: Vec<bool>,
+    /// Times each cell was flipped by the repair.
+    flips: Vec<u8>,
     pub added: usize,
     pub dropped: usize,
     max_ops: usize,
     target: usize,
+    n_kept: usize,
+    /// Farthest-vertex distance of each cell from the centre.
+    reach: Vec<f64>,
+    /// Only cells with `reach` within `BAND` of `radius` may flip.
+    radius: f64,
 }
+
+/// Half-width of the shell (about one cell) in which the repair may add or
+/// drop cells: it keeps the repair at the surface, where a dropped cell can
+/// not open a tunnel into the aggregate.
+const BAND: f64 = 1.5;
+
+/// A cell flipped this often is no longer added back, so the repair ends.
+const MAX_ADD_FLIPS: u8 = 3;
 
 impl<'a> Selection<'a> {
     /// The `n_cells` cells nearest the centre by farthest-vertex distance, among
@@ -67,16 +81,17 @@ impl<'a> Selection<'a> {
         let wall_free: Vec<bool> = (0..n)
             .map(|i| t.faces_of(i).all(|f| (t.face_nb[f] as usize) < n))
             .collect();
-        let mut by_radius: Vec<(f64, usize)> = (0..n)
-            .filter(|&i| wall_free[i])
+        let reach: Vec<f64> = (0..n)
             .map(|i| {
-                let r = t
-                    .faces_of(i)
+                t.faces_of(i)
                     .flat_map(|f| t.face(f).iter())
                     .map(|&v| t.vpos[v as usize].norm())
-                    .fold(0.0, f64::max);
-                (r, i)
+                    .fold(0.0, f64::max)
             })
+            .collect();
+        let mut by_radius: Vec<(f64, usize)> = (0..n)
+            .filter(|&i| wall_free[i])
+            .map(|i| (reach[i], i))
             .collect();
         if by_radius.len() < n_cells {
             return Err(format!(
@@ -95,11 +110,14 @@ impl<'a> Selection<'a> {
                 t,
                 kept,
                 wall_free,
-                banned: vec![false; n],
+                flips: vec![0; n],
                 added: 0,
                 dropped: 0,
                 max_ops: 2 * n + 100,
                 target: n_cells,
+                n_kept: n_cells,
+                reach,
+                radius,
             },
             radius,
         ))
@@ -230,12 +248,16 @@ impl<'a> Selection<'a> {
     /// (added); the one leaving the fewest failing cells nearby wins, ties
     /// going to the flip that least changes the shape (adding the most
     /// enclosed cell, dropping the most exposed one), then to the lower index.
-    fn decide(&mut self, p: Problem) -> usize {
+    fn decide(&mut self, p: Problem) -> Option<usize> {
         let t = self.t;
         let mut cands: Vec<usize> = Vec::new();
         let add_ok = |s: &Self, c: u32| {
             let c = c as usize;
-            c < t.n_gen && !s.kept[c] && !s.banned[c] && s.wall_free[c]
+            c < t.n_gen
+                && !s.kept[c]
+                && s.flips[c] < MAX_ADD_FLIPS
+                && s.wall_free[c]
+                && s.reach[c] <= s.radius + BAND
         };
         match p {
             Problem::Cell(a) => {
@@ -256,10 +278,11 @@ impl<'a> Selection<'a> {
                 }
             }
         }
+        cands.retain(|&c| !self.kept[c] || self.reach[c] >= self.radius - BAND);
         cands.sort_unstable();
         cands.dedup();
         let mut aff = Vec::new();
-        let n_kept = self.kept.iter().filter(|&&k| k).count();
+        let n_kept = self.n_kept;
         let mut best: Option<(i64, bool, f64, usize)> = None;
         for &x in &cands {
             self.affected(x, &mut aff);
@@ -286,18 +309,20 @@ impl<'a> Selection<'a> {
                 best = Some(key);
             }
         }
-        best.map_or(cands[0], |b| b.3)
+        best.map(|b| b.3)
     }
 
     /// Flip cell `x` in or out of the kept set and queue the cells it affects.
     fn toggle(&mut self, x: usize, work: &mut BTreeSet<usize>) {
+        self.flips[x] = self.flips[x].saturating_add(1);
         if self.kept[x] {
             self.kept[x] = false;
-            self.banned[x] = true;
             self.dropped += 1;
+            self.n_kept -= 1;
         } else {
             self.kept[x] = true;
             self.added += 1;
+            self.n_kept += 1;
             work.insert(x);
         }
         for f in self.t.faces_of(x) {
@@ -382,7 +407,43 @@ impl<'a> Selection<'a> {
                     continue;
                 }
                 if let Some(p) = self.check(a) {
-                    let x = self.decide(p);
+                    let Some(x) = self.decide(p) else {
+                        if std::env::var("INIT_DEBUG").is_ok() {
+                            eprintln!(
+                                "fail at {a}: reach {:.2} radius {:.2} kf {:.2}",
+                                self.reach[a],
+                                self.radius,
+                                self.kept_fraction(a)
+                            );
+                            for f in self.t.faces_of(a) {
+                                let c = self.t.face_nb[f] as usize;
+                                if c < self.t.n_gen {
+                                    eprintln!("  nb {c}: kept {} banned {} reach {:.2} kf {:.2} area {:.3}", self.kept[c], self.flips[c], self.reach[c], self.kept_fraction(c), self.t.face_area[f]);
+                                }
+                            }
+                        }
+                        return Err(format!(
+                            "no cell near the surface can repair generator {a} ({p:?})"
+                        ));
+                    };
+                    if std::env::var("INIT_DEBUG").is_ok() {
+                        let ops = self.added + self.dropped;
+                        if std::env::var("INIT_TRACE").is_ok() {
+                            let r = self
+                                .t
+                                .faces_of(x)
+                                .flat_map(|f| self.t.face(f).iter())
+                                .map(|&v| self.t.vpos[v as usize].norm())
+                                .fold(0.0, f64::max);
+                            let ra = self
+                                .t
+                                .faces_of(a)
+                                .flat_map(|f| self.t.face(f).iter())
+                                .map(|&v| self.t.vpos[v as usize].norm())
+                                .fold(0.0, f64::max);
+                            eprintln!("op {ops}: {p:?} at r {ra:.2} -> flip {x} (kept {}) r {r:.2} kf {:.2} banned {}", self.kept[x], self.kept_fraction(x), self.flips[x]);
+                        }
+                    }
                     self.toggle(x, &mut work);
                     if self.added + self.dropped > self.max_ops {
                         return Err(format!(
