@@ -228,9 +228,6 @@ fn select(t: &voronoi::Tessellation, n_cells: usize) -> Result<(Mesh, f64, usize
         let (mut sel, radius) = surface::Selection::ball(t, ask)?;
         if let Err(e) = sel.repair() {
             // A different ball (one more cell) has a different surface.
-            if std::env::var("INIT_DEBUG").is_ok() {
-                eprintln!("ask {ask}: {e}");
-            }
             last_err = e;
             ask += 1;
             continue;

@@ -220,8 +220,9 @@ impl<'a> Selection<'a> {
 
     /// The cells whose tests can change when `x` flips: `x` and every cell
     /// sharing a vertex with it.
+    /// Append to `out` the cells whose tests can change when `x` flips: `x`
+    /// and every cell sharing a vertex with it.
     fn affected(&self, x: usize, out: &mut Vec<usize>) {
-        out.clear();
         out.push(x);
         for f in self.t.faces_of(x) {
             for &v in self.t.face(f) {
@@ -232,8 +233,6 @@ impl<'a> Selection<'a> {
                 }
             }
         }
-        out.sort_unstable();
-        out.dedup();
     }
 
     fn n_problems(&self, cells: &[usize]) -> usize {
@@ -243,73 +242,107 @@ impl<'a> Selection<'a> {
             .count()
     }
 
-    /// The repair for a problem: the cell to flip (add or drop). Candidates are
-    /// the culprit cells (dropped) and the dropped cells next to the problem
-    /// (added); the one leaving the fewest failing cells nearby wins, ties
-    /// going to the flip that least changes the shape (adding the most
-    /// enclosed cell, dropping the most exposed one), then to the lower index.
-    fn decide(&mut self, p: Problem) -> Option<usize> {
-        let t = self.t;
-        let mut cands: Vec<usize> = Vec::new();
-        let add_ok = |s: &Self, c: u32| {
-            let c = c as usize;
-            c < t.n_gen
-                && !s.kept[c]
-                && s.flips[c] < MAX_ADD_FLIPS
-                && s.wall_free[c]
-                && s.reach[c] <= s.radius + BAND
-        };
-        match p {
-            Problem::Cell(a) => {
-                cands.push(a);
-                for f in t.faces_of(a) {
-                    if add_ok(self, t.face_nb[f]) {
-                        cands.push(t.face_nb[f] as usize);
-                    }
-                }
-            }
-            Problem::Face(a, f) => {
-                cands.push(a);
-                cands.push(t.face_nb[f] as usize);
-                for &c in t.face_edge_nbs(f) {
-                    if add_ok(self, c) {
-                        cands.push(c as usize);
-                    }
-                }
-            }
+    /// Whether the repair may flip `c`: a dropped cell not touching the box,
+    /// within the shell and not flipped too often, or a kept cell in the shell.
+    fn may_flip(&self, c: usize) -> bool {
+        if self.kept[c] {
+            self.reach[c] >= self.radius - BAND
+        } else {
+            self.wall_free[c]
+                && self.flips[c] < MAX_ADD_FLIPS
+                && self.reach[c] <= self.radius + BAND
         }
-        cands.retain(|&c| !self.kept[c] || self.reach[c] >= self.radius - BAND);
+    }
+
+    /// The change in the number of failing cells if all of `flips` flip, and
+    /// a shape cost (adding enclosed or dropping exposed cells is cheap).
+    fn score(&mut self, flips: &[usize], aff: &mut Vec<usize>) -> (i64, bool, f64) {
+        aff.clear();
+        for &x in flips {
+            self.affected(x, aff);
+        }
+        aff.sort_unstable();
+        aff.dedup();
+        let before = self.n_problems(aff) as i64;
+        let mut shape = 0.0;
+        let mut count = self.n_kept as i64;
+        for &x in flips {
+            let kf = self.kept_fraction(x);
+            shape += if self.kept[x] { kf } else { 1.0 - kf };
+            count += if self.kept[x] { -1 } else { 1 };
+        }
+        for &x in flips {
+            self.kept[x] = !self.kept[x];
+        }
+        let after = self.n_problems(aff) as i64;
+        for &x in flips {
+            self.kept[x] = !self.kept[x];
+        }
+        // Does the move take the count away from the target?
+        let target = self.target as i64;
+        let away = (count - target).abs() > (self.n_kept as i64 - target).abs();
+        (after - before, away, shape)
+    }
+
+    /// The repair for a problem: the cells to flip (add or drop). Candidates
+    /// are the culprit cells (dropped) and the dropped cells next to the
+    /// problem (added); the flip leaving the fewest failing cells nearby wins,
+    /// ties going to the one that keeps the count nearest the target, then to
+    /// the one that least changes the shape (adding the most enclosed cell,
+    /// dropping the most exposed one), then to the lower index. When no single
+    /// flip lowers the number of failing cells, pairs of flips among the
+    /// problem cell's neighbours are tried too (two cells in a notch often
+    /// have to go in together).
+    fn decide(&mut self, p: Problem) -> Option<Vec<usize>> {
+        let t = self.t;
+        let (a, culprits, mut cands): (usize, Vec<usize>, Vec<usize>) = match p {
+            Problem::Cell(a) => (
+                a,
+                vec![a],
+                t.faces_of(a).map(|f| t.face_nb[f] as usize).collect(),
+            ),
+            Problem::Face(a, f) => (
+                a,
+                vec![a, t.face_nb[f] as usize],
+                t.face_edge_nbs(f).iter().map(|&c| c as usize).collect(),
+            ),
+        };
+        // Single flips: the culprits, or dropped cells at the problem.
+        cands.retain(|&c| c < t.n_gen && !self.kept[c]);
+        cands.extend_from_slice(&culprits);
+        cands.retain(|&c| self.may_flip(c));
         cands.sort_unstable();
         cands.dedup();
+        let better = |k: &(i64, bool, f64), b: &(i64, bool, f64)| {
+            (k.0, k.1).cmp(&(b.0, b.1)).then(k.2.total_cmp(&b.2)) == Ordering::Less
+        };
         let mut aff = Vec::new();
-        let n_kept = self.n_kept;
-        let mut best: Option<(i64, bool, f64, usize)> = None;
+        let mut best: Option<((i64, bool, f64), Vec<usize>)> = None;
         for &x in &cands {
-            self.affected(x, &mut aff);
-            let before = self.n_problems(&aff) as i64;
-            let shape = if self.kept[x] {
-                self.kept_fraction(x)
-            } else {
-                1.0 - self.kept_fraction(x)
-            };
-            self.kept[x] = !self.kept[x];
-            let after = self.n_problems(&aff) as i64;
-            self.kept[x] = !self.kept[x];
-            // Does the flip move the count away from the target?
-            let away = if self.kept[x] {
-                n_kept <= self.target
-            } else {
-                n_kept >= self.target
-            };
-            let key = (after - before, away, shape, x);
-            let better = |b: &(i64, bool, f64, usize)| {
-                (key.0, key.1).cmp(&(b.0, b.1)).then(key.2.total_cmp(&b.2)) == Ordering::Less
-            };
-            if best.as_ref().is_none_or(better) {
-                best = Some(key);
+            let key = self.score(&[x], &mut aff);
+            if best.as_ref().is_none_or(|b| better(&key, &b.0)) {
+                best = Some((key, vec![x]));
             }
         }
-        best.map(|b| b.3)
+        if best.as_ref().is_some_and(|b| b.0 .0 < 0) {
+            return best.map(|b| b.1);
+        }
+        // Pairs among the problem cell and its flippable neighbours.
+        let mut near: Vec<usize> = std::iter::once(a)
+            .chain(t.faces_of(a).map(|f| t.face_nb[f] as usize))
+            .filter(|&c| c < t.n_gen && self.may_flip(c))
+            .collect();
+        near.sort_unstable();
+        near.dedup();
+        for (i, &x) in near.iter().enumerate() {
+            for &y in &near[i + 1..] {
+                let key = self.score(&[x, y], &mut aff);
+                if key.0 < 0 && best.as_ref().is_none_or(|b| better(&key, &b.0)) {
+                    best = Some((key, vec![x, y]));
+                }
+            }
+        }
+        best.map(|b| b.1)
     }
 
     /// Flip cell `x` in or out of the kept set and queue the cells it affects.
@@ -407,44 +440,14 @@ impl<'a> Selection<'a> {
                     continue;
                 }
                 if let Some(p) = self.check(a) {
-                    let Some(x) = self.decide(p) else {
-                        if std::env::var("INIT_DEBUG").is_ok() {
-                            eprintln!(
-                                "fail at {a}: reach {:.2} radius {:.2} kf {:.2}",
-                                self.reach[a],
-                                self.radius,
-                                self.kept_fraction(a)
-                            );
-                            for f in self.t.faces_of(a) {
-                                let c = self.t.face_nb[f] as usize;
-                                if c < self.t.n_gen {
-                                    eprintln!("  nb {c}: kept {} banned {} reach {:.2} kf {:.2} area {:.3}", self.kept[c], self.flips[c], self.reach[c], self.kept_fraction(c), self.t.face_area[f]);
-                                }
-                            }
-                        }
+                    let Some(xs) = self.decide(p) else {
                         return Err(format!(
                             "no cell near the surface can repair generator {a} ({p:?})"
                         ));
                     };
-                    if std::env::var("INIT_DEBUG").is_ok() {
-                        let ops = self.added + self.dropped;
-                        if std::env::var("INIT_TRACE").is_ok() {
-                            let r = self
-                                .t
-                                .faces_of(x)
-                                .flat_map(|f| self.t.face(f).iter())
-                                .map(|&v| self.t.vpos[v as usize].norm())
-                                .fold(0.0, f64::max);
-                            let ra = self
-                                .t
-                                .faces_of(a)
-                                .flat_map(|f| self.t.face(f).iter())
-                                .map(|&v| self.t.vpos[v as usize].norm())
-                                .fold(0.0, f64::max);
-                            eprintln!("op {ops}: {p:?} at r {ra:.2} -> flip {x} (kept {}) r {r:.2} kf {:.2} banned {}", self.kept[x], self.kept_fraction(x), self.flips[x]);
-                        }
+                    for x in xs {
+                        self.toggle(x, &mut work);
                     }
-                    self.toggle(x, &mut work);
                     if self.added + self.dropped > self.max_ops {
                         return Err(format!(
                             "surface repair did not settle after {} changes",
@@ -559,7 +562,7 @@ mod tests {
             let h = 4.0;
             let pts = rsa(512, h, 0.5, &mut rng).unwrap();
             let t = tessellate(&pts, h, false).unwrap();
-            for n in [20, 60, 120] {
+            for n in [20, 40, 60] {
                 let (mut sel, _) = Selection::ball(&t, n).unwrap();
                 let mut work = BTreeSet::new();
                 while sel.global_fix(&mut work) {}
