@@ -7,12 +7,16 @@
 //!    `d = 0.5` ([`AggregateOptions::diameter`]) in a cube `[-h, h]³` at one
 //!    sphere per unit volume. The published aggregates used 512 spheres in a
 //!    cube of side 8, which is this density; here the cube is sized to the
-//!    request: `h = R₀ + margin`, with `R₀ = (3N / 4π)^{1/3} + 0.9` the
-//!    expected selection radius for `N` cells (the `0.9` is about a cell's
-//!    farthest-vertex distance from its generator), so the sphere count is
-//!    `(2h)³` (≈ 600 for 50 cells; ≈ 2.3 N for large `N`).
+//!    request: `h = R₀ + margin` (margin 1 by default), with
+//!    `R₀ = (3N / 4π)^{1/3} + 0.75` the expected selection radius for `N`
+//!    cells (measured: the offset is about the farthest-vertex distance of a
+//!    surface cell beyond its generator), so the sphere count is `(2h)³`:
+//!    526 for 50 cells (the published 512), 2378 for 500, ≈ 2.4 N for large
+//!    `N`. At 50 cells the selection radius comes out ≈ 3, as published.
+//!    Cells touching the cube are never used, so the cube only has to hold
+//!    every generator whose cell could be selected.
 //! 2. **Voronoi tessellation** of the centres, clipped to the cube
-//!    ([`voronoi`](self::voronoi), our own: see below).
+//!    (the `voronoi` submodule, our own: see below).
 //! 3. **Selection.** Among the cells that do not touch the cube, keep those
 //!    whose vertices all lie in the ball `|x| ≤ R` about the cube's centre,
 //!    with `R` the `N`-th smallest farthest-vertex distance, so exactly `N`
@@ -23,8 +27,12 @@
 //!    the tissue (an exterior patch that is a ring or in several pieces, two
 //!    faces sharing two edges, a face with fewer than three vertices), cells at
 //!    the boundary are added or dropped until none remains
-//!    ([`surface`](self::surface) states the exact tests and the rule), so the
-//!    final count is `N` give or take a few percent.
+//!    (the `surface` submodule states the local tests, which are necessary
+//!    and sufficient, and the repair rule). The repair changes the
+//!    count by a few percent, so the selection is redone with the ball's
+//!    count corrected by the difference (at most 8 balls, same tessellation)
+//!    and the result nearest `N` is kept: usually exactly `N` cells, else a
+//!    few cells off (about 1 % at 500 cells and more, a few % at 50).
 //! 5. **Rescale** about the centre so the mean cell volume is 1, and check
 //!    the result with [`crate::mesh::validate`].
 //!
@@ -36,12 +44,15 @@
 //! quadruple of the generators (or box walls) whose planes meet there; two
 //! cells agree on a vertex by name, not by comparing rounded coordinates. The
 //! rare near-degenerate configuration (a vertex within `1e-9` of a cutting
-//! plane, i.e. five nearly co-spherical generators) is detected, not guessed:
+//! plane, i.e. five nearly co-spherical generators, or two cells disagreeing
+//! on a shared face) is detected, not guessed:
 //! the packing is redrawn from the same random stream (so the result stays a
 //! function of the seed), as is a packing whose surface cannot be repaired,
 //! up to [`AggregateOptions::max_packings`] times. This needs no geometry
 //! crate, and the cost is `O(N)`: each cell meets only the generators
-//! within twice its radius, found through a uniform grid.
+//! within twice its radius, found through a uniform grid. Cells are clipped
+//! in parallel (rayon, [`AggregateOptions::parallel`]); they are assembled in
+//! index order, so the result does not depend on the thread count.
 //!
 //! # Determinism
 //!
@@ -233,12 +244,6 @@ fn select(t: &voronoi::Tessellation, n_cells: usize) -> Result<(Mesh, f64, usize
             continue;
         }
         let got = sel.kept.iter().filter(|&&k| k).count();
-        if std::env::var("INIT_DEBUG").is_ok() {
-            eprintln!(
-                "ask {ask} got {got} radius {radius} added {} dropped {}",
-                sel.added, sel.dropped
-            );
-        }
         let miss = got.abs_diff(n_cells);
         if best.as_ref().is_none_or(|b| miss < b.0) {
             best = Some((miss, sel, radius));

@@ -18,20 +18,29 @@
 //!    face) and keeps at least three vertices (else it would be a 2-gon or a
 //!    double edge).
 //!
-//! Cells failing a test are repaired one at a time, lowest index first. The
-//! candidate flips for a problem are: dropping the cell at fault (for a face,
-//! either of its two cells) or adding a dropped neighbour next to the problem
-//! (for a face, a dropped cell along its exterior edges). Each candidate is
-//! tried and the one leaving the fewest failing cells among those it can
-//! affect (the cells sharing a vertex with it) wins; ties go to the flip that
-//! brings the count towards the target, then to the one that least changes
-//! the shape (adding the cell most enclosed by `K`, by area, or dropping the
-//! most exposed one). Cells touching the box are never added, and a cell
-//! dropped by the repair is never added back, so each cell flips at most
-//! twice. Between rounds, `K` is reduced to its largest face-connected
-//! component and enclosed cavities are filled (even with dropped cells), so
-//! the tissue is one piece and the exterior one region; a cap of `2 n + 100`
-//! flips turns a non-settling repair into an error instead of a loop.
+//! Cells failing a test are repaired one at a time, lowest index first, by
+//! flipping cells in or out of `K`. For a failing cell the candidates are
+//! dropping it or adding one of its dropped neighbours; for a failing face
+//! `ab`, dropping `a` or `b` or adding a dropped cell along the face's
+//! exterior edges. Each candidate is scored by the change in the number of
+//! failing cells among those it can affect (the cells sharing a vertex with
+//! it); the lowest wins, ties going to the flip that keeps the count nearest
+//! the target, then to the one that least changes the shape (adding the cell
+//! most enclosed by `K`, by area, or dropping the most exposed one). When no
+//! single flip lowers the count of failing cells, pairs of flips among the
+//! failing cell and its neighbours are tried as well: two cells in a notch
+//! often have to go in together, and one at a time they would only move the
+//! problem back and forth.
+//!
+//! Limits that make this terminate and keep the ball a ball: only cells whose
+//! farthest vertex lies within [`BAND`] of the selection radius may flip (so
+//! the repair cannot dig a tunnel inwards or grow a tentacle outwards), cells
+//! touching the box are never added, and a cell flipped [`MAX_ADD_FLIPS`]
+//! times is not added again. A problem with no admissible move is an error
+//! (the caller then tries another ball or packing). Between rounds, `K` is
+//! reduced to its largest face-connected component and enclosed cavities
+//! are filled, so the tissue is one piece and the exterior one region; a cap
+//! of `2 n + 100` flips turns a non-settling repair into an error.
 
 use super::voronoi::Tessellation;
 use crate::mesh::{Mesh, Vec3};
