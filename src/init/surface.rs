@@ -18,20 +18,29 @@
 //!    face) and keeps at least three vertices (else it would be a 2-gon or a
 //!    double edge).
 //!
-//! Cells failing a test are repaired one at a time, lowest index first. The
-//! candidate flips for a problem are: dropping the cell at fault (for a face,
-//! either of its two cells) or adding a dropped neighbour next to the problem
-//! (for a face, a dropped cell along its exterior edges). Each candidate is
-//! tried and the one leaving the fewest failing cells among those it can
-//! affect (the cells sharing a vertex with it) wins; ties go to the flip that
-//! brings the count towards the target, then to the one that least changes
-//! the shape (adding the cell most enclosed by `K`, by area, or dropping the
-//! most exposed one). Cells touching the box are never added, and a cell
-//! dropped by the repair is never added back, so each cell flips at most
-//! twice. Between rounds, `K` is reduced to its largest face-connected
-//! component and enclosed cavities are filled (even with dropped cells), so
-//! the tissue is one piece and the exterior one region; a cap of `2 n + 100`
-//! flips turns a non-settling repair into an error instead of a loop.
+//! Cells failing a test are repaired one at a time, lowest index first, by
+//! flipping cells in or out of `K`. For a failing cell the candidates are
+//! dropping it or adding one of its dropped neighbours; for a failing face
+//! `ab`, dropping `a` or `b` or adding a dropped cell along the face's
+//! exterior edges. Each candidate is scored by the change in the number of
+//! failing cells among those it can affect (the cells sharing a vertex with
+//! it); the lowest wins, ties going to the flip that keeps the count nearest
+//! the target, then to the one that least changes the shape (adding the cell
+//! most enclosed by `K`, by area, or dropping the most exposed one). When no
+//! single flip lowers the count of failing cells, pairs of flips among the
+//! failing cell and its neighbours are tried as well: two cells in a notch
+//! often have to go in together, and one at a time they would only move the
+//! problem back and forth.
+//!
+//! Limits that make this terminate and keep the ball a ball: only cells whose
+//! farthest vertex lies within [`BAND`] of the selection radius may flip (so
+//! the repair cannot dig a tunnel inwards or grow a tentacle outwards), cells
+//! touching the box are never added, and a cell flipped [`MAX_ADD_FLIPS`]
+//! times is not added again. A problem with no admissible move is an error
+//! (the caller then tries another ball or packing). Between rounds, `K` is
+//! reduced to its largest face-connected component and enclosed cavities
+//! are filled, so the tissue is one piece and the exterior one region; a cap
+//! of `2 n + 100` flips turns a non-settling repair into an error.
 
 use super::voronoi::Tessellation;
 use crate::mesh::{Mesh, Vec3};
@@ -52,12 +61,26 @@ pub(crate) struct Selection<'a> {
     t: &'a Tessellation,
     pub kept: Vec<bool>,
     wall_free: Vec<bool>,
-    banned: Vec<bool>,
+    /// Times each cell was flipped by the repair.
+    flips: Vec<u8>,
     pub added: usize,
     pub dropped: usize,
     max_ops: usize,
     target: usize,
+    n_kept: usize,
+    /// Farthest-vertex distance of each cell from the centre.
+    reach: Vec<f64>,
+    /// Only cells with `reach` within `BAND` of `radius` may flip.
+    radius: f64,
 }
+
+/// Half-width of the shell (about one cell) in which the repair may add or
+/// drop cells: it keeps the repair at the surface, where a dropped cell can
+/// not open a tunnel into the aggregate.
+const BAND: f64 = 1.5;
+
+/// A cell flipped this often is no longer added back, so the repair ends.
+const MAX_ADD_FLIPS: u8 = 3;
 
 impl<'a> Selection<'a> {
     /// The `n_cells` cells nearest the centre by farthest-vertex distance, among
@@ -67,16 +90,17 @@ impl<'a> Selection<'a> {
         let wall_free: Vec<bool> = (0..n)
             .map(|i| t.faces_of(i).all(|f| (t.face_nb[f] as usize) < n))
             .collect();
-        let mut by_radius: Vec<(f64, usize)> = (0..n)
-            .filter(|&i| wall_free[i])
+        let reach: Vec<f64> = (0..n)
             .map(|i| {
-                let r = t
-                    .faces_of(i)
+                t.faces_of(i)
                     .flat_map(|f| t.face(f).iter())
                     .map(|&v| t.vpos[v as usize].norm())
-                    .fold(0.0, f64::max);
-                (r, i)
+                    .fold(0.0, f64::max)
             })
+            .collect();
+        let mut by_radius: Vec<(f64, usize)> = (0..n)
+            .filter(|&i| wall_free[i])
+            .map(|i| (reach[i], i))
             .collect();
         if by_radius.len() < n_cells {
             return Err(format!(
@@ -95,11 +119,14 @@ impl<'a> Selection<'a> {
                 t,
                 kept,
                 wall_free,
-                banned: vec![false; n],
+                flips: vec![0; n],
                 added: 0,
                 dropped: 0,
                 max_ops: 2 * n + 100,
                 target: n_cells,
+                n_kept: n_cells,
+                reach,
+                radius,
             },
             radius,
         ))
@@ -202,8 +229,9 @@ impl<'a> Selection<'a> {
 
     /// The cells whose tests can change when `x` flips: `x` and every cell
     /// sharing a vertex with it.
+    /// Append to `out` the cells whose tests can change when `x` flips: `x`
+    /// and every cell sharing a vertex with it.
     fn affected(&self, x: usize, out: &mut Vec<usize>) {
-        out.clear();
         out.push(x);
         for f in self.t.faces_of(x) {
             for &v in self.t.face(f) {
@@ -214,8 +242,6 @@ impl<'a> Selection<'a> {
                 }
             }
         }
-        out.sort_unstable();
-        out.dedup();
     }
 
     fn n_problems(&self, cells: &[usize]) -> usize {
@@ -225,79 +251,120 @@ impl<'a> Selection<'a> {
             .count()
     }
 
-    /// The repair for a problem: the cell to flip (add or drop). Candidates are
-    /// the culprit cells (dropped) and the dropped cells next to the problem
-    /// (added); the one leaving the fewest failing cells nearby wins, ties
-    /// going to the flip that least changes the shape (adding the most
-    /// enclosed cell, dropping the most exposed one), then to the lower index.
-    fn decide(&mut self, p: Problem) -> usize {
-        let t = self.t;
-        let mut cands: Vec<usize> = Vec::new();
-        let add_ok = |s: &Self, c: u32| {
-            let c = c as usize;
-            c < t.n_gen && !s.kept[c] && !s.banned[c] && s.wall_free[c]
-        };
-        match p {
-            Problem::Cell(a) => {
-                cands.push(a);
-                for f in t.faces_of(a) {
-                    if add_ok(self, t.face_nb[f]) {
-                        cands.push(t.face_nb[f] as usize);
-                    }
-                }
-            }
-            Problem::Face(a, f) => {
-                cands.push(a);
-                cands.push(t.face_nb[f] as usize);
-                for &c in t.face_edge_nbs(f) {
-                    if add_ok(self, c) {
-                        cands.push(c as usize);
-                    }
-                }
-            }
+    /// Whether the repair may flip `c`: a dropped cell not touching the box,
+    /// within the shell and not flipped too often, or a kept cell in the shell.
+    fn may_flip(&self, c: usize) -> bool {
+        if self.kept[c] {
+            self.reach[c] >= self.radius - BAND
+        } else {
+            self.wall_free[c]
+                && self.flips[c] < MAX_ADD_FLIPS
+                && self.reach[c] <= self.radius + BAND
         }
+    }
+
+    /// The change in the number of failing cells if all of `flips` flip, and
+    /// a shape cost (adding enclosed or dropping exposed cells is cheap).
+    fn score(&mut self, flips: &[usize], aff: &mut Vec<usize>) -> (i64, bool, f64) {
+        aff.clear();
+        for &x in flips {
+            self.affected(x, aff);
+        }
+        aff.sort_unstable();
+        aff.dedup();
+        let before = self.n_problems(aff) as i64;
+        let mut shape = 0.0;
+        let mut count = self.n_kept as i64;
+        for &x in flips {
+            let kf = self.kept_fraction(x);
+            shape += if self.kept[x] { kf } else { 1.0 - kf };
+            count += if self.kept[x] { -1 } else { 1 };
+        }
+        for &x in flips {
+            self.kept[x] = !self.kept[x];
+        }
+        let after = self.n_problems(aff) as i64;
+        for &x in flips {
+            self.kept[x] = !self.kept[x];
+        }
+        // Does the move take the count away from the target?
+        let target = self.target as i64;
+        let away = (count - target).abs() > (self.n_kept as i64 - target).abs();
+        (after - before, away, shape)
+    }
+
+    /// The repair for a problem: the cells to flip (add or drop). Candidates
+    /// are the culprit cells (dropped) and the dropped cells next to the
+    /// problem (added); the flip leaving the fewest failing cells nearby wins,
+    /// ties going to the one that keeps the count nearest the target, then to
+    /// the one that least changes the shape (adding the most enclosed cell,
+    /// dropping the most exposed one), then to the lower index. When no single
+    /// flip lowers the number of failing cells, pairs of flips among the
+    /// problem cell's neighbours are tried too (two cells in a notch often
+    /// have to go in together).
+    fn decide(&mut self, p: Problem) -> Option<Vec<usize>> {
+        let t = self.t;
+        let (a, culprits, mut cands): (usize, Vec<usize>, Vec<usize>) = match p {
+            Problem::Cell(a) => (
+                a,
+                vec![a],
+                t.faces_of(a).map(|f| t.face_nb[f] as usize).collect(),
+            ),
+            Problem::Face(a, f) => (
+                a,
+                vec![a, t.face_nb[f] as usize],
+                t.face_edge_nbs(f).iter().map(|&c| c as usize).collect(),
+            ),
+        };
+        // Single flips: the culprits, or dropped cells at the problem.
+        cands.retain(|&c| c < t.n_gen && !self.kept[c]);
+        cands.extend_from_slice(&culprits);
+        cands.retain(|&c| self.may_flip(c));
         cands.sort_unstable();
         cands.dedup();
+        let better = |k: &(i64, bool, f64), b: &(i64, bool, f64)| {
+            (k.0, k.1).cmp(&(b.0, b.1)).then(k.2.total_cmp(&b.2)) == Ordering::Less
+        };
         let mut aff = Vec::new();
-        let n_kept = self.kept.iter().filter(|&&k| k).count();
-        let mut best: Option<(i64, bool, f64, usize)> = None;
+        let mut best: Option<((i64, bool, f64), Vec<usize>)> = None;
         for &x in &cands {
-            self.affected(x, &mut aff);
-            let before = self.n_problems(&aff) as i64;
-            let shape = if self.kept[x] {
-                self.kept_fraction(x)
-            } else {
-                1.0 - self.kept_fraction(x)
-            };
-            self.kept[x] = !self.kept[x];
-            let after = self.n_problems(&aff) as i64;
-            self.kept[x] = !self.kept[x];
-            // Does the flip move the count away from the target?
-            let away = if self.kept[x] {
-                n_kept <= self.target
-            } else {
-                n_kept >= self.target
-            };
-            let key = (after - before, away, shape, x);
-            let better = |b: &(i64, bool, f64, usize)| {
-                (key.0, key.1).cmp(&(b.0, b.1)).then(key.2.total_cmp(&b.2)) == Ordering::Less
-            };
-            if best.as_ref().is_none_or(better) {
-                best = Some(key);
+            let key = self.score(&[x], &mut aff);
+            if best.as_ref().is_none_or(|b| better(&key, &b.0)) {
+                best = Some((key, vec![x]));
             }
         }
-        best.map_or(cands[0], |b| b.3)
+        if best.as_ref().is_some_and(|b| b.0 .0 < 0) {
+            return best.map(|b| b.1);
+        }
+        // Pairs among the problem cell and its flippable neighbours.
+        let mut near: Vec<usize> = std::iter::once(a)
+            .chain(t.faces_of(a).map(|f| t.face_nb[f] as usize))
+            .filter(|&c| c < t.n_gen && self.may_flip(c))
+            .collect();
+        near.sort_unstable();
+        near.dedup();
+        for (i, &x) in near.iter().enumerate() {
+            for &y in &near[i + 1..] {
+                let key = self.score(&[x, y], &mut aff);
+                if key.0 < 0 && best.as_ref().is_none_or(|b| better(&key, &b.0)) {
+                    best = Some((key, vec![x, y]));
+                }
+            }
+        }
+        best.map(|b| b.1)
     }
 
     /// Flip cell `x` in or out of the kept set and queue the cells it affects.
     fn toggle(&mut self, x: usize, work: &mut BTreeSet<usize>) {
+        self.flips[x] = self.flips[x].saturating_add(1);
         if self.kept[x] {
             self.kept[x] = false;
-            self.banned[x] = true;
             self.dropped += 1;
+            self.n_kept -= 1;
         } else {
             self.kept[x] = true;
             self.added += 1;
+            self.n_kept += 1;
             work.insert(x);
         }
         for f in self.t.faces_of(x) {
@@ -382,8 +449,14 @@ impl<'a> Selection<'a> {
                     continue;
                 }
                 if let Some(p) = self.check(a) {
-                    let x = self.decide(p);
-                    self.toggle(x, &mut work);
+                    let Some(xs) = self.decide(p) else {
+                        return Err(format!(
+                            "no cell near the surface can repair generator {a} ({p:?})"
+                        ));
+                    };
+                    for x in xs {
+                        self.toggle(x, &mut work);
+                    }
                     if self.added + self.dropped > self.max_ops {
                         return Err(format!(
                             "surface repair did not settle after {} changes",
@@ -488,7 +561,8 @@ mod tests {
     use rand::SeedableRng;
 
     /// The local tests are exact: a connected, cavity-free selection builds a
-    /// valid tissue if and only if no kept cell fails them.
+    /// valid tissue if and only if no kept cell fails them. Raw balls mostly
+    /// fail; repaired ones pass.
     #[test]
     fn local_tests_agree_with_full_validation() {
         let (mut clean, mut failing) = (0, 0);
@@ -497,29 +571,37 @@ mod tests {
             let h = 4.0;
             let pts = rsa(512, h, 0.5, &mut rng).unwrap();
             let t = tessellate(&pts, h, false).unwrap();
-            for n in [20, 60, 120] {
+            for n in [20, 40, 60] {
                 let (mut sel, _) = Selection::ball(&t, n).unwrap();
                 let mut work = BTreeSet::new();
                 while sel.global_fix(&mut work) {}
-                let bad: Vec<usize> = (0..t.n_gen)
-                    .filter(|&c| sel.kept[c] && sel.check(c).is_some())
-                    .collect();
-                let built = sel.build();
-                let valid = built.as_ref().is_ok_and(|m| validate(m).is_ok());
-                assert_eq!(
-                    valid,
-                    bad.is_empty(),
-                    "seed {seed}, n {n}: failing cells {bad:?}, build {:?}",
-                    built.map(|m| validate(&m))
-                );
-                if valid {
-                    clean += 1;
-                } else {
-                    failing += 1;
+                for repaired in [false, true] {
+                    if repaired {
+                        sel.repair().unwrap();
+                    }
+                    let bad: Vec<usize> = (0..t.n_gen)
+                        .filter(|&c| sel.kept[c] && sel.check(c).is_some())
+                        .collect();
+                    let built = sel.build();
+                    let valid = built.as_ref().is_ok_and(|m| validate(m).is_ok());
+                    assert_eq!(
+                        valid,
+                        bad.is_empty(),
+                        "seed {seed}, n {n}: failing cells {bad:?}, build {:?}",
+                        built.map(|m| validate(&m))
+                    );
+                    if valid {
+                        clean += 1;
+                    } else {
+                        failing += 1;
+                    }
                 }
             }
         }
-        assert!(clean > 0 && failing > 0, "{clean} clean, {failing} failing");
+        assert!(
+            failing > 20 && clean >= 60,
+            "{clean} clean, {failing} failing"
+        );
     }
 
     #[test]
