@@ -12,3 +12,4 @@ mod tensions;
 
 pub use layers::{face_class, layers, FaceClass};
 pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
+pub mod proliferation;

@@ -1,1 +1,812 @@
-//! Energy terms and forces.
+//! The energy of the tissue and its forces (MODEL.md §2).
+//!
+//! ```text
+//! W = Σ_f Γ_f A_f  +  κ_V Σ_m (V_m − V0_m)²  +  Σ_e γ_e L_e
+//! ```
+//!
+//! with `Γ_f` by face class (exterior `Γ`, living–necrotic `Γ_LNI`, other
+//! `gamma_bulk`), fan-triangulated face areas about the vertex mean `c_f`, and
+//! divergence-theorem cell volumes (see [`crate::geometry`]).
+//!
+//! # Gradients
+//!
+//! Face area: with `a = r_k − c`, `b = r_{k+1} − c`, `t = ½ a × b`, `n̂ = t/|t|`,
+//! ```text
+//! ∂|t|/∂r_k = ½ b × n̂,   ∂|t|/∂r_{k+1} = ½ n̂ × a,   ∂|t|/∂c = ½ n̂ × (b − a),
+//! ```
+//! and `∂c/∂r_j = I/n` spreads the last term evenly over the face's vertices.
+//!
+//! Cell volume: the face's share `V_f = ⅓ (c − o)·a_f`, with the vector area
+//! `a_f = ½ Σ_k r_k × r_{k+1}` (exact for the fan of a closed loop), gives
+//! ```text
+//! ∂V_f/∂r_j = ⅓ [ a_f / n  +  ½ (r_{j+1} − r_{j−1}) × (c − o) ].
+//! ```
+//! The `o` part sums to zero over a closed, consistently oriented cell, so one
+//! origin serves every cell; each face's volume gradient is then shared by its
+//! two cells with opposite signs, and the pressure coefficient
+//! `b_f = Σ_m Σ_mf 2κ(V_m − V0_m)` multiplies it once. The origin is the
+//! vertex mean of the tissue (recomputed from the current positions at every
+//! evaluation), which keeps the cross products small.
+//!
+//! Edge: `∂L_e/∂r_head = (r_head − r_tail)/L_e = −∂L_e/∂r_tail`.
+//!
+//! # Evaluation order and determinism
+//!
+//! The topology is flattened once per topological change into arrays
+//! ([`Mechanics::prepare`]). Each evaluation then runs three passes, none of
+//! which scatters: (1) per face, its centre, vector area, area and the area and
+//! volume gradients of each face corner, written to that corner's slot;
+//! (2) per cell, its volume and pressure; (3) per vertex, the sum of its
+//! corners' contributions and its edges' tensions, in a fixed order. Passes
+//! work on fixed-size chunks, so the result is bitwise the same for any
+//! number of threads.
+
+use crate::biology::{face_class, FaceClass};
+use crate::mesh::Vec3;
+use crate::tissue::Tissue;
+use rayon::prelude::*;
+
+/// Mechanical parameters of the energy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnergyParams {
+    /// Volume stiffness `κ_V`.
+    pub kappa_v: f64,
+    /// Tension `Γ` of exterior faces.
+    pub gamma_surface: f64,
+    /// Tension `Γ_LNI` of faces between a living and a necrotic cell.
+    pub gamma_lni: f64,
+    /// Tension of every other face.
+    pub gamma_bulk: f64,
+    /// Proliferative depth `λ`: cells with layer `≤ λ` are living.
+    pub lambda: u32,
+}
+
+impl Default for EnergyParams {
+    fn default() -> Self {
+        Self {
+            kappa_v: 100.0,
+            gamma_surface: 1.0,
+            gamma_lni: 9.0,
+            gamma_bulk: 1.0,
+            lambda: 1,
+        }
+    }
+}
+
+impl EnergyParams {
+    /// Tension of a face of the given class.
+    pub fn face_tension(&self, class: FaceClass) -> f64 {
+        match class {
+            FaceClass::Exterior => self.gamma_surface,
+            FaceClass::LivingNecrotic => self.gamma_lni,
+            FaceClass::Bulk => self.gamma_bulk,
+        }
+    }
+}
+
+/// The three terms of the energy.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnergyTerms {
+    /// `Σ Γ_f A_f`.
+    pub area: f64,
+    /// `κ_V Σ (V − V0)²`.
+    pub volume: f64,
+    /// `Σ γ_e L_e`.
+    pub line: f64,
+}
+
+impl EnergyTerms {
+    pub fn total(&self) -> f64 {
+        self.area + self.volume + self.line
+    }
+}
+
+/// Faces, cells and vertices are processed in chunks of this many elements;
+/// chunks of one pass are independent, so any split gives the same bits.
+const CHUNK: usize = 512;
+/// Below this many faces the passes run on the calling thread.
+const PAR_MIN_FACES: usize = 4096;
+const NONE: u32 = u32::MAX;
+
+/// Flattened topology and reusable buffers for energy and force evaluations.
+///
+/// [`Mechanics::prepare`] rebuilds the flat arrays when the mesh's topology
+/// (or the tension parameters, or the layers) changed; evaluations allocate
+/// nothing.
+#[derive(Clone, Debug, Default)]
+pub struct Mechanics {
+    version: Option<(u64, u64)>,
+    params: Option<EnergyParams>,
+    // Faces (dense index over live faces, in `mesh.faces()` order); a face's
+    // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
+    face_ptr: Vec<u32>,
+    corner_vertex: Vec<u32>,
+    corner_face: Vec<u32>,
+    face_tension: Vec<f64>,
+    face_cells: Vec<[u32; 2]>,
+    face_signs: Vec<[f64; 2]>,
+    // Cells (by slot): their faces as dense face indices with Σ, and a
+    // reference vertex for the volume sum.
+    cell_ptr: Vec<u32>,
+    cell_face: Vec<u32>,
+    cell_sign: Vec<f64>,
+    cell_ref: Vec<u32>,
+    // Edges (dense over live edges): slot, tail, head.
+    edge_list: Vec<(u32, u32, u32)>,
+    // Vertices (by slot): their corners, and their edges as (dense edge, ±1).
+    vert_ptr: Vec<u32>,
+    vert_corner: Vec<u32>,
+    vert_edge_ptr: Vec<u32>,
+    vert_edge: Vec<(u32, f64)>,
+    live_vertices: Vec<u32>,
+    // Per-evaluation results.
+    centre: Vec<Vec3>,
+    vec_area: Vec<Vec3>,
+    area: Vec<f64>,
+    /// Per face: `∂A/∂c / n`, shared by its corners.
+    face_grad_c: Vec<Vec3>,
+    /// Per corner: the fan triangles' own area gradient.
+    grad_area: Vec<Vec3>,
+    /// Per corner: `⅙ (r_{j+1} − r_{j−1}) × (c − o)`; the shared `a_f/(3n)`
+    /// part of the volume gradient is added from `vec_area` in the vertex pass.
+    grad_vol: Vec<Vec3>,
+    volume: Vec<f64>,
+    pressure: Vec<f64>,
+    face_pressure: Vec<f64>,
+    /// Per face: `Γ_f ∂A/∂c / n + b_f a_f / (3n)`, the part of every corner's
+    /// gradient that the face's corners share.
+    face_shared: Vec<Vec3>,
+    /// Per edge: `γ_e (r_head − r_tail) / L_e`.
+    edge_pull: Vec<Vec3>,
+    edge_len: Vec<f64>,
+    /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
+    pub parallel: bool,
+}
+
+impl Mechanics {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Flatten the topology and face tensions if the mesh, the layers or the
+    /// parameters changed.
+    pub fn prepare(&mut self, t: &Tissue, p: &EnergyParams) {
+        let key = (t.mesh.topology_version(), layer_hash(&t.layer));
+        if self.version == Some(key) && self.params == Some(*p) {
+            return;
+        }
+        self.version = Some(key);
+        self.params = Some(*p);
+        let m = &t.mesh;
+        let mut dense_face = vec![NONE; m.face_capacity()];
+        self.face_ptr.clear();
+        self.corner_vertex.clear();
+        self.corner_face.clear();
+        self.face_tension.clear();
+        self.face_cells.clear();
+        self.face_signs.clear();
+        self.face_ptr.push(0);
+        for (i, f) in m.faces().enumerate() {
+            dense_face[f.idx()] = i as u32;
+            for &v in m.face_vertices(f) {
+                self.corner_vertex.push(v.0);
+                self.corner_face.push(i as u32);
+            }
+            self.face_ptr.push(self.corner_vertex.len() as u32);
+            let class = face_class(m, f, &t.layer, p.lambda);
+            self.face_tension.push(p.face_tension(class));
+            let mut cells = [NONE; 2];
+            let mut signs = [0.0; 2];
+            for (k, &(c, s)) in m.face_cells(f).iter().take(2).enumerate() {
+                cells[k] = c.0;
+                signs[k] = s.f();
+            }
+            self.face_cells.push(cells);
+            self.face_signs.push(signs);
+        }
+        self.cell_ptr.clear();
+        self.cell_face.clear();
+        self.cell_sign.clear();
+        self.cell_ref.clear();
+        self.cell_ptr.push(0);
+        for slot in 0..m.cell_capacity() {
+            let c = crate::mesh::CellId::from_idx(slot);
+            if m.cell_alive(c) {
+                let faces = m.cell_faces(c);
+                for &(f, s) in faces {
+                    self.cell_face.push(dense_face[f.idx()]);
+                    self.cell_sign.push(s.f());
+                }
+                self.cell_ref.push(m.face_vertices(faces[0].0)[0].0);
+            } else {
+                self.cell_ref.push(NONE);
+            }
+            self.cell_ptr.push(self.cell_face.len() as u32);
+        }
+        let mut dense_edge = vec![NONE; m.edge_capacity()];
+        self.edge_list.clear();
+        for (i, e) in m.edges().enumerate() {
+            dense_edge[e.idx()] = i as u32;
+            let ed = m.edge(e);
+            self.edge_list.push((e.0, ed.tail.0, ed.head.0));
+        }
+        let nv_cap = m.vertex_capacity();
+        let mut count = vec![0u32; nv_cap + 1];
+        for &v in &self.corner_vertex {
+            count[v as usize + 1] += 1;
+        }
+        for i in 0..nv_cap {
+            count[i + 1] += count[i];
+        }
+        self.vert_corner.clear();
+        self.vert_corner.resize(self.corner_vertex.len(), 0);
+        let mut fill = count.clone();
+        for (slot, &v) in self.corner_vertex.iter().enumerate() {
+            let at = &mut fill[v as usize];
+            self.vert_corner[*at as usize] = slot as u32;
+            *at += 1;
+        }
+        self.vert_ptr.clear();
+        self.vert_ptr.extend_from_slice(&count);
+        self.vert_edge_ptr.clear();
+        self.vert_edge.clear();
+        self.live_vertices.clear();
+        self.vert_edge_ptr.push(0);
+        for slot in 0..nv_cap {
+            let v = crate::mesh::VertexId::from_idx(slot);
+            if m.vertex_alive(v) {
+                self.live_vertices.push(slot as u32);
+                let mut es: Vec<(u32, f64)> = m
+                    .vertex_edges(v)
+                    .iter()
+                    .map(|&e| {
+                        let sign = if m.edge(e).head == v { 1.0 } else { -1.0 };
+                        (dense_edge[e.idx()], sign)
+                    })
+                    .collect();
+                es.sort_unstable_by_key(|x| x.0);
+                self.vert_edge.extend(es);
+            }
+            self.vert_edge_ptr.push(self.vert_edge.len() as u32);
+        }
+        let nf = self.face_tension.len();
+        let ncorner = self.corner_vertex.len();
+        let ne = self.edge_list.len();
+        self.centre.resize(nf, Vec3::zeros());
+        self.vec_area.resize(nf, Vec3::zeros());
+        self.area.resize(nf, 0.0);
+        self.face_grad_c.resize(nf, Vec3::zeros());
+        self.face_pressure.resize(nf, 0.0);
+        self.face_shared.resize(nf, Vec3::zeros());
+        self.grad_area.resize(ncorner, Vec3::zeros());
+        self.grad_vol.resize(ncorner, Vec3::zeros());
+        self.volume.resize(m.cell_capacity(), 0.0);
+        self.pressure.resize(m.cell_capacity(), 0.0);
+        self.edge_pull.resize(ne, Vec3::zeros());
+        self.edge_len.resize(ne, 0.0);
+    }
+
+    /// Volumes of the cells (by slot) from the last evaluation.
+    pub fn cell_volumes(&self) -> &[f64] {
+        &self.volume
+    }
+
+    /// Face areas (dense over live faces, in `mesh.faces()` order) from the last evaluation.
+    pub fn face_areas(&self) -> &[f64] {
+        &self.area
+    }
+
+    /// Energy and forces `F = −∇W` (written into `forces`, by vertex slot;
+    /// dead slots get zero). Call [`Mechanics::prepare`] first.
+    pub fn forces(&mut self, t: &Tissue, p: &EnergyParams, forces: &mut [Vec3]) -> EnergyTerms {
+        let terms = self.evaluate(t, p, true);
+        self.vertex_pass(t, forces);
+        terms
+    }
+
+    /// Energy only (volumes and areas are updated too).
+    pub fn energy(&mut self, t: &Tissue, p: &EnergyParams) -> EnergyTerms {
+        self.evaluate(t, p, false)
+    }
+
+    fn par(&self) -> bool {
+        self.parallel && self.face_tension.len() >= PAR_MIN_FACES
+    }
+
+    fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
+        let pos = t.mesh.positions();
+        let mut origin = Vec3::zeros();
+        for &v in &self.live_vertices {
+            origin += pos[v as usize];
+        }
+        origin /= self.live_vertices.len().max(1) as f64;
+        let par = self.par();
+        // Pass 1: faces.
+        let ctx = FaceCtx {
+            face_ptr: &self.face_ptr,
+            corner_vertex: &self.corner_vertex,
+            pos,
+            origin,
+            grads,
+        };
+        let out = FaceOut {
+            f0: 0,
+            centre: &mut self.centre,
+            vec_area: &mut self.vec_area,
+            area: &mut self.area,
+            grad_c: &mut self.face_grad_c,
+            grad_area: &mut self.grad_area,
+            grad_vol: &mut self.grad_vol,
+        };
+        if par {
+            out.run_par(&ctx);
+        } else {
+            out.run(&ctx);
+        }
+        // Pass 2: cells.
+        {
+            let ctx = CellCtx {
+                cell_ptr: &self.cell_ptr,
+                cell_face: &self.cell_face,
+                cell_sign: &self.cell_sign,
+                cell_ref: &self.cell_ref,
+                centre: &self.centre,
+                vec_area: &self.vec_area,
+                pos,
+                target: &t.target_volume,
+                kappa: p.kappa_v,
+            };
+            let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| ctx.run(ch * CHUNK, vol, pr);
+            let vol = &mut self.volume[..];
+            let pr = &mut self.pressure[..];
+            if par {
+                vol.par_chunks_mut(CHUNK)
+                    .zip(pr.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
+            } else {
+                vol.chunks_mut(CHUNK).zip(pr.chunks_mut(CHUNK)).enumerate().for_each(run);
+            }
+        }
+        // Pass 3: edges.
+        {
+            let run = |(ch, (pull, len)): (usize, (&mut [Vec3], &mut [f64]))| {
+                let e0 = ch * CHUNK;
+                for i in 0..pull.len() {
+                    let (e, a, b) = self.edge_list[e0 + i];
+                    let d = pos[b as usize] - pos[a as usize];
+                    let l = d.norm();
+                    len[i] = l;
+                    pull[i] = if l > 0.0 {
+                        d * (t.edge_tension[e as usize] / l)
+                    } else {
+                        Vec3::zeros()
+                    };
+                }
+            };
+            let pull = &mut self.edge_pull[..];
+            let len = &mut self.edge_len[..];
+            if par {
+                pull.par_chunks_mut(CHUNK)
+                    .zip(len.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
+            } else {
+                pull.chunks_mut(CHUNK).zip(len.chunks_mut(CHUNK)).enumerate().for_each(run);
+            }
+        }
+        // Face pressure coefficients b_f and the energy terms (fixed-order sums).
+        let mut area_e = 0.0;
+        for (i, fp) in self.face_pressure.iter_mut().enumerate() {
+            let [c0, c1] = self.face_cells[i];
+            let [s0, s1] = self.face_signs[i];
+            let mut b = 0.0;
+            if c0 != NONE {
+                b += s0 * self.pressure[c0 as usize];
+            }
+            if c1 != NONE {
+                b += s1 * self.pressure[c1 as usize];
+            }
+            *fp = b;
+            area_e += self.face_tension[i] * self.area[i];
+            if grads {
+                let n = (self.face_ptr[i + 1] - self.face_ptr[i]) as f64;
+                self.face_shared[i] = self.face_grad_c[i] * self.face_tension[i]
+                    + self.vec_area[i] * (b / (3.0 * n));
+            }
+        }
+        let mut vol_e = 0.0;
+        for (slot, &r) in self.cell_ref.iter().enumerate() {
+            if r != NONE {
+                let d = self.volume[slot] - t.target_volume[slot];
+                vol_e += p.kappa_v * d * d;
+            }
+        }
+        let mut line_e = 0.0;
+        for (i, &(e, _, _)) in self.edge_list.iter().enumerate() {
+            line_e += t.edge_tension[e as usize] * self.edge_len[i];
+        }
+        EnergyTerms {
+            area: area_e,
+            volume: vol_e,
+            line: line_e,
+        }
+    }
+
+    fn vertex_pass(&mut self, t: &Tissue, forces: &mut [Vec3]) {
+        let ctx = VertexCtx {
+            vert_ptr: &self.vert_ptr,
+            vert_corner: &self.vert_corner,
+            corner_face: &self.corner_face,
+            vert_edge_ptr: &self.vert_edge_ptr,
+            vert_edge: &self.vert_edge,
+            grad_area: &self.grad_area,
+            grad_vol: &self.grad_vol,
+            face_shared: &self.face_shared,
+            face_tension: &self.face_tension,
+            face_pressure: &self.face_pressure,
+            edge_pull: &self.edge_pull,
+        };
+        let n = forces.len().min(self.vert_ptr.len() - 1);
+        for f in forces[n..].iter_mut() {
+            *f = Vec3::zeros();
+        }
+        let forces = &mut forces[..n];
+        let run = |(ch, out): (usize, &mut [Vec3])| ctx.run(ch * CHUNK, out);
+        if self.par() {
+            forces.par_chunks_mut(CHUNK).enumerate().for_each(run);
+        } else {
+            forces.chunks_mut(CHUNK).enumerate().for_each(run);
+        }
+        let _ = t;
+    }
+}
+
+fn layer_hash(layer: &[u32]) -> u64 {
+    // FNV-1a over the layers: face classes depend on them.
+    let mut h: u64 = 0xcbf29ce484222325;
+    for &l in layer {
+        h ^= l as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+struct FaceCtx<'a> {
+    face_ptr: &'a [u32],
+    corner_vertex: &'a [u32],
+    pos: &'a [Vec3],
+    origin: Vec3,
+    grads: bool,
+}
+
+/// The outputs of the face pass for faces `f0..f0 + centre.len()`.
+struct FaceOut<'a> {
+    f0: usize,
+    centre: &'a mut [Vec3],
+    vec_area: &'a mut [Vec3],
+    area: &'a mut [f64],
+    grad_c: &'a mut [Vec3],
+    grad_area: &'a mut [Vec3],
+    grad_vol: &'a mut [Vec3],
+}
+
+impl<'a> FaceOut<'a> {
+    /// Split at face `k` (relative), keeping each half's corner slices.
+    fn split(self, k: usize, ctx: &FaceCtx) -> (FaceOut<'a>, FaceOut<'a>) {
+        let s_base = ctx.face_ptr[self.f0] as usize;
+        let s_mid = ctx.face_ptr[self.f0 + k] as usize - s_base;
+        let (c0, c1) = self.centre.split_at_mut(k);
+        let (a0, a1) = self.vec_area.split_at_mut(k);
+        let (r0, r1) = self.area.split_at_mut(k);
+        let (g0, g1) = self.grad_c.split_at_mut(k);
+        let (ga0, ga1) = self.grad_area.split_at_mut(s_mid);
+        let (gv0, gv1) = self.grad_vol.split_at_mut(s_mid);
+        (
+            FaceOut {
+                f0: self.f0,
+                centre: c0,
+                vec_area: a0,
+                area: r0,
+                grad_c: g0,
+                grad_area: ga0,
+                grad_vol: gv0,
+            },
+            FaceOut {
+                f0: self.f0 + k,
+                centre: c1,
+                vec_area: a1,
+                area: r1,
+                grad_c: g1,
+                grad_area: ga1,
+                grad_vol: gv1,
+            },
+        )
+    }
+
+    fn run_par(self, ctx: &FaceCtx) {
+        let n = self.centre.len();
+        if n <= CHUNK {
+            return self.run(ctx);
+        }
+        let k = (n / 2).div_ceil(CHUNK) * CHUNK;
+        let (a, b) = self.split(k, ctx);
+        rayon::join(|| a.run_par(ctx), || b.run_par(ctx));
+    }
+
+    fn run(self, ctx: &FaceCtx) {
+        let s_base = ctx.face_ptr[self.f0] as usize;
+        for i in 0..self.centre.len() {
+            let f = self.f0 + i;
+            let s0 = ctx.face_ptr[f] as usize;
+            let s1 = ctx.face_ptr[f + 1] as usize;
+            let corners = &ctx.corner_vertex[s0..s1];
+            let n = corners.len();
+            let inv_n = 1.0 / n as f64;
+            let mut c = Vec3::zeros();
+            for &v in corners {
+                c += ctx.pos[v as usize];
+            }
+            c *= inv_n;
+            let rel = |k: usize| ctx.pos[corners[k] as usize] - c;
+            let mut area = 0.0;
+            let mut vec = Vec3::zeros();
+            if !ctx.grads {
+                let mut a = rel(0);
+                for k in 0..n {
+                    let b = rel(if k + 1 == n { 0 } else { k + 1 });
+                    let t = a.cross(&b);
+                    area += t.norm();
+                    vec += t;
+                    a = b;
+                }
+            } else {
+                let ga = &mut self.grad_area[s0 - s_base..s1 - s_base];
+                let gv = &mut self.grad_vol[s0 - s_base..s1 - s_base];
+                let co = (c - ctx.origin) * (1.0 / 6.0);
+                // Triangle k = (c, r_k, r_{k+1}) gives ½ b × n̂ to corner k and
+                // ½ n̂ × a to corner k + 1; `carry` holds the latter.
+                let mut prev = rel(n - 1);
+                let mut a = rel(0);
+                let mut carry = Vec3::zeros();
+                let mut first = Vec3::zeros();
+                let mut sum = Vec3::zeros();
+                for k in 0..n {
+                    let b = rel(if k + 1 == n { 0 } else { k + 1 });
+                    let t = a.cross(&b);
+                    let tn = t.norm();
+                    area += tn;
+                    vec += t;
+                    let (mine, next) = if tn > 0.0 {
+                        let nh = t * (0.5 / tn);
+                        (b.cross(&nh), nh.cross(&a))
+                    } else {
+                        (Vec3::zeros(), Vec3::zeros())
+                    };
+                    if k == 0 {
+                        first = mine;
+                    } else {
+                        ga[k] = mine + carry;
+                    }
+                    sum += mine + next;
+                    carry = next;
+                    gv[k] = (b - prev).cross(&co);
+                    prev = a;
+                    a = b;
+                }
+                ga[0] = first + carry;
+                // Translation invariance: ∂A/∂c = −Σ_k (corner gradients).
+                self.grad_c[i] = sum * (-inv_n);
+            }
+            self.centre[i] = c;
+            self.vec_area[i] = vec * 0.5;
+            self.area[i] = area * 0.5;
+        }
+    }
+}
+
+struct CellCtx<'a> {
+    cell_ptr: &'a [u32],
+    cell_face: &'a [u32],
+    cell_sign: &'a [f64],
+    cell_ref: &'a [u32],
+    centre: &'a [Vec3],
+    vec_area: &'a [Vec3],
+    pos: &'a [Vec3],
+    target: &'a [f64],
+    kappa: f64,
+}
+
+impl CellCtx<'_> {
+    fn run(&self, c0: usize, vol: &mut [f64], pr: &mut [f64]) {
+        for i in 0..vol.len() {
+            let c = c0 + i;
+            if self.cell_ref[c] == NONE {
+                vol[i] = 0.0;
+                pr[i] = 0.0;
+                continue;
+            }
+            let o = self.pos[self.cell_ref[c] as usize];
+            let mut v = 0.0;
+            for k in self.cell_ptr[c] as usize..self.cell_ptr[c + 1] as usize {
+                let f = self.cell_face[k] as usize;
+                v += self.cell_sign[k] * (self.centre[f] - o).dot(&self.vec_area[f]);
+            }
+            v /= 3.0;
+            vol[i] = v;
+            pr[i] = 2.0 * self.kappa * (v - self.target[c]);
+        }
+    }
+}
+
+struct VertexCtx<'a> {
+    vert_ptr: &'a [u32],
+    vert_corner: &'a [u32],
+    corner_face: &'a [u32],
+    vert_edge_ptr: &'a [u32],
+    vert_edge: &'a [(u32, f64)],
+    grad_area: &'a [Vec3],
+    grad_vol: &'a [Vec3],
+    face_shared: &'a [Vec3],
+    face_tension: &'a [f64],
+    face_pressure: &'a [f64],
+    edge_pull: &'a [Vec3],
+}
+
+impl VertexCtx<'_> {
+    fn run(&self, v0: usize, out: &mut [Vec3]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let v = v0 + i;
+            let mut g = Vec3::zeros();
+            for k in self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize {
+                let s = self.vert_corner[k] as usize;
+                let f = self.corner_face[s] as usize;
+                g += self.grad_area[s] * self.face_tension[f]
+                    + self.grad_vol[s] * self.face_pressure[f]
+                    + self.face_shared[f];
+            }
+            for k in self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize {
+                let (e, sign) = self.vert_edge[k];
+                g += self.edge_pull[e as usize] * sign;
+            }
+            *o = -g;
+        }
+    }
+}
+
+/// Finite-difference checks shared by the tests of every energy term.
+#[cfg(test)]
+pub mod check {
+    use super::*;
+
+    /// Largest deviation between the analytic forces and central differences of
+    /// the energy, relative to the largest force component.
+    pub fn gradient_error(t: &Tissue, p: &EnergyParams, h: f64) -> f64 {
+        let mut mech = Mechanics::new();
+        mech.prepare(t, p);
+        let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+        mech.forces(t, p, &mut f);
+        let mut tt = t.clone();
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for v in t.mesh.vertices() {
+            for d in 0..3 {
+                let x0 = tt.mesh.positions()[v.idx()][d];
+                tt.mesh.positions_mut()[v.idx()][d] = x0 + h;
+                let ep = mech.energy(&tt, p).total();
+                tt.mesh.positions_mut()[v.idx()][d] = x0 - h;
+                let em = mech.energy(&tt, p).total();
+                tt.mesh.positions_mut()[v.idx()][d] = x0;
+                let fd = -(ep - em) / (2.0 * h);
+                worst = worst.max((fd - f[v.idx()][d]).abs());
+                scale = scale.max(f[v.idx()][d].abs());
+            }
+        }
+        worst / scale.max(1e-300)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry;
+    use rand::{RngExt, SeedableRng};
+
+    fn aggregate() -> Tissue {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
+        Tissue::new(
+            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
+            1.0,
+        )
+    }
+
+    fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        for v in t.mesh.vertices().collect::<Vec<_>>() {
+            let d = Vec3::new(
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+                rng.random::<f64>() - 0.5,
+            );
+            t.mesh.positions_mut()[v.idx()] += amp * d;
+        }
+        for x in t.target_volume.iter_mut() {
+            *x = 1.0 + rng.random::<f64>();
+        }
+        for x in t.edge_tension.iter_mut() {
+            *x = 0.5 + rng.random::<f64>();
+        }
+    }
+
+    #[test]
+    fn volumes_and_areas_match_geometry() {
+        let t = aggregate();
+        let p = EnergyParams::default();
+        let mut m = Mechanics::new();
+        m.prepare(&t, &p);
+        let e = m.energy(&t, &p);
+        for c in t.mesh.cells() {
+            let v = geometry::cell_volume(&t.mesh, c);
+            assert!((m.cell_volumes()[c.idx()] - v).abs() < 1e-13, "{c}");
+        }
+        let mut area = 0.0;
+        for (i, f) in t.mesh.faces().enumerate() {
+            let a = geometry::face_area(&t.mesh, f);
+            assert!((m.face_areas()[i] - a).abs() < 1e-13);
+            let class = face_class(&t.mesh, f, &t.layer, p.lambda);
+            area += p.face_tension(class) * a;
+        }
+        assert!((e.area - area).abs() < 1e-9 * area);
+        let line: f64 = t.mesh.edges().map(|x| t.mesh.edge_length(x)).sum();
+        assert!((e.line - line).abs() < 1e-9 * line);
+    }
+
+    #[test]
+    fn forces_match_finite_differences_on_the_aggregate() {
+        let t = aggregate();
+        let err = check::gradient_error(&t, &EnergyParams::default(), 1e-6);
+        assert!(err < 1e-6, "relative error {err:e}");
+    }
+
+    #[test]
+    fn forces_match_finite_differences_when_perturbed() {
+        for seed in 0..3 {
+            let mut t = aggregate();
+            perturb(&mut t, 0.2, seed);
+            let p = EnergyParams {
+                kappa_v: 100.0,
+                gamma_surface: 0.5 + seed as f64,
+                gamma_lni: 9.0,
+                gamma_bulk: 1.0,
+                lambda: 1,
+            };
+            let err = check::gradient_error(&t, &p, 1e-6);
+            assert!(err < 1e-6, "seed {seed}: relative error {err:e}");
+        }
+    }
+
+    #[test]
+    fn same_forces_on_one_and_many_threads() {
+        let mut t = aggregate();
+        perturb(&mut t, 0.1, 7);
+        let p = EnergyParams::default();
+        let mut a = Mechanics::new();
+        let mut b = Mechanics::new();
+        b.parallel = true;
+        a.prepare(&t, &p);
+        b.prepare(&t, &p);
+        let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+        let mut fb = fa.clone();
+        let ea = a.forces(&t, &p, &mut fa);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let eb = pool.install(|| b.forces(&t, &p, &mut fb));
+        assert_eq!(ea, eb);
+        assert_eq!(fa, fb);
+    }
+}

@@ -1,7 +1,10 @@
 //! Input and output: configuration, the `.vt3d` text format, VTK XML files,
 //! run folders and checkpoints.
 
+pub mod config;
+pub mod output;
 pub mod vt3d;
+pub mod vtu;
 
 use std::path::{Path, PathBuf};
 

@@ -988,14 +988,19 @@ fn triangle_ready(t: &Tissue, f: FaceId, prev_area: &[f64], p: &RearrangementPar
 /// sweep. `prev_edge_len[e]` and `prev_face_area[f]` are the edge lengths and
 /// face areas at the previous step by slot (NaN or out of range = unknown,
 /// which never counts as shrinking; [`RearrangementTracker`] keeps them).
-/// New edges and faces are adopted at `tissue.time` with tensions from
-/// `draw_tension`; the layers are recomputed if anything changed.
+///
+/// After each accepted transition the layers are recomputed (a transition at
+/// the surface can make a cell a surface cell or take its exterior face
+/// away), then the new edges get birth time `tissue.time` and a tension from
+/// `draw_tension(tissue, e)`, called once per new edge in creation order (so a
+/// caller can draw from `N(γ0, σ_e²)` with `σ_e` from the current layers);
+/// a new triangle gets birth time `tissue.time`.
 pub fn sweep(
     tissue: &mut Tissue,
     prev_edge_len: &[f64],
     prev_face_area: &[f64],
     params: &RearrangementParams,
-    mut draw_tension: impl FnMut(EdgeId) -> f64,
+    mut draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
 ) -> SweepReport {
     tissue.sync_capacity();
     let mut report = SweepReport::default();
@@ -1016,7 +1021,7 @@ pub fn sweep(
         match i_to_h(&mut tissue.mesh, e, params.l_new) {
             Ok(r) => {
                 report.i_to_h += 1;
-                tissue.adopt_edges(&r.new_edges, &mut draw_tension);
+                adopt(tissue, &r.new_edges, &mut draw_tension);
                 tissue.adopt_faces(&[r.triangle]);
                 touched.mark_edges(&r.new_edges);
                 touched.mark_edges(&r.changed_edges);
@@ -1047,7 +1052,7 @@ pub fn sweep(
         match h_to_i(&mut tissue.mesh, f, params.l_new) {
             Ok(r) => {
                 report.h_to_i += 1;
-                tissue.adopt_edges(&[r.edge], &mut draw_tension);
+                adopt(tissue, &[r.edge], &mut draw_tension);
                 touched.mark_edges(&[r.edge]);
                 touched.mark_edges(&r.changed_edges);
                 touched.mark_faces(&r.changed_faces);
@@ -1056,10 +1061,18 @@ pub fn sweep(
         }
     }
 
-    if report.i_to_h + report.h_to_i > 0 {
-        tissue.update_layers();
-    }
     report
+}
+
+/// Refresh the layers, then give new edges their birth time and tension.
+fn adopt(tissue: &mut Tissue, edges: &[EdgeId], draw: &mut impl FnMut(&Tissue, EdgeId) -> f64) {
+    tissue.update_layers();
+    let tensions: Vec<f64> = edges.iter().map(|&e| draw(tissue, e)).collect();
+    let mut k = 0;
+    tissue.adopt_edges(edges, |_| {
+        k += 1;
+        tensions[k - 1]
+    });
 }
 
 /// The per-slot edge lengths and triangle areas of the previous step, for the
@@ -1154,7 +1167,7 @@ impl RearrangementTracker {
         &mut self,
         tissue: &mut Tissue,
         params: &RearrangementParams,
-        draw_tension: impl FnMut(EdgeId) -> f64,
+        draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
     ) -> SweepReport {
         let m = &tissue.mesh;
         let mut prev_len = std::mem::take(&mut self.prev_len);
