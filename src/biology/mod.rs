@@ -11,5 +11,5 @@ mod layers;
 mod tensions;
 
 pub use layers::{face_class, layers, FaceClass};
-pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 pub mod proliferation;
+pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
