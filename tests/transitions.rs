@@ -1025,9 +1025,9 @@ fn sweep_runs_i_to_h_then_h_to_i() {
     // Old enough and shrinking: H → I.
     shrink_face(&mut t.mesh, tri, 0.5 * L_NEW);
     let rep = tracker.sweep(&mut t, &params(), |_, _| 0.75);
-    // T's own edges are short, old and shrinking too: I → H refuses them
-    // (an edge of a triangle), then H → I takes the triangle.
-    assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 1, 3));
+    // T's own edges are short, old and shrinking too, but edges of a
+    // triangle are left to H → I, which takes the triangle.
+    assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 1, 0));
     validate(&t.mesh).unwrap();
     assert_eq!(canon(&t.mesh), before);
     let fresh: Vec<EdgeId> = t
@@ -1104,12 +1104,29 @@ fn sweep_counts_rejections() {
     let e = t
         .mesh
         .edges()
-        .find(|&e| i_to_h_allowed(&t.mesh, e).is_err())
+        .find(|&e| {
+            matches!(
+                i_to_h_allowed(&t.mesh, e),
+                Err(TransitionError::EndRegionsShareFace { .. })
+            )
+        })
         .unwrap();
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
     let before = vt3d::to_string(&t.mesh);
     let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 0, 1));
+    assert_eq!(vt3d::to_string(&t.mesh), before);
+    // An edge of a triangle is H → I territory: not an I → H candidate at all.
+    let tri = t
+        .mesh
+        .faces()
+        .find(|&f| t.mesh.face_edges(f).len() == 3)
+        .unwrap();
+    let x = t.mesh.face_edges(tri)[0].0;
+    shrink_edge(&mut t.mesh, x, 0.5 * L_TH);
+    let before = vt3d::to_string(&t.mesh);
+    let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
+    assert_eq!((rep.i_to_h, rep.h_to_i, rep.rejected), (0, 0, 0));
     assert_eq!(vt3d::to_string(&t.mesh), before);
 }
 
@@ -1228,4 +1245,47 @@ fn sweeps_are_deterministic() {
     assert_eq!(ra, rb);
     assert_eq!(ta, tb);
     assert!(ra.iter().map(|r| r.i_to_h).sum::<usize>() > 0);
+}
+
+/// A short run of the mechanics (explicit Euler, default energy) with active
+/// OU tensions (σ = 0.5) and a sweep after every step: rearrangements happen
+/// in both directions and the tissue validates after every step with one.
+#[test]
+fn rearrangements_during_a_short_active_run() {
+    use rand::SeedableRng;
+    use spheroid::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
+    use spheroid::energy::{EnergyParams, Mechanics};
+    use spheroid::integrate::Explicit;
+    let mut t = Tissue::new(load(), 1.0);
+    let ep = EnergyParams::default();
+    let ap = ActivityParams {
+        sigma: 0.5,
+        tau_m: 1.0,
+        gamma0: 1.0,
+    };
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    let mut mech = Mechanics::new();
+    let mut stepper = Explicit::new();
+    let mut tracker = RearrangementTracker::new(&t.mesh);
+    let (mut ih, mut hi, mut rej) = (0, 0, 0);
+    let dt = 1e-3;
+    for step in 0..3000 {
+        update_tensions(&mut t, &ap, ep.lambda, dt, &mut rng);
+        stepper.step(&mut t, &mut mech, &ep, dt).unwrap();
+        let rep = tracker.sweep(&mut t, &params(), |t, e| {
+            let s = edge_sigma(&t.mesh, &t.layer, ep.lambda, ap.sigma, e);
+            stationary_draw(ap.gamma0, s, &mut rng)
+        });
+        ih += rep.i_to_h;
+        hi += rep.h_to_i;
+        rej += rep.rejected;
+        if rep.i_to_h + rep.h_to_i > 0 || step % 500 == 0 {
+            validate(&t.mesh).unwrap_or_else(|err| panic!("step {step}: {err}"));
+            for c in t.mesh.cells() {
+                assert!(t.mesh.exterior_faces_of(c).count() <= 1);
+            }
+        }
+    }
+    println!("I→H {ih}, H→I {hi}, rejected {rej}");
+    assert!(ih > 0 && hi > 0, "I→H {ih}, H→I {hi}");
 }

@@ -41,6 +41,9 @@
 //! shorter than `ℓ_th`, older than `min_age` and shorter than at the previous
 //! step; H → I for a triangle whose three edges are shorter than `ℓ_th` and
 //! older than `min_age` and whose area is smaller than at the previous step.
+//! An edge of a triangle is never an I → H candidate (H → I territory: with
+//! active tensions such edges are short and shrinking at many steps, and
+//! counting each as a rejection would drown the real ones).
 //! Candidates are taken in ascending id order, first every I → H, then every
 //! H → I; an element made or changed by a transition of the same sweep is not
 //! considered again in that sweep (so two adjacent triangles never collapse in
@@ -924,7 +927,8 @@ fn check_local(
 pub struct SweepReport {
     pub i_to_h: usize,
     pub h_to_i: usize,
-    /// Candidates that met the trigger but were rejected by a rule.
+    /// Candidates that met the trigger but were rejected by a rule (edges of
+    /// triangles are not I → H candidates, so these are the other rules).
     pub rejected: usize,
 }
 
@@ -969,7 +973,14 @@ fn shrinking(now: f64, prev: &[f64], i: usize) -> bool {
 
 fn edge_ready(t: &Tissue, e: EdgeId, prev_len: &[f64], p: &RearrangementParams) -> bool {
     let len = t.mesh.edge_length(e);
-    len < p.l_th && t.edge_age(e) > p.min_age && shrinking(len, prev_len, e.idx())
+    len < p.l_th
+        && t.edge_age(e) > p.min_age
+        && shrinking(len, prev_len, e.idx())
+        && !t
+            .mesh
+            .edge_faces(e)
+            .iter()
+            .any(|&f| t.mesh.face_edges(f).len() == 3)
 }
 
 fn triangle_ready(t: &Tissue, f: FaceId, prev_area: &[f64], p: &RearrangementParams) -> bool {
