@@ -15,7 +15,8 @@
 //! id order and draws exactly one normal for each, whatever its `σ_e`. The
 //! draws an edge receives therefore depend only on the set of live edges, not
 //! on the layer pattern: changing `λ` (or a cell turning necrotic) never shifts
-//! the noise of the other edges.
+//! the noise of the other edges. With `σ = 0` nothing fluctuates and no
+//! normal is drawn at all.
 
 use crate::mesh::{EdgeId, Mesh};
 use crate::tissue::Tissue;
@@ -95,6 +96,16 @@ pub fn update_tensions<R: Rng + ?Sized>(
         edge_tension,
         ..
     } = tissue;
+    if params.sigma == 0.0 {
+        // No fluctuations anywhere: every tension relaxes deterministically
+        // and no random number is drawn (the stream then serves the other
+        // random events alone, whatever the topology).
+        for e in mesh.edges() {
+            let g = &mut edge_tension[e.idx()];
+            *g = (g0 + (*g - g0) * decay).max(0.0);
+        }
+        return;
+    }
     for e in mesh.edges() {
         let xi: f64 = rng.sample(StandardNormal);
         let s = edge_sigma(mesh, layer, lambda, params.sigma, e);

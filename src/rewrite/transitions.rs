@@ -1078,12 +1078,7 @@ pub fn sweep(
 /// Refresh the layers, then give new edges their birth time and tension.
 fn adopt(tissue: &mut Tissue, edges: &[EdgeId], draw: &mut impl FnMut(&Tissue, EdgeId) -> f64) {
     tissue.update_layers();
-    let tensions: Vec<f64> = edges.iter().map(|&e| draw(tissue, e)).collect();
-    let mut k = 0;
-    tissue.adopt_edges(edges, |_| {
-        k += 1;
-        tensions[k - 1]
-    });
+    tissue.adopt_edges(edges, |t, e| draw(t, e));
 }
 
 /// The per-slot edge lengths and triangle areas of the previous step, for the
