@@ -15,7 +15,8 @@
 //! a seed fixes the trajectory whatever the thread count. New edges (from
 //! divisions and rearrangements) draw their tension from the stationary law
 //! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
-//! layers before the rewrite.
+//! layers after the rewrite (a division's daughters keep the parent's layer
+//! until the layers are recomputed after all of the step's divisions).
 
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
