@@ -51,7 +51,7 @@ pub struct SimParams {
 
 impl SimParams {
     pub fn from_config(c: &crate::io::config::Config) -> Self {
-        let lambda = u32::try_from(c.proliferation.lambda).unwrap_or(u32::MAX);
+        let lambda = c.proliferation.lambda;
         Self {
             energy: EnergyParams {
                 kappa_v: c.mechanics.kappa_v,

@@ -746,7 +746,8 @@ pub mod check {
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;
         for v in t.mesh.vertices() {
-            for d in 0..3 {
+            let fv = f[v.idx()];
+            for (d, &fa) in fv.iter().enumerate() {
                 let x0 = tt.mesh.positions()[v.idx()][d];
                 tt.mesh.positions_mut()[v.idx()][d] = x0 + h;
                 let ep = mech.energy(&tt, p).total();
@@ -754,8 +755,8 @@ pub mod check {
                 let em = mech.energy(&tt, p).total();
                 tt.mesh.positions_mut()[v.idx()][d] = x0;
                 let fd = -(ep - em) / (2.0 * h);
-                worst = worst.max((fd - f[v.idx()][d]).abs());
-                scale = scale.max(f[v.idx()][d].abs());
+                worst = worst.max((fd - fa).abs());
+                scale = scale.max(fa.abs());
             }
         }
         worst / scale.max(1e-300)

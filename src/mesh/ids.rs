@@ -92,7 +92,7 @@ impl Sign {
     }
     /// Product of two signs.
     #[inline(always)]
-    pub fn mul(self, other: Sign) -> Sign {
+    pub fn times(self, other: Sign) -> Sign {
         Sign::from_bool(self == other)
     }
 }

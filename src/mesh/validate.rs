@@ -265,7 +265,7 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
                 );
             }
             for &(e, se) in m.face_edges(f) {
-                let d = se.mul(s);
+                let d = se.times(s);
                 let slot = dir_use.entry(e).or_insert([0, 0]);
                 slot[(d == Sign::Neg) as usize] += 1;
                 let ed = m.edge(e);
@@ -294,7 +294,7 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
         }
         if opt.positive_volumes {
             let vol = crate::geometry::cell_volume(m, c);
-            if !(vol > 0.0) {
+            if vol.is_nan() || vol <= 0.0 {
                 return bad(
                     Entity::Cell(c),
                     format!("has non-positive volume {vol:.6e}"),

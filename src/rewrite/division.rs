@@ -467,7 +467,7 @@ fn apply(mesh: &mut Mesh, cell: CellId, cut: &Cut) -> Result<Division, DivisionE
             return Err(internal(format!("{f} does not bound the dividing cell")));
         };
         if i == 0 {
-            upper_dir = Some(chord_sign.mul(sf));
+            upper_dir = Some(chord_sign.times(sf));
         }
         let others: Vec<(CellId, Sign)> = mesh
             .face_cells(f)
@@ -755,7 +755,7 @@ fn check_local(mesh: &Mesh, d: &Division) -> Result<(), String> {
         let mut across: Vec<Region> = Vec::new();
         for &(f, s) in fs {
             for &(e, se) in mesh.face_edges(f) {
-                uses.entry(e).or_insert([0, 0])[usize::from(se.mul(s) == Sign::Neg)] += 1;
+                uses.entry(e).or_insert([0, 0])[usize::from(se.times(s) == Sign::Neg)] += 1;
             }
             cv.extend_from_slice(mesh.face_vertices(f));
             match mesh.other_region(f, Region::Cell(c)) {

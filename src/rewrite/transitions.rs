@@ -391,18 +391,6 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
 /// The triangle rule comes first: at the ends of an edge of a triangle the
 /// fourth regions always share a face (the triangle's ring cells meet
 /// pairwise), and "this is H → I territory" is the informative reason.
-/// The cheapest rule first: a short edge of a collapsing triangle is the
-/// common case in a run (H → I territory), rejected without building its star.
-fn edge_not_in_triangle(m: &Mesh, e: EdgeId) -> Result<(), TransitionError> {
-    if !m.edge_alive(e) {
-        return Err(TransitionError::NoSuchEdge(e));
-    }
-    match m.edge_faces(e).iter().find(|&&f| m.face_edges(f).len() < 4) {
-        Some(&face) => Err(TransitionError::EdgeInTriangle { edge: e, face }),
-        None => Ok(()),
-    }
-}
-
 fn i_to_h_preconditions(m: &Mesh, e: EdgeId, s: &EdgeStar) -> Result<(), TransitionError> {
     for &f in &s.f {
         if m.face_edges(f).len() < 4 {
@@ -441,7 +429,6 @@ pub fn i_to_h_allowed(mesh: &Mesh, e: EdgeId) -> Result<(), TransitionError> {
 ///
 /// Invalidates `e`, `a` and `b`.
 pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, TransitionError> {
-    edge_not_in_triangle(mesh, e)?;
     let s = edge_star(mesh, e)?;
     i_to_h_preconditions(mesh, e, &s)?;
 
@@ -499,7 +486,7 @@ pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, Transition
             "lost its edge to the new triangle",
         ));
     };
-    let sig4 = sg.mul(bg).flip();
+    let sig4 = sg.times(bg).flip();
     for (r, sig) in [(s.c4, sig4), (s.c5, sig4.flip())] {
         if let Region::Cell(c) = r {
             let mut fs = mesh.cell_faces(c).to_vec();
@@ -929,7 +916,7 @@ fn check_local(
         // Closed and consistently oriented: each edge used once each way.
         let mut uses: Vec<(EdgeId, Sign)> = faces
             .iter()
-            .flat_map(|&(f, s)| m.face_edges(f).iter().map(move |&(e, se)| (e, se.mul(s))))
+            .flat_map(|&(f, s)| m.face_edges(f).iter().map(move |&(e, se)| (e, se.times(s))))
             .collect();
         uses.sort_unstable_by_key(|(e, s)| (*e, *s == Sign::Neg));
         if uses.len() % 2 != 0 {
