@@ -35,6 +35,40 @@ pub struct RunState {
     pub wall_seconds: f64,
     /// `None` while running; `"finished"` or the reason the run stopped.
     pub status: Option<String>,
+    /// Wall-clock time at each output (not part of the trajectory: a resumed
+    /// run's timings differ, its results do not).
+    #[serde(default)]
+    pub timing: Vec<Timing>,
+    #[serde(skip)]
+    session_start: Option<(Instant, f64)>,
+}
+
+/// The wall-clock time of one output.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Timing {
+    pub t: f64,
+    pub cells: usize,
+    pub steps: u64,
+    pub wall_seconds: f64,
+}
+
+/// `timing.csv`: wall time at each output and the cost per step since the previous one.
+fn timing_csv(rows: &[Timing]) -> String {
+    let mut s = String::from("t,cells,steps,wall_seconds,ms_per_step\n");
+    for (i, r) in rows.iter().enumerate() {
+        let per = if i == 0 {
+            f64::NAN
+        } else {
+            let p = &rows[i - 1];
+            1e3 * (r.wall_seconds - p.wall_seconds)
+                / (r.steps.saturating_sub(p.steps)).max(1) as f64
+        };
+        s.push_str(&format!(
+            "{},{},{},{:.3},{:.4}\n",
+            r.t, r.cells, r.steps, r.wall_seconds, per
+        ));
+    }
+    s
 }
 
 /// Why a run stopped early.
@@ -69,6 +103,8 @@ impl RunState {
             next_checkpoint: 1,
             wall_seconds: 0.0,
             status: None,
+            timing: Vec::new(),
+            session_start: None,
         }
     }
 
@@ -91,6 +127,7 @@ impl RunState {
         let params = self.params();
         let start = Instant::now();
         let wall0 = self.wall_seconds;
+        self.session_start = Some((start, wall0));
         let eps = 0.5 * params.dt;
         let out_every = self.config.run.output_every;
         let ck_every = self.config.run.checkpoint_every;
@@ -187,6 +224,17 @@ impl RunState {
             .map_err(werr("snapshots.pvd"))?;
         self.rows.push(obs);
         self.next_output += 1;
+        self.timing.push(Timing {
+            t: self.sim.tissue.time,
+            cells: self.sim.tissue.mesh.n_cells(),
+            steps: self.sim.counters.steps,
+            wall_seconds: self
+                .session_start
+                .map_or(self.wall_seconds, |(s, w0)| w0 + s.elapsed().as_secs_f64()),
+        });
+        folder
+            .write("timing.csv", timing_csv(&self.timing).as_bytes())
+            .map_err(werr("timing.csv"))?;
         folder
             .write("timeseries.csv", timeseries_csv(&self.rows).as_bytes())
             .map_err(werr("timeseries.csv"))?;
