@@ -141,9 +141,7 @@ impl Simulation {
 
     /// One step of the full model.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
-        let terms = self
-            .stepper
-            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let terms = self.stepper.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
         proliferation::grow(t, &p.proliferation, p.dt);
@@ -154,14 +152,7 @@ impl Simulation {
             let centre = crate::geometry::tissue_centre(&t.mesh);
             let eps = near_vertex_eps(p.l_th);
             for c in ready {
-                match divide_random(
-                    &mut t.mesh,
-                    c,
-                    centre,
-                    &mut self.rng,
-                    p.max_division_tries,
-                    eps,
-                ) {
+                match divide_random(&mut t.mesh, c, centre, &mut self.rng, p.max_division_tries, eps) {
                     Ok(d) => {
                         t.adopt_edges(&d.new_edges, |_| p.gamma0);
                         t.adopt_faces(&d.new_faces);

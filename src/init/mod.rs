@@ -2,7 +2,5 @@
 
 /// Placeholder until the generator lands (replaced by the init branch).
 pub fn generate(n: usize, _seed: u64) -> Result<crate::mesh::Mesh, String> {
-    Err(format!(
-        "the aggregate generator is not built yet ({n} cells asked)"
-    ))
+    Err(format!("the aggregate generator is not built yet ({n} cells asked)"))
 }
