@@ -571,11 +571,12 @@ fn the_published_plane_contains_the_radial_axis() {
 // ----- many divisions with mechanical relaxation -------------------------------
 
 /// Divide the largest cell `n` times, relaxing the tissue between divisions
-/// with the explicit integrator (daughters get `V0 = 1`, so the tissue grows);
-/// `validate` after every division.
+/// with the explicit integrator and the rearrangement sweep (daughters get
+/// `V0 = 1`, so the tissue grows); `validate` after every division.
 fn divide_many(n: usize, seed: u64) {
     use spheroid::energy::EnergyParams;
     use spheroid::integrate::Explicit;
+    use spheroid::rewrite::{RearrangementParams, RearrangementTracker};
     use spheroid::tissue::Tissue;
     let mut t = Tissue::new(aggregate(), 1.0);
     let p = EnergyParams {
@@ -585,6 +586,9 @@ fn divide_many(n: usize, seed: u64) {
     };
     let mut mech = spheroid::energy::Mechanics::new();
     let mut stepper = Explicit::new();
+    let mut tracker = RearrangementTracker::new(&t.mesh);
+    let rearrangement = RearrangementParams::default();
+    let (mut i_to_h, mut h_to_i) = (0, 0);
     let mut rng = Pcg64::seed_from_u64(seed);
     let t0 = Instant::now();
     let mut postponed = std::collections::BTreeMap::new();
@@ -638,6 +642,9 @@ fn divide_many(n: usize, seed: u64) {
         let clock = Instant::now();
         for _ in 0..20 {
             stepper.step(&mut t, &mut mech, &p, 1e-3).unwrap();
+            let rep = tracker.sweep(&mut t, &rearrangement, |_, _| 1.0);
+            i_to_h += rep.i_to_h;
+            h_to_i += rep.h_to_i;
         }
         t_relax += clock.elapsed().as_secs_f64();
         let clock = Instant::now();
@@ -651,11 +658,16 @@ fn divide_many(n: usize, seed: u64) {
         .fold(f64::INFINITY, f64::min);
     eprintln!(
         "{n} divisions in {:.1} s (divide_random {t_div:.1} s, test checks {t_check:.1} s, \
-         relaxation {t_relax:.1} s): {} cells, postponed {postponed:?}, shortest edge {lmin:e}",
+         relaxation {t_relax:.1} s): {} cells, postponed {postponed:?}, shortest edge {lmin:e}, \
+         {i_to_h} I→H, {h_to_i} H→I",
         t0.elapsed().as_secs_f64(),
         t.mesh.n_cells()
     );
     assert_eq!(t.mesh.n_cells(), 50 + n);
+    // With rearrangements no buried cell keeps a sliver of exterior face, so
+    // the published plane rarely fails.
+    let total: usize = postponed.values().sum();
+    assert!(total <= n / 20, "{total} postponements in {n} divisions");
 }
 
 #[test]
