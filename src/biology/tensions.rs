@@ -15,7 +15,8 @@
 //! id order and draws exactly one normal for each, whatever its `σ_e`. The
 //! draws an edge receives therefore depend only on the set of live edges, not
 //! on the layer pattern: changing `λ` (or a cell turning necrotic) never shifts
-//! the noise of the other edges.
+//! the noise of the other edges. With `σ = 0` nothing fluctuates and no
+//! normal is drawn at all.
 
 use crate::mesh::{EdgeId, Mesh};
 use crate::tissue::Tissue;

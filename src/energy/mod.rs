@@ -323,7 +323,10 @@ impl Mechanics {
         }
         let corners = &self.corner_vertex[self.face_ptr[d] as usize..self.face_ptr[d + 1] as usize];
         let same = corners.len() == m.face_vertices(f).len()
-            && corners.iter().zip(m.face_vertices(f)).all(|(a, b)| *a == b.0);
+            && corners
+                .iter()
+                .zip(m.face_vertices(f))
+                .all(|(a, b)| *a == b.0);
         same.then(|| self.area[d])
     }
 
@@ -402,7 +405,8 @@ impl Mechanics {
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
-            let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| ctx.run(ch * CHUNK, vol, pr);
+            let run =
+                |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| ctx.run(ch * CHUNK, vol, pr);
             let vol = &mut self.volume[..];
             let pr = &mut self.pressure[..];
             if par {
@@ -411,7 +415,10 @@ impl Mechanics {
                     .enumerate()
                     .for_each(run);
             } else {
-                vol.chunks_mut(CHUNK).zip(pr.chunks_mut(CHUNK)).enumerate().for_each(run);
+                vol.chunks_mut(CHUNK)
+                    .zip(pr.chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
             }
         }
         // Pass 3: edges.
@@ -438,7 +445,10 @@ impl Mechanics {
                     .enumerate()
                     .for_each(run);
             } else {
-                pull.chunks_mut(CHUNK).zip(len.chunks_mut(CHUNK)).enumerate().for_each(run);
+                pull.chunks_mut(CHUNK)
+                    .zip(len.chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
             }
         }
         // Face pressure coefficients b_f and the energy terms (fixed-order sums).
@@ -457,8 +467,8 @@ impl Mechanics {
             area_e += self.face_tension[i] * self.area[i];
             if grads {
                 let n = (self.face_ptr[i + 1] - self.face_ptr[i]) as f64;
-                self.face_shared[i] = self.face_grad_c[i] * self.face_tension[i]
-                    + self.vec_area[i] * (b / (3.0 * n));
+                self.face_shared[i] =
+                    self.face_grad_c[i] * self.face_tension[i] + self.vec_area[i] * (b / (3.0 * n));
             }
         }
         let mut vol_e = 0.0;
