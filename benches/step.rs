@@ -6,7 +6,10 @@ use spheroid::tissue::Tissue;
 use std::path::Path;
 
 fn tissues() -> Vec<(String, Tissue)> {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    );
     let mut out = vec![(
         "aggregate50".to_string(),
         Tissue::new(spheroid::io::vt3d::read(Path::new(p)).unwrap(), 1.0),
@@ -28,7 +31,10 @@ fn bench_step(c: &mut Criterion) {
             let mut mech = Mechanics::new();
             mech.parallel = threads > 1;
             let mut st = Explicit::new();
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             let id = BenchmarkId::new(format!("{threads}thread"), &name);
             g.bench_function(id, |b| {
                 b.iter(|| pool.install(|| st.step(&mut t, &mut mech, &p, 1e-4).unwrap()))

@@ -183,7 +183,8 @@ impl RunState {
             source: std::io::Error::other(e.to_string()),
         })?;
         self.snapshots.push((obs.t, name));
-        vtu::write_pvd(&folder.path("snapshots.pvd"), &self.snapshots).map_err(werr("snapshots.pvd"))?;
+        vtu::write_pvd(&folder.path("snapshots.pvd"), &self.snapshots)
+            .map_err(werr("snapshots.pvd"))?;
         self.rows.push(obs);
         self.next_output += 1;
         folder
@@ -284,7 +285,10 @@ fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::
         .iter()
         .map(|c| !crate::biology::proliferation::is_living(t.layer[c.idx()], lambda) as u8)
         .collect();
-    let volume: Vec<f64> = cells.iter().map(|&c| crate::geometry::cell_volume(m, c)).collect();
+    let volume: Vec<f64> = cells
+        .iter()
+        .map(|&c| crate::geometry::cell_volume(m, c))
+        .collect();
     let target: Vec<f64> = cells.iter().map(|c| t.target_volume[c.idx()]).collect();
     let growing: Vec<u8> = cells.iter().map(|c| t.growing[c.idx()] as u8).collect();
     vec![

@@ -163,7 +163,9 @@ impl Simulation {
 
     /// One step of the full model.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
-        let terms = self.stepper.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let terms = self
+            .stepper
+            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;

@@ -2,11 +2,16 @@
 //! undoes exactly, compaction and `.vt3d` round trips preserve the tissue.
 
 use spheroid::io::vt3d;
-use spheroid::mesh::{validate, validate_with, Entity, ValidateOptions, Mesh, MeshError, Region, Sign, Vec3};
+use spheroid::mesh::{
+    validate, validate_with, Entity, Mesh, MeshError, Region, Sign, ValidateOptions, Vec3,
+};
 use std::path::Path;
 
 fn aggregate() -> Mesh {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    );
     vt3d::read(Path::new(p)).unwrap()
 }
 
@@ -71,27 +76,42 @@ fn two_exterior_faces_of_one_cell_are_caught() {
     let mut m = aggregate();
     // Detach a bulk face from one of its two cells: that cell gains a second
     // exterior face, or the neighbour pair loses its shared face.
-    let f = m.faces().find(|&f| m.face_cells(f).len() == 2 && {
-        let [(a, _), (b, _)] = m.face_regions(f).unwrap();
-        let ca = a.cell().unwrap();
-        let cb = b.cell().unwrap();
-        m.is_surface_cell(ca) && m.is_surface_cell(cb)
-    }).unwrap();
+    let f = m
+        .faces()
+        .find(|&f| {
+            m.face_cells(f).len() == 2 && {
+                let [(a, _), (b, _)] = m.face_regions(f).unwrap();
+                let ca = a.cell().unwrap();
+                let cb = b.cell().unwrap();
+                m.is_surface_cell(ca) && m.is_surface_cell(cb)
+            }
+        })
+        .unwrap();
     let (c, _) = m.face_cells(f)[0];
     let other = m.face_cells(f)[1].0;
-    let faces: Vec<_> = m.cell_faces(other).iter().copied().filter(|x| x.0 != f).collect();
+    let faces: Vec<_> = m
+        .cell_faces(other)
+        .iter()
+        .copied()
+        .filter(|x| x.0 != f)
+        .collect();
     m.set_cell_faces(other, faces);
     let (_, what) = violation(&m);
     assert!(what.contains("regions"), "{what}");
     // Without the degree checks, the rule "one exterior face per cell" fires.
-    let opt = ValidateOptions { strict_degrees: false, positive_volumes: true };
+    let opt = ValidateOptions {
+        strict_degrees: false,
+        positive_volumes: true,
+    };
     match validate_with(&m, opt) {
         Err(MeshError::Violation { what, .. }) => {
-            assert!(what.contains(&format!("{c} has two exterior faces")), "{what}")
+            assert!(
+                what.contains(&format!("{c} has two exterior faces")),
+                "{what}"
+            )
         }
         r => panic!("{r:?}"),
     }
-
 }
 
 #[test]
@@ -101,7 +121,10 @@ fn a_degenerate_edge_is_named() {
     let ed = m.edge(e);
     m.set_edge_ends(e, ed.tail, ed.tail);
     let (ent, what) = violation(&m);
-    assert!(matches!(ent, Entity::Edge(_) | Entity::Vertex(_) | Entity::Face(_)), "{what}");
+    assert!(
+        matches!(ent, Entity::Edge(_) | Entity::Vertex(_) | Entity::Face(_)),
+        "{what}"
+    );
 }
 
 #[test]
@@ -122,7 +145,12 @@ fn journal_rollback_restores_exactly() {
     let f = faces[0].0;
     let other: Vec<_> = m.face_cells(f).to_vec();
     for (oc, _) in other {
-        let fs: Vec<_> = m.cell_faces(oc).iter().copied().filter(|x| x.0 != f).collect();
+        let fs: Vec<_> = m
+            .cell_faces(oc)
+            .iter()
+            .copied()
+            .filter(|x| x.0 != f)
+            .collect();
         m.set_cell_faces(oc, fs);
     }
     m.remove_face(f);
@@ -182,7 +210,10 @@ fn region_queries_count_the_exterior_as_a_cell() {
     for c in m.cells() {
         for (r, f) in m.cell_neighbors(c) {
             assert_eq!(m.shared_face(Region::Cell(c), r), Some(f));
-            assert_eq!(m.face_sign_in(f, Region::Cell(c)).map(Sign::flip), m.face_sign_in(f, r));
+            assert_eq!(
+                m.face_sign_in(f, Region::Cell(c)).map(Sign::flip),
+                m.face_sign_in(f, r)
+            );
         }
     }
 }

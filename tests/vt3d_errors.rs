@@ -4,7 +4,10 @@ use spheroid::io::{vt3d, InputError};
 use std::path::Path;
 
 fn good() -> String {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    );
     std::fs::read_to_string(p).unwrap()
 }
 
@@ -22,7 +25,13 @@ fn err(text: &str) -> String {
 fn replace_line(text: &str, no: usize, with: &str) -> String {
     text.lines()
         .enumerate()
-        .map(|(i, l)| if i + 1 == no { with.to_string() } else { l.to_string() })
+        .map(|(i, l)| {
+            if i + 1 == no {
+                with.to_string()
+            } else {
+                l.to_string()
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n")
 }
@@ -63,7 +72,10 @@ fn zero_and_out_of_range_indices() {
     assert!(s.contains("line 231"), "{s}");
     // Line 682 is the first face line.
     let s = err(&replace_line(&t, 682, "6\t451\t-377\t356\t60\t274\t8"));
-    assert!(s.contains("line 682") && s.contains("edge index 451"), "{s}");
+    assert!(
+        s.contains("line 682") && s.contains("edge index 451"),
+        "{s}"
+    );
 }
 
 #[test]

@@ -94,7 +94,9 @@ pub(crate) mod tests {
                         let above = (a < n).then(|| cell(a));
                         match (below, above) {
                             (Some(i), o) => faces.push((loop_, i, o)),
-                            (None, Some(o)) => faces.push((loop_.into_iter().rev().collect(), o, None)),
+                            (None, Some(o)) => {
+                                faces.push((loop_.into_iter().rev().collect(), o, None))
+                            }
                             (None, None) => unreachable!(),
                         }
                     }
@@ -115,7 +117,10 @@ pub(crate) mod tests {
         for k in 0..n {
             for j in 0..n {
                 for i in 0..n {
-                    let d = [i, j, k, n - 1 - i, n - 1 - j, n - 1 - k].into_iter().min().unwrap();
+                    let d = [i, j, k, n - 1 - i, n - 1 - j, n - 1 - k]
+                        .into_iter()
+                        .min()
+                        .unwrap();
                     assert_eq!(l[i + n * (j + n * k)], d as u32 + 1, "cell ({i},{j},{k})");
                 }
             }
@@ -132,12 +137,17 @@ pub(crate) mod tests {
             .count();
         assert_eq!(ext, 6 * 25);
         // λ = 3: everything living, no LNI.
-        assert!(m.faces().all(|f| face_class(&m, f, &l, 3) != FaceClass::LivingNecrotic));
+        assert!(m
+            .faces()
+            .all(|f| face_class(&m, f, &l, 3) != FaceClass::LivingNecrotic));
     }
 
     #[test]
     fn layers_of_the_published_aggregate() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
         let m = crate::io::vt3d::read(std::path::Path::new(path)).unwrap();
         let l = layers(&m);
         let ones = m.cells().filter(|c| l[c.idx()] == 1).count();

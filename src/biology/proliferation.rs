@@ -68,7 +68,12 @@ pub fn is_living(layer: u32, lambda: u32) -> bool {
 }
 
 /// Let living, non-growing cells start to grow; returns how many started.
-pub fn start_growth<R: Rng + ?Sized>(t: &mut Tissue, p: &ProliferationParams, dt: f64, rng: &mut R) -> usize {
+pub fn start_growth<R: Rng + ?Sized>(
+    t: &mut Tissue,
+    p: &ProliferationParams,
+    dt: f64,
+    rng: &mut R,
+) -> usize {
     let mut started = 0;
     for c in t.mesh.cells() {
         let i = c.idx();
@@ -109,8 +114,14 @@ mod tests {
     use rand::SeedableRng;
 
     fn tissue() -> Tissue {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
-        Tissue::new(crate::io::vt3d::read(std::path::Path::new(path)).unwrap(), 1.0)
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/aggregate50.vt3d"
+        );
+        Tissue::new(
+            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
+            1.0,
+        )
     }
 
     /// Over many independent trials, the fraction of cells of layer `l` that

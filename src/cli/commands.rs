@@ -22,7 +22,11 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
             threads,
             quiet,
         } => run(config.as_deref(), &out, &set, threads, quiet),
-        Command::Resume { dir, threads, quiet } => resume(&dir, threads, quiet),
+        Command::Resume {
+            dir,
+            threads,
+            quiet,
+        } => resume(&dir, threads, quiet),
         Command::Init { cells, seed, out } => init(cells, seed, &out),
         Command::Forces {
             mesh,
@@ -62,14 +66,19 @@ fn write_mesh(m: &Mesh, path: &Path) -> Result<(), Failure> {
 }
 
 fn ext(path: &Path) -> Option<String> {
-    path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase())
+    path.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
 }
 
 /// The starting tissue of a configuration.
 pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
     match &cfg.mesh.initial {
-        InitialMesh::Generate => crate::init::generate(cfg.mesh.cells, cfg.seed)
-            .map_err(|e| Failure::other(anyhow!("generating a {}-cell aggregate: {e}", cfg.mesh.cells))),
+        InitialMesh::Generate => crate::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
+            Failure::other(anyhow!(
+                "generating a {}-cell aggregate: {e}",
+                cfg.mesh.cells
+            ))
+        }),
         InitialMesh::File(p) => Ok(read_mesh(p)?),
     }
 }
@@ -102,7 +111,13 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {
         .map_err(Failure::other)
 }
 
-fn run(config: Option<&Path>, out: &Path, set: &[String], threads: usize, quiet: bool) -> Result<(), Failure> {
+fn run(
+    config: Option<&Path>,
+    out: &Path,
+    set: &[String],
+    threads: usize,
+    quiet: bool,
+) -> Result<(), Failure> {
     let cfg = Config::load(config, set)?;
     let pool = pool(threads)?;
     let mesh = initial_mesh(&cfg)?;
@@ -123,14 +138,20 @@ fn run(config: Option<&Path>, out: &Path, set: &[String], threads: usize, quiet:
 fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
     let path = dir.join(CHECKPOINT);
     let text = std::fs::read(&path).map_err(|e| {
-        Failure::input(anyhow!("{}: cannot read the checkpoint: {e}", path.display()))
+        Failure::input(anyhow!(
+            "{}: cannot read the checkpoint: {e}",
+            path.display()
+        ))
     })?;
-    let mut state: RunState = serde_json::from_slice(&text).map_err(|e| {
-        Failure::input(anyhow!("{}: not a valid checkpoint: {e}", path.display()))
-    })?;
+    let mut state: RunState = serde_json::from_slice(&text)
+        .map_err(|e| Failure::input(anyhow!("{}: not a valid checkpoint: {e}", path.display())))?;
     state.config.validate()?;
-    crate::mesh::validate(&state.sim.tissue.mesh)
-        .map_err(|e| Failure::input(anyhow!("{}: the checkpointed tissue is invalid: {e}", path.display())))?;
+    crate::mesh::validate(&state.sim.tissue.mesh).map_err(|e| {
+        Failure::input(anyhow!(
+            "{}: the checkpointed tissue is invalid: {e}",
+            path.display()
+        ))
+    })?;
     if state.status.as_deref() == Some("finished") {
         if !quiet {
             eprintln!("{}: the run has already finished", dir.display());
@@ -236,4 +257,3 @@ fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
 fn analyze(dir: &Path, quiet: bool) -> Result<(), Failure> {
     crate::run::analyze_folder(dir, quiet)
 }
-

@@ -113,10 +113,7 @@ pub enum Command {
         out: PathBuf,
     },
     /// Convert a mesh between .vt3d and .vtu (by extension).
-    Convert {
-        input: PathBuf,
-        output: PathBuf,
-    },
+    Convert { input: PathBuf, output: PathBuf },
     /// Measurements and pictures from a run's output.
     Analyze {
         /// The run's folder.

@@ -46,7 +46,11 @@ impl Progress {
             self.last = Instant::now();
             let el = self.start.elapsed().as_secs_f64();
             let frac = pos as f64 / total.max(1) as f64;
-            let eta = if frac > 0.0 { el * (1.0 - frac) / frac } else { f64::NAN };
+            let eta = if frac > 0.0 {
+                el * (1.0 - frac) / frac
+            } else {
+                f64::NAN
+            };
             eprintln!(
                 "[{el:8.1} s] {pos}/{total} ({:.1}%), ETA {eta:.0} s, {msg}",
                 100.0 * frac
