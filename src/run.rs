@@ -147,7 +147,28 @@ impl RunState {
                 });
             }
             let t = self.sim.tissue.time;
-            if t >= self.next_output as f64 * out_every - eps {
+            let at_output = t >= self.next_output as f64 * out_every - eps;
+            let val_every = self.config.run.validate_every;
+            let at_validation =
+                val_every > 0.0 && (t / val_every).floor() > ((t - params.dt) / val_every).floor();
+            if at_output || at_validation {
+                // A full check of every invariant: a broken tissue stops the
+                // run before it is written anywhere.
+                if let Err(e) = crate::mesh::validate(&self.sim.tissue.mesh) {
+                    self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
+                    self.status = Some(format!("failed at t = {t}: invalid tissue: {e}"));
+                    // Only the summary: the last checkpoint stays the last good state.
+                    let summary = serde_json::to_string_pretty(&self.summary()).unwrap_or_default();
+                    folder
+                        .write("summary.json", summary.as_bytes())
+                        .map_err(werr("summary.json"))?;
+                    return Err(RunError::Numerical {
+                        t,
+                        reason: format!("invalid tissue: {e}"),
+                    });
+                }
+            }
+            if at_output {
                 self.output(folder, &params)?;
             }
             if t >= self.next_checkpoint as f64 * ck_every - eps {

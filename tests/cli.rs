@@ -1,0 +1,321 @@
+//! The command-line program end to end: a run writes every file of its
+//! folder, bad input exits with code 2 and a one-line message.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn spheroid(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spheroid"))
+        .args(args)
+        .output()
+        .expect("spawn spheroid")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spheroid-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn aggregate() -> String {
+    concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    )
+    .to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn a_growing_run_writes_every_output_file() {
+    let out = tmp("run");
+    let o = spheroid(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "run.target_cells=60",
+        "--set",
+        "run.output_every=2",
+        "--set",
+        "proliferation.k0=0.2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "config.toml",
+        "timeseries.csv",
+        "sides.csv",
+        "timing.csv",
+        "summary.json",
+        "snapshots.pvd",
+        "final.vt3d",
+        "cross_section.svg",
+        "checkpoint.json",
+        "snapshots/snap_00000.vtu",
+    ] {
+        assert!(out.join(f).is_file(), "missing {f}");
+    }
+    let ts = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert!(
+        ts.starts_with("t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i")
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "finished");
+    let cells = summary["cells"].as_u64().unwrap();
+    assert!(cells >= 60, "{cells}");
+    let divisions = summary["divisions"].as_u64().unwrap();
+    let start = spheroid::io::vt3d::read(&out.join("final.vt3d")).unwrap();
+    assert_eq!(start.n_cells() as u64, cells);
+    // Each division adds one cell (generated start: cells − divisions cells).
+    let first: Vec<&str> = ts.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(first[1].parse::<u64>().unwrap() + divisions, cells);
+    for key in [
+        "v",
+        "S",
+        "side_histogram",
+        "i_to_h",
+        "h_to_i",
+        "wall_seconds",
+        "steps",
+        "t",
+    ] {
+        assert!(!summary[key].is_null(), "summary lacks {key}");
+    }
+    let v = summary["v"].as_f64().unwrap();
+    assert!(v > 0.5 && v <= 1.0, "v = {v}");
+    let svg = std::fs::read_to_string(out.join("cross_section.svg")).unwrap();
+    assert!(
+        svg.contains("<svg") && svg.contains("<path"),
+        "no cells drawn"
+    );
+    // The snapshots are readable polyhedral VTU files.
+    let m = spheroid::io::vtu::read(&out.join("snapshots/snap_00000.vtu")).unwrap();
+    assert!(m.n_cells() >= 50);
+    // The resolved config reloads to the same values.
+    let cfg = spheroid::io::config::Config::load(Some(&out.join("config.toml")), &[]).unwrap();
+    assert_eq!(cfg.run.target_cells, 60);
+    // A second run into the same folder is refused: nothing is overwritten.
+    let again = spheroid(&["run", "--out", out.to_str().unwrap(), "--quiet"]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(stderr(&again).contains("already exists"));
+    // Analyze recomputes the measurements and draws the plots.
+    let a = spheroid(&["analyze", out.to_str().unwrap(), "--quiet"]);
+    assert!(a.status.success(), "{}", stderr(&a));
+    assert!(out.join("analysis.csv").is_file());
+    assert!(out.join("plots/cells.svg").is_file());
+    assert!(out.join("analysis/section_00000.svg").is_file());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn forces_prints_the_energy_terms_and_writes_one_row_per_vertex() {
+    let out = tmp("forces");
+    std::fs::create_dir_all(&out).unwrap();
+    let csv = out.join("forces.csv");
+    let o = spheroid(&["forces", &aggregate(), "--out", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (a, v, l, t) = (
+        json["area"].as_f64().unwrap(),
+        json["volume"].as_f64().unwrap(),
+        json["line"].as_f64().unwrap(),
+        json["total"].as_f64().unwrap(),
+    );
+    assert!((a + v + l - t).abs() < 1e-9 * t);
+    // Volumes 0.96–0.99 against V0 = 1 with κ = 100: between 50·100·0.01² and 50·100·0.04².
+    assert!(v > 0.5 && v < 8.0, "{v}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("vertex,fx,fy,fz"));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 225);
+    // Forces sum to zero (translation invariance).
+    let mut s = [0.0f64; 3];
+    for r in &rows {
+        let f: Vec<f64> = r.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+        for k in 0..3 {
+            s[k] += f[k];
+        }
+    }
+    assert!(s.iter().all(|x| x.abs() < 1e-9), "{s:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn convert_round_trips_between_vt3d_and_vtu() {
+    let out = tmp("convert");
+    std::fs::create_dir_all(&out).unwrap();
+    let vtu = out.join("a.vtu");
+    let back = out.join("b.vt3d");
+    assert!(spheroid(&["convert", &aggregate(), vtu.to_str().unwrap()])
+        .status
+        .success());
+    assert!(
+        spheroid(&["convert", vtu.to_str().unwrap(), back.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let a = spheroid::io::vt3d::read(Path::new(&aggregate())).unwrap();
+    let b = spheroid::io::vt3d::read(&back).unwrap();
+    assert_eq!(a.n_cells(), b.n_cells());
+    assert_eq!(a.n_faces(), b.n_faces());
+    let va: f64 = a
+        .cells()
+        .map(|c| spheroid::geometry::cell_volume(&a, c))
+        .sum();
+    let vb: f64 = b
+        .cells()
+        .map(|c| spheroid::geometry::cell_volume(&b, c))
+        .sum();
+    assert!((va - vb).abs() < 1e-10 * va);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn init_generates_a_valid_seeded_aggregate() {
+    let out = tmp("init");
+    std::fs::create_dir_all(&out).unwrap();
+    let a = out.join("a.vt3d");
+    let b = out.join("b.vt3d");
+    for p in [&a, &b] {
+        let o = spheroid(&[
+            "init",
+            "--cells",
+            "120",
+            "--seed",
+            "7",
+            "--out",
+            p.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let m = spheroid::io::vt3d::read(&a).unwrap();
+    assert!((96..=144).contains(&m.n_cells()), "{}", m.n_cells());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_input_exits_with_code_2_and_names_the_problem() {
+    let out = tmp("bad");
+    std::fs::create_dir_all(&out).unwrap();
+    let cfg = out.join("bad.toml");
+    std::fs::write(&cfg, "[mechanics]\ngama_lni = 9\n").unwrap();
+    let run_out = out.join("r");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "run".into(),
+                cfg.display().to_string(),
+                "--out".into(),
+                run_out.display().to_string(),
+            ],
+            "mechanics.gama_lni",
+        ),
+        (
+            vec![
+                "run".into(),
+                "--out".into(),
+                run_out.display().to_string(),
+                "--set".into(),
+                "integrator.dt=-1".into(),
+            ],
+            "integrator.dt",
+        ),
+        (
+            vec![
+                "run".into(),
+                "--out".into(),
+                run_out.display().to_string(),
+                "--set".into(),
+                "mesh.initial=/nonexistent.vt3d".into(),
+            ],
+            "/nonexistent.vt3d",
+        ),
+        (
+            vec![
+                "convert".into(),
+                "/nonexistent.vt3d".into(),
+                out.join("x.vtu").display().to_string(),
+            ],
+            "/nonexistent.vt3d",
+        ),
+        (
+            vec![
+                "convert".into(),
+                aggregate(),
+                out.join("x.obj").display().to_string(),
+            ],
+            "x.obj",
+        ),
+        (
+            vec![
+                "forces".into(),
+                cfg.display().to_string(),
+                "--out".into(),
+                out.join("f.csv").display().to_string(),
+            ],
+            "bad.toml",
+        ),
+        (
+            vec![
+                "init".into(),
+                "--cells".into(),
+                "0".into(),
+                "--out".into(),
+                out.join("z.vt3d").display().to_string(),
+            ],
+            "--cells",
+        ),
+        (
+            vec!["resume".into(), out.join("nothing").display().to_string()],
+            "checkpoint",
+        ),
+        (vec!["frobnicate".into()], "frobnicate"),
+    ];
+    for (args, needle) in cases {
+        let refs: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        let o = spheroid(&refs);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!run_out.exists(), "a failed run left a folder behind");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The acceptance run of the growth issue: the default configuration grown to
+/// 300 cells, every invariant checked at every output (and on reading
+/// `final.vt3d` back).
+#[test]
+fn the_default_run_grows_a_valid_spheroid_to_300_cells() {
+    let out = tmp("grow300");
+    let o = spheroid(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        "2",
+        "--set",
+        "run.target_cells=300",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "finished");
+    assert!(summary["cells"].as_u64().unwrap() >= 300);
+    assert!(summary["divisions"].as_u64().unwrap() >= 240);
+    let m = spheroid::io::vt3d::read(&out.join("final.vt3d")).unwrap();
+    assert!(m.n_cells() >= 300);
+    let layers = spheroid::biology::layers(&m);
+    // λ = 1: a necrotic core has formed.
+    assert!(m.cells().any(|c| layers[c.idx()] > 1));
+    let _ = std::fs::remove_dir_all(&out);
+}
