@@ -79,6 +79,10 @@ pub(crate) struct Selection<'a> {
 /// not open a tunnel into the aggregate.
 const BAND: f64 = 1.5;
 
+/// Smallest volume a surface cell may keep after its exterior faces merge,
+/// in units of the mean Voronoi cell volume: merging can leave a sliver.
+const MIN_VOLUME: f64 = 0.1;
+
 /// A cell flipped this often is no longer added back, so the repair ends.
 const MAX_ADD_FLIPS: u8 = 3;
 
@@ -165,8 +169,91 @@ impl<'a> Selection<'a> {
         self.t.faces_of(a).position(|f| self.t.face_nb[f] == nb)
     }
 
-    /// Tests 1–3 of the module docs at kept cell `a`.
+    /// Tests 1–3 of the module docs at kept cell `a`, then the volume test.
     fn check(&self, a: usize) -> Option<Problem> {
+        self.check_topology(a).or_else(|| {
+            let surface = self.t.faces_of(a).any(|f| !self.is_kept(self.t.face_nb[f]));
+            (surface && self.rebuilt_volume(a) < MIN_VOLUME).then_some(Problem::Cell(a))
+        })
+    }
+
+    /// The vertex loop of kept cell `a`'s merged exterior face (oriented out
+    /// of `a`), surviving vertices only; empty for an inner cell.
+    fn exterior_loop(&self, a: usize, out: &mut Vec<u32>) -> Result<(), String> {
+        let t = self.t;
+        out.clear();
+        let mut boundary: Vec<(u32, u32)> = Vec::new();
+        for f in t.faces_of(a) {
+            if self.is_kept(t.face_nb[f]) {
+                continue;
+            }
+            let cyc = t.face(f);
+            for (k, &c) in t.face_edge_nbs(f).iter().enumerate() {
+                if self.is_kept(c) {
+                    boundary.push((cyc[k], cyc[(k + 1) % cyc.len()]));
+                }
+            }
+        }
+        let Some(&(start, _)) = boundary.first() else {
+            return Ok(());
+        };
+        // Chain the patch's boundary edges (each start is unique) into its loop.
+        boundary.sort_unstable();
+        let mut v = start;
+        for _ in 0..boundary.len() {
+            if self.n_kept(v) >= 3 {
+                out.push(v);
+            }
+            let k = boundary
+                .binary_search_by(|e| e.0.cmp(&v))
+                .map_err(|_| format!("the exterior patch of generator {a} is open"))?;
+            v = boundary[k].1;
+        }
+        if v != start {
+            return Err(format!(
+                "the exterior patch of generator {a} is not one disk"
+            ));
+        }
+        Ok(())
+    }
+
+    /// The volume kept cell `a` will have in the rebuilt tissue (the fan
+    /// formula of [`crate::geometry::cell_volume`]); 0 if it cannot be built.
+    fn rebuilt_volume(&self, a: usize) -> f64 {
+        let t = self.t;
+        let mut ext = Vec::new();
+        if self.exterior_loop(a, &mut ext).is_err() {
+            return 0.0;
+        }
+        let mut faces: Vec<Vec<Vec3>> = Vec::new();
+        for f in t.faces_of(a) {
+            if self.is_kept(t.face_nb[f]) {
+                faces.push(
+                    t.face(f)
+                        .iter()
+                        .filter(|&&v| self.n_kept(v) >= 3)
+                        .map(|&v| t.vpos[v as usize])
+                        .collect(),
+                );
+            }
+        }
+        faces.push(ext.iter().map(|&v| t.vpos[v as usize]).collect());
+        let centre = |f: &[Vec3]| f.iter().sum::<Vec3>() / f.len().max(1) as f64;
+        let o = centre(&faces[0]);
+        let mut vol = 0.0;
+        for f in &faces {
+            let c = centre(f);
+            let mut area = Vec3::zeros();
+            for k in 0..f.len() {
+                area += 0.5 * (f[k] - c).cross(&(f[(k + 1) % f.len()] - c));
+            }
+            vol += (c - o).dot(&area);
+        }
+        vol / 3.0
+    }
+
+    /// Tests 1–3 of the module docs at kept cell `a`.
+    fn check_topology(&self, a: usize) -> Option<Problem> {
         let t = self.t;
         let faces = t.faces_of(a);
         let m = faces.len();
@@ -499,55 +586,28 @@ impl<'a> Selection<'a> {
             }
             *s
         };
-        let mut boundary: Vec<(u32, u32)> = Vec::new();
+        let mut ext: Vec<u32> = Vec::new();
         for a in 0..n {
             if !self.kept[a] {
                 continue;
             }
-            boundary.clear();
             for f in t.faces_of(a) {
                 let nb = t.face_nb[f];
-                let cyc = t.face(f);
-                if self.is_kept(nb) {
-                    if (nb as usize) > a {
-                        let l: Vec<usize> = cyc
-                            .iter()
-                            .filter(|&&v| self.n_kept(v) >= 3)
-                            .map(|&v| take(v, &mut positions))
-                            .collect();
-                        polys.push((l, cell_id[a], Some(cell_id[nb as usize])));
-                    }
-                } else {
-                    for (k, &c) in t.face_edge_nbs(f).iter().enumerate() {
-                        if self.is_kept(c) {
-                            boundary.push((cyc[k], cyc[(k + 1) % cyc.len()]));
-                        }
-                    }
+                if self.is_kept(nb) && (nb as usize) > a {
+                    let l: Vec<usize> = t
+                        .face(f)
+                        .iter()
+                        .filter(|&&v| self.n_kept(v) >= 3)
+                        .map(|&v| take(v, &mut positions))
+                        .collect();
+                    polys.push((l, cell_id[a], Some(cell_id[nb as usize])));
                 }
             }
-            if boundary.is_empty() {
-                continue;
+            self.exterior_loop(a, &mut ext)?;
+            if !ext.is_empty() {
+                let l = ext.iter().map(|&v| take(v, &mut positions)).collect();
+                polys.push((l, cell_id[a], None));
             }
-            // Chain the patch's boundary edges (each start is unique) into its loop.
-            let mut sorted = boundary.clone();
-            sorted.sort_unstable();
-            let mut l = Vec::new();
-            let mut v = boundary[0].0;
-            for _ in 0..boundary.len() {
-                if self.n_kept(v) >= 3 {
-                    l.push(take(v, &mut positions));
-                }
-                let k = sorted
-                    .binary_search_by(|e| e.0.cmp(&v))
-                    .map_err(|_| format!("the exterior patch of generator {a} is open"))?;
-                v = sorted[k].1;
-            }
-            if v != boundary[0].0 {
-                return Err(format!(
-                    "the exterior patch of generator {a} is not one disk"
-                ));
-            }
-            polys.push((l, cell_id[a], None));
         }
         Mesh::from_polygons(positions, &polys, n_cells).map_err(|e| e.to_string())
     }
@@ -580,7 +640,7 @@ mod tests {
                         sel.repair().unwrap();
                     }
                     let bad: Vec<usize> = (0..t.n_gen)
-                        .filter(|&c| sel.kept[c] && sel.check(c).is_some())
+                        .filter(|&c| sel.kept[c] && sel.check_topology(c).is_some())
                         .collect();
                     let built = sel.build();
                     let valid = built.as_ref().is_ok_and(|m| validate(m).is_ok());
