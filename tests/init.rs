@@ -18,8 +18,12 @@ fn check_aggregate(n: usize, seed: u64) -> String {
         (nc as f64 - n as f64).abs() <= 0.2 * n as f64,
         "N = {n}, seed {seed}: {nc} cells"
     );
-    let mean = m.cells().map(|c| cell_volume(&m, c)).sum::<f64>() / nc as f64;
+    let vols: Vec<f64> = m.cells().map(|c| cell_volume(&m, c)).collect();
+    let mean = vols.iter().sum::<f64>() / nc as f64;
     assert!((mean - 1.0).abs() < 0.01, "N = {n}: mean volume {mean}");
+    // No sliver cells (the generator rejects < 0.1 before its rescale ≥ 1).
+    let min = vols.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(min > 0.1, "N = {n}: smallest cell volume {min}");
     let mut surface = 0;
     for c in m.cells() {
         let k = m.exterior_faces_of(c).count();

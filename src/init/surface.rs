@@ -18,8 +18,16 @@
 //!    face) and keeps at least three vertices (else it would be a 2-gon or a
 //!    double edge).
 //!
-//! Cells failing a test are repaired one at a time, lowest index first, by
-//! flipping cells in or out of `K`. For a failing cell the candidates are
+//! (A double edge always comes with a 2-gon: at a vertex of the rebuilt
+//! tissue every two of its four edges share a face. A unit test checks that
+//! these tests agree with [`crate::mesh::validate`] on connected,
+//! cavity-free selections.) One more test is about
+//! quality, not validity: 4. a surface cell keeps at least [`MIN_VOLUME`] of
+//! volume once its exterior faces have merged (merging can cut a thin cell
+//! down to a sliver).
+//!
+//! Cells failing a test (1–4) are repaired one at a time, lowest index first,
+//! by flipping cells in or out of `K`. For a failing cell the candidates are
 //! dropping it or adding one of its dropped neighbours; for a failing face
 //! `ab`, dropping `a` or `b` or adding a dropped cell along the face's
 //! exterior edges. Each candidate is scored by the change in the number of
@@ -169,7 +177,7 @@ impl<'a> Selection<'a> {
         self.t.faces_of(a).position(|f| self.t.face_nb[f] == nb)
     }
 
-    /// Tests 1–3 of the module docs at kept cell `a`, then the volume test.
+    /// Tests 1–3 of the module docs at kept cell `a`, then test 4 (volume).
     fn check(&self, a: usize) -> Option<Problem> {
         self.check_topology(a).or_else(|| {
             let surface = self.t.faces_of(a).any(|f| !self.is_kept(self.t.face_nb[f]));
