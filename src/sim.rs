@@ -12,12 +12,19 @@
 //! 6. layers and face classes recomputed if the topology changed.
 //!
 //! All randomness comes from one seeded generator, consumed in this order, so
-//! a seed fixes the trajectory whatever the thread count.
+//! a seed fixes the trajectory whatever the thread count. New edges (from
+//! divisions and rearrangements) draw their tension from the stationary law
+//! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
+//! layers after the rewrite (a division's daughters keep the parent's layer
+//! until the layers are recomputed after all of the step's divisions).
 
 use crate::biology::proliferation::{self, ProliferationParams};
+use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, StepError};
-use crate::rewrite::{divide_random, near_vertex_eps};
+use crate::rewrite::{
+    divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo,
+};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -44,7 +51,7 @@ pub struct SimParams {
 
 impl SimParams {
     pub fn from_config(c: &crate::io::config::Config) -> Self {
-        let lambda = u32::try_from(c.proliferation.lambda).unwrap_or(u32::MAX);
+        let lambda = c.proliferation.lambda;
         Self {
             energy: EnergyParams {
                 kappa_v: c.mechanics.kappa_v,
@@ -81,6 +88,8 @@ pub struct Counters {
     pub postponed_divisions: u64,
     pub i_to_h: u64,
     pub h_to_i: u64,
+    /// Triggered transitions that a topological rule rejected.
+    pub rejected_transitions: u64,
 }
 
 /// Why the simulation stopped mid-step.
@@ -102,6 +111,10 @@ pub struct Simulation {
     stepper: Explicit,
     #[serde(skip)]
     last_energy: Option<EnergyTerms>,
+    #[serde(skip)]
+    short_edges: Vec<crate::mesh::EdgeId>,
+    #[serde(skip)]
+    memo: RejectionMemo,
 }
 
 impl Simulation {
@@ -113,6 +126,8 @@ impl Simulation {
             mech: Mechanics::new(),
             stepper: Explicit::new(),
             last_energy: None,
+            short_edges: Vec::new(),
+            memo: RejectionMemo::default(),
         }
     }
 
@@ -120,7 +135,14 @@ impl Simulation {
     /// stationary law of their Ornstein–Uhlenbeck process.
     pub fn start(&mut self, p: &SimParams) {
         self.tissue.update_layers();
-        let _ = p;
+        if p.sigma > 0.0 {
+            let t = &mut self.tissue;
+            let lambda = p.proliferation.lambda;
+            for e in t.mesh.edges().collect::<Vec<_>>() {
+                let s = edge_sigma(&t.mesh, &t.layer, lambda, p.sigma, e);
+                t.edge_tension[e.idx()] = stationary_draw(p.gamma0, s, &mut self.rng);
+            }
+        }
     }
 
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
@@ -141,34 +163,84 @@ impl Simulation {
 
     /// One step of the full model.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
-        let terms = self.stepper.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let terms = self
+            .stepper
+            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
+        let lambda = p.proliferation.lambda;
         proliferation::grow(t, &p.proliferation, p.dt);
         proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
+        let activity = ActivityParams {
+            sigma: p.sigma,
+            tau_m: p.tau_m,
+            gamma0: p.gamma0,
+        };
+        update_tensions(t, &activity, lambda, p.dt, &mut self.rng);
+        let rng = &mut self.rng;
         let ready = proliferation::ready_to_divide(t, self.mech.cell_volumes(), &p.proliferation);
-        let mut changed = false;
         if !ready.is_empty() {
             let centre = crate::geometry::tissue_centre(&t.mesh);
             let eps = near_vertex_eps(p.l_th);
             for c in ready {
-                match divide_random(&mut t.mesh, c, centre, &mut self.rng, p.max_division_tries, eps) {
+                let tries = p.max_division_tries;
+                match divide_random(&mut t.mesh, c, centre, rng, tries, eps) {
                     Ok(d) => {
-                        t.adopt_edges(&d.new_edges, |_| p.gamma0);
+                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, rng));
                         t.adopt_faces(&d.new_faces);
                         t.adopt_cell(d.parent, 1.0);
                         t.adopt_cell(d.daughter, 1.0);
                         self.counters.divisions += 1;
-                        changed = true;
                     }
                     Err(_) => self.counters.postponed_divisions += 1,
                 }
             }
-        }
-        if changed {
             t.update_layers();
         }
+        let rp = RearrangementParams {
+            l_th: p.l_th,
+            l_new: p.l_new,
+            min_age: p.min_age,
+        };
+        // Candidates: edges that were short at the start of the step (a
+        // margin of 2 ℓ_th catches edges that crossed the threshold during
+        // it); their previous lengths and areas come from that evaluation.
+        let mut short = std::mem::take(&mut self.short_edges);
+        self.mech.edges_shorter_than(2.0 * p.l_th, &mut short);
+        let mut triangles: Vec<crate::mesh::FaceId> = Vec::new();
+        for &e in &short {
+            if t.mesh.edge_alive(e) {
+                for &f in t.mesh.edge_faces(e) {
+                    if t.mesh.face_edges(f).len() == 3 {
+                        triangles.push(f);
+                    }
+                }
+            }
+        }
+        triangles.sort_unstable();
+        triangles.dedup();
+        let mech = &self.mech;
+        let rep = sweep_candidates(
+            t,
+            &short,
+            &triangles,
+            |m, e| mech.last_edge_length(m, e),
+            |m, f| mech.last_face_area(m, f),
+            &rp,
+            &mut self.memo,
+            |t, e| new_tension(t, e, p, rng),
+        );
+        self.short_edges = short;
+        self.counters.i_to_h += rep.i_to_h as u64;
+        self.counters.h_to_i += rep.h_to_i as u64;
+        self.counters.rejected_transitions += rep.rejected as u64;
         self.counters.steps += 1;
         Ok(())
     }
+}
+
+/// The tension of a new edge: a draw from its stationary law.
+fn new_tension(t: &Tissue, e: crate::mesh::EdgeId, p: &SimParams, rng: &mut Pcg64) -> f64 {
+    let s = edge_sigma(&t.mesh, &t.layer, p.proliferation.lambda, p.sigma, e);
+    stationary_draw(p.gamma0, s, rng)
 }

@@ -8,14 +8,18 @@
 //! `n_faces, (n_pts, p_1 … p_n)…` with `faceoffsets[i]` the *end* of cell `i`'s
 //! stream. VTK wants every face loop of a polyhedron ordered so that its
 //! right-hand normal points out of that cell, so a face with `Σ = −1` in a cell
-//! is written reversed. Numbers are ASCII with the shortest text that reads
-//! back to the same `f64`, so a write → read round trip keeps positions exactly.
-//! A `cell_id` array (the cell's handle) is always added to the caller's arrays.
+//! is written reversed. [`write()`] writes ASCII with the shortest text that reads
+//! back to the same `f64`; [`write_with`] can also write appended raw binary or
+//! zlib-compressed binary (ParaView's default, about a third of the ASCII size).
+//! Every encoding round-trips positions bit for bit. Integer arrays are `Int32`
+//! when their values fit. A `cell_id` array (the cell's handle) is always added
+//! to the caller's arrays.
 //!
 //! **Reading.** [`read`] accepts the classic encoding and the one VTK ≥ 9.4
 //! writes (`face_connectivity`, `face_offsets`, `polyhedron_to_faces`,
 //! `polyhedron_offsets`), with data in `ascii`, inline `binary` (base64) or
-//! `appended` (raw or base64) form, uncompressed. The shared topology is
+//! `appended` (raw or base64) form, uncompressed or zlib-compressed (ParaView's
+//! default); other compressors are refused by name. The shared topology is
 //! rebuilt: two face loops of different cells with the same vertex set are one
 //! face (they must run in opposite directions); a loop used by one cell only is
 //! an exterior face. Each cell's `Σ` comes from the direction of its own loop
@@ -58,13 +62,6 @@ impl CellValues {
             CellValues::Float64(v) => v.get(i).copied(),
             CellValues::Int64(v) => v.get(i).map(|&x| x as f64),
             CellValues::UInt8(v) => v.get(i).map(|&x| x as f64),
-        }
-    }
-    fn vtk_type(&self) -> &'static str {
-        match self {
-            CellValues::Float64(_) => "Float64",
-            CellValues::Int64(_) => "Int64",
-            CellValues::UInt8(_) => "UInt8",
         }
     }
 }
@@ -133,21 +130,116 @@ fn xml_escape(s: &str) -> String {
     o
 }
 
-/// Append numbers separated by spaces, a few per line.
-fn push_list<T: std::fmt::Debug>(s: &mut String, xs: impl IntoIterator<Item = T>, per_line: usize) {
-    for (i, x) in xs.into_iter().enumerate() {
-        if i % per_line == 0 {
-            s.push_str("\n        ");
-        } else {
-            s.push(' ');
-        }
-        let _ = write!(s, "{x:?}");
-    }
-    s.push_str("\n      ");
+/// How the arrays of a written file are stored.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Encoding {
+    /// Text: the shortest decimal that reads back to the same `f64`.
+    #[default]
+    Ascii,
+    /// Appended raw little-endian binary (about half the size of ASCII).
+    Binary,
+    /// Appended raw binary in zlib-compressed 32 KiB blocks (ParaView's default;
+    /// a few times smaller than ASCII).
+    Zlib,
 }
 
-/// Render a mesh and its cell data as VTU text (see the module docs).
+/// The arrays of a file, before encoding.
+enum Column<'a> {
+    F64(&'a [f64]),
+    I64(&'a [i64]),
+    U8(&'a [u8]),
+}
+
+impl Column<'_> {
+    /// Integers are stored as `Int32` when they all fit (half the bytes).
+    fn narrow(v: &[i64]) -> bool {
+        v.iter().all(|&x| i32::try_from(x).is_ok())
+    }
+    fn vtk_type(&self) -> &'static str {
+        match self {
+            Column::F64(_) => "Float64",
+            Column::I64(v) if Self::narrow(v) => "Int32",
+            Column::I64(_) => "Int64",
+            Column::U8(_) => "UInt8",
+        }
+    }
+    fn le_bytes(&self) -> Vec<u8> {
+        match self {
+            Column::F64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Column::I64(v) if Self::narrow(v) => {
+                v.iter().flat_map(|&x| (x as i32).to_le_bytes()).collect()
+            }
+            Column::I64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Column::U8(v) => v.to_vec(),
+        }
+    }
+    /// Numbers separated by spaces, a few per line.
+    fn ascii(&self, s: &mut String, per_line: usize) {
+        fn list<T: std::fmt::Debug>(s: &mut String, xs: &[T], per_line: usize) {
+            for (i, x) in xs.iter().enumerate() {
+                s.push_str(if i % per_line == 0 { "\n        " } else { " " });
+                let _ = write!(s, "{x:?}");
+            }
+            s.push_str("\n      ");
+        }
+        match self {
+            Column::F64(v) => list(s, v, per_line),
+            Column::I64(v) => list(s, v, per_line),
+            Column::U8(v) => list(s, v, per_line),
+        }
+    }
+}
+
+impl<'a> From<&'a CellValues> for Column<'a> {
+    fn from(c: &'a CellValues) -> Self {
+        match c {
+            CellValues::Float64(v) => Column::F64(v),
+            CellValues::Int64(v) => Column::I64(v),
+            CellValues::UInt8(v) => Column::U8(v),
+        }
+    }
+}
+
+const ZLIB_BLOCK: usize = 1 << 15;
+
+/// A binary block with a UInt64 header: `[n][data]`, or for zlib
+/// `[blocks][block size][last block size][compressed sizes…][streams…]`.
+fn binary_block(data: &[u8], zlib: bool) -> Vec<u8> {
+    let mut out = Vec::with_capacity(data.len() / if zlib { 2 } else { 1 } + 32);
+    if !zlib {
+        out.extend_from_slice(&(data.len() as u64).to_le_bytes());
+        out.extend_from_slice(data);
+        return out;
+    }
+    let streams: Vec<Vec<u8>> = data
+        .chunks(ZLIB_BLOCK)
+        .map(|c| miniz_oxide::deflate::compress_to_vec_zlib(c, 6))
+        .collect();
+    for w in [streams.len(), ZLIB_BLOCK, data.len() % ZLIB_BLOCK] {
+        out.extend_from_slice(&(w as u64).to_le_bytes());
+    }
+    for st in &streams {
+        out.extend_from_slice(&(st.len() as u64).to_le_bytes());
+    }
+    for st in &streams {
+        out.extend_from_slice(st);
+    }
+    out
+}
+
+/// Render a mesh and its cell data as VTU text (ASCII; see the module docs).
 pub fn to_string(mesh: &Mesh, cell_data: &[(&str, CellValues)]) -> Result<String, WriteError> {
+    let bytes = to_bytes(mesh, cell_data, Encoding::Ascii)?;
+    // ASCII output is built from `String`s only.
+    Ok(String::from_utf8(bytes).unwrap_or_default())
+}
+
+/// Render a mesh and its cell data as a VTU file in the given encoding.
+pub fn to_bytes(
+    mesh: &Mesh,
+    cell_data: &[(&str, CellValues)],
+    encoding: Encoding,
+) -> Result<Vec<u8>, WriteError> {
     let nc = mesh.n_cells();
     let mut names: Vec<&str> = vec!["cell_id"];
     for (name, col) in cell_data {
@@ -167,31 +259,72 @@ pub fn to_string(mesh: &Mesh, cell_data: &[(&str, CellValues)]) -> Result<String
     for (k, v) in mesh.vertices().enumerate() {
         index[v.idx()] = k;
     }
-    let mut conn: Vec<usize> = Vec::new();
-    let mut offsets: Vec<usize> = Vec::with_capacity(nc);
-    let mut faces: Vec<usize> = Vec::new();
-    let mut faceoffsets: Vec<usize> = Vec::with_capacity(nc);
+    let points: Vec<f64> = mesh
+        .vertices()
+        .flat_map(|v| {
+            let p = mesh.pos(v);
+            [p.x, p.y, p.z]
+        })
+        .collect();
+    let id = |v: crate::mesh::VertexId| index[v.idx()] as i64;
+    let mut conn: Vec<i64> = Vec::new();
+    let mut offsets: Vec<i64> = Vec::with_capacity(nc);
+    let mut faces: Vec<i64> = Vec::new();
+    let mut faceoffsets: Vec<i64> = Vec::with_capacity(nc);
     for c in mesh.cells() {
-        conn.extend(mesh.cell_vertices(c).iter().map(|v| index[v.idx()]));
-        offsets.push(conn.len());
+        conn.extend(mesh.cell_vertices(c).into_iter().map(id));
+        offsets.push(conn.len() as i64);
         let cf = mesh.cell_faces(c);
-        faces.push(cf.len());
+        faces.push(cf.len() as i64);
         for &(f, s) in cf {
             let vs = mesh.face_vertices(f);
-            faces.push(vs.len());
+            faces.push(vs.len() as i64);
             match s {
-                crate::mesh::Sign::Pos => faces.extend(vs.iter().map(|v| index[v.idx()])),
-                crate::mesh::Sign::Neg => faces.extend(vs.iter().rev().map(|v| index[v.idx()])),
+                crate::mesh::Sign::Pos => faces.extend(vs.iter().map(|&v| id(v))),
+                crate::mesh::Sign::Neg => faces.extend(vs.iter().rev().map(|&v| id(v))),
             }
         }
-        faceoffsets.push(faces.len());
+        faceoffsets.push(faces.len() as i64);
+    }
+    let types = vec![VTK_POLYHEDRON; nc];
+    let ids: Vec<i64> = mesh.cells().map(|c| c.idx() as i64).collect();
+
+    // (section, name, components, values per ASCII line, data)
+    let mut arrays: Vec<(&str, String, usize, usize, Column)> = vec![
+        ("Points", "Points".into(), 3, 3, Column::F64(&points)),
+        ("Cells", "connectivity".into(), 1, 12, Column::I64(&conn)),
+        ("Cells", "offsets".into(), 1, 12, Column::I64(&offsets)),
+        ("Cells", "faces".into(), 1, 12, Column::I64(&faces)),
+        (
+            "Cells",
+            "faceoffsets".into(),
+            1,
+            12,
+            Column::I64(&faceoffsets),
+        ),
+        ("Cells", "types".into(), 1, 24, Column::U8(&types)),
+        ("CellData", "cell_id".into(), 1, 12, Column::I64(&ids)),
+    ];
+    for (name, col) in cell_data {
+        let per_line = if matches!(col, CellValues::Float64(_)) {
+            6
+        } else {
+            12
+        };
+        arrays.push(("CellData", xml_escape(name), 1, per_line, col.into()));
     }
 
     let mut s = String::new();
     s.push_str("<?xml version=\"1.0\"?>\n");
-    s.push_str(
+    let _ = writeln!(
+        s,
         "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
-         header_type=\"UInt64\">\n",
+         header_type=\"UInt64\"{}>",
+        if encoding == Encoding::Zlib {
+            " compressor=\"vtkZLibDataCompressor\""
+        } else {
+            ""
+        }
     );
     s.push_str("  <UnstructuredGrid>\n");
     let _ = writeln!(
@@ -199,57 +332,68 @@ pub fn to_string(mesh: &Mesh, cell_data: &[(&str, CellValues)]) -> Result<String
         "    <Piece NumberOfPoints=\"{}\" NumberOfCells=\"{nc}\">",
         mesh.n_vertices()
     );
-    s.push_str("    <Points>\n      <DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" format=\"ascii\">");
-    push_list(
-        &mut s,
-        mesh.vertices().flat_map(|v| {
-            let p = mesh.pos(v);
-            [p.x, p.y, p.z]
-        }),
-        3,
-    );
-    s.push_str("</DataArray>\n    </Points>\n    <Cells>\n");
-    for (name, list) in [
-        ("connectivity", &conn),
-        ("offsets", &offsets),
-        ("faces", &faces),
-        ("faceoffsets", &faceoffsets),
-    ] {
-        let _ = write!(
-            s,
-            "      <DataArray type=\"Int64\" Name=\"{name}\" format=\"ascii\">"
-        );
-        push_list(&mut s, list.iter(), 12);
-        s.push_str("</DataArray>\n");
-    }
-    s.push_str("      <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">");
-    push_list(&mut s, std::iter::repeat_n(VTK_POLYHEDRON, nc), 24);
-    s.push_str("</DataArray>\n    </Cells>\n    <CellData>\n");
-    let ids = CellValues::Int64(mesh.cells().map(|c| c.idx() as i64).collect());
-    for (name, col) in
-        std::iter::once(("cell_id", &ids)).chain(cell_data.iter().map(|(n, c)| (*n, c)))
-    {
-        let _ = write!(
-            s,
-            "      <DataArray type=\"{}\" Name=\"{}\" format=\"ascii\">",
-            col.vtk_type(),
-            xml_escape(name)
-        );
-        match col {
-            CellValues::Float64(v) => push_list(&mut s, v.iter(), 6),
-            CellValues::Int64(v) => push_list(&mut s, v.iter(), 12),
-            CellValues::UInt8(v) => push_list(&mut s, v.iter(), 24),
+    let mut appended: Vec<u8> = Vec::new();
+    let mut open: Option<&str> = None;
+    for (section, name, ncomp, per_line, col) in &arrays {
+        if open != Some(section) {
+            if let Some(o) = open {
+                let _ = writeln!(s, "    </{o}>");
+            }
+            let _ = writeln!(s, "    <{section}>");
+            open = Some(section);
         }
-        s.push_str("</DataArray>\n");
+        let comps = if *ncomp > 1 {
+            format!(" NumberOfComponents=\"{ncomp}\"")
+        } else {
+            String::new()
+        };
+        let _ = write!(
+            s,
+            "      <DataArray type=\"{}\" Name=\"{name}\"{comps} format=\"{}\"",
+            col.vtk_type(),
+            if encoding == Encoding::Ascii {
+                "ascii"
+            } else {
+                "appended"
+            }
+        );
+        if encoding == Encoding::Ascii {
+            s.push('>');
+            col.ascii(&mut s, *per_line);
+            s.push_str("</DataArray>\n");
+        } else {
+            let _ = writeln!(s, " offset=\"{}\"/>", appended.len());
+            appended.extend(binary_block(&col.le_bytes(), encoding == Encoding::Zlib));
+        }
     }
-    s.push_str("    </CellData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n");
-    Ok(s)
+    if let Some(o) = open {
+        let _ = writeln!(s, "    </{o}>");
+    }
+    s.push_str("    </Piece>\n  </UnstructuredGrid>\n");
+    let mut out = s.into_bytes();
+    if encoding != Encoding::Ascii {
+        out.extend_from_slice(b"  <AppendedData encoding=\"raw\">\n   _");
+        out.extend_from_slice(&appended);
+        out.extend_from_slice(b"\n  </AppendedData>\n");
+    }
+    out.extend_from_slice(b"</VTKFile>\n");
+    Ok(out)
 }
 
-/// Write a mesh and its per-cell arrays to a `.vtu` file atomically.
+/// Write a mesh and its per-cell arrays to a `.vtu` file atomically (ASCII).
 pub fn write(mesh: &Mesh, cell_data: &[(&str, CellValues)], path: &Path) -> Result<(), WriteError> {
-    let text = to_string(mesh, cell_data)?;
-    super::write_atomic(path, text.as_bytes()).map_err(|source| WriteError::Io {
+    write_with(mesh, cell_data, path, Encoding::Ascii)
+}
+
+/// [`write()`] in a chosen encoding.
+pub fn write_with(
+    mesh: &Mesh,
+    cell_data: &[(&str, CellValues)],
+    path: &Path,
+    encoding: Encoding,
+) -> Result<(), WriteError> {
+    let bytes = to_bytes(mesh, cell_data, encoding)?;
+    super::write_atomic(path, &bytes).map_err(|source| WriteError::Io {
         file: path.to_path_buf(),
         source,
     })
@@ -416,14 +560,12 @@ impl Ctx<'_> {
                 };
             }
             "binary" => {
-                self.no_compression(el, what)?;
                 let text = el.text(self.bytes);
                 let bytes = base64::decode(text.as_bytes(), None)
                     .map_err(|m| Located::at(el.at, format!("{what}: {m}")))?;
                 self.payload(&bytes, el, what)?
             }
             "appended" => {
-                self.no_compression(el, what)?;
                 let Some((start, raw)) = self.appended else {
                     return Err(Located::at(
                         el.at,
@@ -448,18 +590,26 @@ impl Ctx<'_> {
                             format!("{what}: offset {off} lies beyond the end of the file"),
                         )
                     })?;
-                let hs: usize = if self.header64 { 8 } else { 4 };
                 if raw {
-                    let data = &self.bytes[from..];
-                    self.payload(data, el, what)?
+                    self.payload(&self.bytes[from..], el, what)?
                 } else {
-                    // Decode the header first, then as many bytes as it announces.
-                    let head = base64::decode(&self.bytes[from..], Some(hs))
-                        .map_err(|m| Located::at(el.at, format!("{what}: {m}")))?;
-                    let n = self.header_len(&head, el, what)?;
-                    let all = base64::decode(&self.bytes[from..], Some(hs.saturating_add(n)))
-                        .map_err(|m| Located::at(el.at, format!("{what}: {m}")))?;
-                    self.payload(&all, el, what)?
+                    // Decode the header's words first, then as many bytes as it announces.
+                    let dec = |want: usize| {
+                        base64::decode(&self.bytes[from..], Some(want))
+                            .map_err(|m| Located::at(el.at, format!("{what}: {m}")))
+                    };
+                    let hs = self.header_size();
+                    let mut head = dec(hs)?;
+                    if self.compressed.is_some() {
+                        let nb = self.word(&head, 0, el, what)?;
+                        let words = nb.checked_add(3).and_then(|w| w.checked_mul(hs));
+                        let words = words.ok_or_else(|| {
+                            Located::at(el.at, format!("{what}: {nb} blocks is too many"))
+                        })?;
+                        head = dec(words)?;
+                    }
+                    let total = self.block_extent(&head, el, what)?;
+                    self.payload(&dec(total)?, el, what)?
                 }
             }
             other => {
@@ -520,50 +670,103 @@ impl Ctx<'_> {
         })
     }
 
-    fn no_compression(&self, el: &xml::Element, what: &str) -> Result<(), Located> {
-        match &self.compressed {
-            Some(c) => Err(Located::at(
-                el.at,
-                format!("{what}: compressed data ({c}) is not supported; save the file uncompressed or as ASCII"),
-            )),
-            None => Ok(()),
+    fn header_size(&self) -> usize {
+        if self.header64 {
+            8
+        } else {
+            4
         }
     }
 
-    fn header_len(&self, bytes: &[u8], el: &xml::Element, what: &str) -> Result<usize, Located> {
-        let hs: usize = if self.header64 { 8 } else { 4 };
-        if bytes.len() < hs {
+    /// Header word `k` of a binary block.
+    fn word(&self, b: &[u8], k: usize, el: &xml::Element, what: &str) -> Result<usize, Located> {
+        let hs = self.header_size();
+        let Some(c) = b.get(k * hs..(k + 1) * hs) else {
             return Err(Located::at(
                 el.at,
                 format!("{what}: binary block shorter than its header"),
             ));
-        }
-        let mut b = [0u8; 8];
-        let n = if self.little {
-            b[..hs].copy_from_slice(&bytes[..hs]);
-            u64::from_le_bytes(b)
-        } else {
-            b[8 - hs..].copy_from_slice(&bytes[..hs]);
-            u64::from_be_bytes(b)
         };
-        usize::try_from(n)
-            .map_err(|_| Located::at(el.at, format!("{what}: block size {n} too large")))
+        let mut w = [0u8; 8];
+        let n = if self.little {
+            w[..hs].copy_from_slice(c);
+            u64::from_le_bytes(w)
+        } else {
+            w[8 - hs..].copy_from_slice(c);
+            u64::from_be_bytes(w)
+        };
+        usize::try_from(n).map_err(|_| Located::at(el.at, format!("{what}: size {n} too large")))
     }
 
-    /// The data bytes of a binary block `[byte count][data]`.
-    fn payload(&self, bytes: &[u8], el: &xml::Element, what: &str) -> Result<Vec<u8>, Located> {
-        let hs: usize = if self.header64 { 8 } else { 4 };
-        let n = self.header_len(bytes, el, what)?;
-        let end = hs
-            .checked_add(n)
-            .filter(|&e| e <= bytes.len())
-            .ok_or_else(|| {
-                Located::at(
+    /// Total bytes of a binary block, header included, from its header. An
+    /// uncompressed block is `[n][n bytes]`; a compressed one
+    /// `[blocks][block size][last block size][compressed sizes…][zlib streams…]`.
+    fn block_extent(&self, b: &[u8], el: &xml::Element, what: &str) -> Result<usize, Located> {
+        let hs = self.header_size();
+        let too_big = || Located::at(el.at, format!("{what}: block sizes overflow"));
+        if self.compressed.is_none() {
+            return hs
+                .checked_add(self.word(b, 0, el, what)?)
+                .ok_or_else(too_big);
+        }
+        let nb = self.word(b, 0, el, what)?;
+        let mut total = nb
+            .checked_add(3)
+            .and_then(|w| w.checked_mul(hs))
+            .ok_or_else(too_big)?;
+        for k in 0..nb {
+            total = total
+                .checked_add(self.word(b, 3 + k, el, what)?)
+                .ok_or_else(too_big)?;
+        }
+        Ok(total)
+    }
+
+    /// The data bytes of a binary block (decompressed if the file says so).
+    fn payload(&self, b: &[u8], el: &xml::Element, what: &str) -> Result<Vec<u8>, Located> {
+        let hs = self.header_size();
+        let end = self.block_extent(b, el, what)?;
+        if end > b.len() {
+            return Err(Located::at(
+                el.at,
+                format!("{what}: block announces {end} bytes but the data is shorter"),
+            ));
+        }
+        let Some(c) = &self.compressed else {
+            return Ok(b[hs..end].to_vec());
+        };
+        if c != "vtkZLibDataCompressor" {
+            return Err(Located::at(
+                el.at,
+                format!("{what}: compressor {c} is not supported (zlib is, or save uncompressed)"),
+            ));
+        }
+        let nb = self.word(b, 0, el, what)?;
+        let bs = self.word(b, 1, el, what)?;
+        let last = self.word(b, 2, el, what)?;
+        let mut out = Vec::new();
+        let mut at = (3 + nb) * hs;
+        for k in 0..nb {
+            let cs = self.word(b, 3 + k, el, what)?;
+            let want = if k + 1 == nb && last != 0 { last } else { bs };
+            let block =
+                miniz_oxide::inflate::decompress_to_vec_zlib_with_limit(&b[at..at + cs], want)
+                    .map_err(|e| {
+                        Located::at(el.at, format!("{what}: zlib block {k}: {:?}", e.status))
+                    })?;
+            if block.len() != want {
+                return Err(Located::at(
                     el.at,
-                    format!("{what}: block announces {n} bytes but the data is shorter"),
-                )
-            })?;
-        Ok(bytes[hs..end].to_vec())
+                    format!(
+                        "{what}: zlib block {k} holds {} bytes, {want} announced",
+                        block.len()
+                    ),
+                ));
+            }
+            out.extend_from_slice(&block);
+            at += cs;
+        }
+        Ok(out)
     }
 
     fn ints(&self, el: &xml::Element, what: &str) -> Result<Vec<i64>, Located> {
@@ -699,13 +902,12 @@ impl Grid {
             Num::Float(v) => v,
             Num::Int(v) => v.into_iter().map(|x| x as f64).collect(),
         };
-        if coords.len() != 3 * np {
+        if coords.len() / 3 != np || coords.len() % 3 != 0 {
             return Err(Located::at(
                 pts_el.at,
                 format!(
-                    "Points has {} numbers, but NumberOfPoints=\"{np}\" needs {}",
-                    coords.len(),
-                    3 * np
+                    "Points has {} numbers, but NumberOfPoints=\"{np}\" needs three per point",
+                    coords.len()
                 ),
             ));
         }
