@@ -141,8 +141,8 @@ impl AggregateOptions {
 
 /// Fewest cells for which every surface cell can keep three inner faces.
 pub const MIN_CELLS: usize = 10;
-/// Most cells (generator ids must fit in 32 bits with room to spare).
-pub const MAX_CELLS: usize = 50_000_000;
+/// Most cells accepted (peak memory is about 13 kB per cell).
+pub const MAX_CELLS: usize = 2_000_000;
 
 /// Facts about a generated aggregate.
 #[derive(Clone, Debug, PartialEq)]
