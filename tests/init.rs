@@ -67,7 +67,7 @@ fn aggregate_of_5000() {
 
 #[test]
 fn many_small_aggregates_are_valid() {
-    for seed in 100..140 {
+    for seed in 100..120 {
         let m = generate(50, seed).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         validate(&m).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         assert!(

@@ -248,7 +248,7 @@ fn select(t: &voronoi::Tessellation, n_cells: usize) -> Result<(Mesh, f64, usize
         if best.as_ref().is_none_or(|b| miss < b.0) {
             best = Some((miss, sel, radius));
         }
-        if miss <= n_cells / 200 {
+        if miss <= (n_cells / 200).max(1) {
             break;
         }
         ask = (ask + n_cells).saturating_sub(got).max(MIN_CELLS);

@@ -52,6 +52,7 @@
 
 use super::voronoi::Tessellation;
 use crate::mesh::{Mesh, Vec3};
+use std::cell::Cell;
 use std::cmp::Ordering;
 use std::collections::{BTreeSet, VecDeque};
 
@@ -80,6 +81,9 @@ pub(crate) struct Selection<'a> {
     reach: Vec<f64>,
     /// Only cells with `reach` within `BAND` of `radius` may flip.
     radius: f64,
+    /// Whether each kept cell fails a test, if known for the current kept set
+    /// (cleared around every flip).
+    fail_cache: Vec<Cell<Option<bool>>>,
 }
 
 /// Half-width of the shell (about one cell) in which the repair may add or
@@ -139,6 +143,7 @@ impl<'a> Selection<'a> {
                 n_kept: n_cells,
                 reach,
                 radius,
+                fail_cache: vec![Cell::new(None); n],
             },
             radius,
         ))
@@ -346,6 +351,26 @@ impl<'a> Selection<'a> {
             .count()
     }
 
+    /// Whether kept cell `c` fails a test, from the cache when it is fresh.
+    fn fails(&self, c: usize) -> bool {
+        match self.fail_cache[c].get() {
+            Some(f) => f,
+            None => {
+                let f = self.check(c).is_some();
+                self.fail_cache[c].set(Some(f));
+                f
+            }
+        }
+    }
+
+    /// [`Selection::n_problems`] for the current kept set, through the cache.
+    fn n_problems_now(&self, cells: &[usize]) -> usize {
+        cells
+            .iter()
+            .filter(|&&c| self.kept[c] && self.fails(c))
+            .count()
+    }
+
     /// Whether the repair may flip `c`: a dropped cell not touching the box,
     /// within the shell and not flipped too often, or a kept cell in the shell.
     fn may_flip(&self, c: usize) -> bool {
@@ -367,7 +392,7 @@ impl<'a> Selection<'a> {
         }
         aff.sort_unstable();
         aff.dedup();
-        let before = self.n_problems(aff) as i64;
+        let before = self.n_problems_now(aff) as i64;
         let mut shape = 0.0;
         let mut count = self.n_kept as i64;
         for &x in flips {
@@ -465,12 +490,16 @@ impl<'a> Selection<'a> {
         for f in self.t.faces_of(x) {
             for &v in self.t.face(f) {
                 for &c in &self.t.vkey[v as usize] {
+                    if (c as usize) < self.t.n_gen {
+                        self.fail_cache[c as usize].set(None);
+                    }
                     if self.is_kept(c) {
                         work.insert(c as usize);
                     }
                 }
             }
         }
+        self.fail_cache[x].set(None);
     }
 
     /// Keep the largest connected part of `K` and fill enclosed cavities.
