@@ -139,7 +139,8 @@ impl AggregateOptions {
     }
 }
 
-/// Fewest cells for which every surface cell can keep three inner faces.
+/// Fewest cells accepted (generation is tested down to this size; smaller
+/// aggregates are all surface and rarely valid).
 pub const MIN_CELLS: usize = 10;
 /// Most cells accepted (peak memory is about 13 kB per cell).
 pub const MAX_CELLS: usize = 2_000_000;
