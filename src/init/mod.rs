@@ -139,10 +139,11 @@ impl AggregateOptions {
     }
 }
 
-/// Fewest cells for which every surface cell can keep three inner faces.
+/// Fewest cells accepted (generation is tested down to this size; smaller
+/// aggregates are all surface and rarely valid).
 pub const MIN_CELLS: usize = 10;
-/// Most cells (generator ids must fit in 32 bits with room to spare).
-pub const MAX_CELLS: usize = 50_000_000;
+/// Most cells accepted (peak memory is about 13 kB per cell).
+pub const MAX_CELLS: usize = 2_000_000;
 
 /// Facts about a generated aggregate.
 #[derive(Clone, Debug, PartialEq)]
@@ -248,7 +249,7 @@ fn select(t: &voronoi::Tessellation, n_cells: usize) -> Result<(Mesh, f64, usize
         if best.as_ref().is_none_or(|b| miss < b.0) {
             best = Some((miss, sel, radius));
         }
-        if miss <= n_cells / 200 {
+        if miss <= (n_cells / 200).max(1) {
             break;
         }
         ask = (ask + n_cells).saturating_sub(got).max(MIN_CELLS);
