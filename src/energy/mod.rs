@@ -41,6 +41,8 @@
 //! work on fixed-size chunks, so the result is bitwise the same for any
 //! number of threads.
 
+pub mod hessian;
+
 use crate::biology::{face_class, FaceClass};
 use crate::mesh::Vec3;
 use crate::tissue::Tissue;

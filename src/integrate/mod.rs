@@ -4,5 +4,7 @@
 //! the published runs. Units: `τ = η/Γ0 = 1`, so `η = 1`.
 
 mod explicit;
+mod implicit;
 
 pub use explicit::{relax, Explicit, StepError};
+pub use implicit::{EventLimits, ImplicitError, LinearSolver, SemiImplicit, SolverStats};
