@@ -8,7 +8,10 @@ use spheroid::tissue::Tissue;
 use std::path::Path;
 
 fn aggregate() -> Tissue {
-    let p = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    );
     Tissue::new(spheroid::io::vt3d::read(Path::new(p)).unwrap(), 1.0)
 }
 
@@ -48,8 +51,22 @@ fn term_params(t: &Tissue) -> Vec<(&'static str, EnergyParams, Vec<f64>)> {
     };
     let zero = vec![0.0; t.edge_tension.len()];
     vec![
-        ("area", EnergyParams { kappa_v: 0.0, ..base }, zero.clone()),
-        ("volume", EnergyParams { kappa_v: 100.0, ..off }, zero),
+        (
+            "area",
+            EnergyParams {
+                kappa_v: 0.0,
+                ..base
+            },
+            zero.clone(),
+        ),
+        (
+            "volume",
+            EnergyParams {
+                kappa_v: 100.0,
+                ..off
+            },
+            zero,
+        ),
         ("line", off, t.edge_tension.clone()),
         ("all", base, t.edge_tension.clone()),
     ]
@@ -144,8 +161,16 @@ fn projection_is_positive_semidefinite_where_the_hessian_is_not() {
     let eig_exact = nalgebra::SymmetricEigen::new(dense(&exact)).eigenvalues;
     let eig_proj = nalgebra::SymmetricEigen::new(dense(&proj)).eigenvalues;
     let max = eig_proj.max();
-    assert!(eig_exact.min() < -0.1 * max, "the exact Hessian looked definite: {}", eig_exact.min());
-    assert!(eig_proj.min() > -1e-12 * max, "negative eigenvalue {} (largest {max})", eig_proj.min());
+    assert!(
+        eig_exact.min() < -0.1 * max,
+        "the exact Hessian looked definite: {}",
+        eig_exact.min()
+    );
+    assert!(
+        eig_proj.min() > -1e-12 * max,
+        "negative eigenvalue {} (largest {max})",
+        eig_proj.min()
+    );
     // Same pattern, built once each.
     assert_eq!(exact.nnz_lower(), proj.nnz_lower());
     assert_eq!(proj.pattern_builds(), 1);
@@ -163,8 +188,14 @@ fn one_and_many_threads_give_the_same_matrix() {
     mb.parallel = true;
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
     a.assemble(&t, &mut ma, &p, Approximation::Projected, &mut f);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
     pool.install(|| b.assemble(&t, &mut mb, &p, Approximation::Projected, &mut f));
-    let (va, vb) = (a.lower_csc(0.0).val().to_vec(), b.lower_csc(0.0).val().to_vec());
+    let (va, vb) = (
+        a.lower_csc(0.0).val().to_vec(),
+        b.lower_csc(0.0).val().to_vec(),
+    );
     assert_eq!(va, vb);
 }

@@ -52,7 +52,7 @@
 //! so the result does not depend on the number of threads.
 
 use super::{EnergyParams, EnergyTerms, Mechanics, NONE};
-use crate::mesh::{VertexId, Vec3};
+use crate::mesh::{Vec3, VertexId};
 use crate::tissue::Tissue;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use nalgebra::{DMatrix, Matrix3, SymmetricEigen};
@@ -272,13 +272,15 @@ impl Hessian {
         self.face_mat_ptr.push(0);
         let nf = mech.face_tension.len();
         for f in 0..nf {
-            let corners = &mech.corner_vertex[mech.face_ptr[f] as usize..mech.face_ptr[f + 1] as usize];
+            let corners =
+                &mech.corner_vertex[mech.face_ptr[f] as usize..mech.face_ptr[f + 1] as usize];
             for &va in corners {
                 for &vb in corners {
                     let (da, db) = (dof(va), dof(vb));
                     // Block (row a, col b) is stored when a ≥ b.
                     if da >= db {
-                        self.face_pair.push(find(&self.bcol_ptr, &self.brow, da, db));
+                        self.face_pair
+                            .push(find(&self.bcol_ptr, &self.brow, da, db));
                     } else {
                         self.face_pair.push(NONE);
                     }
@@ -297,7 +299,8 @@ impl Hessian {
             let d = &self.cell_dof[self.cell_vptr[c] as usize..self.cell_vptr[c + 1] as usize];
             for (a, &da) in d.iter().enumerate() {
                 for &db in &d[..=a] {
-                    self.cell_pair.push(find(&self.bcol_ptr, &self.brow, da, db));
+                    self.cell_pair
+                        .push(find(&self.bcol_ptr, &self.brow, da, db));
                 }
             }
             self.cell_pair_ptr.push(self.cell_pair.len());
@@ -485,7 +488,8 @@ impl Hessian {
                 if i != j {
                     // The transpose of an off-diagonal block.
                     for c in 0..3 {
-                        y[3 * j + c] += b[3 * c] * xi[0] + b[3 * c + 1] * xi[1] + b[3 * c + 2] * xi[2];
+                        y[3 * j + c] +=
+                            b[3 * c] * xi[0] + b[3 * c + 1] * xi[1] + b[3 * c + 2] * xi[2];
                     }
                 }
             }
@@ -572,7 +576,10 @@ impl FaceHessCtx<'_> {
         for k in 0..2 {
             let c = m.face_cells[f][k];
             if c != NONE {
-                cells[ncell] = (m.face_signs[f][k] * m.pressure[c as usize], self.cell_centre[c as usize]);
+                cells[ncell] = (
+                    m.face_signs[f][k] * m.pressure[c as usize],
+                    self.cell_centre[c as usize],
+                );
                 ncell += 1;
             }
         }
@@ -590,7 +597,11 @@ impl FaceHessCtx<'_> {
         };
         for k in 0..n {
             let kn = if k + 1 == n { 0 } else { k + 1 };
-            let pts = [c, self.pos[corners[k] as usize], self.pos[corners[kn] as usize]];
+            let pts = [
+                c,
+                self.pos[corners[k] as usize],
+                self.pos[corners[kn] as usize],
+            ];
             let mut h = [[Matrix3::<f64>::zeros(); 3]; 3];
             // Area.
             let t = 0.5 * (pts[1] - pts[0]).cross(&(pts[2] - pts[0]));

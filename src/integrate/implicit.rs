@@ -53,9 +53,18 @@ pub enum ImplicitError {
     #[error("sparse Cholesky failed at t = {time} (dt = {dt}): {reason}")]
     Factorization { time: f64, dt: f64, reason: String },
     #[error("non-finite displacement of {vertex} at t = {time} (dt = {dt})")]
-    NonFiniteSolution { vertex: VertexId, time: f64, dt: f64 },
+    NonFiniteSolution {
+        vertex: VertexId,
+        time: f64,
+        dt: f64,
+    },
     #[error("step rejected {halvings} times at t = {time} (last dt = {dt}): {reason}")]
-    StepTooSmall { time: f64, dt: f64, halvings: u32, reason: String },
+    StepTooSmall {
+        time: f64,
+        dt: f64,
+        halvings: u32,
+        reason: String,
+    },
 }
 
 /// How the linear system of each step is solved.
@@ -64,7 +73,11 @@ pub enum LinearSolver {
     /// Numeric factorization and a direct solve every step.
     Direct,
     /// PCG preconditioned by a factorization kept over several steps.
-    FrozenPcg { refactor_every: u32, tol: f64, max_iter: u32 },
+    FrozenPcg {
+        refactor_every: u32,
+        tol: f64,
+        max_iter: u32,
+    },
     /// PCG preconditioned by the 3×3 diagonal blocks.
     BlockJacobiPcg { tol: f64, max_iter: u32 },
 }
@@ -82,6 +95,9 @@ pub struct EventLimits {
     pub volume_margin: f64,
     /// Largest displacement of one vertex in one step.
     pub max_displacement: f64,
+    /// Reject a step that raises the energy (at the frozen tensions and
+    /// preferred volumes of the step, the exact flow never does).
+    pub monotone: bool,
     /// Retries with `dt/2` before giving up.
     pub max_halvings: u32,
 }
@@ -94,6 +110,7 @@ impl Default for EventLimits {
             v_div: 2.0,
             volume_margin: 0.01,
             max_displacement: 0.05,
+            monotone: true,
             max_halvings: 30,
         }
     }
@@ -227,10 +244,13 @@ impl SemiImplicit {
     ) -> Result<EnergyTerms, ImplicitError> {
         let t0 = Instant::now();
         self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
-        let terms = self.hess.assemble(t, mech, p, Approximation::Projected, &mut self.forces);
+        let terms = self
+            .hess
+            .assemble(t, mech, p, Approximation::Projected, &mut self.forces);
         self.stats.assembly_s += t0.elapsed().as_secs_f64();
         if let Some(bad) = self.forces.iter().enumerate().position(|(i, f)| {
-            self.hess.dof(VertexId::from_idx(i)).is_some() && !(f.x.is_finite() && f.y.is_finite() && f.z.is_finite())
+            self.hess.dof(VertexId::from_idx(i)).is_some()
+                && !(f.x.is_finite() && f.y.is_finite() && f.z.is_finite())
         }) {
             return Err(ImplicitError::NonFiniteForce {
                 vertex: VertexId::from_idx(bad),
@@ -291,8 +311,15 @@ impl SemiImplicit {
                 pos[v.idx()] = self.old_pos[v.idx()] + Vec3::new(x[0], x[1], x[2]);
             }
             let Some(lim) = limits else { break };
-            mech.energy(t, p);
-            match self.violation(t, mech, &lim) {
+            let w_new = mech.energy(t, p).total();
+            let w_old = terms.total();
+            let rose = lim.monotone && w_new > w_old + 1e-12 * w_old.abs();
+            let verdict = if rose {
+                Some(format!("the energy would rise from {w_old} to {w_new}"))
+            } else {
+                self.violation(t, mech, &lim)
+            };
+            match verdict {
                 None => break,
                 Some(reason) => {
                     self.stats.rejections += 1;
@@ -336,7 +363,10 @@ impl SemiImplicit {
         for v in self.hess.vertices() {
             let d = (pos[v.idx()] - self.old_pos[v.idx()]).norm();
             if d > lim.max_displacement {
-                return Some(format!("{v} would move {d:.3e} > {:.3e}", lim.max_displacement));
+                return Some(format!(
+                    "{v} would move {d:.3e} > {:.3e}",
+                    lim.max_displacement
+                ));
             }
         }
         for e in m.edges() {
@@ -473,7 +503,8 @@ impl SemiImplicit {
             (0..nb)
                 .map(|i| {
                     let b = self.hess.diagonal_block(i) + nalgebra::Matrix3::identity() * shift;
-                    b.try_inverse().unwrap_or_else(|| nalgebra::Matrix3::identity() / shift)
+                    b.try_inverse()
+                        .unwrap_or_else(|| nalgebra::Matrix3::identity() / shift)
                 })
                 .collect()
         };
