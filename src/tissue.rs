@@ -59,16 +59,20 @@ impl Tissue {
         self.growing.resize(self.mesh.cell_capacity(), false);
         self.layer.resize(self.mesh.cell_capacity(), 0);
         self.edge_tension.resize(self.mesh.edge_capacity(), 0.0);
-        self.edge_birth.resize(self.mesh.edge_capacity(), f64::NEG_INFINITY);
-        self.face_birth.resize(self.mesh.face_capacity(), f64::NEG_INFINITY);
+        self.edge_birth
+            .resize(self.mesh.edge_capacity(), f64::NEG_INFINITY);
+        self.face_birth
+            .resize(self.mesh.face_capacity(), f64::NEG_INFINITY);
     }
 
-    /// Give newly made edges their birth time and a tension from `draw`.
-    pub fn adopt_edges(&mut self, edges: &[EdgeId], mut draw: impl FnMut(EdgeId) -> f64) {
+    /// Give newly made edges their birth time and a tension from `draw`
+    /// (which sees the tissue with the new edges in place).
+    pub fn adopt_edges(&mut self, edges: &[EdgeId], mut draw: impl FnMut(&Tissue, EdgeId) -> f64) {
         self.sync_capacity();
         for &e in edges {
+            let g = draw(self, e);
             self.edge_birth[e.idx()] = self.time;
-            self.edge_tension[e.idx()] = draw(e);
+            self.edge_tension[e.idx()] = g;
         }
     }
 

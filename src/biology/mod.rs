@@ -8,6 +8,8 @@
 //! layer and is reversible.
 
 mod layers;
+mod tensions;
 
 pub use layers::{face_class, layers, FaceClass};
 pub mod proliferation;
+pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
