@@ -423,9 +423,12 @@ impl Hessian {
             for k in mech.cell_ptr[c] as usize..mech.cell_ptr[c + 1] as usize {
                 let f = mech.cell_face[k] as usize;
                 let sg = mech.cell_sign[k];
-                for s in mech.face_ptr[f] as usize..mech.face_ptr[f + 1] as usize {
+                let (s0, s1) = (mech.face_ptr[f] as usize, mech.face_ptr[f + 1] as usize);
+                // ∂V_f/∂r_j = grad_vol (own part) + a_f/(3n) (shared part).
+                let shared = mech.vec_area[f] / (3.0 * (s1 - s0) as f64);
+                for s in s0..s1 {
                     let l = self.cell_corner_local[k_corner] as usize;
-                    self.cell_grad[l] += sg * mech.grad_vol[s];
+                    self.cell_grad[l] += sg * (mech.grad_vol[s] + shared);
                     k_corner += 1;
                 }
             }
