@@ -167,13 +167,7 @@ impl Hessian {
     ) -> EnergyTerms {
         mech.prepare(t, p);
         let terms = mech.forces(t, p, forces);
-        let key = [
-            t.mesh.topology_version(),
-            t.mesh.vertex_capacity() as u64,
-            mech.corner_vertex.len() as u64,
-            mech.face_tension.len() as u64,
-            mech.cell_face.len() as u64,
-        ];
+        let key = self.key_for(t, mech);
         if self.key != Some(key) {
             self.build_pattern(t, mech);
             self.key = Some(key);
@@ -182,6 +176,18 @@ impl Hessian {
         self.fill(t, mech, p, kind);
         self.assemblies += 1;
         terms
+    }
+
+    /// The pattern key that `t` (flattened in a prepared `mech`) needs:
+    /// equal to [`Self::pattern_key`] when the stored pattern fits.
+    pub fn key_for(&self, t: &Tissue, mech: &Mechanics) -> [u64; 5] {
+        [
+            t.mesh.topology_version(),
+            t.mesh.vertex_capacity() as u64,
+            mech.corner_vertex.len() as u64,
+            mech.face_tension.len() as u64,
+            mech.cell_face.len() as u64,
+        ]
     }
 
     fn build_pattern(&mut self, t: &Tissue, mech: &Mechanics) {

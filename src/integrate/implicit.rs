@@ -80,6 +80,11 @@ pub enum LinearSolver {
     },
     /// PCG preconditioned by the 3×3 diagonal blocks.
     BlockJacobiPcg { tol: f64, max_iter: u32 },
+    /// A lagged matrix (W-method): `H̃` is assembled and factorized every
+    /// `refactor_every` steps (and whenever `dt` or the topology changes); the
+    /// steps between only evaluate forces and solve with the stored factor.
+    /// Still first-order consistent (any bounded matrix is) and SPD.
+    Lagged { refactor_every: u32 },
 }
 
 /// Limits that keep a large step from jumping over an event.
@@ -154,6 +159,7 @@ pub struct SemiImplicit {
     /// `1/dt` of the matrix in `l_values` (`None` when it is not usable).
     factor_shift: Option<f64>,
     since_factor: u32,
+    since_assembly: u32,
     mem: MemBuffer,
     forces: Vec<Vec3>,
     rhs: Vec<f64>,
@@ -194,6 +200,7 @@ impl SemiImplicit {
             l_values: Vec::new(),
             factor_shift: None,
             since_factor: 0,
+            since_assembly: 0,
             mem: MemBuffer::new(StackReq::EMPTY),
             forces: Vec::new(),
             rhs: Vec::new(),
@@ -244,9 +251,28 @@ impl SemiImplicit {
     ) -> Result<EnergyTerms, ImplicitError> {
         let t0 = Instant::now();
         self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
-        let terms = self
-            .hess
-            .assemble(t, mech, p, Approximation::Projected, &mut self.forces);
+        let lag = match self.solver {
+            LinearSolver::Lagged { refactor_every } => Some(refactor_every),
+            _ => None,
+        };
+        mech.prepare(t, p);
+        let reuse = lag.is_some_and(|k| {
+            self.since_assembly < k
+                && self.factor_shift.is_some()
+                && self.hess.pattern_key() == Some(self.hess.key_for(t, mech))
+        });
+        let terms = if reuse {
+            mech.forces(t, p, &mut self.forces)
+        } else {
+            self.since_assembly = 0;
+            if lag.is_some() {
+                // The stored factor is of the previous matrix.
+                self.factor_shift = None;
+            }
+            self.hess
+                .assemble(t, mech, p, Approximation::Projected, &mut self.forces)
+        };
+        self.since_assembly += 1;
         self.stats.assembly_s += t0.elapsed().as_secs_f64();
         if let Some(bad) = self.forces.iter().enumerate().position(|(i, f)| {
             self.hess.dof(VertexId::from_idx(i)).is_some()
@@ -424,6 +450,13 @@ impl SemiImplicit {
             LinearSolver::BlockJacobiPcg { tol, max_iter } => {
                 self.pcg(shift, tol, max_iter, false);
             }
+            LinearSolver::Lagged { .. } => {
+                if self.factor_shift != Some(shift) {
+                    self.factorize(time, shift)?;
+                }
+                self.x.copy_from_slice(&self.rhs);
+                self.apply_factor();
+            }
         }
         Ok(())
     }
@@ -564,4 +597,167 @@ fn edge_reason(e: EdgeId, l0: f64, l1: f64, l_th: f64) -> String {
 
 fn volume_reason(c: CellId, v0: f64, v1: f64) -> String {
     format!("{c} would go from volume {v0:.4} to {v1:.4}")
+}
+
+impl std::fmt::Display for LinearSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LinearSolver::Direct => write!(f, "direct"),
+            LinearSolver::FrozenPcg { refactor_every, .. } => {
+                write!(f, "frozen-pcg/{refactor_every}")
+            }
+            LinearSolver::BlockJacobiPcg { .. } => write!(f, "block-jacobi-pcg"),
+            LinearSolver::Lagged { refactor_every } => write!(f, "lagged/{refactor_every}"),
+        }
+    }
+}
+
+/// The solvers compared by [`bench_solver`], at relative residual `tol`.
+pub fn solver_candidates(tol: f64) -> Vec<LinearSolver> {
+    vec![
+        LinearSolver::Direct,
+        LinearSolver::FrozenPcg {
+            refactor_every: 10,
+            tol,
+            max_iter: 30,
+        },
+        LinearSolver::FrozenPcg {
+            refactor_every: 50,
+            tol,
+            max_iter: 30,
+        },
+        LinearSolver::BlockJacobiPcg {
+            tol,
+            max_iter: 5000,
+        },
+        LinearSolver::Lagged { refactor_every: 10 },
+        LinearSolver::Lagged { refactor_every: 50 },
+    ]
+}
+
+/// One row of a solver comparison: sizes, and times per step in milliseconds
+/// (the symbolic analysis in total, as it is done once per topology).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SolverBenchRow {
+    pub solver: String,
+    pub dt: f64,
+    pub cells: usize,
+    pub unknowns: usize,
+    /// Stored nonzeros of `A` (lower triangle).
+    pub nnz_a: usize,
+    /// Stored values of the Cholesky factor (0 if never factorized).
+    pub nnz_l: usize,
+    /// Steps completed.
+    pub steps: usize,
+    /// Why the run stopped early, if it did.
+    pub error: Option<String>,
+    pub factorizations: u64,
+    pub cg_iterations_per_step: f64,
+    /// Forces and matrix assembly (local Hessians, projection, scatter).
+    pub assembly_ms: f64,
+    pub symbolic_ms_total: f64,
+    pub numeric_ms: f64,
+    /// Triangular solves (direct, or as preconditioner).
+    pub solve_ms: f64,
+    /// CG loops, including their preconditioner solves.
+    pub cg_ms: f64,
+    /// Wall time of a whole step.
+    pub step_ms: f64,
+    /// Wall time of one explicit Euler step on the same tissue.
+    pub explicit_step_ms: f64,
+    /// `step_ms / explicit_step_ms`: explicit steps one semi-implicit step costs.
+    pub explicit_steps_per_step: f64,
+}
+
+/// Wall time (ms) of one explicit Euler step on a copy of `t`, averaged over `steps`.
+pub fn explicit_step_ms(t: &Tissue, p: &EnergyParams, steps: usize) -> Result<f64, ImplicitError> {
+    let mut t = t.clone();
+    let mut mech = Mechanics::new();
+    let mut ex = crate::integrate::Explicit::new();
+    ex.step(&mut t, &mut mech, p, 1e-5).map_err(to_implicit)?; // prepare outside the timing
+    let t0 = Instant::now();
+    for _ in 0..steps.max(1) {
+        ex.step(&mut t, &mut mech, p, 1e-5).map_err(to_implicit)?;
+    }
+    Ok(t0.elapsed().as_secs_f64() * 1e3 / steps.max(1) as f64)
+}
+
+fn to_implicit(e: crate::integrate::StepError) -> ImplicitError {
+    match e {
+        crate::integrate::StepError::NonFiniteForce { vertex, time } => {
+            ImplicitError::NonFiniteForce { vertex, time }
+        }
+    }
+}
+
+/// Run `steps` semi-implicit steps of `dt` (no event limits) on a copy of `t`
+/// with `solver`, single-threaded, and report sizes and timings (per
+/// completed step; a failed step ends the run and is reported in `error`);
+/// `explicit_ms` is the explicit step time to compare with (see
+/// [`explicit_step_ms`]).
+pub fn bench_solver(
+    t: &Tissue,
+    p: &EnergyParams,
+    solver: LinearSolver,
+    dt: f64,
+    steps: usize,
+    explicit_ms: f64,
+) -> Result<SolverBenchRow, ImplicitError> {
+    let mut t = t.clone();
+    let mut mech = Mechanics::new();
+    let mut st = SemiImplicit::new(solver);
+    st.limits = None;
+    let t0 = Instant::now();
+    let mut error = None;
+    let mut done = 0;
+    for _ in 0..steps.max(1) {
+        if let Err(e) = st.step(&mut t, &mut mech, p, dt) {
+            error = Some(e.to_string());
+            break;
+        }
+        done += 1;
+    }
+    let steps = done.max(1);
+    let wall = t0.elapsed().as_secs_f64() * 1e3;
+    let s = st.stats();
+    let per = |x: f64| x * 1e3 / steps as f64;
+    let step_ms = wall / steps as f64;
+    Ok(SolverBenchRow {
+        solver: solver.to_string(),
+        dt,
+        cells: t.mesh.n_cells(),
+        unknowns: st.hessian().n_unknowns(),
+        nnz_a: st.hessian().nnz_lower(),
+        nnz_l: st.factor_nnz(),
+        steps: done,
+        error,
+        factorizations: s.factorizations,
+        cg_iterations_per_step: s.cg_iterations as f64 / steps as f64,
+        assembly_ms: per(s.assembly_s),
+        symbolic_ms_total: s.symbolic_s * 1e3,
+        numeric_ms: per(s.numeric_s),
+        solve_ms: per(s.solve_s),
+        cg_ms: per(s.cg_s),
+        step_ms,
+        explicit_step_ms: explicit_ms,
+        explicit_steps_per_step: step_ms / explicit_ms,
+    })
+}
+
+/// Compare every candidate of [`solver_candidates`] at each `dt`.
+pub fn bench_solvers(
+    t: &Tissue,
+    p: &EnergyParams,
+    dts: &[f64],
+    steps: usize,
+    tol: f64,
+) -> Result<Vec<SolverBenchRow>, ImplicitError> {
+    let explicit_ms = explicit_step_ms(t, p, 20)?;
+    let mut rows = Vec::new();
+    for &dt in dts {
+        for solver in solver_candidates(tol) {
+            rows.push(bench_solver(t, p, solver, dt, steps, explicit_ms)?);
+        }
+    }
+    Ok(rows)
 }

@@ -7,4 +7,7 @@ mod explicit;
 mod implicit;
 
 pub use explicit::{relax, Explicit, StepError};
-pub use implicit::{EventLimits, ImplicitError, LinearSolver, SemiImplicit, SolverStats};
+pub use implicit::{
+    bench_solver, bench_solvers, explicit_step_ms, solver_candidates, EventLimits, ImplicitError,
+    LinearSolver, SemiImplicit, SolverBenchRow, SolverStats,
+};
