@@ -15,13 +15,16 @@
 //! a seed fixes the trajectory whatever the thread count. New edges (from
 //! divisions and rearrangements) draw their tension from the stationary law
 //! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
-//! layers before the rewrite.
+//! layers after the rewrite (a division's daughters keep the parent's layer
+//! until the layers are recomputed after all of the step's divisions).
 
 use crate::biology::proliferation::{self, ProliferationParams};
+use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, StepError};
-use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
-use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, RearrangementTracker};
+use crate::rewrite::{
+    divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo,
+};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -48,7 +51,7 @@ pub struct SimParams {
 
 impl SimParams {
     pub fn from_config(c: &crate::io::config::Config) -> Self {
-        let lambda = u32::try_from(c.proliferation.lambda).unwrap_or(u32::MAX);
+        let lambda = c.proliferation.lambda;
         Self {
             energy: EnergyParams {
                 kappa_v: c.mechanics.kappa_v,
@@ -85,6 +88,8 @@ pub struct Counters {
     pub postponed_divisions: u64,
     pub i_to_h: u64,
     pub h_to_i: u64,
+    /// Triggered transitions that a topological rule rejected.
+    pub rejected_transitions: u64,
 }
 
 /// Why the simulation stopped mid-step.
@@ -100,25 +105,29 @@ pub struct Simulation {
     pub tissue: Tissue,
     pub rng: Pcg64,
     pub counters: Counters,
-    pub tracker: RearrangementTracker,
     #[serde(skip)]
     mech: Mechanics,
     #[serde(skip)]
     stepper: Explicit,
     #[serde(skip)]
     last_energy: Option<EnergyTerms>,
+    #[serde(skip)]
+    short_edges: Vec<crate::mesh::EdgeId>,
+    #[serde(skip)]
+    memo: RejectionMemo,
 }
 
 impl Simulation {
     pub fn new(tissue: Tissue, seed: u64) -> Self {
         Self {
-            tracker: RearrangementTracker::new(&tissue.mesh),
             tissue,
             rng: Pcg64::seed_from_u64(seed),
             counters: Counters::default(),
             mech: Mechanics::new(),
             stepper: Explicit::new(),
             last_energy: None,
+            short_edges: Vec::new(),
+            memo: RejectionMemo::default(),
         }
     }
 
@@ -134,7 +143,6 @@ impl Simulation {
                 t.edge_tension[e.idx()] = stationary_draw(p.gamma0, s, &mut self.rng);
             }
         }
-        self.tracker = RearrangementTracker::new(&self.tissue.mesh);
     }
 
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
@@ -155,7 +163,9 @@ impl Simulation {
 
     /// One step of the full model.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
-        let terms = self.stepper.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let terms = self
+            .stepper
+            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;
@@ -192,9 +202,38 @@ impl Simulation {
             l_new: p.l_new,
             min_age: p.min_age,
         };
-        let rep = self.tracker.sweep(t, &rp, |t, e| new_tension(t, e, p, rng));
+        // Candidates: edges that were short at the start of the step (a
+        // margin of 2 ℓ_th catches edges that crossed the threshold during
+        // it); their previous lengths and areas come from that evaluation.
+        let mut short = std::mem::take(&mut self.short_edges);
+        self.mech.edges_shorter_than(2.0 * p.l_th, &mut short);
+        let mut triangles: Vec<crate::mesh::FaceId> = Vec::new();
+        for &e in &short {
+            if t.mesh.edge_alive(e) {
+                for &f in t.mesh.edge_faces(e) {
+                    if t.mesh.face_edges(f).len() == 3 {
+                        triangles.push(f);
+                    }
+                }
+            }
+        }
+        triangles.sort_unstable();
+        triangles.dedup();
+        let mech = &self.mech;
+        let rep = sweep_candidates(
+            t,
+            &short,
+            &triangles,
+            |m, e| mech.last_edge_length(m, e),
+            |m, f| mech.last_face_area(m, f),
+            &rp,
+            &mut self.memo,
+            |t, e| new_tension(t, e, p, rng),
+        );
+        self.short_edges = short;
         self.counters.i_to_h += rep.i_to_h as u64;
         self.counters.h_to_i += rep.h_to_i as u64;
+        self.counters.rejected_transitions += rep.rejected as u64;
         self.counters.steps += 1;
         Ok(())
     }

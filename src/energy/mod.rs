@@ -135,6 +135,9 @@ pub struct Mechanics {
     cell_ref: Vec<u32>,
     // Edges (dense over live edges): slot, tail, head.
     edge_list: Vec<(u32, u32, u32)>,
+    // Slot → dense index of edges and faces at the last `prepare`.
+    edge_dense: Vec<u32>,
+    face_dense: Vec<u32>,
     // Vertices (by slot): their corners, and their edges as (dense edge, ±1).
     vert_ptr: Vec<u32>,
     vert_corner: Vec<u32>,
@@ -180,7 +183,9 @@ impl Mechanics {
         self.version = Some(key);
         self.params = Some(*p);
         let m = &t.mesh;
-        let mut dense_face = vec![NONE; m.face_capacity()];
+        let mut dense_face = std::mem::take(&mut self.face_dense);
+        dense_face.clear();
+        dense_face.resize(m.face_capacity(), NONE);
         self.face_ptr.clear();
         self.corner_vertex.clear();
         self.corner_face.clear();
@@ -225,7 +230,9 @@ impl Mechanics {
             }
             self.cell_ptr.push(self.cell_face.len() as u32);
         }
-        let mut dense_edge = vec![NONE; m.edge_capacity()];
+        let mut dense_edge = std::mem::take(&mut self.edge_dense);
+        dense_edge.clear();
+        dense_edge.resize(m.edge_capacity(), NONE);
         self.edge_list.clear();
         for (i, e) in m.edges().enumerate() {
             dense_edge[e.idx()] = i as u32;
@@ -250,27 +257,31 @@ impl Mechanics {
         }
         self.vert_ptr.clear();
         self.vert_ptr.extend_from_slice(&count);
+        // Each vertex's edges in ascending dense order: a counting sort over
+        // the edges (which are already in that order).
         self.vert_edge_ptr.clear();
-        self.vert_edge.clear();
-        self.live_vertices.clear();
-        self.vert_edge_ptr.push(0);
-        for slot in 0..nv_cap {
-            let v = crate::mesh::VertexId::from_idx(slot);
-            if m.vertex_alive(v) {
-                self.live_vertices.push(slot as u32);
-                let mut es: Vec<(u32, f64)> = m
-                    .vertex_edges(v)
-                    .iter()
-                    .map(|&e| {
-                        let sign = if m.edge(e).head == v { 1.0 } else { -1.0 };
-                        (dense_edge[e.idx()], sign)
-                    })
-                    .collect();
-                es.sort_unstable_by_key(|x| x.0);
-                self.vert_edge.extend(es);
-            }
-            self.vert_edge_ptr.push(self.vert_edge.len() as u32);
+        self.vert_edge_ptr.resize(nv_cap + 1, 0);
+        for &(_, a, b) in &self.edge_list {
+            self.vert_edge_ptr[a as usize + 1] += 1;
+            self.vert_edge_ptr[b as usize + 1] += 1;
         }
+        for i in 0..nv_cap {
+            self.vert_edge_ptr[i + 1] += self.vert_edge_ptr[i];
+        }
+        self.vert_edge.clear();
+        self.vert_edge.resize(2 * self.edge_list.len(), (0, 0.0));
+        fill.clear();
+        fill.extend_from_slice(&self.vert_edge_ptr);
+        for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
+            self.vert_edge[fill[a as usize] as usize] = (d as u32, -1.0);
+            fill[a as usize] += 1;
+            self.vert_edge[fill[b as usize] as usize] = (d as u32, 1.0);
+            fill[b as usize] += 1;
+        }
+        self.live_vertices.clear();
+        self.live_vertices.extend(m.vertices().map(|v| v.0));
+        self.edge_dense = dense_edge;
+        self.face_dense = dense_face;
         let nf = self.face_tension.len();
         let ncorner = self.corner_vertex.len();
         let ne = self.edge_list.len();
@@ -291,6 +302,44 @@ impl Mechanics {
     /// Volumes of the cells (by slot) from the last evaluation.
     pub fn cell_volumes(&self) -> &[f64] {
         &self.volume
+    }
+
+    /// The length of edge `e` at the last evaluation, if the slot held the
+    /// same edge (same ends) then.
+    pub fn last_edge_length(&self, m: &crate::mesh::Mesh, e: crate::mesh::EdgeId) -> Option<f64> {
+        let d = *self.edge_dense.get(e.idx())?;
+        if d == NONE || !m.edge_alive(e) {
+            return None;
+        }
+        let (slot, a, b) = self.edge_list[d as usize];
+        let ed = m.edge(e);
+        (slot == e.0 && ed.tail.0 == a && ed.head.0 == b).then(|| self.edge_len[d as usize])
+    }
+
+    /// The area of face `f` at the last evaluation, if the slot held a face
+    /// with the same vertex loop then.
+    pub fn last_face_area(&self, m: &crate::mesh::Mesh, f: crate::mesh::FaceId) -> Option<f64> {
+        let d = *self.face_dense.get(f.idx())? as usize;
+        if d == NONE as usize || !m.face_alive(f) {
+            return None;
+        }
+        let corners = &self.corner_vertex[self.face_ptr[d] as usize..self.face_ptr[d + 1] as usize];
+        let same = corners.len() == m.face_vertices(f).len()
+            && corners
+                .iter()
+                .zip(m.face_vertices(f))
+                .all(|(a, b)| *a == b.0);
+        same.then(|| self.area[d])
+    }
+
+    /// The edges shorter than `below` at the last evaluation, in ascending slot order.
+    pub fn edges_shorter_than(&self, below: f64, out: &mut Vec<crate::mesh::EdgeId>) {
+        out.clear();
+        for (d, &l) in self.edge_len.iter().enumerate() {
+            if l < below {
+                out.push(crate::mesh::EdgeId(self.edge_list[d].0));
+            }
+        }
     }
 
     /// Face areas (dense over live faces, in `mesh.faces()` order) from the last evaluation.
@@ -358,7 +407,8 @@ impl Mechanics {
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
-            let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| ctx.run(ch * CHUNK, vol, pr);
+            let run =
+                |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| ctx.run(ch * CHUNK, vol, pr);
             let vol = &mut self.volume[..];
             let pr = &mut self.pressure[..];
             if par {
@@ -367,7 +417,10 @@ impl Mechanics {
                     .enumerate()
                     .for_each(run);
             } else {
-                vol.chunks_mut(CHUNK).zip(pr.chunks_mut(CHUNK)).enumerate().for_each(run);
+                vol.chunks_mut(CHUNK)
+                    .zip(pr.chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
             }
         }
         // Pass 3: edges.
@@ -394,7 +447,10 @@ impl Mechanics {
                     .enumerate()
                     .for_each(run);
             } else {
-                pull.chunks_mut(CHUNK).zip(len.chunks_mut(CHUNK)).enumerate().for_each(run);
+                pull.chunks_mut(CHUNK)
+                    .zip(len.chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
             }
         }
         // Face pressure coefficients b_f and the energy terms (fixed-order sums).
@@ -413,8 +469,8 @@ impl Mechanics {
             area_e += self.face_tension[i] * self.area[i];
             if grads {
                 let n = (self.face_ptr[i + 1] - self.face_ptr[i]) as f64;
-                self.face_shared[i] = self.face_grad_c[i] * self.face_tension[i]
-                    + self.vec_area[i] * (b / (3.0 * n));
+                self.face_shared[i] =
+                    self.face_grad_c[i] * self.face_tension[i] + self.vec_area[i] * (b / (3.0 * n));
             }
         }
         let mut vol_e = 0.0;
@@ -692,7 +748,8 @@ pub mod check {
         let mut worst: f64 = 0.0;
         let mut scale: f64 = 0.0;
         for v in t.mesh.vertices() {
-            for d in 0..3 {
+            let fv = f[v.idx()];
+            for (d, &fa) in fv.iter().enumerate() {
                 let x0 = tt.mesh.positions()[v.idx()][d];
                 tt.mesh.positions_mut()[v.idx()][d] = x0 + h;
                 let ep = mech.energy(&tt, p).total();
@@ -700,8 +757,8 @@ pub mod check {
                 let em = mech.energy(&tt, p).total();
                 tt.mesh.positions_mut()[v.idx()][d] = x0;
                 let fd = -(ep - em) / (2.0 * h);
-                worst = worst.max((fd - f[v.idx()][d]).abs());
-                scale = scale.max(f[v.idx()][d].abs());
+                worst = worst.max((fd - fa).abs());
+                scale = scale.max(fa.abs());
             }
         }
         worst / scale.max(1e-300)

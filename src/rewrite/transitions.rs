@@ -41,6 +41,9 @@
 //! shorter than `ℓ_th`, older than `min_age` and shorter than at the previous
 //! step; H → I for a triangle whose three edges are shorter than `ℓ_th` and
 //! older than `min_age` and whose area is smaller than at the previous step.
+//! An edge of a triangle is never an I → H candidate (H → I territory: with
+//! active tensions such edges are short and shrinking at many steps, and
+//! counting each as a rejection would drown the real ones).
 //! Candidates are taken in ascending id order, first every I → H, then every
 //! H → I; an element made or changed by a transition of the same sweep is not
 //! considered again in that sweep (so two adjacent triangles never collapse in
@@ -154,6 +157,39 @@ pub enum TransitionError {
     /// cell with non-positive volume); the rewrite was rolled back.
     #[error("rewrite rolled back: {0}")]
     Check(MeshError),
+}
+
+impl TransitionError {
+    /// Whether the rejection depends on the topology alone (so it holds
+    /// until the topology changes), not on positions.
+    pub fn is_topological(&self) -> bool {
+        !matches!(
+            self,
+            TransitionError::Degenerate { .. } | TransitionError::Check(_)
+        )
+    }
+}
+
+/// Candidates rejected for topological reasons since the mesh's topology
+/// last changed: they are skipped without re-deriving their neighbourhood.
+/// A pure cache — a skipped candidate would be rejected again — so results
+/// do not depend on it (a run resumed with an empty memo takes the same
+/// decisions).
+#[derive(Clone, Debug, Default)]
+pub struct RejectionMemo {
+    version: u64,
+    edges: Vec<EdgeId>,
+    faces: Vec<FaceId>,
+}
+
+impl RejectionMemo {
+    fn sync(&mut self, m: &Mesh) {
+        if self.version != m.topology_version() {
+            self.version = m.topology_version();
+            self.edges.clear();
+            self.faces.clear();
+        }
+    }
 }
 
 fn malformed(entity: Entity, what: impl Into<String>) -> TransitionError {
@@ -450,7 +486,7 @@ pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, Transition
             "lost its edge to the new triangle",
         ));
     };
-    let sig4 = sg.mul(bg).flip();
+    let sig4 = sg.times(bg).flip();
     for (r, sig) in [(s.c4, sig4), (s.c5, sig4.flip())] {
         if let Region::Cell(c) = r {
             let mut fs = mesh.cell_faces(c).to_vec();
@@ -880,7 +916,7 @@ fn check_local(
         // Closed and consistently oriented: each edge used once each way.
         let mut uses: Vec<(EdgeId, Sign)> = faces
             .iter()
-            .flat_map(|&(f, s)| m.face_edges(f).iter().map(move |&(e, se)| (e, se.mul(s))))
+            .flat_map(|&(f, s)| m.face_edges(f).iter().map(move |&(e, se)| (e, se.times(s))))
             .collect();
         uses.sort_unstable_by_key(|(e, s)| (*e, *s == Sign::Neg));
         if uses.len() % 2 != 0 {
@@ -924,7 +960,8 @@ fn check_local(
 pub struct SweepReport {
     pub i_to_h: usize,
     pub h_to_i: usize,
-    /// Candidates that met the trigger but were rejected by a rule.
+    /// Candidates that met the trigger but were rejected by a rule (edges of
+    /// triangles are not I → H candidates, so these are the other rules).
     pub rejected: usize,
 }
 
@@ -960,26 +997,26 @@ impl Touched {
     }
 }
 
-/// Whether a value is known and smaller than the previous one. A missing or
-/// NaN previous value (an element not seen at the previous step) is "not
-/// shrinking".
-fn shrinking(now: f64, prev: &[f64], i: usize) -> bool {
-    prev.get(i).is_some_and(|&p| now < p)
-}
-
-fn edge_ready(t: &Tissue, e: EdgeId, prev_len: &[f64], p: &RearrangementParams) -> bool {
+fn edge_ready(t: &Tissue, e: EdgeId, prev: Option<f64>, p: &RearrangementParams) -> bool {
     let len = t.mesh.edge_length(e);
-    len < p.l_th && t.edge_age(e) > p.min_age && shrinking(len, prev_len, e.idx())
+    len < p.l_th
+        && t.edge_age(e) > p.min_age
+        && prev.is_some_and(|q| len < q)
+        && !t
+            .mesh
+            .edge_faces(e)
+            .iter()
+            .any(|&f| t.mesh.face_edges(f).len() == 3)
 }
 
-fn triangle_ready(t: &Tissue, f: FaceId, prev_area: &[f64], p: &RearrangementParams) -> bool {
+fn triangle_ready(t: &Tissue, f: FaceId, prev: Option<f64>, p: &RearrangementParams) -> bool {
     let m = &t.mesh;
     let loop_ = m.face_edges(f);
     loop_.len() == 3
         && loop_
             .iter()
             .all(|&(e, _)| m.edge_length(e) < p.l_th && t.edge_age(e) > p.min_age)
-        && shrinking(face_area(m, f), prev_area, f.idx())
+        && prev.is_some_and(|q| face_area(m, f) < q)
 }
 
 /// One pass of the rearrangement rules over the tissue (module docs): I → H
@@ -988,51 +1025,105 @@ fn triangle_ready(t: &Tissue, f: FaceId, prev_area: &[f64], p: &RearrangementPar
 /// sweep. `prev_edge_len[e]` and `prev_face_area[f]` are the edge lengths and
 /// face areas at the previous step by slot (NaN or out of range = unknown,
 /// which never counts as shrinking; [`RearrangementTracker`] keeps them).
-/// New edges and faces are adopted at `tissue.time` with tensions from
-/// `draw_tension`; the layers are recomputed if anything changed.
+///
+/// After each accepted transition the layers are recomputed (a transition at
+/// the surface can make a cell a surface cell or take its exterior face
+/// away), then the new edges get birth time `tissue.time` and a tension from
+/// `draw_tension(tissue, e)`, called once per new edge in creation order (so a
+/// caller can draw from `N(γ0, σ_e²)` with `σ_e` from the current layers);
+/// a new triangle gets birth time `tissue.time`.
 pub fn sweep(
     tissue: &mut Tissue,
     prev_edge_len: &[f64],
     prev_face_area: &[f64],
     params: &RearrangementParams,
+    draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
+) -> SweepReport {
+    let edges: Vec<EdgeId> = tissue.mesh.edges().collect();
+    let triangles: Vec<FaceId> = tissue
+        .mesh
+        .faces()
+        .filter(|&f| tissue.mesh.face_edges(f).len() == 3)
+        .collect();
+    let by_slot = |v: &[f64], i: usize| v.get(i).copied().filter(|x| !x.is_nan());
+    sweep_candidates(
+        tissue,
+        &edges,
+        &triangles,
+        |_, e| by_slot(prev_edge_len, e.idx()),
+        |_, f| by_slot(prev_face_area, f.idx()),
+        params,
+        &mut RejectionMemo::default(),
+        draw_tension,
+    )
+}
+
+/// [`sweep`] restricted to candidate edges and triangles (each list in
+/// ascending id order), with the previous lengths and areas given by lookups
+/// (`None` = unknown, never shrinking). The run loop feeds it the short
+/// elements of the last force evaluation, so a step does not scan the mesh,
+/// and a [`RejectionMemo`] kept across steps, so a short edge that a rule
+/// rejects is not re-examined at every step while the topology stands still.
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_candidates(
+    tissue: &mut Tissue,
+    edges: &[EdgeId],
+    triangles: &[FaceId],
+    prev_edge_len: impl Fn(&Mesh, EdgeId) -> Option<f64>,
+    prev_face_area: impl Fn(&Mesh, FaceId) -> Option<f64>,
+    params: &RearrangementParams,
+    memo: &mut RejectionMemo,
     mut draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
 ) -> SweepReport {
     tissue.sync_capacity();
+    memo.sync(&tissue.mesh);
     let mut report = SweepReport::default();
     let mut touched = Touched::default();
-
-    let edges: Vec<EdgeId> = tissue
-        .mesh
-        .edges()
-        .filter(|&e| edge_ready(tissue, e, prev_edge_len, params))
+    let ready_edges: Vec<EdgeId> = edges
+        .iter()
+        .copied()
+        .filter(|&e| {
+            tissue.mesh.edge_alive(e)
+                && edge_ready(tissue, e, prev_edge_len(&tissue.mesh, e), params)
+        })
         .collect();
-    for e in edges {
-        if !tissue.mesh.edge_alive(e)
-            || touched.edge(e)
-            || !edge_ready(tissue, e, prev_edge_len, params)
-        {
+    for e in ready_edges {
+        if !tissue.mesh.edge_alive(e) || touched.edge(e) {
+            continue;
+        }
+        memo.sync(&tissue.mesh);
+        if memo.edges.contains(&e) {
+            report.rejected += 1;
             continue;
         }
         match i_to_h(&mut tissue.mesh, e, params.l_new) {
             Ok(r) => {
                 report.i_to_h += 1;
-                tissue.adopt_edges(&r.new_edges, &mut draw_tension);
+                adopt(tissue, &r.new_edges, &mut draw_tension);
                 tissue.adopt_faces(&[r.triangle]);
                 touched.mark_edges(&r.new_edges);
                 touched.mark_edges(&r.changed_edges);
                 touched.mark_faces(&r.changed_faces);
                 touched.mark_faces(&[r.triangle]);
             }
-            Err(_) => report.rejected += 1,
+            Err(err) => {
+                report.rejected += 1;
+                if err.is_topological() {
+                    memo.edges.push(e);
+                }
+            }
         }
     }
-
-    let faces: Vec<FaceId> = tissue
-        .mesh
-        .faces()
-        .filter(|&f| triangle_ready(tissue, f, prev_face_area, params))
+    let ready_faces: Vec<FaceId> = triangles
+        .iter()
+        .copied()
+        .filter(|&f| {
+            tissue.mesh.face_alive(f)
+                && !touched.face(f)
+                && triangle_ready(tissue, f, prev_face_area(&tissue.mesh, f), params)
+        })
         .collect();
-    for f in faces {
+    for f in ready_faces {
         if !tissue.mesh.face_alive(f)
             || touched.face(f)
             || tissue
@@ -1040,26 +1131,37 @@ pub fn sweep(
                 .face_edges(f)
                 .iter()
                 .any(|&(e, _)| touched.edge(e))
-            || !triangle_ready(tissue, f, prev_face_area, params)
         {
+            continue;
+        }
+        memo.sync(&tissue.mesh);
+        if memo.faces.contains(&f) {
+            report.rejected += 1;
             continue;
         }
         match h_to_i(&mut tissue.mesh, f, params.l_new) {
             Ok(r) => {
                 report.h_to_i += 1;
-                tissue.adopt_edges(&[r.edge], &mut draw_tension);
+                adopt(tissue, &[r.edge], &mut draw_tension);
                 touched.mark_edges(&[r.edge]);
                 touched.mark_edges(&r.changed_edges);
                 touched.mark_faces(&r.changed_faces);
             }
-            Err(_) => report.rejected += 1,
+            Err(err) => {
+                report.rejected += 1;
+                if err.is_topological() {
+                    memo.faces.push(f);
+                }
+            }
         }
     }
-
-    if report.i_to_h + report.h_to_i > 0 {
-        tissue.update_layers();
-    }
     report
+}
+
+/// Refresh the layers, then give new edges their birth time and tension.
+fn adopt(tissue: &mut Tissue, edges: &[EdgeId], draw: &mut impl FnMut(&Tissue, EdgeId) -> f64) {
+    tissue.update_layers();
+    tissue.adopt_edges(edges, |t, e| draw(t, e));
 }
 
 /// The per-slot edge lengths and triangle areas of the previous step, for the
