@@ -4,5 +4,10 @@
 //! the published runs. Units: `τ = η/Γ0 = 1`, so `η = 1`.
 
 mod explicit;
+mod implicit;
 
 pub use explicit::{relax, Explicit, StepError};
+pub use implicit::{
+    bench_solver, bench_solvers, explicit_step_ms, solver_candidates, EventLimits, ImplicitError,
+    LinearSolver, SemiImplicit, SolverBenchRow, SolverStats,
+};
