@@ -21,7 +21,7 @@
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use crate::integrate::{Explicit, StepError};
+use crate::integrate::{Explicit, ImplicitError, SemiImplicit, StepError};
 use crate::rewrite::{
     divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo,
 };
@@ -45,8 +45,10 @@ pub struct SimParams {
     pub min_age: f64,
     /// Cleavage-plane draws before a division is postponed.
     pub max_division_tries: usize,
-    /// Time step.
+    /// Time step (the largest one, for the semi-implicit integrator).
     pub dt: f64,
+    /// Semi-implicit (linearly implicit backward Euler) instead of explicit Euler.
+    pub implicit: bool,
 }
 
 impl SimParams {
@@ -75,6 +77,7 @@ impl SimParams {
             min_age: c.rearrangement.min_age,
             max_division_tries: c.division.max_tries,
             dt: c.integrator.dt,
+            implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
         }
     }
 }
@@ -97,6 +100,25 @@ pub struct Counters {
 pub enum SimError {
     #[error(transparent)]
     Step(#[from] StepError),
+    #[error(transparent)]
+    Implicit(#[from] ImplicitError),
+}
+
+/// The semi-implicit stepper's reusable matrix and factorization: caches
+/// only (a step depends on the current state alone), so a copy starts afresh.
+#[derive(Default)]
+struct ImplicitSlot(Option<SemiImplicit>);
+
+impl Clone for ImplicitSlot {
+    fn clone(&self) -> Self {
+        ImplicitSlot(None)
+    }
+}
+
+impl std::fmt::Debug for ImplicitSlot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
 }
 
 /// A running simulation: the tissue, its generator and its counters.
@@ -109,6 +131,8 @@ pub struct Simulation {
     mech: Mechanics,
     #[serde(skip)]
     stepper: Explicit,
+    #[serde(skip)]
+    implicit: ImplicitSlot,
     #[serde(skip)]
     last_energy: Option<EnergyTerms>,
     #[serde(skip)]
@@ -125,6 +149,7 @@ impl Simulation {
             counters: Counters::default(),
             mech: Mechanics::new(),
             stepper: Explicit::new(),
+            implicit: ImplicitSlot::default(),
             last_energy: None,
             short_edges: Vec::new(),
             memo: RejectionMemo::default(),
@@ -163,10 +188,26 @@ impl Simulation {
 
     /// One step of the full model.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
-        let terms = self
-            .stepper
-            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let (terms, h) = if p.implicit {
+            let st = self.implicit.0.get_or_insert_with(|| {
+                let mut st = SemiImplicit::default();
+                if let Some(l) = st.limits.as_mut() {
+                    l.l_th = p.l_th;
+                    l.v_div = p.proliferation.division_volume;
+                }
+                st
+            });
+            let terms = st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+            (terms, st.last_dt())
+        } else {
+            let terms = self
+                .stepper
+                .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+            (terms, p.dt)
+        };
         self.last_energy = Some(terms);
+        // The biology advances by the step actually taken.
+        let p = &SimParams { dt: h, ..*p };
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;
         proliferation::grow(t, &p.proliferation, p.dt);

@@ -83,6 +83,17 @@ pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
     }
 }
 
+/// Generate an aggregate; an option out of range is bad input (exit 2).
+fn generate(cells: usize, seed: u64) -> Result<Mesh, Failure> {
+    crate::init::generate(cells, seed).map_err(|e| {
+        let msg = anyhow!("generating a {cells}-cell aggregate: {e}");
+        match e {
+            crate::init::InitError::Option { .. } => Failure::Input(msg),
+            _ => Failure::Other(msg),
+        }
+    })
+}
+
 /// A run folder must be new or empty: nothing a user already has is overwritten.
 fn fresh_folder(out: &Path) -> Result<(), Failure> {
     if out.exists() {
@@ -211,8 +222,7 @@ fn init(cells: usize, seed: u64, out: &Path) -> Result<(), Failure> {
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
     }
-    let m = crate::init::generate(cells, seed)
-        .map_err(|e| Failure::other(anyhow!("generating a {cells}-cell aggregate: {e}")))?;
+    let m = generate(cells, seed)?;
     write_mesh(&m, out)?;
     eprintln!(
         "{}: {} cells, {} vertices, {} edges, {} faces",
