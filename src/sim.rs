@@ -194,6 +194,11 @@ impl Simulation {
                 if let Some(l) = st.limits.as_mut() {
                     l.l_th = p.l_th;
                     l.v_div = p.proliferation.division_volume;
+                    // An edge that a topological rule keeps from transforming
+                    // may shrink towards zero length, where the line tension's
+                    // gradient has a kink: requiring W to fall there would
+                    // halve the step without end. The event limits stay.
+                    l.monotone = false;
                 }
                 st
             });
