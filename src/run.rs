@@ -7,17 +7,52 @@
 //! counters, the rows written so far, the next output and checkpoint times —
 //! is in [`RunState`], which the checkpoint stores whole; `resume` therefore
 //! continues exactly as if the run had not been interrupted.
+//!
+//! Checkpoints ([`crate::io::checkpoint`]) are written at `t = 0`, every
+//! `run.checkpoint_every` and at the end, durably and atomically. On resume
+//! the tables and the snapshot collection are rewritten from the checkpointed
+//! rows, and snapshots that the interrupted process wrote after its last
+//! checkpoint are removed (the resumed run writes them again, identically).
+//!
+//! **Failures.** A step that meets a non-finite force, an inverted or
+//! vanishing cell or an exploding displacement ([`SimError`]) stops the run,
+//! and a state is checked ([`Simulation::check_state`]) before every output
+//! and checkpoint, so no damaged state is ever written. The run then goes
+//! back to its last good state, the checkpoint on disk: the tables, snapshots,
+//! `final.vt3d` and the picture are rewritten from it, and `summary.json`
+//! names the cause, time and entity of the failure (`status`, `failure`); the
+//! checkpoint itself is left as it was. The explicit scheme is deterministic,
+//! so retrying from that state would fail the same way: the run stops (exit
+//! code 1). A stepper that can shorten its step retries inside its own step
+//! a bounded number of times before it reports a failure.
 
 use crate::analysis;
 use crate::io::config::Config;
 use crate::io::output::{sides_csv, timeseries_csv, Observation, RunFolder};
 use crate::io::{vt3d, vtu};
-use crate::sim::{SimParams, Simulation};
+use crate::io::checkpoint::{self, CheckpointError};
+use crate::sim::{SimError, SimParams, Simulation};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 /// Name of the checkpoint file in a run folder.
-pub const CHECKPOINT: &str = "checkpoint.json";
+pub const CHECKPOINT: &str = "checkpoint.cbor";
+
+/// What stopped a failed run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FailureInfo {
+    /// `non-finite force`, `inverted cell`, `vanishing cell`, `exploding step`.
+    pub cause: String,
+    /// Simulated time of the failing step.
+    pub t: f64,
+    /// Steps taken before the failing one.
+    pub step: u64,
+    /// The entity at fault (`v12`, `c3`).
+    pub entity: String,
+    pub message: String,
+    /// Time of the last good state that the folder holds.
+    pub restored_t: f64,
+}
 
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -35,6 +70,21 @@ pub struct RunState {
     pub wall_seconds: f64,
     /// `None` while running; `"finished"` or the reason the run stopped.
     pub status: Option<String>,
+    /// Why the run failed, if it did.
+    #[serde(default)]
+    pub failure: Option<FailureInfo>,
+}
+
+/// Why the loop stopped before its end.
+enum Stop {
+    Sim(SimError),
+    Write(RunError),
+}
+
+impl From<RunError> for Stop {
+    fn from(e: RunError) -> Self {
+        Stop::Write(e)
+    }
 }
 
 /// Why a run stopped early.
@@ -69,7 +119,76 @@ impl RunState {
             next_checkpoint: 1,
             wall_seconds: 0.0,
             status: None,
+            failure: None,
         }
+    }
+
+    /// Read and check the checkpoint of the run in `dir`.
+    pub fn load(dir: &std::path::Path) -> Result<RunState, CheckpointError> {
+        let file = dir.join(CHECKPOINT);
+        let state: RunState = checkpoint::load(&file)?;
+        let bad = |msg: String| CheckpointError::Invalid {
+            file: file.clone(),
+            msg,
+        };
+        state.config.validate().map_err(|e| bad(e.to_string()))?;
+        let t = &state.sim.tissue;
+        let m = &t.mesh;
+        let lens = [
+            ("target_volume", t.target_volume.len(), m.cell_capacity()),
+            ("growing", t.growing.len(), m.cell_capacity()),
+            ("layer", t.layer.len(), m.cell_capacity()),
+            ("edge_tension", t.edge_tension.len(), m.edge_capacity()),
+            ("edge_birth", t.edge_birth.len(), m.edge_capacity()),
+            ("face_birth", t.face_birth.len(), m.face_capacity()),
+        ];
+        for (name, len, want) in lens {
+            if len != want {
+                return Err(bad(format!(
+                    "tissue property '{name}' has {len} entries for {want} slots"
+                )));
+            }
+        }
+        crate::mesh::validate(m)
+            .map_err(|e| bad(format!("the checkpointed tissue is invalid: {e}")))?;
+        if state.rows.len() != state.snapshots.len() || state.rows.len() as u64 != state.next_output
+        {
+            return Err(bad("rows, snapshots and output counter disagree".into()));
+        }
+        Ok(state)
+    }
+
+    /// Make a resumed run's folder agree with its state: the tables and the
+    /// snapshot collection rewritten from the checkpointed rows, and files
+    /// written after the checkpoint (later snapshots, a stale summary,
+    /// temporary files) removed.
+    pub fn restore_folder(&self, folder: &RunFolder) -> Result<(), RunError> {
+        self.write_tables(folder)?;
+        let keep: std::collections::BTreeSet<&str> =
+            self.snapshots.iter().map(|(_, f)| f.as_str()).collect();
+        for dir in [folder.dir.clone(), folder.path("snapshots")] {
+            let Ok(entries) = std::fs::read_dir(&dir) else {
+                continue;
+            };
+            for entry in entries.flatten() {
+                let name = entry.file_name().to_string_lossy().into_owned();
+                let rel = if dir == folder.dir {
+                    name.clone()
+                } else {
+                    format!("snapshots/{name}")
+                };
+                let stale_snapshot = rel.starts_with("snapshots/snap_")
+                    && rel.ends_with(".vtu")
+                    && !keep.contains(rel.as_str());
+                let temporary = name.starts_with('.') && name.contains(".tmp");
+                let stale_final = self.status.is_none()
+                    && ["summary.json", "final.vt3d", "cross_section.svg"].contains(&rel.as_str());
+                if stale_snapshot || temporary || stale_final {
+                    std::fs::remove_file(entry.path()).map_err(werr(&rel))?;
+                }
+            }
+        }
+        Ok(())
     }
 
     pub fn params(&self) -> SimParams {
@@ -86,47 +205,98 @@ impl RunState {
     pub fn execute(
         &mut self,
         folder: &RunFolder,
-        mut progress: impl FnMut(&RunState),
+        progress: impl FnMut(&RunState),
     ) -> Result<(), RunError> {
         let params = self.params();
         let start = Instant::now();
         let wall0 = self.wall_seconds;
+        match self.run_loop(folder, &params, start, wall0, progress) {
+            Ok(()) => {
+                self.status = Some("finished".into());
+                self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
+                self.finish_files(folder, &params)?;
+                self.checkpoint(folder)
+            }
+            Err(Stop::Write(e)) => Err(e),
+            Err(Stop::Sim(e)) => self.fail(folder, e, wall0 + start.elapsed().as_secs_f64()),
+        }
+    }
+
+    fn run_loop(
+        &mut self,
+        folder: &RunFolder,
+        params: &SimParams,
+        start: Instant,
+        wall0: f64,
+        mut progress: impl FnMut(&RunState),
+    ) -> Result<(), Stop> {
         let eps = 0.5 * params.dt;
         let out_every = self.config.run.output_every;
         let ck_every = self.config.run.checkpoint_every;
         if self.rows.is_empty() {
-            self.output(folder, &params)?;
+            self.sim.check_state().map_err(Stop::Sim)?;
+            self.output(folder, params)?;
+            // The first good state: what a failure goes back to.
+            self.checkpoint(folder)?;
         }
         while !self.done() {
-            if let Err(e) = self.sim.step(&params) {
-                let t = self.sim.tissue.time;
-                self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
-                self.status = Some(format!("failed at t = {t}: {e}"));
-                // The step left the tissue as it was: it is the last good state.
-                self.finish_files(folder, &params)?;
-                return Err(RunError::Numerical {
-                    t,
-                    reason: e.to_string(),
-                });
-            }
+            self.sim.step(params).map_err(Stop::Sim)?;
             let t = self.sim.tissue.time;
-            if t >= self.next_output as f64 * out_every - eps {
-                self.output(folder, &params)?;
+            let out = t >= self.next_output as f64 * out_every - eps;
+            let ck = t >= self.next_checkpoint as f64 * ck_every - eps;
+            if out || ck {
+                // Nothing damaged is ever written.
+                self.sim.check_state().map_err(Stop::Sim)?;
             }
-            if t >= self.next_checkpoint as f64 * ck_every - eps {
+            if out {
+                self.output(folder, params)?;
+            }
+            if ck {
                 self.next_checkpoint += 1;
                 self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
                 self.checkpoint(folder)?;
             }
             progress(self);
         }
+        self.sim.check_state().map_err(Stop::Sim)?;
         let last_t = self.rows.last().map(|r| r.t);
         if last_t != Some(self.sim.tissue.time) {
-            self.output(folder, &params)?;
+            self.output(folder, params)?;
         }
-        self.status = Some("finished".into());
-        self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
-        self.finish_files(folder, &params)
+        Ok(())
+    }
+
+    /// Go back to the last good state (the checkpoint on disk), rewrite the
+    /// folder's files from it and record the failure (see the module docs).
+    fn fail(&mut self, folder: &RunFolder, e: SimError, wall: f64) -> Result<(), RunError> {
+        let good = Self::load(&folder.dir).map_err(|ce| RunError::Write {
+            file: CHECKPOINT.into(),
+            source: std::io::Error::other(format!(
+                "{e}; and the last good state cannot be read back: {ce}"
+            )),
+        })?;
+        let info = FailureInfo {
+            cause: e.cause().into(),
+            t: e.time(),
+            step: self.sim.counters.steps,
+            entity: e.entity(),
+            message: e.to_string(),
+            restored_t: good.sim.tissue.time,
+        };
+        *self = good;
+        self.wall_seconds = wall;
+        self.status = Some(format!(
+            "failed: {} at t = {} ({}); the folder holds the last good state, t = {}",
+            info.cause, info.t, info.entity, info.restored_t
+        ));
+        self.failure = Some(info);
+        self.restore_folder(folder)?;
+        let params = self.params();
+        self.finish_files(folder, &params)?;
+        Err(RunError::Numerical {
+            t: e.time(),
+            reason: e.to_string(),
+        })
     }
 
     /// Measure the current state.
@@ -183,10 +353,15 @@ impl RunState {
             source: std::io::Error::other(e.to_string()),
         })?;
         self.snapshots.push((obs.t, name));
-        vtu::write_pvd(&folder.path("snapshots.pvd"), &self.snapshots)
-            .map_err(werr("snapshots.pvd"))?;
         self.rows.push(obs);
         self.next_output += 1;
+        self.write_tables(folder)
+    }
+
+    /// The time series, side table and snapshot collection, from the rows.
+    fn write_tables(&self, folder: &RunFolder) -> Result<(), RunError> {
+        vtu::write_pvd(&folder.path("snapshots.pvd"), &self.snapshots)
+            .map_err(werr("snapshots.pvd"))?;
         folder
             .write("timeseries.csv", timeseries_csv(&self.rows).as_bytes())
             .map_err(werr("timeseries.csv"))?;
@@ -196,13 +371,13 @@ impl RunState {
         Ok(())
     }
 
-    /// Write the checkpoint (atomically: the previous one stays until the new one is complete).
+    /// Write the checkpoint (durably and atomically: the previous one stays
+    /// until the new one is complete).
     pub fn checkpoint(&self, folder: &RunFolder) -> Result<(), RunError> {
-        let json = serde_json::to_vec(self).map_err(|e| RunError::Write {
+        checkpoint::save(self, &folder.path(CHECKPOINT)).map_err(|e| RunError::Write {
             file: CHECKPOINT.into(),
-            source: std::io::Error::other(e),
-        })?;
-        folder.write(CHECKPOINT, &json).map_err(werr(CHECKPOINT))
+            source: std::io::Error::other(e.to_string()),
+        })
     }
 
     /// The summary of the current state.
@@ -230,6 +405,7 @@ impl RunState {
             "rejected_transitions": c.rejected_transitions,
             "seed": self.config.seed,
             "wall_seconds": self.wall_seconds,
+            "failure": self.failure,
         })
     }
 
@@ -243,8 +419,7 @@ impl RunState {
         let summary = serde_json::to_string_pretty(&self.summary()).unwrap_or_default();
         folder
             .write("summary.json", summary.as_bytes())
-            .map_err(werr("summary.json"))?;
-        self.checkpoint(folder)
+            .map_err(werr("summary.json"))
     }
 }
 

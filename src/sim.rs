@@ -97,6 +97,83 @@ pub struct Counters {
 pub enum SimError {
     #[error(transparent)]
     Step(#[from] StepError),
+    /// A cell whose volume is not above [`MIN_CELL_VOLUME`]: inverted
+    /// (negative), vanishing, or not finite.
+    #[error("{cause} {cell}: volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
+    BadVolume {
+        cell: crate::mesh::CellId,
+        volume: f64,
+        time: f64,
+    },
+    /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
+    #[error("exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}")]
+    Exploding {
+        vertex: crate::mesh::VertexId,
+        displacement: f64,
+        time: f64,
+    },
+}
+
+impl SimError {
+    /// A short name of the failure.
+    pub fn cause(&self) -> &'static str {
+        match self {
+            SimError::Step(StepError::NonFiniteForce { .. }) => "non-finite force",
+            SimError::BadVolume { volume, .. } if *volume < 0.0 => "inverted cell",
+            SimError::BadVolume { .. } => "vanishing cell",
+            SimError::Exploding { .. } => "exploding step",
+        }
+    }
+    /// The entity at fault (`v12`, `c3`, …).
+    pub fn entity(&self) -> String {
+        match self {
+            SimError::Step(StepError::NonFiniteForce { vertex, .. }) => vertex.to_string(),
+            SimError::BadVolume { cell, .. } => cell.to_string(),
+            SimError::Exploding { vertex, .. } => vertex.to_string(),
+        }
+    }
+    /// The simulated time of the failing state.
+    pub fn time(&self) -> f64 {
+        match self {
+            SimError::Step(StepError::NonFiniteForce { time, .. }) => *time,
+            SimError::BadVolume { time, .. } | SimError::Exploding { time, .. } => *time,
+        }
+    }
+}
+
+/// A cell at or below this volume counts as vanished (`V0 = 1`).
+pub const MIN_CELL_VOLUME: f64 = 1e-6;
+/// Largest vertex displacement of one step (in units of `V0^(1/3)`); a larger
+/// one means the step is unstable.
+pub const MAX_STEP_DISPLACEMENT: f64 = 0.5;
+
+/// A fault to inject into a step, to test the failure handling.
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fault {
+    /// A NaN line tension: non-finite forces.
+    NonFiniteForce,
+    /// A cell mirrored through its centre: negative volume.
+    InvertedCell,
+    /// A cell shrunk a thousandfold: volume ~1e-9.
+    VanishingCell,
+    /// A huge line tension: a step far beyond the displacement bound.
+    ExplodingStep,
+}
+
+impl std::str::FromStr for Fault {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "nonfinite" => Ok(Fault::NonFiniteForce),
+            "inverted" => Ok(Fault::InvertedCell),
+            "vanishing" => Ok(Fault::VanishingCell),
+            "exploding" => Ok(Fault::ExplodingStep),
+            _ => Err(format!(
+                "unknown fault '{s}' (nonfinite, inverted, vanishing, exploding)"
+            )),
+        }
+    }
 }
 
 /// A running simulation: the tissue, its generator and its counters.
@@ -115,6 +192,8 @@ pub struct Simulation {
     short_edges: Vec<crate::mesh::EdgeId>,
     #[serde(skip)]
     memo: RejectionMemo,
+    #[serde(skip)]
+    fault: Option<(Fault, u64)>,
 }
 
 impl Simulation {
@@ -128,7 +207,82 @@ impl Simulation {
             last_energy: None,
             short_edges: Vec::new(),
             memo: RejectionMemo::default(),
+            fault: None,
         }
+    }
+
+    /// Damage the state at the start of step number `at_step` (0-based) in the
+    /// way `kind` says, once; for tests of the failure handling.
+    #[doc(hidden)]
+    pub fn inject_fault(&mut self, kind: Fault, at_step: u64) {
+        self.fault = Some((kind, at_step));
+    }
+
+    fn apply_fault(&mut self) {
+        let Some((kind, at)) = self.fault else {
+            return;
+        };
+        if self.counters.steps != at {
+            return;
+        }
+        self.fault = None;
+        let t = &mut self.tissue;
+        let (Some(e), Some(c)) = (t.mesh.edges().next(), t.mesh.cells().next()) else {
+            return;
+        };
+        let centre = crate::geometry::cell_centre(&t.mesh, c);
+        let scale = match kind {
+            Fault::NonFiniteForce => {
+                t.edge_tension[e.idx()] = f64::NAN;
+                return;
+            }
+            Fault::ExplodingStep => {
+                t.edge_tension[e.idx()] = 1e9;
+                return;
+            }
+            Fault::InvertedCell => -1.0,
+            Fault::VanishingCell => 1e-3,
+        };
+        for v in t.mesh.cell_vertices(c) {
+            let p = t.mesh.pos(v);
+            t.mesh.set_pos(v, centre + scale * (p - centre));
+        }
+    }
+
+    /// The first cell whose volume is not above [`MIN_CELL_VOLUME`], if any.
+    pub fn check_volumes(&self, volumes: Option<&[f64]>) -> Result<(), SimError> {
+        let m = &self.tissue.mesh;
+        for c in m.cells() {
+            let v = match volumes {
+                Some(vs) => vs[c.idx()],
+                None => crate::geometry::cell_volume(m, c),
+            };
+            // `!(v > MIN)` also catches NaN.
+            if !(v > MIN_CELL_VOLUME) {
+                return Err(SimError::BadVolume {
+                    cell: c,
+                    volume: v,
+                    time: self.tissue.time,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Check the current state before it is written: every cell's volume,
+    /// and every position finite.
+    pub fn check_state(&self) -> Result<(), SimError> {
+        let m = &self.tissue.mesh;
+        for v in m.vertices() {
+            let p = m.pos(v);
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                return Err(SimError::Step(StepError::NonFiniteForce {
+                    vertex: v,
+                    time: self.tissue.time,
+                }));
+            }
+        }
+        self.check_volumes(None)
     }
 
     /// Prepare a fresh tissue: layers, and edge tensions drawn from the
@@ -162,10 +316,37 @@ impl Simulation {
     }
 
     /// One step of the full model.
+    ///
+    /// On an error the state may be damaged: the run goes back to its last
+    /// good checkpoint. Checked: finite forces, cell volumes at the start of
+    /// the step (which the force evaluation computes anyway), and the step's
+    /// largest displacement.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
+        self.apply_fault();
+        let time = self.tissue.time;
         let terms = self
             .stepper
             .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        self.check_volumes(Some(self.mech.cell_volumes()))
+            .map_err(|e| match e {
+                SimError::BadVolume { cell, volume, .. } => SimError::BadVolume { cell, volume, time },
+                e => e,
+            })?;
+        let (worst, fmax) = self
+            .stepper
+            .forces()
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| self.tissue.mesh.vertex_alive(crate::mesh::VertexId::from_idx(*i)))
+            .map(|(i, f)| (i, f.norm()))
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        if fmax * p.dt > MAX_STEP_DISPLACEMENT {
+            return Err(SimError::Exploding {
+                vertex: crate::mesh::VertexId::from_idx(worst),
+                displacement: fmax * p.dt,
+                time,
+            });
+        }
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;

@@ -6,7 +6,7 @@ use crate::io::config::{Config, InitialMesh};
 use crate::io::output::RunFolder;
 use crate::io::{vt3d, vtu, InputError};
 use crate::mesh::{Mesh, Vec3};
-use crate::run::{RunState, CHECKPOINT};
+use crate::run::RunState;
 use crate::sim::{SimParams, Simulation};
 use crate::tissue::Tissue;
 use anyhow::{anyhow, Context};
@@ -136,21 +136,22 @@ fn run(
 }
 
 fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
-    let path = dir.join(CHECKPOINT);
-    let text = std::fs::read(&path).map_err(|e| {
-        Failure::input(anyhow!(
-            "{}: cannot read the checkpoint: {e}",
-            path.display()
-        ))
-    })?;
-    let mut state: RunState = serde_json::from_slice(&text)
-        .map_err(|e| Failure::input(anyhow!("{}: not a valid checkpoint: {e}", path.display())))?;
-    state.config.validate()?;
-    crate::mesh::validate(&state.sim.tissue.mesh).map_err(|e| {
-        Failure::input(anyhow!(
-            "{}: the checkpointed tissue is invalid: {e}",
-            path.display()
-        ))
+    if !dir.is_dir() {
+        return Err(Failure::input(anyhow!(
+            "{}: not a run folder (no such folder)",
+            dir.display()
+        )));
+    }
+    let mut state = RunState::load(dir).map_err(|e| match e {
+        crate::io::checkpoint::CheckpointError::Io { file, source }
+            if source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            Failure::input(anyhow!(
+                "{}: no checkpoint: not a run folder, or the run wrote none yet",
+                file.display()
+            ))
+        }
+        e => Failure::input(e),
     })?;
     if state.status.as_deref() == Some("finished") {
         if !quiet {
@@ -160,7 +161,9 @@ fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
     }
     state.status = None;
     let pool = pool(threads)?;
-    drive(&mut state, &RunFolder::new(dir), threads, quiet, &pool)
+    let folder = RunFolder::new(dir);
+    state.restore_folder(&folder).map_err(Failure::other)?;
+    drive(&mut state, &folder, threads, quiet, &pool)
 }
 
 fn drive(
@@ -171,6 +174,7 @@ fn drive(
     pool: &rayon::ThreadPool,
 ) -> Result<(), Failure> {
     state.sim.set_parallel(threads > 1);
+    inject_fault_from_env(state)?;
     let target = state.config.run.target_cells as u64;
     let t_max = state.config.run.t_max;
     let mut bar = Progress::new(target, "cells", quiet);
@@ -205,6 +209,22 @@ fn drive(
             Err(Failure::other(e))
         }
     }
+}
+
+/// Test hook: `SPHEROID_INJECT_FAULT=KIND@STEP` (KIND: nonfinite, inverted,
+/// vanishing, exploding) damages the state at that step.
+fn inject_fault_from_env(state: &mut RunState) -> Result<(), Failure> {
+    let Ok(spec) = std::env::var("SPHEROID_INJECT_FAULT") else {
+        return Ok(());
+    };
+    let bad = |msg: String| Failure::input(anyhow!("SPHEROID_INJECT_FAULT: '{spec}': {msg}"));
+    let (kind, step) = spec
+        .split_once('@')
+        .ok_or_else(|| bad("expected KIND@STEP".into()))?;
+    let kind: crate::sim::Fault = kind.parse().map_err(bad)?;
+    let step: u64 = step.parse().map_err(|e| bad(format!("{e}")))?;
+    state.sim.inject_fault(kind, step);
+    Ok(())
 }
 
 fn init(cells: usize, seed: u64, out: &Path) -> Result<(), Failure> {

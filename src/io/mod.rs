@@ -1,6 +1,7 @@
 //! Input and output: configuration, the `.vt3d` text format, VTK XML files,
 //! run folders and checkpoints.
 
+pub mod checkpoint;
 pub mod config;
 pub mod output;
 pub mod vt3d;

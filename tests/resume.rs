@@ -1,0 +1,213 @@
+//! Kill-and-resume: a run SIGKILLed at a random moment and resumed from its
+//! checkpoint gives bitwise the same folder as the same run uninterrupted
+//! (apart from wall-clock times).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
+
+/// Growth and fluctuations on, so divisions and rearrangements happen and
+/// every random draw matters.
+fn args(kind: &str) -> Vec<String> {
+    [
+        "mesh.cells=50",
+        "activity.sigma=0.2",
+        "proliferation.k0=0.5",
+        "run.target_cells=90",
+        "run.checkpoint_every=0.5",
+        "run.output_every=1",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain(std::iter::once(format!("integrator.kind={kind}")))
+    .flat_map(|s| ["--set".to_string(), s])
+    .collect()
+}
+
+fn start(out: &Path, kind: &str) -> Child {
+    Command::new(BIN)
+        .arg("run")
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(args(kind))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start spheroid")
+}
+
+fn finish(child: Child) {
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn resume(dir: &Path) {
+    let out = Command::new(BIN)
+        .arg("resume")
+        .arg(dir)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "resume failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A pseudo-random delay from the clock (the test should not always kill at
+/// the same point of the run).
+fn random_delay(max_ms: u64) -> Duration {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .subsec_nanos() as u64;
+    Duration::from_millis(nanos.wrapping_mul(2654435761) % max_ms.max(1))
+}
+
+/// Start a run, wait for its first checkpoint, SIGKILL it after a random
+/// delay; returns whether it was killed mid-run (false: it finished first).
+fn run_and_kill(dir: &Path, kind: &str, max_delay_ms: u64) -> bool {
+    let mut child = start(dir, kind);
+    let ck = dir.join(spheroid::run::CHECKPOINT);
+    let t0 = Instant::now();
+    while !ck.exists() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint");
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(random_delay(max_delay_ms));
+    if child.try_wait().unwrap().is_some() {
+        return false;
+    }
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+    !dir.join("summary.json").exists()
+}
+
+/// Every file of a run folder that must agree, by relative path.
+fn contents(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    for name in [
+        "final.vt3d",
+        "timeseries.csv",
+        "sides.csv",
+        "snapshots.pvd",
+        "cross_section.svg",
+        "config.toml",
+    ] {
+        out.insert(name.to_string(), std::fs::read(dir.join(name)).unwrap());
+    }
+    for e in std::fs::read_dir(dir.join("snapshots")).unwrap() {
+        let e = e.unwrap();
+        let name = format!("snapshots/{}", e.file_name().to_string_lossy());
+        out.insert(name, std::fs::read(e.path()).unwrap());
+    }
+    let mut summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    summary.as_object_mut().unwrap().remove("wall_seconds");
+    out.insert("summary.json".into(), summary.to_string().into_bytes());
+    // No temporary file may be left behind.
+    for e in std::fs::read_dir(dir).unwrap() {
+        let n = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!n.contains(".tmp"), "leftover temporary file {n}");
+    }
+    out
+}
+
+fn check_kind(kind: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let reference = tmp.path().join("reference");
+    let t0 = Instant::now();
+    finish(start(&reference, kind));
+    let run_ms = t0.elapsed().as_millis() as u64;
+    let want = contents(&reference);
+    assert!(want.keys().filter(|k| k.starts_with("snapshots/")).count() >= 3);
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(reference.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["divisions"].as_u64().unwrap() >= 20, "{summary}");
+    assert!(summary["i_to_h"].as_u64().unwrap() > 0, "{summary}");
+
+    // Killed once, and killed twice (the second time while resuming).
+    for (trial, kills) in [(0, 1), (1, 2)] {
+        let dir = tmp.path().join(format!("killed{trial}"));
+        let mut killed = false;
+        for attempt in 0..5 {
+            let _ = std::fs::remove_dir_all(&dir);
+            if run_and_kill(&dir, kind, run_ms * 3 / 4 >> attempt) {
+                killed = true;
+                break;
+            }
+        }
+        assert!(killed, "the run always finished before the kill");
+        if kills == 2 {
+            // Resume in the background and kill that too, once it has moved on.
+            let mut child = Command::new(BIN)
+                .arg("resume")
+                .arg(&dir)
+                .arg("--quiet")
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap();
+            std::thread::sleep(random_delay(run_ms / 3));
+            let _ = child.kill();
+            child.wait().unwrap();
+        }
+        if !dir.join("summary.json").exists()
+            || std::fs::read_to_string(dir.join("summary.json"))
+                .map(|s| !s.contains("\"finished\""))
+                .unwrap_or(true)
+        {
+            resume(&dir);
+        }
+        let got = contents(&dir);
+        assert_eq!(
+            want.keys().collect::<Vec<_>>(),
+            got.keys().collect::<Vec<_>>(),
+            "trial {trial}: different files"
+        );
+        for (name, bytes) in &want {
+            assert!(
+                bytes == &got[name],
+                "trial {trial}: {name} differs after kill and resume"
+            );
+        }
+    }
+}
+
+#[test]
+fn killed_explicit_run_resumes_bitwise() {
+    check_kind("explicit");
+}
+
+#[test]
+#[ignore = "pending: integrator.kind = \"implicit\" is not wired into the run loop on main yet"]
+fn killed_implicit_run_resumes_bitwise() {
+    check_kind("implicit");
+}
+
+#[test]
+fn resuming_a_finished_run_changes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let out = Command::new(BIN)
+        .args(["run", "--quiet", "--out"])
+        .arg(&dir)
+        .args(["--set", "run.target_cells=55", "--set", "proliferation.k0=0.5"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let before = contents(&dir);
+    resume(&dir);
+    assert_eq!(before, contents(&dir));
+}
