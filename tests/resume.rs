@@ -211,3 +211,105 @@ fn resuming_a_finished_run_changes_nothing() {
     resume(&dir);
     assert_eq!(before, contents(&dir));
 }
+
+/// A run with a fault injected at step 1700 (t = 1.7; checkpoints every 0.5,
+/// outputs every 0.2): exit code 1, a one-line message, `summary.json`
+/// naming cause, time and entity, and the folder rolled back consistently to
+/// the last good checkpoint (t = 1.5).
+fn faulty_run(fault: &str, cause: &str, dir: &Path) {
+    let out = Command::new(BIN)
+        .args(["run", "--quiet", "--out"])
+        .arg(dir)
+        .args(args("explicit"))
+        .args(["--set", "run.output_every=0.2"])
+        .env("SPHEROID_INJECT_FAULT", format!("{fault}@1700"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{fault}: {stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains(cause), "{fault}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let status = summary["status"].as_str().unwrap();
+    assert!(status.starts_with(&format!("failed: {cause}")), "{status}");
+    let f = &summary["failure"];
+    assert_eq!(f["cause"], cause);
+    assert_eq!(f["step"], 1700);
+    assert!((f["t"].as_f64().unwrap() - 1.7).abs() < 1e-9, "{f}");
+    let entity = f["entity"].as_str().unwrap();
+    assert!(entity.starts_with('v') || entity.starts_with('c'), "{f}");
+    assert!(status.contains(entity), "{status}");
+    // The folder holds the last good state, t = 1.5, consistently.
+    let good = spheroid::run::RunState::load(dir).expect("the last good checkpoint");
+    let t_good = good.sim.tissue.time;
+    assert!((t_good - 1.5).abs() < 1e-9, "{t_good}");
+    assert_eq!(f["restored_t"].as_f64(), Some(t_good));
+    assert_eq!(summary["t"].as_f64(), Some(t_good));
+    assert_eq!(summary["steps"], 1500);
+    let ts = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    assert_eq!(ts.lines().count() - 1, good.rows.len());
+    let last_t: f64 = ts.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    // Outputs every 0.2: the last row kept is t = 1.4 (the 1.6 row was after the checkpoint).
+    assert!(last_t <= t_good && last_t > t_good - 0.2, "{last_t}");
+    let snaps = std::fs::read_dir(dir.join("snapshots")).unwrap().count();
+    assert_eq!(snaps, good.snapshots.len(), "snapshots after the checkpoint left behind");
+    let pvd = std::fs::read_to_string(dir.join("snapshots.pvd")).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), snaps);
+    let fin = spheroid::io::vt3d::read(&dir.join("final.vt3d")).unwrap();
+    spheroid::mesh::validate(&fin).unwrap();
+    assert_eq!(fin.n_cells(), good.sim.tissue.mesh.n_cells());
+    assert_eq!(
+        std::fs::read_to_string(dir.join("final.vt3d")).unwrap(),
+        spheroid::io::vt3d::to_string(&good.sim.tissue.mesh)
+    );
+}
+
+#[test]
+fn non_finite_force_stops_at_the_last_good_state() {
+    let tmp = tempfile::tempdir().unwrap();
+    faulty_run("nonfinite", "non-finite force", &tmp.path().join("run"));
+}
+
+#[test]
+fn inverted_cell_stops_at_the_last_good_state() {
+    let tmp = tempfile::tempdir().unwrap();
+    faulty_run("inverted", "inverted cell", &tmp.path().join("run"));
+}
+
+#[test]
+fn vanishing_cell_stops_at_the_last_good_state() {
+    let tmp = tempfile::tempdir().unwrap();
+    faulty_run("vanishing", "vanishing cell", &tmp.path().join("run"));
+}
+
+/// After the failure the folder is resumable: without the fault the resumed
+/// run ends exactly like a run that never failed.
+#[test]
+fn exploding_step_stops_and_the_folder_resumes_exactly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    faulty_run("exploding", "exploding step", &dir);
+    resume(&dir);
+    let reference = tmp.path().join("reference");
+    let out = Command::new(BIN)
+        .args(["run", "--quiet", "--out"])
+        .arg(&reference)
+        .args(args("explicit"))
+        .args(["--set", "run.output_every=0.2"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let (want, got) = (contents(&reference), contents(&dir));
+    assert_eq!(want.keys().collect::<Vec<_>>(), got.keys().collect::<Vec<_>>());
+    for (name, bytes) in &want {
+        if name == "summary.json" {
+            continue; // differs only by the recorded failure, checked below
+        }
+        assert!(bytes == &got[name], "{name} differs");
+    }
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "finished");
+}
