@@ -99,7 +99,7 @@ pub enum SimError {
     Step(#[from] StepError),
     /// A cell whose volume is not above [`MIN_CELL_VOLUME`]: inverted
     /// (negative), vanishing, or not finite.
-    #[error("{cause} {cell}: volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
+    #[error("{cause}: {cell} has volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
     BadVolume {
         cell: crate::mesh::CellId,
         volume: f64,
