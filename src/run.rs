@@ -73,6 +73,12 @@ pub struct RunState {
     /// Why the run failed, if it did.
     #[serde(default)]
     pub failure: Option<FailureInfo>,
+    /// Wall-clock time at each output (not part of the trajectory: a resumed
+    /// run's timings differ, its results do not).
+    #[serde(default)]
+    pub timing: Vec<Timing>,
+    #[serde(skip)]
+    session_start: Option<(Instant, f64)>,
 }
 
 /// Why the loop stopped before its end.
@@ -85,6 +91,34 @@ impl From<RunError> for Stop {
     fn from(e: RunError) -> Self {
         Stop::Write(e)
     }
+}
+
+/// The wall-clock time of one output.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Timing {
+    pub t: f64,
+    pub cells: usize,
+    pub steps: u64,
+    pub wall_seconds: f64,
+}
+
+/// `timing.csv`: wall time at each output and the cost per step since the previous one.
+fn timing_csv(rows: &[Timing]) -> String {
+    let mut s = String::from("t,cells,steps,wall_seconds,ms_per_step\n");
+    for (i, r) in rows.iter().enumerate() {
+        let per = if i == 0 {
+            f64::NAN
+        } else {
+            let p = &rows[i - 1];
+            1e3 * (r.wall_seconds - p.wall_seconds)
+                / (r.steps.saturating_sub(p.steps)).max(1) as f64
+        };
+        s.push_str(&format!(
+            "{},{},{},{:.3},{:.4}\n",
+            r.t, r.cells, r.steps, r.wall_seconds, per
+        ));
+    }
+    s
 }
 
 /// Why a run stopped early.
@@ -120,6 +154,8 @@ impl RunState {
             wall_seconds: 0.0,
             status: None,
             failure: None,
+            timing: Vec::new(),
+            session_start: None,
         }
     }
 
@@ -210,6 +246,7 @@ impl RunState {
         let params = self.params();
         let start = Instant::now();
         let wall0 = self.wall_seconds;
+        self.session_start = Some((start, wall0));
         match self.run_loop(folder, &params, start, wall0, progress) {
             Ok(()) => {
                 self.status = Some("finished".into());
@@ -234,7 +271,7 @@ impl RunState {
         let out_every = self.config.run.output_every;
         let ck_every = self.config.run.checkpoint_every;
         if self.rows.is_empty() {
-            self.sim.check_state().map_err(Stop::Sim)?;
+            self.sim.check_start().map_err(Stop::Sim)?;
             self.output(folder, params)?;
             // The first good state: what a failure goes back to.
             self.checkpoint(folder)?;
@@ -244,6 +281,19 @@ impl RunState {
             let t = self.sim.tissue.time;
             let out = t >= self.next_output as f64 * out_every - eps;
             let ck = t >= self.next_checkpoint as f64 * ck_every - eps;
+            let val_every = self.config.run.validate_every;
+            let at_validation =
+                val_every > 0.0 && (t / val_every).floor() > ((t - params.dt) / val_every).floor();
+            if out || at_validation {
+                // A full check of every invariant: a broken tissue stops the
+                // run before it is written anywhere.
+                crate::mesh::validate(&self.sim.tissue.mesh).map_err(|e| {
+                    Stop::Sim(SimError::InvalidTissue {
+                        time: t,
+                        msg: e.to_string(),
+                    })
+                })?;
+            }
             if out || ck {
                 // Nothing damaged is ever written.
                 self.sim.check_state().map_err(Stop::Sim)?;
@@ -355,6 +405,14 @@ impl RunState {
         self.snapshots.push((obs.t, name));
         self.rows.push(obs);
         self.next_output += 1;
+        self.timing.push(Timing {
+            t: self.sim.tissue.time,
+            cells: self.sim.tissue.mesh.n_cells(),
+            steps: self.sim.counters.steps,
+            wall_seconds: self
+                .session_start
+                .map_or(self.wall_seconds, |(s, w0)| w0 + s.elapsed().as_secs_f64()),
+        });
         self.write_tables(folder)
     }
 
@@ -362,6 +420,9 @@ impl RunState {
     fn write_tables(&self, folder: &RunFolder) -> Result<(), RunError> {
         vtu::write_pvd(&folder.path("snapshots.pvd"), &self.snapshots)
             .map_err(werr("snapshots.pvd"))?;
+        folder
+            .write("timing.csv", timing_csv(&self.timing).as_bytes())
+            .map_err(werr("timing.csv"))?;
         folder
             .write("timeseries.csv", timeseries_csv(&self.rows).as_bytes())
             .map_err(werr("timeseries.csv"))?;

@@ -105,6 +105,9 @@ pub enum SimError {
         volume: f64,
         time: f64,
     },
+    /// A tissue that breaks an invariant of the mesh (`run.validate_every`).
+    #[error("invalid tissue at t = {time}: {msg}")]
+    InvalidTissue { time: f64, msg: String },
     /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
     #[error("exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}")]
     Exploding {
@@ -122,6 +125,7 @@ impl SimError {
             SimError::BadVolume { volume, .. } if *volume < 0.0 => "inverted cell",
             SimError::BadVolume { .. } => "vanishing cell",
             SimError::Exploding { .. } => "exploding step",
+            SimError::InvalidTissue { .. } => "invalid tissue",
         }
     }
     /// The entity at fault (`v12`, `c3`, …).
@@ -130,19 +134,24 @@ impl SimError {
             SimError::Step(StepError::NonFiniteForce { vertex, .. }) => vertex.to_string(),
             SimError::BadVolume { cell, .. } => cell.to_string(),
             SimError::Exploding { vertex, .. } => vertex.to_string(),
+            // The message names the element.
+            SimError::InvalidTissue { .. } => "tissue".into(),
         }
     }
     /// The simulated time of the failing state.
     pub fn time(&self) -> f64 {
         match self {
             SimError::Step(StepError::NonFiniteForce { time, .. }) => *time,
-            SimError::BadVolume { time, .. } | SimError::Exploding { time, .. } => *time,
+            SimError::BadVolume { time, .. }
+            | SimError::Exploding { time, .. }
+            | SimError::InvalidTissue { time, .. } => *time,
         }
     }
 }
 
-/// A cell at or below this volume counts as vanished (`V0 = 1`).
-pub const MIN_CELL_VOLUME: f64 = 1e-6;
+/// A cell at or below this volume counts as vanished (`V0 = 1`; a generated
+/// aggregate may start with cells of ~1e-7, which the volume term inflates).
+pub const MIN_CELL_VOLUME: f64 = 1e-9;
 /// Largest vertex displacement of one step (in units of `V0^(1/3)`); a larger
 /// one means the step is unstable.
 pub const MAX_STEP_DISPLACEMENT: f64 = 0.5;
@@ -155,7 +164,7 @@ pub enum Fault {
     NonFiniteForce,
     /// A cell mirrored through its centre: negative volume.
     InvertedCell,
-    /// A cell shrunk a thousandfold: volume ~1e-9.
+    /// A cell shrunk 10⁴-fold in size: volume ~1e-12.
     VanishingCell,
     /// A huge line tension: a step far beyond the displacement bound.
     ExplodingStep,
@@ -241,7 +250,7 @@ impl Simulation {
                 return;
             }
             Fault::InvertedCell => -1.0,
-            Fault::VanishingCell => 1e-3,
+            Fault::VanishingCell => 1e-4,
         };
         for v in t.mesh.cell_vertices(c) {
             let p = t.mesh.pos(v);
@@ -251,14 +260,18 @@ impl Simulation {
 
     /// The first cell whose volume is not above [`MIN_CELL_VOLUME`], if any.
     pub fn check_volumes(&self, volumes: Option<&[f64]>) -> Result<(), SimError> {
+        self.check_volumes_above(volumes, MIN_CELL_VOLUME)
+    }
+
+    fn check_volumes_above(&self, volumes: Option<&[f64]>, min: f64) -> Result<(), SimError> {
         let m = &self.tissue.mesh;
         for c in m.cells() {
             let v = match volumes {
                 Some(vs) => vs[c.idx()],
                 None => crate::geometry::cell_volume(m, c),
             };
-            // `!(v > MIN)` also catches NaN.
-            if !(v > MIN_CELL_VOLUME) {
+            // `!(v > min)` also catches NaN.
+            if !(v > min) {
                 return Err(SimError::BadVolume {
                     cell: c,
                     volume: v,
@@ -272,6 +285,17 @@ impl Simulation {
     /// Check the current state before it is written: every cell's volume,
     /// and every position finite.
     pub fn check_state(&self) -> Result<(), SimError> {
+        self.check_state_above(MIN_CELL_VOLUME)
+    }
+
+    /// [`Simulation::check_state`] for a starting tissue: only positive
+    /// volumes are required (a generated or user-given aggregate may hold a
+    /// very small cell, which the volume term inflates).
+    pub fn check_start(&self) -> Result<(), SimError> {
+        self.check_state_above(0.0)
+    }
+
+    fn check_state_above(&self, min_volume: f64) -> Result<(), SimError> {
         let m = &self.tissue.mesh;
         for v in m.vertices() {
             let p = m.pos(v);
@@ -282,7 +306,7 @@ impl Simulation {
                 }));
             }
         }
-        self.check_volumes(None)
+        self.check_volumes_above(None, min_volume)
     }
 
     /// Prepare a fresh tissue: layers, and edge tensions drawn from the
