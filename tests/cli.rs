@@ -54,7 +54,7 @@ fn a_growing_run_writes_every_output_file() {
         "snapshots.pvd",
         "final.vt3d",
         "cross_section.svg",
-        "checkpoint.json",
+        "checkpoint.cbor",
         "snapshots/snap_00000.vtu",
     ] {
         assert!(out.join(f).is_file(), "missing {f}");

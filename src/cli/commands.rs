@@ -119,8 +119,11 @@ fn run(
     quiet: bool,
 ) -> Result<(), Failure> {
     let cfg = Config::load(config, set)?;
+    let origin = config.map_or("configuration".to_string(), |p| p.display().to_string());
+    cfg.check_memory(None, None, &origin)?;
     let pool = pool(threads)?;
     let mesh = initial_mesh(&cfg)?;
+    cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
     fresh_folder(out)?;
     let folder = RunFolder::new(out);
     folder
@@ -138,7 +141,7 @@ fn run(
 fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
     if !dir.is_dir() {
         return Err(Failure::input(anyhow!(
-            "{}: not a run folder (no such folder)",
+            "{}: not a run folder (no such folder, so no checkpoint to resume)",
             dir.display()
         )));
     }
@@ -230,6 +233,15 @@ fn inject_fault_from_env(state: &mut RunState) -> Result<(), Failure> {
 fn init(cells: usize, seed: u64, out: &Path) -> Result<(), Failure> {
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
+    }
+    let need = crate::io::config::MEMORY_BASE_BYTES
+        .saturating_add((cells as u64).saturating_mul(crate::io::config::MEMORY_BYTES_PER_CELL));
+    if let Some(avail) = crate::io::config::machine_memory().filter(|&a| need > a) {
+        return Err(Failure::input(anyhow!(
+            "--cells: {cells} cells need about {:.1} GB, more than the {:.1} GB this machine has available",
+            need as f64 / 1e9,
+            avail as f64 / 1e9
+        )));
     }
     let m = crate::init::generate(cells, seed)
         .map_err(|e| Failure::other(anyhow!("generating a {cells}-cell aggregate: {e}")))?;

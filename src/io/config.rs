@@ -931,6 +931,84 @@ fn edit_distance(a: &str, b: &str) -> usize {
     row[b.len()]
 }
 
+/// Peak resident memory of a run per cell of its largest tissue (explicit
+/// integrator, outputs and checkpoints included). Measured with
+/// `/usr/bin/time -v` (maximum resident set size): 232 MB at 10,021 cells and
+/// 688 MB at 30,056 cells (generation, 10–20 steps, one output and checkpoint),
+/// i.e. 23 KB per cell; rounded up to 24 KiB.
+pub const MEMORY_BYTES_PER_CELL: u64 = 24 * 1024;
+/// Memory of a run apart from its tissue (program, buffers).
+pub const MEMORY_BASE_BYTES: u64 = 16 << 20;
+
+/// The memory the machine can give a new process: `MemAvailable` of
+/// `/proc/meminfo` (or `MemTotal` if the kernel gives no estimate), in bytes.
+pub fn machine_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let field = |name: &str| {
+        text.lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|kb| kb.parse::<u64>().ok())
+            .map(|kb| kb * 1024)
+    };
+    field("MemAvailable:").or_else(|| field("MemTotal:"))
+}
+
+impl Config {
+    /// The largest tissue a run of this configuration is expected to hold, and
+    /// the key that sets it: the starting tissue (`start_cells`, or
+    /// `mesh.cells` for a generated one), or `run.target_cells` if the run is
+    /// meant to grow to it (no time limit: `run.t_max ≥ 1e8`).
+    pub fn peak_cells(&self, start_cells: Option<usize>) -> (usize, &'static str) {
+        let start = match (&self.mesh.initial, start_cells) {
+            (_, Some(n)) => (n, "mesh.initial"),
+            (InitialMesh::Generate, None) => (self.mesh.cells, "mesh.cells"),
+            (InitialMesh::File(_), None) => (0, "mesh.initial"),
+        };
+        if self.run.t_max >= 1e8 && self.run.target_cells > start.0 {
+            (self.run.target_cells, "run.target_cells")
+        } else {
+            start
+        }
+    }
+
+    /// Estimated peak memory (bytes) of a run of this configuration.
+    pub fn estimated_memory(&self, start_cells: Option<usize>) -> u64 {
+        let (n, _) = self.peak_cells(start_cells);
+        MEMORY_BASE_BYTES.saturating_add((n as u64).saturating_mul(MEMORY_BYTES_PER_CELL))
+    }
+
+    /// Refuse a run whose estimated memory exceeds `available` bytes (the
+    /// machine's, [`machine_memory`], when `None`); `origin` names the
+    /// configuration's source in the error.
+    pub fn check_memory(
+        &self,
+        start_cells: Option<usize>,
+        available: Option<u64>,
+        origin: &str,
+    ) -> Result<(), ConfigError> {
+        let Some(avail) = available.or_else(machine_memory) else {
+            return Ok(());
+        };
+        let need = self.estimated_memory(start_cells);
+        if need <= avail {
+            return Ok(());
+        }
+        let (n, key) = self.peak_cells(start_cells);
+        let gb = |b: u64| b as f64 / 1e9;
+        Err(ConfigError::Invalid {
+            origin: origin.to_string(),
+            key: key.to_string(),
+            msg: format!(
+                "a tissue of {n} cells needs about {:.1} GB ({} KiB per cell), more than the {:.1} GB this machine has available",
+                gb(need),
+                MEMORY_BYTES_PER_CELL / 1024,
+                gb(avail)
+            ),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -979,6 +1057,23 @@ mod tests {
         );
         assert_eq!(suggest("mechanic").as_deref(), Some("mechanics"));
         assert_eq!(suggest("zzzzzzzzzzzz"), None);
+    }
+
+    #[test]
+    fn memory_estimate_refuses_what_does_not_fit() {
+        let mut c = Config::load(None, &[]).unwrap();
+        c.mesh.cells = 10_000_000;
+        let e = c.check_memory(None, Some(16 << 30), "x.toml").unwrap_err();
+        assert_eq!(e.key(), Some("mesh.cells"));
+        assert!(e.to_string().starts_with("x.toml: key 'mesh.cells': a tissue of 10000000 cells"));
+        c.mesh.cells = 10_000;
+        assert!(c.check_memory(None, Some(16 << 30), "x.toml").is_ok());
+        // Growing to the target is what counts when there is no time limit.
+        c.run.target_cells = 5_000_000;
+        let e = c.check_memory(None, Some(16 << 30), "x.toml").unwrap_err();
+        assert_eq!(e.key(), Some("run.target_cells"));
+        c.run.t_max = 10.0;
+        assert!(c.check_memory(None, Some(16 << 30), "x.toml").is_ok());
     }
 
     #[test]
