@@ -102,6 +102,109 @@ pub enum SimError {
     Step(#[from] StepError),
     #[error(transparent)]
     Implicit(#[from] ImplicitError),
+    /// A cell whose volume is not above [`MIN_CELL_VOLUME`]: inverted
+    /// (negative), vanishing, or not finite.
+    #[error("{cause}: {cell} has volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
+    BadVolume {
+        cell: crate::mesh::CellId,
+        volume: f64,
+        time: f64,
+    },
+    /// A tissue that breaks an invariant of the mesh (`run.validate_every`).
+    #[error("invalid tissue at t = {time}: {msg}")]
+    InvalidTissue { time: f64, msg: String },
+    /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
+    #[error(
+        "exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}"
+    )]
+    Exploding {
+        vertex: crate::mesh::VertexId,
+        displacement: f64,
+        time: f64,
+    },
+}
+
+impl SimError {
+    /// A short name of the failure.
+    pub fn cause(&self) -> &'static str {
+        match self {
+            SimError::Step(StepError::NonFiniteForce { .. }) => "non-finite force",
+            SimError::BadVolume { volume, .. } if *volume < 0.0 => "inverted cell",
+            SimError::BadVolume { .. } => "vanishing cell",
+            SimError::Exploding { .. } => "exploding step",
+            SimError::InvalidTissue { .. } => "invalid tissue",
+            SimError::Implicit(ImplicitError::NonFiniteForce { .. }) => "non-finite force",
+            SimError::Implicit(ImplicitError::Factorization { .. }) => "failed factorization",
+            SimError::Implicit(ImplicitError::NonFiniteSolution { .. }) => "non-finite solution",
+            SimError::Implicit(ImplicitError::StepTooSmall { .. }) => "step too small",
+        }
+    }
+    /// The entity at fault (`v12`, `c3`, …).
+    pub fn entity(&self) -> String {
+        match self {
+            SimError::Step(StepError::NonFiniteForce { vertex, .. }) => vertex.to_string(),
+            SimError::BadVolume { cell, .. } => cell.to_string(),
+            SimError::Exploding { vertex, .. } => vertex.to_string(),
+            // The message names the element.
+            SimError::InvalidTissue { .. } => "tissue".into(),
+            SimError::Implicit(
+                ImplicitError::NonFiniteForce { vertex, .. }
+                | ImplicitError::NonFiniteSolution { vertex, .. },
+            ) => vertex.to_string(),
+            SimError::Implicit(_) => "linear system".into(),
+        }
+    }
+    /// The simulated time of the failing state.
+    pub fn time(&self) -> f64 {
+        match self {
+            SimError::Step(StepError::NonFiniteForce { time, .. }) => *time,
+            SimError::BadVolume { time, .. }
+            | SimError::Exploding { time, .. }
+            | SimError::InvalidTissue { time, .. } => *time,
+            SimError::Implicit(
+                ImplicitError::NonFiniteForce { time, .. }
+                | ImplicitError::NonFiniteSolution { time, .. }
+                | ImplicitError::Factorization { time, .. }
+                | ImplicitError::StepTooSmall { time, .. },
+            ) => *time,
+        }
+    }
+}
+
+/// A cell at or below this volume counts as vanished (`V0 = 1`; a generated
+/// aggregate may start with cells of ~1e-7, which the volume term inflates).
+pub const MIN_CELL_VOLUME: f64 = 1e-9;
+/// Largest vertex displacement of one step (in units of `V0^(1/3)`); a larger
+/// one means the step is unstable.
+pub const MAX_STEP_DISPLACEMENT: f64 = 0.5;
+
+/// A fault to inject into a step, to test the failure handling.
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fault {
+    /// A NaN line tension: non-finite forces.
+    NonFiniteForce,
+    /// A cell mirrored through its centre: negative volume.
+    InvertedCell,
+    /// A cell shrunk 10⁴-fold in size: volume ~1e-12.
+    VanishingCell,
+    /// A huge line tension: a step far beyond the displacement bound.
+    ExplodingStep,
+}
+
+impl std::str::FromStr for Fault {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "nonfinite" => Ok(Fault::NonFiniteForce),
+            "inverted" => Ok(Fault::InvertedCell),
+            "vanishing" => Ok(Fault::VanishingCell),
+            "exploding" => Ok(Fault::ExplodingStep),
+            _ => Err(format!(
+                "unknown fault '{s}' (nonfinite, inverted, vanishing, exploding)"
+            )),
+        }
+    }
 }
 
 /// The semi-implicit stepper's reusable matrix and factorization: caches
@@ -139,6 +242,8 @@ pub struct Simulation {
     short_edges: Vec<crate::mesh::EdgeId>,
     #[serde(skip)]
     memo: RejectionMemo,
+    #[serde(skip)]
+    fault: Option<(Fault, u64)>,
 }
 
 impl Simulation {
@@ -153,7 +258,97 @@ impl Simulation {
             last_energy: None,
             short_edges: Vec::new(),
             memo: RejectionMemo::default(),
+            fault: None,
         }
+    }
+
+    /// Damage the state at the start of step number `at_step` (0-based) in the
+    /// way `kind` says, once; for tests of the failure handling.
+    #[doc(hidden)]
+    pub fn inject_fault(&mut self, kind: Fault, at_step: u64) {
+        self.fault = Some((kind, at_step));
+    }
+
+    fn apply_fault(&mut self) {
+        let Some((kind, at)) = self.fault else {
+            return;
+        };
+        if self.counters.steps != at {
+            return;
+        }
+        self.fault = None;
+        let t = &mut self.tissue;
+        let (Some(e), Some(c)) = (t.mesh.edges().next(), t.mesh.cells().next()) else {
+            return;
+        };
+        let centre = crate::geometry::cell_centre(&t.mesh, c);
+        let scale = match kind {
+            Fault::NonFiniteForce => {
+                t.edge_tension[e.idx()] = f64::NAN;
+                return;
+            }
+            Fault::ExplodingStep => {
+                t.edge_tension[e.idx()] = 1e9;
+                return;
+            }
+            Fault::InvertedCell => -1.0,
+            Fault::VanishingCell => 1e-4,
+        };
+        for v in t.mesh.cell_vertices(c) {
+            let p = t.mesh.pos(v);
+            t.mesh.set_pos(v, centre + scale * (p - centre));
+        }
+    }
+
+    /// The first cell whose volume is not above [`MIN_CELL_VOLUME`], if any.
+    pub fn check_volumes(&self, volumes: Option<&[f64]>) -> Result<(), SimError> {
+        self.check_volumes_above(volumes, MIN_CELL_VOLUME)
+    }
+
+    fn check_volumes_above(&self, volumes: Option<&[f64]>, min: f64) -> Result<(), SimError> {
+        let m = &self.tissue.mesh;
+        for c in m.cells() {
+            let v = match volumes {
+                Some(vs) => vs[c.idx()],
+                None => crate::geometry::cell_volume(m, c),
+            };
+            // `!(v > min)` also catches NaN.
+            if !(v > min) {
+                return Err(SimError::BadVolume {
+                    cell: c,
+                    volume: v,
+                    time: self.tissue.time,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Check the current state before it is written: every cell's volume,
+    /// and every position finite.
+    pub fn check_state(&self) -> Result<(), SimError> {
+        self.check_state_above(MIN_CELL_VOLUME)
+    }
+
+    /// [`Simulation::check_state`] for a starting tissue: only positive
+    /// volumes are required (a generated or user-given aggregate may hold a
+    /// very small cell, which the volume term inflates).
+    pub fn check_start(&self) -> Result<(), SimError> {
+        self.check_state_above(0.0)
+    }
+
+    fn check_state_above(&self, min_volume: f64) -> Result<(), SimError> {
+        let m = &self.tissue.mesh;
+        for v in m.vertices() {
+            let p = m.pos(v);
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                return Err(SimError::Step(StepError::NonFiniteForce {
+                    vertex: v,
+                    time: self.tissue.time,
+                }));
+            }
+        }
+        self.check_volumes_above(None, min_volume)
     }
 
     /// Prepare a fresh tissue: layers, and edge tensions drawn from the
@@ -187,7 +382,14 @@ impl Simulation {
     }
 
     /// One step of the full model.
+    ///
+    /// On an error the state may be damaged: the run goes back to its last
+    /// good checkpoint. Checked: finite forces, cell volumes at the start of
+    /// the step (which the force evaluation computes anyway), and the step's
+    /// largest displacement.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
+        self.apply_fault();
+        let time = self.tissue.time;
         let (terms, h) = if p.implicit {
             let st = self.implicit.0.get_or_insert_with(|| {
                 let mut st = SemiImplicit::default();
@@ -197,7 +399,8 @@ impl Simulation {
                     // An edge that a topological rule keeps from transforming
                     // may shrink towards zero length, where the line tension's
                     // gradient has a kink: requiring W to fall there would
-                    // halve the step without end. The event limits stay.
+                    // halve the step without end. The event limits stay (they
+                    // also cap every vertex's displacement).
                     l.monotone = false;
                 }
                 st
@@ -208,8 +411,34 @@ impl Simulation {
             let terms = self
                 .stepper
                 .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+            let (worst, fmax) = self
+                .stepper
+                .forces()
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| {
+                    self.tissue
+                        .mesh
+                        .vertex_alive(crate::mesh::VertexId::from_idx(*i))
+                })
+                .map(|(i, f)| (i, f.norm()))
+                .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            if fmax * p.dt > MAX_STEP_DISPLACEMENT {
+                return Err(SimError::Exploding {
+                    vertex: crate::mesh::VertexId::from_idx(worst),
+                    displacement: fmax * p.dt,
+                    time,
+                });
+            }
             (terms, p.dt)
         };
+        self.check_volumes(Some(self.mech.cell_volumes()))
+            .map_err(|e| match e {
+                SimError::BadVolume { cell, volume, .. } => {
+                    SimError::BadVolume { cell, volume, time }
+                }
+                e => e,
+            })?;
         self.last_energy = Some(terms);
         // The biology advances by the step actually taken.
         let p = &SimParams { dt: h, ..*p };
