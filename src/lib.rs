@@ -24,4 +24,5 @@ pub mod mesh;
 pub mod rewrite;
 pub mod run;
 pub mod sim;
+pub mod study;
 pub mod tissue;

@@ -32,6 +32,8 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
         } => forces(&mesh, config.as_deref(), &set, &out),
         Command::Convert { input, output } => convert(&input, &output),
         Command::Analyze { dir, quiet } => analyze(&dir, quiet),
+        Command::Sweep(args) => super::study::sweep(args),
+        Command::Collect(args) => super::study::collect(args),
     }
 }
 

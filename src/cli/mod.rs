@@ -6,6 +6,7 @@
 
 mod commands;
 mod progress;
+mod study;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -117,6 +118,10 @@ pub enum Command {
         input: PathBuf,
         output: PathBuf,
     },
+    /// A parameter grid × replicas: expand a sweep file into run folders and run them (locally with --jobs, one --shard, or as a Slurm job array with --slurm). Re-running resumes.
+    Sweep(study::SweepArgs),
+    /// Aggregate a sweep's finished runs: DIR/collected.csv (mean and std per grid point), runs.csv, sides.csv and plots/*.svg.
+    Collect(study::CollectArgs),
     /// Measurements and pictures from a run's output.
     Analyze {
         /// The run's folder.

@@ -1,0 +1,428 @@
+//! `spheroid sweep` and `spheroid collect` (the library side is [`crate::study`]).
+//!
+//! A sweep writes one folder per run (`DIR/POINT/repNN/config.toml`, the
+//! resolved configuration with the run's derived seed) and `DIR/sweep.json`,
+//! then runs the simulations that are not finished yet, `--jobs` at a time.
+//! Each simulation is a child process of this same program
+//! (`spheroid sweep --run-one FOLDER`, an internal flag), so a crash or an
+//! out-of-memory kill of one run cannot take the others down; its output goes
+//! to `FOLDER/log.txt`. A child starts the run from `config.toml`, or resumes
+//! it from `checkpoint.json` when there is one, and writes the same files as
+//! `spheroid run`. A failed run gets `FOLDER/failed.txt` with the reason; the
+//! sweep goes on and exits with code 1 at the end if any run failed.
+//! Re-running the same command skips finished runs (and failed ones unless
+//! `--retry-failed`) and resumes the rest.
+
+use super::commands::initial_mesh;
+use super::{Failure, Progress};
+use crate::io::config::Config;
+use crate::io::output::RunFolder;
+use crate::run::{RunState, CHECKPOINT};
+use crate::sim::{SimParams, Simulation};
+use crate::study::collect::{run_result, FAILED};
+use crate::study::slurm::{sbatch_script, SlurmOptions};
+use crate::study::{parse_shard, shard_indices, Manifest, RunStatus, Sweep, MANIFEST};
+use crate::tissue::Tissue;
+use anyhow::{anyhow, Context};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Proc, Stdio};
+use std::time::{Duration, Instant};
+
+/// Options of `spheroid sweep`.
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// The sweep file (TOML): `replicas`, `[base]` (a run configuration), `[grid]` (dotted keys → lists; their Cartesian product), optional `[[point]]` extra points and `[collect] x = KEY`.
+    #[arg(required_unless_present = "run_one")]
+    pub sweep: Option<PathBuf>,
+    /// The sweep's output folder: one folder per run (POINT/repNN) and sweep.json. Running the same command again resumes the sweep.
+    #[arg(long, required_unless_present = "run_one")]
+    pub out: Option<PathBuf>,
+    /// Simulations run at once, each in its own process (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Run only shard I of N (0 ≤ I < N): every N-th run of the expanded list from the I-th on. Shards are disjoint and cover the sweep.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Write a Slurm job-array script (DIR/slurm/sweep.sbatch; one shard per array task) and submit it with sbatch; prints the job id.
+    #[arg(long)]
+    pub slurm: bool,
+    /// With --slurm: the partition (sbatch --partition).
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// With --slurm: each array task's time limit (sbatch --time, e.g. 12:00:00).
+    #[arg(long, requires = "slurm")]
+    pub time: Option<String>,
+    /// With --slurm: each array task's memory (sbatch --mem, e.g. 4G).
+    #[arg(long, requires = "slurm")]
+    pub mem: Option<String>,
+    /// With --slurm: CPUs per array task; a task runs that many simulations at once.
+    #[arg(long, requires = "slurm", default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// With --slurm: the number of array tasks (default: one per 8 runs).
+    #[arg(long, requires = "slurm")]
+    pub tasks: Option<usize>,
+    /// With --slurm: write the script but do not submit it.
+    #[arg(long, requires = "slurm")]
+    pub no_submit: bool,
+    /// Only write the run folders and sweep.json; run nothing.
+    #[arg(long)]
+    pub expand_only: bool,
+    /// Run again the runs that failed before (by default they are skipped).
+    #[arg(long)]
+    pub retry_failed: bool,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Internal: run the one simulation in this folder (what the sweep's worker processes do).
+    #[arg(long, hide = true, value_name = "FOLDER")]
+    pub run_one: Option<PathBuf>,
+}
+
+/// Options of `spheroid collect`.
+#[derive(clap::Args, Debug)]
+pub struct CollectArgs {
+    /// The sweep's output folder (with sweep.json).
+    pub dir: PathBuf,
+    /// No summary on standard error.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
+    if let Some(folder) = &a.run_one {
+        return run_one(folder);
+    }
+    let (Some(file), Some(out)) = (a.sweep.as_deref(), a.out.as_deref()) else {
+        return Err(Failure::input(anyhow!("sweep: a sweep file and --out DIR are needed")));
+    };
+    let sweep = Sweep::load(file).map_err(Failure::input)?;
+    let runs = sweep.runs();
+    let shard = a.shard.as_deref().map(parse_shard).transpose().map_err(|e| Failure::input(anyhow!(e)))?;
+    if a.slurm && shard.is_some() {
+        return Err(Failure::input(anyhow!("--slurm and --shard: the job array makes the shards itself")));
+    }
+    let selected: Vec<usize> = match shard {
+        Some((i, n)) => shard_indices(runs.len(), i, n),
+        None => (0..runs.len()).collect(),
+    };
+    prepare(&sweep, out, &selected)?;
+    if a.slurm {
+        return submit(&a, file, out, runs.len());
+    }
+    if a.expand_only {
+        if !a.quiet {
+            eprintln!(
+                "{}: {} points × {} replicas: {} run folders written",
+                out.display(),
+                sweep.points.len(),
+                sweep.replicas,
+                selected.len()
+            );
+        }
+        return Ok(());
+    }
+    let jobs = match a.jobs {
+        Some(0) => return Err(Failure::input(anyhow!("--jobs: must be at least 1"))),
+        Some(j) => j,
+        None => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+    };
+    let folders: Vec<String> = selected.iter().map(|&i| runs[i].folder.clone()).collect();
+    run_local(out, &folders, jobs, a.retry_failed, a.quiet)
+}
+
+/// Write `DIR/sweep.json` and the selected runs' `config.toml`s; refuse a folder
+/// that holds a different sweep.
+fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Failure> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create the folder", out.display()))
+        .map_err(Failure::Other)?;
+    let man = Manifest::from_sweep(sweep);
+    let man_path = out.join(MANIFEST);
+    let same_sweep = |old: &Manifest| old.points == man.points && old.runs == man.runs && old.keys == man.keys;
+    match std::fs::read(&man_path) {
+        Ok(bytes) => {
+            let old: Manifest = serde_json::from_slice(&bytes)
+                .map_err(|e| Failure::input(anyhow!("{}: not a sweep manifest: {e}", man_path.display())))?;
+            if !same_sweep(&old) {
+                return Err(Failure::input(anyhow!(
+                    "{}: holds a different sweep (from {}); choose another --out",
+                    out.display(),
+                    old.sweep_file
+                )));
+            }
+            if old != man {
+                write(&man_path, man.to_json().as_bytes())?;
+            }
+        }
+        Err(_) => write(&man_path, man.to_json().as_bytes())?,
+    }
+    let runs = sweep.runs();
+    for &i in selected {
+        let r = &runs[i];
+        let path = out.join(&r.folder).join("config.toml");
+        let text = r.config.to_toml_string();
+        match std::fs::read_to_string(&path) {
+            Ok(old) if old == text => {}
+            Ok(_) => {
+                return Err(Failure::input(anyhow!(
+                    "{}: differs from the sweep's expansion (was the sweep file changed?); choose another --out",
+                    path.display()
+                )))
+            }
+            Err(_) => write(&path, text.as_bytes())?,
+        }
+    }
+    Ok(())
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
+    crate::io::write_atomic(path, bytes)
+        .with_context(|| format!("{}: cannot write", path.display()))
+        .map_err(Failure::Other)
+}
+
+fn exe() -> Result<PathBuf, Failure> {
+    std::env::current_exe()
+        .context("cannot find this program's executable to start the runs")
+        .map_err(Failure::Other)
+}
+
+/// The reason a child failed: the last `error:` line of its log.
+fn reason_from_log(log: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(log).ok()?;
+    text.lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("error: "))
+        .map(str::to_string)
+}
+
+struct Running {
+    folder: String,
+    child: Child,
+}
+
+fn run_local(out: &Path, folders: &[String], jobs: usize, retry_failed: bool, quiet: bool) -> Result<(), Failure> {
+    let exe = exe()?;
+    let mut queue: Vec<String> = Vec::new();
+    let (mut before, mut skipped_failed) = (0usize, 0usize);
+    for f in folders {
+        let dir = out.join(f);
+        match run_result(&dir).status {
+            RunStatus::Finished => before += 1,
+            RunStatus::Failed(_) if !retry_failed => skipped_failed += 1,
+            RunStatus::Failed(_) => {
+                let _ = std::fs::remove_file(dir.join(FAILED));
+                queue.push(f.clone());
+            }
+            RunStatus::Pending => queue.push(f.clone()),
+        }
+    }
+    queue.reverse(); // pop from the end = expanded order
+    let total = queue.len();
+    let mut bar = Progress::new(total as u64, "runs", quiet);
+    let mut running: Vec<Running> = Vec::new();
+    let (mut done, mut failed): (usize, Vec<(String, String)>) = (0, Vec::new());
+    let start = Instant::now();
+    loop {
+        while running.len() < jobs {
+            let Some(f) = queue.pop() else { break };
+            let dir = out.join(&f);
+            let log = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(dir.join("log.txt"))
+                .with_context(|| format!("{}: cannot open log.txt", dir.display()))
+                .map_err(Failure::Other)?;
+            let log2 = log.try_clone().map_err(Failure::other)?;
+            let child = Proc::new(&exe)
+                .arg("sweep")
+                .arg("--run-one")
+                .arg(&dir)
+                .arg("--quiet")
+                .stdin(Stdio::null())
+                .stdout(Stdio::from(log))
+                .stderr(Stdio::from(log2))
+                .spawn()
+                .with_context(|| format!("cannot start {}", exe.display()))
+                .map_err(Failure::Other)?;
+            running.push(Running { folder: f, child });
+        }
+        if running.is_empty() {
+            break;
+        }
+        let mut k = 0;
+        while k < running.len() {
+            match running[k].child.try_wait() {
+                Ok(None) => k += 1,
+                res => {
+                    let r = running.swap_remove(k);
+                    let dir = out.join(&r.folder);
+                    let status = run_result(&dir).status;
+                    let exit = res.ok().flatten();
+                    match (exit.map(|e| e.success()), status) {
+                        (Some(true), RunStatus::Finished) => done += 1,
+                        (_, st) => {
+                            let reason = match (exit.and_then(|e| e.code()), st) {
+                                (_, RunStatus::Failed(s)) => s,
+                                (Some(c), _) => format!(
+                                    "exit code {c}: {}",
+                                    reason_from_log(&dir.join("log.txt")).unwrap_or_else(|| "see log.txt".into())
+                                ),
+                                (None, _) => "killed by a signal (see log.txt)".to_string(),
+                            };
+                            let _ = std::fs::write(dir.join(FAILED), format!("{reason}\n"));
+                            failed.push((r.folder, reason));
+                        }
+                    }
+                }
+            }
+        }
+        bar.update(
+            (done + failed.len()) as u64,
+            total as u64,
+            &format!("{done} done, {} running, {} failed", running.len(), failed.len()),
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let secs = start.elapsed().as_secs_f64();
+    bar.finish(&format!(
+        "{done} finished, {} failed in {secs:.1} s ({before} finished before{})",
+        failed.len(),
+        if skipped_failed > 0 {
+            format!(", {skipped_failed} failed before and skipped: --retry-failed runs them again")
+        } else {
+            String::new()
+        }
+    ));
+    if let Some((f, reason)) = failed.first() {
+        return Err(Failure::other(anyhow!(
+            "{} of {} runs failed (each has its reason in FOLDER/{FAILED}); first: {}: {reason}",
+            failed.len(),
+            total,
+            out.join(f).display()
+        )));
+    }
+    Ok(())
+}
+
+/// The worker: start (or resume) the run in `folder`.
+fn run_one(folder: &Path) -> Result<(), Failure> {
+    if run_result(folder).status == RunStatus::Finished {
+        return Ok(());
+    }
+    let ck = folder.join(CHECKPOINT);
+    let mut state = if ck.exists() {
+        let bytes = std::fs::read(&ck)
+            .map_err(|e| Failure::input(anyhow!("{}: cannot read the checkpoint: {e}", ck.display())))?;
+        let mut s: RunState = serde_json::from_slice(&bytes)
+            .map_err(|e| Failure::input(anyhow!("{}: not a valid checkpoint: {e}", ck.display())))?;
+        s.config.validate()?;
+        if s.status.as_deref() == Some("finished") {
+            return Ok(());
+        }
+        s.status = None;
+        s
+    } else {
+        let cfg = Config::load(Some(&folder.join("config.toml")), &[])?;
+        let mesh = initial_mesh(&cfg)?;
+        std::fs::create_dir_all(folder.join("snapshots"))
+            .with_context(|| format!("{}: cannot create snapshots/", folder.display()))
+            .map_err(Failure::Other)?;
+        let params = SimParams::from_config(&cfg);
+        let tissue = Tissue::new(mesh, cfg.activity.gamma0);
+        let mut sim = Simulation::new(tissue, cfg.seed);
+        sim.start(&params);
+        RunState::new(cfg, sim)
+    };
+    state.sim.set_parallel(false);
+    state
+        .execute(&RunFolder::new(folder), |_| {})
+        .map_err(Failure::other)
+}
+
+fn submit(a: &SweepArgs, file: &Path, out: &Path, n_runs: usize) -> Result<(), Failure> {
+    if a.cpus_per_task == 0 {
+        return Err(Failure::input(anyhow!("--cpus-per-task: must be at least 1")));
+    }
+    let tasks = match a.tasks {
+        Some(0) => return Err(Failure::input(anyhow!("--tasks: must be at least 1"))),
+        Some(t) => t.min(n_runs.max(1)),
+        None => n_runs.div_ceil(8).max(1),
+    };
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let exe = exe()?;
+    let opts = SlurmOptions {
+        exe: abs(&exe).display().to_string(),
+        sweep_file: abs(file).display().to_string(),
+        out: abs(out).display().to_string(),
+        tasks,
+        cpus_per_task: a.cpus_per_task,
+        partition: a.partition.clone(),
+        time: a.time.clone(),
+        mem: a.mem.clone(),
+        retry_failed: a.retry_failed,
+    };
+    let script = out.join("slurm").join("sweep.sbatch");
+    write(&script, sbatch_script(&opts).as_bytes())?;
+    if a.no_submit {
+        if !a.quiet {
+            eprintln!("{}: {tasks} array tasks for {n_runs} runs (not submitted)", script.display());
+        }
+        return Ok(());
+    }
+    let res = Proc::new("sbatch")
+        .arg("--parsable")
+        .arg(&script)
+        .output()
+        .map_err(|e| {
+            Failure::other(anyhow!(
+                "cannot run sbatch: {e} (the script is {}; submit it by hand or use --no-submit)",
+                script.display()
+            ))
+        })?;
+    if !res.status.success() {
+        return Err(Failure::other(anyhow!(
+            "sbatch {} failed: {}",
+            script.display(),
+            String::from_utf8_lossy(&res.stderr).trim().replace('\n', " ")
+        )));
+    }
+    let text = String::from_utf8_lossy(&res.stdout);
+    let id = text.trim().split(';').next().unwrap_or("").to_string();
+    if id.is_empty() {
+        return Err(Failure::other(anyhow!("sbatch printed no job id")));
+    }
+    let ids = out.join("slurm").join("job_ids.txt");
+    let mut all = std::fs::read_to_string(&ids).unwrap_or_default();
+    all.push_str(&format!("{id}\n"));
+    write(&ids, all.as_bytes())?;
+    if !a.quiet {
+        eprintln!(
+            "submitted job array {id}: {tasks} tasks for {n_runs} runs; when done: spheroid collect {}",
+            out.display()
+        );
+    }
+    println!("{id}");
+    Ok(())
+}
+
+pub fn collect(a: CollectArgs) -> Result<(), Failure> {
+    use crate::study::CollectError;
+    let c = crate::study::collect(&a.dir).map_err(|e| match e {
+        CollectError::Write { .. } => Failure::other(e),
+        _ => Failure::input(e),
+    })?;
+    if !a.quiet {
+        eprintln!(
+            "{}: {} points; {} runs finished, {} failed, {} pending; wrote {} files ({} and plots/)",
+            a.dir.display(),
+            c.points.len(),
+            c.finished,
+            c.failed,
+            c.pending,
+            c.files.len(),
+            a.dir.join("collected.csv").display()
+        );
+    }
+    Ok(())
+}
