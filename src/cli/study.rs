@@ -7,7 +7,8 @@
 //! (`spheroid sweep --run-one FOLDER`, an internal flag), so a crash or an
 //! out-of-memory kill of one run cannot take the others down; its output goes
 //! to `FOLDER/log.txt`. A child starts the run from `config.toml`, or resumes
-//! it from `checkpoint.json` when there is one, and writes the same files as
+//! it from `checkpoint.json` when there is one (starting over, which gives the
+//! same run, if the checkpoint cannot be read), and writes the same files as
 //! `spheroid run`. A failed run gets `FOLDER/failed.txt` with the reason; the
 //! sweep goes on and exits with code 1 at the end if any run failed.
 //! Re-running the same command skips finished runs (and failed ones unless
@@ -311,33 +312,47 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
         return Ok(());
     }
     let ck = folder.join(CHECKPOINT);
-    let mut state = if ck.exists() {
-        let bytes = std::fs::read(&ck)
-            .map_err(|e| Failure::input(anyhow!("{}: cannot read the checkpoint: {e}", ck.display())))?;
-        let mut s: RunState = serde_json::from_slice(&bytes)
-            .map_err(|e| Failure::input(anyhow!("{}: not a valid checkpoint: {e}", ck.display())))?;
-        s.config.validate()?;
-        if s.status.as_deref() == Some("finished") {
-            return Ok(());
+    let resumed = if ck.exists() { load_checkpoint(&ck)? } else { None };
+    let mut state = match resumed {
+        Some(s) if s.status.as_deref() == Some("finished") => return Ok(()),
+        Some(mut s) => {
+            s.status = None;
+            s
         }
-        s.status = None;
-        s
-    } else {
-        let cfg = Config::load(Some(&folder.join("config.toml")), &[])?;
-        let mesh = initial_mesh(&cfg)?;
-        std::fs::create_dir_all(folder.join("snapshots"))
-            .with_context(|| format!("{}: cannot create snapshots/", folder.display()))
-            .map_err(Failure::Other)?;
-        let params = SimParams::from_config(&cfg);
-        let tissue = Tissue::new(mesh, cfg.activity.gamma0);
-        let mut sim = Simulation::new(tissue, cfg.seed);
-        sim.start(&params);
-        RunState::new(cfg, sim)
+        None => {
+            let cfg = Config::load(Some(&folder.join("config.toml")), &[])?;
+            let mesh = initial_mesh(&cfg)?;
+            std::fs::create_dir_all(folder.join("snapshots"))
+                .with_context(|| format!("{}: cannot create snapshots/", folder.display()))
+                .map_err(Failure::Other)?;
+            let params = SimParams::from_config(&cfg);
+            let tissue = Tissue::new(mesh, cfg.activity.gamma0);
+            let mut sim = Simulation::new(tissue, cfg.seed);
+            sim.start(&params);
+            RunState::new(cfg, sim)
+        }
     };
     state.sim.set_parallel(false);
     state
         .execute(&RunFolder::new(folder), |_| {})
         .map_err(Failure::other)
+}
+
+/// The run state in a checkpoint; `None` (start over, which gives the same
+/// run: runs are deterministic) when the file cannot be parsed.
+fn load_checkpoint(ck: &Path) -> Result<Option<RunState>, Failure> {
+    let bytes = std::fs::read(ck)
+        .map_err(|e| Failure::input(anyhow!("{}: cannot read the checkpoint: {e}", ck.display())))?;
+    match serde_json::from_slice::<RunState>(&bytes) {
+        Ok(s) => {
+            s.config.validate()?;
+            Ok(Some(s))
+        }
+        Err(e) => {
+            eprintln!("warning: {}: not a valid checkpoint ({e}); starting the run over", ck.display());
+            Ok(None)
+        }
+    }
 }
 
 fn submit(a: &SweepArgs, file: &Path, out: &Path, n_runs: usize) -> Result<(), Failure> {
