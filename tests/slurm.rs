@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-const AGG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+const AGG: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../shared/data/aggregate50.vt3d"
+);
 const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/slurm-local.sh");
 
@@ -51,7 +54,11 @@ impl Cluster {
 
 impl Drop for Cluster {
     fn drop(&mut self) {
-        let _ = Command::new("bash").arg(SCRIPT).arg("stop").arg(&self.dir).output();
+        let _ = Command::new("bash")
+            .arg(SCRIPT)
+            .arg("stop")
+            .arg(&self.dir)
+            .output();
     }
 }
 
@@ -96,7 +103,17 @@ fn slurm_job_array_matches_a_local_sweep() {
     let on_slurm = tmp.path().join("slurm-out");
     let o = cluster
         .cmd(BIN)
-        .args(["sweep", sweep.to_str().unwrap(), "--out", on_slurm.to_str().unwrap(), "--slurm", "--tasks", "4", "--time", "00:05:00"])
+        .args([
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            on_slurm.to_str().unwrap(),
+            "--slurm",
+            "--tasks",
+            "4",
+            "--time",
+            "00:05:00",
+        ])
         .output()
         .unwrap();
     check(&o, "sweep --slurm");
@@ -106,32 +123,63 @@ fn slurm_job_array_matches_a_local_sweep() {
     // Wait for the array (squeue; sbatch --wait polls too slowly).
     let deadline = Instant::now() + Duration::from_secs(100);
     loop {
-        let q = cluster.cmd("squeue").args(["-h", "-j", &job]).output().unwrap();
+        let q = cluster
+            .cmd("squeue")
+            .args(["-h", "-j", &job])
+            .output()
+            .unwrap();
         if q.status.success() && String::from_utf8_lossy(&q.stdout).trim().is_empty() {
             break;
         }
-        assert!(Instant::now() < deadline, "the job array did not finish in time");
+        assert!(
+            Instant::now() < deadline,
+            "the job array did not finish in time"
+        );
         std::thread::sleep(Duration::from_millis(300));
     }
-    let show = cluster.cmd("scontrol").args(["show", "job", &job, "-o"]).output().unwrap();
+    let show = cluster
+        .cmd("scontrol")
+        .args(["show", "job", &job, "-o"])
+        .output()
+        .unwrap();
     check(&show, "scontrol show job");
     let text = String::from_utf8_lossy(&show.stdout);
-    let tasks: Vec<&str> = text.lines().filter(|l| l.contains("ArrayTaskId=")).collect();
+    let tasks: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("ArrayTaskId="))
+        .collect();
     assert_eq!(tasks.len(), 4, "4 array tasks:\n{text}");
     for t in &tasks {
-        assert!(t.contains("JobState=COMPLETED") && t.contains("ExitCode=0:0"), "{t}");
+        assert!(
+            t.contains("JobState=COMPLETED") && t.contains("ExitCode=0:0"),
+            "{t}"
+        );
     }
-    let o = Command::new(BIN).args(["collect", on_slurm.to_str().unwrap()]).output().unwrap();
+    let o = Command::new(BIN)
+        .args(["collect", on_slurm.to_str().unwrap()])
+        .output()
+        .unwrap();
     check(&o, "collect (slurm)");
 
     // The same sweep, locally.
     let local = tmp.path().join("local-out");
     let o = Command::new(BIN)
-        .args(["sweep", sweep.to_str().unwrap(), "--out", local.to_str().unwrap(), "--jobs", "2", "--quiet"])
+        .args([
+            "sweep",
+            sweep.to_str().unwrap(),
+            "--out",
+            local.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--quiet",
+        ])
         .output()
         .unwrap();
     check(&o, "sweep (local)");
-    let o = Command::new(BIN).args(["collect", local.to_str().unwrap(), "--quiet"]).output().unwrap();
+    let o = Command::new(BIN)
+        .args(["collect", local.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
     check(&o, "collect (local)");
 
     let man: spheroid::study::Manifest =
@@ -141,9 +189,15 @@ fn slurm_job_array_matches_a_local_sweep() {
         let (a, b) = (on_slurm.join(&r.folder), local.join(&r.folder));
         let sa = summary_without_wall(&a.join("summary.json"));
         assert_eq!(sa["status"], "finished", "{}", r.folder);
-        assert_eq!(sa, summary_without_wall(&b.join("summary.json")), "{}", r.folder);
+        assert_eq!(
+            sa,
+            summary_without_wall(&b.join("summary.json")),
+            "{}",
+            r.folder
+        );
         assert!(
-            std::fs::read(a.join("final.vt3d")).unwrap() == std::fs::read(b.join("final.vt3d")).unwrap(),
+            std::fs::read(a.join("final.vt3d")).unwrap()
+                == std::fs::read(b.join("final.vt3d")).unwrap(),
             "{}: final.vt3d differs",
             r.folder
         );
@@ -153,5 +207,8 @@ fn slurm_job_array_matches_a_local_sweep() {
         std::fs::read_to_string(local.join("collected.csv")).unwrap()
     );
     drop(cluster);
-    eprintln!("slurm test: {:.1} s including cluster start and stop", started.elapsed().as_secs_f64());
+    eprintln!(
+        "slurm test: {:.1} s including cluster start and stop",
+        started.elapsed().as_secs_f64()
+    );
 }

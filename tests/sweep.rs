@@ -6,7 +6,10 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const AGG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/aggregate50.vt3d");
+const AGG: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../shared/data/aggregate50.vt3d"
+);
 const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 
 /// A 2 × 2 grid × `replicas` of tiny runs, plus `extra` appended to the file.
@@ -25,7 +28,10 @@ fn write_sweep(dir: &Path, text: &str) -> PathBuf {
 }
 
 fn spheroid(args: &[&str]) -> Output {
-    Command::new(BIN).args(args).output().expect("the spheroid binary runs")
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .expect("the spheroid binary runs")
 }
 
 fn stderr(o: &Output) -> String {
@@ -45,10 +51,19 @@ fn expansion_names_seeds_and_configs() {
     let tmp = tempfile::tempdir().unwrap();
     let file = write_sweep(
         tmp.path(),
-        &sweep_text(3, "[[point]]\n\"mechanics.gamma_surface\" = 2.0\n\"mechanics.gamma_lni\" = 9.0\n"),
+        &sweep_text(
+            3,
+            "[[point]]\n\"mechanics.gamma_surface\" = 2.0\n\"mechanics.gamma_lni\" = 9.0\n",
+        ),
     );
     let out = tmp.path().join("out");
-    let o = spheroid(&["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--expand-only"]);
+    let o = spheroid(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--expand-only",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let m = manifest(&out);
     let names: Vec<&str> = m.points.iter().map(|p| p.name.as_str()).collect();
@@ -63,7 +78,14 @@ fn expansion_names_seeds_and_configs() {
         ]
     );
     assert_eq!(m.runs.len(), 15);
-    assert_eq!(m.keys, ["mechanics.gamma_lni", "mechanics.gamma_surface", "proliferation.lambda"]);
+    assert_eq!(
+        m.keys,
+        [
+            "mechanics.gamma_lni",
+            "mechanics.gamma_surface",
+            "proliferation.lambda"
+        ]
+    );
     // The extra point's values for keys it does not set come from [base] (the defaults here).
     assert_eq!(m.points[4].values["proliferation.lambda"], 1);
     assert_eq!(m.points[0].values["mechanics.gamma_surface"], 1.0);
@@ -73,7 +95,9 @@ fn expansion_names_seeds_and_configs() {
         let p = &m.points[r.point];
         assert_eq!(r.folder, format!("{}/rep{:02}", p.name, r.replica));
         assert_eq!(r.seed, derive_seed(5, &p.name, r.replica));
-        let cfg = spheroid::io::config::Config::load(Some(&out.join(&r.folder).join("config.toml")), &[]).unwrap();
+        let cfg =
+            spheroid::io::config::Config::load(Some(&out.join(&r.folder).join("config.toml")), &[])
+                .unwrap();
         assert_eq!(cfg.seed, r.seed);
         assert_eq!(cfg.run.target_cells, 54);
         let lni = p.values["mechanics.gamma_lni"].as_f64().unwrap();
@@ -81,7 +105,13 @@ fn expansion_names_seeds_and_configs() {
     }
     // Deterministic: the same file expands to the same folders anywhere.
     let out2 = tmp.path().join("out2");
-    let o = spheroid(&["sweep", file.to_str().unwrap(), "--out", out2.to_str().unwrap(), "--expand-only"]);
+    let o = spheroid(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+        "--expand-only",
+    ]);
     assert!(o.status.success());
     assert_eq!(manifest(&out2).runs, m.runs);
     let f = &m.runs[7].folder;
@@ -92,11 +122,25 @@ fn expansion_names_seeds_and_configs() {
     // Adding a grid value leaves the seeds of the points already there unchanged.
     let bigger = Sweep::parse(&sweep_text(3, "").replace("[1, 2]", "[1, 2, 3]"), &file).unwrap();
     let before = Sweep::parse(&sweep_text(3, ""), &file).unwrap();
-    let seed_of = |s: &Sweep, folder: &str| s.runs().into_iter().find(|r| r.folder == folder).map(|r| r.seed);
-    assert_eq!(seed_of(&bigger, "gamma_lni=9_lambda=2/rep01"), seed_of(&before, "gamma_lni=9_lambda=2/rep01"));
+    let seed_of = |s: &Sweep, folder: &str| {
+        s.runs()
+            .into_iter()
+            .find(|r| r.folder == folder)
+            .map(|r| r.seed)
+    };
+    assert_eq!(
+        seed_of(&bigger, "gamma_lni=9_lambda=2/rep01"),
+        seed_of(&before, "gamma_lni=9_lambda=2/rep01")
+    );
     // A different sweep in the same folder is refused.
     let other = write_sweep(tmp.path(), &sweep_text(2, ""));
-    let o = spheroid(&["sweep", other.to_str().unwrap(), "--out", out.to_str().unwrap(), "--expand-only"]);
+    let o = spheroid(&[
+        "sweep",
+        other.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--expand-only",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("different sweep"), "{}", stderr(&o));
 }
@@ -107,16 +151,42 @@ fn bad_sweep_files_name_the_file_and_key() {
     let out = tmp.path().join("out");
     for (text, key) in [
         (sweep_text(2, "colour = 3\n"), "colour"),
-        (sweep_text(2, "").replace("mechanics.gamma_lni", "mechanics.gamma_lin"), "gamma_lin"),
-        (sweep_text(2, "").replace("[1.0, 9]", "[1.0, -9]"), "mechanics.gamma_lni"),
-        (sweep_text(2, "").replace("[1, 2]", "[1, 2.5]"), "proliferation.lambda"),
-        (sweep_text(2, "").replace("[1, 2]", "[]"), "proliferation.lambda"),
-        (sweep_text(2, "").replace("target_cells = 54", "target_cels = 54"), "target_cels"),
-        (sweep_text(2, "").replace("replicas = 2", "replicas = \"two\""), "replicas"),
-        (sweep_text(2, "[[point]]\n\"activity.sigmaa\" = 0.1\n"), "sigmaa"),
+        (
+            sweep_text(2, "").replace("mechanics.gamma_lni", "mechanics.gamma_lin"),
+            "gamma_lin",
+        ),
+        (
+            sweep_text(2, "").replace("[1.0, 9]", "[1.0, -9]"),
+            "mechanics.gamma_lni",
+        ),
+        (
+            sweep_text(2, "").replace("[1, 2]", "[1, 2.5]"),
+            "proliferation.lambda",
+        ),
+        (
+            sweep_text(2, "").replace("[1, 2]", "[]"),
+            "proliferation.lambda",
+        ),
+        (
+            sweep_text(2, "").replace("target_cells = 54", "target_cels = 54"),
+            "target_cels",
+        ),
+        (
+            sweep_text(2, "").replace("replicas = 2", "replicas = \"two\""),
+            "replicas",
+        ),
+        (
+            sweep_text(2, "[[point]]\n\"activity.sigmaa\" = 0.1\n"),
+            "sigmaa",
+        ),
     ] {
         let file = write_sweep(tmp.path(), &text);
-        let o = spheroid(&["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        let o = spheroid(&[
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         let e = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{key}: {e}");
         assert!(e.contains("s.toml") && e.contains(key), "{key}: {e}");
@@ -124,7 +194,14 @@ fn bad_sweep_files_name_the_file_and_key() {
     }
     assert!(!out.exists(), "nothing is written for a bad sweep file");
     let file = write_sweep(tmp.path(), &sweep_text(2, ""));
-    let o = spheroid(&["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--shard", "2/2"]);
+    let o = spheroid(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--shard",
+        "2/2",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--shard"), "{}", stderr(&o));
 }
@@ -134,7 +211,14 @@ fn local_run_resume_and_collect() {
     let tmp = tempfile::tempdir().unwrap();
     let file = write_sweep(tmp.path(), &sweep_text(2, ""));
     let out = tmp.path().join("out");
-    let args = ["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "2"];
+    let args = [
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ];
     let o = spheroid(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let m = manifest(&out);
@@ -160,11 +244,21 @@ fn local_run_resume_and_collect() {
         std::fs::read(out.join(&r.folder).join("final.vt3d")).unwrap()
     );
     // Different seeds give different runs.
-    let (a, b) = (summary(&out.join(&m.runs[4].folder)), summary(&out.join(&m.runs[5].folder)));
-    assert!(a["v"] != b["v"] && a["divisions"].as_u64() > Some(0), "{a} {b}");
+    let (a, b) = (
+        summary(&out.join(&m.runs[4].folder)),
+        summary(&out.join(&m.runs[5].folder)),
+    );
+    assert!(
+        a["v"] != b["v"] && a["divisions"].as_u64() > Some(0),
+        "{a} {b}"
+    );
 
     // Re-running skips finished runs: their files stay as they are.
-    let summaries: Vec<Vec<u8>> = m.runs.iter().map(|r| std::fs::read(out.join(&r.folder).join("summary.json")).unwrap()).collect();
+    let summaries: Vec<Vec<u8>> = m
+        .runs
+        .iter()
+        .map(|r| std::fs::read(out.join(&r.folder).join("summary.json")).unwrap())
+        .collect();
     // Make one run unfinished: no summary, checkpoint not marked finished.
     let victim = out.join(&m.runs[2].folder);
     std::fs::remove_file(victim.join("summary.json")).unwrap();
@@ -172,14 +266,21 @@ fn local_run_resume_and_collect() {
     // (As text: the generator's 128-bit state does not survive a serde_json::Value.)
     let text = std::fs::read_to_string(&ck).unwrap();
     assert_eq!(text.matches("\"status\":\"finished\"").count(), 1);
-    std::fs::write(&ck, text.replace("\"status\":\"finished\"", "\"status\":null")).unwrap();
+    std::fs::write(
+        &ck,
+        text.replace("\"status\":\"finished\"", "\"status\":null"),
+    )
+    .unwrap();
     let o = spheroid(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     for (i, r) in m.runs.iter().enumerate() {
         let now = std::fs::read(out.join(&r.folder).join("summary.json")).unwrap();
         if i == 2 {
             // Resumed from the checkpoint: the same final state.
-            let (mut a, mut b) = (summary(&out.join(&r.folder)), serde_json::from_slice::<serde_json::Value>(&summaries[i]).unwrap());
+            let (mut a, mut b) = (
+                summary(&out.join(&r.folder)),
+                serde_json::from_slice::<serde_json::Value>(&summaries[i]).unwrap(),
+            );
             a["wall_seconds"] = 0.into();
             b["wall_seconds"] = 0.into();
             assert_eq!(a, b);
@@ -195,7 +296,21 @@ fn local_run_resume_and_collect() {
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 5, "header + 4 points:\n{csv}");
     let header: Vec<&str> = lines[0].split(',').collect();
-    for col in ["mechanics.gamma_lni", "proliferation.lambda", "point", "replicas", "v_mean", "v_std", "S_mean", "S_std", "cells_mean", "cells_std", "t_mean", "t_std", "divisions_mean"] {
+    for col in [
+        "mechanics.gamma_lni",
+        "proliferation.lambda",
+        "point",
+        "replicas",
+        "v_mean",
+        "v_std",
+        "S_mean",
+        "S_std",
+        "cells_mean",
+        "cells_std",
+        "t_mean",
+        "t_std",
+        "divisions_mean",
+    ] {
         assert!(header.contains(&col), "{col} in {header:?}");
     }
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
@@ -213,7 +328,10 @@ fn local_run_resume_and_collect() {
         let std = (vs[0] - vs[1]).abs() / 2f64.sqrt();
         let got_mean: f64 = f[col("v_mean")].parse().unwrap();
         let got_std: f64 = f[col("v_std")].parse().unwrap();
-        assert!((got_mean - mean).abs() < 1e-12 && (got_std - std).abs() < 1e-12, "{line}");
+        assert!(
+            (got_mean - mean).abs() < 1e-12 && (got_std - std).abs() < 1e-12,
+            "{line}"
+        );
     }
     for plot in ["v.svg", "S.svg", "bars_v.svg", "bars_S.svg"] {
         let svg = std::fs::read_to_string(out.join("plots").join(plot)).unwrap();
@@ -244,7 +362,15 @@ fn a_failed_run_is_recorded_and_the_others_finish() {
         .replace("AGG", AGG);
     let file = write_sweep(tmp.path(), &text);
     let out = tmp.path().join("out");
-    let args = ["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--jobs", "2", "--quiet"];
+    let args = [
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--quiet",
+    ];
     let o = spheroid(&args);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("2 of 4 runs failed"), "{}", stderr(&o));
@@ -254,7 +380,10 @@ fn a_failed_run_is_recorded_and_the_others_finish() {
         let dir = out.join(&r.folder);
         if r.folder.contains("no-such") {
             let why = std::fs::read_to_string(dir.join("failed.txt")).unwrap();
-            assert!(why.contains("no/such/mesh.vt3d") && why.contains("exit code 2"), "{why}");
+            assert!(
+                why.contains("no/such/mesh.vt3d") && why.contains("exit code 2"),
+                "{why}"
+            );
             bad += 1;
         } else {
             assert_eq!(summary(&dir)["status"], "finished");
@@ -274,9 +403,16 @@ fn a_failed_run_is_recorded_and_the_others_finish() {
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert_eq!(rows.len(), 2);
     let bad_row = rows.iter().find(|l| l.contains("no-such")).unwrap();
-    assert!(bad_row.contains(",2,0,2,nan,nan"), "runs 2, replicas 0, failed 2: {bad_row}");
+    assert!(
+        bad_row.contains(",2,0,2,nan,nan"),
+        "runs 2, replicas 0, failed 2: {bad_row}"
+    );
     let runs_csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
-    assert_eq!(runs_csv.matches(",failed: exit code 2").count(), 2, "{runs_csv}");
+    assert_eq!(
+        runs_csv.matches(",failed: exit code 2").count(),
+        2,
+        "{runs_csv}"
+    );
 }
 
 #[test]
@@ -285,23 +421,44 @@ fn shards_partition_the_runs() {
         let shards: Vec<Vec<usize>> = (0..n).map(|i| shard_indices(n_runs, i, n)).collect();
         let mut all: Vec<usize> = shards.concat();
         all.sort();
-        assert_eq!(all, (0..n_runs).collect::<Vec<_>>(), "disjoint and complete");
+        assert_eq!(
+            all,
+            (0..n_runs).collect::<Vec<_>>(),
+            "disjoint and complete"
+        );
         let sizes: Vec<usize> = shards.iter().map(Vec::len).collect();
-        assert!(sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1, "{sizes:?}");
+        assert!(
+            sizes.iter().max().unwrap() - sizes.iter().min().unwrap() <= 1,
+            "{sizes:?}"
+        );
     }
     // Two shards run locally: each does only its own runs, together all of them.
     let tmp = tempfile::tempdir().unwrap();
     let file = write_sweep(tmp.path(), &sweep_text(1, ""));
     let out = tmp.path().join("out");
     let run = |shard: &str| {
-        let o = spheroid(&["sweep", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--shard", shard, "--quiet"]);
+        let o = spheroid(&[
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
     };
     run("1/2");
     let m = manifest(&out);
     let done = |i: usize| out.join(&m.runs[i].folder).join("summary.json").exists();
-    assert_eq!((0..4).map(done).collect::<Vec<_>>(), [false, true, false, true]);
-    assert!(!out.join(&m.runs[0].folder).exists(), "shard 1/2 leaves shard 0's folders alone");
+    assert_eq!(
+        (0..4).map(done).collect::<Vec<_>>(),
+        [false, true, false, true]
+    );
+    assert!(
+        !out.join(&m.runs[0].folder).exists(),
+        "shard 1/2 leaves shard 0's folders alone"
+    );
     run("0/2");
     assert!((0..4).all(done));
 }
@@ -329,11 +486,22 @@ fn slurm_script_without_submitting() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let s = std::fs::read_to_string(out.join("slurm/sweep.sbatch")).unwrap();
-    for want in ["#SBATCH --array=0-4", "#SBATCH --cpus-per-task=2", "#SBATCH --time=00:10:00", "#SBATCH --mem=1G", "--shard \"${SLURM_ARRAY_TASK_ID}/5\""] {
+    for want in [
+        "#SBATCH --array=0-4",
+        "#SBATCH --cpus-per-task=2",
+        "#SBATCH --time=00:10:00",
+        "#SBATCH --mem=1G",
+        "--shard \"${SLURM_ARRAY_TASK_ID}/5\"",
+    ] {
         assert!(s.contains(want), "{want} in\n{s}");
     }
-    assert!(s.contains(BIN) || s.contains(&std::fs::canonicalize(BIN).unwrap().display().to_string()));
+    assert!(
+        s.contains(BIN) || s.contains(&std::fs::canonicalize(BIN).unwrap().display().to_string())
+    );
     // Every run's folder is ready before the job starts.
     assert_eq!(manifest(&out).runs.len(), 12);
-    assert!(manifest(&out).runs.iter().all(|r| out.join(&r.folder).join("config.toml").exists()));
+    assert!(manifest(&out)
+        .runs
+        .iter()
+        .all(|r| out.join(&r.folder).join("config.toml").exists()));
 }

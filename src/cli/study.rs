@@ -94,13 +94,22 @@ pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
         return run_one(folder);
     }
     let (Some(file), Some(out)) = (a.sweep.as_deref(), a.out.as_deref()) else {
-        return Err(Failure::input(anyhow!("sweep: a sweep file and --out DIR are needed")));
+        return Err(Failure::input(anyhow!(
+            "sweep: a sweep file and --out DIR are needed"
+        )));
     };
     let sweep = Sweep::load(file).map_err(Failure::input)?;
     let runs = sweep.runs();
-    let shard = a.shard.as_deref().map(parse_shard).transpose().map_err(|e| Failure::input(anyhow!(e)))?;
+    let shard = a
+        .shard
+        .as_deref()
+        .map(parse_shard)
+        .transpose()
+        .map_err(|e| Failure::input(anyhow!(e)))?;
     if a.slurm && shard.is_some() {
-        return Err(Failure::input(anyhow!("--slurm and --shard: the job array makes the shards itself")));
+        return Err(Failure::input(anyhow!(
+            "--slurm and --shard: the job array makes the shards itself"
+        )));
     }
     let selected: Vec<usize> = match shard {
         Some((i, n)) => shard_indices(runs.len(), i, n),
@@ -125,7 +134,9 @@ pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
     let jobs = match a.jobs {
         Some(0) => return Err(Failure::input(anyhow!("--jobs: must be at least 1"))),
         Some(j) => j,
-        None => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        None => std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
     };
     let folders: Vec<String> = selected.iter().map(|&i| runs[i].folder.clone()).collect();
     run_local(out, &folders, jobs, a.retry_failed, a.quiet)
@@ -139,11 +150,13 @@ fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Failure>
         .map_err(Failure::Other)?;
     let man = Manifest::from_sweep(sweep);
     let man_path = out.join(MANIFEST);
-    let same_sweep = |old: &Manifest| old.points == man.points && old.runs == man.runs && old.keys == man.keys;
+    let same_sweep =
+        |old: &Manifest| old.points == man.points && old.runs == man.runs && old.keys == man.keys;
     match std::fs::read(&man_path) {
         Ok(bytes) => {
-            let old: Manifest = serde_json::from_slice(&bytes)
-                .map_err(|e| Failure::input(anyhow!("{}: not a sweep manifest: {e}", man_path.display())))?;
+            let old: Manifest = serde_json::from_slice(&bytes).map_err(|e| {
+                Failure::input(anyhow!("{}: not a sweep manifest: {e}", man_path.display()))
+            })?;
             if !same_sweep(&old) {
                 return Err(Failure::input(anyhow!(
                     "{}: holds a different sweep (from {}); choose another --out",
@@ -202,7 +215,13 @@ struct Running {
     child: Child,
 }
 
-fn run_local(out: &Path, folders: &[String], jobs: usize, retry_failed: bool, quiet: bool) -> Result<(), Failure> {
+fn run_local(
+    out: &Path,
+    folders: &[String],
+    jobs: usize,
+    retry_failed: bool,
+    quiet: bool,
+) -> Result<(), Failure> {
     let exe = exe()?;
     let mut queue: Vec<String> = Vec::new();
     let (mut before, mut skipped_failed) = (0usize, 0usize);
@@ -267,7 +286,8 @@ fn run_local(out: &Path, folders: &[String], jobs: usize, retry_failed: bool, qu
                                 (_, RunStatus::Failed(s)) => s,
                                 (Some(c), _) => format!(
                                     "exit code {c}: {}",
-                                    reason_from_log(&dir.join("log.txt")).unwrap_or_else(|| "see log.txt".into())
+                                    reason_from_log(&dir.join("log.txt"))
+                                        .unwrap_or_else(|| "see log.txt".into())
                                 ),
                                 (None, _) => "killed by a signal (see log.txt)".to_string(),
                             };
@@ -281,7 +301,11 @@ fn run_local(out: &Path, folders: &[String], jobs: usize, retry_failed: bool, qu
         bar.update(
             (done + failed.len()) as u64,
             total as u64,
-            &format!("{done} done, {} running, {} failed", running.len(), failed.len()),
+            &format!(
+                "{done} done, {} running, {} failed",
+                running.len(),
+                failed.len()
+            ),
         );
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -312,7 +336,11 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
         return Ok(());
     }
     let ck = folder.join(CHECKPOINT);
-    let resumed = if ck.exists() { load_checkpoint(&ck)? } else { None };
+    let resumed = if ck.exists() {
+        load_checkpoint(&ck)?
+    } else {
+        None
+    };
     let mut state = match resumed {
         Some(s) if s.status.as_deref() == Some("finished") => return Ok(()),
         Some(mut s) => {
@@ -341,15 +369,19 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
 /// The run state in a checkpoint; `None` (start over, which gives the same
 /// run: runs are deterministic) when the file cannot be parsed.
 fn load_checkpoint(ck: &Path) -> Result<Option<RunState>, Failure> {
-    let bytes = std::fs::read(ck)
-        .map_err(|e| Failure::input(anyhow!("{}: cannot read the checkpoint: {e}", ck.display())))?;
+    let bytes = std::fs::read(ck).map_err(|e| {
+        Failure::input(anyhow!("{}: cannot read the checkpoint: {e}", ck.display()))
+    })?;
     match serde_json::from_slice::<RunState>(&bytes) {
         Ok(s) => {
             s.config.validate()?;
             Ok(Some(s))
         }
         Err(e) => {
-            eprintln!("warning: {}: not a valid checkpoint ({e}); starting the run over", ck.display());
+            eprintln!(
+                "warning: {}: not a valid checkpoint ({e}); starting the run over",
+                ck.display()
+            );
             Ok(None)
         }
     }
@@ -357,7 +389,9 @@ fn load_checkpoint(ck: &Path) -> Result<Option<RunState>, Failure> {
 
 fn submit(a: &SweepArgs, file: &Path, out: &Path, n_runs: usize) -> Result<(), Failure> {
     if a.cpus_per_task == 0 {
-        return Err(Failure::input(anyhow!("--cpus-per-task: must be at least 1")));
+        return Err(Failure::input(anyhow!(
+            "--cpus-per-task: must be at least 1"
+        )));
     }
     let tasks = match a.tasks {
         Some(0) => return Err(Failure::input(anyhow!("--tasks: must be at least 1"))),
@@ -381,7 +415,10 @@ fn submit(a: &SweepArgs, file: &Path, out: &Path, n_runs: usize) -> Result<(), F
     write(&script, sbatch_script(&opts).as_bytes())?;
     if a.no_submit {
         if !a.quiet {
-            eprintln!("{}: {tasks} array tasks for {n_runs} runs (not submitted)", script.display());
+            eprintln!(
+                "{}: {tasks} array tasks for {n_runs} runs (not submitted)",
+                script.display()
+            );
         }
         return Ok(());
     }
@@ -399,7 +436,9 @@ fn submit(a: &SweepArgs, file: &Path, out: &Path, n_runs: usize) -> Result<(), F
         return Err(Failure::other(anyhow!(
             "sbatch {} failed: {}",
             script.display(),
-            String::from_utf8_lossy(&res.stderr).trim().replace('\n', " ")
+            String::from_utf8_lossy(&res.stderr)
+                .trim()
+                .replace('\n', " ")
         )));
     }
     let text = String::from_utf8_lossy(&res.stdout);

@@ -28,7 +28,9 @@ pub struct BarChart {
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 fn nice_step(span: f64) -> f64 {
@@ -66,7 +68,12 @@ impl BarChart {
         for s in &self.series {
             for (i, &v) in s.values.iter().enumerate() {
                 if v.is_finite() {
-                    let e = s.errors.get(i).copied().filter(|e| e.is_finite()).unwrap_or(0.0);
+                    let e = s
+                        .errors
+                        .get(i)
+                        .copied()
+                        .filter(|e| e.is_finite())
+                        .unwrap_or(0.0);
                     lo = lo.min(v - e);
                     hi = hi.max(v + e);
                 }
@@ -82,7 +89,11 @@ impl BarChart {
             .flat_map(|s| s.values.iter().copied())
             .filter(|v| v.is_finite())
             .fold(f64::INFINITY, f64::min);
-        let base = if lo >= 0.0 && min_bar < 0.5 * hi { 0.0 } else { lo - 0.1 * (hi - lo).max(1e-9) };
+        let base = if lo >= 0.0 && min_bar < 0.5 * hi {
+            0.0
+        } else {
+            lo - 0.1 * (hi - lo).max(1e-9)
+        };
         let step = nice_step(hi - base);
         let y0 = (base / step).floor() * step;
         let y1 = ((hi / step).ceil() * step).max(y0 + step);

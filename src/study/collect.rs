@@ -31,8 +31,8 @@ use std::path::{Path, PathBuf};
 pub const METRICS: [&str; 7] = ["v", "S", "cells", "t", "divisions", "i_to_h", "h_to_i"];
 
 const PALETTE: [&str; 10] = [
-    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
-    "#17becf",
+    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
+    "#bcbd22", "#17becf",
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -256,7 +256,10 @@ pub fn collect(dir: &Path) -> Result<Collected, CollectError> {
             let sides = all_n
                 .into_iter()
                 .map(|n| {
-                    let xs: Vec<f64> = hists.iter().map(|h| h.get(&n).copied().unwrap_or(0.0)).collect();
+                    let xs: Vec<f64> = hists
+                        .iter()
+                        .map(|h| h.get(&n).copied().unwrap_or(0.0))
+                        .collect();
                     (n, mean_std(&xs))
                 })
                 .collect();
@@ -306,7 +309,13 @@ pub fn collect(dir: &Path) -> Result<Collected, CollectError> {
     let mut sides = String::from("point,n,f_mean,f_std\n");
     for p in &points {
         for (n, (a, b)) in &p.sides {
-            let _ = writeln!(sides, "{},{n},{},{}", csv_value(&Value::String(p.name.clone())), num(*a), num(*b));
+            let _ = writeln!(
+                sides,
+                "{},{n},{},{}",
+                csv_value(&Value::String(p.name.clone())),
+                num(*a),
+                num(*b)
+            );
         }
     }
     write(dir.join("sides.csv"), &sides, &mut files)?;
@@ -342,11 +351,19 @@ pub fn x_key(man: &Manifest) -> Option<String> {
         .keys
         .iter()
         .filter(|k| {
-            let vals: BTreeSet<String> = man.points.iter().map(|p| p.values.get(*k).map(label_of).unwrap_or_default()).collect();
+            let vals: BTreeSet<String> = man
+                .points
+                .iter()
+                .map(|p| p.values.get(*k).map(label_of).unwrap_or_default())
+                .collect();
             vals.len() > 1
         })
         .collect();
-    let numeric = |k: &str| man.points.iter().all(|p| p.values.get(k).is_some_and(Value::is_number));
+    let numeric = |k: &str| {
+        man.points
+            .iter()
+            .all(|p| p.values.get(k).is_some_and(Value::is_number))
+    };
     if let Some(x) = &man.x {
         return Some(x.clone());
     }
@@ -369,7 +386,13 @@ fn pretty(key: &str) -> String {
 
 fn file_safe(s: &str) -> String {
     s.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '=') { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '=') {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -382,7 +405,11 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
         .iter()
         .filter(|k| Some(*k) != x.as_ref())
         .filter(|k| {
-            let vals: BTreeSet<String> = man.points.iter().map(|p| p.values.get(*k).map(label_of).unwrap_or_default()).collect();
+            let vals: BTreeSet<String> = man
+                .points
+                .iter()
+                .map(|p| p.values.get(*k).map(label_of).unwrap_or_default())
+                .collect();
             vals.len() > 1
         })
         .cloned()
@@ -391,16 +418,28 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
         curve_keys
             .iter()
             .map(|k| {
-                let v = man.points[i].values.get(k).map(label_of).unwrap_or_default();
+                let v = man.points[i]
+                    .values
+                    .get(k)
+                    .map(label_of)
+                    .unwrap_or_default();
                 format!("{}={v}", pretty(k))
             })
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let x_of = |i: usize| -> Option<f64> { x.as_ref().and_then(|k| man.points[i].values.get(k)).and_then(Value::as_f64) };
+    let x_of = |i: usize| -> Option<f64> {
+        x.as_ref()
+            .and_then(|k| man.points[i].values.get(k))
+            .and_then(Value::as_f64)
+    };
     let x_label = |i: usize| -> String {
         match &x {
-            Some(k) => man.points[i].values.get(k).map(label_of).unwrap_or_default(),
+            Some(k) => man.points[i]
+                .values
+                .get(k)
+                .map(label_of)
+                .unwrap_or_default(),
             None => man.points[i].name.clone(),
         }
     };
@@ -427,7 +466,13 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
     let colour = |j: usize| PALETTE[j % PALETTE.len()].to_string();
     let mut out = Vec::new();
     for (m, title) in [("v", "reduced volume v"), ("S", "reduced perimeter S")] {
-        let stat = |i: usize| points[i].stats.get(m).copied().unwrap_or((f64::NAN, f64::NAN));
+        let stat = |i: usize| {
+            points[i]
+                .stats
+                .get(m)
+                .copied()
+                .unwrap_or((f64::NAN, f64::NAN))
+        };
         if x.is_some() && groups.iter().all(|g| g.0.is_some()) {
             let series = curves
                 .iter()
@@ -438,8 +483,16 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
                         .filter_map(|i| x_of(i).map(|xv| (xv, stat(i).0, stat(i).1)))
                         .collect();
                     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    let mut s = Series::line(if c.is_empty() { m } else { c }, &colour(j), pts.iter().map(|p| (p.0, p.1)).collect());
-                    s.errors = Some(pts.iter().map(|p| if p.2.is_finite() { p.2 } else { 0.0 }).collect());
+                    let mut s = Series::line(
+                        if c.is_empty() { m } else { c },
+                        &colour(j),
+                        pts.iter().map(|p| (p.0, p.1)).collect(),
+                    );
+                    s.errors = Some(
+                        pts.iter()
+                            .map(|p| if p.2.is_finite() { p.2 } else { 0.0 })
+                            .collect(),
+                    );
                     s.markers = true;
                     s
                 })
@@ -487,7 +540,11 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
             .filter(|&i| curve_of(i) == *c && !points[i].sides.is_empty())
             .enumerate()
             .map(|(j, i)| {
-                let pts: Vec<(f64, f64)> = points[i].sides.iter().map(|(n, (a, _))| (*n as f64, *a)).collect();
+                let pts: Vec<(f64, f64)> = points[i]
+                    .sides
+                    .iter()
+                    .map(|(n, (a, _))| (*n as f64, *a))
+                    .collect();
                 let mut s = Series::line(&format!("{x_name}={}", x_label(i)), &colour(j), pts);
                 s.errors = Some(points[i].sides.values().map(|(_, b)| *b).collect());
                 s.markers = true;
@@ -498,12 +555,23 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
             continue;
         }
         let plot = LinePlot {
-            title: format!("surface side-number distribution{}", if c.is_empty() { String::new() } else { format!(", {c}") }),
+            title: format!(
+                "surface side-number distribution{}",
+                if c.is_empty() {
+                    String::new()
+                } else {
+                    format!(", {c}")
+                }
+            ),
             x_label: "sides n".into(),
             y_label: "f(n)".into(),
             series,
         };
-        let name = if curves.len() == 1 { "sides.svg".to_string() } else { format!("sides_{}.svg", file_safe(c)) };
+        let name = if curves.len() == 1 {
+            "sides.svg".to_string()
+        } else {
+            format!("sides_{}.svg", file_safe(c))
+        };
         out.push((name, plot.to_svg()));
     }
     out

@@ -56,8 +56,16 @@ impl Manifest {
         let points = (0..s.points.len())
             .map(|i| ManifestPoint {
                 name: s.points[i].name.clone(),
-                set: s.points[i].set.iter().map(|(k, v)| (k.clone(), json(v))).collect(),
-                values: s.point_values(i).iter().map(|(k, v)| (k.clone(), json(v))).collect(),
+                set: s.points[i]
+                    .set
+                    .iter()
+                    .map(|(k, v)| (k.clone(), json(v)))
+                    .collect(),
+                values: s
+                    .point_values(i)
+                    .iter()
+                    .map(|(k, v)| (k.clone(), json(v)))
+                    .collect(),
             })
             .collect();
         let runs = s

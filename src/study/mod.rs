@@ -14,6 +14,6 @@ pub mod manifest;
 pub mod slurm;
 pub mod spec;
 
-pub use collect::{collect, Collected, CollectError, RunStatus};
+pub use collect::{collect, CollectError, Collected, RunStatus};
 pub use manifest::{Manifest, MANIFEST};
 pub use spec::{derive_seed, parse_shard, shard_indices, RunSpec, Sweep, SweepError};

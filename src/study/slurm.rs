@@ -39,7 +39,10 @@ pub fn sbatch_script(o: &SlurmOptions) -> String {
     let logs = Path::new(&o.out).join("slurm").join("task-%A_%a.out");
     let mut s = String::from("#!/bin/bash\n");
     s.push_str("#SBATCH --job-name=spheroid-sweep\n");
-    s.push_str(&format!("#SBATCH --array=0-{}\n", o.tasks.saturating_sub(1)));
+    s.push_str(&format!(
+        "#SBATCH --array=0-{}\n",
+        o.tasks.saturating_sub(1)
+    ));
     s.push_str("#SBATCH --ntasks=1\n");
     s.push_str(&format!("#SBATCH --cpus-per-task={}\n", o.cpus_per_task));
     s.push_str(&format!("#SBATCH --output={}\n", logs.display()));

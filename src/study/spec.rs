@@ -170,12 +170,17 @@ impl Sweep {
             key: key.to_string(),
             msg,
         };
-        let table: Table = text.parse().map_err(|e: toml::de::Error| SweepError::Syntax {
-            file: file.clone(),
-            msg: e.message().to_string(),
-        })?;
+        let table: Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| SweepError::Syntax {
+                file: file.clone(),
+                msg: e.message().to_string(),
+            })?;
         for k in table.keys() {
-            if !matches!(k.as_str(), "replicas" | "base" | "grid" | "point" | "collect") {
+            if !matches!(
+                k.as_str(),
+                "replicas" | "base" | "grid" | "point" | "collect"
+            ) {
                 return Err(SweepError::UnknownKey {
                     file: file.clone(),
                     key: k.clone(),
@@ -274,7 +279,12 @@ impl Sweep {
                     settings.push((format!("[[point]] number {}", i + 1), set));
                 }
             }
-            Some(_) => return Err(invalid("point", "expected an array of tables ([[point]])".into())),
+            Some(_) => {
+                return Err(invalid(
+                    "point",
+                    "expected an array of tables ([[point]])".into(),
+                ))
+            }
         }
         if settings.is_empty() {
             settings.push(("[base]".into(), Vec::new()));
@@ -287,7 +297,12 @@ impl Sweep {
                 for (k, v) in t {
                     match (k.as_str(), v) {
                         ("x", Value::String(s)) => x = Some(check_key("collect", s)?),
-                        ("x", _) => return Err(invalid("collect.x", "expected a dotted key (a string)".into())),
+                        ("x", _) => {
+                            return Err(invalid(
+                                "collect.x",
+                                "expected a dotted key (a string)".into(),
+                            ))
+                        }
                         _ => {
                             return Err(SweepError::UnknownKey {
                                 file: file.clone(),
@@ -455,7 +470,11 @@ mod tests {
 
     #[test]
     fn ambiguous_short_names_use_the_full_key() {
-        let keys = vec!["activity.gamma0".to_string(), "x.gamma0".to_string(), "a.b".to_string()];
+        let keys = vec![
+            "activity.gamma0".to_string(),
+            "x.gamma0".to_string(),
+            "a.b".to_string(),
+        ];
         let s = short_names(&keys);
         assert_eq!(s["a.b"], "b");
         assert_eq!(s["activity.gamma0"], "activity.gamma0");
@@ -465,10 +484,17 @@ mod tests {
     fn errors_name_file_and_key() {
         let e = parse("replicas = 2\nfoo = 1\n").unwrap_err().to_string();
         assert!(e.contains("s.toml") && e.contains("'foo'"), "{e}");
-        let e = parse("[grid]\n\"mechanics.gama_lni\" = [1]\n").unwrap_err().to_string();
+        let e = parse("[grid]\n\"mechanics.gama_lni\" = [1]\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("s.toml") && e.contains("gama_lni"), "{e}");
-        let e = parse("[grid]\n\"mechanics.gamma_lni\" = [1, -2]\n").unwrap_err().to_string();
-        assert!(e.contains("s.toml") && e.contains("mechanics.gamma_lni"), "{e}");
+        let e = parse("[grid]\n\"mechanics.gamma_lni\" = [1, -2]\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.toml") && e.contains("mechanics.gamma_lni"),
+            "{e}"
+        );
         let e = parse("replicas = 0\n").unwrap_err().to_string();
         assert!(e.contains("'replicas'"), "{e}");
         let e = parse("[grid]\nseed = [1, 2]\n").unwrap_err().to_string();
