@@ -15,13 +15,16 @@
 //! a seed fixes the trajectory whatever the thread count. New edges (from
 //! divisions and rearrangements) draw their tension from the stationary law
 //! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
-//! layers before the rewrite.
+//! layers after the rewrite (a division's daughters keep the parent's layer
+//! until the layers are recomputed after all of the step's divisions).
 
 use crate::biology::proliferation::{self, ProliferationParams};
+use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, StepError};
-use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
-use crate::rewrite::{divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo};
+use crate::rewrite::{
+    divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo,
+};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -48,7 +51,7 @@ pub struct SimParams {
 
 impl SimParams {
     pub fn from_config(c: &crate::io::config::Config) -> Self {
-        let lambda = u32::try_from(c.proliferation.lambda).unwrap_or(u32::MAX);
+        let lambda = c.proliferation.lambda;
         Self {
             energy: EnergyParams {
                 kappa_v: c.mechanics.kappa_v,
@@ -140,7 +143,6 @@ impl Simulation {
                 t.edge_tension[e.idx()] = stationary_draw(p.gamma0, s, &mut self.rng);
             }
         }
-
     }
 
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
@@ -161,7 +163,9 @@ impl Simulation {
 
     /// One step of the full model.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
-        let terms = self.stepper.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let terms = self
+            .stepper
+            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.last_energy = Some(terms);
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;

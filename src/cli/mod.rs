@@ -114,10 +114,7 @@ pub enum Command {
         out: PathBuf,
     },
     /// Convert a mesh between .vt3d and .vtu (by extension).
-    Convert {
-        input: PathBuf,
-        output: PathBuf,
-    },
+    Convert { input: PathBuf, output: PathBuf },
     /// A parameter grid × replicas: expand a sweep file into run folders and run them (locally with --jobs, one --shard, or as a Slurm job array with --slurm). Re-running resumes.
     Sweep(study::SweepArgs),
     /// Aggregate a sweep's finished runs: DIR/collected.csv (mean and std per grid point), runs.csv, sides.csv and plots/*.svg.

@@ -41,6 +41,9 @@
 //! shorter than `ℓ_th`, older than `min_age` and shorter than at the previous
 //! step; H → I for a triangle whose three edges are shorter than `ℓ_th` and
 //! older than `min_age` and whose area is smaller than at the previous step.
+//! An edge of a triangle is never an I → H candidate (H → I territory: with
+//! active tensions such edges are short and shrinking at many steps, and
+//! counting each as a rejection would drown the real ones).
 //! Candidates are taken in ascending id order, first every I → H, then every
 //! H → I; an element made or changed by a transition of the same sweep is not
 //! considered again in that sweep (so two adjacent triangles never collapse in
@@ -388,18 +391,6 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
 /// The triangle rule comes first: at the ends of an edge of a triangle the
 /// fourth regions always share a face (the triangle's ring cells meet
 /// pairwise), and "this is H → I territory" is the informative reason.
-/// The cheapest rule first: a short edge of a collapsing triangle is the
-/// common case in a run (H → I territory), rejected without building its star.
-fn edge_not_in_triangle(m: &Mesh, e: EdgeId) -> Result<(), TransitionError> {
-    if !m.edge_alive(e) {
-        return Err(TransitionError::NoSuchEdge(e));
-    }
-    match m.edge_faces(e).iter().find(|&&f| m.face_edges(f).len() < 4) {
-        Some(&face) => Err(TransitionError::EdgeInTriangle { edge: e, face }),
-        None => Ok(()),
-    }
-}
-
 fn i_to_h_preconditions(m: &Mesh, e: EdgeId, s: &EdgeStar) -> Result<(), TransitionError> {
     for &f in &s.f {
         if m.face_edges(f).len() < 4 {
@@ -438,7 +429,6 @@ pub fn i_to_h_allowed(mesh: &Mesh, e: EdgeId) -> Result<(), TransitionError> {
 ///
 /// Invalidates `e`, `a` and `b`.
 pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, TransitionError> {
-    edge_not_in_triangle(mesh, e)?;
     let s = edge_star(mesh, e)?;
     i_to_h_preconditions(mesh, e, &s)?;
 
@@ -496,7 +486,7 @@ pub fn i_to_h(mesh: &mut Mesh, e: EdgeId, l_new: f64) -> Result<IToH, Transition
             "lost its edge to the new triangle",
         ));
     };
-    let sig4 = sg.mul(bg).flip();
+    let sig4 = sg.times(bg).flip();
     for (r, sig) in [(s.c4, sig4), (s.c5, sig4.flip())] {
         if let Region::Cell(c) = r {
             let mut fs = mesh.cell_faces(c).to_vec();
@@ -926,7 +916,7 @@ fn check_local(
         // Closed and consistently oriented: each edge used once each way.
         let mut uses: Vec<(EdgeId, Sign)> = faces
             .iter()
-            .flat_map(|&(f, s)| m.face_edges(f).iter().map(move |&(e, se)| (e, se.mul(s))))
+            .flat_map(|&(f, s)| m.face_edges(f).iter().map(move |&(e, se)| (e, se.times(s))))
             .collect();
         uses.sort_unstable_by_key(|(e, s)| (*e, *s == Sign::Neg));
         if uses.len() % 2 != 0 {
@@ -970,7 +960,8 @@ fn check_local(
 pub struct SweepReport {
     pub i_to_h: usize,
     pub h_to_i: usize,
-    /// Candidates that met the trigger but were rejected by a rule.
+    /// Candidates that met the trigger but were rejected by a rule (edges of
+    /// triangles are not I → H candidates, so these are the other rules).
     pub rejected: usize,
 }
 
@@ -1008,7 +999,14 @@ impl Touched {
 
 fn edge_ready(t: &Tissue, e: EdgeId, prev: Option<f64>, p: &RearrangementParams) -> bool {
     let len = t.mesh.edge_length(e);
-    len < p.l_th && t.edge_age(e) > p.min_age && prev.is_some_and(|q| len < q)
+    len < p.l_th
+        && t.edge_age(e) > p.min_age
+        && prev.is_some_and(|q| len < q)
+        && !t
+            .mesh
+            .edge_faces(e)
+            .iter()
+            .any(|&f| t.mesh.face_edges(f).len() == 3)
 }
 
 fn triangle_ready(t: &Tissue, f: FaceId, prev: Option<f64>, p: &RearrangementParams) -> bool {
@@ -1027,8 +1025,13 @@ fn triangle_ready(t: &Tissue, f: FaceId, prev: Option<f64>, p: &RearrangementPar
 /// sweep. `prev_edge_len[e]` and `prev_face_area[f]` are the edge lengths and
 /// face areas at the previous step by slot (NaN or out of range = unknown,
 /// which never counts as shrinking; [`RearrangementTracker`] keeps them).
-/// New edges and faces are adopted at `tissue.time` with tensions from
-/// `draw_tension`; the layers are recomputed if anything changed.
+///
+/// After each accepted transition the layers are recomputed (a transition at
+/// the surface can make a cell a surface cell or take its exterior face
+/// away), then the new edges get birth time `tissue.time` and a tension from
+/// `draw_tension(tissue, e)`, called once per new edge in creation order (so a
+/// caller can draw from `N(γ0, σ_e²)` with `σ_e` from the current layers);
+/// a new triangle gets birth time `tissue.time`.
 pub fn sweep(
     tissue: &mut Tissue,
     prev_edge_len: &[f64],
@@ -1096,7 +1099,7 @@ pub fn sweep_candidates(
         match i_to_h(&mut tissue.mesh, e, params.l_new) {
             Ok(r) => {
                 report.i_to_h += 1;
-                tissue.adopt_edges(&r.new_edges, &mut draw_tension);
+                adopt(tissue, &r.new_edges, &mut draw_tension);
                 tissue.adopt_faces(&[r.triangle]);
                 touched.mark_edges(&r.new_edges);
                 touched.mark_edges(&r.changed_edges);
@@ -1139,7 +1142,7 @@ pub fn sweep_candidates(
         match h_to_i(&mut tissue.mesh, f, params.l_new) {
             Ok(r) => {
                 report.h_to_i += 1;
-                tissue.adopt_edges(&[r.edge], &mut draw_tension);
+                adopt(tissue, &[r.edge], &mut draw_tension);
                 touched.mark_edges(&[r.edge]);
                 touched.mark_edges(&r.changed_edges);
                 touched.mark_faces(&r.changed_faces);
@@ -1152,10 +1155,13 @@ pub fn sweep_candidates(
             }
         }
     }
-    if report.i_to_h + report.h_to_i > 0 {
-        tissue.update_layers();
-    }
     report
+}
+
+/// Refresh the layers, then give new edges their birth time and tension.
+fn adopt(tissue: &mut Tissue, edges: &[EdgeId], draw: &mut impl FnMut(&Tissue, EdgeId) -> f64) {
+    tissue.update_layers();
+    tissue.adopt_edges(edges, |t, e| draw(t, e));
 }
 
 /// The per-slot edge lengths and triangle areas of the previous step, for the
