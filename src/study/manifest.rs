@@ -33,7 +33,7 @@ pub struct ManifestRun {
 /// The expanded sweep.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
-    /// The sweep file it was expanded from.
+    /// The sweep file it was expanded from (absolute).
     pub sweep_file: String,
     pub replicas: u32,
     pub base_seed: u64,
@@ -79,7 +79,10 @@ impl Manifest {
             })
             .collect();
         Manifest {
-            sweep_file: s.file.display().to_string(),
+            sweep_file: std::path::absolute(&s.file)
+                .unwrap_or_else(|_| s.file.clone())
+                .display()
+                .to_string(),
             replicas: s.replicas,
             base_seed: s.base_seed,
             keys: s.keys.clone(),
