@@ -343,6 +343,7 @@ fn local_run_resume_and_collect() {
         .filter(|e| e.file_name().to_string_lossy().starts_with("sides_"))
         .collect();
     assert_eq!(sides.len(), 2, "one side-number plot per Γ_LNI");
+    assert!(out.join("plots/sides_gamma_lni=9.svg").exists(), "ASCII file names from the short keys");
     let sides_csv = std::fs::read_to_string(out.join("sides.csv")).unwrap();
     // The mean fractions of each point add up to 1.
     let sum: f64 = sides_csv
@@ -504,4 +505,38 @@ fn slurm_script_without_submitting() {
         .runs
         .iter()
         .all(|r| out.join(&r.folder).join("config.toml").exists()));
+}
+
+#[test]
+fn validation_sweep_files_expand() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation");
+    let studies = ["lni_lambda", "gamma", "gamma_half", "profile", "sigma"];
+    let full_runs = [1500, 300, 900, 1800, 600];
+    for (study, runs) in studies.iter().zip(full_runs) {
+        let full = Sweep::load(&dir.join("full").join(format!("{study}.toml"))).unwrap();
+        assert_eq!((full.replicas, full.runs().len()), (50, runs), "{study}");
+        assert!(
+            full.points
+                .iter()
+                .all(|p| p.config.run.target_cells == 2000),
+            "{study}"
+        );
+        let quick = Sweep::load(&dir.join("quick").join(format!("{study}.toml"))).unwrap();
+        assert!(
+            quick.runs().len() <= 24,
+            "{study}: quick means at most 24 runs"
+        );
+        assert!(
+            quick
+                .points
+                .iter()
+                .all(|p| p.config.run.target_cells <= 300),
+            "{study}"
+        );
+        // The quick sweep's points are points of the full one.
+        let full_names: BTreeSet<&str> = full.points.iter().map(|p| p.name.as_str()).collect();
+        for p in &quick.points {
+            assert!(full_names.contains(p.name.as_str()), "{study}: {}", p.name);
+        }
+    }
 }

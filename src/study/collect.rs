@@ -428,6 +428,22 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
             .collect::<Vec<_>>()
             .join(", ")
     };
+    // File-name form of a curve: short key names (ASCII), e.g. `gamma_lni=9_lambda=1`.
+    let curve_file = |i: usize| -> String {
+        curve_keys
+            .iter()
+            .map(|k| {
+                let v = man.points[i]
+                    .values
+                    .get(k)
+                    .map(label_of)
+                    .unwrap_or_default();
+                let short = man.short.get(k).cloned().unwrap_or_else(|| k.clone());
+                format!("{short}={v}")
+            })
+            .collect::<Vec<_>>()
+            .join("_")
+    };
     let x_of = |i: usize| -> Option<f64> {
         x.as_ref()
             .and_then(|k| man.points[i].values.get(k))
@@ -445,10 +461,12 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
     };
     // Curves in order of first appearance; groups (x values) sorted numerically when they can be.
     let mut curves: Vec<String> = Vec::new();
+    let mut curve_members: BTreeMap<String, usize> = BTreeMap::new();
     for i in 0..points.len() {
         let c = curve_of(i);
         if !curves.contains(&c) {
-            curves.push(c);
+            curves.push(c.clone());
+            curve_members.insert(c, i);
         }
     }
     let mut groups: Vec<(Option<f64>, String)> = Vec::new();
@@ -570,7 +588,7 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
         let name = if curves.len() == 1 {
             "sides.svg".to_string()
         } else {
-            format!("sides_{}.svg", file_safe(c))
+            format!("sides_{}.svg", file_safe(&curve_file(curve_members[c])))
         };
         out.push((name, plot.to_svg()));
     }

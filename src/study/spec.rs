@@ -44,6 +44,13 @@ pub enum SweepError {
     Syntax { file: PathBuf, msg: String },
     #[error("{}: unknown key '{key}' (a sweep file has replicas, [base], [grid], [[point]] and [collect])", file.display())]
     UnknownKey { file: PathBuf, key: String },
+    /// A `[grid]`, `[[point]]` or `[collect]` key that is not a run configuration key.
+    #[error("{}: '{key}' is not a run configuration key (write dotted keys in quotes, e.g. \"mechanics.gamma_lni\"){}", file.display(), suggestion.as_ref().map(|s| format!("; did you mean '{s}'?")).unwrap_or_default())]
+    UnknownRunKey {
+        file: PathBuf,
+        key: String,
+        suggestion: Option<String>,
+    },
     #[error("{}: key '{key}': {msg}", file.display())]
     Invalid {
         file: PathBuf,
@@ -213,9 +220,17 @@ impl Sweep {
                 ));
             }
             if !leaf_keys.contains(&k) {
-                return Err(SweepError::UnknownKey {
+                // The nearest schema key by edit distance, if it is close.
+                let suggestion = leaf_keys
+                    .iter()
+                    .map(|c| (edit_distance(c, &k), c))
+                    .min()
+                    .filter(|(d, _)| *d <= 3)
+                    .map(|(_, c)| c.clone());
+                return Err(SweepError::UnknownRunKey {
                     file: file.clone(),
-                    key: format!("{section}.\"{key}\""),
+                    key: format!("{section}.{key}"),
+                    suggestion,
                 });
             }
             Ok(k)
@@ -405,6 +420,22 @@ impl Sweep {
     }
 }
 
+/// Levenshtein distance (for "did you mean").
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
 /// `I/N` with `0 ≤ I < N`.
 pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     let (a, b) = s
@@ -488,6 +519,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("s.toml") && e.contains("gama_lni"), "{e}");
+        assert!(e.contains("did you mean 'mechanics.gamma_lni'"), "{e}");
         let e = parse("[grid]\n\"mechanics.gamma_lni\" = [1, -2]\n")
             .unwrap_err()
             .to_string();
