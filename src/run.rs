@@ -35,6 +35,40 @@ pub struct RunState {
     pub wall_seconds: f64,
     /// `None` while running; `"finished"` or the reason the run stopped.
     pub status: Option<String>,
+    /// Wall-clock time at each output (not part of the trajectory: a resumed
+    /// run's timings differ, its results do not).
+    #[serde(default)]
+    pub timing: Vec<Timing>,
+    #[serde(skip)]
+    session_start: Option<(Instant, f64)>,
+}
+
+/// The wall-clock time of one output.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Timing {
+    pub t: f64,
+    pub cells: usize,
+    pub steps: u64,
+    pub wall_seconds: f64,
+}
+
+/// `timing.csv`: wall time at each output and the cost per step since the previous one.
+fn timing_csv(rows: &[Timing]) -> String {
+    let mut s = String::from("t,cells,steps,wall_seconds,ms_per_step\n");
+    for (i, r) in rows.iter().enumerate() {
+        let per = if i == 0 {
+            f64::NAN
+        } else {
+            let p = &rows[i - 1];
+            1e3 * (r.wall_seconds - p.wall_seconds)
+                / (r.steps.saturating_sub(p.steps)).max(1) as f64
+        };
+        s.push_str(&format!(
+            "{},{},{},{:.3},{:.4}\n",
+            r.t, r.cells, r.steps, r.wall_seconds, per
+        ));
+    }
+    s
 }
 
 /// Why a run stopped early.
@@ -69,6 +103,8 @@ impl RunState {
             next_checkpoint: 1,
             wall_seconds: 0.0,
             status: None,
+            timing: Vec::new(),
+            session_start: None,
         }
     }
 
@@ -91,6 +127,7 @@ impl RunState {
         let params = self.params();
         let start = Instant::now();
         let wall0 = self.wall_seconds;
+        self.session_start = Some((start, wall0));
         let eps = 0.5 * params.dt;
         let out_every = self.config.run.output_every;
         let ck_every = self.config.run.checkpoint_every;
@@ -110,7 +147,28 @@ impl RunState {
                 });
             }
             let t = self.sim.tissue.time;
-            if t >= self.next_output as f64 * out_every - eps {
+            let at_output = t >= self.next_output as f64 * out_every - eps;
+            let val_every = self.config.run.validate_every;
+            let at_validation =
+                val_every > 0.0 && (t / val_every).floor() > ((t - params.dt) / val_every).floor();
+            if at_output || at_validation {
+                // A full check of every invariant: a broken tissue stops the
+                // run before it is written anywhere.
+                if let Err(e) = crate::mesh::validate(&self.sim.tissue.mesh) {
+                    self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
+                    self.status = Some(format!("failed at t = {t}: invalid tissue: {e}"));
+                    // Only the summary: the last checkpoint stays the last good state.
+                    let summary = serde_json::to_string_pretty(&self.summary()).unwrap_or_default();
+                    folder
+                        .write("summary.json", summary.as_bytes())
+                        .map_err(werr("summary.json"))?;
+                    return Err(RunError::Numerical {
+                        t,
+                        reason: format!("invalid tissue: {e}"),
+                    });
+                }
+            }
+            if at_output {
                 self.output(folder, &params)?;
             }
             if t >= self.next_checkpoint as f64 * ck_every - eps {
@@ -187,6 +245,17 @@ impl RunState {
             .map_err(werr("snapshots.pvd"))?;
         self.rows.push(obs);
         self.next_output += 1;
+        self.timing.push(Timing {
+            t: self.sim.tissue.time,
+            cells: self.sim.tissue.mesh.n_cells(),
+            steps: self.sim.counters.steps,
+            wall_seconds: self
+                .session_start
+                .map_or(self.wall_seconds, |(s, w0)| w0 + s.elapsed().as_secs_f64()),
+        });
+        folder
+            .write("timing.csv", timing_csv(&self.timing).as_bytes())
+            .map_err(werr("timing.csv"))?;
         folder
             .write("timeseries.csv", timeseries_csv(&self.rows).as_bytes())
             .map_err(werr("timeseries.csv"))?;
