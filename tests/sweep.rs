@@ -262,15 +262,12 @@ fn local_run_resume_and_collect() {
     // Make one run unfinished: no summary, checkpoint not marked finished.
     let victim = out.join(&m.runs[2].folder);
     std::fs::remove_file(victim.join("summary.json")).unwrap();
-    let ck = victim.join("checkpoint.json");
-    // (As text: the generator's 128-bit state does not survive a serde_json::Value.)
-    let text = std::fs::read_to_string(&ck).unwrap();
-    assert_eq!(text.matches("\"status\":\"finished\"").count(), 1);
-    std::fs::write(
-        &ck,
-        text.replace("\"status\":\"finished\"", "\"status\":null"),
-    )
-    .unwrap();
+    let mut state = spheroid::run::RunState::load(&victim).unwrap();
+    assert_eq!(state.status.as_deref(), Some("finished"));
+    state.status = None;
+    state
+        .checkpoint(&spheroid::io::output::RunFolder::new(&victim))
+        .unwrap();
     let o = spheroid(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     for (i, r) in m.runs.iter().enumerate() {
@@ -343,7 +340,10 @@ fn local_run_resume_and_collect() {
         .filter(|e| e.file_name().to_string_lossy().starts_with("sides_"))
         .collect();
     assert_eq!(sides.len(), 2, "one side-number plot per Γ_LNI");
-    assert!(out.join("plots/sides_gamma_lni=9.svg").exists(), "ASCII file names from the short keys");
+    assert!(
+        out.join("plots/sides_gamma_lni=9.svg").exists(),
+        "ASCII file names from the short keys"
+    );
     let sides_csv = std::fs::read_to_string(out.join("sides.csv")).unwrap();
     // The mean fractions of each point add up to 1.
     let sum: f64 = sides_csv

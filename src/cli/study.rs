@@ -7,7 +7,7 @@
 //! (`spheroid sweep --run-one FOLDER`, an internal flag), so a crash or an
 //! out-of-memory kill of one run cannot take the others down; its output goes
 //! to `FOLDER/log.txt`. A child starts the run from `config.toml`, or resumes
-//! it from `checkpoint.json` when there is one (starting over, which gives the
+//! it from its checkpoint when there is one (starting over, which gives the
 //! same run, if the checkpoint cannot be read), and writes the same files as
 //! `spheroid run`. A failed run gets `FOLDER/failed.txt` with the reason; the
 //! sweep goes on and exits with code 1 at the end if any run failed.
@@ -345,6 +345,8 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
         Some(s) if s.status.as_deref() == Some("finished") => return Ok(()),
         Some(mut s) => {
             s.status = None;
+            s.restore_folder(&RunFolder::new(folder))
+                .map_err(Failure::other)?;
             s
         }
         None => {
@@ -367,21 +369,13 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
 }
 
 /// The run state in a checkpoint; `None` (start over, which gives the same
-/// run: runs are deterministic) when the file cannot be parsed.
+/// run: runs are deterministic) when the file cannot be read or checked.
 fn load_checkpoint(ck: &Path) -> Result<Option<RunState>, Failure> {
-    let bytes = std::fs::read(ck).map_err(|e| {
-        Failure::input(anyhow!("{}: cannot read the checkpoint: {e}", ck.display()))
-    })?;
-    match serde_json::from_slice::<RunState>(&bytes) {
-        Ok(s) => {
-            s.config.validate()?;
-            Ok(Some(s))
-        }
+    let dir = ck.parent().unwrap_or(Path::new("."));
+    match RunState::load(dir) {
+        Ok(s) => Ok(Some(s)),
         Err(e) => {
-            eprintln!(
-                "warning: {}: not a valid checkpoint ({e}); starting the run over",
-                ck.display()
-            );
+            eprintln!("warning: {e}; starting the run over");
             Ok(None)
         }
     }
