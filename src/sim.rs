@@ -313,7 +313,7 @@ impl Simulation {
                 None => crate::geometry::cell_volume(m, c),
             };
             // `!(v > min)` also catches NaN.
-            if !(v > min) {
+            if v.is_nan() || v <= min {
                 return Err(SimError::BadVolume {
                     cell: c,
                     volume: v,

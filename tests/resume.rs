@@ -144,7 +144,7 @@ fn check_kind(kind: &str) {
         let mut killed = false;
         for attempt in 0..5 {
             let _ = std::fs::remove_dir_all(&dir);
-            if run_and_kill(&dir, kind, run_ms * 3 / 4 >> attempt) {
+            if run_and_kill(&dir, kind, (run_ms * 3 / 4) >> attempt) {
                 killed = true;
                 break;
             }
