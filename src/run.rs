@@ -27,10 +27,10 @@
 //! a bounded number of times before it reports a failure.
 
 use crate::analysis;
+use crate::io::checkpoint::{self, CheckpointError};
 use crate::io::config::Config;
 use crate::io::output::{sides_csv, timeseries_csv, Observation, RunFolder};
 use crate::io::{vt3d, vtu};
-use crate::io::checkpoint::{self, CheckpointError};
 use crate::sim::{SimError, SimParams, Simulation};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;

@@ -109,7 +109,9 @@ pub enum SimError {
     #[error("invalid tissue at t = {time}: {msg}")]
     InvalidTissue { time: f64, msg: String },
     /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
-    #[error("exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}")]
+    #[error(
+        "exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}"
+    )]
     Exploding {
         vertex: crate::mesh::VertexId,
         displacement: f64,
@@ -270,8 +272,8 @@ impl Simulation {
                 Some(vs) => vs[c.idx()],
                 None => crate::geometry::cell_volume(m, c),
             };
-            // `!(v > min)` also catches NaN.
-            if !(v > min) {
+            // NaN counts as bad too.
+            if v.is_nan() || v <= min {
                 return Err(SimError::BadVolume {
                     cell: c,
                     volume: v,
@@ -353,7 +355,9 @@ impl Simulation {
             .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
         self.check_volumes(Some(self.mech.cell_volumes()))
             .map_err(|e| match e {
-                SimError::BadVolume { cell, volume, .. } => SimError::BadVolume { cell, volume, time },
+                SimError::BadVolume { cell, volume, .. } => {
+                    SimError::BadVolume { cell, volume, time }
+                }
                 e => e,
             })?;
         let (worst, fmax) = self
@@ -361,7 +365,11 @@ impl Simulation {
             .forces()
             .iter()
             .enumerate()
-            .filter(|(i, _)| self.tissue.mesh.vertex_alive(crate::mesh::VertexId::from_idx(*i)))
+            .filter(|(i, _)| {
+                self.tissue
+                    .mesh
+                    .vertex_alive(crate::mesh::VertexId::from_idx(*i))
+            })
             .map(|(i, f)| (i, f.norm()))
             .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
         if fmax * p.dt > MAX_STEP_DISPLACEMENT {

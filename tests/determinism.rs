@@ -10,7 +10,8 @@ const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 
 fn run(dir: &Path, threads: &str, sets: &[&str]) {
     let mut cmd = Command::new(BIN);
-    cmd.args(["run", "--quiet", "--threads", threads, "--out"]).arg(dir);
+    cmd.args(["run", "--quiet", "--threads", threads, "--out"])
+        .arg(dir);
     for s in sets {
         cmd.args(["--set", s]);
     }
@@ -25,7 +26,13 @@ fn run(dir: &Path, threads: &str, sets: &[&str]) {
 /// The results of a run folder (wall-clock times and the configuration left out).
 fn results(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut out = BTreeMap::new();
-    for name in ["final.vt3d", "timeseries.csv", "sides.csv", "snapshots.pvd", "cross_section.svg"] {
+    for name in [
+        "final.vt3d",
+        "timeseries.csv",
+        "sides.csv",
+        "snapshots.pvd",
+        "cross_section.svg",
+    ] {
         out.insert(name.to_string(), std::fs::read(dir.join(name)).unwrap());
     }
     for e in std::fs::read_dir(dir.join("snapshots")).unwrap() {
@@ -46,7 +53,12 @@ fn assert_same(a: &Path, b: &Path) {
     let (x, y) = (results(a), results(b));
     assert_eq!(x.keys().collect::<Vec<_>>(), y.keys().collect::<Vec<_>>());
     for (k, v) in &x {
-        assert!(v == &y[k], "{k} differs between {} and {}", a.display(), b.display());
+        assert!(
+            v == &y[k],
+            "{k} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
     }
 }
 
@@ -72,7 +84,10 @@ fn one_and_two_threads_give_the_same_run() {
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["steps"], 250);
-    assert!(s["i_to_h"].as_u64().unwrap() + s["h_to_i"].as_u64().unwrap() > 0, "{s}");
+    assert!(
+        s["i_to_h"].as_u64().unwrap() + s["h_to_i"].as_u64().unwrap() > 0,
+        "{s}"
+    );
     assert_same(&a, &b);
 }
 
@@ -85,7 +100,11 @@ fn a_start_read_back_from_its_file_gives_the_same_run() {
         .arg(&start)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let mut common = vec!["seed=9", "run.t_max=2.0"];
     common.extend(ACTIVE);
     let (a, b) = (tmp.path().join("generated"), tmp.path().join("from_file"));

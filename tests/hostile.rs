@@ -17,7 +17,12 @@ fn files(ext: &str) -> Vec<PathBuf> {
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == ext))
-        .filter(|p| !p.file_stem().unwrap().to_string_lossy().starts_with("valid"))
+        .filter(|p| {
+            !p.file_stem()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("valid")
+        })
         .collect();
     v.sort();
     assert!(v.len() >= 4, "corpus for .{ext} missing");
@@ -45,7 +50,10 @@ fn spheroid(args: &[&std::ffi::OsStr]) -> (Option<i32>, String) {
         std::thread::sleep(Duration::from_millis(5));
     }
     let out = child.wait_with_output().unwrap();
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 /// Exit code 2 and one line naming `name` (and `problem`, if given).
@@ -57,11 +65,21 @@ fn refused(args: &[&std::ffi::OsStr], name: &str, problem: Option<&str>) {
         "{what}: panic: {err}"
     );
     assert_eq!(code, Some(2), "{what}: exit code {code:?}: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{what}: not one line: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{what}: not one line: {err}"
+    );
     assert!(err.starts_with("error: "), "{what}: {err}");
-    assert!(err.contains(name), "{what}: the message does not name {name}: {err}");
+    assert!(
+        err.contains(name),
+        "{what}: the message does not name {name}: {err}"
+    );
     if let Some(p) = problem {
-        assert!(err.contains(p), "{what}: the message does not say '{p}': {err}");
+        assert!(
+            err.contains(p),
+            "{what}: the message does not say '{p}': {err}"
+        );
     }
 }
 
@@ -120,7 +138,11 @@ fn malformed_meshes_through_convert_and_forces() {
             refused(&[os("convert"), f.as_os_str(), out.as_os_str()], &name, p);
         }
         let csv = tmp.path().join("forces.csv");
-        refused(&[os("forces"), f.as_os_str(), os("--out"), csv.as_os_str()], &name, p);
+        refused(
+            &[os("forces"), f.as_os_str(), os("--out"), csv.as_os_str()],
+            &name,
+            p,
+        );
         assert!(!csv.exists(), "{name}: forces wrote output");
     }
 }
@@ -135,11 +157,21 @@ fn malformed_meshes_as_the_initial_tissue_of_a_run() {
         let dir = tmp.path().join(format!("run{i}"));
         let set = format!("mesh.initial={}", f.display());
         refused(
-            &[os("run"), os("--quiet"), os("--out"), dir.as_os_str(), os("--set"), os(&set)],
+            &[
+                os("run"),
+                os("--quiet"),
+                os("--out"),
+                dir.as_os_str(),
+                os("--set"),
+                os(&set),
+            ],
             &name,
             problem(&name),
         );
-        assert!(!dir.exists(), "{name}: a run folder was made for a bad input");
+        assert!(
+            !dir.exists(),
+            "{name}: a run folder was made for a bad input"
+        );
     }
 }
 
@@ -163,17 +195,32 @@ fn malformed_configurations() {
         let dir = tmp.path().join(format!("run{i}"));
         let t0 = Instant::now();
         refused(
-            &[os("run"), f.as_os_str(), os("--quiet"), os("--out"), dir.as_os_str()],
+            &[
+                os("run"),
+                f.as_os_str(),
+                os("--quiet"),
+                os("--out"),
+                dir.as_os_str(),
+            ],
             &named,
             p,
         );
-        assert!(t0.elapsed() < Duration::from_secs(10), "{name}: slow refusal");
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "{name}: slow refusal"
+        );
         let csv = tmp.path().join("forces.csv");
         let mesh = corpus().join("valid.vt3d");
         // `forces` evaluates the mechanics only: a huge `mesh.cells` is no problem there.
         if named == name && name != "too_many_cells.toml" {
             refused(
-                &[os("forces"), mesh.as_os_str(), f.as_os_str(), os("--out"), csv.as_os_str()],
+                &[
+                    os("forces"),
+                    mesh.as_os_str(),
+                    f.as_os_str(),
+                    os("--out"),
+                    csv.as_os_str(),
+                ],
                 &name,
                 p,
             );
@@ -219,7 +266,10 @@ fn corrupt_checkpoints_through_resume() {
         let (code, err) = spheroid(&[os("resume"), dir.as_os_str()]);
         assert_eq!(code, Some(2), "{what}: {err}");
         assert_eq!(err.trim_end().lines().count(), 1, "{what}: {err}");
-        assert!(err.contains(ck) && err.contains("not a valid checkpoint"), "{what}: {err}");
+        assert!(
+            err.contains(ck) && err.contains("not a valid checkpoint"),
+            "{what}: {err}"
+        );
         assert!(!err.contains("panicked"), "{what}: {err}");
     }
     // A folder where the checkpoint should be; no checkpoint; no folder.
@@ -228,9 +278,17 @@ fn corrupt_checkpoints_through_resume() {
     refused(&[os("resume"), dir.as_os_str()], ck, Some("folder"));
     let empty = tmp.path().join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    refused(&[os("resume"), empty.as_os_str()], ck, Some("no checkpoint"));
+    refused(
+        &[os("resume"), empty.as_os_str()],
+        ck,
+        Some("no checkpoint"),
+    );
     let none = tmp.path().join("nothing");
-    refused(&[os("resume"), none.as_os_str()], "nothing", Some("not a run folder"));
+    refused(
+        &[os("resume"), none.as_os_str()],
+        "nothing",
+        Some("not a run folder"),
+    );
     // The undamaged checkpoint still resumes (a finished run: nothing to do).
     let (code, err) = spheroid(&[os("resume"), os("--quiet"), good.as_os_str()]);
     assert_eq!(code, Some(0), "{err}");
@@ -242,13 +300,25 @@ fn too_large_a_run_is_refused_before_any_work() {
     let dir = tmp.path().join("run");
     let t0 = Instant::now();
     refused(
-        &[os("run"), os("--out"), dir.as_os_str(), os("--set"), os("mesh.cells=10000000")],
+        &[
+            os("run"),
+            os("--out"),
+            dir.as_os_str(),
+            os("--set"),
+            os("mesh.cells=10000000"),
+        ],
         "mesh.cells",
         Some("GB"),
     );
     let out = tmp.path().join("big.vt3d");
     refused(
-        &[os("init"), os("--cells"), os("10000000"), os("--out"), out.as_os_str()],
+        &[
+            os("init"),
+            os("--cells"),
+            os("10000000"),
+            os("--out"),
+            out.as_os_str(),
+        ],
         "--cells",
         Some("GB"),
     );

@@ -144,7 +144,7 @@ fn check_kind(kind: &str) {
         let mut killed = false;
         for attempt in 0..5 {
             let _ = std::fs::remove_dir_all(&dir);
-            if run_and_kill(&dir, kind, run_ms * 3 / 4 >> attempt) {
+            if run_and_kill(&dir, kind, (run_ms * 3 / 4) >> attempt) {
                 killed = true;
                 break;
             }
@@ -203,7 +203,12 @@ fn resuming_a_finished_run_changes_nothing() {
     let out = Command::new(BIN)
         .args(["run", "--quiet", "--out"])
         .arg(&dir)
-        .args(["--set", "run.target_cells=55", "--set", "proliferation.k0=0.5"])
+        .args([
+            "--set",
+            "run.target_cells=55",
+            "--set",
+            "proliferation.k0=0.5",
+        ])
         .output()
         .unwrap();
     assert!(out.status.success());
@@ -250,11 +255,23 @@ fn faulty_run(fault: &str, cause: &str, dir: &Path) {
     assert_eq!(summary["steps"], 1500);
     let ts = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
     assert_eq!(ts.lines().count() - 1, good.rows.len());
-    let last_t: f64 = ts.lines().last().unwrap().split(',').next().unwrap().parse().unwrap();
+    let last_t: f64 = ts
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     // Outputs every 0.2: the last row kept is t = 1.4 (the 1.6 row was after the checkpoint).
     assert!(last_t <= t_good && last_t > t_good - 0.2, "{last_t}");
     let snaps = std::fs::read_dir(dir.join("snapshots")).unwrap().count();
-    assert_eq!(snaps, good.snapshots.len(), "snapshots after the checkpoint left behind");
+    assert_eq!(
+        snaps,
+        good.snapshots.len(),
+        "snapshots after the checkpoint left behind"
+    );
     let pvd = std::fs::read_to_string(dir.join("snapshots.pvd")).unwrap();
     assert_eq!(pvd.matches("<DataSet").count(), snaps);
     let fin = spheroid::io::vt3d::read(&dir.join("final.vt3d")).unwrap();
@@ -302,7 +319,10 @@ fn exploding_step_stops_and_the_folder_resumes_exactly() {
         .unwrap();
     assert!(out.status.success());
     let (want, got) = (contents(&reference), contents(&dir));
-    assert_eq!(want.keys().collect::<Vec<_>>(), got.keys().collect::<Vec<_>>());
+    assert_eq!(
+        want.keys().collect::<Vec<_>>(),
+        got.keys().collect::<Vec<_>>()
+    );
     for (name, bytes) in &want {
         if name == "summary.json" {
             continue; // differs only by the recorded failure, checked below

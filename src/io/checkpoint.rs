@@ -172,7 +172,9 @@ mod tests {
         flipped[HEADER + 10] ^= 1;
         let e = decode::<Vec<f64>>(&flipped, p).unwrap_err().to_string();
         assert!(e.contains("checksum"), "{e}");
-        let e = decode::<Vec<f64>>(b"{\"json\": 1}", p).unwrap_err().to_string();
+        let e = decode::<Vec<f64>>(b"{\"json\": 1}", p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("header"), "{e}");
         // A well-formed file of the wrong shape is an error, not a panic.
         let other = encode(&"text").unwrap();

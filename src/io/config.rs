@@ -1065,7 +1065,9 @@ mod tests {
         c.mesh.cells = 10_000_000;
         let e = c.check_memory(None, Some(16 << 30), "x.toml").unwrap_err();
         assert_eq!(e.key(), Some("mesh.cells"));
-        assert!(e.to_string().starts_with("x.toml: key 'mesh.cells': a tissue of 10000000 cells"));
+        assert!(e
+            .to_string()
+            .starts_with("x.toml: key 'mesh.cells': a tissue of 10000000 cells"));
         c.mesh.cells = 10_000;
         assert!(c.check_memory(None, Some(16 << 30), "x.toml").is_ok());
         // Growing to the target is what counts when there is no time limit.
