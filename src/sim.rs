@@ -21,7 +21,7 @@
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use crate::integrate::{Explicit, StepError};
+use crate::integrate::{Explicit, ImplicitError, SemiImplicit, StepError};
 use crate::rewrite::{
     divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo,
 };
@@ -45,8 +45,10 @@ pub struct SimParams {
     pub min_age: f64,
     /// Cleavage-plane draws before a division is postponed.
     pub max_division_tries: usize,
-    /// Time step.
+    /// Time step (the largest one, for the semi-implicit integrator).
     pub dt: f64,
+    /// Semi-implicit (linearly implicit backward Euler) instead of explicit Euler.
+    pub implicit: bool,
 }
 
 impl SimParams {
@@ -75,6 +77,7 @@ impl SimParams {
             min_age: c.rearrangement.min_age,
             max_division_tries: c.division.max_tries,
             dt: c.integrator.dt,
+            implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
         }
     }
 }
@@ -90,6 +93,10 @@ pub struct Counters {
     pub h_to_i: u64,
     /// Triggered transitions that a topological rule rejected.
     pub rejected_transitions: u64,
+    /// Semi-implicit steps retried with a smaller step after a failed
+    /// factorization or solution.
+    #[serde(default)]
+    pub step_retries: u64,
 }
 
 /// Why the simulation stopped mid-step.
@@ -117,6 +124,8 @@ pub enum SimError {
         displacement: f64,
         time: f64,
     },
+    #[error(transparent)]
+    Implicit(#[from] ImplicitError),
 }
 
 impl SimError {
@@ -128,6 +137,12 @@ impl SimError {
             SimError::BadVolume { .. } => "vanishing cell",
             SimError::Exploding { .. } => "exploding step",
             SimError::InvalidTissue { .. } => "invalid tissue",
+            SimError::Implicit(e) => match e {
+                ImplicitError::NonFiniteForce { .. } => "non-finite force",
+                ImplicitError::Factorization { .. } => "failed factorization",
+                ImplicitError::NonFiniteSolution { .. } => "non-finite displacement",
+                ImplicitError::StepTooSmall { .. } => "step too small",
+            },
         }
     }
     /// The entity at fault (`v12`, `c3`, …).
@@ -138,6 +153,12 @@ impl SimError {
             SimError::Exploding { vertex, .. } => vertex.to_string(),
             // The message names the element.
             SimError::InvalidTissue { .. } => "tissue".into(),
+            SimError::Implicit(e) => match e {
+                ImplicitError::NonFiniteForce { vertex, .. }
+                | ImplicitError::NonFiniteSolution { vertex, .. } => vertex.to_string(),
+                ImplicitError::Factorization { .. } => "the step matrix".into(),
+                ImplicitError::StepTooSmall { .. } => "the step".into(),
+            },
         }
     }
     /// The simulated time of the failing state.
@@ -147,6 +168,12 @@ impl SimError {
             SimError::BadVolume { time, .. }
             | SimError::Exploding { time, .. }
             | SimError::InvalidTissue { time, .. } => *time,
+            SimError::Implicit(e) => match e {
+                ImplicitError::NonFiniteForce { time, .. }
+                | ImplicitError::NonFiniteSolution { time, .. }
+                | ImplicitError::Factorization { time, .. }
+                | ImplicitError::StepTooSmall { time, .. } => *time,
+            },
         }
     }
 }
@@ -170,7 +197,15 @@ pub enum Fault {
     VanishingCell,
     /// A huge line tension: a step far beyond the displacement bound.
     ExplodingStep,
+    /// The semi-implicit step's factorization fails this many times in a
+    /// row (each failure is retried with half the step, up to
+    /// [`MAX_IMPLICIT_RETRIES`] times). No effect with the explicit scheme.
+    FailedFactorization { times: u32 },
 }
+
+/// Retries of a semi-implicit step whose factorization or solution failed,
+/// each with half the previous step, before the run stops.
+pub const MAX_IMPLICIT_RETRIES: u32 = 4;
 
 impl std::str::FromStr for Fault {
     type Err = String;
@@ -180,10 +215,29 @@ impl std::str::FromStr for Fault {
             "inverted" => Ok(Fault::InvertedCell),
             "vanishing" => Ok(Fault::VanishingCell),
             "exploding" => Ok(Fault::ExplodingStep),
+            "factorization" => Ok(Fault::FailedFactorization { times: u32::MAX }),
+            "factorization-once" => Ok(Fault::FailedFactorization { times: 1 }),
             _ => Err(format!(
-                "unknown fault '{s}' (nonfinite, inverted, vanishing, exploding)"
+                "unknown fault '{s}' (nonfinite, inverted, vanishing, exploding, factorization, factorization-once)"
             )),
         }
+    }
+}
+
+/// The semi-implicit stepper's reusable matrix and factorization: caches
+/// only (a step depends on the current state alone), so a copy starts afresh.
+#[derive(Default)]
+struct ImplicitSlot(Option<SemiImplicit>);
+
+impl Clone for ImplicitSlot {
+    fn clone(&self) -> Self {
+        ImplicitSlot(None)
+    }
+}
+
+impl std::fmt::Debug for ImplicitSlot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
     }
 }
 
@@ -198,6 +252,8 @@ pub struct Simulation {
     #[serde(skip)]
     stepper: Explicit,
     #[serde(skip)]
+    implicit: ImplicitSlot,
+    #[serde(skip)]
     last_energy: Option<EnergyTerms>,
     #[serde(skip)]
     short_edges: Vec<crate::mesh::EdgeId>,
@@ -205,6 +261,8 @@ pub struct Simulation {
     memo: RejectionMemo,
     #[serde(skip)]
     fault: Option<(Fault, u64)>,
+    #[serde(skip)]
+    failing_factorizations: u32,
 }
 
 impl Simulation {
@@ -215,10 +273,12 @@ impl Simulation {
             counters: Counters::default(),
             mech: Mechanics::new(),
             stepper: Explicit::new(),
+            implicit: ImplicitSlot::default(),
             last_energy: None,
             short_edges: Vec::new(),
             memo: RejectionMemo::default(),
             fault: None,
+            failing_factorizations: 0,
         }
     }
 
@@ -251,12 +311,61 @@ impl Simulation {
                 t.edge_tension[e.idx()] = 1e9;
                 return;
             }
+            Fault::FailedFactorization { times } => {
+                self.failing_factorizations = times;
+                return;
+            }
             Fault::InvertedCell => -1.0,
             Fault::VanishingCell => 1e-4,
         };
         for v in t.mesh.cell_vertices(c) {
             let p = t.mesh.pos(v);
             t.mesh.set_pos(v, centre + scale * (p - centre));
+        }
+    }
+
+    /// A semi-implicit step; a failed factorization or a non-finite solution
+    /// is retried from the unchanged state with half the step, up to
+    /// [`MAX_IMPLICIT_RETRIES`] times. Returns the energy and the step taken.
+    fn implicit_step(&mut self, p: &SimParams) -> Result<(EnergyTerms, f64), SimError> {
+        let mut dt = p.dt;
+        let mut attempt = 0;
+        loop {
+            let st = self.implicit.0.get_or_insert_with(|| {
+                let mut st = SemiImplicit::default();
+                if let Some(l) = st.limits.as_mut() {
+                    l.l_th = p.l_th;
+                    l.v_div = p.proliferation.division_volume;
+                    // An edge that a topological rule keeps from transforming
+                    // may shrink towards zero length, where the line tension's
+                    // gradient has a kink: requiring W to fall there would
+                    // halve the step without end. The event limits stay.
+                    l.monotone = false;
+                }
+                st
+            });
+            let r = if self.failing_factorizations > 0 {
+                self.failing_factorizations -= 1;
+                Err(ImplicitError::Factorization {
+                    time: self.tissue.time,
+                    dt,
+                    reason: "injected fault".into(),
+                })
+            } else {
+                st.step(&mut self.tissue, &mut self.mech, &p.energy, dt)
+            };
+            match r {
+                Ok(terms) => return Ok((terms, st.last_dt())),
+                // Both leave the positions as they were: retry with a smaller step.
+                Err(ImplicitError::Factorization { .. } | ImplicitError::NonFiniteSolution { .. })
+                    if attempt < MAX_IMPLICIT_RETRIES =>
+                {
+                    attempt += 1;
+                    dt *= 0.5;
+                    self.counters.step_retries += 1;
+                }
+                Err(e) => return Err(e.into()),
+            }
         }
     }
 
@@ -350,9 +459,34 @@ impl Simulation {
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
         self.apply_fault();
         let time = self.tissue.time;
-        let terms = self
-            .stepper
-            .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+        let (terms, h) = if p.implicit {
+            self.implicit_step(p)?
+        } else {
+            let terms = self
+                .stepper
+                .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+            // Explicit Euler moved every vertex by dt·F.
+            let (worst, fmax) = self
+                .stepper
+                .forces()
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| {
+                    self.tissue
+                        .mesh
+                        .vertex_alive(crate::mesh::VertexId::from_idx(*i))
+                })
+                .map(|(i, f)| (i, f.norm()))
+                .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            if fmax * p.dt > MAX_STEP_DISPLACEMENT {
+                return Err(SimError::Exploding {
+                    vertex: crate::mesh::VertexId::from_idx(worst),
+                    displacement: fmax * p.dt,
+                    time,
+                });
+            }
+            (terms, p.dt)
+        };
         self.check_volumes(Some(self.mech.cell_volumes()))
             .map_err(|e| match e {
                 SimError::BadVolume { cell, volume, .. } => {
@@ -360,26 +494,9 @@ impl Simulation {
                 }
                 e => e,
             })?;
-        let (worst, fmax) = self
-            .stepper
-            .forces()
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| {
-                self.tissue
-                    .mesh
-                    .vertex_alive(crate::mesh::VertexId::from_idx(*i))
-            })
-            .map(|(i, f)| (i, f.norm()))
-            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-        if fmax * p.dt > MAX_STEP_DISPLACEMENT {
-            return Err(SimError::Exploding {
-                vertex: crate::mesh::VertexId::from_idx(worst),
-                displacement: fmax * p.dt,
-                time,
-            });
-        }
         self.last_energy = Some(terms);
+        // The biology advances by the step actually taken.
+        let p = &SimParams { dt: h, ..*p };
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;
         proliferation::grow(t, &p.proliferation, p.dt);
