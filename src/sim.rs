@@ -357,9 +357,9 @@ impl Simulation {
             match r {
                 Ok(terms) => return Ok((terms, st.last_dt())),
                 // Both leave the positions as they were: retry with a smaller step.
-                Err(ImplicitError::Factorization { .. } | ImplicitError::NonFiniteSolution { .. })
-                    if attempt < MAX_IMPLICIT_RETRIES =>
-                {
+                Err(
+                    ImplicitError::Factorization { .. } | ImplicitError::NonFiniteSolution { .. },
+                ) if attempt < MAX_IMPLICIT_RETRIES => {
                     attempt += 1;
                     dt *= 0.5;
                     self.counters.step_retries += 1;

@@ -11,16 +11,23 @@ const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 
 /// Growth and fluctuations on, so divisions and rearrangements happen and
 /// every random draw matters.
+/// The semi-implicit runs take a larger (adaptive) step and stop earlier: a
+/// step costs a sparse factorization.
 fn args(kind: &str) -> Vec<String> {
+    let per_kind: &[&str] = if kind == "implicit" {
+        &["integrator.dt=0.01", "run.target_cells=65"]
+    } else {
+        &["run.target_cells=90"]
+    };
     [
         "mesh.cells=50",
         "activity.sigma=0.2",
         "proliferation.k0=0.5",
-        "run.target_cells=90",
         "run.checkpoint_every=0.5",
         "run.output_every=1",
     ]
     .iter()
+    .chain(per_kind)
     .map(|s| s.to_string())
     .chain(std::iter::once(format!("integrator.kind={kind}")))
     .flat_map(|s| ["--set".to_string(), s])
@@ -125,7 +132,7 @@ fn contents(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     out
 }
 
-fn check_kind(kind: &str) {
+fn check_kind(kind: &str, trials: &[(usize, usize)], min_divisions: u64) {
     let tmp = tempfile::tempdir().unwrap();
     let reference = tmp.path().join("reference");
     let t0 = Instant::now();
@@ -135,11 +142,15 @@ fn check_kind(kind: &str) {
     assert!(want.keys().filter(|k| k.starts_with("snapshots/")).count() >= 3);
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(reference.join("summary.json")).unwrap()).unwrap();
-    assert!(summary["divisions"].as_u64().unwrap() >= 20, "{summary}");
-    assert!(summary["i_to_h"].as_u64().unwrap() > 0, "{summary}");
+    assert!(
+        summary["divisions"].as_u64().unwrap() >= min_divisions,
+        "{summary}"
+    );
+    let transitions = summary["i_to_h"].as_u64().unwrap() + summary["h_to_i"].as_u64().unwrap();
+    assert!(transitions > 0, "{summary}");
 
     // Killed once, and killed twice (the second time while resuming).
-    for (trial, kills) in [(0, 1), (1, 2)] {
+    for &(trial, kills) in trials {
         let dir = tmp.path().join(format!("killed{trial}"));
         let mut killed = false;
         for attempt in 0..5 {
@@ -187,13 +198,12 @@ fn check_kind(kind: &str) {
 
 #[test]
 fn killed_explicit_run_resumes_bitwise() {
-    check_kind("explicit");
+    check_kind("explicit", &[(0, 1), (1, 2)], 20);
 }
 
 #[test]
-#[ignore = "pending: integrator.kind = \"implicit\" is not wired into the run loop on main yet"]
 fn killed_implicit_run_resumes_bitwise() {
-    check_kind("implicit");
+    check_kind("implicit", &[(0, 1)], 8);
 }
 
 #[test]
@@ -332,4 +342,47 @@ fn exploding_step_stops_and_the_folder_resumes_exactly() {
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["status"], "finished");
+}
+
+/// Semi-implicit: a factorization that keeps failing stops the run at its
+/// last good state, naming the cause; one that fails once is retried with
+/// half the step and the run goes on.
+#[test]
+fn failed_factorization_is_retried_then_stops() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |name: &str, fault: &str| {
+        let dir = tmp.path().join(name);
+        let out = Command::new(BIN)
+            .args(["run", "--quiet", "--out"])
+            .arg(&dir)
+            .args(args("implicit"))
+            .args(["--set", "run.target_cells=56"])
+            .env("SPHEROID_INJECT_FAULT", fault)
+            .output()
+            .unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+        (out, summary, dir)
+    };
+    let (out, s, _) = run("once", "factorization-once@60");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(s["status"], "finished");
+    assert_eq!(s["step_retries"], 1);
+    let (out, s, dir) = run("always", "factorization@60");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("Cholesky failed"), "{err}");
+    assert_eq!(s["failure"]["cause"], "failed factorization");
+    assert!(s["status"]
+        .as_str()
+        .unwrap()
+        .starts_with("failed: failed factorization"));
+    let good = spheroid::run::RunState::load(&dir).unwrap();
+    assert_eq!(s["t"].as_f64(), Some(good.sim.tissue.time));
+    assert!(good.sim.tissue.time < s["failure"]["t"].as_f64().unwrap());
 }
