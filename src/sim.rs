@@ -339,7 +339,8 @@ impl Simulation {
                     // An edge that a topological rule keeps from transforming
                     // may shrink towards zero length, where the line tension's
                     // gradient has a kink: requiring W to fall there would
-                    // halve the step without end. The event limits stay.
+                    // halve the step without end. The event limits stay (they
+                    // also cap every vertex's displacement).
                     l.monotone = false;
                 }
                 st

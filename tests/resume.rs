@@ -10,8 +10,7 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 
 /// Growth and fluctuations on, so divisions and rearrangements happen and
-/// every random draw matters.
-/// The semi-implicit runs take a larger (adaptive) step and stop earlier: a
+/// every random draw matters. The semi-implicit runs take a larger (adaptive) step and stop earlier: a
 /// step costs a sparse factorization.
 fn args(kind: &str) -> Vec<String> {
     let per_kind: &[&str] = if kind == "implicit" {
