@@ -464,6 +464,7 @@ impl RunState {
             "i_to_h": c.i_to_h,
             "h_to_i": c.h_to_i,
             "rejected_transitions": c.rejected_transitions,
+            "step_retries": c.step_retries,
             "seed": self.config.seed,
             "wall_seconds": self.wall_seconds,
             "failure": self.failure,

@@ -93,6 +93,10 @@ pub struct Counters {
     pub h_to_i: u64,
     /// Triggered transitions that a topological rule rejected.
     pub rejected_transitions: u64,
+    /// Semi-implicit steps retried with a smaller step after a failed
+    /// factorization or solution.
+    #[serde(default)]
+    pub step_retries: u64,
 }
 
 /// Why the simulation stopped mid-step.
@@ -100,8 +104,6 @@ pub struct Counters {
 pub enum SimError {
     #[error(transparent)]
     Step(#[from] StepError),
-    #[error(transparent)]
-    Implicit(#[from] ImplicitError),
     /// A cell whose volume is not above [`MIN_CELL_VOLUME`]: inverted
     /// (negative), vanishing, or not finite.
     #[error("{cause}: {cell} has volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
@@ -122,6 +124,8 @@ pub enum SimError {
         displacement: f64,
         time: f64,
     },
+    #[error(transparent)]
+    Implicit(#[from] ImplicitError),
 }
 
 impl SimError {
@@ -133,10 +137,12 @@ impl SimError {
             SimError::BadVolume { .. } => "vanishing cell",
             SimError::Exploding { .. } => "exploding step",
             SimError::InvalidTissue { .. } => "invalid tissue",
-            SimError::Implicit(ImplicitError::NonFiniteForce { .. }) => "non-finite force",
-            SimError::Implicit(ImplicitError::Factorization { .. }) => "failed factorization",
-            SimError::Implicit(ImplicitError::NonFiniteSolution { .. }) => "non-finite solution",
-            SimError::Implicit(ImplicitError::StepTooSmall { .. }) => "step too small",
+            SimError::Implicit(e) => match e {
+                ImplicitError::NonFiniteForce { .. } => "non-finite force",
+                ImplicitError::Factorization { .. } => "failed factorization",
+                ImplicitError::NonFiniteSolution { .. } => "non-finite displacement",
+                ImplicitError::StepTooSmall { .. } => "step too small",
+            },
         }
     }
     /// The entity at fault (`v12`, `c3`, …).
@@ -147,11 +153,12 @@ impl SimError {
             SimError::Exploding { vertex, .. } => vertex.to_string(),
             // The message names the element.
             SimError::InvalidTissue { .. } => "tissue".into(),
-            SimError::Implicit(
+            SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { vertex, .. }
-                | ImplicitError::NonFiniteSolution { vertex, .. },
-            ) => vertex.to_string(),
-            SimError::Implicit(_) => "linear system".into(),
+                | ImplicitError::NonFiniteSolution { vertex, .. } => vertex.to_string(),
+                ImplicitError::Factorization { .. } => "the step matrix".into(),
+                ImplicitError::StepTooSmall { .. } => "the step".into(),
+            },
         }
     }
     /// The simulated time of the failing state.
@@ -161,12 +168,12 @@ impl SimError {
             SimError::BadVolume { time, .. }
             | SimError::Exploding { time, .. }
             | SimError::InvalidTissue { time, .. } => *time,
-            SimError::Implicit(
+            SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { time, .. }
                 | ImplicitError::NonFiniteSolution { time, .. }
                 | ImplicitError::Factorization { time, .. }
-                | ImplicitError::StepTooSmall { time, .. },
-            ) => *time,
+                | ImplicitError::StepTooSmall { time, .. } => *time,
+            },
         }
     }
 }
@@ -190,7 +197,15 @@ pub enum Fault {
     VanishingCell,
     /// A huge line tension: a step far beyond the displacement bound.
     ExplodingStep,
+    /// The semi-implicit step's factorization fails this many times in a
+    /// row (each failure is retried with half the step, up to
+    /// [`MAX_IMPLICIT_RETRIES`] times). No effect with the explicit scheme.
+    FailedFactorization { times: u32 },
 }
+
+/// Retries of a semi-implicit step whose factorization or solution failed,
+/// each with half the previous step, before the run stops.
+pub const MAX_IMPLICIT_RETRIES: u32 = 4;
 
 impl std::str::FromStr for Fault {
     type Err = String;
@@ -200,8 +215,10 @@ impl std::str::FromStr for Fault {
             "inverted" => Ok(Fault::InvertedCell),
             "vanishing" => Ok(Fault::VanishingCell),
             "exploding" => Ok(Fault::ExplodingStep),
+            "factorization" => Ok(Fault::FailedFactorization { times: u32::MAX }),
+            "factorization-once" => Ok(Fault::FailedFactorization { times: 1 }),
             _ => Err(format!(
-                "unknown fault '{s}' (nonfinite, inverted, vanishing, exploding)"
+                "unknown fault '{s}' (nonfinite, inverted, vanishing, exploding, factorization, factorization-once)"
             )),
         }
     }
@@ -244,6 +261,8 @@ pub struct Simulation {
     memo: RejectionMemo,
     #[serde(skip)]
     fault: Option<(Fault, u64)>,
+    #[serde(skip)]
+    failing_factorizations: u32,
 }
 
 impl Simulation {
@@ -259,6 +278,7 @@ impl Simulation {
             short_edges: Vec::new(),
             memo: RejectionMemo::default(),
             fault: None,
+            failing_factorizations: 0,
         }
     }
 
@@ -291,12 +311,62 @@ impl Simulation {
                 t.edge_tension[e.idx()] = 1e9;
                 return;
             }
+            Fault::FailedFactorization { times } => {
+                self.failing_factorizations = times;
+                return;
+            }
             Fault::InvertedCell => -1.0,
             Fault::VanishingCell => 1e-4,
         };
         for v in t.mesh.cell_vertices(c) {
             let p = t.mesh.pos(v);
             t.mesh.set_pos(v, centre + scale * (p - centre));
+        }
+    }
+
+    /// A semi-implicit step; a failed factorization or a non-finite solution
+    /// is retried from the unchanged state with half the step, up to
+    /// [`MAX_IMPLICIT_RETRIES`] times. Returns the energy and the step taken.
+    fn implicit_step(&mut self, p: &SimParams) -> Result<(EnergyTerms, f64), SimError> {
+        let mut dt = p.dt;
+        let mut attempt = 0;
+        loop {
+            let st = self.implicit.0.get_or_insert_with(|| {
+                let mut st = SemiImplicit::default();
+                if let Some(l) = st.limits.as_mut() {
+                    l.l_th = p.l_th;
+                    l.v_div = p.proliferation.division_volume;
+                    // An edge that a topological rule keeps from transforming
+                    // may shrink towards zero length, where the line tension's
+                    // gradient has a kink: requiring W to fall there would
+                    // halve the step without end. The event limits stay (they
+                    // also cap every vertex's displacement).
+                    l.monotone = false;
+                }
+                st
+            });
+            let r = if self.failing_factorizations > 0 {
+                self.failing_factorizations -= 1;
+                Err(ImplicitError::Factorization {
+                    time: self.tissue.time,
+                    dt,
+                    reason: "injected fault".into(),
+                })
+            } else {
+                st.step(&mut self.tissue, &mut self.mech, &p.energy, dt)
+            };
+            match r {
+                Ok(terms) => return Ok((terms, st.last_dt())),
+                // Both leave the positions as they were: retry with a smaller step.
+                Err(
+                    ImplicitError::Factorization { .. } | ImplicitError::NonFiniteSolution { .. },
+                ) if attempt < MAX_IMPLICIT_RETRIES => {
+                    attempt += 1;
+                    dt *= 0.5;
+                    self.counters.step_retries += 1;
+                }
+                Err(e) => return Err(e.into()),
+            }
         }
     }
 
@@ -312,7 +382,7 @@ impl Simulation {
                 Some(vs) => vs[c.idx()],
                 None => crate::geometry::cell_volume(m, c),
             };
-            // `!(v > min)` also catches NaN.
+            // NaN counts as bad too.
             if v.is_nan() || v <= min {
                 return Err(SimError::BadVolume {
                     cell: c,
@@ -391,26 +461,12 @@ impl Simulation {
         self.apply_fault();
         let time = self.tissue.time;
         let (terms, h) = if p.implicit {
-            let st = self.implicit.0.get_or_insert_with(|| {
-                let mut st = SemiImplicit::default();
-                if let Some(l) = st.limits.as_mut() {
-                    l.l_th = p.l_th;
-                    l.v_div = p.proliferation.division_volume;
-                    // An edge that a topological rule keeps from transforming
-                    // may shrink towards zero length, where the line tension's
-                    // gradient has a kink: requiring W to fall there would
-                    // halve the step without end. The event limits stay (they
-                    // also cap every vertex's displacement).
-                    l.monotone = false;
-                }
-                st
-            });
-            let terms = st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
-            (terms, st.last_dt())
+            self.implicit_step(p)?
         } else {
             let terms = self
                 .stepper
                 .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+            // Explicit Euler moved every vertex by dt·F.
             let (worst, fmax) = self
                 .stepper
                 .forces()
