@@ -343,7 +343,10 @@ fn local_run_resume_and_collect() {
         .filter(|e| e.file_name().to_string_lossy().starts_with("sides_"))
         .collect();
     assert_eq!(sides.len(), 2, "one side-number plot per Γ_LNI");
-    assert!(out.join("plots/sides_gamma_lni=9.svg").exists(), "ASCII file names from the short keys");
+    assert!(
+        out.join("plots/sides_gamma_lni=9.svg").exists(),
+        "ASCII file names from the short keys"
+    );
     let sides_csv = std::fs::read_to_string(out.join("sides.csv")).unwrap();
     // The mean fractions of each point add up to 1.
     let sum: f64 = sides_csv
