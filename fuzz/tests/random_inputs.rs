@@ -6,7 +6,7 @@
 //! each target for `FUZZ_SECONDS` (default 60); the quick test runs a few
 //! hundred inputs each.
 
-use rand::{Rng, RngExt, SeedableRng};
+use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 use std::path::Path;
 use std::time::{Duration, Instant};
