@@ -9,7 +9,7 @@
 //! | `snapshots/snap_NNNNN.vtu`, `snapshots.pvd` | polyhedral VTK snapshots |
 //! | `final.vt3d` | the final tissue |
 //! | `cross_section.svg` | the final cross-section picture |
-//! | `checkpoint.json` | the complete state, for `spheroid resume` |
+//! | `checkpoint.cbor` | the complete state, for `spheroid resume` |
 //!
 //! Every file is written atomically (temporary file, then rename). The table
 //! files are rewritten whole from rows kept in the checkpointed state, so a
