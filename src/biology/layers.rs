@@ -43,10 +43,7 @@ pub fn face_class(m: &Mesh, f: FaceId, layer: &[u32], lambda: u32) -> FaceClass 
     if fc.len() == 1 {
         return FaceClass::Exterior;
     }
-    let living = |k: usize| {
-        let l = layer[fc[k].0.idx()];
-        l >= 1 && l <= lambda
-    };
+    let living = |k: usize| super::proliferation::is_living(layer[fc[k].0.idx()], lambda);
     if living(0) != living(1) {
         FaceClass::LivingNecrotic
     } else {

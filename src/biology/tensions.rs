@@ -18,6 +18,7 @@
 //! the noise of the other edges. With `σ = 0` nothing fluctuates and no
 //! normal is drawn at all.
 
+use super::proliferation::is_living;
 use crate::mesh::{EdgeId, Mesh};
 use crate::tissue::Tissue;
 use rand::{Rng, RngExt};
@@ -46,12 +47,6 @@ impl Default for ActivityParams {
     }
 }
 
-/// Whether a cell of layer `l` is living for proliferative depth `λ`.
-#[inline]
-fn living(l: u32, lambda: u32) -> bool {
-    l >= 1 && l <= lambda
-}
-
 /// The noise amplitude `σ_e` of edge `e`: `sigma` if one of the cells around
 /// it is living (`1 ≤ layer ≤ lambda`), else 0. `layer` is indexed by cell slot
 /// (as [`Tissue::layer`]); a cell beyond its end counts as not living.
@@ -59,7 +54,7 @@ pub fn edge_sigma(mesh: &Mesh, layer: &[u32], lambda: u32, sigma: f64, e: EdgeId
     let alive = mesh.edge_faces(e).iter().any(|&f| {
         mesh.face_cells(f)
             .iter()
-            .any(|(c, _)| layer.get(c.idx()).is_some_and(|&l| living(l, lambda)))
+            .any(|(c, _)| layer.get(c.idx()).is_some_and(|&l| is_living(l, lambda)))
     });
     if alive {
         sigma
