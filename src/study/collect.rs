@@ -414,7 +414,8 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
         })
         .cloned()
         .collect();
-    let curve_of = |i: usize| -> String {
+    // A curve's label: its keys' values, each key named by `name`.
+    let curve_label = |i: usize, name: &dyn Fn(&String) -> String, sep: &str| -> String {
         curve_keys
             .iter()
             .map(|k| {
@@ -423,26 +424,19 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
                     .get(k)
                     .map(label_of)
                     .unwrap_or_default();
-                format!("{}={v}", pretty(k))
+                format!("{}={v}", name(k))
             })
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(sep)
     };
+    let curve_of = |i: usize| curve_label(i, &|k| pretty(k), ", ");
     // File-name form of a curve: short key names (ASCII), e.g. `gamma_lni=9_lambda=1`.
-    let curve_file = |i: usize| -> String {
-        curve_keys
-            .iter()
-            .map(|k| {
-                let v = man.points[i]
-                    .values
-                    .get(k)
-                    .map(label_of)
-                    .unwrap_or_default();
-                let short = man.short.get(k).cloned().unwrap_or_else(|| k.clone());
-                format!("{short}={v}")
-            })
-            .collect::<Vec<_>>()
-            .join("_")
+    let curve_file = |i: usize| {
+        curve_label(
+            i,
+            &|k| man.short.get(k).cloned().unwrap_or_else(|| k.clone()),
+            "_",
+        )
     };
     let x_of = |i: usize| -> Option<f64> {
         x.as_ref()
