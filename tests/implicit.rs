@@ -252,21 +252,30 @@ fn the_trajectory_converges_to_explicit_euler_at_first_order() {
         ex.step(&mut reference, &mut mech, &p, 1e-5).unwrap();
     }
     let dts: [f64; 4] = [1e-2, 5e-3, 2.5e-3, 1.25e-3];
-    let mut errs = Vec::new();
-    for dt in dts {
-        let mut t = t0.clone();
-        let mut st = SemiImplicit::new(LinearSolver::Direct);
-        st.limits = None;
-        for _ in 0..(t_end / dt).round() as usize {
-            st.step(&mut t, &mut mech, &p, dt).unwrap();
+    // The direct solve each step, and a matrix lagged over 10 steps.
+    for solver in [
+        LinearSolver::Direct,
+        LinearSolver::Lagged { refactor_every: 10 },
+    ] {
+        let mut errs = Vec::new();
+        for dt in dts {
+            let mut t = t0.clone();
+            let mut st = SemiImplicit::new(solver);
+            st.limits = None;
+            for _ in 0..(t_end / dt).round() as usize {
+                st.step(&mut t, &mut mech, &p, dt).unwrap();
+            }
+            errs.push(max_deviation(&t, &reference));
         }
-        errs.push(max_deviation(&t, &reference));
+        let k = slope(&dts, &errs);
+        eprintln!("{solver}: max deviation {errs:?}, slope {k:.3}");
+        assert!(
+            (0.8..=1.2).contains(&k),
+            "{solver}: slope {k}, errors {errs:?}"
+        );
+        // The motion over T is much larger than the error.
+        assert!(max_deviation(&t0, &reference) > 10.0 * errs[3]);
     }
-    let k = slope(&dts, &errs);
-    eprintln!("max deviation {errs:?}, slope {k:.3}");
-    assert!((0.8..=1.2).contains(&k), "slope {k}, errors {errs:?}");
-    // The motion over T is much larger than the error.
-    assert!(max_deviation(&t0, &reference) > 10.0 * errs[0]);
 }
 
 /// Explicit Euler is stable at `dt` if over `T = 0.5` the energy falls at
@@ -304,11 +313,16 @@ fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit() {
         "largest stable explicit dt {dt_exp:.3e} (unstable at {:.3e})",
         grid[first_unstable]
     );
-    for factor in [10.0, 100.0] {
+    for (factor, solver) in [
+        (10.0, LinearSolver::Direct),
+        (100.0, LinearSolver::Direct),
+        (10.0, LinearSolver::Lagged { refactor_every: 10 }),
+        (100.0, LinearSolver::Lagged { refactor_every: 10 }),
+    ] {
         let dt = factor * dt_exp;
         let (mut t, p) = relaxing();
         let mut mech = Mechanics::new();
-        let mut st = SemiImplicit::new(LinearSolver::Direct);
+        let mut st = SemiImplicit::new(solver);
         st.limits = None;
         let mut last = f64::INFINITY;
         let steps = (T_IMPLICIT / dt).ceil() as usize;
@@ -324,7 +338,7 @@ fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit() {
         mech.prepare(&t, &p);
         let w_end = mech.energy(&t, &p).total();
         assert!(w_end < last);
-        eprintln!("{factor}× (dt {dt:.3e}): {steps} steps, W {w_end:.4}");
+        eprintln!("{solver} {factor}× (dt {dt:.3e}): {steps} steps, W {w_end:.4}");
     }
 }
 
