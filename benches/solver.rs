@@ -34,6 +34,35 @@ fn main() {
             spheroid::init::generate(n, 1).expect("generate")
         };
         let t = Tissue::new(mesh, 1.0);
+        {
+            // Fill of the cell-clique pattern against the alternatives.
+            let mut h = spheroid::energy::hessian::Hessian::new();
+            let mut f = vec![spheroid::mesh::Vec3::zeros(); t.mesh.vertex_capacity()];
+            let kind = spheroid::energy::hessian::Approximation::Projected;
+            h.assemble(
+                &t,
+                &mut spheroid::energy::Mechanics::new(),
+                &p,
+                kind,
+                &mut f,
+            );
+            let (face, star) = h.alternative_fill().expect("symbolic analysis");
+            println!(
+                "# {} cells: cell pattern nnz(A) {}; face pattern n {} nnz(A) {} nnz(L) {}; \
+                 cell-star augmented n {} nnz(A) {} nnz(L) {}",
+                t.mesh.n_cells(),
+                h.nnz_lower(),
+                face.unknowns,
+                face.nnz_lower,
+                face.nnz_factor,
+                star.unknowns,
+                star.nnz_lower,
+                star.nnz_factor
+            );
+        }
+        if std::env::var("SOLVER_BENCH_FILL_ONLY").is_ok() {
+            continue;
+        }
         let rows = bench_solvers(&t, &p, &[1e-2, 1e-1], steps, 1e-8).expect("bench");
         for r in rows {
             println!(

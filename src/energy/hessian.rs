@@ -684,3 +684,91 @@ impl FaceHessCtx<'_> {
         }
     }
 }
+
+/// Sizes of a sparsity pattern and of its Cholesky factor under AMD.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct FillEstimate {
+    pub unknowns: usize,
+    /// Stored nonzeros of the lower triangle.
+    pub nnz_lower: usize,
+    /// Stored values of the factor (faer's symbolic analysis).
+    pub nnz_factor: usize,
+}
+
+impl Hessian {
+    /// Fill of two alternative patterns for the same tissue (run after an
+    /// assembly): `(face, star)`. `face` couples only vertices sharing a face
+    /// (the pattern without the Gauss–Newton volume term); `star` adds one
+    /// unknown `s_m` per cell coupled to the cell's vertices, the pattern of
+    /// the augmented quasi-definite system
+    /// `[[A_face, G], [Gᵀ, −I/(2κ)]]` that is equivalent to the full matrix
+    /// (eliminating `s` gives back `A_face + 2κ G Gᵀ`).
+    pub fn alternative_fill(&self) -> Result<(FillEstimate, FillEstimate), String> {
+        use faer::sparse::linalg::cholesky::{
+            factorize_symbolic_cholesky, CholeskySymbolicParams, SymmetricOrdering,
+        };
+        let nv = self.vertices.len();
+        let nc = self.cell_vptr.len().saturating_sub(1);
+        let mut face_blocks: Vec<(u32, u32)> = (0..nv as u32).map(|i| (i, i)).collect();
+        for k in 0..self.face_pair_ptr.len().saturating_sub(1) {
+            for &b in &self.face_pair[self.face_pair_ptr[k]..self.face_pair_ptr[k + 1]] {
+                if b != NONE {
+                    face_blocks.push((self.bcol[b as usize], self.brow[b as usize]));
+                }
+            }
+        }
+        for &[_, _, b] in &self.edge_blocks {
+            face_blocks.push((self.bcol[b as usize], self.brow[b as usize]));
+        }
+        face_blocks.sort_unstable();
+        face_blocks.dedup();
+        let fill = |n: usize, mut entries: Vec<(usize, usize)>| -> Result<FillEstimate, String> {
+            entries.sort_unstable();
+            entries.dedup();
+            let mut col_ptr = vec![0usize; n + 1];
+            for &(c, _) in &entries {
+                col_ptr[c + 1] += 1;
+            }
+            for j in 0..n {
+                col_ptr[j + 1] += col_ptr[j];
+            }
+            let rows: Vec<usize> = entries.iter().map(|&(_, r)| r).collect();
+            let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &rows);
+            let s = factorize_symbolic_cholesky(
+                sym,
+                faer::Side::Lower,
+                SymmetricOrdering::Amd,
+                CholeskySymbolicParams::default(),
+            )
+            .map_err(|e| format!("{e:?}"))?;
+            Ok(FillEstimate {
+                unknowns: n,
+                nnz_lower: rows.len(),
+                nnz_factor: s.len_val(),
+            })
+        };
+        let mut scalar = Vec::new();
+        for &(c, r) in &face_blocks {
+            let (c, r) = (c as usize, r as usize);
+            for b in 0..3 {
+                for a in 0..3 {
+                    if r != c || a >= b {
+                        scalar.push((3 * c + b, 3 * r + a));
+                    }
+                }
+            }
+        }
+        let face = fill(3 * nv, scalar.clone())?;
+        for m in 0..nc {
+            let s = 3 * nv + m;
+            scalar.push((s, s));
+            for &d in &self.cell_dof[self.cell_vptr[m] as usize..self.cell_vptr[m + 1] as usize] {
+                for a in 0..3 {
+                    scalar.push((3 * d as usize + a, s));
+                }
+            }
+        }
+        let star = fill(3 * nv + nc, scalar)?;
+        Ok((face, star))
+    }
+}
