@@ -240,8 +240,9 @@ impl SemiImplicit {
     }
 
     /// One step of at most `dt` (friction `η = 1`). Returns the energy at the
-    /// start of the step; `t.time` advances by [`Self::last_dt`]. On an error
-    /// nothing moves.
+    /// start of the step; `t.time` advances by [`Self::last_dt`]. With event
+    /// limits, `mech` afterwards holds the volumes at the new positions
+    /// (without, those of the start). On an error nothing moves.
     pub fn step(
         &mut self,
         t: &mut Tissue,
