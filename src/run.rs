@@ -135,6 +135,18 @@ pub enum RunError {
     },
 }
 
+/// The files written when a run ends (stale if a resumed run has not ended).
+const FINAL_FILES: [&str; 8] = [
+    "summary.json",
+    "final.vt3d",
+    "cross_section.svg",
+    "cross_section.png",
+    "view3d.svg",
+    "view3d.png",
+    "view3d_cut.svg",
+    "view3d_cut.png",
+];
+
 fn werr(file: &str) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     move |source| RunError::Write {
         file: file.to_string(),
@@ -217,8 +229,7 @@ impl RunState {
                     && rel.ends_with(".vtu")
                     && !keep.contains(rel.as_str());
                 let temporary = name.starts_with('.') && name.contains(".tmp");
-                let stale_final = self.status.is_none()
-                    && ["summary.json", "final.vt3d", "cross_section.svg"].contains(&rel.as_str());
+                let stale_final = self.status.is_none() && FINAL_FILES.contains(&rel.as_str());
                 if stale_snapshot || temporary || stale_final {
                     std::fs::remove_file(entry.path()).map_err(werr(&rel))?;
                 }
@@ -474,10 +485,12 @@ impl RunState {
     fn finish_files(&mut self, folder: &RunFolder, params: &SimParams) -> Result<(), RunError> {
         let t = &self.sim.tissue;
         vt3d::write(&t.mesh, &folder.path("final.vt3d")).map_err(werr("final.vt3d"))?;
-        let svg = cross_section_picture(t, params.proliferation.lambda, &self.config);
-        folder
-            .write("cross_section.svg", svg.as_bytes())
-            .map_err(werr("cross_section.svg"))?;
+        let lambda = params.proliferation.lambda;
+        let svg = cross_section_picture(t, lambda, &self.config);
+        write_picture(&folder.path("cross_section.svg"), &svg)?;
+        for (name, svg) in view_pictures(&t.mesh, &t.layer, lambda, &self.config, t.time) {
+            write_picture(&folder.path(&format!("{name}.svg")), &svg)?;
+        }
         let summary = serde_json::to_string_pretty(&self.summary()).unwrap_or_default();
         folder
             .write("summary.json", summary.as_bytes())
@@ -579,9 +592,47 @@ fn cross_section_picture(t: &crate::tissue::Tissue, lambda: u32, config: &Config
     section_picture(&t.mesh, &t.layer, lambda, config, t.time)
 }
 
+/// The 3D views `view3d` (the outside) and `view3d_cut` (the cells below the
+/// centre's `z`) as SVG (a note in their place if they cannot be drawn).
+pub fn view_pictures(
+    m: &crate::mesh::Mesh,
+    layers: &[u32],
+    lambda: u32,
+    config: &Config,
+    time: f64,
+) -> [(&'static str, String); 2] {
+    analysis::view3d::standard_views(m, layers, lambda, &legend(config, m, time)).unwrap_or_else(
+        |e| {
+            let note = format!(
+                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"600\" height=\"60\"><text x=\"10\" y=\"30\">no 3D view: {}</text></svg>\n",
+                analysis::svg::escape(&e.to_string())
+            );
+            [("view3d", note.clone()), ("view3d_cut", note)]
+        },
+    )
+}
+
+/// Write a picture as SVG and, beside it, as PNG (both atomically).
+fn write_picture(path: &std::path::Path, svg: &str) -> Result<(), RunError> {
+    analysis::raster::write_svg_and_png(path, svg, analysis::raster::PNG_SCALE).map_err(|e| {
+        let (file, source) = match e {
+            analysis::raster::PictureError::Io { file, source } => (file, source),
+            analysis::raster::PictureError::Raster { file, source } => {
+                (file, std::io::Error::other(source.to_string()))
+            }
+        };
+        RunError::Write {
+            file: file.display().to_string(),
+            source,
+        }
+    })
+}
+
 /// `spheroid analyze DIR`: recompute the measurements of every snapshot of a
 /// run (`analysis.csv`), draw each snapshot's cross-section
-/// (`analysis/section_NNNNN.svg`) and the time-series plots (`plots/*.svg`).
+/// (`analysis/section_NNNNN.svg`), the 3D views of the last snapshot
+/// (`analysis/view3d.svg`, `analysis/view3d_cut.svg`) and the time-series
+/// plots (`plots/*.svg`); every picture also as PNG beside its SVG.
 pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::cli::Failure> {
     use crate::cli::Failure;
     use anyhow::anyhow;
@@ -615,9 +666,14 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
             sh.reduced_perimeter
         ));
         let svg = section_picture(&m, &layers, lambda, &config, *t);
-        let name = out_dir.join(format!("section_{k:05}.svg"));
-        crate::io::write_atomic(&name, svg.as_bytes())
-            .map_err(|e| Failure::other(anyhow!("{}: {e}", name.display())))?;
+        write_picture(&out_dir.join(format!("section_{k:05}.svg")), &svg)
+            .map_err(|e| Failure::other(anyhow!("{e}")))?;
+        if k + 1 == snaps.len() {
+            for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t) {
+                write_picture(&out_dir.join(format!("{name}.svg")), &svg)
+                    .map_err(|e| Failure::other(anyhow!("{e}")))?;
+            }
+        }
         bar.update(k as u64 + 1, snaps.len() as u64, file);
     }
     let out = dir.join("analysis.csv");

@@ -442,3 +442,228 @@ fn plots_and_pictures_are_written_to_files() {
         cross_section_svg(&s, &classes_from_layers(&layers, 2), &[])
     );
 }
+
+// ----- 3D views and PNG output ---------------------------------------------------------
+
+use spheroid::analysis::raster::{png_size, svg_to_png, write_svg_and_png};
+use spheroid::analysis::view3d::{render, standard_views, Part, View};
+
+fn ortho(eye: Vec3) -> View {
+    View {
+        eye,
+        up: Vec3::z(),
+        perspective: None,
+        light: Vec3::new(0.2, 0.3, 1.0),
+        size: 400.0,
+    }
+}
+
+fn layer1(m: &Mesh) -> Vec<Option<CellClass>> {
+    vec![Some(CellClass::Living { layer: 1 }); m.cell_capacity()]
+}
+
+/// The `width`/`height` attribute of an SVG's root element.
+fn svg_dim(svg: &str, key: &str) -> f64 {
+    let at = svg.find(&format!(" {key}=\"")).unwrap() + key.len() + 3;
+    let end = svg[at..].find('"').unwrap() + at;
+    svg[at..end].parse().unwrap()
+}
+
+#[test]
+fn a_cube_seen_along_an_axis_shows_one_face() {
+    let m = unit_cube();
+    let classes = layer1(&m);
+    for perspective in [None, Some(3.0)] {
+        for (eye, z) in [(Vec3::z(), 1.0), (-Vec3::z(), 0.0)] {
+            let view = View {
+                perspective,
+                ..ortho(eye)
+            };
+            let r = render(&m, &classes, Part::Whole, &view).unwrap();
+            assert_eq!(r.polygons.len(), 1, "{eye:?} {perspective:?}");
+            let p = &r.polygons[0];
+            // The face toward the viewer, with its outward normal.
+            for &v in m.face_vertices(p.face) {
+                assert_eq!(m.pos(v).z, z);
+            }
+            assert!((p.normal - eye).norm() < 1e-12);
+            assert_eq!(p.points.len(), 4);
+        }
+    }
+}
+
+#[test]
+fn a_cube_seen_obliquely_shows_the_three_faces_at_its_nearest_corner() {
+    let m = unit_cube();
+    let classes = layer1(&m);
+    for eye in [
+        Vec3::new(1.0, 0.7, 0.4),
+        Vec3::new(-0.3, 0.8, -1.0),
+        Vec3::new(0.5, -1.0, 0.2),
+    ] {
+        let r = render(&m, &classes, Part::Whole, &ortho(eye)).unwrap();
+        let nearest = m
+            .vertices()
+            .max_by(|&a, &b| m.pos(a).dot(&eye).total_cmp(&m.pos(b).dot(&eye)))
+            .unwrap();
+        assert_eq!(r.polygons.len(), 3, "{eye:?}");
+        for p in &r.polygons {
+            assert!(m.face_vertices(p.face).contains(&nearest));
+            assert!(p.normal.dot(&eye) > 0.0);
+        }
+        // Farthest first.
+        assert!(r.polygons.windows(2).all(|w| w[0].depth >= w[1].depth));
+        // Two faces seen edge-on are culled too.
+        let edge_on = Vec3::new(eye.x, eye.y, 0.0);
+        let r = render(&m, &classes, Part::Whole, &ortho(edge_on)).unwrap();
+        assert_eq!(r.polygons.len(), 2);
+    }
+}
+
+#[test]
+fn cut_away_exposes_the_faces_between_shown_and_hidden_cells() {
+    // Two boxes along x; keep the one with centre x < 1 and look from +x.
+    let m = boxes(&[0.0, 1.0, 2.0], 1.0, 1.0);
+    let classes = vec![
+        Some(CellClass::Necrotic),
+        Some(CellClass::Living { layer: 1 }),
+    ];
+    let view = ortho(Vec3::x());
+    let whole = render(&m, &classes, Part::Whole, &view).unwrap();
+    assert_eq!(whole.polygons.len(), 1);
+    assert_eq!(whole.polygons[0].cell, CellId(1));
+    let cut = Part::CutAway {
+        point: Vec3::new(1.0, 0.5, 0.5),
+        normal: Vec3::x(),
+    };
+    let r = render(&m, &classes, cut, &view).unwrap();
+    assert_eq!(r.polygons.len(), 1);
+    let p = &r.polygons[0];
+    assert_eq!((p.cell, p.class), (CellId(0), Some(CellClass::Necrotic)));
+    assert_eq!(Some(p.face), m.shared_face(m_cell(0), m_cell(1)));
+    // The necrotic grey, Lambert-shaded: a grey below the base colour.
+    assert!(p.fill[0] == p.fill[1] && p.fill[1] == p.fill[2] && p.fill[0] <= 0x9a);
+    // Seen from −x, the cut hides box 1 and shows box 0's far end.
+    let r = render(&m, &classes, cut, &ortho(-Vec3::x())).unwrap();
+    assert_eq!(r.polygons.len(), 1);
+    assert_eq!(r.polygons[0].cell, CellId(0));
+}
+
+fn m_cell(k: usize) -> spheroid::mesh::Region {
+    spheroid::mesh::Region::Cell(CellId(k as u32))
+}
+
+#[test]
+fn front_and_back_views_partition_the_exterior_faces() {
+    let m = aggregate();
+    let classes = layer1(&m);
+    let e = Vec3::new(0.31, -0.52, 0.79);
+    let front = render(&m, &classes, Part::Whole, &ortho(e)).unwrap();
+    let back = render(&m, &classes, Part::Whole, &ortho(-e)).unwrap();
+    let a: std::collections::BTreeSet<_> = front.polygons.iter().map(|p| p.face).collect();
+    let b: std::collections::BTreeSet<_> = back.polygons.iter().map(|p| p.face).collect();
+    assert_eq!(a.len(), front.polygons.len());
+    assert!(a.is_disjoint(&b), "a face drawn from both sides");
+    let exterior: std::collections::BTreeSet<_> =
+        m.faces().filter(|&f| m.is_exterior_face(f)).collect();
+    let union: std::collections::BTreeSet<_> = a.union(&b).copied().collect();
+    assert_eq!(union, exterior);
+    // Roughly half each way.
+    let n = exterior.len() as f64;
+    assert!(a.len() as f64 > 0.3 * n && (a.len() as f64) < 0.7 * n);
+    for p in &front.polygons {
+        assert!(p.normal.dot(&e) > 0.0);
+    }
+}
+
+#[test]
+fn cut_away_of_a_generated_aggregate_shows_the_layers() {
+    let m = spheroid::init::generate(300, 7).unwrap();
+    let layers = spheroid::biology::layers(&m);
+    let classes = classes_from_layers(&layers, 1);
+    let view = View::default();
+    let whole = render(&m, &classes, Part::Whole, &view).unwrap();
+    // The outside is all layer 1.
+    assert!(!whole.polygons.is_empty());
+    assert!(whole
+        .polygons
+        .iter()
+        .all(|p| p.class == Some(CellClass::Living { layer: 1 }) && m.is_exterior_face(p.face)));
+    let part = Part::lower_half(&m);
+    let cut = render(&m, &classes, part, &view).unwrap();
+    let has = |c: CellClass| cut.polygons.iter().any(|p| p.class == Some(c));
+    assert!(has(CellClass::Necrotic) && has(CellClass::Living { layer: 1 }));
+    let zc = tissue_centre(&m).z;
+    for p in &cut.polygons {
+        assert!(spheroid::geometry::cell_centre(&m, p.cell).z < zc);
+    }
+    // Some of the drawn faces are interior faces opened by the cut.
+    assert!(cut.polygons.iter().any(|p| !m.is_exterior_face(p.face)));
+    assert!(cut.polygons.windows(2).all(|w| w[0].depth >= w[1].depth));
+    // Everything lies in the picture.
+    for p in whole.polygons.iter().chain(&cut.polygons) {
+        for q in &p.points {
+            assert!(q.iter().all(|&x| (0.0..=view.size).contains(&x)), "{q:?}");
+        }
+    }
+    let svg = cut.to_svg("cut", &[("λ".into(), "1".into())]);
+    assert_eq!(svg.matches("<path ").count(), cut.polygons.len());
+    assert!(svg.contains("necrotic") && svg.contains("living, layer 1"));
+    assert!(!svg.contains("living, layer 2"));
+    let [(n1, s1), (n2, s2)] = standard_views(&m, &layers, 1, &[]).unwrap();
+    assert_eq!((n1, n2), ("view3d", "view3d_cut"));
+    assert_eq!(s2.matches("<path ").count(), cut.polygons.len());
+    assert_eq!(s1.matches("<path ").count(), whole.polygons.len());
+    // Deterministic.
+    assert_eq!(standard_views(&m, &layers, 1, &[]).unwrap()[1].1, s2);
+}
+
+#[test]
+fn bad_views_are_errors() {
+    let m = unit_cube();
+    let c = layer1(&m);
+    let bad = [
+        View {
+            eye: Vec3::zeros(),
+            ..View::default()
+        },
+        View {
+            perspective: Some(0.5),
+            ..View::default()
+        },
+        View {
+            size: f64::NAN,
+            ..View::default()
+        },
+    ];
+    for v in bad {
+        assert!(render(&m, &c, Part::Whole, &v).is_err());
+    }
+    let plane = Part::CutAway {
+        point: Vec3::zeros(),
+        normal: Vec3::zeros(),
+    };
+    assert!(render(&m, &c, plane, &View::default()).is_err());
+}
+
+#[test]
+fn pictures_rasterize_to_pngs_of_their_size() {
+    let m = aggregate();
+    let layers = spheroid::biology::layers(&m);
+    let dir = tempfile::tempdir().unwrap();
+    let section = spheroid::analysis::svg::central_section_svg(&m, &layers, 1, &[]).unwrap();
+    let [(_, whole), (_, cut)] = standard_views(&m, &layers, 1, &[]).unwrap();
+    for (name, svg) in [("cs.svg", section), ("v.svg", whole), ("c.svg", cut)] {
+        let png = svg_to_png(&svg, 1.5).unwrap();
+        let (w, h) = png_size(&png).unwrap();
+        assert_eq!(w, (svg_dim(&svg, "width") * 1.5).ceil() as u32, "{name}");
+        assert_eq!(h, (svg_dim(&svg, "height") * 1.5).ceil() as u32, "{name}");
+        let path = dir.path().join(name);
+        write_svg_and_png(&path, &svg, 1.5).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), svg);
+        assert_eq!(std::fs::read(path.with_extension("png")).unwrap(), png);
+    }
+    // A broken SVG still gets written; its PNG is an error naming the file.
+    let e = write_svg_and_png(&dir.path().join("bad.svg"), "<svg", 1.0).unwrap_err();
+    assert!(e.to_string().contains("bad.png"), "{e}");
+}

@@ -9,11 +9,14 @@
 //!   `S ≥ 1`, with equality only for a circle.
 //! * **Side numbers**: the exterior faces counted by their number of sides.
 //!
-//! [`svg`] draws a cross-section; [`plots`] draws a run's time series.
+//! [`svg`] draws a cross-section; [`plots`] draws a run's time series;
+//! [`view3d`] draws the tissue in 3D; [`raster`] turns the SVG pictures into PNG.
 
 pub mod plots;
+pub mod raster;
 pub mod section;
 pub mod svg;
+pub mod view3d;
 
 pub use section::{
     central_section, cross_section, reduced_perimeter, CellSection, CrossSection, FaceCut, Plane,

@@ -420,20 +420,21 @@ pub fn timeseries_svgs(ts: &TimeSeries) -> Result<Vec<(String, String)>, String>
 }
 
 /// Read `csv` and write the standard plots ([`timeseries_svgs`]) into `out_dir`
-/// (atomically); returns the files written.
+/// (atomically), each as SVG with its PNG beside it; returns the SVG files.
 pub fn write_timeseries_plots(
     csv: &Path,
     out_dir: &Path,
 ) -> Result<Vec<std::path::PathBuf>, crate::io::InputError> {
+    use super::raster::{write_svg_and_png, PictureError, PNG_SCALE};
     let ts = read_timeseries(csv)?;
     let plots = timeseries_svgs(&ts).map_err(|m| crate::io::InputError::file(csv, m))?;
     let mut out = Vec::with_capacity(plots.len());
     for (name, svg) in plots {
         let p = out_dir.join(name);
-        crate::io::write_atomic(&p, svg.as_bytes()).map_err(|source| {
-            crate::io::InputError::Io {
-                file: p.clone(),
-                source,
+        write_svg_and_png(&p, &svg, PNG_SCALE).map_err(|e| match e {
+            PictureError::Io { file, source } => crate::io::InputError::Io { file, source },
+            PictureError::Raster { file, source } => {
+                crate::io::InputError::file(&file, source.to_string())
             }
         })?;
         out.push(p);

@@ -1,0 +1,404 @@
+//! A 3D picture of the tissue: its faces projected onto the screen, flat-shaded
+//! and drawn back to front (the painter's algorithm), as SVG.
+//!
+//! **What is drawn.** The *shown* cells are all cells ([`Part::Whole`]) or those
+//! whose centre (vertex mean) lies strictly on the negative side of a plane
+//! ([`Part::CutAway`], by default `z < z_c` through the tissue centre), so the
+//! interior's layers show. A face of a shown cell `c` is a candidate when the
+//! region on its other side is not shown (the exterior or a hidden cell). Its
+//! outward normal is `N = Σ_c a_f`, with `a_f` the fan vector area of
+//! [`crate::geometry::face_area_vector`] and `Σ_c` the face's sign in `c`.
+//!
+//! **Back-face culling.** With `e` the unit vector from the scene toward the
+//! viewer (orthographic) or `e = (C − x_f)/|C − x_f|` from the face centre `x_f`
+//! to the camera `C` (perspective), a candidate is kept only when
+//! `N̂ · e > 10⁻⁹`: faces seen edge-on or from behind are dropped. The shown
+//! cells form a union of closed surfaces, so every kept face is a front face of
+//! that union; where the union is not convex a front face may still be hidden
+//! by a nearer one, which the drawing order resolves.
+//!
+//! **Drawing order.** Faces are sorted by the depth of their centre along the
+//! view direction (the distance to the camera in perspective), farthest first,
+//! ties by face handle, and painted in that order. Face polygons are small
+//! compared with the tissue, so this centroid order is right almost everywhere;
+//! where two faces' depth ranges interleave the order can err by a sliver.
+//!
+//! **Shading.** Lambert: the class colour ([`super::svg::class_colour`]) times
+//! `k_a + (1 − k_a) max(0, N̂ · ℓ)` for a fixed light direction `ℓ`; thin dark
+//! outlines show the faces.
+//!
+//! **Projection.** The screen frame is `r = normalize(up × e)`, `s = e × r`.
+//! Orthographic: `(x·r, x·s)`. Perspective with the camera at
+//! `C = c + D e` (`c` the tissue centre, `D` a multiple of the tissue's radius
+//! `R` about `c`): `(D/δ) ((x − c)·r, (x − c)·s)` with `δ = (C − x)·e` the depth,
+//! so the plane through `c` has the orthographic scale. The picture is framed
+//! on all of the tissue's vertices, so the whole and cut-away views of a state
+//! share one scale.
+
+use super::svg::{class_colour, escape, CellClass};
+use crate::geometry::{cell_centre, face_area_vector, face_centre, tissue_centre};
+use crate::mesh::{CellId, FaceId, Mesh, Region, Vec3};
+use std::fmt::Write as _;
+
+/// How the tissue is looked at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct View {
+    /// From the tissue toward the viewer (normalised on use).
+    pub eye: Vec3,
+    /// Roughly the screen's up direction (replaced by another axis when
+    /// parallel to `eye`).
+    pub up: Vec3,
+    /// `None`: orthographic. `Some(k)`: perspective from the distance `k R`
+    /// (`k > 1`, `R` the tissue's radius about its centre).
+    pub perspective: Option<f64>,
+    /// Toward the light (normalised on use).
+    pub light: Vec3,
+    /// Side of the square drawing area, px.
+    pub size: f64,
+}
+
+impl Default for View {
+    /// From above the `xz` diagonal, 50° above the `xy` plane, with `z` up, a
+    /// mild perspective, lit from the viewer's upper left.
+    fn default() -> Self {
+        let (az, el) = (-60f64.to_radians(), 50f64.to_radians());
+        let eye = Vec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+        let up = Vec3::z();
+        let right = up.cross(&eye).normalize();
+        View {
+            eye,
+            up,
+            perspective: Some(6.0),
+            light: eye + 0.6 * eye.cross(&right) - 0.5 * right,
+            size: 700.0,
+        }
+    }
+}
+
+/// Which cells are shown.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Part {
+    /// Every cell: the tissue's outside.
+    Whole,
+    /// The cells whose centre has `(x − point)·normal < 0`.
+    CutAway { point: Vec3, normal: Vec3 },
+}
+
+impl Part {
+    /// The cut-away keeping the half `z < z_c` of the cells, `z_c` the tissue centre's.
+    pub fn lower_half(mesh: &Mesh) -> Part {
+        Part::CutAway {
+            point: tissue_centre(mesh),
+            normal: Vec3::z(),
+        }
+    }
+}
+
+/// Why a view cannot be drawn.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ViewError {
+    #[error("the view direction, up direction and light must be finite and non-zero")]
+    BadDirection,
+    #[error("the perspective distance must be finite and more than 1 tissue radius, not {0}")]
+    BadPerspective(f64),
+    #[error("the picture size must be finite and at least 16 px, not {0}")]
+    BadSize(f64),
+    #[error("the tissue has a vertex at a non-finite position")]
+    NonFinite,
+    #[error("the cut-away plane needs a finite point and a non-zero finite normal")]
+    BadPlane,
+}
+
+/// One visible face on the screen.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Polygon {
+    pub face: FaceId,
+    /// The shown cell the face belongs to.
+    pub cell: CellId,
+    pub class: Option<CellClass>,
+    /// The outward unit normal (out of `cell`).
+    pub normal: Vec3,
+    /// Screen points, px, `y` down.
+    pub points: Vec<[f64; 2]>,
+    /// Depth of the face centre: larger is farther.
+    pub depth: f64,
+    /// The shaded fill colour.
+    pub fill: [u8; 3],
+}
+
+/// A rendered view: the visible faces in drawing order (back to front).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Render {
+    pub polygons: Vec<Polygon>,
+    /// Side of the square drawing area, px.
+    pub size: f64,
+    /// Length of one tissue unit on the screen at the tissue centre, px.
+    pub scale: f64,
+}
+
+const AMBIENT: f64 = 0.35;
+const MARGIN: f64 = 24.0;
+
+fn unit(v: Vec3) -> Option<Vec3> {
+    let n = v.norm();
+    (n.is_finite() && n > 0.0).then(|| v / n)
+}
+
+/// `#rrggbb` to bytes (the palette of [`class_colour`]).
+fn hex_rgb(s: &str) -> [u8; 3] {
+    let h = |k: usize| {
+        s.get(1 + 2 * k..3 + 2 * k)
+            .and_then(|x| u8::from_str_radix(x, 16).ok())
+            .unwrap_or(0)
+    };
+    [h(0), h(1), h(2)]
+}
+
+/// Render the visible faces of `mesh` (classes indexed by cell slot).
+pub fn render(
+    mesh: &Mesh,
+    classes: &[Option<CellClass>],
+    part: Part,
+    view: &View,
+) -> Result<Render, ViewError> {
+    let eye = unit(view.eye).ok_or(ViewError::BadDirection)?;
+    let light = unit(view.light).ok_or(ViewError::BadDirection)?;
+    let up0 = unit(view.up).ok_or(ViewError::BadDirection)?;
+    if !(view.size.is_finite() && view.size >= 16.0) {
+        return Err(ViewError::BadSize(view.size));
+    }
+    let up = if up0.cross(&eye).norm() > 1e-6 {
+        up0
+    } else if eye.x.abs() < 0.9 {
+        Vec3::x()
+    } else {
+        Vec3::y()
+    };
+    let right = up.cross(&eye).normalize();
+    let screen_up = eye.cross(&right);
+
+    if !mesh.vertices().all(|v| mesh.pos(v).iter().all(|x| x.is_finite())) {
+        return Err(ViewError::NonFinite);
+    }
+    let centre = tissue_centre(mesh);
+    let radius = mesh
+        .vertices()
+        .map(|v| (mesh.pos(v) - centre).norm())
+        .fold(0.0, f64::max);
+    let camera = match view.perspective {
+        None => None,
+        Some(k) if k.is_finite() && k > 1.0 => Some(centre + eye * (k * radius.max(1e-12))),
+        Some(k) => return Err(ViewError::BadPerspective(k)),
+    };
+    // Screen coordinates in tissue units (before fitting) and depth.
+    let project = |x: &Vec3| -> ([f64; 2], f64) {
+        let d = x - centre;
+        match camera {
+            None => ([d.dot(&right), d.dot(&screen_up)], -d.dot(&eye)),
+            Some(cam) => {
+                let dist = (cam - x).dot(&eye);
+                let k = (cam - centre).dot(&eye) / dist.max(1e-12);
+                ([k * d.dot(&right), k * d.dot(&screen_up)], (cam - x).norm())
+            }
+        }
+    };
+
+    let shown: Vec<bool> = match part {
+        Part::Whole => {
+            let mut s = vec![false; mesh.cell_capacity()];
+            for c in mesh.cells() {
+                s[c.idx()] = true;
+            }
+            s
+        }
+        Part::CutAway { point, normal } => {
+            let n = unit(normal).ok_or(ViewError::BadPlane)?;
+            if !point.iter().all(|x| x.is_finite()) {
+                return Err(ViewError::BadPlane);
+            }
+            let mut s = vec![false; mesh.cell_capacity()];
+            for c in mesh.cells() {
+                s[c.idx()] = (cell_centre(mesh, c) - point).dot(&n) < 0.0;
+            }
+            s
+        }
+    };
+    let is_shown = |r: Region| matches!(r, Region::Cell(c) if shown.get(c.idx()) == Some(&true));
+
+    let mut polygons = Vec::new();
+    for c in mesh.cells().filter(|&c| shown[c.idx()]) {
+        let class = classes.get(c.idx()).copied().flatten();
+        let base = hex_rgb(class_colour(class));
+        for &(f, sign) in mesh.cell_faces(c) {
+            if mesh.other_region(f, Region::Cell(c)).is_none_or(is_shown) {
+                continue;
+            }
+            let Some(normal) = unit(face_area_vector(mesh, f).1 * sign.f()) else {
+                continue;
+            };
+            let xf = face_centre(mesh, f);
+            let toward_viewer = match camera {
+                None => eye,
+                Some(cam) => unit(cam - xf).unwrap_or(eye),
+            };
+            if normal.dot(&toward_viewer) <= 1e-9 {
+                continue;
+            }
+            let shade = AMBIENT + (1.0 - AMBIENT) * normal.dot(&light).max(0.0);
+            let fill = base.map(|b| (b as f64 * shade).round().clamp(0.0, 255.0) as u8);
+            let points = mesh
+                .face_vertices(f)
+                .iter()
+                .map(|&v| project(&mesh.pos(v)).0)
+                .collect();
+            polygons.push(Polygon {
+                face: f,
+                cell: c,
+                class,
+                normal,
+                points,
+                depth: project(&xf).1,
+                fill,
+            });
+        }
+    }
+    polygons.sort_by(|a, b| b.depth.total_cmp(&a.depth).then(a.face.cmp(&b.face)));
+
+    // Fit every vertex of the tissue into the square.
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for v in mesh.vertices() {
+        let (q, _) = project(&mesh.pos(v));
+        for k in 0..2 {
+            lo[k] = lo[k].min(q[k]);
+            hi[k] = hi[k].max(q[k]);
+        }
+    }
+    if !(lo[0].is_finite() && hi[0].is_finite()) {
+        lo = [-1.0; 2];
+        hi = [1.0; 2];
+    }
+    let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-12);
+    let scale = (view.size - 2.0 * MARGIN) / extent;
+    let (mx, my) = (0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]));
+    for p in &mut polygons {
+        for q in &mut p.points {
+            *q = [
+                view.size / 2.0 + (q[0] - mx) * scale,
+                view.size / 2.0 - (q[1] - my) * scale,
+            ];
+        }
+    }
+    Ok(Render {
+        polygons,
+        size: view.size,
+        scale,
+    })
+}
+
+const LEGEND_W: f64 = 250.0;
+
+impl Render {
+    /// The picture as SVG: the faces, a legend of the classes drawn and the
+    /// `legend` lines (`key = value`).
+    pub fn to_svg(&self, title: &str, legend: &[(String, String)]) -> String {
+        let width = self.size + LEGEND_W;
+        let height = self.size.max(60.0 + 22.0 * (8 + legend.len()) as f64);
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
+             viewBox=\"0 0 {width} {height}\" font-family=\"Helvetica, Arial, sans-serif\">"
+        );
+        let _ = writeln!(s, "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>");
+        s.push_str(
+            "<g id=\"faces\" stroke=\"#202020\" stroke-width=\"0.5\" stroke-linejoin=\"round\">\n",
+        );
+        for p in &self.polygons {
+            let mut d = String::with_capacity(16 * p.points.len());
+            for (k, q) in p.points.iter().enumerate() {
+                let _ = write!(
+                    d,
+                    "{}{:.2} {:.2} ",
+                    if k == 0 { "M" } else { "L" },
+                    q[0],
+                    q[1]
+                );
+            }
+            let [r, g, b] = p.fill;
+            let _ = writeln!(s, "<path d=\"{d}Z\" fill=\"#{r:02x}{g:02x}{b:02x}\"/>");
+        }
+        s.push_str("</g>\n");
+        let lx = self.size + 10.0;
+        let mut ly = 30.0;
+        let _ = writeln!(
+            s,
+            "<g id=\"legend\" font-size=\"14\">\n<text x=\"{lx}\" y=\"{ly}\" font-size=\"16\">{}</text>",
+            escape(title)
+        );
+        ly += 30.0;
+        let entries = [
+            (Some(CellClass::Living { layer: 1 }), "living, layer 1"),
+            (Some(CellClass::Living { layer: 2 }), "living, layer 2"),
+            (Some(CellClass::Living { layer: 3 }), "living, layer 3"),
+            (Some(CellClass::Living { layer: 4 }), "living, layer 4"),
+            (Some(CellClass::Living { layer: 5 }), "living, layer ≥ 5"),
+            (Some(CellClass::Necrotic), "necrotic"),
+            (None, "unknown"),
+        ];
+        for (c, label) in entries {
+            let present = self
+                .polygons
+                .iter()
+                .any(|p| class_colour(p.class) == class_colour(c));
+            if !present {
+                continue;
+            }
+            let _ = writeln!(
+                s,
+                "<rect x=\"{lx}\" y=\"{:.1}\" width=\"16\" height=\"16\" fill=\"{}\" stroke=\"#303030\" stroke-width=\"0.6\"/>\
+                 <text x=\"{:.1}\" y=\"{ly:.1}\">{label}</text>",
+                ly - 13.0,
+                class_colour(c),
+                lx + 24.0
+            );
+            ly += 22.0;
+        }
+        ly += 10.0;
+        let mut lines = legend.to_vec();
+        lines.push(("faces drawn".into(), self.polygons.len().to_string()));
+        for (k, v) in &lines {
+            let _ = writeln!(
+                s,
+                "<text x=\"{lx}\" y=\"{ly:.1}\">{} = {}</text>",
+                escape(k),
+                escape(v)
+            );
+            ly += 20.0;
+        }
+        s.push_str("</g>\n</svg>\n");
+        s
+    }
+}
+
+/// The two standard views of a tissue as SVG, `[("view3d", whole),
+/// ("view3d_cut", lower half z < z_c)]`, from the default [`View`], cells
+/// classed by `layers` (by slot) and `λ`.
+pub fn standard_views(
+    mesh: &Mesh,
+    layers: &[u32],
+    lambda: u32,
+    legend: &[(String, String)],
+) -> Result<[(&'static str, String); 2], ViewError> {
+    let classes = super::svg::classes_from_layers(layers, lambda);
+    let view = View::default();
+    let whole = render(mesh, &classes, Part::Whole, &view)?;
+    let cut = render(mesh, &classes, Part::lower_half(mesh), &view)?;
+    Ok([
+        ("view3d", whole.to_svg("the spheroid", legend)),
+        (
+            "view3d_cut",
+            cut.to_svg("cut away: cells with centre z < z_c", legend),
+        ),
+    ])
+}
