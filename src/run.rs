@@ -27,6 +27,7 @@
 //! a bounded number of times before it reports a failure.
 
 use crate::analysis;
+use crate::analysis::raster::PNG_SCALE;
 use crate::io::checkpoint::{self, CheckpointError};
 use crate::io::config::Config;
 use crate::io::output::{sides_csv, timeseries_csv, Observation, RunFolder};
@@ -487,9 +488,9 @@ impl RunState {
         vt3d::write(&t.mesh, &folder.path("final.vt3d")).map_err(werr("final.vt3d"))?;
         let lambda = params.proliferation.lambda;
         let svg = cross_section_picture(t, lambda, &self.config);
-        write_picture(&folder.path("cross_section.svg"), &svg)?;
+        write_picture(&folder.path("cross_section.svg"), &svg, PNG_SCALE)?;
         for (name, svg) in view_pictures(&t.mesh, &t.layer, lambda, &self.config, t.time) {
-            write_picture(&folder.path(&format!("{name}.svg")), &svg)?;
+            write_picture(&folder.path(&format!("{name}.svg")), &svg, PNG_SCALE)?;
         }
         let summary = serde_json::to_string_pretty(&self.summary()).unwrap_or_default();
         folder
@@ -612,9 +613,10 @@ pub fn view_pictures(
     )
 }
 
-/// Write a picture as SVG and, beside it, as PNG (both atomically).
-fn write_picture(path: &std::path::Path, svg: &str) -> Result<(), RunError> {
-    analysis::raster::write_svg_and_png(path, svg, analysis::raster::PNG_SCALE).map_err(|e| {
+/// Write a picture as SVG and, beside it, as PNG at `scale` px per SVG unit
+/// (both atomically).
+fn write_picture(path: &std::path::Path, svg: &str, scale: f32) -> Result<(), RunError> {
+    analysis::raster::write_svg_and_png(path, svg, scale).map_err(|e| {
         let (file, source) = match e {
             analysis::raster::PictureError::Io { file, source } => (file, source),
             analysis::raster::PictureError::Raster { file, source } => {
@@ -666,11 +668,12 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
             sh.reduced_perimeter
         ));
         let svg = section_picture(&m, &layers, lambda, &config, *t);
-        write_picture(&out_dir.join(format!("section_{k:05}.svg")), &svg)
+        let name = out_dir.join(format!("section_{k:05}.svg"));
+        write_picture(&name, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)
             .map_err(|e| Failure::other(anyhow!("{e}")))?;
         if k + 1 == snaps.len() {
             for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t) {
-                write_picture(&out_dir.join(format!("{name}.svg")), &svg)
+                write_picture(&out_dir.join(format!("{name}.svg")), &svg, PNG_SCALE)
                     .map_err(|e| Failure::other(anyhow!("{e}")))?;
             }
         }

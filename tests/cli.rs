@@ -29,6 +29,27 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// The files named in the first column of the README's "A run's folder"
+/// table (`NNNNN` read as the first snapshot's number).
+fn readme_run_folder_files() -> Vec<String> {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let section = readme
+        .split("\n## A run's folder")
+        .nth(1)
+        .expect("README has a run-folder section");
+    let section = section.split("\n## ").next().unwrap();
+    let mut files = Vec::new();
+    for row in section.lines().filter(|l| l.starts_with("| `")) {
+        let first = row.split('|').nth(1).unwrap();
+        for name in first.split('`').skip(1).step_by(2) {
+            files.push(name.replace("NNNNN", "00000"));
+        }
+    }
+    assert!(files.len() >= 10, "{files:?}");
+    files
+}
+
 #[test]
 fn a_growing_run_writes_every_output_file() {
     let out = tmp("run");
@@ -54,10 +75,35 @@ fn a_growing_run_writes_every_output_file() {
         "snapshots.pvd",
         "final.vt3d",
         "cross_section.svg",
+        "cross_section.png",
+        "view3d.svg",
+        "view3d.png",
+        "view3d_cut.svg",
+        "view3d_cut.png",
         "checkpoint.cbor",
         "snapshots/snap_00000.vtu",
     ] {
         assert!(out.join(f).is_file(), "missing {f}");
+    }
+    // Every file of the README's run-folder table is there.
+    for f in readme_run_folder_files() {
+        assert!(
+            out.join(&f).is_file(),
+            "README lists {f}, the run did not write it"
+        );
+    }
+    // The PNGs are PNGs of their SVG's size (scaled).
+    for f in ["cross_section", "view3d", "view3d_cut"] {
+        let png = std::fs::read(out.join(format!("{f}.png"))).unwrap();
+        let (w, h) = spheroid::analysis::raster::png_size(&png).expect("a PNG header");
+        let svg = std::fs::read_to_string(out.join(format!("{f}.svg"))).unwrap();
+        let s = spheroid::analysis::raster::PNG_SCALE as f64;
+        let dim = |key: &str| {
+            let at = svg.find(&format!(" {key}=\"")).unwrap() + key.len() + 3;
+            let end = svg[at..].find('"').unwrap() + at;
+            (svg[at..end].parse::<f64>().unwrap() * s).ceil() as u32
+        };
+        assert_eq!((w, h), (dim("width"), dim("height")), "{f}.png");
     }
     let ts = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     assert!(
@@ -107,8 +153,18 @@ fn a_growing_run_writes_every_output_file() {
     let a = spheroid(&["analyze", out.to_str().unwrap(), "--quiet"]);
     assert!(a.status.success(), "{}", stderr(&a));
     assert!(out.join("analysis.csv").is_file());
-    assert!(out.join("plots/cells.svg").is_file());
-    assert!(out.join("analysis/section_00000.svg").is_file());
+    for f in [
+        "plots/cells.svg",
+        "plots/cells.png",
+        "analysis/section_00000.svg",
+        "analysis/section_00000.png",
+        "analysis/view3d.svg",
+        "analysis/view3d.png",
+        "analysis/view3d_cut.svg",
+        "analysis/view3d_cut.png",
+    ] {
+        assert!(out.join(f).is_file(), "analyze did not write {f}");
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -32,8 +32,13 @@ pub const SANS_PREFERENCE: [&str; 5] = [
     "Noto Sans",
 ];
 
-/// Pixels per SVG unit of the PNGs the program writes.
+/// Pixels per SVG unit of the PNGs the program writes: a run's final
+/// pictures and the plots (sharp enough for print, ~0.5 MB and ~60 ms each at
+/// 2000 cells).
 pub const PNG_SCALE: f32 = 2.0;
+/// Pixels per SVG unit of the per-snapshot cross-sections of `spheroid
+/// analyze` (one per snapshot: a quarter of the pixels, ~0.2 MB each).
+pub const SNAPSHOT_PNG_SCALE: f32 = 1.0;
 
 /// The largest picture side rasterized, px (guards against absurd sizes).
 const MAX_SIDE: f32 = 16384.0;
@@ -84,12 +89,10 @@ fn rasterize(svg: &str, scale: f32) -> Result<tiny_skia::Pixmap, RasterError> {
         width: w,
         height: h,
     };
-    if !(w.is_finite() && h.is_finite() && w >= 1.0 && h >= 1.0 && w <= MAX_SIDE && h <= MAX_SIDE)
-    {
+    if !(w.is_finite() && h.is_finite() && w >= 1.0 && h >= 1.0 && w <= MAX_SIDE && h <= MAX_SIDE) {
         return Err(bad());
     }
-    let mut pixmap =
-        tiny_skia::Pixmap::new(w.ceil() as u32, h.ceil() as u32).ok_or_else(bad)?;
+    let mut pixmap = tiny_skia::Pixmap::new(w.ceil() as u32, h.ceil() as u32).ok_or_else(bad)?;
     resvg::render(
         &tree,
         tiny_skia::Transform::from_scale(scale, scale),
@@ -183,8 +186,14 @@ mod tests {
             Err(RasterError::Parse(_))
         ));
         let tiny = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"/>";
-        assert!(matches!(svg_to_png(tiny, 0.01), Err(RasterError::Size { .. })));
-        assert!(matches!(svg_to_png(tiny, 1e6), Err(RasterError::Size { .. })));
+        assert!(matches!(
+            svg_to_png(tiny, 0.01),
+            Err(RasterError::Size { .. })
+        ));
+        assert!(matches!(
+            svg_to_png(tiny, 1e6),
+            Err(RasterError::Size { .. })
+        ));
         assert_eq!(png_size(b"not a png at all, no"), None);
     }
 }

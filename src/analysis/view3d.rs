@@ -177,7 +177,10 @@ pub fn render(
     let right = up.cross(&eye).normalize();
     let screen_up = eye.cross(&right);
 
-    if !mesh.vertices().all(|v| mesh.pos(v).iter().all(|x| x.is_finite())) {
+    if !mesh
+        .vertices()
+        .all(|v| mesh.pos(v).iter().all(|x| x.is_finite()))
+    {
         return Err(ViewError::NonFinite);
     }
     let centre = tissue_centre(mesh);
@@ -299,18 +302,23 @@ pub fn render(
 const LEGEND_W: f64 = 250.0;
 
 impl Render {
-    /// The picture as SVG: the faces, a legend of the classes drawn and the
-    /// `legend` lines (`key = value`).
+    /// The picture as SVG: the faces, the `title` (one or more lines), a key
+    /// to the classes drawn and the `legend` lines (`key = value`).
     pub fn to_svg(&self, title: &str, legend: &[(String, String)]) -> String {
         let width = self.size + LEGEND_W;
-        let height = self.size.max(60.0 + 22.0 * (8 + legend.len()) as f64);
+        let height = self
+            .size
+            .max(60.0 + 22.0 * (8 + legend.len() + title.lines().count()) as f64);
         let mut s = String::new();
         let _ = writeln!(
             s,
             "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
              viewBox=\"0 0 {width} {height}\" font-family=\"Helvetica, Arial, sans-serif\">"
         );
-        let _ = writeln!(s, "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>");
+        let _ = writeln!(
+            s,
+            "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>"
+        );
         s.push_str(
             "<g id=\"faces\" stroke=\"#202020\" stroke-width=\"0.5\" stroke-linejoin=\"round\">\n",
         );
@@ -331,12 +339,16 @@ impl Render {
         s.push_str("</g>\n");
         let lx = self.size + 10.0;
         let mut ly = 30.0;
-        let _ = writeln!(
-            s,
-            "<g id=\"legend\" font-size=\"14\">\n<text x=\"{lx}\" y=\"{ly}\" font-size=\"16\">{}</text>",
-            escape(title)
-        );
-        ly += 30.0;
+        s.push_str("<g id=\"legend\" font-size=\"14\">\n");
+        for line in title.lines() {
+            let _ = writeln!(
+                s,
+                "<text x=\"{lx}\" y=\"{ly}\" font-size=\"16\">{}</text>",
+                escape(line)
+            );
+            ly += 20.0;
+        }
+        ly += 10.0;
         let entries = [
             (Some(CellClass::Living { layer: 1 }), "living, layer 1"),
             (Some(CellClass::Living { layer: 2 }), "living, layer 2"),
@@ -398,7 +410,10 @@ pub fn standard_views(
         ("view3d", whole.to_svg("the spheroid", legend)),
         (
             "view3d_cut",
-            cut.to_svg("cut away: cells with centre z < z_c", legend),
+            cut.to_svg(
+                "cut away: the cells whose\ncentre is below the centre's z",
+                legend,
+            ),
         ),
     ])
 }
