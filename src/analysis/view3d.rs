@@ -299,7 +299,7 @@ pub fn render(
     })
 }
 
-const LEGEND_W: f64 = 250.0;
+const LEGEND_W: f64 = 280.0;
 
 impl Render {
     /// The picture as SVG: the faces, the `title` (one or more lines), a key
@@ -411,7 +411,7 @@ pub fn standard_views(
         (
             "view3d_cut",
             cut.to_svg(
-                "cut away: the cells whose\ncentre is below the centre's z",
+                "cut away: the cells whose\ncentre is below the tissue's",
                 legend,
             ),
         ),
