@@ -1,0 +1,125 @@
+//! The built-in default with growth and fluctuations off is a mechanical
+//! relaxation, run here through the full run loop (rearrangement sweep on).
+//!
+//! What holds for explicit Euler at `dt = 1e-3`, and is checked:
+//! - `W` falls at every step in which no transition happens and every edge
+//!   is at least `ℓ_th` long (the smooth regime; `src/integrate/explicit.rs`
+//!   checks the same without the sweep until an edge reaches `ℓ_new`).
+//! - Below `ℓ_th` the line energy is near its kink at zero length (the
+//!   transverse stiffness of an edge is `γ/L`, 1000 for a new edge of length
+//!   `ℓ_new`, so `dt·γ/L ≈ 1`): an edge the sweep may not transform yet
+//!   (younger than `min_age`, growing again, or forbidden by a topological
+//!   rule) can overshoot, and `W` can rise by a little. Such rises stay below
+//!   `5 ℓ_th`, and `W` falls over every window of 100 steps.
+//! - A transition moves no vertex far, but it changes the vertex count of
+//!   the faces around it, hence their centres (vertex means) and fan
+//!   triangles: cell volumes can jump by ~0.01 and `κ_V (V − V0)²` with them.
+//!   A transition that leaves the layers alone raises `W` by less than 0.1 %.
+//!   One that changes them (it removes or makes a surface cell's exterior
+//!   face) re-classes faces (`Γ_LNI` against 1): a jump of the model itself,
+//!   counted but not bounded.
+use spheroid::io::config::Config;
+use spheroid::sim::{SimParams, Simulation};
+use spheroid::tissue::Tissue;
+
+fn shortest_edge(sim: &Simulation) -> f64 {
+    let m = &sim.tissue.mesh;
+    m.edges()
+        .map(|e| m.edge_length(e))
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn relax_and_check(mesh: spheroid::mesh::Mesh, what: &str) {
+    let cfg = Config::default()
+        .with_overrides(&["proliferation.k0=0".into(), "activity.sigma=0".into()])
+        .unwrap();
+    let p = SimParams::from_config(&cfg);
+    assert_eq!(p.dt, 1e-3);
+    let mut sim = Simulation::new(Tissue::new(mesh, cfg.activity.gamma0), cfg.seed);
+    sim.start(&p);
+    let w0 = sim.energy(&p).total();
+    let mut w = w0;
+    let mut window_start = w0;
+    let mut relayer_jumps = 0.0;
+    let (mut smooth, mut short, mut events, mut relayered) = (0, 0, 0, 0);
+    let (mut short_rises, mut largest_short_rise, mut largest_event_rise) = (0, 0.0f64, 0.0f64);
+    for step in 0..3000 {
+        let before = sim.counters.i_to_h + sim.counters.h_to_i;
+        let lmin = shortest_edge(&sim);
+        let layers = sim.tissue.layer.clone();
+        sim.step(&p).unwrap();
+        let after = sim.energy(&p).total();
+        let rise = after - w;
+        if sim.counters.i_to_h + sim.counters.h_to_i != before {
+            if sim.tissue.layer == layers {
+                assert!(
+                    rise < 1e-3 * w,
+                    "{what}, step {step}: a transition raised W from {w} by {rise}"
+                );
+                largest_event_rise = largest_event_rise.max(rise);
+                events += 1;
+            } else {
+                // The window check below leaves this jump out.
+                relayer_jumps += rise;
+                relayered += 1;
+            }
+        } else if lmin >= p.l_th {
+            assert!(
+                rise < 0.0,
+                "{what}, step {step} (no transition, shortest edge {lmin:.2e} ≥ ℓ_th): \
+                 W rose from {w} to {after}"
+            );
+            smooth += 1;
+        } else {
+            assert!(
+                rise < 5.0 * p.l_th,
+                "{what}, step {step} (shortest edge {lmin:.2e}): W rose by {rise}"
+            );
+            short_rises += usize::from(rise >= 0.0);
+            largest_short_rise = largest_short_rise.max(rise);
+            short += 1;
+        }
+        w = after;
+        if step % 100 == 99 {
+            let w_net = w - relayer_jumps;
+            assert!(
+                w_net < window_start,
+                "{what}: W (less re-layering jumps) rose over steps {}..={step}: \
+                 {window_start} -> {w_net}",
+                step - 99
+            );
+            window_start = w_net;
+        }
+    }
+    spheroid::mesh::validate(&sim.tissue.mesh).unwrap();
+    assert_eq!(sim.counters.divisions, 0);
+    eprintln!(
+        "{what}: W {w0:.4} -> {w:.4} in 3000 steps: {smooth} smooth (W fell at each); \
+         {short} with an edge < ℓ_th ({short_rises} rises, largest {largest_short_rise:.2e}); \
+         {events} with transitions (largest rise {largest_event_rise:.2e}); {relayered} \
+         with transitions that changed the layers (net jump {relayer_jumps:.3}); I→H {}, H→I {}, rejected {}",
+        sim.counters.i_to_h, sim.counters.h_to_i, sim.counters.rejected_transitions
+    );
+    assert!(
+        events + relayered > 0,
+        "{what}: no rearrangement in 3 τ; the test would not see the sweep"
+    );
+    assert!(w < w0);
+}
+
+#[test]
+fn energy_falls_with_rearrangements_on_the_published_aggregate() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    );
+    let mesh = spheroid::io::vt3d::read(std::path::Path::new(path)).unwrap();
+    relax_and_check(mesh, "aggregate50");
+}
+
+#[test]
+fn energy_falls_with_rearrangements_on_the_default_start() {
+    let cfg = Config::default();
+    let mesh = spheroid::init::generate(cfg.mesh.cells, cfg.seed).unwrap();
+    relax_and_check(mesh, "generated default start");
+}
