@@ -3,17 +3,9 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::Explicit;
 use spheroid::tissue::Tissue;
-use std::path::Path;
 
 fn tissues() -> Vec<(String, Tissue)> {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    );
-    let mut out = vec![(
-        "aggregate50".to_string(),
-        Tissue::new(spheroid::io::vt3d::read(Path::new(p)).unwrap(), 1.0),
-    )];
+    let mut out = vec![("aggregate50".to_string(), spheroid::testkit::aggregate50())];
     for n in [500usize, 2000, 5000] {
         if let Ok(m) = spheroid::init::generate(n, 1) {
             out.push((format!("{}cells", m.n_cells()), Tissue::new(m, 1.0)));

@@ -25,4 +25,5 @@ pub mod rewrite;
 pub mod run;
 pub mod sim;
 pub mod study;
+pub mod testkit;
 pub mod tissue;

@@ -4,10 +4,7 @@ use spheroid::mesh::validate;
 use std::path::Path;
 
 fn path() -> &'static Path {
-    Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    ))
+    Path::new(spheroid::testkit::AGGREGATE50)
 }
 
 #[test]

@@ -10,7 +10,6 @@ use spheroid::rewrite::division::{
     divide, divide_random, division_plane, Division, DivisionError, DEFAULT_EPS,
 };
 use std::fmt::Write as _;
-use std::path::Path;
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -18,14 +17,7 @@ const EPS: f64 = DEFAULT_EPS;
 
 fn aggregate() -> Mesh {
     static M: OnceLock<Mesh> = OnceLock::new();
-    M.get_or_init(|| {
-        let p = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        );
-        vt3d::read(Path::new(p)).unwrap()
-    })
-    .clone()
+    M.get_or_init(spheroid::testkit::aggregate50_mesh).clone()
 }
 
 /// Every live element with its handle and forward incidence (positions bitwise):

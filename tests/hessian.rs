@@ -1,37 +1,11 @@
 //! Hessians of every energy term against finite differences of the analytic
 //! forces, and positivity of the projected approximation.
-use rand::{RngExt, SeedableRng};
 use spheroid::energy::hessian::{Approximation, Hessian};
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
 use spheroid::tissue::Tissue;
-use std::path::Path;
 
-fn aggregate() -> Tissue {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    );
-    Tissue::new(spheroid::io::vt3d::read(Path::new(p)).unwrap(), 1.0)
-}
-
-fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    for v in t.mesh.vertices().collect::<Vec<_>>() {
-        let d = Vec3::new(
-            rng.random::<f64>() - 0.5,
-            rng.random::<f64>() - 0.5,
-            rng.random::<f64>() - 0.5,
-        );
-        t.mesh.positions_mut()[v.idx()] += amp * d;
-    }
-    for x in t.target_volume.iter_mut() {
-        *x = 1.0 + rng.random::<f64>();
-    }
-    for x in t.edge_tension.iter_mut() {
-        *x = 0.5 + rng.random::<f64>();
-    }
-}
+use spheroid::testkit::{aggregate50 as aggregate, perturb};
 
 /// The energy terms switched on one at a time, then all together.
 fn term_params(t: &Tissue) -> Vec<(&'static str, EnergyParams, Vec<f64>)> {

@@ -7,13 +7,7 @@ use spheroid::mesh::{
 };
 use std::path::Path;
 
-fn aggregate() -> Mesh {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    );
-    vt3d::read(Path::new(p)).unwrap()
-}
+use spheroid::testkit::aggregate50_mesh as aggregate;
 
 fn violation(m: &Mesh) -> (Entity, String) {
     match validate(m) {

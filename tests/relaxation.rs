@@ -109,12 +109,7 @@ fn relax_and_check(mesh: spheroid::mesh::Mesh, what: &str) {
 
 #[test]
 fn energy_falls_with_rearrangements_on_the_published_aggregate() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    );
-    let mesh = spheroid::io::vt3d::read(std::path::Path::new(path)).unwrap();
-    relax_and_check(mesh, "aggregate50");
+    relax_and_check(spheroid::testkit::aggregate50_mesh(), "aggregate50");
 }
 
 #[test]

@@ -3,18 +3,10 @@
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use spheroid::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
-use spheroid::io::vt3d;
-use spheroid::mesh::{EdgeId, Mesh, Region};
+use spheroid::mesh::{EdgeId, Region};
 use spheroid::tissue::Tissue;
-use std::path::Path;
 
-fn load() -> Mesh {
-    vt3d::read(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    )))
-    .unwrap()
-}
+use spheroid::testkit::aggregate50_mesh as load;
 
 fn tissue() -> Tissue {
     Tissue::new(load(), 1.0)

@@ -12,7 +12,6 @@ use spheroid::rewrite::{
 };
 use spheroid::tissue::Tissue;
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
 use std::sync::OnceLock;
 
 const L_TH: f64 = 0.01;
@@ -21,14 +20,8 @@ const KAPPA: f64 = 100.0;
 
 fn load() -> Mesh {
     static MESH: OnceLock<Mesh> = OnceLock::new();
-    MESH.get_or_init(|| {
-        vt3d::read(Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        )))
-        .unwrap()
-    })
-    .clone()
+    MESH.get_or_init(spheroid::testkit::aggregate50_mesh)
+        .clone()
 }
 
 /// Move the ends of `e` symmetrically towards its midpoint to length `len`.

@@ -4,11 +4,7 @@ use spheroid::io::{vt3d, InputError};
 use std::path::Path;
 
 fn good() -> String {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    );
-    std::fs::read_to_string(p).unwrap()
+    std::fs::read_to_string(spheroid::testkit::AGGREGATE50).unwrap()
 }
 
 fn err(text: &str) -> String {

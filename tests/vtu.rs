@@ -3,18 +3,12 @@
 
 use spheroid::geometry::cell_volume;
 use spheroid::io::vtu::{self, CellValues, Encoding};
-use spheroid::io::{vt3d, InputError};
+use spheroid::io::InputError;
 use spheroid::mesh::{validate, Mesh, Vec3};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn aggregate() -> Mesh {
-    let p = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    ));
-    vt3d::read(p).unwrap()
-}
+use spheroid::testkit::aggregate50_mesh as aggregate;
 
 fn vtk_fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -141,11 +141,7 @@ pub(crate) mod tests {
 
     #[test]
     fn layers_of_the_published_aggregate() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        );
-        let m = crate::io::vt3d::read(std::path::Path::new(path)).unwrap();
+        let m = crate::testkit::aggregate50_mesh();
         let l = layers(&m);
         let ones = m.cells().filter(|c| l[c.idx()] == 1).count();
         assert_eq!(ones, 43);

@@ -113,16 +113,7 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    fn tissue() -> Tissue {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        );
-        Tissue::new(
-            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
-            1.0,
-        )
-    }
+    use crate::testkit::aggregate50 as tissue;
 
     /// Over many independent trials, the fraction of cells of layer `l` that
     /// start to grow in one step matches `k0 f(l) dt` within 3 standard errors

@@ -769,36 +769,7 @@ pub mod check {
 mod tests {
     use super::*;
     use crate::geometry;
-    use rand::{RngExt, SeedableRng};
-
-    fn aggregate() -> Tissue {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        );
-        Tissue::new(
-            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
-            1.0,
-        )
-    }
-
-    fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-        for v in t.mesh.vertices().collect::<Vec<_>>() {
-            let d = Vec3::new(
-                rng.random::<f64>() - 0.5,
-                rng.random::<f64>() - 0.5,
-                rng.random::<f64>() - 0.5,
-            );
-            t.mesh.positions_mut()[v.idx()] += amp * d;
-        }
-        for x in t.target_volume.iter_mut() {
-            *x = 1.0 + rng.random::<f64>();
-        }
-        for x in t.edge_tension.iter_mut() {
-            *x = 0.5 + rng.random::<f64>();
-        }
-    }
+    use crate::testkit::{aggregate50 as aggregate, perturb};
 
     #[test]
     fn volumes_and_areas_match_geometry() {

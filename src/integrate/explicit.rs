@@ -86,14 +86,7 @@ mod tests {
     /// overshoots zero length, where the line tension's gradient is singular).
     #[test]
     fn energy_decreases_at_every_step_without_biology() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        );
-        let mut t = Tissue::new(
-            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
-            1.0,
-        );
+        let mut t = crate::testkit::aggregate50();
         let p = EnergyParams::default();
         let mut mech = Mechanics::new();
         let mut st = Explicit::new();
@@ -122,14 +115,7 @@ mod tests {
 
     #[test]
     fn a_non_finite_force_moves_nothing() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        );
-        let mut t = Tissue::new(
-            crate::io::vt3d::read(std::path::Path::new(path)).unwrap(),
-            1.0,
-        );
+        let mut t = crate::testkit::aggregate50();
         t.edge_tension[3] = f64::NAN;
         let before = t.mesh.positions().to_vec();
         let p = EnergyParams::default();

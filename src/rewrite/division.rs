@@ -862,13 +862,7 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    fn aggregate() -> Mesh {
-        let p = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/aggregate50.vt3d"
-        );
-        crate::io::vt3d::read(std::path::Path::new(p)).unwrap()
-    }
+    use crate::testkit::aggregate50_mesh as aggregate;
 
     /// A successful division of the first cell by its published plane.
     fn divided() -> (Mesh, Division, Vec3, Vec3) {

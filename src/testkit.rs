@@ -1,0 +1,56 @@
+//! Shared fixtures for the tests and benchmarks (not part of the simulator):
+//! the published 50-cell aggregate, read by path from the shared data folder
+//! beside the repository, and seeded perturbations of a tissue.
+//!
+//! The functions panic when the fixture is missing: they serve tests only.
+use crate::mesh::{Mesh, Vec3};
+use crate::tissue::Tissue;
+use rand::{RngExt, SeedableRng};
+use std::path::Path;
+
+/// Where the published aggregate lives (`../shared/data/aggregate50.vt3d`).
+pub const AGGREGATE50: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../shared/data/aggregate50.vt3d"
+);
+
+/// The published 50-cell aggregate's mesh.
+pub fn aggregate50_mesh() -> Mesh {
+    crate::io::vt3d::read(Path::new(AGGREGATE50))
+        .unwrap_or_else(|e| panic!("test fixture {AGGREGATE50}: {e}"))
+}
+
+/// The published aggregate as a tissue (every `γ_e = 1`, every `V0 = 1`).
+pub fn aggregate50() -> Tissue {
+    Tissue::new(aggregate50_mesh(), 1.0)
+}
+
+/// Move every vertex by a uniform random vector in `[−amp/2, amp/2]³`.
+pub fn jiggle(t: &mut Tissue, amp: f64, seed: u64) {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    jiggle_with(t, amp, &mut rng);
+}
+
+fn jiggle_with(t: &mut Tissue, amp: f64, rng: &mut rand_pcg::Pcg64) {
+    for v in t.mesh.vertices().collect::<Vec<_>>() {
+        let d = Vec3::new(
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+            rng.random::<f64>() - 0.5,
+        );
+        t.mesh.positions_mut()[v.idx()] += amp * d;
+    }
+}
+
+/// [`jiggle`], then preferred volumes uniform in `[1, 2)` and edge tensions
+/// uniform in `[0.5, 1.5)`: every energy term away from its symmetric values.
+pub fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    jiggle_with(t, amp, &mut rng);
+    for x in t.target_volume.iter_mut() {
+        *x = 1.0 + rng.random::<f64>();
+    }
+    for x in t.edge_tension.iter_mut() {
+        *x = 0.5 + rng.random::<f64>();
+    }
+}
