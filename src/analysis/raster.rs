@@ -77,8 +77,16 @@ pub fn svg_to_png(svg: &str, scale: f32) -> Result<Vec<u8>, RasterError> {
 }
 
 fn rasterize(svg: &str, scale: f32) -> Result<tiny_skia::Pixmap, RasterError> {
+    rasterize_with(svg, scale, fonts())
+}
+
+fn rasterize_with(
+    svg: &str,
+    scale: f32,
+    fontdb: Arc<usvg::fontdb::Database>,
+) -> Result<tiny_skia::Pixmap, RasterError> {
     let opt = usvg::Options {
-        fontdb: fonts(),
+        fontdb,
         font_family: "DejaVu Sans".into(),
         ..usvg::Options::default()
     };
@@ -177,6 +185,12 @@ mod tests {
         } else {
             assert!(inked > 20, "{inked} inked pixels");
         }
+        // Without any font the text is left out and the rest drawn.
+        let boxed = svg.replace("<text", "<rect width=\"5\" height=\"5\"/><text");
+        let none = Arc::new(usvg::fontdb::Database::new());
+        let p = rasterize_with(&boxed, 1.0, none).unwrap();
+        let inked = p.pixels().iter().filter(|p| p.alpha() > 0).count();
+        assert_eq!(inked, 25);
     }
 
     #[test]
