@@ -32,6 +32,11 @@ fn results(dir: &Path) -> BTreeMap<String, Vec<u8>> {
         "sides.csv",
         "snapshots.pvd",
         "cross_section.svg",
+        "cross_section.png",
+        "view3d.svg",
+        "view3d.png",
+        "view3d_cut.svg",
+        "view3d_cut.png",
     ] {
         out.insert(name.to_string(), std::fs::read(dir.join(name)).unwrap());
     }

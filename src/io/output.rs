@@ -8,7 +8,8 @@
 //! | `summary.json` | the final state and the reason the run stopped |
 //! | `snapshots/snap_NNNNN.vtu`, `snapshots.pvd` | polyhedral VTK snapshots |
 //! | `final.vt3d` | the final tissue |
-//! | `cross_section.svg` | the final cross-section picture |
+//! | `cross_section.svg`, `.png` | the final cross-section picture |
+//! | `view3d.svg`, `.png`, `view3d_cut.svg`, `.png` | 3D views of the final tissue: whole, and cut away to show the layers |
 //! | `checkpoint.cbor` | the complete state, for `spheroid resume` |
 //!
 //! Every file is written atomically (temporary file, then rename). The table
