@@ -1,16 +1,26 @@
-//! Line plots of a run's time series as plain SVG.
+//! Line plots of a run's time series, drawn with the `plotters` crate as SVG.
 //!
-//! Hand-written rather than with `plotters`: a few hundred lines give axes with
-//! 1–2–5 ticks, a legend, optional error bars and gaps at non-finite values,
-//! with byte-for-byte deterministic output, no font handling and no extra
-//! compile time.
+//! [`LinePlot::to_svg`] draws into plotters' `SVGBackend::with_string`: a
+//! title, axes with plotters' 1–2–5 key points (labels by [`fmt_tick`]), a
+//! light grid, one polyline per series (a non-finite value breaks the line, so
+//! each finite run of points is its own polyline), error bars (the point ±
+//! its half-width, plotters' `ErrorBar`, whose dot marks the point), dots at
+//! the points, and a legend. The axis ranges are chosen here: all finite
+//! points with their error bars, padded by 4 %, a degenerate range widened;
+//! values beyond ±1e300 count as missing (a pixel axis cannot hold them). The
+//! legend goes into the corner of the plot that the fewest curve samples
+//! cross. Without any finite point the plot says "no data". The output is
+//! deterministic (plotters rounds to whole pixels). Text asks for the generic
+//! `sans-serif` family, which the rasterizer ([`super::raster`]) maps to an
+//! installed font.
 //!
 //! [`read_timeseries`] parses `timeseries.csv` (a header row, then numbers);
 //! [`timeseries_svgs`] draws the standard set: cells, `v` and `S`, living and
 //! necrotic counts, the event counts and the energy against `t`.
 
-use super::svg::{escape, nice_floor};
-use std::fmt::Write as _;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// A table of numbers with named columns.
@@ -102,15 +112,58 @@ pub struct LinePlot {
     pub series: Vec<Series>,
 }
 
-/// Ticks at multiples of a 1–2–5 step covering `[lo, hi]` (about 5 of them).
-fn ticks(lo: f64, hi: f64) -> Vec<f64> {
-    let step = nice_floor((hi - lo) / 4.0);
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
-    (first..=last).map(|k| k as f64 * step).collect()
+/// The font family of every plot's text (the rasterizer maps it to an
+/// installed font) and the sizes plotters is given (it writes `size / 1.24`
+/// as the SVG `font-size`).
+pub(crate) const FONT: &str = "sans-serif";
+pub(crate) const TITLE_SIZE: f64 = 21.0;
+pub(crate) const AXIS_LABEL_SIZE: f64 = 18.0;
+pub(crate) const TICK_SIZE: f64 = 16.0;
+pub(crate) const LEGEND_SIZE: f64 = 16.0;
+/// Grid lines at the labelled ticks, and the light ones between them.
+pub(crate) const GRID: RGBColor = RGBColor(0xd8, 0xd8, 0xd8);
+pub(crate) const GRID_LIGHT: RGBColor = RGBColor(0xf0, 0xf0, 0xf0);
+const NOTE: RGBColor = RGBColor(0x80, 0x80, 0x80);
+
+/// Width and height of a line plot, SVG px.
+const LINE_PLOT_SIZE: (u32, u32) = (720, 440);
+
+/// What drawing on plotters' SVG backend can fail with.
+pub(crate) type DrawResult = Result<(), DrawingAreaErrorKind<std::io::Error>>;
+
+/// The largest magnitude drawn: beyond it a value counts as missing.
+const MAX_ABS: f64 = 1e300;
+
+/// A value that can be placed on an axis.
+pub(crate) fn plottable(x: f64) -> bool {
+    x.is_finite() && x.abs() <= MAX_ABS
 }
 
-fn fmt_tick(x: f64) -> String {
+/// `#rrggbb` or `#rgb` as a colour; black if the text is neither.
+pub(crate) fn parse_colour(s: &str) -> RGBColor {
+    let h = s.trim().trim_start_matches('#');
+    let digits: Option<Vec<u8>> = if !h.is_ascii() {
+        None
+    } else if h.len() == 6 {
+        (0..3)
+            .map(|i| u8::from_str_radix(&h[2 * i..2 * i + 2], 16).ok())
+            .collect()
+    } else if h.len() == 3 {
+        h.chars()
+            .map(|c| c.to_digit(16).map(|d| (d * 17) as u8))
+            .collect()
+    } else {
+        None
+    };
+    match digits {
+        Some(d) => RGBColor(d[0], d[1], d[2]),
+        None => BLACK,
+    }
+}
+
+/// A tick label: up to 4 decimals without trailing zeros, or `1.5e7` style
+/// outside `[1e-3, 1e5)`.
+pub(crate) fn fmt_tick(x: f64) -> String {
     if x == 0.0 {
         return "0".into();
     }
@@ -120,222 +173,258 @@ fn fmt_tick(x: f64) -> String {
     } else {
         let s = format!("{x:.4}");
         let s = s.trim_end_matches('0').trim_end_matches('.');
-        s.to_string()
+        if s == "-0" {
+            "0".into()
+        } else {
+            s.to_string()
+        }
     }
 }
 
+/// Draw with `draw` on a fresh SVG of `size` px and return the document. If
+/// plotters reports an error (it cannot on a string backend with the ranges
+/// used here), the result is a picture that names the error.
+pub(crate) fn render_svg(
+    size: (u32, u32),
+    draw: impl for<'a> Fn(&DrawingArea<SVGBackend<'a>, Shift>) -> DrawResult,
+) -> String {
+    let mut svg = String::new();
+    let result = {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw(&root).and_then(|()| root.present())
+    };
+    match result {
+        Ok(()) => svg,
+        Err(e) => {
+            let mut svg = String::new();
+            {
+                let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+                let _ = root.fill(&WHITE);
+                let _ = root.draw(&Text::new(
+                    format!("cannot draw this plot: {e}"),
+                    (10, 20),
+                    (FONT, TICK_SIZE),
+                ));
+                let _ = root.present();
+            }
+            svg
+        }
+    }
+}
+
+/// Widen `[lo, hi]` by 4 % each side, or around a single value.
+fn pad(lo: f64, hi: f64) -> (f64, f64) {
+    if hi - lo <= 1e-12 * lo.abs().max(hi.abs()) {
+        let d = if lo.abs() < 1e-200 {
+            1.0
+        } else {
+            0.05 * lo.abs()
+        };
+        (lo - d, hi + d)
+    } else {
+        let p = 0.04 * (hi - lo);
+        (lo - p, hi + p)
+    }
+}
+
+/// The runs of consecutive plottable points.
+fn finite_runs(points: &[(f64, f64)]) -> Vec<Vec<(f64, f64)>> {
+    let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut pen_down = false;
+    for &(x, y) in points {
+        if plottable(x) && plottable(y) {
+            if !pen_down {
+                runs.push(Vec::new());
+            }
+            if let Some(r) = runs.last_mut() {
+                r.push((x, y));
+            }
+            pen_down = true;
+        } else {
+            pen_down = false;
+        }
+    }
+    runs
+}
+
 impl LinePlot {
-    /// The plot as an SVG document.
-    pub fn to_svg(&self) -> String {
-        let (w, h) = (720.0f64, 440.0f64);
-        let (l, r, t, b) = (80.0, 20.0, 40.0, 60.0);
-        let (pw, ph) = (w - l - r, h - t - b);
-        let mut x_lo = f64::INFINITY;
-        let mut x_hi = f64::NEG_INFINITY;
-        let mut y_lo = f64::INFINITY;
-        let mut y_hi = f64::NEG_INFINITY;
+    /// The plottable points and their error bars' extent, `((x_lo, x_hi), (y_lo, y_hi))`.
+    fn data_range(&self) -> Option<((f64, f64), (f64, f64))> {
+        let mut r: Option<((f64, f64), (f64, f64))> = None;
         for s in &self.series {
             for (i, &(x, y)) in s.points.iter().enumerate() {
-                if !(x.is_finite() && y.is_finite()) {
+                if !(plottable(x) && plottable(y)) {
                     continue;
                 }
                 let e = s
                     .errors
                     .as_ref()
                     .and_then(|e| e.get(i).copied())
-                    .filter(|e| e.is_finite())
-                    .unwrap_or(0.0);
-                x_lo = x_lo.min(x);
-                x_hi = x_hi.max(x);
-                y_lo = y_lo.min(y - e);
-                y_hi = y_hi.max(y + e);
+                    .filter(|&e| plottable(e))
+                    .unwrap_or(0.0)
+                    .abs();
+                let (lo, hi) = ((y - e).max(-MAX_ABS), (y + e).min(MAX_ABS));
+                r = Some(match r {
+                    None => ((x, x), (lo, hi)),
+                    Some(((a, b), (c, d))) => ((a.min(x), b.max(x)), (c.min(lo), d.max(hi))),
+                });
             }
         }
-        let has_data = x_lo.is_finite();
-        if !has_data {
-            (x_lo, x_hi, y_lo, y_hi) = (0.0, 1.0, 0.0, 1.0);
-        }
-        let widen = |lo: &mut f64, hi: &mut f64| {
-            if *hi - *lo <= 1e-12 * (lo.abs() + hi.abs()).max(1e-300) {
-                let d = if *lo == 0.0 { 1.0 } else { 0.05 * lo.abs() };
-                *lo -= d;
-                *hi += d;
-            } else {
-                let pad = 0.04 * (*hi - *lo);
-                *lo -= pad;
-                *hi += pad;
-            }
-        };
-        widen(&mut x_lo, &mut x_hi);
-        widen(&mut y_lo, &mut y_hi);
-        let px = |x: f64| l + (x - x_lo) / (x_hi - x_lo) * pw;
-        let py = |y: f64| t + ph - (y - y_lo) / (y_hi - y_lo) * ph;
+        r
+    }
 
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" \
-             font-family=\"Helvetica, Arial, sans-serif\" font-size=\"13\">"
-        );
-        let _ = writeln!(s, "<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>");
-        let _ = writeln!(
-            s,
-            "<text x=\"{:.1}\" y=\"24\" text-anchor=\"middle\" font-size=\"16\">{}</text>",
-            l + pw / 2.0,
-            escape(&self.title)
-        );
-        // Grid and ticks.
-        s.push_str("<g stroke=\"#e0e0e0\" stroke-width=\"1\">\n");
-        let xt = ticks(x_lo, x_hi);
-        let yt = ticks(y_lo, y_hi);
-        for &x in &xt {
-            let _ = writeln!(
-                s,
-                "<line x1=\"{0:.2}\" y1=\"{t}\" x2=\"{0:.2}\" y2=\"{1:.2}\"/>",
-                px(x),
-                t + ph
-            );
+    /// The legend corner that the fewest samples of the curves fall into
+    /// (ties: upper left, upper right, lower left, lower right). The legend
+    /// is taken to cover `fx × fy` of the plot.
+    fn legend_corner(&self, x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+        let chars = self
+            .series
+            .iter()
+            .map(|s| s.label.chars().count())
+            .max()
+            .unwrap_or(0) as f64;
+        let fx = ((50.0 + 7.0 * chars) / 600.0).min(0.9);
+        let fy = ((12.0 + 20.0 * self.series.len() as f64) / 330.0).min(0.9);
+        // Each corner as (left?, top?).
+        let corners = [
+            (true, true, SeriesLabelPosition::UpperLeft),
+            (false, true, SeriesLabelPosition::UpperRight),
+            (true, false, SeriesLabelPosition::LowerLeft),
+            (false, false, SeriesLabelPosition::LowerRight),
+        ];
+        let mut counts = [0usize; 4];
+        for s in &self.series {
+            for run in finite_runs(&s.points) {
+                // The points and 8 samples along each segment.
+                let samples = run.windows(2).flat_map(|w| {
+                    (0..8).map(move |k| {
+                        let t = k as f64 / 8.0;
+                        (
+                            w[0].0 + t * (w[1].0 - w[0].0),
+                            w[0].1 + t * (w[1].1 - w[0].1),
+                        )
+                    })
+                });
+                for (px, py) in samples.chain(run.last().copied()) {
+                    let u = (px - x.0) / (x.1 - x.0);
+                    let v = (py - y.0) / (y.1 - y.0);
+                    for (k, (left, top, _)) in corners.iter().enumerate() {
+                        let in_x = if *left { u <= fx } else { u >= 1.0 - fx };
+                        let in_y = if *top { v >= 1.0 - fy } else { v <= fy };
+                        if in_x && in_y {
+                            counts[k] += 1;
+                        }
+                    }
+                }
+            }
         }
-        for &y in &yt {
-            let _ = writeln!(
-                s,
-                "<line x1=\"{l}\" y1=\"{0:.2}\" x2=\"{1:.2}\" y2=\"{0:.2}\"/>",
-                py(y),
-                l + pw
-            );
+        let best = (0..4).min_by_key(|&k| counts[k]).unwrap_or(0);
+        corners[best].2.clone()
+    }
+
+    /// The plot as an SVG document.
+    pub fn to_svg(&self) -> String {
+        render_svg(LINE_PLOT_SIZE, |root| self.draw(root))
+    }
+
+    fn draw(&self, root: &DrawingArea<SVGBackend<'_>, Shift>) -> DrawResult {
+        root.fill(&WHITE)?;
+        let range = self.data_range();
+        let ((x_lo, x_hi), (y_lo, y_hi)) = match range {
+            Some((x, y)) => (pad(x.0, x.1), pad(y.0, y.1)),
+            None => ((0.0, 1.0), (0.0, 1.0)),
+        };
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FONT, TITLE_SIZE))
+            .margin(14)
+            .x_label_area_size(48)
+            .y_label_area_size(78)
+            .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+        chart
+            .configure_mesh()
+            .x_desc(&self.x_label)
+            .y_desc(&self.y_label)
+            .x_labels(10)
+            .y_labels(10)
+            .max_light_lines(4)
+            .x_label_formatter(&|x| fmt_tick(*x))
+            .y_label_formatter(&|y| fmt_tick(*y))
+            .label_style((FONT, TICK_SIZE))
+            .axis_desc_style((FONT, AXIS_LABEL_SIZE))
+            .bold_line_style(GRID)
+            .light_line_style(GRID_LIGHT)
+            .draw()?;
+        let frame = chart.plotting_area();
+        frame.draw(&Rectangle::new([(x_lo, y_lo), (x_hi, y_hi)], BLACK))?;
+        if range.is_none() {
+            frame.draw(&Text::new(
+                "no data",
+                (0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)),
+                TextStyle::from((FONT, AXIS_LABEL_SIZE))
+                    .color(&NOTE)
+                    .pos(Pos::new(HPos::Center, VPos::Center)),
+            ))?;
         }
-        s.push_str("</g>\n");
-        let _ = writeln!(
-            s,
-            "<rect x=\"{l}\" y=\"{t}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
-        );
-        for &x in &xt {
-            let _ = writeln!(
-                s,
-                "<text x=\"{:.2}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
-                px(x),
-                t + ph + 18.0,
-                fmt_tick(x)
-            );
-        }
-        for &y in &yt {
-            let _ = writeln!(
-                s,
-                "<text x=\"{:.1}\" y=\"{:.2}\" text-anchor=\"end\">{}</text>",
-                l - 6.0,
-                py(y) + 4.0,
-                fmt_tick(y)
-            );
-        }
-        let _ = writeln!(
-            s,
-            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
-            l + pw / 2.0,
-            h - 16.0,
-            escape(&self.x_label)
-        );
-        let _ = writeln!(
-            s,
-            "<text transform=\"translate(18 {:.1}) rotate(-90)\" text-anchor=\"middle\">{}</text>",
-            t + ph / 2.0,
-            escape(&self.y_label)
-        );
-        if !has_data {
-            let _ = writeln!(
-                s,
-                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" fill=\"#808080\">no data</text>",
-                l + pw / 2.0,
-                t + ph / 2.0
-            );
-        }
-        // Series.
         for ser in &self.series {
-            let mut d = String::new();
-            let mut pen_down = false;
-            for &(x, y) in &ser.points {
-                if x.is_finite() && y.is_finite() {
-                    let _ = write!(
-                        d,
-                        "{}{:.2} {:.2} ",
-                        if pen_down { "L" } else { "M" },
-                        px(x),
-                        py(y)
-                    );
-                    pen_down = true;
-                } else {
-                    pen_down = false;
-                }
+            let colour = parse_colour(&ser.colour);
+            let line = colour.stroke_width(2);
+            let curve = chart.draw_series(
+                finite_runs(&ser.points)
+                    .into_iter()
+                    .map(|run| PathElement::new(run, line)),
+            )?;
+            if !ser.label.is_empty() {
+                curve.label(ser.label.as_str()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3))
+                });
             }
-            let col = escape(&ser.colour);
-            if !d.is_empty() {
-                let _ = writeln!(
-                    s,
-                    "<path d=\"{d}\" fill=\"none\" stroke=\"{col}\" stroke-width=\"1.8\" stroke-linejoin=\"round\"/>"
-                );
-            }
-            if let Some(errs) = &ser.errors {
-                for (&(x, y), &e) in ser.points.iter().zip(errs) {
-                    if x.is_finite() && y.is_finite() && e.is_finite() && e > 0.0 {
-                        let _ = writeln!(
-                            s,
-                            "<line x1=\"{0:.2}\" y1=\"{1:.2}\" x2=\"{0:.2}\" y2=\"{2:.2}\" stroke=\"{col}\"/>",
-                            px(x),
-                            py(y - e),
-                            py(y + e)
-                        );
-                    }
-                }
-            }
+            let error = |i: usize| {
+                ser.errors
+                    .as_ref()
+                    .and_then(|e| e.get(i).copied())
+                    .filter(|&e| plottable(e) && e > 0.0)
+            };
+            let points = || {
+                ser.points
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &(x, y))| plottable(x) && plottable(y))
+            };
+            let bar_style = if ser.markers {
+                colour.filled().stroke_width(1)
+            } else {
+                colour.stroke_width(1)
+            };
+            chart.draw_series(points().filter_map(|(i, &(x, y))| {
+                let e = error(i)?;
+                Some(ErrorBar::new_vertical(
+                    x,
+                    (y - e).max(-MAX_ABS),
+                    y,
+                    (y + e).min(MAX_ABS),
+                    bar_style,
+                    6,
+                ))
+            }))?;
             if ser.markers {
-                for &(x, y) in &ser.points {
-                    if x.is_finite() && y.is_finite() {
-                        let _ = writeln!(
-                            s,
-                            "<circle cx=\"{:.2}\" cy=\"{:.2}\" r=\"3\" fill=\"{col}\"/>",
-                            px(x),
-                            py(y)
-                        );
-                    }
-                }
+                chart.draw_series(
+                    points()
+                        .filter(|(i, _)| error(*i).is_none())
+                        .map(|(_, &p)| Circle::new(p, 3, colour.filled())),
+                )?;
             }
         }
-        // Legend, top left inside the frame.
-        if self.series.len() > 1 || self.series.iter().any(|s| !s.label.is_empty()) {
-            let chars = self
-                .series
-                .iter()
-                .map(|s| s.label.chars().count())
-                .max()
-                .unwrap_or(0);
-            let _ = writeln!(
-                s,
-                "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"white\" \
-                 fill-opacity=\"0.85\" stroke=\"#c0c0c0\"/>",
-                l + 4.0,
-                t + 4.0,
-                44.0 + 7.5 * chars as f64,
-                8.0 + 18.0 * self.series.len() as f64
-            );
-            let mut ly = t + 18.0;
-            for ser in &self.series {
-                let _ = writeln!(
-                    s,
-                    "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{}\" stroke-width=\"2.5\"/>\
-                     <text x=\"{:.1}\" y=\"{:.1}\">{}</text>",
-                    l + 10.0,
-                    ly - 4.0,
-                    l + 34.0,
-                    ly - 4.0,
-                    escape(&ser.colour),
-                    l + 40.0,
-                    ly,
-                    escape(&ser.label)
-                );
-                ly += 18.0;
-            }
+        if self.series.iter().any(|s| !s.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .position(self.legend_corner((x_lo, x_hi), (y_lo, y_hi)))
+                .margin(10)
+                .label_font((FONT, LEGEND_SIZE))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(0xc0, 0xc0, 0xc0))
+                .draw()?;
         }
-        s.push_str("</svg>\n");
-        s
+        Ok(())
     }
 }
 

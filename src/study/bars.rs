@@ -1,12 +1,23 @@
-//! Grouped bar charts with error bars as plain SVG (the study's Γ comparison).
+//! Grouped bar charts with error bars (the study's Γ comparison), drawn with
+//! the `plotters` crate as SVG.
 //!
-//! Groups run along the x axis; within a group one bar per series, in the
-//! series' colour; a bar's whisker is its half-width error. The y axis starts
-//! at 0 when every bar is non-negative and the smallest is below half the
-//! largest, otherwise just below the lowest whisker, so differences between
-//! values near 1 (such as `S`) stay visible; the axis is labelled either way.
+//! Groups run along the x axis (labelled at their centres); within a group one
+//! bar per series, in the series' colour; a bar's whisker is its half-width
+//! error. The y axis starts at 0 when every bar is non-negative and the
+//! smallest is below half the largest, otherwise just below the lowest
+//! whisker, so differences between values near 1 (such as `S`) stay visible;
+//! the axis is labelled either way. The legend stands right of the plot.
+//! Values beyond ±1e300 count as missing, like `NaN`; without any value the
+//! chart says "no data".
 
-use std::fmt::Write as _;
+use crate::analysis::plots::{
+    fmt_tick, parse_colour, plottable, render_svg, DrawResult, AXIS_LABEL_SIZE, FONT, GRID,
+    GRID_LIGHT, LEGEND_SIZE, TICK_SIZE, TITLE_SIZE,
+};
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One series of bars: a value (and error) per group; `NaN` leaves a gap.
 #[derive(Clone, Debug)]
@@ -27,10 +38,36 @@ pub struct BarChart {
     pub series: Vec<BarSeries>,
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+/// Width and height of a chart, and the width of the legend column, SVG px.
+const SIZE: (u32, u32) = (760, 460);
+const LEGEND_WIDTH: u32 = 200;
+/// The whiskers' colour (not black, so that they can be told from the axes).
+pub const WHISKER: RGBColor = RGBColor(0x20, 0x20, 0x20);
+
+/// The x axis of `n` groups: `[0, n]`, one unit per group, with its key
+/// points (ticks and labels) at the group centres `g + ½`.
+struct GroupAxis(usize);
+
+impl Ranged for GroupAxis {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        let n = self.0.max(1) as f64;
+        limit.0 + (value / n * f64::from(limit.1 - limit.0)).round() as i32
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            Vec::new()
+        } else {
+            (0..self.0).map(|g| g as f64 + 0.5).collect()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        0.0..self.0.max(1) as f64
+    }
 }
 
 fn nice_step(span: f64) -> f64 {
@@ -48,158 +85,146 @@ fn nice_step(span: f64) -> f64 {
     }
 }
 
-fn fmt_num(x: f64) -> String {
-    let s = format!("{x:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" {
-        "0".into()
-    } else {
-        s.to_string()
-    }
-}
-
 impl BarChart {
-    pub fn to_svg(&self) -> String {
-        let (w, h) = (760.0f64, 460.0f64);
-        let (l, r, t, b) = (80.0, 200.0, 40.0, 70.0);
-        let (pw, ph) = (w - l - r, h - t - b);
+    /// The bar of series `j` in group `g`: its value and its (non-negative,
+    /// possibly zero) error, if the value can be drawn.
+    fn bar(&self, j: usize, g: usize) -> Option<(f64, f64)> {
+        let s = self.series.get(j)?;
+        let v = *s.values.get(g)?;
+        if !plottable(v) {
+            return None;
+        }
+        let e = s
+            .errors
+            .get(g)
+            .copied()
+            .filter(|&e| plottable(e) && e > 0.0)
+            .unwrap_or(0.0);
+        Some((v, e))
+    }
+
+    fn bars(&self) -> impl Iterator<Item = (usize, usize, f64, f64)> + '_ {
+        (0..self.series.len()).flat_map(move |j| {
+            (0..self.groups.len()).filter_map(move |g| self.bar(j, g).map(|(v, e)| (j, g, v, e)))
+        })
+    }
+
+    /// The y axis `[y0, y1]` (see the module doc), or `None` without bars.
+    fn y_range(&self) -> Option<(f64, f64)> {
         let mut lo = f64::INFINITY;
         let mut hi = f64::NEG_INFINITY;
-        for s in &self.series {
-            for (i, &v) in s.values.iter().enumerate() {
-                if v.is_finite() {
-                    let e = s
-                        .errors
-                        .get(i)
-                        .copied()
-                        .filter(|e| e.is_finite())
-                        .unwrap_or(0.0);
-                    lo = lo.min(v - e);
-                    hi = hi.max(v + e);
-                }
-            }
+        let mut min_bar = f64::INFINITY;
+        for (_, _, v, e) in self.bars() {
+            lo = lo.min(v - e);
+            hi = hi.max(v + e);
+            min_bar = min_bar.min(v);
         }
         if !lo.is_finite() {
-            lo = 0.0;
-            hi = 1.0;
+            return None;
         }
-        let min_bar = self
-            .series
-            .iter()
-            .flat_map(|s| s.values.iter().copied())
-            .filter(|v| v.is_finite())
-            .fold(f64::INFINITY, f64::min);
         let base = if lo >= 0.0 && min_bar < 0.5 * hi {
             0.0
         } else {
-            lo - 0.1 * (hi - lo).max(1e-9)
+            lo - 0.1 * (hi - lo).max(1e-9 * lo.abs().max(1.0))
         };
         let step = nice_step(hi - base);
         let y0 = (base / step).floor() * step;
         let y1 = ((hi / step).ceil() * step).max(y0 + step);
-        let sy = |y: f64| t + ph * (1.0 - (y - y0) / (y1 - y0));
-        let mut svg = String::new();
-        let _ = writeln!(
-            svg,
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">"
-        );
-        let _ = writeln!(svg, "<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>");
-        let _ = writeln!(
-            svg,
-            "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">{}</text>",
-            l + pw / 2.0,
-            esc(&self.title)
-        );
-        // y ticks and grid
-        let mut k = (y0 / step).round() as i64;
-        while (k as f64) * step <= y1 + 1e-9 * step {
-            let y = k as f64 * step;
-            let py = sy(y);
-            let _ = writeln!(
-                svg,
-                "<line x1=\"{l}\" y1=\"{py:.2}\" x2=\"{:.2}\" y2=\"{py:.2}\" stroke=\"#ddd\"/><text x=\"{:.2}\" y=\"{:.2}\" text-anchor=\"end\">{}</text>",
-                l + pw,
-                l - 6.0,
-                py + 4.0,
-                fmt_num(y)
-            );
-            k += 1;
-        }
+        Some((y0, y1))
+    }
+
+    /// The chart as an SVG document.
+    pub fn to_svg(&self) -> String {
+        render_svg(SIZE, |root| self.draw(root))
+    }
+
+    fn draw(&self, root: &DrawingArea<SVGBackend<'_>, Shift>) -> DrawResult {
+        root.fill(&WHITE)?;
+        let (plot, legend) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
+        let range = self.y_range();
+        let (y0, y1) = range.unwrap_or((0.0, 1.0));
         let ng = self.groups.len().max(1) as f64;
-        let ns = self.series.len().max(1) as f64;
-        let gw = pw / ng;
-        let bw = 0.8 * gw / ns;
-        for (g, name) in self.groups.iter().enumerate() {
-            let gx = l + g as f64 * gw;
-            let _ = writeln!(
-                svg,
-                "<text x=\"{:.2}\" y=\"{:.2}\" text-anchor=\"middle\">{}</text>",
-                gx + gw / 2.0,
-                t + ph + 18.0,
-                esc(name)
-            );
-            for (j, s) in self.series.iter().enumerate() {
-                let Some(&v) = s.values.get(g) else { continue };
-                if !v.is_finite() {
-                    continue;
-                }
-                let x = gx + 0.1 * gw + j as f64 * bw;
-                let (top, bottom) = (sy(v.max(y0)), sy(y0));
-                let _ = writeln!(
-                    svg,
-                    "<rect x=\"{x:.2}\" y=\"{:.2}\" width=\"{:.2}\" height=\"{:.2}\" fill=\"{}\"/>",
-                    top.min(bottom),
-                    bw * 0.9,
-                    (bottom - top).abs(),
-                    s.colour
-                );
-                let e = s.errors.get(g).copied().unwrap_or(0.0);
-                if e.is_finite() && e > 0.0 {
-                    let cx = x + 0.45 * bw;
-                    let (ya, yb) = (sy((v - e).max(y0)), sy((v + e).min(y1)));
-                    let _ = writeln!(
-                        svg,
-                        "<path d=\"M{cx:.2},{ya:.2}V{yb:.2}M{:.2},{ya:.2}H{:.2}M{:.2},{yb:.2}H{:.2}\" stroke=\"black\" fill=\"none\"/>",
-                        cx - 3.0,
-                        cx + 3.0,
-                        cx - 3.0,
-                        cx + 3.0
-                    );
-                }
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(&self.title, (FONT, TITLE_SIZE))
+            .margin(14)
+            .x_label_area_size(52)
+            .y_label_area_size(78)
+            .build_cartesian_2d(GroupAxis(self.groups.len()), y0..y1)?;
+        let group_label = |x: &f64| {
+            let g = (x - 0.5).round();
+            if g >= 0.0 {
+                self.groups.get(g as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
             }
+        };
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_desc(&self.x_label)
+            .y_desc(&self.y_label)
+            .y_labels(10)
+            .max_light_lines(4)
+            .x_label_formatter(&group_label)
+            .y_label_formatter(&|y| fmt_tick(*y))
+            .label_style((FONT, TICK_SIZE))
+            .axis_desc_style((FONT, AXIS_LABEL_SIZE))
+            .bold_line_style(GRID)
+            .light_line_style(GRID_LIGHT)
+            .draw()?;
+        if range.is_none() {
+            chart.plotting_area().draw(&Text::new(
+                "no data",
+                (0.5 * ng, 0.5 * (y0 + y1)),
+                TextStyle::from((FONT, AXIS_LABEL_SIZE))
+                    .color(&RGBColor(0x80, 0x80, 0x80))
+                    .pos(Pos::new(HPos::Center, VPos::Center)),
+            ))?;
         }
-        let _ = writeln!(
-            svg,
-            "<rect x=\"{l}\" y=\"{t}\" width=\"{pw}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>"
-        );
-        let _ = writeln!(
-            svg,
-            "<text x=\"{:.2}\" y=\"{:.2}\" text-anchor=\"middle\">{}</text>",
-            l + pw / 2.0,
-            h - 20.0,
-            esc(&self.x_label)
-        );
-        let _ = writeln!(
-            svg,
-            "<text transform=\"translate(20,{:.2}) rotate(-90)\" text-anchor=\"middle\">{}</text>",
-            t + ph / 2.0,
-            esc(&self.y_label)
-        );
+        // Bar j of a group fills 90 % of its slot; the slots fill the middle 80 %.
+        let slot = 0.8 / self.series.len().max(1) as f64;
+        let left = |j: usize, g: usize| g as f64 + 0.1 + j as f64 * slot;
         for (j, s) in self.series.iter().enumerate() {
-            let y = t + 10.0 + 18.0 * j as f64;
-            let x = l + pw + 12.0;
-            let _ = writeln!(
-                svg,
-                "<rect x=\"{x:.2}\" y=\"{:.2}\" width=\"12\" height=\"12\" fill=\"{}\"/><text x=\"{:.2}\" y=\"{:.2}\">{}</text>",
-                y - 10.0,
-                s.colour,
-                x + 16.0,
-                y,
-                esc(&s.label)
-            );
+            let colour = parse_colour(&s.colour);
+            chart.draw_series(self.bars().filter(|b| b.0 == j).map(|(_, g, v, _)| {
+                let x = left(j, g);
+                Rectangle::new([(x, y0), (x + 0.9 * slot, v.clamp(y0, y1))], colour.filled())
+            }))?;
         }
-        svg.push_str("</svg>\n");
-        svg
+        // Whiskers: one polyline each, the lower cap, the stem, the upper cap.
+        chart.draw_series(self.bars().filter(|b| b.3 > 0.0).map(|(j, g, v, e)| {
+            let cx = left(j, g) + 0.45 * slot;
+            let cap = 0.2 * slot;
+            let (a, b) = ((v - e).clamp(y0, y1), (v + e).clamp(y0, y1));
+            PathElement::new(
+                vec![
+                    (cx - cap, a),
+                    (cx + cap, a),
+                    (cx, a),
+                    (cx, b),
+                    (cx - cap, b),
+                    (cx + cap, b),
+                ],
+                WHISKER.stroke_width(1),
+            )
+        }))?;
+        chart
+            .plotting_area()
+            .draw(&Rectangle::new([(0.0, y0), (ng, y1)], BLACK))?;
+        // The legend: a swatch and the label per series, from the plot's top.
+        for (j, s) in self.series.iter().enumerate() {
+            let y = 56 + 24 * j as i32;
+            legend.draw(&Rectangle::new(
+                [(8, y - 7), (22, y + 7)],
+                parse_colour(&s.colour).filled(),
+            ))?;
+            legend.draw(&Text::new(
+                s.label.clone(),
+                (30, y),
+                TextStyle::from((FONT, LEGEND_SIZE)).pos(Pos::new(HPos::Left, VPos::Center)),
+            ))?;
+        }
+        Ok(())
     }
 }
 
