@@ -372,7 +372,22 @@ fn timeseries_plots() {
         assert!(!svg.contains("NaN") && !svg.contains("inf"), "{n}");
     }
     assert!(plots[1].1.contains("S (reduced perimeter)"));
-    assert_eq!(plots[3].1.matches("<path").count(), 3);
+    // events.svg: per series one polyline for the curve and one in the legend.
+    let events = &plots[3].1;
+    for (label, colour) in [
+        ("divisions", "#1F4FB4"),
+        ("I→H", "#2CA02C"),
+        ("H→I", "#D0402A"),
+    ] {
+        assert!(events.contains(&format!("\n{label}\n</text>")), "{label}");
+        let polylines = format!("<polyline fill=\"none\" opacity=\"1\" stroke=\"{colour}\"");
+        assert_eq!(events.matches(&polylines).count(), 2, "{label}");
+    }
+    // The same series give the same SVG; each parses and rasterizes.
+    assert_eq!(plots, timeseries_svgs(&ts).unwrap());
+    for (n, svg) in &plots {
+        assert!(spheroid::analysis::raster::svg_to_png(svg, 1.0).is_ok(), "{n}");
+    }
     let e = parse_timeseries("t,cells\n1,2\n3\n", Path::new("ts.csv")).unwrap_err();
     assert!(e.to_string().contains("ts.csv: line 3"), "{e}");
     let ts = parse_timeseries("cells\n1\n", Path::new("x.csv")).unwrap();

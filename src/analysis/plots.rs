@@ -530,3 +530,122 @@ pub fn write_timeseries_plots(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Polylines (curves, legend swatches) and lines (error-bar parts) in a colour.
+    fn polylines(svg: &str, colour: &str) -> usize {
+        svg.matches(&format!("<polyline fill=\"none\" opacity=\"1\" stroke=\"{colour}\""))
+            .count()
+    }
+    fn lines(svg: &str, colour: &str) -> usize {
+        svg.matches(&format!("<line opacity=\"1\" stroke=\"{colour}\""))
+            .count()
+    }
+
+    fn plot(series: Vec<Series>) -> LinePlot {
+        LinePlot {
+            title: "T <1>".into(),
+            x_label: "time t".into(),
+            y_label: "value y".into(),
+            series,
+        }
+    }
+
+    #[test]
+    fn one_polyline_per_finite_run_and_a_legend_entry_per_series() {
+        let a = Series::line("alpha", "#1f4fb4", vec![(0.0, 1.0), (1.0, 2.0), (2.0, 1.5)]);
+        let b = Series::line(
+            "beta & co",
+            "#d0402a",
+            vec![(0.0, 3.0), (1.0, f64::NAN), (2.0, 2.0), (3.0, 2.5)],
+        );
+        let svg = plot(vec![a, b]).to_svg();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        // curve + legend line; the NaN splits beta into two polylines
+        assert_eq!(polylines(&svg, "#1F4FB4"), 2);
+        assert_eq!(polylines(&svg, "#D0402A"), 3);
+        for text in ["T &lt;1&gt;", "time t", "value y", "alpha", "beta &amp; co"] {
+            assert_eq!(svg.matches(&format!("\n{text}\n</text>")).count(), 1, "{text}");
+        }
+        assert!(svg.contains("font-family=\"sans-serif\""));
+        assert!(!svg.contains("no data") && !svg.contains("NaN"));
+        assert_eq!(svg, plot(plot_series_again()).to_svg(), "deterministic");
+        assert!(crate::analysis::raster::svg_to_png(&svg, 1.0).is_ok());
+    }
+
+    fn plot_series_again() -> Vec<Series> {
+        vec![
+            Series::line("alpha", "#1f4fb4", vec![(0.0, 1.0), (1.0, 2.0), (2.0, 1.5)]),
+            Series::line(
+                "beta & co",
+                "#d0402a",
+                vec![(0.0, 3.0), (1.0, f64::NAN), (2.0, 2.0), (3.0, 2.5)],
+            ),
+        ]
+    }
+
+    #[test]
+    fn error_bars_where_the_error_is_positive_and_dots_at_the_other_points() {
+        let mut s = Series::line(
+            "m",
+            "#2ca02c",
+            vec![(1.0, 1.0), (2.0, 2.0), (3.0, 1.0), (4.0, 3.0)],
+        );
+        s.errors = Some(vec![0.5, 0.0, f64::NAN, 0.25]);
+        s.markers = true;
+        let svg = plot(vec![s.clone()]).to_svg();
+        // An error bar is three lines (stem and two caps) and a dot.
+        assert_eq!(lines(&svg, "#2CA02C"), 3 * 2);
+        assert_eq!(svg.matches("<circle").count(), 4);
+        assert_eq!(polylines(&svg, "#2CA02C"), 2);
+        s.errors = None;
+        s.markers = false;
+        let plain = plot(vec![s]).to_svg();
+        assert_eq!(lines(&plain, "#2CA02C"), 0);
+        assert_eq!(plain.matches("<circle").count(), 0);
+    }
+
+    #[test]
+    fn empty_and_hostile_data_do_not_panic() {
+        let nan = Series::line("nan", "#000", vec![(f64::NAN, 1.0), (1.0, f64::INFINITY)]);
+        for series in [vec![], vec![nan.clone()]] {
+            let svg = plot(series).to_svg();
+            assert!(svg.contains("\nno data\n"), "{svg}");
+            assert!(crate::analysis::raster::svg_to_png(&svg, 1.0).is_ok());
+        }
+        // A legend entry even for a series without points.
+        assert!(plot(vec![nan]).to_svg().contains("\nnan\n"));
+        let extremes: [&[(f64, f64)]; 6] = [
+            &[(0.0, 1e300), (1.0, -1e300)],
+            &[(0.0, f64::MAX), (1.0, -f64::MAX), (2.0, 1.0)],
+            &[(0.0, 1e-320), (1.0, 1e-320)],
+            &[(1e-310, 0.0), (2e-310, 1.0)],
+            &[(5.0, 5.0)],
+            &[(1e15, 1.0), (1e15 + 1.0, 2.0)],
+        ];
+        for pts in extremes {
+            let mut s = Series::line("x", "nonsense", pts.to_vec());
+            s.errors = Some(vec![f64::MAX; pts.len()]);
+            s.markers = true;
+            let svg = plot(vec![s]).to_svg();
+            assert!(svg.trim_end().ends_with("</svg>"), "{pts:?}");
+            assert!(!svg.contains("cannot draw"), "{pts:?}");
+        }
+    }
+
+    #[test]
+    fn colours_and_tick_labels() {
+        assert_eq!(parse_colour("#1f4fb4"), RGBColor(0x1f, 0x4f, 0xb4));
+        assert_eq!(parse_colour("#f08"), RGBColor(0xff, 0x00, 0x88));
+        assert_eq!(parse_colour("aé€"), BLACK);
+        assert_eq!(parse_colour("#12345g"), BLACK);
+        assert_eq!(fmt_tick(0.0), "0");
+        assert_eq!(fmt_tick(0.30000000000000004), "0.3");
+        assert_eq!(fmt_tick(-2.5), "-2.5");
+        assert_eq!(fmt_tick(-0.00001), "-1.0e-5");
+        assert_eq!(fmt_tick(250000.0), "2.5e5");
+    }
+}

@@ -232,24 +232,88 @@ impl BarChart {
 mod tests {
     use super::*;
 
-    #[test]
-    fn bars_and_whiskers_are_drawn() {
-        let c = BarChart {
+    fn chart(series: Vec<BarSeries>) -> BarChart {
+        BarChart {
             title: "v".into(),
             x_label: "Γ".into(),
             y_label: "v".into(),
             groups: vec!["0.5".into(), "1".into()],
-            series: vec![BarSeries {
-                label: "a<b".into(),
-                colour: "#f00".into(),
-                values: vec![0.9, f64::NAN],
-                errors: vec![0.01, 0.0],
-            }],
-        };
+            series,
+        }
+    }
+
+    fn whiskers(svg: &str) -> usize {
+        svg.matches("<polyline fill=\"none\" opacity=\"1\" stroke=\"#202020\"")
+            .count()
+    }
+
+    #[test]
+    fn bars_and_whiskers_are_drawn() {
+        let c = chart(vec![BarSeries {
+            label: "a<b".into(),
+            colour: "#f00".into(),
+            values: vec![0.9, f64::NAN],
+            errors: vec![0.01, 0.0],
+        }]);
         let s = c.to_svg();
+        assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"));
         // one bar (plus the legend swatch), one whisker, the label escaped
-        assert_eq!(s.matches("fill=\"#f00\"").count(), 2);
-        assert_eq!(s.matches("<path").count(), 1);
-        assert!(s.contains("a&lt;b"));
+        assert_eq!(s.matches("fill=\"#FF0000\"").count(), 2);
+        assert_eq!(whiskers(&s), 1);
+        assert!(s.contains("\na&lt;b\n</text>"));
+        // the groups label the x axis
+        assert!(s.contains("\n0.5\n</text>") && s.contains("\n1\n</text>"));
+        assert_eq!(s, c.to_svg(), "deterministic");
+        assert!(crate::analysis::raster::svg_to_png(&s, 1.0).is_ok());
+    }
+
+    #[test]
+    fn two_series_side_by_side_in_each_group() {
+        let series = |label: &str, colour: &str, v: [f64; 2]| BarSeries {
+            label: label.into(),
+            colour: colour.into(),
+            values: v.to_vec(),
+            errors: vec![0.02, 0.03],
+        };
+        let c = chart(vec![
+            series("x", "#1f77b4", [1.02, 1.05]),
+            series("y", "#d62728", [1.04, 1.01]),
+        ]);
+        let s = c.to_svg();
+        assert_eq!(s.matches("fill=\"#1F77B4\"").count(), 3);
+        assert_eq!(s.matches("fill=\"#D62728\"").count(), 3);
+        assert_eq!(whiskers(&s), 4);
+        // Values near 1: the axis does not start at 0 but below the lowest whisker.
+        let (y0, y1) = c.y_range().unwrap();
+        assert!(y0 > 0.5 && y0 < 1.01 - 0.03 && y1 >= 1.05 + 0.03, "{y0} {y1}");
+        // Small against large values: from 0.
+        let c = chart(vec![series("x", "#1f77b4", [0.2, 3.0])]);
+        assert_eq!(c.y_range().unwrap().0, 0.0);
+    }
+
+    #[test]
+    fn no_bars_is_a_chart_that_says_so() {
+        for values in [vec![], vec![f64::NAN, f64::INFINITY], vec![1e301, -1e301]] {
+            let c = chart(vec![BarSeries {
+                label: "s".into(),
+                colour: "#000".into(),
+                values,
+                errors: vec![],
+            }]);
+            assert!(c.y_range().is_none());
+            let s = c.to_svg();
+            assert!(s.contains("\nno data\n") && whiskers(&s) == 0, "{s}");
+        }
+        let mut c = chart(vec![]);
+        c.groups.clear();
+        assert!(c.to_svg().contains("\nno data\n"));
+        // Huge but drawable values and errors do not break the axis.
+        let c = chart(vec![BarSeries {
+            label: "s".into(),
+            colour: "#000".into(),
+            values: vec![1e300, -1e300],
+            errors: vec![1e300, f64::MAX],
+        }]);
+        assert!(!c.to_svg().contains("cannot draw"));
     }
 }
