@@ -386,7 +386,10 @@ fn timeseries_plots() {
     // The same series give the same SVG; each parses and rasterizes.
     assert_eq!(plots, timeseries_svgs(&ts).unwrap());
     for (n, svg) in &plots {
-        assert!(spheroid::analysis::raster::svg_to_png(svg, 1.0).is_ok(), "{n}");
+        assert!(
+            spheroid::analysis::raster::svg_to_png(svg, 1.0).is_ok(),
+            "{n}"
+        );
     }
     let e = parse_timeseries("t,cells\n1,2\n3\n", Path::new("ts.csv")).unwrap_err();
     assert!(e.to_string().contains("ts.csv: line 3"), "{e}");

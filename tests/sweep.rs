@@ -332,12 +332,21 @@ fn local_run_resume_and_collect() {
     }
     for plot in ["v.svg", "S.svg", "bars_v.svg", "bars_S.svg"] {
         let svg = std::fs::read_to_string(out.join("plots").join(plot)).unwrap();
-        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"), "{plot}");
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{plot}"
+        );
         // One legend entry per Γ_LNI curve.
         for curve in ["Γ_LNI=1", "Γ_LNI=9"] {
-            assert!(svg.contains(&format!("\n{curve}\n</text>")), "{plot}: {curve}");
+            assert!(
+                svg.contains(&format!("\n{curve}\n</text>")),
+                "{plot}: {curve}"
+            );
         }
-        assert!(spheroid::analysis::raster::svg_to_png(&svg, 1.0).is_ok(), "{plot}");
+        assert!(
+            spheroid::analysis::raster::svg_to_png(&svg, 1.0).is_ok(),
+            "{plot}"
+        );
     }
     let sides: Vec<_> = std::fs::read_dir(out.join("plots"))
         .unwrap()

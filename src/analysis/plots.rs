@@ -537,8 +537,10 @@ mod tests {
 
     /// Polylines (curves, legend swatches) and lines (error-bar parts) in a colour.
     fn polylines(svg: &str, colour: &str) -> usize {
-        svg.matches(&format!("<polyline fill=\"none\" opacity=\"1\" stroke=\"{colour}\""))
-            .count()
+        svg.matches(&format!(
+            "<polyline fill=\"none\" opacity=\"1\" stroke=\"{colour}\""
+        ))
+        .count()
     }
     fn lines(svg: &str, colour: &str) -> usize {
         svg.matches(&format!("<line opacity=\"1\" stroke=\"{colour}\""))
@@ -568,7 +570,11 @@ mod tests {
         assert_eq!(polylines(&svg, "#1F4FB4"), 2);
         assert_eq!(polylines(&svg, "#D0402A"), 3);
         for text in ["T &lt;1&gt;", "time t", "value y", "alpha", "beta &amp; co"] {
-            assert_eq!(svg.matches(&format!("\n{text}\n</text>")).count(), 1, "{text}");
+            assert_eq!(
+                svg.matches(&format!("\n{text}\n</text>")).count(),
+                1,
+                "{text}"
+            );
         }
         assert!(svg.contains("font-family=\"sans-serif\""));
         assert!(!svg.contains("no data") && !svg.contains("NaN"));

@@ -147,6 +147,7 @@ impl BarChart {
         let mut chart = ChartBuilder::on(&plot)
             .caption(&self.title, (FONT, TITLE_SIZE))
             .margin(14)
+            .margin_top(24)
             .x_label_area_size(52)
             .y_label_area_size(78)
             .build_cartesian_2d(GroupAxis(self.groups.len()), y0..y1)?;
@@ -188,7 +189,10 @@ impl BarChart {
             let colour = parse_colour(&s.colour);
             chart.draw_series(self.bars().filter(|b| b.0 == j).map(|(_, g, v, _)| {
                 let x = left(j, g);
-                Rectangle::new([(x, y0), (x + 0.9 * slot, v.clamp(y0, y1))], colour.filled())
+                Rectangle::new(
+                    [(x, y0), (x + 0.9 * slot, v.clamp(y0, y1))],
+                    colour.filled(),
+                )
             }))?;
         }
         // Whiskers: one polyline each, the lower cap, the stem, the upper cap.
@@ -285,7 +289,10 @@ mod tests {
         assert_eq!(whiskers(&s), 4);
         // Values near 1: the axis does not start at 0 but below the lowest whisker.
         let (y0, y1) = c.y_range().unwrap();
-        assert!(y0 > 0.5 && y0 < 1.01 - 0.03 && y1 >= 1.05 + 0.03, "{y0} {y1}");
+        assert!(
+            y0 > 0.5 && y0 < 1.01 - 0.03 && y1 >= 1.05 + 0.03,
+            "{y0} {y1}"
+        );
         // Small against large values: from 0.
         let c = chart(vec![series("x", "#1f77b4", [0.2, 3.0])]);
         assert_eq!(c.y_range().unwrap().0, 0.0);
