@@ -144,10 +144,13 @@ impl BarChart {
         let range = self.y_range();
         let (y0, y1) = range.unwrap_or((0.0, 1.0));
         let ng = self.groups.len().max(1) as f64;
+        // The title above the chart, apart from the top tick label.
+        let plot = plot
+            .margin(10, 0, 0, 0)
+            .titled(&self.title, (FONT, TITLE_SIZE))?;
         let mut chart = ChartBuilder::on(&plot)
-            .caption(&self.title, (FONT, TITLE_SIZE))
             .margin(14)
-            .margin_top(24)
+            .margin_top(16)
             .x_label_area_size(52)
             .y_label_area_size(78)
             .build_cartesian_2d(GroupAxis(self.groups.len()), y0..y1)?;
