@@ -67,6 +67,63 @@ pub(crate) fn nice_floor(x: f64) -> f64 {
     k * p
 }
 
+/// The classes of the legends, in order, with their labels.
+pub(crate) const CLASS_LEGEND: [(Option<CellClass>, &str); 7] = [
+    (Some(CellClass::Living { layer: 1 }), "living, layer 1"),
+    (Some(CellClass::Living { layer: 2 }), "living, layer 2"),
+    (Some(CellClass::Living { layer: 3 }), "living, layer 3"),
+    (Some(CellClass::Living { layer: 4 }), "living, layer 4"),
+    (Some(CellClass::Living { layer: 5 }), "living, layer ≥ 5"),
+    (Some(CellClass::Necrotic), "necrotic"),
+    (None, "unknown"),
+];
+
+/// Open a picture: the `<svg>` element and a white background.
+pub(crate) fn open_svg(s: &mut String, width: f64, height: f64) {
+    let _ = writeln!(
+        s,
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
+         viewBox=\"0 0 {width} {height}\" font-family=\"Helvetica, Arial, sans-serif\">"
+    );
+    let _ = writeln!(
+        s,
+        "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>"
+    );
+}
+
+/// One legend entry: a swatch of `c`'s colour and its label, with the text's
+/// baseline at `ly`; returns the next baseline.
+pub(crate) fn legend_swatch(
+    s: &mut String,
+    lx: f64,
+    ly: f64,
+    c: Option<CellClass>,
+    label: &str,
+) -> f64 {
+    let _ = writeln!(
+        s,
+        "<rect x=\"{lx}\" y=\"{:.1}\" width=\"16\" height=\"16\" fill=\"{}\" stroke=\"#303030\" stroke-width=\"0.6\"/>\
+         <text x=\"{:.1}\" y=\"{ly:.1}\">{label}</text>",
+        ly - 13.0,
+        class_colour(c),
+        lx + 24.0
+    );
+    ly + 22.0
+}
+
+/// The `key = value` lines of a legend from baseline `ly` on.
+pub(crate) fn legend_lines(s: &mut String, lx: f64, mut ly: f64, lines: &[(String, String)]) {
+    for (k, v) in lines {
+        let _ = writeln!(
+            s,
+            "<text x=\"{lx}\" y=\"{ly:.1}\">{} = {}</text>",
+            escape(k),
+            escape(v)
+        );
+        ly += 20.0;
+    }
+}
+
 const PLOT: f64 = 600.0; // square drawing area, px
 const MARGIN: f64 = 30.0;
 const LEGEND_W: f64 = 300.0;
@@ -128,15 +185,7 @@ pub fn cross_section_svg(
     let n_lines = 7 + legend.len() + 3;
     let height = PLOT.max(40.0 + 22.0 * n_lines as f64);
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
-         viewBox=\"0 0 {width} {height}\" font-family=\"Helvetica, Arial, sans-serif\">"
-    );
-    let _ = writeln!(
-        s,
-        "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>"
-    );
+    open_svg(&mut s, width, height);
     s.push_str(
         "<g id=\"cells\" stroke=\"#303030\" stroke-width=\"0.6\" stroke-linejoin=\"round\">\n",
     );
@@ -201,24 +250,9 @@ pub fn cross_section_svg(
     let lx = PLOT + 10.0;
     let mut ly = 30.0;
     s.push_str("<g id=\"legend\" font-size=\"14\">\n");
-    let entries = [
-        (Some(CellClass::Living { layer: 1 }), "living, layer 1"),
-        (Some(CellClass::Living { layer: 2 }), "living, layer 2"),
-        (Some(CellClass::Living { layer: 3 }), "living, layer 3"),
-        (Some(CellClass::Living { layer: 4 }), "living, layer 4"),
-        (Some(CellClass::Living { layer: 5 }), "living, layer ≥ 5"),
-        (Some(CellClass::Necrotic), "necrotic"),
-    ];
-    for (c, label) in entries {
-        let _ = writeln!(
-            s,
-            "<rect x=\"{lx}\" y=\"{:.1}\" width=\"16\" height=\"16\" fill=\"{}\" stroke=\"#303030\" stroke-width=\"0.6\"/>\
-             <text x=\"{:.1}\" y=\"{ly:.1}\">{label}</text>",
-            ly - 13.0,
-            class_colour(c),
-            lx + 24.0
-        );
-        ly += 22.0;
+    // Every class the program colours except "unknown" (a cut is always classed).
+    for (c, label) in &CLASS_LEGEND[..6] {
+        ly = legend_swatch(&mut s, lx, ly, *c, label);
     }
     let _ = writeln!(
         s,
@@ -235,15 +269,7 @@ pub fn cross_section_svg(
     if let Some(sv) = section.reduced_perimeter() {
         lines.push(("S (this section)".into(), format!("{sv:.4}")));
     }
-    for (k, v) in &lines {
-        let _ = writeln!(
-            s,
-            "<text x=\"{lx}\" y=\"{ly:.1}\">{} = {}</text>",
-            escape(k),
-            escape(v)
-        );
-        ly += 20.0;
-    }
+    legend_lines(&mut s, lx, ly, &lines);
     s.push_str("</g>\n</svg>\n");
     s
 }

@@ -35,7 +35,9 @@
 //! on all of the tissue's vertices, so the whole and cut-away views of a state
 //! share one scale.
 
-use super::svg::{class_colour, escape, CellClass};
+use super::svg::{
+    class_colour, escape, legend_lines, legend_swatch, open_svg, CellClass, CLASS_LEGEND,
+};
 use crate::geometry::{cell_centre, face_area_vector, face_centre, tissue_centre};
 use crate::mesh::{CellId, FaceId, Mesh, Region, Vec3};
 use std::fmt::Write as _;
@@ -310,15 +312,7 @@ impl Render {
             .size
             .max(60.0 + 22.0 * (8 + legend.len() + title.lines().count()) as f64);
         let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
-             viewBox=\"0 0 {width} {height}\" font-family=\"Helvetica, Arial, sans-serif\">"
-        );
-        let _ = writeln!(
-            s,
-            "<rect width=\"{width}\" height=\"{height}\" fill=\"white\"/>"
-        );
+        open_svg(&mut s, width, height);
         s.push_str(
             "<g id=\"faces\" stroke=\"#202020\" stroke-width=\"0.5\" stroke-linejoin=\"round\">\n",
         );
@@ -349,45 +343,19 @@ impl Render {
             ly += 20.0;
         }
         ly += 10.0;
-        let entries = [
-            (Some(CellClass::Living { layer: 1 }), "living, layer 1"),
-            (Some(CellClass::Living { layer: 2 }), "living, layer 2"),
-            (Some(CellClass::Living { layer: 3 }), "living, layer 3"),
-            (Some(CellClass::Living { layer: 4 }), "living, layer 4"),
-            (Some(CellClass::Living { layer: 5 }), "living, layer ≥ 5"),
-            (Some(CellClass::Necrotic), "necrotic"),
-            (None, "unknown"),
-        ];
-        for (c, label) in entries {
+        for (c, label) in CLASS_LEGEND {
             let present = self
                 .polygons
                 .iter()
                 .any(|p| class_colour(p.class) == class_colour(c));
-            if !present {
-                continue;
+            if present {
+                ly = legend_swatch(&mut s, lx, ly, c, label);
             }
-            let _ = writeln!(
-                s,
-                "<rect x=\"{lx}\" y=\"{:.1}\" width=\"16\" height=\"16\" fill=\"{}\" stroke=\"#303030\" stroke-width=\"0.6\"/>\
-                 <text x=\"{:.1}\" y=\"{ly:.1}\">{label}</text>",
-                ly - 13.0,
-                class_colour(c),
-                lx + 24.0
-            );
-            ly += 22.0;
         }
         ly += 10.0;
         let mut lines = legend.to_vec();
         lines.push(("faces drawn".into(), self.polygons.len().to_string()));
-        for (k, v) in &lines {
-            let _ = writeln!(
-                s,
-                "<text x=\"{lx}\" y=\"{ly:.1}\">{} = {}</text>",
-                escape(k),
-                escape(v)
-            );
-            ly += 20.0;
-        }
+        legend_lines(&mut s, lx, ly, &lines);
         s.push_str("</g>\n</svg>\n");
         s
     }
