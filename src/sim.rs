@@ -49,6 +49,8 @@ pub struct SimParams {
     pub dt: f64,
     /// Semi-implicit (linearly implicit backward Euler) instead of explicit Euler.
     pub implicit: bool,
+    /// The linear solver of the semi-implicit step.
+    pub solver: crate::integrate::LinearSolver,
 }
 
 impl SimParams {
@@ -78,6 +80,7 @@ impl SimParams {
             max_division_tries: c.division.max_tries,
             dt: c.integrator.dt,
             implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
+            solver: c.integrator.linear_solver(),
         }
     }
 }
@@ -332,7 +335,7 @@ impl Simulation {
         let mut attempt = 0;
         loop {
             let st = self.implicit.0.get_or_insert_with(|| {
-                let mut st = SemiImplicit::default();
+                let mut st = SemiImplicit::new(p.solver);
                 if let Some(l) = st.limits.as_mut() {
                     l.l_th = p.l_th;
                     l.v_div = p.proliferation.division_volume;
@@ -438,6 +441,12 @@ impl Simulation {
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
     pub fn set_parallel(&mut self, on: bool) {
         self.mech.parallel = on;
+    }
+
+    /// Counters and timings of the semi-implicit stepper (`None` before its
+    /// first step; it starts afresh after a checkpoint is loaded).
+    pub fn solver_stats(&self) -> Option<crate::integrate::SolverStats> {
+        self.implicit.0.as_ref().map(|st| *st.stats())
     }
 
     /// The energy at the start of the last step.

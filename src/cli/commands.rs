@@ -38,6 +38,8 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
         Command::Analyze { dir, quiet } => analyze(&dir, quiet),
         Command::Sweep(args) => super::study::sweep(args),
         Command::Collect(args) => super::study::collect(args),
+        Command::Compare(args) => super::compare::run(args),
+        Command::BenchSolver(args) => super::bench::run(args),
     }
 }
 
@@ -137,6 +139,11 @@ fn run(
     let pool = pool(threads)?;
     let mesh = initial_mesh(&cfg)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
+    if cfg.integrator.kind == crate::io::config::IntegratorKind::Implicit {
+        let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
+        let solver = cfg.integrator.linear_solver();
+        super::bench::check_implicit_memory(&cfg, &mesh, solver, peak, &origin)?;
+    }
     fresh_folder(out)?;
     let folder = RunFolder::new(out);
     folder

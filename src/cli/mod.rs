@@ -4,7 +4,9 @@
 //! and a one-line message naming the file and the problem; any other failure
 //! exits with code 1, also with a message. No panic reaches a user.
 
+mod bench;
 mod commands;
+mod compare;
 mod progress;
 mod study;
 
@@ -119,6 +121,10 @@ pub enum Command {
     Sweep(study::SweepArgs),
     /// Aggregate a sweep's finished runs: DIR/collected.csv (mean and std per grid point), runs.csv, sides.csv and plots/*.svg.
     Collect(study::CollectArgs),
+    /// Semi-implicit against explicit Euler from the same start (same seed) over a list of dt: DIR/compare.csv (deviations from an explicit reference, energy and v deviations, times, steps, factorizations), DIR/compare.svg (log-log) and DIR/time_to_solution.csv.
+    Compare(compare::CompareArgs),
+    /// Semi-implicit solver cost against spheroid size: DIR/bench_solver.csv (unknowns, nnz(A), nnz(L), assembly, symbolic, numeric and solve times, peak memory, explicit step time) and DIR/bench_solver.svg.
+    BenchSolver(bench::BenchArgs),
     /// Measurements and pictures from a run's output.
     Analyze {
         /// The run's folder.

@@ -128,6 +128,13 @@ pub struct SolverStats {
     pub steps: u64,
     /// Rejected trial steps (each retried with `dt/2`).
     pub rejections: u64,
+    /// Rejections by cause: a vertex moving more than `max_displacement`,
+    /// an edge crossing `l_th` (or reversing), a volume crossing `v_div` or
+    /// turning non-positive, the energy rising.
+    pub rejected_displacement: u64,
+    pub rejected_edge: u64,
+    pub rejected_volume: u64,
+    pub rejected_energy: u64,
     /// Symbolic analyses (once per topology).
     pub analyses: u64,
     /// Numeric factorizations.
@@ -166,6 +173,7 @@ pub struct SemiImplicit {
     x: Vec<f64>,
     cg: [Vec<f64>; 4],
     old_pos: Vec<Vec3>,
+    new_pos: Vec<Vec3>,
     old_len: Vec<f64>,
     old_vol: Vec<f64>,
     stats: SolverStats,
@@ -207,6 +215,7 @@ impl SemiImplicit {
             x: Vec::new(),
             cg: Default::default(),
             old_pos: Vec::new(),
+            new_pos: Vec::new(),
             old_len: Vec::new(),
             old_vol: Vec::new(),
             stats: SolverStats::default(),
@@ -240,9 +249,9 @@ impl SemiImplicit {
     }
 
     /// One step of at most `dt` (friction `η = 1`). Returns the energy at the
-    /// start of the step; `t.time` advances by [`Self::last_dt`]. With event
-    /// limits, `mech` afterwards holds the volumes at the new positions
-    /// (without, those of the start). On an error nothing moves.
+    /// start of the step; `t.time` advances by [`Self::last_dt`]. Afterwards
+    /// `mech` holds the evaluation (volumes, edge lengths, face areas) at the
+    /// start of the step, as after an explicit step. On an error nothing moves.
     pub fn step(
         &mut self,
         t: &mut Tissue,
@@ -342,14 +351,23 @@ impl SemiImplicit {
             let w_old = terms.total();
             let rose = lim.monotone && w_new > w_old + 1e-12 * w_old.abs();
             let verdict = if rose {
-                Some(format!("the energy would rise from {w_old} to {w_new}"))
+                Some((
+                    Cause::Energy,
+                    format!("the energy would rise from {w_old} to {w_new}"),
+                ))
             } else {
                 self.violation(t, mech, &lim)
             };
             match verdict {
                 None => break,
-                Some(reason) => {
+                Some((cause, reason)) => {
                     self.stats.rejections += 1;
+                    *match cause {
+                        Cause::Displacement => &mut self.stats.rejected_displacement,
+                        Cause::Edge => &mut self.stats.rejected_edge,
+                        Cause::Volume => &mut self.stats.rejected_volume,
+                        Cause::Energy => &mut self.stats.rejected_energy,
+                    } += 1;
                     t.mesh.positions_mut().copy_from_slice(&self.old_pos);
                     if halvings == lim.max_halvings {
                         mech.energy(t, p);
@@ -364,6 +382,17 @@ impl SemiImplicit {
                     h *= 0.5;
                 }
             }
+        }
+        if limits.is_some() {
+            // The checks evaluated `mech` at the new positions; give it back the
+            // evaluation at the start of the step, as an explicit step leaves it
+            // (the run loop judges shrinking edges and faces, and the volumes of
+            // the step, from it).
+            self.new_pos.clear();
+            self.new_pos.extend_from_slice(t.mesh.positions());
+            t.mesh.positions_mut().copy_from_slice(&self.old_pos);
+            mech.energy(t, p);
+            t.mesh.positions_mut().copy_from_slice(&self.new_pos);
         }
         t.time += h;
         self.last_dt = h;
@@ -384,15 +413,20 @@ impl SemiImplicit {
     }
 
     /// Why the trial positions in `t` (volumes in `mech`) must be rejected.
-    fn violation(&self, t: &Tissue, mech: &Mechanics, lim: &EventLimits) -> Option<String> {
+    fn violation(
+        &self,
+        t: &Tissue,
+        mech: &Mechanics,
+        lim: &EventLimits,
+    ) -> Option<(Cause, String)> {
         let m = &t.mesh;
         let pos = m.positions();
         for v in self.hess.vertices() {
             let d = (pos[v.idx()] - self.old_pos[v.idx()]).norm();
             if d > lim.max_displacement {
-                return Some(format!(
-                    "{v} would move {d:.3e} > {:.3e}",
-                    lim.max_displacement
+                return Some((
+                    Cause::Displacement,
+                    format!("{v} would move {d:.3e} > {:.3e}", lim.max_displacement),
                 ));
             }
         }
@@ -406,14 +440,14 @@ impl SemiImplicit {
             let d_old = self.old_pos[ed.head.idx()] - self.old_pos[ed.tail.idx()];
             let l1 = d_new.norm();
             if l1 < lim.l_th - lim.edge_margin || d_new.dot(&d_old) <= 0.0 {
-                return Some(edge_reason(e, l0, l1, lim.l_th));
+                return Some((Cause::Edge, edge_reason(e, l0, l1, lim.l_th)));
             }
         }
         let vol = mech.cell_volumes();
         for c in m.cells() {
             let (v0, v1) = (self.old_vol[c.idx()], vol[c.idx()]);
             if v1 <= 0.0 || (v0 < lim.v_div && v1 > lim.v_div + lim.volume_margin) {
-                return Some(volume_reason(c, v0, v1));
+                return Some((Cause::Volume, volume_reason(c, v0, v1)));
             }
         }
         None
@@ -586,6 +620,15 @@ impl SemiImplicit {
         self.stats.cg_s += t0.elapsed().as_secs_f64();
         converged
     }
+}
+
+/// Why a trial step was rejected.
+#[derive(Clone, Copy)]
+enum Cause {
+    Displacement,
+    Edge,
+    Volume,
+    Energy,
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -33,7 +33,10 @@
 //! | `rearrangement.min_age` | `0.02` | minimum age of a new edge or face before it may transform again | `τ`, ≥ 0 |
 //! | `division.max_tries` | `20` | cleavage-plane rotations tried before a division is postponed | integer ≥ 1 |
 //! | `integrator.kind` | `"explicit"` | `"explicit"` (explicit Euler) or `"implicit"` (semi-implicit backward Euler) | — |
-//! | `integrator.dt` | `1e-3` | time step | `τ`, > 0 |
+//! | `integrator.dt` | `1e-3` | time step (with `"implicit"`: the largest step; event limits may shorten it) | `τ`, > 0 |
+//! | `integrator.solver` | `"block_jacobi"` | linear solver of the implicit step: `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
+//! | `integrator.refactor_every` | `50` | steps one factorization serves (`"lagged"`, `"frozen_pcg"`) | integer ≥ 1 |
+//! | `integrator.cg_tol` | `1e-8` | relative residual at which CG stops (`"frozen_pcg"`, `"block_jacobi"`) | `0 < cg_tol < 1` |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |
 //! | `run.t_max` | `1e9` | stop at this time | `τ`, > 0 |
 //! | `run.output_every` | `10.0` | time between snapshots and time-series rows | `τ`, > 0 |
@@ -269,6 +272,49 @@ pub struct IntegratorConfig {
     pub kind: IntegratorKind,
     /// Time step.
     pub dt: f64,
+    /// Linear solver of the semi-implicit step.
+    pub solver: ImplicitSolver,
+    /// Steps one factorization serves (lagged, frozen PCG).
+    pub refactor_every: u32,
+    /// Relative CG residual (frozen PCG, block Jacobi).
+    pub cg_tol: f64,
+}
+
+/// The linear solver of the semi-implicit step (see
+/// [`crate::integrate::LinearSolver`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImplicitSolver {
+    /// Numeric `LLᵀ` and a direct solve every step.
+    Direct,
+    /// CG preconditioned by a factor kept over `refactor_every` steps.
+    FrozenPcg,
+    /// CG preconditioned by the 3×3 diagonal blocks.
+    BlockJacobi,
+    /// Matrix and factor kept over `refactor_every` steps (W-method).
+    Lagged,
+}
+
+impl IntegratorConfig {
+    /// The linear solver these keys describe.
+    pub fn linear_solver(&self) -> crate::integrate::LinearSolver {
+        use crate::integrate::LinearSolver as L;
+        match self.solver {
+            ImplicitSolver::Direct => L::Direct,
+            ImplicitSolver::FrozenPcg => L::FrozenPcg {
+                refactor_every: self.refactor_every,
+                tol: self.cg_tol,
+                max_iter: 30,
+            },
+            ImplicitSolver::BlockJacobi => L::BlockJacobiPcg {
+                tol: self.cg_tol,
+                max_iter: 5000,
+            },
+            ImplicitSolver::Lagged => L::Lagged {
+                refactor_every: self.refactor_every,
+            },
+        }
+    }
 }
 
 /// The time integrator.
@@ -548,6 +594,18 @@ impl Config {
         int_ge("division.max_tries", self.division.max_tries as u64, 1)?;
 
         float("integrator.dt", self.integrator.dt, Gt(0.0))?;
+        int_ge(
+            "integrator.refactor_every",
+            u64::from(self.integrator.refactor_every),
+            1,
+        )?;
+        float("integrator.cg_tol", self.integrator.cg_tol, Gt(0.0))?;
+        if self.integrator.cg_tol >= 1.0 {
+            return Err(invalid(
+                "integrator.cg_tol",
+                format!("must be < 1, got {}", self.integrator.cg_tol),
+            ));
+        }
 
         let run = &self.run;
         int_ge("run.target_cells", run.target_cells as u64, 1)?;

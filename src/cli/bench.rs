@@ -1,0 +1,170 @@
+//! `spheroid bench-solver`: the semi-implicit solver's cost against the
+//! spheroid size (the library side is [`crate::integrate::scaling`]), and the
+//! memory check of semi-implicit runs.
+
+use super::Failure;
+use crate::integrate::scaling::{
+    bench_size, estimate_factor, needs_factor, scaling_csv, scaling_svg,
+};
+use crate::integrate::LinearSolver;
+use crate::io::config::Config;
+use crate::mesh::Mesh;
+use crate::sim::SimParams;
+use crate::tissue::Tissue;
+use anyhow::{anyhow, Context};
+use std::path::PathBuf;
+
+/// Options of `spheroid bench-solver`.
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Output folder (created if needed; bench_solver.csv and bench_solver.svg in it are overwritten).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Cell counts of the generated spheroids (`spheroid init --cells N`), measured in ascending order.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "50,200,500,2000,5000,10000"
+    )]
+    pub sizes: Vec<usize>,
+    /// Thread counts (faer and the force evaluation).
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    pub threads: Vec<usize>,
+    /// Direct semi-implicit steps per size (at least 2; the first, with the pattern build, is not timed).
+    #[arg(long, default_value_t = 3)]
+    pub steps: usize,
+    /// Memory (GB) a size may use; a size whose estimated run memory (factor included) exceeds it is skipped (default: the machine's available memory).
+    #[arg(long)]
+    pub max_memory: Option<f64>,
+    /// Seed of the generated spheroids.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(a: BenchArgs) -> Result<(), Failure> {
+    if a.sizes.is_empty() || a.sizes.contains(&0) {
+        return Err(Failure::input(anyhow!("--sizes: need cell counts >= 1")));
+    }
+    if a.threads.is_empty() || a.threads.contains(&0) {
+        return Err(Failure::input(anyhow!(
+            "--threads: need thread counts >= 1"
+        )));
+    }
+    if a.max_memory.is_some_and(|g| !(g.is_finite() && g > 0.0)) {
+        return Err(Failure::input(anyhow!(
+            "--max-memory: must be a number of GB > 0"
+        )));
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create the folder", a.out.display()))
+        .map_err(Failure::Other)?;
+    let p = SimParams::from_config(&Config::default()).energy;
+    let mut sizes = a.sizes.clone();
+    sizes.sort_unstable();
+    sizes.dedup();
+    let mut rows = Vec::new();
+    for n in sizes {
+        let need = crate::io::config::MEMORY_BASE_BYTES
+            + crate::io::config::MEMORY_BYTES_PER_CELL * n as u64;
+        if available_memory().is_some_and(|m| need > m) {
+            eprintln!("{n} cells: skipped (the tissue alone would not fit in memory)");
+            continue;
+        }
+        let mesh = crate::init::generate(n, a.seed)
+            .map_err(|e| Failure::other(anyhow!("generating a {n}-cell spheroid: {e}")))?;
+        let t = Tissue::new(mesh, Config::default().activity.gamma0);
+        for &th in &a.threads {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(th)
+                .build()
+                .map_err(Failure::other)?;
+            let avail = match a.max_memory {
+                Some(g) => Some((g * 1e9) as u64),
+                None => available_memory(),
+            };
+            let row = pool
+                .install(|| bench_size(&t, &p, th, a.steps, avail))
+                .map_err(|e| Failure::other(anyhow!("{n} cells, {th} thread(s): {e}")))?;
+            if let Some(why) = &row.skipped {
+                eprintln!("{} cells, {th} thread(s): skipped: {why}", row.cells);
+            } else if !a.quiet {
+                eprintln!(
+                    "{} cells, {th} thread(s): {} unknowns, nnz(A) {}, nnz(L) {}, assembly {:.1} ms, symbolic {:.1} ms, numeric {:.1} ms, solve {:.2} ms, explicit step {:.3} ms, VmHWM {:.0} MB",
+                    row.cells, row.unknowns, row.nnz_a, row.nnz_l, row.assembly_ms, row.symbolic_ms,
+                    row.numeric_ms, row.solve_ms, row.explicit_step_ms, row.peak_rss_mb
+                );
+            }
+            let skipped = row.skipped.is_some();
+            rows.push(row);
+            let write = |name: &str, text: &str| -> Result<(), Failure> {
+                let p = a.out.join(name);
+                crate::io::write_atomic(&p, text.as_bytes())
+                    .with_context(|| format!("{}: cannot write", p.display()))
+                    .map_err(Failure::Other)
+            };
+            // Written after every size, so a long benchmark leaves its results so far.
+            write("bench_solver.csv", &scaling_csv(&rows))?;
+            write("bench_solver.svg", &scaling_svg(&rows))?;
+            if skipped {
+                break;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Refuse a semi-implicit run whose matrix and factor (estimated from a
+/// symbolic analysis of the start tissue, extrapolated to `peak_cells` for a
+/// growing run) would not fit in the machine's available memory.
+pub fn check_implicit_memory(
+    cfg: &Config,
+    mesh: &Mesh,
+    solver: LinearSolver,
+    peak_cells: usize,
+    origin: &str,
+) -> Result<(), Failure> {
+    let Some(avail) = available_memory() else {
+        return Ok(());
+    };
+    let p = SimParams::from_config(cfg).energy;
+    let t = Tissue::new(mesh.clone(), cfg.activity.gamma0);
+    let est = estimate_factor(&t, &p).map_err(Failure::other)?;
+    let est = if peak_cells > est.cells {
+        est.scaled_to(peak_cells)
+    } else {
+        est
+    };
+    let need = est.run_bytes(solver);
+    if need <= avail {
+        return Ok(());
+    }
+    let gb = |b: u64| b as f64 / 1e9;
+    let factor = if needs_factor(solver) {
+        format!(
+            "its Cholesky factor ({} values of L) needs about {:.1} GB",
+            est.nnz_l,
+            gb(est.factor_bytes())
+        )
+    } else {
+        format!("its matrix needs about {:.1} GB", gb(est.matrix_bytes()))
+    };
+    Err(Failure::input(anyhow!(
+        "{origin}: key 'integrator.kind': a semi-implicit run with integrator.solver = {solver} on {} cells{}: {factor}, about {:.1} GB in all, more than the {:.1} GB this machine has available (use integrator.kind = \"explicit\", integrator.solver = \"block_jacobi\" (no factor), or a smaller tissue)",
+        est.cells,
+        if est.cells > t.mesh.n_cells() { " (the size the run grows to; nnz(L) extrapolated from the start tissue)" } else { "" },
+        gb(need),
+        gb(avail)
+    )))
+}
+
+/// The machine's available memory ([`crate::io::config::machine_memory`]), or
+/// the test hook `SPHEROID_MEMORY_LIMIT` (bytes) when it is set.
+fn available_memory() -> Option<u64> {
+    match std::env::var("SPHEROID_MEMORY_LIMIT") {
+        Ok(v) => v.trim().parse().ok(),
+        Err(_) => crate::io::config::machine_memory(),
+    }
+}

@@ -1,0 +1,375 @@
+//! `spheroid compare` and `spheroid bench-solver`: first-order convergence
+//! through the comparison's library function, the growing case, the memory
+//! estimate of the factor, the new configuration keys, and the commands end
+//! to end (files, exit codes, the refusal of a semi-implicit run that would
+//! not fit in memory).
+use spheroid::energy::EnergyParams;
+use spheroid::integrate::compare::{
+    case_start, compare, log_slope, max_dev_points, time_to_solution, Case, CompareOptions, Method,
+};
+use spheroid::integrate::scaling::estimate_factor;
+use spheroid::integrate::{LinearSolver, SemiImplicit};
+use spheroid::io::config::{Config, ImplicitSolver};
+use spheroid::sim::SimParams;
+use spheroid::tissue::Tissue;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn aggregate_path() -> String {
+    concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/aggregate50.vt3d"
+    )
+    .to_string()
+}
+
+fn aggregate() -> spheroid::mesh::Mesh {
+    spheroid::io::vt3d::read(Path::new(&aggregate_path())).unwrap()
+}
+
+/// A smooth relaxation of aggregate50: weak face tensions, no line tension
+/// and rearrangements effectively off (`l_th = 1e-6`), so that no event
+/// happens over the compared time and every run keeps the reference's
+/// topology.
+fn smooth_config() -> Config {
+    Config::default()
+        .with_overrides(&[
+            "mechanics.gamma_surface=0.1".into(),
+            "mechanics.gamma_bulk=0.1".into(),
+            "mechanics.gamma_lni=0.1".into(),
+            "activity.gamma0=0.0".into(),
+            "rearrangement.l_th=1e-6".into(),
+            "rearrangement.l_new=1e-7".into(),
+        ])
+        .unwrap()
+}
+
+#[test]
+fn the_mechanics_only_deviation_falls_at_first_order_in_dt() {
+    let cfg = smooth_config();
+    let dts = vec![2.5e-4, 5e-4, 1e-3, 2e-3];
+    let opts = CompareOptions {
+        cases: vec![Case::Relax],
+        dts: dts.clone(),
+        explicit_dts: None,
+        t_end: 0.2,
+        ref_dt: 1e-5,
+        methods: vec![Method::Implicit(LinearSolver::Direct)],
+        budget_s: None,
+    };
+    let rows = compare(&cfg, &aggregate(), &opts, &mut |_| {}).unwrap();
+    assert_eq!(rows.len(), 1 + dts.len());
+    assert_eq!(rows[0].method, "reference");
+    for r in &rows[1..] {
+        assert!(r.completed && r.topology_match, "{r:?}");
+        assert_eq!((r.i_to_h, r.h_to_i, r.divisions), (0, 0, 0));
+        assert_eq!(r.factorizations, r.steps, "direct: one LLᵀ per step");
+    }
+    let pts = max_dev_points(&rows, "relax", "implicit/direct");
+    let k = log_slope(&pts).unwrap();
+    eprintln!("max deviation {pts:?}, slope {k:.3}");
+    assert!((0.8..=1.2).contains(&k), "slope {k}, points {pts:?}");
+    // The deviations are small against the motion itself.
+    let (mut sim, p) = case_start(&cfg, &aggregate(), Case::Relax);
+    let start = sim.tissue.mesh.positions().to_vec();
+    for _ in 0..200 {
+        sim.step(&SimParams { dt: 1e-3, ..p }).unwrap();
+    }
+    let m = &sim.tissue.mesh;
+    let moved = m
+        .vertices()
+        .map(|v| (m.pos(v) - start[v.idx()]).norm())
+        .fold(0.0, f64::max);
+    let worst = pts.iter().map(|p| p.1).fold(0.0, f64::max);
+    assert!(moved > 20.0 * worst, "motion {moved}, deviation {worst}");
+}
+
+#[test]
+fn the_growing_case_divides_and_flags_diverging_topologies() {
+    let cfg = Config::default()
+        .with_overrides(&[format!("mesh.initial=\"{}\"", aggregate_path())])
+        .unwrap();
+    let opts = CompareOptions {
+        cases: vec![Case::Grow],
+        dts: vec![2e-3, 2e-2],
+        explicit_dts: None,
+        t_end: 0.3,
+        ref_dt: 1e-3,
+        methods: vec![
+            Method::Explicit,
+            Method::Implicit(LinearSolver::BlockJacobiPcg {
+                tol: 1e-8,
+                max_iter: 5000,
+            }),
+        ],
+        budget_s: None,
+    };
+    let rows = compare(&cfg, &aggregate(), &opts, &mut |_| {}).unwrap();
+    let reference = &rows[0];
+    assert!(reference.divisions > 0, "no division: {reference:?}");
+    for r in &rows[1..] {
+        // Deviations exist exactly where the topology matches.
+        assert_eq!(r.max_dev.is_finite(), r.topology_match, "{r:?}");
+        assert!(r.v_rel_dev.is_finite() && r.energy_rel_dev.is_finite());
+    }
+    let semi: Vec<_> = rows
+        .iter()
+        .filter(|r| r.method.starts_with("implicit"))
+        .collect();
+    assert!(
+        semi.iter().all(|r| r.completed && r.divisions > 0),
+        "{semi:?}"
+    );
+    assert_eq!(semi[0].factorizations, 0, "block Jacobi does not factorize");
+    assert!(semi.iter().all(|r| r.cg_iterations > 0));
+    // The same start twice gives the same rows (the comparison is deterministic).
+    let again = compare(&cfg, &aggregate(), &opts, &mut |_| {}).unwrap();
+    for (a, b) in rows.iter().zip(&again) {
+        assert_eq!((a.steps, a.divisions, a.v), (b.steps, b.divisions, b.v));
+    }
+    // Time to solution: only finished runs within the tolerance count.
+    for t in time_to_solution(&rows, 0.01) {
+        if let Some(dt) = t.dt {
+            let r = rows
+                .iter()
+                .find(|r| r.method == t.method && r.dt == dt)
+                .unwrap();
+            assert!(r.completed && r.v_rel_dev <= 0.01);
+        }
+    }
+}
+
+#[test]
+fn the_symbolic_estimate_is_the_factor_the_stepper_allocates() {
+    let t = Tissue::new(aggregate(), 1.0);
+    let p = EnergyParams::default();
+    let est = estimate_factor(&t, &p).unwrap();
+    let mut st = SemiImplicit::new(LinearSolver::Direct);
+    st.limits = None;
+    let mut tt = t.clone();
+    st.step(&mut tt, &mut spheroid::energy::Mechanics::new(), &p, 1e-2)
+        .unwrap();
+    assert_eq!(est.nnz_l, st.factor_nnz());
+    assert_eq!(est.nnz_a, st.hessian().nnz_lower());
+    assert!(est.factor_bytes() >= 8 * est.nnz_l as u64);
+    let big = est.scaled_to(10 * est.cells);
+    assert!(
+        big.nnz_l > 10 * est.nnz_l,
+        "fill grows faster than the size"
+    );
+    let bj = LinearSolver::BlockJacobiPcg {
+        tol: 1e-8,
+        max_iter: 10,
+    };
+    assert!(est.run_bytes(bj) < est.run_bytes(LinearSolver::Direct));
+}
+
+#[test]
+fn the_solver_keys_map_to_linear_solvers_and_bad_values_name_the_key() {
+    let c = Config::default();
+    assert_eq!(c.integrator.solver, ImplicitSolver::BlockJacobi);
+    for (name, want) in [
+        ("direct", LinearSolver::Direct),
+        ("lagged", LinearSolver::Lagged { refactor_every: 7 }),
+        (
+            "frozen_pcg",
+            LinearSolver::FrozenPcg {
+                refactor_every: 7,
+                tol: 1e-6,
+                max_iter: 30,
+            },
+        ),
+        (
+            "block_jacobi",
+            LinearSolver::BlockJacobiPcg {
+                tol: 1e-6,
+                max_iter: 5000,
+            },
+        ),
+    ] {
+        let c = Config::default()
+            .with_overrides(&[
+                format!("integrator.solver={name}"),
+                "integrator.refactor_every=7".into(),
+                "integrator.cg_tol=1e-6".into(),
+            ])
+            .unwrap();
+        assert_eq!(c.integrator.linear_solver(), want, "{name}");
+        let back = Config::from_toml_str(&c.to_toml_string(), "x").unwrap();
+        assert_eq!(back, c);
+    }
+    for (set, key) in [
+        ("integrator.solver=cholmod", "integrator.solver"),
+        ("integrator.refactor_every=0", "integrator.refactor_every"),
+        ("integrator.cg_tol=0", "integrator.cg_tol"),
+        ("integrator.cg_tol=1.5", "integrator.cg_tol"),
+    ] {
+        let e = Config::default()
+            .with_overrides(&[set.to_string()])
+            .unwrap_err();
+        assert!(e.to_string().contains(key), "{set}: {e}");
+        assert_eq!(e.exit_code(), 2);
+    }
+}
+
+fn spheroid(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_spheroid"));
+    c.args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("spawn spheroid")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("spheroid-compare-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn compare_and_bench_solver_write_their_tables_and_plots() {
+    let out = tmp("cmp");
+    let init = format!("mesh.initial=\"{}\"", aggregate_path());
+    let o = spheroid(
+        &[
+            "compare",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            &init,
+            "--dt",
+            "5e-3,2e-2",
+            "--t-end",
+            "0.05",
+            "--ref-dt",
+            "1e-3",
+            "--solver",
+            "all",
+            "--quiet",
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head = lines.next().unwrap();
+    for col in [
+        "case",
+        "dt",
+        "max_dev",
+        "rms_dev",
+        "energy_rel_dev",
+        "v_rel_dev",
+        "wall_s",
+    ] {
+        assert!(head.split(',').any(|c| c == col), "{col} missing: {head}");
+    }
+    for col in ["steps", "factorizations", "cg_iterations", "topology_match"] {
+        assert!(head.split(',').any(|c| c == col), "{col} missing: {head}");
+    }
+    // 2 cases × (reference + (explicit + 4 solvers) × 2 dt).
+    assert_eq!(lines.count(), 2 * (1 + 5 * 2));
+    let svg = std::fs::read_to_string(out.join("compare.svg")).unwrap();
+    assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"));
+    assert!(out.join("time_to_solution.csv").exists());
+    assert!(out.join("summary.json").exists());
+
+    let b = tmp("bench");
+    let o = spheroid(
+        &[
+            "bench-solver",
+            "--out",
+            b.to_str().unwrap(),
+            "--sizes",
+            "50,200",
+            "--threads",
+            "1",
+            "--steps",
+            "2",
+            "--quiet",
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(b.join("bench_solver.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(
+        csv.lines().skip(1).all(|l| l.ends_with(',')),
+        "nothing skipped: {csv}"
+    );
+    assert!(b.join("bench_solver.svg").exists());
+    // A size whose factor does not fit is skipped with a message, not a crash.
+    let o = spheroid(
+        &[
+            "bench-solver",
+            "--out",
+            b.to_str().unwrap(),
+            "--sizes",
+            "200",
+            "--threads",
+            "1",
+            "--max-memory",
+            "0.02",
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("skipped"));
+    let csv = std::fs::read_to_string(b.join("bench_solver.csv")).unwrap();
+    assert!(csv.lines().nth(1).unwrap().contains("more than"), "{csv}");
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&b);
+}
+
+#[test]
+fn a_semi_implicit_run_whose_factor_would_not_fit_is_refused_at_start() {
+    let out = tmp("refused");
+    // 200 MB "available": the default run grows to 2000 cells, whose direct
+    // factor (about 1 GB) does not fit; block Jacobi keeps no factor.
+    let limit = [("SPHEROID_MEMORY_LIMIT", "200000000")];
+    let o = spheroid(
+        &[
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "integrator.kind=implicit",
+            "--set",
+            "integrator.solver=direct",
+        ],
+        &limit,
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        msg.contains("integrator.kind") && msg.contains("factor"),
+        "{msg}"
+    );
+    assert!(!out.exists(), "nothing written for a refused run");
+    let o = spheroid(
+        &[
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "integrator.kind=implicit",
+            "--set",
+            "integrator.solver=block_jacobi",
+            "--set",
+            "run.t_max=0.02",
+            "--set",
+            "integrator.dt=0.01",
+        ],
+        &limit,
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&out);
+}
