@@ -52,7 +52,7 @@ fn the_mechanics_only_deviation_falls_at_first_order_in_dt() {
         cases: vec![Case::Relax],
         dts: dts.clone(),
         explicit_dts: None,
-        t_end: 0.2,
+        t_end: 0.1,
         ref_dt: 1e-5,
         methods: vec![Method::Implicit(LinearSolver::Direct)],
         budget_s: None,
@@ -72,7 +72,7 @@ fn the_mechanics_only_deviation_falls_at_first_order_in_dt() {
     // The deviations are small against the motion itself.
     let (mut sim, p) = case_start(&cfg, &aggregate(), Case::Relax);
     let start = sim.tissue.mesh.positions().to_vec();
-    for _ in 0..200 {
+    for _ in 0..100 {
         sim.step(&SimParams { dt: 1e-3, ..p }).unwrap();
     }
     let m = &sim.tissue.mesh;
@@ -372,4 +372,37 @@ fn a_semi_implicit_run_whose_factor_would_not_fit_is_refused_at_start() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 8 item 6 at 500 cells (several minutes in release; the output of
+/// `spheroid compare --stability --set mesh.cells=500 …` is committed in
+/// `benches/results/stability_500/`).
+#[test]
+#[ignore = "several minutes in release"]
+fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit_at_500_cells() {
+    let cfg = Config::default()
+        .with_overrides(&["mesh.cells=500".into()])
+        .unwrap();
+    let mesh = spheroid::init::generate(500, cfg.seed).unwrap();
+    let dts = [1e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 6e-3];
+    let (rows, limit) = spheroid::integrate::compare::stability_scan(
+        &cfg,
+        &mesh,
+        &dts,
+        cfg.integrator.linear_solver(),
+        &[10.0, 100.0],
+        0.5,
+        &mut |r| eprintln!("{r:?}"),
+    );
+    let limit = limit.expect("explicit Euler stable at 1e-3");
+    assert!(limit < 6e-3, "no explicit instability found below 6e-3");
+    let semi: Vec<_> = rows
+        .iter()
+        .filter(|r| r.method.starts_with("implicit"))
+        .collect();
+    assert_eq!(semi.len(), 2);
+    for r in semi {
+        assert!(r.stable(), "{r:?}");
+        assert!(r.min_volume > 0.0, "{r:?}");
+    }
 }

@@ -4,8 +4,8 @@
 use spheroid::biology::proliferation::ProliferationParams;
 use spheroid::energy::EnergyParams;
 use spheroid::io::config::{
-    Config, ConfigError, InitialMesh, IntegratorConfig, IntegratorKind, MechanicsConfig, Profile,
-    DEFAULT_TOML,
+    Config, ConfigError, ImplicitSolver, InitialMesh, IntegratorConfig, IntegratorKind,
+    MechanicsConfig, Profile, DEFAULT_TOML,
 };
 use std::path::{Path, PathBuf};
 
@@ -84,13 +84,16 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.division.max_tries, 20);
     assert_eq!(c.integrator.kind, IntegratorKind::Explicit);
     assert_eq!(c.integrator.dt, 1e-3);
+    assert_eq!(c.integrator.solver, ImplicitSolver::BlockJacobi);
+    assert_eq!(c.integrator.refactor_every, 50);
+    assert_eq!(c.integrator.cg_tol, 1e-8);
     assert_eq!(c.run.target_cells, 2000);
     assert_eq!(c.run.t_max, 1e9);
     assert_eq!(c.run.output_every, 10.0);
     assert_eq!(c.run.checkpoint_every, 10.0);
     assert_eq!(c.run.validate_every, 0.0);
     assert_eq!(c.analysis.section_normal, [0.0, 0.0, 1.0]);
-    assert_eq!(Config::keys().len(), 27);
+    assert_eq!(Config::keys().len(), 30);
 }
 
 #[test]

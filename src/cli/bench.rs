@@ -3,9 +3,7 @@
 //! memory check of semi-implicit runs.
 
 use super::Failure;
-use crate::integrate::scaling::{
-    bench_size, estimate_factor, needs_factor, scaling_csv, scaling_svg,
-};
+use crate::integrate::scaling::{bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg};
 use crate::integrate::LinearSolver;
 use crate::io::config::Config;
 use crate::mesh::Mesh;
@@ -131,7 +129,7 @@ pub fn check_implicit_memory(
     };
     let p = SimParams::from_config(cfg).energy;
     let t = Tissue::new(mesh.clone(), cfg.activity.gamma0);
-    let est = estimate_factor(&t, &p).map_err(Failure::other)?;
+    let est = estimate_for(&t, &p, solver).map_err(Failure::other)?;
     let est = if peak_cells > est.cells {
         est.scaled_to(peak_cells)
     } else {

@@ -162,7 +162,12 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
         budget_s: a.budget,
     };
     let quiet = a.quiet;
+    let partial = a.out.join("compare.csv");
+    let mut so_far = Vec::new();
     let rows = compare(&cfg, &mesh, &opts, &mut |r| {
+        // Written after every run, so a long comparison leaves its results so far.
+        so_far.push(r.clone());
+        let _ = crate::io::write_atomic(&partial, compare_csv(&so_far).as_bytes());
         if !quiet {
             eprintln!(
                 "{} {} dt {:e}: max dev {:.3e}, |dv|/v {:.2e}, {} steps, {:.2} s{}",

@@ -109,6 +109,20 @@ pub fn needs_factor(solver: LinearSolver) -> bool {
 
 /// Assemble the matrix of `t` once and run the symbolic analysis.
 pub fn estimate_factor(t: &Tissue, p: &EnergyParams) -> Result<FactorEstimate, ImplicitError> {
+    estimate(t, p, true)
+}
+
+/// The sizes for `solver`: with the symbolic analysis only if it keeps a
+/// factor (otherwise `nnz_l` and the scratch are 0).
+pub fn estimate_for(
+    t: &Tissue,
+    p: &EnergyParams,
+    solver: LinearSolver,
+) -> Result<FactorEstimate, ImplicitError> {
+    estimate(t, p, needs_factor(solver))
+}
+
+fn estimate(t: &Tissue, p: &EnergyParams, symbolic: bool) -> Result<FactorEstimate, ImplicitError> {
     let t0 = Instant::now();
     let mut h = Hessian::new();
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
@@ -120,6 +134,18 @@ pub fn estimate_factor(t: &Tissue, p: &EnergyParams) -> Result<FactorEstimate, I
         &mut f,
     );
     let assembly_s = t0.elapsed().as_secs_f64();
+    if !symbolic {
+        return Ok(FactorEstimate {
+            cells: t.mesh.n_cells(),
+            vertices: h.vertices().len(),
+            unknowns: h.n_unknowns(),
+            nnz_a: h.nnz_lower(),
+            nnz_l: 0,
+            scratch_bytes: 0,
+            assembly_s,
+            symbolic_s: 0.0,
+        });
+    }
     let t1 = Instant::now();
     let sym = factorize_symbolic_cholesky(
         h.lower_pattern(),
