@@ -206,6 +206,15 @@ pub enum Fault {
     FailedFactorization { times: u32 },
 }
 
+/// Semi-implicit event limits of the run loop (see [`crate::integrate::EventLimits`]):
+/// edges shorter than `SEEN_BELOW · l_th` at the start of a step are the
+/// sweep's candidates and need no limit; the largest displacement of a vertex
+/// in one step (measured on a relaxing 500-cell aggregate: 2 and 0.2 take
+/// 22 s of CPU over 0.1 τ where 1 and 0.05 took 30 s, at the same accuracy
+/// of `v`).
+const SEEN_BELOW: f64 = 2.0;
+const IMPLICIT_MAX_DISPLACEMENT: f64 = 0.2;
+
 /// Retries of a semi-implicit step whose factorization or solution failed,
 /// each with half the previous step, before the run stops.
 pub const MAX_IMPLICIT_RETRIES: u32 = 4;
@@ -338,6 +347,10 @@ impl Simulation {
                 let mut st = SemiImplicit::new(p.solver);
                 if let Some(l) = st.limits.as_mut() {
                     l.l_th = p.l_th;
+                    // The sweep below examines every edge shorter than
+                    // 2 l_th at the start of the step, wherever it lands.
+                    l.seen_below = SEEN_BELOW * p.l_th;
+                    l.max_displacement = IMPLICIT_MAX_DISPLACEMENT;
                     l.v_div = p.proliferation.division_volume;
                     // An edge that a topological rule keeps from transforming
                     // may shrink towards zero length, where the line tension's

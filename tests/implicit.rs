@@ -144,6 +144,7 @@ fn only(limits: EventLimits) -> Option<EventLimits> {
 fn no_limits() -> EventLimits {
     EventLimits {
         l_th: 0.01,
+        seen_below: 0.01,
         edge_margin: 0.005,
         v_div: f64::INFINITY,
         volume_margin: 0.0,

@@ -25,8 +25,8 @@
 //! # Event safety
 //!
 //! A step is rejected and retried with `dt/2` (up to `max_halvings` times)
-//! when it would take an edge that was at least `l_th` long more than
-//! `edge_margin` below `l_th` or reverse its direction, push a cell volume
+//! when it would take an edge that was at least `seen_below` (≥ `l_th`) long
+//! more than `edge_margin` below `l_th` or reverse its direction, push a cell volume
 //! from below `v_div` above `v_div + volume_margin`, make a volume
 //! non-positive, or move a vertex farther than `max_displacement`. The step
 //! then actually taken is [`SemiImplicit::last_dt`]; `t.time` advances by it,
@@ -92,6 +92,11 @@ pub enum LinearSolver {
 pub struct EventLimits {
     /// Rearrangement threshold `l_th`.
     pub l_th: f64,
+    /// Edges shorter than this at the start of a step are not limited: the
+    /// caller examines them after the step anyway (the run loop's
+    /// rearrangement candidates are the edges shorter than `2 l_th` at the
+    /// start of the step). At least `l_th`.
+    pub seen_below: f64,
     /// How far below `l_th` an edge may land in one step from above it.
     pub edge_margin: f64,
     /// Division volume.
@@ -111,6 +116,7 @@ impl Default for EventLimits {
     fn default() -> Self {
         Self {
             l_th: 0.01,
+            seen_below: 0.01,
             edge_margin: 0.005,
             v_div: 2.0,
             volume_margin: 0.01,
@@ -293,7 +299,9 @@ impl SemiImplicit {
                 time: t.time,
             });
         }
-        if self.symbolic_key != self.hess.pattern_key() {
+        // Block Jacobi keeps no factor: no analysis, no factor storage.
+        let factored = !matches!(self.solver, LinearSolver::BlockJacobiPcg { .. });
+        if factored && self.symbolic_key != self.hess.pattern_key() {
             let t1 = Instant::now();
             let sym = factorize_symbolic_cholesky(
                 self.hess.lower_pattern(),
@@ -433,7 +441,7 @@ impl SemiImplicit {
         for e in m.edges() {
             let ed = m.edge(e);
             let l0 = self.old_len[e.idx()];
-            if l0 < lim.l_th {
+            if l0 < lim.l_th.max(lim.seen_below) {
                 continue;
             }
             let d_new = pos[ed.head.idx()] - pos[ed.tail.idx()];
