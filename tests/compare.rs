@@ -374,11 +374,11 @@ fn a_semi_implicit_run_whose_factor_would_not_fit_is_refused_at_start() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// Issue 8 item 6 at 500 cells (several minutes in release; the output of
+/// Issue 8 item 6 at 500 cells (about 2 minutes of CPU in release; the output of
 /// `spheroid compare --stability --set mesh.cells=500 …` is committed in
 /// `benches/results/stability_500/`).
 #[test]
-#[ignore = "several minutes in release"]
+#[ignore = "about 2 minutes in release"]
 fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit_at_500_cells() {
     let cfg = Config::default()
         .with_overrides(&["mesh.cells=500".into()])
@@ -391,7 +391,7 @@ fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit_at_500_cells()
         &dts,
         cfg.integrator.linear_solver(),
         &[10.0, 100.0],
-        0.5,
+        0.2,
         &mut |r| eprintln!("{r:?}"),
     );
     let limit = limit.expect("explicit Euler stable at 1e-3");

@@ -128,8 +128,9 @@ pub struct CompareRow {
     pub wall_s: f64,
     /// CPU time of the calling thread.
     pub cpu_s: f64,
-    /// `cpu_s · t_end / t_reached`: the CPU time a stopped run would have
-    /// needed at its pace so far (= `cpu_s` for a finished run).
+    /// `cpu_s · t_end / t_reached`: the CPU time a run stopped by the budget
+    /// would have needed at its pace so far (= `cpu_s` for a finished run,
+    /// NaN for a failed one).
     pub cpu_s_extrapolated: f64,
     pub steps: u64,
     /// Semi-implicit trial steps rejected by the event limits.
@@ -202,6 +203,8 @@ fn with_method(p: &SimParams, m: Method) -> SimParams {
 /// How a run to `t_end` ended.
 struct Outcome {
     error: Option<String>,
+    /// Stopped by the wall-time budget (not by a failure).
+    over_budget: bool,
     wall_s: f64,
     cpu_s: f64,
 }
@@ -219,10 +222,12 @@ fn run_to(
     let t0 = Instant::now();
     let c0 = thread_cpu_seconds();
     let mut error = None;
+    let mut over_budget = false;
     while t_end - sim.tissue.time > 1e-9 * dt {
         if let Some(b) = budget_s {
             if t0.elapsed().as_secs_f64() > b {
                 error = Some(format!("wall-time budget of {b} s exceeded"));
+                over_budget = true;
                 break;
             }
         }
@@ -237,6 +242,7 @@ fn run_to(
     }
     Outcome {
         error,
+        over_budget,
         wall_s: t0.elapsed().as_secs_f64(),
         cpu_s: match (c0, thread_cpu_seconds()) {
             (Some(a), Some(b)) => b - a,
@@ -341,7 +347,7 @@ fn row(
         cpu_s: out.cpu_s,
         cpu_s_extrapolated: if completed {
             out.cpu_s
-        } else if sim.tissue.time > 0.0 {
+        } else if out.over_budget && sim.tissue.time > 0.0 {
             out.cpu_s * t_end / sim.tissue.time
         } else {
             f64::NAN
@@ -447,10 +453,11 @@ pub struct TimeToSolution {
     /// Explicit Euler's CPU time over this method's (> 1: faster than explicit).
     pub speedup_vs_explicit: f64,
     /// With no accurate finished run: the least extrapolated CPU time of the
-    /// method's stopped runs (a lower bound of its time to solution), and the
-    /// speedup bound it gives.
-    pub cpu_s_lower_bound: Option<f64>,
-    pub speedup_upper_bound: Option<f64>,
+    /// method's stopped runs (at the pace of their first part, which for a
+    /// relaxation is the hardest, so an estimate, not a bound), and the
+    /// speedup it gives.
+    pub cpu_s_extrapolated: Option<f64>,
+    pub speedup_extrapolated: Option<f64>,
 }
 
 /// Per case and method, the largest finished `dt` with `v_rel_dev ≤ tol`
@@ -491,8 +498,8 @@ pub fn time_to_solution(rows: &[CompareRow], tol: f64) -> Vec<TimeToSolution> {
                 steps: b.map_or(0, |r| r.steps),
                 v_rel_dev: b.map_or(f64::NAN, |r| r.v_rel_dev),
                 speedup_vs_explicit: b.map_or(f64::NAN, |r| explicit_cpu / r.cpu_s),
-                cpu_s_lower_bound: bound,
-                speedup_upper_bound: bound.map(|c| explicit_cpu / c),
+                cpu_s_extrapolated: bound,
+                speedup_extrapolated: bound.map(|c| explicit_cpu / c),
             }
         })
         .collect()
@@ -579,7 +586,7 @@ pub fn compare_csv(rows: &[CompareRow]) -> String {
 pub fn time_to_solution_csv(rows: &[TimeToSolution], tol: f64) -> String {
     let mut s = format!(
         "# largest dt with |v - v_ref| <= {tol} v_ref per case and method; speedup = explicit CPU time / method CPU time\n\
-         case,method,dt,wall_s,cpu_s,steps,v_rel_dev,speedup_vs_explicit,cpu_s_lower_bound,speedup_upper_bound\n"
+         case,method,dt,wall_s,cpu_s,steps,v_rel_dev,speedup_vs_explicit,cpu_s_extrapolated,speedup_extrapolated\n"
     );
     for r in rows {
         let _ = writeln!(
@@ -593,8 +600,8 @@ pub fn time_to_solution_csv(rows: &[TimeToSolution], tol: f64) -> String {
             r.steps,
             csv_f(r.v_rel_dev),
             csv_f(r.speedup_vs_explicit),
-            r.cpu_s_lower_bound.map_or(String::new(), csv_f),
-            r.speedup_upper_bound.map_or(String::new(), csv_f),
+            r.cpu_s_extrapolated.map_or(String::new(), csv_f),
+            r.speedup_extrapolated.map_or(String::new(), csv_f),
         );
     }
     s
