@@ -49,6 +49,8 @@ pub struct SimParams {
     pub dt: f64,
     /// Semi-implicit (linearly implicit backward Euler) instead of explicit Euler.
     pub implicit: bool,
+    /// The linear solver of the semi-implicit step.
+    pub solver: crate::integrate::LinearSolver,
 }
 
 impl SimParams {
@@ -78,6 +80,7 @@ impl SimParams {
             max_division_tries: c.division.max_tries,
             dt: c.integrator.dt,
             implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
+            solver: c.integrator.linear_solver(),
         }
     }
 }
@@ -202,6 +205,15 @@ pub enum Fault {
     /// [`MAX_IMPLICIT_RETRIES`] times). No effect with the explicit scheme.
     FailedFactorization { times: u32 },
 }
+
+/// Semi-implicit event limits of the run loop (see [`crate::integrate::EventLimits`]):
+/// edges shorter than `SEEN_BELOW · l_th` at the start of a step are the
+/// sweep's candidates and need no limit; the largest displacement of a vertex
+/// in one step (measured on a relaxing 500-cell aggregate: 2 and 0.2 take
+/// 22 s of CPU over 0.1 τ where 1 and 0.05 took 30 s, at the same accuracy
+/// of `v`).
+const SEEN_BELOW: f64 = 2.0;
+const IMPLICIT_MAX_DISPLACEMENT: f64 = 0.2;
 
 /// Retries of a semi-implicit step whose factorization or solution failed,
 /// each with half the previous step, before the run stops.
@@ -332,9 +344,13 @@ impl Simulation {
         let mut attempt = 0;
         loop {
             let st = self.implicit.0.get_or_insert_with(|| {
-                let mut st = SemiImplicit::default();
+                let mut st = SemiImplicit::new(p.solver);
                 if let Some(l) = st.limits.as_mut() {
                     l.l_th = p.l_th;
+                    // The sweep below examines every edge shorter than
+                    // 2 l_th at the start of the step, wherever it lands.
+                    l.seen_below = SEEN_BELOW * p.l_th;
+                    l.max_displacement = IMPLICIT_MAX_DISPLACEMENT;
                     l.v_div = p.proliferation.division_volume;
                     // An edge that a topological rule keeps from transforming
                     // may shrink towards zero length, where the line tension's
@@ -438,6 +454,12 @@ impl Simulation {
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
     pub fn set_parallel(&mut self, on: bool) {
         self.mech.parallel = on;
+    }
+
+    /// Counters and timings of the semi-implicit stepper (`None` before its
+    /// first step; it starts afresh after a checkpoint is loaded).
+    pub fn solver_stats(&self) -> Option<crate::integrate::SolverStats> {
+        self.implicit.0.as_ref().map(|st| *st.stats())
     }
 
     /// The energy at the start of the last step.
