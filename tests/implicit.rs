@@ -6,27 +6,8 @@ use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::{EventLimits, Explicit, LinearSolver, SemiImplicit};
 use spheroid::mesh::Vec3;
 use spheroid::tissue::Tissue;
-use std::path::Path;
 
-fn aggregate() -> Tissue {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    );
-    Tissue::new(spheroid::io::vt3d::read(Path::new(p)).unwrap(), 1.0)
-}
-
-fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    for v in t.mesh.vertices().collect::<Vec<_>>() {
-        let d = Vec3::new(
-            rng.random::<f64>() - 0.5,
-            rng.random::<f64>() - 0.5,
-            rng.random::<f64>() - 0.5,
-        );
-        t.mesh.positions_mut()[v.idx()] += amp * d;
-    }
-}
+use spheroid::testkit::{aggregate50 as aggregate, jiggle as perturb};
 
 /// A smooth mechanics-only relaxation of aggregate50: preferred volumes drawn
 /// in [1, 1.5], weak face tensions and no line tension. (With the default
@@ -35,11 +16,7 @@ fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
 /// passes through zero-length edges, where the forces are not smooth and no
 /// integrator has an order.)
 fn relaxing() -> (Tissue, EnergyParams) {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    );
-    let mut t = Tissue::new(spheroid::io::vt3d::read(Path::new(p)).unwrap(), 0.0);
+    let mut t = Tissue::new(spheroid::testkit::aggregate50_mesh(), 0.0);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     for x in t.target_volume.iter_mut() {
         *x = 1.0 + 0.5 * rng.random::<f64>();
