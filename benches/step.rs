@@ -19,7 +19,6 @@ fn bench_step(c: &mut Criterion) {
     let p = EnergyParams::default();
     for (name, tissue) in tissues() {
         for threads in [1usize, 2] {
-            let mut t = tissue.clone();
             let mut mech = Mechanics::new();
             mech.parallel = threads > 1;
             let mut st = Explicit::new();
@@ -28,8 +27,21 @@ fn bench_step(c: &mut Criterion) {
                 .build()
                 .unwrap();
             let id = BenchmarkId::new(format!("{threads}thread"), &name);
+            // As in a run, the steps run inside the pool (one hand-over per
+            // sample, not per step), each sample from a fresh copy of the
+            // tissue with a step too small to change its shape.
             g.bench_function(id, |b| {
-                b.iter(|| pool.install(|| st.step(&mut t, &mut mech, &p, 1e-4).unwrap()))
+                b.iter_custom(|iters| {
+                    let mut t = tissue.clone();
+                    st.step(&mut t, &mut mech, &p, 1e-7).unwrap();
+                    pool.install(|| {
+                        let start = std::time::Instant::now();
+                        for _ in 0..iters {
+                            st.step(&mut t, &mut mech, &p, 1e-7).unwrap();
+                        }
+                        start.elapsed()
+                    })
+                })
             });
         }
     }
