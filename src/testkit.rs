@@ -54,3 +54,39 @@ pub fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
         *x = 0.5 + rng.random::<f64>();
     }
 }
+
+/// The files of a finished run folder that a seed fixes, by relative path:
+/// tables, pictures, snapshots and the final tissue, plus `summary.json`
+/// without its wall time. (`config.toml` is left out: it names the folder's
+/// own settings, such as the thread count.)
+pub fn run_results(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let read = |p: &Path| std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    let mut out = std::collections::BTreeMap::new();
+    for name in [
+        "final.vt3d",
+        "timeseries.csv",
+        "sides.csv",
+        "snapshots.pvd",
+        "cross_section.svg",
+        "cross_section.png",
+        "view3d.svg",
+        "view3d.png",
+        "view3d_cut.svg",
+        "view3d_cut.png",
+    ] {
+        out.insert(name.to_string(), read(&dir.join(name)));
+    }
+    let snapshots = dir.join("snapshots");
+    for e in
+        std::fs::read_dir(&snapshots).unwrap_or_else(|e| panic!("{}: {e}", snapshots.display()))
+    {
+        let p = e.unwrap().path();
+        let name = format!("snapshots/{}", p.file_name().unwrap().to_string_lossy());
+        out.insert(name, read(&p));
+    }
+    let mut summary: serde_json::Value =
+        serde_json::from_slice(&read(&dir.join("summary.json"))).unwrap();
+    summary.as_object_mut().unwrap().remove("wall_seconds");
+    out.insert("summary.json".into(), summary.to_string().into_bytes());
+    out
+}

@@ -2,7 +2,7 @@
 //! threads, and whether the start is generated or read back from the
 //! `.vt3d` file that `spheroid init` wrote.
 
-use std::collections::BTreeMap;
+use spheroid::testkit::run_results;
 use std::path::Path;
 use std::process::Command;
 
@@ -23,39 +23,8 @@ fn run(dir: &Path, threads: &str, sets: &[&str]) {
     );
 }
 
-/// The results of a run folder (wall-clock times and the configuration left out).
-fn results(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    for name in [
-        "final.vt3d",
-        "timeseries.csv",
-        "sides.csv",
-        "snapshots.pvd",
-        "cross_section.svg",
-        "cross_section.png",
-        "view3d.svg",
-        "view3d.png",
-        "view3d_cut.svg",
-        "view3d_cut.png",
-    ] {
-        out.insert(name.to_string(), std::fs::read(dir.join(name)).unwrap());
-    }
-    for e in std::fs::read_dir(dir.join("snapshots")).unwrap() {
-        let e = e.unwrap();
-        out.insert(
-            format!("snapshots/{}", e.file_name().to_string_lossy()),
-            std::fs::read(e.path()).unwrap(),
-        );
-    }
-    let mut s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
-    s.as_object_mut().unwrap().remove("wall_seconds");
-    out.insert("summary.json".into(), s.to_string().into_bytes());
-    out
-}
-
 fn assert_same(a: &Path, b: &Path) {
-    let (x, y) = (results(a), results(b));
+    let (x, y) = (run_results(a), run_results(b));
     assert_eq!(x.keys().collect::<Vec<_>>(), y.keys().collect::<Vec<_>>());
     for (k, v) in &x {
         assert!(

@@ -101,33 +101,14 @@ fn run_and_kill(dir: &Path, kind: &str, max_delay_ms: u64) -> bool {
     !dir.join("summary.json").exists()
 }
 
-/// Every file of a run folder that must agree, by relative path.
+/// Every file of a run folder that must agree, by relative path: the
+/// seed-fixed results and the resolved configuration.
 fn contents(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    for name in [
-        "final.vt3d",
-        "timeseries.csv",
-        "sides.csv",
-        "snapshots.pvd",
-        "cross_section.svg",
-        "cross_section.png",
-        "view3d.svg",
-        "view3d.png",
-        "view3d_cut.svg",
-        "view3d_cut.png",
-        "config.toml",
-    ] {
-        out.insert(name.to_string(), std::fs::read(dir.join(name)).unwrap());
-    }
-    for e in std::fs::read_dir(dir.join("snapshots")).unwrap() {
-        let e = e.unwrap();
-        let name = format!("snapshots/{}", e.file_name().to_string_lossy());
-        out.insert(name, std::fs::read(e.path()).unwrap());
-    }
-    let mut summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
-    summary.as_object_mut().unwrap().remove("wall_seconds");
-    out.insert("summary.json".into(), summary.to_string().into_bytes());
+    let mut out = spheroid::testkit::run_results(dir);
+    out.insert(
+        "config.toml".into(),
+        std::fs::read(dir.join("config.toml")).unwrap(),
+    );
     // No temporary file may be left behind.
     for e in std::fs::read_dir(dir).unwrap() {
         let n = e.unwrap().file_name().to_string_lossy().into_owned();
