@@ -345,20 +345,19 @@ fn label_of(v: &Value) -> String {
     }
 }
 
+/// Whether `key` takes more than one value over the sweep's points.
+fn varies(man: &Manifest, key: &str) -> bool {
+    let vals: BTreeSet<String> = man
+        .points
+        .iter()
+        .map(|p| p.values.get(key).map(label_of).unwrap_or_default())
+        .collect();
+    vals.len() > 1
+}
+
 /// The x key of the plots (see the module docs) among the keys that vary.
 pub fn x_key(man: &Manifest) -> Option<String> {
-    let varying: Vec<&String> = man
-        .keys
-        .iter()
-        .filter(|k| {
-            let vals: BTreeSet<String> = man
-                .points
-                .iter()
-                .map(|p| p.values.get(*k).map(label_of).unwrap_or_default())
-                .collect();
-            vals.len() > 1
-        })
-        .collect();
+    let varying: Vec<&String> = man.keys.iter().filter(|k| varies(man, k)).collect();
     let numeric = |k: &str| {
         man.points
             .iter()
@@ -404,14 +403,7 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
         .keys
         .iter()
         .filter(|k| Some(*k) != x.as_ref())
-        .filter(|k| {
-            let vals: BTreeSet<String> = man
-                .points
-                .iter()
-                .map(|p| p.values.get(*k).map(label_of).unwrap_or_default())
-                .collect();
-            vals.len() > 1
-        })
+        .filter(|k| varies(man, k))
         .cloned()
         .collect();
     // A curve's label: its keys' values, each key named by `name`.
