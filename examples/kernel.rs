@@ -20,8 +20,14 @@ fn main() {
         e += mech.forces(&t, &p, &mut f).total();
     }
     let el = start.elapsed().as_secs_f64();
+    // FNV-1a over the force bits: the same number means bitwise the same forces.
+    let mut h: u64 = 0xcbf29ce484222325;
+    for x in f.iter().flat_map(|v| v.iter()) {
+        h ^= x.to_bits();
+        h = h.wrapping_mul(0x100000001b3);
+    }
     println!(
-        "{} cells: {:.1} us per force evaluation (checksum {e:.6e})",
+        "{} cells: {:.1} us per force evaluation (energy {e:.6e}, force hash {h:016x})",
         t.mesh.n_cells(),
         1e6 * el / steps as f64
     );

@@ -10,7 +10,9 @@
 //! (time stepping), [`rewrite`] (division, I→H, H→I), [`biology`] (layers,
 //! proliferation, growth, active tensions), [`init`] (aggregates),
 //! [`analysis`] (shape measures, cross-sections), [`io`] (files), [`cli`].
-#![forbid(unsafe_code)]
+// One `unsafe` block in the crate: calling the force kernel compiled for AVX2
+// after checking that the CPU has it (`energy::v4::simd`).
+#![deny(unsafe_code)]
 
 pub mod analysis;
 pub mod biology;

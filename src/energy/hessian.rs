@@ -353,7 +353,7 @@ impl Hessian {
             let (s, e) = (mech.cell_ptr[c] as usize, mech.cell_ptr[c + 1] as usize);
             let mut o = Vec3::zeros();
             for k in s..e {
-                o += mech.centre[mech.cell_face[k] as usize];
+                o += mech.centre[mech.cell_face[k] as usize].to3();
             }
             self.cell_centre[c] = if e > s { o / (e - s) as f64 } else { o };
         }
@@ -431,10 +431,10 @@ impl Hessian {
                 let sg = mech.cell_sign[k];
                 let (s0, s1) = (mech.face_ptr[f] as usize, mech.face_ptr[f + 1] as usize);
                 // ∂V_f/∂r_j = grad_vol (own part) + a_f/(3n) (shared part).
-                let shared = mech.vec_area[f] / (3.0 * (s1 - s0) as f64);
+                let shared = mech.vec_area[f].to3() / (3.0 * (s1 - s0) as f64);
                 for s in s0..s1 {
                     let l = self.cell_corner_local[k_corner] as usize;
-                    self.cell_grad[l] += sg * (mech.grad_vol[s] + shared);
+                    self.cell_grad[l] += sg * (mech.grad_vol[s].to3() + shared);
                     k_corner += 1;
                 }
             }
@@ -592,7 +592,7 @@ impl FaceHessCtx<'_> {
                 ncell += 1;
             }
         }
-        let c = m.centre[f];
+        let c = m.centre[f].to3();
         let inv_n = 1.0 / n as f64;
         // Accumulated centre terms: S_cc and C_j (the c-row blocks per vertex).
         let mut s_cc = Matrix3::zeros();

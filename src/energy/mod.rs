@@ -42,6 +42,10 @@
 //! number of threads.
 
 pub mod hessian;
+mod v4;
+
+pub use v4::has_avx2;
+use v4::{simd_fn, V4};
 
 use crate::biology::{face_class, FaceClass};
 use crate::mesh::Vec3;
@@ -144,25 +148,27 @@ pub struct Mechanics {
     vert_edge_ptr: Vec<u32>,
     vert_edge: Vec<(u32, f64)>,
     live_vertices: Vec<u32>,
-    // Per-evaluation results.
-    centre: Vec<Vec3>,
-    vec_area: Vec<Vec3>,
+    // Per-evaluation results, as padded 3-vectors ([`V4`]).
+    /// The vertex positions (by slot), copied at the start of an evaluation.
+    pos: Vec<V4>,
+    centre: Vec<V4>,
+    vec_area: Vec<V4>,
     area: Vec<f64>,
     /// Per face: `∂A/∂c / n`, shared by its corners.
-    face_grad_c: Vec<Vec3>,
+    face_grad_c: Vec<V4>,
     /// Per corner: the fan triangles' own area gradient.
-    grad_area: Vec<Vec3>,
+    grad_area: Vec<V4>,
     /// Per corner: `⅙ (r_{j+1} − r_{j−1}) × (c − o)`; the shared `a_f/(3n)`
     /// part of the volume gradient is added from `vec_area` in the vertex pass.
-    grad_vol: Vec<Vec3>,
+    grad_vol: Vec<V4>,
     volume: Vec<f64>,
     pressure: Vec<f64>,
     face_pressure: Vec<f64>,
     /// Per face: `Γ_f ∂A/∂c / n + b_f a_f / (3n)`, the part of every corner's
     /// gradient that the face's corners share.
-    face_shared: Vec<Vec3>,
+    face_shared: Vec<V4>,
     /// Per edge: `γ_e (r_head − r_tail) / L_e`.
-    edge_pull: Vec<Vec3>,
+    edge_pull: Vec<V4>,
     edge_len: Vec<f64>,
     /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
     pub parallel: bool,
@@ -285,17 +291,18 @@ impl Mechanics {
         let nf = self.face_tension.len();
         let ncorner = self.corner_vertex.len();
         let ne = self.edge_list.len();
-        self.centre.resize(nf, Vec3::zeros());
-        self.vec_area.resize(nf, Vec3::zeros());
+        self.pos.resize(nv_cap, V4::ZERO);
+        self.centre.resize(nf, V4::ZERO);
+        self.vec_area.resize(nf, V4::ZERO);
         self.area.resize(nf, 0.0);
-        self.face_grad_c.resize(nf, Vec3::zeros());
+        self.face_grad_c.resize(nf, V4::ZERO);
         self.face_pressure.resize(nf, 0.0);
-        self.face_shared.resize(nf, Vec3::zeros());
-        self.grad_area.resize(ncorner, Vec3::zeros());
-        self.grad_vol.resize(ncorner, Vec3::zeros());
+        self.face_shared.resize(nf, V4::ZERO);
+        self.grad_area.resize(ncorner, V4::ZERO);
+        self.grad_vol.resize(ncorner, V4::ZERO);
         self.volume.resize(m.cell_capacity(), 0.0);
         self.pressure.resize(m.cell_capacity(), 0.0);
-        self.edge_pull.resize(ne, Vec3::zeros());
+        self.edge_pull.resize(ne, V4::ZERO);
         self.edge_len.resize(ne, 0.0);
     }
 
@@ -351,7 +358,7 @@ impl Mechanics {
     /// dead slots get zero). Call [`Mechanics::prepare`] first.
     pub fn forces(&mut self, t: &Tissue, p: &EnergyParams, forces: &mut [Vec3]) -> EnergyTerms {
         let terms = self.evaluate(t, p, true);
-        self.vertex_pass(t, forces);
+        self.vertex_pass(forces);
         terms
     }
 
@@ -365,12 +372,8 @@ impl Mechanics {
     }
 
     fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
-        let pos = t.mesh.positions();
-        let mut origin = Vec3::zeros();
-        for &v in &self.live_vertices {
-            origin += pos[v as usize];
-        }
-        origin /= self.live_vertices.len().max(1) as f64;
+        let origin = copy_positions(t.mesh.positions(), &mut self.pos, &self.live_vertices);
+        let pos = &self.pos[..];
         let par = self.par();
         // Pass 1: faces.
         let ctx = FaceCtx {
@@ -407,8 +410,9 @@ impl Mechanics {
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
-            let run =
-                |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| ctx.run(ch * CHUNK, vol, pr);
+            let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| {
+                cell_chunk(&ctx, ch * CHUNK, vol, pr)
+            };
             let vol = &mut self.volume[..];
             let pr = &mut self.pressure[..];
             if par {
@@ -425,19 +429,10 @@ impl Mechanics {
         }
         // Pass 3: edges.
         {
-            let run = |(ch, (pull, len)): (usize, (&mut [Vec3], &mut [f64]))| {
-                let e0 = ch * CHUNK;
-                for i in 0..pull.len() {
-                    let (e, a, b) = self.edge_list[e0 + i];
-                    let d = pos[b as usize] - pos[a as usize];
-                    let l = d.norm();
-                    len[i] = l;
-                    pull[i] = if l > 0.0 {
-                        d * (t.edge_tension[e as usize] / l)
-                    } else {
-                        Vec3::zeros()
-                    };
-                }
+            let edge_list = &self.edge_list;
+            let tension = &t.edge_tension;
+            let run = |(ch, (pull, len)): (usize, (&mut [V4], &mut [f64]))| {
+                edge_chunk(ch * CHUNK, edge_list, tension, pos, pull, len)
             };
             let pull = &mut self.edge_pull[..];
             let len = &mut self.edge_len[..];
@@ -454,25 +449,7 @@ impl Mechanics {
             }
         }
         // Face pressure coefficients b_f and the energy terms (fixed-order sums).
-        let mut area_e = 0.0;
-        for (i, fp) in self.face_pressure.iter_mut().enumerate() {
-            let [c0, c1] = self.face_cells[i];
-            let [s0, s1] = self.face_signs[i];
-            let mut b = 0.0;
-            if c0 != NONE {
-                b += s0 * self.pressure[c0 as usize];
-            }
-            if c1 != NONE {
-                b += s1 * self.pressure[c1 as usize];
-            }
-            *fp = b;
-            area_e += self.face_tension[i] * self.area[i];
-            if grads {
-                let n = (self.face_ptr[i + 1] - self.face_ptr[i]) as f64;
-                self.face_shared[i] =
-                    self.face_grad_c[i] * self.face_tension[i] + self.vec_area[i] * (b / (3.0 * n));
-            }
-        }
+        let area_e = face_coefficients(self, grads);
         let mut vol_e = 0.0;
         for (slot, &r) in self.cell_ref.iter().enumerate() {
             if r != NONE {
@@ -491,7 +468,7 @@ impl Mechanics {
         }
     }
 
-    fn vertex_pass(&mut self, t: &Tissue, forces: &mut [Vec3]) {
+    fn vertex_pass(&mut self, forces: &mut [Vec3]) {
         let ctx = VertexCtx {
             vert_ptr: &self.vert_ptr,
             vert_corner: &self.vert_corner,
@@ -510,13 +487,12 @@ impl Mechanics {
             *f = Vec3::zeros();
         }
         let forces = &mut forces[..n];
-        let run = |(ch, out): (usize, &mut [Vec3])| ctx.run(ch * CHUNK, out);
+        let run = |(ch, out): (usize, &mut [Vec3])| vertex_chunk(&ctx, ch * CHUNK, out);
         if self.par() {
             forces.par_chunks_mut(CHUNK).enumerate().for_each(run);
         } else {
             forces.chunks_mut(CHUNK).enumerate().for_each(run);
         }
-        let _ = t;
     }
 }
 
@@ -530,23 +506,109 @@ fn layer_hash(layer: &[u32]) -> u64 {
     h
 }
 
+simd_fn! {
+    /// Copy the positions into the padded buffer; returns the live vertices' mean.
+    fn copy_positions(src: &[Vec3], pos: &mut [V4], live: &[u32]) -> V4 {
+        for (d, s) in pos.iter_mut().zip(src) {
+            *d = V4::from3(s);
+        }
+        let mut o = V4::ZERO;
+        for &v in live {
+            o += pos[v as usize];
+        }
+        o * (1.0 / live.len().max(1) as f64)
+    }
+}
+
+simd_fn! {
+    /// Pass 1 for one chunk of faces.
+    fn face_chunk(out: FaceOut<'_>, ctx: &FaceCtx<'_>) {
+        out.faces(ctx)
+    }
+}
+
+simd_fn! {
+    /// Pass 2 for the cells `c0..c0 + vol.len()`.
+    fn cell_chunk(ctx: &CellCtx<'_>, c0: usize, vol: &mut [f64], pr: &mut [f64]) {
+        ctx.run(c0, vol, pr)
+    }
+}
+
+simd_fn! {
+    /// Pass 3 for the edges `e0..e0 + pull.len()`.
+    fn edge_chunk(
+        e0: usize,
+        edge_list: &[(u32, u32, u32)],
+        tension: &[f64],
+        pos: &[V4],
+        pull: &mut [V4],
+        len: &mut [f64],
+    ) {
+        for (i, (pl, ln)) in pull.iter_mut().zip(len.iter_mut()).enumerate() {
+            let (e, a, b) = edge_list[e0 + i];
+            let d = pos[b as usize] - pos[a as usize];
+            let l = d.dot(d).sqrt();
+            *ln = l;
+            *pl = if l > 0.0 {
+                d * (tension[e as usize] / l)
+            } else {
+                V4::ZERO
+            };
+        }
+    }
+}
+
+simd_fn! {
+    /// Face pressure coefficients `b_f`, the shared corner gradients (with
+    /// `grads`) and the area energy, in face order.
+    fn face_coefficients(m: &mut Mechanics, grads: bool) -> f64 {
+        let mut area_e = 0.0;
+        for (i, fp) in m.face_pressure.iter_mut().enumerate() {
+            let [c0, c1] = m.face_cells[i];
+            let [s0, s1] = m.face_signs[i];
+            let mut b = 0.0;
+            if c0 != NONE {
+                b += s0 * m.pressure[c0 as usize];
+            }
+            if c1 != NONE {
+                b += s1 * m.pressure[c1 as usize];
+            }
+            *fp = b;
+            area_e += m.face_tension[i] * m.area[i];
+            if grads {
+                let n = (m.face_ptr[i + 1] - m.face_ptr[i]) as f64;
+                m.face_shared[i] =
+                    m.face_grad_c[i] * m.face_tension[i] + m.vec_area[i] * (b / (3.0 * n));
+            }
+        }
+        area_e
+    }
+}
+
+simd_fn! {
+    /// Pass 4 (forces) for the vertices `v0..v0 + out.len()`.
+    fn vertex_chunk(ctx: &VertexCtx<'_>, v0: usize, out: &mut [Vec3]) {
+        ctx.run(v0, out)
+    }
+}
+
 struct FaceCtx<'a> {
     face_ptr: &'a [u32],
     corner_vertex: &'a [u32],
-    pos: &'a [Vec3],
-    origin: Vec3,
+    pos: &'a [V4],
+    origin: V4,
     grads: bool,
 }
 
 /// The outputs of the face pass for faces `f0..f0 + centre.len()`.
 struct FaceOut<'a> {
     f0: usize,
-    centre: &'a mut [Vec3],
-    vec_area: &'a mut [Vec3],
+    centre: &'a mut [V4],
+    vec_area: &'a mut [V4],
     area: &'a mut [f64],
-    grad_c: &'a mut [Vec3],
-    grad_area: &'a mut [Vec3],
-    grad_vol: &'a mut [Vec3],
+    grad_c: &'a mut [V4],
+    grad_area: &'a mut [V4],
+    grad_vol: &'a mut [V4],
 }
 
 impl<'a> FaceOut<'a> {
@@ -593,7 +655,13 @@ impl<'a> FaceOut<'a> {
     }
 
     fn run(self, ctx: &FaceCtx) {
+        face_chunk(self, ctx)
+    }
+
+    #[inline(always)]
+    fn faces(self, ctx: &FaceCtx) {
         let s_base = ctx.face_ptr[self.f0] as usize;
+        let pos = ctx.pos;
         for i in 0..self.centre.len() {
             let f = self.f0 + i;
             let s0 = ctx.face_ptr[f] as usize;
@@ -601,20 +669,20 @@ impl<'a> FaceOut<'a> {
             let corners = &ctx.corner_vertex[s0..s1];
             let n = corners.len();
             let inv_n = 1.0 / n as f64;
-            let mut c = Vec3::zeros();
+            let mut c = V4::ZERO;
             for &v in corners {
-                c += ctx.pos[v as usize];
+                c += pos[v as usize];
             }
-            c *= inv_n;
-            let rel = |k: usize| ctx.pos[corners[k] as usize] - c;
+            c = c * inv_n;
+            let rel = |k: usize| pos[corners[k] as usize] - c;
             let mut area = 0.0;
-            let mut vec = Vec3::zeros();
+            let mut vec = V4::ZERO;
             if !ctx.grads {
                 let mut a = rel(0);
                 for k in 0..n {
                     let b = rel(if k + 1 == n { 0 } else { k + 1 });
-                    let t = a.cross(&b);
-                    area += t.norm();
+                    let t = a.cross(b);
+                    area += t.dot(t).sqrt();
                     vec += t;
                     a = b;
                 }
@@ -626,20 +694,20 @@ impl<'a> FaceOut<'a> {
                 // ½ n̂ × a to corner k + 1; `carry` holds the latter.
                 let mut prev = rel(n - 1);
                 let mut a = rel(0);
-                let mut carry = Vec3::zeros();
-                let mut first = Vec3::zeros();
-                let mut sum = Vec3::zeros();
+                let mut carry = V4::ZERO;
+                let mut first = V4::ZERO;
+                let mut sum = V4::ZERO;
                 for k in 0..n {
                     let b = rel(if k + 1 == n { 0 } else { k + 1 });
-                    let t = a.cross(&b);
-                    let tn = t.norm();
+                    let t = a.cross(b);
+                    let tn = t.dot(t).sqrt();
                     area += tn;
                     vec += t;
                     let (mine, next) = if tn > 0.0 {
                         let nh = t * (0.5 / tn);
-                        (b.cross(&nh), nh.cross(&a))
+                        (b.cross(nh), nh.cross(a))
                     } else {
-                        (Vec3::zeros(), Vec3::zeros())
+                        (V4::ZERO, V4::ZERO)
                     };
                     if k == 0 {
                         first = mine;
@@ -648,7 +716,7 @@ impl<'a> FaceOut<'a> {
                     }
                     sum += mine + next;
                     carry = next;
-                    gv[k] = (b - prev).cross(&co);
+                    gv[k] = (b - prev).cross(co);
                     prev = a;
                     a = b;
                 }
@@ -668,14 +736,15 @@ struct CellCtx<'a> {
     cell_face: &'a [u32],
     cell_sign: &'a [f64],
     cell_ref: &'a [u32],
-    centre: &'a [Vec3],
-    vec_area: &'a [Vec3],
-    pos: &'a [Vec3],
+    centre: &'a [V4],
+    vec_area: &'a [V4],
+    pos: &'a [V4],
     target: &'a [f64],
     kappa: f64,
 }
 
 impl CellCtx<'_> {
+    #[inline(always)]
     fn run(&self, c0: usize, vol: &mut [f64], pr: &mut [f64]) {
         for i in 0..vol.len() {
             let c = c0 + i;
@@ -688,7 +757,7 @@ impl CellCtx<'_> {
             let mut v = 0.0;
             for k in self.cell_ptr[c] as usize..self.cell_ptr[c + 1] as usize {
                 let f = self.cell_face[k] as usize;
-                v += self.cell_sign[k] * (self.centre[f] - o).dot(&self.vec_area[f]);
+                v += self.cell_sign[k] * (self.centre[f] - o).dot(self.vec_area[f]);
             }
             v /= 3.0;
             vol[i] = v;
@@ -703,19 +772,20 @@ struct VertexCtx<'a> {
     corner_face: &'a [u32],
     vert_edge_ptr: &'a [u32],
     vert_edge: &'a [(u32, f64)],
-    grad_area: &'a [Vec3],
-    grad_vol: &'a [Vec3],
-    face_shared: &'a [Vec3],
+    grad_area: &'a [V4],
+    grad_vol: &'a [V4],
+    face_shared: &'a [V4],
     face_tension: &'a [f64],
     face_pressure: &'a [f64],
-    edge_pull: &'a [Vec3],
+    edge_pull: &'a [V4],
 }
 
 impl VertexCtx<'_> {
+    #[inline(always)]
     fn run(&self, v0: usize, out: &mut [Vec3]) {
         for (i, o) in out.iter_mut().enumerate() {
             let v = v0 + i;
-            let mut g = Vec3::zeros();
+            let mut g = V4::ZERO;
             for k in self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize {
                 let s = self.vert_corner[k] as usize;
                 let f = self.corner_face[s] as usize;
@@ -727,7 +797,7 @@ impl VertexCtx<'_> {
                 let (e, sign) = self.vert_edge[k];
                 g += self.edge_pull[e as usize] * sign;
             }
-            *o = -g;
+            *o = (-g).to3();
         }
     }
 }

@@ -1,0 +1,157 @@
+//! A 3-vector padded to four lanes, for the force kernel.
+//!
+//! Every operation works lane by lane on plain `f64` (no fused multiply–add),
+//! so LLVM maps one `V4` operation to one 256-bit instruction where the CPU
+//! has AVX, or to two 128-bit ones where it has only SSE2, and both give the
+//! same bits: IEEE 754 rounds `+ − × ÷ √` exactly the same at any vector
+//! width. [`simd_fn!`] compiles a function for AVX2 as well and picks the
+//! copy the CPU can run.
+//!
+//! The fourth lane is padding: it is zero for vectors made by [`V4::from3`]
+//! and is never read by [`V4::dot`], [`V4::to3`] or the cross product's three
+//! useful lanes.
+
+use crate::mesh::Vec3;
+use std::ops::{Add, AddAssign, Mul, Neg, Sub};
+
+/// `[x, y, z, pad]`, aligned so one load fills one 256-bit register.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct V4(pub [f64; 4]);
+
+impl V4 {
+    pub const ZERO: V4 = V4([0.0; 4]);
+
+    #[inline(always)]
+    pub fn from3(v: &Vec3) -> V4 {
+        V4([v.x, v.y, v.z, 0.0])
+    }
+
+    #[inline(always)]
+    pub fn to3(self) -> Vec3 {
+        Vec3::new(self.0[0], self.0[1], self.0[2])
+    }
+
+    #[inline(always)]
+    pub fn dot(self, o: V4) -> f64 {
+        let a = self.0;
+        let b = o.0;
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+
+    /// `self × o` (the padding lane is `pad·pad − pad·pad`).
+    #[inline(always)]
+    pub fn cross(self, o: V4) -> V4 {
+        let a = self.0;
+        let b = o.0;
+        V4([
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+            a[3] * b[3] - a[3] * b[3],
+        ])
+    }
+}
+
+impl Add for V4 {
+    type Output = V4;
+    #[inline(always)]
+    fn add(self, o: V4) -> V4 {
+        let (a, b) = (self.0, o.0);
+        V4([a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]])
+    }
+}
+
+impl Sub for V4 {
+    type Output = V4;
+    #[inline(always)]
+    fn sub(self, o: V4) -> V4 {
+        let (a, b) = (self.0, o.0);
+        V4([a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]])
+    }
+}
+
+impl Mul<f64> for V4 {
+    type Output = V4;
+    #[inline(always)]
+    fn mul(self, s: f64) -> V4 {
+        let a = self.0;
+        V4([a[0] * s, a[1] * s, a[2] * s, a[3] * s])
+    }
+}
+
+impl Neg for V4 {
+    type Output = V4;
+    #[inline(always)]
+    fn neg(self) -> V4 {
+        let a = self.0;
+        V4([-a[0], -a[1], -a[2], -a[3]])
+    }
+}
+
+impl AddAssign for V4 {
+    #[inline(always)]
+    fn add_assign(&mut self, o: V4) {
+        *self = *self + o;
+    }
+}
+
+/// Whether the force kernel runs its AVX2 copy on this CPU.
+pub fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Defines a function whose body is compiled twice, for the baseline CPU and
+/// for AVX2, and runs the AVX2 copy when the CPU has it (same bits either
+/// way, see the module notes). The body should use `#[inline(always)]` code
+/// only, so that all of it is compiled for the chosen target.
+macro_rules! simd_fn {
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[inline(always)]
+            fn body($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    body($($arg),*)
+                }
+                if $crate::energy::has_avx2() {
+                    // SAFETY: the CPU has AVX2 (checked just above).
+                    #[allow(unsafe_code)]
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            body($($arg),*)
+        }
+    };
+}
+pub(crate) use simd_fn;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cross_and_dot_match_nalgebra() {
+        let a = Vec3::new(0.3, -1.2, 2.5);
+        let b = Vec3::new(-0.7, 0.4, 1.9);
+        let c = V4::from3(&a).cross(V4::from3(&b));
+        assert_eq!(c.to3(), a.cross(&b));
+        assert_eq!(c.0[3], 0.0);
+        assert_eq!(V4::from3(&a).dot(V4::from3(&b)), a.dot(&b));
+        let s = (V4::from3(&a) - V4::from3(&b)) * 2.0 + -V4::from3(&a);
+        assert_eq!(s.to3(), (a - b) * 2.0 - a);
+    }
+}
