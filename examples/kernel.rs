@@ -1,4 +1,6 @@
 //! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`.
+//! Prints the fastest and the median of ten batches and a hash of the forces'
+//! bits (equal hashes: bitwise equal forces).
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
 use spheroid::tissue::Tissue;
@@ -14,12 +16,17 @@ fn main() {
     let mut mech = Mechanics::new();
     mech.prepare(&t, &p);
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
-    let start = Instant::now();
+    // Ten batches: the minimum is the figure least disturbed by other load.
     let mut e = 0.0;
-    for _ in 0..steps {
-        e += mech.forces(&t, &p, &mut f).total();
+    let mut per_eval = Vec::new();
+    for _ in 0..10 {
+        let start = Instant::now();
+        for _ in 0..steps.div_ceil(10) {
+            e += mech.forces(&t, &p, &mut f).total();
+        }
+        per_eval.push(1e6 * start.elapsed().as_secs_f64() / steps.div_ceil(10) as f64);
     }
-    let el = start.elapsed().as_secs_f64();
+    per_eval.sort_by(f64::total_cmp);
     // FNV-1a over the force bits: the same number means bitwise the same forces.
     let mut h: u64 = 0xcbf29ce484222325;
     for x in f.iter().flat_map(|v| v.iter()) {
@@ -27,8 +34,10 @@ fn main() {
         h = h.wrapping_mul(0x100000001b3);
     }
     println!(
-        "{} cells: {:.1} us per force evaluation (energy {e:.6e}, force hash {h:016x})",
+        "{} cells: {:.1} us per force evaluation (min of 10 batches; median {:.1}) \
+         (energy {e:.6e}, force hash {h:016x})",
         t.mesh.n_cells(),
-        1e6 * el / steps as f64
+        per_eval[0],
+        per_eval[5]
     );
 }

@@ -421,6 +421,7 @@ impl Hessian {
         }
         // Gauss–Newton volume term 2κ ∇V_m ∇V_mᵀ.
         let mut k_corner = 0;
+        let mut face_grad = Vec::new();
         for c in 0..nc {
             let (vs, ve) = (self.cell_vptr[c] as usize, self.cell_vptr[c + 1] as usize);
             let nloc = ve - vs;
@@ -429,12 +430,10 @@ impl Hessian {
             for k in mech.cell_ptr[c] as usize..mech.cell_ptr[c + 1] as usize {
                 let f = mech.cell_face[k] as usize;
                 let sg = mech.cell_sign[k];
-                let (s0, s1) = (mech.face_ptr[f] as usize, mech.face_ptr[f + 1] as usize);
-                // ∂V_f/∂r_j = grad_vol (own part) + a_f/(3n) (shared part).
-                let shared = mech.vec_area[f].to3() / (3.0 * (s1 - s0) as f64);
-                for s in s0..s1 {
+                mech.face_volume_gradient(f, &mut face_grad);
+                for gv in &face_grad {
                     let l = self.cell_corner_local[k_corner] as usize;
-                    self.cell_grad[l] += sg * (mech.grad_vol[s].to3() + shared);
+                    self.cell_grad[l] += sg * gv;
                     k_corner += 1;
                 }
             }

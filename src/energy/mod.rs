@@ -48,7 +48,7 @@ pub use v4::has_avx2;
 use v4::{simd_fn, V4};
 
 use crate::biology::{face_class, FaceClass};
-use crate::mesh::Vec3;
+use crate::mesh::{FaceId, Vec3};
 use crate::tissue::Tissue;
 use rayon::prelude::*;
 
@@ -123,11 +123,13 @@ const NONE: u32 = u32::MAX;
 pub struct Mechanics {
     version: Option<(u64, u64)>,
     params: Option<EnergyParams>,
-    // Faces (dense index over live faces, in `mesh.faces()` order); a face's
+    // Faces (dense index over live faces, by vertex count, then slot); a face's
     // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
     face_ptr: Vec<u32>,
     corner_vertex: Vec<u32>,
-    corner_face: Vec<u32>,
+    /// Each face's vertex loop closed by its first vertex again: face `f`'s
+    /// `n + 1` entries start at `face_ptr[f] + f`.
+    ring: Vec<u32>,
     face_tension: Vec<f64>,
     face_cells: Vec<[u32; 2]>,
     face_signs: Vec<[f64; 2]>,
@@ -151,22 +153,17 @@ pub struct Mechanics {
     // Per-evaluation results, as padded 3-vectors ([`V4`]).
     /// The vertex positions (by slot), copied at the start of an evaluation.
     pos: Vec<V4>,
+    /// The live vertices' mean at the last evaluation (volume origin).
+    origin: V4,
     centre: Vec<V4>,
     vec_area: Vec<V4>,
     area: Vec<f64>,
-    /// Per face: `∂A/∂c / n`, shared by its corners.
-    face_grad_c: Vec<V4>,
-    /// Per corner: the fan triangles' own area gradient.
-    grad_area: Vec<V4>,
-    /// Per corner: `⅙ (r_{j+1} − r_{j−1}) × (c − o)`; the shared `a_f/(3n)`
-    /// part of the volume gradient is added from `vec_area` in the vertex pass.
-    grad_vol: Vec<V4>,
+    /// Per corner: the gradient of `W − Σ γ_e L_e` with respect to the
+    /// corner's vertex, from the corner's face.
+    grad: Vec<V4>,
     volume: Vec<f64>,
     pressure: Vec<f64>,
     face_pressure: Vec<f64>,
-    /// Per face: `Γ_f ∂A/∂c / n + b_f a_f / (3n)`, the part of every corner's
-    /// gradient that the face's corners share.
-    face_shared: Vec<V4>,
     /// Per edge: `γ_e (r_head − r_tail) / L_e`.
     edge_pull: Vec<V4>,
     edge_len: Vec<f64>,
@@ -194,17 +191,29 @@ impl Mechanics {
         dense_face.resize(m.face_capacity(), NONE);
         self.face_ptr.clear();
         self.corner_vertex.clear();
-        self.corner_face.clear();
+        self.ring.clear();
         self.face_tension.clear();
         self.face_cells.clear();
         self.face_signs.clear();
         self.face_ptr.push(0);
-        for (i, f) in m.faces().enumerate() {
-            dense_face[f.idx()] = i as u32;
-            for &v in m.face_vertices(f) {
-                self.corner_vertex.push(v.0);
-                self.corner_face.push(i as u32);
+        // Dense face order: by vertex count, then by slot. Runs of faces with
+        // the same count keep the kernel's inner loops branch-predictable.
+        let mut by_size: Vec<Vec<FaceId>> = Vec::new();
+        for f in m.faces() {
+            let n = m.face_vertices(f).len();
+            if by_size.len() <= n {
+                by_size.resize_with(n + 1, Vec::new);
             }
+            by_size[n].push(f);
+        }
+        for (i, &f) in by_size.iter().flatten().enumerate() {
+            dense_face[f.idx()] = i as u32;
+            let fv = m.face_vertices(f);
+            for &v in fv {
+                self.corner_vertex.push(v.0);
+                self.ring.push(v.0);
+            }
+            self.ring.push(fv[0].0);
             self.face_ptr.push(self.corner_vertex.len() as u32);
             let class = face_class(m, f, &t.layer, p.lambda);
             self.face_tension.push(p.face_tension(class));
@@ -295,11 +304,8 @@ impl Mechanics {
         self.centre.resize(nf, V4::ZERO);
         self.vec_area.resize(nf, V4::ZERO);
         self.area.resize(nf, 0.0);
-        self.face_grad_c.resize(nf, V4::ZERO);
         self.face_pressure.resize(nf, 0.0);
-        self.face_shared.resize(nf, V4::ZERO);
-        self.grad_area.resize(ncorner, V4::ZERO);
-        self.grad_vol.resize(ncorner, V4::ZERO);
+        self.grad.resize(ncorner, V4::ZERO);
         self.volume.resize(m.cell_capacity(), 0.0);
         self.pressure.resize(m.cell_capacity(), 0.0);
         self.edge_pull.resize(ne, V4::ZERO);
@@ -349,11 +355,6 @@ impl Mechanics {
         }
     }
 
-    /// Face areas (dense over live faces, in `mesh.faces()` order) from the last evaluation.
-    pub fn face_areas(&self) -> &[f64] {
-        &self.area
-    }
-
     /// Energy and forces `F = −∇W` (written into `forces`, by vertex slot;
     /// dead slots get zero). Call [`Mechanics::prepare`] first.
     pub fn forces(&mut self, t: &Tissue, p: &EnergyParams, forces: &mut [Vec3]) -> EnergyTerms {
@@ -373,29 +374,34 @@ impl Mechanics {
 
     fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
         let origin = copy_positions(t.mesh.positions(), &mut self.pos, &self.live_vertices);
+        self.origin = origin;
         let pos = &self.pos[..];
         let par = self.par();
-        // Pass 1: faces.
-        let ctx = FaceCtx {
+        let faces = FaceCtx {
             face_ptr: &self.face_ptr,
-            corner_vertex: &self.corner_vertex,
+            ring: &self.ring,
             pos,
-            origin,
-            grads,
         };
-        let out = FaceOut {
-            f0: 0,
-            centre: &mut self.centre,
-            vec_area: &mut self.vec_area,
-            area: &mut self.area,
-            grad_c: &mut self.face_grad_c,
-            grad_area: &mut self.grad_area,
-            grad_vol: &mut self.grad_vol,
-        };
-        if par {
-            out.run_par(&ctx);
-        } else {
-            out.run(&ctx);
+        // Pass 1: face centres and vector areas.
+        {
+            let run = |(ch, (c, a)): (usize, (&mut [V4], &mut [V4]))| {
+                face_geometry_chunk(&faces, ch * CHUNK, c, a)
+            };
+            let centre = &mut self.centre[..];
+            let vec_area = &mut self.vec_area[..];
+            if par {
+                centre
+                    .par_chunks_mut(CHUNK)
+                    .zip(vec_area.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
+            } else {
+                centre
+                    .chunks_mut(CHUNK)
+                    .zip(vec_area.chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(run);
+            }
         }
         // Pass 2: cells.
         {
@@ -448,8 +454,46 @@ impl Mechanics {
                     .for_each(run);
             }
         }
-        // Face pressure coefficients b_f and the energy terms (fixed-order sums).
-        let area_e = face_coefficients(self, grads);
+        // Face pressure coefficients b_f = Σ_m Σ_mf 2κ(V_m − V0_m).
+        for (i, fp) in self.face_pressure.iter_mut().enumerate() {
+            let [c0, c1] = self.face_cells[i];
+            let [s0, s1] = self.face_signs[i];
+            let mut b = 0.0;
+            if c0 != NONE {
+                b += s0 * self.pressure[c0 as usize];
+            }
+            if c1 != NONE {
+                b += s1 * self.pressure[c1 as usize];
+            }
+            *fp = b;
+        }
+        // Pass 4: face areas and (with `grads`) every corner's gradient.
+        {
+            let ctx = CornerCtx {
+                faces: &faces,
+                centre: &self.centre,
+                vec_area: &self.vec_area,
+                tension: &self.face_tension,
+                pressure: &self.face_pressure,
+                origin,
+                grads,
+            };
+            let out = CornerOut {
+                f0: 0,
+                area: &mut self.area,
+                grad: &mut self.grad,
+            };
+            if par {
+                out.run_par(&ctx);
+            } else {
+                out.run(&ctx);
+            }
+        }
+        // The energy terms (fixed-order sums).
+        let mut area_e = 0.0;
+        for (&g, &a) in self.face_tension.iter().zip(&self.area) {
+            area_e += g * a;
+        }
         let mut vol_e = 0.0;
         for (slot, &r) in self.cell_ref.iter().enumerate() {
             if r != NONE {
@@ -472,14 +516,9 @@ impl Mechanics {
         let ctx = VertexCtx {
             vert_ptr: &self.vert_ptr,
             vert_corner: &self.vert_corner,
-            corner_face: &self.corner_face,
             vert_edge_ptr: &self.vert_edge_ptr,
             vert_edge: &self.vert_edge,
-            grad_area: &self.grad_area,
-            grad_vol: &self.grad_vol,
-            face_shared: &self.face_shared,
-            face_tension: &self.face_tension,
-            face_pressure: &self.face_pressure,
+            grad: &self.grad,
             edge_pull: &self.edge_pull,
         };
         let n = forces.len().min(self.vert_ptr.len() - 1);
@@ -492,6 +531,21 @@ impl Mechanics {
             forces.par_chunks_mut(CHUNK).enumerate().for_each(run);
         } else {
             forces.chunks_mut(CHUNK).enumerate().for_each(run);
+        }
+    }
+
+    /// The volume gradient `∂V_f/∂r_j` of dense face `f` at each of its
+    /// corners, at the positions of the last evaluation (for the Hessian).
+    pub(crate) fn face_volume_gradient(&self, f: usize, out: &mut Vec<Vec3>) {
+        let corners = &self.corner_vertex[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize];
+        let n = corners.len();
+        let co = (self.centre[f] - self.origin) * (1.0 / 6.0);
+        let shared = self.vec_area[f] * (1.0 / (3.0 * n as f64));
+        out.clear();
+        for k in 0..n {
+            let next = self.pos[corners[(k + 1) % n] as usize];
+            let prev = self.pos[corners[(k + n - 1) % n] as usize];
+            out.push(((next - prev).cross(co) + shared).to3());
         }
     }
 }
@@ -521,9 +575,27 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Pass 1 for one chunk of faces.
-    fn face_chunk(out: FaceOut<'_>, ctx: &FaceCtx<'_>) {
-        out.faces(ctx)
+    /// Pass 1 for the faces `f0..f0 + centre.len()`: centres (vertex means)
+    /// and vector areas `a_f = ½ Σ_k (r_k − c) × (r_{k+1} − c)`.
+    fn face_geometry_chunk(ctx: &FaceCtx<'_>, f0: usize, centre: &mut [V4], vec_area: &mut [V4]) {
+        for (i, (cf, af)) in centre.iter_mut().zip(vec_area.iter_mut()).enumerate() {
+            let ring = ctx.ring(f0 + i);
+            let n = ring.len() - 1;
+            let mut c = V4::ZERO;
+            for &v in &ring[..n] {
+                c += ctx.pos[v as usize];
+            }
+            c = c * (1.0 / n as f64);
+            let mut a = ctx.pos[ring[0] as usize] - c;
+            let mut vec = V4::ZERO;
+            for &v in &ring[1..] {
+                let b = ctx.pos[v as usize] - c;
+                vec += a.cross(b);
+                a = b;
+            }
+            *cf = c;
+            *af = vec * 0.5;
+        }
     }
 }
 
@@ -559,174 +631,212 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Face pressure coefficients `b_f`, the shared corner gradients (with
-    /// `grads`) and the area energy, in face order.
-    fn face_coefficients(m: &mut Mechanics, grads: bool) -> f64 {
-        let mut area_e = 0.0;
-        for (i, fp) in m.face_pressure.iter_mut().enumerate() {
-            let [c0, c1] = m.face_cells[i];
-            let [s0, s1] = m.face_signs[i];
-            let mut b = 0.0;
-            if c0 != NONE {
-                b += s0 * m.pressure[c0 as usize];
-            }
-            if c1 != NONE {
-                b += s1 * m.pressure[c1 as usize];
-            }
-            *fp = b;
-            area_e += m.face_tension[i] * m.area[i];
-            if grads {
-                let n = (m.face_ptr[i + 1] - m.face_ptr[i]) as f64;
-                m.face_shared[i] =
-                    m.face_grad_c[i] * m.face_tension[i] + m.vec_area[i] * (b / (3.0 * n));
-            }
-        }
-        area_e
+    /// Pass 4 for one chunk of faces.
+    fn corner_chunk(out: CornerOut<'_>, ctx: &CornerCtx<'_>) {
+        out.faces(ctx)
     }
 }
 
 simd_fn! {
-    /// Pass 4 (forces) for the vertices `v0..v0 + out.len()`.
+    /// Pass 5 (forces) for the vertices `v0..v0 + out.len()`.
     fn vertex_chunk(ctx: &VertexCtx<'_>, v0: usize, out: &mut [Vec3]) {
         ctx.run(v0, out)
     }
 }
 
+/// The faces' vertex loops and the positions.
 struct FaceCtx<'a> {
     face_ptr: &'a [u32],
-    corner_vertex: &'a [u32],
+    ring: &'a [u32],
     pos: &'a [V4],
+}
+
+impl FaceCtx<'_> {
+    /// Face `f`'s vertices, the first one repeated at the end.
+    #[inline(always)]
+    fn ring(&self, f: usize) -> &[u32] {
+        &self.ring[self.face_ptr[f] as usize + f..self.face_ptr[f + 1] as usize + f + 1]
+    }
+}
+
+struct CornerCtx<'a> {
+    faces: &'a FaceCtx<'a>,
+    centre: &'a [V4],
+    vec_area: &'a [V4],
+    tension: &'a [f64],
+    pressure: &'a [f64],
     origin: V4,
     grads: bool,
 }
 
-/// The outputs of the face pass for faces `f0..f0 + centre.len()`.
-struct FaceOut<'a> {
+/// The outputs of pass 4 for faces `f0..f0 + area.len()`: their areas and
+/// their corners' gradients.
+struct CornerOut<'a> {
     f0: usize,
-    centre: &'a mut [V4],
-    vec_area: &'a mut [V4],
     area: &'a mut [f64],
-    grad_c: &'a mut [V4],
-    grad_area: &'a mut [V4],
-    grad_vol: &'a mut [V4],
+    grad: &'a mut [V4],
 }
 
-impl<'a> FaceOut<'a> {
-    /// Split at face `k` (relative), keeping each half's corner slices.
-    fn split(self, k: usize, ctx: &FaceCtx) -> (FaceOut<'a>, FaceOut<'a>) {
-        let s_base = ctx.face_ptr[self.f0] as usize;
-        let s_mid = ctx.face_ptr[self.f0 + k] as usize - s_base;
-        let (c0, c1) = self.centre.split_at_mut(k);
-        let (a0, a1) = self.vec_area.split_at_mut(k);
+/// Pass 4 handles runs of faces with at most this many corners at a time: the
+/// triangles' square roots and divisions are done for all of them in one
+/// vector loop between two loops over the faces.
+const BATCH: usize = 256;
+
+impl<'a> CornerOut<'a> {
+    /// Split at face `k` (relative), keeping each half's corner slice.
+    fn split(self, k: usize, ctx: &FaceCtx) -> (CornerOut<'a>, CornerOut<'a>) {
+        let s_mid = (ctx.face_ptr[self.f0 + k] - ctx.face_ptr[self.f0]) as usize;
         let (r0, r1) = self.area.split_at_mut(k);
-        let (g0, g1) = self.grad_c.split_at_mut(k);
-        let (ga0, ga1) = self.grad_area.split_at_mut(s_mid);
-        let (gv0, gv1) = self.grad_vol.split_at_mut(s_mid);
+        let (g0, g1) = self.grad.split_at_mut(s_mid);
         (
-            FaceOut {
+            CornerOut {
                 f0: self.f0,
-                centre: c0,
-                vec_area: a0,
                 area: r0,
-                grad_c: g0,
-                grad_area: ga0,
-                grad_vol: gv0,
+                grad: g0,
             },
-            FaceOut {
+            CornerOut {
                 f0: self.f0 + k,
-                centre: c1,
-                vec_area: a1,
                 area: r1,
-                grad_c: g1,
-                grad_area: ga1,
-                grad_vol: gv1,
+                grad: g1,
             },
         )
     }
 
-    fn run_par(self, ctx: &FaceCtx) {
-        let n = self.centre.len();
+    fn run_par(self, ctx: &CornerCtx) {
+        let n = self.area.len();
         if n <= CHUNK {
             return self.run(ctx);
         }
         let k = (n / 2).div_ceil(CHUNK) * CHUNK;
-        let (a, b) = self.split(k, ctx);
+        let (a, b) = self.split(k, ctx.faces);
         rayon::join(|| a.run_par(ctx), || b.run_par(ctx));
     }
 
-    fn run(self, ctx: &FaceCtx) {
-        face_chunk(self, ctx)
+    fn run(self, ctx: &CornerCtx) {
+        let n = self.area.len();
+        let mut f = 0;
+        let mut rest = self;
+        while f < n {
+            let step = CHUNK.min(n - f);
+            let (a, b) = rest.split(step, ctx.faces);
+            corner_chunk(a, ctx);
+            rest = b;
+            f += step;
+        }
     }
 
     #[inline(always)]
-    fn faces(self, ctx: &FaceCtx) {
-        let s_base = ctx.face_ptr[self.f0] as usize;
-        let pos = ctx.pos;
-        for i in 0..self.centre.len() {
-            let f = self.f0 + i;
-            let s0 = ctx.face_ptr[f] as usize;
-            let s1 = ctx.face_ptr[f + 1] as usize;
-            let corners = &ctx.corner_vertex[s0..s1];
-            let n = corners.len();
-            let inv_n = 1.0 / n as f64;
-            let mut c = V4::ZERO;
-            for &v in corners {
-                c += pos[v as usize];
+    fn faces(self, ctx: &CornerCtx) {
+        let fc = ctx.faces;
+        let mut t = [V4::ZERO; BATCH];
+        let mut tn = [0.0; BATCH];
+        let mut inv = [0.0; BATCH];
+        let nf = self.area.len();
+        let s_base = fc.face_ptr[self.f0] as usize;
+        let mut i = 0;
+        while i < nf {
+            // Faces i..j: as many as fit in a batch (at least one).
+            let s_i = fc.face_ptr[self.f0 + i] as usize;
+            let mut j = i + 1;
+            while j < nf && fc.face_ptr[self.f0 + j + 1] as usize - s_i <= BATCH {
+                j += 1;
             }
-            c = c * inv_n;
-            let rel = |k: usize| pos[corners[k] as usize] - c;
-            let mut area = 0.0;
-            let mut vec = V4::ZERO;
-            if !ctx.grads {
-                let mut a = rel(0);
-                for k in 0..n {
-                    let b = rel(if k + 1 == n { 0 } else { k + 1 });
-                    let t = a.cross(b);
-                    area += t.dot(t).sqrt();
-                    vec += t;
-                    a = b;
-                }
+            let len = fc.face_ptr[self.f0 + j] as usize - s_i;
+            let grad = &mut self.grad[s_i - s_base..s_i - s_base + len];
+            let area = &mut self.area[i..j];
+            if len <= BATCH {
+                batch(ctx, self.f0 + i, area, grad, &mut t[..len], &mut tn[..len], &mut inv[..len]);
             } else {
-                let ga = &mut self.grad_area[s0 - s_base..s1 - s_base];
-                let gv = &mut self.grad_vol[s0 - s_base..s1 - s_base];
-                let co = (c - ctx.origin) * (1.0 / 6.0);
-                // Triangle k = (c, r_k, r_{k+1}) gives ½ b × n̂ to corner k and
-                // ½ n̂ × a to corner k + 1; `carry` holds the latter.
-                let mut prev = rel(n - 1);
-                let mut a = rel(0);
-                let mut carry = V4::ZERO;
-                let mut first = V4::ZERO;
-                let mut sum = V4::ZERO;
-                for k in 0..n {
-                    let b = rel(if k + 1 == n { 0 } else { k + 1 });
-                    let t = a.cross(b);
-                    let tn = t.dot(t).sqrt();
-                    area += tn;
-                    vec += t;
-                    let (mine, next) = if tn > 0.0 {
-                        let nh = t * (0.5 / tn);
-                        (b.cross(nh), nh.cross(a))
-                    } else {
-                        (V4::ZERO, V4::ZERO)
-                    };
-                    if k == 0 {
-                        first = mine;
-                    } else {
-                        ga[k] = mine + carry;
-                    }
-                    sum += mine + next;
-                    carry = next;
-                    gv[k] = (b - prev).cross(co);
-                    prev = a;
-                    a = b;
-                }
-                ga[0] = first + carry;
-                // Translation invariance: ∂A/∂c = −Σ_k (corner gradients).
-                self.grad_c[i] = sum * (-inv_n);
+                // A single face with more than BATCH corners.
+                let (mut t, mut tn, mut inv) = (vec![V4::ZERO; len], vec![0.0; len], vec![0.0; len]);
+                batch(ctx, self.f0 + i, area, grad, &mut t, &mut tn, &mut inv);
             }
-            self.centre[i] = c;
-            self.vec_area[i] = vec * 0.5;
-            self.area[i] = area * 0.5;
+            i = j;
+        }
+    }
+}
+
+/// Pass 4 for the faces `f0..f0 + area.len()`, whose corners are the slots of
+/// `grad`; `t`, `tn` and `inv` are scratch of the same length.
+///
+/// Triangle `k = (c, r_k, r_{k+1})` with `a = r_k − c`, `b = r_{k+1} − c` has
+/// `t = a × b`, area `|t|/2` and `n̂ = t/|t|`. With `m = Γ n̂/2 + b_f (c − o)/6`
+/// it adds `b × m` to corner `k` and `m × a` to corner `k + 1`: the area
+/// gradients `½ b × n̂`, `½ n̂ × a` times `Γ` plus the own volume gradient
+/// `⅙ (r_{k+1} − r_{k−1}) × (c − o)` times `b_f`. Every corner then gets the
+/// part its face's corners share: `Γ ∂A/∂c / n = −(1/n) Σ_k (b − a) × m`
+/// (translation invariance; the `(c − o)` parts sum to zero over the loop)
+/// and `b_f a_f / (3n)`.
+#[inline(always)]
+fn batch(
+    ctx: &CornerCtx,
+    f0: usize,
+    area: &mut [f64],
+    grad: &mut [V4],
+    t: &mut [V4],
+    tn: &mut [f64],
+    inv: &mut [f64],
+) {
+    let fc = ctx.faces;
+    let pos = fc.pos;
+    let s0 = fc.face_ptr[f0] as usize;
+    // Triangle vectors and squared norms.
+    for i in 0..area.len() {
+        let f = f0 + i;
+        let ring = fc.ring(f);
+        let at = fc.face_ptr[f] as usize - s0;
+        let n = ring.len() - 1;
+        let c = ctx.centre[f];
+        let mut a = pos[ring[0] as usize] - c;
+        for ((&v, tk), qk) in ring[1..].iter().zip(&mut t[at..at + n]).zip(&mut tn[at..at + n]) {
+            let b = pos[v as usize] - c;
+            *tk = a.cross(b);
+            *qk = tk.dot(*tk);
+            a = b;
+        }
+    }
+    // Norms and half inverse norms, four at a time.
+    for (n, q) in tn.iter_mut().zip(inv.iter_mut()) {
+        let r = n.sqrt();
+        *n = r;
+        *q = if r > 0.0 { 0.5 / r } else { 0.0 };
+    }
+    for i in 0..area.len() {
+        let f = f0 + i;
+        let ring = fc.ring(f);
+        let n = ring.len() - 1;
+        let at = fc.face_ptr[f] as usize - s0;
+        let mut sum_area = 0.0;
+        for &r in &tn[at..at + n] {
+            sum_area += r;
+        }
+        area[i] = 0.5 * sum_area;
+        if !ctx.grads {
+            continue;
+        }
+        let c = ctx.centre[f];
+        let gam = ctx.tension[f];
+        let bf = ctx.pressure[f];
+        let cob = (c - ctx.origin) * (bf / 6.0);
+        let g = &mut grad[at..at + n];
+        let mut a = pos[ring[0] as usize] - c;
+        let mut carry = V4::ZERO;
+        let mut sum = V4::ZERO;
+        let tri = ring[1..].iter().zip(&t[at..at + n]).zip(&inv[at..at + n]);
+        for (((&v, &tk), &qk), gk) in tri.zip(g.iter_mut()) {
+            let b = pos[v as usize] - c;
+            let m = tk * (gam * qk) + cob;
+            let mine = b.cross(m);
+            let next = m.cross(a);
+            *gk = mine + carry;
+            sum += mine + next;
+            carry = next;
+            a = b;
+        }
+        g[0] += carry;
+        let shared = sum * (-1.0 / n as f64) + ctx.vec_area[f] * (bf / (3.0 * n as f64));
+        for gk in g.iter_mut() {
+            *gk += shared;
         }
     }
 }
@@ -769,14 +879,9 @@ impl CellCtx<'_> {
 struct VertexCtx<'a> {
     vert_ptr: &'a [u32],
     vert_corner: &'a [u32],
-    corner_face: &'a [u32],
     vert_edge_ptr: &'a [u32],
     vert_edge: &'a [(u32, f64)],
-    grad_area: &'a [V4],
-    grad_vol: &'a [V4],
-    face_shared: &'a [V4],
-    face_tension: &'a [f64],
-    face_pressure: &'a [f64],
+    grad: &'a [V4],
     edge_pull: &'a [V4],
 }
 
@@ -786,15 +891,11 @@ impl VertexCtx<'_> {
         for (i, o) in out.iter_mut().enumerate() {
             let v = v0 + i;
             let mut g = V4::ZERO;
-            for k in self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize {
-                let s = self.vert_corner[k] as usize;
-                let f = self.corner_face[s] as usize;
-                g += self.grad_area[s] * self.face_tension[f]
-                    + self.grad_vol[s] * self.face_pressure[f]
-                    + self.face_shared[f];
+            for &s in &self.vert_corner[self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize] {
+                g += self.grad[s as usize];
             }
-            for k in self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize {
-                let (e, sign) = self.vert_edge[k];
+            let edges = &self.vert_edge[self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize];
+            for &(e, sign) in edges {
                 g += self.edge_pull[e as usize] * sign;
             }
             *o = (-g).to3();
@@ -853,9 +954,9 @@ mod tests {
             assert!((m.cell_volumes()[c.idx()] - v).abs() < 1e-13, "{c}");
         }
         let mut area = 0.0;
-        for (i, f) in t.mesh.faces().enumerate() {
+        for f in t.mesh.faces() {
             let a = geometry::face_area(&t.mesh, f);
-            assert!((m.face_areas()[i] - a).abs() < 1e-13);
+            assert!((m.last_face_area(&t.mesh, f).unwrap() - a).abs() < 1e-13);
             let class = face_class(&t.mesh, f, &t.layer, p.lambda);
             area += p.face_tension(class) * a;
         }

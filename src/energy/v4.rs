@@ -39,7 +39,7 @@ impl V4 {
         a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     }
 
-    /// `self × o` (the padding lane is `pad·pad − pad·pad`).
+    /// `self × o` (the padding lane is `pa·pb − pb·pa`, zero for finite pads).
     #[inline(always)]
     pub fn cross(self, o: V4) -> V4 {
         let a = self.0;
@@ -48,7 +48,7 @@ impl V4 {
             a[1] * b[2] - a[2] * b[1],
             a[2] * b[0] - a[0] * b[2],
             a[0] * b[1] - a[1] * b[0],
-            a[3] * b[3] - a[3] * b[3],
+            a[3] * b[3] - b[3] * a[3],
         ])
     }
 }
