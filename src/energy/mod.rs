@@ -44,8 +44,8 @@
 pub mod hessian;
 mod v4;
 
-pub use v4::has_avx2;
-use v4::{simd_fn, V4};
+pub use v4::{force_baseline_kernel, has_avx2};
+use v4::{simd_fn, F4, P4, V4};
 
 use crate::biology::{face_class, FaceClass};
 use crate::mesh::{FaceId, Vec3};
@@ -113,6 +113,22 @@ const CHUNK: usize = 512;
 /// Below this many faces the passes run on the calling thread.
 const PAR_MIN_FACES: usize = 4096;
 const NONE: u32 = u32::MAX;
+/// The face passes work on chunks of this many lane groups (≈ `CHUNK` faces).
+const GROUP_CHUNK: usize = CHUNK / 4;
+
+/// Four faces with `n` vertices each, side by side in the lanes of the kernel.
+#[derive(Clone, Copy, Debug, Default)]
+struct Group {
+    n: u32,
+    /// First dense face; the group's faces are `face..face + used`.
+    face: u32,
+    /// Lanes in use (1 to 4); the others repeat the last face.
+    used: u32,
+    /// First row in `lane_ring`.
+    ring: u32,
+    /// First corner row (in `half_inv` and `grad`).
+    row: u32,
+}
 
 /// Flattened topology and reusable buffers for energy and force evaluations.
 ///
@@ -127,9 +143,19 @@ pub struct Mechanics {
     // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
     face_ptr: Vec<u32>,
     corner_vertex: Vec<u32>,
-    /// Each face's vertex loop closed by its first vertex again: face `f`'s
-    /// `n + 1` entries start at `face_ptr[f] + f`.
-    ring: Vec<u32>,
+    // Lane groups: four faces with the same vertex count, handled side by side
+    // (the last group of a count repeats its last face in the unused lanes).
+    // `groups` ends with a sentinel holding the totals.
+    groups: Vec<Group>,
+    /// Per group, `n + 1` rows of the lanes' vertices (the loop closed).
+    lane_ring: Vec<[u32; 4]>,
+    /// Per group, the lanes' dense faces.
+    lane_face: Vec<[u32; 4]>,
+    /// Where the chunks of the face passes start and end: group indices, and
+    /// the dense faces and corner rows there.
+    group_chunks: Vec<usize>,
+    chunk_faces: Vec<usize>,
+    chunk_rows: Vec<usize>,
     face_tension: Vec<f64>,
     face_cells: Vec<[u32; 2]>,
     face_signs: Vec<[f64; 2]>,
@@ -144,7 +170,8 @@ pub struct Mechanics {
     // Slot → dense index of edges and faces at the last `prepare`.
     edge_dense: Vec<u32>,
     face_dense: Vec<u32>,
-    // Vertices (by slot): their corners, and their edges as (dense edge, ±1).
+    // Vertices (by slot): their corners (as `4 × corner row + lane`), and their
+    // edges as (dense edge, ±1).
     vert_ptr: Vec<u32>,
     vert_corner: Vec<u32>,
     vert_edge_ptr: Vec<u32>,
@@ -158,9 +185,14 @@ pub struct Mechanics {
     centre: Vec<V4>,
     vec_area: Vec<V4>,
     area: Vec<f64>,
-    /// Per corner: the gradient of `W − Σ γ_e L_e` with respect to the
-    /// corner's vertex, from the corner's face.
-    grad: Vec<V4>,
+    /// Per group: its faces' centres and vector areas, lane by lane.
+    group_centre: Vec<P4>,
+    group_vec_area: Vec<P4>,
+    /// Per corner row: `½/|t|` of each lane's triangle (see [`corner_group`]).
+    half_inv: Vec<F4>,
+    /// Per corner row: the gradient of `W − Σ γ_e L_e` with respect to the
+    /// corner's vertex, from the corner's face, lane by lane.
+    grad: Vec<P4>,
     volume: Vec<f64>,
     pressure: Vec<f64>,
     face_pressure: Vec<f64>,
@@ -191,7 +223,6 @@ impl Mechanics {
         dense_face.resize(m.face_capacity(), NONE);
         self.face_ptr.clear();
         self.corner_vertex.clear();
-        self.ring.clear();
         self.face_tension.clear();
         self.face_cells.clear();
         self.face_signs.clear();
@@ -208,12 +239,9 @@ impl Mechanics {
         }
         for (i, &f) in by_size.iter().flatten().enumerate() {
             dense_face[f.idx()] = i as u32;
-            let fv = m.face_vertices(f);
-            for &v in fv {
+            for &v in m.face_vertices(f) {
                 self.corner_vertex.push(v.0);
-                self.ring.push(v.0);
             }
-            self.ring.push(fv[0].0);
             self.face_ptr.push(self.corner_vertex.len() as u32);
             let class = face_class(m, f, &t.layer, p.lambda);
             self.face_tension.push(p.face_tension(class));
@@ -254,6 +282,7 @@ impl Mechanics {
             let ed = m.edge(e);
             self.edge_list.push((e.0, ed.tail.0, ed.head.0));
         }
+        self.build_groups();
         let nv_cap = m.vertex_capacity();
         let mut count = vec![0u32; nv_cap + 1];
         for &v in &self.corner_vertex {
@@ -262,13 +291,19 @@ impl Mechanics {
         for i in 0..nv_cap {
             count[i + 1] += count[i];
         }
+        // Each vertex's corners in ascending (row, lane) order.
         self.vert_corner.clear();
         self.vert_corner.resize(self.corner_vertex.len(), 0);
         let mut fill = count.clone();
-        for (slot, &v) in self.corner_vertex.iter().enumerate() {
-            let at = &mut fill[v as usize];
-            self.vert_corner[*at as usize] = slot as u32;
-            *at += 1;
+        for grp in &self.groups[..self.groups.len() - 1] {
+            let ring = &self.lane_ring[grp.ring as usize..grp.ring as usize + grp.n as usize];
+            for (k, row) in ring.iter().enumerate() {
+                for (l, &v) in row.iter().enumerate().take(grp.used as usize) {
+                    let at = &mut fill[v as usize];
+                    self.vert_corner[*at as usize] = 4 * (grp.row + k as u32) + l as u32;
+                    *at += 1;
+                }
+            }
         }
         self.vert_ptr.clear();
         self.vert_ptr.extend_from_slice(&count);
@@ -305,11 +340,67 @@ impl Mechanics {
         self.vec_area.resize(nf, V4::ZERO);
         self.area.resize(nf, 0.0);
         self.face_pressure.resize(nf, 0.0);
-        self.grad.resize(ncorner, V4::ZERO);
+        let (ngroup, nrow) = (self.groups.len() - 1, self.groups.last().map_or(0, |g| g.row));
+        self.group_centre.resize(ngroup, P4::ZERO);
+        self.group_vec_area.resize(ngroup, P4::ZERO);
+        self.half_inv.resize(nrow as usize, F4::ZERO);
+        self.grad.resize(nrow as usize, P4::ZERO);
+        let _ = ncorner;
         self.volume.resize(m.cell_capacity(), 0.0);
         self.pressure.resize(m.cell_capacity(), 0.0);
         self.edge_pull.resize(ne, V4::ZERO);
         self.edge_len.resize(ne, 0.0);
+    }
+
+    /// The lane groups of the dense faces (already ordered by vertex count).
+    fn build_groups(&mut self) {
+        self.groups.clear();
+        self.lane_ring.clear();
+        self.lane_face.clear();
+        let nf = self.face_tension.len();
+        let size = |f: usize| (self.face_ptr[f + 1] - self.face_ptr[f]) as usize;
+        let mut f = 0;
+        let mut row = 0;
+        while f < nf {
+            let n = size(f);
+            let mut used = 1;
+            while used < 4 && f + used < nf && size(f + used) == n {
+                used += 1;
+            }
+            let lanes: [usize; 4] = std::array::from_fn(|l| f + l.min(used - 1));
+            self.groups.push(Group {
+                n: n as u32,
+                face: f as u32,
+                used: used as u32,
+                ring: self.lane_ring.len() as u32,
+                row,
+            });
+            for k in 0..=n {
+                self.lane_ring.push(lanes.map(|lf| {
+                    self.corner_vertex[self.face_ptr[lf] as usize + k % n]
+                }));
+            }
+            self.lane_face.push(lanes.map(|lf| lf as u32));
+            row += n as u32;
+            f += used;
+        }
+        self.groups.push(Group {
+            n: 0,
+            face: nf as u32,
+            used: 0,
+            ring: self.lane_ring.len() as u32,
+            row,
+        });
+        let ngroup = self.groups.len() - 1;
+        self.group_chunks.clear();
+        self.group_chunks.extend((0..ngroup).step_by(GROUP_CHUNK));
+        self.group_chunks.push(ngroup);
+        self.chunk_faces.clear();
+        self.chunk_rows.clear();
+        for &g in &self.group_chunks {
+            self.chunk_faces.push(self.groups[g].face as usize);
+            self.chunk_rows.push(self.groups[g].row as usize);
+        }
     }
 
     /// Volumes of the cells (by slot) from the last evaluation.
@@ -378,29 +469,39 @@ impl Mechanics {
         let pos = &self.pos[..];
         let par = self.par();
         let faces = FaceCtx {
-            face_ptr: &self.face_ptr,
-            ring: &self.ring,
+            groups: &self.groups,
+            lane_ring: &self.lane_ring,
+            lane_face: &self.lane_face,
             pos,
         };
-        // Pass 1: face centres and vector areas.
+        let chunks = &self.group_chunks;
+        let face_bounds = &self.chunk_faces;
+        let row_bounds = &self.chunk_rows;
+        // Pass 1: face centres, vector areas, areas, and the triangles' ½/|t|.
         {
-            let run = |(ch, (c, a)): (usize, (&mut [V4], &mut [V4]))| {
-                face_geometry_chunk(&faces, ch * CHUNK, c, a)
-            };
-            let centre = &mut self.centre[..];
-            let vec_area = &mut self.vec_area[..];
+            let mut jobs: Vec<_> = split_chunks(&mut self.centre, face_bounds)
+                .into_iter()
+                .zip(split_chunks(&mut self.vec_area, face_bounds))
+                .zip(split_chunks(&mut self.area, face_bounds))
+                .zip(split_chunks(&mut self.group_centre, chunks))
+                .zip(split_chunks(&mut self.group_vec_area, chunks))
+                .zip(split_chunks(&mut self.half_inv, row_bounds))
+                .enumerate()
+                .map(|(ch, (((((c, a), r), gc), ga), h))| GeometryOut {
+                    g0: chunks[ch],
+                    centre: c,
+                    vec_area: a,
+                    area: r,
+                    group_centre: gc,
+                    group_vec_area: ga,
+                    half_inv: h,
+                })
+                .collect();
+            let run = |out: &mut GeometryOut| geometry_chunk(&faces, out);
             if par {
-                centre
-                    .par_chunks_mut(CHUNK)
-                    .zip(vec_area.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .for_each(run);
+                jobs.par_iter_mut().for_each(run);
             } else {
-                centre
-                    .chunks_mut(CHUNK)
-                    .zip(vec_area.chunks_mut(CHUNK))
-                    .enumerate()
-                    .for_each(run);
+                jobs.iter_mut().for_each(run);
             }
         }
         // Pass 2: cells.
@@ -467,26 +568,27 @@ impl Mechanics {
             }
             *fp = b;
         }
-        // Pass 4: face areas and (with `grads`) every corner's gradient.
-        {
+        // Pass 4 (with `grads`): every corner's gradient.
+        if grads {
             let ctx = CornerCtx {
                 faces: &faces,
-                centre: &self.centre,
-                vec_area: &self.vec_area,
+                group_centre: &self.group_centre,
+                group_vec_area: &self.group_vec_area,
+                half_inv: &self.half_inv,
                 tension: &self.face_tension,
                 pressure: &self.face_pressure,
-                origin,
-                grads,
+                origin: P4::splat(origin),
             };
-            let out = CornerOut {
-                f0: 0,
-                area: &mut self.area,
-                grad: &mut self.grad,
-            };
+            let mut jobs: Vec<_> = split_chunks(&mut self.grad, row_bounds)
+                .into_iter()
+                .enumerate()
+                .map(|(ch, g)| (chunks[ch], g))
+                .collect();
+            let run = |(g0, grad): &mut (usize, &mut [P4])| corner_chunk(&ctx, *g0, grad);
             if par {
-                out.run_par(&ctx);
+                jobs.par_iter_mut().for_each(run);
             } else {
-                out.run(&ctx);
+                jobs.iter_mut().for_each(run);
             }
         }
         // The energy terms (fixed-order sums).
@@ -575,28 +677,56 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Pass 1 for the faces `f0..f0 + centre.len()`: centres (vertex means)
-    /// and vector areas `a_f = ½ Σ_k (r_k − c) × (r_{k+1} − c)`.
-    fn face_geometry_chunk(ctx: &FaceCtx<'_>, f0: usize, centre: &mut [V4], vec_area: &mut [V4]) {
-        for (i, (cf, af)) in centre.iter_mut().zip(vec_area.iter_mut()).enumerate() {
-            let ring = ctx.ring(f0 + i);
-            let n = ring.len() - 1;
-            let mut c = V4::ZERO;
-            for &v in &ring[..n] {
-                c += ctx.pos[v as usize];
+    /// Pass 1 for one chunk of lane groups.
+    fn geometry_chunk(ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) {
+        let (f_base, r_base) = {
+            let g = &ctx.groups[out.g0];
+            (g.face as usize, g.row as usize)
+        };
+        for i in 0..out.group_centre.len() {
+            let grp = ctx.groups[out.g0 + i];
+            let n = grp.n as usize;
+            let ring = &ctx.lane_ring[grp.ring as usize..grp.ring as usize + n + 1];
+            let r0 = grp.row as usize - r_base;
+            let (c, vec_area, area) = geometry_group(ctx.pos, ring, &mut out.half_inv[r0..r0 + n]);
+            out.group_centre[i] = c;
+            out.group_vec_area[i] = vec_area;
+            let f0 = grp.face as usize - f_base;
+            for l in 0..grp.used as usize {
+                out.centre[f0 + l] = c.lane(l);
+                out.vec_area[f0 + l] = vec_area.lane(l);
+                out.area[f0 + l] = area.0[l];
             }
-            c = c * (1.0 / n as f64);
-            let mut a = ctx.pos[ring[0] as usize] - c;
-            let mut vec = V4::ZERO;
-            for &v in &ring[1..] {
-                let b = ctx.pos[v as usize] - c;
-                vec += a.cross(b);
-                a = b;
-            }
-            *cf = c;
-            *af = vec * 0.5;
         }
     }
+}
+
+/// One lane group's centres `c` (vertex means), vector areas
+/// `a_f = ½ Σ_k t_k` and areas `½ Σ_k |t_k|`, where triangle `k = (c, r_k, r_{k+1})`
+/// has `t_k = (r_k − c) × (r_{k+1} − c)`; `half_inv[k]` gets `½/|t_k|`
+/// (0 for a degenerate triangle).
+#[inline(always)]
+fn geometry_group(pos: &[V4], ring: &[[u32; 4]], half_inv: &mut [F4]) -> (P4, P4, F4) {
+    let n = ring.len() - 1;
+    let mut c = P4::ZERO;
+    for r in &ring[..n] {
+        c += P4::gather(pos, r);
+    }
+    let c = c.scale(F4::splat(1.0 / n as f64));
+    let mut a = P4::gather(pos, &ring[0]) - c;
+    let mut vec = P4::ZERO;
+    let mut area = F4::ZERO;
+    for (r, h) in ring[1..].iter().zip(half_inv.iter_mut()) {
+        let b = P4::gather(pos, r) - c;
+        let t = a.cross(b);
+        vec += t;
+        let tn = t.dot(t).sqrt();
+        area += tn;
+        *h = tn.scaled_inverse(0.5);
+        a = b;
+    }
+    let half = F4::splat(0.5);
+    (c, vec.scale(half), area * half)
 }
 
 simd_fn! {
@@ -631,9 +761,77 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Pass 4 for one chunk of faces.
-    fn corner_chunk(out: CornerOut<'_>, ctx: &CornerCtx<'_>) {
-        out.faces(ctx)
+    /// Pass 4 for the lane groups from `g0` whose corner rows are `grad`.
+    fn corner_chunk(ctx: &CornerCtx<'_>, g0: usize, grad: &mut [P4]) {
+        let fc = ctx.faces;
+        let r_base = fc.groups[g0].row as usize;
+        let mut g = g0;
+        while fc.groups[g].row as usize - r_base < grad.len() {
+            let grp = fc.groups[g];
+            let n = grp.n as usize;
+            let r0 = grp.row as usize;
+            let lanes = &fc.lane_face[g];
+            let lane = |x: &[f64]| F4(lanes.map(|f| x[f as usize]));
+            corner_group(
+                fc.pos,
+                &fc.lane_ring[grp.ring as usize..grp.ring as usize + n + 1],
+                &ctx.half_inv[r0..r0 + n],
+                ctx.group_centre[g],
+                ctx.group_centre[g] - ctx.origin,
+                ctx.group_vec_area[g],
+                lane(ctx.tension),
+                lane(ctx.pressure),
+                &mut grad[r0 - r_base..r0 - r_base + n],
+            );
+            g += 1;
+        }
+    }
+}
+
+/// One lane group's corner gradients of `W − Σ γ_e L_e`, given the centres
+/// `c`, the centres relative to the volume origin `o` (`co = c − o`), the
+/// vector areas, the face tensions `Γ` and pressure coefficients `b_f`.
+///
+/// With `a = r_k − c`, `b = r_{k+1} − c`, `t = a × b`, `n̂ = t/|t|` and
+/// `m = Γ n̂/2 + b_f (c − o)/6`, triangle `k` adds `b × m` to corner `k` and
+/// `m × a` to corner `k + 1`: the area gradients `½ b × n̂`, `½ n̂ × a` times
+/// `Γ` plus the own volume gradient `⅙ (r_{k+1} − r_{k−1}) × (c − o)` times
+/// `b_f`. Every corner then gets the part its face's corners share:
+/// `Γ ∂A/∂c / n = −(1/n) Σ_k (b − a) × m` (translation invariance; the
+/// `(c − o)` parts sum to zero over the loop) and `b_f a_f / (3n)`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn corner_group(
+    pos: &[V4],
+    ring: &[[u32; 4]],
+    half_inv: &[F4],
+    c: P4,
+    co: P4,
+    vec_area: P4,
+    gamma: F4,
+    bf: F4,
+    grad: &mut [P4],
+) {
+    let n = ring.len() - 1;
+    let cob = co.scale(bf * F4::splat(1.0 / 6.0));
+    let mut a = P4::gather(pos, &ring[0]) - c;
+    let mut carry = P4::ZERO;
+    let mut sum = P4::ZERO;
+    for ((r, &h), g) in ring[1..].iter().zip(half_inv).zip(grad.iter_mut()) {
+        let b = P4::gather(pos, r) - c;
+        let m = a.cross(b).scale(gamma * h) + cob;
+        let mine = b.cross(m);
+        let next = m.cross(a);
+        *g = mine + carry;
+        sum += mine + next;
+        carry = next;
+        a = b;
+    }
+    grad[0] += carry;
+    let inv_n = 1.0 / n as f64;
+    let shared = sum.scale(F4::splat(-inv_n)) + vec_area.scale(bf * F4::splat(inv_n / 3.0));
+    for g in grad.iter_mut() {
+        *g += shared;
     }
 }
 
@@ -644,201 +842,44 @@ simd_fn! {
     }
 }
 
-/// The faces' vertex loops and the positions.
+/// The lane groups and the positions.
 struct FaceCtx<'a> {
-    face_ptr: &'a [u32],
-    ring: &'a [u32],
+    groups: &'a [Group],
+    lane_ring: &'a [[u32; 4]],
+    lane_face: &'a [[u32; 4]],
     pos: &'a [V4],
 }
 
-impl FaceCtx<'_> {
-    /// Face `f`'s vertices, the first one repeated at the end.
-    #[inline(always)]
-    fn ring(&self, f: usize) -> &[u32] {
-        &self.ring[self.face_ptr[f] as usize + f..self.face_ptr[f + 1] as usize + f + 1]
-    }
+/// The outputs of pass 1 for the lane groups from `g0` (of one chunk).
+struct GeometryOut<'a> {
+    g0: usize,
+    centre: &'a mut [V4],
+    vec_area: &'a mut [V4],
+    area: &'a mut [f64],
+    group_centre: &'a mut [P4],
+    group_vec_area: &'a mut [P4],
+    half_inv: &'a mut [F4],
 }
 
 struct CornerCtx<'a> {
     faces: &'a FaceCtx<'a>,
-    centre: &'a [V4],
-    vec_area: &'a [V4],
+    group_centre: &'a [P4],
+    group_vec_area: &'a [P4],
+    half_inv: &'a [F4],
     tension: &'a [f64],
     pressure: &'a [f64],
-    origin: V4,
-    grads: bool,
+    origin: P4,
 }
 
-/// The outputs of pass 4 for faces `f0..f0 + area.len()`: their areas and
-/// their corners' gradients.
-struct CornerOut<'a> {
-    f0: usize,
-    area: &'a mut [f64],
-    grad: &'a mut [V4],
-}
-
-/// Pass 4 handles runs of faces with at most this many corners at a time: the
-/// triangles' square roots and divisions are done for all of them in one
-/// vector loop between two loops over the faces.
-const BATCH: usize = 256;
-
-impl<'a> CornerOut<'a> {
-    /// Split at face `k` (relative), keeping each half's corner slice.
-    fn split(self, k: usize, ctx: &FaceCtx) -> (CornerOut<'a>, CornerOut<'a>) {
-        let s_mid = (ctx.face_ptr[self.f0 + k] - ctx.face_ptr[self.f0]) as usize;
-        let (r0, r1) = self.area.split_at_mut(k);
-        let (g0, g1) = self.grad.split_at_mut(s_mid);
-        (
-            CornerOut {
-                f0: self.f0,
-                area: r0,
-                grad: g0,
-            },
-            CornerOut {
-                f0: self.f0 + k,
-                area: r1,
-                grad: g1,
-            },
-        )
+/// `s` cut at the ascending offsets `bounds` (first 0, last `s.len()`).
+fn split_chunks<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (a, b) = std::mem::take(&mut s).split_at_mut(w[1] - w[0]);
+        out.push(a);
+        s = b;
     }
-
-    fn run_par(self, ctx: &CornerCtx) {
-        let n = self.area.len();
-        if n <= CHUNK {
-            return self.run(ctx);
-        }
-        let k = (n / 2).div_ceil(CHUNK) * CHUNK;
-        let (a, b) = self.split(k, ctx.faces);
-        rayon::join(|| a.run_par(ctx), || b.run_par(ctx));
-    }
-
-    fn run(self, ctx: &CornerCtx) {
-        let n = self.area.len();
-        let mut f = 0;
-        let mut rest = self;
-        while f < n {
-            let step = CHUNK.min(n - f);
-            let (a, b) = rest.split(step, ctx.faces);
-            corner_chunk(a, ctx);
-            rest = b;
-            f += step;
-        }
-    }
-
-    #[inline(always)]
-    fn faces(self, ctx: &CornerCtx) {
-        let fc = ctx.faces;
-        let mut t = [V4::ZERO; BATCH];
-        let mut tn = [0.0; BATCH];
-        let mut inv = [0.0; BATCH];
-        let nf = self.area.len();
-        let s_base = fc.face_ptr[self.f0] as usize;
-        let mut i = 0;
-        while i < nf {
-            // Faces i..j: as many as fit in a batch (at least one).
-            let s_i = fc.face_ptr[self.f0 + i] as usize;
-            let mut j = i + 1;
-            while j < nf && fc.face_ptr[self.f0 + j + 1] as usize - s_i <= BATCH {
-                j += 1;
-            }
-            let len = fc.face_ptr[self.f0 + j] as usize - s_i;
-            let grad = &mut self.grad[s_i - s_base..s_i - s_base + len];
-            let area = &mut self.area[i..j];
-            if len <= BATCH {
-                batch(ctx, self.f0 + i, area, grad, &mut t[..len], &mut tn[..len], &mut inv[..len]);
-            } else {
-                // A single face with more than BATCH corners.
-                let (mut t, mut tn, mut inv) = (vec![V4::ZERO; len], vec![0.0; len], vec![0.0; len]);
-                batch(ctx, self.f0 + i, area, grad, &mut t, &mut tn, &mut inv);
-            }
-            i = j;
-        }
-    }
-}
-
-/// Pass 4 for the faces `f0..f0 + area.len()`, whose corners are the slots of
-/// `grad`; `t`, `tn` and `inv` are scratch of the same length.
-///
-/// Triangle `k = (c, r_k, r_{k+1})` with `a = r_k − c`, `b = r_{k+1} − c` has
-/// `t = a × b`, area `|t|/2` and `n̂ = t/|t|`. With `m = Γ n̂/2 + b_f (c − o)/6`
-/// it adds `b × m` to corner `k` and `m × a` to corner `k + 1`: the area
-/// gradients `½ b × n̂`, `½ n̂ × a` times `Γ` plus the own volume gradient
-/// `⅙ (r_{k+1} − r_{k−1}) × (c − o)` times `b_f`. Every corner then gets the
-/// part its face's corners share: `Γ ∂A/∂c / n = −(1/n) Σ_k (b − a) × m`
-/// (translation invariance; the `(c − o)` parts sum to zero over the loop)
-/// and `b_f a_f / (3n)`.
-#[inline(always)]
-fn batch(
-    ctx: &CornerCtx,
-    f0: usize,
-    area: &mut [f64],
-    grad: &mut [V4],
-    t: &mut [V4],
-    tn: &mut [f64],
-    inv: &mut [f64],
-) {
-    let fc = ctx.faces;
-    let pos = fc.pos;
-    let s0 = fc.face_ptr[f0] as usize;
-    // Triangle vectors and squared norms.
-    for i in 0..area.len() {
-        let f = f0 + i;
-        let ring = fc.ring(f);
-        let at = fc.face_ptr[f] as usize - s0;
-        let n = ring.len() - 1;
-        let c = ctx.centre[f];
-        let mut a = pos[ring[0] as usize] - c;
-        for ((&v, tk), qk) in ring[1..].iter().zip(&mut t[at..at + n]).zip(&mut tn[at..at + n]) {
-            let b = pos[v as usize] - c;
-            *tk = a.cross(b);
-            *qk = tk.dot(*tk);
-            a = b;
-        }
-    }
-    // Norms and half inverse norms, four at a time.
-    for (n, q) in tn.iter_mut().zip(inv.iter_mut()) {
-        let r = n.sqrt();
-        *n = r;
-        *q = if r > 0.0 { 0.5 / r } else { 0.0 };
-    }
-    for i in 0..area.len() {
-        let f = f0 + i;
-        let ring = fc.ring(f);
-        let n = ring.len() - 1;
-        let at = fc.face_ptr[f] as usize - s0;
-        let mut sum_area = 0.0;
-        for &r in &tn[at..at + n] {
-            sum_area += r;
-        }
-        area[i] = 0.5 * sum_area;
-        if !ctx.grads {
-            continue;
-        }
-        let c = ctx.centre[f];
-        let gam = ctx.tension[f];
-        let bf = ctx.pressure[f];
-        let cob = (c - ctx.origin) * (bf / 6.0);
-        let g = &mut grad[at..at + n];
-        let mut a = pos[ring[0] as usize] - c;
-        let mut carry = V4::ZERO;
-        let mut sum = V4::ZERO;
-        let tri = ring[1..].iter().zip(&t[at..at + n]).zip(&inv[at..at + n]);
-        for (((&v, &tk), &qk), gk) in tri.zip(g.iter_mut()) {
-            let b = pos[v as usize] - c;
-            let m = tk * (gam * qk) + cob;
-            let mine = b.cross(m);
-            let next = m.cross(a);
-            *gk = mine + carry;
-            sum += mine + next;
-            carry = next;
-            a = b;
-        }
-        g[0] += carry;
-        let shared = sum * (-1.0 / n as f64) + ctx.vec_area[f] * (bf / (3.0 * n as f64));
-        for gk in g.iter_mut() {
-            *gk += shared;
-        }
-    }
+    out
 }
 
 struct CellCtx<'a> {
@@ -881,7 +922,7 @@ struct VertexCtx<'a> {
     vert_corner: &'a [u32],
     vert_edge_ptr: &'a [u32],
     vert_edge: &'a [(u32, f64)],
-    grad: &'a [V4],
+    grad: &'a [P4],
     edge_pull: &'a [V4],
 }
 
@@ -890,10 +931,14 @@ impl VertexCtx<'_> {
     fn run(&self, v0: usize, out: &mut [Vec3]) {
         for (i, o) in out.iter_mut().enumerate() {
             let v = v0 + i;
-            let mut g = V4::ZERO;
-            for &s in &self.vert_corner[self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize] {
-                g += self.grad[s as usize];
+            let (mut x, mut y, mut z) = (0.0, 0.0, 0.0);
+            for &q in &self.vert_corner[self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize] {
+                let (row, l) = (&self.grad[q as usize / 4], q as usize % 4);
+                x += row.x.0[l];
+                y += row.y.0[l];
+                z += row.z.0[l];
             }
+            let mut g = V4([x, y, z, 0.0]);
             let edges = &self.vert_edge[self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize];
             for &(e, sign) in edges {
                 g += self.edge_pull[e as usize] * sign;

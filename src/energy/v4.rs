@@ -96,8 +96,175 @@ impl AddAssign for V4 {
     }
 }
 
+/// Four lanes of `f64`: one value for each of four faces (or corners) that
+/// the kernel handles side by side.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct F4(pub [f64; 4]);
+
+impl F4 {
+    pub const ZERO: F4 = F4([0.0; 4]);
+
+    #[inline(always)]
+    pub fn splat(x: f64) -> F4 {
+        F4([x; 4])
+    }
+
+    #[inline(always)]
+    pub fn sqrt(self) -> F4 {
+        let a = self.0;
+        F4([a[0].sqrt(), a[1].sqrt(), a[2].sqrt(), a[3].sqrt()])
+    }
+
+    /// `h / x` where `x > 0`, else 0.
+    #[inline(always)]
+    pub fn scaled_inverse(self, h: f64) -> F4 {
+        let a = self.0;
+        let f = |x: f64| if x > 0.0 { h / x } else { 0.0 };
+        F4([f(a[0]), f(a[1]), f(a[2]), f(a[3])])
+    }
+}
+
+macro_rules! lanewise {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl std::ops::$tr for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                let (a, b) = (self.0, o.0);
+                F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+            }
+        }
+    };
+}
+lanewise!(Add, add, +);
+lanewise!(Sub, sub, -);
+lanewise!(Mul, mul, *);
+
+impl AddAssign for F4 {
+    #[inline(always)]
+    fn add_assign(&mut self, o: F4) {
+        *self = *self + o;
+    }
+}
+
+/// Four 3-vectors in structure-of-arrays form (lane `l` is `(x[l], y[l], z[l])`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+pub struct P4 {
+    pub x: F4,
+    pub y: F4,
+    pub z: F4,
+}
+
+impl P4 {
+    pub const ZERO: P4 = P4 {
+        x: F4::ZERO,
+        y: F4::ZERO,
+        z: F4::ZERO,
+    };
+
+    /// The points `pos[idx[l]]`.
+    #[inline(always)]
+    pub fn gather(pos: &[V4], idx: &[u32; 4]) -> P4 {
+        let p = [
+            pos[idx[0] as usize].0,
+            pos[idx[1] as usize].0,
+            pos[idx[2] as usize].0,
+            pos[idx[3] as usize].0,
+        ];
+        P4 {
+            x: F4([p[0][0], p[1][0], p[2][0], p[3][0]]),
+            y: F4([p[0][1], p[1][1], p[2][1], p[3][1]]),
+            z: F4([p[0][2], p[1][2], p[2][2], p[3][2]]),
+        }
+    }
+
+    /// Every lane set to `v`.
+    #[inline(always)]
+    pub fn splat(v: V4) -> P4 {
+        P4 {
+            x: F4::splat(v.0[0]),
+            y: F4::splat(v.0[1]),
+            z: F4::splat(v.0[2]),
+        }
+    }
+
+    /// Lane `l` as a padded 3-vector.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> V4 {
+        V4([self.x.0[l], self.y.0[l], self.z.0[l], 0.0])
+    }
+
+    #[inline(always)]
+    pub fn cross(self, o: P4) -> P4 {
+        P4 {
+            x: self.y * o.z - self.z * o.y,
+            y: self.z * o.x - self.x * o.z,
+            z: self.x * o.y - self.y * o.x,
+        }
+    }
+
+    #[inline(always)]
+    pub fn dot(self, o: P4) -> F4 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+
+    /// Each lane scaled by its own factor.
+    #[inline(always)]
+    pub fn scale(self, s: F4) -> P4 {
+        P4 {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+}
+
+impl Add for P4 {
+    type Output = P4;
+    #[inline(always)]
+    fn add(self, o: P4) -> P4 {
+        P4 {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+}
+
+impl Sub for P4 {
+    type Output = P4;
+    #[inline(always)]
+    fn sub(self, o: P4) -> P4 {
+        P4 {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+}
+
+impl AddAssign for P4 {
+    #[inline(always)]
+    fn add_assign(&mut self, o: P4) {
+        *self = *self + o;
+    }
+}
+
+static BASELINE_ONLY: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Make the force kernel run its baseline copy even where the CPU has AVX2
+/// (for tests and benchmarks: both copies give the same bits).
+pub fn force_baseline_kernel(on: bool) {
+    BASELINE_ONLY.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// Whether the force kernel runs its AVX2 copy on this CPU.
 pub fn has_avx2() -> bool {
+    if BASELINE_ONLY.load(std::sync::atomic::Ordering::Relaxed) {
+        return false;
+    }
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx2")
