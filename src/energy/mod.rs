@@ -113,6 +113,8 @@ const CHUNK: usize = 512;
 /// Below this many faces the passes run on the calling thread.
 const PAR_MIN_FACES: usize = 4096;
 const NONE: u32 = u32::MAX;
+/// Marks, in `Mechanics::vert_edge`, an edge whose tail is the vertex.
+const TAIL: u32 = 1 << 31;
 /// The face passes work on chunks of this many lane groups (≈ `CHUNK` faces).
 const GROUP_CHUNK: usize = CHUNK / 4;
 
@@ -175,7 +177,12 @@ pub struct Mechanics {
     vert_ptr: Vec<u32>,
     vert_corner: Vec<u32>,
     vert_edge_ptr: Vec<u32>,
-    vert_edge: Vec<(u32, f64)>,
+    /// A vertex's edges as dense edge indices, with `TAIL` set where the
+    /// vertex is the edge's tail.
+    vert_edge: Vec<u32>,
+    /// Per row of four dense edges (the last row repeats its last edge):
+    /// their tails, heads and slots.
+    edge_rows: Vec<[[u32; 4]; 3]>,
     live_vertices: Vec<u32>,
     // Per-evaluation results, as padded 3-vectors ([`V4`]).
     /// The vertex positions (by slot), copied at the start of an evaluation.
@@ -197,7 +204,8 @@ pub struct Mechanics {
     pressure: Vec<f64>,
     face_pressure: Vec<f64>,
     /// Per edge: `γ_e (r_head − r_tail) / L_e`.
-    edge_pull: Vec<V4>,
+    /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane.
+    edge_pull: Vec<P4>,
     edge_len: Vec<f64>,
     /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
     pub parallel: bool,
@@ -319,14 +327,23 @@ impl Mechanics {
             self.vert_edge_ptr[i + 1] += self.vert_edge_ptr[i];
         }
         self.vert_edge.clear();
-        self.vert_edge.resize(2 * self.edge_list.len(), (0, 0.0));
+        self.vert_edge.resize(2 * self.edge_list.len(), 0);
         fill.clear();
         fill.extend_from_slice(&self.vert_edge_ptr);
         for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
-            self.vert_edge[fill[a as usize] as usize] = (d as u32, -1.0);
+            self.vert_edge[fill[a as usize] as usize] = d as u32 | TAIL;
             fill[a as usize] += 1;
-            self.vert_edge[fill[b as usize] as usize] = (d as u32, 1.0);
+            self.vert_edge[fill[b as usize] as usize] = d as u32;
             fill[b as usize] += 1;
+        }
+        self.edge_rows.clear();
+        for row in self.edge_list.chunks(4) {
+            let lane = |l: usize| row[l.min(row.len() - 1)];
+            self.edge_rows.push([
+                std::array::from_fn(|l| lane(l).1),
+                std::array::from_fn(|l| lane(l).2),
+                std::array::from_fn(|l| lane(l).0),
+            ]);
         }
         self.live_vertices.clear();
         self.live_vertices.extend(m.vertices().map(|v| v.0));
@@ -348,7 +365,7 @@ impl Mechanics {
         let _ = ncorner;
         self.volume.resize(m.cell_capacity(), 0.0);
         self.pressure.resize(m.cell_capacity(), 0.0);
-        self.edge_pull.resize(ne, V4::ZERO);
+        self.edge_pull.resize(ne.div_ceil(4), P4::ZERO);
         self.edge_len.resize(ne, 0.0);
     }
 
@@ -536,20 +553,21 @@ impl Mechanics {
         }
         // Pass 3: edges.
         {
-            let edge_list = &self.edge_list;
+            let rows = &self.edge_rows;
             let tension = &t.edge_tension;
-            let run = |(ch, (pull, len)): (usize, (&mut [V4], &mut [f64]))| {
-                edge_chunk(ch * CHUNK, edge_list, tension, pos, pull, len)
+            let run = |(ch, (pull, len)): (usize, (&mut [P4], &mut [f64]))| {
+                let r0 = ch * CHUNK / 4;
+                edge_chunk(&rows[r0..r0 + pull.len()], tension, pos, pull, len)
             };
             let pull = &mut self.edge_pull[..];
             let len = &mut self.edge_len[..];
             if par {
-                pull.par_chunks_mut(CHUNK)
+                pull.par_chunks_mut(CHUNK / 4)
                     .zip(len.par_chunks_mut(CHUNK))
                     .enumerate()
                     .for_each(run);
             } else {
-                pull.chunks_mut(CHUNK)
+                pull.chunks_mut(CHUNK / 4)
                     .zip(len.chunks_mut(CHUNK))
                     .enumerate()
                     .for_each(run);
@@ -737,25 +755,18 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Pass 3 for the edges `e0..e0 + pull.len()`.
-    fn edge_chunk(
-        e0: usize,
-        edge_list: &[(u32, u32, u32)],
-        tension: &[f64],
-        pos: &[V4],
-        pull: &mut [V4],
-        len: &mut [f64],
-    ) {
-        for (i, (pl, ln)) in pull.iter_mut().zip(len.iter_mut()).enumerate() {
-            let (e, a, b) = edge_list[e0 + i];
-            let d = pos[b as usize] - pos[a as usize];
+    /// Pass 3 for the edge rows `rows` (four edges each), whose lengths are
+    /// `len` (as many as the rows hold, the last row possibly in part).
+    fn edge_chunk(rows: &[[[u32; 4]; 3]], tension: &[f64], pos: &[V4], pull: &mut [P4], len: &mut [f64]) {
+        for ((row, pl), ln) in rows.iter().zip(pull.iter_mut()).zip(len.chunks_mut(4)) {
+            let [tail, head, slot] = row;
+            let d = P4::gather(pos, head) - P4::gather(pos, tail);
             let l = d.dot(d).sqrt();
-            *ln = l;
-            *pl = if l > 0.0 {
-                d * (tension[e as usize] / l)
-            } else {
-                V4::ZERO
-            };
+            let gamma = F4(slot.map(|e| tension[e as usize]));
+            *pl = d.scale(gamma * l.scaled_inverse(1.0));
+            for (out, &x) in ln.iter_mut().zip(&l.0) {
+                *out = x;
+            }
         }
     }
 }
@@ -921,9 +932,9 @@ struct VertexCtx<'a> {
     vert_ptr: &'a [u32],
     vert_corner: &'a [u32],
     vert_edge_ptr: &'a [u32],
-    vert_edge: &'a [(u32, f64)],
+    vert_edge: &'a [u32],
     grad: &'a [P4],
-    edge_pull: &'a [V4],
+    edge_pull: &'a [P4],
 }
 
 impl VertexCtx<'_> {
@@ -938,11 +949,17 @@ impl VertexCtx<'_> {
                 y += row.y.0[l];
                 z += row.z.0[l];
             }
-            let mut g = V4([x, y, z, 0.0]);
             let edges = &self.vert_edge[self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize];
-            for &(e, sign) in edges {
-                g += self.edge_pull[e as usize] * sign;
+            for &q in edges {
+                let e = (q & !TAIL) as usize;
+                let (row, l) = (&self.edge_pull[e / 4], e % 4);
+                // −1 for the tail, +1 for the head (exact, branch-free).
+                let sign = f64::from_bits(1.0f64.to_bits() | (((q & TAIL) as u64) << 32));
+                x += sign * row.x.0[l];
+                y += sign * row.y.0[l];
+                z += sign * row.z.0[l];
             }
+            let g = V4([x, y, z, 0.0]);
             *o = (-g).to3();
         }
     }
