@@ -161,6 +161,9 @@ pub struct Mechanics {
     face_tension: Vec<f64>,
     face_cells: Vec<[u32; 2]>,
     face_signs: Vec<[f64; 2]>,
+    /// `face_cells` with a missing cell (the exterior) pointing at the
+    /// pressure slot after the last cell, which holds 0.
+    face_pressure_cells: Vec<[u32; 2]>,
     // Cells (by slot): their faces as dense face indices with Σ, and a
     // reference vertex for the volume sum.
     cell_ptr: Vec<u32>,
@@ -192,6 +195,8 @@ pub struct Mechanics {
     centre: Vec<V4>,
     vec_area: Vec<V4>,
     area: Vec<f64>,
+    /// Per face: `(c − o)·a_f` (three times its signed volume share).
+    face_vol: Vec<f64>,
     /// Per group: its faces' centres and vector areas, lane by lane.
     group_centre: Vec<P4>,
     group_vec_area: Vec<P4>,
@@ -202,7 +207,6 @@ pub struct Mechanics {
     grad: Vec<P4>,
     volume: Vec<f64>,
     pressure: Vec<f64>,
-    face_pressure: Vec<f64>,
     /// Per edge: `γ_e (r_head − r_tail) / L_e`.
     /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane.
     edge_pull: Vec<P4>,
@@ -356,7 +360,7 @@ impl Mechanics {
         self.centre.resize(nf, V4::ZERO);
         self.vec_area.resize(nf, V4::ZERO);
         self.area.resize(nf, 0.0);
-        self.face_pressure.resize(nf, 0.0);
+        self.face_vol.resize(nf, 0.0);
         let (ngroup, nrow) = (self.groups.len() - 1, self.groups.last().map_or(0, |g| g.row));
         self.group_centre.resize(ngroup, P4::ZERO);
         self.group_vec_area.resize(ngroup, P4::ZERO);
@@ -364,7 +368,15 @@ impl Mechanics {
         self.grad.resize(nrow as usize, P4::ZERO);
         let _ = ncorner;
         self.volume.resize(m.cell_capacity(), 0.0);
-        self.pressure.resize(m.cell_capacity(), 0.0);
+        self.pressure.clear();
+        self.pressure.resize(m.cell_capacity() + 1, 0.0);
+        let none_at = m.cell_capacity() as u32;
+        self.face_pressure_cells.clear();
+        self.face_pressure_cells.extend(
+            self.face_cells
+                .iter()
+                .map(|cs| cs.map(|c| if c == NONE { none_at } else { c })),
+        );
         self.edge_pull.resize(ne.div_ceil(4), P4::ZERO);
         self.edge_len.resize(ne, 0.0);
     }
@@ -490,36 +502,44 @@ impl Mechanics {
             lane_ring: &self.lane_ring,
             lane_face: &self.lane_face,
             pos,
+            origin: P4::splat(origin),
+            tension: &self.face_tension,
         };
         let chunks = &self.group_chunks;
         let face_bounds = &self.chunk_faces;
         let row_bounds = &self.chunk_rows;
-        // Pass 1: face centres, vector areas, areas, and the triangles' ½/|t|.
+        // Each pass's chunks return their part of an energy term, summed in
+        // chunk order.
+        let (area_e, vol_e, line_e);
+        // Pass 1: face centres, vector areas, areas, volume shares, and the
+        // triangles' ½/|t|.
         {
             let mut jobs: Vec<_> = split_chunks(&mut self.centre, face_bounds)
                 .into_iter()
                 .zip(split_chunks(&mut self.vec_area, face_bounds))
                 .zip(split_chunks(&mut self.area, face_bounds))
+                .zip(split_chunks(&mut self.face_vol, face_bounds))
                 .zip(split_chunks(&mut self.group_centre, chunks))
                 .zip(split_chunks(&mut self.group_vec_area, chunks))
                 .zip(split_chunks(&mut self.half_inv, row_bounds))
                 .enumerate()
-                .map(|(ch, (((((c, a), r), gc), ga), h))| GeometryOut {
+                .map(|(ch, ((((((c, a), r), fv), gc), ga), h))| GeometryOut {
                     g0: chunks[ch],
                     centre: c,
                     vec_area: a,
                     area: r,
+                    face_vol: fv,
                     group_centre: gc,
                     group_vec_area: ga,
                     half_inv: h,
                 })
                 .collect();
             let run = |out: &mut GeometryOut| geometry_chunk(&faces, out);
-            if par {
-                jobs.par_iter_mut().for_each(run);
+            area_e = if par {
+                in_order_sum(jobs.par_iter_mut().map(run).collect())
             } else {
-                jobs.iter_mut().for_each(run);
-            }
+                in_order_sum(jobs.iter_mut().map(run).collect())
+            };
         }
         // Pass 2: cells.
         {
@@ -528,28 +548,33 @@ impl Mechanics {
                 cell_face: &self.cell_face,
                 cell_sign: &self.cell_sign,
                 cell_ref: &self.cell_ref,
-                centre: &self.centre,
-                vec_area: &self.vec_area,
-                pos,
+                face_vol: &self.face_vol,
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
             let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| {
                 cell_chunk(&ctx, ch * CHUNK, vol, pr)
             };
+            let ncell = self.volume.len();
             let vol = &mut self.volume[..];
-            let pr = &mut self.pressure[..];
-            if par {
-                vol.par_chunks_mut(CHUNK)
-                    .zip(pr.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .for_each(run);
+            let pr = &mut self.pressure[..ncell];
+            vol_e = if par {
+                in_order_sum(
+                    vol.par_chunks_mut(CHUNK)
+                        .zip(pr.par_chunks_mut(CHUNK))
+                        .enumerate()
+                        .map(run)
+                        .collect(),
+                )
             } else {
-                vol.chunks_mut(CHUNK)
-                    .zip(pr.chunks_mut(CHUNK))
-                    .enumerate()
-                    .for_each(run);
-            }
+                in_order_sum(
+                    vol.chunks_mut(CHUNK)
+                        .zip(pr.chunks_mut(CHUNK))
+                        .enumerate()
+                        .map(run)
+                        .collect(),
+                )
+            };
         }
         // Pass 3: edges.
         {
@@ -561,30 +586,23 @@ impl Mechanics {
             };
             let pull = &mut self.edge_pull[..];
             let len = &mut self.edge_len[..];
-            if par {
-                pull.par_chunks_mut(CHUNK / 4)
-                    .zip(len.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .for_each(run);
+            line_e = if par {
+                in_order_sum(
+                    pull.par_chunks_mut(CHUNK / 4)
+                        .zip(len.par_chunks_mut(CHUNK))
+                        .enumerate()
+                        .map(run)
+                        .collect(),
+                )
             } else {
-                pull.chunks_mut(CHUNK / 4)
-                    .zip(len.chunks_mut(CHUNK))
-                    .enumerate()
-                    .for_each(run);
-            }
-        }
-        // Face pressure coefficients b_f = Σ_m Σ_mf 2κ(V_m − V0_m).
-        for (i, fp) in self.face_pressure.iter_mut().enumerate() {
-            let [c0, c1] = self.face_cells[i];
-            let [s0, s1] = self.face_signs[i];
-            let mut b = 0.0;
-            if c0 != NONE {
-                b += s0 * self.pressure[c0 as usize];
-            }
-            if c1 != NONE {
-                b += s1 * self.pressure[c1 as usize];
-            }
-            *fp = b;
+                in_order_sum(
+                    pull.chunks_mut(CHUNK / 4)
+                        .zip(len.chunks_mut(CHUNK))
+                        .enumerate()
+                        .map(run)
+                        .collect(),
+                )
+            };
         }
         // Pass 4 (with `grads`): every corner's gradient.
         if grads {
@@ -594,7 +612,9 @@ impl Mechanics {
                 group_vec_area: &self.group_vec_area,
                 half_inv: &self.half_inv,
                 tension: &self.face_tension,
-                pressure: &self.face_pressure,
+                face_cells: &self.face_pressure_cells,
+                face_signs: &self.face_signs,
+                pressure: &self.pressure,
                 origin: P4::splat(origin),
             };
             let mut jobs: Vec<_> = split_chunks(&mut self.grad, row_bounds)
@@ -608,22 +628,6 @@ impl Mechanics {
             } else {
                 jobs.iter_mut().for_each(run);
             }
-        }
-        // The energy terms (fixed-order sums).
-        let mut area_e = 0.0;
-        for (&g, &a) in self.face_tension.iter().zip(&self.area) {
-            area_e += g * a;
-        }
-        let mut vol_e = 0.0;
-        for (slot, &r) in self.cell_ref.iter().enumerate() {
-            if r != NONE {
-                let d = self.volume[slot] - t.target_volume[slot];
-                vol_e += p.kappa_v * d * d;
-            }
-        }
-        let mut line_e = 0.0;
-        for (i, &(e, _, _)) in self.edge_list.iter().enumerate() {
-            line_e += t.edge_tension[e as usize] * self.edge_len[i];
         }
         EnergyTerms {
             area: area_e,
@@ -670,6 +674,11 @@ impl Mechanics {
     }
 }
 
+/// The chunks' parts of an energy term, added in chunk order.
+fn in_order_sum(parts: Vec<f64>) -> f64 {
+    parts.iter().sum()
+}
+
 fn layer_hash(layer: &[u32]) -> u64 {
     // FNV-1a over the layers: face classes depend on them.
     let mut h: u64 = 0xcbf29ce484222325;
@@ -695,12 +704,13 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Pass 1 for one chunk of lane groups.
-    fn geometry_chunk(ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) {
+    /// Pass 1 for one chunk of lane groups; returns its `Σ Γ_f A_f`.
+    fn geometry_chunk(ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) -> f64 {
         let (f_base, r_base) = {
             let g = &ctx.groups[out.g0];
             (g.face as usize, g.row as usize)
         };
+        let mut energy = 0.0;
         for i in 0..out.group_centre.len() {
             let grp = ctx.groups[out.g0 + i];
             let n = grp.n as usize;
@@ -709,13 +719,17 @@ simd_fn! {
             let (c, vec_area, area) = geometry_group(ctx.pos, ring, &mut out.half_inv[r0..r0 + n]);
             out.group_centre[i] = c;
             out.group_vec_area[i] = vec_area;
+            let vol = (c - ctx.origin).dot(vec_area);
             let f0 = grp.face as usize - f_base;
             for l in 0..grp.used as usize {
                 out.centre[f0 + l] = c.lane(l);
                 out.vec_area[f0 + l] = vec_area.lane(l);
                 out.area[f0 + l] = area.0[l];
+                out.face_vol[f0 + l] = vol.0[l];
+                energy += ctx.tension[grp.face as usize + l] * area.0[l];
             }
         }
+        energy
     }
 }
 
@@ -748,26 +762,36 @@ fn geometry_group(pos: &[V4], ring: &[[u32; 4]], half_inv: &mut [F4]) -> (P4, P4
 }
 
 simd_fn! {
-    /// Pass 2 for the cells `c0..c0 + vol.len()`.
-    fn cell_chunk(ctx: &CellCtx<'_>, c0: usize, vol: &mut [f64], pr: &mut [f64]) {
+    /// Pass 2 for the cells `c0..c0 + vol.len()`; returns their `κ Σ (V − V0)²`.
+    fn cell_chunk(ctx: &CellCtx<'_>, c0: usize, vol: &mut [f64], pr: &mut [f64]) -> f64 {
         ctx.run(c0, vol, pr)
     }
 }
 
 simd_fn! {
     /// Pass 3 for the edge rows `rows` (four edges each), whose lengths are
-    /// `len` (as many as the rows hold, the last row possibly in part).
-    fn edge_chunk(rows: &[[[u32; 4]; 3]], tension: &[f64], pos: &[V4], pull: &mut [P4], len: &mut [f64]) {
+    /// `len` (as many as the rows hold, the last row possibly in part);
+    /// returns their `Σ γ_e L_e`.
+    fn edge_chunk(
+        rows: &[[[u32; 4]; 3]],
+        tension: &[f64],
+        pos: &[V4],
+        pull: &mut [P4],
+        len: &mut [f64],
+    ) -> f64 {
+        let mut energy = 0.0;
         for ((row, pl), ln) in rows.iter().zip(pull.iter_mut()).zip(len.chunks_mut(4)) {
             let [tail, head, slot] = row;
             let d = P4::gather(pos, head) - P4::gather(pos, tail);
             let l = d.dot(d).sqrt();
             let gamma = F4(slot.map(|e| tension[e as usize]));
             *pl = d.scale(gamma * l.scaled_inverse(1.0));
-            for (out, &x) in ln.iter_mut().zip(&l.0) {
+            for ((out, &x), &g) in ln.iter_mut().zip(&l.0).zip(&gamma.0) {
                 *out = x;
+                energy += g * x;
             }
         }
+        energy
     }
 }
 
@@ -791,7 +815,11 @@ simd_fn! {
                 ctx.group_centre[g] - ctx.origin,
                 ctx.group_vec_area[g],
                 lane(ctx.tension),
-                lane(ctx.pressure),
+                // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
+                F4(lanes.map(|f| {
+                    let ([c0, c1], [s0, s1]) = (ctx.face_cells[f as usize], ctx.face_signs[f as usize]);
+                    s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
+                })),
                 &mut grad[r0 - r_base..r0 - r_base + n],
             );
             g += 1;
@@ -853,12 +881,14 @@ simd_fn! {
     }
 }
 
-/// The lane groups and the positions.
+/// The lane groups, the positions, the volume origin and the face tensions.
 struct FaceCtx<'a> {
     groups: &'a [Group],
     lane_ring: &'a [[u32; 4]],
     lane_face: &'a [[u32; 4]],
     pos: &'a [V4],
+    origin: P4,
+    tension: &'a [f64],
 }
 
 /// The outputs of pass 1 for the lane groups from `g0` (of one chunk).
@@ -867,6 +897,8 @@ struct GeometryOut<'a> {
     centre: &'a mut [V4],
     vec_area: &'a mut [V4],
     area: &'a mut [f64],
+    /// Per face: `(c − o)·a_f`, three times its share of a cell's volume.
+    face_vol: &'a mut [f64],
     group_centre: &'a mut [P4],
     group_vec_area: &'a mut [P4],
     half_inv: &'a mut [F4],
@@ -878,6 +910,8 @@ struct CornerCtx<'a> {
     group_vec_area: &'a [P4],
     half_inv: &'a [F4],
     tension: &'a [f64],
+    face_cells: &'a [[u32; 2]],
+    face_signs: &'a [[f64; 2]],
     pressure: &'a [f64],
     origin: P4,
 }
@@ -898,16 +932,15 @@ struct CellCtx<'a> {
     cell_face: &'a [u32],
     cell_sign: &'a [f64],
     cell_ref: &'a [u32],
-    centre: &'a [V4],
-    vec_area: &'a [V4],
-    pos: &'a [V4],
+    face_vol: &'a [f64],
     target: &'a [f64],
     kappa: f64,
 }
 
 impl CellCtx<'_> {
     #[inline(always)]
-    fn run(&self, c0: usize, vol: &mut [f64], pr: &mut [f64]) {
+    fn run(&self, c0: usize, vol: &mut [f64], pr: &mut [f64]) -> f64 {
+        let mut energy = 0.0;
         for i in 0..vol.len() {
             let c = c0 + i;
             if self.cell_ref[c] == NONE {
@@ -915,16 +948,17 @@ impl CellCtx<'_> {
                 pr[i] = 0.0;
                 continue;
             }
-            let o = self.pos[self.cell_ref[c] as usize];
             let mut v = 0.0;
             for k in self.cell_ptr[c] as usize..self.cell_ptr[c + 1] as usize {
-                let f = self.cell_face[k] as usize;
-                v += self.cell_sign[k] * (self.centre[f] - o).dot(self.vec_area[f]);
+                v += self.cell_sign[k] * self.face_vol[self.cell_face[k] as usize];
             }
             v /= 3.0;
             vol[i] = v;
-            pr[i] = 2.0 * self.kappa * (v - self.target[c]);
+            let d = v - self.target[c];
+            pr[i] = 2.0 * self.kappa * d;
+            energy += self.kappa * d * d;
         }
+        energy
     }
 }
 
