@@ -113,8 +113,21 @@ const CHUNK: usize = 512;
 /// Below this many faces the passes run on the calling thread.
 const PAR_MIN_FACES: usize = 4096;
 const NONE: u32 = u32::MAX;
-/// Marks, in `Mechanics::vert_edge`, an edge whose tail is the vertex.
+/// Marks, in a vertex's edge list, an edge whose tail is the vertex.
 const TAIL: u32 = 1 << 31;
+/// Marks, in a vertex's further corners and edges, an edge.
+const EDGE: u32 = 1 << 30;
+/// A vertex's corners and edges held in fixed-size slots (more go to a list).
+const VERTEX_CORNERS: usize = 6;
+const VERTEX_EDGES: usize = 4;
+
+#[derive(Clone, Copy, Debug, Default)]
+struct VertexSlots {
+    /// Corners as `4 × corner row + lane`.
+    corners: [u32; VERTEX_CORNERS],
+    /// Edges as dense edge indices, `TAIL` set where the vertex is the tail.
+    edges: [u32; VERTEX_EDGES],
+}
 /// The face passes work on chunks of this many lane groups (≈ `CHUNK` faces).
 const GROUP_CHUNK: usize = CHUNK / 4;
 
@@ -177,12 +190,12 @@ pub struct Mechanics {
     face_dense: Vec<u32>,
     // Vertices (by slot): their corners (as `4 × corner row + lane`), and their
     // edges as (dense edge, ±1).
-    vert_ptr: Vec<u32>,
-    vert_corner: Vec<u32>,
-    vert_edge_ptr: Vec<u32>,
-    /// A vertex's edges as dense edge indices, with `TAIL` set where the
-    /// vertex is the edge's tail.
-    vert_edge: Vec<u32>,
+    /// Per vertex slot: its first `VERTEX_CORNERS` corners and `VERTEX_EDGES`
+    /// edges, padded with the zero corner row and the zero edge row.
+    vert_slots: Vec<VertexSlots>,
+    /// Per vertex slot, its further corners and edges (edges flagged `EDGE`).
+    vert_more_ptr: Vec<u32>,
+    vert_more: Vec<u32>,
     /// Per row of four dense edges (the last row repeats its last edge):
     /// their tails, heads and slots.
     edge_rows: Vec<[[u32; 4]; 3]>,
@@ -304,41 +317,62 @@ impl Mechanics {
             count[i + 1] += count[i];
         }
         // Each vertex's corners in ascending (row, lane) order.
-        self.vert_corner.clear();
-        self.vert_corner.resize(self.corner_vertex.len(), 0);
+        let mut vert_corner = vec![0u32; self.corner_vertex.len()];
         let mut fill = count.clone();
         for grp in &self.groups[..self.groups.len() - 1] {
             let ring = &self.lane_ring[grp.ring as usize..grp.ring as usize + grp.n as usize];
             for (k, row) in ring.iter().enumerate() {
                 for (l, &v) in row.iter().enumerate().take(grp.used as usize) {
                     let at = &mut fill[v as usize];
-                    self.vert_corner[*at as usize] = 4 * (grp.row + k as u32) + l as u32;
+                    vert_corner[*at as usize] = 4 * (grp.row + k as u32) + l as u32;
                     *at += 1;
                 }
             }
         }
-        self.vert_ptr.clear();
-        self.vert_ptr.extend_from_slice(&count);
         // Each vertex's edges in ascending dense order: a counting sort over
         // the edges (which are already in that order).
-        self.vert_edge_ptr.clear();
-        self.vert_edge_ptr.resize(nv_cap + 1, 0);
+        let mut edge_ptr = vec![0u32; nv_cap + 1];
         for &(_, a, b) in &self.edge_list {
-            self.vert_edge_ptr[a as usize + 1] += 1;
-            self.vert_edge_ptr[b as usize + 1] += 1;
+            edge_ptr[a as usize + 1] += 1;
+            edge_ptr[b as usize + 1] += 1;
         }
         for i in 0..nv_cap {
-            self.vert_edge_ptr[i + 1] += self.vert_edge_ptr[i];
+            edge_ptr[i + 1] += edge_ptr[i];
         }
-        self.vert_edge.clear();
-        self.vert_edge.resize(2 * self.edge_list.len(), 0);
+        let mut vert_edge = vec![0u32; 2 * self.edge_list.len()];
         fill.clear();
-        fill.extend_from_slice(&self.vert_edge_ptr);
+        fill.extend_from_slice(&edge_ptr);
         for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
-            self.vert_edge[fill[a as usize] as usize] = d as u32 | TAIL;
+            vert_edge[fill[a as usize] as usize] = d as u32 | TAIL;
             fill[a as usize] += 1;
-            self.vert_edge[fill[b as usize] as usize] = d as u32;
+            vert_edge[fill[b as usize] as usize] = d as u32;
             fill[b as usize] += 1;
+        }
+        // Fixed-size slots (the usual bulk vertex: six faces, four edges) keep
+        // the vertex pass free of data-dependent loop exits.
+        let zero_corner = 4 * self.groups.last().map_or(0, |g| g.row);
+        let zero_edge = 4 * self.edge_list.len().div_ceil(4) as u32;
+        self.vert_slots.clear();
+        self.vert_more_ptr.clear();
+        self.vert_more.clear();
+        self.vert_more_ptr.push(0);
+        for v in 0..nv_cap {
+            let corners = &vert_corner[count[v] as usize..count[v + 1] as usize];
+            let edges = &vert_edge[edge_ptr[v] as usize..edge_ptr[v + 1] as usize];
+            let mut slot = VertexSlots {
+                corners: [zero_corner; VERTEX_CORNERS],
+                edges: [zero_edge; VERTEX_EDGES],
+            };
+            for (d, &q) in slot.corners.iter_mut().zip(corners) {
+                *d = q;
+            }
+            for (d, &q) in slot.edges.iter_mut().zip(edges) {
+                *d = q;
+            }
+            self.vert_slots.push(slot);
+            self.vert_more.extend(corners.iter().skip(VERTEX_CORNERS));
+            self.vert_more.extend(edges.iter().skip(VERTEX_EDGES).map(|&q| q | EDGE));
+            self.vert_more_ptr.push(self.vert_more.len() as u32);
         }
         self.edge_rows.clear();
         for row in self.edge_list.chunks(4) {
@@ -365,7 +399,9 @@ impl Mechanics {
         self.group_centre.resize(ngroup, P4::ZERO);
         self.group_vec_area.resize(ngroup, P4::ZERO);
         self.half_inv.resize(nrow as usize, F4::ZERO);
-        self.grad.resize(nrow as usize, P4::ZERO);
+        // One more row of zeros each for the padded vertex slots.
+        self.grad.resize(nrow as usize + 1, P4::ZERO);
+        self.grad[nrow as usize] = P4::ZERO;
         let _ = ncorner;
         self.volume.resize(m.cell_capacity(), 0.0);
         self.pressure.clear();
@@ -377,7 +413,8 @@ impl Mechanics {
                 .iter()
                 .map(|cs| cs.map(|c| if c == NONE { none_at } else { c })),
         );
-        self.edge_pull.resize(ne.div_ceil(4), P4::ZERO);
+        self.edge_pull.resize(ne.div_ceil(4) + 1, P4::ZERO);
+        self.edge_pull[ne.div_ceil(4)] = P4::ZERO;
         self.edge_len.resize(ne, 0.0);
     }
 
@@ -584,7 +621,7 @@ impl Mechanics {
                 let r0 = ch * CHUNK / 4;
                 edge_chunk(&rows[r0..r0 + pull.len()], tension, pos, pull, len)
             };
-            let pull = &mut self.edge_pull[..];
+            let pull = &mut self.edge_pull[..self.edge_rows.len()];
             let len = &mut self.edge_len[..];
             line_e = if par {
                 in_order_sum(
@@ -638,14 +675,13 @@ impl Mechanics {
 
     fn vertex_pass(&mut self, forces: &mut [Vec3]) {
         let ctx = VertexCtx {
-            vert_ptr: &self.vert_ptr,
-            vert_corner: &self.vert_corner,
-            vert_edge_ptr: &self.vert_edge_ptr,
-            vert_edge: &self.vert_edge,
+            slots: &self.vert_slots,
+            more_ptr: &self.vert_more_ptr,
+            more: &self.vert_more,
             grad: &self.grad,
             edge_pull: &self.edge_pull,
         };
-        let n = forces.len().min(self.vert_ptr.len() - 1);
+        let n = forces.len().min(self.vert_slots.len());
         for f in forces[n..].iter_mut() {
             *f = Vec3::zeros();
         }
@@ -963,10 +999,9 @@ impl CellCtx<'_> {
 }
 
 struct VertexCtx<'a> {
-    vert_ptr: &'a [u32],
-    vert_corner: &'a [u32],
-    vert_edge_ptr: &'a [u32],
-    vert_edge: &'a [u32],
+    slots: &'a [VertexSlots],
+    more_ptr: &'a [u32],
+    more: &'a [u32],
     grad: &'a [P4],
     edge_pull: &'a [P4],
 }
@@ -976,26 +1011,42 @@ impl VertexCtx<'_> {
     fn run(&self, v0: usize, out: &mut [Vec3]) {
         for (i, o) in out.iter_mut().enumerate() {
             let v = v0 + i;
-            let (mut x, mut y, mut z) = (0.0, 0.0, 0.0);
-            for &q in &self.vert_corner[self.vert_ptr[v] as usize..self.vert_ptr[v + 1] as usize] {
-                let (row, l) = (&self.grad[q as usize / 4], q as usize % 4);
-                x += row.x.0[l];
-                y += row.y.0[l];
-                z += row.z.0[l];
+            let mut g = [0.0; 3];
+            let slots = &self.slots[v];
+            for &q in &slots.corners {
+                self.add_corner(&mut g, q);
             }
-            let edges = &self.vert_edge[self.vert_edge_ptr[v] as usize..self.vert_edge_ptr[v + 1] as usize];
-            for &q in edges {
-                let e = (q & !TAIL) as usize;
-                let (row, l) = (&self.edge_pull[e / 4], e % 4);
-                // −1 for the tail, +1 for the head (exact, branch-free).
-                let sign = f64::from_bits(1.0f64.to_bits() | (((q & TAIL) as u64) << 32));
-                x += sign * row.x.0[l];
-                y += sign * row.y.0[l];
-                z += sign * row.z.0[l];
+            for &q in &slots.edges {
+                self.add_edge(&mut g, q);
             }
-            let g = V4([x, y, z, 0.0]);
-            *o = (-g).to3();
+            for &q in &self.more[self.more_ptr[v] as usize..self.more_ptr[v + 1] as usize] {
+                if q & EDGE != 0 {
+                    self.add_edge(&mut g, q & !EDGE);
+                } else {
+                    self.add_corner(&mut g, q);
+                }
+            }
+            *o = Vec3::new(-g[0], -g[1], -g[2]);
         }
+    }
+
+    #[inline(always)]
+    fn add_corner(&self, g: &mut [f64; 3], q: u32) {
+        let (row, l) = (&self.grad[q as usize / 4], q as usize % 4);
+        g[0] += row.x.0[l];
+        g[1] += row.y.0[l];
+        g[2] += row.z.0[l];
+    }
+
+    #[inline(always)]
+    fn add_edge(&self, g: &mut [f64; 3], q: u32) {
+        let e = (q & !TAIL) as usize;
+        let (row, l) = (&self.edge_pull[e / 4], e % 4);
+        // −1 for the tail, +1 for the head (exact, branch-free).
+        let sign = f64::from_bits(1.0f64.to_bits() | (((q & TAIL) as u64) << 32));
+        g[0] += sign * row.x.0[l];
+        g[1] += sign * row.y.0[l];
+        g[2] += sign * row.z.0[l];
     }
 }
 
