@@ -141,7 +141,7 @@ struct Group {
     used: u32,
     /// First row in `lane_ring`.
     ring: u32,
-    /// First corner row (in `half_inv` and `grad`).
+    /// First corner row (in `grad`).
     row: u32,
 }
 
@@ -213,8 +213,6 @@ pub struct Mechanics {
     /// Per group: its faces' centres and vector areas, lane by lane.
     group_centre: Vec<P4>,
     group_vec_area: Vec<P4>,
-    /// Per corner row: `½/|t|` of each lane's triangle (see [`corner_group`]).
-    half_inv: Vec<F4>,
     /// Per corner row: the gradient of `W − Σ γ_e L_e` with respect to the
     /// corner's vertex, from the corner's face, lane by lane.
     grad: Vec<P4>,
@@ -398,7 +396,6 @@ impl Mechanics {
         let (ngroup, nrow) = (self.groups.len() - 1, self.groups.last().map_or(0, |g| g.row));
         self.group_centre.resize(ngroup, P4::ZERO);
         self.group_vec_area.resize(ngroup, P4::ZERO);
-        self.half_inv.resize(nrow as usize, F4::ZERO);
         // One more row of zeros each for the padded vertex slots.
         self.grad.resize(nrow as usize + 1, P4::ZERO);
         self.grad[nrow as usize] = P4::ZERO;
@@ -548,35 +545,30 @@ impl Mechanics {
         // Each pass's chunks return their part of an energy term, summed in
         // chunk order.
         let (area_e, vol_e, line_e);
-        // Pass 1: face centres, vector areas, areas, volume shares, and the
-        // triangles' ½/|t|.
+        // Pass 1: face centres, vector areas and volume shares.
         {
             let mut jobs: Vec<_> = split_chunks(&mut self.centre, face_bounds)
                 .into_iter()
                 .zip(split_chunks(&mut self.vec_area, face_bounds))
-                .zip(split_chunks(&mut self.area, face_bounds))
                 .zip(split_chunks(&mut self.face_vol, face_bounds))
                 .zip(split_chunks(&mut self.group_centre, chunks))
                 .zip(split_chunks(&mut self.group_vec_area, chunks))
-                .zip(split_chunks(&mut self.half_inv, row_bounds))
                 .enumerate()
-                .map(|(ch, ((((((c, a), r), fv), gc), ga), h))| GeometryOut {
+                .map(|(ch, ((((c, a), fv), gc), ga))| GeometryOut {
                     g0: chunks[ch],
                     centre: c,
                     vec_area: a,
-                    area: r,
                     face_vol: fv,
                     group_centre: gc,
                     group_vec_area: ga,
-                    half_inv: h,
                 })
                 .collect();
             let run = |out: &mut GeometryOut| geometry_chunk(&faces, out);
-            area_e = if par {
-                in_order_sum(jobs.par_iter_mut().map(run).collect())
+            if par {
+                jobs.par_iter_mut().for_each(run);
             } else {
-                in_order_sum(jobs.iter_mut().map(run).collect())
-            };
+                jobs.iter_mut().for_each(run);
+            }
         }
         // Pass 2: cells.
         {
@@ -641,30 +633,31 @@ impl Mechanics {
                 )
             };
         }
-        // Pass 4 (with `grads`): every corner's gradient.
-        if grads {
+        // Pass 4: face areas and (with `grads`) every corner's gradient.
+        {
             let ctx = CornerCtx {
                 faces: &faces,
                 group_centre: &self.group_centre,
                 group_vec_area: &self.group_vec_area,
-                half_inv: &self.half_inv,
-                tension: &self.face_tension,
                 face_cells: &self.face_pressure_cells,
                 face_signs: &self.face_signs,
                 pressure: &self.pressure,
-                origin: P4::splat(origin),
+                grads,
             };
             let mut jobs: Vec<_> = split_chunks(&mut self.grad, row_bounds)
                 .into_iter()
+                .zip(split_chunks(&mut self.area, face_bounds))
                 .enumerate()
-                .map(|(ch, g)| (chunks[ch], g))
+                .map(|(ch, (g, a))| (chunks[ch], g, a))
                 .collect();
-            let run = |(g0, grad): &mut (usize, &mut [P4])| corner_chunk(&ctx, *g0, grad);
-            if par {
-                jobs.par_iter_mut().for_each(run);
+            let run = |(g0, grad, area): &mut (usize, &mut [P4], &mut [f64])| {
+                corner_chunk(&ctx, *g0, grad, area)
+            };
+            area_e = if par {
+                in_order_sum(jobs.par_iter_mut().map(run).collect())
             } else {
-                jobs.iter_mut().for_each(run);
-            }
+                in_order_sum(jobs.iter_mut().map(run).collect())
+            };
         }
         EnergyTerms {
             area: area_e,
@@ -740,19 +733,13 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Pass 1 for one chunk of lane groups; returns its `Σ Γ_f A_f`.
-    fn geometry_chunk(ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) -> f64 {
-        let (f_base, r_base) = {
-            let g = &ctx.groups[out.g0];
-            (g.face as usize, g.row as usize)
-        };
-        let mut energy = 0.0;
+    /// Pass 1 for one chunk of lane groups.
+    fn geometry_chunk(ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) {
+        let f_base = ctx.groups[out.g0].face as usize;
         for i in 0..out.group_centre.len() {
             let grp = ctx.groups[out.g0 + i];
-            let n = grp.n as usize;
-            let ring = &ctx.lane_ring[grp.ring as usize..grp.ring as usize + n + 1];
-            let r0 = grp.row as usize - r_base;
-            let (c, vec_area, area) = geometry_group(ctx.pos, ring, &mut out.half_inv[r0..r0 + n]);
+            let ring = &ctx.lane_ring[grp.ring as usize..grp.ring as usize + grp.n as usize];
+            let (c, vec_area) = geometry_group(ctx.pos, ring);
             out.group_centre[i] = c;
             out.group_vec_area[i] = vec_area;
             let vol = (c - ctx.origin).dot(vec_area);
@@ -760,41 +747,31 @@ simd_fn! {
             for l in 0..grp.used as usize {
                 out.centre[f0 + l] = c.lane(l);
                 out.vec_area[f0 + l] = vec_area.lane(l);
-                out.area[f0 + l] = area.0[l];
                 out.face_vol[f0 + l] = vol.0[l];
-                energy += ctx.tension[grp.face as usize + l] * area.0[l];
             }
         }
-        energy
     }
 }
 
-/// One lane group's centres `c` (vertex means), vector areas
-/// `a_f = ½ Σ_k t_k` and areas `½ Σ_k |t_k|`, where triangle `k = (c, r_k, r_{k+1})`
-/// has `t_k = (r_k − c) × (r_{k+1} − c)`; `half_inv[k]` gets `½/|t_k|`
-/// (0 for a degenerate triangle).
+/// One lane group's centres `c` (vertex means) and vector areas
+/// `a_f = ½ Σ_k (r_k − r_0) × (r_{k+1} − r_0)` (the loop's own, for any
+/// reference point; the first vertex keeps the products small), from the
+/// `n` vertices of each lane's loop.
 #[inline(always)]
-fn geometry_group(pos: &[V4], ring: &[[u32; 4]], half_inv: &mut [F4]) -> (P4, P4, F4) {
-    let n = ring.len() - 1;
-    let mut c = P4::ZERO;
-    for r in &ring[..n] {
-        c += P4::gather(pos, r);
-    }
-    let c = c.scale(F4::splat(1.0 / n as f64));
-    let mut a = P4::gather(pos, &ring[0]) - c;
+fn geometry_group(pos: &[V4], ring: &[[u32; 4]]) -> (P4, P4) {
+    let p0 = P4::gather(pos, &ring[0]);
+    let mut c = p0;
+    let mut prev = P4::ZERO;
     let mut vec = P4::ZERO;
-    let mut area = F4::ZERO;
-    for (r, h) in ring[1..].iter().zip(half_inv.iter_mut()) {
-        let b = P4::gather(pos, r) - c;
-        let t = a.cross(b);
-        vec += t;
-        let tn = t.dot(t).sqrt();
-        area += tn;
-        *h = tn.scaled_inverse(0.5);
-        a = b;
+    for r in &ring[1..] {
+        let p = P4::gather(pos, r);
+        c += p;
+        let d = p - p0;
+        vec += prev.cross(d);
+        prev = d;
     }
-    let half = F4::splat(0.5);
-    (c, vec.scale(half), area * half)
+    let c = c.scale(F4::splat(1.0 / ring.len() as f64));
+    (c, vec.scale(F4::splat(0.5)))
 }
 
 simd_fn! {
@@ -832,82 +809,110 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// Pass 4 for the lane groups from `g0` whose corner rows are `grad`.
-    fn corner_chunk(ctx: &CornerCtx<'_>, g0: usize, grad: &mut [P4]) {
+    /// Pass 4 for the lane groups from `g0` whose corner rows are `grad` and
+    /// whose faces' areas are `area`; returns their `Σ Γ_f A_f`.
+    fn corner_chunk(ctx: &CornerCtx<'_>, g0: usize, grad: &mut [P4], area: &mut [f64]) -> f64 {
         let fc = ctx.faces;
-        let r_base = fc.groups[g0].row as usize;
+        let (r_base, f_base) = (fc.groups[g0].row as usize, fc.groups[g0].face as usize);
+        let mut energy = 0.0;
         let mut g = g0;
-        while fc.groups[g].row as usize - r_base < grad.len() {
+        while (fc.groups[g].face as usize) - f_base < area.len() {
             let grp = fc.groups[g];
             let n = grp.n as usize;
-            let r0 = grp.row as usize;
+            let r0 = grp.row as usize - r_base;
             let lanes = &fc.lane_face[g];
-            let lane = |x: &[f64]| F4(lanes.map(|f| x[f as usize]));
-            corner_group(
-                fc.pos,
-                &fc.lane_ring[grp.ring as usize..grp.ring as usize + n + 1],
-                &ctx.half_inv[r0..r0 + n],
-                ctx.group_centre[g],
-                ctx.group_centre[g] - ctx.origin,
-                ctx.group_vec_area[g],
-                lane(ctx.tension),
-                // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
-                F4(lanes.map(|f| {
-                    let ([c0, c1], [s0, s1]) = (ctx.face_cells[f as usize], ctx.face_signs[f as usize]);
-                    s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
-                })),
-                &mut grad[r0 - r_base..r0 - r_base + n],
-            );
+            let gamma = F4(lanes.map(|f| fc.tension[f as usize]));
+            // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
+            let bf = F4(lanes.map(|f| {
+                let ([c0, c1], [s0, s1]) = (ctx.face_cells[f as usize], ctx.face_signs[f as usize]);
+                s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
+            }));
+            let c = ctx.group_centre[g];
+            let face = CornerFace {
+                c,
+                co: c - fc.origin,
+                vec_area: ctx.group_vec_area[g],
+                gamma,
+                bf,
+            };
+            let ring = &fc.lane_ring[grp.ring as usize..grp.ring as usize + n + 1];
+            let a = if ctx.grads {
+                corner_group::<true>(fc.pos, ring, &face, &mut grad[r0..r0 + n])
+            } else {
+                corner_group::<false>(fc.pos, ring, &face, &mut grad[r0..r0 + n])
+            };
+            let f0 = grp.face as usize - f_base;
+            for l in 0..grp.used as usize {
+                area[f0 + l] = a.0[l];
+                energy += gamma.0[l] * a.0[l];
+            }
             g += 1;
         }
+        energy
     }
 }
 
-/// One lane group's corner gradients of `W − Σ γ_e L_e`, given the centres
-/// `c`, the centres relative to the volume origin `o` (`co = c − o`), the
-/// vector areas, the face tensions `Γ` and pressure coefficients `b_f`.
-///
-/// With `a = r_k − c`, `b = r_{k+1} − c`, `t = a × b`, `n̂ = t/|t|` and
-/// `m = Γ n̂/2 + b_f (c − o)/6`, triangle `k` adds `b × m` to corner `k` and
-/// `m × a` to corner `k + 1`: the area gradients `½ b × n̂`, `½ n̂ × a` times
-/// `Γ` plus the own volume gradient `⅙ (r_{k+1} − r_{k−1}) × (c − o)` times
-/// `b_f`. Every corner then gets the part its face's corners share:
-/// `Γ ∂A/∂c / n = −(1/n) Σ_k (b − a) × m` (translation invariance; the
-/// `(c − o)` parts sum to zero over the loop) and `b_f a_f / (3n)`.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn corner_group(
-    pos: &[V4],
-    ring: &[[u32; 4]],
-    half_inv: &[F4],
+/// A lane group's faces as pass 4 needs them.
+struct CornerFace {
+    /// Centres `c` and centres relative to the volume origin `o`.
     c: P4,
     co: P4,
     vec_area: P4,
+    /// Face tensions `Γ` and pressure coefficients `b_f`.
     gamma: F4,
     bf: F4,
+}
+
+/// One lane group's areas `½ Σ_k |t_k|` and (with `GRADS`) corner gradients
+/// of `W − Σ γ_e L_e` into `grad`.
+///
+/// Triangle `k = (c, r_k, r_{k+1})` has `a = r_k − c`, `b = r_{k+1} − c`,
+/// `t = a × b` and `n̂ = t/|t|`. With `m = Γ n̂/2 + b_f (c − o)/6` it adds
+/// `b × m` to corner `k` and `m × a` to corner `k + 1`: the area gradients
+/// `½ b × n̂`, `½ n̂ × a` times `Γ` plus the own volume gradient
+/// `⅙ (r_{k+1} − r_{k−1}) × (c − o)` times `b_f`. Every corner then gets the
+/// part its face's corners share: `Γ ∂A/∂c / n = −(1/n) Σ_k (b − a) × m`
+/// (translation invariance; the `(c − o)` parts sum to zero over the loop)
+/// and `b_f a_f / (3n)`. A degenerate triangle (`t = 0`) adds no area gradient.
+#[inline(always)]
+fn corner_group<const GRADS: bool>(
+    pos: &[V4],
+    ring: &[[u32; 4]],
+    face: &CornerFace,
     grad: &mut [P4],
-) {
+) -> F4 {
     let n = ring.len() - 1;
-    let cob = co.scale(bf * F4::splat(1.0 / 6.0));
+    let c = face.c;
+    let cob = face.co.scale(face.bf * F4::splat(1.0 / 6.0));
     let mut a = P4::gather(pos, &ring[0]) - c;
     let mut carry = P4::ZERO;
     let mut sum = P4::ZERO;
-    for ((r, &h), g) in ring[1..].iter().zip(half_inv).zip(grad.iter_mut()) {
+    let mut area = F4::ZERO;
+    for (r, g) in ring[1..].iter().zip(grad.iter_mut()) {
         let b = P4::gather(pos, r) - c;
-        let m = a.cross(b).scale(gamma * h) + cob;
-        let mine = b.cross(m);
-        let next = m.cross(a);
-        *g = mine + carry;
-        sum += mine + next;
-        carry = next;
+        let t = a.cross(b);
+        let tn = t.dot(t).sqrt();
+        area += tn;
+        if GRADS {
+            let m = t.scale(face.gamma * tn.scaled_inverse(0.5)) + cob;
+            let mine = b.cross(m);
+            let next = m.cross(a);
+            *g = mine + carry;
+            sum += mine + next;
+            carry = next;
+        }
         a = b;
     }
-    grad[0] += carry;
-    let inv_n = 1.0 / n as f64;
-    let shared = sum.scale(F4::splat(-inv_n)) + vec_area.scale(bf * F4::splat(inv_n / 3.0));
-    for g in grad.iter_mut() {
-        *g += shared;
+    if GRADS {
+        grad[0] += carry;
+        let inv_n = 1.0 / n as f64;
+        let shared =
+            sum.scale(F4::splat(-inv_n)) + face.vec_area.scale(face.bf * F4::splat(inv_n / 3.0));
+        for g in grad.iter_mut() {
+            *g += shared;
+        }
     }
+    area * F4::splat(0.5)
 }
 
 simd_fn! {
@@ -932,24 +937,20 @@ struct GeometryOut<'a> {
     g0: usize,
     centre: &'a mut [V4],
     vec_area: &'a mut [V4],
-    area: &'a mut [f64],
     /// Per face: `(c − o)·a_f`, three times its share of a cell's volume.
     face_vol: &'a mut [f64],
     group_centre: &'a mut [P4],
     group_vec_area: &'a mut [P4],
-    half_inv: &'a mut [F4],
 }
 
 struct CornerCtx<'a> {
     faces: &'a FaceCtx<'a>,
     group_centre: &'a [P4],
     group_vec_area: &'a [P4],
-    half_inv: &'a [F4],
-    tension: &'a [f64],
     face_cells: &'a [[u32; 2]],
     face_signs: &'a [[f64; 2]],
     pressure: &'a [f64],
-    origin: P4,
+    grads: bool,
 }
 
 /// `s` cut at the ascending offsets `bounds` (first 0, last `s.len()`).
