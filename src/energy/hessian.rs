@@ -353,7 +353,7 @@ impl Hessian {
             let (s, e) = (mech.cell_ptr[c] as usize, mech.cell_ptr[c + 1] as usize);
             let mut o = Vec3::zeros();
             for k in s..e {
-                o += mech.centre[mech.cell_face[k] as usize].to3();
+                o += mech.face_centre(mech.cell_face[k] as usize).to3();
             }
             self.cell_centre[c] = if e > s { o / (e - s) as f64 } else { o };
         }
@@ -591,7 +591,7 @@ impl FaceHessCtx<'_> {
                 ncell += 1;
             }
         }
-        let c = m.centre[f].to3();
+        let c = m.face_centre(f).to3();
         let inv_n = 1.0 / n as f64;
         // Accumulated centre terms: S_cc and C_j (the c-row blocks per vertex).
         let mut s_cc = Matrix3::zeros();

@@ -166,6 +166,8 @@ pub struct Mechanics {
     lane_ring: Vec<[u32; 4]>,
     /// Per group, the lanes' dense faces.
     lane_face: Vec<[u32; 4]>,
+    /// Per dense face: its place `4 × group + lane`.
+    face_lane: Vec<u32>,
     /// Where the chunks of the face passes start and end: group indices, and
     /// the dense faces and corner rows there.
     group_chunks: Vec<usize>,
@@ -205,8 +207,6 @@ pub struct Mechanics {
     pos: Vec<V4>,
     /// The live vertices' mean at the last evaluation (volume origin).
     origin: V4,
-    centre: Vec<V4>,
-    vec_area: Vec<V4>,
     area: Vec<f64>,
     /// Per face: `(c − o)·a_f` (three times its signed volume share).
     face_vol: Vec<f64>,
@@ -389,8 +389,6 @@ impl Mechanics {
         let ncorner = self.corner_vertex.len();
         let ne = self.edge_list.len();
         self.pos.resize(nv_cap, V4::ZERO);
-        self.centre.resize(nf, V4::ZERO);
-        self.vec_area.resize(nf, V4::ZERO);
         self.area.resize(nf, 0.0);
         self.face_vol.resize(nf, 0.0);
         let (ngroup, nrow) = (self.groups.len() - 1, self.groups.last().map_or(0, |g| g.row));
@@ -420,6 +418,7 @@ impl Mechanics {
         self.groups.clear();
         self.lane_ring.clear();
         self.lane_face.clear();
+        self.face_lane.clear();
         let nf = self.face_tension.len();
         let size = |f: usize| (self.face_ptr[f + 1] - self.face_ptr[f]) as usize;
         let mut f = 0;
@@ -444,6 +443,8 @@ impl Mechanics {
                 }));
             }
             self.lane_face.push(lanes.map(|lf| lf as u32));
+            let g = self.lane_face.len() as u32 - 1;
+            self.face_lane.extend((0..used as u32).map(|l| 4 * g + l));
             row += n as u32;
             f += used;
         }
@@ -547,17 +548,13 @@ impl Mechanics {
         let (area_e, vol_e, line_e);
         // Pass 1: face centres, vector areas and volume shares.
         {
-            let mut jobs: Vec<_> = split_chunks(&mut self.centre, face_bounds)
+            let mut jobs: Vec<_> = split_chunks(&mut self.face_vol, face_bounds)
                 .into_iter()
-                .zip(split_chunks(&mut self.vec_area, face_bounds))
-                .zip(split_chunks(&mut self.face_vol, face_bounds))
                 .zip(split_chunks(&mut self.group_centre, chunks))
                 .zip(split_chunks(&mut self.group_vec_area, chunks))
                 .enumerate()
-                .map(|(ch, ((((c, a), fv), gc), ga))| GeometryOut {
+                .map(|(ch, ((fv, gc), ga))| GeometryOut {
                     g0: chunks[ch],
-                    centre: c,
-                    vec_area: a,
                     face_vol: fv,
                     group_centre: gc,
                     group_vec_area: ga,
@@ -687,13 +684,25 @@ impl Mechanics {
         }
     }
 
+    /// The centre of dense face `f` at the last evaluation.
+    pub(crate) fn face_centre(&self, f: usize) -> V4 {
+        let q = self.face_lane[f] as usize;
+        self.group_centre[q / 4].lane(q % 4)
+    }
+
+    /// The vector area of dense face `f` at the last evaluation.
+    pub(crate) fn face_vec_area(&self, f: usize) -> V4 {
+        let q = self.face_lane[f] as usize;
+        self.group_vec_area[q / 4].lane(q % 4)
+    }
+
     /// The volume gradient `∂V_f/∂r_j` of dense face `f` at each of its
     /// corners, at the positions of the last evaluation (for the Hessian).
     pub(crate) fn face_volume_gradient(&self, f: usize, out: &mut Vec<Vec3>) {
         let corners = &self.corner_vertex[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize];
         let n = corners.len();
-        let co = (self.centre[f] - self.origin) * (1.0 / 6.0);
-        let shared = self.vec_area[f] * (1.0 / (3.0 * n as f64));
+        let co = (self.face_centre(f) - self.origin) * (1.0 / 6.0);
+        let shared = self.face_vec_area(f) * (1.0 / (3.0 * n as f64));
         out.clear();
         for k in 0..n {
             let next = self.pos[corners[(k + 1) % n] as usize];
@@ -745,8 +754,6 @@ simd_fn! {
             let vol = (c - ctx.origin).dot(vec_area);
             let f0 = grp.face as usize - f_base;
             for l in 0..grp.used as usize {
-                out.centre[f0 + l] = c.lane(l);
-                out.vec_area[f0 + l] = vec_area.lane(l);
                 out.face_vol[f0 + l] = vol.0[l];
             }
         }
@@ -935,8 +942,6 @@ struct FaceCtx<'a> {
 /// The outputs of pass 1 for the lane groups from `g0` (of one chunk).
 struct GeometryOut<'a> {
     g0: usize,
-    centre: &'a mut [V4],
-    vec_area: &'a mut [V4],
     /// Per face: `(c − o)·a_f`, three times its share of a cell's volume.
     face_vol: &'a mut [f64],
     group_centre: &'a mut [P4],
