@@ -42,9 +42,9 @@
 //! number of threads.
 
 pub mod hessian;
-mod v4;
+pub(crate) mod v4;
 
-pub use v4::{force_baseline_kernel, has_avx2};
+pub use v4::{force_baseline_kernel, simd_level, SimdLevel};
 use v4::{simd_fn, F4, P4, V4};
 
 use crate::biology::{face_class, FaceClass};

@@ -260,19 +260,34 @@ pub fn force_baseline_kernel(on: bool) {
     BASELINE_ONLY.store(on, std::sync::atomic::Ordering::Relaxed);
 }
 
-/// Whether the force kernel runs its AVX2 copy on this CPU.
-pub fn has_avx2() -> bool {
+/// The copy of the force kernel that runs on this CPU.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SimdLevel {
+    /// Compiled for the baseline CPU of the build (SSE2 on x86-64).
+    Baseline,
+    /// Compiled for AVX2 (16 vector registers).
+    Avx2,
+    /// Compiled for AVX-512 (F, VL): the same 4-lane code with 32 registers.
+    Avx512,
+}
+
+/// The copy of the force kernel that runs on this CPU (all give the same bits).
+pub fn simd_level() -> SimdLevel {
     if BASELINE_ONLY.load(std::sync::atomic::Ordering::Relaxed) {
-        return false;
+        return SimdLevel::Baseline;
     }
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx2")
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            return SimdLevel::Avx512;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return SimdLevel::Avx2;
+        }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    SimdLevel::Baseline
 }
 
 /// Defines a function whose body is compiled twice, for the baseline CPU and
@@ -294,10 +309,17 @@ macro_rules! simd_fn {
                 fn avx2($($arg: $ty),*) $(-> $ret)? {
                     body($($arg),*)
                 }
-                if $crate::energy::has_avx2() {
-                    // SAFETY: the CPU has AVX2 (checked just above).
+                #[target_feature(enable = "avx512f,avx512vl")]
+                fn avx512($($arg: $ty),*) $(-> $ret)? {
+                    body($($arg),*)
+                }
+                match $crate::energy::v4::simd_level() {
+                    // SAFETY: the CPU has these features (checked by `simd_level`).
                     #[allow(unsafe_code)]
-                    return unsafe { avx2($($arg),*) };
+                    $crate::energy::v4::SimdLevel::Avx512 => return unsafe { avx512($($arg),*) },
+                    #[allow(unsafe_code)]
+                    $crate::energy::v4::SimdLevel::Avx2 => return unsafe { avx2($($arg),*) },
+                    $crate::energy::v4::SimdLevel::Baseline => {}
                 }
             }
             body($($arg),*)

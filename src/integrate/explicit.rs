@@ -38,11 +38,18 @@ impl Explicit {
         mech.prepare(t, p);
         self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
         let terms = mech.forces(t, p, &mut self.forces);
-        if let Some(bad) = self
-            .forces
-            .iter()
-            .position(|f| !(f.x.is_finite() && f.y.is_finite() && f.z.is_finite()))
-        {
+        // A component is finite iff it times 0 is 0 (inf·0 and NaN·0 are
+        // NaN): one branch-free test over all forces, then the update.
+        let mut probe = 0.0;
+        for f in &self.forces {
+            probe += f.x * 0.0 + f.y * 0.0 + f.z * 0.0;
+        }
+        if probe != 0.0 {
+            let bad = self
+                .forces
+                .iter()
+                .position(|f| !(f.x.is_finite() && f.y.is_finite() && f.z.is_finite()))
+                .unwrap_or(0);
             // Nothing moves: a state with non-finite positions is never kept.
             return Err(StepError::NonFiniteForce {
                 vertex: VertexId::from_idx(bad),
