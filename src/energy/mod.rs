@@ -45,7 +45,7 @@ pub mod hessian;
 pub(crate) mod v4;
 
 pub use v4::{force_baseline_kernel, simd_level, SimdLevel};
-use v4::{simd_fn, F4, P4, V4};
+use v4::{simd_fn, Lanes, Q4, L4, P4, V4};
 
 use crate::biology::{face_class, FaceClass};
 use crate::mesh::{FaceId, Vec3};
@@ -537,7 +537,7 @@ impl Mechanics {
             lane_ring: &self.lane_ring,
             lane_face: &self.lane_face,
             pos,
-            origin: P4::splat(origin),
+            origin,
             tension: &self.face_tension,
         };
         let chunks = &self.group_chunks;
@@ -729,7 +729,7 @@ fn layer_hash(layer: &[u32]) -> u64 {
 
 simd_fn! {
     /// Copy the positions into the padded buffer; returns the live vertices' mean.
-    fn copy_positions(src: &[Vec3], pos: &mut [V4], live: &[u32]) -> V4 {
+    fn copy_positions<S>(_s, src: &[Vec3], pos: &mut [V4], live: &[u32]) -> V4 {
         for (d, s) in pos.iter_mut().zip(src) {
             *d = V4::from3(s);
         }
@@ -743,18 +743,19 @@ simd_fn! {
 
 simd_fn! {
     /// Pass 1 for one chunk of lane groups.
-    fn geometry_chunk(ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) {
+    fn geometry_chunk<S>(s, ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) {
         let f_base = ctx.groups[out.g0].face as usize;
+        let origin = Q4::splat(s, ctx.origin);
         for i in 0..out.group_centre.len() {
             let grp = ctx.groups[out.g0 + i];
             let ring = &ctx.lane_ring[grp.ring as usize..grp.ring as usize + grp.n as usize];
-            let (c, vec_area) = geometry_group(ctx.pos, ring);
-            out.group_centre[i] = c;
-            out.group_vec_area[i] = vec_area;
-            let vol = (c - ctx.origin).dot(vec_area);
+            let (c, vec_area) = geometry_group(s, ctx.pos, ring);
+            out.group_centre[i] = c.get();
+            out.group_vec_area[i] = vec_area.get();
+            let vol = (c - origin).dot(vec_area).get();
             let f0 = grp.face as usize - f_base;
             for l in 0..grp.used as usize {
-                out.face_vol[f0 + l] = vol.0[l];
+                out.face_vol[f0 + l] = vol[l];
             }
         }
     }
@@ -765,25 +766,25 @@ simd_fn! {
 /// reference point; the first vertex keeps the products small), from the
 /// `n` vertices of each lane's loop.
 #[inline(always)]
-fn geometry_group(pos: &[V4], ring: &[[u32; 4]]) -> (P4, P4) {
-    let p0 = P4::gather(pos, &ring[0]);
+fn geometry_group<S: Lanes>(s: S, pos: &[V4], ring: &[[u32; 4]]) -> (Q4<S>, Q4<S>) {
+    let p0 = Q4::gather(s, pos, &ring[0]);
     let mut c = p0;
-    let mut prev = P4::ZERO;
-    let mut vec = P4::ZERO;
+    let mut prev = Q4::zero(s);
+    let mut vec = Q4::zero(s);
     for r in &ring[1..] {
-        let p = P4::gather(pos, r);
+        let p = Q4::gather(s, pos, r);
         c += p;
         let d = p - p0;
         vec += prev.cross(d);
         prev = d;
     }
-    let c = c.scale(F4::splat(1.0 / ring.len() as f64));
-    (c, vec.scale(F4::splat(0.5)))
+    let c = c.scale(L4::splat(s, 1.0 / ring.len() as f64));
+    (c, vec.scale(L4::splat(s, 0.5)))
 }
 
 simd_fn! {
     /// Pass 2 for the cells `c0..c0 + vol.len()`; returns their `κ Σ (V − V0)²`.
-    fn cell_chunk(ctx: &CellCtx<'_>, c0: usize, vol: &mut [f64], pr: &mut [f64]) -> f64 {
+    fn cell_chunk<S>(_s, ctx: &CellCtx<'_>, c0: usize, vol: &mut [f64], pr: &mut [f64]) -> f64 {
         ctx.run(c0, vol, pr)
     }
 }
@@ -792,7 +793,8 @@ simd_fn! {
     /// Pass 3 for the edge rows `rows` (four edges each), whose lengths are
     /// `len` (as many as the rows hold, the last row possibly in part);
     /// returns their `Σ γ_e L_e`.
-    fn edge_chunk(
+    fn edge_chunk<S>(
+        s,
         rows: &[[[u32; 4]; 3]],
         tension: &[f64],
         pos: &[V4],
@@ -802,11 +804,11 @@ simd_fn! {
         let mut energy = 0.0;
         for ((row, pl), ln) in rows.iter().zip(pull.iter_mut()).zip(len.chunks_mut(4)) {
             let [tail, head, slot] = row;
-            let d = P4::gather(pos, head) - P4::gather(pos, tail);
+            let d = Q4::gather(s, pos, head) - Q4::gather(s, pos, tail);
             let l = d.dot(d).sqrt();
-            let gamma = F4(slot.map(|e| tension[e as usize]));
-            *pl = d.scale(gamma * l.scaled_inverse(1.0));
-            for ((out, &x), &g) in ln.iter_mut().zip(&l.0).zip(&gamma.0) {
+            let gamma = L4::new(s, slot.map(|e| tension[e as usize]));
+            *pl = d.scale(gamma * l.scaled_inverse(1.0)).get();
+            for ((out, &x), &g) in ln.iter_mut().zip(&l.get()).zip(&gamma.get()) {
                 *out = x;
                 energy += g * x;
             }
@@ -818,40 +820,42 @@ simd_fn! {
 simd_fn! {
     /// Pass 4 for the lane groups from `g0` whose corner rows are `grad` and
     /// whose faces' areas are `area`; returns their `Σ Γ_f A_f`.
-    fn corner_chunk(ctx: &CornerCtx<'_>, g0: usize, grad: &mut [P4], area: &mut [f64]) -> f64 {
+    fn corner_chunk<S>(s, ctx: &CornerCtx<'_>, g0: usize, grad: &mut [P4], area: &mut [f64]) -> f64 {
         let fc = ctx.faces;
         let (r_base, f_base) = (fc.groups[g0].row as usize, fc.groups[g0].face as usize);
         let mut energy = 0.0;
+        let origin = Q4::splat(s, fc.origin);
         let mut g = g0;
         while (fc.groups[g].face as usize) - f_base < area.len() {
             let grp = fc.groups[g];
             let n = grp.n as usize;
             let r0 = grp.row as usize - r_base;
             let lanes = &fc.lane_face[g];
-            let gamma = F4(lanes.map(|f| fc.tension[f as usize]));
+            let gamma = lanes.map(|f| fc.tension[f as usize]);
             // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
-            let bf = F4(lanes.map(|f| {
+            let bf = lanes.map(|f| {
                 let ([c0, c1], [s0, s1]) = (ctx.face_cells[f as usize], ctx.face_signs[f as usize]);
                 s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
-            }));
-            let c = ctx.group_centre[g];
+            });
+            let c = Q4::load(s, &ctx.group_centre[g]);
             let face = CornerFace {
                 c,
-                co: c - fc.origin,
-                vec_area: ctx.group_vec_area[g],
-                gamma,
-                bf,
+                co: c - origin,
+                vec_area: Q4::load(s, &ctx.group_vec_area[g]),
+                gamma: L4::new(s, gamma),
+                bf: L4::new(s, bf),
             };
             let ring = &fc.lane_ring[grp.ring as usize..grp.ring as usize + n + 1];
             let a = if ctx.grads {
-                corner_group::<true>(fc.pos, ring, &face, &mut grad[r0..r0 + n])
+                corner_group::<S, true>(s, fc.pos, ring, &face, &mut grad[r0..r0 + n])
             } else {
-                corner_group::<false>(fc.pos, ring, &face, &mut grad[r0..r0 + n])
-            };
+                corner_group::<S, false>(s, fc.pos, ring, &face, &mut grad[r0..r0 + n])
+            }
+            .get();
             let f0 = grp.face as usize - f_base;
             for l in 0..grp.used as usize {
-                area[f0 + l] = a.0[l];
-                energy += gamma.0[l] * a.0[l];
+                area[f0 + l] = a[l];
+                energy += gamma[l] * a[l];
             }
             g += 1;
         }
@@ -860,14 +864,14 @@ simd_fn! {
 }
 
 /// A lane group's faces as pass 4 needs them.
-struct CornerFace {
+struct CornerFace<S: Lanes> {
     /// Centres `c` and centres relative to the volume origin `o`.
-    c: P4,
-    co: P4,
-    vec_area: P4,
+    c: Q4<S>,
+    co: Q4<S>,
+    vec_area: Q4<S>,
     /// Face tensions `Γ` and pressure coefficients `b_f`.
-    gamma: F4,
-    bf: F4,
+    gamma: L4<S>,
+    bf: L4<S>,
 }
 
 /// One lane group's areas `½ Σ_k |t_k|` and (with `GRADS`) corner gradients
@@ -882,21 +886,25 @@ struct CornerFace {
 /// (translation invariance; the `(c − o)` parts sum to zero over the loop)
 /// and `b_f a_f / (3n)`. A degenerate triangle (`t = 0`) adds no area gradient.
 #[inline(always)]
-fn corner_group<const GRADS: bool>(
+fn corner_group<S: Lanes, const GRADS: bool>(
+    s: S,
     pos: &[V4],
     ring: &[[u32; 4]],
-    face: &CornerFace,
+    face: &CornerFace<S>,
     grad: &mut [P4],
-) -> F4 {
+) -> L4<S> {
     let n = ring.len() - 1;
     let c = face.c;
-    let cob = face.co.scale(face.bf * F4::splat(1.0 / 6.0));
-    let mut a = P4::gather(pos, &ring[0]) - c;
-    let mut carry = P4::ZERO;
-    let mut sum = P4::ZERO;
-    let mut area = F4::ZERO;
-    for (r, g) in ring[1..].iter().zip(grad.iter_mut()) {
-        let b = P4::gather(pos, r) - c;
+    let cob = face.co.scale(face.bf * L4::splat(s, 1.0 / 6.0));
+    let mut a = Q4::gather(s, pos, &ring[0]) - c;
+    let mut carry = Q4::zero(s);
+    let mut first = Q4::zero(s);
+    let mut sum = Q4::zero(s);
+    let mut area = L4::splat(s, 0.0);
+    // The corners' gradients, but the shared part and (for corner 0) the
+    // last triangle's share, which are added when they are known.
+    for (k, (r, g)) in ring[1..].iter().zip(grad.iter_mut()).enumerate() {
+        let b = Q4::gather(s, pos, r) - c;
         let t = a.cross(b);
         let tn = t.dot(t).sqrt();
         area += tn;
@@ -904,27 +912,31 @@ fn corner_group<const GRADS: bool>(
             let m = t.scale(face.gamma * tn.scaled_inverse(0.5)) + cob;
             let mine = b.cross(m);
             let next = m.cross(a);
-            *g = mine + carry;
+            if k == 0 {
+                first = mine;
+            } else {
+                *g = (mine + carry).get();
+            }
             sum += mine + next;
             carry = next;
         }
         a = b;
     }
     if GRADS {
-        grad[0] += carry;
         let inv_n = 1.0 / n as f64;
-        let shared =
-            sum.scale(F4::splat(-inv_n)) + face.vec_area.scale(face.bf * F4::splat(inv_n / 3.0));
+        let shared = sum.scale(L4::splat(s, -inv_n))
+            + face.vec_area.scale(face.bf * L4::splat(s, inv_n / 3.0));
+        grad[0] = (first + carry).get();
         for g in grad.iter_mut() {
-            *g += shared;
+            *g = (Q4::load(s, g) + shared).get();
         }
     }
-    area * F4::splat(0.5)
+    area * L4::splat(s, 0.5)
 }
 
 simd_fn! {
     /// Pass 5 (forces) for the vertices `v0..v0 + out.len()`.
-    fn vertex_chunk(ctx: &VertexCtx<'_>, v0: usize, out: &mut [Vec3]) {
+    fn vertex_chunk<S>(_s, ctx: &VertexCtx<'_>, v0: usize, out: &mut [Vec3]) {
         ctx.run(v0, out)
     }
 }
@@ -935,7 +947,7 @@ struct FaceCtx<'a> {
     lane_ring: &'a [[u32; 4]],
     lane_face: &'a [[u32; 4]],
     pos: &'a [V4],
-    origin: P4,
+    origin: V4,
     tension: &'a [f64],
 }
 

@@ -1,14 +1,16 @@
 //! A 3-vector padded to four lanes, for the force kernel.
 //!
-//! Every operation works lane by lane on plain `f64` (no fused multiply–add),
-//! so LLVM maps one `V4` operation to one 256-bit instruction where the CPU
-//! has AVX, or to two 128-bit ones where it has only SSE2, and both give the
-//! same bits: IEEE 754 rounds `+ − × ÷ √` exactly the same at any vector
-//! width. [`simd_fn!`] compiles a function for AVX2 as well and picks the
-//! copy the CPU can run.
+//! Padded 3-vectors ([`V4`]) and four-lane values ([`L4`], [`Q4`]) for the
+//! force kernel.
 //!
-//! The fourth lane is padding: it is zero for vectors made by [`V4::from3`]
-//! and is never read by [`V4::dot`], [`V4::to3`] or the cross product's three
+//! Every operation works lane by lane with `+ − × ÷ √` and comparisons (no
+//! fused multiply–add). IEEE 754 rounds these exactly, at any vector width,
+//! so the kernel gives the same bits on plain arrays ([`Portable`]) as in AVX
+//! registers. [`simd_fn!`] compiles a kernel function once per backend and
+//! picks the copy the CPU can run.
+//!
+//! The fourth lane of a [`V4`] is padding: it is zero for vectors made by
+//! [`V4::from3`] and is never read by [`V4::to3`] or the cross product's three
 //! useful lanes.
 
 use crate::mesh::Vec3;
@@ -30,13 +32,6 @@ impl V4 {
     #[inline(always)]
     pub fn to3(self) -> Vec3 {
         Vec3::new(self.0[0], self.0[1], self.0[2])
-    }
-
-    #[inline(always)]
-    pub fn dot(self, o: V4) -> f64 {
-        let a = self.0;
-        let b = o.0;
-        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     }
 
     /// `self × o` (the padding lane is `pa·pb − pb·pa`, zero for finite pads).
@@ -96,59 +91,14 @@ impl AddAssign for V4 {
     }
 }
 
-/// Four lanes of `f64`: one value for each of four faces (or corners) that
-/// the kernel handles side by side.
+/// Four lanes of `f64` as stored between passes (one value for each of four
+/// faces, corners or edges handled side by side).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]
 pub struct F4(pub [f64; 4]);
 
-impl F4 {
-    pub const ZERO: F4 = F4([0.0; 4]);
-
-    #[inline(always)]
-    pub fn splat(x: f64) -> F4 {
-        F4([x; 4])
-    }
-
-    #[inline(always)]
-    pub fn sqrt(self) -> F4 {
-        let a = self.0;
-        F4([a[0].sqrt(), a[1].sqrt(), a[2].sqrt(), a[3].sqrt()])
-    }
-
-    /// `h / x` where `x > 0`, else 0.
-    #[inline(always)]
-    pub fn scaled_inverse(self, h: f64) -> F4 {
-        let a = self.0;
-        let f = |x: f64| if x > 0.0 { h / x } else { 0.0 };
-        F4([f(a[0]), f(a[1]), f(a[2]), f(a[3])])
-    }
-}
-
-macro_rules! lanewise {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl std::ops::$tr for F4 {
-            type Output = F4;
-            #[inline(always)]
-            fn $f(self, o: F4) -> F4 {
-                let (a, b) = (self.0, o.0);
-                F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
-            }
-        }
-    };
-}
-lanewise!(Add, add, +);
-lanewise!(Sub, sub, -);
-lanewise!(Mul, mul, *);
-
-impl AddAssign for F4 {
-    #[inline(always)]
-    fn add_assign(&mut self, o: F4) {
-        *self = *self + o;
-    }
-}
-
-/// Four 3-vectors in structure-of-arrays form (lane `l` is `(x[l], y[l], z[l])`).
+/// Four 3-vectors in structure-of-arrays form, as stored between passes
+/// (lane `l` is `(x[l], y[l], z[l])`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]
 pub struct P4 {
@@ -159,46 +109,261 @@ pub struct P4 {
 
 impl P4 {
     pub const ZERO: P4 = P4 {
-        x: F4::ZERO,
-        y: F4::ZERO,
-        z: F4::ZERO,
+        x: F4([0.0; 4]),
+        y: F4([0.0; 4]),
+        z: F4([0.0; 4]),
     };
-
-    /// The points `pos[idx[l]]`.
-    #[inline(always)]
-    pub fn gather(pos: &[V4], idx: &[u32; 4]) -> P4 {
-        let p = [
-            pos[idx[0] as usize].0,
-            pos[idx[1] as usize].0,
-            pos[idx[2] as usize].0,
-            pos[idx[3] as usize].0,
-        ];
-        P4 {
-            x: F4([p[0][0], p[1][0], p[2][0], p[3][0]]),
-            y: F4([p[0][1], p[1][1], p[2][1], p[3][1]]),
-            z: F4([p[0][2], p[1][2], p[2][2], p[3][2]]),
-        }
-    }
-
-    /// Every lane set to `v`.
-    #[inline(always)]
-    pub fn splat(v: V4) -> P4 {
-        P4 {
-            x: F4::splat(v.0[0]),
-            y: F4::splat(v.0[1]),
-            z: F4::splat(v.0[2]),
-        }
-    }
 
     /// Lane `l` as a padded 3-vector.
     #[inline(always)]
     pub fn lane(&self, l: usize) -> V4 {
         V4([self.x.0[l], self.y.0[l], self.z.0[l], 0.0])
     }
+}
+
+/// A backend for four `f64` lanes: plain arrays ([`Portable`]) or one AVX
+/// register (`pulp::x86::V3`, a token that the CPU has AVX2). Only `+ − × ÷ √`
+/// and comparisons, so every backend gives the same bits.
+pub trait Lanes: Copy {
+    type R: Copy;
+    fn splat(self, x: f64) -> Self::R;
+    fn load(self, a: [f64; 4]) -> Self::R;
+    fn store(self, r: Self::R) -> [f64; 4];
+    fn add(self, a: Self::R, b: Self::R) -> Self::R;
+    fn sub(self, a: Self::R, b: Self::R) -> Self::R;
+    fn mul(self, a: Self::R, b: Self::R) -> Self::R;
+    fn sqrt(self, a: Self::R) -> Self::R;
+    /// `h / a` in lanes where `a > 0`, else 0.
+    fn scaled_inverse(self, a: Self::R, h: f64) -> Self::R;
+    /// The first three columns of four rows: `[x, y, z]` of four points.
+    fn transpose(self, rows: [[f64; 4]; 4]) -> [Self::R; 3];
+}
+
+/// Four lanes as a plain array (any CPU).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Portable;
+
+impl Lanes for Portable {
+    type R = [f64; 4];
+    #[inline(always)]
+    fn splat(self, x: f64) -> [f64; 4] {
+        [x; 4]
+    }
+    #[inline(always)]
+    fn load(self, a: [f64; 4]) -> [f64; 4] {
+        a
+    }
+    #[inline(always)]
+    fn store(self, r: [f64; 4]) -> [f64; 4] {
+        r
+    }
+    #[inline(always)]
+    fn add(self, a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+        std::array::from_fn(|l| a[l] + b[l])
+    }
+    #[inline(always)]
+    fn sub(self, a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+        std::array::from_fn(|l| a[l] - b[l])
+    }
+    #[inline(always)]
+    fn mul(self, a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+        std::array::from_fn(|l| a[l] * b[l])
+    }
+    #[inline(always)]
+    fn sqrt(self, a: [f64; 4]) -> [f64; 4] {
+        a.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn scaled_inverse(self, a: [f64; 4], h: f64) -> [f64; 4] {
+        a.map(|x| if x > 0.0 { h / x } else { 0.0 })
+    }
+    #[inline(always)]
+    fn transpose(self, p: [[f64; 4]; 4]) -> [[f64; 4]; 3] {
+        std::array::from_fn(|d| [p[0][d], p[1][d], p[2][d], p[3][d]])
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use super::Lanes;
+    use pulp::bytemuck::cast;
+    use std::arch::x86_64::{__m256d, _CMP_GT_OQ};
+
+    impl Lanes for pulp::x86::V3 {
+        type R = __m256d;
+        #[inline(always)]
+        fn splat(self, x: f64) -> __m256d {
+            self.avx._mm256_set1_pd(x)
+        }
+        #[inline(always)]
+        fn load(self, a: [f64; 4]) -> __m256d {
+            cast(a)
+        }
+        #[inline(always)]
+        fn store(self, r: __m256d) -> [f64; 4] {
+            cast(r)
+        }
+        #[inline(always)]
+        fn add(self, a: __m256d, b: __m256d) -> __m256d {
+            self.avx._mm256_add_pd(a, b)
+        }
+        #[inline(always)]
+        fn sub(self, a: __m256d, b: __m256d) -> __m256d {
+            self.avx._mm256_sub_pd(a, b)
+        }
+        #[inline(always)]
+        fn mul(self, a: __m256d, b: __m256d) -> __m256d {
+            self.avx._mm256_mul_pd(a, b)
+        }
+        #[inline(always)]
+        fn sqrt(self, a: __m256d) -> __m256d {
+            self.avx._mm256_sqrt_pd(a)
+        }
+        #[inline(always)]
+        fn scaled_inverse(self, a: __m256d, h: f64) -> __m256d {
+            let q = self.avx._mm256_div_pd(self.avx._mm256_set1_pd(h), a);
+            let positive = self.avx._mm256_cmp_pd::<_CMP_GT_OQ>(a, self.avx._mm256_setzero_pd());
+            self.avx._mm256_and_pd(positive, q)
+        }
+        #[inline(always)]
+        fn transpose(self, rows: [[f64; 4]; 4]) -> [__m256d; 3] {
+            let r: [__m256d; 4] = rows.map(cast);
+            let a = &self.avx;
+            let t0 = a._mm256_unpacklo_pd(r[0], r[1]); // x0 x1 z0 z1
+            let t1 = a._mm256_unpackhi_pd(r[0], r[1]); // y0 y1 w0 w1
+            let t2 = a._mm256_unpacklo_pd(r[2], r[3]); // x2 x3 z2 z3
+            let t3 = a._mm256_unpackhi_pd(r[2], r[3]); // y2 y3 w2 w3
+            [
+                a._mm256_permute2f128_pd::<0x20>(t0, t2),
+                a._mm256_permute2f128_pd::<0x20>(t1, t3),
+                a._mm256_permute2f128_pd::<0x31>(t0, t2),
+            ]
+        }
+    }
+}
+
+/// Four `f64` lanes in a backend's register.
+#[derive(Clone, Copy)]
+pub struct L4<S: Lanes> {
+    r: S::R,
+    s: S,
+}
+
+impl<S: Lanes> L4<S> {
+    #[inline(always)]
+    pub fn splat(s: S, x: f64) -> Self {
+        L4 { r: s.splat(x), s }
+    }
+    #[inline(always)]
+    pub fn new(s: S, a: [f64; 4]) -> Self {
+        L4 { r: s.load(a), s }
+    }
+    #[inline(always)]
+    pub fn load(s: S, a: &F4) -> Self {
+        Self::new(s, a.0)
+    }
+    #[inline(always)]
+    pub fn get(self) -> [f64; 4] {
+        self.s.store(self.r)
+    }
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        L4 {
+            r: self.s.sqrt(self.r),
+            s: self.s,
+        }
+    }
+    /// `h / x` in lanes where `x > 0`, else 0.
+    #[inline(always)]
+    pub fn scaled_inverse(self, h: f64) -> Self {
+        L4 {
+            r: self.s.scaled_inverse(self.r, h),
+            s: self.s,
+        }
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident) => {
+        impl<S: Lanes> std::ops::$tr for L4<S> {
+            type Output = L4<S>;
+            #[inline(always)]
+            fn $f(self, o: L4<S>) -> L4<S> {
+                L4 {
+                    r: self.s.$f(self.r, o.r),
+                    s: self.s,
+                }
+            }
+        }
+    };
+}
+lane_op!(Add, add);
+lane_op!(Sub, sub);
+lane_op!(Mul, mul);
+
+impl<S: Lanes> AddAssign for L4<S> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: L4<S>) {
+        *self = *self + o;
+    }
+}
+
+/// Four 3-vectors (structure of arrays) in a backend's registers.
+#[derive(Clone, Copy)]
+pub struct Q4<S: Lanes> {
+    pub x: L4<S>,
+    pub y: L4<S>,
+    pub z: L4<S>,
+}
+
+impl<S: Lanes> Q4<S> {
+    #[inline(always)]
+    pub fn zero(s: S) -> Self {
+        Self::splat(s, V4::ZERO)
+    }
+
+    /// Every lane set to `v`.
+    #[inline(always)]
+    pub fn splat(s: S, v: V4) -> Self {
+        Q4 {
+            x: L4::splat(s, v.0[0]),
+            y: L4::splat(s, v.0[1]),
+            z: L4::splat(s, v.0[2]),
+        }
+    }
+
+    /// The points `pos[idx[l]]`.
+    #[inline(always)]
+    pub fn gather(s: S, pos: &[V4], idx: &[u32; 4]) -> Self {
+        let [x, y, z] = s.transpose(idx.map(|i| pos[i as usize].0));
+        Q4 {
+            x: L4 { r: x, s },
+            y: L4 { r: y, s },
+            z: L4 { r: z, s },
+        }
+    }
 
     #[inline(always)]
-    pub fn cross(self, o: P4) -> P4 {
+    pub fn load(s: S, p: &P4) -> Self {
+        Q4 {
+            x: L4::load(s, &p.x),
+            y: L4::load(s, &p.y),
+            z: L4::load(s, &p.z),
+        }
+    }
+
+    #[inline(always)]
+    pub fn get(self) -> P4 {
         P4 {
+            x: F4(self.x.get()),
+            y: F4(self.y.get()),
+            z: F4(self.z.get()),
+        }
+    }
+
+    #[inline(always)]
+    pub fn cross(self, o: Self) -> Self {
+        Q4 {
             x: self.y * o.z - self.z * o.y,
             y: self.z * o.x - self.x * o.z,
             z: self.x * o.y - self.y * o.x,
@@ -206,26 +371,26 @@ impl P4 {
     }
 
     #[inline(always)]
-    pub fn dot(self, o: P4) -> F4 {
+    pub fn dot(self, o: Self) -> L4<S> {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
 
     /// Each lane scaled by its own factor.
     #[inline(always)]
-    pub fn scale(self, s: F4) -> P4 {
-        P4 {
-            x: self.x * s,
-            y: self.y * s,
-            z: self.z * s,
+    pub fn scale(self, f: L4<S>) -> Self {
+        Q4 {
+            x: self.x * f,
+            y: self.y * f,
+            z: self.z * f,
         }
     }
 }
 
-impl Add for P4 {
-    type Output = P4;
+impl<S: Lanes> Add for Q4<S> {
+    type Output = Q4<S>;
     #[inline(always)]
-    fn add(self, o: P4) -> P4 {
-        P4 {
+    fn add(self, o: Q4<S>) -> Q4<S> {
+        Q4 {
             x: self.x + o.x,
             y: self.y + o.y,
             z: self.z + o.z,
@@ -233,11 +398,11 @@ impl Add for P4 {
     }
 }
 
-impl Sub for P4 {
-    type Output = P4;
+impl<S: Lanes> Sub for Q4<S> {
+    type Output = Q4<S>;
     #[inline(always)]
-    fn sub(self, o: P4) -> P4 {
-        P4 {
+    fn sub(self, o: Q4<S>) -> Q4<S> {
+        Q4 {
             x: self.x - o.x,
             y: self.y - o.y,
             z: self.z - o.z,
@@ -245,9 +410,9 @@ impl Sub for P4 {
     }
 }
 
-impl AddAssign for P4 {
+impl<S: Lanes> AddAssign for Q4<S> {
     #[inline(always)]
-    fn add_assign(&mut self, o: P4) {
+    fn add_assign(&mut self, o: Q4<S>) {
         *self = *self + o;
     }
 }
@@ -290,39 +455,43 @@ pub fn simd_level() -> SimdLevel {
     SimdLevel::Baseline
 }
 
-/// Defines a function whose body is compiled twice, for the baseline CPU and
-/// for AVX2, and runs the AVX2 copy when the CPU has it (same bits either
-/// way, see the module notes). The body should use `#[inline(always)]` code
-/// only, so that all of it is compiled for the chosen target.
+/// Defines a function whose body, generic over a [`Lanes`] backend `$S` given
+/// as `$s`, is compiled for the baseline CPU ([`Portable`]) and for AVX2 and
+/// AVX-512 (`pulp::x86::V3`), and runs the best copy the CPU has (the same
+/// bits either way). The body should use `#[inline(always)]` code only, so
+/// that all of it is compiled for the chosen target.
 macro_rules! simd_fn {
     (
         $(#[$meta:meta])*
-        $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
+        $vis:vis fn $name:ident<$S:ident>($s:ident $(, $arg:ident: $ty:ty)* $(,)?) $(-> $ret:ty)? $body:block
     ) => {
         $(#[$meta])*
         $vis fn $name($($arg: $ty),*) $(-> $ret)? {
             #[inline(always)]
-            fn body($($arg: $ty),*) $(-> $ret)? $body
+            fn body<$S: $crate::energy::v4::Lanes>($s: $S, $($arg: $ty),*) $(-> $ret)? $body
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx2")]
-                fn avx2($($arg: $ty),*) $(-> $ret)? {
-                    body($($arg),*)
+                #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt")]
+                fn avx2(v3: pulp::x86::V3, $($arg: $ty),*) $(-> $ret)? {
+                    body(v3, $($arg),*)
                 }
-                #[target_feature(enable = "avx512f,avx512vl")]
-                fn avx512($($arg: $ty),*) $(-> $ret)? {
-                    body($($arg),*)
+                #[target_feature(enable = "avx,avx2,fma,bmi1,bmi2,lzcnt,popcnt,avx512f,avx512vl")]
+                fn avx512(v3: pulp::x86::V3, $($arg: $ty),*) $(-> $ret)? {
+                    body(v3, $($arg),*)
                 }
-                match $crate::energy::v4::simd_level() {
-                    // SAFETY: the CPU has these features (checked by `simd_level`).
-                    #[allow(unsafe_code)]
-                    $crate::energy::v4::SimdLevel::Avx512 => return unsafe { avx512($($arg),*) },
-                    #[allow(unsafe_code)]
-                    $crate::energy::v4::SimdLevel::Avx2 => return unsafe { avx2($($arg),*) },
-                    $crate::energy::v4::SimdLevel::Baseline => {}
+                if let Some(v3) = pulp::x86::V3::try_new() {
+                    match $crate::energy::v4::simd_level() {
+                        // SAFETY: the CPU has these features (checked by `simd_level`
+                        // and by `V3::try_new`).
+                        #[allow(unsafe_code)]
+                        $crate::energy::v4::SimdLevel::Avx512 => return unsafe { avx512(v3, $($arg),*) },
+                        #[allow(unsafe_code)]
+                        $crate::energy::v4::SimdLevel::Avx2 => return unsafe { avx2(v3, $($arg),*) },
+                        $crate::energy::v4::SimdLevel::Baseline => {}
+                    }
                 }
             }
-            body($($arg),*)
+            body($crate::energy::v4::Portable, $($arg),*)
         }
     };
 }
@@ -339,7 +508,6 @@ mod tests {
         let c = V4::from3(&a).cross(V4::from3(&b));
         assert_eq!(c.to3(), a.cross(&b));
         assert_eq!(c.0[3], 0.0);
-        assert_eq!(V4::from3(&a).dot(V4::from3(&b)), a.dot(&b));
         let s = (V4::from3(&a) - V4::from3(&b)) * 2.0 + -V4::from3(&a);
         assert_eq!(s.to3(), (a - b) * 2.0 - a);
     }
