@@ -45,7 +45,7 @@ pub mod hessian;
 pub(crate) mod v4;
 
 pub use v4::{force_baseline_kernel, simd_level, SimdLevel};
-use v4::{simd_fn, Lanes, Q4, L4, P4, V4};
+use v4::{simd_fn, Lanes, L4, P4, Q4, V4};
 
 use crate::biology::{face_class, FaceClass};
 use crate::mesh::{FaceId, Vec3};
@@ -369,7 +369,8 @@ impl Mechanics {
             }
             self.vert_slots.push(slot);
             self.vert_more.extend(corners.iter().skip(VERTEX_CORNERS));
-            self.vert_more.extend(edges.iter().skip(VERTEX_EDGES).map(|&q| q | EDGE));
+            self.vert_more
+                .extend(edges.iter().skip(VERTEX_EDGES).map(|&q| q | EDGE));
             self.vert_more_ptr.push(self.vert_more.len() as u32);
         }
         self.edge_rows.clear();
@@ -391,7 +392,10 @@ impl Mechanics {
         self.pos.resize(nv_cap, V4::ZERO);
         self.area.resize(nf, 0.0);
         self.face_vol.resize(nf, 0.0);
-        let (ngroup, nrow) = (self.groups.len() - 1, self.groups.last().map_or(0, |g| g.row));
+        let (ngroup, nrow) = (
+            self.groups.len() - 1,
+            self.groups.last().map_or(0, |g| g.row),
+        );
         self.group_centre.resize(ngroup, P4::ZERO);
         self.group_vec_area.resize(ngroup, P4::ZERO);
         // One more row of zeros each for the padded vertex slots.
@@ -438,9 +442,8 @@ impl Mechanics {
                 row,
             });
             for k in 0..=n {
-                self.lane_ring.push(lanes.map(|lf| {
-                    self.corner_vertex[self.face_ptr[lf] as usize + k % n]
-                }));
+                self.lane_ring
+                    .push(lanes.map(|lf| self.corner_vertex[self.face_ptr[lf] as usize + k % n]));
             }
             self.lane_face.push(lanes.map(|lf| lf as u32));
             let g = self.lane_face.len() as u32 - 1;
@@ -754,9 +757,8 @@ simd_fn! {
             out.group_vec_area[i] = vec_area.get();
             let vol = (c - origin).dot(vec_area).get();
             let f0 = grp.face as usize - f_base;
-            for l in 0..grp.used as usize {
-                out.face_vol[f0 + l] = vol[l];
-            }
+            let used = grp.used as usize;
+            out.face_vol[f0..f0 + used].copy_from_slice(&vol[..used]);
         }
     }
 }
@@ -1154,11 +1156,77 @@ mod tests {
         }
     }
 
+    /// A generated aggregate, perturbed, with layers set (so that all three
+    /// face classes occur at `lambda = 2`).
+    fn generated(cells: usize, seed: u64) -> Tissue {
+        let mut t = Tissue::new(crate::init::generate(cells, seed).unwrap(), 1.0);
+        t.update_layers();
+        perturb(&mut t, 0.1, seed);
+        t
+    }
+
+    fn lni_params() -> EnergyParams {
+        EnergyParams {
+            lambda: 2,
+            ..EnergyParams::default()
+        }
+    }
+
+    #[test]
+    fn forces_match_finite_differences_on_a_generated_aggregate() {
+        let t = generated(150, 4);
+        let p = lni_params();
+        let mut classes: Vec<_> = t
+            .mesh
+            .faces()
+            .map(|f| face_class(&t.mesh, f, &t.layer, p.lambda))
+            .collect();
+        classes.sort_by_key(|c| *c as u8);
+        classes.dedup();
+        assert_eq!(classes.len(), 3, "face classes present: {classes:?}");
+        let err = check::gradient_error(&t, &p, 1e-6);
+        assert!(err < 1e-6, "relative error {err:e}");
+    }
+
+    /// The SIMD copies of the kernel (AVX2, AVX-512) and the portable one
+    /// give the same bits: forces, energy terms, volumes and areas.
+    #[test]
+    fn simd_and_portable_kernels_agree_bitwise() {
+        println!("kernel on this CPU: {:?}", simd_level());
+        for t in [aggregate(), generated(300, 5)] {
+            let p = lni_params();
+            let run = || {
+                let mut m = Mechanics::new();
+                m.prepare(&t, &p);
+                let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+                let e = m.forces(&t, &p, &mut f);
+                let areas: Vec<f64> = t
+                    .mesh
+                    .faces()
+                    .map(|x| m.last_face_area(&t.mesh, x).unwrap())
+                    .collect();
+                (e, f, m.cell_volumes().to_vec(), areas)
+            };
+            let simd = run();
+            force_baseline_kernel(true);
+            let portable = run();
+            force_baseline_kernel(false);
+            assert_eq!(simd.0, portable.0);
+            assert!(simd.1.iter().zip(&portable.1).all(|(a, b)| a
+                .iter()
+                .zip(b.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())));
+            assert_eq!(simd.2, portable.2);
+            assert_eq!(simd.3, portable.3);
+        }
+    }
+
     #[test]
     fn same_forces_on_one_and_many_threads() {
-        let mut t = aggregate();
-        perturb(&mut t, 0.1, 7);
-        let p = EnergyParams::default();
+        // Large enough for the parallel passes (PAR_MIN_FACES).
+        let t = generated(1000, 6);
+        assert!(t.mesh.n_faces() >= PAR_MIN_FACES);
+        let p = lni_params();
         let mut a = Mechanics::new();
         let mut b = Mechanics::new();
         b.parallel = true;

@@ -34,7 +34,7 @@ impl V4 {
         Vec3::new(self.0[0], self.0[1], self.0[2])
     }
 
-    /// `self × o` (the padding lane is `pa·pb − pb·pa`, zero for finite pads).
+    /// `self × o` (padding lane 0).
     #[inline(always)]
     pub fn cross(self, o: V4) -> V4 {
         let a = self.0;
@@ -43,7 +43,7 @@ impl V4 {
             a[1] * b[2] - a[2] * b[1],
             a[2] * b[0] - a[0] * b[2],
             a[0] * b[1] - a[1] * b[0],
-            a[3] * b[3] - b[3] * a[3],
+            0.0,
         ])
     }
 }
@@ -222,7 +222,9 @@ mod avx {
         #[inline(always)]
         fn scaled_inverse(self, a: __m256d, h: f64) -> __m256d {
             let q = self.avx._mm256_div_pd(self.avx._mm256_set1_pd(h), a);
-            let positive = self.avx._mm256_cmp_pd::<_CMP_GT_OQ>(a, self.avx._mm256_setzero_pd());
+            let positive = self
+                .avx
+                ._mm256_cmp_pd::<_CMP_GT_OQ>(a, self.avx._mm256_setzero_pd());
             self.avx._mm256_and_pd(positive, q)
         }
         #[inline(always)]
