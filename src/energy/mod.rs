@@ -33,13 +33,32 @@
 //! # Evaluation order and determinism
 //!
 //! The topology is flattened once per topological change into arrays
-//! ([`Mechanics::prepare`]). Each evaluation then runs three passes, none of
-//! which scatters: (1) per face, its centre, vector area, area and the area and
-//! volume gradients of each face corner, written to that corner's slot;
-//! (2) per cell, its volume and pressure; (3) per vertex, the sum of its
-//! corners' contributions and its edges' tensions, in a fixed order. Passes
-//! work on fixed-size chunks, so the result is bitwise the same for any
-//! number of threads.
+//! ([`Mechanics::prepare`]). The faces are ordered by vertex count and dealt
+//! into *lane groups* of four faces with the same count, which the kernel
+//! handles side by side in the four lanes of a SIMD register (structure of
+//! arrays: one register each for x, y and z of four points, so a cross product
+//! is six multiplications and three subtractions with no shuffles, and every
+//! inner loop runs the same number of times for the four faces). Each
+//! evaluation runs five passes, none of which scatters:
+//!
+//! 1. per lane group: centres, vector areas and each face's volume share
+//!    `(c − o)·a_f`;
+//! 2. per cell: volume (sum of its faces' shares) and pressure;
+//! 3. per row of four edges: length and pull `γ_e (r_head − r_tail)/L_e`;
+//! 4. per lane group: areas and, for forces, each corner's gradient of the
+//!    area and volume terms, the face's shared part included
+//!    (`corner_group`);
+//! 5. per vertex: the sum of its corners' gradients and its edges' pulls,
+//!    in a fixed order.
+//!
+//! Passes work on fixed chunks, and each energy term is the sum of its chunks'
+//! parts in chunk order, so the result is bitwise the same for any number of
+//! threads.
+//!
+//! The kernel is compiled three times, for plain arrays and for AVX2 and
+//! AVX-512 registers, and runs the best copy the CPU has (`v4::simd_fn!`).
+//! It uses only `+ − × ÷ √` and comparisons, lane by lane, so all copies give
+//! the same bits (tested); [`force_baseline_kernel`] selects the portable one.
 
 pub mod hessian;
 pub(crate) mod v4;
@@ -148,8 +167,9 @@ struct Group {
 /// Flattened topology and reusable buffers for energy and force evaluations.
 ///
 /// [`Mechanics::prepare`] rebuilds the flat arrays when the mesh's topology
-/// (or the tension parameters, or the layers) changed; evaluations allocate
-/// nothing.
+/// (or the tension parameters, or the layers) changed; evaluations reuse its
+/// buffers (they allocate only the short lists of chunk slices and partial
+/// sums).
 #[derive(Clone, Debug, Default)]
 pub struct Mechanics {
     version: Option<(u64, u64)>,
