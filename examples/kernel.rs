@@ -1,6 +1,7 @@
-//! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`.
-//! Prints the fastest and the median of ten batches and a hash of the forces'
-//! bits (equal hashes: bitwise equal forces).
+//! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`,
+//! or whole explicit steps (forces + update, `dt = 1e-7`) with a third argument
+//! `step`. Prints the fastest and the median of ten batches and a hash of the
+//! forces' bits (equal hashes: bitwise equal forces).
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
 use spheroid::tissue::Tissue;
@@ -11,7 +12,9 @@ fn main() {
     let path = args.get(1).expect("usage: kernel MESH STEPS");
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
     let mesh = spheroid::io::vt3d::read(std::path::Path::new(path)).expect("mesh");
-    let t = Tissue::new(mesh, 1.0);
+    let mut t = Tissue::new(mesh, 1.0);
+    let whole_steps = args.get(3).map(String::as_str) == Some("step");
+    let mut stepper = spheroid::integrate::Explicit::new();
     let p = EnergyParams::default();
     let mut mech = Mechanics::new();
     mech.prepare(&t, &p);
@@ -22,7 +25,11 @@ fn main() {
     for _ in 0..10 {
         let start = Instant::now();
         for _ in 0..steps.div_ceil(10) {
-            e += mech.forces(&t, &p, &mut f).total();
+            if whole_steps {
+                e += stepper.step(&mut t, &mut mech, &p, 1e-7).expect("step").total();
+            } else {
+                e += mech.forces(&t, &p, &mut f).total();
+            }
         }
         per_eval.push(1e6 * start.elapsed().as_secs_f64() / steps.div_ceil(10) as f64);
     }
@@ -34,10 +41,11 @@ fn main() {
         h = h.wrapping_mul(0x100000001b3);
     }
     println!(
-        "{} cells: {:.1} us per force evaluation (min of 10 batches; median {:.1}) \
+        "{} cells: {:.1} us per {} (min of 10 batches; median {:.1}) \
          (energy {e:.6e}, force hash {h:016x})",
         t.mesh.n_cells(),
         per_eval[0],
+        if whole_steps { "explicit step" } else { "force evaluation" },
         per_eval[5]
     );
 }
