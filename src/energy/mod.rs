@@ -199,8 +199,8 @@ pub struct Mechanics {
     /// `face_cells` with a missing cell (the exterior) pointing at the
     /// pressure slot after the last cell, which holds 0.
     face_pressure_cells: Vec<[u32; 2]>,
-    // Cells (by slot): their faces as dense face indices with Σ, and a
-    // reference vertex for the volume sum.
+    // Cells (by slot): their faces as dense face indices with Σ, and one of
+    // their vertices (`NONE` for a dead slot).
     cell_ptr: Vec<u32>,
     cell_face: Vec<u32>,
     cell_sign: Vec<f64>,
