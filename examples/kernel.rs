@@ -26,7 +26,10 @@ fn main() {
         let start = Instant::now();
         for _ in 0..steps.div_ceil(10) {
             if whole_steps {
-                e += stepper.step(&mut t, &mut mech, &p, 1e-7).expect("step").total();
+                e += stepper
+                    .step(&mut t, &mut mech, &p, 1e-7)
+                    .expect("step")
+                    .total();
             } else {
                 e += mech.forces(&t, &p, &mut f).total();
             }
@@ -45,7 +48,11 @@ fn main() {
          (energy {e:.6e}, force hash {h:016x})",
         t.mesh.n_cells(),
         per_eval[0],
-        if whole_steps { "explicit step" } else { "force evaluation" },
+        if whole_steps {
+            "explicit step"
+        } else {
+            "force evaluation"
+        },
         per_eval[5]
     );
 }
