@@ -1,6 +1,6 @@
 //! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`,
 //! or whole explicit steps (forces + update, `dt = 1e-7`) with a third argument
-//! `step`. Prints the fastest and the median of ten batches and a hash of the
+//! `step` (or the flattening of the topology with `prepare`). Prints the fastest and the median of ten batches and a hash of the
 //! forces' bits (equal hashes: bitwise equal forces).
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
@@ -14,6 +14,22 @@ fn main() {
     let mesh = spheroid::io::vt3d::read(std::path::Path::new(path)).expect("mesh");
     let mut t = Tissue::new(mesh, 1.0);
     let whole_steps = args.get(3).map(String::as_str) == Some("step");
+    if args.get(3).map(String::as_str) == Some("prepare") {
+        // Full rebuilds of the flat topology (alternating parameters force them).
+        let mut mech = Mechanics::new();
+        let p = EnergyParams::default();
+        let q = EnergyParams {
+            gamma_lni: 9.5,
+            ..EnergyParams::default()
+        };
+        let start = Instant::now();
+        for i in 0..steps {
+            mech.prepare(&t, if i % 2 == 0 { &q } else { &p });
+        }
+        let us = 1e6 * start.elapsed().as_secs_f64() / steps as f64;
+        println!("{} cells: {us:.1} us per full prepare", t.mesh.n_cells());
+        return;
+    }
     let mut stepper = spheroid::integrate::Explicit::new();
     let p = EnergyParams::default();
     let mut mech = Mechanics::new();
