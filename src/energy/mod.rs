@@ -164,6 +164,23 @@ struct Group {
     row: u32,
 }
 
+/// What `prepare` reads of a face, by slot.
+#[derive(Clone, Copy, Debug, Default)]
+struct SlotFace {
+    tension: f64,
+    cells: [u32; 2],
+    signs: [f64; 2],
+}
+
+/// Reusable scratch of [`Mechanics::prepare`].
+#[derive(Clone, Debug, Default)]
+struct PrepareScratch {
+    by_size: Vec<Vec<FaceId>>,
+    slot_ptr: Vec<u32>,
+    slot_verts: Vec<u32>,
+    slot_face: Vec<SlotFace>,
+}
+
 /// Flattened topology and reusable buffers for energy and force evaluations.
 ///
 /// [`Mechanics::prepare`] rebuilds the flat arrays when the mesh's topology
@@ -199,8 +216,8 @@ pub struct Mechanics {
     /// `face_cells` with a missing cell (the exterior) pointing at the
     /// pressure slot after the last cell, which holds 0.
     face_pressure_cells: Vec<[u32; 2]>,
-    // Cells (by slot): their faces as dense face indices with Σ, and one of
-    // their vertices (`NONE` for a dead slot).
+    // Cells (by slot): their faces as dense face indices with Σ, and whether
+    // the slot holds a cell (`NONE` if not, 0 if so).
     cell_ptr: Vec<u32>,
     cell_face: Vec<u32>,
     cell_sign: Vec<f64>,
@@ -242,6 +259,7 @@ pub struct Mechanics {
     /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane.
     edge_pull: Vec<P4>,
     edge_len: Vec<f64>,
+    scratch: PrepareScratch,
     /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
     pub parallel: bool,
 }
@@ -272,30 +290,47 @@ impl Mechanics {
         self.face_ptr.push(0);
         // Dense face order: by vertex count, then by slot. Runs of faces with
         // the same count keep the kernel's inner loops branch-predictable.
-        let mut by_size: Vec<Vec<FaceId>> = Vec::new();
+        // The mesh is read once in slot order (its per-face lists are
+        // scattered in memory), into compact slot-indexed scratch.
+        let scratch = &mut self.scratch;
+        scratch.by_size.iter_mut().for_each(Vec::clear);
+        scratch.slot_ptr.clear();
+        scratch.slot_ptr.resize(m.face_capacity() + 1, 0);
+        scratch.slot_verts.clear();
+        scratch.slot_face.clear();
+        scratch
+            .slot_face
+            .resize(m.face_capacity(), SlotFace::default());
         for f in m.faces() {
-            let n = m.face_vertices(f).len();
-            if by_size.len() <= n {
-                by_size.resize_with(n + 1, Vec::new);
+            let verts = m.face_vertices(f);
+            let n = verts.len();
+            if scratch.by_size.len() <= n {
+                scratch.by_size.resize_with(n + 1, Vec::new);
             }
-            by_size[n].push(f);
-        }
-        for (i, &f) in by_size.iter().flatten().enumerate() {
-            dense_face[f.idx()] = i as u32;
-            for &v in m.face_vertices(f) {
-                self.corner_vertex.push(v.0);
-            }
-            self.face_ptr.push(self.corner_vertex.len() as u32);
+            scratch.by_size[n].push(f);
+            scratch.slot_ptr[f.idx()] = scratch.slot_verts.len() as u32;
+            scratch.slot_verts.extend(verts.iter().map(|v| v.0));
             let class = face_class(m, f, &t.layer, p.lambda);
-            self.face_tension.push(p.face_tension(class));
-            let mut cells = [NONE; 2];
-            let mut signs = [0.0; 2];
+            let sf = &mut scratch.slot_face[f.idx()];
+            sf.tension = p.face_tension(class);
+            sf.cells = [NONE; 2];
+            sf.signs = [0.0; 2];
             for (k, &(c, s)) in m.face_cells(f).iter().take(2).enumerate() {
-                cells[k] = c.0;
-                signs[k] = s.f();
+                sf.cells[k] = c.0;
+                sf.signs[k] = s.f();
             }
-            self.face_cells.push(cells);
-            self.face_signs.push(signs);
+        }
+        for (i, &f) in scratch.by_size.iter().flatten().enumerate() {
+            dense_face[f.idx()] = i as u32;
+            let at = scratch.slot_ptr[f.idx()] as usize;
+            let n = m.face_vertices(f).len();
+            self.corner_vertex
+                .extend_from_slice(&scratch.slot_verts[at..at + n]);
+            self.face_ptr.push(self.corner_vertex.len() as u32);
+            let sf = &scratch.slot_face[f.idx()];
+            self.face_tension.push(sf.tension);
+            self.face_cells.push(sf.cells);
+            self.face_signs.push(sf.signs);
         }
         self.cell_ptr.clear();
         self.cell_face.clear();
@@ -310,7 +345,7 @@ impl Mechanics {
                     self.cell_face.push(dense_face[f.idx()]);
                     self.cell_sign.push(s.f());
                 }
-                self.cell_ref.push(m.face_vertices(faces[0].0)[0].0);
+                self.cell_ref.push(0);
             } else {
                 self.cell_ref.push(NONE);
             }
