@@ -440,21 +440,38 @@ pub enum SimdLevel {
 
 /// The copy of the force kernel that runs on this CPU (all give the same bits).
 pub fn simd_level() -> SimdLevel {
-    if BASELINE_ONLY.load(std::sync::atomic::Ordering::Relaxed) {
-        return SimdLevel::Baseline;
-    }
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-        {
-            return SimdLevel::Avx512;
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            return SimdLevel::Avx2;
-        }
+        simd_token().map_or(SimdLevel::Baseline, |t| t.0)
     }
-    SimdLevel::Baseline
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        SimdLevel::Baseline
+    }
+}
+
+/// The SIMD copy to run and the token that proves the CPU has AVX2 (`None`:
+/// the portable copy). The CPU's features are detected once.
+#[cfg(target_arch = "x86_64")]
+pub fn simd_token() -> Option<(SimdLevel, pulp::x86::V3)> {
+    static DETECTED: std::sync::OnceLock<Option<(SimdLevel, pulp::x86::V3)>> =
+        std::sync::OnceLock::new();
+    if BASELINE_ONLY.load(std::sync::atomic::Ordering::Relaxed) {
+        return None;
+    }
+    *DETECTED.get_or_init(|| {
+        let v3 = pulp::x86::V3::try_new()?;
+        let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl");
+        Some((
+            if avx512 {
+                SimdLevel::Avx512
+            } else {
+                SimdLevel::Avx2
+            },
+            v3,
+        ))
+    })
 }
 
 /// Defines a function whose body, generic over a [`Lanes`] backend `$S` given
@@ -481,16 +498,14 @@ macro_rules! simd_fn {
                 fn avx512(v3: pulp::x86::V3, $($arg: $ty),*) $(-> $ret)? {
                     body(v3, $($arg),*)
                 }
-                if let Some(v3) = pulp::x86::V3::try_new() {
-                    match $crate::energy::v4::simd_level() {
-                        // SAFETY: the CPU has these features (checked by `simd_level`
-                        // and by `V3::try_new`).
-                        #[allow(unsafe_code)]
-                        $crate::energy::v4::SimdLevel::Avx512 => return unsafe { avx512(v3, $($arg),*) },
-                        #[allow(unsafe_code)]
-                        $crate::energy::v4::SimdLevel::Avx2 => return unsafe { avx2(v3, $($arg),*) },
-                        $crate::energy::v4::SimdLevel::Baseline => {}
-                    }
+                if let Some((level, v3)) = $crate::energy::v4::simd_token() {
+                    // SAFETY: the token proves the CPU has AVX2 and the rest of
+                    // x86-64-v3; `Avx512` is chosen only where it has AVX-512 F and VL.
+                    #[allow(unsafe_code)]
+                    return match level {
+                        $crate::energy::v4::SimdLevel::Avx512 => unsafe { avx512(v3, $($arg),*) },
+                        _ => unsafe { avx2(v3, $($arg),*) },
+                    };
                 }
             }
             body($crate::energy::v4::Portable, $($arg),*)
