@@ -58,12 +58,12 @@
 //! The kernel is compiled three times, for plain arrays and for AVX2 and
 //! AVX-512 registers, and runs the best copy the CPU has (`v4::simd_fn!`).
 //! It uses only `+ − × ÷ √` and comparisons, lane by lane, so all copies give
-//! the same bits (tested); [`force_baseline_kernel`] selects the portable one.
+//! the same bits (tested); [`limit_kernel`] caps the copy used.
 
 pub mod hessian;
 pub(crate) mod v4;
 
-pub use v4::{force_baseline_kernel, simd_level, SimdLevel};
+pub use v4::{limit_kernel, simd_level, SimdLevel};
 use v4::{simd_fn, Lanes, L4, P4, Q4, V4};
 
 use crate::biology::{face_class, FaceClass};
@@ -1244,13 +1244,16 @@ mod tests {
     }
 
     /// The SIMD copies of the kernel (AVX2, AVX-512) and the portable one
-    /// give the same bits: forces, energy terms, volumes and areas.
+    /// give the same bits: forces, energy terms, volumes and areas. Each copy
+    /// the CPU has is compared with the portable one.
     #[test]
     fn simd_and_portable_kernels_agree_bitwise() {
-        println!("kernel on this CPU: {:?}", simd_level());
+        println!("best kernel on this CPU: {:?}", simd_level());
         for t in [aggregate(), generated(300, 5)] {
             let p = lni_params();
-            let run = || {
+            let run = |limit: SimdLevel| {
+                limit_kernel(Some(limit));
+                let level = simd_level();
                 let mut m = Mechanics::new();
                 m.prepare(&t, &p);
                 let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
@@ -1260,19 +1263,26 @@ mod tests {
                     .faces()
                     .map(|x| m.last_face_area(&t.mesh, x).unwrap())
                     .collect();
-                (e, f, m.cell_volumes().to_vec(), areas)
+                limit_kernel(None);
+                let bits: Vec<u64> = f
+                    .iter()
+                    .flat_map(|v| v.iter().map(|x| x.to_bits()))
+                    .collect();
+                (level, e, bits, m.cell_volumes().to_vec(), areas)
             };
-            let simd = run();
-            force_baseline_kernel(true);
-            let portable = run();
-            force_baseline_kernel(false);
-            assert_eq!(simd.0, portable.0);
-            assert!(simd.1.iter().zip(&portable.1).all(|(a, b)| a
-                .iter()
-                .zip(b.iter())
-                .all(|(x, y)| x.to_bits() == y.to_bits())));
-            assert_eq!(simd.2, portable.2);
-            assert_eq!(simd.3, portable.3);
+            let portable = run(SimdLevel::Baseline);
+            assert_eq!(portable.0, SimdLevel::Baseline);
+            for limit in [SimdLevel::Avx2, SimdLevel::Avx512] {
+                let simd = run(limit);
+                if simd.0 != limit {
+                    println!("{limit:?}: not on this CPU");
+                    continue;
+                }
+                assert_eq!(simd.1, portable.1, "{limit:?}");
+                assert!(simd.2 == portable.2, "{limit:?}: forces differ");
+                assert_eq!(simd.3, portable.3, "{limit:?}");
+                assert_eq!(simd.4, portable.4, "{limit:?}");
+            }
         }
     }
 

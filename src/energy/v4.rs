@@ -419,16 +419,20 @@ impl<S: Lanes> AddAssign for Q4<S> {
     }
 }
 
-static BASELINE_ONLY: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// The highest copy the kernel may use (`u8::MAX`: no limit), see [`limit_kernel`].
+static LIMIT: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(u8::MAX);
 
-/// Make the force kernel run its baseline copy even where the CPU has AVX2
-/// (for tests and benchmarks: both copies give the same bits).
-pub fn force_baseline_kernel(on: bool) {
-    BASELINE_ONLY.store(on, std::sync::atomic::Ordering::Relaxed);
+/// Make the force kernel run at most the given copy (`None`: the best the CPU
+/// has). For tests and benchmarks: every copy gives the same bits.
+pub fn limit_kernel(level: Option<SimdLevel>) {
+    LIMIT.store(
+        level.map_or(u8::MAX, |l| l as u8),
+        std::sync::atomic::Ordering::Relaxed,
+    );
 }
 
 /// The copy of the force kernel that runs on this CPU.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum SimdLevel {
     /// Compiled for the baseline CPU of the build (SSE2 on x86-64).
     Baseline,
@@ -456,10 +460,11 @@ pub fn simd_level() -> SimdLevel {
 pub fn simd_token() -> Option<(SimdLevel, pulp::x86::V3)> {
     static DETECTED: std::sync::OnceLock<Option<(SimdLevel, pulp::x86::V3)>> =
         std::sync::OnceLock::new();
-    if BASELINE_ONLY.load(std::sync::atomic::Ordering::Relaxed) {
+    let limit = LIMIT.load(std::sync::atomic::Ordering::Relaxed);
+    if limit == SimdLevel::Baseline as u8 {
         return None;
     }
-    *DETECTED.get_or_init(|| {
+    let detected = *DETECTED.get_or_init(|| {
         let v3 = pulp::x86::V3::try_new()?;
         let avx512 = std::arch::is_x86_feature_detected!("avx512f")
             && std::arch::is_x86_feature_detected!("avx512vl");
@@ -471,6 +476,13 @@ pub fn simd_token() -> Option<(SimdLevel, pulp::x86::V3)> {
             },
             v3,
         ))
+    });
+    detected.map(|(level, v3)| {
+        if level as u8 > limit {
+            (SimdLevel::Avx2, v3)
+        } else {
+            (level, v3)
+        }
     })
 }
 
