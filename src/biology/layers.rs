@@ -52,56 +52,9 @@ pub fn face_class(m: &Mesh, f: FaceId, layer: &[u32], lambda: u32) -> FaceClass 
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
-    use crate::mesh::Vec3;
-
-    /// An `n × n × n` block of unit cubes; cell `(i, j, k)` has index `i + n(j + n k)`.
-    pub(crate) fn cube_block(n: usize) -> Mesh {
-        let q = n + 1;
-        let vid = |i: usize, j: usize, k: usize| i + q * (j + q * k);
-        let mut pos = Vec::new();
-        for k in 0..q {
-            for j in 0..q {
-                for i in 0..q {
-                    pos.push(Vec3::new(i as f64, j as f64, k as f64));
-                }
-            }
-        }
-        let cid = |i: usize, j: usize, k: usize| i + n * (j + n * k);
-        let mut faces = Vec::new();
-        // Faces normal to each axis at every grid plane; the loop's normal
-        // points along +axis, out of the cell below and into the cell above.
-        for axis in 0..3 {
-            for a in 0..=n {
-                for b in 0..n {
-                    for c in 0..n {
-                        let at = |u: usize, v: usize| match axis {
-                            0 => vid(a, b + u, c + v),
-                            1 => vid(c + v, a, b + u),
-                            _ => vid(b + u, c + v, a),
-                        };
-                        let cell = |x: usize| match axis {
-                            0 => cid(x, b, c),
-                            1 => cid(c, x, b),
-                            _ => cid(b, c, x),
-                        };
-                        let loop_ = vec![at(0, 0), at(1, 0), at(1, 1), at(0, 1)];
-                        let below = (a > 0).then(|| cell(a - 1));
-                        let above = (a < n).then(|| cell(a));
-                        match (below, above) {
-                            (Some(i), o) => faces.push((loop_, i, o)),
-                            (None, Some(o)) => {
-                                faces.push((loop_.into_iter().rev().collect(), o, None))
-                            }
-                            (None, None) => unreachable!(),
-                        }
-                    }
-                }
-            }
-        }
-        Mesh::from_polygons(pos, &faces, n * n * n).unwrap()
-    }
+    use crate::testkit::cube_block;
 
     #[test]
     fn layers_of_a_cube_block_count_from_the_surface() {

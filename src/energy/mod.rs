@@ -176,6 +176,10 @@ struct SlotFace {
 #[derive(Clone, Debug, Default)]
 struct PrepareScratch {
     by_size: Vec<Vec<FaceId>>,
+    /// Per vertex slot: corners and edges placed so far.
+    filled: Vec<[u32; 2]>,
+    /// Corners and edges beyond a vertex's slots, as (vertex, entry).
+    extra: Vec<(u32, u32)>,
     slot_ptr: Vec<u32>,
     slot_verts: Vec<u32>,
     slot_face: Vec<SlotFace>,
@@ -362,72 +366,62 @@ impl Mechanics {
         }
         self.build_groups();
         let nv_cap = m.vertex_capacity();
-        let mut count = vec![0u32; nv_cap + 1];
-        for &v in &self.corner_vertex {
-            count[v as usize + 1] += 1;
-        }
-        for i in 0..nv_cap {
-            count[i + 1] += count[i];
-        }
-        // Each vertex's corners in ascending (row, lane) order.
-        let mut vert_corner = vec![0u32; self.corner_vertex.len()];
-        let mut fill = count.clone();
+        // Fixed-size slots (the usual bulk vertex: six faces, four edges) keep
+        // the vertex pass free of data-dependent loop exits; a vertex's
+        // corners are in ascending (row, lane) order, its edges in ascending
+        // dense order, and the ones beyond its slots go to its `vert_more`
+        // list (corners, then edges).
+        let zero_corner = 4 * self.groups.last().map_or(0, |g| g.row);
+        let zero_edge = 4 * self.edge_list.len().div_ceil(4) as u32;
+        self.vert_slots.clear();
+        self.vert_slots.resize(
+            nv_cap,
+            VertexSlots {
+                corners: [zero_corner; VERTEX_CORNERS],
+                edges: [zero_edge; VERTEX_EDGES],
+            },
+        );
+        let filled = &mut self.scratch.filled;
+        filled.clear();
+        filled.resize(nv_cap, [0, 0]);
+        let extra = &mut self.scratch.extra;
+        extra.clear();
         for grp in &self.groups[..self.groups.len() - 1] {
             let ring = &self.lane_ring[grp.ring as usize..grp.ring as usize + grp.n as usize];
             for (k, row) in ring.iter().enumerate() {
                 for (l, &v) in row.iter().enumerate().take(grp.used as usize) {
-                    let at = &mut fill[v as usize];
-                    vert_corner[*at as usize] = 4 * (grp.row + k as u32) + l as u32;
-                    *at += 1;
+                    let q = 4 * (grp.row + k as u32) + l as u32;
+                    let n = &mut filled[v as usize][0];
+                    match self.vert_slots[v as usize].corners.get_mut(*n as usize) {
+                        Some(slot) => *slot = q,
+                        None => extra.push((v, q)),
+                    }
+                    *n += 1;
                 }
             }
         }
-        // Each vertex's edges in ascending dense order: a counting sort over
-        // the edges (which are already in that order).
-        let mut edge_ptr = vec![0u32; nv_cap + 1];
-        for &(_, a, b) in &self.edge_list {
-            edge_ptr[a as usize + 1] += 1;
-            edge_ptr[b as usize + 1] += 1;
+        for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
+            for (v, q) in [(a, d as u32 | TAIL), (b, d as u32)] {
+                let n = &mut filled[v as usize][1];
+                match self.vert_slots[v as usize].edges.get_mut(*n as usize) {
+                    Some(slot) => *slot = q,
+                    None => extra.push((v, q | EDGE)),
+                }
+                *n += 1;
+            }
+        }
+        // Stable: per vertex, corners (pushed first) before edges.
+        extra.sort_by_key(|&(v, _)| v);
+        self.vert_more_ptr.clear();
+        self.vert_more_ptr.resize(nv_cap + 1, 0);
+        for &(v, _) in extra.iter() {
+            self.vert_more_ptr[v as usize + 1] += 1;
         }
         for i in 0..nv_cap {
-            edge_ptr[i + 1] += edge_ptr[i];
+            self.vert_more_ptr[i + 1] += self.vert_more_ptr[i];
         }
-        let mut vert_edge = vec![0u32; 2 * self.edge_list.len()];
-        fill.clear();
-        fill.extend_from_slice(&edge_ptr);
-        for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
-            vert_edge[fill[a as usize] as usize] = d as u32 | TAIL;
-            fill[a as usize] += 1;
-            vert_edge[fill[b as usize] as usize] = d as u32;
-            fill[b as usize] += 1;
-        }
-        // Fixed-size slots (the usual bulk vertex: six faces, four edges) keep
-        // the vertex pass free of data-dependent loop exits.
-        let zero_corner = 4 * self.groups.last().map_or(0, |g| g.row);
-        let zero_edge = 4 * self.edge_list.len().div_ceil(4) as u32;
-        self.vert_slots.clear();
-        self.vert_more_ptr.clear();
         self.vert_more.clear();
-        self.vert_more_ptr.push(0);
-        for v in 0..nv_cap {
-            let corners = &vert_corner[count[v] as usize..count[v + 1] as usize];
-            let edges = &vert_edge[edge_ptr[v] as usize..edge_ptr[v + 1] as usize];
-            let mut slot = VertexSlots {
-                corners: [zero_corner; VERTEX_CORNERS],
-                edges: [zero_edge; VERTEX_EDGES],
-            };
-            for (d, &q) in slot.corners.iter_mut().zip(corners) {
-                *d = q;
-            }
-            for (d, &q) in slot.edges.iter_mut().zip(edges) {
-                *d = q;
-            }
-            self.vert_slots.push(slot);
-            self.vert_more.extend(corners.iter().skip(VERTEX_CORNERS));
-            self.vert_more
-                .extend(edges.iter().skip(VERTEX_EDGES).map(|&q| q | EDGE));
-            self.vert_more_ptr.push(self.vert_more.len() as u32);
-        }
+        self.vert_more.extend(extra.iter().map(|&(_, q)| q));
         self.edge_rows.clear();
         for row in self.edge_list.chunks(4) {
             let lane = |l: usize| row[l.min(row.len() - 1)];
@@ -1239,6 +1233,25 @@ mod tests {
         classes.sort_by_key(|c| *c as u8);
         classes.dedup();
         assert_eq!(classes.len(), 3, "face classes present: {classes:?}");
+        let err = check::gradient_error(&t, &p, 1e-6);
+        assert!(err < 1e-6, "relative error {err:e}");
+    }
+
+    /// A block of 3 × 3 × 3 cubes: its inner vertices have twelve faces and six
+    /// edges, more than the vertex slots hold (the `vert_more` lists).
+    #[test]
+    fn forces_match_finite_differences_at_vertices_beyond_their_slots() {
+        let mut t = Tissue::new(crate::testkit::cube_block(3), 1.0);
+        t.update_layers();
+        perturb(&mut t, 0.05, 11);
+        let p = EnergyParams::default();
+        let mut m = Mechanics::new();
+        m.prepare(&t, &p);
+        assert!(
+            m.vert_more.len() >= 8 * (VERTEX_CORNERS + 2),
+            "overflow entries: {}",
+            m.vert_more.len()
+        );
         let err = check::gradient_error(&t, &p, 1e-6);
         assert!(err < 1e-6, "relative error {err:e}");
     }
