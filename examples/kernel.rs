@@ -1,7 +1,8 @@
 //! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`,
 //! or whole explicit steps (forces + update, `dt = 1e-7`) with a third argument
 //! `step` (or the flattening of the topology with `prepare`). Prints the fastest and the median of ten batches and a hash of the
-//! forces' bits (equal hashes: bitwise equal forces).
+//! forces' bits (equal hashes: bitwise equal forces). `THREADS=2` runs the
+//! parallel passes in a pool of two threads.
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
 use spheroid::tissue::Tissue;
@@ -33,25 +34,37 @@ fn main() {
     let mut stepper = spheroid::integrate::Explicit::new();
     let p = EnergyParams::default();
     let mut mech = Mechanics::new();
+    // THREADS=n: evaluate with the parallel passes in a pool of n threads.
+    let threads: usize = std::env::var("THREADS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    mech.parallel = threads > 1;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
     mech.prepare(&t, &p);
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
     // Ten batches: the minimum is the figure least disturbed by other load.
     let mut e = 0.0;
     let mut per_eval = Vec::new();
-    for _ in 0..10 {
-        let start = Instant::now();
-        for _ in 0..steps.div_ceil(10) {
-            if whole_steps {
-                e += stepper
-                    .step(&mut t, &mut mech, &p, 1e-7)
-                    .expect("step")
-                    .total();
-            } else {
-                e += mech.forces(&t, &p, &mut f).total();
+    pool.install(|| {
+        for _ in 0..10 {
+            let start = Instant::now();
+            for _ in 0..steps.div_ceil(10) {
+                if whole_steps {
+                    e += stepper
+                        .step(&mut t, &mut mech, &p, 1e-7)
+                        .expect("step")
+                        .total();
+                } else {
+                    e += mech.forces(&t, &p, &mut f).total();
+                }
             }
+            per_eval.push(1e6 * start.elapsed().as_secs_f64() / steps.div_ceil(10) as f64);
         }
-        per_eval.push(1e6 * start.elapsed().as_secs_f64() / steps.div_ceil(10) as f64);
-    }
+    });
     per_eval.sort_by(f64::total_cmp);
     // FNV-1a over the force bits: the same number means bitwise the same forces.
     let mut h: u64 = 0xcbf29ce484222325;

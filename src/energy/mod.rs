@@ -580,10 +580,28 @@ impl Mechanics {
     }
 
     fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
-        let origin = copy_positions(t.mesh.positions(), &mut self.pos, &self.live_vertices);
+        let par = self.par();
+        // The positions copied into the padded buffer, and the origin: the
+        // live vertices' mean, as the sum of fixed chunks' sums in order.
+        let origin = {
+            let src = t.mesh.positions();
+            let run = |(ch, dst): (usize, &mut [V4])| copy_positions(&src[ch * CHUNK..], dst);
+            let sum = |live: &[u32]| live_sum(src, live);
+            let parts: Vec<V4> = if par {
+                self.pos.par_chunks_mut(CHUNK).enumerate().for_each(run);
+                self.live_vertices.par_chunks(CHUNK).map(sum).collect()
+            } else {
+                self.pos.chunks_mut(CHUNK).enumerate().for_each(run);
+                self.live_vertices.chunks(CHUNK).map(sum).collect()
+            };
+            let mut o = V4::ZERO;
+            for p in parts {
+                o += p;
+            }
+            o * (1.0 / self.live_vertices.len().max(1) as f64)
+        };
         self.origin = origin;
         let pos = &self.pos[..];
-        let par = self.par();
         let faces = FaceCtx {
             groups: &self.groups,
             lane_ring: &self.lane_ring,
@@ -781,15 +799,22 @@ fn layer_hash(layer: &[u32]) -> u64 {
 
 simd_fn! {
     /// Copy the positions into the padded buffer; returns the live vertices' mean.
-    fn copy_positions<S>(_s, src: &[Vec3], pos: &mut [V4], live: &[u32]) -> V4 {
-        for (d, s) in pos.iter_mut().zip(src) {
+    /// Copy positions into the padded buffer (`dst.len()` of them from `src`).
+    fn copy_positions<S>(_s, src: &[Vec3], dst: &mut [V4]) {
+        for (d, s) in dst.iter_mut().zip(src) {
             *d = V4::from3(s);
         }
+    }
+}
+
+simd_fn! {
+    /// The sum of the positions of the vertices `live`.
+    fn live_sum<S>(_s, src: &[Vec3], live: &[u32]) -> V4 {
         let mut o = V4::ZERO;
         for &v in live {
-            o += pos[v as usize];
+            o += V4::from3(&src[v as usize]);
         }
-        o * (1.0 / live.len().max(1) as f64)
+        o
     }
 }
 
