@@ -1,7 +1,7 @@
 //! Line plots of a run's time series, drawn with the `plotters` crate as SVG.
 //!
 //! [`LinePlot::to_svg`] draws into plotters' `SVGBackend::with_string`: a
-//! title, axes with plotters' 1–2–5 key points (labels by [`fmt_tick`]), a
+//! title, axes with plotters' 1–2–5 key points (labels by `fmt_tick`), a
 //! light grid, one polyline per series (a non-finite value breaks the line, so
 //! each finite run of points is its own polyline), error bars (the point ±
 //! its half-width, plotters' `ErrorBar`, whose dot marks the point), dots at

@@ -4,7 +4,7 @@
 //!
 //! [`spec`] reads a sweep file and expands it ([`Sweep`], [`RunSpec`],
 //! [`derive_seed`]); [`manifest`] is the expanded list written as
-//! `sweep.json`; [`collect`] aggregates finished runs; [`slurm`] writes the
+//! `sweep.json`; [`collect`](mod@collect) aggregates finished runs; [`slurm`] writes the
 //! job-array script; [`bars`] draws grouped bar charts. Running the
 //! simulations is the command line's job (`spheroid sweep`, in `cli`).
 
