@@ -1,5 +1,3 @@
-//! A 3-vector padded to four lanes, for the force kernel.
-//!
 //! Padded 3-vectors ([`V4`]) and four-lane values ([`L4`], [`Q4`]) for the
 //! force kernel.
 //!
