@@ -137,7 +137,7 @@ pub enum RunError {
 }
 
 /// The files written when a run ends (stale if a resumed run has not ended).
-const FINAL_FILES: [&str; 8] = [
+pub(crate) const FINAL_FILES: [&str; 8] = [
     "summary.json",
     "final.vt3d",
     "cross_section.svg",

@@ -63,18 +63,12 @@ pub fn perturb(t: &mut Tissue, amp: f64, seed: u64) {
 pub fn run_results(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let read = |p: &Path| std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     let mut out = std::collections::BTreeMap::new();
-    for name in [
-        "final.vt3d",
-        "timeseries.csv",
-        "sides.csv",
-        "snapshots.pvd",
-        "cross_section.svg",
-        "cross_section.png",
-        "view3d.svg",
-        "view3d.png",
-        "view3d_cut.svg",
-        "view3d_cut.png",
-    ] {
+    // The files a run writes when it ends (`summary.json` is read below) and
+    // its tables.
+    let finals = crate::run::FINAL_FILES
+        .into_iter()
+        .filter(|&n| n != "summary.json");
+    for name in finals.chain(["timeseries.csv", "sides.csv", "snapshots.pvd"]) {
         out.insert(name.to_string(), read(&dir.join(name)));
     }
     let snapshots = dir.join("snapshots");

@@ -583,7 +583,8 @@ impl FaceHessCtx<'_> {
         let mut ncell = 0;
         for k in 0..2 {
             let c = m.face_cells[f][k];
-            if c != NONE {
+            // A missing cell (the exterior) is the slot after the last one.
+            if (c as usize) < m.cell_ref.len() {
                 cells[ncell] = (
                     m.face_signs[f][k] * m.pressure[c as usize],
                     self.cell_centre[c as usize],

@@ -215,11 +215,10 @@ pub struct Mechanics {
     chunk_faces: Vec<usize>,
     chunk_rows: Vec<usize>,
     face_tension: Vec<f64>,
+    /// The (up to two) cells of each face; a missing one (the exterior) is
+    /// `cell_capacity`, the pressure slot after the last cell, which holds 0.
     face_cells: Vec<[u32; 2]>,
     face_signs: Vec<[f64; 2]>,
-    /// `face_cells` with a missing cell (the exterior) pointing at the
-    /// pressure slot after the last cell, which holds 0.
-    face_pressure_cells: Vec<[u32; 2]>,
     // Cells (by slot): their faces as dense face indices with Σ, and whether
     // the slot holds a cell (`NONE` if not, 0 if so).
     cell_ptr: Vec<u32>,
@@ -317,7 +316,7 @@ impl Mechanics {
             let class = face_class(m, f, &t.layer, p.lambda);
             let sf = &mut scratch.slot_face[f.idx()];
             sf.tension = p.face_tension(class);
-            sf.cells = [NONE; 2];
+            sf.cells = [m.cell_capacity() as u32; 2];
             sf.signs = [0.0; 2];
             for (k, &(c, s)) in m.face_cells(f).iter().take(2).enumerate() {
                 sf.cells[k] = c.0;
@@ -436,7 +435,6 @@ impl Mechanics {
         self.edge_dense = dense_edge;
         self.face_dense = dense_face;
         let nf = self.face_tension.len();
-        let ncorner = self.corner_vertex.len();
         let ne = self.edge_list.len();
         self.pos.resize(nv_cap, V4::ZERO);
         self.area.resize(nf, 0.0);
@@ -450,17 +448,11 @@ impl Mechanics {
         // One more row of zeros each for the padded vertex slots.
         self.grad.resize(nrow as usize + 1, P4::ZERO);
         self.grad[nrow as usize] = P4::ZERO;
-        let _ = ncorner;
+
         self.volume.resize(m.cell_capacity(), 0.0);
         self.pressure.clear();
         self.pressure.resize(m.cell_capacity() + 1, 0.0);
-        let none_at = m.cell_capacity() as u32;
-        self.face_pressure_cells.clear();
-        self.face_pressure_cells.extend(
-            self.face_cells
-                .iter()
-                .map(|cs| cs.map(|c| if c == NONE { none_at } else { c })),
-        );
+
         self.edge_pull.resize(ne.div_ceil(4) + 1, P4::ZERO);
         self.edge_pull[ne.div_ceil(4)] = P4::ZERO;
         self.edge_len.resize(ne, 0.0);
@@ -706,7 +698,7 @@ impl Mechanics {
                 faces: &faces,
                 group_centre: &self.group_centre,
                 group_vec_area: &self.group_vec_area,
-                face_cells: &self.face_pressure_cells,
+                face_cells: &self.face_cells,
                 face_signs: &self.face_signs,
                 pressure: &self.pressure,
                 grads,
