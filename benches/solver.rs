@@ -5,7 +5,6 @@
 use spheroid::energy::EnergyParams;
 use spheroid::integrate::bench_solvers;
 use spheroid::tissue::Tissue;
-use std::path::Path;
 
 fn main() {
     let sizes: Vec<usize> = std::env::var("SOLVER_BENCH_SIZES")
@@ -25,11 +24,7 @@ fn main() {
     );
     for n in sizes {
         let mesh = if n == 50 {
-            let path = concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../shared/data/aggregate50.vt3d"
-            );
-            spheroid::io::vt3d::read(Path::new(path)).expect("aggregate50")
+            spheroid::testkit::fixture50_mesh()
         } else {
             spheroid::init::generate(n, 1).expect("generate")
         };

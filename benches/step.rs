@@ -5,7 +5,7 @@ use spheroid::integrate::Explicit;
 use spheroid::tissue::Tissue;
 
 fn tissues() -> Vec<(String, Tissue)> {
-    let mut out = vec![("aggregate50".to_string(), spheroid::testkit::aggregate50())];
+    let mut out = vec![("aggregate50".to_string(), spheroid::testkit::fixture50())];
     for n in [500usize, 2000, 5000] {
         if let Ok(m) = spheroid::init::generate(n, 1) {
             out.push((format!("{}cells", m.n_cells()), Tissue::new(m, 1.0)));

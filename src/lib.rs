@@ -23,6 +23,7 @@ pub mod init;
 pub mod integrate;
 pub mod io;
 pub mod mesh;
+pub mod relax;
 pub mod rewrite;
 pub mod run;
 pub mod sim;

@@ -120,7 +120,12 @@ pub enum SimError {
     InvalidTissue { time: f64, msg: String },
     /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
     #[error(
-        "exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}"
+        "exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}{hint}",
+        hint = if *time == 0.0 {
+            " (the starting tissue is far from mechanical rest: relax it first, `spheroid relax MESH --out RELAXED.vt3d`, or lower integrator.dt)"
+        } else {
+            " (lower integrator.dt)"
+        }
     )]
     Exploding {
         vertex: crate::mesh::VertexId,
@@ -275,6 +280,9 @@ pub struct Simulation {
     fault: Option<(Fault, u64)>,
     #[serde(skip)]
     failing_factorizations: u32,
+    /// The largest vertex force at the start of the last explicit step.
+    #[serde(skip)]
+    last_max_force: f64,
 }
 
 impl Simulation {
@@ -291,6 +299,7 @@ impl Simulation {
             memo: RejectionMemo::default(),
             fault: None,
             failing_factorizations: 0,
+            last_max_force: f64::NAN,
         }
     }
 
@@ -462,6 +471,12 @@ impl Simulation {
         self.implicit.0.as_ref().map(|st| *st.stats())
     }
 
+    /// The largest vertex force at the start of the last explicit step (NaN
+    /// before the first one, and after a semi-implicit one).
+    pub fn last_max_force(&self) -> f64 {
+        self.last_max_force
+    }
+
     /// The energy at the start of the last step.
     pub fn last_energy(&self) -> Option<EnergyTerms> {
         self.last_energy
@@ -483,6 +498,7 @@ impl Simulation {
         self.apply_fault();
         let time = self.tissue.time;
         let (terms, h) = if p.implicit {
+            self.last_max_force = f64::NAN;
             self.implicit_step(p)?
         } else {
             let terms = self
@@ -501,6 +517,7 @@ impl Simulation {
                 })
                 .map(|(i, f)| (i, f.norm()))
                 .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            self.last_max_force = fmax;
             if fmax * p.dt > MAX_STEP_DISPLACEMENT {
                 return Err(SimError::Exploding {
                     vertex: crate::mesh::VertexId::from_idx(worst),

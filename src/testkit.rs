@@ -1,7 +1,6 @@
 //! Shared fixtures for the tests and benchmarks (not part of the simulator):
-//! the published 50-cell aggregate, read by path from the shared data folder
-//! beside the repository, seeded perturbations of a tissue, and a block of
-//! unit cubes.
+//! the project's own relaxed 50-cell aggregate (`tests/data/relaxed50.vt3d`),
+//! seeded perturbations of a tissue, and a block of unit cubes.
 //!
 //! The functions panic when the fixture is missing: they serve tests only.
 use crate::mesh::{Mesh, Vec3};
@@ -9,21 +8,25 @@ use crate::tissue::Tissue;
 use rand::{RngExt, SeedableRng};
 use std::path::Path;
 
-/// Where the published aggregate lives (`../shared/data/aggregate50.vt3d`).
-pub const AGGREGATE50: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/aggregate50.vt3d"
-);
+/// The project's 50-cell fixture, a generated aggregate relaxed to rest, made
+/// by `spheroid init --cells 50 --seed 14 --out tests/data/relaxed50.vt3d`
+/// (50 cells: 232 vertices, 464 edges, 283 faces; 45 surface cells; cell
+/// volumes 0.967–0.988; `tests/fixture.rs` checks that the command still
+/// makes it).
+pub const FIXTURE50: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/relaxed50.vt3d");
 
-/// The published 50-cell aggregate's mesh.
-pub fn aggregate50_mesh() -> Mesh {
-    crate::io::vt3d::read(Path::new(AGGREGATE50))
-        .unwrap_or_else(|e| panic!("test fixture {AGGREGATE50}: {e}"))
+/// The command-line arguments of `spheroid` that made [`FIXTURE50`].
+pub const FIXTURE50_COMMAND: [&str; 5] = ["init", "--cells", "50", "--seed", "14"];
+
+/// The 50-cell fixture's mesh.
+pub fn fixture50_mesh() -> Mesh {
+    crate::io::vt3d::read(Path::new(FIXTURE50))
+        .unwrap_or_else(|e| panic!("test fixture {FIXTURE50}: {e}"))
 }
 
-/// The published aggregate as a tissue (every `γ_e = 1`, every `V0 = 1`).
-pub fn aggregate50() -> Tissue {
-    Tissue::new(aggregate50_mesh(), 1.0)
+/// The 50-cell fixture as a tissue (every `γ_e = 1`, every `V0 = 1`).
+pub fn fixture50() -> Tissue {
+    Tissue::new(fixture50_mesh(), 1.0)
 }
 
 /// Move every vertex by a uniform random vector in `[−amp/2, amp/2]³`.

@@ -6,18 +6,13 @@ use spheroid::analysis::{
     central_section, cross_section, reduced_volume, side_histogram, CrossSection,
 };
 use spheroid::geometry::{cell_volume, tissue_centre};
-use spheroid::io::vt3d;
 use spheroid::mesh::{CellId, Mesh, Vec3};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::path::Path;
 
 fn aggregate() -> Mesh {
-    let p = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    ));
-    vt3d::read(p).unwrap()
+    spheroid::testkit::fixture50_mesh()
 }
 
 /// Boxes `[x_k, x_{k+1}] × [0, b] × [0, c]` side by side along x, one cell each.
@@ -284,7 +279,8 @@ fn aggregate_measures_are_sane() {
     let v = reduced_volume(&m);
     assert!(v > 0.5 && v < 1.0, "v = {v}");
     let h = side_histogram(&m);
-    assert_eq!(h.values().sum::<usize>(), 43);
+    // One exterior face per surface cell: the fixture's 45.
+    assert_eq!(h.values().sum::<usize>(), 45);
     for normal in [Vec3::z(), Vec3::x(), Vec3::y(), Vec3::new(1.0, 2.0, 3.0)] {
         let s = central_section(&m, normal).unwrap();
         let sv = s.reduced_perimeter().unwrap();

@@ -18,11 +18,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn aggregate() -> String {
-    concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    )
-    .to_string()
+    spheroid::testkit::FIXTURE50.to_string()
 }
 
 fn stderr(o: &Output) -> String {
@@ -189,7 +185,7 @@ fn forces_prints_the_energy_terms_and_writes_one_row_per_vertex() {
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("vertex,fx,fy,fz"));
     let rows: Vec<&str> = lines.collect();
-    assert_eq!(rows.len(), 225);
+    assert_eq!(rows.len(), 232);
     // Forces sum to zero (translation invariance).
     let mut s = [0.0f64; 3];
     for r in &rows {

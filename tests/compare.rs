@@ -5,7 +5,8 @@
 //! not fit in memory).
 use spheroid::energy::EnergyParams;
 use spheroid::integrate::compare::{
-    case_start, compare, log_slope, max_dev_points, time_to_solution, Case, CompareOptions, Method,
+    case_start, compare, log_slope, max_dev_points, time_to_solution, Case, CompareOptions,
+    CompareRow, Method,
 };
 use spheroid::integrate::scaling::estimate_factor;
 use spheroid::integrate::{LinearSolver, SemiImplicit};
@@ -16,11 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn aggregate_path() -> String {
-    concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/aggregate50.vt3d"
-    )
-    .to_string()
+    spheroid::testkit::FIXTURE50.to_string()
 }
 
 fn aggregate() -> spheroid::mesh::Mesh {
@@ -65,10 +62,33 @@ fn the_mechanics_only_deviation_falls_at_first_order_in_dt() {
         assert_eq!((r.i_to_h, r.h_to_i, r.divisions), (0, 0, 0));
         assert_eq!(r.factorizations, r.steps, "direct: one LLᵀ per step");
     }
+    // First order in the RMS vertex deviation and in v. (The largest single
+    // vertex deviation is not a smooth function of dt on the fixture: its
+    // shortest edges, 0.0045 and 0.0085 long, make a few vertices stiff, so
+    // the maximum is dominated by them and only bounded below.)
     let pts = max_dev_points(&rows, "relax", "implicit/direct");
-    let k = log_slope(&pts).unwrap();
-    eprintln!("max deviation {pts:?}, slope {k:.3}");
-    assert!((0.8..=1.2).contains(&k), "slope {k}, points {pts:?}");
+    let series = |f: fn(&CompareRow) -> f64| -> Vec<(f64, f64)> {
+        rows.iter()
+            .filter(|r| r.method == "implicit/direct")
+            .map(|r| (r.dt, f(r)))
+            .collect()
+    };
+    for (name, pts) in [
+        ("rms deviation", series(|r| r.rms_dev)),
+        ("v deviation", series(|r| r.v_rel_dev.abs())),
+    ] {
+        let k = log_slope(&pts).unwrap();
+        eprintln!("{name} {pts:?}, slope {k:.3}");
+        assert!(
+            (0.8..=1.2).contains(&k),
+            "{name}: slope {k}, points {pts:?}"
+        );
+    }
+    eprintln!("max deviation {pts:?}");
+    assert!(
+        pts.last().unwrap().1 > pts[0].1,
+        "the largest vertex deviation does not grow with dt: {pts:?}"
+    );
     // The deviations are small against the motion itself.
     let (mut sim, p) = case_start(&cfg, &aggregate(), Case::Relax);
     let start = sim.tissue.mesh.positions().to_vec();
@@ -93,7 +113,7 @@ fn the_growing_case_divides_and_flags_diverging_topologies() {
         cases: vec![Case::Grow],
         dts: vec![2e-3, 2e-2],
         explicit_dts: None,
-        t_end: 0.3,
+        t_end: 0.5,
         ref_dt: 1e-3,
         methods: vec![
             Method::Explicit,

@@ -66,6 +66,12 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.seed, 1);
     assert_eq!(c.mesh.initial, InitialMesh::Generate);
     assert_eq!(c.mesh.cells, 50);
+    assert!(c.mesh.relax);
+    assert_eq!(c.mesh.relax_max_force, 0.5);
+    assert_eq!(
+        c.mesh.relax_max_force,
+        spheroid::relax::RelaxOptions::default().max_force
+    );
     assert_eq!(c.mechanics.kappa_v, 100.0);
     assert_eq!(c.mechanics.gamma_surface, 1.0);
     assert_eq!(c.mechanics.gamma_lni, 9.0);
@@ -93,7 +99,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.run.checkpoint_every, 10.0);
     assert_eq!(c.run.validate_every, 0.0);
     assert_eq!(c.analysis.section_normal, [0.0, 0.0, 1.0]);
-    assert_eq!(Config::keys().len(), 30);
+    assert_eq!(Config::keys().len(), 32);
 }
 
 #[test]

@@ -17,7 +17,7 @@ const EPS: f64 = DEFAULT_EPS;
 
 fn aggregate() -> Mesh {
     static M: OnceLock<Mesh> = OnceLock::new();
-    M.get_or_init(spheroid::testkit::aggregate50_mesh).clone()
+    M.get_or_init(spheroid::testkit::fixture50_mesh).clone()
 }
 
 /// Every live element with its handle and forward incidence (positions bitwise):
@@ -180,7 +180,7 @@ fn every_cell_of_the_aggregate_divides_once() {
     let planar = max_nonplanarity(&m);
     assert!(
         planar > 1e-3,
-        "aggregate50 became planar ({planar:e}): tighten this test"
+        "the fixture became planar ({planar:e}): tighten this test"
     );
     let vol_rtol = Some(0.1);
     let mut rng = Pcg64::seed_from_u64(7);
@@ -199,7 +199,8 @@ fn every_cell_of_the_aggregate_divides_once() {
         surface_divisions += usize::from(was_surface);
     }
     eprintln!("non-planarity {planar:e}; largest relative change of the summed volume {max_err:e}");
-    assert_eq!(surface_divisions, 43);
+    // The fixture's 45 surface cells.
+    assert_eq!(surface_divisions, 45);
     assert_eq!(m.n_cells(), 100);
 }
 
@@ -457,7 +458,9 @@ fn a_cut_in_several_loops_is_rejected() {
                 assert_eq!(cell, c);
                 loops += usize::from(why.contains("several loops"));
             }
-            Err(DivisionError::NearVertex { .. }) => {}
+            // The moved vertex can also take the exterior face off the
+            // plane, which is rejected for its own reason, as untouched.
+            Err(DivisionError::NearVertex { .. } | DivisionError::ExteriorFaceNotCut { .. }) => {}
             other => panic!("{c}: expected NonSimpleCut, got {other:?}"),
         }
         assert_eq!(id_dump(&m), ids);

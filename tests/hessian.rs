@@ -5,7 +5,7 @@ use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
 use spheroid::tissue::Tissue;
 
-use spheroid::testkit::{aggregate50 as aggregate, perturb};
+use spheroid::testkit::{fixture50 as aggregate, perturb};
 
 /// The energy terms switched on one at a time, then all together.
 fn term_params(t: &Tissue) -> Vec<(&'static str, EnergyParams, Vec<f64>)> {

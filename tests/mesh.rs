@@ -7,7 +7,7 @@ use spheroid::mesh::{
 };
 use std::path::Path;
 
-use spheroid::testkit::aggregate50_mesh as aggregate;
+use spheroid::testkit::fixture50_mesh as aggregate;
 
 fn violation(m: &Mesh) -> (Entity, String) {
     match validate(m) {

@@ -108,8 +108,8 @@ fn relax_and_check(mesh: spheroid::mesh::Mesh, what: &str) {
 }
 
 #[test]
-fn energy_falls_with_rearrangements_on_the_published_aggregate() {
-    relax_and_check(spheroid::testkit::aggregate50_mesh(), "aggregate50");
+fn energy_falls_with_rearrangements_on_the_fixture_aggregate() {
+    relax_and_check(spheroid::testkit::fixture50_mesh(), "fixture50");
 }
 
 #[test]
@@ -117,4 +117,55 @@ fn energy_falls_with_rearrangements_on_the_default_start() {
     let cfg = Config::default();
     let mesh = spheroid::init::generate(cfg.mesh.cells, cfg.seed).unwrap();
     relax_and_check(mesh, "generated default start");
+}
+
+/// A generated aggregate relaxed as a run relaxes it, then the default run's
+/// first τ: every seed passes (before relaxed starts, about one generated
+/// 50-cell aggregate in twenty exploded at t = 0), and the largest force
+/// after relaxation is within the accepted bound.
+fn first_tau_from_generated(cells: usize, seed: u64) {
+    use spheroid::relax::{relax, RelaxOptions};
+    let cfg = Config::default()
+        .with_overrides(&[format!("seed={seed}"), format!("mesh.cells={cells}")])
+        .unwrap();
+    let p = SimParams::from_config(&cfg);
+    let m = spheroid::init::generate(cells, seed).unwrap();
+    let opts = RelaxOptions {
+        max_force: cfg.mesh.relax_max_force,
+        ..RelaxOptions::default()
+    };
+    let (m, report) = relax(m, &p, &opts).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+    assert!(
+        report.max_force <= opts.accept_force,
+        "seed {seed}: {report:?}"
+    );
+    assert!(report.max_force_before > report.max_force, "seed {seed}");
+    spheroid::mesh::validate(&m).unwrap();
+    let mut sim = Simulation::new(Tissue::new(m, cfg.activity.gamma0), seed);
+    sim.start(&p);
+    while sim.tissue.time < 1.0 {
+        sim.step(&p)
+            .unwrap_or_else(|e| panic!("seed {seed}, {cells} cells: {e}"));
+    }
+    spheroid::mesh::validate(&sim.tissue.mesh).unwrap();
+}
+
+#[test]
+fn twenty_generated_starts_pass_their_first_tau() {
+    for seed in 1..=20 {
+        first_tau_from_generated(50, seed);
+    }
+}
+
+/// The long check of issue 15: 200 seeds at 50 cells and 200 at 500 cells
+/// (`cargo test --release --test relaxation -- --ignored`).
+#[test]
+#[ignore]
+fn two_hundred_generated_starts_pass_their_first_tau() {
+    for seed in 1..=200 {
+        first_tau_from_generated(50, seed);
+    }
+    for seed in 1..=200 {
+        first_tau_from_generated(500, seed);
+    }
 }

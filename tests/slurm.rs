@@ -7,10 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-const AGG: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/aggregate50.vt3d"
-);
+const AGG: &str = spheroid::testkit::FIXTURE50;
 const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/slurm-local.sh");
 

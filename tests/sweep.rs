@@ -6,10 +6,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-const AGG: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/data/aggregate50.vt3d"
-);
+const AGG: &str = spheroid::testkit::FIXTURE50;
 const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 
 /// A 2 × 2 grid × `replicas` of tiny runs, plus `extra` appended to the file.

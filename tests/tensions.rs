@@ -6,7 +6,7 @@ use spheroid::biology::{edge_sigma, stationary_draw, update_tensions, ActivityPa
 use spheroid::mesh::{EdgeId, Region};
 use spheroid::tissue::Tissue;
 
-use spheroid::testkit::aggregate50_mesh as load;
+use spheroid::testkit::fixture50_mesh as load;
 
 fn tissue() -> Tissue {
     Tissue::new(load(), 1.0)

@@ -20,8 +20,7 @@ const KAPPA: f64 = 100.0;
 
 fn load() -> Mesh {
     static MESH: OnceLock<Mesh> = OnceLock::new();
-    MESH.get_or_init(spheroid::testkit::aggregate50_mesh)
-        .clone()
+    MESH.get_or_init(spheroid::testkit::fixture50_mesh).clone()
 }
 
 /// Move the ends of `e` symmetrically towards its midpoint to length `len`.

@@ -4,7 +4,7 @@ use spheroid::io::{vt3d, InputError};
 use std::path::Path;
 
 fn good() -> String {
-    std::fs::read_to_string(spheroid::testkit::AGGREGATE50).unwrap()
+    std::fs::read_to_string(spheroid::testkit::FIXTURE50).unwrap()
 }
 
 fn err(text: &str) -> String {
@@ -58,18 +58,46 @@ fn huge_counts_do_not_allocate() {
     assert!(s.contains("line 1"), "{s}");
 }
 
+/// The fixture's element counts and the line numbers of its first edge and
+/// first face (blocks: counts, box, vertices, edges, faces, cells, one blank
+/// line between blocks), and its first face line's fields.
+fn layout(t: &str) -> (usize, usize, usize, Vec<String>) {
+    let counts: Vec<usize> = t
+        .lines()
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let (nv, ne) = (counts[0], counts[1]);
+    let first_edge = 5 + nv + 1;
+    let first_face = first_edge + ne + 1;
+    let face: Vec<String> = t
+        .lines()
+        .nth(first_face - 1)
+        .unwrap()
+        .split_whitespace()
+        .map(str::to_string)
+        .collect();
+    (ne, first_edge, first_face, face)
+}
+
 #[test]
 fn zero_and_out_of_range_indices() {
     let t = good();
-    // Line 231 is the first edge line.
-    let s = err(&replace_line(&t, 231, "0\t34"));
-    assert!(s.contains("line 231") && s.contains("out of range"), "{s}");
-    let s = err(&replace_line(&t, 231, "226\t34"));
-    assert!(s.contains("line 231"), "{s}");
-    // Line 682 is the first face line.
-    let s = err(&replace_line(&t, 682, "6\t451\t-377\t356\t60\t274\t8"));
+    let (ne, first_edge, first_face, face) = layout(&t);
+    let nv: usize = t.split_whitespace().next().unwrap().parse().unwrap();
+    let at = format!("line {first_edge}");
+    let s = err(&replace_line(&t, first_edge, "0\t34"));
+    assert!(s.contains(&at) && s.contains("out of range"), "{s}");
+    let s = err(&replace_line(&t, first_edge, &format!("{}\t34", nv + 1)));
+    assert!(s.contains(&at), "{s}");
+    // An edge index one past the last edge in the first face.
+    let mut f = face.clone();
+    f[1] = (ne + 1).to_string();
+    let s = err(&replace_line(&t, first_face, &f.join("\t")));
     assert!(
-        s.contains("line 682") && s.contains("edge index 451"),
+        s.contains(&format!("line {first_face}")) && s.contains(&format!("edge index {}", ne + 1)),
         "{s}"
     );
 }
@@ -88,8 +116,15 @@ fn non_numeric_and_non_finite_fields() {
 #[test]
 fn count_mismatch_within_a_line() {
     let t = good();
-    let s = err(&replace_line(&t, 682, "7\t450\t-377\t356\t60\t274\t8"));
-    assert!(s.contains("line 682") && s.contains("lists 6"), "{s}");
+    let (_, _, first_face, face) = layout(&t);
+    let n: usize = face[0].parse().unwrap();
+    let mut f = face.clone();
+    f[0] = (n + 1).to_string();
+    let s = err(&replace_line(&t, first_face, &f.join("\t")));
+    assert!(
+        s.contains(&format!("line {first_face}")) && s.contains(&format!("lists {n}")),
+        "{s}"
+    );
 }
 
 #[test]
@@ -108,8 +143,15 @@ fn open_cell() {
 #[test]
 fn broken_face_loop() {
     let t = good();
-    let s = err(&replace_line(&t, 682, "6\t-450\t-377\t356\t60\t274\t8"));
-    assert!(s.contains("line 682"), "{s}");
+    let (_, _, first_face, face) = layout(&t);
+    // The first edge run backwards: the loop no longer closes head to tail.
+    let mut f = face.clone();
+    f[1] = match f[1].strip_prefix('-') {
+        Some(k) => k.to_string(),
+        None => format!("-{}", f[1]),
+    };
+    let s = err(&replace_line(&t, first_face, &f.join("\t")));
+    assert!(s.contains(&format!("line {first_face}")), "{s}");
 }
 
 #[test]

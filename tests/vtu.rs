@@ -8,7 +8,7 @@ use spheroid::mesh::{validate, Mesh, Vec3};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use spheroid::testkit::aggregate50_mesh as aggregate;
+use spheroid::testkit::fixture50_mesh as aggregate;
 
 fn vtk_fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -140,7 +140,7 @@ fn every_encoding_round_trips_exactly() {
         assert_eq!(back[2].1, data[1].1, "{enc:?}");
     }
     eprintln!(
-        "aggregate50 VTU bytes: ascii {}, binary {}, zlib {}",
+        "fixture VTU bytes: ascii {}, binary {}, zlib {}",
         sizes[0], sizes[1], sizes[2]
     );
     assert!(sizes[2] < sizes[1] && sizes[1] < sizes[0], "{sizes:?}");
@@ -149,12 +149,14 @@ fn every_encoding_round_trips_exactly() {
 #[test]
 fn dead_vertex_slots_are_not_written() {
     let mut m = aggregate();
-    // A dead slot (capacity 226, 225 live): only live vertices become points.
+    // A dead slot (capacity 233, the fixture's 232 live): only live vertices
+    // become points.
+    assert_eq!(m.n_vertices(), 232);
     let extra = m.add_vertex(Vec3::new(100.0, 0.0, 0.0));
     m.remove_vertex(extra);
-    assert_eq!(m.vertex_capacity(), 226);
+    assert_eq!(m.vertex_capacity(), 233);
     let text = vtu::to_string(&m, &[]).unwrap();
-    assert!(text.contains("NumberOfPoints=\"225\""));
+    assert!(text.contains("NumberOfPoints=\"232\""));
     assert!(text.contains("NumberOfCells=\"50\""));
     assert!(!text.contains("100.0 0.0 0.0"));
 }

@@ -93,11 +93,11 @@ mod tests {
     }
 
     #[test]
-    fn layers_of_the_published_aggregate() {
-        let m = crate::testkit::aggregate50_mesh();
+    fn layers_of_the_fixture_aggregate() {
+        let m = crate::testkit::fixture50_mesh();
         let l = layers(&m);
         let ones = m.cells().filter(|c| l[c.idx()] == 1).count();
-        assert_eq!(ones, 43);
+        assert_eq!(ones, 45);
         // Every deeper cell touches a cell one layer up and none two up.
         for c in m.cells() {
             let lc = l[c.idx()];

@@ -113,7 +113,7 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    use crate::testkit::aggregate50 as tissue;
+    use crate::testkit::fixture50 as tissue;
 
     /// Over many independent trials, the fraction of cells of layer `l` that
     /// start to grow in one step matches `k0 f(l) dt` within 3 standard errors

@@ -3,6 +3,7 @@
 use super::{Command, Failure, Progress};
 use crate::energy::Mechanics;
 use crate::io::config::{Config, InitialMesh};
+use crate::io::lock::{LockError, RunLock, LOCK_FILE};
 use crate::io::output::RunFolder;
 use crate::io::{vt3d, vtu, InputError};
 use crate::mesh::{Mesh, Vec3};
@@ -27,7 +28,20 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
             threads,
             quiet,
         } => resume(&dir, threads, quiet),
-        Command::Init { cells, seed, out } => init(cells, seed, &out),
+        Command::Init {
+            cells,
+            seed,
+            out,
+            no_relax,
+            max_force,
+        } => init(cells, seed, &out, !no_relax, max_force),
+        Command::Relax {
+            mesh,
+            config,
+            set,
+            out,
+            max_force,
+        } => relax(&mesh, config.as_deref(), &set, &out, max_force),
         Command::Forces {
             mesh,
             config,
@@ -74,17 +88,56 @@ fn ext(path: &Path) -> Option<String> {
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
 }
 
-/// The starting tissue of a configuration.
+/// The starting tissue of a configuration: a generated aggregate (relaxed to
+/// rest unless `mesh.relax = false`) or the mesh file as given.
 pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
     match &cfg.mesh.initial {
-        InitialMesh::Generate => crate::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
-            Failure::other(anyhow!(
-                "generating a {}-cell aggregate: {e}",
-                cfg.mesh.cells
-            ))
-        }),
+        InitialMesh::Generate => {
+            let m = crate::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
+                Failure::other(anyhow!(
+                    "generating a {}-cell aggregate: {e}",
+                    cfg.mesh.cells
+                ))
+            })?;
+            if !cfg.mesh.relax {
+                return Ok(m);
+            }
+            relax_mesh(m, cfg, cfg.mesh.relax_max_force).map(|(m, _)| m)
+        }
         InitialMesh::File(p) => Ok(read_mesh(p)?),
     }
+}
+
+/// Relax a mesh to rest under the mechanics of `cfg` ([`crate::relax`]).
+fn relax_mesh(
+    m: Mesh,
+    cfg: &Config,
+    max_force: f64,
+) -> Result<(Mesh, crate::relax::RelaxReport), Failure> {
+    let opts = crate::relax::RelaxOptions {
+        max_force,
+        ..Default::default()
+    };
+    let p = SimParams::from_config(cfg);
+    crate::relax::relax(m, &p, &opts).map_err(|e| match e {
+        crate::relax::RelaxError::Option { .. } => Failure::input(anyhow!("--max-force: {e}")),
+        e => Failure::other(anyhow!("relaxing the aggregate: {e}")),
+    })
+}
+
+fn print_relaxation(r: &crate::relax::RelaxReport) {
+    eprintln!(
+        "relaxed in {} steps ({:.3} τ, {} I→H, {} H→I): largest vertex force {:.1} → {:.2}{}, energy {:.1} → {:.1}",
+        r.steps,
+        r.time,
+        r.i_to_h,
+        r.h_to_i,
+        r.max_force_before,
+        r.max_force,
+        if r.reached { "" } else { " (the criterion was not reached in the time allowed; accepted below the bound of 5)" },
+        r.energy_before,
+        r.energy
+    );
 }
 
 /// Generate an aggregate; an option out of range is bad input (exit 2).
@@ -98,22 +151,43 @@ fn generate(cells: usize, seed: u64) -> Result<Mesh, Failure> {
     })
 }
 
-/// A run folder must be new or empty: nothing a user already has is overwritten.
-fn fresh_folder(out: &Path) -> Result<(), Failure> {
-    if out.exists() {
-        let empty = std::fs::read_dir(out)
-            .map(|mut d| d.next().is_none())
-            .unwrap_or(false);
-        if !out.is_dir() || !empty {
-            return Err(Failure::input(anyhow!(
-                "{}: already exists and is not an empty folder (choose another --out, or `spheroid resume` it)",
-                out.display()
-            )));
-        }
+/// A run folder must be new or empty: nothing a user already has is
+/// overwritten. Returns the folder's lock, held for the whole run (taken
+/// before the emptiness check, so of two runs started on one folder at once
+/// exactly one goes ahead).
+fn fresh_folder(out: &Path) -> Result<RunLock, Failure> {
+    let not_empty = || {
+        Failure::input(anyhow!(
+            "{}: already exists and is not an empty folder (choose another --out, or `spheroid resume` it)",
+            out.display()
+        ))
+    };
+    if out.exists() && !out.is_dir() {
+        return Err(not_empty());
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create the folder", out.display()))
+        .map_err(Failure::Other)?;
+    let lock = lock_folder(out)?;
+    let empty = std::fs::read_dir(out)
+        .map(|d| d.flatten().all(|e| e.file_name() == LOCK_FILE))
+        .unwrap_or(false);
+    if !empty {
+        return Err(not_empty());
     }
     std::fs::create_dir_all(out.join("snapshots"))
         .with_context(|| format!("{}: cannot create the folder", out.display()))
-        .map_err(Failure::Other)
+        .map_err(Failure::Other)?;
+    Ok(lock)
+}
+
+/// Hold a run folder for this process; a folder another process holds is
+/// bad input (exit 2) naming the folder and the holder's pid.
+pub fn lock_folder(dir: &Path) -> Result<RunLock, Failure> {
+    RunLock::acquire(dir).map_err(|e| match e {
+        LockError::Held { .. } => Failure::input(e),
+        LockError::Io { .. } => Failure::other(e),
+    })
 }
 
 fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {
@@ -144,7 +218,7 @@ fn run(
         let solver = cfg.integrator.linear_solver();
         super::bench::check_implicit_memory(&cfg, &mesh, solver, peak, &origin)?;
     }
-    fresh_folder(out)?;
+    let _lock = fresh_folder(out)?;
     let folder = RunFolder::new(out);
     folder
         .write("config.toml", cfg.to_toml_string().as_bytes())
@@ -165,6 +239,7 @@ fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
             dir.display()
         )));
     }
+    let _lock = lock_folder(dir)?;
     let mut state = RunState::load(dir).map_err(|e| match e {
         crate::io::checkpoint::CheckpointError::Io { file, source }
             if source.kind() == std::io::ErrorKind::NotFound =>
@@ -250,7 +325,13 @@ fn inject_fault_from_env(state: &mut RunState) -> Result<(), Failure> {
     Ok(())
 }
 
-fn init(cells: usize, seed: u64, out: &Path) -> Result<(), Failure> {
+fn init(
+    cells: usize,
+    seed: u64,
+    out: &Path,
+    relax: bool,
+    max_force: Option<f64>,
+) -> Result<(), Failure> {
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
     }
@@ -263,7 +344,13 @@ fn init(cells: usize, seed: u64, out: &Path) -> Result<(), Failure> {
             avail as f64 / 1e9
         )));
     }
-    let m = generate(cells, seed)?;
+    let mut m = generate(cells, seed)?;
+    if relax {
+        let cfg = Config::load(None, &[])?;
+        let (r, report) = relax_mesh(m, &cfg, max_force.unwrap_or(cfg.mesh.relax_max_force))?;
+        print_relaxation(&report);
+        m = r;
+    }
     write_mesh(&m, out)?;
     eprintln!(
         "{}: {} cells, {} vertices, {} edges, {} faces",
@@ -298,6 +385,20 @@ fn forces(mesh: &Path, config: Option<&Path>, set: &[String], out: &Path) -> Res
         serde_json::json!({"area": e.area, "volume": e.volume, "line": e.line, "total": e.total()})
     );
     Ok(())
+}
+
+fn relax(
+    mesh: &Path,
+    config: Option<&Path>,
+    set: &[String],
+    out: &Path,
+    max_force: Option<f64>,
+) -> Result<(), Failure> {
+    let cfg = Config::load(config, set)?;
+    let m = read_mesh(mesh)?;
+    let (m, report) = relax_mesh(m, &cfg, max_force.unwrap_or(cfg.mesh.relax_max_force))?;
+    print_relaxation(&report);
+    write_mesh(&m, out)
 }
 
 fn convert(input: &Path, output: &Path) -> Result<(), Failure> {

@@ -101,6 +101,30 @@ pub enum Command {
         /// Output mesh (.vt3d or .vtu).
         #[arg(long)]
         out: PathBuf,
+        /// Write the aggregate as generated, without relaxing it to rest.
+        #[arg(long)]
+        no_relax: bool,
+        /// Rest criterion: the largest vertex force after relaxation
+        /// (default: `mesh.relax_max_force` of the default configuration, 0.5).
+        #[arg(long, value_name = "F")]
+        max_force: Option<f64>,
+    },
+    /// Relax a mesh to mechanical rest (the model's step with growth, division
+    /// and fluctuations off, rearrangements on) and write it.
+    Relax {
+        /// The mesh (.vt3d or .vtu).
+        mesh: PathBuf,
+        /// A configuration for the mechanical parameters.
+        config: Option<PathBuf>,
+        /// Override a configuration key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// The relaxed mesh (.vt3d or .vtu).
+        #[arg(long)]
+        out: PathBuf,
+        /// Rest criterion: the largest vertex force (default: `mesh.relax_max_force`).
+        #[arg(long, value_name = "F")]
+        max_force: Option<f64>,
     },
     /// Evaluate energy and forces of a mesh once (no dynamics).
     Forces {

@@ -242,6 +242,8 @@ fn run_local(
     let mut bar = Progress::new(total as u64, "runs", quiet);
     let mut running: Vec<Running> = Vec::new();
     let (mut done, mut failed): (usize, Vec<(String, String)>) = (0, Vec::new());
+    // Runs another process held: not run here, not failed.
+    let mut held: Vec<String> = Vec::new();
     let start = Instant::now();
     loop {
         while running.len() < jobs {
@@ -280,6 +282,9 @@ fn run_local(
                     let status = run_result(&dir).status;
                     let exit = res.ok().flatten();
                     match (exit.map(|e| e.success()), status) {
+                        _ if exit.and_then(|e| e.code()) == Some(i32::from(HELD_EXIT)) => {
+                            held.push(r.folder)
+                        }
                         (Some(true), RunStatus::Finished) => done += 1,
                         (_, st) => {
                             let reason = match (exit.and_then(|e| e.code()), st) {
@@ -302,17 +307,26 @@ fn run_local(
             (done + failed.len()) as u64,
             total as u64,
             &format!(
-                "{done} done, {} running, {} failed",
+                "{done} done, {} running, {} failed, {} held elsewhere",
                 running.len(),
-                failed.len()
+                failed.len(),
+                held.len()
             ),
         );
         std::thread::sleep(Duration::from_millis(100));
     }
     let secs = start.elapsed().as_secs_f64();
+    if !held.is_empty() {
+        eprintln!(
+            "{} runs skipped: another process holds them (it runs them): {}",
+            held.len(),
+            held.join(", ")
+        );
+    }
     bar.finish(&format!(
-        "{done} finished, {} failed in {secs:.1} s ({before} finished before{})",
+        "{done} finished, {} failed, {} held by another process, in {secs:.1} s ({before} finished before{})",
         failed.len(),
+        held.len(),
         if skipped_failed > 0 {
             format!(", {skipped_failed} failed before and skipped: --retry-failed runs them again")
         } else {
@@ -330,11 +344,26 @@ fn run_local(
     Ok(())
 }
 
-/// The worker: start (or resume) the run in `folder`.
+/// The exit code of a sweep worker whose folder another process holds (an
+/// internal code between the sweep and its workers).
+const HELD_EXIT: u8 = 3;
+
+/// The worker: start (or resume) the run in `folder`, holding its lock; a
+/// folder another process holds exits with [`HELD_EXIT`], untouched.
 fn run_one(folder: &Path) -> Result<(), Failure> {
+    let _lock = match crate::io::lock::RunLock::acquire(folder) {
+        Ok(l) => l,
+        Err(e @ crate::io::lock::LockError::Held { .. }) => {
+            eprintln!("skipped: {e}");
+            std::process::exit(i32::from(HELD_EXIT));
+        }
+        Err(e) => return Err(Failure::other(e)),
+    };
     if run_result(folder).status == RunStatus::Finished {
         return Ok(());
     }
+    // One line per start in the run's log.txt (this process's stderr).
+    eprintln!("running {} (pid {})", folder.display(), std::process::id());
     let ck = folder.join(CHECKPOINT);
     let resumed = if ck.exists() {
         load_checkpoint(&ck)?

@@ -1173,7 +1173,7 @@ pub mod check {
 mod tests {
     use super::*;
     use crate::geometry;
-    use crate::testkit::{aggregate50 as aggregate, perturb};
+    use crate::testkit::{fixture50 as aggregate, perturb};
 
     #[test]
     fn volumes_and_areas_match_geometry() {

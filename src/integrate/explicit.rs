@@ -93,7 +93,7 @@ mod tests {
     /// overshoots zero length, where the line tension's gradient is singular).
     #[test]
     fn energy_decreases_at_every_step_without_biology() {
-        let mut t = crate::testkit::aggregate50();
+        let mut t = crate::testkit::fixture50();
         let p = EnergyParams::default();
         let mut mech = Mechanics::new();
         let mut st = Explicit::new();
@@ -122,7 +122,7 @@ mod tests {
 
     #[test]
     fn a_non_finite_force_moves_nothing() {
-        let mut t = crate::testkit::aggregate50();
+        let mut t = crate::testkit::fixture50();
         t.edge_tension[3] = f64::NAN;
         let before = t.mesh.positions().to_vec();
         let p = EnergyParams::default();

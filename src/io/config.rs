@@ -16,6 +16,8 @@
 //! | `seed` | `1` | seed of the random number generator; the same seed gives the same trajectory | integer ≥ 0 |
 //! | `mesh.initial` | `"generate"` | starting tissue: `"generate"` (a new disordered aggregate) or the path of a `.vt3d` / `.vtu` mesh; a relative path in a file is relative to that file | string |
 //! | `mesh.cells` | `50` | cell count of a generated aggregate (only with `"generate"`) | integer ≥ 1 |
+//! | `mesh.relax` | `true` | relax a generated aggregate to mechanical rest before the run (biology off, rearrangements on; see `crate::relax`); a mesh file is used as given | boolean |
+//! | `mesh.relax_max_force` | `0.5` | rest criterion of that relaxation: the largest vertex force | `Γ0 ℓ`, > 0 |
 //! | `mechanics.kappa_v` | `100.0` | volume stiffness κ_V in `κ_V Σ (V − V0)²` | `Γ0 ℓ⁻⁴`, ≥ 0 |
 //! | `mechanics.gamma_surface` | `1.0` | Γ: tension of exterior faces (spheroid surface tension) | `Γ0`, ≥ 0 |
 //! | `mechanics.gamma_lni` | `9.0` | Γ_LNI: tension of faces between a living and a necrotic cell | `Γ0`, ≥ 0 |
@@ -170,6 +172,10 @@ pub struct MeshConfig {
     pub initial: InitialMesh,
     /// Cell count of a generated aggregate.
     pub cells: usize,
+    /// Relax a generated aggregate to rest before the run (`crate::relax`).
+    pub relax: bool,
+    /// The rest criterion: the largest vertex force after relaxation.
+    pub relax_max_force: f64,
 }
 
 /// Where the starting tissue comes from. In TOML: the string `"generate"` or a
@@ -555,6 +561,7 @@ impl Config {
             }
         }
         int_ge("mesh.cells", self.mesh.cells as u64, 1)?;
+        float("mesh.relax_max_force", self.mesh.relax_max_force, Gt(0.0))?;
 
         let m = &self.mechanics;
         float("mechanics.kappa_v", m.kappa_v, Ge(0.0))?;

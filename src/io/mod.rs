@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod lock;
 pub mod output;
 pub mod vt3d;
 pub mod vtu;

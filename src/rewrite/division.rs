@@ -862,7 +862,7 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    use crate::testkit::aggregate50_mesh as aggregate;
+    use crate::testkit::fixture50_mesh as aggregate;
 
     /// A successful division of the first cell by its published plane.
     fn divided() -> (Mesh, Division, Vec3, Vec3) {

@@ -1,0 +1,67 @@
+//! Facts about starting aggregates, side by side: cell count, surface cells,
+//! cell-volume spread, the aggregate's reduced volume `v`, the exterior
+//! faces' side numbers and the largest vertex force under the default
+//! mechanics. Used for the README's table of generated, relaxed aggregates
+//! against a user's reference aggregate.
+//!
+//! `cargo run --release --example aggregate_stats -- MESH.vt3d [MESH …]`
+use spheroid::analysis::{reduced_volume, side_histogram};
+use spheroid::geometry::cell_volume;
+use spheroid::io::config::Config;
+use spheroid::sim::SimParams;
+use spheroid::tissue::Tissue;
+use std::path::Path;
+
+fn main() {
+    let paths: Vec<String> = std::env::args().skip(1).collect();
+    if paths.is_empty() {
+        eprintln!("usage: aggregate_stats MESH.vt3d [MESH …]");
+        std::process::exit(2);
+    }
+    let cfg = Config::load(None, &[]).expect("the default configuration");
+    let p = SimParams::from_config(&cfg);
+    println!(
+        "mesh,cells,vertices,surface_cells,vol_min,vol_max,vol_mean,vol_sd,v,ext_faces,mean_sides,f4,f5,f6,f7,f8plus,max_force"
+    );
+    for path in paths {
+        let m = match spheroid::io::vt3d::read(Path::new(&path)) {
+            Ok(m) => m,
+            Err(e) => {
+                eprintln!("{path}: {e}");
+                std::process::exit(2);
+            }
+        };
+        let vols: Vec<f64> = m.cells().map(|c| cell_volume(&m, c)).collect();
+        let n = vols.len() as f64;
+        let mean = vols.iter().sum::<f64>() / n;
+        let sd = (vols.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let (lo, hi) = vols
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let surface = m.cells().filter(|&c| m.is_surface_cell(c)).count();
+        let hist = side_histogram(&m);
+        let total: usize = hist.values().sum();
+        let frac = |k: usize| *hist.get(&k).unwrap_or(&0) as f64 / total as f64;
+        let f8: f64 = hist
+            .iter()
+            .filter(|(&k, _)| k >= 8)
+            .map(|(_, &c)| c as f64)
+            .sum::<f64>()
+            / total as f64;
+        let mean_sides = hist.iter().map(|(&k, &c)| (k * c) as f64).sum::<f64>() / total as f64;
+        let t = Tissue::new(m.clone(), cfg.activity.gamma0);
+        let (fmax, _) = spheroid::relax::max_force(&t, &p);
+        println!(
+            "{path},{},{},{surface},{lo:.4},{hi:.4},{mean:.4},{sd:.4},{:.4},{total},{mean_sides:.3},{:.3},{:.3},{:.3},{:.3},{f8:.3},{fmax:.2}",
+            m.n_cells(),
+            m.n_vertices(),
+            reduced_volume(&m),
+            frac(4),
+            frac(5),
+            frac(6),
+            frac(7),
+        );
+    }
+}
