@@ -9,14 +9,14 @@
 //! [`geometry`] (measures), [`energy`] (terms and forces), [`integrate`]
 //! (time stepping), [`rewrite`] (division, I→H, H→I), [`biology`] (layers,
 //! proliferation, growth, active tensions), [`init`] (aggregates),
-//! [`analysis`] (shape measures, cross-sections), [`io`] (files), [`cli`].
+//! [`analysis`] (shape measures, cross-sections), [`io`] (files). The
+//! command line is the binary's own module (`src/cli/`), outside the library.
 // One `unsafe` block in the crate: calling the force kernel compiled for AVX2
 // after checking that the CPU has it (`energy::v4::simd`).
 #![deny(unsafe_code)]
 
 pub mod analysis;
 pub mod biology;
-pub mod cli;
 pub mod energy;
 pub mod geometry;
 pub mod init;

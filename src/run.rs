@@ -635,12 +635,15 @@ fn write_picture(path: &std::path::Path, svg: &str, scale: f32) -> Result<(), Ru
 /// (`analysis/section_NNNNN.svg`), the 3D views of the last snapshot
 /// (`analysis/view3d.svg`, `analysis/view3d_cut.svg`) and the time-series
 /// plots (`plots/*.svg`); every picture also as PNG beside its SVG.
-pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::cli::Failure> {
-    use crate::cli::Failure;
-    use anyhow::anyhow;
+pub fn analyze_folder(
+    dir: &std::path::Path,
+    progress: &mut dyn Progress,
+) -> Result<(), AnalyzeError> {
     let cfg_path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path)
-        .map_err(|e| Failure::input(anyhow!("{}: cannot read: {e}", cfg_path.display())))?;
+    let text = std::fs::read_to_string(&cfg_path).map_err(|source| crate::io::InputError::Io {
+        file: cfg_path.clone(),
+        source,
+    })?;
     let config = Config::from_toml_str(&text, &cfg_path.display().to_string())?;
     let lambda = config.proliferation.lambda;
     let pvd = dir.join("snapshots.pvd");
@@ -648,7 +651,6 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
     let normal = config.analysis.unit_section_normal();
     let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S\n");
     let out_dir = dir.join("analysis");
-    let mut bar = crate::cli::Progress::new(snaps.len() as u64, "snapshots", quiet);
     for (k, (t, file)) in snaps.iter().enumerate() {
         let path = dir.join(file);
         let m = vtu::read(&path)?;
@@ -669,28 +671,61 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
         ));
         let svg = section_picture(&m, &layers, lambda, &config, *t);
         let name = out_dir.join(format!("section_{k:05}.svg"));
-        write_picture(&name, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)
-            .map_err(|e| Failure::other(anyhow!("{e}")))?;
+        write_picture(&name, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)?;
         if k + 1 == snaps.len() {
             for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t) {
-                write_picture(&out_dir.join(format!("{name}.svg")), &svg, PNG_SCALE)
-                    .map_err(|e| Failure::other(anyhow!("{e}")))?;
+                write_picture(&out_dir.join(format!("{name}.svg")), &svg, PNG_SCALE)?;
             }
         }
-        bar.update(k as u64 + 1, snaps.len() as u64, file);
+        progress.update(k as u64 + 1, snaps.len() as u64, file);
     }
     let out = dir.join("analysis.csv");
-    crate::io::write_atomic(&out, csv.as_bytes())
-        .map_err(|e| Failure::other(anyhow!("{}: {e}", out.display())))?;
+    crate::io::write_atomic(&out, csv.as_bytes()).map_err(werr(&out.display().to_string()))?;
     let plots =
         analysis::plots::write_timeseries_plots(&dir.join("timeseries.csv"), &dir.join("plots"))?;
-    bar.finish(&format!(
+    progress.finish(&format!(
         "{} snapshots analysed; {} plots in {}",
         snaps.len(),
         plots.len(),
         dir.join("plots").display()
     ));
     Ok(())
+}
+
+/// Why [`analyze_folder`] stopped: a bad input (the folder's configuration,
+/// snapshot collection or a snapshot) or an output it could not write.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalyzeError {
+    #[error(transparent)]
+    Input(#[from] crate::io::InputError),
+    #[error(transparent)]
+    Config(#[from] crate::io::config::ConfigError),
+    #[error(transparent)]
+    Write(#[from] RunError),
+}
+
+impl AnalyzeError {
+    /// Whether the error is the user's input (the command exits with code 2).
+    pub fn is_input(&self) -> bool {
+        matches!(self, AnalyzeError::Input(_) | AnalyzeError::Config(_))
+    }
+}
+
+/// Where a long library operation reports how far it is (the command line
+/// draws a bar; [`NoProgress`] ignores it).
+pub trait Progress {
+    /// `pos` of `total` units done; `msg` names the current one.
+    fn update(&mut self, pos: u64, total: u64, msg: &str);
+    /// The work is done.
+    fn finish(&mut self, msg: &str);
+}
+
+/// A [`Progress`] that reports nothing.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn update(&mut self, _: u64, _: u64, _: &str) {}
+    fn finish(&mut self, _: &str) {}
 }
 
 /// The `(time, file)` entries of a `.pvd` collection that `spheroid` wrote.

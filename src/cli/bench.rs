@@ -1,15 +1,17 @@
 //! `spheroid bench-solver`: the semi-implicit solver's cost against the
-//! spheroid size (the library side is [`crate::integrate::scaling`]), and the
+//! spheroid size (the library side is [`spheroid::integrate::scaling`]), and the
 //! memory check of semi-implicit runs.
 
 use super::Failure;
-use crate::integrate::scaling::{bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg};
-use crate::integrate::LinearSolver;
-use crate::io::config::Config;
-use crate::mesh::Mesh;
-use crate::sim::SimParams;
-use crate::tissue::Tissue;
 use anyhow::{anyhow, Context};
+use spheroid::integrate::scaling::{
+    bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg,
+};
+use spheroid::integrate::LinearSolver;
+use spheroid::io::config::Config;
+use spheroid::mesh::Mesh;
+use spheroid::sim::SimParams;
+use spheroid::tissue::Tissue;
 use std::path::PathBuf;
 
 /// Options of `spheroid bench-solver`.
@@ -65,13 +67,13 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
     sizes.dedup();
     let mut rows = Vec::new();
     for n in sizes {
-        let need = crate::io::config::MEMORY_BASE_BYTES
-            + crate::io::config::MEMORY_BYTES_PER_CELL * n as u64;
+        let need = spheroid::io::config::MEMORY_BASE_BYTES
+            + spheroid::io::config::MEMORY_BYTES_PER_CELL * n as u64;
         if available_memory().is_some_and(|m| need > m) {
             eprintln!("{n} cells: skipped (the tissue alone would not fit in memory)");
             continue;
         }
-        let mesh = crate::init::generate(n, a.seed)
+        let mesh = spheroid::init::generate(n, a.seed)
             .map_err(|e| Failure::other(anyhow!("generating a {n}-cell spheroid: {e}")))?;
         let t = Tissue::new(mesh, Config::default().activity.gamma0);
         for &th in &a.threads {
@@ -99,7 +101,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
             rows.push(row);
             let write = |name: &str, text: &str| -> Result<(), Failure> {
                 let p = a.out.join(name);
-                crate::io::write_atomic(&p, text.as_bytes())
+                spheroid::io::write_atomic(&p, text.as_bytes())
                     .with_context(|| format!("{}: cannot write", p.display()))
                     .map_err(Failure::Other)
             };
@@ -158,11 +160,11 @@ pub fn check_implicit_memory(
     )))
 }
 
-/// The machine's available memory ([`crate::io::config::machine_memory`]), or
+/// The machine's available memory ([`spheroid::io::config::machine_memory`]), or
 /// the test hook `SPHEROID_MEMORY_LIMIT` (bytes) when it is set.
 fn available_memory() -> Option<u64> {
     match std::env::var("SPHEROID_MEMORY_LIMIT") {
         Ok(v) => v.trim().parse().ok(),
-        Err(_) => crate::io::config::machine_memory(),
+        Err(_) => spheroid::io::config::machine_memory(),
     }
 }

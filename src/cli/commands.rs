@@ -1,15 +1,15 @@
 //! The commands behind the subcommands.
 
 use super::{Command, Failure, Progress};
-use crate::energy::Mechanics;
-use crate::io::config::{Config, InitialMesh};
-use crate::io::output::RunFolder;
-use crate::io::{vt3d, vtu, InputError};
-use crate::mesh::{Mesh, Vec3};
-use crate::run::RunState;
-use crate::sim::{SimParams, Simulation};
-use crate::tissue::Tissue;
 use anyhow::{anyhow, Context};
+use spheroid::energy::Mechanics;
+use spheroid::io::config::{Config, InitialMesh};
+use spheroid::io::output::RunFolder;
+use spheroid::io::{vt3d, vtu, InputError};
+use spheroid::mesh::{Mesh, Vec3};
+use spheroid::run::RunState;
+use spheroid::sim::{SimParams, Simulation};
+use spheroid::tissue::Tissue;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -77,7 +77,7 @@ fn ext(path: &Path) -> Option<String> {
 /// The starting tissue of a configuration.
 pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
     match &cfg.mesh.initial {
-        InitialMesh::Generate => crate::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
+        InitialMesh::Generate => spheroid::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
             Failure::other(anyhow!(
                 "generating a {}-cell aggregate: {e}",
                 cfg.mesh.cells
@@ -89,10 +89,10 @@ pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
 
 /// Generate an aggregate; an option out of range is bad input (exit 2).
 fn generate(cells: usize, seed: u64) -> Result<Mesh, Failure> {
-    crate::init::generate(cells, seed).map_err(|e| {
+    spheroid::init::generate(cells, seed).map_err(|e| {
         let msg = anyhow!("generating a {cells}-cell aggregate: {e}");
         match e {
-            crate::init::InitError::Option { .. } => Failure::Input(msg),
+            spheroid::init::InitError::Option { .. } => Failure::Input(msg),
             _ => Failure::Other(msg),
         }
     })
@@ -139,7 +139,7 @@ fn run(
     let pool = pool(threads)?;
     let mesh = initial_mesh(&cfg)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-    if cfg.integrator.kind == crate::io::config::IntegratorKind::Implicit {
+    if cfg.integrator.kind == spheroid::io::config::IntegratorKind::Implicit {
         let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
         let solver = cfg.integrator.linear_solver();
         super::bench::check_implicit_memory(&cfg, &mesh, solver, peak, &origin)?;
@@ -166,7 +166,7 @@ fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
         )));
     }
     let mut state = RunState::load(dir).map_err(|e| match e {
-        crate::io::checkpoint::CheckpointError::Io { file, source }
+        spheroid::io::checkpoint::CheckpointError::Io { file, source }
             if source.kind() == std::io::ErrorKind::NotFound =>
         {
             Failure::input(anyhow!(
@@ -244,7 +244,7 @@ fn inject_fault_from_env(state: &mut RunState) -> Result<(), Failure> {
     let (kind, step) = spec
         .split_once('@')
         .ok_or_else(|| bad("expected KIND@STEP".into()))?;
-    let kind: crate::sim::Fault = kind.parse().map_err(bad)?;
+    let kind: spheroid::sim::Fault = kind.parse().map_err(bad)?;
     let step: u64 = step.parse().map_err(|e| bad(format!("{e}")))?;
     state.sim.inject_fault(kind, step);
     Ok(())
@@ -254,9 +254,9 @@ fn init(cells: usize, seed: u64, out: &Path) -> Result<(), Failure> {
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
     }
-    let need = crate::io::config::MEMORY_BASE_BYTES
-        .saturating_add((cells as u64).saturating_mul(crate::io::config::MEMORY_BYTES_PER_CELL));
-    if let Some(avail) = crate::io::config::machine_memory().filter(|&a| need > a) {
+    let need = spheroid::io::config::MEMORY_BASE_BYTES
+        .saturating_add((cells as u64).saturating_mul(spheroid::io::config::MEMORY_BYTES_PER_CELL));
+    if let Some(avail) = spheroid::io::config::machine_memory().filter(|&a| need > a) {
         return Err(Failure::input(anyhow!(
             "--cells: {cells} cells need about {:.1} GB, more than the {:.1} GB this machine has available",
             need as f64 / 1e9,
@@ -290,7 +290,7 @@ fn forces(mesh: &Path, config: Option<&Path>, set: &[String], out: &Path) -> Res
         let x = f[v.idx()];
         let _ = writeln!(s, "{i},{:e},{:e},{:e}", x.x, x.y, x.z);
     }
-    crate::io::write_atomic(out, s.as_bytes())
+    spheroid::io::write_atomic(out, s.as_bytes())
         .with_context(|| format!("{}: cannot write", out.display()))
         .map_err(Failure::Other)?;
     println!(
@@ -306,5 +306,12 @@ fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
 }
 
 fn analyze(dir: &Path, quiet: bool) -> Result<(), Failure> {
-    crate::run::analyze_folder(dir, quiet)
+    let mut bar = Progress::new(0, "snapshots", quiet);
+    spheroid::run::analyze_folder(dir, &mut bar).map_err(|e| {
+        if e.is_input() {
+            Failure::input(e)
+        } else {
+            Failure::other(e)
+        }
+    })
 }

@@ -1,15 +1,15 @@
 //! `spheroid compare`: semi-implicit against explicit Euler on the same start
-//! (the library side is [`crate::integrate::compare`]).
+//! (the library side is [`spheroid::integrate::compare`]).
 
 use super::commands::initial_mesh;
 use super::Failure;
-use crate::integrate::compare::{
+use anyhow::{anyhow, Context};
+use spheroid::integrate::compare::{
     compare, compare_csv, compare_svg, log_slope, max_dev_points, time_to_solution,
     time_to_solution_csv, Case, CompareOptions, Method,
 };
-use crate::integrate::LinearSolver;
-use crate::io::config::{Config, ImplicitSolver};
-use anyhow::{anyhow, Context};
+use spheroid::integrate::LinearSolver;
+use spheroid::io::config::{Config, ImplicitSolver};
 use std::path::{Path, PathBuf};
 
 /// Options of `spheroid compare`.
@@ -63,7 +63,7 @@ pub struct CompareArgs {
 /// configuration's `refactor_every` and `cg_tol`.
 pub fn parse_solvers(name: &str, cfg: &Config) -> Result<Vec<LinearSolver>, Failure> {
     let with = |s: ImplicitSolver| {
-        crate::io::config::IntegratorConfig {
+        spheroid::io::config::IntegratorConfig {
             solver: s,
             ..cfg.integrator.clone()
         }
@@ -167,7 +167,7 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
     let rows = compare(&cfg, &mesh, &opts, &mut |r| {
         // Written after every run, so a long comparison leaves its results so far.
         so_far.push(r.clone());
-        let _ = crate::io::write_atomic(&partial, compare_csv(&so_far).as_bytes());
+        let _ = spheroid::io::write_atomic(&partial, compare_csv(&so_far).as_bytes());
         if !quiet {
             eprintln!(
                 "{} {} dt {:e}: max dev {:.3e}, |dv|/v {:.2e}, {} steps, {:.2} s{}",
@@ -212,7 +212,7 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
     });
     let write = |name: &str, text: &str| -> Result<(), Failure> {
         let p = a.out.join(name);
-        crate::io::write_atomic(&p, text.as_bytes())
+        spheroid::io::write_atomic(&p, text.as_bytes())
             .with_context(|| format!("{}: cannot write", p.display()))
             .map_err(Failure::Other)
     };
@@ -246,13 +246,13 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
 fn stability(
     a: &CompareArgs,
     cfg: &Config,
-    mesh: &crate::mesh::Mesh,
+    mesh: &spheroid::mesh::Mesh,
     solver: LinearSolver,
 ) -> Result<(), Failure> {
     let mut dts = a.explicit_dt.clone().unwrap_or_else(|| a.dt.clone());
     dts.sort_by(f64::total_cmp);
     let quiet = a.quiet;
-    let (rows, limit) = crate::integrate::compare::stability_scan(
+    let (rows, limit) = spheroid::integrate::compare::stability_scan(
         cfg,
         mesh,
         &dts,
@@ -271,9 +271,9 @@ fn stability(
         },
     );
     let p = a.out.join("stability.csv");
-    crate::io::write_atomic(
+    spheroid::io::write_atomic(
         &p,
-        crate::integrate::compare::stability_csv(&rows, limit).as_bytes(),
+        spheroid::integrate::compare::stability_csv(&rows, limit).as_bytes(),
     )
     .with_context(|| format!("{}: cannot write", p.display()))
     .map_err(Failure::Other)?;

@@ -32,14 +32,14 @@ impl Failure {
     }
 }
 
-impl From<crate::io::config::ConfigError> for Failure {
-    fn from(e: crate::io::config::ConfigError) -> Self {
+impl From<spheroid::io::config::ConfigError> for Failure {
+    fn from(e: spheroid::io::config::ConfigError) -> Self {
         Failure::Input(e.into())
     }
 }
 
-impl From<crate::io::InputError> for Failure {
-    fn from(e: crate::io::InputError) -> Self {
+impl From<spheroid::io::InputError> for Failure {
+    fn from(e: spheroid::io::InputError) -> Self {
         Failure::Input(e.into())
     }
 }

@@ -66,3 +66,13 @@ impl Progress {
         }
     }
 }
+
+/// The library reports progress (e.g. `analyze`) through this bar.
+impl spheroid::run::Progress for Progress {
+    fn update(&mut self, pos: u64, total: u64, msg: &str) {
+        Progress::update(self, pos, total, msg)
+    }
+    fn finish(&mut self, msg: &str) {
+        Progress::finish(self, msg)
+    }
+}

@@ -1,4 +1,4 @@
-//! `spheroid sweep` and `spheroid collect` (the library side is [`crate::study`]).
+//! `spheroid sweep` and `spheroid collect` (the library side is [`spheroid::study`]).
 //!
 //! A sweep writes one folder per run (`DIR/POINT/repNN/config.toml`, the
 //! resolved configuration with the run's derived seed) and `DIR/sweep.json`,
@@ -16,15 +16,15 @@
 
 use super::commands::initial_mesh;
 use super::{Failure, Progress};
-use crate::io::config::Config;
-use crate::io::output::RunFolder;
-use crate::run::{RunState, CHECKPOINT};
-use crate::sim::{SimParams, Simulation};
-use crate::study::collect::{run_result, FAILED};
-use crate::study::slurm::{sbatch_script, SlurmOptions};
-use crate::study::{parse_shard, shard_indices, Manifest, RunStatus, Sweep, MANIFEST};
-use crate::tissue::Tissue;
 use anyhow::{anyhow, Context};
+use spheroid::io::config::Config;
+use spheroid::io::output::RunFolder;
+use spheroid::run::{RunState, CHECKPOINT};
+use spheroid::sim::{SimParams, Simulation};
+use spheroid::study::collect::{run_result, FAILED};
+use spheroid::study::slurm::{sbatch_script, SlurmOptions};
+use spheroid::study::{parse_shard, shard_indices, Manifest, RunStatus, Sweep, MANIFEST};
+use spheroid::tissue::Tissue;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Proc, Stdio};
 use std::time::{Duration, Instant};
@@ -190,7 +190,7 @@ fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Failure>
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
-    crate::io::write_atomic(path, bytes)
+    spheroid::io::write_atomic(path, bytes)
         .with_context(|| format!("{}: cannot write", path.display()))
         .map_err(Failure::Other)
 }
@@ -455,8 +455,8 @@ fn submit(a: &SweepArgs, file: &Path, out: &Path, n_runs: usize) -> Result<(), F
 }
 
 pub fn collect(a: CollectArgs) -> Result<(), Failure> {
-    use crate::study::CollectError;
-    let c = crate::study::collect(&a.dir).map_err(|e| match e {
+    use spheroid::study::CollectError;
+    let c = spheroid::study::collect(&a.dir).map_err(|e| match e {
         CollectError::Write { .. } => Failure::other(e),
         _ => Failure::input(e),
     })?;
