@@ -3,7 +3,7 @@
 //! `SOLVER_BENCH_SIZES=50,500,2000` picks the sizes (50 is the published
 //! aggregate); `SOLVER_BENCH_STEPS` the steps per run.
 use spheroid::energy::EnergyParams;
-use spheroid::integrate::bench_solvers;
+use spheroid::experiments::solver_bench::bench_solvers;
 use spheroid::tissue::Tissue;
 use std::path::Path;
 

@@ -7,7 +7,7 @@
 //!
 //! Modules follow the model: [`mesh`] (topology store and validation),
 //! [`geometry`] (measures), [`energy`] (terms and forces), [`integrate`]
-//! (time stepping), [`rewrite`] (division, I→H, H→I), [`biology`] (layers,
+//! (the steppers), [`experiments`] (integrator comparisons and benchmarks), [`rewrite`] (division, I→H, H→I), [`biology`] (layers,
 //! proliferation, growth, active tensions), [`init`] (aggregates),
 //! [`analysis`] (shape measures, cross-sections), [`io`] (files). The
 //! command line is the binary's own module (`src/cli/`), outside the library.
@@ -18,6 +18,7 @@
 pub mod analysis;
 pub mod biology;
 pub mod energy;
+pub mod experiments;
 pub mod geometry;
 pub mod init;
 pub mod integrate;

@@ -4,10 +4,10 @@
 //! to end (files, exit codes, the refusal of a semi-implicit run that would
 //! not fit in memory).
 use spheroid::energy::EnergyParams;
-use spheroid::integrate::compare::{
+use spheroid::experiments::compare::{
     case_start, compare, log_slope, max_dev_points, time_to_solution, Case, CompareOptions, Method,
 };
-use spheroid::integrate::scaling::estimate_factor;
+use spheroid::experiments::scaling::estimate_factor;
 use spheroid::integrate::{LinearSolver, SemiImplicit};
 use spheroid::io::config::{Config, ImplicitSolver};
 use spheroid::sim::SimParams;
@@ -385,7 +385,7 @@ fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit_at_500_cells()
         .unwrap();
     let mesh = spheroid::init::generate(500, cfg.seed).unwrap();
     let dts = [1e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 6e-3];
-    let (rows, limit) = spheroid::integrate::compare::stability_scan(
+    let (rows, limit) = spheroid::experiments::compare::stability_scan(
         &cfg,
         &mesh,
         &dts,

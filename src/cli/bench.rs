@@ -1,10 +1,10 @@
 //! `spheroid bench-solver`: the semi-implicit solver's cost against the
-//! spheroid size (the library side is [`spheroid::integrate::scaling`]), and the
+//! spheroid size (the library side is [`spheroid::experiments::scaling`]), and the
 //! memory check of semi-implicit runs.
 
 use super::Failure;
 use anyhow::{anyhow, Context};
-use spheroid::integrate::scaling::{
+use spheroid::experiments::scaling::{
     bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg,
 };
 use spheroid::integrate::LinearSolver;

@@ -1,10 +1,10 @@
 //! `spheroid compare`: semi-implicit against explicit Euler on the same start
-//! (the library side is [`spheroid::integrate::compare`]).
+//! (the library side is [`spheroid::experiments::compare`]).
 
 use super::commands::initial_mesh;
 use super::Failure;
 use anyhow::{anyhow, Context};
-use spheroid::integrate::compare::{
+use spheroid::experiments::compare::{
     compare, compare_csv, compare_svg, log_slope, max_dev_points, time_to_solution,
     time_to_solution_csv, Case, CompareOptions, Method,
 };
@@ -252,7 +252,7 @@ fn stability(
     let mut dts = a.explicit_dt.clone().unwrap_or_else(|| a.dt.clone());
     dts.sort_by(f64::total_cmp);
     let quiet = a.quiet;
-    let (rows, limit) = spheroid::integrate::compare::stability_scan(
+    let (rows, limit) = spheroid::experiments::compare::stability_scan(
         cfg,
         mesh,
         &dts,
@@ -273,7 +273,7 @@ fn stability(
     let p = a.out.join("stability.csv");
     spheroid::io::write_atomic(
         &p,
-        spheroid::integrate::compare::stability_csv(&rows, limit).as_bytes(),
+        spheroid::experiments::compare::stability_csv(&rows, limit).as_bytes(),
     )
     .with_context(|| format!("{}: cannot write", p.display()))
     .map_err(Failure::Other)?;

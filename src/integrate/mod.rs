@@ -2,17 +2,24 @@
 //!
 //! **Explicit Euler** (the reference): `r ← r + (dt/η) F(r)`, `dt = 1e-3` as in
 //! the published runs. Units: `τ = η/Γ0 = 1`, so `η = 1`. The semi-implicit
-//! stepper is in [`SemiImplicit`]; [`compare`] cross-validates the two and
-//! measures their time to solution, [`scaling`] the solver's cost and memory
-//! against the tissue size.
+//! stepper is in [`SemiImplicit`]. This module holds the steppers only; the
+//! experiments on them (cross-validation, time to solution, solver cost) are
+//! in [`crate::experiments`].
 
-pub mod compare;
 mod explicit;
 mod implicit;
-pub mod scaling;
 
 pub use explicit::{relax, Explicit, StepError};
-pub use implicit::{
-    bench_solver, bench_solvers, explicit_step_ms, solver_candidates, EventLimits, ImplicitError,
-    LinearSolver, SemiImplicit, SolverBenchRow, SolverStats,
-};
+pub use implicit::{EventLimits, ImplicitError, LinearSolver, SemiImplicit, SolverStats};
+
+/// A failed explicit step as a failed semi-implicit one (both leave the
+/// positions unchanged); the one place this mapping is written.
+impl From<StepError> for ImplicitError {
+    fn from(e: StepError) -> Self {
+        match e {
+            StepError::NonFiniteForce { vertex, time } => {
+                ImplicitError::NonFiniteForce { vertex, time }
+            }
+        }
+    }
+}

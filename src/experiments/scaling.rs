@@ -24,9 +24,9 @@
 //! the whole process, so it is the peak of the largest size measured so far;
 //! sizes are meant to be measured in ascending order.
 
-use super::implicit::{ImplicitError, LinearSolver, SemiImplicit};
 use crate::energy::hessian::{Approximation, Hessian};
 use crate::energy::{EnergyParams, Mechanics};
+use crate::integrate::{ImplicitError, LinearSolver, SemiImplicit};
 use crate::mesh::Vec3;
 use crate::tissue::Tissue;
 use faer::sparse::linalg::cholesky::{
@@ -294,8 +294,9 @@ pub fn bench_size(
     Ok(row)
 }
 
-/// Mean wall time (ms) of an explicit Euler step on a copy of `t`.
-fn explicit_ms(
+/// Mean wall time (ms) of an explicit Euler step on a copy of `t` (over
+/// `steps` steps, at least one, after one untimed step that prepares).
+pub fn explicit_ms(
     t: &Tissue,
     p: &EnergyParams,
     parallel: bool,
@@ -305,17 +306,12 @@ fn explicit_ms(
     let mut mech = Mechanics::new();
     mech.parallel = parallel;
     let mut ex = crate::integrate::Explicit::new();
-    let err = |e: crate::integrate::StepError| match e {
-        crate::integrate::StepError::NonFiniteForce { vertex, time } => {
-            ImplicitError::NonFiniteForce { vertex, time }
-        }
-    };
-    ex.step(&mut t, &mut mech, p, 1e-5).map_err(err)?;
+    ex.step(&mut t, &mut mech, p, 1e-5)?;
     let t0 = Instant::now();
-    for _ in 0..steps {
-        ex.step(&mut t, &mut mech, p, 1e-5).map_err(err)?;
+    for _ in 0..steps.max(1) {
+        ex.step(&mut t, &mut mech, p, 1e-5)?;
     }
-    Ok(t0.elapsed().as_secs_f64() * 1e3 / steps as f64)
+    Ok(t0.elapsed().as_secs_f64() * 1e3 / steps.max(1) as f64)
 }
 
 /// `bench-solver` rows as CSV.

@@ -33,7 +33,7 @@
 //! explicit Euler's is `explicit time / method time` (> 1: the method is
 //! faster).
 
-use super::LinearSolver;
+use crate::integrate::LinearSolver;
 use crate::io::config::Config;
 use crate::mesh::Mesh;
 use crate::sim::{SimParams, Simulation};
