@@ -4,7 +4,6 @@
 //! aggregate); `SOLVER_BENCH_STEPS` the steps per run.
 use spheroid::energy::EnergyParams;
 use spheroid::experiments::solver_bench::bench_solvers;
-use spheroid::tissue::Tissue;
 use std::path::Path;
 
 fn main() {
@@ -33,7 +32,7 @@ fn main() {
         } else {
             spheroid::init::generate(n, 1).expect("generate")
         };
-        let t = Tissue::new(mesh, 1.0);
+        let t = spheroid::biology::new_tissue(mesh, 1.0, 1);
         {
             // Fill of the cell-clique pattern against the alternatives.
             let mut h = spheroid::energy::hessian::Hessian::new();

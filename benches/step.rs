@@ -8,7 +8,10 @@ fn tissues() -> Vec<(String, Tissue)> {
     let mut out = vec![("aggregate50".to_string(), spheroid::testkit::aggregate50())];
     for n in [500usize, 2000, 5000] {
         if let Ok(m) = spheroid::init::generate(n, 1) {
-            out.push((format!("{}cells", m.n_cells()), Tissue::new(m, 1.0)));
+            out.push((
+                format!("{}cells", m.n_cells()),
+                spheroid::biology::new_tissue(m, 1.0, 1),
+            ));
         }
     }
     out

@@ -5,7 +5,6 @@
 //! parallel passes in a pool of two threads.
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
-use spheroid::tissue::Tissue;
 use std::time::Instant;
 
 fn main() {
@@ -13,7 +12,7 @@ fn main() {
     let path = args.get(1).expect("usage: kernel MESH STEPS");
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
     let mesh = spheroid::io::vt3d::read(std::path::Path::new(path)).expect("mesh");
-    let mut t = Tissue::new(mesh, 1.0);
+    let mut t = spheroid::biology::new_tissue(mesh, 1.0, 1);
     let whole_steps = args.get(3).map(String::as_str) == Some("step");
     if args.get(3).map(String::as_str) == Some("prepare") {
         // Full rebuilds of the flat topology (alternating parameters force them).

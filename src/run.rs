@@ -175,7 +175,7 @@ impl RunState {
     /// Read and check the checkpoint of the run in `dir`.
     pub fn load(dir: &std::path::Path) -> Result<RunState, CheckpointError> {
         let file = dir.join(CHECKPOINT);
-        let state: RunState = checkpoint::load(&file)?;
+        let mut state: RunState = checkpoint::load(&file)?;
         let bad = |msg: String| CheckpointError::Invalid {
             file: file.clone(),
             msg,
@@ -204,6 +204,9 @@ impl RunState {
         {
             return Err(bad("rows, snapshots and output counter disagree".into()));
         }
+        // The face classes are not stored: classify from the stored layers.
+        let lambda = state.config.proliferation.lambda;
+        crate::biology::classify_faces(&mut state.sim.tissue, lambda);
         Ok(state)
     }
 

@@ -22,9 +22,7 @@ use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, ImplicitError, SemiImplicit, StepError};
-use crate::rewrite::{
-    divide_random, near_vertex_eps, sweep_candidates, RearrangementParams, RejectionMemo,
-};
+use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, Rearranger};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -34,15 +32,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimParams {
     pub energy: EnergyParams,
+    /// Growth and division; owns the proliferative depth `λ`.
     pub proliferation: ProliferationParams,
     /// Active edge tensions: amplitude `σ`, persistence `τ_m`, baseline `γ0`.
-    pub sigma: f64,
-    pub tau_m: f64,
-    pub gamma0: f64,
+    pub activity: ActivityParams,
     /// Rearrangements: threshold `ℓ_th`, new length `ℓ_new`, minimum age.
-    pub l_th: f64,
-    pub l_new: f64,
-    pub min_age: f64,
+    pub rearrangement: RearrangementParams,
     /// Cleavage-plane draws before a division is postponed.
     pub max_division_tries: usize,
     /// Time step (the largest one, for the semi-implicit integrator).
@@ -54,29 +49,14 @@ pub struct SimParams {
 }
 
 impl SimParams {
+    /// The parameters of a configuration (each group built by its
+    /// [`crate::io::config::Config`] method: the one place they are read).
     pub fn from_config(c: &crate::io::config::Config) -> Self {
-        let lambda = c.proliferation.lambda;
         Self {
-            energy: EnergyParams {
-                kappa_v: c.mechanics.kappa_v,
-                gamma_surface: c.mechanics.gamma_surface,
-                gamma_lni: c.mechanics.gamma_lni,
-                gamma_bulk: c.mechanics.gamma_bulk,
-                lambda,
-            },
-            proliferation: ProliferationParams {
-                lambda,
-                k0: c.proliferation.k0,
-                growth_rate: c.proliferation.growth_rate,
-                profile: c.proliferation.profile,
-                division_volume: c.proliferation.division_volume,
-            },
-            sigma: c.activity.sigma,
-            tau_m: c.activity.tau_m,
-            gamma0: c.activity.gamma0,
-            l_th: c.rearrangement.l_th,
-            l_new: c.rearrangement.l_new,
-            min_age: c.rearrangement.min_age,
+            energy: c.energy_params(),
+            proliferation: c.proliferation_params(),
+            activity: c.activity_params(),
+            rearrangement: c.rearrangement_params(),
             max_division_tries: c.division.max_tries,
             dt: c.integrator.dt,
             implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
@@ -268,9 +248,7 @@ pub struct Simulation {
     #[serde(skip)]
     last_energy: Option<EnergyTerms>,
     #[serde(skip)]
-    short_edges: Vec<crate::mesh::EdgeId>,
-    #[serde(skip)]
-    memo: RejectionMemo,
+    rearranger: Rearranger,
     #[serde(skip)]
     fault: Option<(Fault, u64)>,
     #[serde(skip)]
@@ -278,6 +256,17 @@ pub struct Simulation {
 }
 
 impl Simulation {
+    /// The start of a run of `cfg` from `mesh`: its parameters, and a
+    /// simulation of the fresh tissue (every `V0 = 1`, tensions `γ0`) seeded
+    /// with `run.seed`, prepared by [`Simulation::start`]. The one way a run
+    /// begins (`spheroid run`, `sweep`, `compare`).
+    pub fn begin(cfg: &crate::io::config::Config, mesh: crate::mesh::Mesh) -> (Self, SimParams) {
+        let params = SimParams::from_config(cfg);
+        let mut sim = Simulation::new(Tissue::new(mesh, cfg.activity.gamma0), cfg.seed);
+        sim.start(&params);
+        (sim, params)
+    }
+
     pub fn new(tissue: Tissue, seed: u64) -> Self {
         Self {
             tissue,
@@ -287,8 +276,7 @@ impl Simulation {
             stepper: Explicit::new(),
             implicit: ImplicitSlot::default(),
             last_energy: None,
-            short_edges: Vec::new(),
-            memo: RejectionMemo::default(),
+            rearranger: Rearranger::default(),
             fault: None,
             failing_factorizations: 0,
         }
@@ -346,10 +334,10 @@ impl Simulation {
             let st = self.implicit.0.get_or_insert_with(|| {
                 let mut st = SemiImplicit::new(p.solver);
                 if let Some(l) = st.limits.as_mut() {
-                    l.l_th = p.l_th;
+                    l.l_th = p.rearrangement.l_th;
                     // The sweep below examines every edge shorter than
                     // 2 l_th at the start of the step, wherever it lands.
-                    l.seen_below = SEEN_BELOW * p.l_th;
+                    l.seen_below = SEEN_BELOW * p.rearrangement.l_th;
                     l.max_displacement = IMPLICIT_MAX_DISPLACEMENT;
                     l.v_div = p.proliferation.division_volume;
                     // An edge that a topological rule keeps from transforming
@@ -440,13 +428,13 @@ impl Simulation {
     /// Prepare a fresh tissue: layers, and edge tensions drawn from the
     /// stationary law of their Ornstein–Uhlenbeck process.
     pub fn start(&mut self, p: &SimParams) {
-        self.tissue.update_layers();
-        if p.sigma > 0.0 {
+        crate::biology::update_layers(&mut self.tissue, p.proliferation.lambda);
+        if p.activity.sigma > 0.0 {
             let t = &mut self.tissue;
             let lambda = p.proliferation.lambda;
             for e in t.mesh.edges().collect::<Vec<_>>() {
-                let s = edge_sigma(&t.mesh, &t.layer, lambda, p.sigma, e);
-                t.edge_tension[e.idx()] = stationary_draw(p.gamma0, s, &mut self.rng);
+                let s = edge_sigma(&t.mesh, &t.layer, lambda, p.activity.sigma, e);
+                t.edge_tension[e.idx()] = stationary_draw(p.activity.gamma0, s, &mut self.rng);
             }
         }
     }
@@ -524,17 +512,12 @@ impl Simulation {
         let lambda = p.proliferation.lambda;
         proliferation::grow(t, &p.proliferation, p.dt);
         proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
-        let activity = ActivityParams {
-            sigma: p.sigma,
-            tau_m: p.tau_m,
-            gamma0: p.gamma0,
-        };
-        update_tensions(t, &activity, lambda, p.dt, &mut self.rng);
+        update_tensions(t, &p.activity, lambda, p.dt, &mut self.rng);
         let rng = &mut self.rng;
         let ready = proliferation::ready_to_divide(t, self.mech.cell_volumes(), &p.proliferation);
         if !ready.is_empty() {
             let centre = crate::geometry::tissue_centre(&t.mesh);
-            let eps = near_vertex_eps(p.l_th);
+            let eps = near_vertex_eps(p.rearrangement.l_th);
             for c in ready {
                 let tries = p.max_division_tries;
                 match divide_random(&mut t.mesh, c, centre, rng, tries, eps) {
@@ -548,42 +531,15 @@ impl Simulation {
                     Err(_) => self.counters.postponed_divisions += 1,
                 }
             }
-            t.update_layers();
+            crate::biology::update_layers(t, lambda);
         }
-        let rp = RearrangementParams {
-            l_th: p.l_th,
-            l_new: p.l_new,
-            min_age: p.min_age,
-        };
-        // Candidates: edges that were short at the start of the step (a
-        // margin of 2 ℓ_th catches edges that crossed the threshold during
-        // it); their previous lengths and areas come from that evaluation.
-        let mut short = std::mem::take(&mut self.short_edges);
-        self.mech.edges_shorter_than(2.0 * p.l_th, &mut short);
-        let mut triangles: Vec<crate::mesh::FaceId> = Vec::new();
-        for &e in &short {
-            if t.mesh.edge_alive(e) {
-                for &f in t.mesh.edge_faces(e) {
-                    if t.mesh.face_edges(f).len() == 3 {
-                        triangles.push(f);
-                    }
-                }
-            }
-        }
-        triangles.sort_unstable();
-        triangles.dedup();
-        let mech = &self.mech;
-        let rep = sweep_candidates(
-            t,
-            &short,
-            &triangles,
-            |m, e| mech.last_edge_length(m, e),
-            |m, f| mech.last_face_area(m, f),
-            &rp,
-            &mut self.memo,
-            |t, e| new_tension(t, e, p, rng),
-        );
-        self.short_edges = short;
+        // Candidates: edges that were short at the start of the step; their
+        // previous lengths and areas come from that evaluation.
+        let rep = self
+            .rearranger
+            .sweep(t, &self.mech, &p.rearrangement, lambda, |t, e| {
+                new_tension(t, e, p, rng)
+            });
         self.counters.i_to_h += rep.i_to_h as u64;
         self.counters.h_to_i += rep.h_to_i as u64;
         self.counters.rejected_transitions += rep.rejected as u64;
@@ -594,6 +550,12 @@ impl Simulation {
 
 /// The tension of a new edge: a draw from its stationary law.
 fn new_tension(t: &Tissue, e: crate::mesh::EdgeId, p: &SimParams, rng: &mut Pcg64) -> f64 {
-    let s = edge_sigma(&t.mesh, &t.layer, p.proliferation.lambda, p.sigma, e);
-    stationary_draw(p.gamma0, s, rng)
+    let s = edge_sigma(
+        &t.mesh,
+        &t.layer,
+        p.proliferation.lambda,
+        p.activity.sigma,
+        e,
+    );
+    stationary_draw(p.activity.gamma0, s, rng)
 }

@@ -21,9 +21,10 @@ pub fn aggregate50_mesh() -> Mesh {
         .unwrap_or_else(|e| panic!("test fixture {AGGREGATE50}: {e}"))
 }
 
-/// The published aggregate as a tissue (every `γ_e = 1`, every `V0 = 1`).
+/// The published aggregate as a tissue (every `γ_e = 1`, every `V0 = 1`;
+/// layers and face classes at `λ = 1`).
 pub fn aggregate50() -> Tissue {
-    Tissue::new(aggregate50_mesh(), 1.0)
+    crate::biology::new_tissue(aggregate50_mesh(), 1.0, 1)
 }
 
 /// Move every vertex by a uniform random vector in `[−amp/2, amp/2]³`.

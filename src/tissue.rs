@@ -6,9 +6,25 @@
 //! elements it created, and the caller gives them their properties
 //! ([`Tissue::adopt_edges`], [`Tissue::adopt_faces`]), so a reused slot never
 //! keeps an old element's values.
+//!
+//! The tissue is plain state: it computes nothing of the model. The layers
+//! and face classes are written by [`crate::biology::update_layers`], which
+//! bumps [`Tissue::layer_version`] whenever they change; the energy reads the
+//! classes and compares versions to know when its face tensions are stale.
 
 use crate::mesh::{CellId, EdgeId, FaceId, Mesh};
 use serde::{Deserialize, Serialize};
+
+/// The tension class of a face (MODEL.md §2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FaceClass {
+    /// Bounds the exterior: tension `Γ`.
+    Exterior,
+    /// Between a living and a necrotic cell: tension `Γ_LNI`.
+    LivingNecrotic,
+    /// Any other face: tension `gamma_bulk` (1).
+    Bulk,
+}
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Tissue {
@@ -19,8 +35,17 @@ pub struct Tissue {
     pub target_volume: Vec<f64>,
     /// Whether each cell is growing (its `V0` rising towards division).
     pub growing: Vec<bool>,
-    /// Layer index `l` of each cell (1 = owns an exterior face); derived.
+    /// Layer index `l` of each cell (1 = owns an exterior face; 0 for a dead
+    /// slot or a cell not reached from the surface); written by biology.
     pub layer: Vec<u32>,
+    /// Tension class of each face slot, from the layers and `λ`; written by
+    /// biology with the layers (not stored in checkpoints: a loaded tissue is
+    /// classified again from its stored layers).
+    #[serde(skip)]
+    pub face_class: Vec<FaceClass>,
+    /// Counts the changes of `layer` and `face_class` (0: never classified).
+    #[serde(skip)]
+    pub layer_version: u64,
     /// Active line tension `γ_e` of each edge.
     pub edge_tension: Vec<f64>,
     /// Time at which each edge was made (its age is `time − birth`).
@@ -31,7 +56,8 @@ pub struct Tissue {
 
 impl Tissue {
     /// A tissue at rest at time 0: every `V0 = 1`, no cell growing, every edge
-    /// tension `gamma0`, and every element old enough to transform.
+    /// tension `gamma0`, and every element old enough to transform; no layers
+    /// or face classes yet ([`crate::biology::new_tissue`] makes one with them).
     pub fn new(mesh: Mesh, gamma0: f64) -> Self {
         let mut t = Tissue {
             mesh,
@@ -39,6 +65,8 @@ impl Tissue {
             target_volume: Vec::new(),
             growing: Vec::new(),
             layer: Vec::new(),
+            face_class: Vec::new(),
+            layer_version: 0,
             edge_tension: Vec::new(),
             edge_birth: Vec::new(),
             face_birth: Vec::new(),
@@ -47,7 +75,6 @@ impl Tissue {
         for x in t.edge_tension.iter_mut() {
             *x = gamma0;
         }
-        t.layer = crate::biology::layers(&t.mesh);
         t
     }
 
@@ -94,11 +121,5 @@ impl Tissue {
     /// Age of an edge at the current time.
     pub fn edge_age(&self, e: EdgeId) -> f64 {
         self.time - self.edge_birth[e.idx()]
-    }
-
-    /// Recompute the layers after a topological change.
-    pub fn update_layers(&mut self) {
-        self.sync_capacity();
-        self.layer = crate::biology::layers(&self.mesh);
     }
 }

@@ -11,7 +11,6 @@ use spheroid::experiments::scaling::estimate_factor;
 use spheroid::integrate::{LinearSolver, SemiImplicit};
 use spheroid::io::config::{Config, ImplicitSolver};
 use spheroid::sim::SimParams;
-use spheroid::tissue::Tissue;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -141,7 +140,7 @@ fn the_growing_case_divides_and_flags_diverging_topologies() {
 
 #[test]
 fn the_symbolic_estimate_is_the_factor_the_stepper_allocates() {
-    let t = Tissue::new(aggregate(), 1.0);
+    let t = spheroid::biology::new_tissue(aggregate(), 1.0, 1);
     let p = EnergyParams::default();
     let est = estimate_factor(&t, &p).unwrap();
     let mut st = SemiImplicit::new(LinearSolver::Direct);

@@ -112,7 +112,7 @@ fn parameter_structs_of_other_modules_follow_the_config() {
     )
     .unwrap();
     let e = c.energy_params();
-    assert_eq!((e.gamma_surface, e.lambda), (2.0, 3));
+    assert_eq!(e.gamma_surface, 2.0);
     let p = c.proliferation_params();
     assert_eq!((p.lambda, p.profile), (3, Profile::Uniform));
 }

@@ -568,17 +568,17 @@ fn the_published_plane_contains_the_radial_axis() {
 fn divide_many(n: usize, seed: u64) {
     use spheroid::energy::EnergyParams;
     use spheroid::integrate::Explicit;
-    use spheroid::rewrite::{RearrangementParams, RearrangementTracker};
-    use spheroid::tissue::Tissue;
-    let mut t = Tissue::new(aggregate(), 1.0);
+    use spheroid::rewrite::{RearrangementParams, Rearranger};
+    // Every cell living (λ = ∞): no living–necrotic faces.
+    let lambda = u32::MAX;
+    let mut t = spheroid::biology::new_tissue(aggregate(), 1.0, lambda);
     let p = EnergyParams {
         gamma_lni: 1.0,
-        lambda: u32::MAX,
         ..EnergyParams::default()
     };
     let mut mech = spheroid::energy::Mechanics::new();
     let mut stepper = Explicit::new();
-    let mut tracker = RearrangementTracker::new(&t.mesh);
+    let mut rearranger = Rearranger::default();
     let rearrangement = RearrangementParams::default();
     let (mut i_to_h, mut h_to_i) = (0, 0);
     let mut rng = Pcg64::seed_from_u64(seed);
@@ -612,7 +612,7 @@ fn divide_many(n: usize, seed: u64) {
                     t.adopt_faces(&d.new_faces);
                     t.adopt_cell(d.daughter, 1.0);
                     t.adopt_cell(d.parent, 1.0);
-                    t.update_layers();
+                    spheroid::biology::update_layers(&mut t, lambda);
                     done = true;
                     break;
                 }
@@ -634,7 +634,7 @@ fn divide_many(n: usize, seed: u64) {
         let clock = Instant::now();
         for _ in 0..20 {
             stepper.step(&mut t, &mut mech, &p, 1e-3).unwrap();
-            let rep = tracker.sweep(&mut t, &rearrangement, |_, _| 1.0);
+            let rep = rearranger.sweep(&mut t, &mech, &rearrangement, lambda, |_, _| 1.0);
             i_to_h += rep.i_to_h;
             h_to_i += rep.h_to_i;
         }

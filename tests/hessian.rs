@@ -14,14 +14,12 @@ fn term_params(t: &Tissue) -> Vec<(&'static str, EnergyParams, Vec<f64>)> {
         gamma_surface: 2.0,
         gamma_lni: 9.0,
         gamma_bulk: 1.0,
-        lambda: 1,
     };
     let off = EnergyParams {
         kappa_v: 0.0,
         gamma_surface: 0.0,
         gamma_lni: 0.0,
         gamma_bulk: 0.0,
-        ..base
     };
     let zero = vec![0.0; t.edge_tension.len()];
     vec![

@@ -16,7 +16,7 @@ use spheroid::testkit::{aggregate50 as aggregate, jiggle as perturb};
 /// passes through zero-length edges, where the forces are not smooth and no
 /// integrator has an order.)
 fn relaxing() -> (Tissue, EnergyParams) {
-    let mut t = Tissue::new(spheroid::testkit::aggregate50_mesh(), 0.0);
+    let mut t = spheroid::biology::new_tissue(spheroid::testkit::aggregate50_mesh(), 0.0, 1);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     for x in t.target_volume.iter_mut() {
         *x = 1.0 + 0.5 * rng.random::<f64>();

@@ -63,7 +63,7 @@ fn relax_and_check(mesh: spheroid::mesh::Mesh, what: &str) {
                 relayer_jumps += rise;
                 relayered += 1;
             }
-        } else if lmin >= p.l_th {
+        } else if lmin >= p.rearrangement.l_th {
             assert!(
                 rise < 0.0,
                 "{what}, step {step} (no transition, shortest edge {lmin:.2e} ≥ ℓ_th): \
@@ -72,7 +72,7 @@ fn relax_and_check(mesh: spheroid::mesh::Mesh, what: &str) {
             smooth += 1;
         } else {
             assert!(
-                rise < 5.0 * p.l_th,
+                rise < 5.0 * p.rearrangement.l_th,
                 "{what}, step {step} (shortest edge {lmin:.2e}): W rose by {rise}"
             );
             short_rises += usize::from(rise >= 0.0);

@@ -9,7 +9,7 @@ use spheroid::tissue::Tissue;
 use spheroid::testkit::aggregate50_mesh as load;
 
 fn tissue() -> Tissue {
-    Tissue::new(load(), 1.0)
+    spheroid::biology::new_tissue(load(), 1.0, 1)
 }
 
 /// Long stationary series: σ = 0.3, γ0 = 1, τ_m = 1, dt = 0.1, every cell

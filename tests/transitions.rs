@@ -8,7 +8,7 @@ use spheroid::mesh::{
     validate, CellId, EdgeId, Entity, FaceId, Mesh, Region, Sign, Vec3, VertexId,
 };
 use spheroid::rewrite::{
-    h_to_i, i_to_h, i_to_h_allowed, RearrangementParams, RearrangementTracker, TransitionError,
+    h_to_i, i_to_h, i_to_h_allowed, RearrangementParams, Rearranger, SweepReport, TransitionError,
 };
 use spheroid::tissue::Tissue;
 use std::collections::{BTreeMap, BTreeSet};
@@ -973,6 +973,62 @@ fn params() -> RearrangementParams {
     }
 }
 
+/// A tissue of the aggregate with its layers and face classes (`λ = 1`).
+fn tissue() -> Tissue {
+    spheroid::biology::new_tissue(load(), 1.0, 1)
+}
+
+/// The run loop's rearrangement path: a force evaluation ([`Mechanics`])
+/// records the lengths and areas of "the previous step", then the vertices
+/// move, then [`Rearranger::sweep`] takes the edges that were shorter than
+/// `2 ℓ_th` at that evaluation (and the triangles on them) as candidates.
+struct Production {
+    mech: spheroid::energy::Mechanics,
+    rearranger: Rearranger,
+}
+
+impl Production {
+    /// Record the current lengths and areas of `t` (a force evaluation).
+    fn new(t: &Tissue) -> Self {
+        let mut p = Production {
+            mech: spheroid::energy::Mechanics::new(),
+            rearranger: Rearranger::default(),
+        };
+        p.record(t);
+        p
+    }
+
+    fn record(&mut self, t: &Tissue) {
+        let ep = spheroid::energy::EnergyParams::default();
+        self.mech.prepare(t, &ep);
+        let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+        self.mech.forces(t, &ep, &mut f);
+    }
+
+    /// One sweep against the recorded values, then record the new state
+    /// (the next step's force evaluation).
+    fn sweep(
+        &mut self,
+        t: &mut Tissue,
+        params: &RearrangementParams,
+        draw: impl FnMut(&Tissue, EdgeId) -> f64,
+    ) -> SweepReport {
+        let rep = self.rearranger.sweep(t, &self.mech, params, 1, draw);
+        self.record(t);
+        rep
+    }
+
+    /// The recorded length of `e`, if the slot held the same edge then.
+    fn previous_edge_length(&self, m: &Mesh, e: EdgeId) -> Option<f64> {
+        self.mech.last_edge_length(m, e)
+    }
+
+    /// The recorded area of the triangle `f`, if the slot held the same face then.
+    fn previous_triangle_area(&self, m: &Mesh, f: FaceId) -> Option<f64> {
+        self.mech.last_face_area(m, f)
+    }
+}
+
 fn pick_allowed(m: &Mesh, k: Kind) -> EdgeId {
     m.edges()
         .find(|&e| kind(m, e) == k && i_to_h_allowed(m, e).is_ok())
@@ -983,10 +1039,12 @@ fn pick_allowed(m: &Mesh, k: Kind) -> EdgeId {
 /// shrinking, goes back H → I, which restores the topology.
 #[test]
 fn sweep_runs_i_to_h_then_h_to_i() {
-    let mut t = Tissue::new(load(), 1.0);
+    let mut t = tissue();
     t.time = 1.0;
-    let mut tracker = RearrangementTracker::new(&t.mesh);
     let e = pick_allowed(&t.mesh, Kind::InSurface);
+    // A candidate: shorter than 2 ℓ_th at the previous evaluation.
+    shrink_edge(&mut t.mesh, e, 1.5 * L_TH);
+    let mut tracker = Production::new(&t);
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
     let before = canon(&t.mesh);
     let rep = tracker.sweep(&mut t, &params(), |_, _| 1.25);
@@ -1005,6 +1063,10 @@ fn sweep_runs_i_to_h_then_h_to_i() {
         assert_eq!(t.edge_tension[x.idx()], 1.25);
     }
     assert_eq!(t.layer, spheroid::biology::layers(&t.mesh));
+    for f in t.mesh.faces() {
+        let class = spheroid::biology::face_class(&t.mesh, f, &t.layer, 1);
+        assert_eq!(t.face_class[f.idx()], class, "{f}");
+    }
 
     // Too young: shrinking, short, but age 0.001 < min_age.
     t.time += 0.001;
@@ -1044,13 +1106,14 @@ fn sweep_runs_i_to_h_then_h_to_i() {
 fn sweep_draws_tensions_with_current_layers() {
     use rand::SeedableRng;
     use spheroid::biology::{edge_sigma, layers, stationary_draw};
-    let mut t = Tissue::new(load(), 1.0);
+    let mut t = tissue();
     let e = pick_allowed(&t.mesh, Kind::OneEndOnSurface);
     let ed = t.mesh.edge(e);
     let (c4, c5) = (fourth(&t.mesh, e, ed.tail), fourth(&t.mesh, e, ed.head));
     let inner = if c4.is_exterior() { c5 } else { c4 }.cell().unwrap();
     assert!(t.layer[inner.idx()] >= 2);
-    let mut tracker = RearrangementTracker::new(&t.mesh);
+    shrink_edge(&mut t.mesh, e, 1.5 * L_TH);
+    let mut tracker = Production::new(&t);
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(2);
     let mut calls = Vec::new();
@@ -1072,11 +1135,11 @@ fn sweep_draws_tensions_with_current_layers() {
 /// Short but growing, or shrinking but too young: no transition.
 #[test]
 fn sweep_needs_shrinking_and_age() {
-    let mut t = Tissue::new(load(), 1.0);
+    let mut t = tissue();
     t.time = 5.0;
     let e = pick_allowed(&t.mesh, Kind::Bulk);
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
-    let mut tracker = RearrangementTracker::new(&t.mesh);
+    let mut tracker = Production::new(&t);
     shrink_edge(&mut t.mesh, e, 0.8 * L_TH); // grows, still below ℓ_th
     assert_eq!(tracker.sweep(&mut t, &params(), |_, _| 1.0).i_to_h, 0);
     t.edge_birth[e.idx()] = t.time - 0.01; // younger than min_age
@@ -1092,8 +1155,7 @@ fn sweep_needs_shrinking_and_age() {
 /// A candidate refused by a rule is counted and leaves the tissue unchanged.
 #[test]
 fn sweep_counts_rejections() {
-    let mut t = Tissue::new(load(), 1.0);
-    let mut tracker = RearrangementTracker::new(&t.mesh);
+    let mut t = tissue();
     let e = t
         .mesh
         .edges()
@@ -1104,6 +1166,8 @@ fn sweep_counts_rejections() {
             )
         })
         .unwrap();
+    shrink_edge(&mut t.mesh, e, 1.5 * L_TH);
+    let mut tracker = Production::new(&t);
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
     let before = vt3d::to_string(&t.mesh);
     let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
@@ -1116,6 +1180,9 @@ fn sweep_counts_rejections() {
         .find(|&f| t.mesh.face_edges(f).len() == 3)
         .unwrap();
     let x = t.mesh.face_edges(tri)[0].0;
+    // Short at the previous evaluation (a candidate), then short and shrinking.
+    shrink_edge(&mut t.mesh, x, 1.5 * L_TH);
+    tracker.record(&t);
     shrink_edge(&mut t.mesh, x, 0.5 * L_TH);
     let before = vt3d::to_string(&t.mesh);
     let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
@@ -1128,7 +1195,7 @@ fn sweep_counts_rejections() {
 /// reads as unknown for the next one.
 #[test]
 fn sweep_skips_elements_changed_in_the_same_sweep() {
-    let mut t = Tissue::new(load(), 1.0);
+    let mut t = tissue();
     let m = &t.mesh;
     let (e1, e2, a) = m
         .edges()
@@ -1142,13 +1209,16 @@ fn sweep_skips_elements_changed_in_the_same_sweep() {
                 .map(|e2| (e1, e2, a))
         })
         .unwrap();
-    let mut tracker = RearrangementTracker::new(&t.mesh);
-    for x in [e1, e2] {
-        let other = t.mesh.edge(x).other(a).unwrap();
-        let (pa, po) = (t.mesh.pos(a), t.mesh.pos(other));
-        t.mesh
-            .set_pos(other, pa + 0.5 * L_TH * (po - pa).normalize());
-    }
+    let move_to = |t: &mut Tissue, len: f64| {
+        for x in [e1, e2] {
+            let other = t.mesh.edge(x).other(a).unwrap();
+            let (pa, po) = (t.mesh.pos(a), t.mesh.pos(other));
+            t.mesh.set_pos(other, pa + len * (po - pa).normalize());
+        }
+    };
+    move_to(&mut t, 1.5 * L_TH);
+    let mut tracker = Production::new(&t);
+    move_to(&mut t, 0.5 * L_TH);
     assert!(t.mesh.edge_length(e1) < L_TH && t.mesh.edge_length(e2) < L_TH);
     let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!((rep.i_to_h, rep.rejected), (1, 0));
@@ -1157,17 +1227,17 @@ fn sweep_skips_elements_changed_in_the_same_sweep() {
     validate(&t.mesh).unwrap();
     // e2 now ends at a new vertex: a fresh record, and nothing happens while
     // it does not shrink.
-    assert_eq!(
-        tracker.previous_edge_length(&t.mesh, e2),
-        Some(t.mesh.edge_length(e2))
-    );
+    let l2 = t.mesh.edge_length(e2);
+    let rec = tracker.previous_edge_length(&t.mesh, e2).unwrap();
+    assert!((rec - l2).abs() <= 1e-14 * l2, "{rec} against {l2}");
     let rep = tracker.sweep(&mut t, &params(), |_, _| 1.0);
     assert_eq!(rep.i_to_h + rep.rejected, 0);
 }
 
-/// The tracker only trusts a record for the element it was taken from.
+/// The previous lengths and areas (of the last force evaluation) are only
+/// trusted for the element they were taken from.
 #[test]
-fn tracker_forgets_changed_slots() {
+fn previous_values_forget_changed_slots() {
     let mut m = load();
     let e = pick_allowed(&m, Kind::Bulk);
     let ed = m.edge(e);
@@ -1189,8 +1259,9 @@ fn tracker_forgets_changed_slots() {
             ![ed.tail, ed.head].contains(&xe.tail) && ![ed.tail, ed.head].contains(&xe.head)
         })
         .unwrap();
-    let tracker = RearrangementTracker::new(&m);
-    assert_eq!(tracker.previous_edge_length(&m, e), Some(m.edge_length(e)));
+    let tracker = Production::new(&spheroid::biology::new_tissue(m.clone(), 1.0, 1));
+    let close = |a: Option<f64>, b: f64| a.is_some_and(|a| (a - b).abs() <= 1e-14 * b);
+    assert!(close(tracker.previous_edge_length(&m, e), m.edge_length(e)));
     i_to_h(&mut m, e, L_NEW).unwrap();
     for x in a_edges {
         assert_eq!(
@@ -1199,10 +1270,10 @@ fn tracker_forgets_changed_slots() {
             "{x} was re-ended"
         );
     }
-    assert_eq!(
+    assert!(close(
         tracker.previous_edge_length(&m, unrelated),
-        Some(m.edge_length(unrelated))
-    );
+        m.edge_length(unrelated)
+    ));
     if let Some(q) = quad {
         // The quadrilateral lost e and is now a triangle it never was.
         assert_eq!(m.face_edges(q).len(), 3);
@@ -1214,13 +1285,16 @@ fn tracker_forgets_changed_slots() {
 #[test]
 fn sweeps_are_deterministic() {
     let run = || {
-        let mut t = Tissue::new(load(), 1.0);
-        let mut tracker = RearrangementTracker::new(&t.mesh);
+        let mut t = tissue();
+        let mut tracker = Production::new(&t);
         let edges: Vec<EdgeId> = t.mesh.edges().step_by(37).collect();
         let mut reps = Vec::new();
         for (i, &e) in edges.iter().enumerate() {
             t.time += 0.03;
             if t.mesh.edge_alive(e) {
+                // A candidate at the previous evaluation, then short and shrinking.
+                shrink_edge(&mut t.mesh, e, 1.5 * L_TH);
+                tracker.record(&t);
                 shrink_edge(&mut t.mesh, e, (0.3 + 0.05 * i as f64) * L_TH);
             }
             let mut n = 0.0;
@@ -1249,7 +1323,7 @@ fn rearrangements_during_a_short_active_run() {
     use spheroid::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
     use spheroid::energy::{EnergyParams, Mechanics};
     use spheroid::integrate::Explicit;
-    let mut t = Tissue::new(load(), 1.0);
+    let mut t = tissue();
     let ep = EnergyParams::default();
     let ap = ActivityParams {
         sigma: 0.5,
@@ -1259,14 +1333,15 @@ fn rearrangements_during_a_short_active_run() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
     let mut mech = Mechanics::new();
     let mut stepper = Explicit::new();
-    let mut tracker = RearrangementTracker::new(&t.mesh);
+    let mut rearranger = Rearranger::default();
     let (mut ih, mut hi, mut rej) = (0, 0, 0);
     let dt = 1e-3;
     for step in 0..3000 {
-        update_tensions(&mut t, &ap, ep.lambda, dt, &mut rng);
+        update_tensions(&mut t, &ap, 1, dt, &mut rng);
+        // The evaluation of this step gives the sweep its previous values.
         stepper.step(&mut t, &mut mech, &ep, dt).unwrap();
-        let rep = tracker.sweep(&mut t, &params(), |t, e| {
-            let s = edge_sigma(&t.mesh, &t.layer, ep.lambda, ap.sigma, e);
+        let rep = rearranger.sweep(&mut t, &mech, &params(), 1, |t, e| {
+            let s = edge_sigma(&t.mesh, &t.layer, 1, ap.sigma, e);
             stationary_draw(ap.gamma0, s, &mut rng)
         });
         ih += rep.i_to_h;

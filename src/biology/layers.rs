@@ -1,5 +1,42 @@
 use crate::mesh::{FaceId, Mesh, Region};
+use crate::tissue::{FaceClass, Tissue};
 use std::collections::VecDeque;
+
+/// Recompute the layers of `t` from its mesh and the face classes from them
+/// and `λ`; bumps `t.layer_version` if either changed. Call after every
+/// topological change (and once on a fresh tissue).
+pub fn update_layers(t: &mut Tissue, lambda: u32) {
+    t.sync_capacity();
+    let layer = layers(&t.mesh);
+    if layer != t.layer {
+        t.layer = layer;
+        t.layer_version += 1;
+    }
+    classify_faces(t, lambda);
+}
+
+/// Recompute the face classes of `t` from its current layers and `λ` (a
+/// loaded tissue, whose layers are stored but not its classes); bumps
+/// `t.layer_version` if they changed.
+pub fn classify_faces(t: &mut Tissue, lambda: u32) {
+    t.sync_capacity();
+    let m = &t.mesh;
+    let mut class = vec![FaceClass::Bulk; m.face_capacity()];
+    for f in m.faces() {
+        class[f.idx()] = face_class(m, f, &t.layer, lambda);
+    }
+    if class != t.face_class || t.layer_version == 0 {
+        t.face_class = class;
+        t.layer_version += 1;
+    }
+}
+
+/// A tissue at rest ([`Tissue::new`]) with its layers and face classes.
+pub fn new_tissue(mesh: Mesh, gamma0: f64, lambda: u32) -> Tissue {
+    let mut t = Tissue::new(mesh, gamma0);
+    update_layers(&mut t, lambda);
+    t
+}
 
 /// The layer of every cell slot (0 for dead slots and for cells not connected
 /// to the surface), by breadth-first search from the surface cells.
@@ -24,17 +61,6 @@ pub fn layers(m: &Mesh) -> Vec<u32> {
         }
     }
     layer
-}
-
-/// The tension class of a face (MODEL.md §2).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FaceClass {
-    /// Bounds the exterior: tension `Γ`.
-    Exterior,
-    /// Between a living and a necrotic cell: tension `Γ_LNI`.
-    LivingNecrotic,
-    /// Any other face: tension `gamma_bulk` (1).
-    Bulk,
 }
 
 /// The class of face `f`, given the cells' layers and the proliferative depth `λ`.

@@ -10,6 +10,7 @@
 mod layers;
 mod tensions;
 
-pub use layers::{face_class, layers, FaceClass};
+pub use crate::tissue::FaceClass;
+pub use layers::{classify_faces, face_class, layers, new_tissue, update_layers};
 pub mod proliferation;
 pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams};

@@ -11,7 +11,6 @@ use spheroid::integrate::LinearSolver;
 use spheroid::io::config::Config;
 use spheroid::mesh::Mesh;
 use spheroid::sim::SimParams;
-use spheroid::tissue::Tissue;
 use std::path::PathBuf;
 
 /// Options of `spheroid bench-solver`.
@@ -75,7 +74,8 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
         }
         let mesh = spheroid::init::generate(n, a.seed)
             .map_err(|e| Failure::other(anyhow!("generating a {n}-cell spheroid: {e}")))?;
-        let t = Tissue::new(mesh, Config::default().activity.gamma0);
+        let d = Config::default();
+        let t = spheroid::biology::new_tissue(mesh, d.activity.gamma0, d.proliferation.lambda);
         for &th in &a.threads {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(th)
@@ -130,7 +130,8 @@ pub fn check_implicit_memory(
         return Ok(());
     };
     let p = SimParams::from_config(cfg).energy;
-    let t = Tissue::new(mesh.clone(), cfg.activity.gamma0);
+    let t =
+        spheroid::biology::new_tissue(mesh.clone(), cfg.activity.gamma0, cfg.proliferation.lambda);
     let est = estimate_for(&t, &p, solver).map_err(Failure::other)?;
     let est = if peak_cells > est.cells {
         est.scaled_to(peak_cells)

@@ -9,7 +9,6 @@ use spheroid::io::{vt3d, vtu, InputError};
 use spheroid::mesh::{Mesh, Vec3};
 use spheroid::run::RunState;
 use spheroid::sim::{SimParams, Simulation};
-use spheroid::tissue::Tissue;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -150,10 +149,7 @@ fn run(
         .write("config.toml", cfg.to_toml_string().as_bytes())
         .with_context(|| format!("{}: cannot write config.toml", out.display()))
         .map_err(Failure::Other)?;
-    let params = SimParams::from_config(&cfg);
-    let tissue = Tissue::new(mesh, cfg.activity.gamma0);
-    let mut sim = Simulation::new(tissue, cfg.seed);
-    sim.start(&params);
+    let (sim, _) = Simulation::begin(&cfg, mesh);
     let mut state = RunState::new(cfg, sim);
     drive(&mut state, &folder, threads, quiet, &pool)
 }
@@ -280,7 +276,7 @@ fn forces(mesh: &Path, config: Option<&Path>, set: &[String], out: &Path) -> Res
     let cfg = Config::load(config, set)?;
     let m = read_mesh(mesh)?;
     let params = SimParams::from_config(&cfg);
-    let t = Tissue::new(m, cfg.activity.gamma0);
+    let t = spheroid::biology::new_tissue(m, cfg.activity.gamma0, cfg.proliferation.lambda);
     let mut mech = Mechanics::new();
     mech.prepare(&t, &params.energy);
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];

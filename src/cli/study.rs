@@ -20,11 +20,10 @@ use anyhow::{anyhow, Context};
 use spheroid::io::config::Config;
 use spheroid::io::output::RunFolder;
 use spheroid::run::{RunState, CHECKPOINT};
-use spheroid::sim::{SimParams, Simulation};
+use spheroid::sim::Simulation;
 use spheroid::study::collect::{run_result, FAILED};
 use spheroid::study::slurm::{sbatch_script, SlurmOptions};
 use spheroid::study::{parse_shard, shard_indices, Manifest, RunStatus, Sweep, MANIFEST};
-use spheroid::tissue::Tissue;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Proc, Stdio};
 use std::time::{Duration, Instant};
@@ -355,10 +354,7 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
             std::fs::create_dir_all(folder.join("snapshots"))
                 .with_context(|| format!("{}: cannot create snapshots/", folder.display()))
                 .map_err(Failure::Other)?;
-            let params = SimParams::from_config(&cfg);
-            let tissue = Tissue::new(mesh, cfg.activity.gamma0);
-            let mut sim = Simulation::new(tissue, cfg.seed);
-            sim.start(&params);
+            let (sim, _) = Simulation::begin(&cfg, mesh);
             RunState::new(cfg, sim)
         }
     };

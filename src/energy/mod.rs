@@ -66,9 +66,8 @@ pub(crate) mod v4;
 pub use v4::{limit_kernel, simd_level, SimdLevel};
 use v4::{simd_fn, Lanes, L4, P4, Q4, V4};
 
-use crate::biology::{face_class, FaceClass};
 use crate::mesh::{FaceId, Vec3};
-use crate::tissue::Tissue;
+use crate::tissue::{FaceClass, Tissue};
 use rayon::prelude::*;
 
 /// Mechanical parameters of the energy.
@@ -82,8 +81,6 @@ pub struct EnergyParams {
     pub gamma_lni: f64,
     /// Tension of every other face.
     pub gamma_bulk: f64,
-    /// Proliferative depth `λ`: cells with layer `≤ λ` are living.
-    pub lambda: u32,
 }
 
 impl Default for EnergyParams {
@@ -93,7 +90,6 @@ impl Default for EnergyParams {
             gamma_surface: 1.0,
             gamma_lni: 9.0,
             gamma_bulk: 1.0,
-            lambda: 1,
         }
     }
 }
@@ -272,10 +268,18 @@ impl Mechanics {
         Self::default()
     }
 
-    /// Flatten the topology and face tensions if the mesh, the layers or the
-    /// parameters changed.
+    /// Flatten the topology and face tensions if the mesh, the face classes
+    /// (their [`Tissue::layer_version`]) or the parameters changed.
+    ///
+    /// # Panics
+    /// If the tissue's faces were never classified
+    /// ([`crate::biology::update_layers`]).
     pub fn prepare(&mut self, t: &Tissue, p: &EnergyParams) {
-        let key = (t.mesh.topology_version(), layer_hash(&t.layer));
+        assert!(
+            t.face_class.len() >= t.mesh.face_capacity(),
+            "face classes missing: call biology::update_layers after a topological change"
+        );
+        let key = (t.mesh.topology_version(), t.layer_version);
         if self.version == Some(key) && self.params == Some(*p) {
             return;
         }
@@ -313,7 +317,7 @@ impl Mechanics {
             scratch.by_size[n].push(f);
             scratch.slot_ptr[f.idx()] = scratch.slot_verts.len() as u32;
             scratch.slot_verts.extend(verts.iter().map(|v| v.0));
-            let class = face_class(m, f, &t.layer, p.lambda);
+            let class = t.face_class[f.idx()];
             let sf = &mut scratch.slot_face[f.idx()];
             sf.tension = p.face_tension(class);
             sf.cells = [m.cell_capacity() as u32; 2];
@@ -779,16 +783,6 @@ fn in_order_sum(parts: Vec<f64>) -> f64 {
     parts.iter().sum()
 }
 
-fn layer_hash(layer: &[u32]) -> u64 {
-    // FNV-1a over the layers: face classes depend on them.
-    let mut h: u64 = 0xcbf29ce484222325;
-    for &l in layer {
-        h ^= l as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    h
-}
-
 simd_fn! {
     /// Copy the positions into the padded buffer; returns the live vertices' mean.
     /// Copy positions into the padded buffer (`dst.len()` of them from `src`).
@@ -1190,7 +1184,7 @@ mod tests {
         for f in t.mesh.faces() {
             let a = geometry::face_area(&t.mesh, f);
             assert!((m.last_face_area(&t.mesh, f).unwrap() - a).abs() < 1e-13);
-            let class = face_class(&t.mesh, f, &t.layer, p.lambda);
+            let class = crate::biology::face_class(&t.mesh, f, &t.layer, 1);
             area += p.face_tension(class) * a;
         }
         assert!((e.area - area).abs() < 1e-9 * area);
@@ -1215,37 +1209,28 @@ mod tests {
                 gamma_surface: 0.5 + seed as f64,
                 gamma_lni: 9.0,
                 gamma_bulk: 1.0,
-                lambda: 1,
             };
             let err = check::gradient_error(&t, &p, 1e-6);
             assert!(err < 1e-6, "seed {seed}: relative error {err:e}");
         }
     }
 
-    /// A generated aggregate, perturbed, with layers set (so that all three
-    /// face classes occur at `lambda = 2`).
+    /// A generated aggregate, perturbed, with layers and face classes set at
+    /// `lambda = 2` (so that all three face classes occur).
     fn generated(cells: usize, seed: u64) -> Tissue {
-        let mut t = Tissue::new(crate::init::generate(cells, seed).unwrap(), 1.0);
-        t.update_layers();
+        let mut t = crate::biology::new_tissue(crate::init::generate(cells, seed).unwrap(), 1.0, 2);
         perturb(&mut t, 0.1, seed);
         t
-    }
-
-    fn lni_params() -> EnergyParams {
-        EnergyParams {
-            lambda: 2,
-            ..EnergyParams::default()
-        }
     }
 
     #[test]
     fn forces_match_finite_differences_on_a_generated_aggregate() {
         let t = generated(150, 4);
-        let p = lni_params();
+        let p = EnergyParams::default();
         let mut classes: Vec<_> = t
             .mesh
             .faces()
-            .map(|f| face_class(&t.mesh, f, &t.layer, p.lambda))
+            .map(|f| crate::biology::face_class(&t.mesh, f, &t.layer, 2))
             .collect();
         classes.sort_by_key(|c| *c as u8);
         classes.dedup();
@@ -1258,8 +1243,7 @@ mod tests {
     /// edges, more than the vertex slots hold (the `vert_more` lists).
     #[test]
     fn forces_match_finite_differences_at_vertices_beyond_their_slots() {
-        let mut t = Tissue::new(crate::testkit::cube_block(3), 1.0);
-        t.update_layers();
+        let mut t = crate::biology::new_tissue(crate::testkit::cube_block(3), 1.0, 1);
         perturb(&mut t, 0.05, 11);
         let p = EnergyParams::default();
         let mut m = Mechanics::new();
@@ -1279,8 +1263,10 @@ mod tests {
     #[test]
     fn simd_and_portable_kernels_agree_bitwise() {
         println!("best kernel on this CPU: {:?}", simd_level());
-        for t in [aggregate(), generated(300, 5)] {
-            let p = lni_params();
+        for mut t in [aggregate(), generated(300, 5)] {
+            // Every face class (λ = 2).
+            crate::biology::update_layers(&mut t, 2);
+            let p = EnergyParams::default();
             let run = |limit: SimdLevel| {
                 limit_kernel(Some(limit));
                 let level = simd_level();
@@ -1321,7 +1307,7 @@ mod tests {
         // Large enough for the parallel passes (PAR_MIN_FACES).
         let t = generated(1000, 6);
         assert!(t.mesh.n_faces() >= PAR_MIN_FACES);
-        let p = lni_params();
+        let p = EnergyParams::default();
         let mut a = Mechanics::new();
         let mut b = Mechanics::new();
         b.parallel = true;

@@ -37,7 +37,6 @@ use crate::integrate::LinearSolver;
 use crate::io::config::Config;
 use crate::mesh::Mesh;
 use crate::sim::{SimParams, Simulation};
-use crate::tissue::Tissue;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 use std::fmt::Write as _;
@@ -164,12 +163,10 @@ pub enum CompareError {
 
 /// The starting simulation and parameters of a case (module docs).
 pub fn case_start(cfg: &Config, mesh: &Mesh, case: Case) -> (Simulation, SimParams) {
-    let mut p = SimParams::from_config(cfg);
-    p.sigma = 0.0;
-    p.proliferation.k0 = 0.0;
-    let tissue = Tissue::new(mesh.clone(), cfg.activity.gamma0);
-    let mut sim = Simulation::new(tissue, cfg.seed);
-    sim.start(&p);
+    let mut cfg = cfg.clone();
+    cfg.activity.sigma = 0.0;
+    cfg.proliferation.k0 = 0.0;
+    let (mut sim, p) = Simulation::begin(&cfg, mesh.clone());
     if case == Case::Grow {
         let mut rng = Pcg64::seed_from_u64(cfg.seed ^ 0x5851_f42d_4c95_7f2d);
         let t = &mut sim.tissue;

@@ -470,7 +470,26 @@ impl Config {
             gamma_surface: m.gamma_surface,
             gamma_lni: m.gamma_lni,
             gamma_bulk: m.gamma_bulk,
-            lambda: self.proliferation.lambda,
+        }
+    }
+
+    /// The active-tension parameters (`[activity]`).
+    pub fn activity_params(&self) -> crate::biology::ActivityParams {
+        let a = &self.activity;
+        crate::biology::ActivityParams {
+            sigma: a.sigma,
+            tau_m: a.tau_m,
+            gamma0: a.gamma0,
+        }
+    }
+
+    /// The rearrangement thresholds (`[rearrangement]`).
+    pub fn rearrangement_params(&self) -> crate::rewrite::RearrangementParams {
+        let r = &self.rearrangement;
+        crate::rewrite::RearrangementParams {
+            l_th: r.l_th,
+            l_new: r.l_new,
+            min_age: r.min_age,
         }
     }
 

@@ -9,6 +9,7 @@
 //! exterior, which every query that asks "which regions are around this
 //! element" reports as [`Region::Exterior`], a virtual cell.
 
+pub mod geometry;
 mod ids;
 mod store;
 mod validate;

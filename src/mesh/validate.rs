@@ -293,7 +293,7 @@ pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
             );
         }
         if opt.positive_volumes {
-            let vol = crate::geometry::cell_volume(m, c);
+            let vol = super::geometry::cell_volume(m, c);
             if vol.is_nan() || vol <= 0.0 {
                 return bad(
                     Entity::Cell(c),

@@ -7,6 +7,6 @@ pub use division::{
     divide, divide_random, division_plane, near_vertex_eps, Division, DivisionError, DEFAULT_EPS,
 };
 pub use transitions::{
-    h_to_i, h_to_i_allowed, i_to_h, i_to_h_allowed, sweep, sweep_candidates, HToI, IToH,
-    RearrangementParams, RearrangementTracker, RejectionMemo, SweepReport, TransitionError,
+    h_to_i, h_to_i_allowed, i_to_h, i_to_h_allowed, sweep_candidates, HToI, IToH,
+    RearrangementParams, Rearranger, RejectionMemo, SweepReport, TransitionError,
 };

@@ -37,7 +37,7 @@
 //! cells with positive volume). If that check fails the transaction is rolled
 //! back, so the mesh is exactly as before.
 //!
-//! **Triggers** ([`sweep`], [`RearrangementTracker`]). I → H for an edge
+//! **Triggers** ([`Rearranger`], [`sweep_candidates`]). I → H for an edge
 //! shorter than `ℓ_th`, older than `min_age` and shorter than at the previous
 //! step; H → I for a triangle whose three edges are shorter than `ℓ_th` and
 //! older than `min_age` and whose area is smaller than at the previous step.
@@ -49,6 +49,7 @@
 //! considered again in that sweep (so two adjacent triangles never collapse in
 //! one sweep, and a stale previous length of a reused slot is never read).
 
+use crate::energy::Mechanics;
 use crate::geometry::{cell_centre, cell_volume, face_area, face_centre};
 use crate::mesh::{CellId, EdgeId, Entity, FaceId, Mesh, MeshError, Region, Sign, Vec3, VertexId};
 use crate::tissue::Tissue;
@@ -1019,51 +1020,23 @@ fn triangle_ready(t: &Tissue, f: FaceId, prev: Option<f64>, p: &RearrangementPar
         && prev.is_some_and(|q| face_area(m, f) < q)
 }
 
-/// One pass of the rearrangement rules over the tissue (module docs): I → H
-/// for every ready edge, then H → I for every ready triangle, each in
-/// ascending id order, skipping elements made or changed earlier in the same
-/// sweep. `prev_edge_len[e]` and `prev_face_area[f]` are the edge lengths and
-/// face areas at the previous step by slot (NaN or out of range = unknown,
-/// which never counts as shrinking; [`RearrangementTracker`] keeps them).
+/// One pass of the rearrangement rules over candidate edges and triangles
+/// (module docs; each list in ascending id order): I → H for every ready
+/// edge, then H → I for every ready triangle, each in ascending id order,
+/// skipping elements made or changed earlier in the same sweep. The previous
+/// lengths and areas are given by lookups (`None` = unknown, never
+/// shrinking). [`Rearranger::sweep`] feeds it the short elements of the last
+/// force evaluation, so a step does not scan the mesh, and a
+/// [`RejectionMemo`] kept across steps, so a short edge that a rule rejects
+/// is not re-examined at every step while the topology stands still.
 ///
-/// After each accepted transition the layers are recomputed (a transition at
-/// the surface can make a cell a surface cell or take its exterior face
-/// away), then the new edges get birth time `tissue.time` and a tension from
-/// `draw_tension(tissue, e)`, called once per new edge in creation order (so a
-/// caller can draw from `N(γ0, σ_e²)` with `σ_e` from the current layers);
-/// a new triangle gets birth time `tissue.time`.
-pub fn sweep(
-    tissue: &mut Tissue,
-    prev_edge_len: &[f64],
-    prev_face_area: &[f64],
-    params: &RearrangementParams,
-    draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
-) -> SweepReport {
-    let edges: Vec<EdgeId> = tissue.mesh.edges().collect();
-    let triangles: Vec<FaceId> = tissue
-        .mesh
-        .faces()
-        .filter(|&f| tissue.mesh.face_edges(f).len() == 3)
-        .collect();
-    let by_slot = |v: &[f64], i: usize| v.get(i).copied().filter(|x| !x.is_nan());
-    sweep_candidates(
-        tissue,
-        &edges,
-        &triangles,
-        |_, e| by_slot(prev_edge_len, e.idx()),
-        |_, f| by_slot(prev_face_area, f.idx()),
-        params,
-        &mut RejectionMemo::default(),
-        draw_tension,
-    )
-}
-
-/// [`sweep`] restricted to candidate edges and triangles (each list in
-/// ascending id order), with the previous lengths and areas given by lookups
-/// (`None` = unknown, never shrinking). The run loop feeds it the short
-/// elements of the last force evaluation, so a step does not scan the mesh,
-/// and a [`RejectionMemo`] kept across steps, so a short edge that a rule
-/// rejects is not re-examined at every step while the topology stands still.
+/// After each accepted transition the layers and face classes are recomputed
+/// at proliferative depth `lambda` (a transition at the surface can make a
+/// cell a surface cell or take its exterior face away), then the new edges
+/// get birth time `tissue.time` and a tension from `draw_tension(tissue, e)`,
+/// called once per new edge in creation order (so a caller can draw from
+/// `N(γ0, σ_e²)` with `σ_e` from the current layers); a new triangle gets
+/// birth time `tissue.time`.
 #[allow(clippy::too_many_arguments)]
 pub fn sweep_candidates(
     tissue: &mut Tissue,
@@ -1072,6 +1045,7 @@ pub fn sweep_candidates(
     prev_edge_len: impl Fn(&Mesh, EdgeId) -> Option<f64>,
     prev_face_area: impl Fn(&Mesh, FaceId) -> Option<f64>,
     params: &RearrangementParams,
+    lambda: u32,
     memo: &mut RejectionMemo,
     mut draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
 ) -> SweepReport {
@@ -1099,7 +1073,7 @@ pub fn sweep_candidates(
         match i_to_h(&mut tissue.mesh, e, params.l_new) {
             Ok(r) => {
                 report.i_to_h += 1;
-                adopt(tissue, &r.new_edges, &mut draw_tension);
+                adopt(tissue, lambda, &r.new_edges, &mut draw_tension);
                 tissue.adopt_faces(&[r.triangle]);
                 touched.mark_edges(&r.new_edges);
                 touched.mark_edges(&r.changed_edges);
@@ -1142,7 +1116,7 @@ pub fn sweep_candidates(
         match h_to_i(&mut tissue.mesh, f, params.l_new) {
             Ok(r) => {
                 report.h_to_i += 1;
-                adopt(tissue, &[r.edge], &mut draw_tension);
+                adopt(tissue, lambda, &[r.edge], &mut draw_tension);
                 touched.mark_edges(&[r.edge]);
                 touched.mark_edges(&r.changed_edges);
                 touched.mark_faces(&r.changed_faces);
@@ -1158,127 +1132,66 @@ pub fn sweep_candidates(
     report
 }
 
-/// Refresh the layers, then give new edges their birth time and tension.
-fn adopt(tissue: &mut Tissue, edges: &[EdgeId], draw: &mut impl FnMut(&Tissue, EdgeId) -> f64) {
-    tissue.update_layers();
+/// Refresh the layers and face classes, then give new edges their birth time
+/// and tension.
+fn adopt(
+    tissue: &mut Tissue,
+    lambda: u32,
+    edges: &[EdgeId],
+    draw: &mut impl FnMut(&Tissue, EdgeId) -> f64,
+) {
+    crate::biology::update_layers(tissue, lambda);
     tissue.adopt_edges(edges, |t, e| draw(t, e));
 }
 
-/// The per-slot edge lengths and triangle areas of the previous step, for the
-/// "still shrinking" rules.
-///
-/// Each record carries the element's identity: an edge slot's two end
-/// vertices, a face slot's three vertices if it was a triangle. At the next
-/// step a record counts only if the slot still holds the same element; an
-/// edge re-ended by a rewrite, a split edge keeping its slot, a face that just
-/// became a triangle or a reused slot all read as "unknown" (not shrinking)
-/// for one step. Call [`RearrangementTracker::new`] once on the initial
-/// tissue, then [`RearrangementTracker::sweep`] once per time step after the
-/// vertices moved: it runs [`sweep`] against the stored values and then
-/// records the current ones. Buffers are reused (no allocation once sized).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct RearrangementTracker {
-    edges: Vec<Option<EdgeRecord>>,
-    faces: Vec<Option<TriangleRecord>>,
-    #[serde(skip)]
-    prev_len: Vec<f64>,
-    #[serde(skip)]
-    prev_area: Vec<f64>,
+/// The rearrangement step of the run loop: the candidates are the edges
+/// shorter than `2 ℓ_th` at the last force evaluation (a margin that catches
+/// edges crossing the threshold during the step) and the triangles on them;
+/// their previous lengths and areas come from that evaluation
+/// ([`Mechanics::last_edge_length`], [`Mechanics::last_face_area`]). Holds
+/// the [`RejectionMemo`] and the candidate buffers across steps (caches
+/// only: a fresh one takes the same decisions).
+#[derive(Clone, Debug, Default)]
+pub struct Rearranger {
+    memo: RejectionMemo,
+    short: Vec<EdgeId>,
+    triangles: Vec<FaceId>,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-struct EdgeRecord {
-    ends: [VertexId; 2],
-    length: f64,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-struct TriangleRecord {
-    verts: [VertexId; 3],
-    area: f64,
-}
-
-fn edge_key(m: &Mesh, e: EdgeId) -> [VertexId; 2] {
-    let ed = m.edge(e);
-    [ed.tail.min(ed.head), ed.tail.max(ed.head)]
-}
-
-fn triangle_key(m: &Mesh, f: FaceId) -> Option<[VertexId; 3]> {
-    let mut v: [VertexId; 3] = m.face_vertices(f).try_into().ok()?;
-    v.sort_unstable();
-    Some(v)
-}
-
-impl RearrangementTracker {
-    /// A tracker holding the current lengths and areas of `mesh`.
-    pub fn new(mesh: &Mesh) -> Self {
-        let mut t = Self::default();
-        t.record(mesh);
-        t
-    }
-
-    /// Store the current edge lengths and triangle areas.
-    pub fn record(&mut self, mesh: &Mesh) {
-        self.edges.clear();
-        self.edges.resize(mesh.edge_capacity(), None);
-        for e in mesh.edges() {
-            self.edges[e.idx()] = Some(EdgeRecord {
-                ends: edge_key(mesh, e),
-                length: mesh.edge_length(e),
-            });
-        }
-        self.faces.clear();
-        self.faces.resize(mesh.face_capacity(), None);
-        for f in mesh.faces() {
-            if let Some(verts) = triangle_key(mesh, f) {
-                self.faces[f.idx()] = Some(TriangleRecord {
-                    verts,
-                    area: face_area(mesh, f),
-                });
-            }
-        }
-    }
-
-    /// The recorded length of `e`, if the slot held the same edge then.
-    pub fn previous_edge_length(&self, mesh: &Mesh, e: EdgeId) -> Option<f64> {
-        let r = self.edges.get(e.idx()).copied().flatten()?;
-        (mesh.edge_alive(e) && r.ends == edge_key(mesh, e)).then_some(r.length)
-    }
-
-    /// The recorded area of the triangle `f`, if the slot held the same triangle then.
-    pub fn previous_triangle_area(&self, mesh: &Mesh, f: FaceId) -> Option<f64> {
-        let r = self.faces.get(f.idx()).copied().flatten()?;
-        (mesh.face_alive(f) && triangle_key(mesh, f) == Some(r.verts)).then_some(r.area)
-    }
-
-    /// Run [`sweep`] against the recorded values, then record the new state.
+impl Rearranger {
+    /// One sweep ([`sweep_candidates`]) after a step, with the lengths and
+    /// areas of `mech`'s last evaluation (of the positions before the step).
     pub fn sweep(
         &mut self,
         tissue: &mut Tissue,
+        mech: &Mechanics,
         params: &RearrangementParams,
+        lambda: u32,
         draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
     ) -> SweepReport {
-        let m = &tissue.mesh;
-        let mut prev_len = std::mem::take(&mut self.prev_len);
-        prev_len.clear();
-        prev_len.resize(m.edge_capacity(), f64::NAN);
-        for e in m.edges() {
-            if let Some(l) = self.previous_edge_length(m, e) {
-                prev_len[e.idx()] = l;
+        mech.edges_shorter_than(2.0 * params.l_th, &mut self.short);
+        self.triangles.clear();
+        for &e in &self.short {
+            if tissue.mesh.edge_alive(e) {
+                for &f in tissue.mesh.edge_faces(e) {
+                    if tissue.mesh.face_edges(f).len() == 3 {
+                        self.triangles.push(f);
+                    }
+                }
             }
         }
-        let mut prev_area = std::mem::take(&mut self.prev_area);
-        prev_area.clear();
-        prev_area.resize(m.face_capacity(), f64::NAN);
-        for f in m.faces() {
-            if let Some(a) = self.previous_triangle_area(m, f) {
-                prev_area[f.idx()] = a;
-            }
-        }
-        let report = sweep(tissue, &prev_len, &prev_area, params, draw_tension);
-        self.prev_len = prev_len;
-        self.prev_area = prev_area;
-        self.record(&tissue.mesh);
-        report
+        self.triangles.sort_unstable();
+        self.triangles.dedup();
+        sweep_candidates(
+            tissue,
+            &self.short,
+            &self.triangles,
+            |m, e| mech.last_edge_length(m, e),
+            |m, f| mech.last_face_area(m, f),
+            params,
+            lambda,
+            &mut self.memo,
+            draw_tension,
+        )
     }
 }
