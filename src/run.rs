@@ -55,6 +55,50 @@ pub struct FailureInfo {
     pub restored_t: f64,
 }
 
+/// Where a run stands. `summary.json` writes it as its `status` string
+/// ([`RunStatus::as_str`]: `running`, `finished`, or the reason the run
+/// stopped); a checkpoint stores it as before, nothing while running and the
+/// string otherwise.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum RunStatus {
+    /// Not started, running, or interrupted (resumable).
+    #[default]
+    Pending,
+    Finished,
+    /// Stopped, with the reason.
+    Failed(String),
+}
+
+impl RunStatus {
+    /// The `status` string of `summary.json`.
+    pub fn as_str(&self) -> &str {
+        match self {
+            RunStatus::Pending => "running",
+            RunStatus::Finished => "finished",
+            RunStatus::Failed(reason) => reason,
+        }
+    }
+}
+
+impl Serialize for RunStatus {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            RunStatus::Pending => s.serialize_none(),
+            other => s.serialize_some(other.as_str()),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RunStatus {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(match Option::<String>::deserialize(d)? {
+            None => RunStatus::Pending,
+            Some(s) if s == "finished" => RunStatus::Finished,
+            Some(reason) => RunStatus::Failed(reason),
+        })
+    }
+}
+
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunState {
@@ -69,8 +113,8 @@ pub struct RunState {
     pub next_checkpoint: u64,
     /// Wall time spent before the current session of this run.
     pub wall_seconds: f64,
-    /// `None` while running; `"finished"` or the reason the run stopped.
-    pub status: Option<String>,
+    /// Running, finished, or stopped with a reason.
+    pub status: RunStatus,
     /// Why the run failed, if it did.
     #[serde(default)]
     pub failure: Option<FailureInfo>,
@@ -165,7 +209,7 @@ impl RunState {
             next_output: 0,
             next_checkpoint: 1,
             wall_seconds: 0.0,
-            status: None,
+            status: RunStatus::Pending,
             failure: None,
             timing: Vec::new(),
             session_start: None,
@@ -233,7 +277,8 @@ impl RunState {
                     && rel.ends_with(".vtu")
                     && !keep.contains(rel.as_str());
                 let temporary = name.starts_with('.') && name.contains(".tmp");
-                let stale_final = self.status.is_none() && FINAL_FILES.contains(&rel.as_str());
+                let stale_final =
+                    self.status == RunStatus::Pending && FINAL_FILES.contains(&rel.as_str());
                 if stale_snapshot || temporary || stale_final {
                     std::fs::remove_file(entry.path()).map_err(werr(&rel))?;
                 }
@@ -248,7 +293,8 @@ impl RunState {
 
     fn done(&self) -> bool {
         let t = &self.sim.tissue;
-        t.mesh.n_cells() >= self.config.run.target_cells || t.time >= self.config.run.t_max
+        t.mesh.n_cells() >= self.config.run.target_cells
+            || self.config.run.t_max.is_some_and(|t_max| t.time >= t_max)
     }
 
     /// Run until a stopping rule holds, writing outputs into `folder`.
@@ -264,7 +310,7 @@ impl RunState {
         self.session_start = Some((start, wall0));
         match self.run_loop(folder, &params, start, wall0, progress) {
             Ok(()) => {
-                self.status = Some("finished".into());
+                self.status = RunStatus::Finished;
                 self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
                 self.finish_files(folder, &params)?;
                 self.checkpoint(folder)
@@ -350,7 +396,7 @@ impl RunState {
         };
         *self = good;
         self.wall_seconds = wall;
-        self.status = Some(format!(
+        self.status = RunStatus::Failed(format!(
             "failed: {} at t = {} ({}); the folder holds the last good state, t = {}",
             info.cause, info.t, info.entity, info.restored_t
         ));
@@ -461,7 +507,7 @@ impl RunState {
         let last = self.rows.last().cloned().unwrap_or_default();
         let c = &self.sim.counters;
         serde_json::json!({
-            "status": self.status.clone().unwrap_or_else(|| "running".into()),
+            "status": self.status.as_str(),
             "cells": self.sim.tissue.mesh.n_cells(),
             "t": self.sim.tissue.time,
             "steps": c.steps,
@@ -683,7 +729,7 @@ pub fn analyze_folder(
         progress.update(k as u64 + 1, snaps.len() as u64, file);
     }
     let out = dir.join("analysis.csv");
-    crate::io::write_atomic(&out, csv.as_bytes()).map_err(werr(&out.display().to_string()))?;
+    crate::io::write_durably(&out, csv.as_bytes()).map_err(werr(&out.display().to_string()))?;
     let plots =
         analysis::plots::write_timeseries_plots(&dir.join("timeseries.csv"), &dir.join("plots"))?;
     progress.finish(&format!(

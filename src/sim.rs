@@ -168,7 +168,8 @@ pub const MIN_CELL_VOLUME: f64 = 1e-9;
 /// one means the step is unstable.
 pub const MAX_STEP_DISPLACEMENT: f64 = 0.5;
 
-/// A fault to inject into a step, to test the failure handling.
+/// A fault to inject into a step, to test the failure handling (the test
+/// hook [`crate::hooks::INJECT_FAULT`]).
 #[doc(hidden)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Fault {

@@ -88,7 +88,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.integrator.refactor_every, 50);
     assert_eq!(c.integrator.cg_tol, 1e-8);
     assert_eq!(c.run.target_cells, 2000);
-    assert_eq!(c.run.t_max, 1e9);
+    assert_eq!(c.run.t_max, None);
     assert_eq!(c.run.output_every, 10.0);
     assert_eq!(c.run.checkpoint_every, 10.0);
     assert_eq!(c.run.validate_every, 0.0);

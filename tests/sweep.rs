@@ -263,8 +263,8 @@ fn local_run_resume_and_collect() {
     let victim = out.join(&m.runs[2].folder);
     std::fs::remove_file(victim.join("summary.json")).unwrap();
     let mut state = spheroid::run::RunState::load(&victim).unwrap();
-    assert_eq!(state.status.as_deref(), Some("finished"));
-    state.status = None;
+    assert_eq!(state.status, spheroid::run::RunStatus::Finished);
+    state.status = spheroid::run::RunStatus::Pending;
     state
         .checkpoint(&spheroid::io::output::RunFolder::new(&victim))
         .unwrap();

@@ -127,7 +127,7 @@ pub fn write_svg_and_png(
     svg: &str,
     scale: f32,
 ) -> Result<(), PictureError> {
-    crate::io::write_atomic(path, svg.as_bytes()).map_err(|source| PictureError::Io {
+    crate::io::write_durably(path, svg.as_bytes()).map_err(|source| PictureError::Io {
         file: path.to_path_buf(),
         source,
     })?;
@@ -136,7 +136,7 @@ pub fn write_svg_and_png(
         file: png_path.clone(),
         source,
     })?;
-    crate::io::write_atomic(&png_path, &png).map_err(|source| PictureError::Io {
+    crate::io::write_durably(&png_path, &png).map_err(|source| PictureError::Io {
         file: png_path,
         source,
     })

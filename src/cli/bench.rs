@@ -66,8 +66,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
     sizes.dedup();
     let mut rows = Vec::new();
     for n in sizes {
-        let need = spheroid::io::config::MEMORY_BASE_BYTES
-            + spheroid::io::config::MEMORY_BYTES_PER_CELL * n as u64;
+        let need = spheroid::io::config::memory_for_cells(n);
         if available_memory().is_some_and(|m| need > m) {
             eprintln!("{n} cells: skipped (the tissue alone would not fit in memory)");
             continue;
@@ -101,7 +100,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
             rows.push(row);
             let write = |name: &str, text: &str| -> Result<(), Failure> {
                 let p = a.out.join(name);
-                spheroid::io::write_atomic(&p, text.as_bytes())
+                spheroid::io::write_durably(&p, text.as_bytes())
                     .with_context(|| format!("{}: cannot write", p.display()))
                     .map_err(Failure::Other)
             };
@@ -161,11 +160,8 @@ pub fn check_implicit_memory(
     )))
 }
 
-/// The machine's available memory ([`spheroid::io::config::machine_memory`]), or
-/// the test hook `SPHEROID_MEMORY_LIMIT` (bytes) when it is set.
+/// The machine's available memory, or the test hook
+/// [`spheroid::hooks::MEMORY_LIMIT`] when it is set.
 fn available_memory() -> Option<u64> {
-    match std::env::var("SPHEROID_MEMORY_LIMIT") {
-        Ok(v) => v.trim().parse().ok(),
-        Err(_) => spheroid::io::config::machine_memory(),
-    }
+    spheroid::hooks::memory_limit().or_else(spheroid::sys::available_memory)
 }

@@ -7,7 +7,7 @@ use spheroid::io::config::{Config, InitialMesh};
 use spheroid::io::output::RunFolder;
 use spheroid::io::{vt3d, vtu, InputError};
 use spheroid::mesh::{Mesh, Vec3};
-use spheroid::run::RunState;
+use spheroid::run::{RunState, RunStatus};
 use spheroid::sim::{SimParams, Simulation};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -172,13 +172,13 @@ fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
         }
         e => Failure::input(e),
     })?;
-    if state.status.as_deref() == Some("finished") {
+    if state.status == RunStatus::Finished {
         if !quiet {
             eprintln!("{}: the run has already finished", dir.display());
         }
         return Ok(());
     }
-    state.status = None;
+    state.status = RunStatus::Pending;
     let pool = pool(threads)?;
     let folder = RunFolder::new(dir);
     state.restore_folder(&folder).map_err(Failure::other)?;
@@ -205,7 +205,7 @@ fn drive(
                 let t = &s.sim.tissue;
                 let msg = format!("t = {:.2}, {} divisions", t.time, s.sim.counters.divisions);
                 // Progress by cells, or by time when the time limit is the nearer stop.
-                if t_max < 1e8 {
+                if let Some(t_max) = t_max {
                     bar.update((1000.0 * t.time / t_max) as u64, 1000, &msg);
                 } else {
                     bar.update(t.mesh.n_cells() as u64, target, &msg);
@@ -230,19 +230,13 @@ fn drive(
     }
 }
 
-/// Test hook: `SPHEROID_INJECT_FAULT=KIND@STEP` (KIND: nonfinite, inverted,
-/// vanishing, exploding) damages the state at that step.
+/// The test hook [`spheroid::hooks::INJECT_FAULT`].
 fn inject_fault_from_env(state: &mut RunState) -> Result<(), Failure> {
-    let Ok(spec) = std::env::var("SPHEROID_INJECT_FAULT") else {
-        return Ok(());
-    };
-    let bad = |msg: String| Failure::input(anyhow!("SPHEROID_INJECT_FAULT: '{spec}': {msg}"));
-    let (kind, step) = spec
-        .split_once('@')
-        .ok_or_else(|| bad("expected KIND@STEP".into()))?;
-    let kind: spheroid::sim::Fault = kind.parse().map_err(bad)?;
-    let step: u64 = step.parse().map_err(|e| bad(format!("{e}")))?;
-    state.sim.inject_fault(kind, step);
+    if let Some((kind, step)) =
+        spheroid::hooks::injected_fault().map_err(|m| Failure::input(anyhow!(m)))?
+    {
+        state.sim.inject_fault(kind, step);
+    }
     Ok(())
 }
 
@@ -250,9 +244,8 @@ fn init(cells: usize, seed: u64, out: &Path) -> Result<(), Failure> {
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
     }
-    let need = spheroid::io::config::MEMORY_BASE_BYTES
-        .saturating_add((cells as u64).saturating_mul(spheroid::io::config::MEMORY_BYTES_PER_CELL));
-    if let Some(avail) = spheroid::io::config::machine_memory().filter(|&a| need > a) {
+    let need = spheroid::io::config::memory_for_cells(cells);
+    if let Some(avail) = spheroid::sys::available_memory().filter(|&a| need > a) {
         return Err(Failure::input(anyhow!(
             "--cells: {cells} cells need about {:.1} GB, more than the {:.1} GB this machine has available",
             need as f64 / 1e9,
@@ -286,7 +279,7 @@ fn forces(mesh: &Path, config: Option<&Path>, set: &[String], out: &Path) -> Res
         let x = f[v.idx()];
         let _ = writeln!(s, "{i},{:e},{:e},{:e}", x.x, x.y, x.z);
     }
-    spheroid::io::write_atomic(out, s.as_bytes())
+    spheroid::io::write_durably(out, s.as_bytes())
         .with_context(|| format!("{}: cannot write", out.display()))
         .map_err(Failure::Other)?;
     println!(

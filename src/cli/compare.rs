@@ -167,7 +167,7 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
     let rows = compare(&cfg, &mesh, &opts, &mut |r| {
         // Written after every run, so a long comparison leaves its results so far.
         so_far.push(r.clone());
-        let _ = spheroid::io::write_atomic(&partial, compare_csv(&so_far).as_bytes());
+        let _ = spheroid::io::write_durably(&partial, compare_csv(&so_far).as_bytes());
         if !quiet {
             eprintln!(
                 "{} {} dt {:e}: max dev {:.3e}, |dv|/v {:.2e}, {} steps, {:.2} s{}",
@@ -208,11 +208,11 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
         "v_tol": a.v_tol,
         "max_dev_slopes": slopes,
         "time_to_solution": tts,
-        "load_average": load_average(),
+        "load_average": spheroid::sys::load_average(),
     });
     let write = |name: &str, text: &str| -> Result<(), Failure> {
         let p = a.out.join(name);
-        spheroid::io::write_atomic(&p, text.as_bytes())
+        spheroid::io::write_durably(&p, text.as_bytes())
             .with_context(|| format!("{}: cannot write", p.display()))
             .map_err(Failure::Other)
     };
@@ -271,7 +271,7 @@ fn stability(
         },
     );
     let p = a.out.join("stability.csv");
-    spheroid::io::write_atomic(
+    spheroid::io::write_durably(
         &p,
         spheroid::experiments::compare::stability_csv(&rows, limit).as_bytes(),
     )
@@ -289,14 +289,4 @@ fn stability(
 
 fn out_name(p: &Path) -> String {
     p.display().to_string()
-}
-
-/// The 1-minute load average (from `/proc/loadavg`).
-pub fn load_average() -> Option<f64> {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
 }

@@ -189,7 +189,7 @@ fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Failure>
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
-    spheroid::io::write_atomic(path, bytes)
+    spheroid::io::write_durably(path, bytes)
         .with_context(|| format!("{}: cannot write", path.display()))
         .map_err(Failure::Other)
 }
@@ -341,9 +341,9 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
         None
     };
     let mut state = match resumed {
-        Some(s) if s.status.as_deref() == Some("finished") => return Ok(()),
+        Some(s) if s.status == RunStatus::Finished => return Ok(()),
         Some(mut s) => {
-            s.status = None;
+            s.status = RunStatus::Pending;
             s.restore_folder(&RunFolder::new(folder))
                 .map_err(Failure::other)?;
             s

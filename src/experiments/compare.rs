@@ -217,7 +217,7 @@ fn run_to(
     budget_s: Option<f64>,
 ) -> Outcome {
     let t0 = Instant::now();
-    let c0 = thread_cpu_seconds();
+    let c0 = crate::sys::thread_cpu_seconds();
     let mut error = None;
     let mut over_budget = false;
     while t_end - sim.tissue.time > 1e-9 * dt {
@@ -241,18 +241,11 @@ fn run_to(
         error,
         over_budget,
         wall_s: t0.elapsed().as_secs_f64(),
-        cpu_s: match (c0, thread_cpu_seconds()) {
+        cpu_s: match (c0, crate::sys::thread_cpu_seconds()) {
             (Some(a), Some(b)) => b - a,
             _ => f64::NAN,
         },
     }
-}
-
-/// CPU time of the calling thread (seconds) from `/proc/thread-self/schedstat`.
-pub fn thread_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
 }
 
 /// Whether two meshes have the same live elements with the same incidences.
@@ -710,7 +703,7 @@ pub fn stability_run(
         dt,
         ..with_method(&p, method)
     };
-    let c0 = thread_cpu_seconds();
+    let c0 = crate::sys::thread_cpu_seconds();
     let energy_start = sim.energy(&p).total();
     let (mut last, mut rises, mut max_rise, mut min_volume) =
         (energy_start, 0u64, 0.0f64, f64::INFINITY);
@@ -759,7 +752,7 @@ pub fn stability_run(
         min_volume,
         i_to_h: sim.counters.i_to_h,
         h_to_i: sim.counters.h_to_i,
-        cpu_s: match (c0, thread_cpu_seconds()) {
+        cpu_s: match (c0, crate::sys::thread_cpu_seconds()) {
             (Some(a), Some(b)) => b - a,
             _ => f64::NAN,
         },

@@ -74,8 +74,7 @@ impl FactorEstimate {
 
     /// Estimated peak memory of a run with `solver` on this tissue (module docs).
     pub fn run_bytes(&self, solver: LinearSolver) -> u64 {
-        let base = crate::io::config::MEMORY_BASE_BYTES
-            + crate::io::config::MEMORY_BYTES_PER_CELL * self.cells as u64;
+        let base = crate::io::config::memory_for_cells(self.cells);
         base + self.matrix_bytes()
             + if needs_factor(solver) {
                 self.factor_bytes()
@@ -175,21 +174,6 @@ fn estimate(t: &Tissue, p: &EnergyParams, symbolic: bool) -> Result<FactorEstima
     })
 }
 
-/// The process's peak resident set size (`VmHWM`), bytes.
-pub fn peak_rss_bytes() -> Option<u64> {
-    proc_status_kb("VmHWM:").map(|kb| kb * 1024)
-}
-
-fn proc_status_kb(field: &str) -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    s.lines()
-        .find(|l| l.starts_with(field))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()
-}
-
 /// One size of `spheroid bench-solver`: times in milliseconds (assembly,
 /// numeric factorization and solve per step, averaged over the steps after
 /// the first; symbolic once).
@@ -230,7 +214,7 @@ pub fn bench_size(
     steps: usize,
     available: Option<u64>,
 ) -> Result<ScalingRow, ImplicitError> {
-    let hwm0 = peak_rss_bytes().unwrap_or(0);
+    let hwm0 = crate::sys::peak_rss_bytes().unwrap_or(0);
     let est = estimate_factor(t, p)?;
     let mb = |b: u64| b as f64 / 1e6;
     let mut row = ScalingRow {
@@ -284,7 +268,7 @@ pub fn bench_size(
     row.numeric_ms = per(s.numeric_s, s1.numeric_s);
     row.solve_ms = per(s.solve_s, s1.solve_s);
     row.symbolic_ms = s.symbolic_s * 1e3;
-    let hwm1 = peak_rss_bytes().unwrap_or(0);
+    let hwm1 = crate::sys::peak_rss_bytes().unwrap_or(0);
     row.peak_rss_mb = mb(hwm1);
     row.peak_rss_rise_mb = mb(hwm1.saturating_sub(hwm0));
     drop(st);

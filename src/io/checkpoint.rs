@@ -15,7 +15,6 @@
 
 use serde::de::DeserializeOwned;
 use serde::Serialize;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 16] = b"SPHEROID-CKPT-1\n";
@@ -40,16 +39,6 @@ fn invalid(file: &Path, msg: impl Into<String>) -> CheckpointError {
     }
 }
 
-/// 64-bit FNV-1a hash.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
-}
-
 /// The bytes of a checkpoint of `state`.
 pub fn encode<T: Serialize>(state: &T) -> Result<Vec<u8>, String> {
     let mut payload = Vec::new();
@@ -57,7 +46,7 @@ pub fn encode<T: Serialize>(state: &T) -> Result<Vec<u8>, String> {
     let mut out = Vec::with_capacity(HEADER + payload.len());
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
+    out.extend_from_slice(&crate::sys::fnv1a(&payload).to_le_bytes());
     out.extend_from_slice(&payload);
     Ok(out)
 }
@@ -86,7 +75,7 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8], file: &Path) -> Result<T, Check
             ),
         ));
     }
-    if fnv1a(payload) != sum {
+    if crate::sys::fnv1a(payload) != sum {
         return Err(invalid(file, "checksum mismatch (the file is damaged)"));
     }
     ciborium::from_reader(payload).map_err(|e| invalid(file, e.to_string()))
@@ -111,32 +100,7 @@ pub fn save<T: Serialize>(state: &T, file: &Path) -> Result<(), CheckpointError>
         source,
     };
     let bytes = encode(state).map_err(|e| io(std::io::Error::other(e)))?;
-    write_durably(file, &bytes).map_err(io)
-}
-
-/// Temporary sibling, `fsync`, rename, `fsync` of the folder.
-pub fn write_durably(file: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = file
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let name = file
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "checkpoint".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, file)?;
-    // The rename is durable only once the folder's entry is on disk.
-    if let Ok(d) = std::fs::File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    crate::io::write_durably(file, &bytes).map_err(io)
 }
 
 #[cfg(test)]

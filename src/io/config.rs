@@ -327,14 +327,38 @@ pub enum IntegratorKind {
     Implicit,
 }
 
+/// `run.t_max` values from this one up mean "no time limit" (no run gets
+/// there); such a limit is written back as [`NO_TIME_LIMIT`].
+pub const NO_TIME_LIMIT_FROM: f64 = 1e8;
+/// How a configuration file says "no time limit" (the default's value).
+pub const NO_TIME_LIMIT: f64 = 1e9;
+
+/// `run.t_max` in files: a number; `None` is [`NO_TIME_LIMIT`].
+mod time_limit {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(t: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(t.unwrap_or(super::NO_TIME_LIMIT))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        let t = f64::deserialize(d)?;
+        // NaN stays a limit (and fails validation).
+        let unlimited = t >= super::NO_TIME_LIMIT_FROM;
+        Ok((!unlimited).then_some(t))
+    }
+}
+
 /// `[run]`: stopping and output.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
     /// Stop at this cell count.
     pub target_cells: usize,
-    /// Stop at this time.
-    pub t_max: f64,
+    /// Stop at this time; `None`: no time limit (the key's values
+    /// `≥` [`NO_TIME_LIMIT_FROM`], e.g. the default `1e9`).
+    #[serde(with = "time_limit")]
+    pub t_max: Option<f64>,
     /// Time between outputs.
     pub output_every: f64,
     /// Time between checkpoints.
@@ -628,7 +652,9 @@ impl Config {
 
         let run = &self.run;
         int_ge("run.target_cells", run.target_cells as u64, 1)?;
-        float("run.t_max", run.t_max, Gt(0.0))?;
+        if let Some(t_max) = run.t_max {
+            float("run.t_max", t_max, Gt(0.0))?;
+        }
         float("run.output_every", run.output_every, Gt(0.0))?;
         float("run.checkpoint_every", run.checkpoint_every, Gt(0.0))?;
         float("run.validate_every", run.validate_every, Ge(0.0))?;
@@ -1017,32 +1043,25 @@ pub const MEMORY_BYTES_PER_CELL: u64 = 24 * 1024;
 /// Memory of a run apart from its tissue (program, buffers).
 pub const MEMORY_BASE_BYTES: u64 = 16 << 20;
 
-/// The memory the machine can give a new process: `MemAvailable` of
-/// `/proc/meminfo` (or `MemTotal` if the kernel gives no estimate), in bytes.
-pub fn machine_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let field = |name: &str| {
-        text.lines()
-            .find(|l| l.starts_with(name))
-            .and_then(|l| l.split_whitespace().nth(1))
-            .and_then(|kb| kb.parse::<u64>().ok())
-            .map(|kb| kb * 1024)
-    };
-    field("MemAvailable:").or_else(|| field("MemTotal:"))
+/// Estimated peak memory (bytes) of an explicit run whose largest tissue has
+/// `cells` cells: the one estimate (runs, `init`, `bench-solver`, and the
+/// base of the semi-implicit estimate).
+pub fn memory_for_cells(cells: usize) -> u64 {
+    MEMORY_BASE_BYTES.saturating_add((cells as u64).saturating_mul(MEMORY_BYTES_PER_CELL))
 }
 
 impl Config {
     /// The largest tissue a run of this configuration is expected to hold, and
     /// the key that sets it: the starting tissue (`start_cells`, or
     /// `mesh.cells` for a generated one), or `run.target_cells` if the run is
-    /// meant to grow to it (no time limit: `run.t_max ≥ 1e8`).
+    /// meant to grow to it (no time limit, `run.t_max`).
     pub fn peak_cells(&self, start_cells: Option<usize>) -> (usize, &'static str) {
         let start = match (&self.mesh.initial, start_cells) {
             (_, Some(n)) => (n, "mesh.initial"),
             (InitialMesh::Generate, None) => (self.mesh.cells, "mesh.cells"),
             (InitialMesh::File(_), None) => (0, "mesh.initial"),
         };
-        if self.run.t_max >= 1e8 && self.run.target_cells > start.0 {
+        if self.run.t_max.is_none() && self.run.target_cells > start.0 {
             (self.run.target_cells, "run.target_cells")
         } else {
             start
@@ -1051,12 +1070,11 @@ impl Config {
 
     /// Estimated peak memory (bytes) of a run of this configuration.
     pub fn estimated_memory(&self, start_cells: Option<usize>) -> u64 {
-        let (n, _) = self.peak_cells(start_cells);
-        MEMORY_BASE_BYTES.saturating_add((n as u64).saturating_mul(MEMORY_BYTES_PER_CELL))
+        memory_for_cells(self.peak_cells(start_cells).0)
     }
 
     /// Refuse a run whose estimated memory exceeds `available` bytes (the
-    /// machine's, [`machine_memory`], when `None`); `origin` names the
+    /// machine's, [`crate::sys::available_memory`], when `None`); `origin` names the
     /// configuration's source in the error.
     pub fn check_memory(
         &self,
@@ -1064,7 +1082,7 @@ impl Config {
         available: Option<u64>,
         origin: &str,
     ) -> Result<(), ConfigError> {
-        let Some(avail) = available.or_else(machine_memory) else {
+        let Some(avail) = available.or_else(crate::sys::available_memory) else {
             return Ok(());
         };
         let need = self.estimated_memory(start_cells);
@@ -1151,7 +1169,7 @@ mod tests {
         c.run.target_cells = 5_000_000;
         let e = c.check_memory(None, Some(16 << 30), "x.toml").unwrap_err();
         assert_eq!(e.key(), Some("run.target_cells"));
-        c.run.t_max = 10.0;
+        c.run.t_max = Some(10.0);
         assert!(c.check_memory(None, Some(16 << 30), "x.toml").is_ok());
     }
 

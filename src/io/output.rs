@@ -118,6 +118,6 @@ impl RunFolder {
         format!("snapshots/snap_{index:05}.vtu")
     }
     pub fn write(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
-        super::write_atomic(&self.path(name), bytes)
+        super::write_durably(&self.path(name), bytes)
     }
 }

@@ -355,5 +355,5 @@ pub fn to_string(m: &Mesh) -> String {
 
 /// Write a mesh to a `.vt3d` file atomically.
 pub fn write(m: &Mesh, path: &Path) -> std::io::Result<()> {
-    super::write_atomic(path, to_string(m).as_bytes())
+    super::write_durably(path, to_string(m).as_bytes())
 }

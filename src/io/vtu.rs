@@ -393,7 +393,7 @@ pub fn write_with(
     encoding: Encoding,
 ) -> Result<(), WriteError> {
     let bytes = to_bytes(mesh, cell_data, encoding)?;
-    super::write_atomic(path, &bytes).map_err(|source| WriteError::Io {
+    super::write_durably(path, &bytes).map_err(|source| WriteError::Io {
         file: path.to_path_buf(),
         source,
     })
@@ -413,7 +413,7 @@ pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> std::io::Result<()> 
         );
     }
     s.push_str("  </Collection>\n</VTKFile>\n");
-    super::write_atomic(path, s.as_bytes())
+    super::write_durably(path, s.as_bytes())
 }
 
 // ===== reading ====================================================================

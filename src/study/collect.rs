@@ -51,15 +51,9 @@ pub enum CollectError {
     },
 }
 
-/// Where a run stands.
-#[derive(Clone, Debug, PartialEq)]
-pub enum RunStatus {
-    Finished,
-    /// Stopped, with the reason (from `summary.json` or `failed.txt`).
-    Failed(String),
-    /// Not started, or interrupted (resumable).
-    Pending,
-}
+/// Where a run stands (for a sweep's run: the reason of a failure from
+/// `summary.json` or `failed.txt`).
+pub use crate::run::RunStatus;
 
 /// A run's status and final summary (if any).
 #[derive(Clone, Debug)]
@@ -145,7 +139,7 @@ fn num(x: f64) -> String {
 }
 
 fn write(file: PathBuf, text: &str, files: &mut Vec<PathBuf>) -> Result<(), CollectError> {
-    crate::io::write_atomic(&file, text.as_bytes()).map_err(|source| CollectError::Write {
+    crate::io::write_durably(&file, text.as_bytes()).map_err(|source| CollectError::Write {
         file: file.clone(),
         source,
     })?;

@@ -107,15 +107,10 @@ pub fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn fnv1a(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
 /// The seed of replica `replica` of the point named `point` (see the module docs).
 pub fn derive_seed(base_seed: u64, point: &str, replica: u32) -> u64 {
-    mix(mix(mix(base_seed) ^ fnv1a(point)) ^ replica as u64) & (i64::MAX as u64)
+    mix(mix(mix(base_seed) ^ crate::sys::fnv1a(point.as_bytes())) ^ replica as u64)
+        & (i64::MAX as u64)
 }
 
 /// A value in its shortest written form (for folder names and tables).

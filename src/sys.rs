@@ -1,0 +1,76 @@
+//! The machine and the process, as Linux reports them in `/proc`, and the one
+//! 64-bit FNV-1a hash of the crate. Every reader returns `None` where the file
+//! or field is missing (another system): the callers then skip what needs it.
+
+/// The first number of the line of `/proc/<file>` that starts with `field`
+/// (e.g. `VmHWM:` of `self/status`, in kB), or of its first line if
+/// `field` is empty.
+fn proc_number(file: &str, field: &str) -> Option<f64> {
+    let text = std::fs::read_to_string(format!("/proc/{file}")).ok()?;
+    let line = if field.is_empty() {
+        text.lines().next()?
+    } else {
+        text.lines().find(|l| l.starts_with(field))?
+    };
+    let mut words = line.split_whitespace();
+    if !field.is_empty() {
+        words.next();
+    }
+    words.next()?.parse().ok()
+}
+
+/// The memory the machine can give a new process: `MemAvailable` of
+/// `/proc/meminfo` (or `MemTotal` if the kernel gives no estimate), in bytes.
+pub fn available_memory() -> Option<u64> {
+    let kb =
+        proc_number("meminfo", "MemAvailable:").or_else(|| proc_number("meminfo", "MemTotal:"))?;
+    Some(kb as u64 * 1024)
+}
+
+/// The process's peak resident set size (`VmHWM` of `/proc/self/status`), bytes.
+pub fn peak_rss_bytes() -> Option<u64> {
+    Some(proc_number("self/status", "VmHWM:")? as u64 * 1024)
+}
+
+/// CPU time of the calling thread (seconds), from `/proc/thread-self/schedstat`.
+pub fn thread_cpu_seconds() -> Option<f64> {
+    Some(proc_number("thread-self/schedstat", "")? * 1e-9)
+}
+
+/// The 1-minute load average, from `/proc/loadavg`.
+pub fn load_average() -> Option<f64> {
+    proc_number("loadavg", "")
+}
+
+/// 64-bit FNV-1a hash of `bytes` (checkpoint checksums, sweep seeds).
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv1a_matches_the_reference_values() {
+        // The FNV-1a test vectors of the reference implementation.
+        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+
+    #[test]
+    fn proc_readers_read_this_machine() {
+        if std::path::Path::new("/proc/self/status").exists() {
+            assert!(peak_rss_bytes().is_some_and(|b| b > 0));
+            assert!(available_memory().is_some_and(|b| b > 0));
+            assert!(thread_cpu_seconds().is_some_and(|s| s >= 0.0));
+            assert!(load_average().is_some_and(|l| l >= 0.0));
+        }
+    }
+}
