@@ -134,7 +134,7 @@ pub struct CompareRow {
     pub steps: u64,
     /// Semi-implicit trial steps rejected by the event limits.
     pub rejections: u64,
-    /// Rejections by cause (see [`super::SolverStats`]).
+    /// Rejections by cause (see [`crate::integrate::SolverStats`]).
     pub rejected_displacement: u64,
     pub rejected_edge: u64,
     pub rejected_volume: u64,

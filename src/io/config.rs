@@ -38,7 +38,7 @@
 //! | `integrator.refactor_every` | `50` | steps one factorization serves (`"lagged"`, `"frozen_pcg"`) | integer ≥ 1 |
 //! | `integrator.cg_tol` | `1e-8` | relative residual at which CG stops (`"frozen_pcg"`, `"block_jacobi"`) | `0 < cg_tol < 1` |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |
-//! | `run.t_max` | `1e9` | stop at this time | `τ`, > 0 |
+//! | `run.t_max` | `1e9` | stop at this time; values ≥ `1e8` mean no time limit (the default) | `τ`, > 0 |
 //! | `run.output_every` | `10.0` | time between snapshots and time-series rows | `τ`, > 0 |
 //! | `run.checkpoint_every` | `10.0` | time between checkpoints | `τ`, > 0 |
 //! | `run.validate_every` | `0.0` | time between full topology validations; 0 = only at outputs | `τ`, ≥ 0 |
@@ -1019,7 +1019,8 @@ fn suggest(key: &str) -> Option<String> {
         .map(|(_, k)| k)
 }
 
-fn edit_distance(a: &str, b: &str) -> usize {
+/// Levenshtein distance (for "did you mean").
+pub(crate) fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().collect();
     let mut row: Vec<usize> = (0..=b.len()).collect();
     for (i, ca) in a.chars().enumerate() {
@@ -1107,6 +1108,26 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each default has one owner, `configs/default.toml`: the `Default`
+    /// values of the parameter structs (used where no configuration is at
+    /// hand) are the ones it gives.
+    #[test]
+    fn rust_defaults_equal_the_default_configuration() {
+        let c = Config::default();
+        assert_eq!(EnergyParams::default(), c.energy_params());
+        assert_eq!(ProliferationParams::default(), c.proliferation_params());
+        assert_eq!(crate::biology::ActivityParams::default(), c.activity_params());
+        assert_eq!(
+            crate::rewrite::RearrangementParams::default(),
+            c.rearrangement_params()
+        );
+        let limits = crate::integrate::EventLimits::default();
+        assert_eq!(limits.l_th, c.rearrangement.l_th);
+        assert_eq!(limits.v_div, c.proliferation.division_volume);
+        assert_eq!(crate::rewrite::division::REFERENCE_L_TH, c.rearrangement.l_th);
+        assert_eq!(c.run.t_max, None);
+    }
 
     #[test]
     fn override_values_parse_as_toml_or_fall_back_to_strings() {

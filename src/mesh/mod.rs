@@ -16,7 +16,7 @@ mod validate;
 
 pub use ids::{CellId, EdgeId, FaceId, Region, Sign, VertexId};
 pub use store::{Edge, Mesh, Renumbering, Vec3};
-pub use validate::{validate, validate_with, Entity, ValidateOptions};
+pub use validate::{validate, validate_scope, validate_with, Entity, Scope, ValidateOptions};
 
 /// Why a mesh is not a valid tissue.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]

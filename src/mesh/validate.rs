@@ -4,7 +4,7 @@
 use super::ids::{CellId, EdgeId, FaceId, Region, Sign, VertexId};
 use super::store::Mesh;
 use super::MeshError;
-use std::collections::{HashMap, HashSet};
+use std::collections::BTreeMap;
 use std::fmt;
 
 /// The element a validation failure is about.
@@ -52,6 +52,22 @@ impl Default for ValidateOptions {
     }
 }
 
+/// Which elements [`validate_scope`] checks.
+#[derive(Clone, Copy, Debug)]
+pub enum Scope<'a> {
+    /// Every live element: the whole mesh.
+    All,
+    /// The given elements (those a rewrite touched). When the mesh was valid
+    /// before the rewrite and the lists hold every element whose incidences
+    /// it changed, this certifies the whole mesh.
+    Elements {
+        vertices: &'a [VertexId],
+        edges: &'a [EdgeId],
+        faces: &'a [FaceId],
+        cells: &'a [CellId],
+    },
+}
+
 /// Check every invariant of a valid tissue; the error names the offending element.
 pub fn validate(m: &Mesh) -> Result<(), MeshError> {
     validate_with(m, ValidateOptions::default())
@@ -59,247 +75,371 @@ pub fn validate(m: &Mesh) -> Result<(), MeshError> {
 
 /// [`validate`] with a choice of the optional checks.
 pub fn validate_with(m: &Mesh, opt: ValidateOptions) -> Result<(), MeshError> {
-    // Vertices: finite positions; reverse incidence matches edges.
-    for v in m.vertices() {
-        let p = m.pos(v);
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return bad(Entity::Vertex(v), "has a non-finite position");
+    validate_scope(m, Scope::All, opt)
+}
+
+/// The invariants of [`validate`] for the elements of `scope`: the one
+/// invariant checker of the crate (the rewrites check what they touched with
+/// it). Elements are checked vertices first, then edges, faces and cells, each
+/// in the order given (ascending ids for [`Scope::All`]), and the first
+/// violation is reported, so the element an error names does not depend on
+/// anything but the mesh and the scope. Every check is local to its element
+/// and its neighbours; a violation between two elements (two edges joining
+/// the same vertices, two faces between the same regions) is reported at the
+/// one with the larger id, naming the other.
+pub fn validate_scope(m: &Mesh, scope: Scope<'_>, opt: ValidateOptions) -> Result<(), MeshError> {
+    let (all_v, all_e, all_f, all_c);
+    let (vs, es, fs, cs, all) = match scope {
+        Scope::All => {
+            all_v = m.vertices().collect::<Vec<_>>();
+            all_e = m.edges().collect::<Vec<_>>();
+            all_f = m.faces().collect::<Vec<_>>();
+            all_c = m.cells().collect::<Vec<_>>();
+            (&all_v[..], &all_e[..], &all_f[..], &all_c[..], true)
         }
-        for &e in m.vertex_edges(v) {
-            if !m.edge_alive(e) {
-                return bad(Entity::Vertex(v), format!("lists dead {e}"));
-            }
-            if m.edge(e).other(v).is_none() {
-                return bad(
-                    Entity::Vertex(v),
-                    format!("lists {e}, which does not end at it"),
-                );
-            }
+        Scope::Elements {
+            vertices,
+            edges,
+            faces,
+            cells,
+        } => (vertices, edges, faces, cells, false),
+    };
+    for &v in vs {
+        if !m.vertex_alive(v) {
+            return bad(Entity::Vertex(v), "is dead");
+        }
+        check_vertex(m, v)?;
+    }
+    for &e in es {
+        if !m.edge_alive(e) {
+            return bad(Entity::Edge(e), "is dead");
+        }
+        check_edge(m, e, opt, all)?;
+    }
+    for &f in fs {
+        if !m.face_alive(f) {
+            return bad(Entity::Face(f), "is dead");
+        }
+        check_face(m, f, all)?;
+    }
+    for &f in fs {
+        check_face_pairs(m, f)?;
+    }
+    if opt.strict_degrees {
+        for &v in vs {
+            check_vertex_degrees(m, v)?;
         }
     }
-    // Edges.
-    let mut pairs: HashMap<(VertexId, VertexId), EdgeId> = HashMap::new();
-    for e in m.edges() {
-        let ed = m.edge(e);
-        for v in [ed.tail, ed.head] {
-            if !m.vertex_alive(v) {
-                return bad(Entity::Edge(e), format!("ends at dead {v}"));
-            }
-            if !m.vertex_edges(v).contains(&e) {
-                return bad(
-                    Entity::Edge(e),
-                    format!("is missing from the edge list of {v}"),
-                );
-            }
+    for &c in cs {
+        if !m.cell_alive(c) {
+            return bad(Entity::Cell(c), "is dead");
         }
-        if ed.tail == ed.head {
-            return bad(Entity::Edge(e), "is degenerate (both ends are one vertex)");
+        check_cell(m, c, opt)?;
+    }
+    Ok(())
+}
+
+/// A vertex: finite position; its edge list names live edges that end at it.
+fn check_vertex(m: &Mesh, v: VertexId) -> Result<(), MeshError> {
+    let p = m.pos(v);
+    if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+        return bad(Entity::Vertex(v), "has a non-finite position");
+    }
+    for &e in m.vertex_edges(v) {
+        if !m.edge_alive(e) {
+            return bad(Entity::Vertex(v), format!("lists dead {e}"));
         }
-        let key = (ed.tail.min(ed.head), ed.tail.max(ed.head));
-        if let Some(o) = pairs.insert(key, e) {
-            return bad(Entity::Edge(e), format!("joins the same vertices as {o}"));
-        }
-        for &f in m.edge_faces(e) {
-            if !m.face_alive(f) || m.edge_position_in_face(f, e).is_none() {
-                return bad(
-                    Entity::Edge(e),
-                    format!("lists {f}, which does not contain it"),
-                );
-            }
-        }
-        if opt.strict_degrees {
-            let nf = m.edge_faces(e).len();
-            if nf != 3 {
-                return bad(Entity::Edge(e), format!("lies in {nf} faces (3 expected)"));
-            }
-            let nr = m.edge_regions(e).len();
-            if nr != 3 {
-                return bad(
-                    Entity::Edge(e),
-                    format!("lies between {nr} regions (3 expected)"),
-                );
-            }
+        if m.edge(e).other(v).is_none() {
+            return bad(
+                Entity::Vertex(v),
+                format!("lists {e}, which does not end at it"),
+            );
         }
     }
-    // Faces.
-    let mut region_pairs: HashMap<(Region, Region), FaceId> = HashMap::new();
-    for f in m.faces() {
-        let edges = m.face_edges(f);
-        let n = edges.len();
-        if n < 3 {
+    Ok(())
+}
+
+/// Strict degrees of a vertex: 4 edges and 4 regions.
+fn check_vertex_degrees(m: &Mesh, v: VertexId) -> Result<(), MeshError> {
+    let ne = m.vertex_edges(v).len();
+    if ne != 4 {
+        return bad(Entity::Vertex(v), format!("joins {ne} edges (4 expected)"));
+    }
+    let nr = m.vertex_regions(v).len();
+    if nr != 4 {
+        return bad(
+            Entity::Vertex(v),
+            format!("touches {nr} regions (4 expected)"),
+        );
+    }
+    Ok(())
+}
+
+/// An edge: live distinct ends that list it, no other edge between the same
+/// ends, its faces contain it; with strict degrees 3 faces and 3 regions.
+/// With `ordered` (every edge checked in ascending order) a parallel edge is
+/// reported when the larger of the two is reached.
+fn check_edge(m: &Mesh, e: EdgeId, opt: ValidateOptions, ordered: bool) -> Result<(), MeshError> {
+    let ed = m.edge(e);
+    for v in [ed.tail, ed.head] {
+        if !m.vertex_alive(v) {
+            return bad(Entity::Edge(e), format!("ends at dead {v}"));
+        }
+        if !m.vertex_edges(v).contains(&e) {
+            return bad(
+                Entity::Edge(e),
+                format!("is missing from the edge list of {v}"),
+            );
+        }
+    }
+    if ed.tail == ed.head {
+        return bad(Entity::Edge(e), "is degenerate (both ends are one vertex)");
+    }
+    let parallel = m
+        .vertex_edges(ed.tail)
+        .iter()
+        .copied()
+        .filter(|&o| o != e && m.edge_alive(o) && m.edge(o).other(ed.tail) == Some(ed.head))
+        .filter(|&o| !ordered || o < e)
+        .min();
+    if let Some(o) = parallel {
+        let (lo, hi) = (e.min(o), e.max(o));
+        return bad(Entity::Edge(hi), format!("joins the same vertices as {lo}"));
+    }
+    for &f in m.edge_faces(e) {
+        if !m.face_alive(f) || m.edge_position_in_face(f, e).is_none() {
+            return bad(
+                Entity::Edge(e),
+                format!("lists {f}, which does not contain it"),
+            );
+        }
+    }
+    if opt.strict_degrees {
+        let nf = m.edge_faces(e).len();
+        if nf != 3 {
+            return bad(Entity::Edge(e), format!("lies in {nf} faces (3 expected)"));
+        }
+        let nr = m.edge_regions(e).len();
+        if nr != 3 {
+            return bad(
+                Entity::Edge(e),
+                format!("lies between {nr} regions (3 expected)"),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// A face: a closed loop of at least 3 distinct live edges that list it,
+/// through distinct vertices, with the vertex cache in step; one or two
+/// cells (opposite orientations) that hold it; no other face between the
+/// same two regions (with `ordered`, reported when the larger of the two is
+/// reached).
+fn check_face(m: &Mesh, f: FaceId, ordered: bool) -> Result<(), MeshError> {
+    let edges = m.face_edges(f);
+    let n = edges.len();
+    if n < 3 {
+        return bad(
+            Entity::Face(f),
+            format!("has {n} sides (at least 3 needed)"),
+        );
+    }
+    let verts = m.face_vertices(f);
+    if verts.len() != n {
+        return bad(Entity::Face(f), "vertex cache out of step with its loop");
+    }
+    for k in 0..n {
+        let (e, s) = edges[k];
+        if !m.edge_alive(e) {
+            return bad(Entity::Face(f), format!("uses dead {e}"));
+        }
+        if !m.edge_faces(e).contains(&f) {
             return bad(
                 Entity::Face(f),
-                format!("has {n} sides (at least 3 needed)"),
+                format!("is missing from the face list of {e}"),
             );
         }
-        let mut seen_e = HashSet::new();
-        let mut seen_v = HashSet::new();
-        for k in 0..n {
-            let (e, s) = edges[k];
-            if !m.edge_alive(e) {
-                return bad(Entity::Face(f), format!("uses dead {e}"));
-            }
-            if !m.edge_faces(e).contains(&f) {
-                return bad(
-                    Entity::Face(f),
-                    format!("is missing from the face list of {e}"),
-                );
-            }
-            if !seen_e.insert(e) {
-                return bad(Entity::Face(f), format!("uses {e} twice"));
-            }
-            let (en, sn) = edges[(k + 1) % n];
-            if m.edge(e).end(s) != m.edge(en).start(sn) {
-                return bad(
-                    Entity::Face(f),
-                    format!("loop is broken between {e} and {en}"),
-                );
-            }
-            let v = m.edge(e).start(s);
-            if m.face_vertices(f)[k] != v {
-                return bad(Entity::Face(f), "vertex cache out of step with its loop");
-            }
-            if !seen_v.insert(v) {
-                return bad(Entity::Face(f), format!("passes through {v} twice"));
-            }
+        if edges[..k].iter().any(|&(x, _)| x == e) {
+            return bad(Entity::Face(f), format!("uses {e} twice"));
         }
-        let fc = m.face_cells(f);
-        match fc {
-            [(a, sa)] => {
-                if !m.cell_alive(*a) || !m.cell_faces(*a).contains(&(f, *sa)) {
-                    return bad(Entity::Face(f), format!("lists {a} which does not hold it"));
-                }
-            }
-            [(a, sa), (b, sb)] => {
-                if a == b {
-                    return bad(Entity::Face(f), format!("has {a} on both sides"));
-                }
-                if sa == sb {
-                    return bad(
-                        Entity::Face(f),
-                        format!("is seen with the same orientation by {a} and {b}"),
-                    );
-                }
-                for (c, s) in [(a, sa), (b, sb)] {
-                    if !m.cell_alive(*c) || !m.cell_faces(*c).contains(&(f, *s)) {
-                        return bad(Entity::Face(f), format!("lists {c} which does not hold it"));
-                    }
-                }
-            }
-            _ => {
-                return bad(
-                    Entity::Face(f),
-                    format!("bounds {} cells (1 or 2 expected)", fc.len()),
-                )
-            }
+        let (en, sn) = edges[(k + 1) % n];
+        if m.edge(e).end(s) != m.edge(en).start(sn) {
+            return bad(
+                Entity::Face(f),
+                format!("loop is broken between {e} and {en}"),
+            );
         }
-        let [(ra, _), (rb, _)] = m.face_regions(f).unwrap();
-        let key = (ra.min(rb), ra.max(rb));
-        if let Some(o) = region_pairs.insert(key, f) {
-            let who = match key.0 {
-                Region::Exterior => key.1,
-                _ => key.0,
-            };
-            let what = if key.0.is_exterior() || key.1.is_exterior() {
-                format!("{who} has two exterior faces ({o} and {f})")
-            } else {
-                format!("{} and {} share two faces ({o} and {f})", key.0, key.1)
-            };
-            return bad(Entity::Face(f), what);
+        let v = m.edge(e).start(s);
+        if verts[k] != v {
+            return bad(Entity::Face(f), "vertex cache out of step with its loop");
+        }
+        if verts[..k].contains(&v) {
+            return bad(Entity::Face(f), format!("passes through {v} twice"));
         }
     }
-    // Two faces share at most one edge.
-    for f in m.faces() {
-        let mut count: HashMap<FaceId, usize> = HashMap::new();
-        for &(e, _) in m.face_edges(f) {
-            for &g in m.edge_faces(e) {
-                if g != f {
-                    let c = count.entry(g).or_insert(0);
-                    *c += 1;
-                    if *c > 1 {
-                        return bad(Entity::Face(f), format!("shares two edges with {g}"));
-                    }
+    let fc = m.face_cells(f);
+    match fc {
+        [(a, sa)] => {
+            if !m.cell_alive(*a) || !m.cell_faces(*a).contains(&(f, *sa)) {
+                return bad(Entity::Face(f), format!("lists {a} which does not hold it"));
+            }
+        }
+        [(a, sa), (b, sb)] => {
+            if a == b {
+                return bad(Entity::Face(f), format!("has {a} on both sides"));
+            }
+            if sa == sb {
+                return bad(
+                    Entity::Face(f),
+                    format!("is seen with the same orientation by {a} and {b}"),
+                );
+            }
+            for (c, s) in [(a, sa), (b, sb)] {
+                if !m.cell_alive(*c) || !m.cell_faces(*c).contains(&(f, *s)) {
+                    return bad(Entity::Face(f), format!("lists {c} which does not hold it"));
                 }
             }
         }
-    }
-    // Vertex degrees.
-    if opt.strict_degrees {
-        for v in m.vertices() {
-            let ne = m.vertex_edges(v).len();
-            if ne != 4 {
-                return bad(Entity::Vertex(v), format!("joins {ne} edges (4 expected)"));
-            }
-            let nr = m.vertex_regions(v).len();
-            if nr != 4 {
-                return bad(
-                    Entity::Vertex(v),
-                    format!("touches {nr} regions (4 expected)"),
-                );
-            }
+        _ => {
+            return bad(
+                Entity::Face(f),
+                format!("bounds {} cells (1 or 2 expected)", fc.len()),
+            )
         }
     }
-    // Cells: closed, consistently oriented, genus 0, positive volume.
-    for c in m.cells() {
-        let faces = m.cell_faces(c);
-        if faces.len() < 4 {
+    // No other face between the same two regions: look among the faces of
+    // the (first) cell on its sides.
+    let [(ra, _), (rb, _)] = m.face_regions(f).unwrap();
+    let key = (ra.min(rb), ra.max(rb));
+    let Region::Cell(c) = (match key.0 {
+        Region::Exterior => key.1,
+        _ => key.0,
+    }) else {
+        unreachable!("a face bounds at least one cell")
+    };
+    let twin = m
+        .cell_faces(c)
+        .iter()
+        .map(|&(g, _)| g)
+        .filter(|&g| g != f && m.face_alive(g) && (!ordered || g < f))
+        .filter(|&g| {
+            m.face_regions(g)
+                .is_some_and(|[(x, _), (y, _)]| (x.min(y), x.max(y)) == key)
+        })
+        .min();
+    if let Some(g) = twin {
+        let (o, f) = (f.min(g), f.max(g));
+        let who = match key.0 {
+            Region::Exterior => key.1,
+            _ => key.0,
+        };
+        let what = if key.0.is_exterior() || key.1.is_exterior() {
+            format!("{who} has two exterior faces ({o} and {f})")
+        } else {
+            format!("{} and {} share two faces ({o} and {f})", key.0, key.1)
+        };
+        return bad(Entity::Face(f), what);
+    }
+    Ok(())
+}
+
+/// A face shares at most one edge with any other face.
+fn check_face_pairs(m: &Mesh, f: FaceId) -> Result<(), MeshError> {
+    let edges = m.face_edges(f);
+    let mut others: Vec<FaceId> = edges
+        .iter()
+        .flat_map(|&(e, _)| m.edge_faces(e).iter().copied())
+        .filter(|&g| g != f)
+        .collect();
+    others.sort_unstable();
+    if let Some(w) = others.windows(2).find(|w| w[0] == w[1]) {
+        return bad(Entity::Face(f), format!("shares two edges with {}", w[0]));
+    }
+    Ok(())
+}
+
+/// A cell: at least 4 distinct live faces that list it, each separating it
+/// from a different region; closed and consistently oriented (every edge
+/// used once in each direction); genus 0 (Euler characteristic 2); with
+/// `positive_volumes` a positive volume.
+fn check_cell(m: &Mesh, c: CellId, opt: ValidateOptions) -> Result<(), MeshError> {
+    let faces = m.cell_faces(c);
+    if faces.len() < 4 {
+        return bad(
+            Entity::Cell(c),
+            format!("has {} faces (at least 4 needed)", faces.len()),
+        );
+    }
+    let mut dir_use: BTreeMap<EdgeId, [u32; 2]> = BTreeMap::new();
+    let mut verts: Vec<VertexId> = Vec::new();
+    let mut across: Vec<Region> = Vec::new();
+    for (k, &(f, s)) in faces.iter().enumerate() {
+        if !m.face_alive(f) {
+            return bad(Entity::Cell(c), format!("uses dead {f}"));
+        }
+        if faces[..k].iter().any(|&(g, _)| g == f) {
+            return bad(Entity::Cell(c), format!("uses {f} twice"));
+        }
+        if !m.face_cells(f).contains(&(c, s)) {
             return bad(
                 Entity::Cell(c),
-                format!("has {} faces (at least 4 needed)", faces.len()),
+                format!("is missing from the cell list of {f}"),
             );
         }
-        let mut seen_f = HashSet::new();
-        let mut dir_use: HashMap<EdgeId, [u32; 2]> = HashMap::new();
-        let mut verts = HashSet::new();
-        for &(f, s) in faces {
-            if !m.face_alive(f) {
-                return bad(Entity::Cell(c), format!("uses dead {f}"));
-            }
-            if !seen_f.insert(f) {
-                return bad(Entity::Cell(c), format!("uses {f} twice"));
-            }
-            if !m.face_cells(f).contains(&(c, s)) {
-                return bad(
-                    Entity::Cell(c),
-                    format!("is missing from the cell list of {f}"),
-                );
-            }
-            for &(e, se) in m.face_edges(f) {
-                let d = se.times(s);
-                let slot = dir_use.entry(e).or_insert([0, 0]);
-                slot[(d == Sign::Neg) as usize] += 1;
-                let ed = m.edge(e);
-                verts.insert(ed.tail);
-                verts.insert(ed.head);
-            }
-        }
-        for (e, [p, n]) in &dir_use {
-            if *p != 1 || *n != 1 {
-                let what = if p + n == 1 {
-                    format!("is not closed: {e} borders only one of its faces")
-                } else if p + n == 2 {
-                    format!("is inconsistently oriented along {e}")
+        match m.other_region(f, Region::Cell(c)) {
+            Some(r) if across.contains(&r) => {
+                let what = if r.is_exterior() {
+                    "has two exterior faces".to_string()
                 } else {
-                    format!("uses {e} in {} of its faces", p + n)
+                    format!("shares two faces with {r}")
                 };
                 return bad(Entity::Cell(c), what);
             }
-        }
-        let chi = verts.len() as i64 - dir_use.len() as i64 + faces.len() as i64;
-        if chi != 2 {
-            return bad(
-                Entity::Cell(c),
-                format!("has Euler characteristic {chi} (2 expected)"),
-            );
-        }
-        if opt.positive_volumes {
-            let vol = super::geometry::cell_volume(m, c);
-            if vol.is_nan() || vol <= 0.0 {
+            Some(r) => across.push(r),
+            None => {
                 return bad(
                     Entity::Cell(c),
-                    format!("has non-positive volume {vol:.6e}"),
-                );
+                    format!("has {f}, which does not separate it from another region"),
+                )
             }
+        }
+        for &(e, se) in m.face_edges(f) {
+            let d = se.times(s);
+            let slot = dir_use.entry(e).or_insert([0, 0]);
+            slot[(d == Sign::Neg) as usize] += 1;
+            let ed = m.edge(e);
+            verts.push(ed.tail);
+            verts.push(ed.head);
+        }
+    }
+    for (e, [p, n]) in &dir_use {
+        if *p != 1 || *n != 1 {
+            let what = if p + n == 1 {
+                format!("is not closed: {e} borders only one of its faces")
+            } else if p + n == 2 {
+                format!("is inconsistently oriented along {e}")
+            } else {
+                format!("uses {e} in {} of its faces", p + n)
+            };
+            return bad(Entity::Cell(c), what);
+        }
+    }
+    verts.sort_unstable();
+    verts.dedup();
+    let chi = verts.len() as i64 - dir_use.len() as i64 + faces.len() as i64;
+    if chi != 2 {
+        return bad(
+            Entity::Cell(c),
+            format!("has Euler characteristic {chi} (2 expected)"),
+        );
+    }
+    if opt.positive_volumes {
+        let vol = super::geometry::cell_volume(m, c);
+        if vol.is_nan() || vol <= 0.0 {
+            return bad(
+                Entity::Cell(c),
+                format!("has non-positive volume {vol:.6e}"),
+            );
         }
     }
     Ok(())

@@ -625,8 +625,9 @@ fn push_unique<T: PartialEq>(v: &mut Vec<T>, x: T) {
     }
 }
 
-/// The invariants of [`crate::mesh::validate`], restricted to the elements a
-/// division touched.
+/// The invariants of [`crate::mesh::validate`] for the elements a division
+/// touched ([`crate::mesh::validate_scope`]): the faces of both daughters and
+/// of the new and cut edges, their cells, edges and vertices.
 fn check_local(mesh: &Mesh, d: &Division) -> Result<(), String> {
     let mut faces: Vec<FaceId> = Vec::new();
     for c in [d.parent, d.daughter] {
@@ -662,127 +663,14 @@ fn check_local(mesh: &Mesh, d: &Division) -> Result<(), String> {
         push_unique(&mut verts, ed.head);
     }
 
-    for &f in &faces {
-        let l = mesh.face_edges(f);
-        let n = l.len();
-        if n < 3 {
-            return Err(format!("{f} has {n} sides"));
-        }
-        let vs = mesh.face_vertices(f);
-        for k in 0..n {
-            let (e, s) = l[k];
-            let (en, sn) = l[(k + 1) % n];
-            if mesh.edge(e).end(s) != mesh.edge(en).start(sn) {
-                return Err(format!("{f}: loop broken between {e} and {en}"));
-            }
-            if vs[k] != mesh.edge(e).start(s) {
-                return Err(format!("{f}: vertex cache out of step"));
-            }
-            if vs[..k].contains(&vs[k]) {
-                return Err(format!("{f} passes through {} twice", vs[k]));
-            }
-            if !mesh.edge_faces(e).contains(&f) {
-                return Err(format!("{f} is missing from the face list of {e}"));
-            }
-        }
-        match mesh.face_cells(f) {
-            [(a, sa)] => {
-                if !mesh.cell_faces(*a).contains(&(f, *sa)) {
-                    return Err(format!("{f} lists {a}, which does not hold it"));
-                }
-            }
-            [(a, sa), (b, sb)] => {
-                if a == b || sa == sb {
-                    return Err(format!("{f} is seen alike by {a} and {b}"));
-                }
-                for (c, s) in [(a, sa), (b, sb)] {
-                    if !mesh.cell_faces(*c).contains(&(f, *s)) {
-                        return Err(format!("{f} lists {c}, which does not hold it"));
-                    }
-                }
-            }
-            other => return Err(format!("{f} bounds {} cells", other.len())),
-        }
-        // Two faces share at most one edge.
-        let mut seen: Vec<FaceId> = Vec::new();
-        for &(e, _) in l {
-            for &g in mesh.edge_faces(e) {
-                if g != f {
-                    if seen.contains(&g) {
-                        return Err(format!("{f} shares two edges with {g}"));
-                    }
-                    seen.push(g);
-                }
-            }
-        }
-    }
-    for &e in &edges {
-        let ed = mesh.edge(e);
-        if ed.tail == ed.head {
-            return Err(format!("{e} is degenerate"));
-        }
-        if mesh
-            .vertex_edges(ed.tail)
-            .iter()
-            .any(|&o| o != e && mesh.edge(o).other(ed.tail) == Some(ed.head))
-        {
-            return Err(format!("{e} has a parallel edge"));
-        }
-        let nf = mesh.edge_faces(e).len();
-        let nr = mesh.edge_regions(e).len();
-        if nf != 3 || nr != 3 {
-            return Err(format!(
-                "{e} lies in {nf} faces and between {nr} regions (3 and 3 expected)"
-            ));
-        }
-    }
-    for &v in &verts {
-        let ne = mesh.vertex_edges(v).len();
-        let nr = mesh.vertex_regions(v).len();
-        if ne != 4 || nr != 4 {
-            return Err(format!(
-                "{v} joins {ne} edges and {nr} regions (4 and 4 expected)"
-            ));
-        }
-    }
-    for &c in &cells {
-        let fs = mesh.cell_faces(c);
-        if fs.len() < 4 {
-            return Err(format!("{c} has {} faces", fs.len()));
-        }
-        let mut uses: BTreeMap<EdgeId, [u32; 2]> = BTreeMap::new();
-        let mut cv: Vec<VertexId> = Vec::new();
-        let mut across: Vec<Region> = Vec::new();
-        for &(f, s) in fs {
-            for &(e, se) in mesh.face_edges(f) {
-                uses.entry(e).or_insert([0, 0])[usize::from(se.times(s) == Sign::Neg)] += 1;
-            }
-            cv.extend_from_slice(mesh.face_vertices(f));
-            match mesh.other_region(f, Region::Cell(c)) {
-                Some(r) if across.contains(&r) => {
-                    return Err(format!("{c} shares two faces with {r}"));
-                }
-                Some(r) => across.push(r),
-                None => return Err(format!("{c}: {f} does not bound it")),
-            }
-        }
-        if let Some((e, _)) = uses.iter().find(|(_, u)| **u != [1, 1]) {
-            return Err(format!(
-                "{c} is not closed and consistently oriented along {e}"
-            ));
-        }
-        cv.sort_unstable();
-        cv.dedup();
-        let chi = cv.len() as i64 - uses.len() as i64 + fs.len() as i64;
-        if chi != 2 {
-            return Err(format!("{c} has Euler characteristic {chi}"));
-        }
-        let vol = cell_volume(mesh, c);
-        if vol.is_nan() || vol <= 0.0 {
-            return Err(format!("{c} has non-positive volume {vol:.6e}"));
-        }
-    }
-    Ok(())
+    let scope = crate::mesh::Scope::Elements {
+        vertices: &verts,
+        edges: &edges,
+        faces: &faces,
+        cells: &cells,
+    };
+    crate::mesh::validate_scope(mesh, scope, crate::mesh::ValidateOptions::default())
+        .map_err(|e| e.to_string())
 }
 
 /// An orthonormal pair perpendicular to the unit vector `a`.

@@ -50,8 +50,11 @@
 //! one sweep, and a stale previous length of a reused slot is never read).
 
 use crate::energy::Mechanics;
-use crate::geometry::{cell_centre, cell_volume, face_area, face_centre};
-use crate::mesh::{CellId, EdgeId, Entity, FaceId, Mesh, MeshError, Region, Sign, Vec3, VertexId};
+use crate::geometry::{cell_centre, face_area, face_centre};
+use crate::mesh::{
+    validate_scope, CellId, EdgeId, Entity, FaceId, Mesh, MeshError, Region, Scope, Sign,
+    ValidateOptions, Vec3, VertexId,
+};
 use crate::tissue::Tissue;
 use serde::{Deserialize, Serialize};
 
@@ -784,174 +787,23 @@ pub fn h_to_i(mesh: &mut Mesh, t: FaceId, l_new: f64) -> Result<HToI, Transition
 
 // ----- local validity --------------------------------------------------------------
 
-fn violation<T>(entity: Entity, what: impl Into<String>) -> Result<T, MeshError> {
-    Err(MeshError::Violation {
-        entity,
-        what: what.into(),
-    })
-}
-
-/// The invariants of `mesh::validate` restricted to the given elements (those
-/// a rewrite touched): enough to certify the rewrite when the mesh was valid
-/// before it.
+/// The invariants of [`crate::mesh::validate`] for the elements a rewrite
+/// touched ([`crate::mesh::validate_scope`]): enough to certify the rewrite
+/// when the mesh was valid before it.
 fn check_local(
     m: &Mesh,
-    vs: &[VertexId],
-    es: &[EdgeId],
-    fs: &[FaceId],
-    cs: &[CellId],
+    vertices: &[VertexId],
+    edges: &[EdgeId],
+    faces: &[FaceId],
+    cells: &[CellId],
 ) -> Result<(), MeshError> {
-    for &v in vs {
-        let p = m.pos(v);
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return violation(Entity::Vertex(v), "has a non-finite position");
-        }
-        let ne = m.vertex_edges(v).len();
-        if ne != 4 {
-            return violation(Entity::Vertex(v), format!("joins {ne} edges (4 expected)"));
-        }
-        let nr = m.vertex_regions(v).len();
-        if nr != 4 {
-            return violation(
-                Entity::Vertex(v),
-                format!("touches {nr} regions (4 expected)"),
-            );
-        }
-    }
-    for &e in es {
-        let ed = m.edge(e);
-        if ed.tail == ed.head {
-            return violation(Entity::Edge(e), "is degenerate (both ends are one vertex)");
-        }
-        let parallel = m
-            .vertex_edges(ed.tail)
-            .iter()
-            .filter(|&&x| m.edge(x).other(ed.tail) == Some(ed.head))
-            .count();
-        if parallel != 1 {
-            return violation(Entity::Edge(e), "joins the same vertices as another edge");
-        }
-        let nf = m.edge_faces(e).len();
-        if nf != 3 {
-            return violation(Entity::Edge(e), format!("lies in {nf} faces (3 expected)"));
-        }
-        let nr = m.edge_regions(e).len();
-        if nr != 3 {
-            return violation(
-                Entity::Edge(e),
-                format!("lies between {nr} regions (3 expected)"),
-            );
-        }
-    }
-    for &f in fs {
-        let edges = m.face_edges(f);
-        let n = edges.len();
-        if n < 3 {
-            return violation(
-                Entity::Face(f),
-                format!("has {n} sides (at least 3 needed)"),
-            );
-        }
-        for k in 0..n {
-            let (e, s) = edges[k];
-            let (en, sn) = edges[(k + 1) % n];
-            if m.edge(e).end(s) != m.edge(en).start(sn) {
-                return violation(
-                    Entity::Face(f),
-                    format!("loop is broken between {e} and {en}"),
-                );
-            }
-        }
-        let verts = m.face_vertices(f);
-        for (k, v) in verts.iter().enumerate() {
-            if verts[..k].contains(v) {
-                return violation(Entity::Face(f), format!("passes through {v} twice"));
-            }
-        }
-        match m.face_cells(f) {
-            [_] => {}
-            [(a, sa), (b, sb)] if a != b && sa != sb => {}
-            fc => {
-                return violation(
-                    Entity::Face(f),
-                    format!("is bounded badly by {} cells", fc.len()),
-                );
-            }
-        }
-        // Two faces share at most one edge.
-        let mut others: Vec<FaceId> = edges
-            .iter()
-            .flat_map(|&(e, _)| m.edge_faces(e).iter().copied())
-            .filter(|&g| g != f)
-            .collect();
-        others.sort_unstable();
-        if let Some(w) = others.windows(2).find(|w| w[0] == w[1]) {
-            return violation(Entity::Face(f), format!("shares two edges with {}", w[0]));
-        }
-    }
-    for &c in cs {
-        let faces = m.cell_faces(c);
-        if faces.len() < 4 {
-            return violation(
-                Entity::Cell(c),
-                format!("has {} faces (at least 4 needed)", faces.len()),
-            );
-        }
-        // At most one face per neighbouring region (one exterior face at most).
-        let mut nb: Vec<Region> = m.cell_neighbors(c).into_iter().map(|(r, _)| r).collect();
-        if nb.len() != faces.len() {
-            return violation(
-                Entity::Cell(c),
-                "has a face that does not separate two regions",
-            );
-        }
-        nb.sort_unstable();
-        if let Some(w) = nb.windows(2).find(|w| w[0] == w[1]) {
-            let what = if w[0].is_exterior() {
-                "has two exterior faces".to_string()
-            } else {
-                format!("shares two faces with {}", w[0])
-            };
-            return violation(Entity::Cell(c), what);
-        }
-        // Closed and consistently oriented: each edge used once each way.
-        let mut uses: Vec<(EdgeId, Sign)> = faces
-            .iter()
-            .flat_map(|&(f, s)| m.face_edges(f).iter().map(move |&(e, se)| (e, se.times(s))))
-            .collect();
-        uses.sort_unstable_by_key(|(e, s)| (*e, *s == Sign::Neg));
-        if uses.len() % 2 != 0 {
-            return violation(Entity::Cell(c), "is not closed");
-        }
-        for pair in uses.chunks(2) {
-            if pair[0].0 != pair[1].0 || pair[0].1 == pair[1].1 {
-                return violation(
-                    Entity::Cell(c),
-                    format!(
-                        "is not closed or inconsistently oriented along {}",
-                        pair[0].0
-                    ),
-                );
-            }
-        }
-        let ne = uses.len() / 2;
-        let nv = m.cell_vertices(c).len();
-        let chi = nv as i64 - ne as i64 + faces.len() as i64;
-        if chi != 2 {
-            return violation(
-                Entity::Cell(c),
-                format!("has Euler characteristic {chi} (2 expected)"),
-            );
-        }
-        let vol = cell_volume(m, c);
-        if vol.is_nan() || vol <= 0.0 {
-            return violation(
-                Entity::Cell(c),
-                format!("has non-positive volume {vol:.6e}"),
-            );
-        }
-    }
-    Ok(())
+    let scope = Scope::Elements {
+        vertices,
+        edges,
+        faces,
+        cells,
+    };
+    validate_scope(m, scope, ValidateOptions::default())
 }
 
 // ----- triggers --------------------------------------------------------------------

@@ -218,7 +218,7 @@ impl Sweep {
                 // The nearest schema key by edit distance, if it is close.
                 let suggestion = leaf_keys
                     .iter()
-                    .map(|c| (edit_distance(c, &k), c))
+                    .map(|c| (crate::io::config::edit_distance(c, &k), c))
                     .min()
                     .filter(|(d, _)| *d <= 3)
                     .map(|(_, c)| c.clone());
@@ -415,21 +415,6 @@ impl Sweep {
     }
 }
 
-/// Levenshtein distance (for "did you mean").
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
-}
 
 /// `I/N` with `0 ≤ I < N`.
 pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
