@@ -21,7 +21,7 @@
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use crate::integrate::{Explicit, ImplicitError, SemiImplicit, StepError};
+use crate::integrate::{Explicit, ImplicitError, SemiImplicit, StepError, Stepper};
 use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, Rearranger};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
@@ -217,18 +217,19 @@ impl std::str::FromStr for Fault {
     }
 }
 
-/// The semi-implicit stepper's reusable matrix and factorization: caches
-/// only (a step depends on the current state alone), so a copy starts afresh.
+/// The stepper, made at the first step: its buffers, matrix and
+/// factorization are caches only (a step depends on the current state
+/// alone), so a copy starts afresh.
 #[derive(Default)]
-struct ImplicitSlot(Option<SemiImplicit>);
+struct StepperSlot(Option<Stepper>);
 
-impl Clone for ImplicitSlot {
+impl Clone for StepperSlot {
     fn clone(&self) -> Self {
-        ImplicitSlot(None)
+        StepperSlot(None)
     }
 }
 
-impl std::fmt::Debug for ImplicitSlot {
+impl std::fmt::Debug for StepperSlot {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         self.0.fmt(f)
     }
@@ -243,9 +244,7 @@ pub struct Simulation {
     #[serde(skip)]
     mech: Mechanics,
     #[serde(skip)]
-    stepper: Explicit,
-    #[serde(skip)]
-    implicit: ImplicitSlot,
+    stepper: StepperSlot,
     #[serde(skip)]
     last_energy: Option<EnergyTerms>,
     #[serde(skip)]
@@ -274,8 +273,7 @@ impl Simulation {
             rng: Pcg64::seed_from_u64(seed),
             counters: Counters::default(),
             mech: Mechanics::new(),
-            stepper: Explicit::new(),
-            implicit: ImplicitSlot::default(),
+            stepper: StepperSlot::default(),
             last_energy: None,
             rearranger: Rearranger::default(),
             fault: None,
@@ -332,24 +330,7 @@ impl Simulation {
         let mut dt = p.dt;
         let mut attempt = 0;
         loop {
-            let st = self.implicit.0.get_or_insert_with(|| {
-                let mut st = SemiImplicit::new(p.solver);
-                if let Some(l) = st.limits.as_mut() {
-                    l.l_th = p.rearrangement.l_th;
-                    // The sweep below examines every edge shorter than
-                    // 2 l_th at the start of the step, wherever it lands.
-                    l.seen_below = SEEN_BELOW * p.rearrangement.l_th;
-                    l.max_displacement = IMPLICIT_MAX_DISPLACEMENT;
-                    l.v_div = p.proliferation.division_volume;
-                    // An edge that a topological rule keeps from transforming
-                    // may shrink towards zero length, where the line tension's
-                    // gradient has a kink: requiring W to fall there would
-                    // halve the step without end. The event limits stay (they
-                    // also cap every vertex's displacement).
-                    l.monotone = false;
-                }
-                st
-            });
+            let st = stepper_for(&mut self.stepper.0, p);
             let r = if self.failing_factorizations > 0 {
                 self.failing_factorizations -= 1;
                 Err(ImplicitError::Factorization {
@@ -361,7 +342,7 @@ impl Simulation {
                 st.step(&mut self.tissue, &mut self.mech, &p.energy, dt)
             };
             match r {
-                Ok(terms) => return Ok((terms, st.last_dt())),
+                Ok(step) => return Ok(step),
                 // Both leave the positions as they were: retry with a smaller step.
                 Err(
                     ImplicitError::Factorization { .. } | ImplicitError::NonFiniteSolution { .. },
@@ -448,7 +429,7 @@ impl Simulation {
     /// Counters and timings of the semi-implicit stepper (`None` before its
     /// first step; it starts afresh after a checkpoint is loaded).
     pub fn solver_stats(&self) -> Option<crate::integrate::SolverStats> {
-        self.implicit.0.as_ref().map(|st| *st.stats())
+        self.stepper.0.as_ref().and_then(|st| st.stats()).copied()
     }
 
     /// The energy at the start of the last step.
@@ -474,13 +455,12 @@ impl Simulation {
         let (terms, h) = if p.implicit {
             self.implicit_step(p)?
         } else {
-            let terms = self
-                .stepper
-                .step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+            let st = stepper_for(&mut self.stepper.0, p);
+            let (terms, _) = st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
             // Explicit Euler moved every vertex by dt·F.
-            let (worst, fmax) = self
-                .stepper
+            let (worst, fmax) = st
                 .forces()
+                .unwrap_or_default()
                 .iter()
                 .enumerate()
                 .filter(|(i, _)| {
@@ -547,6 +527,36 @@ impl Simulation {
         self.counters.steps += 1;
         Ok(())
     }
+}
+
+/// The stepper of `p` (made on first use, or when `p` changed the scheme).
+fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Stepper {
+    if slot.as_ref().is_some_and(|s| s.is_implicit() != p.implicit) {
+        *slot = None;
+    }
+    slot.get_or_insert_with(|| {
+        if !p.implicit {
+            return Stepper::Explicit(Explicit::new());
+        }
+        {
+            let mut st = SemiImplicit::new(p.solver);
+            if let Some(l) = st.limits.as_mut() {
+                l.l_th = p.rearrangement.l_th;
+                // The sweep below examines every edge shorter than
+                // 2 l_th at the start of the step, wherever it lands.
+                l.seen_below = SEEN_BELOW * p.rearrangement.l_th;
+                l.max_displacement = IMPLICIT_MAX_DISPLACEMENT;
+                l.v_div = p.proliferation.division_volume;
+                // An edge that a topological rule keeps from transforming
+                // may shrink towards zero length, where the line tension's
+                // gradient has a kink: requiring W to fall there would
+                // halve the step without end. The event limits stay (they
+                // also cap every vertex's displacement).
+                l.monotone = false;
+            }
+            Stepper::SemiImplicit(Box::new(st))
+        }
+    })
 }
 
 /// The tension of a new edge: a draw from its stationary law.

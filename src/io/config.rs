@@ -1117,7 +1117,10 @@ mod tests {
         let c = Config::default();
         assert_eq!(EnergyParams::default(), c.energy_params());
         assert_eq!(ProliferationParams::default(), c.proliferation_params());
-        assert_eq!(crate::biology::ActivityParams::default(), c.activity_params());
+        assert_eq!(
+            crate::biology::ActivityParams::default(),
+            c.activity_params()
+        );
         assert_eq!(
             crate::rewrite::RearrangementParams::default(),
             c.rearrangement_params()
@@ -1125,7 +1128,10 @@ mod tests {
         let limits = crate::integrate::EventLimits::default();
         assert_eq!(limits.l_th, c.rearrangement.l_th);
         assert_eq!(limits.v_div, c.proliferation.division_volume);
-        assert_eq!(crate::rewrite::division::REFERENCE_L_TH, c.rearrangement.l_th);
+        assert_eq!(
+            crate::rewrite::division::REFERENCE_L_TH,
+            c.rearrangement.l_th
+        );
         assert_eq!(c.run.t_max, None);
     }
 

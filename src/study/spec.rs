@@ -415,7 +415,6 @@ impl Sweep {
     }
 }
 
-
 /// `I/N` with `0 ≤ I < N`.
 pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     let (a, b) = s
