@@ -583,16 +583,18 @@ impl Mechanics {
             let src = t.mesh.positions();
             let run = |(ch, dst): (usize, &mut [V4])| copy_positions(&src[ch * CHUNK..], dst);
             let sum = |live: &[u32]| live_sum(src, live);
-            let parts: Vec<V4> = if par {
+            let mut o = V4::ZERO;
+            if par {
                 self.pos.par_chunks_mut(CHUNK).enumerate().for_each(run);
-                self.live_vertices.par_chunks(CHUNK).map(sum).collect()
+                let parts: Vec<V4> = self.live_vertices.par_chunks(CHUNK).map(sum).collect();
+                for p in parts {
+                    o += p;
+                }
             } else {
                 self.pos.chunks_mut(CHUNK).enumerate().for_each(run);
-                self.live_vertices.chunks(CHUNK).map(sum).collect()
-            };
-            let mut o = V4::ZERO;
-            for p in parts {
-                o += p;
+                for p in self.live_vertices.chunks(CHUNK).map(sum) {
+                    o += p;
+                }
             }
             o * (1.0 / self.live_vertices.len().max(1) as f64)
         };
@@ -614,8 +616,7 @@ impl Mechanics {
         let (area_e, vol_e, line_e);
         // Pass 1: face centres, vector areas and volume shares.
         {
-            let mut jobs: Vec<_> = split_chunks(&mut self.face_vol, face_bounds)
-                .into_iter()
+            let jobs = split_chunks(&mut self.face_vol, face_bounds)
                 .zip(split_chunks(&mut self.group_centre, chunks))
                 .zip(split_chunks(&mut self.group_vec_area, chunks))
                 .enumerate()
@@ -624,13 +625,12 @@ impl Mechanics {
                     face_vol: fv,
                     group_centre: gc,
                     group_vec_area: ga,
-                })
-                .collect();
+                });
             let run = |out: &mut GeometryOut| geometry_chunk(&faces, out);
             if par {
-                jobs.par_iter_mut().for_each(run);
+                jobs.collect::<Vec<_>>().par_iter_mut().for_each(run);
             } else {
-                jobs.iter_mut().for_each(run);
+                jobs.for_each(|mut out| run(&mut out));
             }
         }
         // Pass 2: cells.
@@ -656,15 +656,14 @@ impl Mechanics {
                         .zip(pr.par_chunks_mut(CHUNK))
                         .enumerate()
                         .map(run)
-                        .collect(),
+                        .collect::<Vec<f64>>(),
                 )
             } else {
                 in_order_sum(
                     vol.chunks_mut(CHUNK)
                         .zip(pr.chunks_mut(CHUNK))
                         .enumerate()
-                        .map(run)
-                        .collect(),
+                        .map(run),
                 )
             };
         }
@@ -684,15 +683,14 @@ impl Mechanics {
                         .zip(len.par_chunks_mut(CHUNK))
                         .enumerate()
                         .map(run)
-                        .collect(),
+                        .collect::<Vec<f64>>(),
                 )
             } else {
                 in_order_sum(
                     pull.chunks_mut(CHUNK / 4)
                         .zip(len.chunks_mut(CHUNK))
                         .enumerate()
-                        .map(run)
-                        .collect(),
+                        .map(run),
                 )
             };
         }
@@ -707,19 +705,18 @@ impl Mechanics {
                 pressure: &self.pressure,
                 grads,
             };
-            let mut jobs: Vec<_> = split_chunks(&mut self.grad, row_bounds)
-                .into_iter()
+            let jobs = split_chunks(&mut self.grad, row_bounds)
                 .zip(split_chunks(&mut self.area, face_bounds))
                 .enumerate()
-                .map(|(ch, (g, a))| (chunks[ch], g, a))
-                .collect();
+                .map(|(ch, (g, a))| (chunks[ch], g, a));
             let run = |(g0, grad, area): &mut (usize, &mut [P4], &mut [f64])| {
                 corner_chunk(&ctx, *g0, grad, area)
             };
             area_e = if par {
-                in_order_sum(jobs.par_iter_mut().map(run).collect())
+                let mut jobs: Vec<_> = jobs.collect();
+                in_order_sum(jobs.par_iter_mut().map(run).collect::<Vec<f64>>())
             } else {
-                in_order_sum(jobs.iter_mut().map(run).collect())
+                in_order_sum(jobs.map(|mut job| run(&mut job)))
             };
         }
         EnergyTerms {
@@ -778,9 +775,11 @@ impl Mechanics {
     }
 }
 
-/// The chunks' parts of an energy term, added in chunk order.
-fn in_order_sum(parts: Vec<f64>) -> f64 {
-    parts.iter().sum()
+/// The chunks' parts of an energy term, added in chunk order (a collected
+/// `Vec` on the parallel path, the chunks themselves on the serial one: the
+/// same additions in the same order).
+fn in_order_sum(parts: impl IntoIterator<Item = f64>) -> f64 {
+    parts.into_iter().sum()
 }
 
 simd_fn! {
@@ -1033,14 +1032,16 @@ struct CornerCtx<'a> {
 }
 
 /// `s` cut at the ascending offsets `bounds` (first 0, last `s.len()`).
-fn split_chunks<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
-    for w in bounds.windows(2) {
-        let (a, b) = std::mem::take(&mut s).split_at_mut(w[1] - w[0]);
-        out.push(a);
-        s = b;
-    }
-    out
+/// `s` cut at `bounds` (consecutive chunks), without allocating.
+fn split_chunks<'a, T: 'a>(
+    s: &'a mut [T],
+    bounds: &'a [usize],
+) -> impl Iterator<Item = &'a mut [T]> + 'a {
+    bounds.windows(2).scan(s, |s, w| {
+        let (a, b) = std::mem::take(s).split_at_mut(w[1] - w[0]);
+        *s = b;
+        Some(a)
+    })
 }
 
 struct CellCtx<'a> {
