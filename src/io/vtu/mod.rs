@@ -1,8 +1,8 @@
 //! VTK XML unstructured grids (`.vtu`) with polyhedral cells, and `.pvd` collections.
 //!
 //! **Writing.** One `VTK_POLYHEDRON` (type 42) cell per live cell, in
-//! [`Mesh::cells`] order; the points are the live vertices, renumbered densely in
-//! [`Mesh::vertices`] order. A polyhedron is stored in the classic encoding that
+//! [`Mesh::cells`](crate::mesh::Mesh::cells) order; the points are the live vertices, renumbered densely in
+//! [`Mesh::vertices`](crate::mesh::Mesh::vertices) order. A polyhedron is stored in the classic encoding that
 //! ParaView and VTK ≥ 9 read: `connectivity`/`offsets` list each cell's distinct
 //! points, and `faces`/`faceoffsets` give, per cell, the stream
 //! `n_faces, (n_pts, p_1 … p_n)…` with `faceoffsets[i]` the *end* of cell `i`'s
@@ -26,7 +26,7 @@
 //! (VTK orients loops outward), edges from consecutive loop vertices. Points no
 //! cell uses are dropped (the others keep their order); cells keep file order,
 //! so cell `i` of the file is `CellId(i)`. The result is validated, and every
-//! problem is an [`InputError`] that names the file.
+//! problem is an [`InputError`](crate::io::InputError) that names the file.
 
 mod base64;
 mod read;
@@ -41,7 +41,7 @@ pub use write::{to_bytes, to_string, write, write_pvd, write_with, Encoding};
 /// VTK's cell type number of a general polyhedron.
 pub const VTK_POLYHEDRON: u8 = 42;
 
-/// One column of per-cell data, one entry per live cell in [`Mesh::cells`] order.
+/// One column of per-cell data, one entry per live cell in [`Mesh::cells`](crate::mesh::Mesh::cells) order.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CellValues {
     Float64(Vec<f64>),
