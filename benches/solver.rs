@@ -3,8 +3,7 @@
 //! `SOLVER_BENCH_SIZES=50,500,2000` picks the sizes (50 is the published
 //! aggregate); `SOLVER_BENCH_STEPS` the steps per run.
 use spheroid::energy::EnergyParams;
-use spheroid::integrate::bench_solvers;
-use spheroid::tissue::Tissue;
+use spheroid::experiments::solver_bench::bench_solvers;
 
 fn main() {
     let sizes: Vec<usize> = std::env::var("SOLVER_BENCH_SIZES")
@@ -28,7 +27,7 @@ fn main() {
         } else {
             spheroid::init::generate(n, 1).expect("generate")
         };
-        let t = Tissue::new(mesh, 1.0);
+        let t = spheroid::biology::new_tissue(mesh, 1.0, 1);
         {
             // Fill of the cell-clique pattern against the alternatives.
             let mut h = spheroid::energy::hessian::Hessian::new();

@@ -9,7 +9,6 @@ use spheroid::analysis::{reduced_volume, side_histogram};
 use spheroid::geometry::cell_volume;
 use spheroid::io::config::Config;
 use spheroid::sim::SimParams;
-use spheroid::tissue::Tissue;
 use std::path::Path;
 
 fn main() {
@@ -51,7 +50,8 @@ fn main() {
             .sum::<f64>()
             / total as f64;
         let mean_sides = hist.iter().map(|(&k, &c)| (k * c) as f64).sum::<f64>() / total as f64;
-        let t = Tissue::new(m.clone(), cfg.activity.gamma0);
+        let t =
+            spheroid::biology::new_tissue(m.clone(), cfg.activity.gamma0, cfg.proliferation.lambda);
         let (fmax, _) = spheroid::relax::max_force(&t, &p);
         println!(
             "{path},{},{},{surface},{lo:.4},{hi:.4},{mean:.4},{sd:.4},{:.4},{total},{mean_sides:.3},{:.3},{:.3},{:.3},{:.3},{f8:.3},{fmax:.2}",

@@ -7,18 +7,20 @@
 //!
 //! Modules follow the model: [`mesh`] (topology store and validation),
 //! [`geometry`] (measures), [`energy`] (terms and forces), [`integrate`]
-//! (time stepping), [`rewrite`] (division, I→H, H→I), [`biology`] (layers,
+//! (the steppers), [`experiments`] (integrator comparisons and benchmarks), [`rewrite`] (division, I→H, H→I), [`biology`] (layers,
 //! proliferation, growth, active tensions), [`init`] (aggregates),
-//! [`analysis`] (shape measures, cross-sections), [`io`] (files), [`cli`].
+//! [`analysis`] (shape measures, cross-sections), [`io`] (files). The
+//! command line is the binary's own module (`src/cli/`), outside the library.
 // One `unsafe` block in the crate: calling the force kernel compiled for AVX2
 // after checking that the CPU has it (`energy::v4::simd`).
 #![deny(unsafe_code)]
 
 pub mod analysis;
 pub mod biology;
-pub mod cli;
 pub mod energy;
+pub mod experiments;
 pub mod geometry;
+pub mod hooks;
 pub mod init;
 pub mod integrate;
 pub mod io;
@@ -28,5 +30,6 @@ pub mod rewrite;
 pub mod run;
 pub mod sim;
 pub mod study;
+pub mod sys;
 pub mod testkit;
 pub mod tissue;

@@ -143,7 +143,7 @@ pub fn relaxation_params(p: &SimParams) -> SimParams {
     q.energy.gamma_lni = p.energy.gamma_bulk;
     q.proliferation.k0 = 0.0;
     q.proliferation.growth_rate = 0.0;
-    q.sigma = 0.0;
+    q.activity.sigma = 0.0;
     q.implicit = false;
     q
 }
@@ -171,7 +171,7 @@ pub fn relax(
     positive("max_time", opts.max_time)?;
     positive("accept_force", opts.accept_force)?;
     let q = relaxation_params(p);
-    let mut sim = Simulation::new(Tissue::new(mesh, q.gamma0), 0);
+    let mut sim = Simulation::new(Tissue::new(mesh, q.activity.gamma0), 0);
     sim.start(&q);
     let (f0, e0) = max_force(&sim.tissue, &q);
     let mut report = RelaxReport {

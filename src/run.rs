@@ -55,6 +55,50 @@ pub struct FailureInfo {
     pub restored_t: f64,
 }
 
+/// Where a run stands. `summary.json` writes it as its `status` string
+/// ([`RunStatus::as_str`]: `running`, `finished`, or the reason the run
+/// stopped); a checkpoint stores it as before, nothing while running and the
+/// string otherwise.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum RunStatus {
+    /// Not started, running, or interrupted (resumable).
+    #[default]
+    Pending,
+    Finished,
+    /// Stopped, with the reason.
+    Failed(String),
+}
+
+impl RunStatus {
+    /// The `status` string of `summary.json`.
+    pub fn as_str(&self) -> &str {
+        match self {
+            RunStatus::Pending => "running",
+            RunStatus::Finished => "finished",
+            RunStatus::Failed(reason) => reason,
+        }
+    }
+}
+
+impl Serialize for RunStatus {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            RunStatus::Pending => s.serialize_none(),
+            other => s.serialize_some(other.as_str()),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RunStatus {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(match Option::<String>::deserialize(d)? {
+            None => RunStatus::Pending,
+            Some(s) if s == "finished" => RunStatus::Finished,
+            Some(reason) => RunStatus::Failed(reason),
+        })
+    }
+}
+
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunState {
@@ -69,8 +113,8 @@ pub struct RunState {
     pub next_checkpoint: u64,
     /// Wall time spent before the current session of this run.
     pub wall_seconds: f64,
-    /// `None` while running; `"finished"` or the reason the run stopped.
-    pub status: Option<String>,
+    /// Running, finished, or stopped with a reason.
+    pub status: RunStatus,
     /// Why the run failed, if it did.
     #[serde(default)]
     pub failure: Option<FailureInfo>,
@@ -165,7 +209,7 @@ impl RunState {
             next_output: 0,
             next_checkpoint: 1,
             wall_seconds: 0.0,
-            status: None,
+            status: RunStatus::Pending,
             failure: None,
             timing: Vec::new(),
             session_start: None,
@@ -175,7 +219,7 @@ impl RunState {
     /// Read and check the checkpoint of the run in `dir`.
     pub fn load(dir: &std::path::Path) -> Result<RunState, CheckpointError> {
         let file = dir.join(CHECKPOINT);
-        let state: RunState = checkpoint::load(&file)?;
+        let mut state: RunState = checkpoint::load(&file)?;
         let bad = |msg: String| CheckpointError::Invalid {
             file: file.clone(),
             msg,
@@ -204,6 +248,9 @@ impl RunState {
         {
             return Err(bad("rows, snapshots and output counter disagree".into()));
         }
+        // The face classes are not stored: classify from the stored layers.
+        let lambda = state.config.proliferation.lambda;
+        crate::biology::classify_faces(&mut state.sim.tissue, lambda);
         Ok(state)
     }
 
@@ -230,7 +277,8 @@ impl RunState {
                     && rel.ends_with(".vtu")
                     && !keep.contains(rel.as_str());
                 let temporary = name.starts_with('.') && name.contains(".tmp");
-                let stale_final = self.status.is_none() && FINAL_FILES.contains(&rel.as_str());
+                let stale_final =
+                    self.status == RunStatus::Pending && FINAL_FILES.contains(&rel.as_str());
                 if stale_snapshot || temporary || stale_final {
                     std::fs::remove_file(entry.path()).map_err(werr(&rel))?;
                 }
@@ -245,7 +293,8 @@ impl RunState {
 
     fn done(&self) -> bool {
         let t = &self.sim.tissue;
-        t.mesh.n_cells() >= self.config.run.target_cells || t.time >= self.config.run.t_max
+        t.mesh.n_cells() >= self.config.run.target_cells
+            || self.config.run.t_max.is_some_and(|t_max| t.time >= t_max)
     }
 
     /// Run until a stopping rule holds, writing outputs into `folder`.
@@ -261,7 +310,7 @@ impl RunState {
         self.session_start = Some((start, wall0));
         match self.run_loop(folder, &params, start, wall0, progress) {
             Ok(()) => {
-                self.status = Some("finished".into());
+                self.status = RunStatus::Finished;
                 self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
                 self.finish_files(folder, &params)?;
                 self.checkpoint(folder)
@@ -347,7 +396,7 @@ impl RunState {
         };
         *self = good;
         self.wall_seconds = wall;
-        self.status = Some(format!(
+        self.status = RunStatus::Failed(format!(
             "failed: {} at t = {} ({}); the folder holds the last good state, t = {}",
             info.cause, info.t, info.entity, info.restored_t
         ));
@@ -458,7 +507,7 @@ impl RunState {
         let last = self.rows.last().cloned().unwrap_or_default();
         let c = &self.sim.counters;
         serde_json::json!({
-            "status": self.status.clone().unwrap_or_else(|| "running".into()),
+            "status": self.status.as_str(),
             "cells": self.sim.tissue.mesh.n_cells(),
             "t": self.sim.tissue.time,
             "steps": c.steps,
@@ -635,12 +684,15 @@ fn write_picture(path: &std::path::Path, svg: &str, scale: f32) -> Result<(), Ru
 /// (`analysis/section_NNNNN.svg`), the 3D views of the last snapshot
 /// (`analysis/view3d.svg`, `analysis/view3d_cut.svg`) and the time-series
 /// plots (`plots/*.svg`); every picture also as PNG beside its SVG.
-pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::cli::Failure> {
-    use crate::cli::Failure;
-    use anyhow::anyhow;
+pub fn analyze_folder(
+    dir: &std::path::Path,
+    progress: &mut dyn Progress,
+) -> Result<(), AnalyzeError> {
     let cfg_path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path)
-        .map_err(|e| Failure::input(anyhow!("{}: cannot read: {e}", cfg_path.display())))?;
+    let text = std::fs::read_to_string(&cfg_path).map_err(|source| crate::io::InputError::Io {
+        file: cfg_path.clone(),
+        source,
+    })?;
     let config = Config::from_toml_str(&text, &cfg_path.display().to_string())?;
     let lambda = config.proliferation.lambda;
     let pvd = dir.join("snapshots.pvd");
@@ -648,7 +700,6 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
     let normal = config.analysis.unit_section_normal();
     let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S\n");
     let out_dir = dir.join("analysis");
-    let mut bar = crate::cli::Progress::new(snaps.len() as u64, "snapshots", quiet);
     for (k, (t, file)) in snaps.iter().enumerate() {
         let path = dir.join(file);
         let m = vtu::read(&path)?;
@@ -669,28 +720,61 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
         ));
         let svg = section_picture(&m, &layers, lambda, &config, *t);
         let name = out_dir.join(format!("section_{k:05}.svg"));
-        write_picture(&name, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)
-            .map_err(|e| Failure::other(anyhow!("{e}")))?;
+        write_picture(&name, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)?;
         if k + 1 == snaps.len() {
             for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t) {
-                write_picture(&out_dir.join(format!("{name}.svg")), &svg, PNG_SCALE)
-                    .map_err(|e| Failure::other(anyhow!("{e}")))?;
+                write_picture(&out_dir.join(format!("{name}.svg")), &svg, PNG_SCALE)?;
             }
         }
-        bar.update(k as u64 + 1, snaps.len() as u64, file);
+        progress.update(k as u64 + 1, snaps.len() as u64, file);
     }
     let out = dir.join("analysis.csv");
-    crate::io::write_atomic(&out, csv.as_bytes())
-        .map_err(|e| Failure::other(anyhow!("{}: {e}", out.display())))?;
+    crate::io::write_durably(&out, csv.as_bytes()).map_err(werr(&out.display().to_string()))?;
     let plots =
         analysis::plots::write_timeseries_plots(&dir.join("timeseries.csv"), &dir.join("plots"))?;
-    bar.finish(&format!(
+    progress.finish(&format!(
         "{} snapshots analysed; {} plots in {}",
         snaps.len(),
         plots.len(),
         dir.join("plots").display()
     ));
     Ok(())
+}
+
+/// Why [`analyze_folder`] stopped: a bad input (the folder's configuration,
+/// snapshot collection or a snapshot) or an output it could not write.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalyzeError {
+    #[error(transparent)]
+    Input(#[from] crate::io::InputError),
+    #[error(transparent)]
+    Config(#[from] crate::io::config::ConfigError),
+    #[error(transparent)]
+    Write(#[from] RunError),
+}
+
+impl AnalyzeError {
+    /// Whether the error is the user's input (the command exits with code 2).
+    pub fn is_input(&self) -> bool {
+        matches!(self, AnalyzeError::Input(_) | AnalyzeError::Config(_))
+    }
+}
+
+/// Where a long library operation reports how far it is (the command line
+/// draws a bar; [`NoProgress`] ignores it).
+pub trait Progress {
+    /// `pos` of `total` units done; `msg` names the current one.
+    fn update(&mut self, pos: u64, total: u64, msg: &str);
+    /// The work is done.
+    fn finish(&mut self, msg: &str);
+}
+
+/// A [`Progress`] that reports nothing.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn update(&mut self, _: u64, _: u64, _: &str) {}
+    fn finish(&mut self, _: &str) {}
 }
 
 /// The `(time, file)` entries of a `.pvd` collection that `spheroid` wrote.

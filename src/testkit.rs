@@ -24,9 +24,10 @@ pub fn fixture50_mesh() -> Mesh {
         .unwrap_or_else(|e| panic!("test fixture {FIXTURE50}: {e}"))
 }
 
-/// The 50-cell fixture as a tissue (every `γ_e = 1`, every `V0 = 1`).
+/// The 50-cell fixture as a tissue (every `γ_e = 1`, every `V0 = 1`;
+/// layers and face classes at `λ = 1`).
 pub fn fixture50() -> Tissue {
-    Tissue::new(fixture50_mesh(), 1.0)
+    crate::biology::new_tissue(fixture50_mesh(), 1.0, 1)
 }
 
 /// Move every vertex by a uniform random vector in `[−amp/2, amp/2]³`.

@@ -94,7 +94,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.integrator.refactor_every, 50);
     assert_eq!(c.integrator.cg_tol, 1e-8);
     assert_eq!(c.run.target_cells, 2000);
-    assert_eq!(c.run.t_max, 1e9);
+    assert_eq!(c.run.t_max, None);
     assert_eq!(c.run.output_every, 10.0);
     assert_eq!(c.run.checkpoint_every, 10.0);
     assert_eq!(c.run.validate_every, 0.0);
@@ -118,7 +118,7 @@ fn parameter_structs_of_other_modules_follow_the_config() {
     )
     .unwrap();
     let e = c.energy_params();
-    assert_eq!((e.gamma_surface, e.lambda), (2.0, 3));
+    assert_eq!(e.gamma_surface, 2.0);
     let p = c.proliferation_params();
     assert_eq!((p.lambda, p.profile), (3, Profile::Uniform));
 }

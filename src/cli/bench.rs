@@ -1,15 +1,16 @@
 //! `spheroid bench-solver`: the semi-implicit solver's cost against the
-//! spheroid size (the library side is [`crate::integrate::scaling`]), and the
+//! spheroid size (the library side is [`spheroid::experiments::scaling`]), and the
 //! memory check of semi-implicit runs.
 
 use super::Failure;
-use crate::integrate::scaling::{bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg};
-use crate::integrate::LinearSolver;
-use crate::io::config::Config;
-use crate::mesh::Mesh;
-use crate::sim::SimParams;
-use crate::tissue::Tissue;
 use anyhow::{anyhow, Context};
+use spheroid::experiments::scaling::{
+    bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg,
+};
+use spheroid::integrate::LinearSolver;
+use spheroid::io::config::Config;
+use spheroid::mesh::Mesh;
+use spheroid::sim::SimParams;
 use std::path::PathBuf;
 
 /// Options of `spheroid bench-solver`.
@@ -65,15 +66,15 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
     sizes.dedup();
     let mut rows = Vec::new();
     for n in sizes {
-        let need = crate::io::config::MEMORY_BASE_BYTES
-            + crate::io::config::MEMORY_BYTES_PER_CELL * n as u64;
+        let need = spheroid::io::config::memory_for_cells(n);
         if available_memory().is_some_and(|m| need > m) {
             eprintln!("{n} cells: skipped (the tissue alone would not fit in memory)");
             continue;
         }
-        let mesh = crate::init::generate(n, a.seed)
+        let mesh = spheroid::init::generate(n, a.seed)
             .map_err(|e| Failure::other(anyhow!("generating a {n}-cell spheroid: {e}")))?;
-        let t = Tissue::new(mesh, Config::default().activity.gamma0);
+        let d = Config::default();
+        let t = spheroid::biology::new_tissue(mesh, d.activity.gamma0, d.proliferation.lambda);
         for &th in &a.threads {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(th)
@@ -99,7 +100,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
             rows.push(row);
             let write = |name: &str, text: &str| -> Result<(), Failure> {
                 let p = a.out.join(name);
-                crate::io::write_atomic(&p, text.as_bytes())
+                spheroid::io::write_durably(&p, text.as_bytes())
                     .with_context(|| format!("{}: cannot write", p.display()))
                     .map_err(Failure::Other)
             };
@@ -128,7 +129,8 @@ pub fn check_implicit_memory(
         return Ok(());
     };
     let p = SimParams::from_config(cfg).energy;
-    let t = Tissue::new(mesh.clone(), cfg.activity.gamma0);
+    let t =
+        spheroid::biology::new_tissue(mesh.clone(), cfg.activity.gamma0, cfg.proliferation.lambda);
     let est = estimate_for(&t, &p, solver).map_err(Failure::other)?;
     let est = if peak_cells > est.cells {
         est.scaled_to(peak_cells)
@@ -158,11 +160,8 @@ pub fn check_implicit_memory(
     )))
 }
 
-/// The machine's available memory ([`crate::io::config::machine_memory`]), or
-/// the test hook `SPHEROID_MEMORY_LIMIT` (bytes) when it is set.
+/// The machine's available memory, or the test hook
+/// [`spheroid::hooks::MEMORY_LIMIT`] when it is set.
 fn available_memory() -> Option<u64> {
-    match std::env::var("SPHEROID_MEMORY_LIMIT") {
-        Ok(v) => v.trim().parse().ok(),
-        Err(_) => crate::io::config::machine_memory(),
-    }
+    spheroid::hooks::memory_limit().or_else(spheroid::sys::available_memory)
 }

@@ -1,16 +1,15 @@
 //! The commands behind the subcommands.
 
 use super::{Command, Failure, Progress};
-use crate::energy::Mechanics;
-use crate::io::config::{Config, InitialMesh};
-use crate::io::lock::{LockError, RunLock, LOCK_FILE};
-use crate::io::output::RunFolder;
-use crate::io::{vt3d, vtu, InputError};
-use crate::mesh::{Mesh, Vec3};
-use crate::run::RunState;
-use crate::sim::{SimParams, Simulation};
-use crate::tissue::Tissue;
 use anyhow::{anyhow, Context};
+use spheroid::energy::Mechanics;
+use spheroid::io::config::{Config, InitialMesh};
+use spheroid::io::lock::{LockError, RunLock, LOCK_FILE};
+use spheroid::io::output::RunFolder;
+use spheroid::io::{vt3d, vtu, InputError};
+use spheroid::mesh::{Mesh, Vec3};
+use spheroid::run::{RunState, RunStatus};
+use spheroid::sim::{SimParams, Simulation};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -93,7 +92,7 @@ fn ext(path: &Path) -> Option<String> {
 pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
     match &cfg.mesh.initial {
         InitialMesh::Generate => {
-            let m = crate::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
+            let m = spheroid::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
                 Failure::other(anyhow!(
                     "generating a {}-cell aggregate: {e}",
                     cfg.mesh.cells
@@ -113,19 +112,19 @@ fn relax_mesh(
     m: Mesh,
     cfg: &Config,
     max_force: f64,
-) -> Result<(Mesh, crate::relax::RelaxReport), Failure> {
-    let opts = crate::relax::RelaxOptions {
+) -> Result<(Mesh, spheroid::relax::RelaxReport), Failure> {
+    let opts = spheroid::relax::RelaxOptions {
         max_force,
         ..Default::default()
     };
     let p = SimParams::from_config(cfg);
-    crate::relax::relax(m, &p, &opts).map_err(|e| match e {
-        crate::relax::RelaxError::Option { .. } => Failure::input(anyhow!("--max-force: {e}")),
+    spheroid::relax::relax(m, &p, &opts).map_err(|e| match e {
+        spheroid::relax::RelaxError::Option { .. } => Failure::input(anyhow!("--max-force: {e}")),
         e => Failure::other(anyhow!("relaxing the aggregate: {e}")),
     })
 }
 
-fn print_relaxation(r: &crate::relax::RelaxReport) {
+fn print_relaxation(r: &spheroid::relax::RelaxReport) {
     eprintln!(
         "relaxed in {} steps ({:.3} τ, {} I→H, {} H→I): largest vertex force {:.1} → {:.2}{}, energy {:.1} → {:.1}",
         r.steps,
@@ -142,10 +141,10 @@ fn print_relaxation(r: &crate::relax::RelaxReport) {
 
 /// Generate an aggregate; an option out of range is bad input (exit 2).
 fn generate(cells: usize, seed: u64) -> Result<Mesh, Failure> {
-    crate::init::generate(cells, seed).map_err(|e| {
+    spheroid::init::generate(cells, seed).map_err(|e| {
         let msg = anyhow!("generating a {cells}-cell aggregate: {e}");
         match e {
-            crate::init::InitError::Option { .. } => Failure::Input(msg),
+            spheroid::init::InitError::Option { .. } => Failure::Input(msg),
             _ => Failure::Other(msg),
         }
     })
@@ -213,7 +212,7 @@ fn run(
     let pool = pool(threads)?;
     let mesh = initial_mesh(&cfg)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-    if cfg.integrator.kind == crate::io::config::IntegratorKind::Implicit {
+    if cfg.integrator.kind == spheroid::io::config::IntegratorKind::Implicit {
         let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
         let solver = cfg.integrator.linear_solver();
         super::bench::check_implicit_memory(&cfg, &mesh, solver, peak, &origin)?;
@@ -224,10 +223,7 @@ fn run(
         .write("config.toml", cfg.to_toml_string().as_bytes())
         .with_context(|| format!("{}: cannot write config.toml", out.display()))
         .map_err(Failure::Other)?;
-    let params = SimParams::from_config(&cfg);
-    let tissue = Tissue::new(mesh, cfg.activity.gamma0);
-    let mut sim = Simulation::new(tissue, cfg.seed);
-    sim.start(&params);
+    let (sim, _) = Simulation::begin(&cfg, mesh);
     let mut state = RunState::new(cfg, sim);
     drive(&mut state, &folder, threads, quiet, &pool)
 }
@@ -241,7 +237,7 @@ fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
     }
     let _lock = lock_folder(dir)?;
     let mut state = RunState::load(dir).map_err(|e| match e {
-        crate::io::checkpoint::CheckpointError::Io { file, source }
+        spheroid::io::checkpoint::CheckpointError::Io { file, source }
             if source.kind() == std::io::ErrorKind::NotFound =>
         {
             Failure::input(anyhow!(
@@ -251,13 +247,13 @@ fn resume(dir: &Path, threads: usize, quiet: bool) -> Result<(), Failure> {
         }
         e => Failure::input(e),
     })?;
-    if state.status.as_deref() == Some("finished") {
+    if state.status == RunStatus::Finished {
         if !quiet {
             eprintln!("{}: the run has already finished", dir.display());
         }
         return Ok(());
     }
-    state.status = None;
+    state.status = RunStatus::Pending;
     let pool = pool(threads)?;
     let folder = RunFolder::new(dir);
     state.restore_folder(&folder).map_err(Failure::other)?;
@@ -284,7 +280,7 @@ fn drive(
                 let t = &s.sim.tissue;
                 let msg = format!("t = {:.2}, {} divisions", t.time, s.sim.counters.divisions);
                 // Progress by cells, or by time when the time limit is the nearer stop.
-                if t_max < 1e8 {
+                if let Some(t_max) = t_max {
                     bar.update((1000.0 * t.time / t_max) as u64, 1000, &msg);
                 } else {
                     bar.update(t.mesh.n_cells() as u64, target, &msg);
@@ -309,19 +305,13 @@ fn drive(
     }
 }
 
-/// Test hook: `SPHEROID_INJECT_FAULT=KIND@STEP` (KIND: nonfinite, inverted,
-/// vanishing, exploding) damages the state at that step.
+/// The test hook [`spheroid::hooks::INJECT_FAULT`].
 fn inject_fault_from_env(state: &mut RunState) -> Result<(), Failure> {
-    let Ok(spec) = std::env::var("SPHEROID_INJECT_FAULT") else {
-        return Ok(());
-    };
-    let bad = |msg: String| Failure::input(anyhow!("SPHEROID_INJECT_FAULT: '{spec}': {msg}"));
-    let (kind, step) = spec
-        .split_once('@')
-        .ok_or_else(|| bad("expected KIND@STEP".into()))?;
-    let kind: crate::sim::Fault = kind.parse().map_err(bad)?;
-    let step: u64 = step.parse().map_err(|e| bad(format!("{e}")))?;
-    state.sim.inject_fault(kind, step);
+    if let Some((kind, step)) =
+        spheroid::hooks::injected_fault().map_err(|m| Failure::input(anyhow!(m)))?
+    {
+        state.sim.inject_fault(kind, step);
+    }
     Ok(())
 }
 
@@ -335,9 +325,8 @@ fn init(
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
     }
-    let need = crate::io::config::MEMORY_BASE_BYTES
-        .saturating_add((cells as u64).saturating_mul(crate::io::config::MEMORY_BYTES_PER_CELL));
-    if let Some(avail) = crate::io::config::machine_memory().filter(|&a| need > a) {
+    let need = spheroid::io::config::memory_for_cells(cells);
+    if let Some(avail) = spheroid::sys::available_memory().filter(|&a| need > a) {
         return Err(Failure::input(anyhow!(
             "--cells: {cells} cells need about {:.1} GB, more than the {:.1} GB this machine has available",
             need as f64 / 1e9,
@@ -367,7 +356,7 @@ fn forces(mesh: &Path, config: Option<&Path>, set: &[String], out: &Path) -> Res
     let cfg = Config::load(config, set)?;
     let m = read_mesh(mesh)?;
     let params = SimParams::from_config(&cfg);
-    let t = Tissue::new(m, cfg.activity.gamma0);
+    let t = spheroid::biology::new_tissue(m, cfg.activity.gamma0, cfg.proliferation.lambda);
     let mut mech = Mechanics::new();
     mech.prepare(&t, &params.energy);
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
@@ -377,7 +366,7 @@ fn forces(mesh: &Path, config: Option<&Path>, set: &[String], out: &Path) -> Res
         let x = f[v.idx()];
         let _ = writeln!(s, "{i},{:e},{:e},{:e}", x.x, x.y, x.z);
     }
-    crate::io::write_atomic(out, s.as_bytes())
+    spheroid::io::write_durably(out, s.as_bytes())
         .with_context(|| format!("{}: cannot write", out.display()))
         .map_err(Failure::Other)?;
     println!(
@@ -407,5 +396,12 @@ fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
 }
 
 fn analyze(dir: &Path, quiet: bool) -> Result<(), Failure> {
-    crate::run::analyze_folder(dir, quiet)
+    let mut bar = Progress::new(0, "snapshots", quiet);
+    spheroid::run::analyze_folder(dir, &mut bar).map_err(|e| {
+        if e.is_input() {
+            Failure::input(e)
+        } else {
+            Failure::other(e)
+        }
+    })
 }

@@ -1,4 +1,4 @@
-//! `spheroid sweep` and `spheroid collect` (the library side is [`crate::study`]).
+//! `spheroid sweep` and `spheroid collect` (the library side is [`spheroid::study`]).
 //!
 //! A sweep writes one folder per run (`DIR/POINT/repNN/config.toml`, the
 //! resolved configuration with the run's derived seed) and `DIR/sweep.json`,
@@ -16,15 +16,14 @@
 
 use super::commands::initial_mesh;
 use super::{Failure, Progress};
-use crate::io::config::Config;
-use crate::io::output::RunFolder;
-use crate::run::{RunState, CHECKPOINT};
-use crate::sim::{SimParams, Simulation};
-use crate::study::collect::{run_result, FAILED};
-use crate::study::slurm::{sbatch_script, SlurmOptions};
-use crate::study::{parse_shard, shard_indices, Manifest, RunStatus, Sweep, MANIFEST};
-use crate::tissue::Tissue;
 use anyhow::{anyhow, Context};
+use spheroid::io::config::Config;
+use spheroid::io::output::RunFolder;
+use spheroid::run::{RunState, CHECKPOINT};
+use spheroid::sim::Simulation;
+use spheroid::study::collect::{run_result, FAILED};
+use spheroid::study::slurm::{sbatch_script, SlurmOptions};
+use spheroid::study::{parse_shard, shard_indices, Manifest, RunStatus, Sweep, MANIFEST};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Proc, Stdio};
 use std::time::{Duration, Instant};
@@ -190,7 +189,7 @@ fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Failure>
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
-    crate::io::write_atomic(path, bytes)
+    spheroid::io::write_durably(path, bytes)
         .with_context(|| format!("{}: cannot write", path.display()))
         .map_err(Failure::Other)
 }
@@ -351,9 +350,9 @@ const HELD_EXIT: u8 = 3;
 /// The worker: start (or resume) the run in `folder`, holding its lock; a
 /// folder another process holds exits with [`HELD_EXIT`], untouched.
 fn run_one(folder: &Path) -> Result<(), Failure> {
-    let _lock = match crate::io::lock::RunLock::acquire(folder) {
+    let _lock = match spheroid::io::lock::RunLock::acquire(folder) {
         Ok(l) => l,
-        Err(e @ crate::io::lock::LockError::Held { .. }) => {
+        Err(e @ spheroid::io::lock::LockError::Held { .. }) => {
             eprintln!("skipped: {e}");
             std::process::exit(i32::from(HELD_EXIT));
         }
@@ -371,9 +370,9 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
         None
     };
     let mut state = match resumed {
-        Some(s) if s.status.as_deref() == Some("finished") => return Ok(()),
+        Some(s) if s.status == RunStatus::Finished => return Ok(()),
         Some(mut s) => {
-            s.status = None;
+            s.status = RunStatus::Pending;
             s.restore_folder(&RunFolder::new(folder))
                 .map_err(Failure::other)?;
             s
@@ -384,10 +383,7 @@ fn run_one(folder: &Path) -> Result<(), Failure> {
             std::fs::create_dir_all(folder.join("snapshots"))
                 .with_context(|| format!("{}: cannot create snapshots/", folder.display()))
                 .map_err(Failure::Other)?;
-            let params = SimParams::from_config(&cfg);
-            let tissue = Tissue::new(mesh, cfg.activity.gamma0);
-            let mut sim = Simulation::new(tissue, cfg.seed);
-            sim.start(&params);
+            let (sim, _) = Simulation::begin(&cfg, mesh);
             RunState::new(cfg, sim)
         }
     };
@@ -484,8 +480,8 @@ fn submit(a: &SweepArgs, file: &Path, out: &Path, n_runs: usize) -> Result<(), F
 }
 
 pub fn collect(a: CollectArgs) -> Result<(), Failure> {
-    use crate::study::CollectError;
-    let c = crate::study::collect(&a.dir).map_err(|e| match e {
+    use spheroid::study::CollectError;
+    let c = spheroid::study::collect(&a.dir).map_err(|e| match e {
         CollectError::Write { .. } => Failure::other(e),
         _ => Failure::input(e),
     })?;

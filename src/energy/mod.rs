@@ -66,9 +66,8 @@ pub(crate) mod v4;
 pub use v4::{limit_kernel, simd_level, SimdLevel};
 use v4::{simd_fn, Lanes, L4, P4, Q4, V4};
 
-use crate::biology::{face_class, FaceClass};
 use crate::mesh::{FaceId, Vec3};
-use crate::tissue::Tissue;
+use crate::tissue::{FaceClass, Tissue};
 use rayon::prelude::*;
 
 /// Mechanical parameters of the energy.
@@ -82,8 +81,6 @@ pub struct EnergyParams {
     pub gamma_lni: f64,
     /// Tension of every other face.
     pub gamma_bulk: f64,
-    /// Proliferative depth `λ`: cells with layer `≤ λ` are living.
-    pub lambda: u32,
 }
 
 impl Default for EnergyParams {
@@ -93,7 +90,6 @@ impl Default for EnergyParams {
             gamma_surface: 1.0,
             gamma_lni: 9.0,
             gamma_bulk: 1.0,
-            lambda: 1,
         }
     }
 }
@@ -272,10 +268,18 @@ impl Mechanics {
         Self::default()
     }
 
-    /// Flatten the topology and face tensions if the mesh, the layers or the
-    /// parameters changed.
+    /// Flatten the topology and face tensions if the mesh, the face classes
+    /// (their [`Tissue::layer_version`]) or the parameters changed.
+    ///
+    /// # Panics
+    /// If the tissue's faces were never classified
+    /// ([`crate::biology::update_layers`]).
     pub fn prepare(&mut self, t: &Tissue, p: &EnergyParams) {
-        let key = (t.mesh.topology_version(), layer_hash(&t.layer));
+        assert!(
+            t.face_class.len() >= t.mesh.face_capacity(),
+            "face classes missing: call biology::update_layers after a topological change"
+        );
+        let key = (t.mesh.topology_version(), t.layer_version);
         if self.version == Some(key) && self.params == Some(*p) {
             return;
         }
@@ -313,7 +317,7 @@ impl Mechanics {
             scratch.by_size[n].push(f);
             scratch.slot_ptr[f.idx()] = scratch.slot_verts.len() as u32;
             scratch.slot_verts.extend(verts.iter().map(|v| v.0));
-            let class = face_class(m, f, &t.layer, p.lambda);
+            let class = t.face_class[f.idx()];
             let sf = &mut scratch.slot_face[f.idx()];
             sf.tension = p.face_tension(class);
             sf.cells = [m.cell_capacity() as u32; 2];
@@ -579,16 +583,18 @@ impl Mechanics {
             let src = t.mesh.positions();
             let run = |(ch, dst): (usize, &mut [V4])| copy_positions(&src[ch * CHUNK..], dst);
             let sum = |live: &[u32]| live_sum(src, live);
-            let parts: Vec<V4> = if par {
+            let mut o = V4::ZERO;
+            if par {
                 self.pos.par_chunks_mut(CHUNK).enumerate().for_each(run);
-                self.live_vertices.par_chunks(CHUNK).map(sum).collect()
+                let parts: Vec<V4> = self.live_vertices.par_chunks(CHUNK).map(sum).collect();
+                for p in parts {
+                    o += p;
+                }
             } else {
                 self.pos.chunks_mut(CHUNK).enumerate().for_each(run);
-                self.live_vertices.chunks(CHUNK).map(sum).collect()
-            };
-            let mut o = V4::ZERO;
-            for p in parts {
-                o += p;
+                for p in self.live_vertices.chunks(CHUNK).map(sum) {
+                    o += p;
+                }
             }
             o * (1.0 / self.live_vertices.len().max(1) as f64)
         };
@@ -610,8 +616,7 @@ impl Mechanics {
         let (area_e, vol_e, line_e);
         // Pass 1: face centres, vector areas and volume shares.
         {
-            let mut jobs: Vec<_> = split_chunks(&mut self.face_vol, face_bounds)
-                .into_iter()
+            let jobs = split_chunks(&mut self.face_vol, face_bounds)
                 .zip(split_chunks(&mut self.group_centre, chunks))
                 .zip(split_chunks(&mut self.group_vec_area, chunks))
                 .enumerate()
@@ -620,13 +625,12 @@ impl Mechanics {
                     face_vol: fv,
                     group_centre: gc,
                     group_vec_area: ga,
-                })
-                .collect();
+                });
             let run = |out: &mut GeometryOut| geometry_chunk(&faces, out);
             if par {
-                jobs.par_iter_mut().for_each(run);
+                jobs.collect::<Vec<_>>().par_iter_mut().for_each(run);
             } else {
-                jobs.iter_mut().for_each(run);
+                jobs.for_each(|mut out| run(&mut out));
             }
         }
         // Pass 2: cells.
@@ -652,15 +656,14 @@ impl Mechanics {
                         .zip(pr.par_chunks_mut(CHUNK))
                         .enumerate()
                         .map(run)
-                        .collect(),
+                        .collect::<Vec<f64>>(),
                 )
             } else {
                 in_order_sum(
                     vol.chunks_mut(CHUNK)
                         .zip(pr.chunks_mut(CHUNK))
                         .enumerate()
-                        .map(run)
-                        .collect(),
+                        .map(run),
                 )
             };
         }
@@ -680,15 +683,14 @@ impl Mechanics {
                         .zip(len.par_chunks_mut(CHUNK))
                         .enumerate()
                         .map(run)
-                        .collect(),
+                        .collect::<Vec<f64>>(),
                 )
             } else {
                 in_order_sum(
                     pull.chunks_mut(CHUNK / 4)
                         .zip(len.chunks_mut(CHUNK))
                         .enumerate()
-                        .map(run)
-                        .collect(),
+                        .map(run),
                 )
             };
         }
@@ -703,19 +705,18 @@ impl Mechanics {
                 pressure: &self.pressure,
                 grads,
             };
-            let mut jobs: Vec<_> = split_chunks(&mut self.grad, row_bounds)
-                .into_iter()
+            let jobs = split_chunks(&mut self.grad, row_bounds)
                 .zip(split_chunks(&mut self.area, face_bounds))
                 .enumerate()
-                .map(|(ch, (g, a))| (chunks[ch], g, a))
-                .collect();
+                .map(|(ch, (g, a))| (chunks[ch], g, a));
             let run = |(g0, grad, area): &mut (usize, &mut [P4], &mut [f64])| {
                 corner_chunk(&ctx, *g0, grad, area)
             };
             area_e = if par {
-                in_order_sum(jobs.par_iter_mut().map(run).collect())
+                let mut jobs: Vec<_> = jobs.collect();
+                in_order_sum(jobs.par_iter_mut().map(run).collect::<Vec<f64>>())
             } else {
-                in_order_sum(jobs.iter_mut().map(run).collect())
+                in_order_sum(jobs.map(|mut job| run(&mut job)))
             };
         }
         EnergyTerms {
@@ -774,19 +775,11 @@ impl Mechanics {
     }
 }
 
-/// The chunks' parts of an energy term, added in chunk order.
-fn in_order_sum(parts: Vec<f64>) -> f64 {
-    parts.iter().sum()
-}
-
-fn layer_hash(layer: &[u32]) -> u64 {
-    // FNV-1a over the layers: face classes depend on them.
-    let mut h: u64 = 0xcbf29ce484222325;
-    for &l in layer {
-        h ^= l as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    h
+/// The chunks' parts of an energy term, added in chunk order (a collected
+/// `Vec` on the parallel path, the chunks themselves on the serial one: the
+/// same additions in the same order).
+fn in_order_sum(parts: impl IntoIterator<Item = f64>) -> f64 {
+    parts.into_iter().sum()
 }
 
 simd_fn! {
@@ -1039,14 +1032,16 @@ struct CornerCtx<'a> {
 }
 
 /// `s` cut at the ascending offsets `bounds` (first 0, last `s.len()`).
-fn split_chunks<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
-    for w in bounds.windows(2) {
-        let (a, b) = std::mem::take(&mut s).split_at_mut(w[1] - w[0]);
-        out.push(a);
-        s = b;
-    }
-    out
+/// `s` cut at `bounds` (consecutive chunks), without allocating.
+fn split_chunks<'a, T: 'a>(
+    s: &'a mut [T],
+    bounds: &'a [usize],
+) -> impl Iterator<Item = &'a mut [T]> + 'a {
+    bounds.windows(2).scan(s, |s, w| {
+        let (a, b) = std::mem::take(s).split_at_mut(w[1] - w[0]);
+        *s = b;
+        Some(a)
+    })
 }
 
 struct CellCtx<'a> {
@@ -1190,7 +1185,7 @@ mod tests {
         for f in t.mesh.faces() {
             let a = geometry::face_area(&t.mesh, f);
             assert!((m.last_face_area(&t.mesh, f).unwrap() - a).abs() < 1e-13);
-            let class = face_class(&t.mesh, f, &t.layer, p.lambda);
+            let class = crate::biology::face_class(&t.mesh, f, &t.layer, 1);
             area += p.face_tension(class) * a;
         }
         assert!((e.area - area).abs() < 1e-9 * area);
@@ -1215,37 +1210,28 @@ mod tests {
                 gamma_surface: 0.5 + seed as f64,
                 gamma_lni: 9.0,
                 gamma_bulk: 1.0,
-                lambda: 1,
             };
             let err = check::gradient_error(&t, &p, 1e-6);
             assert!(err < 1e-6, "seed {seed}: relative error {err:e}");
         }
     }
 
-    /// A generated aggregate, perturbed, with layers set (so that all three
-    /// face classes occur at `lambda = 2`).
+    /// A generated aggregate, perturbed, with layers and face classes set at
+    /// `lambda = 2` (so that all three face classes occur).
     fn generated(cells: usize, seed: u64) -> Tissue {
-        let mut t = Tissue::new(crate::init::generate(cells, seed).unwrap(), 1.0);
-        t.update_layers();
+        let mut t = crate::biology::new_tissue(crate::init::generate(cells, seed).unwrap(), 1.0, 2);
         perturb(&mut t, 0.1, seed);
         t
-    }
-
-    fn lni_params() -> EnergyParams {
-        EnergyParams {
-            lambda: 2,
-            ..EnergyParams::default()
-        }
     }
 
     #[test]
     fn forces_match_finite_differences_on_a_generated_aggregate() {
         let t = generated(150, 4);
-        let p = lni_params();
+        let p = EnergyParams::default();
         let mut classes: Vec<_> = t
             .mesh
             .faces()
-            .map(|f| face_class(&t.mesh, f, &t.layer, p.lambda))
+            .map(|f| crate::biology::face_class(&t.mesh, f, &t.layer, 2))
             .collect();
         classes.sort_by_key(|c| *c as u8);
         classes.dedup();
@@ -1258,8 +1244,7 @@ mod tests {
     /// edges, more than the vertex slots hold (the `vert_more` lists).
     #[test]
     fn forces_match_finite_differences_at_vertices_beyond_their_slots() {
-        let mut t = Tissue::new(crate::testkit::cube_block(3), 1.0);
-        t.update_layers();
+        let mut t = crate::biology::new_tissue(crate::testkit::cube_block(3), 1.0, 1);
         perturb(&mut t, 0.05, 11);
         let p = EnergyParams::default();
         let mut m = Mechanics::new();
@@ -1279,8 +1264,10 @@ mod tests {
     #[test]
     fn simd_and_portable_kernels_agree_bitwise() {
         println!("best kernel on this CPU: {:?}", simd_level());
-        for t in [aggregate(), generated(300, 5)] {
-            let p = lni_params();
+        for mut t in [aggregate(), generated(300, 5)] {
+            // Every face class (λ = 2).
+            crate::biology::update_layers(&mut t, 2);
+            let p = EnergyParams::default();
             let run = |limit: SimdLevel| {
                 limit_kernel(Some(limit));
                 let level = simd_level();
@@ -1321,7 +1308,7 @@ mod tests {
         // Large enough for the parallel passes (PAR_MIN_FACES).
         let t = generated(1000, 6);
         assert!(t.mesh.n_faces() >= PAR_MIN_FACES);
-        let p = lni_params();
+        let p = EnergyParams::default();
         let mut a = Mechanics::new();
         let mut b = Mechanics::new();
         b.parallel = true;

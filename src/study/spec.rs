@@ -107,15 +107,10 @@ pub fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn fnv1a(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
-}
-
 /// The seed of replica `replica` of the point named `point` (see the module docs).
 pub fn derive_seed(base_seed: u64, point: &str, replica: u32) -> u64 {
-    mix(mix(mix(base_seed) ^ fnv1a(point)) ^ replica as u64) & (i64::MAX as u64)
+    mix(mix(mix(base_seed) ^ crate::sys::fnv1a(point.as_bytes())) ^ replica as u64)
+        & (i64::MAX as u64)
 }
 
 /// A value in its shortest written form (for folder names and tables).
@@ -223,7 +218,7 @@ impl Sweep {
                 // The nearest schema key by edit distance, if it is close.
                 let suggestion = leaf_keys
                     .iter()
-                    .map(|c| (edit_distance(c, &k), c))
+                    .map(|c| (crate::io::config::edit_distance(c, &k), c))
                     .min()
                     .filter(|(d, _)| *d <= 3)
                     .map(|(_, c)| c.clone());
@@ -418,22 +413,6 @@ impl Sweep {
             .filter_map(|k| p.config.value(k).map(|v| (k.clone(), v)))
             .collect()
     }
-}
-
-/// Levenshtein distance (for "did you mean").
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != *cb)).min(row[j] + 1).min(cur + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
 }
 
 /// `I/N` with `0 ≤ I < N`.

@@ -24,9 +24,9 @@
 //! the whole process, so it is the peak of the largest size measured so far;
 //! sizes are meant to be measured in ascending order.
 
-use super::implicit::{ImplicitError, LinearSolver, SemiImplicit};
 use crate::energy::hessian::{Approximation, Hessian};
 use crate::energy::{EnergyParams, Mechanics};
+use crate::integrate::{ImplicitError, LinearSolver, SemiImplicit};
 use crate::mesh::Vec3;
 use crate::tissue::Tissue;
 use faer::sparse::linalg::cholesky::{
@@ -74,8 +74,7 @@ impl FactorEstimate {
 
     /// Estimated peak memory of a run with `solver` on this tissue (module docs).
     pub fn run_bytes(&self, solver: LinearSolver) -> u64 {
-        let base = crate::io::config::MEMORY_BASE_BYTES
-            + crate::io::config::MEMORY_BYTES_PER_CELL * self.cells as u64;
+        let base = crate::io::config::memory_for_cells(self.cells);
         base + self.matrix_bytes()
             + if needs_factor(solver) {
                 self.factor_bytes()
@@ -175,21 +174,6 @@ fn estimate(t: &Tissue, p: &EnergyParams, symbolic: bool) -> Result<FactorEstima
     })
 }
 
-/// The process's peak resident set size (`VmHWM`), bytes.
-pub fn peak_rss_bytes() -> Option<u64> {
-    proc_status_kb("VmHWM:").map(|kb| kb * 1024)
-}
-
-fn proc_status_kb(field: &str) -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    s.lines()
-        .find(|l| l.starts_with(field))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()
-}
-
 /// One size of `spheroid bench-solver`: times in milliseconds (assembly,
 /// numeric factorization and solve per step, averaged over the steps after
 /// the first; symbolic once).
@@ -230,7 +214,7 @@ pub fn bench_size(
     steps: usize,
     available: Option<u64>,
 ) -> Result<ScalingRow, ImplicitError> {
-    let hwm0 = peak_rss_bytes().unwrap_or(0);
+    let hwm0 = crate::sys::peak_rss_bytes().unwrap_or(0);
     let est = estimate_factor(t, p)?;
     let mb = |b: u64| b as f64 / 1e6;
     let mut row = ScalingRow {
@@ -284,7 +268,7 @@ pub fn bench_size(
     row.numeric_ms = per(s.numeric_s, s1.numeric_s);
     row.solve_ms = per(s.solve_s, s1.solve_s);
     row.symbolic_ms = s.symbolic_s * 1e3;
-    let hwm1 = peak_rss_bytes().unwrap_or(0);
+    let hwm1 = crate::sys::peak_rss_bytes().unwrap_or(0);
     row.peak_rss_mb = mb(hwm1);
     row.peak_rss_rise_mb = mb(hwm1.saturating_sub(hwm0));
     drop(st);
@@ -294,8 +278,9 @@ pub fn bench_size(
     Ok(row)
 }
 
-/// Mean wall time (ms) of an explicit Euler step on a copy of `t`.
-fn explicit_ms(
+/// Mean wall time (ms) of an explicit Euler step on a copy of `t` (over
+/// `steps` steps, at least one, after one untimed step that prepares).
+pub fn explicit_ms(
     t: &Tissue,
     p: &EnergyParams,
     parallel: bool,
@@ -305,17 +290,12 @@ fn explicit_ms(
     let mut mech = Mechanics::new();
     mech.parallel = parallel;
     let mut ex = crate::integrate::Explicit::new();
-    let err = |e: crate::integrate::StepError| match e {
-        crate::integrate::StepError::NonFiniteForce { vertex, time } => {
-            ImplicitError::NonFiniteForce { vertex, time }
-        }
-    };
-    ex.step(&mut t, &mut mech, p, 1e-5).map_err(err)?;
+    ex.step(&mut t, &mut mech, p, 1e-5)?;
     let t0 = Instant::now();
-    for _ in 0..steps {
-        ex.step(&mut t, &mut mech, p, 1e-5).map_err(err)?;
+    for _ in 0..steps.max(1) {
+        ex.step(&mut t, &mut mech, p, 1e-5)?;
     }
-    Ok(t0.elapsed().as_secs_f64() * 1e3 / steps as f64)
+    Ok(t0.elapsed().as_secs_f64() * 1e3 / steps.max(1) as f64)
 }
 
 /// `bench-solver` rows as CSV.

@@ -33,11 +33,10 @@
 //! explicit Euler's is `explicit time / method time` (> 1: the method is
 //! faster).
 
-use super::LinearSolver;
+use crate::integrate::LinearSolver;
 use crate::io::config::Config;
 use crate::mesh::Mesh;
 use crate::sim::{SimParams, Simulation};
-use crate::tissue::Tissue;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
 use std::fmt::Write as _;
@@ -135,7 +134,7 @@ pub struct CompareRow {
     pub steps: u64,
     /// Semi-implicit trial steps rejected by the event limits.
     pub rejections: u64,
-    /// Rejections by cause (see [`super::SolverStats`]).
+    /// Rejections by cause (see [`crate::integrate::SolverStats`]).
     pub rejected_displacement: u64,
     pub rejected_edge: u64,
     pub rejected_volume: u64,
@@ -164,12 +163,10 @@ pub enum CompareError {
 
 /// The starting simulation and parameters of a case (module docs).
 pub fn case_start(cfg: &Config, mesh: &Mesh, case: Case) -> (Simulation, SimParams) {
-    let mut p = SimParams::from_config(cfg);
-    p.sigma = 0.0;
-    p.proliferation.k0 = 0.0;
-    let tissue = Tissue::new(mesh.clone(), cfg.activity.gamma0);
-    let mut sim = Simulation::new(tissue, cfg.seed);
-    sim.start(&p);
+    let mut cfg = cfg.clone();
+    cfg.activity.sigma = 0.0;
+    cfg.proliferation.k0 = 0.0;
+    let (mut sim, p) = Simulation::begin(&cfg, mesh.clone());
     if case == Case::Grow {
         let mut rng = Pcg64::seed_from_u64(cfg.seed ^ 0x5851_f42d_4c95_7f2d);
         let t = &mut sim.tissue;
@@ -220,7 +217,7 @@ fn run_to(
     budget_s: Option<f64>,
 ) -> Outcome {
     let t0 = Instant::now();
-    let c0 = thread_cpu_seconds();
+    let c0 = crate::sys::thread_cpu_seconds();
     let mut error = None;
     let mut over_budget = false;
     while t_end - sim.tissue.time > 1e-9 * dt {
@@ -244,18 +241,11 @@ fn run_to(
         error,
         over_budget,
         wall_s: t0.elapsed().as_secs_f64(),
-        cpu_s: match (c0, thread_cpu_seconds()) {
+        cpu_s: match (c0, crate::sys::thread_cpu_seconds()) {
             (Some(a), Some(b)) => b - a,
             _ => f64::NAN,
         },
     }
-}
-
-/// CPU time of the calling thread (seconds) from `/proc/thread-self/schedstat`.
-pub fn thread_cpu_seconds() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
 }
 
 /// Whether two meshes have the same live elements with the same incidences.
@@ -713,7 +703,7 @@ pub fn stability_run(
         dt,
         ..with_method(&p, method)
     };
-    let c0 = thread_cpu_seconds();
+    let c0 = crate::sys::thread_cpu_seconds();
     let energy_start = sim.energy(&p).total();
     let (mut last, mut rises, mut max_rise, mut min_volume) =
         (energy_start, 0u64, 0.0f64, f64::INFINITY);
@@ -762,7 +752,7 @@ pub fn stability_run(
         min_volume,
         i_to_h: sim.counters.i_to_h,
         h_to_i: sim.counters.h_to_i,
-        cpu_s: match (c0, thread_cpu_seconds()) {
+        cpu_s: match (c0, crate::sys::thread_cpu_seconds()) {
             (Some(a), Some(b)) => b - a,
             _ => f64::NAN,
         },
