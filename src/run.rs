@@ -264,11 +264,32 @@ impl RunState {
                 self.status = Some("finished".into());
                 self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
                 self.finish_files(folder, &params)?;
-                self.checkpoint(folder)
+                self.checkpoint(folder)?;
+                if self.config.run.movie {
+                    self.make_movie(folder)?;
+                }
+                Ok(())
             }
             Err(Stop::Write(e)) => Err(e),
             Err(Stop::Sim(e)) => self.fail(folder, e, wall0 + start.elapsed().as_secs_f64()),
         }
+    }
+
+    /// `run.movie`: the movie of the finished run, all three views
+    /// ([`analysis::movie`]); a snapshot it skips is reported on stderr.
+    fn make_movie(&self, folder: &RunFolder) -> Result<(), RunError> {
+        let opts = analysis::movie::MovieOptions::default();
+        let report =
+            analysis::movie::make_movie(&folder.dir, &opts, |_, _, _| {}).map_err(|e| {
+                RunError::Write {
+                    file: format!("movie_{}.gif", opts.view.name()),
+                    source: std::io::Error::other(e.to_string()),
+                }
+            })?;
+        for w in &report.warnings {
+            eprintln!("warning: movie: {w}");
+        }
+        Ok(())
     }
 
     fn run_loop(
@@ -401,6 +422,8 @@ impl RunState {
             h_to_i: c.h_to_i,
             layer_census: census,
             side_histogram: shape.side_histogram,
+            s_mean: shape.s_mean,
+            s_std: shape.s_std,
         }
     }
 
@@ -464,6 +487,8 @@ impl RunState {
             "steps": c.steps,
             "v": last.v,
             "S": last.s,
+            "S_mean": last.s_mean,
+            "S_std": last.s_std,
             "volume": last.volume,
             "area": last.area,
             "energy": last.energy,
@@ -489,7 +514,7 @@ impl RunState {
         let lambda = params.proliferation.lambda;
         let svg = cross_section_picture(t, lambda, &self.config);
         write_picture(&folder.path("cross_section.svg"), &svg, PNG_SCALE)?;
-        for (name, svg) in view_pictures(&t.mesh, &t.layer, lambda, &self.config, t.time) {
+        for (name, svg) in view_pictures(&t.mesh, &t.layer, lambda, &self.config, t.time, None) {
             write_picture(&folder.path(&format!("{name}.svg")), &svg, PNG_SCALE)?;
         }
         let summary = serde_json::to_string_pretty(&self.summary()).unwrap_or_default();
@@ -506,10 +531,14 @@ struct Shape {
     reduced_volume: f64,
     reduced_perimeter: f64,
     side_histogram: std::collections::BTreeMap<usize, usize>,
+    /// `S` over the six central sections of [`analysis::sections`]: mean, std.
+    s_mean: f64,
+    s_std: f64,
 }
 
-/// `V`, `A`, `v`, side numbers and `S` of the central section normal to
-/// `normal` (NaN when the section is empty or does not close).
+/// `V`, `A`, `v`, side numbers, `S` of the central section normal to
+/// `normal` (NaN when the section is empty or does not close) and the mean
+/// and standard deviation of `S` over [`analysis::sections`].
 fn measure(m: &crate::mesh::Mesh, normal: crate::mesh::Vec3) -> Shape {
     let volume = analysis::tissue_volume(m);
     let area = analysis::exterior_area(m);
@@ -517,12 +546,15 @@ fn measure(m: &crate::mesh::Mesh, normal: crate::mesh::Vec3) -> Shape {
         .ok()
         .and_then(|x| x.reduced_perimeter())
         .unwrap_or(f64::NAN);
+    let (s_mean, s_std) = analysis::sections::s_mean_std(m);
     Shape {
         volume,
         area,
         reduced_volume: analysis::reduced_volume_of(volume, area),
         reduced_perimeter: s,
         side_histogram: analysis::side_histogram(m),
+        s_mean,
+        s_std,
     }
 }
 
@@ -594,15 +626,18 @@ fn cross_section_picture(t: &crate::tissue::Tissue, lambda: u32, config: &Config
 }
 
 /// The 3D views `view3d` (the outside) and `view3d_cut` (the cells below the
-/// centre's `z`) as SVG (a note in their place if they cannot be drawn).
+/// centre's `z`) as SVG (a note in their place if they cannot be drawn),
+/// framed on the tissue or with the camera and scale of `frame`.
 pub fn view_pictures(
     m: &crate::mesh::Mesh,
     layers: &[u32],
     lambda: u32,
     config: &Config,
     time: f64,
+    frame: Option<&analysis::view3d::Frame>,
 ) -> [(&'static str, String); 2] {
-    analysis::view3d::standard_views(m, layers, lambda, &legend(config, m, time)).unwrap_or_else(
+    analysis::view3d::standard_views_framed(m, layers, lambda, &legend(config, m, time), frame)
+        .unwrap_or_else(
         |e| {
             let note = format!(
                 "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"600\" height=\"60\"><text x=\"10\" y=\"30\">no 3D view: {}</text></svg>\n",
@@ -632,9 +667,12 @@ fn write_picture(path: &std::path::Path, svg: &str, scale: f32) -> Result<(), Ru
 
 /// `spheroid analyze DIR`: recompute the measurements of every snapshot of a
 /// run (`analysis.csv`), draw each snapshot's cross-section
-/// (`analysis/section_NNNNN.svg`), the 3D views of the last snapshot
-/// (`analysis/view3d.svg`, `analysis/view3d_cut.svg`) and the time-series
-/// plots (`plots/*.svg`); every picture also as PNG beside its SVG.
+/// (`analysis/section_NNNNN.svg`) and 3D views (`analysis/view3d_NNNNN.svg`,
+/// `analysis/view3d_cut_NNNNN.svg`, with the fixed camera and scale of the
+/// run's movie, [`analysis::movie::fix_frame`]), the 3D views of the last
+/// snapshot framed on it (`analysis/view3d.svg`, `analysis/view3d_cut.svg`)
+/// and the time-series plots (`plots/*.svg`); every picture also as PNG
+/// beside its SVG.
 pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::cli::Failure> {
     use crate::cli::Failure;
     use anyhow::anyhow;
@@ -644,10 +682,14 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
     let config = Config::from_toml_str(&text, &cfg_path.display().to_string())?;
     let lambda = config.proliferation.lambda;
     let pvd = dir.join("snapshots.pvd");
-    let snaps = read_pvd(&pvd)?;
+    let snaps = crate::io::output::read_pvd(&pvd)?;
     let normal = config.analysis.unit_section_normal();
-    let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S\n");
+    let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S,S_mean,S_std\n");
     let out_dir = dir.join("analysis");
+    // The movie's fixed camera and scale (every snapshot read once more).
+    let frame = analysis::movie::fix_frame(dir, &snaps, |_, _, _| {})
+        .ok()
+        .map(|r| r.frame);
     let mut bar = crate::cli::Progress::new(snaps.len() as u64, "snapshots", quiet);
     for (k, (t, file)) in snaps.iter().enumerate() {
         let path = dir.join(file);
@@ -659,20 +701,27 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
             .count();
         let sh = measure(&m, normal);
         csv.push_str(&format!(
-            "{t},{file},{},{living},{},{},{},{},{}\n",
+            "{t},{file},{},{living},{},{},{},{},{},{},{}\n",
             m.n_cells(),
             m.n_cells() - living,
             sh.volume,
             sh.area,
             sh.reduced_volume,
-            sh.reduced_perimeter
+            sh.reduced_perimeter,
+            sh.s_mean,
+            sh.s_std
         ));
         let svg = section_picture(&m, &layers, lambda, &config, *t);
         let name = out_dir.join(format!("section_{k:05}.svg"));
         write_picture(&name, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)
             .map_err(|e| Failure::other(anyhow!("{e}")))?;
+        for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t, frame.as_ref()) {
+            let file = out_dir.join(format!("{name}_{k:05}.svg"));
+            write_picture(&file, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)
+                .map_err(|e| Failure::other(anyhow!("{e}")))?;
+        }
         if k + 1 == snaps.len() {
-            for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t) {
+            for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t, None) {
                 write_picture(&out_dir.join(format!("{name}.svg")), &svg, PNG_SCALE)
                     .map_err(|e| Failure::other(anyhow!("{e}")))?;
             }
@@ -691,37 +740,4 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
         dir.join("plots").display()
     ));
     Ok(())
-}
-
-/// The `(time, file)` entries of a `.pvd` collection that `spheroid` wrote.
-fn read_pvd(path: &std::path::Path) -> Result<Vec<(f64, String)>, crate::io::InputError> {
-    use crate::io::InputError;
-    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
-    let attr = |line: &str, key: &str| -> Option<String> {
-        let at = line.find(&format!("{key}=\""))? + key.len() + 2;
-        let end = line[at..].find('"')? + at;
-        Some(line[at..end].to_string())
-    };
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        if !line.contains("<DataSet") {
-            continue;
-        }
-        let t = attr(line, "timestep").and_then(|x| x.parse::<f64>().ok());
-        let f = attr(line, "file");
-        match (t, f) {
-            (Some(t), Some(f)) if !f.contains("..") && !f.starts_with('/') => out.push((t, f)),
-            _ => {
-                return Err(InputError::line(
-                    path,
-                    i + 1,
-                    "a DataSet entry needs a numeric timestep and a file inside the run folder",
-                ))
-            }
-        }
-    }
-    Ok(out)
 }

@@ -9,12 +9,18 @@
 //!   `S ≥ 1`, with equality only for a circle.
 //! * **Side numbers**: the exterior faces counted by their number of sides.
 //!
+//! * **A steadier `S`** ([`sections`]): the mean and standard deviation of `S`
+//!   over the central sections normal to six evenly spread directions.
+//!
 //! [`svg`] draws a cross-section; [`plots`] draws a run's time series;
-//! [`view3d`] draws the tissue in 3D; [`raster`] turns the SVG pictures into PNG.
+//! [`view3d`] draws the tissue in 3D; [`raster`] turns the SVG pictures into PNG;
+//! [`movie`] makes an animated movie of a run from its snapshots.
 
+pub mod movie;
 pub mod plots;
 pub mod raster;
 pub mod section;
+pub mod sections;
 pub mod svg;
 pub mod view3d;
 

@@ -76,6 +76,19 @@ pub fn svg_to_png(svg: &str, scale: f32) -> Result<Vec<u8>, RasterError> {
         .map_err(|e| RasterError::Encode(e.to_string()))
 }
 
+/// Rasterize an SVG document at `scale` pixels per SVG unit to
+/// `(width, height, RGB bytes)`, row by row, composited over white.
+pub fn svg_to_rgb(svg: &str, scale: f32) -> Result<(u32, u32, Vec<u8>), RasterError> {
+    let p = rasterize(svg, scale)?;
+    let mut rgb = Vec::with_capacity(3 * p.pixels().len());
+    for px in p.pixels() {
+        // Premultiplied: over white, c + (1 − α) · 255.
+        let under = 255 - px.alpha();
+        rgb.extend([px.red() + under, px.green() + under, px.blue() + under]);
+    }
+    Ok((p.width(), p.height(), rgb))
+}
+
 fn rasterize(svg: &str, scale: f32) -> Result<tiny_skia::Pixmap, RasterError> {
     rasterize_with(svg, scale, fonts())
 }

@@ -137,7 +137,6 @@ pub fn cross_section_svg(
     legend: &[(String, String)],
 ) -> String {
     let plane = &section.plane;
-    let class_of = |c: crate::mesh::CellId| classes.get(c.idx()).copied().flatten();
     // Bounds of everything drawn, in plane coordinates.
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
@@ -169,64 +168,12 @@ pub fn cross_section_svg(
             PLOT / 2.0 - (q[1] - cy) * scale,
         )
     };
-    let path_of = |loops: &[Vec<crate::mesh::Vec3>]| -> String {
-        let mut d = String::new();
-        for l in loops {
-            for (k, p) in l.iter().enumerate() {
-                let (x, y) = to_px(p);
-                let _ = write!(d, "{}{x:.2} {y:.2} ", if k == 0 { "M" } else { "L" });
-            }
-            d.push_str("Z ");
-        }
-        d
-    };
-
     let width = PLOT + LEGEND_W;
     let n_lines = 7 + legend.len() + 3;
     let height = PLOT.max(40.0 + 22.0 * n_lines as f64);
     let mut s = String::new();
     open_svg(&mut s, width, height);
-    s.push_str(
-        "<g id=\"cells\" stroke=\"#303030\" stroke-width=\"0.6\" stroke-linejoin=\"round\">\n",
-    );
-    for c in &section.cells {
-        let _ = writeln!(
-            s,
-            "<path d=\"{}\" fill=\"{}\" fill-rule=\"evenodd\"><title>{}</title></path>",
-            path_of(&c.loops),
-            class_colour(class_of(c.cell)),
-            c.cell
-        );
-    }
-    s.push_str("</g>\n");
-    // The LNI: segments of faces between a living and a necrotic cell.
-    let necrotic = |c| matches!(class_of(c), Some(CellClass::Necrotic));
-    let known = |c| class_of(c).is_some();
-    let mut d = String::new();
-    for fc in &section.faces {
-        if let [crate::mesh::Region::Cell(a), crate::mesh::Region::Cell(b)] = fc.sides {
-            if known(a) && known(b) && necrotic(a) != necrotic(b) {
-                for [p, q] in &fc.segments {
-                    let (x0, y0) = to_px(p);
-                    let (x1, y1) = to_px(q);
-                    let _ = write!(d, "M{x0:.2} {y0:.2} L{x1:.2} {y1:.2} ");
-                }
-            }
-        }
-    }
-    if !d.is_empty() {
-        let _ = writeln!(
-            s,
-            "<path id=\"lni\" d=\"{d}\" fill=\"none\" stroke=\"black\" stroke-width=\"2.4\" stroke-linecap=\"round\"/>"
-        );
-    }
-    if !section.outline.is_empty() {
-        let _ = writeln!(
-            s,
-            "<path id=\"outline\" d=\"{}\" fill=\"none\" stroke=\"black\" stroke-width=\"3.2\" stroke-linejoin=\"round\"/>",
-            path_of(&section.outline)
-        );
-    }
+    s.push_str(&section_body(section, classes, &to_px));
     if empty {
         let _ = writeln!(
             s,
@@ -289,4 +236,70 @@ pub fn central_section_svg(
         &classes_from_layers(layers, lambda),
         legend,
     ))
+}
+
+/// The cut cells filled by class, their outlines, the LNI and the spheroid's
+/// outline as SVG elements, with `to_px` mapping a point of the plane to the
+/// picture.
+pub(crate) fn section_body(
+    section: &CrossSection,
+    classes: &[Option<CellClass>],
+    to_px: &dyn Fn(&crate::mesh::Vec3) -> (f64, f64),
+) -> String {
+    let class_of = |c: crate::mesh::CellId| classes.get(c.idx()).copied().flatten();
+    let path_of = |loops: &[Vec<crate::mesh::Vec3>]| -> String {
+        let mut d = String::new();
+        for l in loops {
+            for (k, p) in l.iter().enumerate() {
+                let (x, y) = to_px(p);
+                let _ = write!(d, "{}{x:.2} {y:.2} ", if k == 0 { "M" } else { "L" });
+            }
+            d.push_str("Z ");
+        }
+        d
+    };
+
+    let mut s = String::new();
+    s.push_str(
+        "<g id=\"cells\" stroke=\"#303030\" stroke-width=\"0.6\" stroke-linejoin=\"round\">\n",
+    );
+    for c in &section.cells {
+        let _ = writeln!(
+            s,
+            "<path d=\"{}\" fill=\"{}\" fill-rule=\"evenodd\"><title>{}</title></path>",
+            path_of(&c.loops),
+            class_colour(class_of(c.cell)),
+            c.cell
+        );
+    }
+    s.push_str("</g>\n");
+    // The LNI: segments of faces between a living and a necrotic cell.
+    let necrotic = |c| matches!(class_of(c), Some(CellClass::Necrotic));
+    let known = |c| class_of(c).is_some();
+    let mut d = String::new();
+    for fc in &section.faces {
+        if let [crate::mesh::Region::Cell(a), crate::mesh::Region::Cell(b)] = fc.sides {
+            if known(a) && known(b) && necrotic(a) != necrotic(b) {
+                for [p, q] in &fc.segments {
+                    let (x0, y0) = to_px(p);
+                    let (x1, y1) = to_px(q);
+                    let _ = write!(d, "M{x0:.2} {y0:.2} L{x1:.2} {y1:.2} ");
+                }
+            }
+        }
+    }
+    if !d.is_empty() {
+        let _ = writeln!(
+            s,
+            "<path id=\"lni\" d=\"{d}\" fill=\"none\" stroke=\"black\" stroke-width=\"2.4\" stroke-linecap=\"round\"/>"
+        );
+    }
+    if !section.outline.is_empty() {
+        let _ = writeln!(
+            s,
+            "<path id=\"outline\" d=\"{}\" fill=\"none\" stroke=\"black\" stroke-width=\"3.2\" stroke-linejoin=\"round\"/>",
+            path_of(&section.outline)
+        );
+    }
+    s
 }

@@ -109,6 +109,8 @@ pub enum ViewError {
     NonFinite,
     #[error("the cut-away plane needs a finite point and a non-zero finite normal")]
     BadPlane,
+    #[error("a fixed frame needs a finite centre and a positive finite radius")]
+    BadFrame,
 }
 
 /// One visible face on the screen.
@@ -156,12 +158,52 @@ fn hex_rgb(s: &str) -> [u8; 3] {
     [h(0), h(1), h(2)]
 }
 
-/// Render the visible faces of `mesh` (classes indexed by cell slot).
+/// A camera and scale fixed from outside, e.g. over the frames of a movie:
+/// the camera looks at `centre` (from `k · radius` in perspective) and the
+/// picture holds the ball of `radius` about `centre`, whatever the tissue's
+/// own extent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    pub centre: Vec3,
+    pub radius: f64,
+}
+
+/// Render the visible faces of `mesh` (classes indexed by cell slot), framed
+/// on the tissue's own vertices.
 pub fn render(
     mesh: &Mesh,
     classes: &[Option<CellClass>],
     part: Part,
     view: &View,
+) -> Result<Render, ViewError> {
+    render_in(mesh, classes, part, view, None)
+}
+
+/// [`render`] with the camera and scale of `frame` (a ball of radius
+/// `frame.radius` about `frame.centre` fills the picture; in perspective its
+/// silhouette, `R D / √(D² − R²)` at the distance `D = k R`).
+pub fn render_framed(
+    mesh: &Mesh,
+    classes: &[Option<CellClass>],
+    part: Part,
+    view: &View,
+    frame: &Frame,
+) -> Result<Render, ViewError> {
+    if !(frame.centre.iter().all(|x| x.is_finite())
+        && frame.radius.is_finite()
+        && frame.radius > 0.0)
+    {
+        return Err(ViewError::BadFrame);
+    }
+    render_in(mesh, classes, part, view, Some(frame))
+}
+
+fn render_in(
+    mesh: &Mesh,
+    classes: &[Option<CellClass>],
+    part: Part,
+    view: &View,
+    frame: Option<&Frame>,
 ) -> Result<Render, ViewError> {
     let eye = unit(view.eye).ok_or(ViewError::BadDirection)?;
     let light = unit(view.light).ok_or(ViewError::BadDirection)?;
@@ -185,11 +227,17 @@ pub fn render(
     {
         return Err(ViewError::NonFinite);
     }
-    let centre = tissue_centre(mesh);
-    let radius = mesh
-        .vertices()
-        .map(|v| (mesh.pos(v) - centre).norm())
-        .fold(0.0, f64::max);
+    let (centre, radius) = match frame {
+        Some(f) => (f.centre, f.radius),
+        None => {
+            let centre = tissue_centre(mesh);
+            let radius = mesh
+                .vertices()
+                .map(|v| (mesh.pos(v) - centre).norm())
+                .fold(0.0, f64::max);
+            (centre, radius)
+        }
+    };
     let camera = match view.perspective {
         None => None,
         Some(k) if k.is_finite() && k > 1.0 => Some(centre + eye * (k * radius.max(1e-12))),
@@ -269,10 +317,19 @@ pub fn render(
     }
     polygons.sort_by(|a, b| b.depth.total_cmp(&a.depth).then(a.face.cmp(&b.face)));
 
-    // Fit every vertex of the tissue into the square.
+    // Fit every vertex of the tissue into the square (or the frame's ball,
+    // centred on the screen: its centre projects to the origin).
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
-    for v in mesh.vertices() {
+    if let Some(f) = frame {
+        let r = match view.perspective {
+            Some(k) => f.radius * k / (k * k - 1.0).sqrt(),
+            None => f.radius,
+        };
+        lo = [-r; 2];
+        hi = [r; 2];
+    }
+    for v in mesh.vertices().filter(|_| frame.is_none()) {
         let (q, _) = project(&mesh.pos(v));
         for k in 0..2 {
             lo[k] = lo[k].min(q[k]);
@@ -313,24 +370,7 @@ impl Render {
             .max(60.0 + 22.0 * (8 + legend.len() + title.lines().count()) as f64);
         let mut s = String::new();
         open_svg(&mut s, width, height);
-        s.push_str(
-            "<g id=\"faces\" stroke=\"#202020\" stroke-width=\"0.5\" stroke-linejoin=\"round\">\n",
-        );
-        for p in &self.polygons {
-            let mut d = String::with_capacity(16 * p.points.len());
-            for (k, q) in p.points.iter().enumerate() {
-                let _ = write!(
-                    d,
-                    "{}{:.2} {:.2} ",
-                    if k == 0 { "M" } else { "L" },
-                    q[0],
-                    q[1]
-                );
-            }
-            let [r, g, b] = p.fill;
-            let _ = writeln!(s, "<path d=\"{d}Z\" fill=\"#{r:02x}{g:02x}{b:02x}\"/>");
-        }
-        s.push_str("</g>\n");
+        s.push_str(&self.faces_group());
         let lx = self.size + 10.0;
         let mut ly = 30.0;
         s.push_str("<g id=\"legend\" font-size=\"14\">\n");
@@ -359,6 +399,30 @@ impl Render {
         s.push_str("</g>\n</svg>\n");
         s
     }
+
+    /// The faces as an SVG group (`<g id="faces">`), in picture coordinates.
+    pub fn faces_group(&self) -> String {
+        let mut s = String::with_capacity(64 * self.polygons.len() + 128);
+        s.push_str(
+            "<g id=\"faces\" stroke=\"#202020\" stroke-width=\"0.5\" stroke-linejoin=\"round\">\n",
+        );
+        for p in &self.polygons {
+            let mut d = String::with_capacity(16 * p.points.len());
+            for (k, q) in p.points.iter().enumerate() {
+                let _ = write!(
+                    d,
+                    "{}{:.2} {:.2} ",
+                    if k == 0 { "M" } else { "L" },
+                    q[0],
+                    q[1]
+                );
+            }
+            let [r, g, b] = p.fill;
+            let _ = writeln!(s, "<path d=\"{d}Z\" fill=\"#{r:02x}{g:02x}{b:02x}\"/>");
+        }
+        s.push_str("</g>\n");
+        s
+    }
 }
 
 /// The two standard views of a tissue as SVG, `[("view3d", whole),
@@ -370,10 +434,26 @@ pub fn standard_views(
     lambda: u32,
     legend: &[(String, String)],
 ) -> Result<[(&'static str, String); 2], ViewError> {
+    standard_views_framed(mesh, layers, lambda, legend, None)
+}
+
+/// [`standard_views`] with the camera and scale of `frame` when given (the
+/// frames of a movie, and `analyze`'s per-snapshot views, share one).
+pub fn standard_views_framed(
+    mesh: &Mesh,
+    layers: &[u32],
+    lambda: u32,
+    legend: &[(String, String)],
+    frame: Option<&Frame>,
+) -> Result<[(&'static str, String); 2], ViewError> {
     let classes = super::svg::classes_from_layers(layers, lambda);
     let view = View::default();
-    let whole = render(mesh, &classes, Part::Whole, &view)?;
-    let cut = render(mesh, &classes, Part::lower_half(mesh), &view)?;
+    let draw = |part| match frame {
+        Some(f) => render_framed(mesh, &classes, part, &view, f),
+        None => render(mesh, &classes, part, &view),
+    };
+    let whole = draw(Part::Whole)?;
+    let cut = draw(Part::lower_half(mesh))?;
     Ok([
         ("view3d", whole.to_svg("the spheroid", legend)),
         (

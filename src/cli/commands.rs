@@ -36,6 +36,7 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
         } => forces(&mesh, config.as_deref(), &set, &out),
         Command::Convert { input, output } => convert(&input, &output),
         Command::Analyze { dir, quiet } => analyze(&dir, quiet),
+        Command::Movie(args) => movie(&args),
         Command::Sweep(args) => super::study::sweep(args),
         Command::Collect(args) => super::study::collect(args),
         Command::Compare(args) => super::compare::run(args),
@@ -307,4 +308,47 @@ fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
 
 fn analyze(dir: &Path, quiet: bool) -> Result<(), Failure> {
     crate::run::analyze_folder(dir, quiet)
+}
+
+fn movie(args: &super::MovieArgs) -> Result<(), Failure> {
+    use crate::analysis::movie::{make_movie, MovieOptions};
+    let opts = MovieOptions {
+        view: args.view,
+        fps: args.fps,
+        size: args.size,
+        out: args.out.clone(),
+        mp4: true,
+    };
+    let mut bar = Progress::new(1, "steps", args.quiet);
+    let report = make_movie(&args.dir, &opts, |k, n, file| {
+        bar.update(k as u64, n as u64, file)
+    })
+    .map_err(|e| {
+        if e.is_input() {
+            Failure::input(e)
+        } else {
+            Failure::other(e)
+        }
+    })?;
+    bar.finish("done");
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    if !args.quiet {
+        eprintln!(
+            "{}: {} frames of {} × {} px, {:.1} MB, in {:.1} s",
+            report.gif.display(),
+            report.frames,
+            report.width,
+            report.height,
+            report.gif_bytes as f64 / 1e6,
+            report.seconds
+        );
+        match (&report.mp4, &report.mp4_note) {
+            (Some(p), _) => eprintln!("{}: the same as H.264", p.display()),
+            (None, Some(why)) => eprintln!("no MP4: {why}"),
+            (None, None) => {}
+        }
+    }
+    Ok(())
 }

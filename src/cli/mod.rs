@@ -125,6 +125,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Semi-implicit solver cost against spheroid size: DIR/bench_solver.csv (unknowns, nnz(A), nnz(L), assembly, symbolic, numeric and solve times, peak memory, explicit step time) and DIR/bench_solver.svg.
     BenchSolver(bench::BenchArgs),
+    /// An animated movie of a run from its snapshots: RUN/movie_<view>.gif, and an MP4 (H.264) beside it when ffmpeg is on the PATH.
+    Movie(MovieArgs),
     /// Measurements and pictures from a run's output.
     Analyze {
         /// The run's folder.
@@ -133,6 +135,28 @@ pub enum Command {
         #[arg(long)]
         quiet: bool,
     },
+}
+
+/// `spheroid movie RUN`.
+#[derive(clap::Args, Debug)]
+pub struct MovieArgs {
+    /// The run's folder.
+    pub dir: PathBuf,
+    /// The views: outside, cut (the cells below the centre), section (the central cross-section) or all three side by side.
+    #[arg(long, default_value = "all")]
+    pub view: crate::analysis::movie::MovieView,
+    /// Frames (snapshots) per second.
+    #[arg(long, default_value_t = 10)]
+    pub fps: u32,
+    /// Side of each view's square panel, px.
+    #[arg(long, default_value_t = 360)]
+    pub size: u32,
+    /// The GIF's path (default RUN/movie_<view>.gif); the MP4 goes beside it.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Run the program; returns the process exit code.

@@ -42,6 +42,7 @@
 //! | `run.output_every` | `10.0` | time between snapshots and time-series rows | `τ`, > 0 |
 //! | `run.checkpoint_every` | `10.0` | time between checkpoints | `τ`, > 0 |
 //! | `run.validate_every` | `0.0` | time between full topology validations; 0 = only at outputs | `τ`, ≥ 0 |
+//! | `run.movie` | `false` | make the run's movie at its end, as `spheroid movie DIR` (all three views: `movie_all.gif`, and `movie_all.mp4` when `ffmpeg` is on the `PATH`) | boolean |
 //! | `analysis.section_normal` | `[0.0, 0.0, 1.0]` | normal of the cross-section plane through the spheroid's centre (normalised on use) | 3 numbers, nonzero |
 //!
 //! Every floating-point value must be finite.
@@ -341,6 +342,9 @@ pub struct RunConfig {
     pub checkpoint_every: f64,
     /// Time between full validations; 0 = only at outputs.
     pub validate_every: f64,
+    /// Make the movie at the end of the run (absent in older checkpoints: off).
+    #[serde(default)]
+    pub movie: bool,
 }
 
 /// `[analysis]`: measurements.

@@ -3,7 +3,7 @@
 //! | file | content |
 //! | --- | --- |
 //! | `config.toml` | the resolved configuration |
-//! | `timeseries.csv` | one row per output time |
+//! | `timeseries.csv` | one row per output time (`S_mean`, `S_std`: `S` over six central sections, [`crate::analysis::sections`]) |
 //! | `sides.csv` | exterior faces by side count, one row per output time |
 //! | `summary.json` | the final state and the reason the run stopped |
 //! | `snapshots/snap_NNNNN.vtu`, `snapshots.pvd` | polyhedral VTK snapshots |
@@ -42,10 +42,21 @@ pub struct Observation {
     pub layer_census: Vec<usize>,
     /// Exterior faces by side count.
     pub side_histogram: BTreeMap<usize, usize>,
+    /// The mean of `S` over the six central sections of
+    /// [`crate::analysis::sections`] (NaN if one is empty).
+    #[serde(rename = "S_mean", default = "nan")]
+    pub s_mean: f64,
+    /// Their standard deviation (denominator `n − 1`).
+    #[serde(rename = "S_std", default = "nan")]
+    pub s_std: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 pub const TIMESERIES_HEADER: &str =
-    "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers";
+    "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers,S_mean,S_std";
 
 /// Render the time series table.
 pub fn timeseries_csv(rows: &[Observation]) -> String {
@@ -56,7 +67,7 @@ pub fn timeseries_csv(rows: &[Observation]) -> String {
         let layers: Vec<String> = r.layer_census.iter().map(|x| x.to_string()).collect();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.t,
             r.cells,
             r.living,
@@ -70,7 +81,9 @@ pub fn timeseries_csv(rows: &[Observation]) -> String {
             r.i_to_h,
             r.h_to_i,
             r.steps,
-            layers.join(";")
+            layers.join(";"),
+            r.s_mean,
+            r.s_std
         );
     }
     s
@@ -120,4 +133,37 @@ impl RunFolder {
     pub fn write(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
         super::write_atomic(&self.path(name), bytes)
     }
+}
+
+/// The `(time, file)` entries of a `.pvd` collection that `spheroid` wrote.
+pub fn read_pvd(path: &std::path::Path) -> Result<Vec<(f64, String)>, crate::io::InputError> {
+    use crate::io::InputError;
+    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let attr = |line: &str, key: &str| -> Option<String> {
+        let at = line.find(&format!("{key}=\""))? + key.len() + 2;
+        let end = line[at..].find('"')? + at;
+        Some(line[at..end].to_string())
+    };
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if !line.contains("<DataSet") {
+            continue;
+        }
+        let t = attr(line, "timestep").and_then(|x| x.parse::<f64>().ok());
+        let f = attr(line, "file");
+        match (t, f) {
+            (Some(t), Some(f)) if !f.contains("..") && !f.starts_with('/') => out.push((t, f)),
+            _ => {
+                return Err(InputError::line(
+                    path,
+                    i + 1,
+                    "a DataSet entry needs a numeric timestep and a file inside the run folder",
+                ))
+            }
+        }
+    }
+    Ok(out)
 }

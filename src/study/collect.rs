@@ -2,8 +2,9 @@
 //!
 //! For every point, over its replicas whose `summary.json` says `finished`:
 //! the mean and the standard deviation (denominator `n − 1`; 0 for a single
-//! replica) of the final `v`, `S`, `cells`, `t`, `divisions`, `i_to_h` and
-//! `h_to_i`. A value that is missing or not finite (e.g. `S` of a section
+//! replica) of the final `v`, `S`, `cells`, `t`, `divisions`, `i_to_h`,
+//! `h_to_i`, `S_mean` and `S_std` (a run's mean and standard deviation of `S`
+//! over the six central sections of [`crate::analysis::sections`]). A value that is missing or not finite (e.g. `S` of a section
 //! that does not close, written as `null`) is left out of that metric only.
 //! The surface side-number distribution `f(n)` of each run is its exterior
 //! faces' histogram normalised to 1; a point's `f(n)` is the mean over its
@@ -11,8 +12,9 @@
 //!
 //! Plots: x is the `[collect] x` key of the sweep file, else λ if it varies,
 //! else the first varied numeric key; one curve per combination of the other
-//! varied keys. Written: `v.svg`, `S.svg` (mean ± std against x),
-//! `bars_v.svg`, `bars_S.svg` (the same as grouped bars, groups = x values)
+//! varied keys. Written: `v.svg`, `S.svg`, `S_mean.svg` (mean ± std over
+//! replicas against x), `bars_v.svg`, `bars_S.svg`, `bars_S_mean.svg` (the
+//! same as grouped bars, groups = x values)
 //! and `sides_*.svg` (one per curve, one line per x value).
 //!
 //! Files: `collected.csv` (one row per point), `runs.csv` (one row per run:
@@ -28,7 +30,21 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The final values aggregated per point, in `collected.csv` column order.
-pub const METRICS: [&str; 7] = ["v", "S", "cells", "t", "divisions", "i_to_h", "h_to_i"];
+///
+/// `S_mean` and `S_std` are a run's mean and standard deviation of `S` over
+/// the six central sections of [`crate::analysis::sections`] (appended, so
+/// the older columns keep their places).
+pub const METRICS: [&str; 9] = [
+    "v",
+    "S",
+    "cells",
+    "t",
+    "divisions",
+    "i_to_h",
+    "h_to_i",
+    "S_mean",
+    "S_std",
+];
 
 const PALETTE: [&str; 10] = [
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
@@ -469,7 +485,11 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
     let x_name = x.as_deref().map(pretty).unwrap_or_else(|| "point".into());
     let colour = |j: usize| PALETTE[j % PALETTE.len()].to_string();
     let mut out = Vec::new();
-    for (m, title) in [("v", "reduced volume v"), ("S", "reduced perimeter S")] {
+    for (m, title) in [
+        ("v", "reduced volume v"),
+        ("S", "reduced perimeter S"),
+        ("S_mean", "mean S of six central sections"),
+    ] {
         let stat = |i: usize| {
             points[i]
                 .stats

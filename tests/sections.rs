@@ -1,0 +1,180 @@
+//! A steadier S (`analysis::sections`): the reduced perimeter over six
+//! central sections, on shapes whose sections are known exactly.
+
+use spheroid::analysis::sections::{s_mean_std, s_over_sections, section_directions};
+use spheroid::mesh::{Mesh, Vec3};
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+
+/// One cell bounded by a subdivided icosahedron on the unit sphere.
+fn icosphere(levels: usize, axes: [f64; 3]) -> Mesh {
+    let g = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut pos: Vec<Vec3> = [
+        (-1.0, g, 0.0),
+        (1.0, g, 0.0),
+        (-1.0, -g, 0.0),
+        (1.0, -g, 0.0),
+        (0.0, -1.0, g),
+        (0.0, 1.0, g),
+        (0.0, -1.0, -g),
+        (0.0, 1.0, -g),
+        (g, 0.0, -1.0),
+        (g, 0.0, 1.0),
+        (-g, 0.0, -1.0),
+        (-g, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
+    .collect();
+    let mut tris: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut mid: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+        let mut m = |a: usize, b: usize, pos: &mut Vec<Vec3>| -> usize {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                pos.push(((pos[a] + pos[b]) / 2.0).normalize());
+                pos.len() - 1
+            })
+        };
+        let mut next = Vec::with_capacity(4 * tris.len());
+        for [a, b, c] in tris {
+            let (ab, bc, ca) = (m(a, b, &mut pos), m(b, c, &mut pos), m(c, a, &mut pos));
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        tris = next;
+    }
+    for p in &mut pos {
+        *p = Vec3::new(axes[0] * p.x, axes[1] * p.y, axes[2] * p.z);
+    }
+    let faces: Vec<(Vec<usize>, usize, Option<usize>)> =
+        tris.iter().map(|t| (t.to_vec(), 0, None)).collect();
+    Mesh::from_polygons(pos, &faces, 1).unwrap()
+}
+
+/// `S` of the central section normal to `n` of the ellipsoid with semi-axes
+/// `axes`: the section is an ellipse whose semi-axes are `1/√μ` for the
+/// eigenvalues `μ` of the ellipsoid's form `diag(1/a²)` restricted to the
+/// plane; its perimeter by Ramanujan's second formula (relative error below
+/// 1e-9 for these ratios).
+fn ellipsoid_section_s(axes: [f64; 3], n: Vec3) -> f64 {
+    let n = n.normalize();
+    let a = if n.x.abs() < 0.9 {
+        Vec3::x()
+    } else {
+        Vec3::y()
+    };
+    let u = (a - n * a.dot(&n)).normalize();
+    let v = n.cross(&u);
+    let q = |x: &Vec3, y: &Vec3| {
+        (0..3)
+            .map(|k| x[k] * y[k] / (axes[k] * axes[k]))
+            .sum::<f64>()
+    };
+    let (p, r, s) = (q(&u, &u), q(&u, &v), q(&v, &v));
+    let mid = 0.5 * (p + s);
+    let d = (0.25 * (p - s).powi(2) + r * r).sqrt();
+    let (big, small) = (1.0 / (mid - d).sqrt(), 1.0 / (mid + d).sqrt());
+    let h = ((big - small) / (big + small)).powi(2);
+    let perimeter = PI * (big + small) * (1.0 + 3.0 * h / (10.0 + (4.0 - 3.0 * h).sqrt()));
+    perimeter / (2.0 * PI * (big * small).sqrt())
+}
+
+fn mean_std(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    (
+        m,
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt(),
+    )
+}
+
+#[test]
+fn sphere_approximations_have_s_near_one_in_every_direction() {
+    let mut errors = Vec::new();
+    for levels in [2, 3, 4] {
+        let m = icosphere(levels, [1.0; 3]);
+        let st = s_over_sections(&m).unwrap();
+        for s in st.values {
+            assert!(s > 1.0 && s < 1.02, "level {levels}: S = {s}");
+        }
+        let (mean, std) = mean_std(&st.values);
+        assert!((st.mean - mean).abs() < 1e-15 && (st.std - std).abs() < 1e-15);
+        assert!(st.std < 0.2 * (st.mean - 1.0), "level {levels}: {st:?}");
+        assert_eq!(s_mean_std(&m), (st.mean, st.std));
+        errors.push(st.mean - 1.0);
+    }
+    // Finer approximations are rounder: the excess over 1 shrinks about 4× a level.
+    assert!(
+        errors[1] < 0.5 * errors[0] && errors[2] < 0.5 * errors[1],
+        "{errors:?}"
+    );
+    assert!(errors[2] < 1e-3, "{errors:?}");
+}
+
+#[test]
+fn an_ellipsoid_has_the_exact_section_values_and_their_spread() {
+    for axes in [[1.0, 1.0, 2.0], [1.0, 1.5, 2.5], [3.0, 1.0, 1.0]] {
+        let m = icosphere(5, axes);
+        let st = s_over_sections(&m).unwrap();
+        let exact: Vec<f64> = section_directions()
+            .iter()
+            .map(|&n| ellipsoid_section_s(axes, n))
+            .collect();
+        for (k, (got, want)) in st.values.iter().zip(&exact).enumerate() {
+            assert!(
+                (got - want).abs() < 2e-3 * want,
+                "axes {axes:?}, direction {k}: S = {got}, exact {want}"
+            );
+        }
+        let (mean, std) = mean_std(&exact);
+        assert!(
+            (st.mean - mean).abs() < 2e-3,
+            "{axes:?}: {} vs {mean}",
+            st.mean
+        );
+        assert!(
+            (st.std - std).abs() < 0.1 * std,
+            "{axes:?}: {} vs {std}",
+            st.std
+        );
+        // The sections differ: one section alone is a poor sample.
+        assert!(std > 0.01, "{axes:?}: {std}");
+    }
+}
+
+#[test]
+fn sections_closer_to_the_long_axis_of_an_elongated_body_are_rounder() {
+    // The body (1, 1, 2) seen along each direction: the sections holding the
+    // long axis are the least round.
+    let axes = [1.0, 1.0, 2.0];
+    let st = s_over_sections(&icosphere(4, axes)).unwrap();
+    let d = section_directions();
+    for k in 0..6 {
+        for j in 0..6 {
+            // Closer to the long axis: a rounder section, a smaller S.
+            if d[k].z.abs() > d[j].z.abs() + 0.1 {
+                assert!(st.values[k] < st.values[j], "{k} vs {j}: {:?}", st.values);
+            }
+        }
+    }
+}
