@@ -487,8 +487,8 @@ impl RunState {
             "steps": c.steps,
             "v": last.v,
             "S": last.s,
-            "S_mean": last.s_mean,
-            "S_std": last.s_std,
+            "S6_mean": last.s_mean,
+            "S6_std": last.s_std,
             "volume": last.volume,
             "area": last.area,
             "energy": last.energy,
@@ -684,7 +684,7 @@ pub fn analyze_folder(dir: &std::path::Path, quiet: bool) -> Result<(), crate::c
     let pvd = dir.join("snapshots.pvd");
     let snaps = crate::io::output::read_pvd(&pvd)?;
     let normal = config.analysis.unit_section_normal();
-    let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S,S_mean,S_std\n");
+    let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S,S6_mean,S6_std\n");
     let out_dir = dir.join("analysis");
     // The movie's fixed camera and scale (every snapshot read once more).
     let frame = analysis::movie::fix_frame(dir, &snaps, |_, _, _| {})

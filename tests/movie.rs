@@ -1,5 +1,5 @@
 //! `spheroid movie` and the run-folder outputs that go with it (`analyze`'s
-//! per-snapshot views, `run.movie`, the `S_mean`/`S_std` columns), on a tiny
+//! per-snapshot views, `run.movie`, the `S6_mean`/`S6_std` columns), on a tiny
 //! run made here.
 
 use spheroid::analysis::movie::{make_movie, MovieError, MovieOptions, MovieView};
@@ -381,7 +381,7 @@ fn analyze_draws_the_3d_views_of_every_snapshot() {
         );
     }
     let csv = std::fs::read_to_string(dir.join("analysis.csv")).unwrap();
-    assert!(csv.starts_with("t,file,cells,living,necrotic,volume,area,v,S,S_mean,S_std\n"));
+    assert!(csv.starts_with("t,file,cells,living,necrotic,volume,area,v,S,S6_mean,S6_std\n"));
 }
 
 #[test]
@@ -393,7 +393,7 @@ fn the_time_series_and_summary_have_s_over_six_sections() {
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(
         head,
-        "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers,S_mean,S_std"
+        "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers,S6_mean,S6_std"
             .split(',')
             .collect::<Vec<_>>()
     );
@@ -413,7 +413,7 @@ fn the_time_series_and_summary_have_s_over_six_sections() {
         serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
     // (serde_json's float parsing may be one ulp off.)
     let last = &rows[4];
-    for (key, col) in [("S_mean", 14), ("S_std", 15), ("S", 7)] {
+    for (key, col) in [("S6_mean", 14), ("S6_std", 15), ("S", 7)] {
         let (a, b) = (s[key].as_f64().unwrap(), last[col].parse::<f64>().unwrap());
         assert!((a - b).abs() <= 1e-15 * b.abs(), "{key}: {a} vs {b}");
     }
@@ -434,4 +434,39 @@ fn run_movie_makes_the_movie_at_the_end_of_a_run() {
     assert!(!run().join("movie_all.gif").exists());
     let cfg = std::fs::read_to_string(run().join("config.toml")).unwrap();
     assert!(cfg.contains("movie = false"), "{cfg}");
+}
+
+#[test]
+fn an_mp4_beside_the_gif_when_ffmpeg_is_on_the_path() {
+    let out = tmp("mp4.gif");
+    let o = MovieOptions {
+        mp4: true,
+        ..opts(MovieView::Outside, &out)
+    };
+    let r = make_movie(run(), &o, |_, _, _| {}).unwrap();
+    let Some(ffmpeg) = spheroid::analysis::movie::find_ffmpeg() else {
+        assert!(r.mp4.is_none());
+        assert!(r.mp4_note.unwrap().contains("no ffmpeg"));
+        eprintln!("no ffmpeg on the PATH: the MP4 is not checked");
+        return;
+    };
+    let mp4 = r.mp4.expect("an MP4");
+    assert_eq!(mp4, out.with_extension("mp4"));
+    // Its frame count and size, from ffprobe beside ffmpeg when there is one.
+    let probe = ffmpeg.with_file_name("ffprobe");
+    if probe.is_file() {
+        let o = Command::new(probe)
+            .args(["-v", "error", "-count_frames", "-show_entries"])
+            .args(["stream=width,height,nb_read_frames", "-of", "csv=p=0"])
+            .arg(&mp4)
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(
+            text.trim(),
+            format!("{},{},{}", r.width, r.height, r.frames)
+        );
+    } else {
+        assert!(std::fs::metadata(&mp4).unwrap().len() > 1000);
+    }
 }

@@ -307,6 +307,10 @@ fn local_run_resume_and_collect() {
         "t_mean",
         "t_std",
         "divisions_mean",
+        "S6_mean_mean",
+        "S6_mean_std",
+        "S6_std_mean",
+        "S6_std_std",
     ] {
         assert!(header.contains(&col), "{col} in {header:?}");
     }
@@ -315,22 +319,31 @@ fn local_run_resume_and_collect() {
         let f: Vec<&str> = line.split(',').collect();
         assert_eq!(f[col("point")], p.name);
         assert_eq!(f[col("replicas")], "2");
-        let vs: Vec<f64> = m
-            .runs
-            .iter()
-            .filter(|r| m.points[r.point].name == p.name)
-            .map(|r| summary(&out.join(&r.folder))["v"].as_f64().unwrap())
-            .collect();
-        let mean = (vs[0] + vs[1]) / 2.0;
-        let std = (vs[0] - vs[1]).abs() / 2f64.sqrt();
-        let got_mean: f64 = f[col("v_mean")].parse().unwrap();
-        let got_std: f64 = f[col("v_std")].parse().unwrap();
-        assert!(
-            (got_mean - mean).abs() < 1e-12 && (got_std - std).abs() < 1e-12,
-            "{line}"
-        );
+        for key in ["v", "S6_mean"] {
+            let vs: Vec<f64> = m
+                .runs
+                .iter()
+                .filter(|r| m.points[r.point].name == p.name)
+                .map(|r| summary(&out.join(&r.folder))[key].as_f64().unwrap())
+                .collect();
+            let mean = (vs[0] + vs[1]) / 2.0;
+            let std = (vs[0] - vs[1]).abs() / 2f64.sqrt();
+            let got_mean: f64 = f[col(&format!("{key}_mean"))].parse().unwrap();
+            let got_std: f64 = f[col(&format!("{key}_std"))].parse().unwrap();
+            assert!(
+                (got_mean - mean).abs() < 1e-12 && (got_std - std).abs() < 1e-12,
+                "{key}: {line}"
+            );
+        }
     }
-    for plot in ["v.svg", "S.svg", "bars_v.svg", "bars_S.svg"] {
+    for plot in [
+        "v.svg",
+        "S.svg",
+        "S6_mean.svg",
+        "bars_v.svg",
+        "bars_S.svg",
+        "bars_S6_mean.svg",
+    ] {
         let svg = std::fs::read_to_string(out.join("plots").join(plot)).unwrap();
         assert!(
             svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),

@@ -460,7 +460,7 @@ pub fn timeseries_svgs(ts: &TimeSeries) -> Result<Vec<(String, String)>, String>
             vec![
                 ("v", "v (reduced volume)", "#1f4fb4"),
                 ("S", "S (reduced perimeter)", "#d0402a"),
-                ("S_mean", "S, mean of 6 sections", "#2ca02c"),
+                ("S6_mean", "S, mean of 6 sections", "#2ca02c"),
             ],
         ),
         (

@@ -3,7 +3,7 @@
 //! | file | content |
 //! | --- | --- |
 //! | `config.toml` | the resolved configuration |
-//! | `timeseries.csv` | one row per output time (`S_mean`, `S_std`: `S` over six central sections, [`crate::analysis::sections`]) |
+//! | `timeseries.csv` | one row per output time (`S6_mean`, `S6_std`: `S` over six central sections, [`crate::analysis::sections`]) |
 //! | `sides.csv` | exterior faces by side count, one row per output time |
 //! | `summary.json` | the final state and the reason the run stopped |
 //! | `snapshots/snap_NNNNN.vtu`, `snapshots.pvd` | polyhedral VTK snapshots |
@@ -44,10 +44,10 @@ pub struct Observation {
     pub side_histogram: BTreeMap<usize, usize>,
     /// The mean of `S` over the six central sections of
     /// [`crate::analysis::sections`] (NaN if one is empty).
-    #[serde(rename = "S_mean", default = "nan")]
+    #[serde(rename = "S6_mean", default = "nan")]
     pub s_mean: f64,
     /// Their standard deviation (denominator `n − 1`).
-    #[serde(rename = "S_std", default = "nan")]
+    #[serde(rename = "S6_std", default = "nan")]
     pub s_std: f64,
 }
 
@@ -56,7 +56,7 @@ fn nan() -> f64 {
 }
 
 pub const TIMESERIES_HEADER: &str =
-    "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers,S_mean,S_std";
+    "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers,S6_mean,S6_std";
 
 /// Render the time series table.
 pub fn timeseries_csv(rows: &[Observation]) -> String {

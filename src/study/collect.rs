@@ -3,7 +3,7 @@
 //! For every point, over its replicas whose `summary.json` says `finished`:
 //! the mean and the standard deviation (denominator `n − 1`; 0 for a single
 //! replica) of the final `v`, `S`, `cells`, `t`, `divisions`, `i_to_h`,
-//! `h_to_i`, `S_mean` and `S_std` (a run's mean and standard deviation of `S`
+//! `h_to_i`, `S6_mean` and `S6_std` (a run's mean and standard deviation of `S`
 //! over the six central sections of [`crate::analysis::sections`]). A value that is missing or not finite (e.g. `S` of a section
 //! that does not close, written as `null`) is left out of that metric only.
 //! The surface side-number distribution `f(n)` of each run is its exterior
@@ -12,8 +12,8 @@
 //!
 //! Plots: x is the `[collect] x` key of the sweep file, else λ if it varies,
 //! else the first varied numeric key; one curve per combination of the other
-//! varied keys. Written: `v.svg`, `S.svg`, `S_mean.svg` (mean ± std over
-//! replicas against x), `bars_v.svg`, `bars_S.svg`, `bars_S_mean.svg` (the
+//! varied keys. Written: `v.svg`, `S.svg`, `S6_mean.svg` (mean ± std over
+//! replicas against x), `bars_v.svg`, `bars_S.svg`, `bars_S6_mean.svg` (the
 //! same as grouped bars, groups = x values)
 //! and `sides_*.svg` (one per curve, one line per x value).
 //!
@@ -31,7 +31,7 @@ use std::path::{Path, PathBuf};
 
 /// The final values aggregated per point, in `collected.csv` column order.
 ///
-/// `S_mean` and `S_std` are a run's mean and standard deviation of `S` over
+/// `S6_mean` and `S6_std` are a run's mean and standard deviation of `S` over
 /// the six central sections of [`crate::analysis::sections`] (appended, so
 /// the older columns keep their places).
 pub const METRICS: [&str; 9] = [
@@ -42,8 +42,8 @@ pub const METRICS: [&str; 9] = [
     "divisions",
     "i_to_h",
     "h_to_i",
-    "S_mean",
-    "S_std",
+    "S6_mean",
+    "S6_std",
 ];
 
 const PALETTE: [&str; 10] = [
@@ -488,7 +488,7 @@ pub fn plots(man: &Manifest, points: &[PointStats]) -> Vec<(String, String)> {
     for (m, title) in [
         ("v", "reduced volume v"),
         ("S", "reduced perimeter S"),
-        ("S_mean", "mean S of six central sections"),
+        ("S6_mean", "mean S of six central sections"),
     ] {
         let stat = |i: usize| {
             points[i]
