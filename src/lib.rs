@@ -18,6 +18,7 @@ pub mod analysis;
 pub mod biology;
 pub mod cli;
 pub mod energy;
+pub mod experiments;
 pub mod geometry;
 pub mod init;
 pub mod integrate;

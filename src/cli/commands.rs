@@ -39,6 +39,7 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
         Command::Sweep(args) => super::study::sweep(args),
         Command::Collect(args) => super::study::collect(args),
         Command::Compare(args) => super::compare::run(args),
+        Command::Ensemble(args) => super::ensemble::run(args),
         Command::BenchSolver(args) => super::bench::run(args),
     }
 }

@@ -7,6 +7,7 @@
 mod bench;
 mod commands;
 mod compare;
+mod ensemble;
 mod progress;
 mod study;
 
@@ -123,6 +124,8 @@ pub enum Command {
     Collect(study::CollectArgs),
     /// Semi-implicit against explicit Euler from the same start (same seed) over a list of dt: DIR/compare.csv (deviations from an explicit reference, energy and v deviations, times, steps, factorizations), DIR/compare.svg (log-log) and DIR/time_to_solution.csv.
     Compare(compare::CompareArgs),
+    /// Integrators compared on ensemble statistics: R replicas per method (KIND:DT) from one start, explicit Euler at dt = 1e-3 the reference; DIR/ensemble.csv, ensemble.md (mean ± SE of final v, S, time to target, I→H, H→I and division rates, surface side numbers; equal within 2 combined SE), ensemble.svg, summary.json. Re-running resumes.
+    Ensemble(ensemble::EnsembleArgs),
     /// Semi-implicit solver cost against spheroid size: DIR/bench_solver.csv (unknowns, nnz(A), nnz(L), assembly, symbolic, numeric and solve times, peak memory, explicit step time) and DIR/bench_solver.svg.
     BenchSolver(bench::BenchArgs),
     /// Measurements and pictures from a run's output.

@@ -139,7 +139,7 @@ pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
             .unwrap_or(1),
     };
     let folders: Vec<String> = selected.iter().map(|&i| runs[i].folder.clone()).collect();
-    run_local(out, &folders, jobs, a.retry_failed, a.quiet)
+    run_local(out, &folders, jobs, a.retry_failed, a.quiet, "sweep")
 }
 
 /// Write `DIR/sweep.json` and the selected runs' `config.toml`s; refuse a folder
@@ -215,12 +215,15 @@ struct Running {
     child: Child,
 }
 
-fn run_local(
+/// Run the pending runs of `folders` (relative to `out`), `jobs` at a time, each
+/// in a child process `spheroid WORKER --run-one FOLDER` (`sweep` or `ensemble`).
+pub(super) fn run_local(
     out: &Path,
     folders: &[String],
     jobs: usize,
     retry_failed: bool,
     quiet: bool,
+    worker: &str,
 ) -> Result<(), Failure> {
     let exe = exe()?;
     let mut queue: Vec<String> = Vec::new();
@@ -255,7 +258,7 @@ fn run_local(
                 .map_err(Failure::Other)?;
             let log2 = log.try_clone().map_err(Failure::other)?;
             let child = Proc::new(&exe)
-                .arg("sweep")
+                .arg(worker)
                 .arg("--run-one")
                 .arg(&dir)
                 .arg("--quiet")
@@ -331,7 +334,7 @@ fn run_local(
 }
 
 /// The worker: start (or resume) the run in `folder`.
-fn run_one(folder: &Path) -> Result<(), Failure> {
+pub(super) fn run_one(folder: &Path) -> Result<(), Failure> {
     if run_result(folder).status == RunStatus::Finished {
         return Ok(());
     }
