@@ -120,6 +120,17 @@ fn ensemble_writes_the_comparison_and_resumes() {
             )
         })
         .collect();
+    // A config.toml written differently (as by another version of the
+    // program) that reads back as the same configuration is accepted.
+    let cfg = runs[0].join("config.toml");
+    let text = read(&cfg);
+    let stripped: String = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(stripped, text);
+    std::fs::write(&cfg, &stripped).unwrap();
     let o = ensemble(&out, "explicit:2e-3,explicit:1.5e-3", &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     for (r, b) in runs.iter().zip(&before) {

@@ -194,7 +194,9 @@ fn expand(
 }
 
 /// Write `DIR/sweep.json` and every run's `config.toml`; refuse a run folder
-/// whose configuration differs (a changed base configuration).
+/// whose configuration differs (a changed base configuration). A file written
+/// by another version of the program that reads back as the same
+/// configuration is kept, so that methods can be added after an upgrade.
 fn prepare(sweep: &Sweep, out: &Path) -> Result<(), Failure> {
     let write = |p: &Path, bytes: &[u8]| {
         crate::io::write_atomic(p, bytes)
@@ -214,6 +216,9 @@ fn prepare(sweep: &Sweep, out: &Path) -> Result<(), Failure> {
         let text = r.config.to_toml_string();
         match std::fs::read_to_string(&path) {
             Ok(old) if old == text => {}
+            // Written by another version of the program: the same run if it
+            // reads back as the same configuration (new keys at their defaults).
+            Ok(old) if Config::from_toml_str(&old, "").ok().as_ref() == Some(&r.config) => {}
             Ok(_) => {
                 return Err(Failure::input(anyhow!(
                     "{}: differs from this ensemble's configuration (was the configuration changed?); choose another --out",
