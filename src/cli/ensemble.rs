@@ -14,7 +14,7 @@
 //! keep their folders and seeds.
 
 use super::{study, Failure};
-use crate::experiments::ensemble::{compare, Method, RunStats, CPU_FILE};
+use crate::experiments::ensemble::{compare, runs_csv, Method, RunStats, CPU_FILE};
 use crate::io::config::{Config, InitialMesh};
 use crate::study::{derive_seed, Manifest, Sweep, MANIFEST};
 use anyhow::{anyhow, Context};
@@ -128,6 +128,7 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
     );
     let files = [
         ("ensemble.csv", c.to_csv()),
+        ("runs.csv", runs_csv(&methods, &per_method)),
         ("ensemble.md", c.to_markdown(&title)),
         ("ensemble.svg", c.to_svg(&title)),
         (

@@ -367,6 +367,36 @@ pub fn read_cpu(folder: &Path) -> f64 {
     }
 }
 
+/// `runs.csv`: one row per replica (`runs[i][r]` = replica `r` of
+/// `methods[i]`): its status, CPU seconds and statistics.
+pub fn runs_csv(methods: &[Method], runs: &[Vec<RunStats>]) -> String {
+    let mut s = String::from("method,replica,status,cpu_seconds");
+    for (name, _) in STATS {
+        let _ = write!(s, ",{name}");
+    }
+    s.push('\n');
+    for (m, rs) in methods.iter().zip(runs) {
+        for (r, x) in rs.iter().enumerate() {
+            let status = match &x.status {
+                ReplicaStatus::Finished => "finished".to_string(),
+                ReplicaStatus::Failed(why) => format!("failed: {}", why.replace([',', '\n'], ";")),
+                ReplicaStatus::Pending => "pending".to_string(),
+            };
+            let _ = write!(
+                s,
+                "{},{r},{status},{}",
+                m.label.replace(',', ";"),
+                csv_num(x.cpu_seconds)
+            );
+            for v in x.stats {
+                let _ = write!(s, ",{}", csv_num(v));
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
+
 /// Mean, standard error and count of one statistic of one method.
 #[derive(Clone, Copy, Debug)]
 pub struct Estimate {
@@ -876,6 +906,11 @@ mod tests {
         // The outputs name every method and statistic.
         let md = c.to_markdown("t");
         assert!(md.contains("explicit:2e-3") && md.contains("I→H per cell per τ"));
+        let rc = runs_csv(&ms[..2], &[vec![run(base, 1.5)], vec![]]);
+        assert_eq!(
+            rc.lines().nth(1).unwrap(),
+            "explicit:1e-3,0,finished,1.5,1,1,1,1,1,1,1,1,1,1"
+        );
         let csv = c.to_csv();
         assert_eq!(csv.lines().count(), 3);
         assert!(csv.lines().next().unwrap().contains("f7_pass"));
