@@ -57,6 +57,7 @@ fn ensemble_writes_the_comparison_and_resumes() {
         "ensemble.csv",
         "ensemble.md",
         "ensemble.svg",
+        "ensemble.png",
         "summary.json",
         "start.vt3d",
     ] {

@@ -130,7 +130,6 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
         ("ensemble.csv", c.to_csv()),
         ("runs.csv", runs_csv(&methods, &per_method)),
         ("ensemble.md", c.to_markdown(&title)),
-        ("ensemble.svg", c.to_svg(&title)),
         (
             "summary.json",
             serde_json::to_string_pretty(&c.to_json()).unwrap_or_default() + "\n",
@@ -142,6 +141,9 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
             .with_context(|| format!("{}: cannot write", p.display()))
             .map_err(Failure::Other)?;
     }
+    let svg = out.join("ensemble.svg");
+    crate::analysis::raster::write_svg_and_png(&svg, &c.to_svg(&title), 2.0)
+        .map_err(|e| Failure::other(anyhow!("{e}")))?;
     if !a.quiet {
         eprint!("{}", c.to_markdown(&title));
         eprintln!(

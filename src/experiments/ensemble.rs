@@ -61,6 +61,9 @@ pub const STATS: [(&str, &str); 10] = [
     ("f7", "surface fraction of 7-gons"),
 ];
 
+/// The plot's deviations are clipped to ±this many combined standard errors.
+pub const Z_CLIP: f64 = 10.0;
+
 /// Name of the per-run file with the CPU seconds of each worker session.
 pub const CPU_FILE: &str = "cpu_seconds.txt";
 
@@ -702,7 +705,8 @@ impl Comparison {
     }
 
     /// `ensemble.svg`: every statistic's deviation from the reference in
-    /// combined standard errors, one line per method, with the ±2 band.
+    /// combined standard errors (clipped at ±[`Z_CLIP`]), one line per
+    /// method, with the ±2 band.
     pub fn to_svg(&self, title: &str) -> String {
         const PALETTE: [&str; 8] = [
             "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
@@ -717,7 +721,7 @@ impl Comparison {
                 let pts =
                     r.z.iter()
                         .enumerate()
-                        .map(|(k, &z)| ((k + 1) as f64, z))
+                        .map(|(k, &z)| ((k + 1) as f64, z.clamp(-Z_CLIP, Z_CLIP)))
                         .collect();
                 let mut s = Series::line(
                     &format!(
@@ -735,15 +739,10 @@ impl Comparison {
         for (label, y) in [("+2 combined SE", 2.0), ("−2 combined SE", -2.0)] {
             series.push(Series::line(label, "#7f7f7f", vec![(1.0, y), (n, y)]));
         }
-        let names: Vec<String> = STATS
-            .iter()
-            .enumerate()
-            .map(|(k, (name, _))| format!("{} {name}", k + 1))
-            .collect();
         LinePlot {
             title: title.to_string(),
-            x_label: format!("statistic: {}", names.join(", ")),
-            y_label: "(mean − reference) / combined SE".into(),
+            x_label: "1 v  2 S  3 t_N  4 I→H  5 H→I  6 div  7 ⟨n⟩  8 f5  9 f6  10 f7".into(),
+            y_label: format!("(mean − ref) / combined SE, clipped at ±{Z_CLIP}"),
             series,
         }
         .to_svg()
