@@ -37,6 +37,24 @@ pub fn thread_cpu_seconds() -> Option<f64> {
     Some(proc_number("thread-self/schedstat", "")? * 1e-9)
 }
 
+/// User + system CPU seconds of this process (all its threads) so far, from
+/// `/proc/self/stat` (fields 14 and 15, in clock ticks of the kernel's fixed
+/// user-space rate, `USER_HZ` = 100); `None` where there is no such file.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/self/stat").ok()?;
+    parse_proc_stat_cpu(&text)
+}
+
+/// User + system seconds from the text of a `/proc/PID/stat` file.
+pub fn parse_proc_stat_cpu(text: &str) -> Option<f64> {
+    // The command name (field 2) is in parentheses and may hold spaces.
+    let rest = &text[text.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: u64 = f.get(11)?.parse().ok()?;
+    let stime: u64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) as f64 / 100.0)
+}
+
 /// The 1-minute load average, from `/proc/loadavg`.
 pub fn load_average() -> Option<f64> {
     proc_number("loadavg", "")
@@ -54,6 +72,14 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn cpu_seconds_from_proc_stat() {
+        let line =
+            "4242 (a (b) c) R 1 4242 4242 0 -1 4194304 100 0 0 0 1234 56 0 0 20 0 1 0 99 1000 50";
+        assert_eq!(super::parse_proc_stat_cpu(line), Some(12.90));
+        assert_eq!(super::parse_proc_stat_cpu("garbage"), None);
+    }
+
     use super::*;
 
     #[test]
