@@ -278,7 +278,7 @@ fn drive(
     let res = pool.install(|| {
         state.execute(folder, |s| {
             tick = tick.wrapping_add(1);
-            if tick % 256 == 0 {
+            if tick.is_multiple_of(256) {
                 let t = &s.sim.tissue;
                 let msg = format!("t = {:.2}, {} divisions", t.time, s.sim.counters.divisions);
                 // Progress by cells, or by time when the time limit is the nearer stop.

@@ -205,7 +205,7 @@ impl Ctx<'_> {
                 ));
             }
         };
-        if raw.len() % size != 0 {
+        if !raw.len().is_multiple_of(size) {
             return Err(Located::at(
                 el.at,
                 format!(
@@ -488,7 +488,7 @@ impl Grid {
             Num::Float(v) => v,
             Num::Int(v) => v.into_iter().map(|x| x as f64).collect(),
         };
-        if coords.len() / 3 != np || coords.len() % 3 != 0 {
+        if coords.len() / 3 != np || !coords.len().is_multiple_of(3) {
             return Err(Located::at(
                 pts_el.at,
                 format!(
