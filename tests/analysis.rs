@@ -53,64 +53,7 @@ fn unit_cube() -> Mesh {
 
 /// One cell bounded by a subdivided icosahedron on the unit sphere.
 fn icosphere(levels: usize) -> Mesh {
-    let g = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut pos: Vec<Vec3> = [
-        (-1.0, g, 0.0),
-        (1.0, g, 0.0),
-        (-1.0, -g, 0.0),
-        (1.0, -g, 0.0),
-        (0.0, -1.0, g),
-        (0.0, 1.0, g),
-        (0.0, -1.0, -g),
-        (0.0, 1.0, -g),
-        (g, 0.0, -1.0),
-        (g, 0.0, 1.0),
-        (-g, 0.0, -1.0),
-        (-g, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut tris: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid: BTreeMap<(usize, usize), usize> = BTreeMap::new();
-        let mut m = |a: usize, b: usize, pos: &mut Vec<Vec3>| -> usize {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                pos.push(((pos[a] + pos[b]) / 2.0).normalize());
-                pos.len() - 1
-            })
-        };
-        let mut next = Vec::with_capacity(4 * tris.len());
-        for [a, b, c] in tris {
-            let (ab, bc, ca) = (m(a, b, &mut pos), m(b, c, &mut pos), m(c, a, &mut pos));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        tris = next;
-    }
-    let faces: Vec<(Vec<usize>, usize, Option<usize>)> =
-        tris.iter().map(|t| (t.to_vec(), 0, None)).collect();
-    Mesh::from_polygons(pos, &faces, 1).unwrap()
+    spheroid::testkit::icosphere(levels, [1.0; 3])
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {

@@ -2,74 +2,9 @@
 //! central sections, on shapes whose sections are known exactly.
 
 use spheroid::analysis::sections::{s_mean_std, s_over_sections, section_directions};
-use spheroid::mesh::{Mesh, Vec3};
-use std::collections::BTreeMap;
+use spheroid::mesh::Vec3;
+use spheroid::testkit::icosphere;
 use std::f64::consts::PI;
-
-/// One cell bounded by a subdivided icosahedron on the unit sphere.
-fn icosphere(levels: usize, axes: [f64; 3]) -> Mesh {
-    let g = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut pos: Vec<Vec3> = [
-        (-1.0, g, 0.0),
-        (1.0, g, 0.0),
-        (-1.0, -g, 0.0),
-        (1.0, -g, 0.0),
-        (0.0, -1.0, g),
-        (0.0, 1.0, g),
-        (0.0, -1.0, -g),
-        (0.0, 1.0, -g),
-        (g, 0.0, -1.0),
-        (g, 0.0, 1.0),
-        (-g, 0.0, -1.0),
-        (-g, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut tris: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid: BTreeMap<(usize, usize), usize> = BTreeMap::new();
-        let mut m = |a: usize, b: usize, pos: &mut Vec<Vec3>| -> usize {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                pos.push(((pos[a] + pos[b]) / 2.0).normalize());
-                pos.len() - 1
-            })
-        };
-        let mut next = Vec::with_capacity(4 * tris.len());
-        for [a, b, c] in tris {
-            let (ab, bc, ca) = (m(a, b, &mut pos), m(b, c, &mut pos), m(c, a, &mut pos));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        tris = next;
-    }
-    for p in &mut pos {
-        *p = Vec3::new(axes[0] * p.x, axes[1] * p.y, axes[2] * p.z);
-    }
-    let faces: Vec<(Vec<usize>, usize, Option<usize>)> =
-        tris.iter().map(|t| (t.to_vec(), 0, None)).collect();
-    Mesh::from_polygons(pos, &faces, 1).unwrap()
-}
 
 /// `S` of the central section normal to `n` of the ellipsoid with semi-axes
 /// `axes`: the section is an ellipse whose semi-axes are `1/√μ` for the
