@@ -5,7 +5,7 @@
 //! against a user's reference aggregate.
 //!
 //! `cargo run --release --example aggregate_stats -- MESH.vt3d [MESH …]`
-use spheroid::analysis::{reduced_volume, side_histogram};
+use spheroid::analysis::{reduced_volume, side_distribution, side_histogram};
 use spheroid::geometry::cell_volume;
 use spheroid::io::config::Config;
 use spheroid::sim::SimParams;
@@ -40,16 +40,11 @@ fn main() {
                 (a.min(v), b.max(v))
             });
         let surface = m.cells().filter(|&c| m.is_surface_cell(c)).count();
-        let hist = side_histogram(&m);
-        let total: usize = hist.values().sum();
-        let frac = |k: usize| *hist.get(&k).unwrap_or(&0) as f64 / total as f64;
-        let f8: f64 = hist
-            .iter()
-            .filter(|(&k, _)| k >= 8)
-            .map(|(_, &c)| c as f64)
-            .sum::<f64>()
-            / total as f64;
-        let mean_sides = hist.iter().map(|(&k, &c)| (k * c) as f64).sum::<f64>() / total as f64;
+        let total: usize = side_histogram(&m).values().sum();
+        let dist = side_distribution(&m);
+        let frac = |k: usize| dist.get(&k).copied().unwrap_or(0.0);
+        let f8: f64 = dist.range(8..).map(|(_, &f)| f).sum();
+        let mean_sides: f64 = dist.iter().map(|(&k, &f)| k as f64 * f).sum();
         let t =
             spheroid::biology::new_tissue(m.clone(), cfg.activity.gamma0, cfg.proliferation.lambda);
         let (fmax, _) = spheroid::relax::max_force(&t, &p);

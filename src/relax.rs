@@ -181,10 +181,12 @@ pub fn relax(
         energy: e0,
         ..RelaxReport::default()
     };
-    let mut fmax = f0;
+    // The loop ends only on a fresh evaluation (or the start's): `fmax` and
+    // `energy` then describe the final state.
+    let (mut fmax, mut energy) = (f0, e0);
     while fmax > opts.max_force {
         if sim.tissue.time >= opts.max_time {
-            fmax = max_force(&sim.tissue, &q).0;
+            (fmax, energy) = max_force(&sim.tissue, &q);
             if fmax <= opts.accept_force {
                 break;
             }
@@ -206,14 +208,13 @@ pub fn relax(
         // rest criterion is checked on a fresh evaluation.
         fmax = sim.last_max_force();
         if fmax <= opts.max_force {
-            fmax = max_force(&sim.tissue, &q).0;
+            (fmax, energy) = max_force(&sim.tissue, &q);
         }
     }
-    let (fmax, e) = max_force(&sim.tissue, &q);
     report.reached = fmax <= opts.max_force;
     report.time = sim.tissue.time;
     report.max_force = fmax;
-    report.energy = e;
+    report.energy = energy;
     report.i_to_h = sim.counters.i_to_h;
     report.h_to_i = sim.counters.h_to_i;
     let (m, _) = sim.tissue.mesh.compact();

@@ -136,10 +136,7 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
         ),
     ];
     for (name, text) in files {
-        let p = out.join(name);
-        spheroid::io::write_durably(&p, text.as_bytes())
-            .with_context(|| format!("{}: cannot write", p.display()))
-            .map_err(Failure::Other)?;
+        study::write(&out.join(name), text.as_bytes())?;
     }
     let svg = out.join("ensemble.svg");
     spheroid::analysis::raster::write_svg_and_png(&svg, &c.to_svg(&title), 2.0)
@@ -201,12 +198,7 @@ fn expand(
 /// by another version of the program that reads back as the same
 /// configuration is kept, so that methods can be added after an upgrade.
 fn prepare(sweep: &Sweep, out: &Path) -> Result<(), Failure> {
-    let write = |p: &Path, bytes: &[u8]| {
-        spheroid::io::write_durably(p, bytes)
-            .with_context(|| format!("{}: cannot write", p.display()))
-            .map_err(Failure::Other)
-    };
-    write(
+    study::write(
         &out.join(MANIFEST),
         Manifest::from_sweep(sweep).to_json().as_bytes(),
     )?;
@@ -216,20 +208,14 @@ fn prepare(sweep: &Sweep, out: &Path) -> Result<(), Failure> {
             derive_seed(sweep.base_seed, &sweep.points[r.point].name, r.replica)
         );
         let path = out.join(&r.folder).join("config.toml");
-        let text = r.config.to_toml_string();
-        match std::fs::read_to_string(&path) {
-            Ok(old) if old == text => {}
-            // Written by another version of the program: the same run if it
-            // reads back as the same configuration (new keys at their defaults).
-            Ok(old) if Config::from_toml_str(&old, "").ok().as_ref() == Some(&r.config) => {}
-            Ok(_) => {
-                return Err(Failure::input(anyhow!(
-                    "{}: differs from this ensemble's configuration (was the configuration changed?); choose another --out",
-                    path.display()
-                )))
-            }
-            Err(_) => write(&path, text.as_bytes())?,
-        }
+        // Kept when written by another version of the program and the same
+        // configuration (new keys at their defaults).
+        study::write_run_config(
+            &path,
+            &r.config,
+            true,
+            "differs from this ensemble's configuration (was the configuration changed?)",
+        )?;
     }
     Ok(())
 }

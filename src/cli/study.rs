@@ -173,22 +173,44 @@ fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Failure>
     for &i in selected {
         let r = &runs[i];
         let path = out.join(&r.folder).join("config.toml");
-        let text = r.config.to_toml_string();
-        match std::fs::read_to_string(&path) {
-            Ok(old) if old == text => {}
-            Ok(_) => {
-                return Err(Failure::input(anyhow!(
-                    "{}: differs from the sweep's expansion (was the sweep file changed?); choose another --out",
-                    path.display()
-                )))
-            }
-            Err(_) => write(&path, text.as_bytes())?,
-        }
+        write_run_config(
+            &path,
+            &r.config,
+            false,
+            "differs from the sweep's expansion (was the sweep file changed?)",
+        )?;
     }
     Ok(())
 }
 
-fn write(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
+/// Write a run's `config.toml`, or keep the one there if it holds the same
+/// text — or, with `accept_equivalent`, text that reads back as the same
+/// configuration (written by another version of the program); any other
+/// content is refused as bad input with `differs` as the reason.
+pub(super) fn write_run_config(
+    path: &Path,
+    config: &Config,
+    accept_equivalent: bool,
+    differs: &str,
+) -> Result<(), Failure> {
+    let text = config.to_toml_string();
+    match std::fs::read_to_string(path) {
+        Ok(old) if old == text => Ok(()),
+        Ok(old)
+            if accept_equivalent
+                && Config::from_toml_str(&old, "").ok().as_ref() == Some(config) =>
+        {
+            Ok(())
+        }
+        Ok(_) => Err(Failure::input(anyhow!(
+            "{}: {differs}; choose another --out",
+            path.display()
+        ))),
+        Err(_) => write(path, text.as_bytes()),
+    }
+}
+
+pub(super) fn write(path: &Path, bytes: &[u8]) -> Result<(), Failure> {
     spheroid::io::write_durably(path, bytes)
         .with_context(|| format!("{}: cannot write", path.display()))
         .map_err(Failure::Other)
