@@ -21,7 +21,8 @@
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use crate::integrate::{Explicit, ImplicitError, SemiImplicit, StepError, Stepper};
+use crate::integrate::semi_implicit::{self, ControllerState};
+use crate::integrate::{Explicit, ImplicitError, LinearSolver, SemiImplicit, StepError, Stepper};
 use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, Rearranger};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
@@ -46,6 +47,8 @@ pub struct SimParams {
     pub implicit: bool,
     /// The linear solver of the semi-implicit step.
     pub solver: crate::integrate::LinearSolver,
+    /// The parameters of the error-controlled (`"woodbury"`) step.
+    pub semi: semi_implicit::Params,
 }
 
 impl SimParams {
@@ -61,6 +64,7 @@ impl SimParams {
             dt: c.integrator.dt,
             implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
             solver: c.integrator.linear_solver(),
+            semi: c.integrator.semi_implicit(c.rearrangement.l_th),
         }
     }
 }
@@ -258,6 +262,11 @@ pub struct Simulation {
     fault: Option<(Fault, u64)>,
     #[serde(skip)]
     failing_factorizations: u32,
+    /// The error-controlled step's state (solver `"woodbury"` only; absent
+    /// from other checkpoints, which keep their bytes): the step to try next
+    /// and the warm start, so a resumed run equals an uninterrupted one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    controller: Option<ControllerState>,
     /// The largest vertex force at the start of the last explicit step.
     #[serde(skip)]
     last_max_force: f64,
@@ -286,6 +295,7 @@ impl Simulation {
             rearranger: Rearranger::default(),
             fault: None,
             failing_factorizations: 0,
+            controller: None,
             last_max_force: f64::NAN,
         }
     }
@@ -332,12 +342,39 @@ impl Simulation {
         }
     }
 
+    /// The error-controlled semi-implicit step (it retries internally).
+    /// An injected factorization fault fails trials as a failed
+    /// factorization of `S` would: each retried with half the step, up to
+    /// [`MAX_IMPLICIT_RETRIES`] times. Returns the energy and the step taken.
+    fn controlled_step(&mut self, p: &SimParams) -> Result<(EnergyTerms, f64), SimError> {
+        let ctl = self.controller.get_or_insert_with(ControllerState::default);
+        let mut attempt = 0;
+        while self.failing_factorizations > 0 {
+            self.failing_factorizations -= 1;
+            let dt = if ctl.dt > 0.0 { ctl.dt } else { p.dt };
+            if attempt == MAX_IMPLICIT_RETRIES {
+                return Err(ImplicitError::Factorization {
+                    time: self.tissue.time,
+                    dt,
+                    reason: "injected fault".into(),
+                }
+                .into());
+            }
+            attempt += 1;
+            ctl.dt = 0.5 * dt;
+            self.counters.step_retries += 1;
+        }
+        let st = stepper_for(&mut self.stepper.0, p);
+        Ok(st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt, ctl)?)
+    }
+
     /// A semi-implicit step; a failed factorization or a non-finite solution
     /// is retried from the unchanged state with half the step, up to
     /// [`MAX_IMPLICIT_RETRIES`] times. Returns the energy and the step taken.
     fn implicit_step(&mut self, p: &SimParams) -> Result<(EnergyTerms, f64), SimError> {
         let mut dt = p.dt;
         let mut attempt = 0;
+        let mut unused = ControllerState::default();
         loop {
             let st = stepper_for(&mut self.stepper.0, p);
             let r = if self.failing_factorizations > 0 {
@@ -348,7 +385,7 @@ impl Simulation {
                     reason: "injected fault".into(),
                 })
             } else {
-                st.step(&mut self.tissue, &mut self.mech, &p.energy, dt)
+                st.step(&mut self.tissue, &mut self.mech, &p.energy, dt, &mut unused)
             };
             match r {
                 Ok(step) => return Ok(step),
@@ -435,10 +472,35 @@ impl Simulation {
         self.mech.parallel = on;
     }
 
-    /// Counters and timings of the semi-implicit stepper (`None` before its
-    /// first step; it starts afresh after a checkpoint is loaded).
+    /// Counters and timings of the event-limited semi-implicit stepper
+    /// (`None` before its first step; it starts afresh after a checkpoint is
+    /// loaded).
     pub fn solver_stats(&self) -> Option<crate::integrate::SolverStats> {
         self.stepper.0.as_ref().and_then(|st| st.stats()).copied()
+    }
+
+    /// Counters and timings of the error-controlled stepper (`None` before
+    /// its first step; they start afresh after a checkpoint is loaded).
+    pub fn semi_implicit_stats(&self) -> Option<semi_implicit::Stats> {
+        self.stepper
+            .0
+            .as_ref()
+            .and_then(|st| st.controlled())
+            .map(|st| *st.stats())
+    }
+
+    /// The edges whose direction reversed in the last error-controlled step.
+    pub fn semi_implicit_reversed(&self) -> &[crate::mesh::EdgeId] {
+        self.stepper
+            .0
+            .as_ref()
+            .and_then(|st| st.controlled())
+            .map_or(&[], |st| st.reversed())
+    }
+
+    /// The step the error controller will try next (`None` before the first).
+    pub fn next_dt(&self) -> Option<f64> {
+        self.controller.as_ref().map(|c| c.dt)
     }
 
     /// The largest vertex force at the start of the last explicit step (NaN
@@ -467,12 +529,18 @@ impl Simulation {
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
         self.apply_fault();
         let time = self.tissue.time;
-        let (terms, h) = if p.implicit {
+        let controlled = p.implicit && p.solver == LinearSolver::Woodbury;
+        let (terms, h) = if controlled {
+            self.last_max_force = f64::NAN;
+            self.controlled_step(p)?
+        } else if p.implicit {
             self.last_max_force = f64::NAN;
             self.implicit_step(p)?
         } else {
             let st = stepper_for(&mut self.stepper.0, p);
-            let (terms, _) = st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt)?;
+            let mut unused = ControllerState::default();
+            let (terms, _) =
+                st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt, &mut unused)?;
             // Explicit Euler moved every vertex by dt·F.
             let (worst, fmax) = st
                 .forces()
@@ -532,12 +600,23 @@ impl Simulation {
             crate::biology::update_layers(t, lambda);
         }
         // Candidates: edges that were short at the start of the step; their
-        // previous lengths and areas come from that evaluation.
-        let rep = self
-            .rearranger
-            .sweep(t, &self.mech, &p.rearrangement, lambda, |t, e| {
-                new_tension(t, e, p, rng)
-            });
+        // previous lengths and areas come from that evaluation. After a large
+        // error-controlled step also the edges that ended below ℓ_th or
+        // reversed, whatever their length at the start (a reversed edge
+        // counts as shrinking: its signed length fell through zero).
+        let (extra, reversed) = match self.stepper.0.as_ref().and_then(|s| s.controlled()) {
+            Some(st) if controlled => (st.candidates(), st.reversed()),
+            _ => (&[][..], &[][..]),
+        };
+        let rep = self.rearranger.sweep(
+            t,
+            &self.mech,
+            &p.rearrangement,
+            lambda,
+            extra,
+            reversed,
+            |t, e| new_tension(t, e, p, rng),
+        );
         self.counters.i_to_h += rep.i_to_h as u64;
         self.counters.h_to_i += rep.h_to_i as u64;
         self.counters.rejected_transitions += rep.rejected as u64;
@@ -548,12 +627,18 @@ impl Simulation {
 
 /// The stepper of `p` (made on first use, or when `p` changed the scheme).
 fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Stepper {
-    if slot.as_ref().is_some_and(|s| s.is_implicit() != p.implicit) {
+    if slot
+        .as_ref()
+        .is_some_and(|s| !s.is_for(p.implicit, p.solver))
+    {
         *slot = None;
     }
-    slot.get_or_insert_with(|| {
+    let st = slot.get_or_insert_with(|| {
         if !p.implicit {
             return Stepper::Explicit(Explicit::new());
+        }
+        if p.solver == LinearSolver::Woodbury {
+            return Stepper::Controlled(Box::new(semi_implicit::Stepper::new(p.semi)));
         }
         {
             let mut st = SemiImplicit::new(p.solver);
@@ -573,7 +658,11 @@ fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Step
             }
             Stepper::SemiImplicit(Box::new(st))
         }
-    })
+    });
+    if let Stepper::Controlled(s) = st {
+        s.params = p.semi;
+    }
+    st
 }
 
 /// The tension of a new edge: a draw from its stationary law.

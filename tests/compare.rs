@@ -186,8 +186,9 @@ fn the_symbolic_estimate_is_the_factor_the_stepper_allocates() {
 #[test]
 fn the_solver_keys_map_to_linear_solvers_and_bad_values_name_the_key() {
     let c = Config::default();
-    assert_eq!(c.integrator.solver, ImplicitSolver::BlockJacobi);
+    assert_eq!(c.integrator.solver, ImplicitSolver::Woodbury);
     for (name, want) in [
+        ("woodbury", LinearSolver::Woodbury),
         ("direct", LinearSolver::Direct),
         ("lagged", LinearSolver::Lagged { refactor_every: 7 }),
         (

@@ -637,7 +637,7 @@ fn divide_many(n: usize, seed: u64) {
         let clock = Instant::now();
         for _ in 0..20 {
             stepper.step(&mut t, &mut mech, &p, 1e-3).unwrap();
-            let rep = rearranger.sweep(&mut t, &mech, &rearrangement, lambda, |_, _| 1.0);
+            let rep = rearranger.sweep(&mut t, &mech, &rearrangement, lambda, &[], &[], |_, _| 1.0);
             i_to_h += rep.i_to_h;
             h_to_i += rep.h_to_i;
         }

@@ -1012,7 +1012,7 @@ impl Production {
         params: &RearrangementParams,
         draw: impl FnMut(&Tissue, EdgeId) -> f64,
     ) -> SweepReport {
-        let rep = self.rearranger.sweep(t, &self.mech, params, 1, draw);
+        let rep = self.rearranger.sweep(t, &self.mech, params, 1, &[], &[], draw);
         self.record(t);
         rep
     }
@@ -1339,7 +1339,7 @@ fn rearrangements_during_a_short_active_run() {
         update_tensions(&mut t, &ap, 1, dt, &mut rng);
         // The evaluation of this step gives the sweep its previous values.
         stepper.step(&mut t, &mut mech, &ep, dt).unwrap();
-        let rep = rearranger.sweep(&mut t, &mech, &params(), 1, |t, e| {
+        let rep = rearranger.sweep(&mut t, &mech, &params(), 1, &[], &[], |t, e| {
             let s = edge_sigma(&t.mesh, &t.layer, 1, ap.sigma, e);
             stationary_draw(ap.gamma0, s, &mut rng)
         });

@@ -101,9 +101,13 @@ impl FactorEstimate {
     }
 }
 
-/// Whether `solver` keeps a Cholesky factor.
+/// Whether `solver` keeps a Cholesky factor of the full matrix (`Woodbury`
+/// factorizes only the cell-graph matrix `S`, which is small).
 pub fn needs_factor(solver: LinearSolver) -> bool {
-    !matches!(solver, LinearSolver::BlockJacobiPcg { .. })
+    !matches!(
+        solver,
+        LinearSolver::BlockJacobiPcg { .. } | LinearSolver::Woodbury
+    )
 }
 
 /// Assemble the matrix of `t` once and run the symbolic analysis.

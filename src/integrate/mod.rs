@@ -1,18 +1,22 @@
 //! Time integration of the overdamped dynamics `η dr_i/dt = −∇_i W` (MODEL.md §3).
 //!
 //! **Explicit Euler** (the reference): `r ← r + (dt/η) F(r)`, `dt = 1e-3` as in
-//! the published runs. Units: `τ = η/Γ0 = 1`, so `η = 1`. The semi-implicit
-//! stepper is in [`SemiImplicit`]. This module holds the steppers only; the
+//! the published runs. Units: `τ = η/Γ0 = 1`, so `η = 1`. The default
+//! semi-implicit step is [`semi_implicit`] (Gauss–Newton pieces,
+//! Woodbury-preconditioned CG, error control); [`SemiImplicit`] is the
+//! full-matrix stepper with event limits kept for cross-validation. This module holds the steppers only; the
 //! experiments on them (cross-validation, time to solution, solver cost) are
 //! in [`crate::experiments`].
 
 mod explicit;
 mod implicit;
+pub mod semi_implicit;
 
 pub use explicit::{relax, Explicit, StepError};
 pub use implicit::{EventLimits, ImplicitError, LinearSolver, SemiImplicit, SolverStats};
 
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
+use semi_implicit::ControllerState;
 use crate::mesh::Vec3;
 use crate::tissue::Tissue;
 
@@ -23,19 +27,26 @@ use crate::tissue::Tissue;
 pub enum Stepper {
     /// Explicit Euler.
     Explicit(Explicit),
-    /// Linearly implicit backward Euler with its event limits.
+    /// Linearly implicit backward Euler with its event limits (the
+    /// full-matrix solvers).
     SemiImplicit(Box<SemiImplicit>),
+    /// The error-controlled semi-implicit step ([`semi_implicit`], solver
+    /// `"woodbury"`): no event limits, its step from the controller.
+    Controlled(Box<semi_implicit::Stepper>),
 }
 
 impl Stepper {
-    /// One step of at most `dt` (the semi-implicit stepper may take a shorter
-    /// one): the energy at the start of the step and the step taken.
+    /// One step: the energy at the start of the step and the step taken.
+    /// Explicit Euler takes `dt`; the event-limited stepper at most `dt`; the
+    /// error-controlled one the step in `ctl` (`dt` when `ctl` holds none) and
+    /// leaves the next one there.
     pub fn step(
         &mut self,
         t: &mut Tissue,
         mech: &mut Mechanics,
         p: &EnergyParams,
         dt: f64,
+        ctl: &mut ControllerState,
     ) -> Result<(EnergyTerms, f64), ImplicitError> {
         match self {
             Stepper::Explicit(s) => Ok((s.step(t, mech, p, dt)?, dt)),
@@ -43,6 +54,7 @@ impl Stepper {
                 let terms = s.step(t, mech, p, dt)?;
                 Ok((terms, s.last_dt()))
             }
+            Stepper::Controlled(s) => s.step(t, mech, p, ctl, dt),
         }
     }
 
@@ -51,20 +63,43 @@ impl Stepper {
     pub fn forces(&self) -> Option<&[Vec3]> {
         match self {
             Stepper::Explicit(s) => Some(s.forces()),
-            Stepper::SemiImplicit(_) => None,
+            Stepper::SemiImplicit(_) | Stepper::Controlled(_) => None,
         }
     }
 
     /// Counters and timings of the semi-implicit stepper.
     pub fn stats(&self) -> Option<&SolverStats> {
         match self {
-            Stepper::Explicit(_) => None,
+            Stepper::Explicit(_) | Stepper::Controlled(_) => None,
             Stepper::SemiImplicit(s) => Some(s.stats()),
         }
     }
 
-    pub fn is_implicit(&self) -> bool {
-        matches!(self, Stepper::SemiImplicit(_))
+    /// The error-controlled stepper, if this is it.
+    pub fn controlled(&self) -> Option<&semi_implicit::Stepper> {
+        match self {
+            Stepper::Controlled(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// The scheme: 0 explicit, 1 event-limited, 2 error-controlled.
+    fn scheme(&self) -> u8 {
+        match self {
+            Stepper::Explicit(_) => 0,
+            Stepper::SemiImplicit(_) => 1,
+            Stepper::Controlled(_) => 2,
+        }
+    }
+
+    /// Whether this stepper is the one `implicit` and `solver` select.
+    pub fn is_for(&self, implicit: bool, solver: LinearSolver) -> bool {
+        self.scheme()
+            == match (implicit, solver) {
+                (false, _) => 0,
+                (true, LinearSolver::Woodbury) => 2,
+                (true, _) => 1,
+            }
     }
 }
 

@@ -35,10 +35,14 @@
 //! | `rearrangement.min_age` | `0.02` | minimum age of a new edge or face before it may transform again | `τ`, ≥ 0 |
 //! | `division.max_tries` | `20` | cleavage-plane rotations tried before a division is postponed | integer ≥ 1 |
 //! | `integrator.kind` | `"explicit"` | `"explicit"` (explicit Euler) or `"implicit"` (semi-implicit backward Euler) | — |
-//! | `integrator.dt` | `1e-3` | time step (with `"implicit"`: the largest step; event limits may shorten it) | `τ`, > 0 |
-//! | `integrator.solver` | `"block_jacobi"` | linear solver of the implicit step: `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
+//! | `integrator.dt` | `1e-3` | time step (with `"implicit"` and `"woodbury"`: the first step, then the error controller's; with the other solvers: the largest step, event limits may shorten it) | `τ`, > 0 |
+//! | `integrator.solver` | `"woodbury"` | linear solver of the implicit step: `"woodbury"` (error-controlled step, Gauss–Newton `B + 2κGGᵀ`, CG preconditioned through Woodbury on the cell graph; no event limits), `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
 //! | `integrator.refactor_every` | `50` | steps one factorization serves (`"lagged"`, `"frozen_pcg"`) | integer ≥ 1 |
 //! | `integrator.cg_tol` | `1e-8` | relative residual at which CG stops (`"frozen_pcg"`, `"block_jacobi"`) | `0 < cg_tol < 1` |
+//! | `integrator.error_tol` | `1e-3` | `"woodbury"`: tolerance of the local error estimate, the largest vertex error of a step | `ℓ`, > 0 |
+//! | `integrator.dt_min` | `1e-7` | `"woodbury"`: smallest step (a step that needs less stops the run) | `τ`, > 0 |
+//! | `integrator.dt_max` | `0.05` | `"woodbury"`: largest step | `τ`, ≥ `dt_min` |
+//! | `integrator.pcg_tol` | `1e-2` | `"woodbury"`: CG stops at `‖r‖ ≤ pcg_tol ‖F‖` | `0 < pcg_tol < 1` |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |
 //! | `run.t_max` | `1e9` | stop at this time; values ≥ `1e8` mean no time limit (the default) | `τ`, > 0 |
 //! | `run.output_every` | `10.0` | time between snapshots and time-series rows | `τ`, > 0 |
@@ -285,6 +289,30 @@ pub struct IntegratorConfig {
     pub refactor_every: u32,
     /// Relative CG residual (frozen PCG, block Jacobi).
     pub cg_tol: f64,
+    /// `"woodbury"`: tolerance of the local error estimate (largest vertex error).
+    #[serde(default = "default_error_tol")]
+    pub error_tol: f64,
+    /// `"woodbury"`: smallest and largest step.
+    #[serde(default = "default_dt_min")]
+    pub dt_min: f64,
+    #[serde(default = "default_dt_max")]
+    pub dt_max: f64,
+    /// `"woodbury"`: PCG stops at `‖r‖ ≤ pcg_tol ‖F‖`.
+    #[serde(default = "default_pcg_tol")]
+    pub pcg_tol: f64,
+}
+
+fn default_error_tol() -> f64 {
+    crate::integrate::semi_implicit::DEFAULT_ERROR_TOL
+}
+fn default_dt_min() -> f64 {
+    crate::integrate::semi_implicit::DEFAULT_DT_MIN
+}
+fn default_dt_max() -> f64 {
+    crate::integrate::semi_implicit::DEFAULT_DT_MAX
+}
+fn default_pcg_tol() -> f64 {
+    crate::integrate::semi_implicit::DEFAULT_CG_TOL
 }
 
 /// The linear solver of the semi-implicit step (see
@@ -300,6 +328,10 @@ pub enum ImplicitSolver {
     BlockJacobi,
     /// Matrix and factor kept over `refactor_every` steps (W-method).
     Lagged,
+    /// The error-controlled step: Gauss–Newton `B + 2κGGᵀ`, CG preconditioned
+    /// through Woodbury on the cell graph (see
+    /// [`crate::integrate::semi_implicit`]).
+    Woodbury,
 }
 
 impl IntegratorConfig {
@@ -320,6 +352,19 @@ impl IntegratorConfig {
             ImplicitSolver::Lagged => L::Lagged {
                 refactor_every: self.refactor_every,
             },
+            ImplicitSolver::Woodbury => L::Woodbury,
+        }
+    }
+
+    /// The parameters of the `"woodbury"` step (`l_th` from the rearrangement keys).
+    pub fn semi_implicit(&self, l_th: f64) -> crate::integrate::semi_implicit::Params {
+        crate::integrate::semi_implicit::Params {
+            error_tol: self.error_tol,
+            dt_min: self.dt_min,
+            dt_max: self.dt_max,
+            cg_tol: self.pcg_tol,
+            l_th,
+            ..Default::default()
         }
     }
 }
@@ -658,6 +703,25 @@ impl Config {
             return Err(invalid(
                 "integrator.cg_tol",
                 format!("must be < 1, got {}", self.integrator.cg_tol),
+            ));
+        }
+        float("integrator.error_tol", self.integrator.error_tol, Gt(0.0))?;
+        float("integrator.dt_min", self.integrator.dt_min, Gt(0.0))?;
+        float("integrator.dt_max", self.integrator.dt_max, Gt(0.0))?;
+        if self.integrator.dt_max < self.integrator.dt_min {
+            return Err(invalid(
+                "integrator.dt_max",
+                format!(
+                    "must be ≥ integrator.dt_min (= {}), got {}",
+                    self.integrator.dt_min, self.integrator.dt_max
+                ),
+            ));
+        }
+        float("integrator.pcg_tol", self.integrator.pcg_tol, Gt(0.0))?;
+        if self.integrator.pcg_tol >= 1.0 {
+            return Err(invalid(
+                "integrator.pcg_tol",
+                format!("must be < 1, got {}", self.integrator.pcg_tol),
             ));
         }
 

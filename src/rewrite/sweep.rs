@@ -237,15 +237,27 @@ pub struct Rearranger {
 impl Rearranger {
     /// One sweep ([`sweep_candidates`]) after a step, with the lengths and
     /// areas of `mech`'s last evaluation (of the positions before the step).
+    /// `extra` are further candidate edges (after a large semi-implicit step:
+    /// those that ended below `ℓ_th` from any length), `reversed` (ascending)
+    /// the edges whose direction reversed over the step: they count as
+    /// shrinking, their signed length having fallen through zero.
+    #[allow(clippy::too_many_arguments)]
     pub fn sweep(
         &mut self,
         tissue: &mut Tissue,
         mech: &Mechanics,
         params: &RearrangementParams,
         lambda: u32,
+        extra: &[EdgeId],
+        reversed: &[EdgeId],
         draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
     ) -> SweepReport {
         mech.edges_shorter_than(2.0 * params.l_th, &mut self.short);
+        if !extra.is_empty() {
+            self.short.extend_from_slice(extra);
+            self.short.sort_unstable();
+            self.short.dedup();
+        }
         self.triangles.clear();
         for &e in &self.short {
             if tissue.mesh.edge_alive(e) {
@@ -262,7 +274,13 @@ impl Rearranger {
             tissue,
             &self.short,
             &self.triangles,
-            |m, e| mech.last_edge_length(m, e),
+            |m, e| {
+                if reversed.binary_search(&e).is_ok() {
+                    Some(f64::INFINITY)
+                } else {
+                    mech.last_edge_length(m, e)
+                }
+            },
             |m, f| mech.last_face_area(m, f),
             params,
             lambda,

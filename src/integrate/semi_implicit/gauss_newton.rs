@@ -1,0 +1,596 @@
+//! The step matrix `H̃ = B + 2κ G Gᵀ` in pieces that are positive by
+//! construction (MODEL.md §3): no eigendecomposition anywhere.
+//!
+//! - **Face area (Gauss–Newton).** A fan triangle `(p0, p1, p2) = (c, r_k,
+//!   r_{k+1})` has vector area `t = ½ (p1 − p0) × (p2 − p0)` and area `|t|`;
+//!   `∇²|t| = Jᵀ P J / |t| + n̂·∇²t` with `J = ∂t/∂(p0, p1, p2)` (blocks
+//!   `½ [e_a]×`, `e_a = p_{a−1} − p_{a+1}`), `P = I − n̂n̂ᵀ`. The first part is
+//!   PSD; the second (bilinear in the points, indefinite) is dropped. The chain
+//!   rule through `c = Σ_j r_j / n` is linear, so the face's sum stays PSD.
+//! - **Edge.** `γ_e ∇²L_e = γ_e [[Q, −Q], [−Q, Q]]`, `Q = (I − d̂d̂ᵀ)/L`: exact
+//!   and PSD for `γ_e ≥ 0` (negative tensions are clamped at 0, as the model
+//!   never has them). On a *short* edge (`L < cone_below`) the line energy is
+//!   the tip of a cone, `γ|d|`, whose gradient flips at `d = 0`: a linearized
+//!   step there throws the two ends through each other. Short edges get
+//!   `Q = I/L` instead, the Hessian of the quadratic majorant
+//!   `γ(|d|²/(2L) + L/2)` of the cone (the reweighting of IRLS): exact
+//!   transversally, and the axial stiffness `γ/L` keeps an edge that cannot
+//!   rearrange (too young, part of a triangle, topologically blocked) near
+//!   zero length instead of jumping across it, as the exact flow does.
+//! - **Volume.** `2κ ∇V_m ∇V_mᵀ` kept as the low-rank product `2κ G Gᵀ`, `G`
+//!   the vertices × cells matrix whose column `m` is `∇V_m`; never assembled.
+//!   The pressure curvature `p_m ∇²V_m` is dropped (indefinite).
+//!
+//! `B` holds the face and edge parts as 3×3 blocks over the vertex pairs that
+//! share a face (every edge lies in a face), lower triangle, diagonal block
+//! first in each block column. The pattern and the scatter maps are built once
+//! per topology ([`Layout`]); each step refills the values.
+
+use crate::energy::EnergyParams;
+use crate::mesh::{CellId, EdgeId, FaceId, Vec3, VertexId};
+use crate::tissue::Tissue;
+use nalgebra::Matrix3;
+
+pub(crate) const NONE: u32 = u32::MAX;
+
+/// The flattened topology with the patterns of `B` and `G` (per topology).
+#[derive(Clone, Debug, Default)]
+pub struct Layout {
+    key: Option<(u64, usize)>,
+    /// Unknown triple of each vertex slot (`NONE` if dead).
+    pub(crate) dof_of_slot: Vec<u32>,
+    /// The vertex of each unknown triple.
+    pub(crate) vertices: Vec<VertexId>,
+    pub(crate) faces: Vec<FaceId>,
+    pub(crate) face_ptr: Vec<u32>,
+    /// Corner dofs of each face, in loop order.
+    pub(crate) face_dof: Vec<u32>,
+    pub(crate) cells: Vec<CellId>,
+    pub(crate) cell_ptr: Vec<u32>,
+    /// Per cell-face: the face's index in `faces` and `Σ`.
+    pub(crate) cell_face: Vec<u32>,
+    pub(crate) cell_sign: Vec<f64>,
+    pub(crate) edges: Vec<EdgeId>,
+    /// Tail and head dofs of each edge.
+    pub(crate) edge_ends: Vec<[u32; 2]>,
+    // B: lower block CSC.
+    pub(crate) bcol_ptr: Vec<u32>,
+    pub(crate) brow: Vec<u32>,
+    /// Per face the `n × n` corner pairs: the block index when the pair lies
+    /// in the lower triangle (row dof ≥ column dof), else `NONE`.
+    face_pair_ptr: Vec<u32>,
+    face_pair: Vec<u32>,
+    /// Per edge its blocks (tail, tail), (head, head) and the off-diagonal one.
+    edge_blocks: Vec<[u32; 3]>,
+    // G: per cell its sorted dofs; per cell-face corner the local index.
+    pub(crate) g_ptr: Vec<u32>,
+    pub(crate) g_row: Vec<u32>,
+    g_corner: Vec<u32>,
+    /// Per dof the G entries in its row: `(cell, index into g_row)`.
+    pub(crate) vg_ptr: Vec<u32>,
+    pub(crate) vg: Vec<(u32, u32)>,
+}
+
+impl Layout {
+    /// Rebuild if the topology changed; returns whether it did.
+    pub fn update(&mut self, t: &Tissue) -> bool {
+        let key = (t.mesh.topology_version(), t.mesh.vertex_capacity());
+        if self.key == Some(key) {
+            return false;
+        }
+        self.build(t);
+        self.key = Some(key);
+        true
+    }
+
+    /// The vertex of each unknown triple.
+    pub fn vertices(&self) -> &[VertexId] {
+        &self.vertices
+    }
+
+    /// The edges, with their tail and head unknown triples.
+    pub fn edges(&self) -> (&[EdgeId], &[[u32; 2]]) {
+        (&self.edges, &self.edge_ends)
+    }
+
+    /// Number of scalar unknowns.
+    pub fn n_unknowns(&self) -> usize {
+        3 * self.vertices.len()
+    }
+
+    pub fn n_cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Stored 3×3 blocks of `B` (lower triangle with the diagonal).
+    pub fn n_blocks(&self) -> usize {
+        self.brow.len()
+    }
+
+    /// Stored nonzeros of `G` (three per vertex–cell incidence).
+    pub fn nnz_g(&self) -> usize {
+        3 * self.g_row.len()
+    }
+
+    /// The block index of `(row, col)` in `B` (either order), if stored.
+    pub(crate) fn block(&self, a: u32, b: u32) -> Option<(usize, bool)> {
+        let (r, c, tr) = if a >= b { (a, b, false) } else { (b, a, true) };
+        let (s, e) = (
+            self.bcol_ptr[c as usize] as usize,
+            self.bcol_ptr[c as usize + 1] as usize,
+        );
+        self.brow[s..e].binary_search(&r).ok().map(|k| (s + k, tr))
+    }
+
+    fn build(&mut self, t: &Tissue) {
+        let m = &t.mesh;
+        self.dof_of_slot.clear();
+        self.dof_of_slot.resize(m.vertex_capacity(), NONE);
+        self.vertices.clear();
+        for v in m.vertices() {
+            self.dof_of_slot[v.idx()] = self.vertices.len() as u32;
+            self.vertices.push(v);
+        }
+        let dof = |v: VertexId| self.dof_of_slot[v.idx()];
+        let mut face_index = vec![NONE; m.face_capacity()];
+        self.faces.clear();
+        self.face_ptr.clear();
+        self.face_dof.clear();
+        self.face_ptr.push(0);
+        for f in m.faces() {
+            face_index[f.idx()] = self.faces.len() as u32;
+            self.faces.push(f);
+            self.face_dof
+                .extend(m.face_vertices(f).iter().map(|&v| dof(v)));
+            self.face_ptr.push(self.face_dof.len() as u32);
+        }
+        self.cells.clear();
+        self.cell_ptr.clear();
+        self.cell_face.clear();
+        self.cell_sign.clear();
+        self.cell_ptr.push(0);
+        for c in m.cells() {
+            self.cells.push(c);
+            for &(f, s) in m.cell_faces(c) {
+                self.cell_face.push(face_index[f.idx()]);
+                self.cell_sign.push(s.f());
+            }
+            self.cell_ptr.push(self.cell_face.len() as u32);
+        }
+        self.edges.clear();
+        self.edge_ends.clear();
+        for e in m.edges() {
+            let ed = m.edge(e);
+            self.edges.push(e);
+            self.edge_ends.push([dof(ed.tail), dof(ed.head)]);
+        }
+        // B's pattern: the diagonal and every corner pair of every face.
+        let n = self.vertices.len();
+        let mut pairs: Vec<(u32, u32)> = (0..n as u32).map(|i| (i, i)).collect();
+        for f in 0..self.faces.len() {
+            let d = &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize];
+            for &a in d {
+                for &b in d {
+                    if a > b {
+                        pairs.push((b, a)); // (col, row)
+                    }
+                }
+            }
+        }
+        for &[a, b] in &self.edge_ends {
+            pairs.push((a.min(b), a.max(b)));
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        self.bcol_ptr.clear();
+        self.bcol_ptr.resize(n + 1, 0);
+        self.brow.clear();
+        for &(c, r) in &pairs {
+            self.bcol_ptr[c as usize + 1] += 1;
+            self.brow.push(r);
+        }
+        for j in 0..n {
+            self.bcol_ptr[j + 1] += self.bcol_ptr[j];
+        }
+        self.face_pair_ptr.clear();
+        self.face_pair.clear();
+        self.face_pair_ptr.push(0);
+        for f in 0..self.faces.len() {
+            let (s, e) = (self.face_ptr[f] as usize, self.face_ptr[f + 1] as usize);
+            for ia in s..e {
+                for ib in s..e {
+                    let (a, b) = (self.face_dof[ia], self.face_dof[ib]);
+                    let k = if a >= b {
+                        self.block(a, b).map_or(NONE, |x| x.0 as u32)
+                    } else {
+                        NONE
+                    };
+                    self.face_pair.push(k);
+                }
+            }
+            self.face_pair_ptr.push(self.face_pair.len() as u32);
+        }
+        self.edge_blocks.clear();
+        for k in 0..self.edge_ends.len() {
+            let [a, b] = self.edge_ends[k];
+            let da = self.bcol_ptr[a as usize];
+            let db = self.bcol_ptr[b as usize];
+            let off = self.block(a, b).map_or(NONE, |x| x.0 as u32);
+            self.edge_blocks.push([da, db, off]);
+        }
+        // G's pattern.
+        self.g_ptr.clear();
+        self.g_row.clear();
+        self.g_corner.clear();
+        self.g_ptr.push(0);
+        let mut local = Vec::new();
+        for c in 0..self.cells.len() {
+            local.clear();
+            let (cs, ce) = (self.cell_ptr[c] as usize, self.cell_ptr[c + 1] as usize);
+            for k in cs..ce {
+                let f = self.cell_face[k] as usize;
+                local.extend_from_slice(
+                    &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize],
+                );
+            }
+            local.sort_unstable();
+            local.dedup();
+            let start = self.g_row.len();
+            self.g_row.extend_from_slice(&local);
+            for k in cs..ce {
+                let f = self.cell_face[k] as usize;
+                for s in self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize {
+                    let at = self.g_row[start..]
+                        .binary_search(&self.face_dof[s])
+                        .unwrap_or(0);
+                    self.g_corner.push((start + at) as u32);
+                }
+            }
+            self.g_ptr.push(self.g_row.len() as u32);
+        }
+        self.vg_ptr.clear();
+        self.vg_ptr.resize(n + 1, 0);
+        for &r in &self.g_row {
+            self.vg_ptr[r as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.vg_ptr[i + 1] += self.vg_ptr[i];
+        }
+        let mut fill = self.vg_ptr.clone();
+        self.vg.clear();
+        self.vg.resize(self.g_row.len(), (0, 0));
+        for c in 0..self.cells.len() {
+            for k in self.g_ptr[c] as usize..self.g_ptr[c + 1] as usize {
+                let r = self.g_row[k] as usize;
+                self.vg[fill[r] as usize] = (c as u32, k as u32);
+                fill[r] += 1;
+            }
+        }
+    }
+}
+
+/// The values of `B` (3×3 column-major blocks) and `G` (one vector per
+/// vertex–cell incidence) at the current positions.
+#[derive(Clone, Debug, Default)]
+pub struct StepMatrix {
+    pub(crate) bval: Vec<[f64; 9]>,
+    pub(crate) gval: Vec<Vec3>,
+    /// `2κ`.
+    pub(crate) two_kappa: f64,
+    face_grad: Vec<Vec3>,
+    local: Vec<Matrix3<f64>>,
+    c_row: Vec<Matrix3<f64>>,
+}
+
+/// The cross-product matrix `[x]×` (`[x]× y = x × y`).
+#[cfg(test)]
+fn skew(x: Vec3) -> Matrix3<f64> {
+    Matrix3::new(0.0, -x.z, x.y, x.z, 0.0, -x.x, -x.y, x.x, 0.0)
+}
+
+fn add_block(blk: &mut [f64; 9], m: &Matrix3<f64>, scale: f64) {
+    for c in 0..3 {
+        for r in 0..3 {
+            blk[c * 3 + r] += scale * m[(r, c)];
+        }
+    }
+}
+
+/// Which pieces [`StepMatrix::fill`] includes (all, for the integrator).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pieces {
+    pub area: bool,
+    pub edges: bool,
+    /// Edges shorter than this get the isotropic `γ I / L` instead of the exact
+    /// `γ (I − d̂d̂ᵀ)/L` (0: none; see [`StepMatrix::fill`]).
+    pub cone_below: f64,
+}
+
+impl Default for Pieces {
+    fn default() -> Self {
+        Self {
+            area: true,
+            edges: true,
+            cone_below: 0.0,
+        }
+    }
+}
+
+impl StepMatrix {
+    /// Refill `B` and `G` at the current positions of `t` (face tensions by
+    /// class from the current layers, edge tensions frozen).
+    pub fn fill(&mut self, lay: &Layout, t: &Tissue, p: &EnergyParams, pieces: Pieces) {
+        let m = &t.mesh;
+        let pos = m.positions();
+        let at = |d: u32| pos[lay.vertices[d as usize].idx()];
+        self.two_kappa = 2.0 * p.kappa_v;
+        self.bval.clear();
+        self.bval.resize(lay.brow.len(), [0.0; 9]);
+        // The tissue's vertex mean as the volume origin (keeps products small).
+        let mut o = Vec3::zeros();
+        for &v in &lay.vertices {
+            o += pos[v.idx()];
+        }
+        if !lay.vertices.is_empty() {
+            o /= lay.vertices.len() as f64;
+        }
+        // Per-corner volume gradients of each face (∂V_f/∂r_j), then G.
+        self.face_grad.clear();
+        self.face_grad.resize(lay.face_dof.len(), Vec3::zeros());
+        for (f, &fid) in lay.faces.iter().enumerate() {
+            let (s, e) = (lay.face_ptr[f] as usize, lay.face_ptr[f + 1] as usize);
+            let n = e - s;
+            let corners = &lay.face_dof[s..e];
+            let mut c = Vec3::zeros();
+            for &d in corners {
+                c += at(d);
+            }
+            c /= n as f64;
+            let mut vec_area = Vec3::zeros();
+            for k in 0..n {
+                vec_area += at(corners[k]).cross(&at(corners[(k + 1) % n]));
+            }
+            vec_area *= 0.5;
+            let co = (c - o) / 6.0;
+            let shared = vec_area / (3.0 * n as f64);
+            for k in 0..n {
+                let next = at(corners[(k + 1) % n]);
+                let prev = at(corners[(k + n - 1) % n]);
+                self.face_grad[s + k] = (next - prev).cross(&co) + shared;
+            }
+            if pieces.area {
+                let gamma = p.face_tension(t.face_class[fid.idx()]);
+                self.face_area_gn(lay, f, c, gamma, pos);
+            }
+        }
+        self.gval.clear();
+        self.gval.resize(lay.g_row.len(), Vec3::zeros());
+        let mut q = 0;
+        for c in 0..lay.cells.len() {
+            for k in lay.cell_ptr[c] as usize..lay.cell_ptr[c + 1] as usize {
+                let f = lay.cell_face[k] as usize;
+                let sg = lay.cell_sign[k];
+                for s in lay.face_ptr[f] as usize..lay.face_ptr[f + 1] as usize {
+                    self.gval[lay.g_corner[q] as usize] += sg * self.face_grad[s];
+                    q += 1;
+                }
+            }
+        }
+        if pieces.edges {
+            for (k, &e) in lay.edges.iter().enumerate() {
+                let g = t.edge_tension[e.idx()].max(0.0);
+                let [a, b] = lay.edge_ends[k];
+                let d = at(b) - at(a);
+                let l = d.norm();
+                if g == 0.0 || !l.is_finite() {
+                    continue;
+                }
+                let qm = if l < pieces.cone_below {
+                    // A floor keeps a zero-length edge finite.
+                    Matrix3::identity() * (g / l.max(1e-3 * pieces.cone_below))
+                } else if !(l > 0.0) {
+                    continue;
+                } else {
+                    let dh = d / l;
+                    (Matrix3::identity() - dh * dh.transpose()) * (g / l)
+                };
+                let [ba, bb, bab] = lay.edge_blocks[k];
+                add_block(&mut self.bval[ba as usize], &qm, 1.0);
+                add_block(&mut self.bval[bb as usize], &qm, 1.0);
+                add_block(&mut self.bval[bab as usize], &qm, -1.0);
+            }
+        }
+    }
+
+    /// The Gauss–Newton part of face `f`'s area term, scattered into `B`.
+    fn face_area_gn(&mut self, lay: &Layout, f: usize, c: Vec3, gamma: f64, pos: &[Vec3]) {
+        if gamma == 0.0 {
+            return;
+        }
+        let (s, e) = (lay.face_ptr[f] as usize, lay.face_ptr[f + 1] as usize);
+        let n = e - s;
+        let corners = &lay.face_dof[s..e];
+        let at = |d: u32| pos[lay.vertices[d as usize].idx()];
+        self.local.clear();
+        self.local.resize(n * n, Matrix3::zeros());
+        self.c_row.clear();
+        self.c_row.resize(n, Matrix3::zeros());
+        let mut s_cc = Matrix3::zeros();
+        for k in 0..n {
+            let kn = if k + 1 == n { 0 } else { k + 1 };
+            let pts = [c, at(corners[k]), at(corners[kn])];
+            let t = 0.5 * (pts[1] - pts[0]).cross(&(pts[2] - pts[0]));
+            let tn = t.norm();
+            if !(tn > 0.0) {
+                continue;
+            }
+            let nh = t / tn;
+            // J_a = ½ [e_a]×; h_ab = Γ/|t| J_aᵀ P J_b
+            //   = Γ/(4|t|) [(e_a·e_b) I − e_b e_aᵀ − (n̂×e_a)(n̂×e_b)ᵀ].
+            let e = [pts[2] - pts[1], pts[0] - pts[2], pts[1] - pts[0]];
+            let u = [nh.cross(&e[0]), nh.cross(&e[1]), nh.cross(&e[2])];
+            let w = 0.25 * gamma / tn;
+            let h = |a: usize, b: usize| {
+                (Matrix3::identity() * e[a].dot(&e[b])
+                    - e[b] * e[a].transpose()
+                    - u[a] * u[b].transpose())
+                    * w
+            };
+            s_cc += h(0, 0);
+            self.c_row[k] += h(0, 1);
+            self.c_row[kn] += h(0, 2);
+            self.local[k * n + k] += h(1, 1);
+            self.local[k * n + kn] += h(1, 2);
+            self.local[kn * n + k] += h(2, 1);
+            self.local[kn * n + kn] += h(2, 2);
+        }
+        let inv_n = 1.0 / n as f64;
+        let s_cc = s_cc * (inv_n * inv_n);
+        let pairs =
+            &lay.face_pair[lay.face_pair_ptr[f] as usize..lay.face_pair_ptr[f + 1] as usize];
+        for i in 0..n {
+            for j in 0..n {
+                let bi = pairs[i * n + j];
+                if bi == NONE {
+                    continue;
+                }
+                let b = self.local[i * n + j]
+                    + s_cc
+                    + self.c_row[j] * inv_n
+                    + self.c_row[i].transpose() * inv_n;
+                add_block(&mut self.bval[bi as usize], &b, 1.0);
+            }
+        }
+    }
+
+    /// `y = shift·x + B x` (lengths [`Layout::n_unknowns`]).
+    pub fn mul_b(&self, lay: &Layout, shift: f64, x: &[f64], y: &mut [f64]) {
+        for (yi, xi) in y.iter_mut().zip(x) {
+            *yi = shift * xi;
+        }
+        let n = lay.vertices.len();
+        for j in 0..n {
+            let xj = [x[3 * j], x[3 * j + 1], x[3 * j + 2]];
+            let (s, e) = (lay.bcol_ptr[j] as usize, lay.bcol_ptr[j + 1] as usize);
+            let mut yj = [0.0; 3];
+            for k in s..e {
+                let i = lay.brow[k] as usize;
+                let b = &self.bval[k];
+                for r in 0..3 {
+                    y[3 * i + r] += b[r] * xj[0] + b[3 + r] * xj[1] + b[6 + r] * xj[2];
+                }
+                if i != j {
+                    let xi = [x[3 * i], x[3 * i + 1], x[3 * i + 2]];
+                    for (c, yc) in yj.iter_mut().enumerate() {
+                        *yc += b[3 * c] * xi[0] + b[3 * c + 1] * xi[1] + b[3 * c + 2] * xi[2];
+                    }
+                }
+            }
+            for c in 0..3 {
+                y[3 * j + c] += yj[c];
+            }
+        }
+    }
+
+    /// `w = Gᵀ x` (length `n_cells`).
+    pub fn mul_gt(&self, lay: &Layout, x: &[f64], w: &mut [f64]) {
+        for (c, wc) in w.iter_mut().enumerate() {
+            let mut s = 0.0;
+            for k in lay.g_ptr[c] as usize..lay.g_ptr[c + 1] as usize {
+                let i = lay.g_row[k] as usize;
+                let g = &self.gval[k];
+                s += g.x * x[3 * i] + g.y * x[3 * i + 1] + g.z * x[3 * i + 2];
+            }
+            *wc = s;
+        }
+    }
+
+    /// `y += scale · G u`.
+    pub fn add_g(&self, lay: &Layout, u: &[f64], scale: f64, y: &mut [f64]) {
+        for (c, &uc) in u.iter().enumerate() {
+            let a = scale * uc;
+            for k in lay.g_ptr[c] as usize..lay.g_ptr[c + 1] as usize {
+                let i = lay.g_row[k] as usize;
+                let g = &self.gval[k];
+                y[3 * i] += a * g.x;
+                y[3 * i + 1] += a * g.y;
+                y[3 * i + 2] += a * g.z;
+            }
+        }
+    }
+
+    /// Block `(i, j)` of `B` (zero outside the pattern).
+    pub fn b_block(&self, lay: &Layout, i: u32, j: u32) -> Matrix3<f64> {
+        match lay.block(i, j) {
+            Some((k, tr)) => {
+                let m = Matrix3::from_column_slice(&self.bval[k]);
+                if tr {
+                    m.transpose()
+                } else {
+                    m
+                }
+            }
+            None => Matrix3::zeros(),
+        }
+    }
+
+    /// The dense `B` (for tests on small tissues).
+    pub fn dense_b(&self, lay: &Layout) -> nalgebra::DMatrix<f64> {
+        let n = lay.n_unknowns();
+        let mut a = nalgebra::DMatrix::zeros(n, n);
+        let nv = lay.vertices.len();
+        for j in 0..nv {
+            for k in lay.bcol_ptr[j] as usize..lay.bcol_ptr[j + 1] as usize {
+                let i = lay.brow[k] as usize;
+                let b = Matrix3::from_column_slice(&self.bval[k]);
+                for r in 0..3 {
+                    for c in 0..3 {
+                        a[(3 * i + r, 3 * j + c)] = b[(r, c)];
+                        a[(3 * j + c, 3 * i + r)] = b[(r, c)];
+                    }
+                }
+            }
+        }
+        a
+    }
+
+    /// The dense `G` (for tests on small tissues).
+    pub fn dense_g(&self, lay: &Layout) -> nalgebra::DMatrix<f64> {
+        let mut g = nalgebra::DMatrix::zeros(lay.n_unknowns(), lay.n_cells());
+        for c in 0..lay.cells.len() {
+            for k in lay.g_ptr[c] as usize..lay.g_ptr[c + 1] as usize {
+                let i = lay.g_row[k] as usize;
+                for r in 0..3 {
+                    g[(3 * i + r, c)] = self.gval[k][r];
+                }
+            }
+        }
+        g
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The closed form of `[e_a]×ᵀ P [e_b]×` used in the face pass.
+    #[test]
+    fn the_closed_form_of_the_triangle_gauss_newton_block_matches_the_product() {
+        let e = [
+            Vec3::new(0.3, -0.2, 0.1),
+            Vec3::new(-0.5, 0.4, 0.05),
+            Vec3::new(0.2, -0.2, -0.15),
+        ];
+        let n = e[0].cross(&e[1]).normalize();
+        let pm = Matrix3::identity() - n * n.transpose();
+        for a in 0..3 {
+            for b in 0..3 {
+                let want = skew(e[a]).transpose() * pm * skew(e[b]);
+                let got = Matrix3::identity() * e[a].dot(&e[b])
+                    - e[b] * e[a].transpose()
+                    - n.cross(&e[a]) * n.cross(&e[b]).transpose();
+                assert!((want - got).amax() < 1e-14, "{a}{b}: {want} vs {got}");
+            }
+        }
+    }
+}

@@ -1,0 +1,609 @@
+//! The semi-implicit step that pays (MODEL.md §3): linearly implicit backward
+//! Euler,
+//! ```text
+//! (η/dt · I + H̃(r_n)) Δr = F(r_n),   H̃ = B + 2κ G Gᵀ,   r_{n+1} = r_n + Δr,
+//! ```
+//! with `B` the Gauss–Newton face-area and exact edge pieces (PSD by
+//! construction, [`gauss_newton`]) and the volume term as the low-rank
+//! `2κ G Gᵀ`, solved by PCG ([`pcg`]) preconditioned with
+//! `M = D + 2κGGᵀ` applied through Woodbury on the cell graph ([`woodbury`],
+//! faer's sparse Cholesky of `S` every step). `η/dt · I + H̃` is SPD for every
+//! `dt > 0`; any bounded PSD `H̃` keeps the step first-order consistent with
+//! explicit Euler.
+//!
+//! # Events and rejections
+//!
+//! No event limits: events are handled after the step by the run loop (edges
+//! that ended below `ℓ_th` having shrunk, or whose direction reversed, are
+//! rearrangement candidates: [`Stepper::candidates`], [`Stepper::reversed`];
+//! cells at or above the division volume divide). A trial step is rejected
+//! and retried only when it cannot be repaired — a non-positive cell volume,
+//! an inverted face (its vector area reversed; faces smaller than
+//! `(2ℓ_th)²` are left to the rearrangements, as explicit Euler leaves them), an edge that reversed and came
+//! out longer than `ℓ_th` (passed through zero farther than the sweep can
+//! catch), a non-finite value, a PCG solve that did not converge — or when the
+//! error estimate exceeds the tolerance.
+//!
+//! # Error estimate and step size
+//!
+//! The local error of backward Euler is `≈ dt²/2 · r̈ = ½ dt H̃ Δr`, and
+//! `F − Δr/dt = H̃ Δr`; the estimate is that difference to the explicit
+//! predictor filtered by the (approximate) inverse of the step matrix,
+//! `e = ½ M⁻¹ (F − Δr/dt)` — `≈ ½ dt² H̃F` for slow modes, bounded by `½ Δr`
+//! for stiff modes that explicit Euler could not follow (Shampine's filtered
+//! estimate, with the preconditioner standing in for the matrix: one more
+//! application, no solve). `err = max_i |e_i|` (length units) against
+//! `error_tol`; the step size comes from a PI controller ([`controller`]) and
+//! is carried from step to step in the checkpointed [`ControllerState`].
+
+// NaN-aware tests (`!(x > 0.0)`) and index loops over parallel vectors.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
+pub mod controller;
+pub mod gauss_newton;
+pub mod pcg;
+pub mod woodbury;
+
+pub use controller::ControllerState;
+pub use gauss_newton::{Layout, Pieces, StepMatrix};
+pub use woodbury::Woodbury;
+
+use super::ImplicitError;
+use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
+use crate::mesh::{EdgeId, Vec3, VertexId};
+use crate::tissue::Tissue;
+use std::time::Instant;
+
+/// Parameters of the semi-implicit step (config keys `integrator.*`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    /// Tolerance of the local error estimate (largest vertex error, in
+    /// units of `V0^(1/3)`).
+    pub error_tol: f64,
+    /// Bounds of the step.
+    pub dt_min: f64,
+    pub dt_max: f64,
+    /// PCG stops at `‖r‖ ≤ cg_tol ‖F‖`.
+    pub cg_tol: f64,
+    /// CG iterations before the trial step is rejected.
+    pub max_cg: u32,
+    /// Vertices joined by edges shorter than `merge · l_th` share a block of `D`.
+    pub merge: f64,
+    /// Edges shorter than `cone · l_th` get the isotropic majorant `γI/L`
+    /// (see [`gauss_newton`]).
+    pub cone: f64,
+    /// Rearrangement threshold `ℓ_th`.
+    pub l_th: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            error_tol: DEFAULT_ERROR_TOL,
+            dt_min: DEFAULT_DT_MIN,
+            dt_max: DEFAULT_DT_MAX,
+            cg_tol: DEFAULT_CG_TOL,
+            max_cg: 200,
+            merge: 3.0,
+            cone: 1.0,
+            l_th: 0.01,
+        }
+    }
+}
+
+/// Trial steps before a step gives up.
+pub const MAX_TRIALS: u32 = 60;
+
+/// Defaults of the config keys (see the README for how they were chosen).
+pub const DEFAULT_ERROR_TOL: f64 = 1e-3;
+pub const DEFAULT_DT_MIN: f64 = 1e-7;
+pub const DEFAULT_DT_MAX: f64 = 0.05;
+pub const DEFAULT_CG_TOL: f64 = 1e-2;
+
+/// Counters and accumulated timings (seconds).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Stats {
+    pub steps: u64,
+    /// Trial steps rejected by the error estimate.
+    pub rejected_error: u64,
+    /// Trial steps that failed outright (volume, face, edge, non-finite, CG).
+    pub rejected_failure: u64,
+    pub cg_iterations: u64,
+    pub analyses: u64,
+    pub forces_s: f64,
+    /// `B` and `G` values.
+    pub assembly_s: f64,
+    /// `D⁻¹` blocks and `S` values.
+    pub precond_s: f64,
+    pub symbolic_s: f64,
+    /// Numeric Cholesky of `S`.
+    pub factor_s: f64,
+    /// PCG (products and preconditioner applications).
+    pub solve_s: f64,
+    /// Error estimate, checks and candidates.
+    pub checks_s: f64,
+    pub largest_cluster: usize,
+}
+
+/// Why a trial step failed.
+#[derive(Debug)]
+enum Failure {
+    Hard(String),
+}
+
+/// The semi-implicit stepper: caches (layout, matrix, preconditioner) that a
+/// step rebuilds when needed; its state proper is the [`ControllerState`]
+/// the caller keeps.
+#[derive(Debug, Default)]
+pub struct Stepper {
+    pub params: Params,
+    layout: Layout,
+    mat: StepMatrix,
+    pre: Woodbury,
+    pcg: pcg::Pcg,
+    forces: Vec<Vec3>,
+    rhs: Vec<f64>,
+    x: Vec<f64>,
+    est: Vec<f64>,
+    old_pos: Vec<Vec3>,
+    old_area: Vec<Vec3>,
+    new_area: Vec<Vec3>,
+    centres: Vec<Vec3>,
+    short: Vec<bool>,
+    candidates: Vec<EdgeId>,
+    reversed: Vec<EdgeId>,
+    stats: Stats,
+    last_error: f64,
+}
+
+impl Stepper {
+    pub fn new(params: Params) -> Self {
+        Self {
+            params,
+            ..Default::default()
+        }
+    }
+
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    pub fn matrix(&self) -> &StepMatrix {
+        &self.mat
+    }
+
+    pub fn preconditioner(&self) -> &Woodbury {
+        &self.pre
+    }
+
+    /// The forces at the start of the last step (by vertex slot).
+    pub fn forces(&self) -> &[Vec3] {
+        &self.forces
+    }
+
+    /// The error estimate of the last accepted step.
+    pub fn last_error(&self) -> f64 {
+        self.last_error
+    }
+
+    /// Edges of the last accepted step that ended shorter than `ℓ_th` or
+    /// reversed (ascending slot order).
+    pub fn candidates(&self) -> &[EdgeId] {
+        &self.candidates
+    }
+
+    /// Edges of the last accepted step whose direction reversed (ascending).
+    pub fn reversed(&self) -> &[EdgeId] {
+        &self.reversed
+    }
+
+    /// One accepted step from the state in `ctl` (its `dt` the step to try;
+    /// 0 takes `dt0`). Returns the energy at the start and the step taken;
+    /// `t.time` advances by it, `ctl` holds the next step. Afterwards `mech`
+    /// holds the evaluation at the start of the step. On an error nothing moves.
+    pub fn step(
+        &mut self,
+        t: &mut Tissue,
+        mech: &mut Mechanics,
+        p: &EnergyParams,
+        ctl: &mut ControllerState,
+        dt0: f64,
+    ) -> Result<(EnergyTerms, f64), ImplicitError> {
+        let par = self.params;
+        let t0 = Instant::now();
+        mech.prepare(t, p);
+        self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
+        let terms = mech.forces(t, p, &mut self.forces);
+        for v in t.mesh.vertices() {
+            let f = self.forces[v.idx()];
+            if !(f.x.is_finite() && f.y.is_finite() && f.z.is_finite()) {
+                return Err(ImplicitError::NonFiniteForce {
+                    vertex: v,
+                    time: t.time,
+                });
+            }
+        }
+        let t1 = Instant::now();
+        self.stats.forces_s += (t1 - t0).as_secs_f64();
+        let topo_changed = self.layout.update(t);
+        let pieces = Pieces {
+            cone_below: par.cone * par.l_th,
+            ..Pieces::default()
+        };
+        self.mat.fill(&self.layout, t, p, pieces);
+        let lay = &self.layout;
+        self.rhs.clear();
+        for &v in &lay.vertices {
+            let f = self.forces[v.idx()];
+            self.rhs.extend_from_slice(&[f.x, f.y, f.z]);
+        }
+        let pos = t.mesh.positions();
+        self.short.clear();
+        for &[a, b] in &lay.edge_ends {
+            let l =
+                (pos[lay.vertices[b as usize].idx()] - pos[lay.vertices[a as usize].idx()]).norm();
+            self.short.push(l < par.merge * par.l_th);
+        }
+        self.old_pos.clear();
+        self.old_pos.extend_from_slice(pos);
+        face_areas(lay, pos, &mut self.centres, &mut self.old_area);
+        self.stats.assembly_s += t1.elapsed().as_secs_f64();
+        let mut dt = if ctl.dt > 0.0 { ctl.dt } else { dt0 };
+        dt = dt.clamp(par.dt_min, par.dt_max);
+        let mut first = true;
+        let mut attempts = 0u32;
+        loop {
+            attempts += 1;
+            let shift = 1.0 / dt;
+            let outcome = self.trial(t, ctl, dt, shift, first && topo_changed);
+            first = false;
+            match outcome {
+                Ok(rho) if rho <= 1.0 => {
+                    // Accepted.
+                    let tc = Instant::now();
+                    self.collect_candidates(t);
+                    ctl.warm.clear();
+                    ctl.warm.resize(t.mesh.vertex_capacity(), [0.0; 3]);
+                    for (i, &v) in self.layout.vertices.iter().enumerate() {
+                        ctl.warm[v.idx()] = [self.x[3 * i], self.x[3 * i + 1], self.x[3 * i + 2]];
+                    }
+                    let next = controller::after_accept(dt, rho, ctl.prev_rho);
+                    ctl.dt = next.clamp(par.dt_min, par.dt_max);
+                    ctl.prev_rho = rho.max(1e-4);
+                    ctl.last_dt = dt;
+                    t.time += dt;
+                    self.stats.steps += 1;
+                    self.stats.checks_s += tc.elapsed().as_secs_f64();
+                    return Ok((terms, dt));
+                }
+                Ok(rho) => {
+                    self.stats.rejected_error += 1;
+                    t.mesh.positions_mut().copy_from_slice(&self.old_pos);
+                    let reason = format!(
+                        "error estimate {:.3e} > integrator.error_tol = {:.3e}",
+                        self.last_error, par.error_tol
+                    );
+                    let next = controller::after_reject(dt, rho);
+                    dt = self.next_trial(t, dt, next, attempts, reason)?;
+                }
+                Err(Failure::Hard(reason)) => {
+                    self.stats.rejected_failure += 1;
+                    t.mesh.positions_mut().copy_from_slice(&self.old_pos);
+                    let next = controller::after_failure(dt);
+                    dt = self.next_trial(t, dt, next, attempts, reason)?;
+                }
+            }
+        }
+    }
+
+    /// The step of the next trial, or an error when none is left.
+    fn next_trial(
+        &self,
+        t: &Tissue,
+        dt: f64,
+        next: f64,
+        attempts: u32,
+        reason: String,
+    ) -> Result<f64, ImplicitError> {
+        let dt_min = self.params.dt_min;
+        if dt <= dt_min || attempts >= MAX_TRIALS {
+            return Err(ImplicitError::StepTooSmall {
+                time: t.time,
+                dt,
+                halvings: attempts,
+                reason,
+            });
+        }
+        Ok(next.max(dt_min))
+    }
+
+    /// One trial step of length `dt`: solve, move, check. Returns `ρ`.
+    fn trial(
+        &mut self,
+        t: &mut Tissue,
+        ctl: &ControllerState,
+        dt: f64,
+        shift: f64,
+        topo_changed: bool,
+    ) -> Result<f64, Failure> {
+        let par = self.params;
+        let tp = Instant::now();
+        let short = &self.short;
+        let times = self
+            .pre
+            .build(&self.layout, &self.mat, shift, |k| short[k], topo_changed)
+            .map_err(|e| Failure::Hard(e.0))?;
+        self.stats.precond_s += times[0];
+        self.stats.symbolic_s += times[1];
+        self.stats.factor_s += times[2];
+        self.stats.analyses = self.pre.analyses;
+        self.stats.largest_cluster = self.stats.largest_cluster.max(self.pre.largest_cluster);
+        let _ = tp;
+        let ts = Instant::now();
+        let lay = &self.layout;
+        let n = lay.n_unknowns();
+        // Warm start: the last displacement scaled by the ratio of the steps.
+        self.x.clear();
+        self.x.resize(n, 0.0);
+        if ctl.last_dt > 0.0 && !ctl.warm.is_empty() {
+            let s = dt / ctl.last_dt;
+            for (i, &v) in lay.vertices.iter().enumerate() {
+                if let Some(w) = ctl.warm.get(v.idx()) {
+                    for r in 0..3 {
+                        self.x[3 * i + r] = s * w[r];
+                    }
+                }
+            }
+        }
+        let res = self.pcg.solve(
+            lay,
+            &self.mat,
+            &mut self.pre,
+            shift,
+            &self.rhs,
+            &mut self.x,
+            par.cg_tol,
+            par.max_cg,
+        );
+        self.stats.cg_iterations += res.iterations as u64;
+        self.stats.solve_s += ts.elapsed().as_secs_f64();
+        let tc = Instant::now();
+        if !res.converged {
+            return Err(Failure::Hard(format!(
+                "PCG did not converge in {} iterations (relative residual {:.2e})",
+                res.iterations, res.relative_residual
+            )));
+        }
+        if let Some(i) = self.x.iter().position(|x| !x.is_finite()) {
+            return Err(Failure::Hard(format!(
+                "non-finite displacement of {}",
+                lay.vertices[i / 3]
+            )));
+        }
+        // Error estimate e = ½ M⁻¹ (F − Δr/dt).
+        self.est.clear();
+        self.est.resize(n, 0.0);
+        let diff: Vec<f64> = self
+            .rhs
+            .iter()
+            .zip(&self.x)
+            .map(|(f, x)| 0.5 * (f - x / dt))
+            .collect();
+        self.pre.apply(lay, &self.mat, &diff, &mut self.est);
+        let mut err: f64 = 0.0;
+        for i in 0..n / 3 {
+            let e = Vec3::new(self.est[3 * i], self.est[3 * i + 1], self.est[3 * i + 2]).norm();
+            err = err.max(e);
+        }
+        // Move and check what cannot be repaired.
+        {
+            let pos = t.mesh.positions_mut();
+            for (i, &v) in lay.vertices.iter().enumerate() {
+                pos[v.idx()] += Vec3::new(self.x[3 * i], self.x[3 * i + 1], self.x[3 * i + 2]);
+            }
+        }
+        let pos = t.mesh.positions();
+        face_areas(lay, pos, &mut self.centres, &mut self.new_area);
+        // A face whose vector area reversed; faces that were already tiny
+        // (below (2 ℓ_th)²: shrinking triangles, fresh faces) are the
+        // rearrangements' business, as in the explicit loop.
+        let small = (2.0 * par.l_th).powi(2);
+        for f in 0..lay.faces.len() {
+            if self.new_area[f].dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small {
+                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
+            }
+        }
+        let mut o = Vec3::zeros();
+        for &v in &lay.vertices {
+            o += pos[v.idx()];
+        }
+        o /= lay.vertices.len().max(1) as f64;
+        for c in 0..lay.cells.len() {
+            let mut vol = 0.0;
+            for k in lay.cell_ptr[c] as usize..lay.cell_ptr[c + 1] as usize {
+                let f = lay.cell_face[k] as usize;
+                vol += lay.cell_sign[k] * (self.centres[f] - o).dot(&self.new_area[f]);
+            }
+            vol /= 3.0;
+            if !(vol > 0.0) {
+                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                return Err(Failure::Hard(format!(
+                    "{} would get volume {vol:.3e}",
+                    lay.cells[c]
+                )));
+            }
+        }
+        for &[a, b] in &lay.edge_ends {
+            let (va, vb) = (lay.vertices[a as usize], lay.vertices[b as usize]);
+            let d_new = pos[vb.idx()] - pos[va.idx()];
+            let d_old = self.old_pos[vb.idx()] - self.old_pos[va.idx()];
+            if d_old != Vec3::zeros() && d_new.dot(&d_old) <= 0.0 && d_new.norm() >= par.l_th {
+                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                return Err(Failure::Hard(format!(
+                    "the edge {va}–{vb} would reverse from length {:.3e} and end {:.3e} long (≥ l_th)",
+                    d_old.norm(),
+                    d_new.norm()
+                )));
+            }
+        }
+        self.stats.checks_s += tc.elapsed().as_secs_f64();
+        self.last_error = err;
+        Ok(err / par.error_tol)
+    }
+
+    fn collect_candidates(&mut self, t: &Tissue) {
+        let lay = &self.layout;
+        let pos = t.mesh.positions();
+        self.candidates.clear();
+        self.reversed.clear();
+        for (k, &e) in lay.edges.iter().enumerate() {
+            let [a, b] = lay.edge_ends[k];
+            let (va, vb) = (lay.vertices[a as usize], lay.vertices[b as usize]);
+            let d_new = pos[vb.idx()] - pos[va.idx()];
+            let d_old = self.old_pos[vb.idx()] - self.old_pos[va.idx()];
+            if d_old != Vec3::zeros() && d_new.dot(&d_old) <= 0.0 {
+                self.reversed.push(e);
+                self.candidates.push(e);
+            } else if d_new.norm() < self.params.l_th {
+                self.candidates.push(e);
+            }
+        }
+        self.candidates.sort_unstable();
+        self.reversed.sort_unstable();
+    }
+}
+
+/// Face centres and vector areas (fan about the vertex mean) by layout face.
+fn face_areas(lay: &Layout, pos: &[Vec3], centres: &mut Vec<Vec3>, areas: &mut Vec<Vec3>) {
+    centres.clear();
+    areas.clear();
+    for f in 0..lay.faces.len() {
+        let d = &lay.face_dof[lay.face_ptr[f] as usize..lay.face_ptr[f + 1] as usize];
+        let at = |k: usize| pos[lay.vertices[d[k] as usize].idx()];
+        let n = d.len();
+        let mut c = Vec3::zeros();
+        for k in 0..n {
+            c += at(k);
+        }
+        c /= n as f64;
+        let mut a = Vec3::zeros();
+        for k in 0..n {
+            a += (at(k) - c).cross(&(at((k + 1) % n) - c));
+        }
+        centres.push(c);
+        areas.push(0.5 * a);
+    }
+}
+
+/// The vertex of unknown triple `i` (for messages).
+pub fn vertex_of(lay: &Layout, i: usize) -> VertexId {
+    lay.vertices[i]
+}
+
+/// The cost of the default step on one tissue (see [`bench`]); times in ms
+/// per step.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct BenchRow {
+    pub cells: usize,
+    /// The mean step taken.
+    pub dt: f64,
+    pub unknowns: usize,
+    /// Stored 3×3 blocks of `B` times 9 (lower triangle with the diagonal).
+    pub nnz_b: usize,
+    pub nnz_g: usize,
+    pub nnz_s: usize,
+    pub nnz_l_s: usize,
+    pub largest_cluster: usize,
+    pub steps: u64,
+    pub rejected: u64,
+    pub cg_per_step: f64,
+    pub forces_ms: f64,
+    pub assembly_ms: f64,
+    /// `D⁻¹` blocks and `S` values.
+    pub precond_ms: f64,
+    pub factor_ms: f64,
+    pub solve_ms: f64,
+    pub checks_ms: f64,
+    pub step_ms: f64,
+    pub explicit_step_ms: f64,
+    /// `step_ms / explicit_step_ms`.
+    pub force_evaluations_per_step: f64,
+}
+
+/// Run `steps` steps of the default semi-implicit step (error-controlled,
+/// `dt_max = dt`) on a copy of `t` after `warmup` steps, single threaded, and
+/// report sizes, the mean step taken and the cost per step against an
+/// explicit step.
+pub fn bench(
+    t: &Tissue,
+    p: &EnergyParams,
+    dt: f64,
+    warmup: usize,
+    steps: usize,
+) -> Result<BenchRow, ImplicitError> {
+    let mut tt = t.clone();
+    let mut mech = Mechanics::new();
+    let mut st = Stepper::new(Params {
+        dt_max: dt,
+        ..Default::default()
+    });
+    let mut ctl = ControllerState::default();
+    for _ in 0..warmup {
+        st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
+    }
+    let s0 = *st.stats();
+    let t0 = Instant::now();
+    let time0 = tt.time;
+    for _ in 0..steps.max(1) {
+        st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
+    }
+    let mean_dt = (tt.time - time0) / steps.max(1) as f64;
+    let wall = t0.elapsed().as_secs_f64() * 1e3;
+    let s = *st.stats();
+    let n = (s.steps - s0.steps).max(1) as f64;
+    let per = |a: f64, b: f64| (a - b) * 1e3 / n;
+    // One explicit step (a force evaluation and the move) on the same tissue.
+    let mut te = tt.clone();
+    let mut ex = crate::integrate::Explicit::new();
+    let conv = |e: crate::integrate::StepError| match e {
+        crate::integrate::StepError::NonFiniteForce { vertex, time } => {
+            ImplicitError::NonFiniteForce { vertex, time }
+        }
+    };
+    ex.step(&mut te, &mut mech, p, 1e-6).map_err(conv)?;
+    let te0 = Instant::now();
+    let reps = 50;
+    for _ in 0..reps {
+        ex.step(&mut te, &mut mech, p, 1e-6).map_err(conv)?;
+    }
+    let explicit_ms = te0.elapsed().as_secs_f64() * 1e3 / reps as f64;
+    let step_ms = wall / n;
+    Ok(BenchRow {
+        cells: tt.mesh.n_cells(),
+        dt: mean_dt,
+        unknowns: st.layout.n_unknowns(),
+        nnz_b: 9 * st.layout.n_blocks(),
+        nnz_g: st.layout.nnz_g(),
+        nnz_s: st.pre.nnz_s(),
+        nnz_l_s: st.pre.nnz_l(),
+        largest_cluster: s.largest_cluster,
+        steps: s.steps - s0.steps,
+        rejected: (s.rejected_error + s.rejected_failure)
+            - (s0.rejected_error + s0.rejected_failure),
+        cg_per_step: (s.cg_iterations - s0.cg_iterations) as f64 / n,
+        forces_ms: per(s.forces_s, s0.forces_s),
+        assembly_ms: per(s.assembly_s, s0.assembly_s),
+        precond_ms: per(s.precond_s, s0.precond_s),
+        factor_ms: per(s.factor_s + s.symbolic_s, s0.factor_s + s0.symbolic_s),
+        solve_ms: per(s.solve_s, s0.solve_s),
+        checks_ms: per(s.checks_s, s0.checks_s),
+        step_ms,
+        explicit_step_ms: explicit_ms,
+        force_evaluations_per_step: step_ms / explicit_ms,
+    })
+}

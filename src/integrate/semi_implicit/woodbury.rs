@@ -1,0 +1,444 @@
+//! The preconditioner `M = D + 2κ G Gᵀ`, applied exactly through Woodbury:
+//! ```text
+//! M⁻¹ = D⁻¹ − D⁻¹ G S⁻¹ Gᵀ D⁻¹,    S = I/(2κ) + Gᵀ D⁻¹ G,
+//! ```
+//! `S` an `n_cells × n_cells` sparse SPD matrix (two cells couple when they
+//! touch a common block of `D`), factorized every step by faer's sparse
+//! Cholesky; its symbolic analysis (AMD ordering, supernodes) is kept while the
+//! topology and the blocks of `D` stay the same.
+//!
+//! `D` is the block diagonal of `shift·I + B` over *clusters*: the vertices
+//! joined by edges shorter than `merge·ℓ_th` form one dense block (their
+//! transverse stiffness `γ/L` couples the two ends, which a 3×3 block cannot
+//! see); every other vertex is its own 3×3 block. Each block is a principal
+//! submatrix of the SPD `shift·I + B`, so it is SPD; it is inverted densely.
+
+use super::gauss_newton::{Layout, StepMatrix};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+use nalgebra::DMatrix;
+
+/// Why the preconditioner could not be built.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PrecondError(pub String);
+
+/// The Woodbury preconditioner with its reusable pattern and factor.
+#[derive(Default)]
+pub struct Woodbury {
+    /// Cluster of every dof; clusters as dof lists.
+    cluster_of: Vec<u32>,
+    cl_ptr: Vec<u32>,
+    cl_dof: Vec<u32>,
+    /// Dense inverse of each cluster's block (`3k × 3k`, column-major).
+    inv_ptr: Vec<usize>,
+    inv: Vec<f64>,
+    /// The cells touching each cluster, and per cluster the S-value index of
+    /// each of their lower pairs.
+    clc_ptr: Vec<u32>,
+    clc: Vec<u32>,
+    clp_ptr: Vec<u32>,
+    clp: Vec<u32>,
+    // S, lower CSC.
+    s_col_ptr: Vec<usize>,
+    s_row: Vec<usize>,
+    s_val: Vec<f64>,
+    s_diag: Vec<usize>,
+    key: Option<(u64, u64)>,
+    /// Counts topology changes (part of the pattern key).
+    generation: u64,
+    symbolic: Option<SymbolicCholesky<usize>>,
+    l_values: Vec<f64>,
+    mem: Option<MemBuffer>,
+    par: Option<Par>,
+    // Scratch.
+    y: Vec<f64>,
+    w: Vec<f64>,
+    v: Vec<f64>,
+    gc: Vec<f64>,
+    yc: Vec<f64>,
+    /// Symbolic analyses done.
+    pub analyses: u64,
+    /// Largest cluster (vertices).
+    pub largest_cluster: usize,
+}
+
+impl std::fmt::Debug for Woodbury {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Woodbury")
+            .field("clusters", &self.cl_ptr.len().saturating_sub(1))
+            .field("nnz_s", &self.s_row.len())
+            .finish_non_exhaustive()
+    }
+}
+
+fn find(p: &mut [u32], mut x: u32) -> u32 {
+    while p[x as usize] != x {
+        p[x as usize] = p[p[x as usize] as usize];
+        x = p[x as usize];
+    }
+    x
+}
+
+impl Woodbury {
+    /// The cluster (block of `D`) of every unknown triple.
+    pub fn cluster_of(&self) -> &[u32] {
+        &self.cluster_of
+    }
+
+    /// Stored nonzeros of `S` (lower triangle).
+    pub fn nnz_s(&self) -> usize {
+        self.s_row.len()
+    }
+
+    /// Stored values of `S`'s Cholesky factor.
+    pub fn nnz_l(&self) -> usize {
+        self.symbolic.as_ref().map_or(0, |s| s.len_val())
+    }
+
+    /// Build `D⁻¹` and `S` for `shift·I + B + 2κGGᵀ` and factorize `S`.
+    /// `short(e)` says whether edge `k` of the layout joins its ends into one
+    /// block. Returns the seconds spent in `(blocks and S, symbolic, numeric)`.
+    pub fn build(
+        &mut self,
+        lay: &Layout,
+        mat: &StepMatrix,
+        shift: f64,
+        short: impl Fn(usize) -> bool,
+        topo_changed: bool,
+    ) -> Result<[f64; 3], PrecondError> {
+        let t0 = std::time::Instant::now();
+        let n = lay.vertices.len();
+        let nc = lay.n_cells();
+        // Clusters by union–find over short edges; numbered by smallest dof.
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        for (k, &[a, b]) in lay.edge_ends.iter().enumerate() {
+            if short(k) {
+                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+                if ra != rb {
+                    let (lo, hi) = (ra.min(rb), ra.max(rb));
+                    parent[hi as usize] = lo;
+                }
+            }
+        }
+        let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+        self.cluster_of.clear();
+        self.cluster_of.resize(n, u32::MAX);
+        let mut n_cl = 0u32;
+        let mut root_cl = vec![u32::MAX; n];
+        for i in 0..n as u32 {
+            let r = find(&mut parent, i);
+            if root_cl[r as usize] == u32::MAX {
+                root_cl[r as usize] = n_cl;
+                n_cl += 1;
+            }
+            self.cluster_of[i as usize] = root_cl[r as usize];
+            if r != i {
+                hash ^= (i as u64) << 32 | r as u64;
+                hash = hash.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        self.cl_ptr.clear();
+        self.cl_ptr.resize(n_cl as usize + 1, 0);
+        for &c in &self.cluster_of {
+            self.cl_ptr[c as usize + 1] += 1;
+        }
+        for c in 0..n_cl as usize {
+            self.cl_ptr[c + 1] += self.cl_ptr[c];
+        }
+        let mut fill = self.cl_ptr.clone();
+        self.cl_dof.clear();
+        self.cl_dof.resize(n, 0);
+        for i in 0..n as u32 {
+            let c = self.cluster_of[i as usize] as usize;
+            self.cl_dof[fill[c] as usize] = i;
+            fill[c] += 1;
+        }
+        self.largest_cluster = (0..n_cl as usize)
+            .map(|c| (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize)
+            .max()
+            .unwrap_or(0);
+        // Dense inverses of the cluster blocks of shift·I + B.
+        self.inv_ptr.clear();
+        self.inv_ptr.push(0);
+        for c in 0..n_cl as usize {
+            let k = (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+            self.inv_ptr.push(self.inv_ptr[c] + 9 * k * k);
+        }
+        self.inv.clear();
+        self.inv.resize(self.inv_ptr[n_cl as usize], 0.0);
+        for c in 0..n_cl as usize {
+            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+            let k = dofs.len();
+            let out = &mut self.inv[self.inv_ptr[c]..self.inv_ptr[c + 1]];
+            if k == 1 {
+                let b = mat.b_block(lay, dofs[0], dofs[0]) + nalgebra::Matrix3::identity() * shift;
+                let Some(bi) = b.try_inverse() else {
+                    return Err(PrecondError(format!(
+                        "singular diagonal block of {}",
+                        lay.vertices[dofs[0] as usize]
+                    )));
+                };
+                out.copy_from_slice(bi.as_slice());
+                continue;
+            }
+            let mut a = DMatrix::<f64>::zeros(3 * k, 3 * k);
+            for (p, &dp) in dofs.iter().enumerate() {
+                for (q, &dq) in dofs.iter().enumerate() {
+                    let b = mat.b_block(lay, dp, dq);
+                    for r in 0..3 {
+                        for s in 0..3 {
+                            a[(3 * p + r, 3 * q + s)] = b[(r, s)];
+                        }
+                    }
+                }
+                for r in 0..3 {
+                    a[(3 * p + r, 3 * p + r)] += shift;
+                }
+            }
+            let Some(ch) = a.cholesky() else {
+                return Err(PrecondError(format!(
+                    "a block of {k} vertices is not positive definite"
+                )));
+            };
+            out.copy_from_slice(ch.inverse().as_slice());
+        }
+        // S's pattern (per topology and cluster partition).
+        if topo_changed {
+            self.generation += 1;
+        }
+        let key = (self.generation, hash);
+        let pattern_changed = self.key != Some(key);
+        if pattern_changed {
+            self.build_pattern(lay);
+        }
+        // S's values: I/(2κ) + Σ_clusters G_Cᵀ D_C⁻¹ G_C.
+        self.s_val.clear();
+        self.s_val.resize(self.s_row.len(), 0.0);
+        for &d in &self.s_diag {
+            self.s_val[d] = 1.0 / mat.two_kappa;
+        }
+        for c in 0..n_cl as usize {
+            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+            let cells = &self.clc[self.clc_ptr[c] as usize..self.clc_ptr[c + 1] as usize];
+            let (k, q) = (dofs.len(), cells.len());
+            let m = 3 * k;
+            self.gc.clear();
+            self.gc.resize(m * q, 0.0);
+            for (p, &dp) in dofs.iter().enumerate() {
+                for &(cell, gk) in
+                    &lay.vg[lay.vg_ptr[dp as usize] as usize..lay.vg_ptr[dp as usize + 1] as usize]
+                {
+                    let at = cells.binary_search(&cell).unwrap_or(0);
+                    let g = mat.gval[gk as usize];
+                    for r in 0..3 {
+                        self.gc[at * m + 3 * p + r] = g[r];
+                    }
+                }
+            }
+            let inv = &self.inv[self.inv_ptr[c]..self.inv_ptr[c + 1]];
+            self.yc.clear();
+            self.yc.resize(m * q, 0.0);
+            for j in 0..q {
+                let gj = &self.gc[j * m..(j + 1) * m];
+                let yj = &mut self.yc[j * m..(j + 1) * m];
+                for (col, &g) in gj.iter().enumerate() {
+                    if g != 0.0 {
+                        let ic = &inv[col * m..(col + 1) * m];
+                        for r in 0..m {
+                            yj[r] += ic[r] * g;
+                        }
+                    }
+                }
+            }
+            let pairs = &self.clp[self.clp_ptr[c] as usize..self.clp_ptr[c + 1] as usize];
+            let mut at = 0;
+            for a in 0..q {
+                for b in 0..=a {
+                    let ga = &self.gc[a * m..(a + 1) * m];
+                    let yb = &self.yc[b * m..(b + 1) * m];
+                    let s: f64 = ga.iter().zip(yb).map(|(x, y)| x * y).sum();
+                    self.s_val[pairs[at] as usize] += s;
+                    at += 1;
+                }
+            }
+        }
+        let t1 = std::time::Instant::now();
+        let par = Par::Seq;
+        if pattern_changed || self.symbolic.is_none() {
+            let pat =
+                SymbolicSparseColMatRef::new_checked(nc, nc, &self.s_col_ptr, None, &self.s_row);
+            let sym = factorize_symbolic_cholesky(
+                pat,
+                Side::Lower,
+                SymmetricOrdering::Amd,
+                CholeskySymbolicParams::default(),
+            )
+            .map_err(|e| PrecondError(format!("symbolic analysis of S: {e:?}")))?;
+            self.l_values.clear();
+            self.l_values.resize(sym.len_val(), 0.0);
+            let req = StackReq::any_of(&[
+                sym.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+                sym.solve_in_place_scratch::<f64>(1, par),
+            ]);
+            self.mem = Some(MemBuffer::new(req));
+            self.symbolic = Some(sym);
+            self.key = Some(key);
+            self.analyses += 1;
+        }
+        self.par = Some(par);
+        let t2 = std::time::Instant::now();
+        let (Some(sym), Some(mem)) = (self.symbolic.as_ref(), self.mem.as_mut()) else {
+            return Err(PrecondError("no symbolic analysis of S".into()));
+        };
+        let pat = SymbolicSparseColMatRef::new_checked(nc, nc, &self.s_col_ptr, None, &self.s_row);
+        let a = SparseColMatRef::new(pat, &self.s_val);
+        sym.factorize_numeric_llt(
+            &mut self.l_values,
+            a,
+            Side::Lower,
+            LltRegularization::default(),
+            par,
+            MemStack::new(mem),
+            Default::default(),
+        )
+        .map_err(|e| PrecondError(format!("Cholesky of S: {e:?}")))?;
+        if self.l_values.iter().any(|x| !x.is_finite()) {
+            return Err(PrecondError("non-finite Cholesky factor of S".into()));
+        }
+        let t3 = std::time::Instant::now();
+        Ok([
+            (t1 - t0).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            (t3 - t2).as_secs_f64(),
+        ])
+    }
+
+    fn build_pattern(&mut self, lay: &Layout) {
+        let n_cl = self.cl_ptr.len() - 1;
+        let nc = lay.n_cells();
+        self.clc_ptr.clear();
+        self.clc.clear();
+        self.clc_ptr.push(0);
+        let mut pairs: Vec<(u32, u32)> = (0..nc as u32).map(|c| (c, c)).collect();
+        let mut cells = Vec::new();
+        for c in 0..n_cl {
+            cells.clear();
+            for &d in &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize] {
+                for &(cell, _) in
+                    &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize]
+                {
+                    cells.push(cell);
+                }
+            }
+            cells.sort_unstable();
+            cells.dedup();
+            for (a, &ca) in cells.iter().enumerate() {
+                for &cb in &cells[..a] {
+                    pairs.push((cb, ca)); // (col, row), row > col
+                }
+            }
+            self.clc.extend_from_slice(&cells);
+            self.clc_ptr.push(self.clc.len() as u32);
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        self.s_col_ptr.clear();
+        self.s_col_ptr.resize(nc + 1, 0);
+        self.s_row.clear();
+        for &(c, r) in &pairs {
+            self.s_col_ptr[c as usize + 1] += 1;
+            self.s_row.push(r as usize);
+        }
+        for j in 0..nc {
+            self.s_col_ptr[j + 1] += self.s_col_ptr[j];
+        }
+        self.s_diag.clear();
+        self.s_diag.extend((0..nc).map(|j| self.s_col_ptr[j]));
+        let find_s = |r: u32, c: u32| -> u32 {
+            let (r, c) = if r >= c { (r, c) } else { (c, r) };
+            let (s, e) = (self.s_col_ptr[c as usize], self.s_col_ptr[c as usize + 1]);
+            (s + self.s_row[s..e].binary_search(&(r as usize)).unwrap_or(0)) as u32
+        };
+        let mut clp = Vec::new();
+        let mut clp_ptr = vec![0u32];
+        for c in 0..n_cl {
+            let cells = &self.clc[self.clc_ptr[c] as usize..self.clc_ptr[c + 1] as usize];
+            for a in 0..cells.len() {
+                for b in 0..=a {
+                    clp.push(find_s(cells[a], cells[b]));
+                }
+            }
+            clp_ptr.push(clp.len() as u32);
+        }
+        self.clp = clp;
+        self.clp_ptr = clp_ptr;
+    }
+
+    /// `out ← D⁻¹ x`.
+    fn apply_d_inv(&self, x: &[f64], out: &mut [f64]) {
+        let n_cl = self.cl_ptr.len() - 1;
+        for c in 0..n_cl {
+            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+            let inv = &self.inv[self.inv_ptr[c]..self.inv_ptr[c + 1]];
+            if dofs.len() == 1 {
+                let i = dofs[0] as usize;
+                let (a, b, cc) = (x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+                for r in 0..3 {
+                    out[3 * i + r] = inv[r] * a + inv[3 + r] * b + inv[6 + r] * cc;
+                }
+                continue;
+            }
+            let m = 3 * dofs.len();
+            for (p, &dp) in dofs.iter().enumerate() {
+                for r in 0..3 {
+                    let row = 3 * p + r;
+                    let mut s = 0.0;
+                    for (q, &dq) in dofs.iter().enumerate() {
+                        for cc in 0..3 {
+                            s += inv[(3 * q + cc) * m + row] * x[3 * dq as usize + cc];
+                        }
+                    }
+                    out[3 * dp as usize + r] = s;
+                }
+            }
+        }
+    }
+
+    /// `z ← M⁻¹ r` (Woodbury).
+    pub fn apply(&mut self, lay: &Layout, mat: &StepMatrix, r: &[f64], z: &mut [f64]) {
+        let n = r.len();
+        let nc = lay.n_cells();
+        let mut y = std::mem::take(&mut self.y);
+        let mut w = std::mem::take(&mut self.w);
+        let mut v = std::mem::take(&mut self.v);
+        y.resize(n, 0.0);
+        w.resize(nc, 0.0);
+        v.clear();
+        v.resize(n, 0.0);
+        self.apply_d_inv(r, &mut y);
+        mat.mul_gt(lay, &y, &mut w);
+        if let (Some(sym), Some(mem)) = (self.symbolic.as_ref(), self.mem.as_mut()) {
+            let llt = LltRef::new(sym, &self.l_values);
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut w, nc, 1),
+                self.par.unwrap_or(Par::Seq),
+                MemStack::new(mem),
+            );
+        }
+        mat.add_g(lay, &w, 1.0, &mut v);
+        self.apply_d_inv(&v, z);
+        for (zi, yi) in z.iter_mut().zip(&y) {
+            *zi = yi - *zi;
+        }
+        self.y = y;
+        self.w = w;
+        self.v = v;
+    }
+}

@@ -1,0 +1,416 @@
+//! The error-controlled semi-implicit step (`integrator.solver = "woodbury"`):
+//! its Gauss–Newton pieces, the Woodbury preconditioner, events after a large
+//! step, first-order convergence and the controller's state on resume.
+use nalgebra::{DMatrix, DVector};
+use spheroid::energy::hessian::{Approximation, Hessian};
+use spheroid::energy::{EnergyParams, Mechanics};
+use spheroid::integrate::semi_implicit::{
+    self, ControllerState, Layout, Pieces, StepMatrix, Stepper, Woodbury,
+};
+use spheroid::integrate::Explicit;
+use spheroid::io::config::{Config, ImplicitSolver, IntegratorKind};
+use spheroid::mesh::Vec3;
+use spheroid::sim::{SimParams, Simulation};
+use spheroid::tissue::Tissue;
+
+fn small() -> Tissue {
+    let mut t = spheroid::testkit::fixture50();
+    spheroid::testkit::perturb(&mut t, 0.02, 7);
+    t
+}
+
+fn assemble(t: &Tissue, p: &EnergyParams, pieces: Pieces) -> (Layout, StepMatrix) {
+    let mut lay = Layout::default();
+    lay.update(t);
+    let mut mat = StepMatrix::default();
+    mat.fill(&lay, t, p, pieces);
+    (lay, mat)
+}
+
+fn min_eig(a: &DMatrix<f64>) -> (f64, f64) {
+    let e = a.clone().symmetric_eigen().eigenvalues;
+    (e.min(), e.max())
+}
+
+#[test]
+fn the_gauss_newton_pieces_are_psd_and_the_step_matrix_spd_at_every_dt() {
+    let t = small();
+    let p = EnergyParams::default();
+    let (lay, mat) = assemble(
+        &t,
+        &p,
+        Pieces {
+            cone_below: 0.01,
+            ..Pieces::default()
+        },
+    );
+    let b = mat.dense_b(&lay);
+    let g = mat.dense_g(&lay);
+    let (lo, hi) = min_eig(&b);
+    assert!(hi > 0.0);
+    assert!(lo >= -1e-10 * hi, "B has eigenvalue {lo} (largest {hi})");
+    let h = &b + &g * g.transpose() * (2.0 * p.kappa_v);
+    for dt in [1e-4, 1e-2, 1.0, 1e2] {
+        let a = &h + DMatrix::identity(h.nrows(), h.nrows()) / dt;
+        assert!(a.clone().cholesky().is_some(), "not SPD at dt = {dt}");
+        let (lo, _) = min_eig(&a);
+        assert!(lo >= 0.99 / dt, "smallest eigenvalue {lo} at dt = {dt}");
+    }
+}
+
+/// Where the dropped parts vanish — no face tension (no area curvature) and
+/// every cell at its preferred volume (no pressure curvature) — `B + 2κGGᵀ`
+/// is the exact Hessian (edges and the volume's Gauss–Newton part are exact).
+#[test]
+fn the_step_matrix_is_the_exact_hessian_where_the_dropped_parts_vanish() {
+    let mut t = small();
+    for c in t.mesh.cells().collect::<Vec<_>>() {
+        t.target_volume[c.idx()] = spheroid::geometry::cell_volume(&t.mesh, c);
+    }
+    let p = EnergyParams {
+        gamma_surface: 0.0,
+        gamma_bulk: 0.0,
+        gamma_lni: 0.0,
+        ..EnergyParams::default()
+    };
+    let (lay, mat) = assemble(&t, &p, Pieces::default());
+    let g = mat.dense_g(&lay);
+    let h = mat.dense_b(&lay) + &g * g.transpose() * (2.0 * p.kappa_v);
+    let mut exact = Hessian::new();
+    let mut mech = Mechanics::new();
+    let mut forces = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+    exact.assemble(&t, &mut mech, &p, Approximation::Exact, &mut forces);
+    let scale = h.amax();
+    let mut worst: f64 = 0.0;
+    for (i, &vi) in lay.vertices().iter().enumerate() {
+        let di = exact.dof(vi).unwrap();
+        for (j, &vj) in lay.vertices().iter().enumerate() {
+            let dj = exact.dof(vj).unwrap();
+            for r in 0..3 {
+                for c in 0..3 {
+                    let x = exact.entry(3 * di + r, 3 * dj + c);
+                    worst = worst.max((h[(3 * i + r, 3 * j + c)] - x).abs());
+                }
+            }
+        }
+    }
+    assert!(
+        worst <= 1e-9 * scale,
+        "largest difference {worst} (scale {scale})"
+    );
+    // And the area part alone is what the exact Hessian loses when the
+    // pressures vanish and the faces have tension: their difference is the
+    // indefinite remainder n̂·∇²t, of zero trace on every diagonal block.
+    let q = EnergyParams::default();
+    let (lay, mat) = assemble(
+        &t,
+        &q,
+        Pieces {
+            edges: false,
+            ..Pieces::default()
+        },
+    );
+    let (lay0, mat0) = assemble(
+        &t,
+        &q,
+        Pieces {
+            area: false,
+            edges: false,
+            ..Pieces::default()
+        },
+    );
+    assert_eq!(lay.n_unknowns(), lay0.n_unknowns());
+    let area = mat.dense_b(&lay) - mat0.dense_b(&lay0);
+    let (lo, hi) = min_eig(&area);
+    assert!(hi > 0.0 && lo >= -1e-10 * hi);
+}
+
+/// A principal submatrix made of the cluster blocks of `shift·I + B`.
+fn dense_d(lay: &Layout, mat: &StepMatrix, pre: &Woodbury, shift: f64) -> DMatrix<f64> {
+    let b = mat.dense_b(lay);
+    let n = lay.n_unknowns();
+    let cl = pre.cluster_of();
+    let mut d = DMatrix::zeros(n, n);
+    for i in 0..n {
+        for j in 0..n {
+            if cl[i / 3] == cl[j / 3] {
+                d[(i, j)] = b[(i, j)];
+            }
+        }
+        d[(i, i)] += shift;
+    }
+    d
+}
+
+#[test]
+fn the_woodbury_preconditioner_is_the_inverse_of_d_plus_2_kappa_g_gt() {
+    let t = small();
+    let p = EnergyParams::default();
+    let (lay, mat) = assemble(&t, &p, Pieces::default());
+    let (_, ends) = lay.edges();
+    let pos = t.mesh.positions();
+    let len: Vec<f64> = ends
+        .iter()
+        .map(|&[a, b]| {
+            (pos[lay.vertices()[b as usize].idx()] - pos[lay.vertices()[a as usize].idx()]).norm()
+        })
+        .collect();
+    // Merge over the shortest tenth of the edges: clusters of several vertices.
+    let mut sorted = len.clone();
+    sorted.sort_by(f64::total_cmp);
+    let cut = sorted[sorted.len() / 10];
+    for dt in [1e-3, 1e-1] {
+        let shift = 1.0 / dt;
+        let mut pre = Woodbury::default();
+        pre.build(&lay, &mat, shift, |k| len[k] < cut, true)
+            .unwrap();
+        assert!(pre.largest_cluster >= 3, "no merged block");
+        let g = mat.dense_g(&lay);
+        let m = dense_d(&lay, &mat, &pre, shift) + &g * g.transpose() * (2.0 * p.kappa_v);
+        let minv = m.clone().cholesky().unwrap().inverse();
+        let n = lay.n_unknowns();
+        let mut worst: f64 = 0.0;
+        for k in [0, 7, n / 2, n - 1] {
+            let mut r = vec![0.0; n];
+            for (i, x) in r.iter_mut().enumerate() {
+                *x = ((i * 31 + k * 17) % 13) as f64 - 6.0;
+            }
+            r[k] += 10.0;
+            let mut z = vec![0.0; n];
+            pre.apply(&lay, &mat, &r, &mut z);
+            let want = &minv * DVector::from_vec(r.clone());
+            let err = (DVector::from_vec(z) - &want).amax() / want.amax();
+            worst = worst.max(err);
+        }
+        assert!(worst < 1e-9, "dt = {dt}: relative difference {worst}");
+    }
+}
+
+fn woodbury_params(dt: f64) -> (Config, SimParams) {
+    let mut c = Config::default();
+    c.integrator.kind = IntegratorKind::Implicit;
+    c.integrator.solver = ImplicitSolver::Woodbury;
+    c.integrator.dt = dt;
+    let mut p = SimParams::from_config(&c);
+    p.proliferation.k0 = 0.0;
+    (c, p)
+}
+
+/// Put edge `e` at length `l` (its ends moved symmetrically along it) and
+/// give it tension `gamma`.
+fn set_edge(t: &mut Tissue, e: spheroid::mesh::EdgeId, l: f64, gamma: f64) {
+    let ed = t.mesh.edge(e);
+    let (a, b) = (t.mesh.pos(ed.tail), t.mesh.pos(ed.head));
+    let mid = 0.5 * (a + b);
+    let dir = (b - a).normalize();
+    t.mesh.set_pos(ed.tail, mid - 0.5 * l * dir);
+    t.mesh.set_pos(ed.head, mid + 0.5 * l * dir);
+    t.edge_tension[e.idx()] = gamma;
+}
+
+/// One fixed step (`dt_min = dt_max = dt`, no error control) on a tissue
+/// whose edge `e` starts `3 ℓ_th` long — outside the start-of-step
+/// candidates — under tension `gamma`. Returns (reversed, rearranged, end
+/// length), or `None` when the step was refused (an edge reversed and came
+/// out longer than `ℓ_th`, or a face inverted: with the step pinned it cannot
+/// be retried).
+fn drive(gamma: f64, dt: f64) -> Option<(bool, bool, f64)> {
+    let (_, mut p) = woodbury_params(dt);
+    p.semi.dt_min = dt;
+    p.semi.dt_max = dt;
+    p.semi.error_tol = 1e9;
+    let mut t = spheroid::testkit::fixture50();
+    // An interior edge in no triangle, far from the surface.
+    let centre = spheroid::geometry::tissue_centre(&t.mesh);
+    let e = t
+        .mesh
+        .edges()
+        .filter(|&e| {
+            t.mesh.edge_faces(e).len() == 3
+                && t.mesh
+                    .edge_faces(e)
+                    .iter()
+                    .all(|&f| t.mesh.face_edges(f).len() > 3)
+        })
+        .min_by(|&a, &b| {
+            let d = |e| (t.mesh.pos(t.mesh.edge(e).tail) - centre).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
+    let ends = (t.mesh.edge(e).tail, t.mesh.edge(e).head);
+    set_edge(&mut t, e, 3.0 * p.rearrangement.l_th, gamma);
+    spheroid::mesh::validate(&t.mesh).unwrap();
+    let mut sim = Simulation::new(t, 1);
+    sim.start(&p);
+    sim.tissue.edge_tension[e.idx()] = gamma;
+    let before = (sim.tissue.mesh.pos(ends.0), sim.tissue.mesh.pos(ends.1));
+    if let Err(err) = sim.step(&p) {
+        let msg = err.to_string();
+        assert!(msg.contains("reverse") || msg.contains("invert"), "{msg}");
+        // Nothing moved.
+        assert_eq!(sim.tissue.mesh.pos(ends.0), before.0);
+        return None;
+    }
+    let reversed = sim.semi_implicit_reversed().contains(&e);
+    let m = &sim.tissue.mesh;
+    let same = m.edge_alive(e) && m.edge(e).tail == ends.0 && m.edge(e).head == ends.1;
+    let l = if m.vertex_alive(ends.0) && m.vertex_alive(ends.1) {
+        let d_old = before.1 - before.0;
+        (m.pos(ends.1) - m.pos(ends.0)).dot(&d_old.normalize())
+    } else {
+        f64::NAN
+    };
+    spheroid::mesh::validate(m).unwrap();
+    sim.check_state().unwrap();
+    Some((reversed, !same && sim.counters.i_to_h >= 1, l))
+}
+
+#[test]
+fn a_step_through_l_th_or_through_zero_length_ends_with_the_edge_rearranged() {
+    // Tensions from weak to strong: the first that lands the edge below ℓ_th
+    // without reversing, and the first that reverses it, must both end
+    // rearranged with a valid mesh (drive validates).
+    let dt = 2e-3;
+    let mut below = None;
+    let mut through = None;
+    for k in 0..80 {
+        let gamma = 8.0 * 1.02f64.powi(k);
+        let Some((rev, rearranged, _)) = drive(gamma, dt) else {
+            continue;
+        };
+        if rev && through.is_none() {
+            through = Some((gamma, rearranged));
+        } else if !rev && rearranged && below.is_none() {
+            below = Some(gamma);
+        }
+        if through.is_some() && below.is_some() {
+            break;
+        }
+    }
+    let g_below = below.expect("no tension took the edge below l_th in one step");
+    let (g_through, rearranged) = through.expect("no tension reversed the edge in one step");
+    assert!(
+        rearranged,
+        "γ = {g_through}: the reversed edge was not rearranged"
+    );
+    assert!(g_below < g_through);
+}
+
+fn relaxing() -> (Tissue, EnergyParams) {
+    use rand::{RngExt, SeedableRng};
+    let mut t = spheroid::biology::new_tissue(spheroid::testkit::fixture50_mesh(), 0.0, 1);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+    for x in t.target_volume.iter_mut() {
+        *x = 1.0 + 0.5 * rng.random::<f64>();
+    }
+    let g = 0.1;
+    let p = EnergyParams {
+        gamma_surface: g,
+        gamma_bulk: g,
+        gamma_lni: g,
+        ..EnergyParams::default()
+    };
+    (t, p)
+}
+
+fn max_deviation(a: &Tissue, b: &Tissue) -> f64 {
+    a.mesh
+        .vertices()
+        .map(|v| (a.mesh.pos(v) - b.mesh.pos(v)).norm())
+        .fold(0.0, f64::max)
+}
+
+/// The smooth case of `tests/implicit.rs`, with the default semi-implicit
+/// step at fixed `dt` (bounds pinned, error control off, CG at its default
+/// tolerance): the error against explicit Euler at `dt = 1e-5` falls linearly.
+#[test]
+fn the_default_step_converges_to_explicit_euler_at_first_order() {
+    let (t0, p) = relaxing();
+    let t_end = 0.2;
+    let mut reference = t0.clone();
+    let mut mech = Mechanics::new();
+    let mut ex = Explicit::new();
+    for _ in 0..20_000 {
+        ex.step(&mut reference, &mut mech, &p, 1e-5).unwrap();
+    }
+    // (At dt = 1e-2 an edge of this relaxation would jump through zero
+    // length in one step, which the step refuses; from 5e-3 on it does not.)
+    let dts: [f64; 4] = [5e-3, 2.5e-3, 1.25e-3, 6.25e-4];
+    let mut errs = Vec::new();
+    for dt in dts {
+        let mut t = t0.clone();
+        let mut st = Stepper::new(semi_implicit::Params {
+            dt_min: dt,
+            dt_max: dt,
+            error_tol: 1e9,
+            cg_tol: 1e-6,
+            // No rearrangements in this relaxation: no refusal of a step
+            // that takes an edge through zero (ℓ_th out of reach), the same
+            // merged blocks (merge · ℓ_th = 0.03) and no line tension.
+            l_th: 1e3,
+            merge: 3e-5,
+            cone: 0.0,
+            ..Default::default()
+        });
+        let mut ctl = ControllerState::default();
+        for _ in 0..(t_end / dt).round() as usize {
+            st.step(&mut t, &mut mech, &p, &mut ctl, dt).unwrap();
+        }
+        errs.push(max_deviation(&t, &reference));
+    }
+    let n = dts.len() as f64;
+    let xs: Vec<f64> = dts.iter().map(|x| x.ln()).collect();
+    let ys: Vec<f64> = errs.iter().map(|x| x.ln()).collect();
+    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+    let k = sxy / sxx;
+    eprintln!("max deviation {errs:?}, slope {k:.3}");
+    assert!((0.8..=1.2).contains(&k), "slope {k}, errors {errs:?}");
+    assert!(max_deviation(&t0, &reference) > 10.0 * errs[3]);
+}
+
+#[test]
+fn the_controller_state_is_restored_on_resume_bit_for_bit() {
+    let (_, mut p) = woodbury_params(1e-3);
+    p.proliferation.k0 = 1.0;
+    p.activity.sigma = 0.2;
+    let mut sim = Simulation::new(spheroid::testkit::fixture50(), 3);
+    sim.start(&p);
+    for _ in 0..30 {
+        sim.step(&p).unwrap();
+    }
+    let dt = sim.next_dt().unwrap();
+    assert!(
+        dt > 0.0 && dt != 1e-3,
+        "the controller did not move dt: {dt}"
+    );
+    let bytes = spheroid::io::checkpoint::encode(&sim).unwrap();
+    let mut resumed: Simulation =
+        spheroid::io::checkpoint::decode(&bytes, std::path::Path::new("mem")).unwrap();
+    // As `RunState::load` does: the face classes are not stored.
+    spheroid::biology::classify_faces(&mut resumed.tissue, 1);
+    assert_eq!(resumed.next_dt(), Some(dt));
+    for _ in 0..20 {
+        sim.step(&p).unwrap();
+        resumed.step(&p).unwrap();
+    }
+    assert_eq!(sim.tissue.time.to_bits(), resumed.tissue.time.to_bits());
+    assert_eq!(
+        sim.next_dt().map(f64::to_bits),
+        resumed.next_dt().map(f64::to_bits)
+    );
+    let same = sim
+        .tissue
+        .mesh
+        .positions()
+        .iter()
+        .zip(resumed.tissue.mesh.positions())
+        .all(|(a, b)| {
+            a.x.to_bits() == b.x.to_bits()
+                && a.y.to_bits() == b.y.to_bits()
+                && a.z.to_bits() == b.z.to_bits()
+        });
+    assert!(same, "the resumed trajectory differs");
+    assert_eq!(sim.counters, resumed.counters);
+}
