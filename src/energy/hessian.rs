@@ -184,9 +184,9 @@ impl Hessian {
         [
             t.mesh.topology_version(),
             t.mesh.vertex_capacity() as u64,
-            mech.corner_vertex.len() as u64,
-            mech.face_tension.len() as u64,
-            mech.cell_face.len() as u64,
+            mech.topo.corner_vertex.len() as u64,
+            mech.topo.face_tension.len() as u64,
+            mech.topo.cell_face.len() as u64,
         ]
     }
 
@@ -195,7 +195,7 @@ impl Hessian {
         self.dof_of_slot.clear();
         self.dof_of_slot.resize(nv_cap, NONE);
         self.vertices.clear();
-        for (i, &v) in mech.live_vertices.iter().enumerate() {
+        for (i, &v) in mech.topo.live_vertices.iter().enumerate() {
             self.dof_of_slot[v as usize] = i as u32;
             self.vertices.push(VertexId(v));
         }
@@ -207,23 +207,23 @@ impl Hessian {
         self.cell_corner_local.clear();
         self.cell_vptr.push(0);
         let mut local = Vec::new();
-        for c in 0..mech.cell_ref.len() {
+        for c in 0..mech.topo.cell_ref.len() {
             let start = self.cell_dof.len();
-            if mech.cell_ref[c] != NONE {
+            if mech.topo.cell_ref[c] != NONE {
                 local.clear();
-                for k in mech.cell_ptr[c] as usize..mech.cell_ptr[c + 1] as usize {
-                    let f = mech.cell_face[k] as usize;
-                    for s in mech.face_ptr[f] as usize..mech.face_ptr[f + 1] as usize {
-                        local.push(dof(mech.corner_vertex[s]));
+                for k in mech.topo.cell_ptr[c] as usize..mech.topo.cell_ptr[c + 1] as usize {
+                    let f = mech.topo.cell_face[k] as usize;
+                    for s in mech.topo.face_ptr[f] as usize..mech.topo.face_ptr[f + 1] as usize {
+                        local.push(dof(mech.topo.corner_vertex[s]));
                     }
                 }
                 local.sort_unstable();
                 local.dedup();
                 self.cell_dof.extend_from_slice(&local);
-                for k in mech.cell_ptr[c] as usize..mech.cell_ptr[c + 1] as usize {
-                    let f = mech.cell_face[k] as usize;
-                    for s in mech.face_ptr[f] as usize..mech.face_ptr[f + 1] as usize {
-                        let d = dof(mech.corner_vertex[s]);
+                for k in mech.topo.cell_ptr[c] as usize..mech.topo.cell_ptr[c + 1] as usize {
+                    let f = mech.topo.cell_face[k] as usize;
+                    for s in mech.topo.face_ptr[f] as usize..mech.topo.face_ptr[f + 1] as usize {
+                        let d = dof(mech.topo.corner_vertex[s]);
                         let at = self.cell_dof[start..].binary_search(&d).unwrap_or(0);
                         self.cell_corner_local.push(at as u32);
                     }
@@ -244,7 +244,7 @@ impl Hessian {
                 }
             }
         }
-        for &(_, a, b) in &mech.edge_list {
+        for &(_, a, b) in &mech.topo.edge_list {
             let (da, db) = (dof(a), dof(b));
             pairs.push((da.min(db), da.max(db)));
         }
@@ -276,10 +276,10 @@ impl Hessian {
         self.face_mat_ptr.clear();
         self.face_pair_ptr.push(0);
         self.face_mat_ptr.push(0);
-        let nf = mech.face_tension.len();
+        let nf = mech.topo.face_tension.len();
         for f in 0..nf {
-            let corners =
-                &mech.corner_vertex[mech.face_ptr[f] as usize..mech.face_ptr[f + 1] as usize];
+            let corners = &mech.topo.corner_vertex
+                [mech.topo.face_ptr[f] as usize..mech.topo.face_ptr[f + 1] as usize];
             for &va in corners {
                 for &vb in corners {
                     let (da, db) = (dof(va), dof(vb));
@@ -312,7 +312,7 @@ impl Hessian {
             self.cell_pair_ptr.push(self.cell_pair.len());
         }
         self.edge_blocks.clear();
-        for &(_, a, b) in &mech.edge_list {
+        for &(_, a, b) in &mech.topo.edge_list {
             let (da, db) = (dof(a), dof(b));
             self.edge_blocks.push([
                 self.diag_block[da as usize],
@@ -346,20 +346,23 @@ impl Hessian {
 
     fn fill(&mut self, t: &Tissue, mech: &Mechanics, p: &EnergyParams, kind: Approximation) {
         let pos = t.mesh.positions();
-        let nc = mech.cell_ref.len();
+        let nc = mech.topo.cell_ref.len();
         // Cell centres (mean of face centres) and pressures.
         self.cell_centre.resize(nc, Vec3::zeros());
         for c in 0..nc {
-            let (s, e) = (mech.cell_ptr[c] as usize, mech.cell_ptr[c + 1] as usize);
+            let (s, e) = (
+                mech.topo.cell_ptr[c] as usize,
+                mech.topo.cell_ptr[c + 1] as usize,
+            );
             let mut o = Vec3::zeros();
             for k in s..e {
-                o += mech.face_centre(mech.cell_face[k] as usize).to3();
+                o += mech.face_centre(mech.topo.cell_face[k] as usize).to3();
             }
             self.cell_centre[c] = if e > s { o / (e - s) as f64 } else { o };
         }
         // Pass 1: local face matrices, in parallel chunks (no scatter).
         {
-            let nf = mech.face_tension.len();
+            let nf = mech.topo.face_tension.len();
             let ctx = FaceHessCtx {
                 mech,
                 pos,
@@ -381,7 +384,7 @@ impl Hessian {
                 let (f0, f1) = (job.0, job.1);
                 let mut off = 0;
                 for f in f0..f1 {
-                    let n = (mech.face_ptr[f + 1] - mech.face_ptr[f]) as usize;
+                    let n = (mech.topo.face_ptr[f + 1] - mech.topo.face_ptr[f]) as usize;
                     let len = 9 * n * n;
                     ctx.face(f, &mut job.2[off..off + len]);
                     off += len;
@@ -397,9 +400,9 @@ impl Hessian {
         for b in self.bval.iter_mut() {
             *b = [0.0; 9];
         }
-        let nf = mech.face_tension.len();
+        let nf = mech.topo.face_tension.len();
         for f in 0..nf {
-            let n = (mech.face_ptr[f + 1] - mech.face_ptr[f]) as usize;
+            let n = (mech.topo.face_ptr[f + 1] - mech.topo.face_ptr[f]) as usize;
             let m = 3 * n;
             let mat = &self.face_mat[self.face_mat_ptr[f]..self.face_mat_ptr[f + 1]];
             let pairs = &self.face_pair[self.face_pair_ptr[f]..self.face_pair_ptr[f + 1]];
@@ -427,9 +430,9 @@ impl Hessian {
             let nloc = ve - vs;
             self.cell_grad.clear();
             self.cell_grad.resize(nloc, Vec3::zeros());
-            for k in mech.cell_ptr[c] as usize..mech.cell_ptr[c + 1] as usize {
-                let f = mech.cell_face[k] as usize;
-                let sg = mech.cell_sign[k];
+            for k in mech.topo.cell_ptr[c] as usize..mech.topo.cell_ptr[c + 1] as usize {
+                let f = mech.topo.cell_face[k] as usize;
+                let sg = mech.topo.cell_sign[k];
                 mech.face_volume_gradient(f, &mut face_grad);
                 for gv in &face_grad {
                     let l = self.cell_corner_local[k_corner] as usize;
@@ -454,7 +457,7 @@ impl Hessian {
             }
         }
         // Edges at frozen tension.
-        for (k, &(e, a, b)) in mech.edge_list.iter().enumerate() {
+        for (k, &(e, a, b)) in mech.topo.edge_list.iter().enumerate() {
             let mut g = t.edge_tension[e as usize];
             if kind == Approximation::Projected {
                 g = g.max(0.0);
@@ -571,22 +574,23 @@ impl FaceHessCtx<'_> {
     /// onto its positive part if asked.
     fn face(&self, f: usize, out: &mut [f64]) {
         let m = self.mech;
-        let corners = &m.corner_vertex[m.face_ptr[f] as usize..m.face_ptr[f + 1] as usize];
+        let corners =
+            &m.topo.corner_vertex[m.topo.face_ptr[f] as usize..m.topo.face_ptr[f + 1] as usize];
         let n = corners.len();
         let dim = 3 * n;
         for x in out.iter_mut() {
             *x = 0.0;
         }
-        let gamma = m.face_tension[f];
+        let gamma = m.topo.face_tension[f];
         // Pressures and origins of the (up to two) cells, with Σ.
         let mut cells: [(f64, Vec3); 2] = [(0.0, Vec3::zeros()); 2];
         let mut ncell = 0;
         for k in 0..2 {
-            let c = m.face_cells[f][k];
+            let c = m.topo.face_cells[f][k];
             // A missing cell (the exterior) is the slot after the last one.
-            if (c as usize) < m.cell_ref.len() {
+            if (c as usize) < m.topo.cell_ref.len() {
                 cells[ncell] = (
-                    m.face_signs[f][k] * m.pressure[c as usize],
+                    m.topo.face_signs[f][k] * m.buf.pressure[c as usize],
                     self.cell_centre[c as usize],
                 );
                 ncell += 1;

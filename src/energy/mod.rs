@@ -32,8 +32,13 @@
 //!
 //! # Evaluation order and determinism
 //!
-//! The topology is flattened once per topological change into arrays
-//! ([`Mechanics::prepare`]). The faces are ordered by vertex count and dealt
+//! As faer splits a factorization into a symbolic and a numeric part,
+//! [`Mechanics`] holds two parts: the flattened topology (`topology.rs`:
+//! index arrays and face tensions, rebuilt by [`Mechanics::prepare`] only
+//! when the topology, the face classes or the parameters changed) and the
+//! buffers of one evaluation (positions, areas, volumes, gradients, the
+//! chunks' partial sums), sized from the topology and refilled by every
+//! evaluation, which therefore allocates nothing. The faces are ordered by vertex count and dealt
 //! into *lane groups* of four faces with the same count, which the kernel
 //! handles side by side in the four lanes of a SIMD register (structure of
 //! arrays: one register each for x, y and z of four points, so a cross product
@@ -53,20 +58,26 @@
 //!
 //! Passes work on fixed chunks, and each energy term is the sum of its chunks'
 //! parts in chunk order, so the result is bitwise the same for any number of
-//! threads.
+//! threads. On the parallel path rayon hands out the chunks themselves
+//! (`chunks.rs` cuts the face passes' unequal chunks), with no list of jobs.
 //!
 //! The kernel is compiled three times, for plain arrays and for AVX2 and
 //! AVX-512 registers, and runs the best copy the CPU has (`v4::simd_fn!`).
 //! It uses only `+ − × ÷ √` and comparisons, lane by lane, so all copies give
 //! the same bits (tested); [`limit_kernel`] caps the copy used.
 
+mod chunks;
 pub mod hessian;
+mod topology;
 pub(crate) mod v4;
 
 pub use v4::{limit_kernel, simd_level, SimdLevel};
 use v4::{simd_fn, Lanes, L4, P4, Q4, V4};
 
-use crate::mesh::{FaceId, Vec3};
+use chunks::{ChunksAt, ParChunksAt};
+use topology::{Group, Topology, VertexSlots, CHUNK, EDGE, GROUP_CHUNK, NONE, TAIL};
+
+use crate::mesh::Vec3;
 use crate::tissue::{FaceClass, Tissue};
 use rayon::prelude::*;
 
@@ -122,127 +133,31 @@ impl EnergyTerms {
     }
 }
 
-/// Faces, cells and vertices are processed in chunks of this many elements;
-/// chunks of one pass are independent, so any split gives the same bits.
-const CHUNK: usize = 512;
 /// Below this many faces the passes run on the calling thread.
 const PAR_MIN_FACES: usize = 4096;
-const NONE: u32 = u32::MAX;
-/// Marks, in a vertex's edge list, an edge whose tail is the vertex.
-const TAIL: u32 = 1 << 31;
-/// Marks, in a vertex's further corners and edges, an edge.
-const EDGE: u32 = 1 << 30;
-/// A vertex's corners and edges held in fixed-size slots (more go to a list).
-const VERTEX_CORNERS: usize = 6;
-const VERTEX_EDGES: usize = 4;
 
-#[derive(Clone, Copy, Debug, Default)]
-struct VertexSlots {
-    /// Corners as `4 × corner row + lane`.
-    corners: [u32; VERTEX_CORNERS],
-    /// Edges as dense edge indices, `TAIL` set where the vertex is the tail.
-    edges: [u32; VERTEX_EDGES],
-}
-/// The face passes work on chunks of this many lane groups (≈ `CHUNK` faces).
-const GROUP_CHUNK: usize = CHUNK / 4;
-
-/// Four faces with `n` vertices each, side by side in the lanes of the kernel.
-#[derive(Clone, Copy, Debug, Default)]
-struct Group {
-    n: u32,
-    /// First dense face; the group's faces are `face..face + used`.
-    face: u32,
-    /// Lanes in use (1 to 4); the others repeat the last face.
-    used: u32,
-    /// First row in `lane_ring`.
-    ring: u32,
-    /// First corner row (in `grad`).
-    row: u32,
-}
-
-/// What `prepare` reads of a face, by slot.
-#[derive(Clone, Copy, Debug, Default)]
-struct SlotFace {
-    tension: f64,
-    cells: [u32; 2],
-    signs: [f64; 2],
-}
-
-/// Reusable scratch of [`Mechanics::prepare`].
-#[derive(Clone, Debug, Default)]
-struct PrepareScratch {
-    by_size: Vec<Vec<FaceId>>,
-    /// Per vertex slot: corners and edges placed so far.
-    filled: Vec<[u32; 2]>,
-    /// Corners and edges beyond a vertex's slots, as (vertex, entry).
-    extra: Vec<(u32, u32)>,
-    slot_ptr: Vec<u32>,
-    slot_verts: Vec<u32>,
-    slot_face: Vec<SlotFace>,
-}
-
-/// Flattened topology and reusable buffers for energy and force evaluations.
-///
-/// [`Mechanics::prepare`] rebuilds the flat arrays when the mesh's topology
-/// (or the tension parameters, or the layers) changed; evaluations reuse its
-/// buffers (they allocate only the short lists of chunk slices and partial
-/// sums).
+/// Energy and force evaluations of a tissue: its flattened topology
+/// ([`Topology`], the symbolic part, rebuilt by [`Mechanics::prepare`] only
+/// when the mesh's topology, the face classes or the tension parameters
+/// changed) and the buffers of one evaluation ([`Buffers`], the numeric part,
+/// sized from the topology and refilled by every evaluation). Once prepared,
+/// an evaluation allocates nothing, on one thread or on many.
 #[derive(Clone, Debug, Default)]
 pub struct Mechanics {
-    version: Option<(u64, u64)>,
-    params: Option<EnergyParams>,
-    // Faces (dense index over live faces, by vertex count, then slot); a face's
-    // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
-    face_ptr: Vec<u32>,
-    corner_vertex: Vec<u32>,
-    // Lane groups: four faces with the same vertex count, handled side by side
-    // (the last group of a count repeats its last face in the unused lanes).
-    // `groups` ends with a sentinel holding the totals.
-    groups: Vec<Group>,
-    /// Per group, `n + 1` rows of the lanes' vertices (the loop closed).
-    lane_ring: Vec<[u32; 4]>,
-    /// Per group, the lanes' dense faces.
-    lane_face: Vec<[u32; 4]>,
-    /// Per dense face: its place `4 × group + lane`.
-    face_lane: Vec<u32>,
-    /// Where the chunks of the face passes start and end: group indices, and
-    /// the dense faces and corner rows there.
-    group_chunks: Vec<usize>,
-    chunk_faces: Vec<usize>,
-    chunk_rows: Vec<usize>,
-    face_tension: Vec<f64>,
-    /// The (up to two) cells of each face; a missing one (the exterior) is
-    /// `cell_capacity`, the pressure slot after the last cell, which holds 0.
-    face_cells: Vec<[u32; 2]>,
-    face_signs: Vec<[f64; 2]>,
-    // Cells (by slot): their faces as dense face indices with Σ, and whether
-    // the slot holds a cell (`NONE` if not, 0 if so).
-    cell_ptr: Vec<u32>,
-    cell_face: Vec<u32>,
-    cell_sign: Vec<f64>,
-    cell_ref: Vec<u32>,
-    // Edges (dense over live edges): slot, tail, head.
-    edge_list: Vec<(u32, u32, u32)>,
-    // Slot → dense index of edges and faces at the last `prepare`.
-    edge_dense: Vec<u32>,
-    face_dense: Vec<u32>,
-    // Vertices (by slot): their corners (as `4 × corner row + lane`), and their
-    // edges as (dense edge, ±1).
-    /// Per vertex slot: its first `VERTEX_CORNERS` corners and `VERTEX_EDGES`
-    /// edges, padded with the zero corner row and the zero edge row.
-    vert_slots: Vec<VertexSlots>,
-    /// Per vertex slot, its further corners and edges (edges flagged `EDGE`).
-    vert_more_ptr: Vec<u32>,
-    vert_more: Vec<u32>,
-    /// Per row of four dense edges (the last row repeats its last edge):
-    /// their tails, heads and slots.
-    edge_rows: Vec<[[u32; 4]; 3]>,
-    live_vertices: Vec<u32>,
-    // Per-evaluation results, as padded 3-vectors ([`V4`]).
+    pub(crate) topo: Topology,
+    pub(crate) buf: Buffers,
+    /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
+    pub parallel: bool,
+}
+
+/// The per-evaluation results and scratch, as padded 3-vectors ([`V4`]),
+/// sized for one [`Topology`] by [`Buffers::fit`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Buffers {
     /// The vertex positions (by slot), copied at the start of an evaluation.
-    pos: Vec<V4>,
+    pub(crate) pos: Vec<V4>,
     /// The live vertices' mean at the last evaluation (volume origin).
-    origin: V4,
+    pub(crate) origin: V4,
     area: Vec<f64>,
     /// Per face: `(c − o)·a_f` (three times its signed volume share).
     face_vol: Vec<f64>,
@@ -253,14 +168,48 @@ pub struct Mechanics {
     /// corner's vertex, from the corner's face, lane by lane.
     grad: Vec<P4>,
     volume: Vec<f64>,
-    pressure: Vec<f64>,
-    /// Per edge: `γ_e (r_head − r_tail) / L_e`.
+    pub(crate) pressure: Vec<f64>,
     /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane.
     edge_pull: Vec<P4>,
     edge_len: Vec<f64>,
-    scratch: PrepareScratch,
-    /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
-    pub parallel: bool,
+    /// Per chunk of a pass: its part of a sum (the origin, the volume, line
+    /// and area terms), added in chunk order afterwards.
+    origin_parts: Vec<V4>,
+    cell_parts: Vec<f64>,
+    edge_parts: Vec<f64>,
+    corner_parts: Vec<f64>,
+}
+
+impl Buffers {
+    /// Size the buffers for `topo` (zero rows included: the padded vertex
+    /// slots read a zero corner row and a zero edge row; the exterior's
+    /// pressure slot, after the last cell, holds 0).
+    fn fit(&mut self, topo: &Topology) {
+        let nf = topo.n_faces();
+        let ne = topo.edge_list.len();
+        let (ngroup, nrow) = topo.n_groups_rows();
+        let ncell = topo.cell_ref.len();
+        self.pos.resize(topo.vert_slots.len(), V4::ZERO);
+        self.area.resize(nf, 0.0);
+        self.face_vol.resize(nf, 0.0);
+        self.group_centre.resize(ngroup, P4::ZERO);
+        self.group_vec_area.resize(ngroup, P4::ZERO);
+        self.grad.resize(nrow + 1, P4::ZERO);
+        self.grad[nrow] = P4::ZERO;
+        self.volume.resize(ncell, 0.0);
+        self.pressure.clear();
+        self.pressure.resize(ncell + 1, 0.0);
+        self.edge_pull.resize(ne.div_ceil(4) + 1, P4::ZERO);
+        self.edge_pull[ne.div_ceil(4)] = P4::ZERO;
+        self.edge_len.resize(ne, 0.0);
+        self.origin_parts
+            .resize(topo.live_vertices.len().div_ceil(CHUNK), V4::ZERO);
+        self.cell_parts.resize(ncell.div_ceil(CHUNK), 0.0);
+        self.edge_parts
+            .resize(topo.edge_rows.len().div_ceil(CHUNK / 4), 0.0);
+        self.corner_parts
+            .resize(topo.group_chunks.len().saturating_sub(1), 0.0);
+    }
 }
 
 impl Mechanics {
@@ -269,7 +218,8 @@ impl Mechanics {
     }
 
     /// Flatten the topology and face tensions if the mesh, the face classes
-    /// (their [`Tissue::layer_version`]) or the parameters changed.
+    /// (their [`Tissue::layer_version`]) or the parameters changed, and size
+    /// the evaluation buffers for them.
     ///
     /// # Panics
     /// If the tissue's faces were never classified
@@ -279,281 +229,53 @@ impl Mechanics {
             t.face_class.len() >= t.mesh.face_capacity(),
             "face classes missing: call biology::update_layers after a topological change"
         );
-        let key = (t.mesh.topology_version(), t.layer_version);
-        if self.version == Some(key) && self.params == Some(*p) {
+        if self.topo.is_for(t, p) {
             return;
         }
-        self.version = Some(key);
-        self.params = Some(*p);
-        let m = &t.mesh;
-        let mut dense_face = std::mem::take(&mut self.face_dense);
-        dense_face.clear();
-        dense_face.resize(m.face_capacity(), NONE);
-        self.face_ptr.clear();
-        self.corner_vertex.clear();
-        self.face_tension.clear();
-        self.face_cells.clear();
-        self.face_signs.clear();
-        self.face_ptr.push(0);
-        // Dense face order: by vertex count, then by slot. Runs of faces with
-        // the same count keep the kernel's inner loops branch-predictable.
-        // The mesh is read once in slot order (its per-face lists are
-        // scattered in memory), into compact slot-indexed scratch.
-        let scratch = &mut self.scratch;
-        scratch.by_size.iter_mut().for_each(Vec::clear);
-        scratch.slot_ptr.clear();
-        scratch.slot_ptr.resize(m.face_capacity() + 1, 0);
-        scratch.slot_verts.clear();
-        scratch.slot_face.clear();
-        scratch
-            .slot_face
-            .resize(m.face_capacity(), SlotFace::default());
-        for f in m.faces() {
-            let verts = m.face_vertices(f);
-            let n = verts.len();
-            if scratch.by_size.len() <= n {
-                scratch.by_size.resize_with(n + 1, Vec::new);
-            }
-            scratch.by_size[n].push(f);
-            scratch.slot_ptr[f.idx()] = scratch.slot_verts.len() as u32;
-            scratch.slot_verts.extend(verts.iter().map(|v| v.0));
-            let class = t.face_class[f.idx()];
-            let sf = &mut scratch.slot_face[f.idx()];
-            sf.tension = p.face_tension(class);
-            sf.cells = [m.cell_capacity() as u32; 2];
-            sf.signs = [0.0; 2];
-            for (k, &(c, s)) in m.face_cells(f).iter().take(2).enumerate() {
-                sf.cells[k] = c.0;
-                sf.signs[k] = s.f();
-            }
-        }
-        for (i, &f) in scratch.by_size.iter().flatten().enumerate() {
-            dense_face[f.idx()] = i as u32;
-            let at = scratch.slot_ptr[f.idx()] as usize;
-            let n = m.face_vertices(f).len();
-            self.corner_vertex
-                .extend_from_slice(&scratch.slot_verts[at..at + n]);
-            self.face_ptr.push(self.corner_vertex.len() as u32);
-            let sf = &scratch.slot_face[f.idx()];
-            self.face_tension.push(sf.tension);
-            self.face_cells.push(sf.cells);
-            self.face_signs.push(sf.signs);
-        }
-        self.cell_ptr.clear();
-        self.cell_face.clear();
-        self.cell_sign.clear();
-        self.cell_ref.clear();
-        self.cell_ptr.push(0);
-        for slot in 0..m.cell_capacity() {
-            let c = crate::mesh::CellId::from_idx(slot);
-            if m.cell_alive(c) {
-                let faces = m.cell_faces(c);
-                for &(f, s) in faces {
-                    self.cell_face.push(dense_face[f.idx()]);
-                    self.cell_sign.push(s.f());
-                }
-                self.cell_ref.push(0);
-            } else {
-                self.cell_ref.push(NONE);
-            }
-            self.cell_ptr.push(self.cell_face.len() as u32);
-        }
-        let mut dense_edge = std::mem::take(&mut self.edge_dense);
-        dense_edge.clear();
-        dense_edge.resize(m.edge_capacity(), NONE);
-        self.edge_list.clear();
-        for (i, e) in m.edges().enumerate() {
-            dense_edge[e.idx()] = i as u32;
-            let ed = m.edge(e);
-            self.edge_list.push((e.0, ed.tail.0, ed.head.0));
-        }
-        self.build_groups();
-        let nv_cap = m.vertex_capacity();
-        // Fixed-size slots (the usual bulk vertex: six faces, four edges) keep
-        // the vertex pass free of data-dependent loop exits; a vertex's
-        // corners are in ascending (row, lane) order, its edges in ascending
-        // dense order, and the ones beyond its slots go to its `vert_more`
-        // list (corners, then edges).
-        let zero_corner = 4 * self.groups.last().map_or(0, |g| g.row);
-        let zero_edge = 4 * self.edge_list.len().div_ceil(4) as u32;
-        self.vert_slots.clear();
-        self.vert_slots.resize(
-            nv_cap,
-            VertexSlots {
-                corners: [zero_corner; VERTEX_CORNERS],
-                edges: [zero_edge; VERTEX_EDGES],
-            },
-        );
-        let filled = &mut self.scratch.filled;
-        filled.clear();
-        filled.resize(nv_cap, [0, 0]);
-        let extra = &mut self.scratch.extra;
-        extra.clear();
-        for grp in &self.groups[..self.groups.len() - 1] {
-            let ring = &self.lane_ring[grp.ring as usize..grp.ring as usize + grp.n as usize];
-            for (k, row) in ring.iter().enumerate() {
-                for (l, &v) in row.iter().enumerate().take(grp.used as usize) {
-                    let q = 4 * (grp.row + k as u32) + l as u32;
-                    let n = &mut filled[v as usize][0];
-                    match self.vert_slots[v as usize].corners.get_mut(*n as usize) {
-                        Some(slot) => *slot = q,
-                        None => extra.push((v, q)),
-                    }
-                    *n += 1;
-                }
-            }
-        }
-        for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
-            for (v, q) in [(a, d as u32 | TAIL), (b, d as u32)] {
-                let n = &mut filled[v as usize][1];
-                match self.vert_slots[v as usize].edges.get_mut(*n as usize) {
-                    Some(slot) => *slot = q,
-                    None => extra.push((v, q | EDGE)),
-                }
-                *n += 1;
-            }
-        }
-        // Stable: per vertex, corners (pushed first) before edges.
-        extra.sort_by_key(|&(v, _)| v);
-        self.vert_more_ptr.clear();
-        self.vert_more_ptr.resize(nv_cap + 1, 0);
-        for &(v, _) in extra.iter() {
-            self.vert_more_ptr[v as usize + 1] += 1;
-        }
-        for i in 0..nv_cap {
-            self.vert_more_ptr[i + 1] += self.vert_more_ptr[i];
-        }
-        self.vert_more.clear();
-        self.vert_more.extend(extra.iter().map(|&(_, q)| q));
-        self.edge_rows.clear();
-        for row in self.edge_list.chunks(4) {
-            let lane = |l: usize| row[l.min(row.len() - 1)];
-            self.edge_rows.push([
-                std::array::from_fn(|l| lane(l).1),
-                std::array::from_fn(|l| lane(l).2),
-                std::array::from_fn(|l| lane(l).0),
-            ]);
-        }
-        self.live_vertices.clear();
-        self.live_vertices.extend(m.vertices().map(|v| v.0));
-        self.edge_dense = dense_edge;
-        self.face_dense = dense_face;
-        let nf = self.face_tension.len();
-        let ne = self.edge_list.len();
-        self.pos.resize(nv_cap, V4::ZERO);
-        self.area.resize(nf, 0.0);
-        self.face_vol.resize(nf, 0.0);
-        let (ngroup, nrow) = (
-            self.groups.len() - 1,
-            self.groups.last().map_or(0, |g| g.row),
-        );
-        self.group_centre.resize(ngroup, P4::ZERO);
-        self.group_vec_area.resize(ngroup, P4::ZERO);
-        // One more row of zeros each for the padded vertex slots.
-        self.grad.resize(nrow as usize + 1, P4::ZERO);
-        self.grad[nrow as usize] = P4::ZERO;
-
-        self.volume.resize(m.cell_capacity(), 0.0);
-        self.pressure.clear();
-        self.pressure.resize(m.cell_capacity() + 1, 0.0);
-
-        self.edge_pull.resize(ne.div_ceil(4) + 1, P4::ZERO);
-        self.edge_pull[ne.div_ceil(4)] = P4::ZERO;
-        self.edge_len.resize(ne, 0.0);
-    }
-
-    /// The lane groups of the dense faces (already ordered by vertex count).
-    fn build_groups(&mut self) {
-        self.groups.clear();
-        self.lane_ring.clear();
-        self.lane_face.clear();
-        self.face_lane.clear();
-        let nf = self.face_tension.len();
-        let size = |f: usize| (self.face_ptr[f + 1] - self.face_ptr[f]) as usize;
-        let mut f = 0;
-        let mut row = 0;
-        while f < nf {
-            let n = size(f);
-            let mut used = 1;
-            while used < 4 && f + used < nf && size(f + used) == n {
-                used += 1;
-            }
-            let lanes: [usize; 4] = std::array::from_fn(|l| f + l.min(used - 1));
-            self.groups.push(Group {
-                n: n as u32,
-                face: f as u32,
-                used: used as u32,
-                ring: self.lane_ring.len() as u32,
-                row,
-            });
-            for k in 0..=n {
-                self.lane_ring
-                    .push(lanes.map(|lf| self.corner_vertex[self.face_ptr[lf] as usize + k % n]));
-            }
-            self.lane_face.push(lanes.map(|lf| lf as u32));
-            let g = self.lane_face.len() as u32 - 1;
-            self.face_lane.extend((0..used as u32).map(|l| 4 * g + l));
-            row += n as u32;
-            f += used;
-        }
-        self.groups.push(Group {
-            n: 0,
-            face: nf as u32,
-            used: 0,
-            ring: self.lane_ring.len() as u32,
-            row,
-        });
-        let ngroup = self.groups.len() - 1;
-        self.group_chunks.clear();
-        self.group_chunks.extend((0..ngroup).step_by(GROUP_CHUNK));
-        self.group_chunks.push(ngroup);
-        self.chunk_faces.clear();
-        self.chunk_rows.clear();
-        for &g in &self.group_chunks {
-            self.chunk_faces.push(self.groups[g].face as usize);
-            self.chunk_rows.push(self.groups[g].row as usize);
-        }
+        self.topo.build(t, p);
+        self.buf.fit(&self.topo);
     }
 
     /// Volumes of the cells (by slot) from the last evaluation.
     pub fn cell_volumes(&self) -> &[f64] {
-        &self.volume
+        &self.buf.volume
     }
 
     /// The length of edge `e` at the last evaluation, if the slot held the
     /// same edge (same ends) then.
     pub fn last_edge_length(&self, m: &crate::mesh::Mesh, e: crate::mesh::EdgeId) -> Option<f64> {
-        let d = *self.edge_dense.get(e.idx())?;
+        let d = *self.topo.edge_dense.get(e.idx())?;
         if d == NONE || !m.edge_alive(e) {
             return None;
         }
-        let (slot, a, b) = self.edge_list[d as usize];
+        let (slot, a, b) = self.topo.edge_list[d as usize];
         let ed = m.edge(e);
-        (slot == e.0 && ed.tail.0 == a && ed.head.0 == b).then(|| self.edge_len[d as usize])
+        (slot == e.0 && ed.tail.0 == a && ed.head.0 == b).then(|| self.buf.edge_len[d as usize])
     }
 
     /// The area of face `f` at the last evaluation, if the slot held a face
     /// with the same vertex loop then.
     pub fn last_face_area(&self, m: &crate::mesh::Mesh, f: crate::mesh::FaceId) -> Option<f64> {
-        let d = *self.face_dense.get(f.idx())? as usize;
+        let topo = &self.topo;
+        let d = *topo.face_dense.get(f.idx())? as usize;
         if d == NONE as usize || !m.face_alive(f) {
             return None;
         }
-        let corners = &self.corner_vertex[self.face_ptr[d] as usize..self.face_ptr[d + 1] as usize];
+        let corners = &topo.corner_vertex[topo.face_ptr[d] as usize..topo.face_ptr[d + 1] as usize];
         let same = corners.len() == m.face_vertices(f).len()
             && corners
                 .iter()
                 .zip(m.face_vertices(f))
                 .all(|(a, b)| *a == b.0);
-        same.then(|| self.area[d])
+        same.then(|| self.buf.area[d])
     }
 
     /// The edges shorter than `below` at the last evaluation, in ascending slot order.
     pub fn edges_shorter_than(&self, below: f64, out: &mut Vec<crate::mesh::EdgeId>) {
         out.clear();
-        for (d, &l) in self.edge_len.iter().enumerate() {
+        for (d, &l) in self.buf.edge_len.iter().enumerate() {
             if l < below {
-                out.push(crate::mesh::EdgeId(self.edge_list[d].0));
+                out.push(crate::mesh::EdgeId(self.topo.edge_list[d].0));
             }
         }
     }
@@ -572,153 +294,174 @@ impl Mechanics {
     }
 
     fn par(&self) -> bool {
-        self.parallel && self.face_tension.len() >= PAR_MIN_FACES
+        self.parallel && self.topo.n_faces() >= PAR_MIN_FACES
     }
 
     fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
         let par = self.par();
+        let topo = &self.topo;
+        let buf = &mut self.buf;
         // The positions copied into the padded buffer, and the origin: the
         // live vertices' mean, as the sum of fixed chunks' sums in order.
         let origin = {
             let src = t.mesh.positions();
-            let run = |(ch, dst): (usize, &mut [V4])| copy_positions(&src[ch * CHUNK..], dst);
-            let sum = |live: &[u32]| live_sum(src, live);
-            let mut o = V4::ZERO;
+            let copy = |(ch, dst): (usize, &mut [V4])| copy_positions(&src[ch * CHUNK..], dst);
+            let sum = |(live, part): (&[u32], &mut V4)| *part = live_sum(src, live);
+            let live = &topo.live_vertices;
             if par {
-                self.pos.par_chunks_mut(CHUNK).enumerate().for_each(run);
-                let parts: Vec<V4> = self.live_vertices.par_chunks(CHUNK).map(sum).collect();
-                for p in parts {
-                    o += p;
-                }
+                buf.pos.par_chunks_mut(CHUNK).enumerate().for_each(copy);
+                live.par_chunks(CHUNK)
+                    .zip(buf.origin_parts.par_iter_mut())
+                    .for_each(sum);
             } else {
-                self.pos.chunks_mut(CHUNK).enumerate().for_each(run);
-                for p in self.live_vertices.chunks(CHUNK).map(sum) {
-                    o += p;
-                }
+                buf.pos.chunks_mut(CHUNK).enumerate().for_each(copy);
+                live.chunks(CHUNK)
+                    .zip(buf.origin_parts.iter_mut())
+                    .for_each(sum);
             }
-            o * (1.0 / self.live_vertices.len().max(1) as f64)
+            let mut o = V4::ZERO;
+            for &part in &buf.origin_parts {
+                o += part;
+            }
+            o * (1.0 / live.len().max(1) as f64)
         };
-        self.origin = origin;
-        let pos = &self.pos[..];
+        buf.origin = origin;
+        let pos = &buf.pos[..];
         let faces = FaceCtx {
-            groups: &self.groups,
-            lane_ring: &self.lane_ring,
-            lane_face: &self.lane_face,
+            groups: &topo.groups,
+            lane_ring: &topo.lane_ring,
+            lane_face: &topo.lane_face,
             pos,
             origin,
-            tension: &self.face_tension,
+            tension: &topo.face_tension,
         };
-        let chunks = &self.group_chunks;
-        let face_bounds = &self.chunk_faces;
-        let row_bounds = &self.chunk_rows;
-        // Each pass's chunks return their part of an energy term, summed in
-        // chunk order.
-        let (area_e, vol_e, line_e);
+        let chunks = &topo.group_chunks;
+        let face_bounds = &topo.chunk_faces;
+        let row_bounds = &topo.chunk_rows;
         // Pass 1: face centres, vector areas and volume shares.
         {
-            let jobs = split_chunks(&mut self.face_vol, face_bounds)
-                .zip(split_chunks(&mut self.group_centre, chunks))
-                .zip(split_chunks(&mut self.group_vec_area, chunks))
-                .enumerate()
-                .map(|(ch, ((fv, gc), ga))| GeometryOut {
+            let run = |(ch, ((fv, gc), ga)): (usize, ((&mut [f64], &mut [P4]), &mut [P4]))| {
+                let mut out = GeometryOut {
                     g0: chunks[ch],
                     face_vol: fv,
                     group_centre: gc,
                     group_vec_area: ga,
-                });
-            let run = |out: &mut GeometryOut| geometry_chunk(&faces, out);
+                };
+                geometry_chunk(&faces, &mut out)
+            };
+            let (fv, gc, ga) = (
+                &mut buf.face_vol[..],
+                &mut buf.group_centre[..],
+                &mut buf.group_vec_area[..],
+            );
             if par {
-                jobs.collect::<Vec<_>>().par_iter_mut().for_each(run);
+                ParChunksAt::new(fv, face_bounds)
+                    .zip(gc.par_chunks_mut(GROUP_CHUNK))
+                    .zip(ga.par_chunks_mut(GROUP_CHUNK))
+                    .enumerate()
+                    .for_each(run);
             } else {
-                jobs.for_each(|mut out| run(&mut out));
+                ChunksAt::new(fv, face_bounds)
+                    .zip(gc.chunks_mut(GROUP_CHUNK))
+                    .zip(ga.chunks_mut(GROUP_CHUNK))
+                    .enumerate()
+                    .for_each(run);
             }
         }
+        // Each pass below writes its chunks' parts of an energy term, summed
+        // in chunk order.
         // Pass 2: cells.
-        {
+        let vol_e = {
             let ctx = CellCtx {
-                cell_ptr: &self.cell_ptr,
-                cell_face: &self.cell_face,
-                cell_sign: &self.cell_sign,
-                cell_ref: &self.cell_ref,
-                face_vol: &self.face_vol,
+                cell_ptr: &topo.cell_ptr,
+                cell_face: &topo.cell_face,
+                cell_sign: &topo.cell_sign,
+                cell_ref: &topo.cell_ref,
+                face_vol: &buf.face_vol,
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
-            let run = |(ch, (vol, pr)): (usize, (&mut [f64], &mut [f64]))| {
-                cell_chunk(&ctx, ch * CHUNK, vol, pr)
+            let run = |((ch, (vol, pr)), part): ((usize, (&mut [f64], &mut [f64])), &mut f64)| {
+                *part = cell_chunk(&ctx, ch * CHUNK, vol, pr)
             };
-            let ncell = self.volume.len();
-            let vol = &mut self.volume[..];
-            let pr = &mut self.pressure[..ncell];
-            vol_e = if par {
-                in_order_sum(
-                    vol.par_chunks_mut(CHUNK)
-                        .zip(pr.par_chunks_mut(CHUNK))
-                        .enumerate()
-                        .map(run)
-                        .collect::<Vec<f64>>(),
-                )
+            let ncell = buf.volume.len();
+            let vol = &mut buf.volume[..];
+            let pr = &mut buf.pressure[..ncell];
+            let parts = &mut buf.cell_parts[..];
+            if par {
+                vol.par_chunks_mut(CHUNK)
+                    .zip(pr.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .zip(parts.par_iter_mut())
+                    .for_each(run);
             } else {
-                in_order_sum(
-                    vol.chunks_mut(CHUNK)
-                        .zip(pr.chunks_mut(CHUNK))
-                        .enumerate()
-                        .map(run),
-                )
-            };
-        }
+                vol.chunks_mut(CHUNK)
+                    .zip(pr.chunks_mut(CHUNK))
+                    .enumerate()
+                    .zip(parts.iter_mut())
+                    .for_each(run);
+            }
+            in_order_sum(&buf.cell_parts)
+        };
         // Pass 3: edges.
-        {
-            let rows = &self.edge_rows;
+        let line_e = {
+            let rows = &topo.edge_rows;
             let tension = &t.edge_tension;
-            let run = |(ch, (pull, len)): (usize, (&mut [P4], &mut [f64]))| {
+            let run = |((ch, (pull, len)), part): ((usize, (&mut [P4], &mut [f64])), &mut f64)| {
                 let r0 = ch * CHUNK / 4;
-                edge_chunk(&rows[r0..r0 + pull.len()], tension, pos, pull, len)
+                *part = edge_chunk(&rows[r0..r0 + pull.len()], tension, pos, pull, len)
             };
-            let pull = &mut self.edge_pull[..self.edge_rows.len()];
-            let len = &mut self.edge_len[..];
-            line_e = if par {
-                in_order_sum(
-                    pull.par_chunks_mut(CHUNK / 4)
-                        .zip(len.par_chunks_mut(CHUNK))
-                        .enumerate()
-                        .map(run)
-                        .collect::<Vec<f64>>(),
-                )
+            let pull = &mut buf.edge_pull[..rows.len()];
+            let len = &mut buf.edge_len[..];
+            let parts = &mut buf.edge_parts[..];
+            if par {
+                pull.par_chunks_mut(CHUNK / 4)
+                    .zip(len.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .zip(parts.par_iter_mut())
+                    .for_each(run);
             } else {
-                in_order_sum(
-                    pull.chunks_mut(CHUNK / 4)
-                        .zip(len.chunks_mut(CHUNK))
-                        .enumerate()
-                        .map(run),
-                )
-            };
-        }
+                pull.chunks_mut(CHUNK / 4)
+                    .zip(len.chunks_mut(CHUNK))
+                    .enumerate()
+                    .zip(parts.iter_mut())
+                    .for_each(run);
+            }
+            in_order_sum(&buf.edge_parts)
+        };
         // Pass 4: face areas and (with `grads`) every corner's gradient.
-        {
+        let area_e = {
             let ctx = CornerCtx {
                 faces: &faces,
-                group_centre: &self.group_centre,
-                group_vec_area: &self.group_vec_area,
-                face_cells: &self.face_cells,
-                face_signs: &self.face_signs,
-                pressure: &self.pressure,
+                group_centre: &buf.group_centre,
+                group_vec_area: &buf.group_vec_area,
+                face_cells: &topo.face_cells,
+                face_signs: &topo.face_signs,
+                pressure: &buf.pressure,
                 grads,
             };
-            let jobs = split_chunks(&mut self.grad, row_bounds)
-                .zip(split_chunks(&mut self.area, face_bounds))
-                .enumerate()
-                .map(|(ch, (g, a))| (chunks[ch], g, a));
-            let run = |(g0, grad, area): &mut (usize, &mut [P4], &mut [f64])| {
-                corner_chunk(&ctx, *g0, grad, area)
+            let run = |((ch, (grad, area)), part): ((usize, (&mut [P4], &mut [f64])), &mut f64)| {
+                *part = corner_chunk(&ctx, chunks[ch], grad, area)
             };
-            area_e = if par {
-                let mut jobs: Vec<_> = jobs.collect();
-                in_order_sum(jobs.par_iter_mut().map(run).collect::<Vec<f64>>())
+            // (Without the zero row after the last.)
+            let nrow = buf.grad.len() - 1;
+            let (grad, area) = (&mut buf.grad[..nrow], &mut buf.area[..]);
+            let parts = &mut buf.corner_parts[..];
+            if par {
+                ParChunksAt::new(grad, row_bounds)
+                    .zip(ParChunksAt::new(area, face_bounds))
+                    .enumerate()
+                    .zip(parts.par_iter_mut())
+                    .for_each(run);
             } else {
-                in_order_sum(jobs.map(|mut job| run(&mut job)))
-            };
-        }
+                ChunksAt::new(grad, row_bounds)
+                    .zip(ChunksAt::new(area, face_bounds))
+                    .enumerate()
+                    .zip(parts.iter_mut())
+                    .for_each(run);
+            }
+            in_order_sum(&buf.corner_parts)
+        };
         EnergyTerms {
             area: area_e,
             volume: vol_e,
@@ -727,14 +470,15 @@ impl Mechanics {
     }
 
     fn vertex_pass(&mut self, forces: &mut [Vec3]) {
+        let (topo, buf) = (&self.topo, &self.buf);
         let ctx = VertexCtx {
-            slots: &self.vert_slots,
-            more_ptr: &self.vert_more_ptr,
-            more: &self.vert_more,
-            grad: &self.grad,
-            edge_pull: &self.edge_pull,
+            slots: &topo.vert_slots,
+            more_ptr: &topo.vert_more_ptr,
+            more: &topo.vert_more,
+            grad: &buf.grad,
+            edge_pull: &buf.edge_pull,
         };
-        let n = forces.len().min(self.vert_slots.len());
+        let n = forces.len().min(topo.vert_slots.len());
         for f in forces[n..].iter_mut() {
             *f = Vec3::zeros();
         }
@@ -749,37 +493,38 @@ impl Mechanics {
 
     /// The centre of dense face `f` at the last evaluation.
     pub(crate) fn face_centre(&self, f: usize) -> V4 {
-        let q = self.face_lane[f] as usize;
-        self.group_centre[q / 4].lane(q % 4)
+        let q = self.topo.face_lane[f] as usize;
+        self.buf.group_centre[q / 4].lane(q % 4)
     }
 
     /// The vector area of dense face `f` at the last evaluation.
     pub(crate) fn face_vec_area(&self, f: usize) -> V4 {
-        let q = self.face_lane[f] as usize;
-        self.group_vec_area[q / 4].lane(q % 4)
+        let q = self.topo.face_lane[f] as usize;
+        self.buf.group_vec_area[q / 4].lane(q % 4)
     }
 
     /// The volume gradient `∂V_f/∂r_j` of dense face `f` at each of its
     /// corners, at the positions of the last evaluation (for the Hessian).
     pub(crate) fn face_volume_gradient(&self, f: usize, out: &mut Vec<Vec3>) {
-        let corners = &self.corner_vertex[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize];
+        let topo = &self.topo;
+        let corners = &topo.corner_vertex[topo.face_ptr[f] as usize..topo.face_ptr[f + 1] as usize];
         let n = corners.len();
-        let co = (self.face_centre(f) - self.origin) * (1.0 / 6.0);
+        let co = (self.face_centre(f) - self.buf.origin) * (1.0 / 6.0);
         let shared = self.face_vec_area(f) * (1.0 / (3.0 * n as f64));
         out.clear();
+        let pos = &self.buf.pos;
         for k in 0..n {
-            let next = self.pos[corners[(k + 1) % n] as usize];
-            let prev = self.pos[corners[(k + n - 1) % n] as usize];
+            let next = pos[corners[(k + 1) % n] as usize];
+            let prev = pos[corners[(k + n - 1) % n] as usize];
             out.push(((next - prev).cross(co) + shared).to3());
         }
     }
 }
 
-/// The chunks' parts of an energy term, added in chunk order (a collected
-/// `Vec` on the parallel path, the chunks themselves on the serial one: the
-/// same additions in the same order).
-fn in_order_sum(parts: impl IntoIterator<Item = f64>) -> f64 {
-    parts.into_iter().sum()
+/// The chunks' parts of an energy term, added in chunk order (the same
+/// additions in the same order whichever thread computed each part).
+fn in_order_sum(parts: &[f64]) -> f64 {
+    parts.iter().sum()
 }
 
 simd_fn! {
@@ -1031,19 +776,6 @@ struct CornerCtx<'a> {
     grads: bool,
 }
 
-/// `s` cut at the ascending offsets `bounds` (first 0, last `s.len()`).
-/// `s` cut at `bounds` (consecutive chunks), without allocating.
-fn split_chunks<'a, T: 'a>(
-    s: &'a mut [T],
-    bounds: &'a [usize],
-) -> impl Iterator<Item = &'a mut [T]> + 'a {
-    bounds.windows(2).scan(s, |s, w| {
-        let (a, b) = std::mem::take(s).split_at_mut(w[1] - w[0]);
-        *s = b;
-        Some(a)
-    })
-}
-
 struct CellCtx<'a> {
     cell_ptr: &'a [u32],
     cell_face: &'a [u32],
@@ -1250,9 +982,9 @@ mod tests {
         let mut m = Mechanics::new();
         m.prepare(&t, &p);
         assert!(
-            m.vert_more.len() >= 8 * (VERTEX_CORNERS + 2),
+            m.topo.vert_more.len() >= 8 * (topology::VERTEX_CORNERS + 2),
             "overflow entries: {}",
-            m.vert_more.len()
+            m.topo.vert_more.len()
         );
         let err = check::gradient_error(&t, &p, 1e-6);
         assert!(err < 1e-6, "relative error {err:e}");
