@@ -144,7 +144,7 @@ pub fn relaxation_params(p: &SimParams) -> SimParams {
     q.proliferation.k0 = 0.0;
     q.proliferation.growth_rate = 0.0;
     q.activity.sigma = 0.0;
-    q.implicit = false;
+    q.scheme = crate::integrate::Scheme::Explicit;
     q
 }
 

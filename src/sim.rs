@@ -22,7 +22,7 @@ use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::semi_implicit::{self, ControllerState};
-use crate::integrate::{Explicit, ImplicitError, LinearSolver, SemiImplicit, StepError, Stepper};
+use crate::integrate::{Explicit, ImplicitError, Scheme, SemiImplicit, StepError, Stepper};
 use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, Rearranger};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
@@ -43,12 +43,8 @@ pub struct SimParams {
     pub max_division_tries: usize,
     /// Time step (the largest one, for the semi-implicit integrator).
     pub dt: f64,
-    /// Semi-implicit (linearly implicit backward Euler) instead of explicit Euler.
-    pub implicit: bool,
-    /// The linear solver of the semi-implicit step.
-    pub solver: crate::integrate::LinearSolver,
-    /// The parameters of the error-controlled (`"woodbury"`) step.
-    pub semi: semi_implicit::Params,
+    /// Explicit Euler or a semi-implicit step, with its solver or parameters.
+    pub scheme: Scheme,
 }
 
 impl SimParams {
@@ -62,9 +58,7 @@ impl SimParams {
             rearrangement: c.rearrangement_params(),
             max_division_tries: c.division.max_tries,
             dt: c.integrator.dt,
-            implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
-            solver: c.integrator.linear_solver(),
-            semi: c.integrator.semi_implicit(c.rearrangement.l_th),
+            scheme: c.scheme(),
         }
     }
 }
@@ -529,11 +523,11 @@ impl Simulation {
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
         self.apply_fault();
         let time = self.tissue.time;
-        let controlled = p.implicit && p.solver == LinearSolver::Woodbury;
+        let controlled = matches!(p.scheme, Scheme::Controlled(_));
         let (terms, h) = if controlled {
             self.last_max_force = f64::NAN;
             self.controlled_step(p)?
-        } else if p.implicit {
+        } else if p.scheme.is_implicit() {
             self.last_max_force = f64::NAN;
             self.implicit_step(p)?
         } else {
@@ -632,21 +626,16 @@ impl Simulation {
 
 /// The stepper of `p` (made on first use, or when `p` changed the scheme).
 fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Stepper {
-    if slot
-        .as_ref()
-        .is_some_and(|s| !s.is_for(p.implicit, p.solver))
-    {
+    if slot.as_ref().is_some_and(|s| !s.is_for(&p.scheme)) {
         *slot = None;
     }
-    let st = slot.get_or_insert_with(|| {
-        if !p.implicit {
-            return Stepper::Explicit(Explicit::new());
+    let st = slot.get_or_insert_with(|| match p.scheme {
+        Scheme::Explicit => Stepper::Explicit(Explicit::new()),
+        Scheme::Controlled(semi) => {
+            Stepper::Controlled(Box::new(semi_implicit::Stepper::new(semi)))
         }
-        if p.solver == LinearSolver::Woodbury {
-            return Stepper::Controlled(Box::new(semi_implicit::Stepper::new(p.semi)));
-        }
-        {
-            let mut st = SemiImplicit::new(p.solver);
+        Scheme::EventLimited(solver) => {
+            let mut st = SemiImplicit::new(solver);
             if let Some(l) = st.limits.as_mut() {
                 l.l_th = p.rearrangement.l_th;
                 // The sweep below examines every edge shorter than
@@ -664,8 +653,8 @@ fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Step
             Stepper::SemiImplicit(Box::new(st))
         }
     });
-    if let Stepper::Controlled(s) = st {
-        s.params = p.semi;
+    if let (Stepper::Controlled(s), Scheme::Controlled(semi)) = (&mut *st, p.scheme) {
+        s.params = semi;
     }
     st
 }

@@ -6,10 +6,10 @@
 use spheroid::energy::EnergyParams;
 use spheroid::experiments::compare::{
     case_start, compare, log_slope, max_dev_points, time_to_solution, Case, CompareOptions,
-    CompareRow, Method,
+    CompareRow,
 };
 use spheroid::experiments::scaling::estimate_factor;
-use spheroid::integrate::{LinearSolver, SemiImplicit};
+use spheroid::integrate::{LinearSolver, Scheme, SemiImplicit};
 use spheroid::io::config::{Config, ImplicitSolver};
 use spheroid::sim::SimParams;
 use std::path::{Path, PathBuf};
@@ -50,7 +50,7 @@ fn the_mechanics_only_deviation_falls_at_first_order_in_dt() {
         explicit_dts: None,
         t_end: 0.1,
         ref_dt: 1e-5,
-        methods: vec![Method::Implicit(LinearSolver::Direct)],
+        methods: vec![Scheme::EventLimited(LinearSolver::Direct)],
         budget_s: None,
     };
     let rows = compare(&cfg, &aggregate(), &opts, &mut |_| {}).unwrap();
@@ -115,8 +115,8 @@ fn the_growing_case_divides_and_flags_diverging_topologies() {
         t_end: 0.5,
         ref_dt: 1e-3,
         methods: vec![
-            Method::Explicit,
-            Method::Implicit(LinearSolver::BlockJacobiPcg {
+            Scheme::Explicit,
+            Scheme::EventLimited(LinearSolver::BlockJacobiPcg {
                 tol: 1e-8,
                 max_iter: 5000,
             }),
@@ -180,31 +180,41 @@ fn the_symbolic_estimate_is_the_factor_the_stepper_allocates() {
         tol: 1e-8,
         max_iter: 10,
     };
-    assert!(est.run_bytes(bj) < est.run_bytes(LinearSolver::Direct));
+    let direct = Scheme::EventLimited(LinearSolver::Direct);
+    assert!(est.run_bytes(&Scheme::EventLimited(bj)) < est.run_bytes(&direct));
 }
 
 #[test]
 fn the_solver_keys_map_to_linear_solvers_and_bad_values_name_the_key() {
     let c = Config::default();
     assert_eq!(c.integrator.solver, ImplicitSolver::Woodbury);
+    assert_eq!(c.scheme(), Scheme::Explicit);
+    let event_limited = Scheme::EventLimited;
     for (name, want) in [
-        ("woodbury", LinearSolver::Woodbury),
-        ("direct", LinearSolver::Direct),
-        ("lagged", LinearSolver::Lagged { refactor_every: 7 }),
+        // The error-controlled step, its keys' defaults its own.
+        (
+            "woodbury",
+            Scheme::Controlled(spheroid::integrate::semi_implicit::Params::default()),
+        ),
+        ("direct", event_limited(LinearSolver::Direct)),
+        (
+            "lagged",
+            event_limited(LinearSolver::Lagged { refactor_every: 7 }),
+        ),
         (
             "frozen_pcg",
-            LinearSolver::FrozenPcg {
+            event_limited(LinearSolver::FrozenPcg {
                 refactor_every: 7,
                 tol: 1e-6,
                 max_iter: 30,
-            },
+            }),
         ),
         (
             "block_jacobi",
-            LinearSolver::BlockJacobiPcg {
+            event_limited(LinearSolver::BlockJacobiPcg {
                 tol: 1e-6,
                 max_iter: 5000,
-            },
+            }),
         ),
     ] {
         let c = Config::default()
@@ -214,7 +224,12 @@ fn the_solver_keys_map_to_linear_solvers_and_bad_values_name_the_key() {
                 "integrator.cg_tol=1e-6".into(),
             ])
             .unwrap();
-        assert_eq!(c.integrator.linear_solver(), want, "{name}");
+        assert_eq!(c.implicit_scheme(), want, "{name}");
+        let implicit = c
+            .clone()
+            .with_overrides(&["integrator.kind=implicit".into()])
+            .unwrap();
+        assert_eq!(implicit.scheme(), want, "{name}");
         let back = Config::from_toml_str(&c.to_toml_string(), "x").unwrap();
         assert_eq!(back, c);
     }
@@ -409,7 +424,7 @@ fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit_at_500_cells()
         &cfg,
         &mesh,
         &dts,
-        cfg.integrator.linear_solver(),
+        cfg.implicit_scheme(),
         &[10.0, 100.0],
         0.2,
         &mut |r| eprintln!("{r:?}"),

@@ -7,7 +7,7 @@ use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::semi_implicit::{
     self, ControllerState, Layout, Pieces, StepMatrix, Stepper, Woodbury,
 };
-use spheroid::integrate::Explicit;
+use spheroid::integrate::{Explicit, Scheme};
 use spheroid::io::config::{Config, ImplicitSolver, IntegratorKind};
 use spheroid::mesh::Vec3;
 use spheroid::sim::{SimParams, Simulation};
@@ -216,9 +216,15 @@ fn set_edge(t: &mut Tissue, e: spheroid::mesh::EdgeId, l: f64, gamma: f64) {
 /// be retried).
 fn drive(gamma: f64, dt: f64) -> Option<(bool, bool, f64)> {
     let (_, mut p) = woodbury_params(dt);
-    p.semi.dt_min = dt;
-    p.semi.dt_max = dt;
-    p.semi.error_tol = 1e9;
+    let Scheme::Controlled(semi) = &mut p.scheme else {
+        panic!(
+            "solver woodbury is the error-controlled step: {:?}",
+            p.scheme
+        )
+    };
+    semi.dt_min = dt;
+    semi.dt_max = dt;
+    semi.error_tol = 1e9;
     let mut t = spheroid::testkit::fixture50();
     // An interior edge in no triangle, far from the surface.
     let centre = spheroid::geometry::tissue_centre(&t.mesh);

@@ -7,7 +7,7 @@ use anyhow::{anyhow, Context};
 use spheroid::experiments::scaling::{
     bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg,
 };
-use spheroid::integrate::LinearSolver;
+use spheroid::integrate::Scheme;
 use spheroid::io::config::Config;
 use spheroid::mesh::Mesh;
 use spheroid::sim::SimParams;
@@ -121,7 +121,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
 pub fn check_implicit_memory(
     cfg: &Config,
     mesh: &Mesh,
-    solver: LinearSolver,
+    scheme: &Scheme,
     peak_cells: usize,
     origin: &str,
 ) -> Result<(), Failure> {
@@ -131,18 +131,18 @@ pub fn check_implicit_memory(
     let p = SimParams::from_config(cfg).energy;
     let t =
         spheroid::biology::new_tissue(mesh.clone(), cfg.activity.gamma0, cfg.proliferation.lambda);
-    let est = estimate_for(&t, &p, solver).map_err(Failure::other)?;
+    let est = estimate_for(&t, &p, scheme).map_err(Failure::other)?;
     let est = if peak_cells > est.cells {
         est.scaled_to(peak_cells)
     } else {
         est
     };
-    let need = est.run_bytes(solver);
+    let need = est.run_bytes(scheme);
     if need <= avail {
         return Ok(());
     }
     let gb = |b: u64| b as f64 / 1e9;
-    let factor = if needs_factor(solver) {
+    let factor = if needs_factor(scheme) {
         format!(
             "its Cholesky factor ({} values of L) needs about {:.1} GB",
             est.nnz_l,
@@ -152,7 +152,8 @@ pub fn check_implicit_memory(
         format!("its matrix needs about {:.1} GB", gb(est.matrix_bytes()))
     };
     Err(Failure::input(anyhow!(
-        "{origin}: key 'integrator.kind': a semi-implicit run with integrator.solver = {solver} on {} cells{}: {factor}, about {:.1} GB in all, more than the {:.1} GB this machine has available (use integrator.kind = \"explicit\", integrator.solver = \"block_jacobi\" (no factor), or a smaller tissue)",
+        "{origin}: key 'integrator.kind': a semi-implicit run with integrator.solver = {} on {} cells{}: {factor}, about {:.1} GB in all, more than the {:.1} GB this machine has available (use integrator.kind = \"explicit\", integrator.solver = \"block_jacobi\" (no factor), or a smaller tissue)",
+        scheme.solver_name().unwrap_or_default(),
         est.cells,
         if est.cells > t.mesh.n_cells() { " (the size the run grows to; nnz(L) extrapolated from the start tissue)" } else { "" },
         gb(need),

@@ -214,10 +214,10 @@ fn run(
     let pool = pool(threads)?;
     let mesh = initial_mesh(&cfg)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-    if cfg.integrator.kind == spheroid::io::config::IntegratorKind::Implicit {
+    let scheme = cfg.scheme();
+    if scheme.is_implicit() {
         let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
-        let solver = cfg.integrator.linear_solver();
-        super::bench::check_implicit_memory(&cfg, &mesh, solver, peak, &origin)?;
+        super::bench::check_implicit_memory(&cfg, &mesh, &scheme, peak, &origin)?;
     }
     let _lock = fresh_folder(out)?;
     let folder = RunFolder::new(out);

@@ -6,9 +6,9 @@ use super::Failure;
 use anyhow::{anyhow, Context};
 use spheroid::experiments::compare::{
     compare, compare_csv, compare_svg, log_slope, max_dev_points, time_to_solution,
-    time_to_solution_csv, Case, CompareOptions, Method,
+    time_to_solution_csv, Case, CompareOptions,
 };
-use spheroid::integrate::LinearSolver;
+use spheroid::integrate::Scheme;
 use spheroid::io::config::{Config, ImplicitSolver};
 use std::path::{Path, PathBuf};
 
@@ -59,17 +59,17 @@ pub struct CompareArgs {
     pub quiet: bool,
 }
 
-/// The solvers `--solver` names (`all`: every candidate), with the
-/// configuration's `refactor_every` and `cg_tol`.
-pub fn parse_solvers(name: &str, cfg: &Config) -> Result<Vec<LinearSolver>, Failure> {
+/// The semi-implicit schemes of the solvers `--solver` names (`all`: every
+/// candidate), with the configuration's `refactor_every` and `cg_tol`.
+pub fn parse_solvers(name: &str, cfg: &Config) -> Result<Vec<Scheme>, Failure> {
     let with = |s: ImplicitSolver| {
         spheroid::io::config::IntegratorConfig {
             solver: s,
             ..cfg.integrator.clone()
         }
-        .linear_solver()
+        .implicit_scheme(cfg.rearrangement.l_th)
     };
-    let one = |n: &str| -> Result<LinearSolver, Failure> {
+    let one = |n: &str| -> Result<Scheme, Failure> {
         let s = match n {
             "direct" => ImplicitSolver::Direct,
             "lagged" => ImplicitSolver::Lagged,
@@ -107,7 +107,7 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
         .map_err(|e| Failure::input(anyhow!("--case: {e}")))?;
     let solvers = match &a.solver {
         Some(s) => parse_solvers(s, &cfg)?,
-        None => vec![cfg.integrator.linear_solver()],
+        None => vec![cfg.implicit_scheme()],
     };
     let bad = |x: f64| !(x.is_finite() && x > 0.0);
     for (what, x) in [
@@ -141,7 +141,7 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
     cfg.check_memory(None, None, &origin)?;
     let mesh = initial_mesh(&cfg)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-    for &s in &solvers {
+    for s in &solvers {
         super::bench::check_implicit_memory(&cfg, &mesh, s, mesh.n_cells(), &origin)?;
     }
     std::fs::create_dir_all(&a.out)
@@ -150,8 +150,8 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
     if a.stability {
         return stability(&a, &cfg, &mesh, solvers[0]);
     }
-    let mut methods = vec![Method::Explicit];
-    methods.extend(solvers.iter().map(|&s| Method::Implicit(s)));
+    let mut methods = vec![Scheme::Explicit];
+    methods.extend_from_slice(&solvers);
     let opts = CompareOptions {
         cases,
         dts: a.dt.clone(),
@@ -247,7 +247,7 @@ fn stability(
     a: &CompareArgs,
     cfg: &Config,
     mesh: &spheroid::mesh::Mesh,
-    solver: LinearSolver,
+    scheme: Scheme,
 ) -> Result<(), Failure> {
     let mut dts = a.explicit_dt.clone().unwrap_or_else(|| a.dt.clone());
     dts.sort_by(f64::total_cmp);
@@ -256,7 +256,7 @@ fn stability(
         cfg,
         mesh,
         &dts,
-        solver,
+        scheme,
         &[10.0, 100.0],
         a.t_end,
         &mut |r| {

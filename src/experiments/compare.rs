@@ -33,7 +33,7 @@
 //! explicit Euler's is `explicit time / method time` (> 1: the method is
 //! faster).
 
-use crate::integrate::LinearSolver;
+use crate::integrate::Scheme;
 use crate::io::config::Config;
 use crate::mesh::Mesh;
 use crate::sim::{SimParams, Simulation};
@@ -69,22 +69,6 @@ impl std::str::FromStr for Case {
     }
 }
 
-/// An integrator to compare.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Method {
-    Explicit,
-    Implicit(LinearSolver),
-}
-
-impl std::fmt::Display for Method {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Method::Explicit => write!(f, "explicit"),
-            Method::Implicit(s) => write!(f, "implicit/{s}"),
-        }
-    }
-}
-
 /// What to compare.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CompareOptions {
@@ -97,7 +81,8 @@ pub struct CompareOptions {
     pub t_end: f64,
     /// Step of the explicit reference.
     pub ref_dt: f64,
-    pub methods: Vec<Method>,
+    /// The integrators to compare (named by [`Scheme`]'s `Display`).
+    pub methods: Vec<Scheme>,
     /// Wall-time budget of one run (seconds): a run over it stops there and
     /// is reported unfinished.
     pub budget_s: Option<f64>,
@@ -183,18 +168,8 @@ pub fn case_start(cfg: &Config, mesh: &Mesh, case: Case) -> (Simulation, SimPara
     (sim, p)
 }
 
-fn with_method(p: &SimParams, m: Method) -> SimParams {
-    match m {
-        Method::Explicit => SimParams {
-            implicit: false,
-            ..*p
-        },
-        Method::Implicit(solver) => SimParams {
-            implicit: true,
-            solver,
-            ..*p
-        },
-    }
+fn with_method(p: &SimParams, m: Scheme) -> SimParams {
+    SimParams { scheme: m, ..*p }
 }
 
 /// How a run to `t_end` ended.
@@ -380,7 +355,7 @@ pub fn compare(
     for &case in &opts.cases {
         let (start, p) = case_start(cfg, mesh, case);
         let mut sim = start.clone();
-        let pr = with_method(&p, Method::Explicit);
+        let pr = with_method(&p, Scheme::Explicit);
         let out = run_to(&mut sim, &pr, cfg.seed, opts.ref_dt, opts.t_end, None);
         if let Some(msg) = out.error.clone() {
             return Err(CompareError::Reference {
@@ -404,7 +379,7 @@ pub fn compare(
         rows.push(r);
         for &m in &opts.methods {
             let dts = match (m, &opts.explicit_dts) {
-                (Method::Explicit, Some(d)) => d,
+                (Scheme::Explicit, Some(d)) => d,
                 _ => &opts.dts,
             };
             for &dt in dts {
@@ -694,7 +669,7 @@ impl StabilityRow {
 pub fn stability_run(
     cfg: &Config,
     mesh: &Mesh,
-    method: Method,
+    method: Scheme,
     dt: f64,
     t_end: f64,
 ) -> StabilityRow {
@@ -761,13 +736,13 @@ pub fn stability_run(
 
 /// The stability scan: explicit Euler at each of `explicit_dts` (ascending);
 /// the largest `dt` below the first unstable one is the explicit limit; then
-/// `solver` at each multiple of that limit in `factors`. Returns the rows and
+/// `scheme` at each multiple of that limit in `factors`. Returns the rows and
 /// the limit (`None` if explicit Euler was unstable at the first `dt`).
 pub fn stability_scan(
     cfg: &Config,
     mesh: &Mesh,
     explicit_dts: &[f64],
-    solver: LinearSolver,
+    scheme: Scheme,
     factors: &[f64],
     t_end: f64,
     progress: &mut dyn FnMut(&StabilityRow),
@@ -775,7 +750,7 @@ pub fn stability_scan(
     let mut rows = Vec::new();
     let mut limit = None;
     for &dt in explicit_dts {
-        let r = stability_run(cfg, mesh, Method::Explicit, dt, t_end);
+        let r = stability_run(cfg, mesh, Scheme::Explicit, dt, t_end);
         progress(&r);
         let ok = r.stable();
         rows.push(r);
@@ -786,7 +761,7 @@ pub fn stability_scan(
     }
     if let Some(dt0) = limit {
         for &k in factors {
-            let r = stability_run(cfg, mesh, Method::Implicit(solver), k * dt0, t_end);
+            let r = stability_run(cfg, mesh, scheme, k * dt0, t_end);
             progress(&r);
             rows.push(r);
         }

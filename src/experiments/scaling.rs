@@ -26,7 +26,7 @@
 
 use crate::energy::hessian::{Approximation, Hessian};
 use crate::energy::{EnergyParams, Mechanics};
-use crate::integrate::{ImplicitError, LinearSolver, SemiImplicit};
+use crate::integrate::{ImplicitError, LinearSolver, Scheme, SemiImplicit};
 use crate::mesh::Vec3;
 use crate::tissue::Tissue;
 use faer::sparse::linalg::cholesky::{
@@ -72,11 +72,12 @@ impl FactorEstimate {
         A_BYTES_PER_NNZ * self.nnz_a as u64
     }
 
-    /// Estimated peak memory of a run with `solver` on this tissue (module docs).
-    pub fn run_bytes(&self, solver: LinearSolver) -> u64 {
+    /// Estimated peak memory of a semi-implicit run with `scheme` on this
+    /// tissue (module docs).
+    pub fn run_bytes(&self, scheme: &Scheme) -> u64 {
         let base = crate::io::config::memory_for_cells(self.cells);
         base + self.matrix_bytes()
-            + if needs_factor(solver) {
+            + if needs_factor(scheme) {
                 self.factor_bytes()
             } else {
                 0
@@ -101,13 +102,14 @@ impl FactorEstimate {
     }
 }
 
-/// Whether `solver` keeps a Cholesky factor of the full matrix (`Woodbury`
-/// factorizes only the cell-graph matrix `S`, which is small).
-pub fn needs_factor(solver: LinearSolver) -> bool {
-    !matches!(
-        solver,
-        LinearSolver::BlockJacobiPcg { .. } | LinearSolver::Woodbury
-    )
+/// Whether `scheme` keeps a Cholesky factor of the full matrix (the
+/// error-controlled step factorizes only the cell-graph matrix `S`, which is
+/// small; block-Jacobi CG factorizes nothing).
+pub fn needs_factor(scheme: &Scheme) -> bool {
+    match scheme {
+        Scheme::EventLimited(s) => !matches!(s, LinearSolver::BlockJacobiPcg { .. }),
+        Scheme::Explicit | Scheme::Controlled(_) => false,
+    }
 }
 
 /// Assemble the matrix of `t` once and run the symbolic analysis.
@@ -115,14 +117,14 @@ pub fn estimate_factor(t: &Tissue, p: &EnergyParams) -> Result<FactorEstimate, I
     estimate(t, p, true)
 }
 
-/// The sizes for `solver`: with the symbolic analysis only if it keeps a
+/// The sizes for `scheme`: with the symbolic analysis only if it keeps a
 /// factor (otherwise `nnz_l` and the scratch are 0).
 pub fn estimate_for(
     t: &Tissue,
     p: &EnergyParams,
-    solver: LinearSolver,
+    scheme: &Scheme,
 ) -> Result<FactorEstimate, ImplicitError> {
-    estimate(t, p, needs_factor(solver))
+    estimate(t, p, needs_factor(scheme))
 }
 
 fn estimate(t: &Tissue, p: &EnergyParams, symbolic: bool) -> Result<FactorEstimate, ImplicitError> {
@@ -239,7 +241,7 @@ pub fn bench_size(
         peak_rss_rise_mb: f64::NAN,
         skipped: None,
     };
-    let need = est.run_bytes(LinearSolver::Direct);
+    let need = est.run_bytes(&Scheme::EventLimited(LinearSolver::Direct));
     if let Some(avail) = available.filter(|&a| need > a) {
         row.skipped = Some(format!(
             "the factor needs about {:.1} GB (run {:.1} GB), more than the {:.1} GB available",

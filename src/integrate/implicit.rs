@@ -85,11 +85,6 @@ pub enum LinearSolver {
     /// steps between only evaluate forces and solve with the stored factor.
     /// Still first-order consistent (any bounded matrix is) and SPD.
     Lagged { refactor_every: u32 },
-    /// The error-controlled step of [`crate::integrate::semi_implicit`]
-    /// (Gauss–Newton `B + 2κGGᵀ`, Woodbury-preconditioned CG); the run loop
-    /// dispatches it there. This stepper (event limits, full matrix) does not
-    /// implement it and reports an error.
-    Woodbury,
 }
 
 /// Limits that keep a large step from jumping over an event.
@@ -498,14 +493,6 @@ impl SemiImplicit {
             LinearSolver::BlockJacobiPcg { tol, max_iter } => {
                 self.pcg(shift, tol, max_iter, false);
             }
-            LinearSolver::Woodbury => {
-                return Err(ImplicitError::Factorization {
-                    time,
-                    dt: 1.0 / shift,
-                    reason: "the woodbury solver is integrate::semi_implicit's, not this stepper's"
-                        .into(),
-                });
-            }
             LinearSolver::Lagged { .. } => {
                 if self.factor_shift != Some(shift) {
                     self.factorize(time, shift)?;
@@ -673,7 +660,6 @@ impl std::fmt::Display for LinearSolver {
             }
             LinearSolver::BlockJacobiPcg { .. } => write!(f, "block-jacobi-pcg"),
             LinearSolver::Lagged { refactor_every } => write!(f, "lagged/{refactor_every}"),
-            LinearSolver::Woodbury => write!(f, "woodbury"),
         }
     }
 }

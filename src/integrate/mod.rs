@@ -20,6 +20,49 @@ use crate::mesh::Vec3;
 use crate::tissue::Tissue;
 use semi_implicit::ControllerState;
 
+/// The time-stepping scheme of a run: the config keys `integrator.kind` and
+/// `integrator.solver` ([`crate::io::config::Config::scheme`]), and a method
+/// of [`crate::experiments::compare`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Scheme {
+    /// Explicit Euler (`kind = "explicit"`).
+    Explicit,
+    /// Linearly implicit backward Euler with event limits, its full matrix
+    /// solved by the given solver ([`SemiImplicit`]; `kind = "implicit"`,
+    /// solver `"direct"`, `"lagged"`, `"frozen_pcg"` or `"block_jacobi"`).
+    EventLimited(LinearSolver),
+    /// The error-controlled semi-implicit step with its parameters
+    /// ([`semi_implicit`]; `kind = "implicit"`, solver `"woodbury"`).
+    Controlled(semi_implicit::Params),
+}
+
+impl Scheme {
+    /// Whether the scheme is semi-implicit.
+    pub fn is_implicit(&self) -> bool {
+        !matches!(self, Scheme::Explicit)
+    }
+
+    /// The name of its linear solver (`None` for explicit Euler).
+    pub fn solver_name(&self) -> Option<String> {
+        match self {
+            Scheme::Explicit => None,
+            Scheme::EventLimited(s) => Some(s.to_string()),
+            Scheme::Controlled(_) => Some("woodbury".into()),
+        }
+    }
+}
+
+/// `explicit`, or `implicit/` and the solver's name (`implicit/direct`,
+/// `implicit/woodbury`, …): the method column of the comparisons' tables.
+impl std::fmt::Display for Scheme {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.solver_name() {
+            None => write!(f, "explicit"),
+            Some(s) => write!(f, "implicit/{s}"),
+        }
+    }
+}
+
 /// The steppers behind one type. Both report failures as one error type,
 /// [`ImplicitError`] (an explicit step can only meet a non-finite force);
 /// nothing moves on an error.
@@ -83,23 +126,15 @@ impl Stepper {
         }
     }
 
-    /// The scheme: 0 explicit, 1 event-limited, 2 error-controlled.
-    fn scheme(&self) -> u8 {
-        match self {
-            Stepper::Explicit(_) => 0,
-            Stepper::SemiImplicit(_) => 1,
-            Stepper::Controlled(_) => 2,
-        }
-    }
-
-    /// Whether this stepper is the one `implicit` and `solver` select.
-    pub fn is_for(&self, implicit: bool, solver: LinearSolver) -> bool {
-        self.scheme()
-            == match (implicit, solver) {
-                (false, _) => 0,
-                (true, LinearSolver::Woodbury) => 2,
-                (true, _) => 1,
-            }
+    /// Whether this stepper is the kind `scheme` selects (its solver and
+    /// parameters aside).
+    pub fn is_for(&self, scheme: &Scheme) -> bool {
+        matches!(
+            (self, scheme),
+            (Stepper::Explicit(_), Scheme::Explicit)
+                | (Stepper::SemiImplicit(_), Scheme::EventLimited(_))
+                | (Stepper::Controlled(_), Scheme::Controlled(_))
+        )
     }
 }
 

@@ -81,6 +81,7 @@ use toml::{Table, Value};
 pub use crate::biology::proliferation::Profile;
 use crate::biology::proliferation::ProliferationParams;
 use crate::energy::EnergyParams;
+use crate::integrate::Scheme;
 use crate::mesh::Vec3;
 
 /// The published default configuration (`configs/default.toml`), compiled in.
@@ -335,10 +336,13 @@ pub enum ImplicitSolver {
 }
 
 impl IntegratorConfig {
-    /// The linear solver these keys describe.
-    pub fn linear_solver(&self) -> crate::integrate::LinearSolver {
+    /// The semi-implicit scheme `solver` selects (whatever `kind` says): the
+    /// error-controlled step for `"woodbury"` (its rearrangement threshold
+    /// `l_th` from the rearrangement keys), the event-limited one with its
+    /// linear solver for the others.
+    pub fn implicit_scheme(&self, l_th: f64) -> Scheme {
         use crate::integrate::LinearSolver as L;
-        match self.solver {
+        Scheme::EventLimited(match self.solver {
             ImplicitSolver::Direct => L::Direct,
             ImplicitSolver::FrozenPcg => L::FrozenPcg {
                 refactor_every: self.refactor_every,
@@ -352,20 +356,17 @@ impl IntegratorConfig {
             ImplicitSolver::Lagged => L::Lagged {
                 refactor_every: self.refactor_every,
             },
-            ImplicitSolver::Woodbury => L::Woodbury,
-        }
-    }
-
-    /// The parameters of the `"woodbury"` step (`l_th` from the rearrangement keys).
-    pub fn semi_implicit(&self, l_th: f64) -> crate::integrate::semi_implicit::Params {
-        crate::integrate::semi_implicit::Params {
-            error_tol: self.error_tol,
-            dt_min: self.dt_min,
-            dt_max: self.dt_max,
-            cg_tol: self.pcg_tol,
-            l_th,
-            ..Default::default()
-        }
+            ImplicitSolver::Woodbury => {
+                return Scheme::Controlled(crate::integrate::semi_implicit::Params {
+                    error_tol: self.error_tol,
+                    dt_min: self.dt_min,
+                    dt_max: self.dt_max,
+                    cg_tol: self.pcg_tol,
+                    l_th,
+                    ..Default::default()
+                })
+            }
+        })
     }
 }
 
@@ -560,6 +561,21 @@ impl Config {
             tau_m: a.tau_m,
             gamma0: a.gamma0,
         }
+    }
+
+    /// The time-stepping scheme (`integrator.kind`, `integrator.solver` and
+    /// the solver's keys).
+    pub fn scheme(&self) -> Scheme {
+        match self.integrator.kind {
+            IntegratorKind::Explicit => Scheme::Explicit,
+            IntegratorKind::Implicit => self.implicit_scheme(),
+        }
+    }
+
+    /// The semi-implicit scheme `integrator.solver` selects, whatever
+    /// `integrator.kind` says.
+    pub fn implicit_scheme(&self) -> Scheme {
+        self.integrator.implicit_scheme(self.rearrangement.l_th)
     }
 
     /// The rearrangement thresholds (`[rearrangement]`).
