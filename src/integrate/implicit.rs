@@ -115,8 +115,8 @@ pub struct EventLimits {
 impl Default for EventLimits {
     fn default() -> Self {
         Self {
-            l_th: 0.01,
-            seen_below: 0.01,
+            l_th: crate::rewrite::transitions::DEFAULT_L_TH,
+            seen_below: crate::rewrite::transitions::DEFAULT_L_TH,
             edge_margin: 0.005,
             v_div: 2.0,
             volume_margin: 0.01,

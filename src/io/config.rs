@@ -81,7 +81,6 @@ use toml::{Table, Value};
 pub use crate::biology::proliferation::Profile;
 use crate::biology::proliferation::ProliferationParams;
 use crate::energy::EnergyParams;
-use crate::integrate::Scheme;
 use crate::mesh::Vec3;
 
 /// The published default configuration (`configs/default.toml`), compiled in.
@@ -340,8 +339,8 @@ impl IntegratorConfig {
     /// error-controlled step for `"woodbury"` (its rearrangement threshold
     /// `l_th` from the rearrangement keys), the event-limited one with its
     /// linear solver for the others.
-    pub fn implicit_scheme(&self, l_th: f64) -> Scheme {
-        use crate::integrate::LinearSolver as L;
+    pub fn implicit_scheme(&self, l_th: f64) -> crate::integrate::Scheme {
+        use crate::integrate::{LinearSolver as L, Scheme};
         Scheme::EventLimited(match self.solver {
             ImplicitSolver::Direct => L::Direct,
             ImplicitSolver::FrozenPcg => L::FrozenPcg {
@@ -565,16 +564,16 @@ impl Config {
 
     /// The time-stepping scheme (`integrator.kind`, `integrator.solver` and
     /// the solver's keys).
-    pub fn scheme(&self) -> Scheme {
+    pub fn scheme(&self) -> crate::integrate::Scheme {
         match self.integrator.kind {
-            IntegratorKind::Explicit => Scheme::Explicit,
+            IntegratorKind::Explicit => crate::integrate::Scheme::Explicit,
             IntegratorKind::Implicit => self.implicit_scheme(),
         }
     }
 
     /// The semi-implicit scheme `integrator.solver` selects, whatever
     /// `integrator.kind` says.
-    pub fn implicit_scheme(&self) -> Scheme {
+    pub fn implicit_scheme(&self) -> crate::integrate::Scheme {
         self.integrator.implicit_scheme(self.rearrangement.l_th)
     }
 
@@ -1216,12 +1215,21 @@ mod tests {
             crate::rewrite::RearrangementParams::default(),
             c.rearrangement_params()
         );
+        // ℓ_th: one owner, `rewrite::transitions::DEFAULT_L_TH`, used by
+        // every default that needs it.
+        let l_th = c.rearrangement.l_th;
+        assert_eq!(crate::rewrite::transitions::DEFAULT_L_TH, l_th);
         let limits = crate::integrate::EventLimits::default();
-        assert_eq!(limits.l_th, c.rearrangement.l_th);
+        assert_eq!(limits.l_th, l_th);
+        assert_eq!(limits.seen_below, l_th);
         assert_eq!(limits.v_div, c.proliferation.division_volume);
         assert_eq!(
-            crate::rewrite::division::REFERENCE_L_TH,
-            c.rearrangement.l_th
+            crate::integrate::semi_implicit::Params::default().l_th,
+            l_th
+        );
+        assert_eq!(
+            crate::rewrite::DEFAULT_EPS,
+            crate::rewrite::near_vertex_eps(l_th)
         );
         assert_eq!(c.run.t_max, None);
     }

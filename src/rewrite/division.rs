@@ -89,12 +89,10 @@ use rand::{Rng, RngExt};
 use rand_distr::{Distribution, UnitSphere};
 use std::collections::BTreeMap;
 
-/// The rearrangement threshold `ℓ_th` of the published runs (MODEL.md §7).
-pub const REFERENCE_L_TH: f64 = 0.01;
-
-/// The default near-vertex tolerance `ε = 1e-3 · ℓ_th = 1e-5`: small against
-/// every length the model resolves, large against rounding.
-pub const DEFAULT_EPS: f64 = 1e-3 * REFERENCE_L_TH;
+/// The default near-vertex tolerance `ε = 1e-3 · ℓ_th = 1e-5` (at
+/// [`super::transitions::DEFAULT_L_TH`]): small against every length the
+/// model resolves, large against rounding.
+pub const DEFAULT_EPS: f64 = 1e-3 * super::transitions::DEFAULT_L_TH;
 
 /// The near-vertex tolerance for a given rearrangement threshold: `1e-3 · ℓ_th`.
 pub fn near_vertex_eps(l_th: f64) -> f64 {
@@ -833,6 +831,9 @@ mod tests {
             "{s}"
         );
         assert!(!e.is_plane_specific());
-        assert_eq!(near_vertex_eps(REFERENCE_L_TH), DEFAULT_EPS);
+        assert_eq!(
+            near_vertex_eps(crate::rewrite::transitions::DEFAULT_L_TH),
+            DEFAULT_EPS
+        );
     }
 }

@@ -55,6 +55,11 @@ use crate::mesh::{
 };
 use serde::{Deserialize, Serialize};
 
+/// The rearrangement threshold `ℓ_th` of the published runs (MODEL.md §7;
+/// `rearrangement.l_th` in `configs/default.toml`): the one owner of the
+/// default wherever one is needed without a configuration.
+pub const DEFAULT_L_TH: f64 = 0.01;
+
 /// Thresholds of the rearrangement rules (MODEL.md §7; config section
 /// `[rearrangement]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -71,7 +76,7 @@ impl Default for RearrangementParams {
     /// The reference values `ℓ_th = 0.01`, `ℓ_new = 0.001`, minimum age `0.02`.
     fn default() -> Self {
         Self {
-            l_th: 0.01,
+            l_th: DEFAULT_L_TH,
             l_new: 0.001,
             min_age: 0.02,
         }

@@ -86,7 +86,7 @@ impl Default for Params {
             max_cg: 200,
             merge: 3.0,
             cone: 1.0,
-            l_th: 0.01,
+            l_th: crate::rewrite::transitions::DEFAULT_L_TH,
         }
     }
 }
