@@ -464,15 +464,15 @@ impl RunState {
             volume: shape.volume,
             area: shape.area,
             v: shape.reduced_volume,
-            s: shape.reduced_perimeter,
+            s: or_nan(shape.reduced_perimeter),
             energy,
             divisions: c.divisions,
             i_to_h: c.i_to_h,
             h_to_i: c.h_to_i,
             layer_census: census,
             side_histogram: shape.side_histogram,
-            s_mean: shape.s_mean,
-            s_std: shape.s_std,
+            s_mean: or_nan(shape.s_mean),
+            s_std: or_nan(shape.s_std),
         }
     }
 
@@ -573,29 +573,34 @@ impl RunState {
     }
 }
 
-/// The shape measures of one state.
+/// The shape measures of one state; a measure that is undefined is `None`.
 struct Shape {
     volume: f64,
     area: f64,
     reduced_volume: f64,
-    reduced_perimeter: f64,
+    reduced_perimeter: Option<f64>,
     side_histogram: std::collections::BTreeMap<usize, usize>,
     /// `S` over the six central sections of [`analysis::sections`]: mean, std.
-    s_mean: f64,
-    s_std: f64,
+    s_mean: Option<f64>,
+    s_std: Option<f64>,
+}
+
+/// An undefined measure as the run's tables and checkpoints record it: NaN
+/// (written `NaN` in the CSV tables, `null` in `summary.json`).
+fn or_nan(x: Option<f64>) -> f64 {
+    x.unwrap_or(f64::NAN)
 }
 
 /// `V`, `A`, `v`, side numbers, `S` of the central section normal to
-/// `normal` (NaN when the section is empty or does not close) and the mean
-/// and standard deviation of `S` over [`analysis::sections`].
+/// `normal` (`None` when the section is empty or does not close) and the
+/// mean and standard deviation of `S` over [`analysis::sections`].
 fn measure(m: &crate::mesh::Mesh, normal: crate::mesh::Vec3) -> Shape {
     let volume = analysis::tissue_volume(m);
     let area = analysis::exterior_area(m);
     let s = analysis::central_section(m, normal)
         .ok()
-        .and_then(|x| x.reduced_perimeter())
-        .unwrap_or(f64::NAN);
-    let (s_mean, s_std) = analysis::sections::s_mean_std(m);
+        .and_then(|x| x.reduced_perimeter());
+    let (s_mean, s_std) = analysis::sections::s_mean_std(m).unzip();
     Shape {
         volume,
         area,
@@ -758,9 +763,9 @@ pub fn analyze_folder(
             sh.volume,
             sh.area,
             sh.reduced_volume,
-            sh.reduced_perimeter,
-            sh.s_mean,
-            sh.s_std
+            or_nan(sh.reduced_perimeter),
+            or_nan(sh.s_mean),
+            or_nan(sh.s_std)
         ));
         let svg = section_picture(&m, &layers, lambda, &config, *t);
         let name = out_dir.join(format!("section_{k:05}.svg"));

@@ -401,7 +401,7 @@ fn the_time_series_and_summary_have_s_over_six_sections() {
     assert_eq!(rows.len(), 5);
     for (k, row) in rows.iter().enumerate() {
         let m = spheroid::io::vtu::read(&dir.join(format!("snapshots/snap_{k:05}.vtu"))).unwrap();
-        let st = s_over_sections(&m).unwrap();
+        let st = s_over_sections(&m).unwrap().unwrap();
         let (mean, std): (f64, f64) = (row[14].parse().unwrap(), row[15].parse().unwrap());
         assert!(
             (mean - st.mean).abs() < 1e-9 && (std - st.std).abs() < 1e-9,

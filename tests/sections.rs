@@ -48,14 +48,14 @@ fn sphere_approximations_have_s_near_one_in_every_direction() {
     let mut errors = Vec::new();
     for levels in [2, 3, 4] {
         let m = icosphere(levels, [1.0; 3]);
-        let st = s_over_sections(&m).unwrap();
+        let st = s_over_sections(&m).unwrap().unwrap();
         for s in st.values {
             assert!(s > 1.0 && s < 1.02, "level {levels}: S = {s}");
         }
         let (mean, std) = mean_std(&st.values);
         assert!((st.mean - mean).abs() < 1e-15 && (st.std - std).abs() < 1e-15);
         assert!(st.std < 0.2 * (st.mean - 1.0), "level {levels}: {st:?}");
-        assert_eq!(s_mean_std(&m), (st.mean, st.std));
+        assert_eq!(s_mean_std(&m), Some((st.mean, st.std)));
         errors.push(st.mean - 1.0);
     }
     // Finer approximations are rounder: the excess over 1 shrinks about 4× a level.
@@ -70,7 +70,7 @@ fn sphere_approximations_have_s_near_one_in_every_direction() {
 fn an_ellipsoid_has_the_exact_section_values_and_their_spread() {
     for axes in [[1.0, 1.0, 2.0], [1.0, 1.5, 2.5], [3.0, 1.0, 1.0]] {
         let m = icosphere(5, axes);
-        let st = s_over_sections(&m).unwrap();
+        let st = s_over_sections(&m).unwrap().unwrap();
         let exact: Vec<f64> = section_directions()
             .iter()
             .map(|&n| ellipsoid_section_s(axes, n))
@@ -102,7 +102,7 @@ fn sections_closer_to_the_long_axis_of_an_elongated_body_are_rounder() {
     // The body (1, 1, 2) seen along each direction: the sections holding the
     // long axis are the least round.
     let axes = [1.0, 1.0, 2.0];
-    let st = s_over_sections(&icosphere(4, axes)).unwrap();
+    let st = s_over_sections(&icosphere(4, axes)).unwrap().unwrap();
     let d = section_directions();
     for k in 0..6 {
         for j in 0..6 {
@@ -112,4 +112,48 @@ fn sections_closer_to_the_long_axis_of_an_elongated_body_are_rounder() {
             }
         }
     }
+}
+
+/// Two unit cubes, `[0, 1]³` and the same shifted by 3 along x: a tissue
+/// whose centre lies in the gap between them.
+fn two_cubes() -> spheroid::mesh::Mesh {
+    let mut pos = Vec::new();
+    let mut faces = Vec::new();
+    for (cell, x0) in [(0, 0.0), (1, 3.0)] {
+        let b = pos.len();
+        for i in 0..8 {
+            let bit = |k: usize| ((i >> k) & 1) as f64;
+            pos.push(Vec3::new(x0 + bit(0), bit(1), bit(2)));
+        }
+        // Loops anticlockwise seen from outside.
+        for q in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
+            faces.push((q.iter().map(|&k| b + k).collect(), cell, None));
+        }
+    }
+    spheroid::mesh::Mesh::from_polygons(pos, &faces, 2).unwrap()
+}
+
+#[test]
+fn s_over_sections_is_undefined_when_a_section_is_empty() {
+    let m = two_cubes();
+    // The sections containing the x axis cut both cubes; the one normal to
+    // (1, φ, 0) passes through the gap only.
+    let centre = spheroid::geometry::tissue_centre(&m);
+    let s = |n: Vec3| {
+        spheroid::analysis::cross_section(&m, centre, n)
+            .unwrap()
+            .reduced_perimeter()
+    };
+    let d = section_directions();
+    assert!(s(d[0]).is_some() && s(d[1]).is_some());
+    assert_eq!(s(d[2]), None);
+    assert_eq!(s_over_sections(&m).unwrap(), None);
+    assert_eq!(s_mean_std(&m), None);
 }

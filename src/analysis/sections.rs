@@ -9,8 +9,9 @@
 //! directions: any two make the same angle, `arccos(1/√5) ≈ 63.4°`, and their
 //! projectors sum to `2 I`, so no axis of the tissue is favoured. The reported
 //! values are the mean of the six `S` and their standard deviation
-//! (denominator `n − 1 = 5`), NaN when any of the six sections is empty or
-//! does not close.
+//! (denominator `n − 1 = 5`); like `S` of one section
+//! ([`super::CrossSection::reduced_perimeter`]) they are `None` when
+//! undefined: when any of the six sections is empty (or does not close).
 
 use super::section::{central_section, SectionError};
 use crate::mesh::{Mesh, Vec3};
@@ -32,40 +33,45 @@ pub fn section_directions() -> [Vec3; N_DIRECTIONS] {
     .map(|v| v.normalize())
 }
 
-/// `S` over the central sections of [`section_directions`].
+/// `S` over the central sections of [`section_directions`], every one of
+/// them defined.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SectionStats {
-    /// `S` of each section, in the order of [`section_directions`] (NaN for
-    /// an empty section).
+    /// `S` of each section, in the order of [`section_directions`].
     pub values: [f64; N_DIRECTIONS],
-    /// Their mean (NaN if any is NaN).
+    /// Their mean.
     pub mean: f64,
-    /// Their standard deviation, denominator `n − 1` (NaN if any is NaN).
+    /// Their standard deviation, denominator `n − 1`.
     pub std: f64,
 }
 
-/// `S` of the six central sections, their mean and standard deviation.
-pub fn s_over_sections(mesh: &Mesh) -> Result<SectionStats, SectionError> {
-    let mut values = [f64::NAN; N_DIRECTIONS];
+/// `S` of the six central sections, their mean and standard deviation;
+/// `None` when a section is empty.
+pub fn s_over_sections(mesh: &Mesh) -> Result<Option<SectionStats>, SectionError> {
+    let mut values = [0.0; N_DIRECTIONS];
     for (k, n) in section_directions().into_iter().enumerate() {
-        values[k] = central_section(mesh, n)?
-            .reduced_perimeter()
-            .unwrap_or(f64::NAN);
+        match central_section(mesh, n)?.reduced_perimeter() {
+            Some(s) => values[k] = s,
+            None => return Ok(None),
+        }
     }
     let n = N_DIRECTIONS as f64;
     let mean = values.iter().sum::<f64>() / n;
     let var = values.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    Ok(SectionStats {
+    Ok(Some(SectionStats {
         values,
         mean,
         std: var.sqrt(),
-    })
+    }))
 }
 
-/// The mean and standard deviation of [`s_over_sections`], NaN when a section
-/// is empty or does not close (as a run records them).
-pub fn s_mean_std(mesh: &Mesh) -> (f64, f64) {
-    s_over_sections(mesh).map_or((f64::NAN, f64::NAN), |s| (s.mean, s.std))
+/// The mean and standard deviation of [`s_over_sections`]; `None` when a
+/// section is empty or does not close.
+pub fn s_mean_std(mesh: &Mesh) -> Option<(f64, f64)> {
+    s_over_sections(mesh)
+        .ok()
+        .flatten()
+        .map(|s| (s.mean, s.std))
 }
 
 #[cfg(test)]

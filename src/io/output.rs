@@ -32,6 +32,8 @@ pub struct Observation {
     pub volume: f64,
     pub area: f64,
     pub v: f64,
+    /// `S` of the central section; NaN when undefined (the tables' and the
+    /// checkpoint's encoding of [`crate::analysis::ShapeMeasures::s`]'s `None`).
     #[serde(rename = "S")]
     pub s: f64,
     pub energy: f64,
@@ -43,7 +45,8 @@ pub struct Observation {
     /// Exterior faces by side count.
     pub side_histogram: BTreeMap<usize, usize>,
     /// The mean of `S` over the six central sections of
-    /// [`crate::analysis::sections`] (NaN if one is empty).
+    /// [`crate::analysis::sections`] (NaN if one is empty: the encoding of
+    /// [`crate::analysis::sections::s_mean_std`]'s `None`).
     #[serde(rename = "S6_mean", default = "nan")]
     pub s_mean: f64,
     /// Their standard deviation (denominator `n − 1`).
