@@ -440,14 +440,14 @@ impl RunState {
         let mut census: Vec<usize> = Vec::new();
         let (mut living, mut necrotic) = (0, 0);
         for c in m.cells() {
-            let l = t.layer[c.idx()] as usize;
-            if l >= 1 {
+            let layer = t.layer[c.idx()];
+            if let Some(l) = layer.depth().map(|l| l as usize) {
                 if census.len() < l {
                     census.resize(l, 0);
                 }
                 census[l - 1] += 1;
             }
-            if l >= 1 && l as u32 <= lambda {
+            if crate::biology::proliferation::is_living(layer, lambda) {
                 living += 1;
             } else {
                 necrotic += 1;
@@ -617,7 +617,11 @@ fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::
     use vtu::CellValues::*;
     let m = &t.mesh;
     let cells: Vec<_> = m.cells().collect();
-    let layer: Vec<i64> = cells.iter().map(|c| t.layer[c.idx()] as i64).collect();
+    // The snapshots' `layer` column: the depth, 0 for none.
+    let layer: Vec<i64> = cells
+        .iter()
+        .map(|c| t.layer[c.idx()].depth().map_or(0, i64::from))
+        .collect();
     let necrotic: Vec<u8> = cells
         .iter()
         .map(|c| !crate::biology::proliferation::is_living(t.layer[c.idx()], lambda) as u8)
@@ -657,7 +661,7 @@ fn legend(config: &Config, m: &crate::mesh::Mesh, time: f64) -> Vec<(String, Str
 /// The cross-section picture of a tissue (an SVG; a note in it if the section is empty).
 pub fn section_picture(
     m: &crate::mesh::Mesh,
-    layers: &[u32],
+    layers: &[crate::tissue::Layer],
     lambda: u32,
     config: &Config,
     time: f64,
@@ -684,7 +688,7 @@ fn cross_section_picture(t: &crate::tissue::Tissue, lambda: u32, config: &Config
 /// framed on the tissue or with the camera and scale of `frame`.
 pub fn view_pictures(
     m: &crate::mesh::Mesh,
-    layers: &[u32],
+    layers: &[crate::tissue::Layer],
     lambda: u32,
     config: &Config,
     time: f64,

@@ -26,6 +26,56 @@ pub enum FaceClass {
     Bulk,
 }
 
+/// A cell's layer: its distance from the exterior in the cell graph (1 for a
+/// cell that owns an exterior face, [`Layer::SURFACE`]), or [`Layer::NONE`]
+/// for a dead slot and for a cell not reached from the surface.
+///
+/// Held (and serialized, so checkpoints keep their bytes) as the depth with
+/// 0 for none; the depth is read through [`Layer::depth`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[repr(transparent)]
+#[serde(transparent)]
+pub struct Layer(u32);
+
+impl Layer {
+    /// No layer: a dead slot, or a cell not reached from the surface.
+    pub const NONE: Layer = Layer(0);
+    /// The cells that own an exterior face.
+    pub const SURFACE: Layer = Layer(1);
+
+    /// The layer at `depth` (1: [`Layer::SURFACE`]).
+    ///
+    /// # Panics
+    /// If `depth` is 0 (no layer is [`Layer::NONE`]).
+    pub const fn new(depth: u32) -> Layer {
+        assert!(depth >= 1, "layers count from 1 (no layer is Layer::NONE)");
+        Layer(depth)
+    }
+
+    /// The depth (1 at the surface), `None` for [`Layer::NONE`].
+    pub const fn depth(self) -> Option<u32> {
+        if self.0 == 0 {
+            None
+        } else {
+            Some(self.0)
+        }
+    }
+
+    /// Whether this is [`Layer::NONE`].
+    pub const fn is_none(self) -> bool {
+        self.0 == 0
+    }
+
+    /// The next layer inward.
+    ///
+    /// # Panics
+    /// On [`Layer::NONE`], which has no next layer.
+    pub const fn deeper(self) -> Layer {
+        assert!(self.0 != 0, "Layer::NONE has no deeper layer");
+        Layer(self.0 + 1)
+    }
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Tissue {
     pub mesh: Mesh,
@@ -35,9 +85,9 @@ pub struct Tissue {
     pub target_volume: Vec<f64>,
     /// Whether each cell is growing (its `V0` rising towards division).
     pub growing: Vec<bool>,
-    /// Layer index `l` of each cell (1 = owns an exterior face; 0 for a dead
-    /// slot or a cell not reached from the surface); written by biology.
-    pub layer: Vec<u32>,
+    /// The layer of each cell slot ([`Layer::NONE`] for a dead slot or a
+    /// cell not reached from the surface); written by biology.
+    pub layer: Vec<Layer>,
     /// Tension class of each face slot, from the layers and `λ`; written by
     /// biology with the layers (not stored in checkpoints: a loaded tissue is
     /// classified again from its stored layers).
@@ -84,7 +134,7 @@ impl Tissue {
     pub fn sync_capacity(&mut self) {
         self.target_volume.resize(self.mesh.cell_capacity(), 1.0);
         self.growing.resize(self.mesh.cell_capacity(), false);
-        self.layer.resize(self.mesh.cell_capacity(), 0);
+        self.layer.resize(self.mesh.cell_capacity(), Layer::NONE);
         self.edge_tension.resize(self.mesh.edge_capacity(), 0.0);
         self.edge_birth
             .resize(self.mesh.edge_capacity(), f64::NEG_INFINITY);

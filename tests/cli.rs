@@ -368,6 +368,8 @@ fn the_default_run_grows_a_valid_spheroid_to_300_cells() {
     assert!(m.n_cells() >= 300);
     let layers = spheroid::biology::layers(&m);
     // λ = 1: a necrotic core has formed.
-    assert!(m.cells().any(|c| layers[c.idx()] > 1));
+    assert!(m
+        .cells()
+        .any(|c| layers[c.idx()].depth().is_some_and(|l| l > 1)));
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -154,12 +154,14 @@ fn mixed_layers_and_random_stream_independent_of_layers() {
     let cells: Vec<_> = mixed.mesh.cells().collect();
     for &c in &cells {
         if c.idx() % 2 == 0 {
-            mixed.layer[c.idx()] = 2;
+            mixed.layer[c.idx()] = spheroid::tissue::Layer::new(2);
         }
     }
     let living = |t: &Tissue, e: EdgeId| {
         t.mesh.edge_regions(e).iter().any(|r| match r {
-            Region::Cell(c) => (1..=lambda).contains(&t.layer[c.idx()]),
+            Region::Cell(c) => t.layer[c.idx()]
+                .depth()
+                .is_some_and(|l| (1..=lambda).contains(&l)),
             Region::Exterior => false,
         })
     };

@@ -1112,7 +1112,7 @@ fn sweep_draws_tensions_with_current_layers() {
     let ed = t.mesh.edge(e);
     let (c4, c5) = (fourth(&t.mesh, e, ed.tail), fourth(&t.mesh, e, ed.head));
     let inner = if c4.is_exterior() { c5 } else { c4 }.cell().unwrap();
-    assert!(t.layer[inner.idx()] >= 2);
+    assert!(t.layer[inner.idx()].depth().is_some_and(|l| l >= 2));
     shrink_edge(&mut t.mesh, e, 1.5 * L_TH);
     let mut tracker = Production::new(&t);
     shrink_edge(&mut t.mesh, e, 0.5 * L_TH);
@@ -1125,7 +1125,7 @@ fn sweep_draws_tensions_with_current_layers() {
         stationary_draw(1.0, s, &mut rng)
     });
     assert_eq!(rep.i_to_h, 1);
-    assert_eq!(t.layer[inner.idx()], 1);
+    assert_eq!(t.layer[inner.idx()], spheroid::tissue::Layer::SURFACE);
     assert_eq!(calls.len(), 3);
     for (x, s) in calls {
         assert_eq!(s, 0.3, "{x}");

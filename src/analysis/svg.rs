@@ -4,6 +4,7 @@
 //! dependencies; coordinates are the plane's `(u, v)` frame with `v` up.
 
 use super::section::CrossSection;
+use crate::tissue::Layer;
 use std::fmt::Write as _;
 
 /// What a cut cell is, for its colour.
@@ -16,15 +17,16 @@ pub enum CellClass {
     Necrotic,
 }
 
-/// Classes of every cell slot from the layers (`0` = dead slot or not reached:
-/// `None`) and the proliferative depth `λ`: living when `1 ≤ l ≤ λ`.
-pub fn classes_from_layers(layers: &[u32], lambda: u32) -> Vec<Option<CellClass>> {
+/// Classes of every cell slot from the layers ([`Layer::NONE`], a dead slot
+/// or a cell not reached: `None`) and the proliferative depth `λ`: living
+/// when `1 ≤ l ≤ λ`.
+pub fn classes_from_layers(layers: &[Layer], lambda: u32) -> Vec<Option<CellClass>> {
     layers
         .iter()
-        .map(|&l| match l {
-            0 => None,
-            l if l <= lambda => Some(CellClass::Living { layer: l }),
-            _ => Some(CellClass::Necrotic),
+        .map(|&l| match l.depth() {
+            None => None,
+            Some(l) if l <= lambda => Some(CellClass::Living { layer: l }),
+            Some(_) => Some(CellClass::Necrotic),
         })
         .collect()
 }
@@ -226,7 +228,7 @@ pub fn cross_section_svg(
 /// [`crate::biology::layers`] returns them) and the proliferative depth `λ`.
 pub fn central_section_svg(
     mesh: &crate::mesh::Mesh,
-    layers: &[u32],
+    layers: &[crate::tissue::Layer],
     lambda: u32,
     legend: &[(String, String)],
 ) -> Result<String, super::SectionError> {

@@ -430,7 +430,7 @@ impl Render {
 /// classed by `layers` (by slot) and `λ`.
 pub fn standard_views(
     mesh: &Mesh,
-    layers: &[u32],
+    layers: &[crate::tissue::Layer],
     lambda: u32,
     legend: &[(String, String)],
 ) -> Result<[(&'static str, String); 2], ViewError> {
@@ -441,7 +441,7 @@ pub fn standard_views(
 /// frames of a movie, and `analyze`'s per-snapshot views, share one).
 pub fn standard_views_framed(
     mesh: &Mesh,
-    layers: &[u32],
+    layers: &[crate::tissue::Layer],
     lambda: u32,
     legend: &[(String, String)],
     frame: Option<&Frame>,

@@ -1,5 +1,5 @@
 use crate::mesh::{FaceId, Mesh, Region};
-use crate::tissue::{FaceClass, Tissue};
+use crate::tissue::{FaceClass, Layer, Tissue};
 use std::collections::VecDeque;
 
 /// Recompute the layers of `t` from its mesh and the face classes from them
@@ -38,14 +38,15 @@ pub fn new_tissue(mesh: Mesh, gamma0: f64, lambda: u32) -> Tissue {
     t
 }
 
-/// The layer of every cell slot (0 for dead slots and for cells not connected
-/// to the surface), by breadth-first search from the surface cells.
-pub fn layers(m: &Mesh) -> Vec<u32> {
-    let mut layer = vec![0u32; m.cell_capacity()];
+/// The layer of every cell slot ([`Layer::NONE`] for dead slots and for
+/// cells not connected to the surface), by breadth-first search from the
+/// surface cells.
+pub fn layers(m: &Mesh) -> Vec<Layer> {
+    let mut layer = vec![Layer::NONE; m.cell_capacity()];
     let mut queue = VecDeque::new();
     for c in m.cells() {
         if m.is_surface_cell(c) {
-            layer[c.idx()] = 1;
+            layer[c.idx()] = Layer::SURFACE;
             queue.push_back(c);
         }
     }
@@ -53,8 +54,8 @@ pub fn layers(m: &Mesh) -> Vec<u32> {
         let l = layer[c.idx()];
         for &(f, _) in m.cell_faces(c) {
             if let Some(Region::Cell(n)) = m.other_region(f, Region::Cell(c)) {
-                if layer[n.idx()] == 0 {
-                    layer[n.idx()] = l + 1;
+                if layer[n.idx()].is_none() {
+                    layer[n.idx()] = l.deeper();
                     queue.push_back(n);
                 }
             }
@@ -64,7 +65,7 @@ pub fn layers(m: &Mesh) -> Vec<u32> {
 }
 
 /// The class of face `f`, given the cells' layers and the proliferative depth `λ`.
-pub fn face_class(m: &Mesh, f: FaceId, layer: &[u32], lambda: u32) -> FaceClass {
+pub fn face_class(m: &Mesh, f: FaceId, layer: &[Layer], lambda: u32) -> FaceClass {
     let fc = m.face_cells(f);
     if fc.len() == 1 {
         return FaceClass::Exterior;
@@ -97,7 +98,11 @@ mod tests {
                         .into_iter()
                         .min()
                         .unwrap();
-                    assert_eq!(l[i + n * (j + n * k)], d as u32 + 1, "cell ({i},{j},{k})");
+                    assert_eq!(
+                        l[i + n * (j + n * k)],
+                        Layer::new(d as u32 + 1),
+                        "cell ({i},{j},{k})"
+                    );
                 }
             }
         }
@@ -122,16 +127,16 @@ mod tests {
     fn layers_of_the_fixture_aggregate() {
         let m = crate::testkit::fixture50_mesh();
         let l = layers(&m);
-        let ones = m.cells().filter(|c| l[c.idx()] == 1).count();
+        let ones = m.cells().filter(|c| l[c.idx()] == Layer::SURFACE).count();
         assert_eq!(ones, 45);
         // Every deeper cell touches a cell one layer up and none two up.
         for c in m.cells() {
-            let lc = l[c.idx()];
+            let lc = l[c.idx()].depth().unwrap_or(0);
             assert!(lc >= 1);
             let ns: Vec<u32> = m
                 .cell_neighbors(c)
                 .iter()
-                .filter_map(|(r, _)| r.cell().map(|n| l[n.idx()]))
+                .filter_map(|(r, _)| r.cell().map(|n| l[n.idx()].depth().unwrap_or(0)))
                 .collect();
             if lc > 1 {
                 assert!(ns.contains(&(lc - 1)));

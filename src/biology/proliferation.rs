@@ -11,7 +11,7 @@
 //! necrotic (its layer deepens) keeps growing: it committed to its division.
 
 use crate::mesh::CellId;
-use crate::tissue::Tissue;
+use crate::tissue::{Layer, Tissue};
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
@@ -51,20 +51,20 @@ impl Default for ProliferationParams {
     }
 }
 
-/// `f(l)`: zero for `l > λ` and for cells with no layer (`l = 0`).
-pub fn profile_factor(profile: Profile, layer: u32, lambda: u32) -> f64 {
-    if layer == 0 || layer > lambda {
+/// `f(l)`: zero for `l > λ` and for cells with no layer.
+pub fn profile_factor(profile: Profile, layer: Layer, lambda: u32) -> f64 {
+    let Some(l) = layer.depth().filter(|&l| l <= lambda) else {
         return 0.0;
-    }
+    };
     match profile {
-        Profile::Exponential => 0.5f64.powi(layer as i32 - 1),
+        Profile::Exponential => 0.5f64.powi(l as i32 - 1),
         Profile::Uniform => 1.0,
     }
 }
 
-/// Whether a cell of this layer is living.
-pub fn is_living(layer: u32, lambda: u32) -> bool {
-    layer >= 1 && layer <= lambda
+/// Whether a cell of this layer is living: `1 ≤ l ≤ λ`.
+pub fn is_living(layer: Layer, lambda: u32) -> bool {
+    layer.depth().is_some_and(|l| l <= lambda)
 }
 
 /// Let living, non-growing cells start to grow; returns how many started.
@@ -141,7 +141,7 @@ mod tests {
                 }
                 start_growth(&mut t, &p, dt, &mut rng);
                 for c in t.mesh.cells() {
-                    let l = t.layer[c.idx()] as usize;
+                    let l = t.layer[c.idx()].depth().unwrap_or(0) as usize;
                     tries[l] += 1;
                     hits[l] += t.growing[c.idx()] as usize;
                 }
@@ -151,7 +151,7 @@ mod tests {
                 if tries[l] == 0 {
                     continue;
                 }
-                let expect = p.k0 * profile_factor(profile, l as u32, lambda) * dt;
+                let expect = p.k0 * profile_factor(profile, Layer::new(l as u32), lambda) * dt;
                 let n = tries[l] as f64;
                 let got = hits[l] as f64 / n;
                 if expect == 0.0 {
@@ -185,10 +185,14 @@ mod tests {
 
     #[test]
     fn profiles_vanish_beyond_lambda() {
-        assert_eq!(profile_factor(Profile::Exponential, 1, 2), 1.0);
-        assert_eq!(profile_factor(Profile::Exponential, 2, 2), 0.5);
-        assert_eq!(profile_factor(Profile::Exponential, 3, 2), 0.0);
-        assert_eq!(profile_factor(Profile::Uniform, 2, 2), 1.0);
-        assert_eq!(profile_factor(Profile::Uniform, 3, 2), 0.0);
+        let l = Layer::new;
+        assert_eq!(profile_factor(Profile::Exponential, l(1), 2), 1.0);
+        assert_eq!(profile_factor(Profile::Exponential, l(2), 2), 0.5);
+        assert_eq!(profile_factor(Profile::Exponential, l(3), 2), 0.0);
+        assert_eq!(profile_factor(Profile::Uniform, l(2), 2), 1.0);
+        assert_eq!(profile_factor(Profile::Uniform, l(3), 2), 0.0);
+        // No layer: no growth.
+        assert_eq!(profile_factor(Profile::Uniform, Layer::NONE, 2), 0.0);
+        assert!(!is_living(Layer::NONE, 2));
     }
 }

@@ -20,7 +20,7 @@
 
 use super::proliferation::is_living;
 use crate::mesh::{EdgeId, Mesh};
-use crate::tissue::Tissue;
+use crate::tissue::{Layer, Tissue};
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
@@ -50,7 +50,7 @@ impl Default for ActivityParams {
 /// The noise amplitude `σ_e` of edge `e`: `sigma` if one of the cells around
 /// it is living (`1 ≤ layer ≤ lambda`), else 0. `layer` is indexed by cell slot
 /// (as [`Tissue::layer`]); a cell beyond its end counts as not living.
-pub fn edge_sigma(mesh: &Mesh, layer: &[u32], lambda: u32, sigma: f64, e: EdgeId) -> f64 {
+pub fn edge_sigma(mesh: &Mesh, layer: &[Layer], lambda: u32, sigma: f64, e: EdgeId) -> f64 {
     let alive = mesh.edge_faces(e).iter().any(|&f| {
         mesh.face_cells(f)
             .iter()

@@ -144,4 +144,20 @@ mod tests {
         let other = encode(&"text").unwrap();
         assert!(decode::<Vec<f64>>(&other, p).is_err());
     }
+
+    /// Layers are stored as they were before they had a type: the depth as
+    /// a `u32`, 0 for no layer; a checkpoint written with `Vec<u32>` layers
+    /// loads into `Vec<Layer>`.
+    #[test]
+    fn layers_keep_their_u32_encoding() {
+        use crate::tissue::Layer;
+        let raw: Vec<u32> = vec![0, 1, 2, 7, 0, 3];
+        let layers: Vec<Layer> = raw
+            .iter()
+            .map(|&l| if l == 0 { Layer::NONE } else { Layer::new(l) })
+            .collect();
+        assert_eq!(encode(&layers).unwrap(), encode(&raw).unwrap());
+        let back: Vec<Layer> = decode(&encode(&raw).unwrap(), Path::new("x")).unwrap();
+        assert_eq!(back, layers);
+    }
 }
