@@ -117,27 +117,26 @@ fn sections_closer_to_the_long_axis_of_an_elongated_body_are_rounder() {
 /// Two unit cubes, `[0, 1]³` and the same shifted by 3 along x: a tissue
 /// whose centre lies in the gap between them.
 fn two_cubes() -> spheroid::mesh::Mesh {
+    let cube = spheroid::testkit::cube_block(1);
     let mut pos = Vec::new();
     let mut faces = Vec::new();
-    for (cell, x0) in [(0, 0.0), (1, 3.0)] {
+    for (cell, dx) in [(0, 0.0), (1, 3.0)] {
         let b = pos.len();
-        for i in 0..8 {
-            let bit = |k: usize| ((i >> k) & 1) as f64;
-            pos.push(Vec3::new(x0 + bit(0), bit(1), bit(2)));
-        }
-        // Loops anticlockwise seen from outside.
-        for q in [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ] {
-            faces.push((q.iter().map(|&k| b + k).collect(), cell, None));
+        pos.extend(cube.positions().iter().map(|p| p + Vec3::new(dx, 0.0, 0.0)));
+        for f in cube.faces() {
+            // The loop outward for the cube.
+            let mut l: Vec<usize> = cube.face_vertices(f).iter().map(|v| b + v.idx()).collect();
+            if cube.face_cells(f)[0].1.f() < 0.0 {
+                l.reverse();
+            }
+            faces.push((l, cell, None));
         }
     }
-    spheroid::mesh::Mesh::from_polygons(pos, &faces, 2).unwrap()
+    let m = spheroid::mesh::Mesh::from_polygons(pos, &faces, 2).unwrap();
+    for c in m.cells() {
+        assert!((spheroid::geometry::cell_volume(&m, c) - 1.0).abs() < 1e-12);
+    }
+    m
 }
 
 #[test]

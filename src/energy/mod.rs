@@ -137,9 +137,9 @@ impl EnergyTerms {
 const PAR_MIN_FACES: usize = 4096;
 
 /// Energy and force evaluations of a tissue: its flattened topology
-/// ([`Topology`], the symbolic part, rebuilt by [`Mechanics::prepare`] only
+/// (`Topology`, the symbolic part, rebuilt by [`Mechanics::prepare`] only
 /// when the mesh's topology, the face classes or the tension parameters
-/// changed) and the buffers of one evaluation ([`Buffers`], the numeric part,
+/// changed) and the buffers of one evaluation (`Buffers`, the numeric part,
 /// sized from the topology and refilled by every evaluation). Once prepared,
 /// an evaluation allocates nothing, on one thread or on many.
 #[derive(Clone, Debug, Default)]
@@ -340,7 +340,7 @@ impl Mechanics {
         let row_bounds = &topo.chunk_rows;
         // Pass 1: face centres, vector areas and volume shares.
         {
-            let run = |(ch, ((fv, gc), ga)): (usize, ((&mut [f64], &mut [P4]), &mut [P4]))| {
+            let run = |(ch, ((fv, gc), ga)): GeometryJob<'_>| {
                 let mut out = GeometryOut {
                     g0: chunks[ch],
                     face_vol: fv,
@@ -381,53 +381,29 @@ impl Mechanics {
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
-            let run = |((ch, (vol, pr)), part): ((usize, (&mut [f64], &mut [f64])), &mut f64)| {
-                *part = cell_chunk(&ctx, ch * CHUNK, vol, pr)
-            };
             let ncell = buf.volume.len();
-            let vol = &mut buf.volume[..];
-            let pr = &mut buf.pressure[..ncell];
-            let parts = &mut buf.cell_parts[..];
-            if par {
-                vol.par_chunks_mut(CHUNK)
-                    .zip(pr.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .zip(parts.par_iter_mut())
-                    .for_each(run);
-            } else {
-                vol.chunks_mut(CHUNK)
-                    .zip(pr.chunks_mut(CHUNK))
-                    .enumerate()
-                    .zip(parts.iter_mut())
-                    .for_each(run);
-            }
-            in_order_sum(&buf.cell_parts)
+            chunked_sum(
+                par,
+                (&mut buf.volume[..], CHUNK),
+                (&mut buf.pressure[..ncell], CHUNK),
+                &mut buf.cell_parts,
+                |ch, vol, pr| cell_chunk(&ctx, ch * CHUNK, vol, pr),
+            )
         };
         // Pass 3: edges.
         let line_e = {
             let rows = &topo.edge_rows;
             let tension = &t.edge_tension;
-            let run = |((ch, (pull, len)), part): ((usize, (&mut [P4], &mut [f64])), &mut f64)| {
-                let r0 = ch * CHUNK / 4;
-                *part = edge_chunk(&rows[r0..r0 + pull.len()], tension, pos, pull, len)
-            };
-            let pull = &mut buf.edge_pull[..rows.len()];
-            let len = &mut buf.edge_len[..];
-            let parts = &mut buf.edge_parts[..];
-            if par {
-                pull.par_chunks_mut(CHUNK / 4)
-                    .zip(len.par_chunks_mut(CHUNK))
-                    .enumerate()
-                    .zip(parts.par_iter_mut())
-                    .for_each(run);
-            } else {
-                pull.chunks_mut(CHUNK / 4)
-                    .zip(len.chunks_mut(CHUNK))
-                    .enumerate()
-                    .zip(parts.iter_mut())
-                    .for_each(run);
-            }
-            in_order_sum(&buf.edge_parts)
+            chunked_sum(
+                par,
+                (&mut buf.edge_pull[..rows.len()], CHUNK / 4),
+                (&mut buf.edge_len[..], CHUNK),
+                &mut buf.edge_parts,
+                |ch, pull, len| {
+                    let r0 = ch * CHUNK / 4;
+                    edge_chunk(&rows[r0..r0 + pull.len()], tension, pos, pull, len)
+                },
+            )
         };
         // Pass 4: face areas and (with `grads`) every corner's gradient.
         let area_e = {
@@ -440,7 +416,7 @@ impl Mechanics {
                 pressure: &buf.pressure,
                 grads,
             };
-            let run = |((ch, (grad, area)), part): ((usize, (&mut [P4], &mut [f64])), &mut f64)| {
+            let run = |((ch, (grad, area)), part): SumJob<'_, P4, f64>| {
                 *part = corner_chunk(&ctx, chunks[ch], grad, area)
             };
             // (Without the zero row after the last.)
@@ -519,6 +495,42 @@ impl Mechanics {
             out.push(((next - prev).cross(co) + shared).to3());
         }
     }
+}
+
+/// A chunk of pass 1: its index and its slices of the face volume shares,
+/// group centres and vector areas.
+type GeometryJob<'a> = (usize, ((&'a mut [f64], &'a mut [P4]), &'a mut [P4]));
+
+/// A chunk of passes 2–4: its index, its slices of two outputs and its part
+/// of the pass's energy term.
+type SumJob<'a, A, B> = ((usize, (&'a mut [A], &'a mut [B])), &'a mut f64);
+
+/// A pass over `a` and `b` cut into chunks of `ca` and `cb` elements (as
+/// many chunks of each), on rayon's pool if `par`: `f` gets a chunk's index
+/// and slices and returns its part of an energy term, kept in `parts` (one
+/// per chunk); returns their sum in chunk order.
+fn chunked_sum<A: Send, B: Send>(
+    par: bool,
+    (a, ca): (&mut [A], usize),
+    (b, cb): (&mut [B], usize),
+    parts: &mut [f64],
+    f: impl Fn(usize, &mut [A], &mut [B]) -> f64 + Sync,
+) -> f64 {
+    let run = |((ch, (a, b)), part): SumJob<'_, A, B>| *part = f(ch, a, b);
+    if par {
+        a.par_chunks_mut(ca)
+            .zip(b.par_chunks_mut(cb))
+            .enumerate()
+            .zip(parts.par_iter_mut())
+            .for_each(run);
+    } else {
+        a.chunks_mut(ca)
+            .zip(b.chunks_mut(cb))
+            .enumerate()
+            .zip(parts.iter_mut())
+            .for_each(run);
+    }
+    in_order_sum(parts)
 }
 
 /// The chunks' parts of an energy term, added in chunk order (the same

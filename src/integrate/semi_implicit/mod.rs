@@ -505,7 +505,7 @@ pub fn vertex_of(lay: &Layout, i: usize) -> VertexId {
     lay.vertices[i]
 }
 
-/// The cost of the default step on one tissue (see [`bench`]); times in ms
+/// The cost of the default step on one tissue (see [`bench()`]); times in ms
 /// per step.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct BenchRow {
