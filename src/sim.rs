@@ -539,8 +539,13 @@ impl Simulation {
         } else {
             let st = stepper_for(&mut self.stepper.0, p);
             let mut unused = ControllerState::default();
-            let (terms, _) =
-                st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt, &mut unused)?;
+            let (terms, _) = st.step(
+                &mut self.tissue,
+                &mut self.mech,
+                &p.energy,
+                p.dt,
+                &mut unused,
+            )?;
             // Explicit Euler moved every vertex by dt·F.
             let (worst, fmax) = st
                 .forces()

@@ -97,6 +97,10 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.integrator.dt_min, 1e-7);
     assert_eq!(c.integrator.dt_max, 0.05);
     assert_eq!(c.integrator.pcg_tol, 1e-2);
+    assert_eq!(
+        c.integrator.error_norm,
+        spheroid::integrate::semi_implicit::ErrorNorm::Max
+    );
     assert_eq!(c.run.target_cells, 2000);
     assert_eq!(c.run.t_max, None);
     assert_eq!(c.run.output_every, 10.0);
@@ -104,7 +108,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.run.validate_every, 0.0);
     assert!(!c.run.movie);
     assert_eq!(c.analysis.section_normal, [0.0, 0.0, 1.0]);
-    assert_eq!(Config::keys().len(), 37);
+    assert_eq!(Config::keys().len(), 38);
 }
 
 #[test]

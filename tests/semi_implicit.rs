@@ -336,38 +336,44 @@ fn the_default_step_converges_to_explicit_euler_at_first_order() {
     // (At dt = 1e-2 an edge of this relaxation would jump through zero
     // length in one step, which the step refuses; from 5e-3 on it does not.)
     let dts: [f64; 4] = [5e-3, 2.5e-3, 1.25e-3, 6.25e-4];
-    let mut errs = Vec::new();
-    for dt in dts {
-        let mut t = t0.clone();
-        let mut st = Stepper::new(semi_implicit::Params {
-            dt_min: dt,
-            dt_max: dt,
-            error_tol: 1e9,
-            cg_tol: 1e-6,
-            // No rearrangements in this relaxation: no refusal of a step
-            // that takes an edge through zero (ℓ_th out of reach), the same
-            // merged blocks (merge · ℓ_th = 0.03) and no line tension.
-            l_th: 1e3,
-            merge: 3e-5,
-            cone: 0.0,
-            ..Default::default()
-        });
-        let mut ctl = ControllerState::default();
-        for _ in 0..(t_end / dt).round() as usize {
-            st.step(&mut t, &mut mech, &p, &mut ctl, dt).unwrap();
+    for direct in [true, false] {
+        let mut errs = Vec::new();
+        for dt in dts {
+            let mut t = t0.clone();
+            let mut st = Stepper::new(semi_implicit::Params {
+                direct,
+                dt_min: dt,
+                dt_max: dt,
+                error_tol: 1e9,
+                cg_tol: 1e-6,
+                // No rearrangements in this relaxation: no refusal of a step
+                // that takes an edge through zero (ℓ_th out of reach), the same
+                // merged blocks (merge · ℓ_th = 0.03) and no line tension.
+                l_th: 1e3,
+                merge: 3e-5,
+                cone: 0.0,
+                ..Default::default()
+            });
+            let mut ctl = ControllerState::default();
+            for _ in 0..(t_end / dt).round() as usize {
+                st.step(&mut t, &mut mech, &p, &mut ctl, dt).unwrap();
+            }
+            errs.push(max_deviation(&t, &reference));
         }
-        errs.push(max_deviation(&t, &reference));
+        let n = dts.len() as f64;
+        let xs: Vec<f64> = dts.iter().map(|x| x.ln()).collect();
+        let ys: Vec<f64> = errs.iter().map(|x| x.ln()).collect();
+        let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+        let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+        let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+        let k = sxy / sxx;
+        eprintln!("direct {direct}: max deviation {errs:?}, slope {k:.3}");
+        assert!(
+            (0.8..=1.2).contains(&k),
+            "direct {direct}: slope {k}, errors {errs:?}"
+        );
+        assert!(max_deviation(&t0, &reference) > 10.0 * errs[3]);
     }
-    let n = dts.len() as f64;
-    let xs: Vec<f64> = dts.iter().map(|x| x.ln()).collect();
-    let ys: Vec<f64> = errs.iter().map(|x| x.ln()).collect();
-    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
-    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
-    let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
-    let k = sxy / sxx;
-    eprintln!("max deviation {errs:?}, slope {k:.3}");
-    assert!((0.8..=1.2).contains(&k), "slope {k}, errors {errs:?}");
-    assert!(max_deviation(&t0, &reference) > 10.0 * errs[3]);
 }
 
 #[test]
@@ -413,4 +419,72 @@ fn the_controller_state_is_restored_on_resume_bit_for_bit() {
         });
     assert!(same, "the resumed trajectory differs");
     assert_eq!(sim.counters, resumed.counters);
+}
+
+/// The direct step's matrix (`StepMatrix::fill_within`): inside a cluster
+/// every piece of `B` (edges and the Gauss–Newton areas of the faces that
+/// touch it); at a vertex whose faces touch no cluster only its edge pieces
+/// on the diagonal; between clusters nothing (the explicit part).
+#[test]
+fn the_direct_matrix_keeps_b_inside_clusters_and_the_edge_diagonal_elsewhere() {
+    let t = small();
+    let p = EnergyParams::default();
+    let pieces = Pieces::default();
+    let (lay, full) = assemble(&t, &p, pieces);
+    let (_, edges_only) = assemble(
+        &t,
+        &p,
+        Pieces {
+            area: false,
+            ..pieces
+        },
+    );
+    let (_, ends) = lay.edges();
+    let n = lay.vertices().len();
+    // One cluster: the two ends of edge 0.
+    let [a, b] = ends[0];
+    let mut roots: Vec<u32> = (0..n as u32).collect();
+    roots[a.max(b) as usize] = a.min(b);
+    let mut mat = StepMatrix::default();
+    mat.fill_within(&lay, &t, &p, pieces, Some(&roots));
+    let close = |x: nalgebra::Matrix3<f64>, y: nalgebra::Matrix3<f64>| {
+        (x - y).amax() <= 1e-12 * (1.0 + y.amax())
+    };
+    for (i, j) in [(a, a), (b, b), (a, b), (b, a)] {
+        assert!(
+            close(mat.b_block(&lay, i, j), full.b_block(&lay, i, j)),
+            "block ({i}, {j}) of the cluster differs from B's"
+        );
+    }
+    // A vertex none of whose faces holds a or b, and one of its edges.
+    let faces_of = |d: u32| -> Vec<spheroid::mesh::FaceId> {
+        let v = lay.vertices()[d as usize];
+        t.mesh
+            .faces()
+            .filter(|&f| t.mesh.face_vertices(f).contains(&v))
+            .collect()
+    };
+    let va = lay.vertices()[a as usize];
+    let vb = lay.vertices()[b as usize];
+    let far = (0..n as u32)
+        .find(|&d| {
+            faces_of(d).iter().all(|&f| {
+                let vs = t.mesh.face_vertices(f);
+                !vs.contains(&va) && !vs.contains(&vb)
+            })
+        })
+        .expect("a vertex away from the cluster");
+    assert!(close(
+        mat.b_block(&lay, far, far),
+        edges_only.b_block(&lay, far, far)
+    ));
+    assert!(full.b_block(&lay, far, far) != edges_only.b_block(&lay, far, far));
+    let (k, _) = ends
+        .iter()
+        .enumerate()
+        .find(|(_, e)| e.contains(&far))
+        .unwrap();
+    let [c, d] = ends[k];
+    assert_eq!(mat.b_block(&lay, c, d), nalgebra::Matrix3::zeros());
+    assert!(full.b_block(&lay, c, d) != nalgebra::Matrix3::zeros());
 }

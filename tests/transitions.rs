@@ -1012,7 +1012,9 @@ impl Production {
         params: &RearrangementParams,
         draw: impl FnMut(&Tissue, EdgeId) -> f64,
     ) -> SweepReport {
-        let rep = self.rearranger.sweep(t, &self.mech, params, 1, &[], &[], draw);
+        let rep = self
+            .rearranger
+            .sweep(t, &self.mech, params, 1, &[], &[], draw);
         self.record(t);
         rep
     }

@@ -16,9 +16,9 @@ pub use explicit::{relax, Explicit, StepError};
 pub use implicit::{EventLimits, ImplicitError, LinearSolver, SemiImplicit, SolverStats};
 
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use semi_implicit::ControllerState;
 use crate::mesh::Vec3;
 use crate::tissue::Tissue;
+use semi_implicit::ControllerState;
 
 /// The steppers behind one type. Both report failures as one error type,
 /// [`ImplicitError`] (an explicit step can only meet a non-finite force);

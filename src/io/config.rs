@@ -36,12 +36,13 @@
 //! | `division.max_tries` | `20` | cleavage-plane rotations tried before a division is postponed | integer ≥ 1 |
 //! | `integrator.kind` | `"explicit"` | `"explicit"` (explicit Euler) or `"implicit"` (semi-implicit backward Euler) | — |
 //! | `integrator.dt` | `1e-3` | time step (with `"implicit"` and `"woodbury"`: the first step, then the error controller's; with the other solvers: the largest step, event limits may shorten it) | `τ`, > 0 |
-//! | `integrator.solver` | `"woodbury"` | linear solver of the implicit step: `"woodbury"` (error-controlled step, Gauss–Newton `B + 2κGGᵀ`, CG preconditioned through Woodbury on the cell graph; no event limits), `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
+//! | `integrator.solver` | `"woodbury"` | linear solver of the implicit step: `"woodbury"` (error-controlled step; the matrix `M = D + 2κGGᵀ`, `D` the clustered block diagonal, solved directly through Woodbury on the cell graph with faer's Cholesky of `S`; no event limits), `"woodbury_cg"` (the same step with the Gauss–Newton `B + 2κGGᵀ` solved by CG preconditioned with `M`), `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
 //! | `integrator.refactor_every` | `50` | steps one factorization serves (`"lagged"`, `"frozen_pcg"`) | integer ≥ 1 |
 //! | `integrator.cg_tol` | `1e-8` | relative residual at which CG stops (`"frozen_pcg"`, `"block_jacobi"`) | `0 < cg_tol < 1` |
 //! | `integrator.error_tol` | `1e-3` | `"woodbury"`: tolerance of the local error estimate, the largest vertex error of a step | `ℓ`, > 0 |
 //! | `integrator.dt_min` | `1e-7` | `"woodbury"`: smallest step (a step that needs less stops the run) | `τ`, > 0 |
 //! | `integrator.dt_max` | `0.05` | `"woodbury"`: largest step | `τ`, ≥ `dt_min` |
+//! | `integrator.error_norm` | `"max"` | `"woodbury"`: norm of the error estimate, `"max"` (largest vertex error) or `"rms"` (root mean square over the vertices) | — |
 //! | `integrator.pcg_tol` | `1e-2` | `"woodbury"`: CG stops at `‖r‖ ≤ pcg_tol ‖F‖` | `0 < pcg_tol < 1` |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |
 //! | `run.t_max` | `1e9` | stop at this time; values ≥ `1e8` mean no time limit (the default) | `τ`, > 0 |
@@ -300,6 +301,13 @@ pub struct IntegratorConfig {
     /// `"woodbury"`: PCG stops at `‖r‖ ≤ pcg_tol ‖F‖`.
     #[serde(default = "default_pcg_tol")]
     pub pcg_tol: f64,
+    /// `"woodbury"`: the norm of the error estimate over the vertices.
+    #[serde(default = "default_error_norm")]
+    pub error_norm: crate::integrate::semi_implicit::ErrorNorm,
+}
+
+fn default_error_norm() -> crate::integrate::semi_implicit::ErrorNorm {
+    crate::integrate::semi_implicit::Params::default().norm
 }
 
 fn default_error_tol() -> f64 {
@@ -328,10 +336,13 @@ pub enum ImplicitSolver {
     BlockJacobi,
     /// Matrix and factor kept over `refactor_every` steps (W-method).
     Lagged,
-    /// The error-controlled step: Gauss–Newton `B + 2κGGᵀ`, CG preconditioned
-    /// through Woodbury on the cell graph (see
+    /// The error-controlled step with the matrix `M = D + 2κGGᵀ` solved
+    /// directly through Woodbury on the cell graph (see
     /// [`crate::integrate::semi_implicit`]).
     Woodbury,
+    /// The error-controlled step with the Gauss–Newton `B + 2κGGᵀ` solved by
+    /// CG preconditioned with `M`.
+    WoodburyCg,
 }
 
 impl IntegratorConfig {
@@ -352,7 +363,7 @@ impl IntegratorConfig {
             ImplicitSolver::Lagged => L::Lagged {
                 refactor_every: self.refactor_every,
             },
-            ImplicitSolver::Woodbury => L::Woodbury,
+            ImplicitSolver::Woodbury | ImplicitSolver::WoodburyCg => L::Woodbury,
         }
     }
 
@@ -364,6 +375,8 @@ impl IntegratorConfig {
             dt_max: self.dt_max,
             cg_tol: self.pcg_tol,
             l_th,
+            direct: self.solver == ImplicitSolver::Woodbury,
+            norm: self.error_norm,
             ..Default::default()
         }
     }

@@ -278,6 +278,8 @@ pub struct StepMatrix {
     /// `2κ`.
     pub(crate) two_kappa: f64,
     face_grad: Vec<Vec3>,
+    /// Per unknown triple: in a cluster of two or more ([`StepMatrix::fill_within`]).
+    multi: Vec<bool>,
     local: Vec<Matrix3<f64>>,
     c_row: Vec<Matrix3<f64>>,
 }
@@ -320,6 +322,23 @@ impl StepMatrix {
     /// Refill `B` and `G` at the current positions of `t` (face tensions by
     /// class from the current layers, edge tensions frozen).
     pub fn fill(&mut self, lay: &Layout, t: &Tissue, p: &EnergyParams, pieces: Pieces) {
+        self.fill_within(lay, t, p, pieces, None);
+    }
+
+    /// [`StepMatrix::fill`], with `roots` (a cluster root per unknown
+    /// triple) only the matrix `D` of the direct step: the edge pieces'
+    /// blocks inside a cluster, and the face-area pieces of the faces with a
+    /// corner in a cluster of two or more vertices (the faces of short edges,
+    /// where the area term is stiff), inside the clusters; every other block
+    /// is left zero (the explicit part of the step).
+    pub fn fill_within(
+        &mut self,
+        lay: &Layout,
+        t: &Tissue,
+        p: &EnergyParams,
+        pieces: Pieces,
+        roots: Option<&[u32]>,
+    ) {
         let m = &t.mesh;
         let pos = m.positions();
         let at = |d: u32| pos[lay.vertices[d as usize].idx()];
@@ -333,6 +352,17 @@ impl StepMatrix {
         }
         if !lay.vertices.is_empty() {
             o /= lay.vertices.len() as f64;
+        }
+        // The unknowns in clusters of two or more.
+        if let Some(r) = roots {
+            self.multi.clear();
+            self.multi.resize(r.len(), false);
+            for (i, &ri) in r.iter().enumerate() {
+                if ri as usize != i {
+                    self.multi[i] = true;
+                    self.multi[ri as usize] = true;
+                }
+            }
         }
         // Per-corner volume gradients of each face (∂V_f/∂r_j), then G.
         self.face_grad.clear();
@@ -358,9 +388,9 @@ impl StepMatrix {
                 let prev = at(corners[(k + n - 1) % n]);
                 self.face_grad[s + k] = (next - prev).cross(&co) + shared;
             }
-            if pieces.area {
+            if pieces.area && (roots.is_none() || corners.iter().any(|&d| self.multi[d as usize])) {
                 let gamma = p.face_tension(t.face_class[fid.idx()]);
-                self.face_area_gn(lay, f, c, gamma, pos);
+                self.face_area_gn(lay, f, c, gamma, pos, roots);
             }
         }
         self.gval.clear();
@@ -397,13 +427,23 @@ impl StepMatrix {
                 let [ba, bb, bab] = lay.edge_blocks[k];
                 add_block(&mut self.bval[ba as usize], &qm, 1.0);
                 add_block(&mut self.bval[bb as usize], &qm, 1.0);
-                add_block(&mut self.bval[bab as usize], &qm, -1.0);
+                if roots.is_none_or(|r| r[a as usize] == r[b as usize]) {
+                    add_block(&mut self.bval[bab as usize], &qm, -1.0);
+                }
             }
         }
     }
 
     /// The Gauss–Newton part of face `f`'s area term, scattered into `B`.
-    fn face_area_gn(&mut self, lay: &Layout, f: usize, c: Vec3, gamma: f64, pos: &[Vec3]) {
+    fn face_area_gn(
+        &mut self,
+        lay: &Layout,
+        f: usize,
+        c: Vec3,
+        gamma: f64,
+        pos: &[Vec3],
+        roots: Option<&[u32]>,
+    ) {
         if gamma == 0.0 {
             return;
         }
@@ -451,7 +491,10 @@ impl StepMatrix {
         for i in 0..n {
             for j in 0..n {
                 let bi = pairs[i * n + j];
-                if bi == NONE {
+                if bi == NONE
+                    || roots
+                        .is_some_and(|r| i != j && r[corners[i] as usize] != r[corners[j] as usize])
+                {
                     continue;
                 }
                 let b = self.local[i * n + j]

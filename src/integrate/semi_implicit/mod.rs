@@ -74,6 +74,27 @@ pub struct Params {
     pub cone: f64,
     /// Rearrangement threshold `ℓ_th`.
     pub l_th: f64,
+    /// The step matrix: `true` solves with `M = D + 2κGGᵀ` itself (the
+    /// couplings of `B` between clusters are left to the explicit part: a
+    /// W-method, first-order for any bounded matrix), directly by Woodbury,
+    /// with the error estimate from the forces at the end of the step;
+    /// `false` solves `B + 2κGGᵀ` by CG preconditioned with `M`.
+    pub direct: bool,
+    /// How the vertex errors make one number.
+    pub norm: ErrorNorm,
+}
+
+/// The norm of the error estimate over the vertices (config key
+/// `integrator.error_norm`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ErrorNorm {
+    /// The largest vertex error: every vertex's motion within the tolerance.
+    Max,
+    /// The root mean square over the vertices (the usual norm of ODE
+    /// solvers): the tissue's motion on average, local fast events (fresh
+    /// edges) left to the stability of the implicit step.
+    Rms,
 }
 
 impl Default for Params {
@@ -87,6 +108,8 @@ impl Default for Params {
             merge: 3.0,
             cone: 1.0,
             l_th: 0.01,
+            direct: true,
+            norm: ErrorNorm::Max,
         }
     }
 }
@@ -150,6 +173,11 @@ pub struct Stepper {
     new_area: Vec<Vec3>,
     centres: Vec<Vec3>,
     short: Vec<bool>,
+    roots: Vec<u32>,
+    /// The evaluation at the end of a trial (direct mode's error estimate).
+    end_mech: Mechanics,
+    end_forces: Vec<Vec3>,
+    diff: Vec<f64>,
     candidates: Vec<EdgeId>,
     reversed: Vec<EdgeId>,
     stats: Stats,
@@ -234,13 +262,7 @@ impl Stepper {
             cone_below: par.cone * par.l_th,
             ..Pieces::default()
         };
-        self.mat.fill(&self.layout, t, p, pieces);
         let lay = &self.layout;
-        self.rhs.clear();
-        for &v in &lay.vertices {
-            let f = self.forces[v.idx()];
-            self.rhs.extend_from_slice(&[f.x, f.y, f.z]);
-        }
         let pos = t.mesh.positions();
         self.short.clear();
         for &[a, b] in &lay.edge_ends {
@@ -248,6 +270,26 @@ impl Stepper {
                 (pos[lay.vertices[b as usize].idx()] - pos[lay.vertices[a as usize].idx()]).norm();
             self.short.push(l < par.merge * par.l_th);
         }
+        if par.direct {
+            let short = &self.short;
+            woodbury::cluster_roots(
+                lay.vertices.len(),
+                &lay.edge_ends,
+                |k| short[k],
+                &mut self.roots,
+            );
+            self.mat
+                .fill_within(&self.layout, t, p, pieces, Some(&self.roots));
+        } else {
+            self.mat.fill(&self.layout, t, p, pieces);
+        }
+        let lay = &self.layout;
+        self.rhs.clear();
+        for &v in &lay.vertices {
+            let f = self.forces[v.idx()];
+            self.rhs.extend_from_slice(&[f.x, f.y, f.z]);
+        }
+        let pos = t.mesh.positions();
         self.old_pos.clear();
         self.old_pos.extend_from_slice(pos);
         face_areas(lay, pos, &mut self.centres, &mut self.old_area);
@@ -259,7 +301,7 @@ impl Stepper {
         loop {
             attempts += 1;
             let shift = 1.0 / dt;
-            let outcome = self.trial(t, ctl, dt, shift, first && topo_changed);
+            let outcome = self.trial(t, p, ctl, dt, shift, first && topo_changed);
             first = false;
             match outcome {
                 Ok(rho) if rho <= 1.0 => {
@@ -325,6 +367,7 @@ impl Stepper {
     fn trial(
         &mut self,
         t: &mut Tissue,
+        p: &EnergyParams,
         ctl: &ControllerState,
         dt: f64,
         shift: f64,
@@ -346,9 +389,15 @@ impl Stepper {
         let ts = Instant::now();
         let lay = &self.layout;
         let n = lay.n_unknowns();
-        // Warm start: the last displacement scaled by the ratio of the steps.
         self.x.clear();
         self.x.resize(n, 0.0);
+        if par.direct {
+            // Δr = M⁻¹ F with M the whole step matrix.
+            self.pre.apply(lay, &self.mat, &self.rhs, &mut self.x);
+            self.stats.solve_s += ts.elapsed().as_secs_f64();
+            return self.finish_trial(t, p, dt);
+        }
+        // Warm start: the last displacement scaled by the ratio of the steps.
         if ctl.last_dt > 0.0 && !ctl.warm.is_empty() {
             let s = dt / ctl.last_dt;
             for (i, &v) in lay.vertices.iter().enumerate() {
@@ -371,34 +420,42 @@ impl Stepper {
         );
         self.stats.cg_iterations += res.iterations as u64;
         self.stats.solve_s += ts.elapsed().as_secs_f64();
-        let tc = Instant::now();
         if !res.converged {
             return Err(Failure::Hard(format!(
                 "PCG did not converge in {} iterations (relative residual {:.2e})",
                 res.iterations, res.relative_residual
             )));
         }
+        self.finish_trial(t, p, dt)
+    }
+
+    /// The rest of a trial once `x` holds `Δr`: the error estimate, the move
+    /// and the checks of what cannot be repaired. Returns `ρ`.
+    fn finish_trial(&mut self, t: &mut Tissue, p: &EnergyParams, dt: f64) -> Result<f64, Failure> {
+        let par = self.params;
+        let tc = Instant::now();
+        let lay = &self.layout;
         if let Some(i) = self.x.iter().position(|x| !x.is_finite()) {
             return Err(Failure::Hard(format!(
                 "non-finite displacement of {}",
                 lay.vertices[i / 3]
             )));
         }
-        // Error estimate e = ½ M⁻¹ (F − Δr/dt).
-        self.est.clear();
-        self.est.resize(n, 0.0);
-        let diff: Vec<f64> = self
-            .rhs
-            .iter()
-            .zip(&self.x)
-            .map(|(f, x)| 0.5 * (f - x / dt))
-            .collect();
-        self.pre.apply(lay, &self.mat, &diff, &mut self.est);
+        // Error estimate e = ½ M⁻¹ (F − Δr/dt) (= ½ M⁻¹ H̃ Δr); in direct
+        // mode after the move, from the forces there.
+        let mut diff = std::mem::take(&mut self.diff);
         let mut err: f64 = 0.0;
-        for i in 0..n / 3 {
-            let e = Vec3::new(self.est[3 * i], self.est[3 * i + 1], self.est[3 * i + 2]).norm();
-            err = err.max(e);
+        if !par.direct {
+            diff.clear();
+            diff.extend(
+                self.rhs
+                    .iter()
+                    .zip(&self.x)
+                    .map(|(f, x)| 0.5 * (f - x / dt)),
+            );
+            err = self.estimate(&diff);
         }
+        let lay = &self.layout;
         // Move and check what cannot be repaired.
         {
             let pos = t.mesh.positions_mut();
@@ -451,9 +508,53 @@ impl Stepper {
                 )));
             }
         }
+        if par.direct {
+            // e = ½ M⁻¹ (F(r + Δr) − F(r)): the filtered difference of the
+            // explicit Euler step to the trapezoidal one, which sees the
+            // couplings M leaves out.
+            self.end_mech.parallel = false;
+            self.end_mech.prepare(t, p);
+            self.end_forces
+                .resize(t.mesh.vertex_capacity(), Vec3::zeros());
+            self.end_mech.forces(t, p, &mut self.end_forces);
+            diff.clear();
+            for &v in &lay.vertices {
+                let d = 0.5 * (self.end_forces[v.idx()] - self.forces[v.idx()]);
+                diff.extend_from_slice(&[d.x, d.y, d.z]);
+            }
+            if let Some(i) = diff.iter().position(|x| !x.is_finite()) {
+                self.diff = diff;
+                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                return Err(Failure::Hard(format!(
+                    "non-finite force on {} after the step",
+                    lay.vertices[i / 3]
+                )));
+            }
+            err = self.estimate(&diff);
+        }
+        self.diff = diff;
         self.stats.checks_s += tc.elapsed().as_secs_f64();
         self.last_error = err;
         Ok(err / par.error_tol)
+    }
+
+    /// The largest vertex norm of `M⁻¹ d`.
+    fn estimate(&mut self, d: &[f64]) -> f64 {
+        let n = d.len();
+        self.est.clear();
+        self.est.resize(n, 0.0);
+        self.pre.apply(&self.layout, &self.mat, d, &mut self.est);
+        let mut err: f64 = 0.0;
+        let mut sq = 0.0;
+        for i in 0..n / 3 {
+            let e = Vec3::new(self.est[3 * i], self.est[3 * i + 1], self.est[3 * i + 2]).norm();
+            err = err.max(e);
+            sq += e * e;
+        }
+        match self.params.norm {
+            ErrorNorm::Max => err,
+            ErrorNorm::Rms => (sq / (n / 3).max(1) as f64).sqrt(),
+        }
     }
 
     fn collect_candidates(&mut self, t: &Tissue) {
@@ -510,6 +611,8 @@ pub fn vertex_of(lay: &Layout, i: usize) -> VertexId {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct BenchRow {
     pub cells: usize,
+    /// [`Params::direct`].
+    pub direct: bool,
     /// The mean step taken.
     pub dt: f64,
     pub unknowns: usize,
@@ -542,16 +645,14 @@ pub struct BenchRow {
 pub fn bench(
     t: &Tissue,
     p: &EnergyParams,
-    dt: f64,
+    params: Params,
     warmup: usize,
     steps: usize,
 ) -> Result<BenchRow, ImplicitError> {
+    let dt = params.dt_max;
     let mut tt = t.clone();
     let mut mech = Mechanics::new();
-    let mut st = Stepper::new(Params {
-        dt_max: dt,
-        ..Default::default()
-    });
+    let mut st = Stepper::new(params);
     let mut ctl = ControllerState::default();
     for _ in 0..warmup {
         st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
@@ -585,6 +686,7 @@ pub fn bench(
     let step_ms = wall / n;
     Ok(BenchRow {
         cells: tt.mesh.n_cells(),
+        direct: params.direct,
         dt: mean_dt,
         unknowns: st.layout.n_unknowns(),
         nnz_b: 9 * st.layout.n_blocks(),

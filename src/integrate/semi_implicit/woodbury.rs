@@ -33,6 +33,8 @@ pub struct PrecondError(pub String);
 pub struct Woodbury {
     /// Cluster of every dof; clusters as dof lists.
     cluster_of: Vec<u32>,
+    /// Union–find roots of the dofs (scratch).
+    root: Vec<u32>,
     cl_ptr: Vec<u32>,
     cl_dof: Vec<u32>,
     /// Dense inverse of each cluster's block (`3k × 3k`, column-major).
@@ -85,6 +87,32 @@ fn find(p: &mut [u32], mut x: u32) -> u32 {
     x
 }
 
+/// The clusters of `n` unknown triples joined by the edges `k` with
+/// `short(k)` (union–find): the root of each triple, the smallest triple of
+/// its cluster, written into `root`.
+pub(crate) fn cluster_roots(
+    n: usize,
+    edge_ends: &[[u32; 2]],
+    short: impl Fn(usize) -> bool,
+    root: &mut Vec<u32>,
+) {
+    root.clear();
+    root.extend(0..n as u32);
+    for (k, &[a, b]) in edge_ends.iter().enumerate() {
+        if short(k) {
+            let (ra, rb) = (find(root, a), find(root, b));
+            if ra != rb {
+                let (lo, hi) = (ra.min(rb), ra.max(rb));
+                root[hi as usize] = lo;
+            }
+        }
+    }
+    for i in 0..n as u32 {
+        let r = find(root, i);
+        root[i as usize] = r;
+    }
+}
+
 impl Woodbury {
     /// The cluster (block of `D`) of every unknown triple.
     pub fn cluster_of(&self) -> &[u32] {
@@ -116,23 +144,15 @@ impl Woodbury {
         let n = lay.vertices.len();
         let nc = lay.n_cells();
         // Clusters by union–find over short edges; numbered by smallest dof.
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        for (k, &[a, b]) in lay.edge_ends.iter().enumerate() {
-            if short(k) {
-                let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-                if ra != rb {
-                    let (lo, hi) = (ra.min(rb), ra.max(rb));
-                    parent[hi as usize] = lo;
-                }
-            }
-        }
+        let mut parent = std::mem::take(&mut self.root);
+        cluster_roots(n, &lay.edge_ends, short, &mut parent);
         let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
         self.cluster_of.clear();
         self.cluster_of.resize(n, u32::MAX);
         let mut n_cl = 0u32;
         let mut root_cl = vec![u32::MAX; n];
         for i in 0..n as u32 {
-            let r = find(&mut parent, i);
+            let r = parent[i as usize];
             if root_cl[r as usize] == u32::MAX {
                 root_cl[r as usize] = n_cl;
                 n_cl += 1;
@@ -143,6 +163,7 @@ impl Woodbury {
                 hash = hash.wrapping_mul(0x0100_0000_01b3);
             }
         }
+        self.root = parent;
         self.cl_ptr.clear();
         self.cl_ptr.resize(n_cl as usize + 1, 0);
         for &c in &self.cluster_of {
