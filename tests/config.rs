@@ -99,7 +99,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.integrator.pcg_tol, 1e-2);
     assert_eq!(
         c.integrator.error_norm,
-        spheroid::integrate::semi_implicit::ErrorNorm::Max
+        spheroid::integrate::semi_implicit::ErrorNorm::Rms
     );
     assert_eq!(c.run.target_cells, 2000);
     assert_eq!(c.run.t_max, None);

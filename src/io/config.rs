@@ -39,10 +39,10 @@
 //! | `integrator.solver` | `"woodbury"` | linear solver of the implicit step: `"woodbury"` (error-controlled step; the matrix `M = D + 2κGGᵀ`, `D` the clustered block diagonal, solved directly through Woodbury on the cell graph with faer's Cholesky of `S`; no event limits), `"woodbury_cg"` (the same step with the Gauss–Newton `B + 2κGGᵀ` solved by CG preconditioned with `M`), `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
 //! | `integrator.refactor_every` | `50` | steps one factorization serves (`"lagged"`, `"frozen_pcg"`) | integer ≥ 1 |
 //! | `integrator.cg_tol` | `1e-8` | relative residual at which CG stops (`"frozen_pcg"`, `"block_jacobi"`) | `0 < cg_tol < 1` |
-//! | `integrator.error_tol` | `1e-3` | `"woodbury"`: tolerance of the local error estimate, the largest vertex error of a step | `ℓ`, > 0 |
+//! | `integrator.error_tol` | `1e-3` | `"woodbury"`: tolerance of the local error estimate of a step, in the norm `error_norm` | `ℓ`, > 0 |
 //! | `integrator.dt_min` | `1e-7` | `"woodbury"`: smallest step (a step that needs less stops the run) | `τ`, > 0 |
 //! | `integrator.dt_max` | `0.05` | `"woodbury"`: largest step | `τ`, ≥ `dt_min` |
-//! | `integrator.error_norm` | `"max"` | `"woodbury"`: norm of the error estimate, `"max"` (largest vertex error) or `"rms"` (root mean square over the vertices) | — |
+//! | `integrator.error_norm` | `"rms"` | `"woodbury"`: norm of the error estimate, `"max"` (largest vertex error) or `"rms"` (root mean square over the vertices) | — |
 //! | `integrator.pcg_tol` | `1e-2` | `"woodbury"`: CG stops at `‖r‖ ≤ pcg_tol ‖F‖` | `0 < pcg_tol < 1` |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |
 //! | `run.t_max` | `1e9` | stop at this time; values ≥ `1e8` mean no time limit (the default) | `τ`, > 0 |
@@ -290,7 +290,7 @@ pub struct IntegratorConfig {
     pub refactor_every: u32,
     /// Relative CG residual (frozen PCG, block Jacobi).
     pub cg_tol: f64,
-    /// `"woodbury"`: tolerance of the local error estimate (largest vertex error).
+    /// `"woodbury"`: tolerance of the local error estimate (in the norm `error_norm`).
     #[serde(default = "default_error_tol")]
     pub error_tol: f64,
     /// `"woodbury"`: smallest and largest step.

@@ -26,15 +26,17 @@
 //!
 //! # Error estimate and step size
 //!
-//! The local error of backward Euler is `≈ dt²/2 · r̈ = ½ dt H̃ Δr`, and
-//! `F − Δr/dt = H̃ Δr`; the estimate is that difference to the explicit
-//! predictor filtered by the (approximate) inverse of the step matrix,
-//! `e = ½ M⁻¹ (F − Δr/dt)` — `≈ ½ dt² H̃F` for slow modes, bounded by `½ Δr`
-//! for stiff modes that explicit Euler could not follow (Shampine's filtered
-//! estimate, with the preconditioner standing in for the matrix: one more
-//! application, no solve). `err = max_i |e_i|` (length units) against
-//! `error_tol`; the step size comes from a PI controller ([`controller`]) and
-//! is carried from step to step in the checkpointed [`ControllerState`].
+//! The local error of linearly implicit Euler is `≈ dt²/2 · r̈`. With
+//! `"woodbury_cg"` the estimate is `e = ½ A⁻¹ (F − Δr/dt)` (`= ½ A⁻¹ H̃ Δr`,
+//! `A = I/dt + M` the preconditioner: `≈ ½ dt² H̃F` for slow modes, bounded by
+//! `½ Δr` for stiff ones; Shampine's filtered estimate, one more application
+//! of `A⁻¹`, no solve). With the direct step (`"woodbury"`), whose matrix
+//! leaves couplings of `B` out, it is `e = ½ A⁻¹ (F(r + Δr) − F(r))` — the
+//! filtered difference to the trapezoidal step, from one more force
+//! evaluation, which sees every force. `err` is the RMS over the vertices of
+//! `|e_i|` (or the largest, [`ErrorNorm`]) against `error_tol`; the step
+//! size comes from a PI controller ([`controller`]) and is carried from step to
+//! step in the checkpointed [`ControllerState`].
 
 // NaN-aware tests (`!(x > 0.0)`) and index loops over parallel vectors.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
@@ -57,7 +59,7 @@ use std::time::Instant;
 /// Parameters of the semi-implicit step (config keys `integrator.*`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
-    /// Tolerance of the local error estimate (largest vertex error, in
+    /// Tolerance of the local error estimate (in the norm [`Params::norm`], in
     /// units of `V0^(1/3)`).
     pub error_tol: f64,
     /// Bounds of the step.
@@ -109,7 +111,7 @@ impl Default for Params {
             cone: 1.0,
             l_th: 0.01,
             direct: true,
-            norm: ErrorNorm::Max,
+            norm: ErrorNorm::Rms,
         }
     }
 }
