@@ -143,6 +143,9 @@ pub fn relaxation_params(p: &SimParams) -> SimParams {
     q.energy.gamma_lni = p.energy.gamma_bulk;
     q.proliferation.k0 = 0.0;
     q.proliferation.growth_rate = 0.0;
+    // A cell divides by its volume alone, growing or not (docs/fidelity.md):
+    // a generated cell of volume up to 4.5 must not.
+    q.proliferation.division_volume = f64::INFINITY;
     q.activity.sigma = 0.0;
     q.implicit = false;
     q

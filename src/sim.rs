@@ -2,14 +2,23 @@
 //!
 //! A step of length `dt`:
 //!
-//! 1. forces at the current positions and an explicit Euler move (the cell
-//!    volumes of this evaluation serve the rest of the step);
-//! 2. growth of the preferred volumes and start of growth (random);
+//! 1. forces at the current positions and an explicit Euler move (the
+//!    lengths, areas and cell volumes of this evaluation serve the
+//!    candidates of steps 4 and 5);
+//! 2. start of growth (random), then growth of the preferred volumes (a cell
+//!    grows in the step it starts);
 //! 3. the active edge tensions' Ornstein–Uhlenbeck update (random);
-//! 4. division of every growing cell whose volume reached the division volume
-//!    (ascending cell order; random cleavage planes);
-//! 5. the rearrangement sweep (I→H, H→I);
-//! 6. layers and face classes recomputed if the topology changed.
+//! 4. the rearrangement sweep (I→H, H→I);
+//! 5. division of every cell whose volume after the move and the sweep
+//!    reached the division volume, growing or not (ascending cell order;
+//!    random cleavage planes, `division.plane`);
+//! 6. layers and face classes recomputed after each rearrangement and after
+//!    the step's divisions.
+//!
+//! This is the original code's order (`tissue.simulate`: start of growth,
+//! growth, move, tensions, transitions, divisions) up to where a step begins:
+//! its growth comes before the move of the same step, ours after the move of
+//! the previous one (docs/fidelity.md).
 //!
 //! All randomness comes from one seeded generator, consumed in this order, so
 //! a seed fixes the trajectory whatever the thread count. New edges (from
@@ -22,7 +31,9 @@ use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::{Explicit, ImplicitError, SemiImplicit, StepError, Stepper};
-use crate::rewrite::{divide_random, near_vertex_eps, RearrangementParams, Rearranger};
+use crate::rewrite::{
+    divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger, SweepReport,
+};
 use crate::tissue::Tissue;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -40,6 +51,8 @@ pub struct SimParams {
     pub rearrangement: RearrangementParams,
     /// Cleavage-plane draws before a division is postponed.
     pub max_division_tries: usize,
+    /// How the cleavage plane's rotation about the radial axis is drawn.
+    pub plane: PlaneRule,
     /// Time step (the largest one, for the semi-implicit integrator).
     pub dt: f64,
     /// Semi-implicit (linearly implicit backward Euler) instead of explicit Euler.
@@ -58,6 +71,7 @@ impl SimParams {
             activity: c.activity_params(),
             rearrangement: c.rearrangement_params(),
             max_division_tries: c.division.max_tries,
+            plane: c.division.plane,
             dt: c.integrator.dt,
             implicit: c.integrator.kind == crate::io::config::IntegratorKind::Implicit,
             solver: c.integrator.linear_solver(),
@@ -192,6 +206,11 @@ pub enum Fault {
     FailedFactorization { times: u32 },
 }
 
+/// Cells whose volume at the start of a step is at least this fraction of
+/// the division volume have it measured again after the move and the sweep,
+/// for the division trigger.
+const DIVISION_REMEASURE: f64 = 0.9;
+
 /// Semi-implicit event limits of the run loop (see [`crate::integrate::EventLimits`]):
 /// edges shorter than `SEEN_BELOW · l_th` at the start of a step are the
 /// sweep's candidates and need no limit; the largest displacement of a vertex
@@ -255,6 +274,8 @@ pub struct Simulation {
     #[serde(skip)]
     rearranger: Rearranger,
     #[serde(skip)]
+    last_sweep: SweepReport,
+    #[serde(skip)]
     fault: Option<(Fault, u64)>,
     #[serde(skip)]
     failing_factorizations: u32,
@@ -284,6 +305,7 @@ impl Simulation {
             stepper: StepperSlot::default(),
             last_energy: None,
             rearranger: Rearranger::default(),
+            last_sweep: SweepReport::default(),
             fault: None,
             failing_factorizations: 0,
             last_max_force: f64::NAN,
@@ -447,6 +469,12 @@ impl Simulation {
         self.last_max_force
     }
 
+    /// The rearrangement sweep of the last step (with its bulk/surface split
+    /// and rejections by rule).
+    pub fn last_sweep(&self) -> SweepReport {
+        self.last_sweep
+    }
+
     /// The energy at the start of the last step.
     pub fn last_energy(&self) -> Option<EnergyTerms> {
         self.last_energy
@@ -508,17 +536,42 @@ impl Simulation {
         let p = &SimParams { dt: h, ..*p };
         let t = &mut self.tissue;
         let lambda = p.proliferation.lambda;
-        proliferation::grow(t, &p.proliferation, p.dt);
+        // Start of growth before growth, so a cell grows in the step it
+        // starts (the original's `initialize_cell_growth`, `growth_FREE`).
         proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
+        proliferation::grow(t, &p.proliferation, p.dt);
         update_tensions(t, &p.activity, lambda, p.dt, &mut self.rng);
         let rng = &mut self.rng;
-        let ready = proliferation::ready_to_divide(t, self.mech.cell_volumes(), &p.proliferation);
+        // Candidates: edges that were short at the start of the step; their
+        // previous lengths and areas come from that evaluation.
+        let rep = self
+            .rearranger
+            .sweep(t, &self.mech, &p.rearrangement, lambda, |t, e| {
+                new_tension(t, e, p, rng)
+            });
+        self.last_sweep = rep;
+        // Divisions after the rearrangements, judged by the volumes after the
+        // move and the sweep (the original's order, docs/fidelity.md). The
+        // sweep keeps every cell; a volume changes little in one step, so
+        // only cells within 10 % of the division volume at the start of the
+        // step are measured again (one further away that reached it would
+        // divide one step late).
+        let start = self.mech.cell_volumes();
+        let near = DIVISION_REMEASURE * p.proliferation.division_volume;
+        let ready = proliferation::ready_to_divide(
+            t,
+            |c| match start[c.idx()] {
+                v if v >= near => crate::geometry::cell_volume(&t.mesh, c),
+                v => v,
+            },
+            &p.proliferation,
+        );
         if !ready.is_empty() {
             let centre = crate::geometry::tissue_centre(&t.mesh);
             let eps = near_vertex_eps(p.rearrangement.l_th);
             for c in ready {
                 let tries = p.max_division_tries;
-                match divide_random(&mut t.mesh, c, centre, rng, tries, eps) {
+                match divide_random(&mut t.mesh, c, centre, p.plane, rng, tries, eps) {
                     Ok(d) => {
                         t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, rng));
                         t.adopt_faces(&d.new_faces);
@@ -531,13 +584,6 @@ impl Simulation {
             }
             crate::biology::update_layers(t, lambda);
         }
-        // Candidates: edges that were short at the start of the step; their
-        // previous lengths and areas come from that evaluation.
-        let rep = self
-            .rearranger
-            .sweep(t, &self.mech, &p.rearrangement, lambda, |t, e| {
-                new_tension(t, e, p, rng)
-            });
         self.counters.i_to_h += rep.i_to_h as u64;
         self.counters.h_to_i += rep.h_to_i as u64;
         self.counters.rejected_transitions += rep.rejected as u64;

@@ -100,7 +100,8 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.run.validate_every, 0.0);
     assert!(!c.run.movie);
     assert_eq!(c.analysis.section_normal, [0.0, 0.0, 1.0]);
-    assert_eq!(Config::keys().len(), 33);
+    assert_eq!(c.division.plane, spheroid::rewrite::PlaneRule::Cube);
+    assert_eq!(Config::keys().len(), 34);
 }
 
 #[test]

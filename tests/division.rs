@@ -7,13 +7,17 @@ use spheroid::geometry::{cell_centre, cell_volume, tissue_centre};
 use spheroid::io::vt3d;
 use spheroid::mesh::{validate, CellId, FaceId, Mesh, Sign, Vec3};
 use spheroid::rewrite::division::{
-    divide, divide_random, division_plane, Division, DivisionError, DEFAULT_EPS,
+    divide, divide_random, division_plane, Division, DivisionError, PlaneRule, DEFAULT_EPS,
 };
 use std::fmt::Write as _;
 use std::sync::OnceLock;
 use std::time::Instant;
 
 const EPS: f64 = DEFAULT_EPS;
+
+// Random planes are drawn by the uniform rule, as when these tests were
+// written, so they check the same cuts; the run's default rule
+// (`division.plane = "cube"`) is checked in tests/fidelity.rs.
 
 fn aggregate() -> Mesh {
     static M: OnceLock<Mesh> = OnceLock::new();
@@ -191,8 +195,8 @@ fn every_cell_of_the_aggregate_divides_once() {
         let before = counts(&m);
         let was_surface = m.is_surface_cell(c);
         let centre = tissue_centre(&m);
-        let d =
-            divide_random(&mut m, c, centre, &mut rng, 20, EPS).unwrap_or_else(|e| panic!("{e}"));
+        let d = divide_random(&mut m, c, centre, PlaneRule::Uniform, &mut rng, 20, EPS)
+            .unwrap_or_else(|e| panic!("{e}"));
         check_division(&m, &d, before, was_surface, vol_rtol);
         let (va, vb) = d.daughter_volumes;
         max_err = max_err.max((va + vb - d.parent_volume).abs() / d.parent_volume);
@@ -255,7 +259,7 @@ fn planar_faces_conserve_volume_to_rounding_through_many_divisions() {
         let before = counts(&m);
         let was_surface = m.is_surface_cell(c);
         let centre = tissue_centre(&m);
-        match divide_random(&mut m, c, centre, &mut rng, 20, EPS) {
+        match divide_random(&mut m, c, centre, PlaneRule::Uniform, &mut rng, 20, EPS) {
             Ok(d) => check_division(&m, &d, before, was_surface, Some(1e-12)),
             Err(DivisionError::NoValidPlane { .. }) => {
                 postponed += 1;
@@ -369,7 +373,8 @@ fn a_failed_post_check_rolls_everything_back() {
     let ids = id_dump(&m);
     let mut undone = 0;
     for _ in 0..10 {
-        let (p, n) = division_plane(&m, c, tissue_centre(&m), &mut rng).unwrap();
+        let (p, n) =
+            division_plane(&m, c, tissue_centre(&m), PlaneRule::Uniform, &mut rng).unwrap();
         match divide(&mut m, c, p, n, EPS) {
             Err(DivisionError::CheckFailed { cell, why }) => {
                 assert_eq!(cell, c);
@@ -391,7 +396,8 @@ fn a_failed_post_check_rolls_everything_back() {
     assert_eq!(id_dump(&m), id_dump(&fresh));
     let mut planes = Pcg64::seed_from_u64(10);
     loop {
-        let (p, n) = division_plane(&m, c, tissue_centre(&m), &mut planes).unwrap();
+        let (p, n) =
+            division_plane(&m, c, tissue_centre(&m), PlaneRule::Uniform, &mut planes).unwrap();
         let a = divide(&mut m, c, p, n, EPS);
         let b = divide(&mut fresh, c, p, n, EPS);
         assert_eq!(a, b);
@@ -542,25 +548,27 @@ fn a_plane_just_beyond_eps_of_a_vertex_divides_cleanly() {
 }
 
 #[test]
-fn the_published_plane_contains_the_radial_axis() {
+fn the_random_plane_contains_the_radial_axis() {
     let m = aggregate();
     let mut rng = Pcg64::seed_from_u64(5);
     let o = tissue_centre(&m);
-    for c in m.cells() {
-        let (p, n) = division_plane(&m, c, o, &mut rng).unwrap();
+    for rule in [PlaneRule::Cube, PlaneRule::Uniform] {
+        for c in m.cells() {
+            let (p, n) = division_plane(&m, c, o, rule, &mut rng).unwrap();
+            assert_eq!(p, cell_centre(&m, c));
+            assert!((n.norm() - 1.0).abs() < 1e-12);
+            let axis = (p - o).normalize();
+            assert!(
+                n.dot(&axis).abs() < 1e-12,
+                "{rule:?} {c}: normal not perpendicular to the axis"
+            );
+        }
+        // A cell at the spheroid's centre: a random axis, still a unit normal.
+        let c = CellId::from_idx(0);
+        let (p, n) = division_plane(&m, c, cell_centre(&m, c), rule, &mut rng).unwrap();
         assert_eq!(p, cell_centre(&m, c));
         assert!((n.norm() - 1.0).abs() < 1e-12);
-        let axis = (p - o).normalize();
-        assert!(
-            n.dot(&axis).abs() < 1e-12,
-            "{c}: normal not perpendicular to the axis"
-        );
     }
-    // A cell at the spheroid's centre: a random axis, still a unit normal.
-    let c = CellId::from_idx(0);
-    let (p, n) = division_plane(&m, c, cell_centre(&m, c), &mut rng).unwrap();
-    assert_eq!(p, cell_centre(&m, c));
-    assert!((n.norm() - 1.0).abs() < 1e-12);
 }
 
 // ----- many divisions with mechanical relaxation -------------------------------
@@ -603,7 +611,15 @@ fn divide_many(n: usize, seed: u64) {
             let before = counts(&t.mesh);
             let was_surface = t.mesh.is_surface_cell(c);
             let clock = Instant::now();
-            let r = divide_random(&mut t.mesh, c, centre, &mut rng, 10, EPS);
+            let r = divide_random(
+                &mut t.mesh,
+                c,
+                centre,
+                PlaneRule::Uniform,
+                &mut rng,
+                10,
+                EPS,
+            );
             t_div += clock.elapsed().as_secs_f64();
             match r {
                 Ok(d) => {
@@ -699,7 +715,7 @@ fn random_plane_trial(
         let cells: Vec<CellId> = m.cells().collect();
         let c = cells[rng.random_range(0..cells.len())];
         let centre = tissue_centre(&m);
-        let _ = divide_random(&mut m, c, centre, &mut rng, 20, EPS);
+        let _ = divide_random(&mut m, c, centre, PlaneRule::Uniform, &mut rng, 20, EPS);
     }
     validate(&m).unwrap();
     let cells: Vec<CellId> = m.cells().collect();

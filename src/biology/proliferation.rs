@@ -6,9 +6,11 @@
 //! profile: nutrient halving per layer) or `f(l) = 1` (uniform), both zero for
 //! `l > λ`. One uniform number is drawn per candidate cell per step, in
 //! ascending cell order, so a seed fixes the outcome. A growing cell's `V0`
-//! rises at `growth_rate`; it divides when its actual volume reaches
-//! `division_volume` (2: two preferred volumes). A growing cell that becomes
-//! necrotic (its layer deepens) keeps growing: it committed to its division.
+//! rises at `growth_rate`. A cell divides when its actual volume reaches
+//! `division_volume` (2: two preferred volumes), growing or not (the original
+//! code's rule; MODEL.md §4 names the growing cell, which is the usual case;
+//! docs/fidelity.md). A growing cell that becomes necrotic (its layer
+//! deepens) keeps growing: it committed to its division.
 
 use crate::mesh::CellId;
 use crate::tissue::Tissue;
@@ -35,7 +37,7 @@ pub struct ProliferationParams {
     /// Rate `g` at which a growing cell's `V0` rises.
     pub growth_rate: f64,
     pub profile: Profile,
-    /// Actual volume at which a growing cell divides.
+    /// Actual volume at which a cell divides (growing or not).
     pub division_volume: f64,
 }
 
@@ -99,12 +101,18 @@ pub fn grow(t: &mut Tissue, p: &ProliferationParams, dt: f64) {
     }
 }
 
-/// Growing cells whose volume (by slot, e.g. from [`crate::energy::Mechanics::cell_volumes`])
-/// has reached the division volume, in ascending order.
-pub fn ready_to_divide(t: &Tissue, volumes: &[f64], p: &ProliferationParams) -> Vec<CellId> {
+/// Cells whose actual volume (`volume(c)`) has reached the division volume,
+/// in ascending order, whether they are growing or not (as the original code:
+/// `tissue.topological_transitions` divides every cell whose volume is at
+/// least 2; docs/fidelity.md).
+pub fn ready_to_divide(
+    t: &Tissue,
+    volume: impl Fn(CellId) -> f64,
+    p: &ProliferationParams,
+) -> Vec<CellId> {
     t.mesh
         .cells()
-        .filter(|c| t.growing[c.idx()] && volumes[c.idx()] >= p.division_volume)
+        .filter(|&c| volume(c) >= p.division_volume)
         .collect()
 }
 
@@ -181,6 +189,27 @@ mod tests {
         assert!((t.target_volume[c.idx()] - 1.5).abs() < 1e-12);
         let other = t.mesh.cells().nth(1).unwrap();
         assert_eq!(t.target_volume[other.idx()], 1.0);
+    }
+
+    /// The division trigger is the volume alone: a cell that is not growing
+    /// but has reached the division volume divides (the original code's
+    /// rule), in the bulk and at the surface; below it, a growing cell does not.
+    #[test]
+    fn a_cell_at_the_division_volume_divides_whether_growing_or_not() {
+        let mut t = tissue();
+        let p = ProliferationParams::default();
+        let bulk = t.mesh.cells().find(|&c| t.layer[c.idx()] > 1).unwrap();
+        let surface = t.mesh.cells().find(|&c| t.layer[c.idx()] == 1).unwrap();
+        let grower = t.mesh.cells().find(|&c| c != bulk && c != surface).unwrap();
+        let mut volumes = vec![1.0; t.mesh.cell_capacity()];
+        volumes[bulk.idx()] = 2.0;
+        volumes[surface.idx()] = 2.5;
+        volumes[grower.idx()] = 1.99;
+        t.growing[grower.idx()] = true;
+        assert!(!t.growing[bulk.idx()] && !t.growing[surface.idx()]);
+        let mut want = vec![bulk, surface];
+        want.sort();
+        assert_eq!(ready_to_divide(&t, |c| volumes[c.idx()], &p), want);
     }
 
     #[test]

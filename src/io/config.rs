@@ -26,7 +26,7 @@
 //! | `proliferation.k0` | `0.01` | k0: rate at which a living, non-growing cell starts to grow (times `f(l)`) | `1/τ`, ≥ 0 |
 //! | `proliferation.growth_rate` | `1.0` | g: rate of rise of a growing cell's preferred volume | `ℓ³/τ`, ≥ 0 |
 //! | `proliferation.profile` | `"exponential"` | `f(l)`: `"exponential"` (`2^−(l−1)`) or `"uniform"` (`1`); both 0 for `l > λ` | — |
-//! | `proliferation.division_volume` | `2.0` | actual volume at which a growing cell divides | `ℓ³`, > 1 |
+//! | `proliferation.division_volume` | `2.0` | actual volume at which a cell divides, growing or not (the original code's rule; docs/fidelity.md) | `ℓ³`, > 1 |
 //! | `activity.sigma` | `0.0` | σ: stationary standard deviation of the OU edge tensions on edges of living cells | `Γ0 ℓ`, ≥ 0 |
 //! | `activity.tau_m` | `1.0` | τ_m: relaxation time of the OU edge tensions | `τ`, > 0 |
 //! | `activity.gamma0` | `1.0` | γ0: baseline (mean) edge tension | `Γ0 ℓ`, ≥ 0 |
@@ -34,6 +34,7 @@
 //! | `rearrangement.l_new` | `0.001` | ℓ_new: distance of new vertices from the old element's centre (new H → I edge: `2 ℓ_new`) | `ℓ`, `0 < ℓ_new < ℓ_th` |
 //! | `rearrangement.min_age` | `0.02` | minimum age of a new edge or face before it may transform again | `τ`, ≥ 0 |
 //! | `division.max_tries` | `20` | cleavage-plane rotations tried before a division is postponed | integer ≥ 1 |
+//! | `division.plane` | `"cube"` | rotation of the cleavage plane about the radial axis: `"cube"` (the original code's normal `a × w`, `w` uniform in `[−1, 1]³`) or `"uniform"` (uniform angle) | — |
 //! | `integrator.kind` | `"explicit"` | `"explicit"` (explicit Euler) or `"implicit"` (semi-implicit backward Euler) | — |
 //! | `integrator.dt` | `1e-3` | time step (with `"implicit"`: the largest step; event limits may shorten it) | `τ`, > 0 |
 //! | `integrator.solver` | `"block_jacobi"` | linear solver of the implicit step: `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
@@ -78,6 +79,7 @@ pub use crate::biology::proliferation::Profile;
 use crate::biology::proliferation::ProliferationParams;
 use crate::energy::EnergyParams;
 use crate::mesh::Vec3;
+pub use crate::rewrite::PlaneRule;
 
 /// The published default configuration (`configs/default.toml`), compiled in.
 pub const DEFAULT_TOML: &str = include_str!("../../configs/default.toml");
@@ -235,7 +237,7 @@ pub struct ProliferationConfig {
     pub growth_rate: f64,
     /// f(l), the depth profile of k0.
     pub profile: Profile,
-    /// Actual volume at which a growing cell divides.
+    /// Actual volume at which a cell divides (growing or not).
     pub division_volume: f64,
 }
 
@@ -269,6 +271,14 @@ pub struct RearrangementConfig {
 pub struct DivisionConfig {
     /// Plane rotations tried before a division is postponed.
     pub max_tries: usize,
+    /// How the plane's rotation about the radial axis is drawn (absent in
+    /// older checkpoints, which drew uniform rotations: `"uniform"`).
+    #[serde(default = "uniform_plane")]
+    pub plane: PlaneRule,
+}
+
+fn uniform_plane() -> PlaneRule {
+    PlaneRule::Uniform
 }
 
 /// `[integrator]`: time stepping.
@@ -1209,6 +1219,17 @@ mod tests {
         assert_eq!(e.key(), Some("run.target_cells"));
         c.run.t_max = Some(10.0);
         assert!(c.check_memory(None, Some(16 << 30), "x.toml").is_ok());
+    }
+
+    /// A configuration read back from a checkpoint written before the key
+    /// `division.plane` existed keeps the rule it ran with (uniform); a
+    /// configuration file without it gets the default (cube).
+    #[test]
+    fn a_missing_plane_rule_is_uniform_in_old_checkpoints_only() {
+        let old: DivisionConfig = toml::from_str("max_tries = 20").unwrap();
+        assert_eq!(old.plane, PlaneRule::Uniform);
+        let c = Config::from_toml_str("[division]\nmax_tries = 20", "x.toml").unwrap();
+        assert_eq!(c.division.plane, PlaneRule::Cube);
     }
 
     #[test]

@@ -73,20 +73,25 @@
 //! **Precondition.** The journal of [`Mesh`] is not nested: do not call
 //! [`divide`] while a transaction of the caller is open.
 //!
-//! # The published plane
+//! # The random plane
 //!
 //! [`division_plane`]: the plane passes through the cell's centre (the vertex
 //! mean, [`crate::geometry::cell_centre`]) and contains the axis `a` from the
-//! spheroid's centre to the cell's centre; its rotation about `a` is uniform:
-//! `n = cos θ u + sin θ w`, `θ ~ U[0, 2π)`, for an orthonormal pair `(u, w)`
-//! perpendicular to `a`. If the two centres coincide, `a` is a uniformly random
-//! direction. [`divide_random`] redraws the rotation up to a given number of
-//! times when a plane is rejected; then the caller postpones the division.
+//! spheroid's centre to the cell's centre. Its rotation about `a` is drawn by
+//! a [`PlaneRule`] (config key `division.plane`): [`PlaneRule::Cube`], the
+//! original code's normal `n = unit(a × w)` with `w` uniform in the cube
+//! `[−1, 1]³` (the run's default; docs/fidelity.md), or [`PlaneRule::Uniform`],
+//! the isotropic rotation of MODEL.md §6, `n = cos θ u + sin θ w`,
+//! `θ ~ U[0, 2π)`, for an orthonormal pair `(u, w)` perpendicular to `a`. If
+//! the two centres coincide, `a` is a uniformly random direction.
+//! [`divide_random`] redraws the plane up to a given number of times when it
+//! is rejected; then the caller postpones the division.
 
 use crate::geometry::{cell_centre, cell_volume, face_area_vector, face_centre};
 use crate::mesh::{CellId, EdgeId, FaceId, Mesh, Region, Sign, Vec3, VertexId};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, UnitSphere};
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The rearrangement threshold `ℓ_th` of the published runs (MODEL.md §7).
@@ -684,13 +689,29 @@ fn perpendicular_pair(a: &Vec3) -> (Vec3, Vec3) {
     (u, w)
 }
 
-/// The published cleavage plane of `cell` (see the module docs): through its
-/// centre, containing the axis from `spheroid_centre`, uniformly rotated about
-/// that axis. Returns `(point, unit normal)`.
+/// How the cleavage plane's rotation about the radial axis `a` is drawn
+/// (config key `division.plane`; docs/fidelity.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PlaneRule {
+    /// The original code's (`cell.division_geometry`): normal `a × w` with
+    /// `w` uniform in the cube `[−1, 1]³` (redrawn in the null event
+    /// `a × w = 0`). The rotation is not uniform: it favours the directions
+    /// of the cube's diagonals as seen along `a`.
+    #[default]
+    Cube,
+    /// The rotation uniform about `a`: `n = cos θ u + sin θ w`, `θ ~ U[0, 2π)`.
+    Uniform,
+}
+
+/// A random cleavage plane of `cell` (see the module docs): through its
+/// centre, containing the axis from `spheroid_centre`, rotated about that
+/// axis as `rule` draws it. Returns `(point, unit normal)`.
 pub fn division_plane<R: Rng + ?Sized>(
     mesh: &Mesh,
     cell: CellId,
     spheroid_centre: Vec3,
+    rule: PlaneRule,
     rng: &mut R,
 ) -> Result<(Vec3, Vec3), DivisionError> {
     if !mesh.cell_alive(cell) {
@@ -712,26 +733,43 @@ pub fn division_plane<R: Rng + ?Sized>(
         let [x, y, z]: [f64; 3] = UnitSphere.sample(rng);
         Vec3::new(x, y, z)
     };
-    let (u, w) = perpendicular_pair(&axis);
-    let theta = rng.random::<f64>() * std::f64::consts::TAU;
-    Ok((c, u * theta.cos() + w * theta.sin()))
+    match rule {
+        PlaneRule::Uniform => {
+            let (u, w) = perpendicular_pair(&axis);
+            let theta = rng.random::<f64>() * std::f64::consts::TAU;
+            Ok((c, u * theta.cos() + w * theta.sin()))
+        }
+        PlaneRule::Cube => loop {
+            let w = Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            let n = axis.cross(&w);
+            let len = n.norm();
+            if len > 1e-12 {
+                break Ok((c, n / len));
+            }
+        },
+    }
 }
 
-/// Divide `cell` by the published plane ([`division_plane`]), redrawing the
-/// rotation up to `max_tries` times while the plane is rejected. Then
+/// Divide `cell` by a random plane drawn by `rule` ([`division_plane`]),
+/// redrawing it up to `max_tries` times while the plane is rejected. Then
 /// [`DivisionError::NoValidPlane`] (with the last rejection): the caller
 /// postpones the division. The mesh is unchanged on every error.
 pub fn divide_random<R: Rng + ?Sized>(
     mesh: &mut Mesh,
     cell: CellId,
     spheroid_centre: Vec3,
+    rule: PlaneRule,
     rng: &mut R,
     max_tries: usize,
     eps: f64,
 ) -> Result<Division, DivisionError> {
     let mut last = None;
     for _ in 0..max_tries {
-        let (p, n) = division_plane(mesh, cell, spheroid_centre, rng)?;
+        let (p, n) = division_plane(mesh, cell, spheroid_centre, rule, rng)?;
         match divide(mesh, cell, p, n, eps) {
             Ok(d) => return Ok(d),
             Err(e) if e.is_plane_specific() => last = Some(Box::new(e)),
@@ -752,14 +790,14 @@ mod tests {
 
     use crate::testkit::fixture50_mesh as aggregate;
 
-    /// A successful division of the first cell by its published plane.
+    /// A successful division of the first cell by a random plane.
     fn divided() -> (Mesh, Division, Vec3, Vec3) {
         let mut m = aggregate();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
         let c = CellId::from_idx(0);
         let o = crate::geometry::tissue_centre(&m);
         for _ in 0..20 {
-            let (p, n) = division_plane(&m, c, o, &mut rng).unwrap();
+            let (p, n) = division_plane(&m, c, o, PlaneRule::Uniform, &mut rng).unwrap();
             if let Ok(d) = divide(&mut m, c, p, n, DEFAULT_EPS) {
                 return (m, d, p, n);
             }

@@ -6,7 +6,7 @@ use super::transitions::*;
 use super::{h_to_i, i_to_h};
 use crate::energy::Mechanics;
 use crate::geometry::face_area;
-use crate::mesh::{EdgeId, FaceId, Mesh};
+use crate::mesh::{EdgeId, FaceId, Mesh, Region, VertexId};
 use crate::tissue::Tissue;
 use serde::{Deserialize, Serialize};
 
@@ -18,8 +18,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, Default)]
 pub struct RejectionMemo {
     version: u64,
-    edges: Vec<EdgeId>,
-    faces: Vec<FaceId>,
+    /// With the rule that rejected them ([`TransitionError::rule`]).
+    edges: Vec<(EdgeId, usize)>,
+    faces: Vec<(FaceId, usize)>,
 }
 
 impl RejectionMemo {
@@ -40,6 +41,20 @@ pub struct SweepReport {
     /// Candidates that met the trigger but were rejected by a rule (edges of
     /// triangles are not I → H candidates, so these are the other rules).
     pub rejected: usize,
+    /// Of `i_to_h`: those at the surface (an end of the edge on an exterior face).
+    #[serde(default)]
+    pub i_to_h_surface: usize,
+    /// Of `h_to_i`: those at the surface (a vertex of the triangle on an exterior face).
+    #[serde(default)]
+    pub h_to_i_surface: usize,
+    /// `rejected` split by rule, indexed as [`REJECTION_RULES`].
+    #[serde(default)]
+    pub rejected_by: [usize; 8],
+}
+
+/// Whether a vertex lies on an exterior face.
+fn on_surface(m: &Mesh, v: VertexId) -> bool {
+    m.vertex_regions(v).contains(&Region::Exterior)
 }
 
 /// Marks for the elements made or changed in one sweep (by slot).
@@ -86,7 +101,17 @@ fn edge_ready(t: &Tissue, e: EdgeId, prev: Option<f64>, p: &RearrangementParams)
             .any(|&f| t.mesh.face_edges(f).len() == 3)
 }
 
-fn triangle_ready(t: &Tissue, f: FaceId, prev: Option<f64>, p: &RearrangementParams) -> bool {
+/// H → I trigger: three short, old edges, the area shrinking, and at least
+/// one edge shrinking (the original code reaches a triangle only through one
+/// of its edges that passes the I → H trigger: `tissue.topological_transitions`;
+/// docs/fidelity.md).
+fn triangle_ready(
+    t: &Tissue,
+    f: FaceId,
+    prev: Option<f64>,
+    prev_edge_len: impl Fn(EdgeId) -> Option<f64>,
+    p: &RearrangementParams,
+) -> bool {
     let m = &t.mesh;
     let loop_ = m.face_edges(f);
     loop_.len() == 3
@@ -94,6 +119,9 @@ fn triangle_ready(t: &Tissue, f: FaceId, prev: Option<f64>, p: &RearrangementPar
             .iter()
             .all(|&(e, _)| m.edge_length(e) < p.l_th && t.edge_age(e) > p.min_age)
         && prev.is_some_and(|q| face_area(m, f) < q)
+        && loop_
+            .iter()
+            .any(|&(e, _)| prev_edge_len(e).is_some_and(|q| m.edge_length(e) < q))
 }
 
 /// One pass of the rearrangement rules over candidate edges and triangles
@@ -142,13 +170,17 @@ pub fn sweep_candidates(
             continue;
         }
         memo.sync(&tissue.mesh);
-        if memo.edges.contains(&e) {
+        if let Some(&(_, rule)) = memo.edges.iter().find(|(x, _)| *x == e) {
             report.rejected += 1;
+            report.rejected_by[rule] += 1;
             continue;
         }
+        let ed = tissue.mesh.edge(e);
+        let surface = on_surface(&tissue.mesh, ed.tail) || on_surface(&tissue.mesh, ed.head);
         match i_to_h(&mut tissue.mesh, e, params.l_new) {
             Ok(r) => {
                 report.i_to_h += 1;
+                report.i_to_h_surface += surface as usize;
                 adopt(tissue, lambda, &r.new_edges, &mut draw_tension);
                 tissue.adopt_faces(&[r.triangle]);
                 touched.mark_edges(&r.new_edges);
@@ -158,8 +190,9 @@ pub fn sweep_candidates(
             }
             Err(err) => {
                 report.rejected += 1;
+                report.rejected_by[err.rule()] += 1;
                 if err.is_topological() {
-                    memo.edges.push(e);
+                    memo.edges.push((e, err.rule()));
                 }
             }
         }
@@ -170,7 +203,13 @@ pub fn sweep_candidates(
         .filter(|&f| {
             tissue.mesh.face_alive(f)
                 && !touched.face(f)
-                && triangle_ready(tissue, f, prev_face_area(&tissue.mesh, f), params)
+                && triangle_ready(
+                    tissue,
+                    f,
+                    prev_face_area(&tissue.mesh, f),
+                    |e| prev_edge_len(&tissue.mesh, e),
+                    params,
+                )
         })
         .collect();
     for f in ready_faces {
@@ -185,13 +224,20 @@ pub fn sweep_candidates(
             continue;
         }
         memo.sync(&tissue.mesh);
-        if memo.faces.contains(&f) {
+        if let Some(&(_, rule)) = memo.faces.iter().find(|(x, _)| *x == f) {
             report.rejected += 1;
+            report.rejected_by[rule] += 1;
             continue;
         }
+        let surface = tissue
+            .mesh
+            .face_vertices(f)
+            .iter()
+            .any(|&v| on_surface(&tissue.mesh, v));
         match h_to_i(&mut tissue.mesh, f, params.l_new) {
             Ok(r) => {
                 report.h_to_i += 1;
+                report.h_to_i_surface += surface as usize;
                 adopt(tissue, lambda, &[r.edge], &mut draw_tension);
                 touched.mark_edges(&[r.edge]);
                 touched.mark_edges(&r.changed_edges);
@@ -199,8 +245,9 @@ pub fn sweep_candidates(
             }
             Err(err) => {
                 report.rejected += 1;
+                report.rejected_by[err.rule()] += 1;
                 if err.is_topological() {
-                    memo.faces.push(f);
+                    memo.faces.push((f, err.rule()));
                 }
             }
         }

@@ -40,7 +40,8 @@
 //! **Triggers** ([`crate::rewrite::Rearranger`], [`crate::rewrite::sweep_candidates`]). I → H for an edge
 //! shorter than `ℓ_th`, older than `min_age` and shorter than at the previous
 //! step; H → I for a triangle whose three edges are shorter than `ℓ_th` and
-//! older than `min_age` and whose area is smaller than at the previous step.
+//! older than `min_age`, whose area is smaller than at the previous step, and
+//! one of whose edges is shorter than at the previous step (docs/fidelity.md).
 //! An edge of a triangle is never an I → H candidate (H → I territory: with
 //! active tensions such edges are short and shrinking at many steps, and
 //! counting each as a rejection would drown the real ones).
@@ -160,7 +161,35 @@ pub enum TransitionError {
     Check(MeshError),
 }
 
+/// Names of the rejection rules counted in
+/// [`crate::rewrite::SweepReport::rejected_by`], in index order
+/// ([`TransitionError::rule`]).
+pub const REJECTION_RULES: [&str; 8] = [
+    "edge_in_triangle",
+    "same_end_regions",
+    "end_regions_share_face",
+    "ring_shares_edge",
+    "neighbour_too_small",
+    "degenerate",
+    "rolled_back",
+    "other",
+];
+
 impl TransitionError {
+    /// The index of the rule that gave this rejection in [`REJECTION_RULES`].
+    pub fn rule(&self) -> usize {
+        match self {
+            TransitionError::EdgeInTriangle { .. } => 0,
+            TransitionError::SameEndRegions { .. } => 1,
+            TransitionError::EndRegionsShareFace { .. } => 2,
+            TransitionError::RingSharesEdge { .. } => 3,
+            TransitionError::NeighbourTooSmall { .. } => 4,
+            TransitionError::Degenerate { .. } => 5,
+            TransitionError::Check(_) => 6,
+            _ => 7,
+        }
+    }
+
     /// Whether the rejection depends on the topology alone (so it holds
     /// until the topology changes), not on positions.
     pub fn is_topological(&self) -> bool {
