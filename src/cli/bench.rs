@@ -7,7 +7,7 @@ use anyhow::{anyhow, Context};
 use spheroid::experiments::scaling::{
     bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg,
 };
-use spheroid::integrate::LinearSolver;
+use spheroid::integrate::{semi_implicit, LinearSolver};
 use spheroid::io::config::Config;
 use spheroid::mesh::Mesh;
 use spheroid::sim::SimParams;
@@ -41,6 +41,15 @@ pub struct BenchArgs {
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
+    /// Instead of the event-limited stepper's table: the error-controlled
+    /// default (`integrator.solver = "woodbury"`, direct and CG variants) per
+    /// size and thread count, each size relaxed 0.2 τ by explicit Euler first,
+    /// into DIR/woodbury.csv (unknowns, nnz(B), nnz(G), nnz(S), nnz(L_S),
+    /// the mean step, rejections, CG iterations, per-step times of forces,
+    /// assembly, D⁻¹ and S, Cholesky of S, solve and checks, the step against
+    /// an explicit step, peak memory).
+    #[arg(long)]
+    pub woodbury: bool,
 }
 
 pub fn run(a: BenchArgs) -> Result<(), Failure> {
@@ -65,6 +74,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
     sizes.sort_unstable();
     sizes.dedup();
     let mut rows = Vec::new();
+    let mut woodbury_rows = Vec::new();
     for n in sizes {
         let need = spheroid::io::config::memory_for_cells(n);
         if available_memory().is_some_and(|m| need > m) {
@@ -74,7 +84,43 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
         let mesh = spheroid::init::generate(n, a.seed)
             .map_err(|e| Failure::other(anyhow!("generating a {n}-cell spheroid: {e}")))?;
         let d = Config::default();
-        let t = spheroid::biology::new_tissue(mesh, d.activity.gamma0, d.proliferation.lambda);
+        let mut t = spheroid::biology::new_tissue(mesh, d.activity.gamma0, d.proliferation.lambda);
+        if a.woodbury {
+            spheroid::integrate::relax(&mut t, &p, 1e-3, 0.2)
+                .map_err(|e| Failure::other(anyhow!("relaxing the {n}-cell spheroid: {e}")))?;
+            for &th in &a.threads {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(th)
+                    .build()
+                    .map_err(Failure::other)?;
+                for direct in [true, false] {
+                    let params = semi_implicit::Params {
+                        dt_max: 0.05,
+                        direct,
+                        ..Default::default()
+                    };
+                    let r = pool
+                        .install(|| semi_implicit::bench(&t, &p, params, 10, a.steps.max(2)))
+                        .map_err(|e| Failure::other(anyhow!("{n} cells, {th} thread(s): {e}")))?;
+                    let mb = spheroid::sys::peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1e6);
+                    if !a.quiet {
+                        eprintln!(
+                            "{} cells, {th} thread(s), {}: mean dt {:.2e}, {:.1} explicit steps per step, VmHWM {mb:.0} MB",
+                            r.cells,
+                            if direct { "direct" } else { "cg" },
+                            r.dt,
+                            r.force_evaluations_per_step
+                        );
+                    }
+                    woodbury_rows.push((th, r, mb));
+                    let p = a.out.join("woodbury.csv");
+                    spheroid::io::write_durably(&p, woodbury_csv(&woodbury_rows).as_bytes())
+                        .with_context(|| format!("{}: cannot write", p.display()))
+                        .map_err(Failure::Other)?;
+                }
+            }
+            continue;
+        }
         for &th in &a.threads {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(th)
@@ -113,6 +159,40 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+/// The rows of `bench-solver --woodbury` as CSV.
+fn woodbury_csv(rows: &[(usize, semi_implicit::BenchRow, f64)]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("cells,threads,variant,mean_dt,unknowns,nnz_b,nnz_g,nnz_s,nnz_l_s,largest_cluster,steps,rejected,cg_per_step,forces_ms,assembly_ms,precond_ms,factor_ms,solve_ms,checks_ms,step_ms,explicit_step_ms,explicit_steps_per_step,peak_rss_mb\n");
+    for (th, r, mb) in rows {
+        let _ = writeln!(
+            s,
+            "{},{th},{},{:.4e},{},{},{},{},{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.2},{mb:.0}",
+            r.cells,
+            if r.direct { "direct" } else { "cg" },
+            r.dt,
+            r.unknowns,
+            r.nnz_b,
+            r.nnz_g,
+            r.nnz_s,
+            r.nnz_l_s,
+            r.largest_cluster,
+            r.steps,
+            r.rejected,
+            r.cg_per_step,
+            r.forces_ms,
+            r.assembly_ms,
+            r.precond_ms,
+            r.factor_ms,
+            r.solve_ms,
+            r.checks_ms,
+            r.step_ms,
+            r.explicit_step_ms,
+            r.force_evaluations_per_step
+        );
+    }
+    s
 }
 
 /// Refuse a semi-implicit run whose matrix and factor (estimated from a
