@@ -338,6 +338,43 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("skipped"));
     let csv = std::fs::read_to_string(b.join("bench_solver.csv")).unwrap();
     assert!(csv.lines().nth(1).unwrap().contains("more than"), "{csv}");
+    // The error-controlled step's table: one row per size and variant, with
+    // its sizes and a finite cost against the explicit step.
+    let o = spheroid(
+        &[
+            "bench-solver",
+            "--woodbury",
+            "--out",
+            b.to_str().unwrap(),
+            "--sizes",
+            "50",
+            "--threads",
+            "1",
+            "--steps",
+            "2",
+            "--quiet",
+        ],
+        &[],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(b.join("woodbury.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    assert_eq!(rows[0][col("variant")], "direct");
+    assert_eq!(rows[1][col("variant")], "cg");
+    for r in &rows {
+        let nnz_s: usize = r[col("nnz_s")].parse().unwrap();
+        let per: f64 = r[col("explicit_steps_per_step")].parse().unwrap();
+        assert!(nnz_s >= 50, "{csv}");
+        assert!(per.is_finite() && per > 1.0, "{csv}");
+    }
+    assert_eq!(rows[0][col("cg_per_step")], "0.00");
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&b);
 }
