@@ -30,6 +30,26 @@ pub fn fixture50() -> Tissue {
     crate::biology::new_tissue(fixture50_mesh(), 1.0, 1)
 }
 
+/// The smooth relaxation of the integrator convergence tests: the fixture
+/// with preferred volumes drawn in `[1, 1.5)` (seed 1), zero line tension and
+/// weak uniform face tensions `Γ = 0.1`, so it relaxes without rearranging
+/// for a while.
+pub fn relaxing50() -> (Tissue, crate::energy::EnergyParams) {
+    let mut t = crate::biology::new_tissue(fixture50_mesh(), 0.0, 1);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+    for x in t.target_volume.iter_mut() {
+        *x = 1.0 + 0.5 * rng.random::<f64>();
+    }
+    let g = 0.1;
+    let p = crate::energy::EnergyParams {
+        gamma_surface: g,
+        gamma_bulk: g,
+        gamma_lni: g,
+        ..crate::energy::EnergyParams::default()
+    };
+    (t, p)
+}
+
 /// Move every vertex by a uniform random vector in `[−amp/2, amp/2]³`.
 pub fn jiggle(t: &mut Tissue, amp: f64, seed: u64) {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);

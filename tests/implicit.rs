@@ -1,7 +1,6 @@
 //! The semi-implicit integrator: SPD systems at every step size, reuse of the
 //! symbolic analysis, event limits, convergence to explicit Euler, stability
 //! far beyond the explicit limit, and agreement of the linear solvers.
-use rand::{RngExt, SeedableRng};
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::{EventLimits, Explicit, LinearSolver, SemiImplicit};
 use spheroid::mesh::Vec3;
@@ -16,19 +15,7 @@ use spheroid::testkit::{fixture50 as aggregate, jiggle as perturb};
 /// passes through zero-length edges, where the forces are not smooth and no
 /// integrator has an order.)
 fn relaxing() -> (Tissue, EnergyParams) {
-    let mut t = spheroid::biology::new_tissue(spheroid::testkit::fixture50_mesh(), 0.0, 1);
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
-    for x in t.target_volume.iter_mut() {
-        *x = 1.0 + 0.5 * rng.random::<f64>();
-    }
-    let g = 0.1;
-    let p = EnergyParams {
-        gamma_surface: g,
-        gamma_bulk: g,
-        gamma_lni: g,
-        ..EnergyParams::default()
-    };
-    (t, p)
+    spheroid::testkit::relaxing50()
 }
 
 fn min_volume(t: &Tissue) -> f64 {

@@ -297,20 +297,7 @@ fn a_step_through_l_th_or_through_zero_length_ends_with_the_edge_rearranged() {
 }
 
 fn relaxing() -> (Tissue, EnergyParams) {
-    use rand::{RngExt, SeedableRng};
-    let mut t = spheroid::biology::new_tissue(spheroid::testkit::fixture50_mesh(), 0.0, 1);
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
-    for x in t.target_volume.iter_mut() {
-        *x = 1.0 + 0.5 * rng.random::<f64>();
-    }
-    let g = 0.1;
-    let p = EnergyParams {
-        gamma_surface: g,
-        gamma_bulk: g,
-        gamma_lni: g,
-        ..EnergyParams::default()
-    };
-    (t, p)
+    spheroid::testkit::relaxing50()
 }
 
 fn max_deviation(a: &Tissue, b: &Tissue) -> f64 {
