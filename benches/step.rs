@@ -1,4 +1,6 @@
-//! One explicit step (forces + update) at several spheroid sizes.
+//! One explicit step (forces + update) at several spheroid sizes, and one
+//! whole step of the run loop (`Simulation::step`: forces, move, growth,
+//! tensions, rearrangements, divisions) on relaxed generated spheroids.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::Explicit;
@@ -51,5 +53,52 @@ fn bench_step(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_step);
+/// A relaxed generated spheroid of about `n` cells, ready to run with the
+/// default configuration (σ = 0.2, so the tensions fluctuate and edges
+/// rearrange as in a study's run).
+fn relaxed_run(n: usize) -> (spheroid::sim::Simulation, spheroid::sim::SimParams) {
+    let mut cfg = spheroid::io::config::Config::default();
+    cfg.activity.sigma = 0.2;
+    let p = spheroid::sim::SimParams::from_config(&cfg);
+    let m = spheroid::init::generate(n, 1).expect("generate");
+    let (m, _) = spheroid::relax::relax(m, &p, &Default::default()).expect("relax");
+    spheroid::sim::Simulation::begin(&cfg, m)
+}
+
+fn bench_run_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("run_step");
+    g.sample_size(20);
+    for n in [500usize, 2000] {
+        let (sim0, p) = relaxed_run(n);
+        // A little way into the run, so growth and rearrangements are under way.
+        let mut warm = sim0.clone();
+        for _ in 0..200 {
+            warm.step(&p).expect("step");
+        }
+        let name = format!("{}cells", warm.tissue.mesh.n_cells());
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let id = BenchmarkId::new(format!("{threads}thread"), &name);
+            g.bench_function(id, |b| {
+                b.iter_custom(|iters| {
+                    let mut sim = warm.clone();
+                    sim.set_parallel(threads > 1);
+                    pool.install(|| {
+                        let start = std::time::Instant::now();
+                        for _ in 0..iters {
+                            sim.step(&p).expect("step");
+                        }
+                        start.elapsed()
+                    })
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_step, bench_run_step);
 criterion_main!(benches);
