@@ -197,13 +197,8 @@ fn an_edge_does_not_jump_through_the_rearrangement_threshold() {
 
 /// Least-squares slope of log(err) against log(dt).
 fn slope(dts: &[f64], errs: &[f64]) -> f64 {
-    let n = dts.len() as f64;
-    let xs: Vec<f64> = dts.iter().map(|x| x.ln()).collect();
-    let ys: Vec<f64> = errs.iter().map(|x| x.ln()).collect();
-    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
-    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
-    let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
-    sxy / sxx
+    let pts: Vec<(f64, f64)> = dts.iter().copied().zip(errs.iter().copied()).collect();
+    spheroid::experiments::compare::log_slope(&pts).unwrap_or(f64::NAN)
 }
 
 #[test]

@@ -353,13 +353,8 @@ fn the_default_step_converges_to_explicit_euler_at_first_order() {
             }
             errs.push(max_deviation(&t, &reference));
         }
-        let n = dts.len() as f64;
-        let xs: Vec<f64> = dts.iter().map(|x| x.ln()).collect();
-        let ys: Vec<f64> = errs.iter().map(|x| x.ln()).collect();
-        let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
-        let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
-        let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
-        let k = sxy / sxx;
+        let pts: Vec<(f64, f64)> = dts.iter().copied().zip(errs.iter().copied()).collect();
+        let k = spheroid::experiments::compare::log_slope(&pts).unwrap_or(f64::NAN);
         eprintln!("direct {direct}: max deviation {errs:?}, slope {k:.3}");
         assert!(
             (0.8..=1.2).contains(&k),
