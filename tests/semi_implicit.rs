@@ -162,8 +162,14 @@ fn the_woodbury_preconditioner_is_the_inverse_of_d_plus_2_kappa_g_gt() {
     for dt in [1e-3, 1e-1] {
         let shift = 1.0 / dt;
         let mut pre = Woodbury::default();
-        pre.build(&lay, &mat, shift, |k| len[k] < cut, true)
-            .unwrap();
+        let mut roots = Vec::new();
+        semi_implicit::woodbury::cluster_roots(
+            lay.vertices().len(),
+            ends,
+            |k| len[k] < cut,
+            &mut roots,
+        );
+        pre.build(&lay, &mat, shift, &roots, true).unwrap();
         assert!(pre.largest_cluster >= 3, "no merged block");
         let g = mat.dense_g(&lay);
         let m = dense_d(&lay, &mat, &pre, shift) + &g * g.transpose() * (2.0 * p.kappa_v);

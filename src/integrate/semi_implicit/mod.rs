@@ -52,7 +52,7 @@ pub use woodbury::Woodbury;
 
 use super::ImplicitError;
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use crate::mesh::{EdgeId, Vec3, VertexId};
+use crate::mesh::{EdgeId, Vec3};
 use crate::tissue::Tissue;
 use std::time::Instant;
 
@@ -174,7 +174,6 @@ pub struct Stepper {
     old_area: Vec<Vec3>,
     new_area: Vec<Vec3>,
     centres: Vec<Vec3>,
-    short: Vec<bool>,
     roots: Vec<u32>,
     /// The evaluation at the end of a trial (direct mode's error estimate).
     end_mech: Mechanics,
@@ -266,20 +265,15 @@ impl Stepper {
         };
         let lay = &self.layout;
         let pos = t.mesh.positions();
-        self.short.clear();
-        for &[a, b] in &lay.edge_ends {
-            let l =
-                (pos[lay.vertices[b as usize].idx()] - pos[lay.vertices[a as usize].idx()]).norm();
-            self.short.push(l < par.merge * par.l_th);
-        }
+        // The clusters of D (one partition for the step's every trial): the
+        // vertices joined by edges shorter than merge · ℓ_th.
+        let short = |k: usize| {
+            let [a, b] = lay.edge_ends[k];
+            (pos[lay.vertices[b as usize].idx()] - pos[lay.vertices[a as usize].idx()]).norm()
+                < par.merge * par.l_th
+        };
+        woodbury::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
         if par.direct {
-            let short = &self.short;
-            woodbury::cluster_roots(
-                lay.vertices.len(),
-                &lay.edge_ends,
-                |k| short[k],
-                &mut self.roots,
-            );
             self.mat
                 .fill_within(&self.layout, t, p, pieces, Some(&self.roots));
         } else {
@@ -376,18 +370,15 @@ impl Stepper {
         topo_changed: bool,
     ) -> Result<f64, Failure> {
         let par = self.params;
-        let tp = Instant::now();
-        let short = &self.short;
         let times = self
             .pre
-            .build(&self.layout, &self.mat, shift, |k| short[k], topo_changed)
+            .build(&self.layout, &self.mat, shift, &self.roots, topo_changed)
             .map_err(|e| Failure::Hard(e.0))?;
         self.stats.precond_s += times[0];
         self.stats.symbolic_s += times[1];
         self.stats.factor_s += times[2];
         self.stats.analyses = self.pre.analyses;
         self.stats.largest_cluster = self.stats.largest_cluster.max(self.pre.largest_cluster);
-        let _ = tp;
         let ts = Instant::now();
         let lay = &self.layout;
         let n = lay.n_unknowns();
@@ -601,11 +592,6 @@ fn face_areas(lay: &Layout, pos: &[Vec3], centres: &mut Vec<Vec3>, areas: &mut V
         centres.push(c);
         areas.push(0.5 * a);
     }
-}
-
-/// The vertex of unknown triple `i` (for messages).
-pub fn vertex_of(lay: &Layout, i: usize) -> VertexId {
-    lay.vertices[i]
 }
 
 /// The cost of the default step on one tissue (see [`bench()`]); times in ms

@@ -33,8 +33,6 @@ pub struct PrecondError(pub String);
 pub struct Woodbury {
     /// Cluster of every dof; clusters as dof lists.
     cluster_of: Vec<u32>,
-    /// Union–find roots of the dofs (scratch).
-    root: Vec<u32>,
     cl_ptr: Vec<u32>,
     cl_dof: Vec<u32>,
     /// Dense inverse of each cluster's block (`3k × 3k`, column-major).
@@ -89,8 +87,9 @@ fn find(p: &mut [u32], mut x: u32) -> u32 {
 
 /// The clusters of `n` unknown triples joined by the edges `k` with
 /// `short(k)` (union–find): the root of each triple, the smallest triple of
-/// its cluster, written into `root`.
-pub(crate) fn cluster_roots(
+/// its cluster, written into `root` (the partition [`Woodbury::build`] and
+/// [`super::StepMatrix::fill_within`] take).
+pub fn cluster_roots(
     n: usize,
     edge_ends: &[[u32; 2]],
     short: impl Fn(usize) -> bool,
@@ -130,29 +129,27 @@ impl Woodbury {
     }
 
     /// Build `D⁻¹` and `S` for `shift·I + B + 2κGGᵀ` and factorize `S`.
-    /// `short(e)` says whether edge `k` of the layout joins its ends into one
-    /// block. Returns the seconds spent in `(blocks and S, symbolic, numeric)`.
+    /// `roots` is the cluster partition of the unknown triples
+    /// ([`cluster_roots`]): each cluster is one block of `D`. Returns the seconds spent in `(blocks and S, symbolic, numeric)`.
     pub fn build(
         &mut self,
         lay: &Layout,
         mat: &StepMatrix,
         shift: f64,
-        short: impl Fn(usize) -> bool,
+        roots: &[u32],
         topo_changed: bool,
     ) -> Result<[f64; 3], PrecondError> {
         let t0 = std::time::Instant::now();
         let n = lay.vertices.len();
         let nc = lay.n_cells();
-        // Clusters by union–find over short edges; numbered by smallest dof.
-        let mut parent = std::mem::take(&mut self.root);
-        cluster_roots(n, &lay.edge_ends, short, &mut parent);
+        // Clusters numbered by their smallest dof.
         let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
         self.cluster_of.clear();
         self.cluster_of.resize(n, u32::MAX);
         let mut n_cl = 0u32;
         let mut root_cl = vec![u32::MAX; n];
         for i in 0..n as u32 {
-            let r = parent[i as usize];
+            let r = roots[i as usize];
             if root_cl[r as usize] == u32::MAX {
                 root_cl[r as usize] = n_cl;
                 n_cl += 1;
@@ -163,7 +160,6 @@ impl Woodbury {
                 hash = hash.wrapping_mul(0x0100_0000_01b3);
             }
         }
-        self.root = parent;
         self.cl_ptr.clear();
         self.cl_ptr.resize(n_cl as usize + 1, 0);
         for &c in &self.cluster_of {
