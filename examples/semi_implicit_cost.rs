@@ -4,7 +4,7 @@
 //! by explicit Euler for 0.2 τ, then 20 error-controlled steps (dt ≤ DT) warm up
 //! and 20 are measured, single-threaded.
 use spheroid::energy::EnergyParams;
-use spheroid::integrate::semi_implicit::bench;
+use spheroid::experiments::solver_bench::bench_semi_implicit as bench;
 
 fn main() {
     let dt: f64 = std::env::var("DT")

@@ -100,7 +100,15 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
                         ..Default::default()
                     };
                     let r = pool
-                        .install(|| semi_implicit::bench(&t, &p, params, 10, a.steps.max(2)))
+                        .install(|| {
+                            spheroid::experiments::solver_bench::bench_semi_implicit(
+                                &t,
+                                &p,
+                                params,
+                                10,
+                                a.steps.max(2),
+                            )
+                        })
                         .map_err(|e| Failure::other(anyhow!("{n} cells, {th} thread(s): {e}")))?;
                     let mb = spheroid::sys::peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1e6);
                     if !a.quiet {
@@ -114,9 +122,13 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
                     }
                     woodbury_rows.push((th, r, mb));
                     let p = a.out.join("woodbury.csv");
-                    spheroid::io::write_durably(&p, woodbury_csv(&woodbury_rows).as_bytes())
-                        .with_context(|| format!("{}: cannot write", p.display()))
-                        .map_err(Failure::Other)?;
+                    spheroid::io::write_durably(
+                        &p,
+                        spheroid::experiments::solver_bench::semi_implicit_csv(&woodbury_rows)
+                            .as_bytes(),
+                    )
+                    .with_context(|| format!("{}: cannot write", p.display()))
+                    .map_err(Failure::Other)?;
                 }
             }
             continue;
@@ -159,40 +171,6 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
         }
     }
     Ok(())
-}
-
-/// The rows of `bench-solver --woodbury` as CSV.
-fn woodbury_csv(rows: &[(usize, semi_implicit::BenchRow, f64)]) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::from("cells,threads,variant,mean_dt,unknowns,nnz_b,nnz_g,nnz_s,nnz_l_s,largest_cluster,steps,rejected,cg_per_step,forces_ms,assembly_ms,precond_ms,factor_ms,solve_ms,checks_ms,step_ms,explicit_step_ms,explicit_steps_per_step,peak_rss_mb\n");
-    for (th, r, mb) in rows {
-        let _ = writeln!(
-            s,
-            "{},{th},{},{:.4e},{},{},{},{},{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.2},{mb:.0}",
-            r.cells,
-            if r.direct { "direct" } else { "cg" },
-            r.dt,
-            r.unknowns,
-            r.nnz_b,
-            r.nnz_g,
-            r.nnz_s,
-            r.nnz_l_s,
-            r.largest_cluster,
-            r.steps,
-            r.rejected,
-            r.cg_per_step,
-            r.forces_ms,
-            r.assembly_ms,
-            r.precond_ms,
-            r.factor_ms,
-            r.solve_ms,
-            r.checks_ms,
-            r.step_ms,
-            r.explicit_step_ms,
-            r.force_evaluations_per_step
-        );
-    }
-    s
 }
 
 /// Refuse a semi-implicit run whose matrix and factor (estimated from a

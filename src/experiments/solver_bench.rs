@@ -1,9 +1,11 @@
 //! Semi-implicit solver candidates against each other on one tissue: sizes
-//! and times per step of each linear solver (`benches/solver.rs`).
+//! and times per step of each linear solver (`benches/solver.rs`), and the
+//! cost of the error-controlled step against an explicit step
+//! (`bench-solver --woodbury`, `examples/semi_implicit_cost.rs`).
 
 use super::scaling::explicit_ms;
 use crate::energy::{EnergyParams, Mechanics};
-use crate::integrate::{ImplicitError, LinearSolver, SemiImplicit};
+use crate::integrate::{semi_implicit, ImplicitError, LinearSolver, SemiImplicit};
 use crate::tissue::Tissue;
 use std::time::Instant;
 
@@ -134,4 +136,131 @@ pub fn bench_solvers(
         }
     }
     Ok(rows)
+}
+
+/// The cost of the error-controlled step on one tissue (see
+/// [`bench_semi_implicit`]); times in ms
+/// per step.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct BenchRow {
+    pub cells: usize,
+    /// [`semi_implicit::Params::direct`].
+    pub direct: bool,
+    /// The mean step taken.
+    pub dt: f64,
+    pub unknowns: usize,
+    /// Stored 3×3 blocks of `B` times 9 (lower triangle with the diagonal).
+    pub nnz_b: usize,
+    pub nnz_g: usize,
+    pub nnz_s: usize,
+    pub nnz_l_s: usize,
+    pub largest_cluster: usize,
+    pub steps: u64,
+    pub rejected: u64,
+    pub cg_per_step: f64,
+    pub forces_ms: f64,
+    pub assembly_ms: f64,
+    /// `D⁻¹` blocks and `S` values.
+    pub precond_ms: f64,
+    pub factor_ms: f64,
+    pub solve_ms: f64,
+    pub checks_ms: f64,
+    pub step_ms: f64,
+    pub explicit_step_ms: f64,
+    /// `step_ms / explicit_step_ms`.
+    pub force_evaluations_per_step: f64,
+}
+
+/// Run `steps` steps of the default semi-implicit step (error-controlled,
+/// `dt_max = dt`) on a copy of `t` after `warmup` steps, single threaded, and
+/// report sizes, the mean step taken and the cost per step against an
+/// explicit step.
+pub fn bench_semi_implicit(
+    t: &Tissue,
+    p: &EnergyParams,
+    params: semi_implicit::Params,
+    warmup: usize,
+    steps: usize,
+) -> Result<BenchRow, ImplicitError> {
+    let dt = params.dt_max;
+    let mut tt = t.clone();
+    let mut mech = Mechanics::new();
+    let mut st = semi_implicit::Stepper::new(params);
+    let mut ctl = semi_implicit::ControllerState::default();
+    for _ in 0..warmup {
+        st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
+    }
+    let s0 = *st.stats();
+    let t0 = Instant::now();
+    let time0 = tt.time;
+    for _ in 0..steps.max(1) {
+        st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
+    }
+    let mean_dt = (tt.time - time0) / steps.max(1) as f64;
+    let wall = t0.elapsed().as_secs_f64() * 1e3;
+    let s = *st.stats();
+    let n = (s.steps - s0.steps).max(1) as f64;
+    let per = |a: f64, b: f64| (a - b) * 1e3 / n;
+    // One explicit step (a force evaluation and the move) on the same tissue.
+    let explicit_ms = explicit_ms(&tt, p, false, 50)?;
+    let step_ms = wall / n;
+    Ok(BenchRow {
+        cells: tt.mesh.n_cells(),
+        direct: params.direct,
+        dt: mean_dt,
+        unknowns: st.layout().n_unknowns(),
+        nnz_b: 9 * st.layout().n_blocks(),
+        nnz_g: st.layout().nnz_g(),
+        nnz_s: st.preconditioner().nnz_s(),
+        nnz_l_s: st.preconditioner().nnz_l(),
+        largest_cluster: s.largest_cluster,
+        steps: s.steps - s0.steps,
+        rejected: (s.rejected_error + s.rejected_failure)
+            - (s0.rejected_error + s0.rejected_failure),
+        cg_per_step: (s.cg_iterations - s0.cg_iterations) as f64 / n,
+        forces_ms: per(s.forces_s, s0.forces_s),
+        assembly_ms: per(s.assembly_s, s0.assembly_s),
+        precond_ms: per(s.precond_s, s0.precond_s),
+        factor_ms: per(s.factor_s + s.symbolic_s, s0.factor_s + s0.symbolic_s),
+        solve_ms: per(s.solve_s, s0.solve_s),
+        checks_ms: per(s.checks_s, s0.checks_s),
+        step_ms,
+        explicit_step_ms: explicit_ms,
+        force_evaluations_per_step: step_ms / explicit_ms,
+    })
+}
+
+/// The rows of `bench-solver --woodbury` (thread count, row, peak memory in
+/// MB) as CSV.
+pub fn semi_implicit_csv(rows: &[(usize, BenchRow, f64)]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("cells,threads,variant,mean_dt,unknowns,nnz_b,nnz_g,nnz_s,nnz_l_s,largest_cluster,steps,rejected,cg_per_step,forces_ms,assembly_ms,precond_ms,factor_ms,solve_ms,checks_ms,step_ms,explicit_step_ms,explicit_steps_per_step,peak_rss_mb\n");
+    for (th, r, mb) in rows {
+        let _ = writeln!(
+            s,
+            "{},{th},{},{:.4e},{},{},{},{},{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.2},{mb:.0}",
+            r.cells,
+            if r.direct { "direct" } else { "cg" },
+            r.dt,
+            r.unknowns,
+            r.nnz_b,
+            r.nnz_g,
+            r.nnz_s,
+            r.nnz_l_s,
+            r.largest_cluster,
+            r.steps,
+            r.rejected,
+            r.cg_per_step,
+            r.forces_ms,
+            r.assembly_ms,
+            r.precond_ms,
+            r.factor_ms,
+            r.solve_ms,
+            r.checks_ms,
+            r.step_ms,
+            r.explicit_step_ms,
+            r.force_evaluations_per_step
+        );
+    }
+    s
 }
