@@ -482,3 +482,80 @@ fn the_direct_matrix_keeps_b_inside_clusters_and_the_edge_diagonal_elsewhere() {
     assert_eq!(mat.b_block(&lay, c, d), nalgebra::Matrix3::zeros());
     assert!(full.b_block(&lay, c, d) != nalgebra::Matrix3::zeros());
 }
+
+/// The direct step's own assembly (`semi_implicit::Direct`, no `B` pattern)
+/// equals the reference assembly `fill_within` block for block, and its
+/// solve — Woodbury with CG on `S` — equals the dense inverse of
+/// `I/dt + D + 2κGGᵀ` (to CG's tolerance), with clusters of several vertices.
+#[test]
+fn the_direct_solve_equals_the_dense_inverse_of_its_matrix() {
+    let t = small();
+    let p = EnergyParams::default();
+    let pieces = Pieces {
+        cone_below: 0.01,
+        ..Pieces::default()
+    };
+    let mut lay = Layout::default();
+    lay.update(&t);
+    let (_, ends) = lay.edges();
+    let n = lay.vertices().len();
+    // Three clusters: the ends of edges 0 and 1 (merged if they share a
+    // vertex) and of a third edge far from them.
+    let mut roots: Vec<u32> = (0..n as u32).collect();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(p: &mut [u32], x: u32) -> u32 {
+        if p[x as usize] == x {
+            x
+        } else {
+            let r = find(p, p[x as usize]);
+            p[x as usize] = r;
+            r
+        }
+    }
+    for k in [0, 1, ends.len() / 2] {
+        let [a, b] = ends[k];
+        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+        parent[ra.max(rb) as usize] = ra.min(rb);
+    }
+    for i in 0..n as u32 {
+        roots[i as usize] = find(&mut parent, i);
+    }
+    let multi = (0..n).filter(|&i| roots[i] as usize != i).count();
+    assert!(multi >= 2, "the test needs clusters");
+    let mut reference = StepMatrix::default();
+    reference.fill_within(&lay, &t, &p, pieces, Some(&roots));
+    let mut mat = StepMatrix::default();
+    mat.fill_g(&lay, &t, &p);
+    let mut direct = semi_implicit::Direct::default();
+    direct.assemble(&lay, &mat, &t, &p, pieces, &roots);
+    let close = |x: nalgebra::Matrix3<f64>, y: nalgebra::Matrix3<f64>| {
+        (x - y).amax() <= 1e-12 * (1.0 + y.amax())
+    };
+    for i in 0..n as u32 {
+        for j in 0..n as u32 {
+            if roots[i as usize] == roots[j as usize] {
+                assert!(
+                    close(direct.block(i, j), reference.b_block(&lay, i, j)),
+                    "block ({i}, {j}) differs from fill_within's"
+                );
+            } else {
+                assert_eq!(direct.block(i, j), nalgebra::Matrix3::zeros());
+            }
+        }
+    }
+    let g = mat.dense_g(&lay);
+    let d = reference.dense_b(&lay);
+    for dt in [1e-3, 3e-2] {
+        direct.factor(&lay, 1.0 / dt).unwrap();
+        let m = &d + &g * g.transpose() * (2.0 * p.kappa_v) + DMatrix::identity(3 * n, 3 * n) / dt;
+        let r = DVector::from_fn(3 * n, |i, _| ((i * 37 % 11) as f64 - 5.0) * 0.1);
+        let want = m.clone().cholesky().unwrap().solve(&r);
+        let mut z = vec![0.0; 3 * n];
+        let it = direct
+            .apply(&lay, &mat, r.as_slice(), &mut z)
+            .expect("CG on S converges");
+        assert!(it > 0);
+        let err = (DVector::from_vec(z) - &want).amax() / want.amax();
+        assert!(err < 1e-6, "relative error {err:.2e} at dt = {dt}");
+    }
+}

@@ -149,10 +149,13 @@ pub struct BenchRow {
     /// The mean step taken.
     pub dt: f64,
     pub unknowns: usize,
-    /// Stored 3×3 blocks of `B` times 9 (lower triangle with the diagonal).
+    /// Stored 3×3 blocks of `B` times 9 (lower triangle with the diagonal);
+    /// for the direct step, the stored values of `D`'s cluster blocks.
     pub nnz_b: usize,
     pub nnz_g: usize,
+    /// `S`'s lower triangle with the diagonal.
     pub nnz_s: usize,
+    /// Its Cholesky factor (0 for the direct step, which solves `S` by CG).
     pub nnz_l_s: usize,
     pub largest_cluster: usize,
     pub steps: u64,
@@ -209,10 +212,24 @@ pub fn bench_semi_implicit(
         direct: params.direct,
         dt: mean_dt,
         unknowns: st.layout().n_unknowns(),
-        nnz_b: 9 * st.layout().n_blocks(),
+        // The direct step assembles D's cluster blocks only, solves S by CG
+        // (no factor).
+        nnz_b: if params.direct {
+            st.direct().nnz_d()
+        } else {
+            9 * st.layout().n_blocks()
+        },
         nnz_g: st.layout().nnz_g(),
-        nnz_s: st.preconditioner().nnz_s(),
-        nnz_l_s: st.preconditioner().nnz_l(),
+        nnz_s: if params.direct {
+            st.direct().nnz_s()
+        } else {
+            st.preconditioner().nnz_s()
+        },
+        nnz_l_s: if params.direct {
+            0
+        } else {
+            st.preconditioner().nnz_l()
+        },
         largest_cluster: s.largest_cluster,
         steps: s.steps - s0.steps,
         rejected: (s.rejected_error + s.rejected_failure)

@@ -36,7 +36,7 @@ pub(crate) const NONE: u32 = u32::MAX;
 /// The flattened topology with the patterns of `B` and `G` (per topology).
 #[derive(Clone, Debug, Default)]
 pub struct Layout {
-    key: Option<(u64, usize)>,
+    key: Option<(u64, usize, bool)>,
     /// Unknown triple of each vertex slot (`NONE` if dead).
     pub(crate) dof_of_slot: Vec<u32>,
     /// The vertex of each unknown triple.
@@ -74,11 +74,17 @@ pub struct Layout {
 impl Layout {
     /// Rebuild if the topology changed; returns whether it did.
     pub fn update(&mut self, t: &Tissue) -> bool {
-        let key = (t.mesh.topology_version(), t.mesh.vertex_capacity());
+        self.update_for(t, true)
+    }
+
+    /// [`Layout::update`], with `B`'s block pattern only when `with_b` (the
+    /// direct step assembles its cluster blocks without it).
+    pub fn update_for(&mut self, t: &Tissue, with_b: bool) -> bool {
+        let key = (t.mesh.topology_version(), t.mesh.vertex_capacity(), with_b);
         if self.key == Some(key) {
             return false;
         }
-        self.build(t);
+        self.build(t, with_b);
         self.key = Some(key);
         true
     }
@@ -112,6 +118,11 @@ impl Layout {
         3 * self.g_row.len()
     }
 
+    /// The corners (unknown triples) of layout face `f`.
+    pub(crate) fn face(&self, f: usize) -> &[u32] {
+        &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize]
+    }
+
     /// The block index of `(row, col)` in `B` (either order), if stored.
     pub(crate) fn block(&self, a: u32, b: u32) -> Option<(usize, bool)> {
         let (r, c, tr) = if a >= b { (a, b, false) } else { (b, a, true) };
@@ -122,7 +133,7 @@ impl Layout {
         self.brow[s..e].binary_search(&r).ok().map(|k| (s + k, tr))
     }
 
-    fn build(&mut self, t: &Tissue) {
+    fn build(&mut self, t: &Tissue, with_b: bool) {
         let m = &t.mesh;
         self.dof_of_slot.clear();
         self.dof_of_slot.resize(m.vertex_capacity(), NONE);
@@ -166,59 +177,66 @@ impl Layout {
         }
         // B's pattern: the diagonal and every corner pair of every face.
         let n = self.vertices.len();
-        let mut pairs: Vec<(u32, u32)> = (0..n as u32).map(|i| (i, i)).collect();
-        for f in 0..self.faces.len() {
-            let d = &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize];
-            for &a in d {
-                for &b in d {
-                    if a > b {
-                        pairs.push((b, a)); // (col, row)
+        self.bcol_ptr.clear();
+        self.brow.clear();
+        self.face_pair_ptr.clear();
+        self.face_pair.clear();
+        self.edge_blocks.clear();
+        if with_b {
+            let mut pairs: Vec<(u32, u32)> = (0..n as u32).map(|i| (i, i)).collect();
+            for f in 0..self.faces.len() {
+                let d = &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize];
+                for &a in d {
+                    for &b in d {
+                        if a > b {
+                            pairs.push((b, a)); // (col, row)
+                        }
                     }
                 }
             }
-        }
-        for &[a, b] in &self.edge_ends {
-            pairs.push((a.min(b), a.max(b)));
-        }
-        pairs.sort_unstable();
-        pairs.dedup();
-        self.bcol_ptr.clear();
-        self.bcol_ptr.resize(n + 1, 0);
-        self.brow.clear();
-        for &(c, r) in &pairs {
-            self.bcol_ptr[c as usize + 1] += 1;
-            self.brow.push(r);
-        }
-        for j in 0..n {
-            self.bcol_ptr[j + 1] += self.bcol_ptr[j];
-        }
-        self.face_pair_ptr.clear();
-        self.face_pair.clear();
-        self.face_pair_ptr.push(0);
-        for f in 0..self.faces.len() {
-            let (s, e) = (self.face_ptr[f] as usize, self.face_ptr[f + 1] as usize);
-            for ia in s..e {
-                for ib in s..e {
-                    let (a, b) = (self.face_dof[ia], self.face_dof[ib]);
-                    let k = if a >= b {
-                        self.block(a, b).map_or(NONE, |x| x.0 as u32)
-                    } else {
-                        NONE
-                    };
-                    self.face_pair.push(k);
-                }
+            for &[a, b] in &self.edge_ends {
+                pairs.push((a.min(b), a.max(b)));
             }
-            self.face_pair_ptr.push(self.face_pair.len() as u32);
+            pairs.sort_unstable();
+            pairs.dedup();
+            self.bcol_ptr.clear();
+            self.bcol_ptr.resize(n + 1, 0);
+            self.brow.clear();
+            for &(c, r) in &pairs {
+                self.bcol_ptr[c as usize + 1] += 1;
+                self.brow.push(r);
+            }
+            for j in 0..n {
+                self.bcol_ptr[j + 1] += self.bcol_ptr[j];
+            }
+            self.face_pair_ptr.clear();
+            self.face_pair.clear();
+            self.face_pair_ptr.push(0);
+            for f in 0..self.faces.len() {
+                let (s, e) = (self.face_ptr[f] as usize, self.face_ptr[f + 1] as usize);
+                for ia in s..e {
+                    for ib in s..e {
+                        let (a, b) = (self.face_dof[ia], self.face_dof[ib]);
+                        let k = if a >= b {
+                            self.block(a, b).map_or(NONE, |x| x.0 as u32)
+                        } else {
+                            NONE
+                        };
+                        self.face_pair.push(k);
+                    }
+                }
+                self.face_pair_ptr.push(self.face_pair.len() as u32);
+            }
+            self.edge_blocks.clear();
+            for k in 0..self.edge_ends.len() {
+                let [a, b] = self.edge_ends[k];
+                let da = self.bcol_ptr[a as usize];
+                let db = self.bcol_ptr[b as usize];
+                let off = self.block(a, b).map_or(NONE, |x| x.0 as u32);
+                self.edge_blocks.push([da, db, off]);
+            }
+            // G's pattern.
         }
-        self.edge_blocks.clear();
-        for k in 0..self.edge_ends.len() {
-            let [a, b] = self.edge_ends[k];
-            let da = self.bcol_ptr[a as usize];
-            let db = self.bcol_ptr[b as usize];
-            let off = self.block(a, b).map_or(NONE, |x| x.0 as u32);
-            self.edge_blocks.push([da, db, off]);
-        }
-        // G's pattern.
         self.g_ptr.clear();
         self.g_row.clear();
         self.g_corner.clear();
@@ -280,8 +298,111 @@ pub struct StepMatrix {
     face_grad: Vec<Vec3>,
     /// Per unknown triple: in a cluster of two or more ([`StepMatrix::fill_within`]).
     multi: Vec<bool>,
+    gn: FaceGn,
+}
+
+/// Marks the unknown triples in clusters of two or more (`root` from
+/// [`super::woodbury::cluster_roots`]).
+pub(crate) fn multi_of(root: &[u32], multi: &mut Vec<bool>) {
+    multi.clear();
+    multi.resize(root.len(), false);
+    for (i, &ri) in root.iter().enumerate() {
+        if ri as usize != i {
+            multi[i] = true;
+            multi[ri as usize] = true;
+        }
+    }
+}
+
+/// The edge piece `γ(I − d̂d̂ᵀ)/L` of an edge `d` with tension `gamma`
+/// (clamped at 0), `γI/L` below `cone_below` (see the module docs); `None`
+/// where it vanishes.
+pub(crate) fn edge_piece(gamma: f64, d: Vec3, cone_below: f64) -> Option<Matrix3<f64>> {
+    let g = gamma.max(0.0);
+    let l = d.norm();
+    if g == 0.0 || !l.is_finite() {
+        return None;
+    }
+    if l < cone_below {
+        // A floor keeps a zero-length edge finite.
+        Some(Matrix3::identity() * (g / l.max(1e-3 * cone_below)))
+    } else if !(l > 0.0) {
+        None
+    } else {
+        let dh = d / l;
+        Some((Matrix3::identity() - dh * dh.transpose()) * (g / l))
+    }
+}
+
+/// The Gauss–Newton part of one face's area term `Γ A_f` over its corners
+/// (the fan about the vertex mean `c`, chained through `c = Σ r_j / n`).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct FaceGn {
+    n: usize,
     local: Vec<Matrix3<f64>>,
     c_row: Vec<Matrix3<f64>>,
+    s_cc: Matrix3<f64>,
+}
+
+impl FaceGn {
+    /// The pieces of a face with `n` corners at `at(k)` and tension `gamma`;
+    /// `false` where they vanish.
+    pub(crate) fn compute(&mut self, n: usize, at: impl Fn(usize) -> Vec3, gamma: f64) -> bool {
+        if gamma == 0.0 {
+            return false;
+        }
+        self.n = n;
+        let mut c = Vec3::zeros();
+        for k in 0..n {
+            c += at(k);
+        }
+        c /= n as f64;
+        self.local.clear();
+        self.local.resize(n * n, Matrix3::zeros());
+        self.c_row.clear();
+        self.c_row.resize(n, Matrix3::zeros());
+        let mut s_cc = Matrix3::zeros();
+        for k in 0..n {
+            let kn = if k + 1 == n { 0 } else { k + 1 };
+            let pts = [c, at(k), at(kn)];
+            let t = 0.5 * (pts[1] - pts[0]).cross(&(pts[2] - pts[0]));
+            let tn = t.norm();
+            if !(tn > 0.0) {
+                continue;
+            }
+            let nh = t / tn;
+            // J_a = ½ [e_a]×; h_ab = Γ/|t| J_aᵀ P J_b
+            //   = Γ/(4|t|) [(e_a·e_b) I − e_b e_aᵀ − (n̂×e_a)(n̂×e_b)ᵀ].
+            let e = [pts[2] - pts[1], pts[0] - pts[2], pts[1] - pts[0]];
+            let u = [nh.cross(&e[0]), nh.cross(&e[1]), nh.cross(&e[2])];
+            let w = 0.25 * gamma / tn;
+            let h = |a: usize, b: usize| {
+                (Matrix3::identity() * e[a].dot(&e[b])
+                    - e[b] * e[a].transpose()
+                    - u[a] * u[b].transpose())
+                    * w
+            };
+            s_cc += h(0, 0);
+            self.c_row[k] += h(0, 1);
+            self.c_row[kn] += h(0, 2);
+            self.local[k * n + k] += h(1, 1);
+            self.local[k * n + kn] += h(1, 2);
+            self.local[kn * n + k] += h(2, 1);
+            self.local[kn * n + kn] += h(2, 2);
+        }
+        let inv_n = 1.0 / n as f64;
+        self.s_cc = s_cc * (inv_n * inv_n);
+        true
+    }
+
+    /// Block `(i, j)` (corners) of the face's Gauss–Newton matrix.
+    pub(crate) fn block(&self, i: usize, j: usize) -> Matrix3<f64> {
+        let inv_n = 1.0 / self.n as f64;
+        self.local[i * self.n + j]
+            + self.s_cc
+            + self.c_row[j] * inv_n
+            + self.c_row[i].transpose() * inv_n
+    }
 }
 
 /// The cross-product matrix `[x]×` (`[x]× y = x × y`).
@@ -339,12 +460,69 @@ impl StepMatrix {
         pieces: Pieces,
         roots: Option<&[u32]>,
     ) {
-        let m = &t.mesh;
-        let pos = m.positions();
+        self.fill_g(lay, t, p);
+        let pos = t.mesh.positions();
         let at = |d: u32| pos[lay.vertices[d as usize].idx()];
-        self.two_kappa = 2.0 * p.kappa_v;
         self.bval.clear();
         self.bval.resize(lay.brow.len(), [0.0; 9]);
+        // The unknowns in clusters of two or more.
+        if let Some(r) = roots {
+            multi_of(r, &mut self.multi);
+        }
+        if pieces.area {
+            let mut gn = std::mem::take(&mut self.gn);
+            for (f, &fid) in lay.faces.iter().enumerate() {
+                let corners = lay.face(f);
+                if roots.is_some() && !corners.iter().any(|&d| self.multi[d as usize]) {
+                    continue;
+                }
+                let gamma = p.face_tension(t.face_class[fid.idx()]);
+                if !gn.compute(corners.len(), |k| at(corners[k]), gamma) {
+                    continue;
+                }
+                let n = corners.len();
+                let pairs = &lay.face_pair
+                    [lay.face_pair_ptr[f] as usize..lay.face_pair_ptr[f + 1] as usize];
+                for i in 0..n {
+                    for j in 0..n {
+                        let bi = pairs[i * n + j];
+                        if bi == NONE
+                            || roots.is_some_and(|r| {
+                                i != j && r[corners[i] as usize] != r[corners[j] as usize]
+                            })
+                        {
+                            continue;
+                        }
+                        add_block(&mut self.bval[bi as usize], &gn.block(i, j), 1.0);
+                    }
+                }
+            }
+            self.gn = gn;
+        }
+        if pieces.edges {
+            for (k, &e) in lay.edges.iter().enumerate() {
+                let [a, b] = lay.edge_ends[k];
+                let Some(qm) =
+                    edge_piece(t.edge_tension[e.idx()], at(b) - at(a), pieces.cone_below)
+                else {
+                    continue;
+                };
+                let [ba, bb, bab] = lay.edge_blocks[k];
+                add_block(&mut self.bval[ba as usize], &qm, 1.0);
+                add_block(&mut self.bval[bb as usize], &qm, 1.0);
+                if roots.is_none_or(|r| r[a as usize] == r[b as usize]) {
+                    add_block(&mut self.bval[bab as usize], &qm, -1.0);
+                }
+            }
+        }
+    }
+
+    /// The volume part alone: `G`'s values (the cells' volume gradients) and
+    /// `2κ`.
+    pub fn fill_g(&mut self, lay: &Layout, t: &Tissue, p: &EnergyParams) {
+        let pos = t.mesh.positions();
+        let at = |d: u32| pos[lay.vertices[d as usize].idx()];
+        self.two_kappa = 2.0 * p.kappa_v;
         // The tissue's vertex mean as the volume origin (keeps products small).
         let mut o = Vec3::zeros();
         for &v in &lay.vertices {
@@ -353,24 +531,13 @@ impl StepMatrix {
         if !lay.vertices.is_empty() {
             o /= lay.vertices.len() as f64;
         }
-        // The unknowns in clusters of two or more.
-        if let Some(r) = roots {
-            self.multi.clear();
-            self.multi.resize(r.len(), false);
-            for (i, &ri) in r.iter().enumerate() {
-                if ri as usize != i {
-                    self.multi[i] = true;
-                    self.multi[ri as usize] = true;
-                }
-            }
-        }
         // Per-corner volume gradients of each face (∂V_f/∂r_j), then G.
         self.face_grad.clear();
         self.face_grad.resize(lay.face_dof.len(), Vec3::zeros());
-        for (f, &fid) in lay.faces.iter().enumerate() {
-            let (s, e) = (lay.face_ptr[f] as usize, lay.face_ptr[f + 1] as usize);
-            let n = e - s;
-            let corners = &lay.face_dof[s..e];
+        for f in 0..lay.faces.len() {
+            let s = lay.face_ptr[f] as usize;
+            let corners = lay.face(f);
+            let n = corners.len();
             let mut c = Vec3::zeros();
             for &d in corners {
                 c += at(d);
@@ -388,10 +555,6 @@ impl StepMatrix {
                 let prev = at(corners[(k + n - 1) % n]);
                 self.face_grad[s + k] = (next - prev).cross(&co) + shared;
             }
-            if pieces.area && (roots.is_none() || corners.iter().any(|&d| self.multi[d as usize])) {
-                let gamma = p.face_tension(t.face_class[fid.idx()]);
-                self.face_area_gn(lay, f, c, gamma, pos, roots);
-            }
         }
         self.gval.clear();
         self.gval.resize(lay.g_row.len(), Vec3::zeros());
@@ -404,104 +567,6 @@ impl StepMatrix {
                     self.gval[lay.g_corner[q] as usize] += sg * self.face_grad[s];
                     q += 1;
                 }
-            }
-        }
-        if pieces.edges {
-            for (k, &e) in lay.edges.iter().enumerate() {
-                let g = t.edge_tension[e.idx()].max(0.0);
-                let [a, b] = lay.edge_ends[k];
-                let d = at(b) - at(a);
-                let l = d.norm();
-                if g == 0.0 || !l.is_finite() {
-                    continue;
-                }
-                let qm = if l < pieces.cone_below {
-                    // A floor keeps a zero-length edge finite.
-                    Matrix3::identity() * (g / l.max(1e-3 * pieces.cone_below))
-                } else if !(l > 0.0) {
-                    continue;
-                } else {
-                    let dh = d / l;
-                    (Matrix3::identity() - dh * dh.transpose()) * (g / l)
-                };
-                let [ba, bb, bab] = lay.edge_blocks[k];
-                add_block(&mut self.bval[ba as usize], &qm, 1.0);
-                add_block(&mut self.bval[bb as usize], &qm, 1.0);
-                if roots.is_none_or(|r| r[a as usize] == r[b as usize]) {
-                    add_block(&mut self.bval[bab as usize], &qm, -1.0);
-                }
-            }
-        }
-    }
-
-    /// The Gauss–Newton part of face `f`'s area term, scattered into `B`.
-    fn face_area_gn(
-        &mut self,
-        lay: &Layout,
-        f: usize,
-        c: Vec3,
-        gamma: f64,
-        pos: &[Vec3],
-        roots: Option<&[u32]>,
-    ) {
-        if gamma == 0.0 {
-            return;
-        }
-        let (s, e) = (lay.face_ptr[f] as usize, lay.face_ptr[f + 1] as usize);
-        let n = e - s;
-        let corners = &lay.face_dof[s..e];
-        let at = |d: u32| pos[lay.vertices[d as usize].idx()];
-        self.local.clear();
-        self.local.resize(n * n, Matrix3::zeros());
-        self.c_row.clear();
-        self.c_row.resize(n, Matrix3::zeros());
-        let mut s_cc = Matrix3::zeros();
-        for k in 0..n {
-            let kn = if k + 1 == n { 0 } else { k + 1 };
-            let pts = [c, at(corners[k]), at(corners[kn])];
-            let t = 0.5 * (pts[1] - pts[0]).cross(&(pts[2] - pts[0]));
-            let tn = t.norm();
-            if !(tn > 0.0) {
-                continue;
-            }
-            let nh = t / tn;
-            // J_a = ½ [e_a]×; h_ab = Γ/|t| J_aᵀ P J_b
-            //   = Γ/(4|t|) [(e_a·e_b) I − e_b e_aᵀ − (n̂×e_a)(n̂×e_b)ᵀ].
-            let e = [pts[2] - pts[1], pts[0] - pts[2], pts[1] - pts[0]];
-            let u = [nh.cross(&e[0]), nh.cross(&e[1]), nh.cross(&e[2])];
-            let w = 0.25 * gamma / tn;
-            let h = |a: usize, b: usize| {
-                (Matrix3::identity() * e[a].dot(&e[b])
-                    - e[b] * e[a].transpose()
-                    - u[a] * u[b].transpose())
-                    * w
-            };
-            s_cc += h(0, 0);
-            self.c_row[k] += h(0, 1);
-            self.c_row[kn] += h(0, 2);
-            self.local[k * n + k] += h(1, 1);
-            self.local[k * n + kn] += h(1, 2);
-            self.local[kn * n + k] += h(2, 1);
-            self.local[kn * n + kn] += h(2, 2);
-        }
-        let inv_n = 1.0 / n as f64;
-        let s_cc = s_cc * (inv_n * inv_n);
-        let pairs =
-            &lay.face_pair[lay.face_pair_ptr[f] as usize..lay.face_pair_ptr[f + 1] as usize];
-        for i in 0..n {
-            for j in 0..n {
-                let bi = pairs[i * n + j];
-                if bi == NONE
-                    || roots
-                        .is_some_and(|r| i != j && r[corners[i] as usize] != r[corners[j] as usize])
-                {
-                    continue;
-                }
-                let b = self.local[i * n + j]
-                    + s_cc
-                    + self.c_row[j] * inv_n
-                    + self.c_row[i].transpose() * inv_n;
-                add_block(&mut self.bval[bi as usize], &b, 1.0);
             }
         }
     }

@@ -7,9 +7,11 @@
 //! construction, [`gauss_newton`]) and the volume term as the low-rank
 //! `2κ G Gᵀ`, solved by PCG ([`pcg`]) preconditioned with
 //! `M = D + 2κGGᵀ` applied through Woodbury on the cell graph ([`woodbury`],
-//! faer's sparse Cholesky of `S` every step). `η/dt · I + H̃` is SPD for every
-//! `dt > 0`; any bounded PSD `H̃` keeps the step first-order consistent with
-//! explicit Euler.
+//! faer's sparse Cholesky of `S` every step) — the `"woodbury_cg"` variant.
+//! The default, `"woodbury"`, is the direct step ([`direct`]): it solves with
+//! `M` itself (a W-method), assembling only `D`'s cluster blocks, and solves
+//! `S` by CG. `η/dt · I + H̃` is SPD for every `dt > 0`; any bounded PSD `H̃`
+//! keeps the step first-order consistent with explicit Euler.
 //!
 //! # Events and rejections
 //!
@@ -42,11 +44,13 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod controller;
+pub mod direct;
 pub mod gauss_newton;
 pub mod pcg;
 pub mod woodbury;
 
 pub use controller::ControllerState;
+pub use direct::Direct;
 pub use gauss_newton::{Layout, Pieces, StepMatrix};
 pub use woodbury::Woodbury;
 
@@ -165,6 +169,8 @@ pub struct Stepper {
     layout: Layout,
     mat: StepMatrix,
     pre: Woodbury,
+    /// The direct step's matrix and solve.
+    direct: Direct,
     pcg: pcg::Pcg,
     forces: Vec<Vec3>,
     rhs: Vec<f64>,
@@ -203,6 +209,11 @@ impl Stepper {
 
     pub fn matrix(&self) -> &StepMatrix {
         &self.mat
+    }
+
+    /// The direct step's matrix (after a direct step).
+    pub fn direct(&self) -> &Direct {
+        &self.direct
     }
 
     pub fn preconditioner(&self) -> &Woodbury {
@@ -258,7 +269,7 @@ impl Stepper {
         }
         let t1 = Instant::now();
         self.stats.forces_s += (t1 - t0).as_secs_f64();
-        let topo_changed = self.layout.update(t);
+        let topo_changed = self.layout.update_for(t, !par.direct);
         let pieces = Pieces {
             cone_below: par.cone * par.l_th,
             ..Pieces::default()
@@ -274,8 +285,11 @@ impl Stepper {
         };
         woodbury::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
         if par.direct {
-            self.mat
-                .fill_within(&self.layout, t, p, pieces, Some(&self.roots));
+            self.mat.fill_g(&self.layout, t, p);
+            self.direct
+                .assemble(&self.layout, &self.mat, t, p, pieces, &self.roots);
+            self.stats.largest_cluster =
+                self.stats.largest_cluster.max(self.direct.largest_cluster);
         } else {
             self.mat.fill(&self.layout, t, p, pieces);
         }
@@ -304,10 +318,14 @@ impl Stepper {
                     // Accepted.
                     let tc = Instant::now();
                     self.collect_candidates(t);
+                    // The CG variant's warm start (the direct step has none).
                     ctl.warm.clear();
-                    ctl.warm.resize(t.mesh.vertex_capacity(), [0.0; 3]);
-                    for (i, &v) in self.layout.vertices.iter().enumerate() {
-                        ctl.warm[v.idx()] = [self.x[3 * i], self.x[3 * i + 1], self.x[3 * i + 2]];
+                    if !par.direct {
+                        ctl.warm.resize(t.mesh.vertex_capacity(), [0.0; 3]);
+                        for (i, &v) in self.layout.vertices.iter().enumerate() {
+                            ctl.warm[v.idx()] =
+                                [self.x[3 * i], self.x[3 * i + 1], self.x[3 * i + 2]];
+                        }
                     }
                     let next = controller::after_accept(dt, rho, ctl.prev_rho);
                     ctl.dt = next.clamp(par.dt_min, par.dt_max);
@@ -370,6 +388,25 @@ impl Stepper {
         topo_changed: bool,
     ) -> Result<f64, Failure> {
         let par = self.params;
+        if par.direct {
+            // Δr = (I/dt + M)⁻¹ F with M the whole step matrix.
+            let tp = Instant::now();
+            self.direct
+                .factor(&self.layout, shift)
+                .map_err(Failure::Hard)?;
+            let ts = Instant::now();
+            self.stats.precond_s += (ts - tp).as_secs_f64();
+            let n = self.layout.n_unknowns();
+            self.x.clear();
+            self.x.resize(n, 0.0);
+            let it = self
+                .direct
+                .apply(&self.layout, &self.mat, &self.rhs, &mut self.x)
+                .map_err(Failure::Hard)?;
+            self.stats.cg_iterations += it as u64;
+            self.stats.solve_s += ts.elapsed().as_secs_f64();
+            return self.finish_trial(t, p, dt);
+        }
         let times = self
             .pre
             .build(&self.layout, &self.mat, shift, &self.roots, topo_changed)
@@ -384,12 +421,6 @@ impl Stepper {
         let n = lay.n_unknowns();
         self.x.clear();
         self.x.resize(n, 0.0);
-        if par.direct {
-            // Δr = M⁻¹ F with M the whole step matrix.
-            self.pre.apply(lay, &self.mat, &self.rhs, &mut self.x);
-            self.stats.solve_s += ts.elapsed().as_secs_f64();
-            return self.finish_trial(t, p, dt);
-        }
         // Warm start: the last displacement scaled by the ratio of the steps.
         if ctl.last_dt > 0.0 && !ctl.warm.is_empty() {
             let s = dt / ctl.last_dt;
@@ -446,7 +477,7 @@ impl Stepper {
                     .zip(&self.x)
                     .map(|(f, x)| 0.5 * (f - x / dt)),
             );
-            err = self.estimate(&diff);
+            err = self.estimate(&diff).map_err(Failure::Hard)?;
         }
         let lay = &self.layout;
         // Move and check what cannot be repaired.
@@ -523,7 +554,12 @@ impl Stepper {
                     lay.vertices[i / 3]
                 )));
             }
-            err = self.estimate(&diff);
+            let e = self.estimate(&diff);
+            self.diff = diff;
+            err = e.map_err(Failure::Hard)?;
+            self.stats.checks_s += tc.elapsed().as_secs_f64();
+            self.last_error = err;
+            return Ok(err / par.error_tol);
         }
         self.diff = diff;
         self.stats.checks_s += tc.elapsed().as_secs_f64();
@@ -531,12 +567,19 @@ impl Stepper {
         Ok(err / par.error_tol)
     }
 
-    /// The largest vertex norm of `M⁻¹ d`.
-    fn estimate(&mut self, d: &[f64]) -> f64 {
+    /// The norm ([`ErrorNorm`]) over the vertices of `A⁻¹ d`.
+    fn estimate(&mut self, d: &[f64]) -> Result<f64, String> {
         let n = d.len();
         self.est.clear();
         self.est.resize(n, 0.0);
-        self.pre.apply(&self.layout, &self.mat, d, &mut self.est);
+        if self.params.direct {
+            let it = self
+                .direct
+                .apply(&self.layout, &self.mat, d, &mut self.est)?;
+            self.stats.cg_iterations += it as u64;
+        } else {
+            self.pre.apply(&self.layout, &self.mat, d, &mut self.est);
+        }
         let mut err: f64 = 0.0;
         let mut sq = 0.0;
         for i in 0..n / 3 {
@@ -544,10 +587,10 @@ impl Stepper {
             err = err.max(e);
             sq += e * e;
         }
-        match self.params.norm {
+        Ok(match self.params.norm {
             ErrorNorm::Max => err,
             ErrorNorm::Rms => (sq / (n / 3).max(1) as f64).sqrt(),
-        }
+        })
     }
 
     fn collect_candidates(&mut self, t: &Tissue) {

@@ -1,0 +1,540 @@
+//! The direct step's solve: `(shift·I + M) Δr = F` with `M = D + 2κ G Gᵀ`,
+//! by Woodbury,
+//! ```text
+//! (D' + 2κGGᵀ)⁻¹ = D'⁻¹ − D'⁻¹ G S⁻¹ Gᵀ D'⁻¹,   S = I/(2κ) + Gᵀ D'⁻¹ G,
+//! ```
+//! `D' = shift·I + D`. Nothing of `B` outside the clusters is assembled: `D`'s
+//! blocks (one per cluster of short-edge vertices, 3×3 for every other
+//! vertex) are built straight from the edges and from the faces with a corner
+//! in a cluster of two or more ([`super::StepMatrix::fill_within`] is the
+//! reference assembly of the same matrix, over `B`'s whole pattern).
+//!
+//! `S` (cells × cells, two cells coupled where they touch a common cluster)
+//! is formed row by row as a sparse product (Gustavson: a dense accumulator
+//! and the list of touched columns, no sorting) and solved by conjugate
+//! gradients with its diagonal as the preconditioner, to a relative residual
+//! of [`S_TOL`]. A sparse Cholesky of `S` was measured against it (the
+//! `woodbury_cg` variant keeps one, [`super::Woodbury`]): its fill grows
+//! faster than the cells (`nnz(L)/nnz(S)` ≈ 20 at 2000 cells, ≈ 33 at 5000)
+//! and its symbolic analysis is redone at nearly every step of a rearranging
+//! tissue, while CG on `S` costs a few dozen products with ≈ 15 nonzeros per
+//! row (README → Semi-implicit integrator).
+//!
+//! Every loop runs in a fixed order, so a step is bitwise reproducible.
+
+use super::gauss_newton::{edge_piece, multi_of, FaceGn, Layout, Pieces, StepMatrix};
+use crate::energy::EnergyParams;
+use crate::tissue::Tissue;
+use nalgebra::{DMatrix, Matrix3};
+
+/// CG on `S` stops at `‖S w − u‖ ≤ S_TOL ‖u‖`.
+pub const S_TOL: f64 = 1e-8;
+/// CG iterations on `S` before the trial fails.
+pub const S_MAX_ITER: u32 = 2000;
+
+const NONE: u32 = u32::MAX;
+
+/// The direct step's matrix and its Woodbury solve.
+#[derive(Clone, Debug, Default)]
+pub struct Direct {
+    /// Per unknown triple: its cluster and its place in it.
+    cluster_of: Vec<u32>,
+    loc: Vec<u32>,
+    cl_ptr: Vec<u32>,
+    cl_dof: Vec<u32>,
+    /// `D`'s block of each cluster (`3k × 3k`, column-major), without the
+    /// shift; its inverse with the shift.
+    blk_ptr: Vec<usize>,
+    blk: Vec<f64>,
+    inv: Vec<f64>,
+    /// The cells touching each cluster, `G` restricted to the cluster
+    /// (`3k × q`, column `j` the gradient of its cell `j`) and `D'⁻¹` times it.
+    clc_ptr: Vec<u32>,
+    clc: Vec<u32>,
+    gc_ptr: Vec<usize>,
+    gc: Vec<f64>,
+    yc: Vec<f64>,
+    /// Per cell: the clusters it touches, with its place in each.
+    inc_ptr: Vec<u32>,
+    inc: Vec<(u32, u32)>,
+    /// Per cluster, for each pair `a ≤ b` of its cells, the two entries of
+    /// `S` they add to (`(a, b)` and `(b, a)`).
+    pair_ptr: Vec<usize>,
+    pair: Vec<[u32; 2]>,
+    /// `S`, both triangles, by rows (columns unsorted); its inverse diagonal.
+    s_ptr: Vec<u32>,
+    s_col: Vec<u32>,
+    s_val: Vec<f64>,
+    s_dinv: Vec<f64>,
+    two_kappa: f64,
+    // Scratch.
+    multi: Vec<bool>,
+    gn: FaceGn,
+    at_col: Vec<u32>,
+    y: Vec<f64>,
+    w: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    cg: [Vec<f64>; 4],
+    /// Largest cluster (vertices) of the last assembly.
+    pub largest_cluster: usize,
+}
+
+impl Direct {
+    /// Stored nonzeros of `S`'s lower triangle with the diagonal (as
+    /// [`super::Woodbury::nnz_s`]; both triangles are stored).
+    pub fn nnz_s(&self) -> usize {
+        (self.s_col.len() + self.s_dinv.len()) / 2
+    }
+
+    /// Stored values of `D`'s cluster blocks.
+    pub fn nnz_d(&self) -> usize {
+        self.blk.len()
+    }
+
+    /// The per-step part: the clusters (`roots`, [`super::cluster_roots`]),
+    /// `D`'s blocks without the shift, and `G` by cluster. `mat` holds `G`
+    /// ([`StepMatrix::fill_g`]).
+    pub fn assemble(
+        &mut self,
+        lay: &Layout,
+        mat: &StepMatrix,
+        t: &Tissue,
+        p: &EnergyParams,
+        pieces: Pieces,
+        roots: &[u32],
+    ) {
+        let n = lay.vertices.len();
+        let nc = lay.n_cells();
+        self.two_kappa = mat.two_kappa;
+        // Clusters numbered by their smallest unknown triple.
+        self.cluster_of.clear();
+        self.cluster_of.resize(n, NONE);
+        self.loc.clear();
+        self.loc.resize(n, 0);
+        let mut n_cl = 0u32;
+        let mut sizes: Vec<u32> = Vec::new();
+        for i in 0..n {
+            let r = roots[i] as usize;
+            if self.cluster_of[r] == NONE {
+                self.cluster_of[r] = n_cl;
+                sizes.push(0);
+                n_cl += 1;
+            }
+            let c = self.cluster_of[r];
+            self.cluster_of[i] = c;
+            self.loc[i] = sizes[c as usize];
+            sizes[c as usize] += 1;
+        }
+        let n_cl = n_cl as usize;
+        self.cl_ptr.clear();
+        self.cl_ptr.push(0);
+        self.blk_ptr.clear();
+        self.blk_ptr.push(0);
+        for (c, &k) in sizes.iter().enumerate() {
+            self.cl_ptr.push(self.cl_ptr[c] + k);
+            let m = 3 * k as usize;
+            self.blk_ptr.push(self.blk_ptr[c] + m * m);
+        }
+        self.largest_cluster = sizes.iter().copied().max().unwrap_or(0) as usize;
+        self.cl_dof.clear();
+        self.cl_dof.resize(n, 0);
+        for i in 0..n {
+            let c = self.cluster_of[i] as usize;
+            self.cl_dof[(self.cl_ptr[c] + self.loc[i]) as usize] = i as u32;
+        }
+        // D's blocks: the edge pieces, and the face-area pieces of the faces
+        // with a corner in a cluster of two or more, inside the clusters.
+        self.blk.clear();
+        self.blk.resize(self.blk_ptr[n_cl], 0.0);
+        let pos = t.mesh.positions();
+        let at = |d: u32| pos[lay.vertices[d as usize].idx()];
+        if pieces.edges {
+            for (k, &e) in lay.edges.iter().enumerate() {
+                let [a, b] = lay.edge_ends[k];
+                let Some(q) = edge_piece(t.edge_tension[e.idx()], at(b) - at(a), pieces.cone_below)
+                else {
+                    continue;
+                };
+                self.add(a, a, &q, 1.0);
+                self.add(b, b, &q, 1.0);
+                if self.cluster_of[a as usize] == self.cluster_of[b as usize] {
+                    self.add(a, b, &q, -1.0);
+                    self.add(b, a, &q, -1.0);
+                }
+            }
+        }
+        if pieces.area {
+            multi_of(roots, &mut self.multi);
+            let mut gn = std::mem::take(&mut self.gn);
+            for (f, &fid) in lay.faces.iter().enumerate() {
+                let corners = lay.face(f);
+                if !corners.iter().any(|&d| self.multi[d as usize]) {
+                    continue;
+                }
+                let gamma = p.face_tension(t.face_class[fid.idx()]);
+                if !gn.compute(corners.len(), |k| at(corners[k]), gamma) {
+                    continue;
+                }
+                for (i, &a) in corners.iter().enumerate() {
+                    for (j, &b) in corners.iter().enumerate() {
+                        if self.cluster_of[a as usize] == self.cluster_of[b as usize] {
+                            self.add(a, b, &gn.block(i, j), 1.0);
+                        }
+                    }
+                }
+            }
+            self.gn = gn;
+        }
+        // The cells of each cluster and G restricted to it.
+        self.at_col.clear();
+        self.at_col.resize(nc, NONE);
+        self.clc_ptr.clear();
+        self.clc_ptr.push(0);
+        self.clc.clear();
+        self.gc_ptr.clear();
+        self.gc_ptr.push(0);
+        self.gc.clear();
+        for c in 0..n_cl {
+            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+            let start = self.clc.len();
+            for &d in dofs {
+                for &(cell, _) in
+                    &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize]
+                {
+                    if self.at_col[cell as usize] == NONE {
+                        self.at_col[cell as usize] = (self.clc.len() - start) as u32;
+                        self.clc.push(cell);
+                    }
+                }
+            }
+            let q = self.clc.len() - start;
+            let m = 3 * dofs.len();
+            let g0 = self.gc.len();
+            self.gc.resize(g0 + m * q, 0.0);
+            for (pd, &d) in dofs.iter().enumerate() {
+                for &(cell, gk) in
+                    &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize]
+                {
+                    let j = self.at_col[cell as usize] as usize;
+                    let g = mat.gval[gk as usize];
+                    for r in 0..3 {
+                        self.gc[g0 + j * m + 3 * pd + r] = g[r];
+                    }
+                }
+            }
+            for &cell in &self.clc[start..] {
+                self.at_col[cell as usize] = NONE;
+            }
+            self.clc_ptr.push(self.clc.len() as u32);
+            self.gc_ptr.push(self.gc.len());
+        }
+        // Per cell, the clusters it touches (counting sort, cluster order).
+        self.inc_ptr.clear();
+        self.inc_ptr.resize(nc + 1, 0);
+        for &cell in &self.clc {
+            self.inc_ptr[cell as usize + 1] += 1;
+        }
+        for i in 0..nc {
+            self.inc_ptr[i + 1] += self.inc_ptr[i];
+        }
+        let mut fill = self.inc_ptr.clone();
+        self.inc.clear();
+        self.inc.resize(self.clc.len(), (0, 0));
+        for c in 0..n_cl {
+            let (s, e) = (self.clc_ptr[c] as usize, self.clc_ptr[c + 1] as usize);
+            for (j, &cell) in self.clc[s..e].iter().enumerate() {
+                self.inc[fill[cell as usize] as usize] = (c as u32, j as u32);
+                fill[cell as usize] += 1;
+            }
+        }
+        // S's pattern row by row (Gustavson: a marker per column, no
+        // sorting), the diagonal first in each row; the entry of every
+        // cluster pair.
+        self.pair_ptr.clear();
+        self.pair_ptr.push(0);
+        for c in 0..n_cl {
+            let q = (self.clc_ptr[c + 1] - self.clc_ptr[c]) as usize;
+            self.pair_ptr.push(self.pair_ptr[c] + q * (q + 1) / 2);
+        }
+        self.pair.clear();
+        self.pair.resize(self.pair_ptr[n_cl], [0, 0]);
+        self.s_ptr.clear();
+        self.s_ptr.push(0);
+        self.s_col.clear();
+        for a in 0..nc {
+            let row0 = self.s_col.len();
+            self.at_col[a] = row0 as u32;
+            self.s_col.push(a as u32);
+            for &(c, ja) in &self.inc[self.inc_ptr[a] as usize..self.inc_ptr[a + 1] as usize] {
+                let c = c as usize;
+                let ja = ja as usize;
+                let cells = &self.clc[self.clc_ptr[c] as usize..self.clc_ptr[c + 1] as usize];
+                for (jb, &b) in cells.iter().enumerate() {
+                    let mut slot = self.at_col[b as usize];
+                    if slot == NONE {
+                        slot = self.s_col.len() as u32;
+                        self.at_col[b as usize] = slot;
+                        self.s_col.push(b);
+                    }
+                    // Pair (lo, hi) of the cluster's cells, row-major upper.
+                    let (lo, hi, side) = if ja <= jb { (ja, jb, 0) } else { (jb, ja, 1) };
+                    let k = self.pair_ptr[c] + lo * cells.len() - lo * (lo + 1) / 2 + hi;
+                    self.pair[k][side] = slot;
+                }
+            }
+            for &b in &self.s_col[row0..] {
+                self.at_col[b as usize] = NONE;
+            }
+            self.s_ptr.push(self.s_col.len() as u32);
+        }
+    }
+
+    /// `D`'s block `(a, b)` (unknown triples of one cluster) `+= scale · q`.
+    fn add(&mut self, a: u32, b: u32, q: &Matrix3<f64>, scale: f64) {
+        let c = self.cluster_of[a as usize] as usize;
+        let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+        let (pa, pb) = (
+            3 * self.loc[a as usize] as usize,
+            3 * self.loc[b as usize] as usize,
+        );
+        let base = self.blk_ptr[c];
+        for s in 0..3 {
+            for r in 0..3 {
+                self.blk[base + (pb + s) * m + pa + r] += scale * q[(r, s)];
+            }
+        }
+    }
+
+    /// `D`'s block of the cluster of unknown triples `dofs` (dense, tests).
+    pub fn block(&self, a: u32, b: u32) -> Matrix3<f64> {
+        let c = self.cluster_of[a as usize];
+        if c != self.cluster_of[b as usize] {
+            return Matrix3::zeros();
+        }
+        let c = c as usize;
+        let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+        let (pa, pb) = (
+            3 * self.loc[a as usize] as usize,
+            3 * self.loc[b as usize] as usize,
+        );
+        Matrix3::from_fn(|r, s| self.blk[self.blk_ptr[c] + (pb + s) * m + pa + r])
+    }
+
+    /// The per-trial part: `D'⁻¹` and `S` for the step's `shift = 1/dt`.
+    pub fn factor(&mut self, lay: &Layout, shift: f64) -> Result<(), String> {
+        let n_cl = self.cl_ptr.len() - 1;
+        self.inv.clear();
+        self.inv.resize(self.blk.len(), 0.0);
+        for c in 0..n_cl {
+            let k = (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+            let m = 3 * k;
+            let (s, e) = (self.blk_ptr[c], self.blk_ptr[c + 1]);
+            if k == 1 {
+                let b = Matrix3::from_column_slice(&self.blk[s..e]) + Matrix3::identity() * shift;
+                let Some(bi) = b.try_inverse() else {
+                    return Err(format!(
+                        "singular diagonal block of {}",
+                        lay.vertices[self.cl_dof[self.cl_ptr[c] as usize] as usize]
+                    ));
+                };
+                self.inv[s..e].copy_from_slice(bi.as_slice());
+                continue;
+            }
+            let mut a = DMatrix::from_column_slice(m, m, &self.blk[s..e]);
+            for r in 0..m {
+                a[(r, r)] += shift;
+            }
+            let Some(ch) = a.cholesky() else {
+                return Err(format!("a block of {k} vertices is not positive definite"));
+            };
+            self.inv[s..e].copy_from_slice(ch.inverse().as_slice());
+        }
+        // Y = D'⁻¹ G by cluster.
+        self.yc.clear();
+        self.yc.resize(self.gc.len(), 0.0);
+        for c in 0..n_cl {
+            let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+            let inv = &self.inv[self.blk_ptr[c]..self.blk_ptr[c + 1]];
+            let (g0, g1) = (self.gc_ptr[c], self.gc_ptr[c + 1]);
+            for (gj, yj) in self.gc[g0..g1]
+                .chunks_exact(m)
+                .zip(self.yc[g0..g1].chunks_exact_mut(m))
+            {
+                for (col, &g) in gj.iter().enumerate() {
+                    if g != 0.0 {
+                        for (y, &x) in yj.iter_mut().zip(&inv[col * m..(col + 1) * m]) {
+                            *y += x * g;
+                        }
+                    }
+                }
+            }
+        }
+        // S = I/(2κ) + Gᵀ Y: per cluster (contiguous), each pair once.
+        self.s_val.clear();
+        self.s_val.resize(self.s_col.len(), 0.0);
+        for c in 0..n_cl {
+            let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+            let q = (self.clc_ptr[c + 1] - self.clc_ptr[c]) as usize;
+            let g0 = self.gc_ptr[c];
+            let mut k = self.pair_ptr[c];
+            for ja in 0..q {
+                let ga = &self.gc[g0 + ja * m..g0 + (ja + 1) * m];
+                for jb in ja..q {
+                    let yb = &self.yc[g0 + jb * m..g0 + (jb + 1) * m];
+                    let x: f64 = ga.iter().zip(yb).map(|(g, y)| g * y).sum();
+                    let [s0, s1] = self.pair[k];
+                    self.s_val[s0 as usize] += x;
+                    if ja != jb {
+                        self.s_val[s1 as usize] += x;
+                    }
+                    k += 1;
+                }
+            }
+        }
+        let nc = lay.n_cells();
+        self.s_dinv.clear();
+        for a in 0..nc {
+            let row0 = self.s_ptr[a] as usize;
+            self.s_val[row0] += 1.0 / self.two_kappa;
+            let d = self.s_val[row0];
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(format!("S has diagonal {d:.3e} at {}", lay.cells[a]));
+            }
+            self.s_dinv.push(1.0 / d);
+        }
+        Ok(())
+    }
+
+    /// `out ← D'⁻¹ x`.
+    fn apply_d_inv(&self, x: &[f64], out: &mut [f64]) {
+        let n_cl = self.cl_ptr.len() - 1;
+        for c in 0..n_cl {
+            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+            let inv = &self.inv[self.blk_ptr[c]..self.blk_ptr[c + 1]];
+            if let [i] = *dofs {
+                let i = i as usize;
+                let (a, b, cc) = (x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+                for r in 0..3 {
+                    out[3 * i + r] = inv[r] * a + inv[3 + r] * b + inv[6 + r] * cc;
+                }
+                continue;
+            }
+            let m = 3 * dofs.len();
+            for (p, &dp) in dofs.iter().enumerate() {
+                for r in 0..3 {
+                    let row = 3 * p + r;
+                    let mut s = 0.0;
+                    for (q, &dq) in dofs.iter().enumerate() {
+                        for cc in 0..3 {
+                            s += inv[(3 * q + cc) * m + row] * x[3 * dq as usize + cc];
+                        }
+                    }
+                    out[3 * dp as usize + r] = s;
+                }
+            }
+        }
+    }
+
+    /// `y ← S x`.
+    fn mul_s(&self, x: &[f64], y: &mut [f64]) {
+        for (a, ya) in y.iter_mut().enumerate() {
+            let (s, e) = (self.s_ptr[a] as usize, self.s_ptr[a + 1] as usize);
+            *ya = self.s_col[s..e]
+                .iter()
+                .zip(&self.s_val[s..e])
+                .map(|(&b, &v)| v * x[b as usize])
+                .sum();
+        }
+    }
+
+    /// `w ← S⁻¹ u` by CG (diagonal preconditioner, from zero). Returns the
+    /// iterations.
+    fn solve_s(&mut self, u: &[f64], w: &mut [f64]) -> Result<u32, String> {
+        let n = u.len();
+        let [mut r, mut z, mut d, mut q] = std::mem::take(&mut self.cg);
+        for v in [&mut r, &mut z, &mut d, &mut q] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        w.fill(0.0);
+        r.copy_from_slice(u);
+        let norm_u = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut out = Ok(0);
+        if norm_u > 0.0 {
+            for i in 0..n {
+                z[i] = self.s_dinv[i] * r[i];
+            }
+            d.copy_from_slice(&z);
+            let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+            let mut it = 0;
+            loop {
+                let rr = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if rr <= S_TOL * norm_u {
+                    out = Ok(it);
+                    break;
+                }
+                if it >= S_MAX_ITER || !rr.is_finite() {
+                    out = Err(format!(
+                        "CG on S did not converge in {it} iterations (relative residual {:.2e})",
+                        rr / norm_u
+                    ));
+                    break;
+                }
+                self.mul_s(&d, &mut q);
+                let dq: f64 = d.iter().zip(&q).map(|(a, b)| a * b).sum();
+                let alpha = rz / dq;
+                for i in 0..n {
+                    w[i] += alpha * d[i];
+                    r[i] -= alpha * q[i];
+                    z[i] = self.s_dinv[i] * r[i];
+                }
+                let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+                let beta = rz_new / rz;
+                rz = rz_new;
+                for i in 0..n {
+                    d[i] = z[i] + beta * d[i];
+                }
+                it += 1;
+            }
+        }
+        self.cg = [r, z, d, q];
+        out
+    }
+
+    /// `z ← (D' + 2κGGᵀ)⁻¹ r`; returns the CG iterations on `S`.
+    pub fn apply(
+        &mut self,
+        lay: &Layout,
+        mat: &StepMatrix,
+        r: &[f64],
+        z: &mut [f64],
+    ) -> Result<u32, String> {
+        let n = r.len();
+        let nc = lay.n_cells();
+        let mut y = std::mem::take(&mut self.y);
+        let mut w = std::mem::take(&mut self.w);
+        let mut u = std::mem::take(&mut self.u);
+        let mut v = std::mem::take(&mut self.v);
+        y.resize(n, 0.0);
+        w.resize(nc, 0.0);
+        u.resize(nc, 0.0);
+        v.clear();
+        v.resize(n, 0.0);
+        self.apply_d_inv(r, &mut y);
+        mat.mul_gt(lay, &y, &mut w);
+        let res = self.solve_s(&w, &mut u);
+        if res.is_ok() {
+            mat.add_g(lay, &u, 1.0, &mut v);
+            self.apply_d_inv(&v, z);
+            for (zi, yi) in z.iter_mut().zip(&y) {
+                *zi = yi - *zi;
+            }
+        }
+        self.y = y;
+        self.w = w;
+        self.u = u;
+        self.v = v;
+        res
+    }
+}
