@@ -396,7 +396,15 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
         assert!(nnz_s >= 50, "{csv}");
         assert!(per.is_finite() && per > 1.0, "{csv}");
     }
-    assert_eq!(rows[0][col("cg_per_step")], "0.00");
+    // The direct step solves S by CG and keeps no factor of it; the CG
+    // variant factorizes S.
+    let cg: f64 = rows[0][col("cg_per_step")].parse().unwrap();
+    assert!(cg >= 1.0, "{csv}");
+    assert_eq!(rows[0][col("nnz_l_s")], "0");
+    assert!(
+        rows[1][col("nnz_l_s")].parse::<usize>().unwrap() > 0,
+        "{csv}"
+    );
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&b);
 }
@@ -451,6 +459,30 @@ fn a_semi_implicit_run_whose_factor_would_not_fit_is_refused_at_start() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(&out);
+    // The default error-controlled step fits in 200 MB at 2000 cells; at
+    // 50 MB it is refused, by its own (linear) estimate.
+    let o = spheroid(
+        &[
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "integrator.kind=implicit",
+        ],
+        &[("SPHEROID_MEMORY_LIMIT", "50000000")],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        msg.contains("integrator.kind") && msg.contains("woodbury") && msg.contains("2000 cells"),
+        "{msg}"
+    );
+    assert!(!out.exists(), "nothing written for a refused run");
+    assert!(
+        spheroid::integrate::semi_implicit::direct::run_bytes(2000) < 200_000_000,
+        "the 2000-cell default fits in 200 MB"
+    );
 }
 
 /// Issue 8 item 6 at 500 cells (about 2 minutes of CPU in release; the output of

@@ -186,6 +186,23 @@ pub fn check_implicit_memory(
     let Some(avail) = available_memory() else {
         return Ok(());
     };
+    let gb = |b: u64| b as f64 / 1e9;
+    if let Scheme::Controlled(semi) = scheme {
+        if semi.direct {
+            // The direct step holds no matrix beyond D's blocks, G and S:
+            // linear in the cells, no assembly needed to know it.
+            let cells = peak_cells.max(mesh.n_cells());
+            let need = spheroid::integrate::semi_implicit::direct::run_bytes(cells);
+            if need <= avail {
+                return Ok(());
+            }
+            return Err(Failure::input(anyhow!(
+                "{origin}: key 'integrator.kind': a semi-implicit run with integrator.solver = \"woodbury\" on {cells} cells needs about {:.1} GB, more than the {:.1} GB this machine has available (use a smaller tissue)",
+                gb(need),
+                gb(avail)
+            )));
+        }
+    }
     let p = SimParams::from_config(cfg).energy;
     let t =
         spheroid::biology::new_tissue(mesh.clone(), cfg.activity.gamma0, cfg.proliferation.lambda);
@@ -199,7 +216,6 @@ pub fn check_implicit_memory(
     if need <= avail {
         return Ok(());
     }
-    let gb = |b: u64| b as f64 / 1e9;
     let factor = if needs_factor(scheme) {
         format!(
             "its Cholesky factor ({} values of L) needs about {:.1} GB",

@@ -236,6 +236,21 @@ impl Mechanics {
         self.buf.fit(&self.topo);
     }
 
+    /// [`Mechanics::prepare`], copying `other`'s flattened topology when it
+    /// is for `t` (two evaluations of one tissue, as at both ends of a
+    /// semi-implicit step, flatten it once).
+    pub fn prepare_from(&mut self, other: &Mechanics, t: &Tissue, p: &EnergyParams) {
+        if self.topo.is_for(t, p) {
+            return;
+        }
+        if other.topo.is_for(t, p) {
+            self.topo.clone_from(&other.topo);
+            self.buf.fit(&self.topo);
+            return;
+        }
+        self.prepare(t, p);
+    }
+
     /// Volumes of the cells (by slot) from the last evaluation.
     pub fn cell_volumes(&self) -> &[f64] {
         &self.buf.volume

@@ -34,6 +34,20 @@ pub const S_MAX_ITER: u32 = 2000;
 
 const NONE: u32 = u32::MAX;
 
+/// Memory of the direct step's structures per cell (layout, `G`, `D`'s
+/// blocks, `S`, the second evaluation), on top of an explicit run's
+/// ([`crate::io::config::MEMORY_BYTES_PER_CELL`]): measured by
+/// `spheroid bench-solver --woodbury` (peak resident set at 10⁴ cells, after
+/// the explicit relaxation's) and rounded up.
+pub const BYTES_PER_CELL: u64 = 32 * 1024;
+
+/// Estimated peak memory (bytes) of a run with the direct step whose largest
+/// tissue has `cells` cells.
+pub fn run_bytes(cells: usize) -> u64 {
+    crate::io::config::memory_for_cells(cells)
+        .saturating_add((cells as u64).saturating_mul(BYTES_PER_CELL))
+}
+
 /// The direct step's matrix and its Woodbury solve.
 #[derive(Clone, Debug, Default)]
 pub struct Direct {

@@ -256,6 +256,8 @@ impl Stepper {
         let par = self.params;
         let t0 = Instant::now();
         mech.prepare(t, p);
+        // The evaluation at the end of a trial shares the topology.
+        self.end_mech.prepare_from(mech, t, p);
         self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
         let terms = mech.forces(t, p, &mut self.forces);
         for v in t.mesh.vertices() {
