@@ -284,8 +284,10 @@ pub fn bench_size(
     Ok(row)
 }
 
-/// Mean wall time (ms) of an explicit Euler step on a copy of `t` (over
-/// `steps` steps, at least one, after one untimed step that prepares).
+/// Mean time (ms) of an explicit Euler step on a copy of `t` (over `steps`
+/// steps, at least one, after one untimed step that prepares): on one
+/// thread its CPU time ([`thread_clock`], which other processes on a loaded
+/// machine do not inflate), in parallel the wall time.
 pub fn explicit_ms(
     t: &Tissue,
     p: &EnergyParams,
@@ -297,11 +299,24 @@ pub fn explicit_ms(
     mech.parallel = parallel;
     let mut ex = crate::integrate::Explicit::new();
     ex.step(&mut t, &mut mech, p, 1e-5)?;
-    let t0 = Instant::now();
+    let clock = if parallel { wall_clock } else { thread_clock };
+    let t0 = clock();
     for _ in 0..steps.max(1) {
         ex.step(&mut t, &mut mech, p, 1e-5)?;
     }
-    Ok(t0.elapsed().as_secs_f64() * 1e3 / steps.max(1) as f64)
+    Ok((clock() - t0) * 1e3 / steps.max(1) as f64)
+}
+
+/// Seconds of this thread's CPU time (the wall clock where the kernel does
+/// not report it).
+pub fn thread_clock() -> f64 {
+    crate::sys::thread_cpu_seconds().unwrap_or_else(wall_clock)
+}
+
+fn wall_clock() -> f64 {
+    use std::sync::OnceLock;
+    static START: OnceLock<Instant> = OnceLock::new();
+    START.get_or_init(Instant::now).elapsed().as_secs_f64()
 }
 
 /// `bench-solver` rows as CSV.

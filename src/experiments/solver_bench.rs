@@ -194,13 +194,14 @@ pub fn bench_semi_implicit(
         st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
     }
     let s0 = *st.stats();
-    let t0 = Instant::now();
+    // The step's CPU time on this thread, as the explicit step's below.
+    let t0 = super::scaling::thread_clock();
     let time0 = tt.time;
     for _ in 0..steps.max(1) {
         st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
     }
     let mean_dt = (tt.time - time0) / steps.max(1) as f64;
-    let wall = t0.elapsed().as_secs_f64() * 1e3;
+    let wall = (super::scaling::thread_clock() - t0) * 1e3;
     let s = *st.stats();
     let n = (s.steps - s0.steps).max(1) as f64;
     let per = |a: f64, b: f64| (a - b) * 1e3 / n;

@@ -36,9 +36,11 @@ const NONE: u32 = u32::MAX;
 
 /// Memory of the direct step's structures per cell (layout, `G`, `D`'s
 /// blocks, `S`, the second evaluation), on top of an explicit run's
-/// ([`crate::io::config::MEMORY_BYTES_PER_CELL`]): measured by
-/// `spheroid bench-solver --woodbury` (peak resident set at 10⁴ cells, after
-/// the explicit relaxation's) and rounded up.
+/// ([`crate::io::config::MEMORY_BYTES_PER_CELL`]). Measured by
+/// `spheroid bench-solver --woodbury`: a peak resident set of 430 MB at
+/// 10,017 cells for the whole process (generation, relaxation, the tissue's
+/// copies and the step), 43 KB per cell in all; with the explicit run's
+/// 24 KiB, 32 KiB more per cell covers it with room.
 pub const BYTES_PER_CELL: u64 = 32 * 1024;
 
 /// Estimated peak memory (bytes) of a run with the direct step whose largest
