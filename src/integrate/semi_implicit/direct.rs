@@ -424,32 +424,14 @@ impl Direct {
 
     /// `out ← D'⁻¹ x`.
     fn apply_d_inv(&self, x: &[f64], out: &mut [f64]) {
-        let n_cl = self.cl_ptr.len() - 1;
-        for c in 0..n_cl {
-            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
-            let inv = &self.inv[self.blk_ptr[c]..self.blk_ptr[c + 1]];
-            if let [i] = *dofs {
-                let i = i as usize;
-                let (a, b, cc) = (x[3 * i], x[3 * i + 1], x[3 * i + 2]);
-                for r in 0..3 {
-                    out[3 * i + r] = inv[r] * a + inv[3 + r] * b + inv[6 + r] * cc;
-                }
-                continue;
-            }
-            let m = 3 * dofs.len();
-            for (p, &dp) in dofs.iter().enumerate() {
-                for r in 0..3 {
-                    let row = 3 * p + r;
-                    let mut s = 0.0;
-                    for (q, &dq) in dofs.iter().enumerate() {
-                        for cc in 0..3 {
-                            s += inv[(3 * q + cc) * m + row] * x[3 * dq as usize + cc];
-                        }
-                    }
-                    out[3 * dp as usize + r] = s;
-                }
-            }
-        }
+        super::woodbury::apply_block_inverse(
+            &self.cl_ptr,
+            &self.cl_dof,
+            &self.blk_ptr,
+            &self.inv,
+            x,
+            out,
+        );
     }
 
     /// `y ← S x`.
