@@ -32,9 +32,18 @@ pub fn peak_rss_bytes() -> Option<u64> {
     Some(proc_number("self/status", "VmHWM:")? as u64 * 1024)
 }
 
-/// CPU time of the calling thread (seconds), from `/proc/thread-self/schedstat`.
+/// CPU time of the calling thread (seconds): `clock_gettime` of
+/// `CLOCK_THREAD_CPUTIME_ID`, exact to the nanosecond (the scheduler's
+/// `/proc/thread-self/schedstat` of a running thread moves only at its ticks).
 pub fn thread_cpu_seconds() -> Option<f64> {
-    Some(proc_number("thread-self/schedstat", "")? * 1e-9)
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec it is handed.
+    #[allow(unsafe_code)]
+    let r = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (r == 0).then(|| ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
 }
 
 /// User + system CPU seconds of this process (all its threads) so far, from
@@ -98,5 +107,21 @@ mod tests {
             assert!(thread_cpu_seconds().is_some_and(|s| s >= 0.0));
             assert!(load_average().is_some_and(|l| l >= 0.0));
         }
+    }
+
+    /// The thread clock resolves a millisecond of work (the tick-driven
+    /// schedstat did not) and never runs ahead of the wall clock.
+    #[test]
+    fn the_thread_clock_resolves_a_millisecond_of_work() {
+        let (c0, w0) = (thread_cpu_seconds().unwrap(), std::time::Instant::now());
+        let mut x = 1.0f64;
+        while w0.elapsed() < std::time::Duration::from_millis(2) {
+            x = std::hint::black_box(x * 1.000_000_1);
+        }
+        let (dc, dw) = (
+            thread_cpu_seconds().unwrap() - c0,
+            w0.elapsed().as_secs_f64(),
+        );
+        assert!(dc > 0.0 && dc <= dw + 1e-4, "cpu {dc} s, wall {dw} s");
     }
 }
