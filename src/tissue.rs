@@ -96,6 +96,13 @@ pub struct Tissue {
     /// Counts the changes of `layer` and `face_class` (0: never classified).
     #[serde(skip)]
     pub layer_version: u64,
+    /// The mesh (lineage, topology version) and `λ` that `layer` and
+    /// `face_class` were last computed for by
+    /// [`crate::biology::update_layers`], which then updates them from the
+    /// mesh's change log instead of from scratch (so `layer` must not be
+    /// written by anything else in between).
+    #[serde(skip)]
+    pub(crate) layers_for: Option<(u64, u64, u32)>,
     /// Active line tension `γ_e` of each edge.
     pub edge_tension: Vec<f64>,
     /// Time at which each edge was made (its age is `time − birth`).
@@ -117,6 +124,7 @@ impl Tissue {
             layer: Vec::new(),
             face_class: Vec::new(),
             layer_version: 0,
+            layers_for: None,
             edge_tension: Vec::new(),
             edge_birth: Vec::new(),
             face_birth: Vec::new(),

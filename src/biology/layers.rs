@@ -1,18 +1,208 @@
-use crate::mesh::{FaceId, Mesh, Region};
+use crate::mesh::{CellId, FaceId, Mesh, Region};
 use crate::tissue::{FaceClass, Layer, Tissue};
 use std::collections::VecDeque;
 
 /// Recompute the layers of `t` from its mesh and the face classes from them
 /// and `λ`; bumps `t.layer_version` if either changed. Call after every
 /// topological change (and once on a fresh tissue).
+///
+/// After a first call the update is local: from the cells and faces the
+/// mesh's change log names since the last call ([`crate::mesh::Mesh::changes_since`]),
+/// a breadth-first update of the layers ([`update_layers_from`]) and new
+/// classes for the faces touched and the faces of the cells whose layer
+/// changed. The result equals the full recomputation (tested); without a
+/// log that reaches back (another mesh, another `λ`) it is the full one.
 pub fn update_layers(t: &mut Tissue, lambda: u32) {
     t.sync_capacity();
-    let layer = layers(&t.mesh);
-    if layer != t.layer {
-        t.layer = layer;
-        t.layer_version += 1;
+    let key = (t.mesh.lineage(), t.mesh.topology_version(), lambda);
+    let changes = t
+        .layers_for
+        .filter(|&(_, _, l)| l == lambda && t.layer_version > 0)
+        .and_then(|(lineage, version, _)| t.mesh.changes_since(lineage, version));
+    match changes {
+        Some(ch) => {
+            let m = &t.mesh;
+            // New slots are classified below (a new face is in the log).
+            t.face_class.resize(m.face_capacity(), FaceClass::Bulk);
+            let mut seeds: Vec<CellId> = ch.cells().collect();
+            seeds.sort_unstable();
+            seeds.dedup();
+            let mut changed = Vec::new();
+            update_layers_from(m, &mut t.layer, &seeds, &mut changed);
+            let mut faces: Vec<FaceId> = ch.faces().filter(|&f| m.face_alive(f)).collect();
+            for &c in &changed {
+                if m.cell_alive(c) {
+                    faces.extend(m.cell_faces(c).iter().map(|&(f, _)| f));
+                }
+            }
+            faces.sort_unstable();
+            faces.dedup();
+            let mut any = !changed.is_empty();
+            for f in faces {
+                let class = face_class(m, f, &t.layer, lambda);
+                if t.face_class[f.idx()] != class {
+                    t.face_class[f.idx()] = class;
+                    any = true;
+                }
+            }
+            if any {
+                t.layer_version += 1;
+            }
+        }
+        None => {
+            let layer = layers(&t.mesh);
+            if layer != t.layer {
+                t.layer = layer;
+                t.layer_version += 1;
+            }
+            classify_faces(t, lambda);
+        }
     }
-    classify_faces(t, lambda);
+    t.layers_for = Some(key);
+}
+
+/// The cells on the other sides of `c`'s faces.
+fn neighbours(m: &Mesh, c: CellId) -> impl Iterator<Item = CellId> + '_ {
+    m.cell_faces(c)
+        .iter()
+        .filter_map(move |&(f, _)| match m.other_region(f, Region::Cell(c)) {
+            Some(Region::Cell(n)) => Some(n),
+            _ => None,
+        })
+}
+
+/// Update `layer`, the layers ([`layers`]) of a mesh before some topological
+/// changes, to the layers of `m` after them, given `seeds`: every cell whose
+/// neighbours or whose exterior faces changed (the cells of the mesh's change
+/// log). The cells whose layer changed are appended to `changed`.
+///
+/// Unit-weight dynamic breadth-first search: (1) in increasing old depth,
+/// each seed, and each cell one deeper than a cell found unsupported, keeps
+/// its depth if it is a surface cell or has a supported neighbour one layer
+/// up, else it is *unsupported* (its depth may have grown); (2) the
+/// unsupported cells are cleared and a breadth-first relaxation from the
+/// seeds and the supported neighbours of the unsupported cells sets every
+/// depth that can fall. The supported depths are upper bounds of the true
+/// ones (a chain of supported cells leads to the surface), and after (2)
+/// every face satisfies `d(b) ≤ d(a) + 1`, so the depths are the exact ones.
+pub fn update_layers_from(m: &Mesh, layer: &mut [Layer], seeds: &[CellId], changed: &mut Vec<CellId>) {
+    // 0: not looked at, 1: queued, 2: supported, 3: unsupported.
+    let mut state = vec![0u8; layer.len()];
+    let mut buckets: Vec<Vec<CellId>> = Vec::new();
+    let mut unsupported = Vec::new();
+    let depth_of = |l: Layer| l.depth().map_or(0, |d| d as usize);
+    for &c in seeds {
+        if !m.cell_alive(c) {
+            if !layer[c.idx()].is_none() {
+                layer[c.idx()] = Layer::NONE;
+                changed.push(c);
+            }
+            continue;
+        }
+        match layer[c.idx()].depth() {
+            None => {
+                state[c.idx()] = 3;
+                unsupported.push(c);
+            }
+            Some(d) => {
+                if buckets.len() <= d as usize {
+                    buckets.resize_with(d as usize + 1, Vec::new);
+                }
+                state[c.idx()] = 1;
+                buckets[d as usize].push(c);
+            }
+        }
+    }
+    let mut d = 1;
+    while d < buckets.len() {
+        let mut k = 0;
+        while k < buckets[d].len() {
+            let c = buckets[d][k];
+            k += 1;
+            let supported = m.is_surface_cell(c)
+                || (d > 1
+                    && neighbours(m, c).any(|n| depth_of(layer[n.idx()]) == d - 1 && state[n.idx()] != 3));
+            if supported {
+                state[c.idx()] = 2;
+                continue;
+            }
+            state[c.idx()] = 3;
+            unsupported.push(c);
+            for n in neighbours(m, c) {
+                if depth_of(layer[n.idx()]) == d + 1 && state[n.idx()] == 0 {
+                    state[n.idx()] = 1;
+                    if buckets.len() <= d + 1 {
+                        buckets.resize_with(d + 2, Vec::new);
+                    }
+                    buckets[d + 1].push(n);
+                }
+            }
+        }
+        d += 1;
+    }
+    // (2) Relaxation in increasing depth.
+    let mut queue: Vec<Vec<CellId>> = Vec::new();
+    let push = |queue: &mut Vec<Vec<CellId>>, c: CellId, d: usize| {
+        if queue.len() <= d {
+            queue.resize_with(d + 1, Vec::new);
+        }
+        queue[d].push(c);
+    };
+    let old: Vec<Layer> = unsupported.iter().map(|c| layer[c.idx()]).collect();
+    for &c in &unsupported {
+        layer[c.idx()] = Layer::NONE;
+    }
+    for &c in &unsupported {
+        if m.is_surface_cell(c) {
+            layer[c.idx()] = Layer::SURFACE;
+            push(&mut queue, c, 1);
+        }
+        for n in neighbours(m, c) {
+            if let Some(dn) = layer[n.idx()].depth() {
+                push(&mut queue, n, dn as usize);
+            }
+        }
+    }
+    for &c in seeds {
+        if m.cell_alive(c) && state[c.idx()] == 2 {
+            if m.is_surface_cell(c) && layer[c.idx()] != Layer::SURFACE {
+                layer[c.idx()] = Layer::SURFACE;
+                changed.push(c);
+            }
+            push(&mut queue, c, depth_of(layer[c.idx()]));
+        }
+    }
+    let mut d = 1;
+    while d < queue.len() {
+        let mut k = 0;
+        while k < queue[d].len() {
+            let c = queue[d][k];
+            k += 1;
+            if depth_of(layer[c.idx()]) != d {
+                continue;
+            }
+            for n in neighbours(m, c).collect::<Vec<_>>() {
+                let dn = layer[n.idx()];
+                if dn.is_none() || depth_of(dn) > d + 1 {
+                    if state[n.idx()] != 3 {
+                        changed.push(n);
+                    }
+                    layer[n.idx()] = Layer::new(d as u32 + 1);
+                    push(&mut queue, n, d + 1);
+                }
+            }
+        }
+        d += 1;
+    }
+    changed.extend(
+        unsupported
+            .iter()
+            .zip(&old)
+            .filter(|(c, l)| layer[c.idx()] != **l)
+            .map(|(c, _)| *c),
+    );
+    changed.sort_unstable();
+    changed.dedup();
 }
 
 /// Recompute the face classes of `t` from its current layers and `λ` (a

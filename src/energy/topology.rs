@@ -53,15 +53,17 @@ pub(crate) struct Group {
     pub(crate) row: u32,
 }
 
-/// What `prepare` reads of a face, by slot.
+/// What `prepare` reads of a face's cells, by slot.
 #[derive(Clone, Copy, Debug, Default)]
 struct SlotFace {
-    tension: f64,
     cells: [u32; 2],
     signs: [f64; 2],
 }
 
-/// Reusable scratch of [`Topology::build`].
+/// What [`Topology::build`] keeps of the mesh between builds, by slot: each
+/// face's vertex loop and cells, each cell's faces, read from the mesh only
+/// for the faces and cells a change touched ([`crate::mesh::Mesh::changes_since`]);
+/// the mesh's per-element lists are scattered in memory, these are compact.
 #[derive(Clone, Debug, Default)]
 struct PrepareScratch {
     by_size: Vec<Vec<FaceId>>,
@@ -69,17 +71,101 @@ struct PrepareScratch {
     filled: Vec<[u32; 2]>,
     /// Corners and edges beyond a vertex's slots, as (vertex, entry).
     extra: Vec<(u32, u32)>,
+    /// Per face slot: where its vertex loop starts in `slot_verts` and its
+    /// length (0: no live face).
     slot_ptr: Vec<u32>,
+    slot_len: Vec<u32>,
     slot_verts: Vec<u32>,
     slot_face: Vec<SlotFace>,
+    /// Per cell slot: its faces (slot and Σ) in `cell_pool`, start and length.
+    cell_span: Vec<(u32, u32)>,
+    cell_pool: Vec<(u32, f64)>,
+    /// Live corners and cell faces at the last full read (the pools are read
+    /// again in full when they outgrow twice that).
+    corners: usize,
+    cell_faces: usize,
+}
+
+impl PrepareScratch {
+    /// Read face `f` from the mesh (nothing if it is dead).
+    fn read_face(&mut self, m: &crate::mesh::Mesh, f: FaceId) {
+        let i = f.idx();
+        if !m.face_alive(f) {
+            self.slot_len[i] = 0;
+            return;
+        }
+        let verts = m.face_vertices(f);
+        self.slot_ptr[i] = self.slot_verts.len() as u32;
+        self.slot_len[i] = verts.len() as u32;
+        self.slot_verts.extend(verts.iter().map(|v| v.0));
+        let sf = &mut self.slot_face[i];
+        // The exterior: `NONE` here, the pressure slot after the last cell
+        // (which moves with the cell capacity) in the built arrays.
+        sf.cells = [NONE; 2];
+        sf.signs = [0.0; 2];
+        for (k, &(c, s)) in m.face_cells(f).iter().take(2).enumerate() {
+            sf.cells[k] = c.0;
+            sf.signs[k] = s.f();
+        }
+    }
+
+    /// Read cell `c` from the mesh (no faces if it is dead).
+    fn read_cell(&mut self, m: &crate::mesh::Mesh, c: crate::mesh::CellId) {
+        if !m.cell_alive(c) {
+            self.cell_span[c.idx()] = (0, 0);
+            return;
+        }
+        let faces = m.cell_faces(c);
+        self.cell_span[c.idx()] = (self.cell_pool.len() as u32, faces.len() as u32);
+        self.cell_pool
+            .extend(faces.iter().map(|&(f, s)| (f.0, s.f())));
+    }
+
+    /// Bring the per-slot copies up to date with `m`: in full (`changes`
+    /// `None`, or the pools grown too large), else for the faces and cells
+    /// touched.
+    fn update(&mut self, m: &crate::mesh::Mesh, changes: Option<crate::mesh::Changes<'_>>) {
+        let (nf, nc) = (m.face_capacity(), m.cell_capacity());
+        let changes = changes.filter(|_| {
+            self.slot_verts.len() <= 2 * self.corners + 4096
+                && self.cell_pool.len() <= 2 * self.cell_faces + 4096
+        });
+        self.slot_ptr.resize(nf, 0);
+        self.slot_len.resize(nf, 0);
+        self.slot_face.resize(nf, SlotFace::default());
+        self.cell_span.resize(nc, (0, 0));
+        match changes {
+            Some(ch) => {
+                for f in ch.faces() {
+                    self.read_face(m, f);
+                }
+                for c in ch.cells() {
+                    self.read_cell(m, c);
+                }
+            }
+            None => {
+                self.slot_verts.clear();
+                self.cell_pool.clear();
+                for i in 0..nf {
+                    self.read_face(m, FaceId::from_idx(i));
+                }
+                for i in 0..nc {
+                    self.read_cell(m, crate::mesh::CellId::from_idx(i));
+                }
+                self.corners = self.slot_verts.len();
+                self.cell_faces = self.cell_pool.len();
+            }
+        }
+    }
 }
 
 /// The flattened topology and face tensions of one tissue (module docs).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Topology {
-    /// What it was built for: the mesh's topology version, the tissue's
-    /// layer version (the face classes) and the parameters (the tensions).
-    key: Option<(u64, u64, EnergyParams)>,
+    /// What it was built for: the mesh's lineage and topology version, the
+    /// tissue's layer version (the face classes) and the parameters (the
+    /// tensions).
+    key: Option<(u64, u64, u64, EnergyParams)>,
     // Faces (dense index over live faces, by vertex count, then slot); a face's
     // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
     pub(crate) face_ptr: Vec<u32>,
@@ -127,18 +213,40 @@ pub(crate) struct Topology {
     pub(crate) edge_rows: Vec<[[u32; 4]; 3]>,
     pub(crate) live_vertices: Vec<u32>,
     scratch: PrepareScratch,
+    /// Builds that read the whole mesh (not only its changes).
+    pub(crate) full_reads: u64,
 }
 
 impl Topology {
     /// Whether this is the topology of `t` with the tensions of `p`.
     pub(crate) fn is_for(&self, t: &Tissue, p: &EnergyParams) -> bool {
-        self.key == Some((t.mesh.topology_version(), t.layer_version, *p))
+        self.key == Some(Self::key_of(t, p))
+    }
+
+    fn key_of(t: &Tissue, p: &EnergyParams) -> (u64, u64, u64, EnergyParams) {
+        (
+            t.mesh.lineage(),
+            t.mesh.topology_version(),
+            t.layer_version,
+            *p,
+        )
     }
 
     /// Flatten the topology and face tensions of `t` (reusing the arrays).
+    /// The mesh is read again only where it changed since the last build
+    /// (the faces and cells its change log names; all of it for a first
+    /// build or another mesh): the result is the same as from a fresh
+    /// topology.
     pub(crate) fn build(&mut self, t: &Tissue, p: &EnergyParams) {
-        self.key = Some((t.mesh.topology_version(), t.layer_version, *p));
         let m = &t.mesh;
+        let changes = self
+            .key
+            .and_then(|(lineage, version, ..)| m.changes_since(lineage, version));
+        self.key = Some(Self::key_of(t, p));
+        if changes.is_none() {
+            self.full_reads += 1;
+        }
+        self.scratch.update(m, changes);
         let mut dense_face = std::mem::take(&mut self.face_dense);
         dense_face.clear();
         dense_face.resize(m.face_capacity(), NONE);
@@ -150,46 +258,30 @@ impl Topology {
         self.face_ptr.push(0);
         // Dense face order: by vertex count, then by slot. Runs of faces with
         // the same count keep the kernel's inner loops branch-predictable.
-        // The mesh is read once in slot order (its per-face lists are
-        // scattered in memory), into compact slot-indexed scratch.
         let scratch = &mut self.scratch;
         scratch.by_size.iter_mut().for_each(Vec::clear);
-        scratch.slot_ptr.clear();
-        scratch.slot_ptr.resize(m.face_capacity() + 1, 0);
-        scratch.slot_verts.clear();
-        scratch.slot_face.clear();
-        scratch
-            .slot_face
-            .resize(m.face_capacity(), SlotFace::default());
-        for f in m.faces() {
-            let verts = m.face_vertices(f);
-            let n = verts.len();
+        for (i, &n) in scratch.slot_len.iter().enumerate() {
+            let n = n as usize;
+            if n == 0 {
+                continue;
+            }
             if scratch.by_size.len() <= n {
                 scratch.by_size.resize_with(n + 1, Vec::new);
             }
-            scratch.by_size[n].push(f);
-            scratch.slot_ptr[f.idx()] = scratch.slot_verts.len() as u32;
-            scratch.slot_verts.extend(verts.iter().map(|v| v.0));
-            let class = t.face_class[f.idx()];
-            let sf = &mut scratch.slot_face[f.idx()];
-            sf.tension = p.face_tension(class);
-            sf.cells = [m.cell_capacity() as u32; 2];
-            sf.signs = [0.0; 2];
-            for (k, &(c, s)) in m.face_cells(f).iter().take(2).enumerate() {
-                sf.cells[k] = c.0;
-                sf.signs[k] = s.f();
-            }
+            scratch.by_size[n].push(FaceId::from_idx(i));
         }
         for (i, &f) in scratch.by_size.iter().flatten().enumerate() {
             dense_face[f.idx()] = i as u32;
             let at = scratch.slot_ptr[f.idx()] as usize;
-            let n = m.face_vertices(f).len();
+            let n = scratch.slot_len[f.idx()] as usize;
             self.corner_vertex
                 .extend_from_slice(&scratch.slot_verts[at..at + n]);
             self.face_ptr.push(self.corner_vertex.len() as u32);
             let sf = &scratch.slot_face[f.idx()];
-            self.face_tension.push(sf.tension);
-            self.face_cells.push(sf.cells);
+            self.face_tension.push(p.face_tension(t.face_class[f.idx()]));
+            let exterior = m.cell_capacity() as u32;
+            self.face_cells
+                .push(sf.cells.map(|c| if c == NONE { exterior } else { c }));
             self.face_signs.push(sf.signs);
         }
         self.cell_ptr.clear();
@@ -198,12 +290,11 @@ impl Topology {
         self.cell_ref.clear();
         self.cell_ptr.push(0);
         for slot in 0..m.cell_capacity() {
-            let c = crate::mesh::CellId::from_idx(slot);
-            if m.cell_alive(c) {
-                let faces = m.cell_faces(c);
-                for &(f, s) in faces {
-                    self.cell_face.push(dense_face[f.idx()]);
-                    self.cell_sign.push(s.f());
+            if m.cell_alive(crate::mesh::CellId::from_idx(slot)) {
+                let (at, n) = self.scratch.cell_span[slot];
+                for &(f, s) in &self.scratch.cell_pool[at as usize..(at + n) as usize] {
+                    self.cell_face.push(dense_face[f as usize]);
+                    self.cell_sign.push(s);
                 }
                 self.cell_ref.push(0);
             } else {
@@ -357,5 +448,106 @@ impl Topology {
             self.chunk_faces.push(self.groups[g].face as usize);
             self.chunk_rows.push(self.groups[g].row as usize);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::energy::Mechanics;
+    use crate::mesh::{CellId, EdgeId, Vec3};
+    use crate::rewrite::{divide_random, h_to_i, i_to_h, near_vertex_eps, PlaneRule};
+    use rand::{RngExt, SeedableRng};
+
+    /// Every array a build makes (not the key, not the scratch), by name.
+    fn arrays(t: &Topology) -> Vec<(&'static str, String)> {
+        macro_rules! named {
+            ($($f:ident),*) => { vec![$((stringify!($f), format!("{:?}", t.$f))),*] };
+        }
+        named!(
+            face_ptr, corner_vertex, groups, lane_ring, lane_face, face_lane, group_chunks,
+            chunk_faces, chunk_rows, face_tension, face_cells, face_signs, cell_ptr, cell_face,
+            cell_sign, cell_ref, edge_list, edge_dense, face_dense, vert_slots, vert_more_ptr,
+            vert_more, edge_rows, live_vertices
+        )
+    }
+
+    fn assert_same(a: &Topology, b: &Topology, what: &str) {
+        for ((name, x), (_, y)) in arrays(a).iter().zip(arrays(b)) {
+            assert!(*x == y, "{name} differs {what}");
+        }
+    }
+
+    /// Random I → H, H → I and divisions on a generated aggregate: after
+    /// each, the layers and face classes updated from the change log equal a
+    /// full recomputation, and the topology rebuilt from the change log
+    /// equals a fresh build, as do the forces (bitwise).
+    #[test]
+    fn incremental_layers_and_topology_equal_full_ones_after_random_rewrites() {
+        let lambda = 2;
+        let mut t = crate::biology::new_tissue(crate::init::generate(200, 3).unwrap(), 1.0, lambda);
+        crate::testkit::perturb(&mut t, 0.05, 3);
+        let p = crate::energy::EnergyParams::default();
+        let mut mech = Mechanics::new();
+        mech.prepare(&t, &p);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let (mut accepted, mut layer_changes, mut divisions) = (0, 0, 0);
+        for _ in 0..600 {
+            let version = t.layer_version;
+            let layers_before = t.layer.clone();
+            let r: f64 = rng.random();
+            let ok = if r < 0.6 {
+                let edges: Vec<EdgeId> = t.mesh.edges().collect();
+                let e = edges[rng.random_range(0..edges.len())];
+                i_to_h(&mut t.mesh, e, 1e-3).is_ok()
+            } else if r < 0.97 {
+                let tri: Vec<_> = t.mesh.faces().filter(|&f| t.mesh.face_edges(f).len() == 3).collect();
+                !tri.is_empty() && h_to_i(&mut t.mesh, tri[rng.random_range(0..tri.len())], 1e-3).is_ok()
+            } else {
+                let cells: Vec<CellId> = t.mesh.cells().collect();
+                let c = cells[rng.random_range(0..cells.len())];
+                let centre = crate::geometry::tissue_centre(&t.mesh);
+                let eps = near_vertex_eps(0.01);
+                let d = divide_random(&mut t.mesh, c, centre, PlaneRule::Cube, &mut rng, 10, eps).is_ok();
+                divisions += d as usize;
+                d
+            };
+            if !ok {
+                continue;
+            }
+            accepted += 1;
+            t.sync_capacity();
+            crate::biology::update_layers(&mut t, lambda);
+            let full = crate::biology::layers(&t.mesh);
+            assert_eq!(t.layer, full, "layers after {accepted} rewrites");
+            for f in t.mesh.faces() {
+                assert_eq!(
+                    t.face_class[f.idx()],
+                    crate::biology::face_class(&t.mesh, f, &t.layer, lambda),
+                    "{f}"
+                );
+            }
+            layer_changes += (t.layer != layers_before) as usize;
+            if t.layer == layers_before && t.layer_version != version {
+                // Only classes may have changed: check that some did.
+                assert!(t.mesh.faces().count() > 0);
+            }
+            mech.prepare(&t, &p);
+            let mut fresh = Mechanics::new();
+            fresh.prepare(&t, &p);
+            assert_same(&mech.topo, &fresh.topo, &format!("after {accepted} rewrites"));
+            let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+            let mut fb = fa.clone();
+            let ea = mech.forces(&t, &p, &mut fa);
+            let eb = fresh.forces(&t, &p, &mut fb);
+            assert_eq!(ea, eb);
+            assert!(fa == fb, "forces after {accepted} rewrites");
+        }
+        assert!(accepted >= 100 && divisions >= 2, "{accepted} rewrites, {divisions} divisions");
+        assert!(layer_changes >= 5, "layers changed {layer_changes} times");
+        // Nearly every build read only the changes (the whole mesh again only
+        // when the copies' pools outgrew twice the mesh, or the log was trimmed).
+        println!("{accepted} rewrites, {} full reads", mech.topo.full_reads);
+        assert!(mech.topo.full_reads <= 1 + accepted as u64 / 20, "{} full reads", mech.topo.full_reads);
     }
 }

@@ -15,7 +15,7 @@ mod store;
 mod validate;
 
 pub use ids::{CellId, EdgeId, FaceId, Region, Sign, VertexId};
-pub use store::{Edge, Mesh, Renumbering, Vec3};
+pub use store::{Changes, Edge, Mesh, Renumbering, Vec3};
 pub use validate::{validate, validate_scope, validate_with, Entity, Scope, ValidateOptions};
 
 /// Why a mesh is not a valid tissue.

@@ -76,7 +76,7 @@ enum Undo {
 }
 
 /// The topology and vertex positions of a tissue.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[derive(Debug, Default, Serialize, Deserialize)]
 pub struct Mesh {
     positions: Vec<Vec3>,
     vertex_alive: Vec<bool>,
@@ -95,6 +95,111 @@ pub struct Mesh {
     topology_version: u64,
     #[serde(skip)]
     journal: Option<Vec<Undo>>,
+    #[serde(skip)]
+    changes: ChangeLog,
+}
+
+/// The faces and cells touched by topological changes, for caches that
+/// update themselves instead of rebuilding ([`Mesh::changes_since`]).
+///
+/// A face is logged when its edge loop, its vertex loop or its cells change
+/// (or it is made or removed); a cell when its faces change, together with
+/// every cell on the other side of a face it gained or lost (so the cells
+/// whose neighbours changed are all logged). Each entry carries the
+/// topology version after its change. The log is not stored in checkpoints;
+/// a clone or a loaded mesh starts a new *lineage* with an empty log, so a
+/// cache built for one mesh never applies another's changes.
+#[derive(Debug)]
+struct ChangeLog {
+    lineage: u64,
+    /// The log holds every change after this version.
+    from: u64,
+    faces: Vec<(u64, FaceId)>,
+    cells: Vec<(u64, CellId)>,
+}
+
+/// The log is dropped (and restarted from the current version) beyond this
+/// many entries; a cache older than that rebuilds in full.
+const CHANGE_LOG_LIMIT: usize = 1 << 16;
+
+fn new_lineage() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
+impl Default for ChangeLog {
+    fn default() -> Self {
+        ChangeLog {
+            lineage: new_lineage(),
+            from: 0,
+            faces: Vec::new(),
+            cells: Vec::new(),
+        }
+    }
+}
+
+impl Clone for ChangeLog {
+    /// A new lineage with an empty log: a copy's changes are its own. (The
+    /// log then covers nothing before the copy's current version, which
+    /// [`Mesh::clone`] sets.)
+    fn clone(&self) -> Self {
+        ChangeLog {
+            lineage: new_lineage(),
+            from: u64::MAX,
+            faces: Vec::new(),
+            cells: Vec::new(),
+        }
+    }
+}
+
+/// The faces and cells touched since a version ([`Mesh::changes_since`]),
+/// each possibly more than once, in the order of their changes.
+#[derive(Clone, Copy, Debug)]
+pub struct Changes<'a> {
+    faces: &'a [(u64, FaceId)],
+    cells: &'a [(u64, CellId)],
+}
+
+impl<'a> Changes<'a> {
+    /// The faces touched (possibly repeated; some may be dead now).
+    pub fn faces(&self) -> impl Iterator<Item = FaceId> + 'a {
+        self.faces.iter().map(|&(_, f)| f)
+    }
+    /// The cells touched (possibly repeated; some may be dead now).
+    pub fn cells(&self) -> impl Iterator<Item = CellId> + 'a {
+        self.cells.iter().map(|&(_, c)| c)
+    }
+    /// Whether nothing was touched.
+    pub fn is_empty(&self) -> bool {
+        self.faces.is_empty() && self.cells.is_empty()
+    }
+}
+
+impl Clone for Mesh {
+    /// A copy with its own lineage, whose change log starts at the copy's
+    /// version ([`Mesh::changes_since`]).
+    fn clone(&self) -> Self {
+        let mut changes = self.changes.clone();
+        changes.from = self.topology_version;
+        Mesh {
+            positions: self.positions.clone(),
+            vertex_alive: self.vertex_alive.clone(),
+            vertex_edges: self.vertex_edges.clone(),
+            edges: self.edges.clone(),
+            edge_faces: self.edge_faces.clone(),
+            faces: self.faces.clone(),
+            face_cells: self.face_cells.clone(),
+            cells: self.cells.clone(),
+            free_vertices: self.free_vertices.clone(),
+            free_edges: self.free_edges.clone(),
+            free_faces: self.free_faces.clone(),
+            free_cells: self.free_cells.clone(),
+            n_live: self.n_live,
+            topology_version: self.topology_version,
+            journal: self.journal.clone(),
+            changes,
+        }
+    }
 }
 
 fn remove_item<T: PartialEq>(v: &mut Vec<T>, x: &T) {
@@ -137,6 +242,43 @@ impl Mesh {
     }
     pub fn topology_version(&self) -> u64 {
         self.topology_version
+    }
+    /// An identity of this mesh's history: a clone or a loaded mesh gets a
+    /// new one. With [`Mesh::topology_version`] it names a topology.
+    pub fn lineage(&self) -> u64 {
+        self.changes.lineage
+    }
+    /// The faces and cells touched by the topological changes after
+    /// `version` of this mesh's lineage, or `None` if the log does not reach
+    /// back that far (another lineage, or a version before the log's start):
+    /// then a cache must rebuild in full.
+    pub fn changes_since(&self, lineage: u64, version: u64) -> Option<Changes<'_>> {
+        let log = &self.changes;
+        if lineage != log.lineage || version < log.from || version > self.topology_version {
+            return None;
+        }
+        let f0 = log.faces.partition_point(|&(v, _)| v <= version);
+        let c0 = log.cells.partition_point(|&(v, _)| v <= version);
+        Some(Changes {
+            faces: &log.faces[f0..],
+            cells: &log.cells[c0..],
+        })
+    }
+    fn touch_face(&mut self, f: FaceId) {
+        self.changes.faces.push((self.topology_version, f));
+        self.trim_log();
+    }
+    fn touch_cell(&mut self, c: CellId) {
+        self.changes.cells.push((self.topology_version, c));
+        self.trim_log();
+    }
+    fn trim_log(&mut self) {
+        let log = &mut self.changes;
+        if log.faces.len() + log.cells.len() > CHANGE_LOG_LIMIT {
+            log.faces.clear();
+            log.cells.clear();
+            log.from = self.topology_version;
+        }
     }
 
     pub fn vertices(&self) -> impl Iterator<Item = VertexId> + '_ {
@@ -531,10 +673,11 @@ impl Mesh {
         self.edges[e.idx()] = Some(Edge { tail, head });
         self.vertex_edges[tail.idx()].push(e);
         self.vertex_edges[head.idx()].push(e);
+        self.topology_version += 1;
         for f in self.edge_faces[e.idx()].clone() {
             self.refresh_face_vertices(f);
+            self.touch_face(f);
         }
-        self.topology_version += 1;
     }
     /// Remove an edge that no face uses any more.
     pub fn remove_edge(&mut self, e: EdgeId) {
@@ -591,6 +734,7 @@ impl Mesh {
         };
         self.attach_face(f, &edges);
         self.log(Undo::AddFace(f));
+        self.touch_face(f);
         f
     }
     fn revive_face(&mut self, f: FaceId, edges: Vec<(EdgeId, Sign)>) {
@@ -600,6 +744,7 @@ impl Mesh {
         self.faces[f.idx()] = Some(Face { edges, verts });
         self.n_live[2] += 1;
         self.topology_version += 1;
+        self.touch_face(f);
     }
     /// Replace a face's edge loop.
     pub fn set_face_edges(&mut self, f: FaceId, edges: Vec<(EdgeId, Sign)>) {
@@ -610,6 +755,7 @@ impl Mesh {
         self.faces[f.idx()] = Some(Face { edges, verts });
         self.log(Undo::SetFace(f, old));
         self.topology_version += 1;
+        self.touch_face(f);
     }
     /// Remove a face that no cell uses any more.
     pub fn remove_face(&mut self, f: FaceId) {
@@ -622,8 +768,22 @@ impl Mesh {
         self.free_faces.push(f);
         self.n_live[2] -= 1;
         self.topology_version += 1;
+        self.touch_face(f);
     }
 
+    /// Log `c`, the faces `faces` and every cell now on them (call after
+    /// the version bump: on attaching, after it; on detaching, before it
+    /// too, so the cells that were on the other side are logged).
+    fn touch_cell_faces(&mut self, c: CellId, faces: &[(FaceId, Sign)]) {
+        self.touch_cell(c);
+        for &(f, _) in faces {
+            self.touch_face(f);
+            for k in 0..self.face_cells[f.idx()].len() {
+                let d = self.face_cells[f.idx()][k].0;
+                self.touch_cell(d);
+            }
+        }
+    }
     fn attach_cell(&mut self, c: CellId, faces: &[(FaceId, Sign)]) {
         for &(f, s) in faces {
             let fc = &mut self.face_cells[f.idx()];
@@ -648,6 +808,7 @@ impl Mesh {
             CellId::from_idx(self.cells.len() - 1)
         };
         self.attach_cell(c, &faces);
+        self.touch_cell_faces(c, &faces);
         self.cells[c.idx()] = Some(faces);
         self.log(Undo::AddCell(c));
         c
@@ -655,29 +816,33 @@ impl Mesh {
     fn revive_cell(&mut self, c: CellId, faces: Vec<(FaceId, Sign)>) {
         remove_item(&mut self.free_cells, &c);
         self.attach_cell(c, &faces);
-        self.cells[c.idx()] = Some(faces);
         self.n_live[3] += 1;
         self.topology_version += 1;
+        self.touch_cell_faces(c, &faces);
+        self.cells[c.idx()] = Some(faces);
     }
     /// Replace a cell's signed face set.
     pub fn set_cell_faces(&mut self, c: CellId, faces: Vec<(FaceId, Sign)>) {
         let old = self.cell_faces(c).to_vec();
+        self.topology_version += 1;
+        self.touch_cell_faces(c, &old);
         self.detach_cell(c, &old);
         self.attach_cell(c, &faces);
+        self.touch_cell_faces(c, &faces);
         self.cells[c.idx()] = Some(faces);
         self.log(Undo::SetCell(c, old));
-        self.topology_version += 1;
     }
     /// Remove a cell (its faces stay).
     pub fn remove_cell(&mut self, c: CellId) {
         let Some(faces) = self.cells[c.idx()].take() else {
             return;
         };
+        self.topology_version += 1;
+        self.touch_cell_faces(c, &faces);
         self.detach_cell(c, &faces);
         self.log(Undo::RemoveCell(c, faces));
         self.free_cells.push(c);
         self.n_live[3] -= 1;
-        self.topology_version += 1;
     }
 
     // ----- construction and compaction --------------------------------------------
