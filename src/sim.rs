@@ -28,7 +28,7 @@
 //! until the layers are recomputed after all of the step's divisions).
 
 use crate::biology::proliferation::{self, ProliferationParams};
-use crate::biology::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
+use crate::biology::{edge_sigma, stationary_draw, ActivityParams, LivingEdges};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::semi_implicit::{self, ControllerState};
 use crate::integrate::{Explicit, ImplicitError, Scheme, SemiImplicit, StepError, Stepper};
@@ -272,6 +272,8 @@ pub struct Simulation {
     #[serde(skip)]
     rearranger: Rearranger,
     #[serde(skip)]
+    living_edges: LivingEdges,
+    #[serde(skip)]
     last_sweep: SweepReport,
     #[serde(skip)]
     fault: Option<(Fault, u64)>,
@@ -308,6 +310,7 @@ impl Simulation {
             stepper: StepperSlot::default(),
             last_energy: None,
             rearranger: Rearranger::default(),
+            living_edges: LivingEdges::default(),
             last_sweep: SweepReport::default(),
             fault: None,
             failing_factorizations: 0,
@@ -607,7 +610,8 @@ impl Simulation {
         // starts (the original's `initialize_cell_growth`, `growth_FREE`).
         proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
         proliferation::grow(t, &p.proliferation, p.dt);
-        update_tensions(t, &p.activity, lambda, p.dt, &mut self.rng);
+        self.living_edges
+            .update_tensions(t, &p.activity, lambda, p.dt, &mut self.rng);
         let rng = &mut self.rng;
         // Candidates: edges that were short at the start of the step; their
         // previous lengths and areas come from that evaluation. After a large

@@ -85,7 +85,12 @@ fn neighbours(m: &Mesh, c: CellId) -> impl Iterator<Item = CellId> + '_ {
 /// depth that can fall. The supported depths are upper bounds of the true
 /// ones (a chain of supported cells leads to the surface), and after (2)
 /// every face satisfies `d(b) ≤ d(a) + 1`, so the depths are the exact ones.
-pub fn update_layers_from(m: &Mesh, layer: &mut [Layer], seeds: &[CellId], changed: &mut Vec<CellId>) {
+pub fn update_layers_from(
+    m: &Mesh,
+    layer: &mut [Layer],
+    seeds: &[CellId],
+    changed: &mut Vec<CellId>,
+) {
     // 0: not looked at, 1: queued, 2: supported, 3: unsupported.
     let mut state = vec![0u8; layer.len()];
     let mut buckets: Vec<Vec<CellId>> = Vec::new();
@@ -121,7 +126,8 @@ pub fn update_layers_from(m: &Mesh, layer: &mut [Layer], seeds: &[CellId], chang
             k += 1;
             let supported = m.is_surface_cell(c)
                 || (d > 1
-                    && neighbours(m, c).any(|n| depth_of(layer[n.idx()]) == d - 1 && state[n.idx()] != 3));
+                    && neighbours(m, c)
+                        .any(|n| depth_of(layer[n.idx()]) == d - 1 && state[n.idx()] != 3));
             if supported {
                 state[c.idx()] = 2;
                 continue;

@@ -11,6 +11,8 @@ mod layers;
 mod tensions;
 
 pub use crate::tissue::FaceClass;
-pub use layers::{classify_faces, face_class, layers, new_tissue, update_layers};
+pub use layers::{
+    classify_faces, face_class, layers, new_tissue, update_layers, update_layers_from,
+};
 pub mod proliferation;
-pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams};
+pub use tensions::{edge_sigma, stationary_draw, update_tensions, ActivityParams, LivingEdges};

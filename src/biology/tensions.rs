@@ -108,3 +108,105 @@ pub fn update_tensions<R: Rng + ?Sized>(
         *g = (g0 + (*g - g0) * decay + s * spread * xi).max(0.0);
     }
 }
+
+/// Which edges belong to a living cell (`σ_e = σ`, [`edge_sigma`]), by edge
+/// slot, kept up to date from the mesh's change log
+/// ([`crate::mesh::Mesh::changes_since`]) and the cells whose living status
+/// changed, so a step does not look up the cells around every edge again.
+/// A cache: [`LivingEdges::update_tensions`] draws and sets exactly what
+/// [`update_tensions`] does.
+#[derive(Clone, Debug, Default)]
+pub struct LivingEdges {
+    /// The mesh's lineage and topology version and `λ` at the last update.
+    key: Option<(u64, u64, u32)>,
+    cell_living: Vec<bool>,
+    edge_living: Vec<bool>,
+    dirty: Vec<EdgeId>,
+}
+
+impl LivingEdges {
+    /// Bring the flags up to date with `t` at depth `lambda`.
+    pub fn update(&mut self, t: &Tissue, lambda: u32) {
+        let m = &t.mesh;
+        let changes = self
+            .key
+            .filter(|&(_, _, l)| l == lambda)
+            .and_then(|(lineage, version, _)| m.changes_since(lineage, version));
+        let living_edge = |e: EdgeId| edge_sigma(m, &t.layer, lambda, 1.0, e) > 0.0;
+        self.edge_living.resize(m.edge_capacity(), false);
+        let full = changes.is_none();
+        if full {
+            self.cell_living.clear();
+        }
+        self.cell_living.resize(m.cell_capacity(), false);
+        self.dirty.clear();
+        if let Some(ch) = changes {
+            self.dirty.extend(ch.edges());
+            for f in ch.faces().filter(|&f| m.face_alive(f)) {
+                self.dirty.extend(m.face_edges(f).iter().map(|&(e, _)| e));
+            }
+        }
+        for c in m.cells() {
+            let now = t.layer.get(c.idx()).is_some_and(|&l| is_living(l, lambda));
+            if now != self.cell_living[c.idx()] {
+                self.cell_living[c.idx()] = now;
+                if !full {
+                    for &(f, _) in m.cell_faces(c) {
+                        self.dirty.extend(m.face_edges(f).iter().map(|&(e, _)| e));
+                    }
+                }
+            }
+        }
+        if full {
+            for e in m.edges() {
+                self.edge_living[e.idx()] = living_edge(e);
+            }
+        } else {
+            for &e in &self.dirty {
+                if m.edge_alive(e) {
+                    self.edge_living[e.idx()] = living_edge(e);
+                }
+            }
+        }
+        self.key = Some((m.lineage(), m.topology_version(), lambda));
+    }
+
+    /// Whether live edge `e` belongs to a living cell (after [`LivingEdges::update`]).
+    pub fn is_living(&self, e: EdgeId) -> bool {
+        self.edge_living[e.idx()]
+    }
+
+    /// [`update_tensions`] with `σ_e` from these flags (updated first): the
+    /// same draws and the same tensions.
+    pub fn update_tensions<R: Rng + ?Sized>(
+        &mut self,
+        tissue: &mut Tissue,
+        params: &ActivityParams,
+        lambda: u32,
+        dt: f64,
+        rng: &mut R,
+    ) {
+        if params.sigma == 0.0 {
+            return update_tensions(tissue, params, lambda, dt, rng);
+        }
+        tissue.sync_capacity();
+        self.update(tissue, lambda);
+        let x = dt / params.tau_m;
+        let decay = (-x).exp();
+        let spread = (-(-2.0 * x).exp_m1()).sqrt();
+        let g0 = params.gamma0;
+        let Tissue {
+            mesh, edge_tension, ..
+        } = tissue;
+        for e in mesh.edges() {
+            let xi: f64 = rng.sample(StandardNormal);
+            let s = if self.edge_living[e.idx()] {
+                params.sigma
+            } else {
+                0.0
+            };
+            let g = &mut edge_tension[e.idx()];
+            *g = (g0 + (*g - g0) * decay + s * spread * xi).max(0.0);
+        }
+    }
+}

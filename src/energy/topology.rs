@@ -278,7 +278,8 @@ impl Topology {
                 .extend_from_slice(&scratch.slot_verts[at..at + n]);
             self.face_ptr.push(self.corner_vertex.len() as u32);
             let sf = &scratch.slot_face[f.idx()];
-            self.face_tension.push(p.face_tension(t.face_class[f.idx()]));
+            self.face_tension
+                .push(p.face_tension(t.face_class[f.idx()]));
             let exterior = m.cell_capacity() as u32;
             self.face_cells
                 .push(sf.cells.map(|c| if c == NONE { exterior } else { c }));
@@ -465,10 +466,30 @@ mod tests {
             ($($f:ident),*) => { vec![$((stringify!($f), format!("{:?}", t.$f))),*] };
         }
         named!(
-            face_ptr, corner_vertex, groups, lane_ring, lane_face, face_lane, group_chunks,
-            chunk_faces, chunk_rows, face_tension, face_cells, face_signs, cell_ptr, cell_face,
-            cell_sign, cell_ref, edge_list, edge_dense, face_dense, vert_slots, vert_more_ptr,
-            vert_more, edge_rows, live_vertices
+            face_ptr,
+            corner_vertex,
+            groups,
+            lane_ring,
+            lane_face,
+            face_lane,
+            group_chunks,
+            chunk_faces,
+            chunk_rows,
+            face_tension,
+            face_cells,
+            face_signs,
+            cell_ptr,
+            cell_face,
+            cell_sign,
+            cell_ref,
+            edge_list,
+            edge_dense,
+            face_dense,
+            vert_slots,
+            vert_more_ptr,
+            vert_more,
+            edge_rows,
+            live_vertices
         )
     }
 
@@ -479,8 +500,8 @@ mod tests {
     }
 
     /// Random I → H, H → I and divisions on a generated aggregate: after
-    /// each, the layers and face classes updated from the change log equal a
-    /// full recomputation, and the topology rebuilt from the change log
+    /// each, the layers, face classes and living edges updated from the
+    /// change log equal a full recomputation, and the topology rebuilt from the change log
     /// equals a fresh build, as do the forces (bitwise).
     #[test]
     fn incremental_layers_and_topology_equal_full_ones_after_random_rewrites() {
@@ -490,6 +511,8 @@ mod tests {
         let p = crate::energy::EnergyParams::default();
         let mut mech = Mechanics::new();
         mech.prepare(&t, &p);
+        let mut living = crate::biology::LivingEdges::default();
+        living.update(&t, lambda);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
         let (mut accepted, mut layer_changes, mut divisions) = (0, 0, 0);
         for _ in 0..600 {
@@ -501,14 +524,20 @@ mod tests {
                 let e = edges[rng.random_range(0..edges.len())];
                 i_to_h(&mut t.mesh, e, 1e-3).is_ok()
             } else if r < 0.97 {
-                let tri: Vec<_> = t.mesh.faces().filter(|&f| t.mesh.face_edges(f).len() == 3).collect();
-                !tri.is_empty() && h_to_i(&mut t.mesh, tri[rng.random_range(0..tri.len())], 1e-3).is_ok()
+                let tri: Vec<_> = t
+                    .mesh
+                    .faces()
+                    .filter(|&f| t.mesh.face_edges(f).len() == 3)
+                    .collect();
+                !tri.is_empty()
+                    && h_to_i(&mut t.mesh, tri[rng.random_range(0..tri.len())], 1e-3).is_ok()
             } else {
                 let cells: Vec<CellId> = t.mesh.cells().collect();
                 let c = cells[rng.random_range(0..cells.len())];
                 let centre = crate::geometry::tissue_centre(&t.mesh);
                 let eps = near_vertex_eps(0.01);
-                let d = divide_random(&mut t.mesh, c, centre, PlaneRule::Cube, &mut rng, 10, eps).is_ok();
+                let d = divide_random(&mut t.mesh, c, centre, PlaneRule::Cube, &mut rng, 10, eps)
+                    .is_ok();
                 divisions += d as usize;
                 d
             };
@@ -528,6 +557,11 @@ mod tests {
                 );
             }
             layer_changes += (t.layer != layers_before) as usize;
+            living.update(&t, lambda);
+            for e in t.mesh.edges() {
+                let sigma = crate::biology::edge_sigma(&t.mesh, &t.layer, lambda, 1.0, e);
+                assert_eq!(living.is_living(e), sigma > 0.0, "{e}");
+            }
             if t.layer == layers_before && t.layer_version != version {
                 // Only classes may have changed: check that some did.
                 assert!(t.mesh.faces().count() > 0);
@@ -535,7 +569,11 @@ mod tests {
             mech.prepare(&t, &p);
             let mut fresh = Mechanics::new();
             fresh.prepare(&t, &p);
-            assert_same(&mech.topo, &fresh.topo, &format!("after {accepted} rewrites"));
+            assert_same(
+                &mech.topo,
+                &fresh.topo,
+                &format!("after {accepted} rewrites"),
+            );
             let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
             let mut fb = fa.clone();
             let ea = mech.forces(&t, &p, &mut fa);
@@ -543,11 +581,18 @@ mod tests {
             assert_eq!(ea, eb);
             assert!(fa == fb, "forces after {accepted} rewrites");
         }
-        assert!(accepted >= 100 && divisions >= 2, "{accepted} rewrites, {divisions} divisions");
+        assert!(
+            accepted >= 100 && divisions >= 2,
+            "{accepted} rewrites, {divisions} divisions"
+        );
         assert!(layer_changes >= 5, "layers changed {layer_changes} times");
         // Nearly every build read only the changes (the whole mesh again only
         // when the copies' pools outgrew twice the mesh, or the log was trimmed).
         println!("{accepted} rewrites, {} full reads", mech.topo.full_reads);
-        assert!(mech.topo.full_reads <= 1 + accepted as u64 / 20, "{} full reads", mech.topo.full_reads);
+        assert!(
+            mech.topo.full_reads <= 1 + accepted as u64 / 20,
+            "{} full reads",
+            mech.topo.full_reads
+        );
     }
 }

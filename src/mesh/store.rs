@@ -116,6 +116,7 @@ struct ChangeLog {
     from: u64,
     faces: Vec<(u64, FaceId)>,
     cells: Vec<(u64, CellId)>,
+    edges: Vec<(u64, EdgeId)>,
 }
 
 /// The log is dropped (and restarted from the current version) beyond this
@@ -134,6 +135,7 @@ impl Default for ChangeLog {
             from: 0,
             faces: Vec::new(),
             cells: Vec::new(),
+            edges: Vec::new(),
         }
     }
 }
@@ -148,6 +150,7 @@ impl Clone for ChangeLog {
             from: u64::MAX,
             faces: Vec::new(),
             cells: Vec::new(),
+            edges: Vec::new(),
         }
     }
 }
@@ -158,6 +161,7 @@ impl Clone for ChangeLog {
 pub struct Changes<'a> {
     faces: &'a [(u64, FaceId)],
     cells: &'a [(u64, CellId)],
+    edges: &'a [(u64, EdgeId)],
 }
 
 impl<'a> Changes<'a> {
@@ -169,9 +173,14 @@ impl<'a> Changes<'a> {
     pub fn cells(&self) -> impl Iterator<Item = CellId> + 'a {
         self.cells.iter().map(|&(_, c)| c)
     }
+    /// The edges whose ends or faces changed (possibly repeated; some may
+    /// be dead now).
+    pub fn edges(&self) -> impl Iterator<Item = EdgeId> + 'a {
+        self.edges.iter().map(|&(_, e)| e)
+    }
     /// Whether nothing was touched.
     pub fn is_empty(&self) -> bool {
-        self.faces.is_empty() && self.cells.is_empty()
+        self.faces.is_empty() && self.cells.is_empty() && self.edges.is_empty()
     }
 }
 
@@ -259,9 +268,11 @@ impl Mesh {
         }
         let f0 = log.faces.partition_point(|&(v, _)| v <= version);
         let c0 = log.cells.partition_point(|&(v, _)| v <= version);
+        let e0 = log.edges.partition_point(|&(v, _)| v <= version);
         Some(Changes {
             faces: &log.faces[f0..],
             cells: &log.cells[c0..],
+            edges: &log.edges[e0..],
         })
     }
     fn touch_face(&mut self, f: FaceId) {
@@ -272,11 +283,19 @@ impl Mesh {
         self.changes.cells.push((self.topology_version, c));
         self.trim_log();
     }
+    fn touch_edges(&mut self, edges: &[(EdgeId, Sign)]) {
+        let v = self.topology_version;
+        self.changes
+            .edges
+            .extend(edges.iter().map(|&(e, _)| (v, e)));
+        self.trim_log();
+    }
     fn trim_log(&mut self) {
         let log = &mut self.changes;
-        if log.faces.len() + log.cells.len() > CHANGE_LOG_LIMIT {
+        if log.faces.len() + log.cells.len() + log.edges.len() > CHANGE_LOG_LIMIT {
             log.faces.clear();
             log.cells.clear();
+            log.edges.clear();
             log.from = self.topology_version;
         }
     }
@@ -674,6 +693,7 @@ impl Mesh {
         self.vertex_edges[tail.idx()].push(e);
         self.vertex_edges[head.idx()].push(e);
         self.topology_version += 1;
+        self.changes.edges.push((self.topology_version, e));
         for f in self.edge_faces[e.idx()].clone() {
             self.refresh_face_vertices(f);
             self.touch_face(f);
@@ -735,16 +755,18 @@ impl Mesh {
         self.attach_face(f, &edges);
         self.log(Undo::AddFace(f));
         self.touch_face(f);
+        self.touch_edges(&edges);
         f
     }
     fn revive_face(&mut self, f: FaceId, edges: Vec<(EdgeId, Sign)>) {
         remove_item(&mut self.free_faces, &f);
         let verts = self.loop_vertices(&edges);
         self.attach_face(f, &edges);
-        self.faces[f.idx()] = Some(Face { edges, verts });
         self.n_live[2] += 1;
         self.topology_version += 1;
         self.touch_face(f);
+        self.touch_edges(&edges);
+        self.faces[f.idx()] = Some(Face { edges, verts });
     }
     /// Replace a face's edge loop.
     pub fn set_face_edges(&mut self, f: FaceId, edges: Vec<(EdgeId, Sign)>) {
@@ -752,10 +774,12 @@ impl Mesh {
         self.detach_face(f, &old);
         self.attach_face(f, &edges);
         let verts = self.loop_vertices(&edges);
-        self.faces[f.idx()] = Some(Face { edges, verts });
-        self.log(Undo::SetFace(f, old));
         self.topology_version += 1;
         self.touch_face(f);
+        self.touch_edges(&old);
+        self.touch_edges(&edges);
+        self.faces[f.idx()] = Some(Face { edges, verts });
+        self.log(Undo::SetFace(f, old));
     }
     /// Remove a face that no cell uses any more.
     pub fn remove_face(&mut self, f: FaceId) {
@@ -764,11 +788,12 @@ impl Mesh {
             return;
         };
         self.detach_face(f, &face.edges);
-        self.log(Undo::RemoveFace(f, face.edges));
         self.free_faces.push(f);
         self.n_live[2] -= 1;
         self.topology_version += 1;
         self.touch_face(f);
+        self.touch_edges(&face.edges);
+        self.log(Undo::RemoveFace(f, face.edges));
     }
 
     /// Log `c`, the faces `faces` and every cell now on them (call after
