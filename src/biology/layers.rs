@@ -319,6 +319,52 @@ mod tests {
             .all(|f| face_class(&m, f, &l, 3) != FaceClass::LivingNecrotic));
     }
 
+    /// Layers by breadth-first search from the surface cells and `extra`.
+    fn layers_with_sources(m: &Mesh, extra: &[CellId]) -> Vec<Layer> {
+        let mut layer = vec![Layer::NONE; m.cell_capacity()];
+        let mut queue = VecDeque::new();
+        for c in m.cells() {
+            if m.is_surface_cell(c) || extra.contains(&c) {
+                layer[c.idx()] = Layer::SURFACE;
+                queue.push_back(c);
+            }
+        }
+        while let Some(c) = queue.pop_front() {
+            for n in neighbours(m, c) {
+                if layer[n.idx()].is_none() {
+                    layer[n.idx()] = layer[c.idx()].deeper();
+                    queue.push_back(n);
+                }
+            }
+        }
+        layer
+    }
+
+    /// The dynamic update when depths rise (the case the random rewrites of
+    /// `energy::topology::tests` rarely reach below the surface layer): the
+    /// layers of a 7 × 7 × 7 block as if its centre cell had had an exterior
+    /// face, updated with the centre as the one seed, are the block's true
+    /// layers (the centre and its neighbours go deeper).
+    #[test]
+    fn dynamic_update_follows_rising_depths() {
+        let n = 7;
+        let m = cube_block(n);
+        let truth = layers(&m);
+        let centre = CellId::from_idx(3 + n * (3 + n * 3));
+        let with = layers_with_sources(&m, &[centre]);
+        let mut layer = with.clone();
+        let mut changed = Vec::new();
+        update_layers_from(&m, &mut layer, &[centre], &mut changed);
+        assert_eq!(layer, truth);
+        let differ: Vec<CellId> = m
+            .cells()
+            .filter(|c| with[c.idx()] != truth[c.idx()])
+            .collect();
+        // The centre (depth 4, was 1) and its six neighbours (3, were 2).
+        assert_eq!(differ.len(), 7);
+        assert_eq!(changed, differ);
+    }
+
     #[test]
     fn layers_of_the_fixture_aggregate() {
         let m = crate::testkit::fixture50_mesh();

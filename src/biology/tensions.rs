@@ -171,9 +171,10 @@ impl LivingEdges {
         self.key = Some((m.lineage(), m.topology_version(), lambda));
     }
 
-    /// Whether live edge `e` belongs to a living cell (after [`LivingEdges::update`]).
+    /// Whether live edge `e` belongs to a living cell, as of the last
+    /// [`LivingEdges::update`] (false for an edge it has not seen).
     pub fn is_living(&self, e: EdgeId) -> bool {
-        self.edge_living[e.idx()]
+        self.edge_living.get(e.idx()).copied().unwrap_or(false)
     }
 
     /// [`update_tensions`] with `σ_e` from these flags (updated first): the

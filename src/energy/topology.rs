@@ -514,15 +514,27 @@ mod tests {
         let mut living = crate::biology::LivingEdges::default();
         living.update(&t, lambda);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
-        let (mut accepted, mut layer_changes, mut divisions) = (0, 0, 0);
+        let (mut accepted, mut layer_changes, mut divisions, mut flips) = (0, 0, 0, 0);
+        let mut undo = None;
         for _ in 0..600 {
             let version = t.layer_version;
             let layers_before = t.layer.clone();
             let r: f64 = rng.random();
-            let ok = if r < 0.6 {
+            let ok = if let Some(tri) = undo.take() {
+                // Undo the last I → H: the layers it lowered rise again.
+                t.mesh.face_alive(tri) && h_to_i(&mut t.mesh, tri, 1e-3).is_ok()
+            } else if r < 0.6 {
                 let edges: Vec<EdgeId> = t.mesh.edges().collect();
                 let e = edges[rng.random_range(0..edges.len())];
-                i_to_h(&mut t.mesh, e, 1e-3).is_ok()
+                match i_to_h(&mut t.mesh, e, 1e-3) {
+                    Ok(x) => {
+                        if rng.random::<f64>() < 0.5 {
+                            undo = Some(x.triangle);
+                        }
+                        true
+                    }
+                    Err(_) => false,
+                }
             } else if r < 0.97 {
                 let tri: Vec<_> = t
                     .mesh
@@ -557,10 +569,12 @@ mod tests {
                 );
             }
             layer_changes += (t.layer != layers_before) as usize;
+            let was: Vec<bool> = t.mesh.edges().map(|e| living.is_living(e)).collect();
             living.update(&t, lambda);
-            for e in t.mesh.edges() {
+            for (k, e) in t.mesh.edges().enumerate() {
                 let sigma = crate::biology::edge_sigma(&t.mesh, &t.layer, lambda, 1.0, e);
                 assert_eq!(living.is_living(e), sigma > 0.0, "{e}");
+                flips += (k < was.len() && was[k] != living.is_living(e)) as usize;
             }
             if t.layer == layers_before && t.layer_version != version {
                 // Only classes may have changed: check that some did.
@@ -586,6 +600,9 @@ mod tests {
             "{accepted} rewrites, {divisions} divisions"
         );
         assert!(layer_changes >= 5, "layers changed {layer_changes} times");
+        // Edges that changed between living and necrotic with a layer change
+        // (not only new edges).
+        assert!(flips >= 5, "living edges changed {flips} times");
         // Nearly every build read only the changes (the whole mesh again only
         // when the copies' pools outgrew twice the mesh, or the log was trimmed).
         println!("{accepted} rewrites, {} full reads", mech.topo.full_reads);
