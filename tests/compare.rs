@@ -480,7 +480,7 @@ fn a_semi_implicit_run_whose_factor_would_not_fit_is_refused_at_start() {
     );
     assert!(!out.exists(), "nothing written for a refused run");
     assert!(
-        spheroid::integrate::semi_implicit::direct::run_bytes(2000) < 200_000_000,
+        spheroid::io::config::memory_for_direct_step(2000) < 200_000_000,
         "the 2000-cell default fits in 200 MB"
     );
 }

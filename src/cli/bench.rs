@@ -192,7 +192,7 @@ pub fn check_implicit_memory(
             // The direct step holds no matrix beyond D's blocks, G and S:
             // linear in the cells, no assembly needed to know it.
             let cells = peak_cells.max(mesh.n_cells());
-            let need = spheroid::integrate::semi_implicit::direct::run_bytes(cells);
+            let need = spheroid::io::config::memory_for_direct_step(cells);
             if need <= avail {
                 return Ok(());
             }

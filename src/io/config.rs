@@ -1164,6 +1164,16 @@ pub fn memory_for_cells(cells: usize) -> u64 {
     MEMORY_BASE_BYTES.saturating_add((cells as u64).saturating_mul(MEMORY_BYTES_PER_CELL))
 }
 
+/// Estimated peak memory (bytes) of a run with the semi-implicit direct step
+/// (`integrator.solver = "woodbury"`) whose largest tissue has `cells` cells:
+/// the explicit run's and
+/// [`crate::integrate::semi_implicit::direct::BYTES_PER_CELL`] per cell.
+pub fn memory_for_direct_step(cells: usize) -> u64 {
+    memory_for_cells(cells).saturating_add(
+        (cells as u64).saturating_mul(crate::integrate::semi_implicit::direct::BYTES_PER_CELL),
+    )
+}
+
 impl Config {
     /// The largest tissue a run of this configuration is expected to hold, and
     /// the key that sets it: the starting tissue (`start_cells`, or

@@ -36,19 +36,13 @@ const NONE: u32 = u32::MAX;
 
 /// Memory of the direct step's structures per cell (layout, `G`, `D`'s
 /// blocks, `S`, the second evaluation), on top of an explicit run's
-/// ([`crate::io::config::MEMORY_BYTES_PER_CELL`]). Measured by
+/// (`io::config::MEMORY_BYTES_PER_CELL`; the sum is
+/// `io::config::memory_for_direct_step`). Measured by
 /// `spheroid bench-solver --woodbury`: a peak resident set of 430 MB at
 /// 10,017 cells for the whole process (generation, relaxation, the tissue's
 /// copies and the step), 43 KB per cell in all; with the explicit run's
 /// 24 KiB, 32 KiB more per cell covers it with room.
 pub const BYTES_PER_CELL: u64 = 32 * 1024;
-
-/// Estimated peak memory (bytes) of a run with the direct step whose largest
-/// tissue has `cells` cells.
-pub fn run_bytes(cells: usize) -> u64 {
-    crate::io::config::memory_for_cells(cells)
-        .saturating_add((cells as u64).saturating_mul(BYTES_PER_CELL))
-}
 
 /// The direct step's matrix and its Woodbury solve.
 #[derive(Clone, Debug, Default)]
