@@ -43,7 +43,7 @@ pub fn thread_cpu_seconds() -> Option<f64> {
     // SAFETY: clock_gettime only writes the timespec it is handed.
     #[allow(unsafe_code)]
     let r = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    (r == 0).then(|| ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
+    (r == 0).then_some(ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
 }
 
 /// User + system CPU seconds of this process (all its threads) so far, from
