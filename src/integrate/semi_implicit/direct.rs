@@ -23,6 +23,7 @@
 //! Every loop runs in a fixed order, so a step is bitwise reproducible.
 
 use super::gauss_newton::{edge_piece, multi_of, FaceGn, Layout, Pieces, StepMatrix};
+use super::woodbury::Clusters;
 use crate::energy::EnergyParams;
 use crate::tissue::Tissue;
 use nalgebra::{DMatrix, Matrix3};
@@ -47,11 +48,8 @@ pub const BYTES_PER_CELL: u64 = 32 * 1024;
 /// The direct step's matrix and its Woodbury solve.
 #[derive(Clone, Debug, Default)]
 pub struct Direct {
-    /// Per unknown triple: its cluster and its place in it.
-    cluster_of: Vec<u32>,
-    loc: Vec<u32>,
-    cl_ptr: Vec<u32>,
-    cl_dof: Vec<u32>,
+    /// The clusters (blocks of `D`).
+    cl: Clusters,
     /// `D`'s block of each cluster (`3k × 3k`, column-major), without the
     /// shift; its inverse with the shift.
     blk_ptr: Vec<usize>,
@@ -114,45 +112,17 @@ impl Direct {
         pieces: Pieces,
         roots: &[u32],
     ) {
-        let n = lay.vertices.len();
         let nc = lay.n_cells();
         self.two_kappa = mat.two_kappa;
-        // Clusters numbered by their smallest unknown triple.
-        self.cluster_of.clear();
-        self.cluster_of.resize(n, NONE);
-        self.loc.clear();
-        self.loc.resize(n, 0);
-        let mut n_cl = 0u32;
-        let mut sizes: Vec<u32> = Vec::new();
-        for i in 0..n {
-            let r = roots[i] as usize;
-            if self.cluster_of[r] == NONE {
-                self.cluster_of[r] = n_cl;
-                sizes.push(0);
-                n_cl += 1;
-            }
-            let c = self.cluster_of[r];
-            self.cluster_of[i] = c;
-            self.loc[i] = sizes[c as usize];
-            sizes[c as usize] += 1;
-        }
-        let n_cl = n_cl as usize;
-        self.cl_ptr.clear();
-        self.cl_ptr.push(0);
+        self.cl.number(roots);
+        let n_cl = self.cl.len();
         self.blk_ptr.clear();
         self.blk_ptr.push(0);
-        for (c, &k) in sizes.iter().enumerate() {
-            self.cl_ptr.push(self.cl_ptr[c] + k);
-            let m = 3 * k as usize;
+        for c in 0..n_cl {
+            let m = 3 * self.cl.size(c);
             self.blk_ptr.push(self.blk_ptr[c] + m * m);
         }
-        self.largest_cluster = sizes.iter().copied().max().unwrap_or(0) as usize;
-        self.cl_dof.clear();
-        self.cl_dof.resize(n, 0);
-        for i in 0..n {
-            let c = self.cluster_of[i] as usize;
-            self.cl_dof[(self.cl_ptr[c] + self.loc[i]) as usize] = i as u32;
-        }
+        self.largest_cluster = self.cl.largest();
         // D's blocks: the edge pieces, and the face-area pieces of the faces
         // with a corner in a cluster of two or more, inside the clusters.
         self.blk.clear();
@@ -168,7 +138,7 @@ impl Direct {
                 };
                 self.add(a, a, &q, 1.0);
                 self.add(b, b, &q, 1.0);
-                if self.cluster_of[a as usize] == self.cluster_of[b as usize] {
+                if self.cl.of[a as usize] == self.cl.of[b as usize] {
                     self.add(a, b, &q, -1.0);
                     self.add(b, a, &q, -1.0);
                 }
@@ -188,7 +158,7 @@ impl Direct {
                 }
                 for (i, &a) in corners.iter().enumerate() {
                     for (j, &b) in corners.iter().enumerate() {
-                        if self.cluster_of[a as usize] == self.cluster_of[b as usize] {
+                        if self.cl.of[a as usize] == self.cl.of[b as usize] {
                             self.add(a, b, &gn.block(i, j), 1.0);
                         }
                     }
@@ -206,7 +176,7 @@ impl Direct {
         self.gc_ptr.push(0);
         self.gc.clear();
         for c in 0..n_cl {
-            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+            let dofs = self.cl.dofs(c);
             let start = self.clc.len();
             for &d in dofs {
                 for &(cell, _) in
@@ -302,11 +272,11 @@ impl Direct {
 
     /// `D`'s block `(a, b)` (unknown triples of one cluster) `+= scale · q`.
     fn add(&mut self, a: u32, b: u32, q: &Matrix3<f64>, scale: f64) {
-        let c = self.cluster_of[a as usize] as usize;
-        let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+        let c = self.cl.of[a as usize] as usize;
+        let m = 3 * self.cl.size(c);
         let (pa, pb) = (
-            3 * self.loc[a as usize] as usize,
-            3 * self.loc[b as usize] as usize,
+            3 * self.cl.loc[a as usize] as usize,
+            3 * self.cl.loc[b as usize] as usize,
         );
         let base = self.blk_ptr[c];
         for s in 0..3 {
@@ -316,28 +286,29 @@ impl Direct {
         }
     }
 
-    /// `D`'s block of the cluster of unknown triples `dofs` (dense, tests).
+    /// `D`'s block `(a, b)` (zero where `a` and `b` lie in different
+    /// clusters; for tests).
     pub fn block(&self, a: u32, b: u32) -> Matrix3<f64> {
-        let c = self.cluster_of[a as usize];
-        if c != self.cluster_of[b as usize] {
+        let c = self.cl.of[a as usize];
+        if c != self.cl.of[b as usize] {
             return Matrix3::zeros();
         }
         let c = c as usize;
-        let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+        let m = 3 * self.cl.size(c);
         let (pa, pb) = (
-            3 * self.loc[a as usize] as usize,
-            3 * self.loc[b as usize] as usize,
+            3 * self.cl.loc[a as usize] as usize,
+            3 * self.cl.loc[b as usize] as usize,
         );
         Matrix3::from_fn(|r, s| self.blk[self.blk_ptr[c] + (pb + s) * m + pa + r])
     }
 
     /// The per-trial part: `D'⁻¹` and `S` for the step's `shift = 1/dt`.
     pub fn factor(&mut self, lay: &Layout, shift: f64) -> Result<(), String> {
-        let n_cl = self.cl_ptr.len() - 1;
+        let n_cl = self.cl.len();
         self.inv.clear();
         self.inv.resize(self.blk.len(), 0.0);
         for c in 0..n_cl {
-            let k = (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+            let k = self.cl.size(c);
             let m = 3 * k;
             let (s, e) = (self.blk_ptr[c], self.blk_ptr[c + 1]);
             if k == 1 {
@@ -345,7 +316,7 @@ impl Direct {
                 let Some(bi) = b.try_inverse() else {
                     return Err(format!(
                         "singular diagonal block of {}",
-                        lay.vertices[self.cl_dof[self.cl_ptr[c] as usize] as usize]
+                        lay.vertices[self.cl.dof[self.cl.ptr[c] as usize] as usize]
                     ));
                 };
                 self.inv[s..e].copy_from_slice(bi.as_slice());
@@ -364,7 +335,7 @@ impl Direct {
         self.yc.clear();
         self.yc.resize(self.gc.len(), 0.0);
         for c in 0..n_cl {
-            let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+            let m = 3 * self.cl.size(c);
             let inv = &self.inv[self.blk_ptr[c]..self.blk_ptr[c + 1]];
             let (g0, g1) = (self.gc_ptr[c], self.gc_ptr[c + 1]);
             for (gj, yj) in self.gc[g0..g1]
@@ -384,7 +355,7 @@ impl Direct {
         self.s_val.clear();
         self.s_val.resize(self.s_col.len(), 0.0);
         for c in 0..n_cl {
-            let m = 3 * (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+            let m = 3 * self.cl.size(c);
             let q = (self.clc_ptr[c + 1] - self.clc_ptr[c]) as usize;
             let g0 = self.gc_ptr[c];
             let mut k = self.pair_ptr[c];
@@ -418,14 +389,7 @@ impl Direct {
 
     /// `out ← D'⁻¹ x`.
     fn apply_d_inv(&self, x: &[f64], out: &mut [f64]) {
-        super::woodbury::apply_block_inverse(
-            &self.cl_ptr,
-            &self.cl_dof,
-            &self.blk_ptr,
-            &self.inv,
-            x,
-            out,
-        );
+        super::woodbury::apply_block_inverse(&self.cl, &self.blk_ptr, &self.inv, x, out);
     }
 
     /// `y ← S x`.

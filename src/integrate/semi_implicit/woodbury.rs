@@ -32,9 +32,7 @@ pub struct PrecondError(pub String);
 #[derive(Default)]
 pub struct Woodbury {
     /// Cluster of every dof; clusters as dof lists.
-    cluster_of: Vec<u32>,
-    cl_ptr: Vec<u32>,
-    cl_dof: Vec<u32>,
+    cl: Clusters,
     /// Dense inverse of each cluster's block (`3k × 3k`, column-major).
     inv_ptr: Vec<usize>,
     inv: Vec<f64>,
@@ -71,7 +69,7 @@ pub struct Woodbury {
 impl std::fmt::Debug for Woodbury {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Woodbury")
-            .field("clusters", &self.cl_ptr.len().saturating_sub(1))
+            .field("clusters", &self.cl.len())
             .field("nnz_s", &self.s_row.len())
             .finish_non_exhaustive()
     }
@@ -115,7 +113,7 @@ pub fn cluster_roots(
 impl Woodbury {
     /// The cluster (block of `D`) of every unknown triple.
     pub fn cluster_of(&self) -> &[u32] {
-        &self.cluster_of
+        &self.cl.of
     }
 
     /// Stored nonzeros of `S` (lower triangle).
@@ -140,57 +138,29 @@ impl Woodbury {
         topo_changed: bool,
     ) -> Result<[f64; 3], PrecondError> {
         let t0 = std::time::Instant::now();
-        let n = lay.vertices.len();
         let nc = lay.n_cells();
-        // Clusters numbered by their smallest dof.
+        self.cl.number(roots);
+        let n_cl = self.cl.len();
+        self.largest_cluster = self.cl.largest();
+        // The partition as part of S's pattern key.
         let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-        self.cluster_of.clear();
-        self.cluster_of.resize(n, u32::MAX);
-        let mut n_cl = 0u32;
-        let mut root_cl = vec![u32::MAX; n];
-        for i in 0..n as u32 {
-            let r = roots[i as usize];
-            if root_cl[r as usize] == u32::MAX {
-                root_cl[r as usize] = n_cl;
-                n_cl += 1;
-            }
-            self.cluster_of[i as usize] = root_cl[r as usize];
-            if r != i {
+        for (i, &r) in roots.iter().enumerate() {
+            if r as usize != i {
                 hash ^= (i as u64) << 32 | r as u64;
                 hash = hash.wrapping_mul(0x0100_0000_01b3);
             }
         }
-        self.cl_ptr.clear();
-        self.cl_ptr.resize(n_cl as usize + 1, 0);
-        for &c in &self.cluster_of {
-            self.cl_ptr[c as usize + 1] += 1;
-        }
-        for c in 0..n_cl as usize {
-            self.cl_ptr[c + 1] += self.cl_ptr[c];
-        }
-        let mut fill = self.cl_ptr.clone();
-        self.cl_dof.clear();
-        self.cl_dof.resize(n, 0);
-        for i in 0..n as u32 {
-            let c = self.cluster_of[i as usize] as usize;
-            self.cl_dof[fill[c] as usize] = i;
-            fill[c] += 1;
-        }
-        self.largest_cluster = (0..n_cl as usize)
-            .map(|c| (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize)
-            .max()
-            .unwrap_or(0);
         // Dense inverses of the cluster blocks of shift·I + B.
         self.inv_ptr.clear();
         self.inv_ptr.push(0);
-        for c in 0..n_cl as usize {
-            let k = (self.cl_ptr[c + 1] - self.cl_ptr[c]) as usize;
+        for c in 0..n_cl {
+            let k = self.cl.size(c);
             self.inv_ptr.push(self.inv_ptr[c] + 9 * k * k);
         }
         self.inv.clear();
-        self.inv.resize(self.inv_ptr[n_cl as usize], 0.0);
-        for c in 0..n_cl as usize {
-            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+        self.inv.resize(self.inv_ptr[n_cl], 0.0);
+        for c in 0..n_cl {
+            let dofs = self.cl.dofs(c);
             let k = dofs.len();
             let out = &mut self.inv[self.inv_ptr[c]..self.inv_ptr[c + 1]];
             if k == 1 {
@@ -240,8 +210,8 @@ impl Woodbury {
         for &d in &self.s_diag {
             self.s_val[d] = 1.0 / mat.two_kappa;
         }
-        for c in 0..n_cl as usize {
-            let dofs = &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize];
+        for c in 0..n_cl {
+            let dofs = self.cl.dofs(c);
             let cells = &self.clc[self.clc_ptr[c] as usize..self.clc_ptr[c + 1] as usize];
             let (k, q) = (dofs.len(), cells.len());
             let m = 3 * k;
@@ -337,7 +307,7 @@ impl Woodbury {
     }
 
     fn build_pattern(&mut self, lay: &Layout) {
-        let n_cl = self.cl_ptr.len() - 1;
+        let n_cl = self.cl.len();
         let nc = lay.n_cells();
         self.clc_ptr.clear();
         self.clc.clear();
@@ -346,7 +316,7 @@ impl Woodbury {
         let mut cells = Vec::new();
         for c in 0..n_cl {
             cells.clear();
-            for &d in &self.cl_dof[self.cl_ptr[c] as usize..self.cl_ptr[c + 1] as usize] {
+            for &d in self.cl.dofs(c) {
                 for &(cell, _) in
                     &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize]
                 {
@@ -399,7 +369,7 @@ impl Woodbury {
 
     /// `out ← D⁻¹ x`.
     fn apply_d_inv(&self, x: &[f64], out: &mut [f64]) {
-        apply_block_inverse(&self.cl_ptr, &self.cl_dof, &self.inv_ptr, &self.inv, x, out);
+        apply_block_inverse(&self.cl, &self.inv_ptr, &self.inv, x, out);
     }
 
     /// `z ← M⁻¹ r` (Woodbury).
@@ -435,19 +405,85 @@ impl Woodbury {
     }
 }
 
-/// `out ← D⁻¹ x` for a block diagonal `D` over clusters: cluster `c` holds
-/// the unknown triples `dof[ptr[c]..ptr[c + 1]]` and the dense inverse of its
-/// block in `inv[inv_ptr[c]..inv_ptr[c + 1]]` (column-major).
+/// The clusters of a partition of the unknown triples ([`cluster_roots`]),
+/// numbered by their smallest triple; each cluster's triples ascending.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Clusters {
+    /// Per triple: its cluster and its place in it.
+    pub(crate) of: Vec<u32>,
+    pub(crate) loc: Vec<u32>,
+    /// Cluster `c` holds the triples `dof[ptr[c]..ptr[c + 1]]`.
+    pub(crate) ptr: Vec<u32>,
+    pub(crate) dof: Vec<u32>,
+}
+
+impl Clusters {
+    /// Number the clusters of `root` (the root of each triple, the smallest
+    /// of its cluster).
+    pub(crate) fn number(&mut self, root: &[u32]) {
+        let n = root.len();
+        self.of.clear();
+        self.of.resize(n, u32::MAX);
+        self.loc.clear();
+        self.loc.resize(n, 0);
+        let mut sizes: Vec<u32> = Vec::new();
+        for i in 0..n {
+            let r = root[i] as usize;
+            if self.of[r] == u32::MAX {
+                self.of[r] = sizes.len() as u32;
+                sizes.push(0);
+            }
+            let c = self.of[r];
+            self.of[i] = c;
+            self.loc[i] = sizes[c as usize];
+            sizes[c as usize] += 1;
+        }
+        self.ptr.clear();
+        self.ptr.push(0);
+        for (c, &k) in sizes.iter().enumerate() {
+            self.ptr.push(self.ptr[c] + k);
+        }
+        self.dof.clear();
+        self.dof.resize(n, 0);
+        for i in 0..n {
+            let c = self.of[i] as usize;
+            self.dof[(self.ptr[c] + self.loc[i]) as usize] = i as u32;
+        }
+    }
+
+    /// The number of clusters.
+    pub(crate) fn len(&self) -> usize {
+        self.ptr.len().saturating_sub(1)
+    }
+
+    /// The triples of cluster `c`.
+    pub(crate) fn dofs(&self, c: usize) -> &[u32] {
+        &self.dof[self.ptr[c] as usize..self.ptr[c + 1] as usize]
+    }
+
+    /// The triples in cluster `c`.
+    pub(crate) fn size(&self, c: usize) -> usize {
+        (self.ptr[c + 1] - self.ptr[c]) as usize
+    }
+
+    /// The largest cluster (triples).
+    pub(crate) fn largest(&self) -> usize {
+        (0..self.len()).map(|c| self.size(c)).max().unwrap_or(0)
+    }
+}
+
+/// `out ← D⁻¹ x` for a block diagonal `D` over the clusters `cl`, the dense
+/// inverse of cluster `c`'s block in `inv[inv_ptr[c]..inv_ptr[c + 1]]`
+/// (column-major).
 pub(crate) fn apply_block_inverse(
-    ptr: &[u32],
-    dof: &[u32],
+    cl: &Clusters,
     inv_ptr: &[usize],
     inv: &[f64],
     x: &[f64],
     out: &mut [f64],
 ) {
-    for c in 0..ptr.len() - 1 {
-        let dofs = &dof[ptr[c] as usize..ptr[c + 1] as usize];
+    for c in 0..cl.len() {
+        let dofs = cl.dofs(c);
         let inv = &inv[inv_ptr[c]..inv_ptr[c + 1]];
         if let [i] = *dofs {
             let i = i as usize;
