@@ -208,29 +208,23 @@ pub fn bench_semi_implicit(
     // One explicit step (a force evaluation and the move) on the same tissue.
     let explicit_ms = explicit_ms(&tt, p, false, 50)?;
     let step_ms = wall / n;
+    // The direct step assembles D's cluster blocks only and solves S by CG
+    // (no factor).
+    let (nnz_b, nnz_s, nnz_l_s) = if params.direct {
+        (st.direct().nnz_d(), st.direct().nnz_s(), 0)
+    } else {
+        let pre = st.preconditioner();
+        (9 * st.layout().n_blocks(), pre.nnz_s(), pre.nnz_l())
+    };
     Ok(BenchRow {
         cells: tt.mesh.n_cells(),
         direct: params.direct,
         dt: mean_dt,
         unknowns: st.layout().n_unknowns(),
-        // The direct step assembles D's cluster blocks only, solves S by CG
-        // (no factor).
-        nnz_b: if params.direct {
-            st.direct().nnz_d()
-        } else {
-            9 * st.layout().n_blocks()
-        },
+        nnz_b,
         nnz_g: st.layout().nnz_g(),
-        nnz_s: if params.direct {
-            st.direct().nnz_s()
-        } else {
-            st.preconditioner().nnz_s()
-        },
-        nnz_l_s: if params.direct {
-            0
-        } else {
-            st.preconditioner().nnz_l()
-        },
+        nnz_s,
+        nnz_l_s,
         largest_cluster: s.largest_cluster,
         steps: s.steps - s0.steps,
         rejected: (s.rejected_error + s.rejected_failure)
