@@ -62,6 +62,14 @@ pub fn update_layers(t: &mut Tissue, lambda: u32) {
 }
 
 /// The cells on the other sides of `c`'s faces.
+/// Append `c` to the bucket of depth `d`, making the buckets up to it.
+fn push(buckets: &mut Vec<Vec<CellId>>, c: CellId, d: usize) {
+    if buckets.len() <= d {
+        buckets.resize_with(d + 1, Vec::new);
+    }
+    buckets[d].push(c);
+}
+
 fn neighbours(m: &Mesh, c: CellId) -> impl Iterator<Item = CellId> + '_ {
     m.cell_faces(c)
         .iter()
@@ -110,11 +118,8 @@ pub fn update_layers_from(
                 unsupported.push(c);
             }
             Some(d) => {
-                if buckets.len() <= d as usize {
-                    buckets.resize_with(d as usize + 1, Vec::new);
-                }
                 state[c.idx()] = 1;
-                buckets[d as usize].push(c);
+                push(&mut buckets, c, d as usize);
             }
         }
     }
@@ -137,10 +142,7 @@ pub fn update_layers_from(
             for n in neighbours(m, c) {
                 if depth_of(layer[n.idx()]) == d + 1 && state[n.idx()] == 0 {
                     state[n.idx()] = 1;
-                    if buckets.len() <= d + 1 {
-                        buckets.resize_with(d + 2, Vec::new);
-                    }
-                    buckets[d + 1].push(n);
+                    push(&mut buckets, n, d + 1);
                 }
             }
         }
@@ -148,12 +150,6 @@ pub fn update_layers_from(
     }
     // (2) Relaxation in increasing depth.
     let mut queue: Vec<Vec<CellId>> = Vec::new();
-    let push = |queue: &mut Vec<Vec<CellId>>, c: CellId, d: usize| {
-        if queue.len() <= d {
-            queue.resize_with(d + 1, Vec::new);
-        }
-        queue[d].push(c);
-    };
     let old: Vec<Layer> = unsupported.iter().map(|c| layer[c.idx()]).collect();
     for &c in &unsupported {
         layer[c.idx()] = Layer::NONE;
