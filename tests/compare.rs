@@ -412,73 +412,51 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
 #[test]
 fn a_semi_implicit_run_whose_factor_would_not_fit_is_refused_at_start() {
     let out = tmp("refused");
+    // A semi-implicit run with `sets` under `SPHEROID_MEMORY_LIMIT = limit`.
+    let run = |sets: &[&str], limit: &str| {
+        let mut args = vec![
+            "run",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "integrator.kind=implicit",
+        ];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        spheroid(&args, &[("SPHEROID_MEMORY_LIMIT", limit)])
+    };
+    // Refused with exit code 2, a message with every one of `words`, and
+    // nothing written.
+    let refused = |o: std::process::Output, words: &[&str]| {
+        let msg = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{msg}");
+        assert!(words.iter().all(|w| msg.contains(w)), "{msg}");
+        assert!(!out.exists(), "nothing written for a refused run");
+    };
     // 200 MB "available": the default run grows to 2000 cells, whose direct
     // factor (about 1 GB) does not fit; block Jacobi keeps no factor.
-    let limit = [("SPHEROID_MEMORY_LIMIT", "200000000")];
-    let o = spheroid(
+    refused(
+        run(&["integrator.solver=direct"], "200000000"),
+        &["integrator.kind", "factor"],
+    );
+    let o = run(
         &[
-            "run",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--set",
-            "integrator.kind=implicit",
-            "--set",
-            "integrator.solver=direct",
-        ],
-        &limit,
-    );
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let msg = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        msg.contains("integrator.kind") && msg.contains("factor"),
-        "{msg}"
-    );
-    assert!(!out.exists(), "nothing written for a refused run");
-    let o = spheroid(
-        &[
-            "run",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--set",
-            "integrator.kind=implicit",
-            "--set",
             "integrator.solver=block_jacobi",
-            "--set",
             "run.t_max=0.02",
-            "--set",
             "integrator.dt=0.01",
         ],
-        &limit,
+        "200000000",
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(&out);
     // The default error-controlled step fits in 200 MB at 2000 cells; at
     // 50 MB it is refused, by its own (linear) estimate.
-    let o = spheroid(
-        &[
-            "run",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--set",
-            "integrator.kind=implicit",
-        ],
-        &[("SPHEROID_MEMORY_LIMIT", "50000000")],
+    refused(
+        run(&[], "50000000"),
+        &["integrator.kind", "woodbury", "2000 cells"],
     );
-    assert_eq!(o.status.code(), Some(2));
-    let msg = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        msg.contains("integrator.kind") && msg.contains("woodbury") && msg.contains("2000 cells"),
-        "{msg}"
-    );
-    assert!(!out.exists(), "nothing written for a refused run");
     assert!(
         spheroid::io::config::memory_for_direct_step(2000) < 200_000_000,
         "the 2000-cell default fits in 200 MB"
