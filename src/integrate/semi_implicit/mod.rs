@@ -126,7 +126,16 @@ pub const MAX_TRIALS: u32 = 60;
 /// Defaults of the config keys (see the README for how they were chosen).
 pub const DEFAULT_ERROR_TOL: f64 = 1e-3;
 pub const DEFAULT_DT_MIN: f64 = 1e-7;
-pub const DEFAULT_DT_MAX: f64 = 0.05;
+/// The largest step resolves the life of fresh elements: a new edge is
+/// `2ℓ_new = 0.002` long and a new triangle's edges `≈ 0.0017`, they may not
+/// transform again for `min_age = 0.02`, and whether they then do depends on
+/// how they grew or shrank meanwhile. The error estimate, an RMS over the
+/// tissue, does not see the few vertices of those elements: with steps of
+/// 7–9e-3 (what it allows at κ_V = 10², 10³) one sweep per step makes 14 %
+/// more I → H and H → I, and a lower `v`, than explicit Euler at dt = 1e-4;
+/// at `dt ≤ 3e-3` the counts and `v` are those of the reference at
+/// κ_V = 10², 10³ and 10⁴ (README → Semi-implicit integrator, stiff cells).
+pub const DEFAULT_DT_MAX: f64 = 3e-3;
 pub const DEFAULT_CG_TOL: f64 = 1e-2;
 
 /// Counters and accumulated timings (seconds).
