@@ -20,6 +20,13 @@
 //! tissue, while CG on `S` costs a few dozen products with ≈ 15 nonzeros per
 //! row (README → Semi-implicit integrator).
 //!
+//! The pattern — the clusters' blocks, the cells of each cluster, where each
+//! value of `G` goes in `G` by cluster, `S`'s rows and the entries of each
+//! cluster's cell pairs — depends on the layout and the partition only: it
+//! is kept while both stay (the partition moves at most steps of a growing
+//! tissue, as some edge crosses `merge·ℓ_th`; then it is rebuilt in one
+//! pass), and each step refills the values.
+//!
 //! Every loop runs in a fixed order, so a step is bitwise reproducible.
 
 use super::gauss_newton::{edge_piece, multi_of, FaceGn, Layout, Pieces, StepMatrix};
@@ -34,6 +41,18 @@ pub const S_TOL: f64 = 1e-8;
 pub const S_MAX_ITER: u32 = 2000;
 
 const NONE: u32 = u32::MAX;
+
+/// `blk[at..]` (a `3×3` block of a column-major matrix of order `m`, at
+/// `(at, m)` from [`Direct`]'s `diag` or `off`) `+= scale · q`.
+#[inline]
+fn add_at(blk: &mut [f64], (at, m): (usize, usize), q: &Matrix3<f64>, scale: f64) {
+    let b = &mut blk[at..at + 2 * m + 3];
+    for s in 0..3 {
+        for r in 0..3 {
+            b[s * m + r] += scale * q[(r, s)];
+        }
+    }
+}
 
 /// Memory of the direct step's structures per cell (layout, `G`, `D`'s
 /// blocks, `S`, the second evaluation), on top of an explicit run's
@@ -75,8 +94,34 @@ pub struct Direct {
     s_val: Vec<f64>,
     s_dinv: Vec<f64>,
     two_kappa: f64,
-    // Scratch.
+    /// Per triple: where its diagonal block starts in `blk`, and its
+    /// cluster's order `3k` (the column stride).
+    diag: Vec<(usize, usize)>,
+    /// Per triple of `gc` (cluster order: column, then vertex) the index of
+    /// its value in `G` (`NONE`: the vertex is not a corner of the cell),
+    /// and per value of `G` its triple in `gc`.
+    gc_src: Vec<u32>,
+    gc_dst: Vec<u32>,
+    /// Per triple: in a cluster of two or more.
     multi: Vec<bool>,
+    /// What the pattern was built for: the layout's id and the partition.
+    pattern_of: Option<u64>,
+    pattern_roots: Vec<u32>,
+    /// Patterns built (the layout or the partition changed).
+    pub pattern_builds: u64,
+    /// Per edge where its piece goes in `blk`: the blocks `(a, a)`, `(b, b)`,
+    /// `(a, b)` and `(b, a)` (the last two `NONE` across clusters), and the
+    /// orders of `a`'s and `b`'s clusters.
+    edge_at: Vec<[u32; 6]>,
+    edge_q: Vec<Option<Matrix3<f64>>>,
+    /// The faces with a corner in a cluster of two or more, and per face its
+    /// corner pairs `(i, j)` in one cluster with where their block starts in
+    /// `blk` and the cluster's order: `[at, m, i, j]`, in row-major order.
+    area_faces: Vec<u32>,
+    area_ptr: Vec<u32>,
+    area_at: Vec<[u32; 4]>,
+    // Scratch.
+    fill: Vec<u32>,
     gn: FaceGn,
     at_col: Vec<u32>,
     y: Vec<f64>,
@@ -102,7 +147,10 @@ impl Direct {
 
     /// The per-step part: the clusters (`roots`, [`super::cluster_roots`]),
     /// `D`'s blocks without the shift, and `G` by cluster. `mat` holds `G`
-    /// ([`StepMatrix::fill_g`]).
+    /// ([`StepMatrix::fill_g`]). The pattern (the clusters and their blocks,
+    /// their cells, where `G`'s values go, `S`'s rows) is rebuilt only when
+    /// the layout or the partition changed since the last call; the values
+    /// are refilled every call.
     pub fn assemble(
         &mut self,
         lay: &Layout,
@@ -112,9 +160,77 @@ impl Direct {
         pieces: Pieces,
         roots: &[u32],
     ) {
-        let nc = lay.n_cells();
         self.two_kappa = mat.two_kappa;
+        if self.pattern_of != Some(lay.id()) || self.pattern_roots != roots {
+            self.build_pattern(lay, roots);
+            self.pattern_of = Some(lay.id());
+            self.pattern_roots.clear();
+            self.pattern_roots.extend_from_slice(roots);
+            self.pattern_builds += 1;
+        }
+        // D's blocks: the edge pieces, and the face-area pieces of the faces
+        // with a corner in a cluster of two or more, inside the clusters.
+        self.blk.fill(0.0);
+        let pos = &mat.dof_pos;
+        let at = |d: u32| pos[d as usize];
+        if pieces.edges {
+            // In two passes, each with few scattered accesses: the pieces in
+            // the edges' order, then their sums into the blocks (in the same
+            // order, to the same bits).
+            self.edge_q.clear();
+            for (k, &e) in lay.edges.iter().enumerate() {
+                let [a, b] = lay.edge_ends[k];
+                self.edge_q.push(edge_piece(
+                    t.edge_tension[e.idx()],
+                    at(b) - at(a),
+                    pieces.cone_below,
+                ));
+            }
+            for (q, tg) in self.edge_q.iter().zip(&self.edge_at) {
+                let Some(q) = q else {
+                    continue;
+                };
+                add_at(&mut self.blk, (tg[0] as usize, tg[4] as usize), q, 1.0);
+                add_at(&mut self.blk, (tg[1] as usize, tg[5] as usize), q, 1.0);
+                if tg[2] != NONE {
+                    add_at(&mut self.blk, (tg[2] as usize, tg[4] as usize), q, -1.0);
+                    add_at(&mut self.blk, (tg[3] as usize, tg[4] as usize), q, -1.0);
+                }
+            }
+        }
+        if pieces.area {
+            let mut gn = std::mem::take(&mut self.gn);
+            for (w, &f) in self.area_faces.iter().enumerate() {
+                let f = f as usize;
+                let corners = lay.face(f);
+                let gamma = p.face_tension(t.face_class[lay.faces[f].idx()]);
+                if !gn.compute(corners.len(), |k| at(corners[k]), gamma) {
+                    continue;
+                }
+                let (s, e) = (self.area_ptr[w] as usize, self.area_ptr[w + 1] as usize);
+                for &[at, m, i, j] in &self.area_at[s..e] {
+                    let q = gn.block(i as usize, j as usize);
+                    add_at(&mut self.blk, (at as usize, m as usize), &q, 1.0);
+                }
+            }
+            self.gn = gn;
+        }
+        // G restricted to each cluster: G's values in their order, each to
+        // its place (the pattern's other entries stay zero).
+        for (g, &at) in mat.gval.iter().zip(&self.gc_dst) {
+            let at = 3 * at as usize;
+            self.gc[at..at + 3].copy_from_slice(g.as_slice());
+        }
+    }
+
+    /// The pattern for the layout `lay` and the partition `roots`: the
+    /// clusters and their blocks, the cells of each cluster and where `G`'s
+    /// values go in `gc`, and `S`'s rows with the entries of each cluster's
+    /// cell pairs.
+    fn build_pattern(&mut self, lay: &Layout, roots: &[u32]) {
+        let nc = lay.n_cells();
         self.cl.number(roots);
+        multi_of(roots, &mut self.multi);
         let n_cl = self.cl.len();
         self.blk_ptr.clear();
         self.blk_ptr.push(0);
@@ -123,50 +239,49 @@ impl Direct {
             self.blk_ptr.push(self.blk_ptr[c] + m * m);
         }
         self.largest_cluster = self.cl.largest();
-        // D's blocks: the edge pieces, and the face-area pieces of the faces
-        // with a corner in a cluster of two or more, inside the clusters.
         self.blk.clear();
         self.blk.resize(self.blk_ptr[n_cl], 0.0);
-        let pos = t.mesh.positions();
-        let at = |d: u32| pos[lay.vertices[d as usize].idx()];
-        if pieces.edges {
-            for (k, &e) in lay.edges.iter().enumerate() {
-                let [a, b] = lay.edge_ends[k];
-                let Some(q) = edge_piece(t.edge_tension[e.idx()], at(b) - at(a), pieces.cone_below)
-                else {
-                    continue;
-                };
-                self.add(a, a, &q, 1.0);
-                self.add(b, b, &q, 1.0);
-                if self.cl.of[a as usize] == self.cl.of[b as usize] {
-                    self.add(a, b, &q, -1.0);
-                    self.add(b, a, &q, -1.0);
-                }
-            }
+        // Where each triple's diagonal block starts, with its cluster's order.
+        self.diag.clear();
+        for d in 0..roots.len() {
+            let c = self.cl.of[d] as usize;
+            let m = 3 * self.cl.size(c);
+            let pd = 3 * self.cl.loc[d] as usize;
+            self.diag.push((self.blk_ptr[c] + pd * m + pd, m));
         }
-        if pieces.area {
-            multi_of(roots, &mut self.multi);
-            let mut gn = std::mem::take(&mut self.gn);
-            for (f, &fid) in lay.faces.iter().enumerate() {
-                let corners = lay.face(f);
-                if !corners.iter().any(|&d| self.multi[d as usize]) {
-                    continue;
-                }
-                let gamma = p.face_tension(t.face_class[fid.idx()]);
-                if !gn.compute(corners.len(), |k| at(corners[k]), gamma) {
-                    continue;
-                }
-                for (i, &a) in corners.iter().enumerate() {
-                    for (j, &b) in corners.iter().enumerate() {
-                        if self.cl.of[a as usize] == self.cl.of[b as usize] {
-                            self.add(a, b, &gn.block(i, j), 1.0);
-                        }
+        self.edge_at.clear();
+        for &[a, b] in &lay.edge_ends {
+            let (da, db) = (self.diag[a as usize], self.diag[b as usize]);
+            let (ab, ba) = if self.cl.of[a as usize] == self.cl.of[b as usize] {
+                (self.off(a, b).0 as u32, self.off(b, a).0 as u32)
+            } else {
+                (NONE, NONE)
+            };
+            self.edge_at
+                .push([da.0 as u32, db.0 as u32, ab, ba, da.1 as u32, db.1 as u32]);
+        }
+        self.area_faces.clear();
+        self.area_ptr.clear();
+        self.area_ptr.push(0);
+        self.area_at.clear();
+        for f in 0..lay.faces.len() {
+            let corners = lay.face(f);
+            if !corners.iter().any(|&d| self.multi[d as usize]) {
+                continue;
+            }
+            self.area_faces.push(f as u32);
+            for (i, &a) in corners.iter().enumerate() {
+                for (j, &b) in corners.iter().enumerate() {
+                    if self.cl.of[a as usize] == self.cl.of[b as usize] {
+                        let (at, m) = self.off(a, b);
+                        self.area_at.push([at as u32, m as u32, i as u32, j as u32]);
                     }
                 }
             }
-            self.gn = gn;
+            self.area_ptr.push(self.area_at.len() as u32);
         }
-        // The cells of each cluster and G restricted to it.
+        // The cells of each cluster, and the source in G of each triple of
+        // G restricted to the cluster (a lone vertex: its row of G as it is).
         self.at_col.clear();
         self.at_col.resize(nc, NONE);
         self.clc_ptr.clear();
@@ -174,40 +289,51 @@ impl Direct {
         self.clc.clear();
         self.gc_ptr.clear();
         self.gc_ptr.push(0);
-        self.gc.clear();
+        self.gc_src.clear();
+        let row =
+            |d: u32| &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize];
         for c in 0..n_cl {
             let dofs = self.cl.dofs(c);
-            let start = self.clc.len();
-            for &d in dofs {
-                for &(cell, _) in
-                    &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize]
-                {
-                    if self.at_col[cell as usize] == NONE {
-                        self.at_col[cell as usize] = (self.clc.len() - start) as u32;
-                        self.clc.push(cell);
+            if let [d] = *dofs {
+                for &(cell, gk) in row(d) {
+                    self.clc.push(cell);
+                    self.gc_src.push(gk);
+                }
+            } else {
+                let start = self.clc.len();
+                for &d in dofs {
+                    for &(cell, _) in row(d) {
+                        if self.at_col[cell as usize] == NONE {
+                            self.at_col[cell as usize] = (self.clc.len() - start) as u32;
+                            self.clc.push(cell);
+                        }
                     }
                 }
-            }
-            let q = self.clc.len() - start;
-            let m = 3 * dofs.len();
-            let g0 = self.gc.len();
-            self.gc.resize(g0 + m * q, 0.0);
-            for (pd, &d) in dofs.iter().enumerate() {
-                for &(cell, gk) in
-                    &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize]
-                {
-                    let j = self.at_col[cell as usize] as usize;
-                    let g = mat.gval[gk as usize];
-                    for r in 0..3 {
-                        self.gc[g0 + j * m + 3 * pd + r] = g[r];
+                let q = self.clc.len() - start;
+                let k = dofs.len();
+                let g0 = self.gc_src.len();
+                self.gc_src.resize(g0 + k * q, NONE);
+                for (pd, &d) in dofs.iter().enumerate() {
+                    for &(cell, gk) in row(d) {
+                        let j = self.at_col[cell as usize] as usize;
+                        self.gc_src[g0 + j * k + pd] = gk;
                     }
                 }
-            }
-            for &cell in &self.clc[start..] {
-                self.at_col[cell as usize] = NONE;
+                for &cell in &self.clc[start..] {
+                    self.at_col[cell as usize] = NONE;
+                }
             }
             self.clc_ptr.push(self.clc.len() as u32);
-            self.gc_ptr.push(self.gc.len());
+            self.gc_ptr.push(3 * self.gc_src.len());
+        }
+        self.gc.clear();
+        self.gc.resize(3 * self.gc_src.len(), 0.0);
+        self.gc_dst.clear();
+        self.gc_dst.resize(lay.g_row.len(), 0);
+        for (i, &k) in self.gc_src.iter().enumerate() {
+            if k != NONE {
+                self.gc_dst[k as usize] = i as u32;
+            }
         }
         // Per cell, the clusters it touches (counting sort, cluster order).
         self.inc_ptr.clear();
@@ -218,7 +344,9 @@ impl Direct {
         for i in 0..nc {
             self.inc_ptr[i + 1] += self.inc_ptr[i];
         }
-        let mut fill = self.inc_ptr.clone();
+        let mut fill = std::mem::take(&mut self.fill);
+        fill.clear();
+        fill.extend_from_slice(&self.inc_ptr);
         self.inc.clear();
         self.inc.resize(self.clc.len(), (0, 0));
         for c in 0..n_cl {
@@ -228,6 +356,7 @@ impl Direct {
                 fill[cell as usize] += 1;
             }
         }
+        self.fill = fill;
         // S's pattern row by row (Gustavson: a marker per column, no
         // sorting), the diagonal first in each row; the entry of every
         // cluster pair.
@@ -270,20 +399,15 @@ impl Direct {
         }
     }
 
-    /// `D`'s block `(a, b)` (unknown triples of one cluster) `+= scale · q`.
-    fn add(&mut self, a: u32, b: u32, q: &Matrix3<f64>, scale: f64) {
-        let c = self.cl.of[a as usize] as usize;
-        let m = 3 * self.cl.size(c);
-        let (pa, pb) = (
-            3 * self.cl.loc[a as usize] as usize,
-            3 * self.cl.loc[b as usize] as usize,
-        );
-        let base = self.blk_ptr[c];
-        for s in 0..3 {
-            for r in 0..3 {
-                self.blk[base + (pb + s) * m + pa + r] += scale * q[(r, s)];
-            }
-        }
+    /// Where `D`'s block `(a, b)` (two triples of one cluster) starts in
+    /// `blk`, with the cluster's order.
+    fn off(&self, a: u32, b: u32) -> (usize, usize) {
+        let (a, b) = (a as usize, b as usize);
+        let (at, m) = self.diag[b];
+        (
+            at - 3 * self.cl.loc[b] as usize + 3 * self.cl.loc[a] as usize,
+            m,
+        )
     }
 
     /// `D`'s block `(a, b)` (zero where `a` and `b` lie in different
@@ -338,6 +462,26 @@ impl Direct {
             let m = 3 * self.cl.size(c);
             let inv = &self.inv[self.blk_ptr[c]..self.blk_ptr[c + 1]];
             let (g0, g1) = (self.gc_ptr[c], self.gc_ptr[c + 1]);
+            if m == 3 {
+                // A lone vertex (most clusters): 3×3 products, unrolled, in
+                // the general loop's order.
+                for (gj, yj) in self.gc[g0..g1]
+                    .chunks_exact(3)
+                    .zip(self.yc[g0..g1].chunks_exact_mut(3))
+                {
+                    let mut y = [0.0; 3];
+                    for col in 0..3 {
+                        let g = gj[col];
+                        if g != 0.0 {
+                            for r in 0..3 {
+                                y[r] += inv[3 * col + r] * g;
+                            }
+                        }
+                    }
+                    yj.copy_from_slice(&y);
+                }
+                continue;
+            }
             for (gj, yj) in self.gc[g0..g1]
                 .chunks_exact(m)
                 .zip(self.yc[g0..g1].chunks_exact_mut(m))

@@ -37,6 +37,9 @@ pub(crate) const NONE: u32 = u32::MAX;
 #[derive(Clone, Debug, Default)]
 pub struct Layout {
     key: Option<(u64, usize, bool)>,
+    /// Unique per build (process-wide): what was derived from one build
+    /// stays valid while the id is the same.
+    id: u64,
     /// Unknown triple of each vertex slot (`NONE` if dead).
     pub(crate) dof_of_slot: Vec<u32>,
     /// The vertex of each unknown triple.
@@ -89,6 +92,12 @@ impl Layout {
         true
     }
 
+    /// Unique per build of the layout (0 before the first): structures
+    /// derived from it (the direct step's pattern) are kept while it stays.
+    pub(crate) fn id(&self) -> u64 {
+        self.id
+    }
+
     /// The vertex of each unknown triple.
     pub fn vertices(&self) -> &[VertexId] {
         &self.vertices
@@ -134,6 +143,8 @@ impl Layout {
     }
 
     fn build(&mut self, t: &Tissue, with_b: bool) {
+        static BUILDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        self.id = BUILDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let m = &t.mesh;
         self.dof_of_slot.clear();
         self.dof_of_slot.resize(m.vertex_capacity(), NONE);
@@ -296,6 +307,9 @@ pub struct StepMatrix {
     /// `2κ`.
     pub(crate) two_kappa: f64,
     face_grad: Vec<Vec3>,
+    corner_pos: Vec<Vec3>,
+    /// The positions by unknown triple at the last [`StepMatrix::fill_g`].
+    pub(crate) dof_pos: Vec<Vec3>,
     /// Per unknown triple: in a cluster of two or more ([`StepMatrix::fill_within`]).
     multi: Vec<bool>,
     gn: FaceGn,
@@ -386,8 +400,10 @@ impl FaceGn {
             self.c_row[k] += h(0, 1);
             self.c_row[kn] += h(0, 2);
             self.local[k * n + k] += h(1, 1);
-            self.local[k * n + kn] += h(1, 2);
-            self.local[kn * n + k] += h(2, 1);
+            // (h(2, 1) = h(1, 2)ᵀ to the last bit.)
+            let h12 = h(1, 2);
+            self.local[k * n + kn] += h12;
+            self.local[kn * n + k] += h12.transpose();
             self.local[kn * n + kn] += h(2, 2);
         }
         let inv_n = 1.0 / n as f64;
@@ -520,13 +536,19 @@ impl StepMatrix {
     /// The volume part alone: `G`'s values (the cells' volume gradients) and
     /// `2κ`.
     pub fn fill_g(&mut self, lay: &Layout, t: &Tissue, p: &EnergyParams) {
+        // The positions by unknown triple (one pass in slot order; the face
+        // loops below then read them with one index).
         let pos = t.mesh.positions();
-        let at = |d: u32| pos[lay.vertices[d as usize].idx()];
+        self.dof_pos.clear();
+        self.dof_pos
+            .extend(lay.vertices.iter().map(|v| pos[v.idx()]));
+        let pos = &self.dof_pos;
+        let at = |d: u32| pos[d as usize];
         self.two_kappa = 2.0 * p.kappa_v;
         // The tissue's vertex mean as the volume origin (keeps products small).
         let mut o = Vec3::zeros();
-        for &v in &lay.vertices {
-            o += pos[v.idx()];
+        for q in pos {
+            o += q;
         }
         if !lay.vertices.is_empty() {
             o /= lay.vertices.len() as f64;
@@ -534,28 +556,35 @@ impl StepMatrix {
         // Per-corner volume gradients of each face (∂V_f/∂r_j), then G.
         self.face_grad.clear();
         self.face_grad.resize(lay.face_dof.len(), Vec3::zeros());
+        // (The corners' positions gathered once per face; no `%` in the
+        // loops.)
+        let mut ps = std::mem::take(&mut self.corner_pos);
         for f in 0..lay.faces.len() {
             let s = lay.face_ptr[f] as usize;
             let corners = lay.face(f);
             let n = corners.len();
+            ps.clear();
+            ps.extend(corners.iter().map(|&d| at(d)));
             let mut c = Vec3::zeros();
-            for &d in corners {
-                c += at(d);
+            for x in &ps {
+                c += x;
             }
             c /= n as f64;
             let mut vec_area = Vec3::zeros();
             for k in 0..n {
-                vec_area += at(corners[k]).cross(&at(corners[(k + 1) % n]));
+                let kn = if k + 1 == n { 0 } else { k + 1 };
+                vec_area += ps[k].cross(&ps[kn]);
             }
             vec_area *= 0.5;
             let co = (c - o) / 6.0;
             let shared = vec_area / (3.0 * n as f64);
             for k in 0..n {
-                let next = at(corners[(k + 1) % n]);
-                let prev = at(corners[(k + n - 1) % n]);
+                let next = ps[if k + 1 == n { 0 } else { k + 1 }];
+                let prev = ps[if k == 0 { n - 1 } else { k - 1 }];
                 self.face_grad[s + k] = (next - prev).cross(&co) + shared;
             }
         }
+        self.corner_pos = ps;
         self.gval.clear();
         self.gval.resize(lay.g_row.len(), Vec3::zeros());
         let mut q = 0;

@@ -179,6 +179,8 @@ pub struct Stepper {
     old_pos: Vec<Vec3>,
     old_area: Vec<Vec3>,
     new_area: Vec<Vec3>,
+    /// The positions at the end of a trial, by unknown triple.
+    new_pos: Vec<Vec3>,
     centres: Vec<Vec3>,
     roots: Vec<u32>,
     /// The evaluation at the end of a trial (direct mode's error estimate).
@@ -483,49 +485,36 @@ impl Stepper {
         }
         let lay = &self.layout;
         // Move and check what cannot be repaired.
+        // (The new positions also by unknown triple, for the checks.)
+        self.new_pos.clear();
         {
             let pos = t.mesh.positions_mut();
             for (i, &v) in lay.vertices.iter().enumerate() {
                 pos[v.idx()] += Vec3::new(self.x[3 * i], self.x[3 * i + 1], self.x[3 * i + 2]);
+                self.new_pos.push(pos[v.idx()]);
             }
         }
         let pos = t.mesh.positions();
-        face_areas(lay, pos, &mut self.centres, &mut self.new_area);
         // A face whose vector area reversed; faces that were already tiny
         // (below (2 ℓ_th)²: shrinking triangles, fresh faces) are the
         // rearrangements' business, as in the explicit loop.
         let small = (2.0 * par.l_th).powi(2);
         for f in 0..lay.faces.len() {
-            if self.new_area[f].dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small {
+            let d = lay.face(f);
+            let (_, area) = fan_area(d.len(), |k| self.new_pos[d[k] as usize]);
+            if area.dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small {
                 self.stats.checks_s += tc.elapsed().as_secs_f64();
                 return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
             }
         }
-        let mut o = Vec3::zeros();
-        for &v in &lay.vertices {
-            o += pos[v.idx()];
-        }
-        o /= lay.vertices.len().max(1) as f64;
-        for c in 0..lay.cells.len() {
-            let mut vol = 0.0;
-            for k in lay.cell_ptr[c] as usize..lay.cell_ptr[c + 1] as usize {
-                let f = lay.cell_face[k] as usize;
-                vol += lay.cell_sign[k] * (self.centres[f] - o).dot(&self.new_area[f]);
-            }
-            vol /= 3.0;
-            if !(vol > 0.0) {
-                self.stats.checks_s += tc.elapsed().as_secs_f64();
-                return Err(Failure::Hard(format!(
-                    "{} would get volume {vol:.3e}",
-                    lay.cells[c]
-                )));
-            }
-        }
+        // (The start's positions by unknown triple: `mat`'s, from `fill_g`.)
+        let old = &self.mat.dof_pos;
         for &[a, b] in &lay.edge_ends {
-            let (va, vb) = (lay.vertices[a as usize], lay.vertices[b as usize]);
-            let d_new = pos[vb.idx()] - pos[va.idx()];
-            let d_old = self.old_pos[vb.idx()] - self.old_pos[va.idx()];
+            let (a, b) = (a as usize, b as usize);
+            let d_new = self.new_pos[b] - self.new_pos[a];
+            let d_old = old[b] - old[a];
             if d_old != Vec3::zeros() && d_new.dot(&d_old) <= 0.0 && d_new.norm() >= par.l_th {
+                let (va, vb) = (lay.vertices[a], lay.vertices[b]);
                 self.stats.checks_s += tc.elapsed().as_secs_f64();
                 return Err(Failure::Hard(format!(
                     "the edge {va}–{vb} would reverse from length {:.3e} and end {:.3e} long (≥ l_th)",
@@ -534,15 +523,48 @@ impl Stepper {
                 )));
             }
         }
+        // The cells' volumes at the end: from the direct step's evaluation
+        // there, which computes them anyway; else as the energy does (about
+        // the vertex mean).
         if par.direct {
-            // e = ½ M⁻¹ (F(r + Δr) − F(r)): the filtered difference of the
-            // explicit Euler step to the trapezoidal one, which sees the
-            // couplings M leaves out.
             self.end_mech.parallel = false;
             self.end_mech.prepare(t, p);
             self.end_forces
                 .resize(t.mesh.vertex_capacity(), Vec3::zeros());
             self.end_mech.forces(t, p, &mut self.end_forces);
+        } else {
+            face_areas(lay, pos, &mut self.centres, &mut self.new_area);
+        }
+        let mut o = Vec3::zeros();
+        if !par.direct {
+            for &v in &lay.vertices {
+                o += pos[v.idx()];
+            }
+            o /= lay.vertices.len().max(1) as f64;
+        }
+        for c in 0..lay.cells.len() {
+            let vol = if par.direct {
+                self.end_mech.cell_volumes()[lay.cells[c].idx()]
+            } else {
+                let mut vol = 0.0;
+                for k in lay.cell_ptr[c] as usize..lay.cell_ptr[c + 1] as usize {
+                    let f = lay.cell_face[k] as usize;
+                    vol += lay.cell_sign[k] * (self.centres[f] - o).dot(&self.new_area[f]);
+                }
+                vol / 3.0
+            };
+            if !(vol > 0.0) {
+                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                return Err(Failure::Hard(format!(
+                    "{} would get volume {vol:.3e}",
+                    lay.cells[c]
+                )));
+            }
+        }
+        if par.direct {
+            // e = ½ M⁻¹ (F(r + Δr) − F(r)): the filtered difference of the
+            // explicit Euler step to the trapezoidal one, which sees the
+            // couplings M leaves out.
             diff.clear();
             for &v in &lay.vertices {
                 let d = 0.5 * (self.end_forces[v.idx()] - self.forces[v.idx()]);
@@ -595,16 +617,23 @@ impl Stepper {
         })
     }
 
+    /// (After the accepted trial: its positions by unknown triple are
+    /// `new_pos`, the start's are `mat`'s.)
     fn collect_candidates(&mut self, t: &Tissue) {
         let lay = &self.layout;
-        let pos = t.mesh.positions();
+        debug_assert!(lay
+            .vertices
+            .iter()
+            .zip(&self.new_pos)
+            .all(|(v, x)| t.mesh.positions()[v.idx()] == *x));
+        let (new, old) = (&self.new_pos, &self.mat.dof_pos);
         self.candidates.clear();
         self.reversed.clear();
         for (k, &e) in lay.edges.iter().enumerate() {
             let [a, b] = lay.edge_ends[k];
-            let (va, vb) = (lay.vertices[a as usize], lay.vertices[b as usize]);
-            let d_new = pos[vb.idx()] - pos[va.idx()];
-            let d_old = self.old_pos[vb.idx()] - self.old_pos[va.idx()];
+            let (a, b) = (a as usize, b as usize);
+            let d_new = new[b] - new[a];
+            let d_old = old[b] - old[a];
             if d_old != Vec3::zeros() && d_new.dot(&d_old) <= 0.0 {
                 self.reversed.push(e);
                 self.candidates.push(e);
@@ -622,19 +651,30 @@ fn face_areas(lay: &Layout, pos: &[Vec3], centres: &mut Vec<Vec3>, areas: &mut V
     centres.clear();
     areas.clear();
     for f in 0..lay.faces.len() {
-        let d = &lay.face_dof[lay.face_ptr[f] as usize..lay.face_ptr[f + 1] as usize];
-        let at = |k: usize| pos[lay.vertices[d[k] as usize].idx()];
-        let n = d.len();
-        let mut c = Vec3::zeros();
-        for k in 0..n {
-            c += at(k);
-        }
-        c /= n as f64;
-        let mut a = Vec3::zeros();
-        for k in 0..n {
-            a += (at(k) - c).cross(&(at((k + 1) % n) - c));
-        }
+        let (c, a) = face_area(lay, pos, f);
         centres.push(c);
-        areas.push(0.5 * a);
+        areas.push(a);
     }
+}
+
+/// The centre (vertex mean) and vector area (fan about it) of layout face `f`.
+fn face_area(lay: &Layout, pos: &[Vec3], f: usize) -> (Vec3, Vec3) {
+    let d = lay.face(f);
+    fan_area(d.len(), |k| pos[lay.vertices[d[k] as usize].idx()])
+}
+
+/// The centre and vector area of the polygon with `n` corners at `at(k)`.
+#[inline]
+fn fan_area(n: usize, at: impl Fn(usize) -> Vec3) -> (Vec3, Vec3) {
+    let mut c = Vec3::zeros();
+    for k in 0..n {
+        c += at(k);
+    }
+    c /= n as f64;
+    let mut a = Vec3::zeros();
+    for k in 0..n {
+        let kn = if k + 1 == n { 0 } else { k + 1 };
+        a += (at(k) - c).cross(&(at(kn) - c));
+    }
+    (c, 0.5 * a)
 }
