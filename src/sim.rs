@@ -287,6 +287,10 @@ pub struct Simulation {
     /// The largest vertex force at the start of the last explicit step.
     #[serde(skip)]
     last_max_force: f64,
+    /// The mesh's topology version at the start of the last step: every
+    /// cache has read the changes up to it, so the mesh forgets them.
+    #[serde(skip)]
+    read_through: u64,
 }
 
 impl Simulation {
@@ -316,6 +320,7 @@ impl Simulation {
             failing_factorizations: 0,
             controller: None,
             last_max_force: f64::NAN,
+            read_through: 0,
         }
     }
 
@@ -553,6 +558,8 @@ impl Simulation {
     /// largest displacement.
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
         self.apply_fault();
+        self.tissue.mesh.forget_changes_through(self.read_through);
+        self.read_through = self.tissue.mesh.topology_version();
         let time = self.tissue.time;
         let controlled = matches!(p.scheme, Scheme::Controlled(_));
         let (terms, h) = if controlled {

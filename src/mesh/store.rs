@@ -120,7 +120,12 @@ struct ChangeLog {
 }
 
 /// The log is dropped (and restarted from the current version) beyond this
-/// many entries; a cache older than that rebuilds in full.
+/// many entries, or beyond the mesh's element slots if there are more
+/// ([`Mesh::change_log_limit`]); a cache older than that rebuilds in full.
+/// Scaling with the mesh keeps the full rebuilds (each O(slots)) to one per
+/// O(slots) logged changes whatever the size: a fixed limit was dropped
+/// every few steps at 10⁴–10⁵ cells, whose steps log changes in proportion
+/// to their transitions (`benches/results/scale/`).
 const CHANGE_LOG_LIMIT: usize = 1 << 16;
 
 fn new_lineage() -> u64 {
@@ -290,9 +295,42 @@ impl Mesh {
             .extend(edges.iter().map(|&(e, _)| (v, e)));
         self.trim_log();
     }
+    /// The number of entries beyond which the change log is dropped: the
+    /// larger of [`CHANGE_LOG_LIMIT`] and the face, cell and edge slots.
+    pub fn change_log_limit(&self) -> usize {
+        CHANGE_LOG_LIMIT.max(self.faces.len() + self.cells.len() + self.edges.len())
+    }
     fn trim_log(&mut self) {
+        self.trim_log_at(self.change_log_limit());
+    }
+    /// Forgets the logged changes up to and including `version`, which
+    /// every cache of this mesh has read (the simulation calls it once a
+    /// step with the version at the start of the previous step). A cache
+    /// still older then gets `None` from [`Mesh::changes_since`] and rebuilds
+    /// in full, as after a drop; what it computes is the same either way.
+    /// So the log holds about one step's changes instead of filling up to
+    /// [`Mesh::change_log_limit`] and being dropped.
+    pub fn forget_changes_through(&mut self, version: u64) {
+        let version = version.min(self.topology_version);
         let log = &mut self.changes;
-        if log.faces.len() + log.cells.len() + log.edges.len() > CHANGE_LOG_LIMIT {
+        if version <= log.from {
+            return;
+        }
+        fn upto<T>(v: &[(u64, T)], version: u64) -> usize {
+            v.partition_point(|&(w, _)| w <= version)
+        }
+        let f = upto(&log.faces, version);
+        let c = upto(&log.cells, version);
+        let e = upto(&log.edges, version);
+        log.faces.drain(..f);
+        log.cells.drain(..c);
+        log.edges.drain(..e);
+        log.from = version;
+    }
+    /// Drops the log if it holds more than `limit` entries.
+    fn trim_log_at(&mut self, limit: usize) {
+        let log = &mut self.changes;
+        if log.faces.len() + log.cells.len() + log.edges.len() > limit {
             log.faces.clear();
             log.cells.clear();
             log.edges.clear();
@@ -975,4 +1013,63 @@ pub struct Renumbering {
     pub edge: Vec<Option<EdgeId>>,
     pub face: Vec<Option<FaceId>>,
     pub cell: Vec<Option<CellId>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::CHANGE_LOG_LIMIT;
+
+    /// Past the fixed limit the log is dropped on a small mesh and kept on one
+    /// with more slots than that (10,648 cells), whose caches can then still
+    /// update themselves.
+    #[test]
+    fn the_change_log_is_kept_up_to_the_mesh_slots() {
+        for (n, kept) in [(3, false), (22, true)] {
+            let mut m = crate::testkit::cube_block(n);
+            // An empty log, as after a drop (building the mesh logged its
+            // every element).
+            m.topology_version += 1;
+            m.trim_log_at(0);
+            let (lineage, v0) = (m.lineage(), m.topology_version());
+            let touches = CHANGE_LOG_LIMIT + 10;
+            assert_eq!(m.change_log_limit() >= touches, kept, "{n}³ block");
+            m.topology_version += 1;
+            let f = m.faces().next().unwrap();
+            for _ in 0..touches {
+                m.touch_face(f);
+            }
+            let changes = m.changes_since(lineage, v0);
+            assert_eq!(changes.is_some(), kept, "{n}³ block");
+            if let Some(c) = changes {
+                assert_eq!(c.faces.len(), touches);
+            }
+        }
+    }
+
+    /// Forgetting the changes through a version keeps those after it for
+    /// the caches at that version or later, and sends older caches to a full
+    /// rebuild (`None`), never to an incomplete list.
+    #[test]
+    fn forgotten_changes_leave_newer_ones_whole() {
+        let mut m = crate::testkit::cube_block(3);
+        let lineage = m.lineage();
+        let faces: Vec<_> = m.faces().take(3).collect();
+        let v0 = m.topology_version();
+        for &f in &faces {
+            m.topology_version += 1;
+            m.touch_face(f);
+        }
+        let (v1, v2) = (v0 + 1, v0 + 2);
+        m.forget_changes_through(v1);
+        assert!(m.changes_since(lineage, v0).is_none());
+        let c = m.changes_since(lineage, v1).unwrap();
+        assert_eq!(
+            c.faces.iter().map(|&(_, f)| f).collect::<Vec<_>>(),
+            faces[1..]
+        );
+        assert_eq!(m.changes_since(lineage, v2).unwrap().faces.len(), 1);
+        // Forgetting an older version again changes nothing.
+        m.forget_changes_through(v0);
+        assert_eq!(m.changes_since(lineage, v1).unwrap().faces.len(), 2);
+    }
 }
