@@ -27,10 +27,7 @@ fn bench_step(c: &mut Criterion) {
             let mut mech = Mechanics::new();
             mech.parallel = threads > 1;
             let mut st = Explicit::new();
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = spheroid::sys::thread_pool(threads).unwrap();
             let id = BenchmarkId::new(format!("{threads}thread"), &name);
             // As in a run, the steps run inside the pool (one hand-over per
             // sample, not per step), each sample from a fresh copy of the
@@ -77,10 +74,7 @@ fn bench_run_step(c: &mut Criterion) {
         }
         let name = format!("{}cells", warm.tissue.mesh.n_cells());
         for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = spheroid::sys::thread_pool(threads).unwrap();
             let id = BenchmarkId::new(format!("{threads}thread"), &name);
             g.bench_function(id, |b| {
                 b.iter_custom(|iters| {

@@ -39,10 +39,7 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1);
     mech.parallel = threads > 1;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("thread pool");
+    let pool = spheroid::sys::thread_pool(threads).expect("thread pool");
     mech.prepare(&t, &p);
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
     // Ten batches: the minimum is the figure least disturbed by other load.

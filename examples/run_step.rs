@@ -25,10 +25,7 @@ fn main() {
     let before = sim.counters;
     let cells = sim.tissue.mesh.n_cells();
     sim.set_parallel(threads > 1);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("pool");
+    let pool = spheroid::sys::thread_pool(threads).expect("pool");
     let start = Instant::now();
     pool.install(|| {
         for _ in 0..steps {

@@ -88,10 +88,7 @@ fn main() {
     let before = sim.counters;
     let cells = sim.tissue.mesh.n_cells();
     sim.set_parallel(threads > 1);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("pool");
+    let pool = spheroid::sys::thread_pool(threads).expect("pool");
     let load0 = load();
     // On stderr, for a profiler to attach to the timed steps only.
     eprintln!("timed steps start, pid {}", std::process::id());

@@ -89,10 +89,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
             spheroid::integrate::relax(&mut t, &p, 1e-3, 0.2)
                 .map_err(|e| Failure::other(anyhow!("relaxing the {n}-cell spheroid: {e}")))?;
             for &th in &a.threads {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(th)
-                    .build()
-                    .map_err(Failure::other)?;
+                let pool = spheroid::sys::thread_pool(th).map_err(Failure::other)?;
                 for direct in [true, false] {
                     let params = semi_implicit::Params {
                         dt_max: 0.05,
@@ -134,10 +131,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
             continue;
         }
         for &th in &a.threads {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(th)
-                .build()
-                .map_err(Failure::other)?;
+            let pool = spheroid::sys::thread_pool(th).map_err(Failure::other)?;
             let avail = match a.max_memory {
                 Some(g) => Some((g * 1e9) as u64),
                 None => available_memory(),

@@ -195,10 +195,7 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool, Failure> {
     if threads == 0 {
         return Err(Failure::input(anyhow!("--threads: must be at least 1")));
     }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(Failure::other)
+    spheroid::sys::thread_pool(threads).map_err(Failure::other)
 }
 
 fn run(
