@@ -29,7 +29,9 @@
 //!
 //! Every loop runs in a fixed order, so a step is bitwise reproducible.
 
-use super::gauss_newton::{edge_piece, multi_of, FaceGn, Layout, Pieces, StepMatrix};
+use super::gauss_newton::{
+    edge_piece, multi_of, offsets_by_key, FaceGn, Layout, Pieces, StepMatrix,
+};
 use super::woodbury::Clusters;
 use crate::energy::EnergyParams;
 use crate::tissue::Tissue;
@@ -336,14 +338,7 @@ impl Direct {
             }
         }
         // Per cell, the clusters it touches (counting sort, cluster order).
-        self.inc_ptr.clear();
-        self.inc_ptr.resize(nc + 1, 0);
-        for &cell in &self.clc {
-            self.inc_ptr[cell as usize + 1] += 1;
-        }
-        for i in 0..nc {
-            self.inc_ptr[i + 1] += self.inc_ptr[i];
-        }
+        offsets_by_key(nc, self.clc.iter().map(|&c| c as usize), &mut self.inc_ptr);
         let mut fill = std::mem::take(&mut self.fill);
         fill.clear();
         fill.extend_from_slice(&self.inc_ptr);

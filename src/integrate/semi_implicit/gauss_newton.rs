@@ -210,16 +210,13 @@ impl Layout {
             }
             pairs.sort_unstable();
             pairs.dedup();
-            self.bcol_ptr.clear();
-            self.bcol_ptr.resize(n + 1, 0);
+            offsets_by_key(
+                n,
+                pairs.iter().map(|&(c, _)| c as usize),
+                &mut self.bcol_ptr,
+            );
             self.brow.clear();
-            for &(c, r) in &pairs {
-                self.bcol_ptr[c as usize + 1] += 1;
-                self.brow.push(r);
-            }
-            for j in 0..n {
-                self.bcol_ptr[j + 1] += self.bcol_ptr[j];
-            }
+            self.brow.extend(pairs.iter().map(|&(_, r)| r));
             self.face_pair_ptr.clear();
             self.face_pair.clear();
             self.face_pair_ptr.push(0);
@@ -277,14 +274,7 @@ impl Layout {
             }
             self.g_ptr.push(self.g_row.len() as u32);
         }
-        self.vg_ptr.clear();
-        self.vg_ptr.resize(n + 1, 0);
-        for &r in &self.g_row {
-            self.vg_ptr[r as usize + 1] += 1;
-        }
-        for i in 0..n {
-            self.vg_ptr[i + 1] += self.vg_ptr[i];
-        }
+        offsets_by_key(n, self.g_row.iter().map(|&r| r as usize), &mut self.vg_ptr);
         let mut fill = self.vg_ptr.clone();
         self.vg.clear();
         self.vg.resize(self.g_row.len(), (0, 0));
@@ -313,6 +303,20 @@ pub struct StepMatrix {
     /// Per unknown triple: in a cluster of two or more ([`StepMatrix::fill_within`]).
     multi: Vec<bool>,
     gn: FaceGn,
+}
+
+/// The offsets of a grouping by key (the first pass of a counting sort):
+/// `ptr` gets `n + 1` entries, `ptr[k]..ptr[k + 1]` the places of key `k`
+/// (each key `< n`) when the items are laid out by key, in their order.
+pub(crate) fn offsets_by_key(n: usize, keys: impl Iterator<Item = usize>, ptr: &mut Vec<u32>) {
+    ptr.clear();
+    ptr.resize(n + 1, 0);
+    for k in keys {
+        ptr[k + 1] += 1;
+    }
+    for i in 0..n {
+        ptr[i + 1] += ptr[i];
+    }
 }
 
 /// Marks the unknown triples in clusters of two or more (`root` from
