@@ -95,7 +95,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.integrator.cg_tol, 1e-8);
     assert_eq!(c.integrator.error_tol, 1e-3);
     assert_eq!(c.integrator.dt_min, 1e-7);
-    assert_eq!(c.integrator.dt_max, 3e-3);
+    assert_eq!(c.integrator.dt_max, 4e-3);
     assert_eq!(c.integrator.pcg_tol, 1e-2);
     assert_eq!(
         c.integrator.error_norm,

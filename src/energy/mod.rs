@@ -167,7 +167,7 @@ pub(crate) struct Buffers {
     /// Per corner row: the gradient of `W − Σ γ_e L_e` with respect to the
     /// corner's vertex, from the corner's face, lane by lane.
     grad: Vec<P4>,
-    volume: Vec<f64>,
+    pub(crate) volume: Vec<f64>,
     pub(crate) pressure: Vec<f64>,
     /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane.
     edge_pull: Vec<P4>,
@@ -236,19 +236,26 @@ impl Mechanics {
         self.buf.fit(&self.topo);
     }
 
-    /// [`Mechanics::prepare`], copying `other`'s flattened topology when it
-    /// is for `t` (two evaluations of one tissue, as at both ends of a
-    /// semi-implicit step, flatten it once).
-    pub fn prepare_from(&mut self, other: &Mechanics, t: &Tissue, p: &EnergyParams) {
-        if self.topo.is_for(t, p) {
-            return;
-        }
-        if other.topo.is_for(t, p) {
-            self.topo.clone_from(&other.topo);
-            self.buf.fit(&self.topo);
-            return;
-        }
-        self.prepare(t, p);
+    /// The forces at the current positions into the second buffers `buf`
+    /// (sized here), on one thread, with the topology prepared for `t`
+    /// ([`Mechanics::prepare`]); the evaluation held here stays as it was.
+    /// (The semi-implicit step's evaluation at the end of a trial: the
+    /// topology is the step's, so nothing is flattened or copied.)
+    pub(crate) fn forces_into(
+        &mut self,
+        t: &Tissue,
+        p: &EnergyParams,
+        forces: &mut [Vec3],
+        buf: &mut Buffers,
+    ) -> EnergyTerms {
+        debug_assert!(self.topo.is_for(t, p));
+        std::mem::swap(&mut self.buf, buf);
+        self.buf.fit(&self.topo);
+        let parallel = std::mem::replace(&mut self.parallel, false);
+        let terms = self.forces(t, p, forces);
+        self.parallel = parallel;
+        std::mem::swap(&mut self.buf, buf);
+        terms
     }
 
     /// Volumes of the cells (by slot) from the last evaluation.

@@ -42,7 +42,7 @@
 //! | `integrator.cg_tol` | `1e-8` | relative residual at which CG stops (`"frozen_pcg"`, `"block_jacobi"`) | `0 < cg_tol < 1` |
 //! | `integrator.error_tol` | `1e-3` | `"woodbury"`: tolerance of the local error estimate of a step, in the norm `error_norm` | `ℓ`, > 0 |
 //! | `integrator.dt_min` | `1e-7` | `"woodbury"`: smallest step (a step that needs less stops the run) | `τ`, > 0 |
-//! | `integrator.dt_max` | `3e-3` | `"woodbury"`: largest step; longer steps than 3e-3 do not resolve fresh edges and triangles and change the rearrangement rates (README → Semi-implicit integrator) | `τ`, ≥ `dt_min` |
+//! | `integrator.dt_max` | `4e-3` | `"woodbury"`: largest step; longer steps than 4e-3 do not resolve fresh edges and triangles and change the rearrangement rates (README → Semi-implicit integrator) | `τ`, ≥ `dt_min` |
 //! | `integrator.error_norm` | `"rms"` | `"woodbury"`: norm of the error estimate, `"max"` (largest vertex error) or `"rms"` (root mean square over the vertices) | — |
 //! | `integrator.pcg_tol` | `1e-2` | `"woodbury"`: CG stops at `‖r‖ ≤ pcg_tol ‖F‖` | `0 < pcg_tol < 1` |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |

@@ -72,6 +72,11 @@ pub struct Layout {
     /// Per dof the G entries in its row: `(cell, index into g_row)`.
     pub(crate) vg_ptr: Vec<u32>,
     pub(crate) vg: Vec<(u32, u32)>,
+    // Scratch of `build`: layout face of each face slot, a marker per dof,
+    // one cell's dofs.
+    face_index: Vec<u32>,
+    mark: Vec<u32>,
+    scratch: Vec<u32>,
 }
 
 impl Layout {
@@ -154,7 +159,9 @@ impl Layout {
             self.vertices.push(v);
         }
         let dof = |v: VertexId| self.dof_of_slot[v.idx()];
-        let mut face_index = vec![NONE; m.face_capacity()];
+        let mut face_index = std::mem::take(&mut self.face_index);
+        face_index.clear();
+        face_index.resize(m.face_capacity(), NONE);
         self.faces.clear();
         self.face_ptr.clear();
         self.face_dof.clear();
@@ -179,6 +186,7 @@ impl Layout {
             }
             self.cell_ptr.push(self.cell_face.len() as u32);
         }
+        self.face_index = face_index;
         self.edges.clear();
         self.edge_ends.clear();
         for e in m.edges() {
@@ -249,31 +257,44 @@ impl Layout {
         self.g_row.clear();
         self.g_corner.clear();
         self.g_ptr.push(0);
-        let mut local = Vec::new();
+        // Each cell's corners once (a marker per dof instead of sorting the
+        // corners of every face of the cell and searching them), sorted; each
+        // cell-face corner then finds its place through the marker.
+        let mut local = std::mem::take(&mut self.scratch);
+        let mut mark = std::mem::take(&mut self.mark);
+        mark.clear();
+        mark.resize(n, NONE);
         for c in 0..self.cells.len() {
             local.clear();
             let (cs, ce) = (self.cell_ptr[c] as usize, self.cell_ptr[c + 1] as usize);
             for k in cs..ce {
                 let f = self.cell_face[k] as usize;
-                local.extend_from_slice(
-                    &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize],
-                );
+                for &d in &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize] {
+                    if mark[d as usize] == NONE {
+                        mark[d as usize] = 0;
+                        local.push(d);
+                    }
+                }
             }
             local.sort_unstable();
-            local.dedup();
             let start = self.g_row.len();
+            for (i, &d) in local.iter().enumerate() {
+                mark[d as usize] = (start + i) as u32;
+            }
             self.g_row.extend_from_slice(&local);
             for k in cs..ce {
                 let f = self.cell_face[k] as usize;
-                for s in self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize {
-                    let at = self.g_row[start..]
-                        .binary_search(&self.face_dof[s])
-                        .unwrap_or(0);
-                    self.g_corner.push((start + at) as u32);
+                for &d in &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize] {
+                    self.g_corner.push(mark[d as usize]);
                 }
+            }
+            for &d in &local {
+                mark[d as usize] = NONE;
             }
             self.g_ptr.push(self.g_row.len() as u32);
         }
+        self.scratch = local;
+        self.mark = mark;
         offsets_by_key(n, self.g_row.iter().map(|&r| r as usize), &mut self.vg_ptr);
         let mut fill = self.vg_ptr.clone();
         self.vg.clear();

@@ -132,10 +132,12 @@ pub const DEFAULT_DT_MIN: f64 = 1e-7;
 /// how they grew or shrank meanwhile. The error estimate, an RMS over the
 /// tissue, does not see the few vertices of those elements: with steps of
 /// 7–9e-3 (what it allows at κ_V = 10², 10³) one sweep per step makes 14 %
-/// more I → H and H → I, and a lower `v`, than explicit Euler at dt = 1e-4;
-/// at `dt ≤ 3e-3` the counts and `v` are those of the reference at
-/// κ_V = 10², 10³ and 10⁴ (README → Semi-implicit integrator, stiff cells).
-pub const DEFAULT_DT_MAX: f64 = 3e-3;
+/// more I → H and H → I, and a lower `v`, than explicit Euler at dt = 1e-4.
+/// `dt_max` = 4e-3 is the largest of 1e-3, 3e-3, 4e-3 and 5e-3 with a margin
+/// at κ_V = 10² (n = 12; 5e-3 sits at the 2-standard-error bound); with it
+/// the counts and `v` are those of the reference at κ_V = 10², 10³ and 10⁴
+/// (README → Semi-implicit integrator, stiff cells).
+pub const DEFAULT_DT_MAX: f64 = 4e-3;
 pub const DEFAULT_CG_TOL: f64 = 1e-2;
 
 /// Counters and accumulated timings (seconds).
@@ -192,8 +194,9 @@ pub struct Stepper {
     new_pos: Vec<Vec3>,
     centres: Vec<Vec3>,
     roots: Vec<u32>,
-    /// The evaluation at the end of a trial (direct mode's error estimate).
-    end_mech: Mechanics,
+    /// The evaluation at the end of a trial (direct mode's error estimate),
+    /// with the step's topology.
+    end_buf: crate::energy::Buffers,
     end_forces: Vec<Vec3>,
     diff: Vec<f64>,
     candidates: Vec<EdgeId>,
@@ -267,8 +270,6 @@ impl Stepper {
         let par = self.params;
         let t0 = Instant::now();
         mech.prepare(t, p);
-        // The evaluation at the end of a trial shares the topology.
-        self.end_mech.prepare_from(mech, t, p);
         self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
         let terms = mech.forces(t, p, &mut self.forces);
         for v in t.mesh.vertices() {
@@ -324,7 +325,7 @@ impl Stepper {
         loop {
             attempts += 1;
             let shift = 1.0 / dt;
-            let outcome = self.trial(t, p, ctl, dt, shift, first && topo_changed);
+            let outcome = self.trial(t, mech, p, ctl, dt, shift, first && topo_changed);
             first = false;
             match outcome {
                 Ok(rho) if rho <= 1.0 => {
@@ -391,9 +392,11 @@ impl Stepper {
     }
 
     /// One trial step of length `dt`: solve, move, check. Returns `ρ`.
+    #[allow(clippy::too_many_arguments)]
     fn trial(
         &mut self,
         t: &mut Tissue,
+        mech: &mut Mechanics,
         p: &EnergyParams,
         ctl: &ControllerState,
         dt: f64,
@@ -418,7 +421,7 @@ impl Stepper {
                 .map_err(Failure::Hard)?;
             self.stats.cg_iterations += it as u64;
             self.stats.solve_s += ts.elapsed().as_secs_f64();
-            return self.finish_trial(t, p, dt);
+            return self.finish_trial(t, mech, p, dt);
         }
         let times = self
             .pre
@@ -463,12 +466,18 @@ impl Stepper {
                 res.iterations, res.relative_residual
             )));
         }
-        self.finish_trial(t, p, dt)
+        self.finish_trial(t, mech, p, dt)
     }
 
     /// The rest of a trial once `x` holds `Δr`: the error estimate, the move
     /// and the checks of what cannot be repaired. Returns `ρ`.
-    fn finish_trial(&mut self, t: &mut Tissue, p: &EnergyParams, dt: f64) -> Result<f64, Failure> {
+    fn finish_trial(
+        &mut self,
+        t: &mut Tissue,
+        mech: &mut Mechanics,
+        p: &EnergyParams,
+        dt: f64,
+    ) -> Result<f64, Failure> {
         let par = self.params;
         let tc = Instant::now();
         let lay = &self.layout;
@@ -536,11 +545,9 @@ impl Stepper {
         // there, which computes them anyway; else as the energy does (about
         // the vertex mean).
         if par.direct {
-            self.end_mech.parallel = false;
-            self.end_mech.prepare(t, p);
             self.end_forces
                 .resize(t.mesh.vertex_capacity(), Vec3::zeros());
-            self.end_mech.forces(t, p, &mut self.end_forces);
+            mech.forces_into(t, p, &mut self.end_forces, &mut self.end_buf);
         } else {
             face_areas(lay, pos, &mut self.centres, &mut self.new_area);
         }
@@ -553,7 +560,7 @@ impl Stepper {
         }
         for c in 0..lay.cells.len() {
             let vol = if par.direct {
-                self.end_mech.cell_volumes()[lay.cells[c].idx()]
+                self.end_buf.volume[lay.cells[c].idx()]
             } else {
                 let mut vol = 0.0;
                 for k in lay.cell_ptr[c] as usize..lay.cell_ptr[c + 1] as usize {
