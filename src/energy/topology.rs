@@ -502,7 +502,8 @@ mod tests {
     /// Random I → H, H → I and divisions on a generated aggregate: after
     /// each, the layers, face classes and living edges updated from the
     /// change log equal a full recomputation, and the topology rebuilt from the change log
-    /// equals a fresh build, as do the forces (bitwise).
+    /// equals a fresh build, as do the forces (bitwise), and so does the
+    /// semi-implicit step's layout (its per-cell corners kept across builds).
     #[test]
     fn incremental_layers_and_topology_equal_full_ones_after_random_rewrites() {
         let lambda = 2;
@@ -513,6 +514,8 @@ mod tests {
         mech.prepare(&t, &p);
         let mut living = crate::biology::LivingEdges::default();
         living.update(&t, lambda);
+        let mut lay = crate::integrate::semi_implicit::Layout::default();
+        lay.update(&t);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
         let (mut accepted, mut layer_changes, mut divisions, mut flips) = (0, 0, 0, 0);
         let mut undo = None;
@@ -594,6 +597,12 @@ mod tests {
             let eb = fresh.forces(&t, &p, &mut fb);
             assert_eq!(ea, eb);
             assert!(fa == fb, "forces after {accepted} rewrites");
+            lay.update(&t);
+            let mut fresh_lay = crate::integrate::semi_implicit::Layout::default();
+            fresh_lay.update(&t);
+            for ((name, x), (_, y)) in lay.arrays().iter().zip(fresh_lay.arrays()) {
+                assert!(*x == y, "layout {name} differs after {accepted} rewrites");
+            }
         }
         assert!(
             accepted >= 100 && divisions >= 2,
@@ -605,7 +614,12 @@ mod tests {
         assert!(flips >= 5, "living edges changed {flips} times");
         // Nearly every build read only the changes (the whole mesh again only
         // when the copies' pools outgrew twice the mesh, or the log was trimmed).
-        println!("{accepted} rewrites, {} full reads", mech.topo.full_reads);
+        println!(
+            "{accepted} rewrites, {} full reads, {} full cell reads of the layout",
+            mech.topo.full_reads,
+            lay.full_cell_reads()
+        );
+        assert!(lay.full_cell_reads() <= 1 + accepted as u64 / 20);
         assert!(
             mech.topo.full_reads <= 1 + accepted as u64 / 20,
             "{} full reads",

@@ -72,11 +72,128 @@ pub struct Layout {
     /// Per dof the G entries in its row: `(cell, index into g_row)`.
     pub(crate) vg_ptr: Vec<u32>,
     pub(crate) vg: Vec<(u32, u32)>,
-    // Scratch of `build`: layout face of each face slot, a marker per dof,
-    // one cell's dofs.
+    /// Per cell slot, kept across builds: its corners ([`CellCorners`]).
+    cells_cache: CellCorners,
+    // Scratch of `build`: the layout face of each face slot.
     face_index: Vec<u32>,
+}
+
+/// Per cell slot: its vertex slots, sorted and each once, and per corner of
+/// its faces (in the order of its faces and their loops) the place of the
+/// corner's vertex among them. Kept across topologies: an update reads again
+/// only the cells the mesh's change log names and the cells on the faces it
+/// names (a face's loop can change without its cells being logged); all of
+/// them for another mesh or a log that does not reach back. Pools grown to
+/// twice what the live cells use are compacted (copied, not read again).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct CellCorners {
+    /// The mesh's lineage and topology version it is for.
+    key: Option<(u64, u64)>,
+    /// Per cell slot `[verts start, len, local start, len]` into the pools.
+    span: Vec<[u32; 4]>,
+    verts: Vec<u32>,
+    local: Vec<u32>,
+    // Scratch: per cell slot whether to read it, per vertex slot a marker.
+    dirty: Vec<bool>,
     mark: Vec<u32>,
-    scratch: Vec<u32>,
+    /// Updates that read every cell.
+    pub(crate) full_reads: u64,
+}
+
+impl CellCorners {
+    fn update(&mut self, m: &crate::mesh::Mesh) {
+        let nc = m.cell_capacity();
+        let changes = self
+            .key
+            .and_then(|(lineage, version)| m.changes_since(lineage, version));
+        let old = self.span.len();
+        self.span.resize(nc, [0; 4]);
+        self.dirty.clear();
+        self.dirty.resize(nc, changes.is_none());
+        match changes {
+            Some(ch) => {
+                // Slots beyond the old capacity are new cells (logged too).
+                for d in &mut self.dirty[old.min(nc)..] {
+                    *d = true;
+                }
+                for c in ch.cells() {
+                    if let Some(d) = self.dirty.get_mut(c.idx()) {
+                        *d = true;
+                    }
+                }
+                for f in ch.faces() {
+                    if m.face_alive(f) {
+                        for &(c, _) in m.face_cells(f) {
+                            self.dirty[c.idx()] = true;
+                        }
+                    }
+                }
+            }
+            None => {
+                self.verts.clear();
+                self.local.clear();
+                self.full_reads += 1;
+            }
+        }
+        self.mark.clear();
+        self.mark.resize(m.vertex_capacity(), NONE);
+        for c in m.cells() {
+            if self.dirty[c.idx()] {
+                self.read(m, c);
+            }
+        }
+        self.key = Some((m.lineage(), m.topology_version()));
+        let used: usize = m.cells().map(|c| self.span[c.idx()][1] as usize).sum();
+        if self.verts.len() > 2 * used + 4096 {
+            self.compact(m);
+        }
+    }
+
+    /// The pools with only the live cells' spans, in slot order.
+    fn compact(&mut self, m: &crate::mesh::Mesh) {
+        let (mut verts, mut local) = (Vec::new(), Vec::new());
+        for c in m.cells() {
+            let [vs, vl, ls, ll] = self.span[c.idx()];
+            let s = [verts.len() as u32, vl, local.len() as u32, ll];
+            verts.extend_from_slice(&self.verts[vs as usize..(vs + vl) as usize]);
+            local.extend_from_slice(&self.local[ls as usize..(ls + ll) as usize]);
+            self.span[c.idx()] = s;
+        }
+        self.verts = verts;
+        self.local = local;
+    }
+
+    /// Read cell `c` from the mesh into the pools' ends.
+    fn read(&mut self, m: &crate::mesh::Mesh, c: CellId) {
+        let vs = self.verts.len();
+        for &(f, _) in m.cell_faces(c) {
+            for &v in m.face_vertices(f) {
+                if self.mark[v.idx()] == NONE {
+                    self.mark[v.idx()] = 0;
+                    self.verts.push(v.0);
+                }
+            }
+        }
+        self.verts[vs..].sort_unstable();
+        for (i, &v) in self.verts[vs..].iter().enumerate() {
+            self.mark[v as usize] = i as u32;
+        }
+        let ls = self.local.len();
+        for &(f, _) in m.cell_faces(c) {
+            for &v in m.face_vertices(f) {
+                self.local.push(self.mark[v.idx()]);
+            }
+        }
+        for &v in &self.verts[vs..] {
+            self.mark[v as usize] = NONE;
+        }
+        self.span[c.idx()] = [
+            vs as u32,
+            (self.verts.len() - vs) as u32,
+            ls as u32,
+            (self.local.len() - ls) as u32,
+        ];
+    }
 }
 
 impl Layout {
@@ -95,6 +212,44 @@ impl Layout {
         self.build(t, with_b);
         self.key = Some(key);
         true
+    }
+
+    /// Every array a build makes, by name (for tests: an updated layout
+    /// against a fresh one).
+    #[cfg(test)]
+    pub(crate) fn arrays(&self) -> Vec<(&'static str, String)> {
+        macro_rules! named {
+            ($($f:ident),*) => { vec![$((stringify!($f), format!("{:?}", self.$f))),*] };
+        }
+        named!(
+            dof_of_slot,
+            vertices,
+            faces,
+            face_ptr,
+            face_dof,
+            cells,
+            cell_ptr,
+            cell_face,
+            cell_sign,
+            edges,
+            edge_ends,
+            bcol_ptr,
+            brow,
+            face_pair_ptr,
+            face_pair,
+            edge_blocks,
+            g_ptr,
+            g_row,
+            g_corner,
+            vg_ptr,
+            vg
+        )
+    }
+
+    /// Cell reads of every cell so far (the rest read only the changes).
+    #[cfg(test)]
+    pub(crate) fn full_cell_reads(&self) -> u64 {
+        self.cells_cache.full_reads
     }
 
     /// Unique per build of the layout (0 before the first): structures
@@ -257,44 +412,26 @@ impl Layout {
         self.g_row.clear();
         self.g_corner.clear();
         self.g_ptr.push(0);
-        // Each cell's corners once (a marker per dof instead of sorting the
-        // corners of every face of the cell and searching them), sorted; each
-        // cell-face corner then finds its place through the marker.
-        let mut local = std::mem::take(&mut self.scratch);
-        let mut mark = std::mem::take(&mut self.mark);
-        mark.clear();
-        mark.resize(n, NONE);
-        for c in 0..self.cells.len() {
-            local.clear();
-            let (cs, ce) = (self.cell_ptr[c] as usize, self.cell_ptr[c + 1] as usize);
-            for k in cs..ce {
-                let f = self.cell_face[k] as usize;
-                for &d in &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize] {
-                    if mark[d as usize] == NONE {
-                        mark[d as usize] = 0;
-                        local.push(d);
-                    }
-                }
-            }
-            local.sort_unstable();
-            let start = self.g_row.len();
-            for (i, &d) in local.iter().enumerate() {
-                mark[d as usize] = (start + i) as u32;
-            }
-            self.g_row.extend_from_slice(&local);
-            for k in cs..ce {
-                let f = self.cell_face[k] as usize;
-                for &d in &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize] {
-                    self.g_corner.push(mark[d as usize]);
-                }
-            }
-            for &d in &local {
-                mark[d as usize] = NONE;
-            }
+        // Each cell's sorted vertex slots and its corners' places among them
+        // come from the per-cell cache, refreshed for the cells a change
+        // touched; the dofs number the live vertices in slot order, so a row
+        // of slots in order is a row of dofs in order.
+        self.cells_cache.update(m);
+        for &c in &self.cells {
+            let [vs, vl, ls, ll] = self.cells_cache.span[c.idx()];
+            let start = self.g_row.len() as u32;
+            self.g_row.extend(
+                self.cells_cache.verts[vs as usize..(vs + vl) as usize]
+                    .iter()
+                    .map(|&v| self.dof_of_slot[v as usize]),
+            );
+            self.g_corner.extend(
+                self.cells_cache.local[ls as usize..(ls + ll) as usize]
+                    .iter()
+                    .map(|&k| start + k),
+            );
             self.g_ptr.push(self.g_row.len() as u32);
         }
-        self.scratch = local;
-        self.mark = mark;
         offsets_by_key(n, self.g_row.iter().map(|&r| r as usize), &mut self.vg_ptr);
         let mut fill = self.vg_ptr.clone();
         self.vg.clear();
