@@ -495,6 +495,15 @@ impl Mechanics {
         self.buf.group_centre[q / 4].lane(q % 4)
     }
 
+    /// The vector area of face `f` (a live face of the prepared topology)
+    /// at the last evaluation into `buf` ([`Mechanics::forces_into`]), or at
+    /// the last one held here (`None`).
+    pub(crate) fn face_vec_area_of(&self, f: crate::mesh::FaceId, buf: Option<&Buffers>) -> Vec3 {
+        let q = self.topo.face_lane[self.topo.face_dense[f.idx()] as usize] as usize;
+        let a = buf.unwrap_or(&self.buf).group_vec_area[q / 4].lane(q % 4).0;
+        Vec3::new(a[0], a[1], a[2])
+    }
+
     /// The vector area of dense face `f` at the last evaluation.
     pub(crate) fn face_vec_area(&self, f: usize) -> V4 {
         let q = self.topo.face_lane[f] as usize;

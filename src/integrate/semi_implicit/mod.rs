@@ -316,7 +316,14 @@ impl Stepper {
         let pos = t.mesh.positions();
         self.old_pos.clear();
         self.old_pos.extend_from_slice(pos);
-        face_areas(lay, pos, &mut self.centres, &mut self.old_area);
+        if par.direct {
+            // The start's vector areas: the force evaluation's.
+            self.old_area.clear();
+            self.old_area
+                .extend(lay.faces.iter().map(|&f| mech.face_vec_area_of(f, None)));
+        } else {
+            face_areas(lay, pos, &mut self.centres, &mut self.old_area);
+        }
         self.stats.assembly_s += t1.elapsed().as_secs_f64();
         let mut dt = if ctl.dt > 0.0 { ctl.dt } else { dt0 };
         dt = dt.clamp(par.dt_min, par.dt_max);
@@ -516,13 +523,19 @@ impl Stepper {
         // A face whose vector area reversed; faces that were already tiny
         // (below (2 ℓ_th)²: shrinking triangles, fresh faces) are the
         // rearrangements' business, as in the explicit loop.
+        // (In direct mode from the evaluation at the end, below.)
         let small = (2.0 * par.l_th).powi(2);
-        for f in 0..lay.faces.len() {
-            let d = lay.face(f);
-            let (_, area) = fan_area(d.len(), |k| self.new_pos[d[k] as usize]);
-            if area.dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small {
-                self.stats.checks_s += tc.elapsed().as_secs_f64();
-                return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
+        let inverted = |f: usize, area: Vec3| {
+            area.dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small
+        };
+        if !par.direct {
+            for f in 0..lay.faces.len() {
+                let d = lay.face(f);
+                let (_, area) = fan_area(d.len(), |k| self.new_pos[d[k] as usize]);
+                if inverted(f, area) {
+                    self.stats.checks_s += tc.elapsed().as_secs_f64();
+                    return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
+                }
             }
         }
         // (The start's positions by unknown triple: `mat`'s, from `fill_g`.)
@@ -548,6 +561,12 @@ impl Stepper {
             self.end_forces
                 .resize(t.mesh.vertex_capacity(), Vec3::zeros());
             mech.forces_into(t, p, &mut self.end_forces, &mut self.end_buf);
+            for (f, &face) in lay.faces.iter().enumerate() {
+                if inverted(f, mech.face_vec_area_of(face, Some(&self.end_buf))) {
+                    self.stats.checks_s += tc.elapsed().as_secs_f64();
+                    return Err(Failure::Hard(format!("{face:?} would invert")));
+                }
+            }
         } else {
             face_areas(lay, pos, &mut self.centres, &mut self.new_area);
         }
