@@ -15,6 +15,13 @@
 // after checking that the CPU has it (`energy::v4::simd`).
 #![deny(unsafe_code)]
 
+/// For tests: `(name, Debug text)` of the named fields of `$s`, to compare an
+/// incrementally kept structure with a fresh one field by field.
+#[cfg(test)]
+macro_rules! debug_fields {
+    ($s:expr; $($f:ident),* $(,)?) => { vec![$((stringify!($f), format!("{:?}", $s.$f))),*] };
+}
+
 pub mod analysis;
 pub mod biology;
 pub mod energy;

@@ -499,15 +499,19 @@ impl Mechanics {
     /// at the last evaluation into `buf` ([`Mechanics::forces_into`]), or at
     /// the last one held here (`None`).
     pub(crate) fn face_vec_area_of(&self, f: crate::mesh::FaceId, buf: Option<&Buffers>) -> Vec3 {
-        let q = self.topo.face_lane[self.topo.face_dense[f.idx()] as usize] as usize;
-        let a = buf.unwrap_or(&self.buf).group_vec_area[q / 4].lane(q % 4).0;
-        Vec3::new(a[0], a[1], a[2])
+        let dense = self.topo.face_dense[f.idx()] as usize;
+        self.vec_area_in(buf.unwrap_or(&self.buf), dense).to3()
     }
 
     /// The vector area of dense face `f` at the last evaluation.
     pub(crate) fn face_vec_area(&self, f: usize) -> V4 {
+        self.vec_area_in(&self.buf, f)
+    }
+
+    /// The vector area of dense face `f` in the buffers `buf`.
+    fn vec_area_in(&self, buf: &Buffers, f: usize) -> V4 {
         let q = self.topo.face_lane[f] as usize;
-        self.buf.group_vec_area[q / 4].lane(q % 4)
+        buf.group_vec_area[q / 4].lane(q % 4)
     }
 
     /// The volume gradient `∂V_f/∂r_j` of dense face `f` at each of its

@@ -462,10 +462,8 @@ mod tests {
 
     /// Every array a build makes (not the key, not the scratch), by name.
     fn arrays(t: &Topology) -> Vec<(&'static str, String)> {
-        macro_rules! named {
-            ($($f:ident),*) => { vec![$((stringify!($f), format!("{:?}", t.$f))),*] };
-        }
-        named!(
+        debug_fields!(
+            t;
             face_ptr,
             corner_vertex,
             groups,

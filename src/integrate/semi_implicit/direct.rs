@@ -408,17 +408,11 @@ impl Direct {
     /// `D`'s block `(a, b)` (zero where `a` and `b` lie in different
     /// clusters; for tests).
     pub fn block(&self, a: u32, b: u32) -> Matrix3<f64> {
-        let c = self.cl.of[a as usize];
-        if c != self.cl.of[b as usize] {
+        if self.cl.of[a as usize] != self.cl.of[b as usize] {
             return Matrix3::zeros();
         }
-        let c = c as usize;
-        let m = 3 * self.cl.size(c);
-        let (pa, pb) = (
-            3 * self.cl.loc[a as usize] as usize,
-            3 * self.cl.loc[b as usize] as usize,
-        );
-        Matrix3::from_fn(|r, s| self.blk[self.blk_ptr[c] + (pb + s) * m + pa + r])
+        let (at, m) = self.off(a, b);
+        Matrix3::from_fn(|r, s| self.blk[at + s * m + r])
     }
 
     /// The per-trial part: `D'⁻¹` and `S` for the step's `shift = 1/dt`.

@@ -218,10 +218,8 @@ impl Layout {
     /// against a fresh one).
     #[cfg(test)]
     pub(crate) fn arrays(&self) -> Vec<(&'static str, String)> {
-        macro_rules! named {
-            ($($f:ident),*) => { vec![$((stringify!($f), format!("{:?}", self.$f))),*] };
-        }
-        named!(
+        debug_fields!(
+            self;
             dof_of_slot,
             vertices,
             faces,

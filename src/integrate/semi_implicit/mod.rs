@@ -519,25 +519,6 @@ impl Stepper {
                 self.new_pos.push(pos[v.idx()]);
             }
         }
-        let pos = t.mesh.positions();
-        // A face whose vector area reversed; faces that were already tiny
-        // (below (2 ℓ_th)²: shrinking triangles, fresh faces) are the
-        // rearrangements' business, as in the explicit loop.
-        // (In direct mode from the evaluation at the end, below.)
-        let small = (2.0 * par.l_th).powi(2);
-        let inverted = |f: usize, area: Vec3| {
-            area.dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small
-        };
-        if !par.direct {
-            for f in 0..lay.faces.len() {
-                let d = lay.face(f);
-                let (_, area) = fan_area(d.len(), |k| self.new_pos[d[k] as usize]);
-                if inverted(f, area) {
-                    self.stats.checks_s += tc.elapsed().as_secs_f64();
-                    return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
-                }
-            }
-        }
         // (The start's positions by unknown triple: `mat`'s, from `fill_g`.)
         let old = &self.mat.dof_pos;
         for &[a, b] in &lay.edge_ends {
@@ -554,21 +535,33 @@ impl Stepper {
                 )));
             }
         }
-        // The cells' volumes at the end: from the direct step's evaluation
-        // there, which computes them anyway; else as the energy does (about
-        // the vertex mean).
+        // The faces' vector areas and the cells' volumes at the end: from the
+        // direct step's evaluation there, which computes them anyway; else as
+        // the energy does (fans about the face centres, volumes about the
+        // vertex mean).
+        let pos = t.mesh.positions();
         if par.direct {
             self.end_forces
                 .resize(t.mesh.vertex_capacity(), Vec3::zeros());
             mech.forces_into(t, p, &mut self.end_forces, &mut self.end_buf);
-            for (f, &face) in lay.faces.iter().enumerate() {
-                if inverted(f, mech.face_vec_area_of(face, Some(&self.end_buf))) {
-                    self.stats.checks_s += tc.elapsed().as_secs_f64();
-                    return Err(Failure::Hard(format!("{face:?} would invert")));
-                }
-            }
+            self.new_area.clear();
+            self.new_area.extend(
+                lay.faces
+                    .iter()
+                    .map(|&f| mech.face_vec_area_of(f, Some(&self.end_buf))),
+            );
         } else {
             face_areas(lay, pos, &mut self.centres, &mut self.new_area);
+        }
+        // A face whose vector area reversed; faces that were already tiny
+        // (below (2 ℓ_th)²: shrinking triangles, fresh faces) are the
+        // rearrangements' business, as in the explicit loop.
+        let small = (2.0 * par.l_th).powi(2);
+        for f in 0..lay.faces.len() {
+            if self.new_area[f].dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small {
+                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
+            }
         }
         let mut o = Vec3::zeros();
         if !par.direct {
@@ -695,12 +688,8 @@ fn face_areas(lay: &Layout, pos: &[Vec3], centres: &mut Vec<Vec3>, areas: &mut V
 /// The centre (vertex mean) and vector area (fan about it) of layout face `f`.
 fn face_area(lay: &Layout, pos: &[Vec3], f: usize) -> (Vec3, Vec3) {
     let d = lay.face(f);
-    fan_area(d.len(), |k| pos[lay.vertices[d[k] as usize].idx()])
-}
-
-/// The centre and vector area of the polygon with `n` corners at `at(k)`.
-#[inline]
-fn fan_area(n: usize, at: impl Fn(usize) -> Vec3) -> (Vec3, Vec3) {
+    let n = d.len();
+    let at = |k: usize| pos[lay.vertices[d[k] as usize].idx()];
     let mut c = Vec3::zeros();
     for k in 0..n {
         c += at(k);
