@@ -116,6 +116,30 @@ fn a_growing_run_writes_every_output_file() {
     // Each division adds one cell (generated start: cells − divisions cells).
     let first: Vec<&str> = ts.lines().nth(1).unwrap().split(',').collect();
     assert_eq!(first[1].parse::<u64>().unwrap() + divisions, cells);
+    // start.json: the generated start, its size, and its relaxation to rest.
+    let start: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("start.json")).unwrap()).unwrap();
+    assert_eq!(start["source"]["generated"]["cells"], 50, "{start}");
+    assert_eq!(
+        start["source"]["generated"]["seed"], summary["seed"],
+        "{start}"
+    );
+    assert_eq!(
+        start["cells"].as_u64().unwrap(),
+        first[1].parse::<u64>().unwrap()
+    );
+    let relax = &start["relaxation"];
+    let criterion = relax["max_force_criterion"].as_f64().unwrap();
+    let r = &relax["report"];
+    let (before, after) = (
+        r["max_force_before"].as_f64().unwrap(),
+        r["max_force"].as_f64().unwrap(),
+    );
+    assert!(after < before, "{start}");
+    if r["reached"].as_bool().unwrap() {
+        assert!(after <= criterion, "{start}");
+    }
+    assert!(r["steps"].as_u64().unwrap() > 0, "{start}");
     for key in [
         "v",
         "S",

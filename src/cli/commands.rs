@@ -92,6 +92,14 @@ fn ext(path: &Path) -> Option<String> {
 /// The starting tissue of a configuration: a generated aggregate (relaxed to
 /// rest unless `mesh.relax = false`) or the mesh file as given.
 pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
+    initial_mesh_with_report(cfg).map(|(m, _)| m)
+}
+
+/// [`initial_mesh`] with the relaxation's report (`None`: a mesh file, or
+/// `mesh.relax = false`).
+pub fn initial_mesh_with_report(
+    cfg: &Config,
+) -> Result<(Mesh, Option<spheroid::relax::RelaxReport>), Failure> {
     match &cfg.mesh.initial {
         InitialMesh::Generate => {
             let m = spheroid::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
@@ -101,12 +109,43 @@ pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
                 ))
             })?;
             if !cfg.mesh.relax {
-                return Ok(m);
+                return Ok((m, None));
             }
-            relax_mesh(m, cfg, cfg.mesh.relax_max_force).map(|(m, _)| m)
+            relax_mesh(m, cfg, cfg.mesh.relax_max_force).map(|(m, r)| (m, Some(r)))
         }
-        InitialMesh::File(p) => Ok(read_mesh(p)?),
+        InitialMesh::File(p) => Ok((read_mesh(p)?, None)),
     }
+}
+
+/// `start.json` of a new run in `folder`: where its start `m` came from (a
+/// generated aggregate with its seed and its relaxation's report, or the
+/// mesh file) and its size.
+pub fn write_start(
+    cfg: &Config,
+    m: &Mesh,
+    report: Option<spheroid::relax::RelaxReport>,
+    folder: &RunFolder,
+) -> Result<(), Failure> {
+    let source = match &cfg.mesh.initial {
+        InitialMesh::Generate => serde_json::json!({
+            "generated": { "cells": cfg.mesh.cells, "seed": cfg.seed },
+        }),
+        InitialMesh::File(p) => serde_json::json!({ "file": p.display().to_string() }),
+    };
+    let start = serde_json::json!({
+        "source": source,
+        "cells": m.n_cells(),
+        "vertices": m.n_vertices(),
+        "relaxation": report.map(|r| serde_json::json!({
+            "max_force_criterion": cfg.mesh.relax_max_force,
+            "report": r,
+        })),
+    });
+    let text = serde_json::to_string_pretty(&start).expect("start.json") + "\n";
+    folder
+        .write("start.json", text.as_bytes())
+        .with_context(|| format!("{}: cannot write", folder.path("start.json").display()))
+        .map_err(Failure::Other)
 }
 
 /// Relax a mesh to rest under the mechanics of `cfg` ([`crate::relax`]).
@@ -209,7 +248,7 @@ fn run(
     let origin = config.map_or("configuration".to_string(), |p| p.display().to_string());
     cfg.check_memory(None, None, &origin)?;
     let pool = pool(threads)?;
-    let mesh = initial_mesh(&cfg)?;
+    let (mesh, relaxation) = initial_mesh_with_report(&cfg)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
     let scheme = cfg.scheme();
     if scheme.is_implicit() {
@@ -222,6 +261,7 @@ fn run(
         .write("config.toml", cfg.to_toml_string().as_bytes())
         .with_context(|| format!("{}: cannot write config.toml", out.display()))
         .map_err(Failure::Other)?;
+    write_start(&cfg, &mesh, relaxation, &folder)?;
     let (sim, _) = Simulation::begin(&cfg, mesh);
     let mut state = RunState::new(cfg, sim);
     drive(&mut state, &folder, threads, quiet, &pool)
