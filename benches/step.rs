@@ -1,6 +1,9 @@
 //! One explicit step (forces + update) at several spheroid sizes, and one
 //! whole step of the run loop (`Simulation::step`: forces, move, growth,
-//! tensions, rearrangements, divisions) on relaxed generated spheroids.
+//! tensions, rearrangements, divisions) on relaxed generated spheroids and,
+//! with `SPHEROID_BENCH_RUN=DIR` (a run folder with a checkpoint, e.g. the
+//! README's `spheroid run --out runs/demo`, the published growth to 2000
+//! cells), from that grown state.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::Explicit;
@@ -79,6 +82,33 @@ fn bench_run_step(c: &mut Criterion) {
             g.bench_function(id, |b| {
                 b.iter_custom(|iters| {
                     let mut sim = warm.clone();
+                    sim.set_parallel(threads > 1);
+                    pool.install(|| {
+                        let start = std::time::Instant::now();
+                        for _ in 0..iters {
+                            sim.step(&p).expect("step");
+                        }
+                        start.elapsed()
+                    })
+                })
+            });
+        }
+    }
+    // From a grown state (a run folder's checkpoint), as a study's run
+    // steps at that size: its own configuration, tensions and V0.
+    if let Some(dir) = std::env::var_os("SPHEROID_BENCH_RUN") {
+        let dir = std::path::PathBuf::from(dir);
+        let state = spheroid::run::RunState::load(&dir)
+            .unwrap_or_else(|e| panic!("SPHEROID_BENCH_RUN={}: {e}", dir.display()));
+        let p = state.params();
+        let grown = state.sim;
+        let name = format!("grown{}cells", grown.tissue.mesh.n_cells());
+        for threads in [1usize, 2] {
+            let pool = spheroid::sys::thread_pool(threads).unwrap();
+            let id = BenchmarkId::new(format!("{threads}thread"), &name);
+            g.bench_function(id, |b| {
+                b.iter_custom(|iters| {
+                    let mut sim = grown.clone();
                     sim.set_parallel(threads > 1);
                     pool.install(|| {
                         let start = std::time::Instant::now();
