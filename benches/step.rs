@@ -65,6 +65,33 @@ fn relaxed_run(n: usize) -> (spheroid::sim::Simulation, spheroid::sim::SimParams
     spheroid::sim::Simulation::begin(&cfg, m)
 }
 
+/// `run_step/{1,2}thread/NAME`: whole run-loop steps from `sim`, each sample
+/// from a fresh copy of it.
+fn bench_steps_from(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    start: &spheroid::sim::Simulation,
+    p: &spheroid::sim::SimParams,
+) {
+    for threads in [1usize, 2] {
+        let pool = spheroid::sys::thread_pool(threads).unwrap();
+        let id = BenchmarkId::new(format!("{threads}thread"), name);
+        g.bench_function(id, |b| {
+            b.iter_custom(|iters| {
+                let mut sim = start.clone();
+                sim.set_parallel(threads > 1);
+                pool.install(|| {
+                    let t0 = std::time::Instant::now();
+                    for _ in 0..iters {
+                        sim.step(p).expect("step");
+                    }
+                    t0.elapsed()
+                })
+            })
+        });
+    }
+}
+
 fn bench_run_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("run_step");
     g.sample_size(20);
@@ -76,23 +103,7 @@ fn bench_run_step(c: &mut Criterion) {
             warm.step(&p).expect("step");
         }
         let name = format!("{}cells", warm.tissue.mesh.n_cells());
-        for threads in [1usize, 2] {
-            let pool = spheroid::sys::thread_pool(threads).unwrap();
-            let id = BenchmarkId::new(format!("{threads}thread"), &name);
-            g.bench_function(id, |b| {
-                b.iter_custom(|iters| {
-                    let mut sim = warm.clone();
-                    sim.set_parallel(threads > 1);
-                    pool.install(|| {
-                        let start = std::time::Instant::now();
-                        for _ in 0..iters {
-                            sim.step(&p).expect("step");
-                        }
-                        start.elapsed()
-                    })
-                })
-            });
-        }
+        bench_steps_from(&mut g, &name, &warm, &p);
     }
     // From a grown state (a run folder's checkpoint), as a study's run
     // steps at that size: its own configuration, tensions and V0.
@@ -101,25 +112,8 @@ fn bench_run_step(c: &mut Criterion) {
         let state = spheroid::run::RunState::load(&dir)
             .unwrap_or_else(|e| panic!("SPHEROID_BENCH_RUN={}: {e}", dir.display()));
         let p = state.params();
-        let grown = state.sim;
-        let name = format!("grown{}cells", grown.tissue.mesh.n_cells());
-        for threads in [1usize, 2] {
-            let pool = spheroid::sys::thread_pool(threads).unwrap();
-            let id = BenchmarkId::new(format!("{threads}thread"), &name);
-            g.bench_function(id, |b| {
-                b.iter_custom(|iters| {
-                    let mut sim = grown.clone();
-                    sim.set_parallel(threads > 1);
-                    pool.install(|| {
-                        let start = std::time::Instant::now();
-                        for _ in 0..iters {
-                            sim.step(&p).expect("step");
-                        }
-                        start.elapsed()
-                    })
-                })
-            });
-        }
+        let name = format!("grown{}cells", state.sim.tissue.mesh.n_cells());
+        bench_steps_from(&mut g, &name, &state.sim, &p);
     }
     g.finish();
 }

@@ -7,10 +7,5 @@
 # Usage (from this folder): session8.sh BIN OUTDIR "SEEDS"   (rows appended to OUTDIR/results.csv)
 source preamble.sh
 for seed in $SEEDS; do
-  row s8_implicit 100 $seed 1e-3 --set integrator.kind=implicit
-  row s8_explicit 100 $seed 1e-3
-  row s8_implicit 1000 $seed 1e-3 --set integrator.kind=implicit
-  row s8_explicit 1000 $seed 5e-4
-  row s8_implicit 10000 $seed 1e-3 --set integrator.kind=implicit
-  row s8_explicit 10000 $seed 2.5e-5
+  pairs $seed s8_
 done

@@ -11,10 +11,5 @@ for seed in $SEEDS; do
   T=0.001 row fixed_implicit 10000 $seed 1e-3 --set integrator.kind=implicit
   T=0.001 row fixed_explicit 10000 $seed 2.5e-5
   T=4
-  row implicit 100 $seed 1e-3 --set integrator.kind=implicit
-  row explicit 100 $seed 1e-3
-  row implicit 1000 $seed 1e-3 --set integrator.kind=implicit
-  row explicit 1000 $seed 5e-4
-  row implicit 10000 $seed 1e-3 --set integrator.kind=implicit
-  row explicit 10000 $seed 2.5e-5
+  pairs $seed ""
 done
