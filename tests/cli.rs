@@ -138,6 +138,8 @@ fn a_growing_run_writes_every_output_file() {
     assert!(after < before, "{start}");
     if r["reached"].as_bool().unwrap() {
         assert!(after <= criterion, "{start}");
+    } else {
+        assert!(after <= spheroid::relax::DEFAULT_ACCEPT_FORCE, "{start}");
     }
     assert!(r["steps"].as_u64().unwrap() > 0, "{start}");
     for key in [
