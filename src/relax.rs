@@ -148,6 +148,9 @@ pub fn relaxation_params(p: &SimParams) -> SimParams {
     q.proliferation.division_volume = f64::INFINITY;
     q.activity.sigma = 0.0;
     q.scheme = crate::integrate::Scheme::Explicit;
+    // The relaxed mesh is compacted at the end; its trajectory keeps the
+    // start's numbering.
+    q.renumber_every = 0;
     q
 }
 

@@ -58,6 +58,9 @@ pub struct SimParams {
     pub dt: f64,
     /// Explicit Euler or a semi-implicit step, with its solver or parameters.
     pub scheme: Scheme,
+    /// Steps between spatial renumberings of the tissue
+    /// ([`Simulation::renumber_spatially`]; 0: never).
+    pub renumber_every: u64,
 }
 
 impl SimParams {
@@ -73,6 +76,7 @@ impl SimParams {
             plane: c.division.plane,
             dt: c.integrator.dt,
             scheme: c.scheme(),
+            renumber_every: c.mesh.renumber_every,
         }
     }
 }
@@ -491,6 +495,25 @@ impl Simulation {
         }
     }
 
+    /// Store the tissue along a space-filling curve for memory locality
+    /// ([`Tissue::renumber_spatially`]), with the error controller's warm
+    /// start carried to the new vertex handles. Every cache rebuilds from the
+    /// renumbered mesh, as after loading a checkpoint. The run calls it every
+    /// `mesh.renumber_every` steps ([`SimParams::renumber_every`]).
+    pub fn renumber_spatially(&mut self) {
+        let r = self.tissue.renumber_spatially();
+        if let Some(ctl) = self.controller.as_mut().filter(|c| !c.warm.is_empty()) {
+            let mut warm = vec![[0.0; 3]; self.tissue.mesh.vertex_capacity()];
+            for (old, new) in r.vertex.iter().enumerate() {
+                if let (Some(new), Some(w)) = (new, ctl.warm.get(old)) {
+                    warm[new.idx()] = *w;
+                }
+            }
+            ctl.warm = warm;
+        }
+        self.read_through = self.tissue.mesh.topology_version();
+    }
+
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
     pub fn set_parallel(&mut self, on: bool) {
         self.mech.parallel = on;
@@ -677,6 +700,9 @@ impl Simulation {
         self.counters.h_to_i += rep.h_to_i as u64;
         self.counters.rejected_transitions += rep.rejected as u64;
         self.counters.steps += 1;
+        if p.renumber_every > 0 && self.counters.steps.is_multiple_of(p.renumber_every) {
+            self.renumber_spatially();
+        }
         Ok(())
     }
 }

@@ -180,4 +180,49 @@ impl Tissue {
     pub fn edge_age(&self, e: EdgeId) -> f64 {
         self.time - self.edge_birth[e.idx()]
     }
+    /// Store the mesh along a space-filling curve ([`crate::mesh::morton_order`]
+    /// and [`Mesh::renumbered`]) for memory locality, and carry every
+    /// property along: the same tissue, other handles for its vertices, edges
+    /// and faces (the cells keep theirs when no cell slot is dead, as in a
+    /// simulation). The layers and face classes move as they are; their next
+    /// update starts from scratch (a new mesh lineage), which gives the same
+    /// result. Returns the maps old slot → new handle.
+    pub fn renumber_spatially(&mut self) -> crate::mesh::Renumbering {
+        self.sync_capacity();
+        self.face_class
+            .resize(self.mesh.face_capacity(), FaceClass::Bulk);
+        let (vs, es, fs) = crate::mesh::morton_order(&self.mesh);
+        let (mesh, r) = self.mesh.renumbered(&vs, &es, &fs);
+        fn carry<T: Clone, I: Copy>(
+            map: &[Option<I>],
+            idx: impl Fn(I) -> usize,
+            len: usize,
+            old: &[T],
+            fill: T,
+        ) -> Vec<T> {
+            let mut new = vec![fill; len];
+            for (o, n) in map.iter().enumerate() {
+                if let Some(n) = n {
+                    new[idx(*n)] = old[o].clone();
+                }
+            }
+            new
+        }
+        let (ne, nf, nc) = (
+            mesh.edge_capacity(),
+            mesh.face_capacity(),
+            mesh.cell_capacity(),
+        );
+        self.edge_tension = carry(&r.edge, |e| e.idx(), ne, &self.edge_tension, 0.0);
+        self.edge_birth = carry(&r.edge, |e| e.idx(), ne, &self.edge_birth, 0.0);
+        self.face_birth = carry(&r.face, |f| f.idx(), nf, &self.face_birth, 0.0);
+        self.face_class = carry(&r.face, |f| f.idx(), nf, &self.face_class, FaceClass::Bulk);
+        self.target_volume = carry(&r.cell, |c| c.idx(), nc, &self.target_volume, 1.0);
+        self.growing = carry(&r.cell, |c| c.idx(), nc, &self.growing, false);
+        self.layer = carry(&r.cell, |c| c.idx(), nc, &self.layer, Layer::NONE);
+        self.mesh = mesh;
+        self.layers_for = None;
+        self.layer_version += 1;
+        r
+    }
 }

@@ -46,7 +46,13 @@ const ACTIVE: [&str; 4] = [
 #[test]
 fn one_and_two_threads_give_the_same_run() {
     let tmp = tempfile::tempdir().unwrap();
-    let mut sets = vec!["mesh.cells=800", "run.t_max=0.25", "seed=5"];
+    // Two spatial renumberings within the 250 steps.
+    let mut sets = vec![
+        "mesh.cells=800",
+        "run.t_max=0.25",
+        "seed=5",
+        "mesh.renumber_every=100",
+    ];
     sets.extend(ACTIVE);
     let (a, b) = (tmp.path().join("t1"), tmp.path().join("t2"));
     run(&a, "1", &sets);

@@ -24,6 +24,9 @@ fn args(kind: &str) -> Vec<String> {
         "proliferation.k0=0.5",
         "run.checkpoint_every=0.5",
         "run.output_every=1",
+        // Spatial renumberings between the checkpoints too (every 0.2 τ of
+        // explicit Euler).
+        "mesh.renumber_every=200",
     ]
     .iter()
     .chain(per_kind)

@@ -18,6 +18,7 @@
 //! | `mesh.cells` | `50` | cell count of a generated aggregate (only with `"generate"`) | integer ≥ 1 |
 //! | `mesh.relax` | `true` | relax a generated aggregate to mechanical rest before the run (biology off, rearrangements on; see `crate::relax`); a mesh file is used as given | boolean |
 //! | `mesh.relax_max_force` | `0.5` | rest criterion of that relaxation: the largest vertex force | `Γ0 ℓ`, > 0 |
+//! | `mesh.renumber_every` | `10000` | steps between spatial renumberings of the tissue: its vertices, edges and faces are stored again along a Z-order curve for memory locality (the same tissue, other handles; cells keep theirs); part of the dynamics' definition, so a seed fixes the run with it; 0 = never | integer ≥ 0 |
 //! | `mechanics.kappa_v` | `100.0` | volume stiffness κ_V in `κ_V Σ (V − V0)²` | `Γ0 ℓ⁻⁴`, ≥ 0 |
 //! | `mechanics.gamma_surface` | `1.0` | Γ: tension of exterior faces (spheroid surface tension) | `Γ0`, ≥ 0 |
 //! | `mechanics.gamma_lni` | `9.0` | Γ_LNI: tension of faces between a living and a necrotic cell | `Γ0`, ≥ 0 |
@@ -184,6 +185,18 @@ pub struct MeshConfig {
     pub relax: bool,
     /// The rest criterion: the largest vertex force after relaxation.
     pub relax_max_force: f64,
+    /// Steps between spatial renumberings of the tissue (0: never).
+    /// (Defaulted when absent, so checkpoints written before the key existed
+    /// still load.)
+    #[serde(default = "default_renumber_every")]
+    pub renumber_every: u64,
+}
+
+/// `mesh.renumber_every`'s default.
+pub const DEFAULT_RENUMBER_EVERY: u64 = 10_000;
+
+fn default_renumber_every() -> u64 {
+    DEFAULT_RENUMBER_EVERY
 }
 
 /// Where the starting tissue comes from. In TOML: the string `"generate"` or a

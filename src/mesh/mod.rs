@@ -11,10 +11,12 @@
 
 pub mod geometry;
 mod ids;
+mod order;
 mod store;
 mod validate;
 
 pub use ids::{CellId, EdgeId, FaceId, Region, Sign, VertexId};
+pub use order::morton_order;
 pub use store::{Changes, Edge, Mesh, Renumbering, Vec3};
 pub use validate::{validate, validate_scope, validate_with, Entity, Scope, ValidateOptions};
 

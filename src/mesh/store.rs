@@ -970,14 +970,55 @@ impl Mesh {
     /// Renumber every element densely (live elements keep their relative order).
     /// Returns the maps old slot → new handle, for property arrays.
     pub fn compact(&self) -> (Mesh, Renumbering) {
+        let vs: Vec<VertexId> = self.vertices().collect();
+        let es: Vec<EdgeId> = self.edges().collect();
+        let fs: Vec<FaceId> = self.faces().collect();
+        self.rebuilt_in_order(&vs, &es, &fs)
+    }
+
+    /// The same tissue with its vertices, edges and faces stored densely in
+    /// the given orders (each a permutation of the live elements); the cells
+    /// keep their relative order, so with no dead cell slot (a simulation
+    /// never removes a cell) every cell keeps its handle. Unlike
+    /// [`Mesh::compact`], the copy continues this mesh's topology versions
+    /// (one past it, with a new lineage and an empty change log), so every
+    /// cache keyed on the version alone sees a new topology. Returns the maps
+    /// old slot → new handle, for property arrays.
+    pub fn renumbered(
+        &self,
+        vertices: &[VertexId],
+        edges: &[EdgeId],
+        faces: &[FaceId],
+    ) -> (Mesh, Renumbering) {
+        assert!(
+            vertices.len() == self.n_vertices()
+                && edges.len() == self.n_edges()
+                && faces.len() == self.n_faces(),
+            "a renumbering lists every live element once"
+        );
+        let (mut m, r) = self.rebuilt_in_order(vertices, edges, faces);
+        m.topology_version = self.topology_version + 1;
+        m.changes = ChangeLog::default();
+        m.changes.from = m.topology_version;
+        (m, r)
+    }
+
+    fn rebuilt_in_order(
+        &self,
+        vertices: &[VertexId],
+        edges: &[EdgeId],
+        faces: &[FaceId],
+    ) -> (Mesh, Renumbering) {
         let mut r = Renumbering::default();
         let mut m = Mesh::new();
         r.vertex = vec![None; self.vertex_capacity()];
-        for v in self.vertices() {
+        for &v in vertices {
+            assert!(self.vertex_alive(v) && r.vertex[v.idx()].is_none());
             r.vertex[v.idx()] = Some(m.add_vertex(self.pos(v)));
         }
         r.edge = vec![None; self.edge_capacity()];
-        for e in self.edges() {
+        for &e in edges {
+            assert!(self.edge_alive(e) && r.edge[e.idx()].is_none());
             let ed = self.edge(e);
             r.edge[e.idx()] = Some(m.add_edge(
                 r.vertex[ed.tail.idx()].unwrap(),
@@ -985,7 +1026,8 @@ impl Mesh {
             ));
         }
         r.face = vec![None; self.face_capacity()];
-        for f in self.faces() {
+        for &f in faces {
+            assert!(self.face_alive(f) && r.face[f.idx()].is_none());
             let l = self
                 .face_edges(f)
                 .iter()
@@ -1006,7 +1048,8 @@ impl Mesh {
     }
 }
 
-/// Old slot → new handle maps produced by [`Mesh::compact`].
+/// Old slot → new handle maps produced by [`Mesh::compact`] and
+/// [`Mesh::renumbered`].
 #[derive(Clone, Debug, Default)]
 pub struct Renumbering {
     pub vertex: Vec<Option<VertexId>>,
