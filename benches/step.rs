@@ -3,7 +3,8 @@
 //! tensions, rearrangements, divisions) on relaxed generated spheroids and,
 //! with `SPHEROID_BENCH_RUN=DIR` (a run folder with a checkpoint, e.g. the
 //! README's `spheroid run --out runs/demo`, the published growth to 2000
-//! cells), from that grown state.
+//! cells), from that grown state, and from the same state renumbered along
+//! the Z-order curve (`mesh.renumber_every`).
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::Explicit;
@@ -114,6 +115,12 @@ fn bench_run_step(c: &mut Criterion) {
         let p = state.params();
         let name = format!("grown{}cells", state.sim.tissue.mesh.n_cells());
         bench_steps_from(&mut g, &name, &state.sim, &p);
+        // The same state renumbered along the Z-order curve, as the run
+        // loop does every `mesh.renumber_every` steps: side by side with
+        // the grown numbering.
+        let mut renumbered = state.sim.clone();
+        renumbered.renumber_spatially();
+        bench_steps_from(&mut g, &format!("{name}_renumbered"), &renumbered, &p);
     }
     g.finish();
 }

@@ -72,6 +72,11 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
         c.mesh.relax_max_force,
         spheroid::relax::RelaxOptions::default().max_force
     );
+    assert_eq!(
+        c.mesh.renumber_every,
+        spheroid::io::config::DEFAULT_RENUMBER_EVERY
+    );
+    assert_eq!(c.mesh.renumber_every, 10_000);
     assert_eq!(c.mechanics.kappa_v, 100.0);
     assert_eq!(c.mechanics.gamma_surface, 1.0);
     assert_eq!(c.mechanics.gamma_lni, 9.0);

@@ -487,6 +487,11 @@ fn the_direct_matrix_keeps_b_inside_clusters_and_the_edge_diagonal_elsewhere() {
 /// equals the reference assembly `fill_within` block for block, and its
 /// solve — Woodbury with CG on `S` — equals the dense inverse of
 /// `I/dt + D + 2κGGᵀ` (to CG's tolerance), with clusters of several vertices.
+/// One `Direct` goes through several partitions of the same layout (its
+/// partition's part of the pattern rebuilt, the layout's kept): clusters of
+/// two and more vertices, a chain of four whose end cells share no vertex
+/// (entries of `S` outside the vertex-sharing pattern), every vertex alone,
+/// and the first again.
 #[test]
 fn the_direct_solve_equals_the_dense_inverse_of_its_matrix() {
     let t = small();
@@ -499,10 +504,6 @@ fn the_direct_solve_equals_the_dense_inverse_of_its_matrix() {
     lay.update(&t);
     let (_, ends) = lay.edges();
     let n = lay.vertices().len();
-    // Three clusters: the ends of edges 0 and 1 (merged if they share a
-    // vertex) and of a third edge far from them.
-    let mut roots: Vec<u32> = (0..n as u32).collect();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
     fn find(p: &mut [u32], x: u32) -> u32 {
         if p[x as usize] == x {
             x
@@ -512,50 +513,93 @@ fn the_direct_solve_equals_the_dense_inverse_of_its_matrix() {
             r
         }
     }
-    for k in [0, 1, ends.len() / 2] {
-        let [a, b] = ends[k];
-        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-        parent[ra.max(rb) as usize] = ra.min(rb);
-    }
-    for i in 0..n as u32 {
-        roots[i as usize] = find(&mut parent, i);
-    }
-    let multi = (0..n).filter(|&i| roots[i] as usize != i).count();
-    assert!(multi >= 2, "the test needs clusters");
-    let mut reference = StepMatrix::default();
-    reference.fill_within(&lay, &t, &p, pieces, Some(&roots));
+    // The roots of the clusters joined by the given edges.
+    let partition = |edges: &[usize]| -> Vec<u32> {
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        for &k in edges {
+            let [a, b] = ends[k];
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            parent[ra.max(rb) as usize] = ra.min(rb);
+        }
+        (0..n as u32).map(|i| find(&mut parent, i)).collect()
+    };
+    // Three clusters: the ends of edges 0 and 1 (merged if they share a
+    // vertex) and of a third edge far from them.
+    let first = partition(&[0, 1, ends.len() / 2]);
+    // A chain of three edges a–b–c–d.
+    let chain = {
+        let next = |k: usize, at: u32| {
+            (0..ends.len())
+                .find(|&j| j != k && ends[j].contains(&at))
+                .unwrap()
+        };
+        let e0 = ends.len() / 3;
+        let [_, b] = ends[e0];
+        let e1 = next(e0, b);
+        let c = if ends[e1][0] == b {
+            ends[e1][1]
+        } else {
+            ends[e1][0]
+        };
+        let e2 = next(e1, c);
+        partition(&[e0, e1, e2])
+    };
+    let lone: Vec<u32> = (0..n as u32).collect();
     let mut mat = StepMatrix::default();
     mat.fill_g(&lay, &t, &p);
+    let g = mat.dense_g(&lay);
     let mut direct = semi_implicit::Direct::default();
-    direct.assemble(&lay, &mat, &t, &p, pieces, &roots);
-    let close = |x: nalgebra::Matrix3<f64>, y: nalgebra::Matrix3<f64>| {
-        (x - y).amax() <= 1e-12 * (1.0 + y.amax())
-    };
-    for i in 0..n as u32 {
-        for j in 0..n as u32 {
-            if roots[i as usize] == roots[j as usize] {
-                assert!(
-                    close(direct.block(i, j), reference.b_block(&lay, i, j)),
-                    "block ({i}, {j}) differs from fill_within's"
-                );
-            } else {
-                assert_eq!(direct.block(i, j), nalgebra::Matrix3::zeros());
+    let mut nnz_s = Vec::new();
+    for (name, roots) in [
+        ("three clusters", &first),
+        ("a chain", &chain),
+        ("every vertex alone", &lone),
+        ("three clusters again", &first),
+    ] {
+        let multi = (0..n).filter(|&i| roots[i] as usize != i).count();
+        assert!(
+            name == "every vertex alone" || multi >= 2,
+            "{name}: the test needs clusters"
+        );
+        let builds = direct.pattern_builds;
+        direct.assemble(&lay, &mat, &t, &p, pieces, roots);
+        assert_eq!(direct.pattern_builds, builds + 1, "{name}");
+        nnz_s.push(direct.nnz_s());
+        let mut reference = StepMatrix::default();
+        reference.fill_within(&lay, &t, &p, pieces, Some(roots));
+        let close = |x: nalgebra::Matrix3<f64>, y: nalgebra::Matrix3<f64>| {
+            (x - y).amax() <= 1e-12 * (1.0 + y.amax())
+        };
+        for i in 0..n as u32 {
+            for j in 0..n as u32 {
+                if roots[i as usize] == roots[j as usize] {
+                    assert!(
+                        close(direct.block(i, j), reference.b_block(&lay, i, j)),
+                        "{name}: block ({i}, {j}) differs from fill_within's"
+                    );
+                } else {
+                    assert_eq!(direct.block(i, j), nalgebra::Matrix3::zeros(), "{name}");
+                }
             }
         }
+        let d = reference.dense_b(&lay);
+        for dt in [1e-3, 3e-2] {
+            direct.factor(&lay, 1.0 / dt).unwrap();
+            let m =
+                &d + &g * g.transpose() * (2.0 * p.kappa_v) + DMatrix::identity(3 * n, 3 * n) / dt;
+            let r = DVector::from_fn(3 * n, |i, _| ((i * 37 % 11) as f64 - 5.0) * 0.1);
+            let want = m.clone().cholesky().unwrap().solve(&r);
+            let mut z = vec![0.0; 3 * n];
+            let it = direct
+                .apply(&lay, &mat, r.as_slice(), &mut z)
+                .expect("CG on S converges");
+            assert!(it > 0);
+            let err = (DVector::from_vec(z) - &want).amax() / want.amax();
+            assert!(err < 1e-6, "{name}: relative error {err:.2e} at dt = {dt}");
+        }
     }
-    let g = mat.dense_g(&lay);
-    let d = reference.dense_b(&lay);
-    for dt in [1e-3, 3e-2] {
-        direct.factor(&lay, 1.0 / dt).unwrap();
-        let m = &d + &g * g.transpose() * (2.0 * p.kappa_v) + DMatrix::identity(3 * n, 3 * n) / dt;
-        let r = DVector::from_fn(3 * n, |i, _| ((i * 37 % 11) as f64 - 5.0) * 0.1);
-        let want = m.clone().cholesky().unwrap().solve(&r);
-        let mut z = vec![0.0; 3 * n];
-        let it = direct
-            .apply(&lay, &mat, r.as_slice(), &mut z)
-            .expect("CG on S converges");
-        assert!(it > 0);
-        let err = (DVector::from_vec(z) - &want).amax() / want.amax();
-        assert!(err < 1e-6, "relative error {err:.2e} at dt = {dt}");
-    }
+    // The chain couples cells that share no vertex: S has entries beyond
+    // the vertex-sharing pattern (every vertex alone).
+    assert!(nnz_s[1] > nnz_s[2], "nnz(S): {nnz_s:?}");
+    assert_eq!(nnz_s[0], nnz_s[3]);
 }

@@ -20,22 +20,29 @@
 //! tissue, while CG on `S` costs a few dozen products with ≈ 15 nonzeros per
 //! row (README → Semi-implicit integrator).
 //!
-//! The pattern — the clusters' blocks, the cells of each cluster, where each
-//! value of `G` goes in `G` by cluster, `S`'s rows and the entries of each
-//! cluster's cell pairs — depends on the layout and the partition only: it
-//! is kept while both stay (the partition moves at most steps of a growing
-//! tissue, as some edge crosses `merge·ℓ_th`; then it is rebuilt in one
-//! pass), and each step refills the values.
+//! The pattern comes in two parts, so that a step whose partition moved (at
+//! most steps of a growing tissue some edge crosses `merge·ℓ_th`) rebuilds
+//! only what the clusters of two or more vertices touch:
+//! - **the layout's part**, kept while the layout stays: every vertex's own
+//!   3×3 block (at `9d` in `blk`), `G` restricted to a lone vertex (its row of
+//!   `G` as it is), `S`'s pattern (two cells coupled where they share a
+//!   vertex, both triangles by rows, the diagonal first), the entries of each
+//!   vertex's cell pairs, and the vertices' edges and faces;
+//! - **the partition's part**: the clusters of two or more vertices (*multi*
+//!   clusters), their dense blocks after the lone ones in `blk`, their cells
+//!   and `G` restricted to them, their cell pairs' entries (in `S`'s pattern,
+//!   or extra entries for the cells they couple that share no vertex), the
+//!   edges and faces with a vertex in one. A vertex in a multi cluster keeps
+//!   its lone slots, unused while it is there.
 //!
-//! Every loop runs in a fixed order, so a step is bitwise reproducible.
+//! Each step refills the values. Every loop runs in a fixed order, so a step
+//! is bitwise reproducible.
 
-use super::gauss_newton::{
-    edge_piece, multi_of, offsets_by_key, FaceGn, Layout, Pieces, StepMatrix,
-};
-use super::woodbury::Clusters;
+use super::gauss_newton::{edge_piece, FaceGn, Layout, Pieces, StepMatrix};
 use crate::energy::EnergyParams;
 use crate::tissue::Tissue;
 use nalgebra::{DMatrix, Matrix3};
+use std::collections::HashMap;
 
 /// CG on `S` stops at `‖S w − u‖ ≤ S_TOL ‖u‖`.
 pub const S_TOL: f64 = 1e-8;
@@ -66,64 +73,103 @@ fn add_at(blk: &mut [f64], (at, m): (usize, usize), q: &Matrix3<f64>, scale: f64
 /// 24 KiB, 32 KiB more per cell covers it with room.
 pub const BYTES_PER_CELL: u64 = 32 * 1024;
 
+/// `ptr`/`val` (CSR) of the pairs `(key, value)` grouped by key, `n` keys,
+/// in the pairs' order within a key.
+fn group_by_key<T: Copy + Default>(
+    n: usize,
+    pairs: impl Iterator<Item = (usize, T)> + Clone,
+    ptr: &mut Vec<u32>,
+    val: &mut Vec<T>,
+) {
+    super::gauss_newton::offsets_by_key(n, pairs.clone().map(|(k, _)| k), ptr);
+    val.clear();
+    val.resize(ptr[n] as usize, T::default());
+    let mut fill: Vec<u32> = ptr[..n].to_vec();
+    for (k, v) in pairs {
+        val[fill[k] as usize] = v;
+        fill[k] += 1;
+    }
+}
+
 /// The direct step's matrix and its Woodbury solve.
 #[derive(Clone, Debug, Default)]
 pub struct Direct {
-    /// The clusters (blocks of `D`).
-    cl: Clusters,
-    /// `D`'s block of each cluster (`3k × 3k`, column-major), without the
-    /// shift; its inverse with the shift.
-    blk_ptr: Vec<usize>,
-    blk: Vec<f64>,
-    inv: Vec<f64>,
-    /// The cells touching each cluster, `G` restricted to the cluster
-    /// (`3k × q`, column `j` the gradient of its cell `j`) and `D'⁻¹` times it.
-    clc_ptr: Vec<u32>,
-    clc: Vec<u32>,
-    gc_ptr: Vec<usize>,
-    gc: Vec<f64>,
-    yc: Vec<f64>,
-    /// Per cell: the clusters it touches, with its place in each.
-    inc_ptr: Vec<u32>,
-    inc: Vec<(u32, u32)>,
-    /// Per cluster, for each pair `a ≤ b` of its cells, the two entries of
-    /// `S` they add to (`(a, b)` and `(b, a)`).
-    pair_ptr: Vec<usize>,
-    pair: Vec<[u32; 2]>,
-    /// `S`, both triangles, by rows (columns unsorted); its inverse diagonal.
+    // The layout's part.
+    /// The layout's id the layout's part was built for.
+    base_of: Option<u64>,
+    /// Unknown triples (vertices) and cells of that layout.
+    nv: usize,
+    nc: usize,
+    /// `S`'s pattern: per cell the cells it shares a vertex with (itself
+    /// first), both triangles.
     s_ptr: Vec<u32>,
     s_col: Vec<u32>,
-    s_val: Vec<f64>,
-    s_dinv: Vec<f64>,
-    two_kappa: f64,
-    /// Per triple: where its diagonal block starts in `blk`, and its
-    /// cluster's order `3k` (the column stride).
-    diag: Vec<(usize, usize)>,
-    /// Per triple of `gc` (cluster order: column, then vertex) the index of
-    /// its value in `G` (`NONE`: the vertex is not a corner of the cell),
-    /// and per value of `G` its triple in `gc`.
-    gc_src: Vec<u32>,
+    /// The transposed entry of each entry of `S`'s pattern.
+    s_tr: Vec<u32>,
+    /// Per vertex, for each pair `a ≤ b` of its cells (row-major upper, in
+    /// the order of its row of `G`), the entries `(a, b)` and `(b, a)`.
+    lpair_ptr: Vec<usize>,
+    lpair: Vec<[u32; 2]>,
+    /// Per value of `G`: its triple in `gc`'s lone part (the triples of `gc`
+    /// are `vg`'s entries: lone vertex `d`'s columns at `vg_ptr[d]..`).
     gc_dst: Vec<u32>,
-    /// Per triple: in a cluster of two or more.
-    multi: Vec<bool>,
-    /// What the pattern was built for: the layout's id and the partition.
-    pattern_of: Option<u64>,
+    /// Per vertex its edges and faces (layout indices).
+    vedge_ptr: Vec<u32>,
+    vedge: Vec<u32>,
+    vface_ptr: Vec<u32>,
+    vface: Vec<u32>,
+    // The partition's part.
     pattern_roots: Vec<u32>,
-    /// Patterns built (the layout or the partition changed).
-    pub pattern_builds: u64,
+    /// Per vertex: its multi cluster and place in it (`NONE`: lone).
+    m_of: Vec<u32>,
+    m_loc: Vec<u32>,
+    /// Multi cluster `c`: its vertices `mc_dof[mc_ptr[c]..]` (ascending), its
+    /// block at `mblk_ptr[c]` in `blk`, its cells `mclc[mclc_ptr[c]..]`, `G`
+    /// restricted to it (`3k × q`, column-major) from triple `mgc_ptr[c]` of
+    /// `gc`, its cell pairs' entries `mpair[mpair_ptr[c]..]`.
+    mc_ptr: Vec<u32>,
+    mc_dof: Vec<u32>,
+    mblk_ptr: Vec<usize>,
+    mclc_ptr: Vec<u32>,
+    mclc: Vec<u32>,
+    mgc_ptr: Vec<usize>,
+    mpair_ptr: Vec<usize>,
+    mpair: Vec<[u32; 2]>,
+    /// `(value of G, triple of gc)` for the multi clusters' nonzeros.
+    mg_patch: Vec<(u32, u32)>,
+    /// Entries of `S` outside its pattern (cells coupled only through a
+    /// multi cluster), both triangles: rows and columns; their values follow
+    /// the pattern's in `s_val`.
+    sx_row: Vec<u32>,
+    sx_col: Vec<u32>,
     /// Per edge where its piece goes in `blk`: the blocks `(a, a)`, `(b, b)`,
     /// `(a, b)` and `(b, a)` (the last two `NONE` across clusters), and the
-    /// orders of `a`'s and `b`'s clusters.
+    /// orders of `a`'s and `b`'s clusters; the edges changed from the
+    /// lone-vertex entries (restored at the next partition).
     edge_at: Vec<[u32; 6]>,
-    edge_q: Vec<Option<Matrix3<f64>>>,
-    /// The faces with a corner in a cluster of two or more, and per face its
-    /// corner pairs `(i, j)` in one cluster with where their block starts in
-    /// `blk` and the cluster's order: `[at, m, i, j]`, in row-major order.
+    edge_patched: Vec<u32>,
+    /// The faces with a corner in a multi cluster, and per face its corner
+    /// pairs `(i, j)` in one cluster with where their block starts in `blk`
+    /// and the cluster's order: `[at, m, i, j]`, in row-major order.
     area_faces: Vec<u32>,
     area_ptr: Vec<u32>,
     area_at: Vec<[u32; 4]>,
+    /// Patterns built (the layout or the partition changed).
+    pub pattern_builds: u64,
+    // Values.
+    /// `D`'s blocks without the shift (lone, then multi), and the inverses
+    /// of the blocks with the shift.
+    blk: Vec<f64>,
+    inv: Vec<f64>,
+    /// `G` by cluster (lone part, then multi part) and `D'⁻¹` times it.
+    gc: Vec<f64>,
+    yc: Vec<f64>,
+    /// `S`'s values (pattern, then extra entries); its inverse diagonal.
+    s_val: Vec<f64>,
+    s_dinv: Vec<f64>,
+    two_kappa: f64,
     // Scratch.
-    fill: Vec<u32>,
+    edge_q: Vec<Option<Matrix3<f64>>>,
     gn: FaceGn,
     at_col: Vec<u32>,
     y: Vec<f64>,
@@ -139,20 +185,24 @@ impl Direct {
     /// Stored nonzeros of `S`'s lower triangle with the diagonal (as
     /// [`super::Woodbury::nnz_s`]; both triangles are stored).
     pub fn nnz_s(&self) -> usize {
-        (self.s_col.len() + self.s_dinv.len()) / 2
+        (self.s_col.len() + self.sx_row.len() + self.nc) / 2
     }
 
-    /// Stored values of `D`'s cluster blocks.
+    /// Stored values of `D`'s blocks (every vertex's own, and the multi
+    /// clusters').
     pub fn nnz_d(&self) -> usize {
         self.blk.len()
     }
 
+    fn n_multi(&self) -> usize {
+        self.mblk_ptr.len().saturating_sub(1)
+    }
+
     /// The per-step part: the clusters (`roots`, [`super::cluster_roots`]),
     /// `D`'s blocks without the shift, and `G` by cluster. `mat` holds `G`
-    /// ([`StepMatrix::fill_g`]). The pattern (the clusters and their blocks,
-    /// their cells, where `G`'s values go, `S`'s rows) is rebuilt only when
-    /// the layout or the partition changed since the last call; the values
-    /// are refilled every call.
+    /// ([`StepMatrix::fill_g`]). The layout's part of the pattern is rebuilt
+    /// when the layout changed, the partition's part when either changed;
+    /// the values are refilled every call.
     pub fn assemble(
         &mut self,
         lay: &Layout,
@@ -163,15 +213,19 @@ impl Direct {
         roots: &[u32],
     ) {
         self.two_kappa = mat.two_kappa;
-        if self.pattern_of != Some(lay.id()) || self.pattern_roots != roots {
-            self.build_pattern(lay, roots);
-            self.pattern_of = Some(lay.id());
+        let new_layout = self.base_of != Some(lay.id());
+        if new_layout {
+            self.build_base(lay);
+            self.base_of = Some(lay.id());
+        }
+        if new_layout || self.pattern_roots != roots {
+            self.build_multi(lay, roots, new_layout);
             self.pattern_roots.clear();
             self.pattern_roots.extend_from_slice(roots);
             self.pattern_builds += 1;
         }
         // D's blocks: the edge pieces, and the face-area pieces of the faces
-        // with a corner in a cluster of two or more, inside the clusters.
+        // with a corner in a multi cluster, inside the clusters.
         self.blk.fill(0.0);
         let pos = &mat.dof_pos;
         let at = |d: u32| pos[d as usize];
@@ -217,152 +271,73 @@ impl Direct {
             }
             self.gn = gn;
         }
-        // G restricted to each cluster: G's values in their order, each to
-        // its place (the pattern's other entries stay zero).
+        // G by cluster: every value of G to its lone vertex's place, then the
+        // multi clusters' (the pattern's other entries stay zero).
         for (g, &at) in mat.gval.iter().zip(&self.gc_dst) {
             let at = 3 * at as usize;
             self.gc[at..at + 3].copy_from_slice(g.as_slice());
         }
+        for &(k, at) in &self.mg_patch {
+            let at = 3 * at as usize;
+            self.gc[at..at + 3].copy_from_slice(mat.gval[k as usize].as_slice());
+        }
     }
 
-    /// The pattern for the layout `lay` and the partition `roots`: the
-    /// clusters and their blocks, the cells of each cluster and where `G`'s
-    /// values go in `gc`, and `S`'s rows with the entries of each cluster's
-    /// cell pairs.
-    fn build_pattern(&mut self, lay: &Layout, roots: &[u32]) {
-        let nc = lay.n_cells();
-        self.cl.number(roots);
-        multi_of(roots, &mut self.multi);
-        let n_cl = self.cl.len();
-        self.blk_ptr.clear();
-        self.blk_ptr.push(0);
-        for c in 0..n_cl {
-            let m = 3 * self.cl.size(c);
-            self.blk_ptr.push(self.blk_ptr[c] + m * m);
-        }
-        self.largest_cluster = self.cl.largest();
-        self.blk.clear();
-        self.blk.resize(self.blk_ptr[n_cl], 0.0);
-        // Where each triple's diagonal block starts, with its cluster's order.
-        self.diag.clear();
-        for d in 0..roots.len() {
-            let c = self.cl.of[d] as usize;
-            let m = 3 * self.cl.size(c);
-            let pd = 3 * self.cl.loc[d] as usize;
-            self.diag.push((self.blk_ptr[c] + pd * m + pd, m));
-        }
-        self.edge_at.clear();
-        for &[a, b] in &lay.edge_ends {
-            let (da, db) = (self.diag[a as usize], self.diag[b as usize]);
-            let (ab, ba) = if self.cl.of[a as usize] == self.cl.of[b as usize] {
-                (self.off(a, b).0 as u32, self.off(b, a).0 as u32)
-            } else {
-                (NONE, NONE)
-            };
-            self.edge_at
-                .push([da.0 as u32, db.0 as u32, ab, ba, da.1 as u32, db.1 as u32]);
-        }
-        self.area_faces.clear();
-        self.area_ptr.clear();
-        self.area_ptr.push(0);
-        self.area_at.clear();
-        for f in 0..lay.faces.len() {
-            let corners = lay.face(f);
-            if !corners.iter().any(|&d| self.multi[d as usize]) {
-                continue;
-            }
-            self.area_faces.push(f as u32);
-            for (i, &a) in corners.iter().enumerate() {
-                for (j, &b) in corners.iter().enumerate() {
-                    if self.cl.of[a as usize] == self.cl.of[b as usize] {
-                        let (at, m) = self.off(a, b);
-                        self.area_at.push([at as u32, m as u32, i as u32, j as u32]);
-                    }
-                }
-            }
-            self.area_ptr.push(self.area_at.len() as u32);
-        }
-        // The cells of each cluster, and the source in G of each triple of
-        // G restricted to the cluster (a lone vertex: its row of G as it is).
-        self.at_col.clear();
-        self.at_col.resize(nc, NONE);
-        self.clc_ptr.clear();
-        self.clc_ptr.push(0);
-        self.clc.clear();
-        self.gc_ptr.clear();
-        self.gc_ptr.push(0);
-        self.gc_src.clear();
-        let row =
-            |d: u32| &lay.vg[lay.vg_ptr[d as usize] as usize..lay.vg_ptr[d as usize + 1] as usize];
-        for c in 0..n_cl {
-            let dofs = self.cl.dofs(c);
-            if let [d] = *dofs {
-                for &(cell, gk) in row(d) {
-                    self.clc.push(cell);
-                    self.gc_src.push(gk);
-                }
-            } else {
-                let start = self.clc.len();
-                for &d in dofs {
-                    for &(cell, _) in row(d) {
-                        if self.at_col[cell as usize] == NONE {
-                            self.at_col[cell as usize] = (self.clc.len() - start) as u32;
-                            self.clc.push(cell);
-                        }
-                    }
-                }
-                let q = self.clc.len() - start;
-                let k = dofs.len();
-                let g0 = self.gc_src.len();
-                self.gc_src.resize(g0 + k * q, NONE);
-                for (pd, &d) in dofs.iter().enumerate() {
-                    for &(cell, gk) in row(d) {
-                        let j = self.at_col[cell as usize] as usize;
-                        self.gc_src[g0 + j * k + pd] = gk;
-                    }
-                }
-                for &cell in &self.clc[start..] {
-                    self.at_col[cell as usize] = NONE;
-                }
-            }
-            self.clc_ptr.push(self.clc.len() as u32);
-            self.gc_ptr.push(3 * self.gc_src.len());
-        }
-        self.gc.clear();
-        self.gc.resize(3 * self.gc_src.len(), 0.0);
+    /// The layout's part of the pattern (see the module docs).
+    fn build_base(&mut self, lay: &Layout) {
+        let (nv, nc) = (lay.vertices.len(), lay.n_cells());
+        self.nv = nv;
+        self.nc = nc;
+        let row = |d: usize| &lay.vg[lay.vg_ptr[d] as usize..lay.vg_ptr[d + 1] as usize];
+        // Per value of G its triple in the lone part (vg's order).
         self.gc_dst.clear();
         self.gc_dst.resize(lay.g_row.len(), 0);
-        for (i, &k) in self.gc_src.iter().enumerate() {
-            if k != NONE {
-                self.gc_dst[k as usize] = i as u32;
-            }
+        for (i, &(_, gk)) in lay.vg.iter().enumerate() {
+            self.gc_dst[gk as usize] = i as u32;
         }
-        // Per cell, the clusters it touches (counting sort, cluster order).
-        offsets_by_key(nc, self.clc.iter().map(|&c| c as usize), &mut self.inc_ptr);
-        let mut fill = std::mem::take(&mut self.fill);
-        fill.clear();
-        fill.extend_from_slice(&self.inc_ptr);
-        self.inc.clear();
-        self.inc.resize(self.clc.len(), (0, 0));
-        for c in 0..n_cl {
-            let (s, e) = (self.clc_ptr[c] as usize, self.clc_ptr[c + 1] as usize);
-            for (j, &cell) in self.clc[s..e].iter().enumerate() {
-                self.inc[fill[cell as usize] as usize] = (c as u32, j as u32);
-                fill[cell as usize] += 1;
-            }
-        }
-        self.fill = fill;
+        // The vertices' edges and faces.
+        let ends = &lay.edge_ends;
+        group_by_key(
+            nv,
+            ends.iter()
+                .enumerate()
+                .flat_map(|(k, &[a, b])| [(a as usize, k as u32), (b as usize, k as u32)]),
+            &mut self.vedge_ptr,
+            &mut self.vedge,
+        );
+        group_by_key(
+            nv,
+            (0..lay.faces.len())
+                .flat_map(|f| lay.face(f).iter().map(move |&d| (d as usize, f as u32))),
+            &mut self.vface_ptr,
+            &mut self.vface,
+        );
+        // Per cell its vertices with its place in each vertex's row of G.
+        let mut cv_ptr = Vec::new();
+        let mut cv: Vec<(u32, u32)> = Vec::new();
+        group_by_key(
+            nc,
+            (0..nv).flat_map(|d| {
+                row(d)
+                    .iter()
+                    .enumerate()
+                    .map(move |(j, &(cell, _))| (cell as usize, (d as u32, j as u32)))
+            }),
+            &mut cv_ptr,
+            &mut cv,
+        );
         // S's pattern row by row (Gustavson: a marker per column, no
-        // sorting), the diagonal first in each row; the entry of every
-        // cluster pair.
-        self.pair_ptr.clear();
-        self.pair_ptr.push(0);
-        for c in 0..n_cl {
-            let q = (self.clc_ptr[c + 1] - self.clc_ptr[c]) as usize;
-            self.pair_ptr.push(self.pair_ptr[c] + q * (q + 1) / 2);
+        // sorting), the diagonal first; the entries of every vertex's pairs.
+        self.lpair_ptr.clear();
+        self.lpair_ptr.push(0);
+        for d in 0..nv {
+            let q = row(d).len();
+            self.lpair_ptr.push(self.lpair_ptr[d] + q * (q + 1) / 2);
         }
-        self.pair.clear();
-        self.pair.resize(self.pair_ptr[n_cl], [0, 0]);
+        self.lpair.clear();
+        self.lpair.resize(self.lpair_ptr[nv], [0, 0]);
+        self.at_col.clear();
+        self.at_col.resize(nc, NONE);
         self.s_ptr.clear();
         self.s_ptr.push(0);
         self.s_col.clear();
@@ -370,21 +345,19 @@ impl Direct {
             let row0 = self.s_col.len();
             self.at_col[a] = row0 as u32;
             self.s_col.push(a as u32);
-            for &(c, ja) in &self.inc[self.inc_ptr[a] as usize..self.inc_ptr[a + 1] as usize] {
-                let c = c as usize;
-                let ja = ja as usize;
-                let cells = &self.clc[self.clc_ptr[c] as usize..self.clc_ptr[c + 1] as usize];
-                for (jb, &b) in cells.iter().enumerate() {
+            for &(d, ja) in &cv[cv_ptr[a] as usize..cv_ptr[a + 1] as usize] {
+                let (d, ja) = (d as usize, ja as usize);
+                let cells = row(d);
+                for (jb, &(b, _)) in cells.iter().enumerate() {
                     let mut slot = self.at_col[b as usize];
                     if slot == NONE {
                         slot = self.s_col.len() as u32;
                         self.at_col[b as usize] = slot;
                         self.s_col.push(b);
                     }
-                    // Pair (lo, hi) of the cluster's cells, row-major upper.
                     let (lo, hi, side) = if ja <= jb { (ja, jb, 0) } else { (jb, ja, 1) };
-                    let k = self.pair_ptr[c] + lo * cells.len() - lo * (lo + 1) / 2 + hi;
-                    self.pair[k][side] = slot;
+                    let k = self.lpair_ptr[d] + lo * cells.len() - lo * (lo + 1) / 2 + hi;
+                    self.lpair[k][side] = slot;
                 }
             }
             for &b in &self.s_col[row0..] {
@@ -392,23 +365,247 @@ impl Direct {
             }
             self.s_ptr.push(self.s_col.len() as u32);
         }
+        // Every off-diagonal entry is some vertex's pair: its transpose.
+        self.s_tr.clear();
+        self.s_tr.resize(self.s_col.len(), NONE);
+        for &[s0, s1] in &self.lpair {
+            self.s_tr[s0 as usize] = s1;
+            self.s_tr[s1 as usize] = s0;
+        }
+        // Every vertex's own block; the edges' lone entries.
+        self.blk.clear();
+        self.blk.resize(9 * nv, 0.0);
+        self.edge_at.clear();
+        self.edge_at
+            .extend(ends.iter().map(|&[a, b]| [9 * a, 9 * b, NONE, NONE, 3, 3]));
+        self.edge_patched.clear();
+        self.gc.clear();
+        self.gc.resize(3 * lay.vg.len(), 0.0);
+    }
+
+    /// Where the diagonal block of triple `d` starts in `blk`, with its
+    /// cluster's order.
+    fn diag(&self, d: u32) -> (usize, usize) {
+        let c = self.m_of[d as usize];
+        if c == NONE {
+            return (9 * d as usize, 3);
+        }
+        let c = c as usize;
+        let m = 3 * (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
+        let l = 3 * self.m_loc[d as usize] as usize;
+        (self.mblk_ptr[c] + l * m + l, m)
+    }
+
+    /// Whether triples `a` and `b` lie in one cluster.
+    fn together(&self, a: u32, b: u32) -> bool {
+        a == b || (self.m_of[a as usize] != NONE && self.m_of[a as usize] == self.m_of[b as usize])
+    }
+
+    /// The partition's part of the pattern for `roots` (see the module docs).
+    fn build_multi(&mut self, lay: &Layout, roots: &[u32], new_layout: bool) {
+        let nv = self.nv;
+        let row = |d: usize| &lay.vg[lay.vg_ptr[d] as usize..lay.vg_ptr[d + 1] as usize];
+        // The multi clusters, numbered by their smallest vertex (its root).
+        self.m_of.clear();
+        self.m_of.resize(nv, NONE);
+        self.m_loc.clear();
+        self.m_loc.resize(nv, 0);
+        let mut sizes: Vec<u32> = Vec::new();
+        for (d, &r) in roots.iter().enumerate() {
+            if r as usize != d {
+                let r = r as usize;
+                if self.m_of[r] == NONE {
+                    self.m_of[r] = sizes.len() as u32;
+                    sizes.push(1);
+                }
+                let c = self.m_of[r];
+                self.m_of[d] = c;
+                self.m_loc[d] = sizes[c as usize];
+                sizes[c as usize] += 1;
+            }
+        }
+        let n_multi = sizes.len();
+        self.mc_ptr.clear();
+        self.mc_ptr.push(0);
+        for (c, &k) in sizes.iter().enumerate() {
+            self.mc_ptr.push(self.mc_ptr[c] + k);
+        }
+        self.mc_dof.clear();
+        self.mc_dof.resize(self.mc_ptr[n_multi] as usize, 0);
+        for d in 0..nv {
+            let c = self.m_of[d];
+            if c != NONE {
+                self.mc_dof[(self.mc_ptr[c as usize] + self.m_loc[d]) as usize] = d as u32;
+            }
+        }
+        self.largest_cluster = sizes.iter().copied().max().unwrap_or(1) as usize;
+        // Their blocks after the lone ones.
+        self.mblk_ptr.clear();
+        self.mblk_ptr.push(9 * nv);
+        for (c, &k) in sizes.iter().enumerate() {
+            let m = 3 * k as usize;
+            self.mblk_ptr.push(self.mblk_ptr[c] + m * m);
+        }
+        self.blk.resize(self.mblk_ptr[n_multi], 0.0);
+        // The edges at a multi vertex (the others keep their lone entries).
+        if !new_layout {
+            for &k in &self.edge_patched {
+                let [a, b] = lay.edge_ends[k as usize];
+                self.edge_at[k as usize] = [9 * a, 9 * b, NONE, NONE, 3, 3];
+            }
+        }
+        self.edge_patched.clear();
+        for i in 0..self.mc_dof.len() {
+            let d = self.mc_dof[i] as usize;
+            for j in self.vedge_ptr[d] as usize..self.vedge_ptr[d + 1] as usize {
+                let k = self.vedge[j];
+                let [a, b] = lay.edge_ends[k as usize];
+                let (da, db) = (self.diag(a), self.diag(b));
+                let (ab, ba) = if self.together(a, b) {
+                    (self.off(a, b).0 as u32, self.off(b, a).0 as u32)
+                } else {
+                    (NONE, NONE)
+                };
+                self.edge_at[k as usize] =
+                    [da.0 as u32, db.0 as u32, ab, ba, da.1 as u32, db.1 as u32];
+                self.edge_patched.push(k);
+            }
+        }
+        // The faces with a corner in a multi cluster, in the layout's order,
+        // and their corner pairs within one cluster.
+        self.area_faces.clear();
+        for &d in &self.mc_dof {
+            let d = d as usize;
+            self.area_faces.extend_from_slice(
+                &self.vface[self.vface_ptr[d] as usize..self.vface_ptr[d + 1] as usize],
+            );
+        }
+        self.area_faces.sort_unstable();
+        self.area_faces.dedup();
+        self.area_ptr.clear();
+        self.area_ptr.push(0);
+        self.area_at.clear();
+        for w in 0..self.area_faces.len() {
+            let corners = lay.face(self.area_faces[w] as usize);
+            for (i, &a) in corners.iter().enumerate() {
+                for (j, &b) in corners.iter().enumerate() {
+                    if self.together(a, b) {
+                        let (at, m) = self.off(a, b);
+                        self.area_at.push([at as u32, m as u32, i as u32, j as u32]);
+                    }
+                }
+            }
+            self.area_ptr.push(self.area_at.len() as u32);
+        }
+        // The multi clusters' cells (first seen first) and G restricted to
+        // them, after the lone part of gc.
+        let lone = lay.vg.len();
+        self.at_col.clear();
+        self.at_col.resize(self.nc, NONE);
+        self.mclc_ptr.clear();
+        self.mclc_ptr.push(0);
+        self.mclc.clear();
+        self.mgc_ptr.clear();
+        self.mgc_ptr.push(lone);
+        self.mg_patch.clear();
+        for c in 0..n_multi {
+            let dofs = &self.mc_dof[self.mc_ptr[c] as usize..self.mc_ptr[c + 1] as usize];
+            let start = self.mclc.len();
+            for &d in dofs {
+                for &(cell, _) in row(d as usize) {
+                    if self.at_col[cell as usize] == NONE {
+                        self.at_col[cell as usize] = (self.mclc.len() - start) as u32;
+                        self.mclc.push(cell);
+                    }
+                }
+            }
+            let (k, q) = (dofs.len(), self.mclc.len() - start);
+            let g0 = self.mgc_ptr[c];
+            for (pd, &d) in dofs.iter().enumerate() {
+                for &(cell, gk) in row(d as usize) {
+                    let j = self.at_col[cell as usize] as usize;
+                    self.mg_patch.push((gk, (g0 + j * k + pd) as u32));
+                }
+            }
+            for &cell in &self.mclc[start..] {
+                self.at_col[cell as usize] = NONE;
+            }
+            self.mclc_ptr.push(self.mclc.len() as u32);
+            self.mgc_ptr.push(g0 + k * q);
+        }
+        self.gc.resize(3 * self.mgc_ptr[n_multi], 0.0);
+        self.gc[3 * lone..].fill(0.0);
+        // The entries of each multi cluster's cell pairs: in S's pattern
+        // where the two cells share a vertex, else extra entries (one pair of
+        // them per cell pair, however many clusters couple it).
+        let nb = self.s_col.len();
+        self.sx_row.clear();
+        self.sx_col.clear();
+        let mut extra: HashMap<(u32, u32), u32> = HashMap::new();
+        self.mpair_ptr.clear();
+        self.mpair_ptr.push(0);
+        self.mpair.clear();
+        for c in 0..n_multi {
+            let (s, e) = (self.mclc_ptr[c] as usize, self.mclc_ptr[c + 1] as usize);
+            for ja in 0..e - s {
+                let a = self.mclc[s + ja];
+                let (r0, r1) = (
+                    self.s_ptr[a as usize] as usize,
+                    self.s_ptr[a as usize + 1] as usize,
+                );
+                for slot in r0..r1 {
+                    self.at_col[self.s_col[slot] as usize] = slot as u32;
+                }
+                for jb in ja..e - s {
+                    let b = self.mclc[s + jb];
+                    let ab = self.at_col[b as usize];
+                    let pair = if ab != NONE {
+                        // (a = b only on the diagonal, whose second entry is
+                        // not used.)
+                        [ab, if a == b { ab } else { self.s_tr[ab as usize] }]
+                    } else {
+                        let key = (a.min(b), a.max(b));
+                        let x = *extra.entry(key).or_insert_with(|| {
+                            let x = self.sx_row.len() as u32;
+                            self.sx_row.extend_from_slice(&[key.0, key.1]);
+                            self.sx_col.extend_from_slice(&[key.1, key.0]);
+                            x
+                        });
+                        let (lo, hi) = ((nb as u32) + x, (nb as u32) + x + 1);
+                        if a < b {
+                            [lo, hi]
+                        } else {
+                            [hi, lo]
+                        }
+                    };
+                    self.mpair.push(pair);
+                }
+                for slot in r0..r1 {
+                    self.at_col[self.s_col[slot] as usize] = NONE;
+                }
+            }
+            self.mpair_ptr.push(self.mpair.len());
+        }
     }
 
     /// Where `D`'s block `(a, b)` (two triples of one cluster) starts in
     /// `blk`, with the cluster's order.
     fn off(&self, a: u32, b: u32) -> (usize, usize) {
-        let (a, b) = (a as usize, b as usize);
-        let (at, m) = self.diag[b];
-        (
-            at - 3 * self.cl.loc[b] as usize + 3 * self.cl.loc[a] as usize,
-            m,
-        )
+        let (at, m) = self.diag(b);
+        if a == b {
+            return (at, m);
+        }
+        let (la, lb) = (
+            self.m_loc[a as usize] as usize,
+            self.m_loc[b as usize] as usize,
+        );
+        (at - 3 * lb + 3 * la, m)
     }
 
     /// `D`'s block `(a, b)` (zero where `a` and `b` lie in different
     /// clusters; for tests).
     pub fn block(&self, a: u32, b: u32) -> Matrix3<f64> {
-        if self.cl.of[a as usize] != self.cl.of[b as usize] {
+        if !self.together(a, b) {
             return Matrix3::zeros();
         }
         let (at, m) = self.off(a, b);
@@ -417,24 +614,24 @@ impl Direct {
 
     /// The per-trial part: `D'⁻¹` and `S` for the step's `shift = 1/dt`.
     pub fn factor(&mut self, lay: &Layout, shift: f64) -> Result<(), String> {
-        let n_cl = self.cl.len();
+        let nv = self.nv;
         self.inv.clear();
         self.inv.resize(self.blk.len(), 0.0);
-        for c in 0..n_cl {
-            let k = self.cl.size(c);
-            let m = 3 * k;
-            let (s, e) = (self.blk_ptr[c], self.blk_ptr[c + 1]);
-            if k == 1 {
-                let b = Matrix3::from_column_slice(&self.blk[s..e]) + Matrix3::identity() * shift;
-                let Some(bi) = b.try_inverse() else {
-                    return Err(format!(
-                        "singular diagonal block of {}",
-                        lay.vertices[self.cl.dof[self.cl.ptr[c] as usize] as usize]
-                    ));
-                };
-                self.inv[s..e].copy_from_slice(bi.as_slice());
+        for d in 0..nv {
+            if self.m_of[d] != NONE {
                 continue;
             }
+            let b = Matrix3::from_column_slice(&self.blk[9 * d..9 * d + 9])
+                + Matrix3::identity() * shift;
+            let Some(bi) = b.try_inverse() else {
+                return Err(format!("singular diagonal block of {}", lay.vertices[d]));
+            };
+            self.inv[9 * d..9 * d + 9].copy_from_slice(bi.as_slice());
+        }
+        for c in 0..self.n_multi() {
+            let k = (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
+            let m = 3 * k;
+            let (s, e) = (self.mblk_ptr[c], self.mblk_ptr[c + 1]);
             let mut a = DMatrix::from_column_slice(m, m, &self.blk[s..e]);
             for r in 0..m {
                 a[(r, r)] += shift;
@@ -444,33 +641,36 @@ impl Direct {
             };
             self.inv[s..e].copy_from_slice(ch.inverse().as_slice());
         }
-        // Y = D'⁻¹ G by cluster.
+        // Y = D'⁻¹ G by cluster: the lone vertices' 3×3 products (unrolled),
+        // then the multi clusters'.
         self.yc.clear();
         self.yc.resize(self.gc.len(), 0.0);
-        for c in 0..n_cl {
-            let m = 3 * self.cl.size(c);
-            let inv = &self.inv[self.blk_ptr[c]..self.blk_ptr[c + 1]];
-            let (g0, g1) = (self.gc_ptr[c], self.gc_ptr[c + 1]);
-            if m == 3 {
-                // A lone vertex (most clusters): 3×3 products, unrolled, in
-                // the general loop's order.
-                for (gj, yj) in self.gc[g0..g1]
-                    .chunks_exact(3)
-                    .zip(self.yc[g0..g1].chunks_exact_mut(3))
-                {
-                    let mut y = [0.0; 3];
-                    for col in 0..3 {
-                        let g = gj[col];
-                        if g != 0.0 {
-                            for r in 0..3 {
-                                y[r] += inv[3 * col + r] * g;
-                            }
-                        }
-                    }
-                    yj.copy_from_slice(&y);
-                }
+        for d in 0..nv {
+            if self.m_of[d] != NONE {
                 continue;
             }
+            let inv = &self.inv[9 * d..9 * d + 9];
+            let (g0, g1) = (3 * lay.vg_ptr[d] as usize, 3 * lay.vg_ptr[d + 1] as usize);
+            for (gj, yj) in self.gc[g0..g1]
+                .chunks_exact(3)
+                .zip(self.yc[g0..g1].chunks_exact_mut(3))
+            {
+                let mut y = [0.0; 3];
+                for col in 0..3 {
+                    let g = gj[col];
+                    if g != 0.0 {
+                        for r in 0..3 {
+                            y[r] += inv[3 * col + r] * g;
+                        }
+                    }
+                }
+                yj.copy_from_slice(&y);
+            }
+        }
+        for c in 0..self.n_multi() {
+            let m = 3 * (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
+            let inv = &self.inv[self.mblk_ptr[c]..self.mblk_ptr[c + 1]];
+            let (g0, g1) = (3 * self.mgc_ptr[c], 3 * self.mgc_ptr[c + 1]);
             for (gj, yj) in self.gc[g0..g1]
                 .chunks_exact(m)
                 .zip(self.yc[g0..g1].chunks_exact_mut(m))
@@ -484,20 +684,22 @@ impl Direct {
                 }
             }
         }
-        // S = I/(2κ) + Gᵀ Y: per cluster (contiguous), each pair once.
+        // S = I/(2κ) + Gᵀ Y: per cluster, each pair once.
         self.s_val.clear();
-        self.s_val.resize(self.s_col.len(), 0.0);
-        for c in 0..n_cl {
-            let m = 3 * self.cl.size(c);
-            let q = (self.clc_ptr[c + 1] - self.clc_ptr[c]) as usize;
-            let g0 = self.gc_ptr[c];
-            let mut k = self.pair_ptr[c];
+        self.s_val.resize(self.s_col.len() + self.sx_row.len(), 0.0);
+        for d in 0..nv {
+            if self.m_of[d] != NONE {
+                continue;
+            }
+            let g0 = 3 * lay.vg_ptr[d] as usize;
+            let q = (lay.vg_ptr[d + 1] - lay.vg_ptr[d]) as usize;
+            let mut k = self.lpair_ptr[d];
             for ja in 0..q {
-                let ga = &self.gc[g0 + ja * m..g0 + (ja + 1) * m];
+                let ga = &self.gc[g0 + 3 * ja..g0 + 3 * ja + 3];
                 for jb in ja..q {
-                    let yb = &self.yc[g0 + jb * m..g0 + (jb + 1) * m];
-                    let x: f64 = ga.iter().zip(yb).map(|(g, y)| g * y).sum();
-                    let [s0, s1] = self.pair[k];
+                    let yb = &self.yc[g0 + 3 * jb..g0 + 3 * jb + 3];
+                    let x = ga[0] * yb[0] + ga[1] * yb[1] + ga[2] * yb[2];
+                    let [s0, s1] = self.lpair[k];
                     self.s_val[s0 as usize] += x;
                     if ja != jb {
                         self.s_val[s1 as usize] += x;
@@ -506,9 +708,27 @@ impl Direct {
                 }
             }
         }
-        let nc = lay.n_cells();
+        for c in 0..self.n_multi() {
+            let m = 3 * (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
+            let q = (self.mclc_ptr[c + 1] - self.mclc_ptr[c]) as usize;
+            let g0 = 3 * self.mgc_ptr[c];
+            let mut k = self.mpair_ptr[c];
+            for ja in 0..q {
+                let ga = &self.gc[g0 + ja * m..g0 + (ja + 1) * m];
+                for jb in ja..q {
+                    let yb = &self.yc[g0 + jb * m..g0 + (jb + 1) * m];
+                    let x: f64 = ga.iter().zip(yb).map(|(g, y)| g * y).sum();
+                    let [s0, s1] = self.mpair[k];
+                    self.s_val[s0 as usize] += x;
+                    if ja != jb {
+                        self.s_val[s1 as usize] += x;
+                    }
+                    k += 1;
+                }
+            }
+        }
         self.s_dinv.clear();
-        for a in 0..nc {
+        for a in 0..self.nc {
             let row0 = self.s_ptr[a] as usize;
             self.s_val[row0] += 1.0 / self.two_kappa;
             let d = self.s_val[row0];
@@ -522,7 +742,33 @@ impl Direct {
 
     /// `out ← D'⁻¹ x`.
     fn apply_d_inv(&self, x: &[f64], out: &mut [f64]) {
-        super::woodbury::apply_block_inverse(&self.cl, &self.blk_ptr, &self.inv, x, out);
+        for d in 0..self.nv {
+            if self.m_of[d] != NONE {
+                continue;
+            }
+            let inv = &self.inv[9 * d..9 * d + 9];
+            let (a, b, c) = (x[3 * d], x[3 * d + 1], x[3 * d + 2]);
+            for r in 0..3 {
+                out[3 * d + r] = inv[r] * a + inv[3 + r] * b + inv[6 + r] * c;
+            }
+        }
+        for c in 0..self.n_multi() {
+            let dofs = &self.mc_dof[self.mc_ptr[c] as usize..self.mc_ptr[c + 1] as usize];
+            let inv = &self.inv[self.mblk_ptr[c]..self.mblk_ptr[c + 1]];
+            let m = 3 * dofs.len();
+            for (p, &dp) in dofs.iter().enumerate() {
+                for r in 0..3 {
+                    let row = 3 * p + r;
+                    let mut s = 0.0;
+                    for (q, &dq) in dofs.iter().enumerate() {
+                        for cc in 0..3 {
+                            s += inv[(3 * q + cc) * m + row] * x[3 * dq as usize + cc];
+                        }
+                    }
+                    out[3 * dp as usize + r] = s;
+                }
+            }
+        }
     }
 
     /// `y ← S x`.
@@ -534,6 +780,10 @@ impl Direct {
                 .zip(&self.s_val[s..e])
                 .map(|(&b, &v)| v * x[b as usize])
                 .sum();
+        }
+        let nb = self.s_col.len();
+        for (i, (&a, &b)) in self.sx_row.iter().zip(&self.sx_col).enumerate() {
+            y[a as usize] += self.s_val[nb + i] * x[b as usize];
         }
     }
 
