@@ -513,7 +513,11 @@ pub(crate) fn edge_piece(gamma: f64, d: Vec3, cone_below: f64) -> Option<Matrix3
 #[derive(Clone, Debug, Default)]
 pub(crate) struct FaceGn {
     n: usize,
-    local: Vec<Matrix3<f64>>,
+    /// The corner–corner part, nonzero only for a corner with itself
+    /// (`diag[k]`) and with the next one (`next[k]` = block `(k, k+1)`; its
+    /// transpose is `(k+1, k)`): each fan triangle couples its two corners.
+    diag: Vec<Matrix3<f64>>,
+    next: Vec<Matrix3<f64>>,
     c_row: Vec<Matrix3<f64>>,
     s_cc: Matrix3<f64>,
 }
@@ -531,8 +535,10 @@ impl FaceGn {
             c += at(k);
         }
         c /= n as f64;
-        self.local.clear();
-        self.local.resize(n * n, Matrix3::zeros());
+        self.diag.clear();
+        self.diag.resize(n, Matrix3::zeros());
+        self.next.clear();
+        self.next.resize(n, Matrix3::zeros());
         self.c_row.clear();
         self.c_row.resize(n, Matrix3::zeros());
         let mut s_cc = Matrix3::zeros();
@@ -559,12 +565,10 @@ impl FaceGn {
             s_cc += h(0, 0);
             self.c_row[k] += h(0, 1);
             self.c_row[kn] += h(0, 2);
-            self.local[k * n + k] += h(1, 1);
+            self.diag[k] += h(1, 1);
             // (h(2, 1) = h(1, 2)ᵀ to the last bit.)
-            let h12 = h(1, 2);
-            self.local[k * n + kn] += h12;
-            self.local[kn * n + k] += h12.transpose();
-            self.local[kn * n + kn] += h(2, 2);
+            self.next[k] += h(1, 2);
+            self.diag[kn] += h(2, 2);
         }
         let inv_n = 1.0 / n as f64;
         self.s_cc = s_cc * (inv_n * inv_n);
@@ -574,10 +578,17 @@ impl FaceGn {
     /// Block `(i, j)` (corners) of the face's Gauss–Newton matrix.
     pub(crate) fn block(&self, i: usize, j: usize) -> Matrix3<f64> {
         let inv_n = 1.0 / self.n as f64;
-        self.local[i * self.n + j]
-            + self.s_cc
-            + self.c_row[j] * inv_n
-            + self.c_row[i].transpose() * inv_n
+        let after = |k: usize| if k + 1 == self.n { 0 } else { k + 1 };
+        let local = if i == j {
+            self.diag[i]
+        } else if j == after(i) {
+            self.next[i]
+        } else if i == after(j) {
+            self.next[j].transpose()
+        } else {
+            Matrix3::zeros()
+        };
+        local + self.s_cc + self.c_row[j] * inv_n + self.c_row[i].transpose() * inv_n
     }
 }
 

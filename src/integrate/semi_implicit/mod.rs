@@ -288,18 +288,26 @@ impl Stepper {
             cone_below: par.cone * par.l_th,
             ..Pieces::default()
         };
+        if par.direct {
+            // G, and the positions by unknown triple.
+            self.mat.fill_g(&self.layout, t, p);
+        }
         let lay = &self.layout;
         let pos = t.mesh.positions();
+        let dof_pos = &self.mat.dof_pos;
         // The clusters of D (one partition for the step's every trial): the
         // vertices joined by edges shorter than merge · ℓ_th.
         let short = |k: usize| {
             let [a, b] = lay.edge_ends[k];
-            (pos[lay.vertices[b as usize].idx()] - pos[lay.vertices[a as usize].idx()]).norm()
-                < par.merge * par.l_th
+            let d = if par.direct {
+                dof_pos[b as usize] - dof_pos[a as usize]
+            } else {
+                pos[lay.vertices[b as usize].idx()] - pos[lay.vertices[a as usize].idx()]
+            };
+            d.norm() < par.merge * par.l_th
         };
         woodbury::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
         if par.direct {
-            self.mat.fill_g(&self.layout, t, p);
             self.direct
                 .assemble(&self.layout, &self.mat, t, p, pieces, &self.roots);
             self.stats.largest_cluster =
