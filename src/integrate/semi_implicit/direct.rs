@@ -39,6 +39,7 @@
 //! is bitwise reproducible.
 
 use super::gauss_newton::{edge_piece, FaceGn, Layout, Pieces, StepMatrix};
+use super::woodbury::Clusters;
 use crate::energy::EnergyParams;
 use crate::tissue::Tissue;
 use nalgebra::{DMatrix, Matrix3};
@@ -120,15 +121,13 @@ pub struct Direct {
     vface: Vec<u32>,
     // The partition's part.
     pattern_roots: Vec<u32>,
-    /// Per vertex: its multi cluster and place in it (`NONE`: lone).
-    m_of: Vec<u32>,
-    m_loc: Vec<u32>,
-    /// Multi cluster `c`: its vertices `mc_dof[mc_ptr[c]..]` (ascending), its
-    /// block at `mblk_ptr[c]` in `blk`, its cells `mclc[mclc_ptr[c]..]`, `G`
-    /// restricted to it (`3k × q`, column-major) from triple `mgc_ptr[c]` of
-    /// `gc`, its cell pairs' entries `mpair[mpair_ptr[c]..]`.
-    mc_ptr: Vec<u32>,
-    mc_dof: Vec<u32>,
+    /// The multi clusters (per vertex its cluster and place, `NONE` for a
+    /// lone one; per cluster its vertices, ascending). Multi cluster `c`
+    /// has its block at `mblk_ptr[c]` in `blk`, its cells
+    /// `mclc[mclc_ptr[c]..]`, `G` restricted to it (`3k × q`, column-major)
+    /// from triple `mgc_ptr[c]` of `gc`, its cell pairs' entries
+    /// `mpair[mpair_ptr[c]..]`.
+    mcl: Clusters,
     mblk_ptr: Vec<usize>,
     mclc_ptr: Vec<u32>,
     mclc: Vec<u32>,
@@ -386,19 +385,21 @@ impl Direct {
     /// Where the diagonal block of triple `d` starts in `blk`, with its
     /// cluster's order.
     fn diag(&self, d: u32) -> (usize, usize) {
-        let c = self.m_of[d as usize];
+        let c = self.mcl.of[d as usize];
         if c == NONE {
             return (9 * d as usize, 3);
         }
         let c = c as usize;
-        let m = 3 * (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
-        let l = 3 * self.m_loc[d as usize] as usize;
+        let m = 3 * (self.mcl.ptr[c + 1] - self.mcl.ptr[c]) as usize;
+        let l = 3 * self.mcl.loc[d as usize] as usize;
         (self.mblk_ptr[c] + l * m + l, m)
     }
 
     /// Whether triples `a` and `b` lie in one cluster.
     fn together(&self, a: u32, b: u32) -> bool {
-        a == b || (self.m_of[a as usize] != NONE && self.m_of[a as usize] == self.m_of[b as usize])
+        a == b
+            || (self.mcl.of[a as usize] != NONE
+                && self.mcl.of[a as usize] == self.mcl.of[b as usize])
     }
 
     /// The partition's part of the pattern for `roots` (see the module docs).
@@ -406,44 +407,16 @@ impl Direct {
         let nv = self.nv;
         let row = |d: usize| &lay.vg[lay.vg_ptr[d] as usize..lay.vg_ptr[d + 1] as usize];
         // The multi clusters, numbered by their smallest vertex (its root).
-        self.m_of.clear();
-        self.m_of.resize(nv, NONE);
-        self.m_loc.clear();
-        self.m_loc.resize(nv, 0);
-        let mut sizes: Vec<u32> = Vec::new();
-        for (d, &r) in roots.iter().enumerate() {
-            if r as usize != d {
-                let r = r as usize;
-                if self.m_of[r] == NONE {
-                    self.m_of[r] = sizes.len() as u32;
-                    sizes.push(1);
-                }
-                let c = self.m_of[r];
-                self.m_of[d] = c;
-                self.m_loc[d] = sizes[c as usize];
-                sizes[c as usize] += 1;
-            }
-        }
-        let n_multi = sizes.len();
-        self.mc_ptr.clear();
-        self.mc_ptr.push(0);
-        for (c, &k) in sizes.iter().enumerate() {
-            self.mc_ptr.push(self.mc_ptr[c] + k);
-        }
-        self.mc_dof.clear();
-        self.mc_dof.resize(self.mc_ptr[n_multi] as usize, 0);
-        for d in 0..nv {
-            let c = self.m_of[d];
-            if c != NONE {
-                self.mc_dof[(self.mc_ptr[c as usize] + self.m_loc[d]) as usize] = d as u32;
-            }
-        }
-        self.largest_cluster = sizes.iter().copied().max().unwrap_or(1) as usize;
+        let mut multi = Vec::new();
+        super::gauss_newton::multi_of(roots, &mut multi);
+        self.mcl.number_where(roots, |d| multi[d]);
+        let n_multi = self.mcl.len();
+        self.largest_cluster = self.mcl.largest().max(1);
         // Their blocks after the lone ones.
         self.mblk_ptr.clear();
         self.mblk_ptr.push(9 * nv);
-        for (c, &k) in sizes.iter().enumerate() {
-            let m = 3 * k as usize;
+        for c in 0..n_multi {
+            let m = 3 * self.mcl.size(c);
             self.mblk_ptr.push(self.mblk_ptr[c] + m * m);
         }
         self.blk.resize(self.mblk_ptr[n_multi], 0.0);
@@ -455,8 +428,8 @@ impl Direct {
             }
         }
         self.edge_patched.clear();
-        for i in 0..self.mc_dof.len() {
-            let d = self.mc_dof[i] as usize;
+        for i in 0..self.mcl.dof.len() {
+            let d = self.mcl.dof[i] as usize;
             for j in self.vedge_ptr[d] as usize..self.vedge_ptr[d + 1] as usize {
                 let k = self.vedge[j];
                 let [a, b] = lay.edge_ends[k as usize];
@@ -474,7 +447,7 @@ impl Direct {
         // The faces with a corner in a multi cluster, in the layout's order,
         // and their corner pairs within one cluster.
         self.area_faces.clear();
-        for &d in &self.mc_dof {
+        for &d in &self.mcl.dof {
             let d = d as usize;
             self.area_faces.extend_from_slice(
                 &self.vface[self.vface_ptr[d] as usize..self.vface_ptr[d + 1] as usize],
@@ -509,7 +482,7 @@ impl Direct {
         self.mgc_ptr.push(lone);
         self.mg_patch.clear();
         for c in 0..n_multi {
-            let dofs = &self.mc_dof[self.mc_ptr[c] as usize..self.mc_ptr[c + 1] as usize];
+            let dofs = &self.mcl.dof[self.mcl.ptr[c] as usize..self.mcl.ptr[c + 1] as usize];
             let start = self.mclc.len();
             for &d in dofs {
                 for &(cell, _) in row(d as usize) {
@@ -596,8 +569,8 @@ impl Direct {
             return (at, m);
         }
         let (la, lb) = (
-            self.m_loc[a as usize] as usize,
-            self.m_loc[b as usize] as usize,
+            self.mcl.loc[a as usize] as usize,
+            self.mcl.loc[b as usize] as usize,
         );
         (at - 3 * lb + 3 * la, m)
     }
@@ -618,7 +591,7 @@ impl Direct {
         self.inv.clear();
         self.inv.resize(self.blk.len(), 0.0);
         for d in 0..nv {
-            if self.m_of[d] != NONE {
+            if self.mcl.of[d] != NONE {
                 continue;
             }
             let b = Matrix3::from_column_slice(&self.blk[9 * d..9 * d + 9])
@@ -629,7 +602,7 @@ impl Direct {
             self.inv[9 * d..9 * d + 9].copy_from_slice(bi.as_slice());
         }
         for c in 0..self.n_multi() {
-            let k = (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
+            let k = (self.mcl.ptr[c + 1] - self.mcl.ptr[c]) as usize;
             let m = 3 * k;
             let (s, e) = (self.mblk_ptr[c], self.mblk_ptr[c + 1]);
             let mut a = DMatrix::from_column_slice(m, m, &self.blk[s..e]);
@@ -646,7 +619,7 @@ impl Direct {
         self.yc.clear();
         self.yc.resize(self.gc.len(), 0.0);
         for d in 0..nv {
-            if self.m_of[d] != NONE {
+            if self.mcl.of[d] != NONE {
                 continue;
             }
             let inv = &self.inv[9 * d..9 * d + 9];
@@ -668,7 +641,7 @@ impl Direct {
             }
         }
         for c in 0..self.n_multi() {
-            let m = 3 * (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
+            let m = 3 * (self.mcl.ptr[c + 1] - self.mcl.ptr[c]) as usize;
             let inv = &self.inv[self.mblk_ptr[c]..self.mblk_ptr[c + 1]];
             let (g0, g1) = (3 * self.mgc_ptr[c], 3 * self.mgc_ptr[c + 1]);
             for (gj, yj) in self.gc[g0..g1]
@@ -688,7 +661,7 @@ impl Direct {
         self.s_val.clear();
         self.s_val.resize(self.s_col.len() + self.sx_row.len(), 0.0);
         for d in 0..nv {
-            if self.m_of[d] != NONE {
+            if self.mcl.of[d] != NONE {
                 continue;
             }
             let g0 = 3 * lay.vg_ptr[d] as usize;
@@ -709,7 +682,7 @@ impl Direct {
             }
         }
         for c in 0..self.n_multi() {
-            let m = 3 * (self.mc_ptr[c + 1] - self.mc_ptr[c]) as usize;
+            let m = 3 * (self.mcl.ptr[c + 1] - self.mcl.ptr[c]) as usize;
             let q = (self.mclc_ptr[c + 1] - self.mclc_ptr[c]) as usize;
             let g0 = 3 * self.mgc_ptr[c];
             let mut k = self.mpair_ptr[c];
@@ -743,31 +716,15 @@ impl Direct {
     /// `out ← D'⁻¹ x`.
     fn apply_d_inv(&self, x: &[f64], out: &mut [f64]) {
         for d in 0..self.nv {
-            if self.m_of[d] != NONE {
+            if self.mcl.of[d] != NONE {
                 continue;
             }
-            let inv = &self.inv[9 * d..9 * d + 9];
-            let (a, b, c) = (x[3 * d], x[3 * d + 1], x[3 * d + 2]);
-            for r in 0..3 {
-                out[3 * d + r] = inv[r] * a + inv[3 + r] * b + inv[6 + r] * c;
-            }
+            super::woodbury::apply_lone_block(d, &self.inv[9 * d..9 * d + 9], x, out);
         }
         for c in 0..self.n_multi() {
-            let dofs = &self.mc_dof[self.mc_ptr[c] as usize..self.mc_ptr[c + 1] as usize];
+            let dofs = &self.mcl.dof[self.mcl.ptr[c] as usize..self.mcl.ptr[c + 1] as usize];
             let inv = &self.inv[self.mblk_ptr[c]..self.mblk_ptr[c + 1]];
-            let m = 3 * dofs.len();
-            for (p, &dp) in dofs.iter().enumerate() {
-                for r in 0..3 {
-                    let row = 3 * p + r;
-                    let mut s = 0.0;
-                    for (q, &dq) in dofs.iter().enumerate() {
-                        for cc in 0..3 {
-                            s += inv[(3 * q + cc) * m + row] * x[3 * dq as usize + cc];
-                        }
-                    }
-                    out[3 * dp as usize + r] = s;
-                }
-            }
+            super::woodbury::apply_dense_block(dofs, inv, x, out);
         }
     }
 

@@ -421,13 +421,20 @@ impl Clusters {
     /// Number the clusters of `root` (the root of each triple, the smallest
     /// of its cluster).
     pub(crate) fn number(&mut self, root: &[u32]) {
+        self.number_where(root, |_| true);
+    }
+
+    /// [`Clusters::number`] for the triples `keep` selects only (whole
+    /// clusters: a cluster's triples are all kept or none); the others get
+    /// cluster `u32::MAX`.
+    pub(crate) fn number_where(&mut self, root: &[u32], keep: impl Fn(usize) -> bool) {
         let n = root.len();
         self.of.clear();
         self.of.resize(n, u32::MAX);
         self.loc.clear();
         self.loc.resize(n, 0);
         let mut sizes: Vec<u32> = Vec::new();
-        for i in 0..n {
+        for i in (0..n).filter(|&i| keep(i)) {
             let r = root[i] as usize;
             if self.of[r] == u32::MAX {
                 self.of[r] = sizes.len() as u32;
@@ -444,10 +451,12 @@ impl Clusters {
             self.ptr.push(self.ptr[c] + k);
         }
         self.dof.clear();
-        self.dof.resize(n, 0);
+        self.dof.resize(self.ptr[sizes.len()] as usize, 0);
         for i in 0..n {
-            let c = self.of[i] as usize;
-            self.dof[(self.ptr[c] + self.loc[i]) as usize] = i as u32;
+            let c = self.of[i];
+            if c != u32::MAX {
+                self.dof[(self.ptr[c as usize] + self.loc[i]) as usize] = i as u32;
+            }
         }
     }
 
@@ -486,25 +495,37 @@ pub(crate) fn apply_block_inverse(
         let dofs = cl.dofs(c);
         let inv = &inv[inv_ptr[c]..inv_ptr[c + 1]];
         if let [i] = *dofs {
-            let i = i as usize;
-            let (a, b, cc) = (x[3 * i], x[3 * i + 1], x[3 * i + 2]);
-            for r in 0..3 {
-                out[3 * i + r] = inv[r] * a + inv[3 + r] * b + inv[6 + r] * cc;
-            }
+            apply_lone_block(i as usize, inv, x, out);
             continue;
         }
-        let m = 3 * dofs.len();
-        for (p, &dp) in dofs.iter().enumerate() {
-            for r in 0..3 {
-                let row = 3 * p + r;
-                let mut s = 0.0;
-                for (q, &dq) in dofs.iter().enumerate() {
-                    for cc in 0..3 {
-                        s += inv[(3 * q + cc) * m + row] * x[3 * dq as usize + cc];
-                    }
+        apply_dense_block(dofs, inv, x, out);
+    }
+}
+
+/// `out ← inv x` on the triple `i` alone (`inv` its 3×3 inverse,
+/// column-major).
+#[inline]
+pub(crate) fn apply_lone_block(i: usize, inv: &[f64], x: &[f64], out: &mut [f64]) {
+    let (a, b, c) = (x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+    for r in 0..3 {
+        out[3 * i + r] = inv[r] * a + inv[3 + r] * b + inv[6 + r] * c;
+    }
+}
+
+/// `out ← inv x` on the triples `dofs` of one cluster (`inv` its `3k × 3k`
+/// inverse, column-major).
+pub(crate) fn apply_dense_block(dofs: &[u32], inv: &[f64], x: &[f64], out: &mut [f64]) {
+    let m = 3 * dofs.len();
+    for (p, &dp) in dofs.iter().enumerate() {
+        for r in 0..3 {
+            let row = 3 * p + r;
+            let mut s = 0.0;
+            for (q, &dq) in dofs.iter().enumerate() {
+                for cc in 0..3 {
+                    s += inv[(3 * q + cc) * m + row] * x[3 * dq as usize + cc];
                 }
-                out[3 * dp as usize + r] = s;
             }
+            out[3 * dp as usize + r] = s;
         }
     }
 }

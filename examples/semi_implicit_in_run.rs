@@ -1,0 +1,59 @@
+//! The semi-implicit default against explicit Euler inside the run loop
+//! (`Simulation::step`: the step with its growth, tensions, rearrangements
+//! and divisions, topology changes included), from a run folder's
+//! checkpoint: `cargo run --release --example semi_implicit_in_run --
+//! RUN_FOLDER STEPS`. Each integrator first takes STEPS steps to warm up
+//! (the error controller finds its step), then STEPS measured steps, in the
+//! thread's CPU time, single-threaded. Prints per integrator the CPU per
+//! step, the mean dt, the CPU per unit of simulated time, and for the
+//! semi-implicit one its per-step parts (the stepper's timers) and counters.
+
+fn thread_cpu() -> f64 {
+    spheroid::sys::thread_cpu_seconds().expect("the thread's CPU time")
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let dir = std::path::Path::new(a.first().expect("RUN_FOLDER"));
+    let steps: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(500);
+    println!("integrator,cells,steps,cpu_ms_per_step,mean_dt,cpu_s_per_tau,forces_ms,assembly_ms,factor_ms,solve_ms,checks_ms,cg_per_step,rejected_error,rejected_failure,topology_changes");
+    for kind in ["explicit", "implicit"] {
+        let mut st = spheroid::run::RunState::load(dir).expect("run folder");
+        st.config.integrator.kind = match kind {
+            "explicit" => spheroid::io::config::IntegratorKind::Explicit,
+            _ => spheroid::io::config::IntegratorKind::Implicit,
+        };
+        let p = st.params();
+        for _ in 0..steps {
+            st.sim.step(&p).expect("step");
+        }
+        let s0 = st.sim.semi_implicit_stats().unwrap_or_default();
+        let t0 = st.sim.tissue.time;
+        let mut changes = 0;
+        let c0 = thread_cpu();
+        for _ in 0..steps {
+            let v = st.sim.tissue.mesh.topology_version();
+            st.sim.step(&p).expect("step");
+            changes += usize::from(st.sim.tissue.mesh.topology_version() != v);
+        }
+        let cpu = thread_cpu() - c0;
+        let tau = st.sim.tissue.time - t0;
+        let s = st.sim.semi_implicit_stats().unwrap_or_default();
+        let per = |x: f64, x0: f64| 1e3 * (x - x0) / steps as f64;
+        println!(
+            "{kind},{},{steps},{:.3},{:.3e},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{changes}",
+            st.sim.tissue.mesh.n_cells(),
+            1e3 * cpu / steps as f64,
+            tau / steps as f64,
+            cpu / tau,
+            per(s.forces_s, s0.forces_s),
+            per(s.assembly_s, s0.assembly_s),
+            per(s.precond_s, s0.precond_s),
+            per(s.solve_s, s0.solve_s),
+            per(s.checks_s, s0.checks_s),
+            (s.cg_iterations - s0.cg_iterations) as f64 / steps as f64,
+            s.rejected_error - s0.rejected_error,
+            s.rejected_failure - s0.rejected_failure,
+        );
+    }
+}
