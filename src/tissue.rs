@@ -180,6 +180,7 @@ impl Tissue {
     pub fn edge_age(&self, e: EdgeId) -> f64 {
         self.time - self.edge_birth[e.idx()]
     }
+
     /// Store the mesh along a space-filling curve ([`crate::mesh::morton_order`]
     /// and [`Mesh::renumbered`]) for memory locality, and carry every
     /// property along: the same tissue, other handles for its vertices, edges
