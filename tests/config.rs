@@ -114,7 +114,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert!(!c.run.movie);
     assert_eq!(c.analysis.section_normal, [0.0, 0.0, 1.0]);
     assert_eq!(c.division.plane, spheroid::rewrite::PlaneRule::Cube);
-    assert_eq!(Config::keys().len(), 39);
+    assert_eq!(Config::keys().len(), 40);
 }
 
 #[test]

@@ -151,6 +151,8 @@ pub fn case_start(cfg: &Config, mesh: &Mesh, case: Case) -> (Simulation, SimPara
     let mut cfg = cfg.clone();
     cfg.activity.sigma = 0.0;
     cfg.proliferation.k0 = 0.0;
+    // The runs are compared vertex by vertex, by handle: none renumbers.
+    cfg.mesh.renumber_every = 0;
     let (mut sim, p) = Simulation::begin(&cfg, mesh.clone());
     if case == Case::Grow {
         let mut rng = Pcg64::seed_from_u64(cfg.seed ^ 0x5851_f42d_4c95_7f2d);
