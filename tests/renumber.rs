@@ -14,11 +14,7 @@ fn grown() -> (Simulation, SimParams) {
     cfg.activity.sigma = 0.2;
     cfg.proliferation.k0 = 0.5;
     cfg.mesh.renumber_every = 0;
-    let p = SimParams::from_config(&cfg);
-    let (mut sim, p) = (
-        Simulation::begin(&cfg, spheroid::testkit::fixture50_mesh()).0,
-        p,
-    );
+    let (mut sim, p) = Simulation::begin(&cfg, spheroid::testkit::fixture50_mesh());
     for _ in 0..3000 {
         sim.step(&p).unwrap();
     }
