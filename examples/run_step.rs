@@ -3,6 +3,10 @@
 //! σ = 0.2, after 200 warm-up steps), for profiling and for checking that a
 //! change keeps the trajectory's bits:
 //! `cargo run --release --example run_step -- CELLS STEPS [THREADS]`.
+//! With a run folder instead of `CELLS` (`-- DIR STEPS [THREADS]`), from that
+//! folder's checkpoint renumbered along the Z-order curve, as the run loop
+//! stores it every `mesh.renumber_every` steps (the grown state of the
+//! `run_step/*/grown*_renumbered` benchmark).
 //! Prints the time per step, the counters and a hash of the final positions,
 //! tensions and preferred volumes (equal hashes: the same trajectory).
 use std::hash::{Hash, Hasher};
@@ -10,18 +14,32 @@ use std::time::Instant;
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
-    let n: usize = a.first().and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let first = a.first().map(String::as_str).unwrap_or("2000");
     let steps: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(1000);
     let threads: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
-    let mut cfg = spheroid::io::config::Config::default();
-    cfg.activity.sigma = 0.2;
-    let p = spheroid::sim::SimParams::from_config(&cfg);
-    let m = spheroid::init::generate(n, 1).expect("generate");
-    let (m, _) = spheroid::relax::relax(m, &p, &Default::default()).expect("relax");
-    let (mut sim, p) = spheroid::sim::Simulation::begin(&cfg, m);
-    for _ in 0..200 {
-        sim.step(&p).expect("step");
-    }
+    let (mut sim, p) = match first.parse::<usize>() {
+        Ok(n) => {
+            let mut cfg = spheroid::io::config::Config::default();
+            cfg.activity.sigma = 0.2;
+            let p = spheroid::sim::SimParams::from_config(&cfg);
+            let m = spheroid::init::generate(n, 1).expect("generate");
+            let (m, _) = spheroid::relax::relax(m, &p, &Default::default()).expect("relax");
+            let (mut sim, p) = spheroid::sim::Simulation::begin(&cfg, m);
+            for _ in 0..200 {
+                sim.step(&p).expect("step");
+            }
+            (sim, p)
+        }
+        Err(_) => {
+            let dir = std::path::Path::new(first);
+            let state = spheroid::run::RunState::load(dir)
+                .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+            let p = state.params();
+            let mut sim = state.sim;
+            sim.renumber_spatially();
+            (sim, p)
+        }
+    };
     let before = sim.counters;
     let cells = sim.tissue.mesh.n_cells();
     sim.set_parallel(threads > 1);

@@ -612,8 +612,10 @@ impl Simulation {
                         .mesh
                         .vertex_alive(crate::mesh::VertexId::from_idx(*i))
                 })
-                .map(|(i, f)| (i, f.norm()))
+                .map(|(i, f)| (i, f.norm_squared()))
                 .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            // One square root (`norm` is the root of `norm_squared`).
+            let fmax = fmax.sqrt();
             self.last_max_force = fmax;
             if fmax * p.dt > MAX_STEP_DISPLACEMENT {
                 return Err(SimError::Exploding {

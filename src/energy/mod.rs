@@ -68,7 +68,7 @@
 
 mod chunks;
 pub mod hessian;
-mod topology;
+pub mod topology;
 pub(crate) mod v4;
 
 pub use v4::{limit_kernel, simd_level, SimdLevel};
@@ -659,7 +659,8 @@ simd_fn! {
             let [tail, head, slot] = row;
             let d = Q4::gather(s, pos, head) - Q4::gather(s, pos, tail);
             let l = d.dot(d).sqrt();
-            let gamma = L4::new(s, slot.map(|e| tension[e as usize]));
+            let at = |l: usize| tension[slot[l] as usize];
+            let gamma = L4::new(s, [at(0), at(1), at(2), at(3)]);
             *pl = d.scale(gamma * l.scaled_inverse(1.0)).get();
             for ((out, &x), &g) in ln.iter_mut().zip(&l.get()).zip(&gamma.get()) {
                 *out = x;
@@ -684,12 +685,17 @@ simd_fn! {
             let n = grp.n as usize;
             let r0 = grp.row as usize - r_base;
             let lanes = &fc.lane_face[g];
-            let gamma = lanes.map(|f| fc.tension[f as usize]);
+            // Lane by lane, written out: `array::map` here stayed an
+            // out-of-line call per group (4 % of a run step).
+            let tension = |l: usize| fc.tension[lanes[l] as usize];
+            let gamma = [tension(0), tension(1), tension(2), tension(3)];
             // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
-            let bf = lanes.map(|f| {
-                let ([c0, c1], [s0, s1]) = (ctx.face_cells[f as usize], ctx.face_signs[f as usize]);
+            let pressure = |l: usize| {
+                let f = lanes[l] as usize;
+                let ([c0, c1], [s0, s1]) = (ctx.face_cells[f], ctx.face_signs[f]);
                 s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
-            });
+            };
+            let bf = [pressure(0), pressure(1), pressure(2), pressure(3)];
             let c = Q4::load(s, &ctx.group_centre[g]);
             let face = CornerFace {
                 c,

@@ -66,9 +66,13 @@ struct SlotFace {
 /// the mesh's per-element lists are scattered in memory, these are compact.
 #[derive(Clone, Debug, Default)]
 struct PrepareScratch {
-    by_size: Vec<Vec<FaceId>>,
-    /// Per vertex slot: corners and edges placed so far.
-    filled: Vec<[u32; 2]>,
+    /// The live face slots by vertex count, then slot (the dense order), and
+    /// per vertex count where its faces start in it.
+    order: Vec<u32>,
+    size_start: Vec<u32>,
+    /// Per vertex slot: corners and edges placed so far (saturating: past
+    /// the fixed slots only "more" matters).
+    filled: Vec<[u8; 2]>,
     /// Corners and edges beyond a vertex's slots, as (vertex, entry).
     extra: Vec<(u32, u32)>,
     /// Per face slot: where its vertex loop starts in `slot_verts` and its
@@ -247,80 +251,18 @@ impl Topology {
             self.full_reads += 1;
         }
         self.scratch.update(m, changes);
-        let mut dense_face = std::mem::take(&mut self.face_dense);
-        dense_face.clear();
-        dense_face.resize(m.face_capacity(), NONE);
-        self.face_ptr.clear();
-        self.corner_vertex.clear();
-        self.face_tension.clear();
-        self.face_cells.clear();
-        self.face_signs.clear();
-        self.face_ptr.push(0);
-        // Dense face order: by vertex count, then by slot. Runs of faces with
-        // the same count keep the kernel's inner loops branch-predictable.
-        let scratch = &mut self.scratch;
-        scratch.by_size.iter_mut().for_each(Vec::clear);
-        for (i, &n) in scratch.slot_len.iter().enumerate() {
-            let n = n as usize;
-            if n == 0 {
-                continue;
-            }
-            if scratch.by_size.len() <= n {
-                scratch.by_size.resize_with(n + 1, Vec::new);
-            }
-            scratch.by_size[n].push(FaceId::from_idx(i));
-        }
-        for (i, &f) in scratch.by_size.iter().flatten().enumerate() {
-            dense_face[f.idx()] = i as u32;
-            let at = scratch.slot_ptr[f.idx()] as usize;
-            let n = scratch.slot_len[f.idx()] as usize;
-            self.corner_vertex
-                .extend_from_slice(&scratch.slot_verts[at..at + n]);
-            self.face_ptr.push(self.corner_vertex.len() as u32);
-            let sf = &scratch.slot_face[f.idx()];
-            self.face_tension
-                .push(p.face_tension(t.face_class[f.idx()]));
-            let exterior = m.cell_capacity() as u32;
-            self.face_cells
-                .push(sf.cells.map(|c| if c == NONE { exterior } else { c }));
-            self.face_signs.push(sf.signs);
-        }
-        self.cell_ptr.clear();
-        self.cell_face.clear();
-        self.cell_sign.clear();
-        self.cell_ref.clear();
-        self.cell_ptr.push(0);
-        for slot in 0..m.cell_capacity() {
-            if m.cell_alive(crate::mesh::CellId::from_idx(slot)) {
-                let (at, n) = self.scratch.cell_span[slot];
-                for &(f, s) in &self.scratch.cell_pool[at as usize..(at + n) as usize] {
-                    self.cell_face.push(dense_face[f as usize]);
-                    self.cell_sign.push(s);
-                }
-                self.cell_ref.push(0);
-            } else {
-                self.cell_ref.push(NONE);
-            }
-            self.cell_ptr.push(self.cell_face.len() as u32);
-        }
-        let mut dense_edge = std::mem::take(&mut self.edge_dense);
-        dense_edge.clear();
-        dense_edge.resize(m.edge_capacity(), NONE);
-        self.edge_list.clear();
-        for (i, e) in m.edges().enumerate() {
-            dense_edge[e.idx()] = i as u32;
-            let ed = m.edge(e);
-            self.edge_list.push((e.0, ed.tail.0, ed.head.0));
-        }
-        self.build_groups();
-        let nv_cap = m.vertex_capacity();
+        let rows = self.build_faces(t, p);
+        self.build_cells(m);
         // Fixed-size slots (the usual bulk vertex: six faces, four edges) keep
         // the vertex pass free of data-dependent loop exits; a vertex's
         // corners are in ascending (row, lane) order, its edges in ascending
         // dense order, and the ones beyond its slots go to its `vert_more`
-        // list (corners, then edges).
-        let zero_corner = 4 * self.groups.last().map_or(0, |g| g.row);
-        let zero_edge = 4 * self.edge_list.len().div_ceil(4) as u32;
+        // list (corners, then edges). Unused slots point at the zero corner
+        // row (after the last row) and the zero edge row (after the last
+        // row of edges).
+        let nv_cap = m.vertex_capacity();
+        let zero_corner = 4 * rows;
+        let zero_edge = 4 * m.n_edges().div_ceil(4) as u32;
         self.vert_slots.clear();
         self.vert_slots.resize(
             nv_cap,
@@ -329,36 +271,15 @@ impl Topology {
                 edges: [zero_edge; VERTEX_EDGES],
             },
         );
-        let filled = &mut self.scratch.filled;
-        filled.clear();
-        filled.resize(nv_cap, [0, 0]);
-        let extra = &mut self.scratch.extra;
-        extra.clear();
-        for grp in &self.groups[..self.groups.len() - 1] {
-            let ring = &self.lane_ring[grp.ring as usize..grp.ring as usize + grp.n as usize];
-            for (k, row) in ring.iter().enumerate() {
-                for (l, &v) in row.iter().enumerate().take(grp.used as usize) {
-                    let q = 4 * (grp.row + k as u32) + l as u32;
-                    let n = &mut filled[v as usize][0];
-                    match self.vert_slots[v as usize].corners.get_mut(*n as usize) {
-                        Some(slot) => *slot = q,
-                        None => extra.push((v, q)),
-                    }
-                    *n += 1;
-                }
-            }
-        }
-        for (d, &(_, a, b)) in self.edge_list.iter().enumerate() {
-            for (v, q) in [(a, d as u32 | TAIL), (b, d as u32)] {
-                let n = &mut filled[v as usize][1];
-                match self.vert_slots[v as usize].edges.get_mut(*n as usize) {
-                    Some(slot) => *slot = q,
-                    None => extra.push((v, q | EDGE)),
-                }
-                *n += 1;
-            }
-        }
+        self.scratch.filled.clear();
+        self.scratch.filled.resize(nv_cap, [0, 0]);
+        self.scratch.extra.clear();
+        self.build_groups();
+        debug_assert_eq!(self.groups.last().map_or(0, |g| g.row), rows);
+        self.build_edges(m);
+        debug_assert_eq!(zero_edge, 4 * self.edge_rows.len() as u32);
         // Stable: per vertex, corners (pushed first) before edges.
+        let extra = &mut self.scratch.extra;
         extra.sort_by_key(|&(v, _)| v);
         self.vert_more_ptr.clear();
         self.vert_more_ptr.resize(nv_cap + 1, 0);
@@ -370,19 +291,138 @@ impl Topology {
         }
         self.vert_more.clear();
         self.vert_more.extend(extra.iter().map(|&(_, q)| q));
-        self.edge_rows.clear();
-        for row in self.edge_list.chunks(4) {
-            let lane = |l: usize| row[l.min(row.len() - 1)];
-            self.edge_rows.push([
-                std::array::from_fn(|l| lane(l).1),
-                std::array::from_fn(|l| lane(l).2),
-                std::array::from_fn(|l| lane(l).0),
-            ]);
-        }
         self.live_vertices.clear();
         self.live_vertices.extend(m.vertices().map(|v| v.0));
-        self.edge_dense = dense_edge;
-        self.face_dense = dense_face;
+    }
+
+    /// The faces in dense order (by vertex count, then by slot: runs of faces
+    /// with the same count keep the kernel's inner loops branch-predictable),
+    /// their corners, tensions and cells. Returns the corner rows the lane
+    /// groups will take (`n` per group of up to four `n`-gons).
+    fn build_faces(&mut self, t: &Tissue, p: &EnergyParams) -> u32 {
+        let m = &t.mesh;
+        let scratch = &mut self.scratch;
+        // A counting sort of the live slots by vertex count.
+        let count = &mut scratch.size_start;
+        count.clear();
+        for &n in &scratch.slot_len {
+            let n = n as usize;
+            if count.len() <= n {
+                count.resize(n + 1, 0);
+            }
+            count[n] += 1;
+        }
+        let mut rows = 0;
+        let mut live = 0;
+        for (n, c) in count.iter_mut().enumerate().skip(1) {
+            rows += n as u32 * c.div_ceil(4);
+            let here = *c;
+            *c = live;
+            live += here;
+        }
+        if let Some(c) = count.first_mut() {
+            *c = live;
+        }
+        let order = &mut scratch.order;
+        order.clear();
+        order.resize(live as usize, 0);
+        for (i, &n) in scratch.slot_len.iter().enumerate() {
+            if n != 0 {
+                let at = &mut count[n as usize];
+                order[*at as usize] = i as u32;
+                *at += 1;
+            }
+        }
+        let dense_face = &mut self.face_dense;
+        dense_face.clear();
+        dense_face.resize(m.face_capacity(), NONE);
+        self.face_ptr.clear();
+        self.corner_vertex.clear();
+        self.face_tension.clear();
+        self.face_cells.clear();
+        self.face_signs.clear();
+        self.face_ptr.push(0);
+        let exterior = m.cell_capacity() as u32;
+        for (i, &f) in scratch.order.iter().enumerate() {
+            let f = f as usize;
+            dense_face[f] = i as u32;
+            let at = scratch.slot_ptr[f] as usize;
+            let n = scratch.slot_len[f] as usize;
+            self.corner_vertex
+                .extend_from_slice(&scratch.slot_verts[at..at + n]);
+            self.face_ptr.push(self.corner_vertex.len() as u32);
+            self.face_tension.push(p.face_tension(t.face_class[f]));
+            let sf = &scratch.slot_face[f];
+            self.face_cells
+                .push(sf.cells.map(|c| if c == NONE { exterior } else { c }));
+            self.face_signs.push(sf.signs);
+        }
+        rows
+    }
+
+    /// Cells by slot: their faces as dense face indices with Σ.
+    fn build_cells(&mut self, m: &crate::mesh::Mesh) {
+        let dense_face = &self.face_dense;
+        self.cell_ptr.clear();
+        self.cell_face.clear();
+        self.cell_sign.clear();
+        self.cell_ref.clear();
+        self.cell_ptr.push(0);
+        for slot in 0..m.cell_capacity() {
+            if m.cell_alive(crate::mesh::CellId::from_idx(slot)) {
+                let (at, n) = self.scratch.cell_span[slot];
+                let faces = &self.scratch.cell_pool[at as usize..(at + n) as usize];
+                self.cell_face
+                    .extend(faces.iter().map(|&(f, _)| dense_face[f as usize]));
+                self.cell_sign.extend(faces.iter().map(|&(_, s)| s));
+                self.cell_ref.push(0);
+            } else {
+                self.cell_ref.push(NONE);
+            }
+            self.cell_ptr.push(self.cell_face.len() as u32);
+        }
+    }
+
+    /// Live edges in slot order, in rows of four (the last row repeats its
+    /// last edge), and into the slots of their two vertices (after the
+    /// corners).
+    fn build_edges(&mut self, m: &crate::mesh::Mesh) {
+        let dense_edge = &mut self.edge_dense;
+        dense_edge.clear();
+        dense_edge.resize(m.edge_capacity(), NONE);
+        self.edge_list.clear();
+        self.edge_rows.clear();
+        let (filled, extra) = (&mut self.scratch.filled, &mut self.scratch.extra);
+        let mut row = [[0u32; 4]; 3];
+        for (d, e) in m.edges().enumerate() {
+            dense_edge[e.idx()] = d as u32;
+            let ed = m.edge(e);
+            let (a, b) = (ed.tail.0, ed.head.0);
+            self.edge_list.push((e.0, a, b));
+            for (v, q) in [(a, d as u32 | TAIL), (b, d as u32)] {
+                let n = &mut filled[v as usize][1];
+                match self.vert_slots[v as usize].edges.get_mut(*n as usize) {
+                    Some(slot) => *slot = q,
+                    None => extra.push((v, q | EDGE)),
+                }
+                *n = n.saturating_add(1);
+            }
+            let l = d % 4;
+            row[0][l] = a;
+            row[1][l] = b;
+            row[2][l] = e.0;
+            if l == 3 {
+                self.edge_rows.push(row);
+            }
+        }
+        let used = self.edge_list.len() % 4;
+        if used != 0 {
+            for r in &mut row {
+                let last = r[used - 1];
+                r[used..].fill(last);
+            }
+            self.edge_rows.push(row);
+        }
     }
 
     /// Live faces.
@@ -398,14 +438,17 @@ impl Topology {
         )
     }
 
-    /// The lane groups of the dense faces (already ordered by vertex count).
+    /// The lane groups of the dense faces (already ordered by vertex count),
+    /// and each corner into its vertex's slots (in ascending row and lane).
     fn build_groups(&mut self) {
         self.groups.clear();
         self.lane_ring.clear();
         self.lane_face.clear();
         self.face_lane.clear();
+        let (face_ptr, corner) = (&self.face_ptr, &self.corner_vertex);
+        let (filled, extra) = (&mut self.scratch.filled, &mut self.scratch.extra);
         let nf = self.face_tension.len();
-        let size = |f: usize| (self.face_ptr[f + 1] - self.face_ptr[f]) as usize;
+        let size = |f: usize| (face_ptr[f + 1] - face_ptr[f]) as usize;
         let mut f = 0;
         let mut row = 0;
         while f < nf {
@@ -415,6 +458,7 @@ impl Topology {
                 used += 1;
             }
             let lanes: [usize; 4] = std::array::from_fn(|l| f + l.min(used - 1));
+            let first = lanes.map(|lf| face_ptr[lf] as usize);
             self.groups.push(Group {
                 n: n as u32,
                 face: f as u32,
@@ -422,10 +466,21 @@ impl Topology {
                 ring: self.lane_ring.len() as u32,
                 row,
             });
-            for k in 0..=n {
-                self.lane_ring
-                    .push(lanes.map(|lf| self.corner_vertex[self.face_ptr[lf] as usize + k % n]));
+            for k in 0..n {
+                let ring = first.map(|c| corner[c + k]);
+                self.lane_ring.push(ring);
+                for (l, &v) in ring.iter().enumerate().take(used) {
+                    let q = 4 * (row + k as u32) + l as u32;
+                    let n = &mut filled[v as usize][0];
+                    match self.vert_slots[v as usize].corners.get_mut(*n as usize) {
+                        Some(slot) => *slot = q,
+                        None => extra.push((v, q)),
+                    }
+                    *n = n.saturating_add(1);
+                }
             }
+            // The loop closed: the first corners again.
+            self.lane_ring.push(first.map(|c| corner[c]));
             self.lane_face.push(lanes.map(|lf| lf as u32));
             let g = self.lane_face.len() as u32 - 1;
             self.face_lane.extend((0..used as u32).map(|l| 4 * g + l));

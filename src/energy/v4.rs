@@ -335,7 +335,9 @@ impl<S: Lanes> Q4<S> {
     /// The points `pos[idx[l]]`.
     #[inline(always)]
     pub fn gather(s: S, pos: &[V4], idx: &[u32; 4]) -> Self {
-        let [x, y, z] = s.transpose(idx.map(|i| pos[i as usize].0));
+        // Written out: `idx.map` can stay an out-of-line call.
+        let at = |l: usize| pos[idx[l] as usize].0;
+        let [x, y, z] = s.transpose([at(0), at(1), at(2), at(3)]);
         Q4 {
             x: L4 { r: x, s },
             y: L4 { r: y, s },
