@@ -2,11 +2,13 @@
 //! (`Simulation::step`: the step with its growth, tensions, rearrangements
 //! and divisions, topology changes included), from a run folder's
 //! checkpoint: `cargo run --release --example semi_implicit_in_run --
-//! RUN_FOLDER STEPS`. Each integrator first takes STEPS steps to warm up
+//! RUN_FOLDER STEPS [implicit-needles]`. Each integrator first takes STEPS steps to warm up
 //! (the error controller finds its step), then STEPS measured steps, in the
 //! thread's CPU time, single-threaded. Prints per integrator the CPU per
 //! step, the mean dt, the CPU per unit of simulated time, and for the
 //! semi-implicit one its per-step parts (the stepper's timers) and counters.
+//! `implicit-needles` adds the semi-implicit step with
+//! `integrator.allow_needle_flips = true`.
 
 fn thread_cpu() -> f64 {
     spheroid::sys::thread_cpu_seconds().expect("the thread's CPU time")
@@ -17,12 +19,17 @@ fn main() {
     let dir = std::path::Path::new(a.first().expect("RUN_FOLDER"));
     let steps: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(500);
     println!("integrator,cells,steps,cpu_ms_per_step,mean_dt,cpu_s_per_tau,forces_ms,assembly_ms,factor_ms,solve_ms,checks_ms,cg_per_step,rejected_error,rejected_failure,topology_changes");
-    for kind in ["explicit", "implicit"] {
+    let mut kinds = vec!["explicit", "implicit"];
+    if a.get(2).map(String::as_str) == Some("implicit-needles") {
+        kinds.push("implicit-needles");
+    }
+    for kind in kinds {
         let mut st = spheroid::run::RunState::load(dir).expect("run folder");
         st.config.integrator.kind = match kind {
             "explicit" => spheroid::io::config::IntegratorKind::Explicit,
             _ => spheroid::io::config::IntegratorKind::Implicit,
         };
+        st.config.integrator.allow_needle_flips = kind == "implicit-needles";
         let p = st.params();
         for _ in 0..steps {
             st.sim.step(&p).expect("step");

@@ -106,6 +106,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
         c.integrator.error_norm,
         spheroid::integrate::semi_implicit::ErrorNorm::Rms
     );
+    assert!(!c.integrator.allow_needle_flips);
     assert_eq!(c.run.target_cells, 2000);
     assert_eq!(c.run.t_max, None);
     assert_eq!(c.run.output_every, 10.0);
@@ -114,7 +115,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert!(!c.run.movie);
     assert_eq!(c.analysis.section_normal, [0.0, 0.0, 1.0]);
     assert_eq!(c.division.plane, spheroid::rewrite::PlaneRule::Cube);
-    assert_eq!(Config::keys().len(), 40);
+    assert_eq!(Config::keys().len(), 41);
 }
 
 #[test]

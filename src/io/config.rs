@@ -45,6 +45,7 @@
 //! | `integrator.dt_min` | `1e-7` | `"woodbury"`: smallest step (a step that needs less stops the run) | `τ`, > 0 |
 //! | `integrator.dt_max` | `4e-3` | `"woodbury"`: largest step; longer steps than 4e-3 do not resolve fresh edges and triangles and change the rearrangement rates (README → Semi-implicit integrator) | `τ`, ≥ `dt_min` |
 //! | `integrator.error_norm` | `"rms"` | `"woodbury"`: norm of the error estimate, `"max"` (largest vertex error) or `"rms"` (root mean square over the vertices) | — |
+//! | `integrator.allow_needle_flips` | `false` | `"woodbury"`: `true` lets needles flip as explicit Euler does instead of rejecting the step: faces thinner than 2ℓ_th (width `2|a|/L_max`) whose vector area reverses, and reversed edges that started below ℓ_th or belong to a triangle | boolean |
 //! | `integrator.pcg_tol` | `1e-2` | `"woodbury"`: CG stops at `‖r‖ ≤ pcg_tol ‖F‖` | `0 < pcg_tol < 1` |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |
 //! | `run.t_max` | `1e9` | stop at this time; values ≥ `1e8` mean no time limit (the default) | `τ`, > 0 |
@@ -327,6 +328,10 @@ pub struct IntegratorConfig {
     /// `"woodbury"`: the norm of the error estimate over the vertices.
     #[serde(default = "default_error_norm")]
     pub error_norm: crate::integrate::semi_implicit::ErrorNorm,
+    /// `"woodbury"`: needles flip as in the explicit loop instead of
+    /// rejecting the step (absent in older checkpoints: `false`).
+    #[serde(default)]
+    pub allow_needle_flips: bool,
 }
 
 fn default_error_norm() -> crate::integrate::semi_implicit::ErrorNorm {
@@ -398,6 +403,7 @@ impl IntegratorConfig {
                     l_th,
                     direct: self.solver == ImplicitSolver::Woodbury,
                     norm: self.error_norm,
+                    allow_needle_flips: self.allow_needle_flips,
                     ..Default::default()
                 })
             }

@@ -88,6 +88,12 @@ pub struct Params {
     pub direct: bool,
     /// How the vertex errors make one number.
     pub norm: ErrorNorm,
+    /// Let needles flip as the explicit loop does (config key
+    /// `integrator.allow_needle_flips`): no rejection for a face thinner
+    /// than `2 l_th` (width `2|a|/L_max` at the start) whose vector area
+    /// reverses, nor for a reversed edge that started below `l_th` or
+    /// belongs to a triangle (no I → H transforms it).
+    pub allow_needle_flips: bool,
 }
 
 /// The norm of the error estimate over the vertices (config key
@@ -116,6 +122,7 @@ impl Default for Params {
             l_th: crate::rewrite::transitions::DEFAULT_L_TH,
             direct: true,
             norm: ErrorNorm::Rms,
+            allow_needle_flips: false,
         }
     }
 }
@@ -528,12 +535,32 @@ impl Stepper {
             }
         }
         // (The start's positions by unknown triple: `mat`'s, from `fill_g`.)
+        // With `allow_needle_flips`, an edge that started below ℓ_th (a
+        // candidate of the last sweep, not shrinking, too young or kept by a
+        // topological rule) or belongs to a triangle (no I → H candidate
+        // whatever its length: a needle's short edge flips through zero and
+        // back) is left to the dynamics, as in the explicit loop; only an
+        // edge that crossed the whole band below ℓ_th within the step, which
+        // the sweep would have transformed, rejects it.
         let old = &self.mat.dof_pos;
-        for &[a, b] in &lay.edge_ends {
+        let mesh = &t.mesh;
+        let exempt = |k: usize, d_old: &Vec3| {
+            par.allow_needle_flips
+                && (d_old.norm() < par.l_th
+                    || mesh
+                        .edge_faces(lay.edges[k])
+                        .iter()
+                        .any(|&f| mesh.face_edges(f).len() == 3))
+        };
+        for (k, &[a, b]) in lay.edge_ends.iter().enumerate() {
             let (a, b) = (a as usize, b as usize);
             let d_new = self.new_pos[b] - self.new_pos[a];
             let d_old = old[b] - old[a];
-            if d_old != Vec3::zeros() && d_new.dot(&d_old) <= 0.0 && d_new.norm() >= par.l_th {
+            if d_old != Vec3::zeros()
+                && d_new.dot(&d_old) <= 0.0
+                && d_new.norm() >= par.l_th
+                && !exempt(k, &d_old)
+            {
                 let (va, vb) = (lay.vertices[a], lay.vertices[b]);
                 self.stats.checks_s += tc.elapsed().as_secs_f64();
                 return Err(Failure::Hard(format!(
@@ -564,9 +591,18 @@ impl Stepper {
         // A face whose vector area reversed; faces that were already tiny
         // (below (2 ℓ_th)²: shrinking triangles, fresh faces) are the
         // rearrangements' business, as in the explicit loop.
+        // With `allow_needle_flips`, also thin ones (a width 2|a|/L_max below
+        // 2 ℓ_th at the start: a needle whose short edges cannot transform,
+        // e.g. a triangle with one short edge, flips through zero width and
+        // back), as in the explicit loop, which checks no face.
         let small = (2.0 * par.l_th).powi(2);
+        let old_pos = &self.mat.dof_pos;
         for f in 0..lay.faces.len() {
-            if self.new_area[f].dot(&self.old_area[f]) <= 0.0 && self.old_area[f].norm() > small {
+            let area = self.old_area[f].norm();
+            if self.new_area[f].dot(&self.old_area[f]) <= 0.0
+                && area > small
+                && !(par.allow_needle_flips && is_thin(old_pos, lay.face(f), area, par.l_th))
+            {
                 self.stats.checks_s += tc.elapsed().as_secs_f64();
                 return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
             }
@@ -709,4 +745,73 @@ fn face_area(lay: &Layout, pos: &[Vec3], f: usize) -> (Vec3, Vec3) {
         a += (at(k) - c).cross(&(at(kn) - c));
     }
     (c, 0.5 * a)
+}
+
+/// Whether the face with corners `c` (positions `pos`) and area `area` is
+/// thinner than `2 l_th`: its width `2 area / L_max` (`L_max` its longest
+/// side; for a triangle the height on it, for a rectangle twice its width)
+/// below `2 l_th`.
+fn is_thin(pos: &[Vec3], c: &[u32], area: f64, l_th: f64) -> bool {
+    let longest = (0..c.len())
+        .map(|k| {
+            let next = if k + 1 == c.len() { 0 } else { k + 1 };
+            (pos[c[next] as usize] - pos[c[k] as usize]).norm()
+        })
+        .fold(0.0, f64::max);
+    2.0 * area < 2.0 * l_th * longest
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A needle triangle (one short side, height below 2 ℓ_th) is thin, a
+    /// regular one and a square are not; the width is measured on the
+    /// longest side.
+    #[test]
+    fn thin_faces_are_those_narrower_than_twice_l_th() {
+        let l_th = 0.01;
+        let area = |p: &[Vec3], c: &[u32]| {
+            let mut a = Vec3::zeros();
+            for k in 0..c.len() {
+                let next = if k + 1 == c.len() { 0 } else { k + 1 };
+                a += p[c[k] as usize].cross(&p[c[next] as usize]) / 2.0;
+            }
+            a.norm()
+        };
+        let tri = |h: f64| {
+            vec![
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(0.3, 0.0, 0.0),
+                Vec3::new(0.3, h, 0.0),
+            ]
+        };
+        let c = [0, 1, 2];
+        // Height on the longest side (the hypotenuse) ≈ h for h ≪ 0.3.
+        for (h, thin) in [(0.005, true), (0.019, true), (0.021, false), (0.2, false)] {
+            let p = tri(h);
+            assert_eq!(is_thin(&p, &c, area(&p, &c), l_th), thin, "h = {h}");
+        }
+        let square = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.05, 0.0, 0.0),
+            Vec3::new(0.05, 0.05, 0.0),
+            Vec3::new(0.0, 0.05, 0.0),
+        ];
+        let c = [0, 1, 2, 3];
+        assert!(!is_thin(&square, &c, area(&square, &c), l_th));
+        // A sliver rectangle 0.3 long is thin when 0.005 wide (the measure
+        // 2|a|/L_max is twice a rectangle's width), not when 0.015 wide.
+        for (w, thin) in [(0.005, true), (0.015, false)] {
+            let sliver: Vec<Vec3> = square
+                .iter()
+                .map(|q| Vec3::new(6.0 * q.x, w / 0.05 * q.y, 0.0))
+                .collect();
+            assert_eq!(
+                is_thin(&sliver, &c, area(&sliver, &c), l_th),
+                thin,
+                "w = {w}"
+            );
+        }
+    }
 }
