@@ -68,7 +68,7 @@
 
 mod chunks;
 pub mod hessian;
-pub mod topology;
+mod topology;
 pub(crate) mod v4;
 
 pub use v4::{limit_kernel, simd_level, SimdLevel};

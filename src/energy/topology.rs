@@ -67,7 +67,7 @@ struct SlotFace {
 #[derive(Clone, Debug, Default)]
 struct PrepareScratch {
     /// The live face slots by vertex count, then slot (the dense order), and
-    /// per vertex count where its faces start in it.
+    /// the counting sort's cursor per vertex count.
     order: Vec<u32>,
     size_start: Vec<u32>,
     /// Per vertex slot: corners and edges placed so far (saturating: past
@@ -161,6 +161,24 @@ impl PrepareScratch {
             }
         }
     }
+}
+
+/// A vertex's next corner or edge `q`: into its fixed `slots` while `placed`
+/// (how many it has so far, saturating) is below their number, else `more`
+/// (the vertex and the entry as its `vert_more` list holds it) into `extra`.
+#[inline(always)]
+fn place(
+    slots: &mut [u32],
+    placed: &mut u8,
+    q: u32,
+    more: (u32, u32),
+    extra: &mut Vec<(u32, u32)>,
+) {
+    match slots.get_mut(*placed as usize) {
+        Some(slot) => *slot = q,
+        None => extra.push(more),
+    }
+    *placed = placed.saturating_add(1);
 }
 
 /// The flattened topology and face tensions of one tissue (module docs).
@@ -320,9 +338,6 @@ impl Topology {
             *c = live;
             live += here;
         }
-        if let Some(c) = count.first_mut() {
-            *c = live;
-        }
         let order = &mut scratch.order;
         order.clear();
         order.resize(live as usize, 0);
@@ -400,12 +415,8 @@ impl Topology {
             let (a, b) = (ed.tail.0, ed.head.0);
             self.edge_list.push((e.0, a, b));
             for (v, q) in [(a, d as u32 | TAIL), (b, d as u32)] {
-                let n = &mut filled[v as usize][1];
-                match self.vert_slots[v as usize].edges.get_mut(*n as usize) {
-                    Some(slot) => *slot = q,
-                    None => extra.push((v, q | EDGE)),
-                }
-                *n = n.saturating_add(1);
+                let slots = &mut self.vert_slots[v as usize].edges;
+                place(slots, &mut filled[v as usize][1], q, (v, q | EDGE), extra);
             }
             let l = d % 4;
             row[0][l] = a;
@@ -471,12 +482,8 @@ impl Topology {
                 self.lane_ring.push(ring);
                 for (l, &v) in ring.iter().enumerate().take(used) {
                     let q = 4 * (row + k as u32) + l as u32;
-                    let n = &mut filled[v as usize][0];
-                    match self.vert_slots[v as usize].corners.get_mut(*n as usize) {
-                        Some(slot) => *slot = q,
-                        None => extra.push((v, q)),
-                    }
-                    *n = n.saturating_add(1);
+                    let slots = &mut self.vert_slots[v as usize].corners;
+                    place(slots, &mut filled[v as usize][0], q, (v, q), extra);
                 }
             }
             // The loop closed: the first corners again.
