@@ -1,8 +1,10 @@
-//! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`,
+//! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`
+//! (MESH a `.vt3d` or a snapshot `.vtu`),
 //! or whole explicit steps (forces + update, `dt = 1e-7`) with a third argument
 //! `step` (or the flattening of the topology with `prepare`). Prints the fastest and the median of ten batches and a hash of the
 //! forces' bits (equal hashes: bitwise equal forces). `THREADS=2` runs the
-//! parallel passes in a pool of two threads.
+//! parallel passes in a pool of two threads; `RENUMBER=1` renumbers the
+//! tissue along the Z-order curve first.
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
 use std::time::Instant;
@@ -11,8 +13,19 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).expect("usage: kernel MESH STEPS");
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
-    let mesh = spheroid::io::vt3d::read(std::path::Path::new(path)).expect("mesh");
+    let path = std::path::Path::new(path);
+    let mesh = if path.extension().is_some_and(|e| e == "vtu") {
+        spheroid::io::vtu::read(path)
+    } else {
+        spheroid::io::vt3d::read(path)
+    }
+    .expect("mesh");
     let mut t = spheroid::biology::new_tissue(mesh, 1.0, 1);
+    // RENUMBER=1: store the tissue along the Z-order curve first, as the run
+    // loop does every `mesh.renumber_every` steps.
+    if std::env::var("RENUMBER").is_ok_and(|s| s == "1") {
+        t.renumber_spatially();
+    }
     let whole_steps = args.get(3).map(String::as_str) == Some("step");
     if args.get(3).map(String::as_str) == Some("prepare") {
         // Full rebuilds of the flat topology (alternating parameters force them).

@@ -468,6 +468,13 @@ impl Mechanics {
     }
 
     fn vertex_pass(&mut self, forces: &mut [Vec3]) {
+        let rows = std::mem::size_of_val(&self.buf.grad[..])
+            + std::mem::size_of_val(&self.buf.edge_pull[..]);
+        self.vertex_pass_with(forces, rows >= PREFETCH_MIN_BYTES);
+    }
+
+    /// Pass 5 with or without prefetching ([`PREFETCH_MIN_BYTES`]).
+    fn vertex_pass_with(&mut self, forces: &mut [Vec3], prefetch: bool) {
         let (topo, buf) = (&self.topo, &self.buf);
         let ctx = VertexCtx {
             slots: &topo.vert_slots,
@@ -475,6 +482,7 @@ impl Mechanics {
             more: &topo.vert_more,
             grad: &buf.grad,
             edge_pull: &buf.edge_pull,
+            prefetch,
         };
         let n = forces.len().min(topo.vert_slots.len());
         for f in forces[n..].iter_mut() {
@@ -864,19 +872,44 @@ impl CellCtx<'_> {
     }
 }
 
+/// The rows a vertex reads lie anywhere in the corner and edge arrays, and
+/// once these outgrow the caches (about 5000 cells and more on the 2-core
+/// machine of the README) each read waits for memory: from this many bytes
+/// of them on, the vertex pass asks for the rows of the vertex
+/// `PREFETCH_AHEAD` further on while adding up this one's. (Below, the
+/// prefetches cost more than they save.) A hint only: the same forces.
+const PREFETCH_MIN_BYTES: usize = 4 << 20;
+const PREFETCH_AHEAD: usize = 8;
+
 struct VertexCtx<'a> {
     slots: &'a [VertexSlots],
     more_ptr: &'a [u32],
     more: &'a [u32],
     grad: &'a [P4],
     edge_pull: &'a [P4],
+    /// Prefetch the rows of vertices ahead ([`PREFETCH_MIN_BYTES`]).
+    prefetch: bool,
 }
 
 impl VertexCtx<'_> {
     #[inline(always)]
     fn run(&self, v0: usize, out: &mut [Vec3]) {
+        if self.prefetch {
+            self.run_with::<true>(v0, out)
+        } else {
+            self.run_with::<false>(v0, out)
+        }
+    }
+
+    #[inline(always)]
+    fn run_with<const PREFETCH: bool>(&self, v0: usize, out: &mut [Vec3]) {
         for (i, o) in out.iter_mut().enumerate() {
             let v = v0 + i;
+            if PREFETCH {
+                if let Some(ahead) = self.slots.get(v + PREFETCH_AHEAD) {
+                    self.prefetch_rows(ahead);
+                }
+            }
             let mut g = [0.0; 3];
             let slots = &self.slots[v];
             for &q in &slots.corners {
@@ -893,6 +926,23 @@ impl VertexCtx<'_> {
                 }
             }
             *o = Vec3::new(-g[0], -g[1], -g[2]);
+        }
+    }
+
+    /// Ask for the cache lines of a vertex's fixed corner and edge slots:
+    /// a lane's x and z (its y lies in one of their lines).
+    #[inline(always)]
+    fn prefetch_rows(&self, slots: &VertexSlots) {
+        for &q in &slots.corners {
+            let (row, l) = (&self.grad[q as usize / 4], q as usize % 4);
+            v4::prefetch(&row.x.0[l]);
+            v4::prefetch(&row.z.0[l]);
+        }
+        for &q in &slots.edges {
+            let e = (q & !TAIL) as usize;
+            let (row, l) = (&self.edge_pull[e / 4], e % 4);
+            v4::prefetch(&row.x.0[l]);
+            v4::prefetch(&row.z.0[l]);
         }
     }
 
@@ -1086,6 +1136,23 @@ mod tests {
                 assert_eq!(simd.4, portable.4, "{limit:?}");
             }
         }
+    }
+
+    /// The vertex pass's prefetching (on for large tissues) is a hint: the
+    /// same forces, bit for bit, with and without it.
+    #[test]
+    fn prefetching_vertex_pass_gives_the_same_forces() {
+        let t = generated(300, 4);
+        let p = EnergyParams::default();
+        let mut m = Mechanics::new();
+        m.prepare(&t, &p);
+        let n = t.mesh.vertex_capacity();
+        let (mut a, mut b) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+        m.evaluate(&t, &p, true);
+        m.vertex_pass_with(&mut a, false);
+        m.vertex_pass_with(&mut b, true);
+        assert!(a.iter().any(|f| f.norm() > 0.0));
+        assert!(a == b);
     }
 
     #[test]

@@ -14,6 +14,22 @@
 use crate::mesh::Vec3;
 use std::ops::{Add, AddAssign, Mul, Neg, Sub};
 
+/// Ask the CPU to bring the cache line holding the start of `r` into its
+/// caches (a hint: no effect on any value; nothing on other targets).
+#[inline(always)]
+pub fn prefetch<T>(r: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and changes no memory; the pointer
+    // comes from a reference.
+    #[allow(unsafe_code)]
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((r as *const T).cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = r;
+}
+
 /// `[x, y, z, pad]`, aligned so one load fills one 256-bit register.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(32))]
