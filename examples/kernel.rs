@@ -1,5 +1,6 @@
 //! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`
-//! (MESH a `.vt3d` or a snapshot `.vtu`),
+//! (MESH a `.vt3d`, a snapshot `.vtu`, or `gen:N` for a generated, unrelaxed
+//! aggregate of about N cells),
 //! or whole explicit steps (forces + update, `dt = 1e-7`) with a third argument
 //! `step` (or the flattening of the topology with `prepare`). Prints the fastest and the median of ten batches and a hash of the
 //! forces' bits (equal hashes: bitwise equal forces). `THREADS=2` runs the
@@ -13,11 +14,14 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let path = args.get(1).expect("usage: kernel MESH STEPS");
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
+    let gen = path.strip_prefix("gen:").and_then(|n| n.parse().ok());
     let path = std::path::Path::new(path);
-    let mesh = if path.extension().is_some_and(|e| e == "vtu") {
-        spheroid::io::vtu::read(path)
+    let mesh = if let Some(cells) = gen {
+        spheroid::init::generate(cells, 1).map_err(|e| e.to_string())
+    } else if path.extension().is_some_and(|e| e == "vtu") {
+        spheroid::io::vtu::read(path).map_err(|e| e.to_string())
     } else {
-        spheroid::io::vt3d::read(path)
+        spheroid::io::vt3d::read(path).map_err(|e| e.to_string())
     }
     .expect("mesh");
     let mut t = spheroid::biology::new_tissue(mesh, 1.0, 1);

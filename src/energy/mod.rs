@@ -1138,6 +1138,37 @@ mod tests {
         }
     }
 
+    /// Faces sorted by vertex count within blocks of slots (the order of
+    /// large tissues) give the same forces, volumes and energies to rounding
+    /// as one sort over all of them.
+    #[test]
+    fn blocked_face_order_gives_the_same_forces_to_rounding() {
+        let t = generated(300, 5);
+        let p = EnergyParams::default();
+        let (mut a, mut b) = (Mechanics::new(), Mechanics::new());
+        b.topo.face_block = Some(64);
+        a.prepare(&t, &p);
+        b.prepare(&t, &p);
+        assert!(a.topo.face_dense != b.topo.face_dense, "the orders differ");
+        let n = t.mesh.vertex_capacity();
+        let (mut fa, mut fb) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
+        let (ea, eb) = (a.forces(&t, &p, &mut fa), b.forces(&t, &p, &mut fb));
+        let scale = fa.iter().map(|f| f.norm()).fold(0.0, f64::max);
+        let diff = fa
+            .iter()
+            .zip(&fb)
+            .map(|(x, y)| (x - y).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            scale > 0.0 && diff <= 1e-12 * scale,
+            "forces differ by {diff} of {scale}"
+        );
+        approx::assert_relative_eq!(ea.total(), eb.total(), max_relative = 1e-12);
+        for (va, vb) in a.cell_volumes().iter().zip(b.cell_volumes()) {
+            approx::assert_relative_eq!(*va, *vb, max_relative = 1e-12);
+        }
+    }
+
     /// The vertex pass's prefetching (on for large tissues) is a hint: the
     /// same forces, bit for bit, with and without it.
     #[test]

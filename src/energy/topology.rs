@@ -6,7 +6,7 @@
 //! [`super::Buffers`], sized from it.
 //!
 //! Layout (see the module docs of [`super`]): live faces in a dense order (by
-//! vertex count, then slot), dealt into lane groups of four faces with the
+//! vertex count, then slot; in large tissues within blocks of slots), dealt into lane groups of four faces with the
 //! same count; cells by slot with their faces as dense indices; live edges
 //! in a dense order, in rows of four; per vertex slot its corners and edges in
 //! fixed-size slots, the rest in a list.
@@ -35,6 +35,16 @@ pub(crate) struct VertexSlots {
     /// Edges as dense edge indices, `TAIL` set where the vertex is the tail.
     pub(crate) edges: [u32; VERTEX_EDGES],
 }
+
+/// In tissues of at least `BLOCKED_FACES` face slots (about 37,000 cells),
+/// the faces are ordered by vertex count within blocks of `FACE_BLOCK` slots
+/// rather than over all of them: the slots follow the Z-order curve after a
+/// renumbering, so the vertices a block's lane groups gather lie close
+/// together in memory instead of being swept once per vertex count (at 10⁵
+/// cells a force evaluation 131 → 98 ms). Smaller tissues keep one block
+/// (the order and so the bits of earlier versions; there blocks gain nothing).
+const BLOCKED_FACES: usize = 1 << 18;
+const FACE_BLOCK: usize = 8192;
 
 /// The face passes work on chunks of this many lane groups (≈ `CHUNK` faces).
 pub(crate) const GROUP_CHUNK: usize = CHUNK / 4;
@@ -66,8 +76,8 @@ struct SlotFace {
 /// the mesh's per-element lists are scattered in memory, these are compact.
 #[derive(Clone, Debug, Default)]
 struct PrepareScratch {
-    /// The live face slots by vertex count, then slot (the dense order), and
-    /// the counting sort's cursor per vertex count.
+    /// The live face slots by vertex count, then slot, within blocks of slots
+    /// (the dense order), and the counting sort's cursor per vertex count.
     order: Vec<u32>,
     size_start: Vec<u32>,
     /// Per vertex slot: corners and edges placed so far (saturating: past
@@ -188,7 +198,8 @@ pub(crate) struct Topology {
     /// tissue's layer version (the face classes) and the parameters (the
     /// tensions).
     key: Option<(u64, u64, u64, EnergyParams)>,
-    // Faces (dense index over live faces, by vertex count, then slot); a face's
+    // Faces (dense index over live faces, by vertex count, then slot, within
+    // blocks of slots in large tissues); a face's
     // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
     pub(crate) face_ptr: Vec<u32>,
     pub(crate) corner_vertex: Vec<u32>,
@@ -235,6 +246,9 @@ pub(crate) struct Topology {
     pub(crate) edge_rows: Vec<[[u32; 4]; 3]>,
     pub(crate) live_vertices: Vec<u32>,
     scratch: PrepareScratch,
+    /// The block of face slots the dense order sorts within (`None`: by
+    /// size, `BLOCKED_FACES`; set by tests).
+    pub(crate) face_block: Option<usize>,
     /// Builds that read the whole mesh (not only its changes).
     pub(crate) full_reads: u64,
 }
@@ -313,41 +327,61 @@ impl Topology {
         self.live_vertices.extend(m.vertices().map(|v| v.0));
     }
 
-    /// The faces in dense order (by vertex count, then by slot: runs of faces
+    /// The faces in dense order (by vertex count, then by slot, within blocks
+    /// of slots in large tissues: runs of faces
     /// with the same count keep the kernel's inner loops branch-predictable),
     /// their corners, tensions and cells. Returns the corner rows the lane
     /// groups will take (`n` per group of up to four `n`-gons).
     fn build_faces(&mut self, t: &Tissue, p: &EnergyParams) -> u32 {
         let m = &t.mesh;
         let scratch = &mut self.scratch;
-        // A counting sort of the live slots by vertex count.
-        let count = &mut scratch.size_start;
-        count.clear();
-        for &n in &scratch.slot_len {
-            let n = n as usize;
-            if count.len() <= n {
-                count.resize(n + 1, 0);
-            }
-            count[n] += 1;
-        }
-        let mut rows = 0;
-        let mut live = 0;
-        for (n, c) in count.iter_mut().enumerate().skip(1) {
-            rows += n as u32 * c.div_ceil(4);
-            let here = *c;
-            *c = live;
-            live += here;
-        }
-        let order = &mut scratch.order;
+        // A counting sort of the live slots by vertex count within each
+        // block of slots (`BLOCKED_FACES`).
+        let (count, order) = (&mut scratch.size_start, &mut scratch.order);
         order.clear();
-        order.resize(live as usize, 0);
-        for (i, &n) in scratch.slot_len.iter().enumerate() {
-            if n != 0 {
-                let at = &mut count[n as usize];
-                order[*at as usize] = i as u32;
-                *at += 1;
+        let nslot = scratch.slot_len.len();
+        let block = match self.face_block {
+            Some(b) => b,
+            None if nslot >= BLOCKED_FACES => FACE_BLOCK,
+            None => nslot,
+        }
+        .max(1);
+        for (b, lens) in scratch.slot_len.chunks(block).enumerate() {
+            count.fill(0);
+            for &n in lens {
+                let n = n as usize;
+                if count.len() <= n {
+                    count.resize(n + 1, 0);
+                }
+                count[n] += 1;
+            }
+            let mut at = order.len() as u32;
+            for c in count.iter_mut().skip(1) {
+                let here = *c;
+                *c = at;
+                at += here;
+            }
+            order.resize(at as usize, 0);
+            for (i, &n) in lens.iter().enumerate() {
+                if n != 0 {
+                    let at = &mut count[n as usize];
+                    order[*at as usize] = (b * block + i) as u32;
+                    *at += 1;
+                }
             }
         }
+        // The corner rows of the lane groups `build_groups` will make: `n`
+        // per group of up to four in each run of `n`-gons.
+        let (mut rows, mut run, mut run_n) = (0u32, 0u32, 0u32);
+        for &f in order.iter() {
+            let n = scratch.slot_len[f as usize];
+            if n != run_n {
+                rows += run_n * run.div_ceil(4);
+                (run, run_n) = (0, n);
+            }
+            run += 1;
+        }
+        rows += run_n * run.div_ceil(4);
         let dense_face = &mut self.face_dense;
         dense_face.clear();
         dense_face.resize(m.face_capacity(), NONE);
@@ -572,6 +606,9 @@ mod tests {
         let p = crate::energy::EnergyParams::default();
         let mut mech = Mechanics::new();
         mech.prepare(&t, &p);
+        let mut blocked = Mechanics::new();
+        blocked.topo.face_block = Some(64);
+        blocked.prepare(&t, &p);
         let mut living = crate::biology::LivingEdges::default();
         living.update(&t, lambda);
         let mut lay = crate::integrate::semi_implicit::Layout::default();
@@ -650,6 +687,17 @@ mod tests {
                 &mech.topo,
                 &fresh.topo,
                 &format!("after {accepted} rewrites"),
+            );
+            // The same with the faces sorted within blocks of slots (the
+            // order of large tissues).
+            blocked.prepare(&t, &p);
+            let mut fresh_blocked = Mechanics::new();
+            fresh_blocked.topo.face_block = Some(64);
+            fresh_blocked.prepare(&t, &p);
+            assert_same(
+                &blocked.topo,
+                &fresh_blocked.topo,
+                &format!("blocked, after {accepted} rewrites"),
             );
             let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
             let mut fb = fa.clone();
