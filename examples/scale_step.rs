@@ -7,7 +7,8 @@
 //! with a displacement limit of 0.01 per step, rearrangements on, mechanics
 //! only) for `PREP_TAU` τ (default 0.2) instead of its 20 τ, accepted whatever
 //! its largest force then. It is **not** at rest. With `MESH`, the mesh is read
-//! instead (a relaxed start such as `spheroid init`'s) and not prepared.
+//! instead (a relaxed start such as `spheroid init`'s) and not prepared;
+//! `SAVE=FILE.vt3d` writes the prepared mesh (to time several builds from it).
 //! Then the default configuration with σ = 0.2 (as `examples/run_step.rs`;
 //! explicit Euler, `integrator.dt` = `DT`, default 1e-3) takes `WARMUP`
 //! (default 50) steps and `STEPS` timed steps inside a rayon pool of `THREADS`.
@@ -76,6 +77,9 @@ fn main() {
         spheroid::relax::relax(m, &p, &opts).expect("preparation")
     };
     let (prep_s, prep_cpu, prep_mb) = (w.elapsed().as_secs_f64(), cpu() - c, peak_mb());
+    if let Ok(save) = std::env::var("SAVE") {
+        spheroid::io::vt3d::write(&m, std::path::Path::new(&save)).expect("save the mesh");
+    }
 
     let (mut sim, p) = spheroid::sim::Simulation::begin(&cfg, m);
     let (w, c) = (Instant::now(), cpu());
