@@ -38,7 +38,8 @@
 //! when the topology, the face classes or the parameters changed) and the
 //! buffers of one evaluation (positions, areas, volumes, gradients, the
 //! chunks' partial sums), sized from the topology and refilled by every
-//! evaluation, which therefore allocates nothing. The faces are ordered by vertex count and dealt
+//! evaluation, which therefore allocates nothing. The faces are ordered by
+//! vertex count (within blocks of slots in large tissues) and dealt
 //! into *lane groups* of four faces with the same count, which the kernel
 //! handles side by side in the four lanes of a SIMD register (structure of
 //! arrays: one register each for x, y and z of four points, so a cross product

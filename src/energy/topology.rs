@@ -6,10 +6,11 @@
 //! [`super::Buffers`], sized from it.
 //!
 //! Layout (see the module docs of [`super`]): live faces in a dense order (by
-//! vertex count, then slot; in large tissues within blocks of slots), dealt into lane groups of four faces with the
-//! same count; cells by slot with their faces as dense indices; live edges
-//! in a dense order, in rows of four; per vertex slot its corners and edges in
-//! fixed-size slots, the rest in a list.
+//! vertex count, then slot; in large tissues within blocks of slots), dealt
+//! into lane groups of four faces with the same count; cells by slot with
+//! their faces as dense indices; live edges in a dense order, in rows of
+//! four; per vertex slot its corners and edges in fixed-size slots, the rest
+//! in a list.
 
 use super::EnergyParams;
 use crate::mesh::FaceId;
@@ -199,8 +200,8 @@ pub(crate) struct Topology {
     /// tensions).
     key: Option<(u64, u64, u64, EnergyParams)>,
     // Faces (dense index over live faces, by vertex count, then slot, within
-    // blocks of slots in large tissues); a face's
-    // corners are the slots `face_ptr[i]..face_ptr[i + 1]`.
+    // blocks of slots in large tissues); a face's corners are the slots
+    // `face_ptr[i]..face_ptr[i + 1]`.
     pub(crate) face_ptr: Vec<u32>,
     pub(crate) corner_vertex: Vec<u32>,
     // Lane groups: four faces with the same vertex count, handled side by side
@@ -328,8 +329,8 @@ impl Topology {
     }
 
     /// The faces in dense order (by vertex count, then by slot, within blocks
-    /// of slots in large tissues: runs of faces
-    /// with the same count keep the kernel's inner loops branch-predictable),
+    /// of slots in large tissues: runs of faces with the same count keep the
+    /// kernel's inner loops branch-predictable),
     /// their corners, tensions and cells. Returns the corner rows the lane
     /// groups will take (`n` per group of up to four `n`-gons).
     fn build_faces(&mut self, t: &Tissue, p: &EnergyParams) -> u32 {
