@@ -16,12 +16,9 @@ fn main() {
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
     let gen = path.strip_prefix("gen:").and_then(|n| n.parse().ok());
     let path = std::path::Path::new(path);
-    let mesh = if let Some(cells) = gen {
-        spheroid::init::generate(cells, 1).map_err(|e| e.to_string())
-    } else if path.extension().is_some_and(|e| e == "vtu") {
-        spheroid::io::vtu::read(path).map_err(|e| e.to_string())
-    } else {
-        spheroid::io::vt3d::read(path).map_err(|e| e.to_string())
+    let mesh = match gen {
+        Some(cells) => spheroid::init::generate(cells, 1).map_err(|e| e.to_string()),
+        None => spheroid::io::read_mesh(path).map_err(|e| e.to_string()),
     }
     .expect("mesh");
     let mut t = spheroid::biology::new_tissue(mesh, 1.0, 1);

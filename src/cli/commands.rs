@@ -6,7 +6,7 @@ use spheroid::energy::Mechanics;
 use spheroid::io::config::{Config, InitialMesh};
 use spheroid::io::lock::{LockError, RunLock, LOCK_FILE};
 use spheroid::io::output::RunFolder;
-use spheroid::io::{vt3d, vtu, InputError};
+use spheroid::io::{mesh_extension, read_mesh, vt3d, vtu};
 use spheroid::mesh::{Mesh, Vec3};
 use spheroid::run::{RunState, RunStatus};
 use spheroid::sim::{SimParams, Simulation};
@@ -58,20 +58,8 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
     }
 }
 
-/// Read a mesh by extension (`.vt3d` or `.vtu`).
-pub fn read_mesh(path: &Path) -> Result<Mesh, InputError> {
-    match ext(path).as_deref() {
-        Some("vt3d") => vt3d::read(path),
-        Some("vtu") => vtu::read(path),
-        _ => Err(InputError::file(
-            path,
-            "unknown mesh format: the file name must end in .vt3d or .vtu",
-        )),
-    }
-}
-
 fn write_mesh(m: &Mesh, path: &Path) -> Result<(), Failure> {
-    match ext(path).as_deref() {
+    match mesh_extension(path).as_deref() {
         Some("vt3d") => vt3d::write(m, path)
             .with_context(|| format!("{}: cannot write", path.display()))
             .map_err(Failure::Other),
@@ -82,11 +70,6 @@ fn write_mesh(m: &Mesh, path: &Path) -> Result<(), Failure> {
             path.display()
         ))),
     }
-}
-
-fn ext(path: &Path) -> Option<String> {
-    path.extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
 }
 
 /// The starting tissue of a configuration: a generated aggregate (relaxed to

@@ -10,6 +10,24 @@ pub mod vtu;
 
 use std::path::{Path, PathBuf};
 
+/// A mesh file's extension, in lower case (`vt3d`, `vtu`, …).
+pub fn mesh_extension(path: &Path) -> Option<String> {
+    path.extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+}
+
+/// Read a mesh by extension (`.vt3d` or `.vtu`).
+pub fn read_mesh(path: &Path) -> Result<crate::mesh::Mesh, InputError> {
+    match mesh_extension(path).as_deref() {
+        Some("vt3d") => vt3d::read(path),
+        Some("vtu") => vtu::read(path),
+        _ => Err(InputError::file(
+            path,
+            "unknown mesh format: the file name must end in .vt3d or .vtu",
+        )),
+    }
+}
+
 /// A problem with a user's input file: names the file and, where known, the line.
 #[derive(Debug, thiserror::Error)]
 pub enum InputError {
