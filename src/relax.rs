@@ -34,6 +34,7 @@
 
 use crate::energy::Mechanics;
 use crate::mesh::{Mesh, Vec3};
+use crate::run::{NoProgress, Progress};
 use crate::sim::{SimError, SimParams, Simulation};
 use crate::tissue::Tissue;
 
@@ -155,11 +156,32 @@ pub fn relaxation_params(p: &SimParams) -> SimParams {
 }
 
 /// Relax `mesh` to rest under the mechanics of `p` (see the module docs).
-/// Returns the relaxed, compacted mesh and what was done.
+/// Returns the relaxed, compacted mesh and what was done. On one thread,
+/// reporting nothing: [`relax_with`] for the threads and a progress report.
 pub fn relax(
     mesh: Mesh,
     p: &SimParams,
     opts: &RelaxOptions,
+) -> Result<(Mesh, RelaxReport), RelaxError> {
+    relax_with(mesh, p, opts, false, &mut NoProgress)
+}
+
+/// How often [`relax_with`] reports its progress (in steps).
+const PROGRESS_EVERY: u64 = 100;
+
+/// [`relax`], with the force evaluation on the rayon pool of the caller
+/// when `parallel` (the same result to the bit as on one thread) and the
+/// progress reported to `progress` every [`PROGRESS_EVERY`] steps: the
+/// relaxation time covered in units of 10⁻³ τ, out of
+/// [`RelaxOptions::max_time`], and the largest vertex force against the
+/// criterion. At 10⁴ cells and more a relaxation runs for many minutes
+/// (the README's Relaxed starts), most of it the full `max_time`.
+pub fn relax_with(
+    mesh: Mesh,
+    p: &SimParams,
+    opts: &RelaxOptions,
+    parallel: bool,
+    progress: &mut dyn Progress,
 ) -> Result<(Mesh, RelaxReport), RelaxError> {
     let positive = |key, x: f64| {
         if x > 0.0 && x.is_finite() {
@@ -178,7 +200,10 @@ pub fn relax(
     positive("accept_force", opts.accept_force)?;
     let q = relaxation_params(p);
     let mut sim = Simulation::new(Tissue::new(mesh, q.activity.gamma0), 0);
+    sim.set_parallel(parallel);
     sim.start(&q);
+    let milli = |t: f64| (t * 1e3).round() as u64;
+    let total = milli(opts.max_time);
     let (f0, e0) = max_force(&sim.tissue, &q);
     let mut report = RelaxReport {
         max_force_before: f0,
@@ -196,6 +221,7 @@ pub fn relax(
             if fmax <= opts.accept_force {
                 break;
             }
+            progress.finish("not at rest");
             return Err(RelaxError::NotAtRest {
                 time: sim.tissue.time,
                 steps: report.steps,
@@ -205,11 +231,25 @@ pub fn relax(
         }
         let dt = opts.dt_max.min(opts.max_displacement / fmax);
         let step = SimParams { dt, ..q };
-        sim.step(&step).map_err(|source| RelaxError::Step {
-            time: sim.tissue.time,
-            source,
-        })?;
+        if let Err(source) = sim.step(&step) {
+            progress.finish("failed");
+            return Err(RelaxError::Step {
+                time: sim.tissue.time,
+                source,
+            });
+        }
         report.steps += 1;
+        if report.steps.is_multiple_of(PROGRESS_EVERY) {
+            progress.update(
+                milli(sim.tissue.time),
+                total,
+                &format!(
+                    "largest force {:.3} (rest: {})",
+                    sim.last_max_force(),
+                    opts.max_force
+                ),
+            );
+        }
         // The step's own forces (at its start) choose the next step; the
         // rest criterion is checked on a fresh evaluation.
         fmax = sim.last_max_force();
@@ -223,6 +263,10 @@ pub fn relax(
     report.energy = energy;
     report.i_to_h = sim.counters.i_to_h;
     report.h_to_i = sim.counters.h_to_i;
+    progress.finish(&format!(
+        "relaxed: {:.3} τ, largest force {:.3}",
+        report.time, report.max_force
+    ));
     let (m, _) = sim.tissue.mesh.compact();
     Ok((m, report))
 }

@@ -399,3 +399,43 @@ fn the_default_run_grows_a_valid_spheroid_to_300_cells() {
         .any(|c| layers[c.idx()].depth().is_some_and(|l| l > 1)));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `init --threads` relaxes on a pool (the same mesh, byte for byte), a pool
+/// of no threads is refused, and `run` refuses a folder in use before it
+/// generates and relaxes its start (which shows its progress, so stderr would
+/// say "relaxed"): at 2000 cells that relaxation takes half a minute.
+#[test]
+fn init_relaxes_on_threads_and_run_checks_its_folder_before_relaxing() {
+    let out = tmp("init_threads");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let (a, b) = (out.join("a.vt3d"), out.join("b.vt3d"));
+    let o = spheroid(&["init", "--cells", "60", "--out", a.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let args = ["init", "--cells", "60", "--threads", "2", "--quiet"];
+    let o = spheroid(&[&args[..], &["--out", b.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let o = spheroid(&["init", "--cells", "60", "--threads", "0", "--out", "x.vt3d"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--threads"), "{}", stderr(&o));
+    let busy = out.join("busy");
+    std::fs::create_dir_all(&busy).unwrap();
+    std::fs::write(busy.join("mine.txt"), "a user's file").unwrap();
+    let o = spheroid(&[
+        "run",
+        "--out",
+        busy.to_str().unwrap(),
+        "--set",
+        "mesh.cells=2000",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(err.contains("already exists"), "{err}");
+    assert!(!err.contains("relaxed"), "relaxed before checking: {err}");
+    assert_eq!(
+        std::fs::read_to_string(busy.join("mine.txt")).unwrap(),
+        "a user's file"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

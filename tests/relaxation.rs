@@ -169,3 +169,56 @@ fn two_hundred_generated_starts_pass_their_first_tau() {
         first_tau_from_generated(500, seed);
     }
 }
+
+/// Records what a relaxation reports.
+#[derive(Default)]
+struct Recorder {
+    updates: Vec<(u64, u64, String)>,
+    finished: Vec<String>,
+}
+
+impl spheroid::run::Progress for Recorder {
+    fn update(&mut self, pos: u64, total: u64, msg: &str) {
+        self.updates.push((pos, total, msg.to_string()));
+    }
+    fn finish(&mut self, msg: &str) {
+        self.finished.push(msg.to_string());
+    }
+}
+
+/// `relax_with` on a pool of two threads, large enough for the parallel
+/// force passes (4096 faces and more), gives the serial relaxation's mesh to
+/// the bit and reports its progress: the relaxation time in 10⁻³ τ, rising,
+/// out of `max_time`, every 100 steps, then one `finish`.
+#[test]
+fn relaxing_on_two_threads_gives_the_serial_mesh_and_reports_progress() {
+    let m = spheroid::init::generate(900, 3).unwrap();
+    assert!(m.n_faces() >= 4096, "{} faces", m.n_faces());
+    let p = SimParams::from_config(&Config::default());
+    let opts = spheroid::relax::RelaxOptions {
+        max_time: 0.25,
+        accept_force: f64::MAX,
+        ..Default::default()
+    };
+    let (serial, rs) = spheroid::relax::relax(m.clone(), &p, &opts).unwrap();
+    let pool = spheroid::sys::thread_pool(2).unwrap();
+    let mut rec = Recorder::default();
+    let (par, rp) =
+        pool.install(|| spheroid::relax::relax_with(m, &p, &opts, true, &mut rec).unwrap());
+    assert_eq!(rs, rp);
+    assert!(rs.steps >= 200, "{} steps", rs.steps);
+    assert_eq!(serial.n_vertices(), par.n_vertices());
+    for (a, b) in serial.positions().iter().zip(par.positions()) {
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+    }
+    assert_eq!(rec.updates.len() as u64, rs.steps / 100);
+    let mut last = 0;
+    for (pos, total, msg) in &rec.updates {
+        assert_eq!(*total, 250);
+        assert!(last <= *pos && *pos <= 250, "{pos} after {last}");
+        assert!(msg.starts_with("largest force "), "{msg}");
+        last = *pos;
+    }
+    assert!(last > 0);
+    assert_eq!(rec.finished.len(), 1, "{:?}", rec.finished);
+}

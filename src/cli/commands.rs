@@ -33,14 +33,26 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
             out,
             no_relax,
             max_force,
-        } => init(cells, seed, &out, !no_relax, max_force),
+            threads,
+            quiet,
+        } => init(cells, seed, &out, !no_relax, max_force, threads, quiet),
         Command::Relax {
             mesh,
             config,
             set,
             out,
             max_force,
-        } => relax(&mesh, config.as_deref(), &set, &out, max_force),
+            threads,
+            quiet,
+        } => relax(
+            &mesh,
+            config.as_deref(),
+            &set,
+            &out,
+            max_force,
+            threads,
+            quiet,
+        ),
         Command::Forces {
             mesh,
             config,
@@ -75,13 +87,30 @@ fn write_mesh(m: &Mesh, path: &Path) -> Result<(), Failure> {
 /// The starting tissue of a configuration: a generated aggregate (relaxed to
 /// rest unless `mesh.relax = false`) or the mesh file as given.
 pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
-    initial_mesh_with_report(cfg).map(|(m, _)| m)
+    initial_mesh_with_report(cfg, &RelaxHow::SILENT).map(|(m, _)| m)
+}
+
+/// Where a relaxation of a start runs and whether it shows its progress
+/// (the runs of a sweep, a study or an ensemble relax their own starts
+/// silently, on their own thread).
+pub struct RelaxHow<'a> {
+    /// The pool of a command's `--threads` (`None`: on the caller's thread).
+    pub pool: Option<&'a rayon::ThreadPool>,
+    pub quiet: bool,
+}
+
+impl RelaxHow<'_> {
+    pub const SILENT: RelaxHow<'static> = RelaxHow {
+        pool: None,
+        quiet: true,
+    };
 }
 
 /// [`initial_mesh`] with the relaxation's report (`None`: a mesh file, or
 /// `mesh.relax = false`).
 pub fn initial_mesh_with_report(
     cfg: &Config,
+    how: &RelaxHow<'_>,
 ) -> Result<(Mesh, Option<spheroid::relax::RelaxReport>), Failure> {
     match &cfg.mesh.initial {
         InitialMesh::Generate => {
@@ -94,7 +123,7 @@ pub fn initial_mesh_with_report(
             if !cfg.mesh.relax {
                 return Ok((m, None));
             }
-            relax_mesh(m, cfg, cfg.mesh.relax_max_force).map(|(m, r)| (m, Some(r)))
+            relax_mesh(m, cfg, cfg.mesh.relax_max_force, how).map(|(m, r)| (m, Some(r)))
         }
         InitialMesh::File(p) => Ok((read_mesh(p)?, None)),
     }
@@ -131,18 +160,29 @@ pub fn write_start(
         .map_err(Failure::Other)
 }
 
-/// Relax a mesh to rest under the mechanics of `cfg` ([`crate::relax`]).
+/// Relax a mesh to rest under the mechanics of `cfg` ([`crate::relax`]),
+/// on the pool of `how` (the same mesh on any number of threads), with a
+/// progress bar unless it is quiet.
 fn relax_mesh(
     m: Mesh,
     cfg: &Config,
     max_force: f64,
+    how: &RelaxHow<'_>,
 ) -> Result<(Mesh, spheroid::relax::RelaxReport), Failure> {
     let opts = spheroid::relax::RelaxOptions {
         max_force,
         ..Default::default()
     };
     let p = SimParams::from_config(cfg);
-    spheroid::relax::relax(m, &p, &opts).map_err(|e| match e {
+    let total = (opts.max_time * 1e3).round() as u64;
+    let mut bar = Progress::new(total, "× 10⁻³ τ relaxed", how.quiet);
+    let parallel = how.pool.is_some_and(|p| p.current_num_threads() > 1);
+    let go = || spheroid::relax::relax_with(m, &p, &opts, parallel, &mut bar);
+    let relaxed = match how.pool {
+        Some(pool) => pool.install(go),
+        None => go(),
+    };
+    relaxed.map_err(|e| match e {
         spheroid::relax::RelaxError::Option { .. } => Failure::input(anyhow!("--max-force: {e}")),
         e => Failure::other(anyhow!("relaxing the aggregate: {e}")),
     })
@@ -178,15 +218,28 @@ fn generate(cells: usize, seed: u64) -> Result<Mesh, Failure> {
 /// overwritten. Returns the folder's lock, held for the whole run (taken
 /// before the emptiness check, so of two runs started on one folder at once
 /// exactly one goes ahead).
-fn fresh_folder(out: &Path) -> Result<RunLock, Failure> {
-    let not_empty = || {
-        Failure::input(anyhow!(
-            "{}: already exists and is not an empty folder (choose another --out, or `spheroid resume` it)",
-            out.display()
-        ))
+/// A run folder `out` must not exist yet or be empty (but for a lock file).
+fn not_empty(out: &Path) -> Failure {
+    Failure::input(anyhow!(
+        "{}: already exists and is not an empty folder (choose another --out, or `spheroid resume` it)",
+        out.display()
+    ))
+}
+
+/// Whether `out` cannot be a fresh run folder ([`fresh_folder`] checks it
+/// again, holding the folder's lock).
+fn not_fresh(out: &Path) -> Option<Failure> {
+    let empty = || {
+        std::fs::read_dir(out)
+            .map(|d| d.flatten().all(|e| e.file_name() == LOCK_FILE))
+            .unwrap_or(false)
     };
+    (out.exists() && !(out.is_dir() && empty())).then(|| not_empty(out))
+}
+
+fn fresh_folder(out: &Path) -> Result<RunLock, Failure> {
     if out.exists() && !out.is_dir() {
-        return Err(not_empty());
+        return Err(not_empty(out));
     }
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create the folder", out.display()))
@@ -196,7 +249,7 @@ fn fresh_folder(out: &Path) -> Result<RunLock, Failure> {
         .map(|d| d.flatten().all(|e| e.file_name() == LOCK_FILE))
         .unwrap_or(false);
     if !empty {
-        return Err(not_empty());
+        return Err(not_empty(out));
     }
     std::fs::create_dir_all(out.join("snapshots"))
         .with_context(|| format!("{}: cannot create the folder", out.display()))
@@ -231,7 +284,15 @@ fn run(
     let origin = config.map_or("configuration".to_string(), |p| p.display().to_string());
     cfg.check_memory(None, None, &origin)?;
     let pool = pool(threads)?;
-    let (mesh, relaxation) = initial_mesh_with_report(&cfg)?;
+    // Before a relaxation that may take minutes, not after it.
+    if let Some(e) = not_fresh(out) {
+        return Err(e);
+    }
+    let how = RelaxHow {
+        pool: Some(&pool),
+        quiet,
+    };
+    let (mesh, relaxation) = initial_mesh_with_report(&cfg, &how)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
     let scheme = cfg.scheme();
     if scheme.is_implicit() {
@@ -343,7 +404,10 @@ fn init(
     out: &Path,
     relax: bool,
     max_force: Option<f64>,
+    threads: usize,
+    quiet: bool,
 ) -> Result<(), Failure> {
+    let pool = pool(threads)?;
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
     }
@@ -358,7 +422,12 @@ fn init(
     let mut m = generate(cells, seed)?;
     if relax {
         let cfg = Config::load(None, &[])?;
-        let (r, report) = relax_mesh(m, &cfg, max_force.unwrap_or(cfg.mesh.relax_max_force))?;
+        let how = RelaxHow {
+            pool: Some(&pool),
+            quiet,
+        };
+        let max_force = max_force.unwrap_or(cfg.mesh.relax_max_force);
+        let (r, report) = relax_mesh(m, &cfg, max_force, &how)?;
         print_relaxation(&report);
         m = r;
     }
@@ -404,10 +473,18 @@ fn relax(
     set: &[String],
     out: &Path,
     max_force: Option<f64>,
+    threads: usize,
+    quiet: bool,
 ) -> Result<(), Failure> {
+    let pool = pool(threads)?;
     let cfg = Config::load(config, set)?;
     let m = read_mesh(mesh)?;
-    let (m, report) = relax_mesh(m, &cfg, max_force.unwrap_or(cfg.mesh.relax_max_force))?;
+    let how = RelaxHow {
+        pool: Some(&pool),
+        quiet,
+    };
+    let max_force = max_force.unwrap_or(cfg.mesh.relax_max_force);
+    let (m, report) = relax_mesh(m, &cfg, max_force, &how)?;
     print_relaxation(&report);
     write_mesh(&m, out)
 }

@@ -109,6 +109,12 @@ pub enum Command {
         /// (default: `mesh.relax_max_force` of the default configuration, 0.5).
         #[arg(long, value_name = "F")]
         max_force: Option<f64>,
+        /// Worker threads for the relaxation's force evaluation (the mesh does not depend on it).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// No progress output during the relaxation.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Relax a mesh to mechanical rest (the model's step with growth, division
     /// and fluctuations off, rearrangements on) and write it.
@@ -126,6 +132,12 @@ pub enum Command {
         /// Rest criterion: the largest vertex force (default: `mesh.relax_max_force`).
         #[arg(long, value_name = "F")]
         max_force: Option<f64>,
+        /// Worker threads for the relaxation's force evaluation (the mesh does not depend on it).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// No progress output during the relaxation.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Evaluate energy and forces of a mesh once (no dynamics).
     Forces {

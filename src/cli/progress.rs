@@ -11,6 +11,7 @@ pub struct Progress {
     last: Instant,
     start: Instant,
     every: Duration,
+    what: String,
 }
 
 impl Progress {
@@ -33,6 +34,7 @@ impl Progress {
             last: Instant::now(),
             start: Instant::now(),
             every: Duration::from_secs(5),
+            what: what.to_string(),
         }
     }
 
@@ -52,7 +54,8 @@ impl Progress {
                 f64::NAN
             };
             eprintln!(
-                "[{el:8.1} s] {pos}/{total} ({:.1}%), ETA {eta:.0} s, {msg}",
+                "[{el:8.1} s] {pos}/{total} {} ({:.1}%), ETA {eta:.0} s, {msg}",
+                self.what,
                 100.0 * frac
             );
         }

@@ -14,7 +14,7 @@
 //! Re-running the same command skips finished runs (and failed ones unless
 //! `--retry-failed`) and resumes the rest.
 
-use super::commands::{initial_mesh_with_report, write_start};
+use super::commands::{initial_mesh_with_report, write_start, RelaxHow};
 use super::{Failure, Progress};
 use anyhow::{anyhow, Context};
 use spheroid::io::config::Config;
@@ -404,7 +404,7 @@ pub(super) fn run_one(folder: &Path) -> Result<(), Failure> {
         }
         None => {
             let cfg = Config::load(Some(&folder.join("config.toml")), &[])?;
-            let (mesh, relaxation) = initial_mesh_with_report(&cfg)?;
+            let (mesh, relaxation) = initial_mesh_with_report(&cfg, &RelaxHow::SILENT)?;
             std::fs::create_dir_all(folder.join("snapshots"))
                 .with_context(|| format!("{}: cannot create snapshots/", folder.display()))
                 .map_err(Failure::Other)?;
