@@ -403,7 +403,9 @@ fn the_default_run_grows_a_valid_spheroid_to_300_cells() {
 /// `init --threads` relaxes on a pool (the same mesh, byte for byte), a pool
 /// of no threads is refused, and `run` refuses a folder in use before it
 /// generates and relaxes its start (which shows its progress, so stderr would
-/// say "relaxed"): at 2000 cells that relaxation takes half a minute.
+/// say "relaxed"): at 2000 cells that relaxation takes half a minute. What a
+/// run that stopped before its first output leaves is an empty folder, and
+/// a failed start removes the folder the run made.
 #[test]
 fn init_relaxes_on_threads_and_run_checks_its_folder_before_relaxing() {
     let out = tmp("init_threads");
@@ -437,5 +439,31 @@ fn init_relaxes_on_threads_and_run_checks_its_folder_before_relaxing() {
         std::fs::read_to_string(busy.join("mine.txt")).unwrap(),
         "a user's file"
     );
+    // What a run stopped while relaxing its start leaves (its lock file and
+    // an empty snapshots folder) is taken as an empty folder.
+    let left = out.join("left");
+    std::fs::create_dir_all(left.join("snapshots")).unwrap();
+    std::fs::write(left.join(".lock"), "12345\n").unwrap();
+    let o = spheroid(&[
+        "run",
+        "--out",
+        left.to_str().unwrap(),
+        "--set",
+        "run.t_max=0.002",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(left.join("summary.json").is_file());
+    // A start that cannot be read removes the folder the run made for it.
+    let gone = out.join("gone");
+    let o = spheroid(&[
+        "run",
+        "--out",
+        gone.to_str().unwrap(),
+        "--set",
+        "mesh.initial=no_such_mesh.vt3d",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!gone.exists(), "a failed start left its folder behind");
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -214,11 +214,7 @@ fn generate(cells: usize, seed: u64) -> Result<Mesh, Failure> {
     })
 }
 
-/// A run folder must be new or empty: nothing a user already has is
-/// overwritten. Returns the folder's lock, held for the whole run (taken
-/// before the emptiness check, so of two runs started on one folder at once
-/// exactly one goes ahead).
-/// A run folder `out` must not exist yet or be empty (but for a lock file).
+/// The error for a run folder `out` that holds something already.
 fn not_empty(out: &Path) -> Failure {
     Failure::input(anyhow!(
         "{}: already exists and is not an empty folder (choose another --out, or `spheroid resume` it)",
@@ -226,17 +222,22 @@ fn not_empty(out: &Path) -> Failure {
     ))
 }
 
-/// Whether `out` cannot be a fresh run folder ([`fresh_folder`] checks it
-/// again, holding the folder's lock).
-fn not_fresh(out: &Path) -> Option<Failure> {
-    let empty = || {
-        std::fs::read_dir(out)
-            .map(|d| d.flatten().all(|e| e.file_name() == LOCK_FILE))
-            .unwrap_or(false)
-    };
-    (out.exists() && !(out.is_dir() && empty())).then(|| not_empty(out))
+/// Whether the folder `out` holds nothing but what [`fresh_folder`] makes:
+/// its lock file and an empty `snapshots` folder (a run that stopped before
+/// its first output, e.g. while relaxing its start, leaves only these).
+fn holds_nothing_yet(out: &Path) -> bool {
+    let empty_dir = |p: &Path| std::fs::read_dir(p).is_ok_and(|mut d| d.next().is_none());
+    std::fs::read_dir(out).is_ok_and(|d| {
+        d.flatten().all(|e| {
+            e.file_name() == LOCK_FILE || (e.file_name() == "snapshots" && empty_dir(&e.path()))
+        })
+    })
 }
 
+/// A run folder must be new or empty: nothing a user already has is
+/// overwritten. Returns the folder's lock, held for the whole run (taken
+/// before the emptiness check, so of two runs started on one folder at once
+/// exactly one goes ahead).
 fn fresh_folder(out: &Path) -> Result<RunLock, Failure> {
     if out.exists() && !out.is_dir() {
         return Err(not_empty(out));
@@ -245,16 +246,25 @@ fn fresh_folder(out: &Path) -> Result<RunLock, Failure> {
         .with_context(|| format!("{}: cannot create the folder", out.display()))
         .map_err(Failure::Other)?;
     let lock = lock_folder(out)?;
-    let empty = std::fs::read_dir(out)
-        .map(|d| d.flatten().all(|e| e.file_name() == LOCK_FILE))
-        .unwrap_or(false);
-    if !empty {
+    if !holds_nothing_yet(out) {
         return Err(not_empty(out));
     }
     std::fs::create_dir_all(out.join("snapshots"))
         .with_context(|| format!("{}: cannot create the folder", out.display()))
         .map_err(Failure::Other)?;
     Ok(lock)
+}
+
+/// Remove a run folder that [`fresh_folder`] made and nothing was written
+/// to (its lock file and empty `snapshots` folder), releasing its lock; a
+/// folder that holds anything else is left as it is.
+fn remove_unused_folder(out: &Path, lock: RunLock) {
+    if holds_nothing_yet(out) {
+        let _ = std::fs::remove_dir(out.join("snapshots"));
+        let _ = std::fs::remove_file(out.join(LOCK_FILE));
+    }
+    drop(lock);
+    let _ = std::fs::remove_dir(out);
 }
 
 /// Hold a run folder for this process; a folder another process holds is
@@ -284,22 +294,34 @@ fn run(
     let origin = config.map_or("configuration".to_string(), |p| p.display().to_string());
     cfg.check_memory(None, None, &origin)?;
     let pool = pool(threads)?;
-    // Before a relaxation that may take minutes, not after it.
-    if let Some(e) = not_fresh(out) {
-        return Err(e);
-    }
+    // The folder is checked and held before the start is generated and
+    // relaxed (which may take minutes), not after; if the start fails, a
+    // folder made here is removed again.
+    let made = !out.exists();
+    let lock = fresh_folder(out)?;
     let how = RelaxHow {
         pool: Some(&pool),
         quiet,
     };
-    let (mesh, relaxation) = initial_mesh_with_report(&cfg, &how)?;
-    cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-    let scheme = cfg.scheme();
-    if scheme.is_implicit() {
-        let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
-        super::bench::check_implicit_memory(&cfg, &mesh, &scheme, peak, &origin)?;
-    }
-    let _lock = fresh_folder(out)?;
+    let start = initial_mesh_with_report(&cfg, &how).and_then(|(mesh, relaxation)| {
+        cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
+        let scheme = cfg.scheme();
+        if scheme.is_implicit() {
+            let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
+            super::bench::check_implicit_memory(&cfg, &mesh, &scheme, peak, &origin)?;
+        }
+        Ok((mesh, relaxation))
+    });
+    let (mesh, relaxation) = match start {
+        Ok(start) => start,
+        Err(e) => {
+            if made {
+                remove_unused_folder(out, lock);
+            }
+            return Err(e);
+        }
+    };
+    let _lock = lock;
     let folder = RunFolder::new(out);
     folder
         .write("config.toml", cfg.to_toml_string().as_bytes())
