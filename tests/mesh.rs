@@ -211,3 +211,68 @@ fn region_queries_count_the_exterior_as_a_cell() {
         }
     }
 }
+
+/// The cell checks on their own (a scope of one cell, so no face or edge
+/// check runs first): a cell with a face taken out is not closed along the
+/// smallest edge of that face; one whose face is flipped (in its list and
+/// the face's) is inconsistently oriented along that face's smallest edge;
+/// one that also lists a face twice uses it twice; the fixture's cells are all closed, oriented and of genus 0.
+#[test]
+fn the_cell_checks_name_the_first_bad_edge() {
+    use spheroid::mesh::{validate_scope, Scope};
+    let only = |m: &Mesh, c| {
+        validate_scope(
+            m,
+            Scope::Elements {
+                vertices: &[],
+                edges: &[],
+                faces: &[],
+                cells: &[c],
+            },
+            ValidateOptions::default(),
+        )
+    };
+    let m0 = aggregate();
+    for c in m0.cells() {
+        only(&m0, c).unwrap();
+    }
+    let c = m0.cells().nth(7).unwrap();
+    let mut m = m0.clone();
+    let mut faces = m.cell_faces(c).to_vec();
+    let (f, _) = faces.remove(2);
+    m.set_cell_faces(c, faces);
+    let smallest = m.face_edges(f).iter().map(|&(e, _)| e).min().unwrap();
+    match only(&m, c) {
+        Err(MeshError::Violation { entity, what }) => {
+            assert_eq!(entity, Entity::Cell(c));
+            assert_eq!(
+                what,
+                format!("is not closed: {smallest} borders only one of its faces")
+            );
+        }
+        other => panic!("expected a violation, got {other:?}"),
+    }
+    let mut m = m0.clone();
+    let mut faces = m.cell_faces(c).to_vec();
+    faces[1].1 = faces[1].1.flip();
+    let f = faces[1].0;
+    m.set_cell_faces(c, faces);
+    let smallest = m.face_edges(f).iter().map(|&(e, _)| e).min().unwrap();
+    match only(&m, c) {
+        Err(MeshError::Violation { entity, what }) => {
+            assert_eq!(entity, Entity::Cell(c));
+            assert_eq!(what, format!("is inconsistently oriented along {smallest}"));
+        }
+        other => panic!("expected a violation, got {other:?}"),
+    }
+    let mut m = m0.clone();
+    let mut faces = m.cell_faces(c).to_vec();
+    faces.push(faces[0]);
+    m.set_cell_faces(c, faces.clone());
+    match only(&m, c) {
+        Err(MeshError::Violation { what, .. }) => {
+            assert_eq!(what, format!("uses {} twice", faces[0].0));
+        }
+        other => panic!("expected a violation, got {other:?}"),
+    }
+}

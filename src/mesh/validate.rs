@@ -4,7 +4,6 @@
 use super::ids::{CellId, EdgeId, FaceId, Region, Sign, VertexId};
 use super::store::Mesh;
 use super::MeshError;
-use std::collections::BTreeMap;
 use std::fmt;
 
 /// The element a validation failure is about.
@@ -122,8 +121,9 @@ pub fn validate_scope(m: &Mesh, scope: Scope<'_>, opt: ValidateOptions) -> Resul
         }
         check_face(m, f, all)?;
     }
+    let mut sc = Scratch::default();
     for &f in fs {
-        check_face_pairs(m, f)?;
+        check_face_pairs(m, f, &mut sc)?;
     }
     if opt.strict_degrees {
         for &v in vs {
@@ -134,9 +134,44 @@ pub fn validate_scope(m: &Mesh, scope: Scope<'_>, opt: ValidateOptions) -> Resul
         if !m.cell_alive(c) {
             return bad(Entity::Cell(c), "is dead");
         }
-        check_cell(m, c, opt)?;
+        check_cell(m, c, opt, &mut sc)?;
     }
     Ok(())
+}
+
+/// The lists the checks of one [`validate_scope`] fill and clear again
+/// (a validation of a whole mesh then allocates a few times, not a few
+/// times per element).
+#[derive(Default)]
+struct Scratch {
+    /// A cell's edge uses: the edge and whether the use runs against it.
+    uses: Vec<(EdgeId, bool)>,
+    verts: Vec<VertexId>,
+    across: Vec<Region>,
+    others: Vec<FaceId>,
+}
+
+/// The number of distinct regions around the faces `fs` (each face counts
+/// its two sides; a face with no cell counts none), without allocating for
+/// up to four faces.
+fn distinct_regions(m: &Mesh, fs: impl Iterator<Item = FaceId>) -> usize {
+    let mut seen = [Region::Exterior; 8];
+    let mut n = 0;
+    let mut more: Vec<Region> = Vec::new();
+    for f in fs {
+        for (r, _) in m.face_regions(f).into_iter().flatten() {
+            if seen[..n].contains(&r) || more.contains(&r) {
+                continue;
+            }
+            if n < seen.len() {
+                seen[n] = r;
+                n += 1;
+            } else {
+                more.push(r);
+            }
+        }
+    }
+    n + more.len()
 }
 
 /// A vertex: finite position; its edge list names live edges that end at it.
@@ -165,7 +200,12 @@ fn check_vertex_degrees(m: &Mesh, v: VertexId) -> Result<(), MeshError> {
     if ne != 4 {
         return bad(Entity::Vertex(v), format!("joins {ne} edges (4 expected)"));
     }
-    let nr = m.vertex_regions(v).len();
+    let nr = distinct_regions(
+        m,
+        m.vertex_edges(v)
+            .iter()
+            .flat_map(|&e| m.edge_faces(e).iter().copied()),
+    );
     if nr != 4 {
         return bad(
             Entity::Vertex(v),
@@ -219,7 +259,7 @@ fn check_edge(m: &Mesh, e: EdgeId, opt: ValidateOptions, ordered: bool) -> Resul
         if nf != 3 {
             return bad(Entity::Edge(e), format!("lies in {nf} faces (3 expected)"));
         }
-        let nr = m.edge_regions(e).len();
+        let nr = distinct_regions(m, m.edge_faces(e).iter().copied());
         if nr != 3 {
             return bad(
                 Entity::Edge(e),
@@ -344,13 +384,16 @@ fn check_face(m: &Mesh, f: FaceId, ordered: bool) -> Result<(), MeshError> {
 }
 
 /// A face shares at most one edge with any other face.
-fn check_face_pairs(m: &Mesh, f: FaceId) -> Result<(), MeshError> {
+fn check_face_pairs(m: &Mesh, f: FaceId, sc: &mut Scratch) -> Result<(), MeshError> {
     let edges = m.face_edges(f);
-    let mut others: Vec<FaceId> = edges
-        .iter()
-        .flat_map(|&(e, _)| m.edge_faces(e).iter().copied())
-        .filter(|&g| g != f)
-        .collect();
+    let others = &mut sc.others;
+    others.clear();
+    others.extend(
+        edges
+            .iter()
+            .flat_map(|&(e, _)| m.edge_faces(e).iter().copied())
+            .filter(|&g| g != f),
+    );
     others.sort_unstable();
     if let Some(w) = others.windows(2).find(|w| w[0] == w[1]) {
         return bad(Entity::Face(f), format!("shares two edges with {}", w[0]));
@@ -362,7 +405,12 @@ fn check_face_pairs(m: &Mesh, f: FaceId) -> Result<(), MeshError> {
 /// from a different region; closed and consistently oriented (every edge
 /// used once in each direction); genus 0 (Euler characteristic 2); with
 /// `positive_volumes` a positive volume.
-fn check_cell(m: &Mesh, c: CellId, opt: ValidateOptions) -> Result<(), MeshError> {
+fn check_cell(
+    m: &Mesh,
+    c: CellId,
+    opt: ValidateOptions,
+    sc: &mut Scratch,
+) -> Result<(), MeshError> {
     let faces = m.cell_faces(c);
     if faces.len() < 4 {
         return bad(
@@ -370,9 +418,15 @@ fn check_cell(m: &Mesh, c: CellId, opt: ValidateOptions) -> Result<(), MeshError
             format!("has {} faces (at least 4 needed)", faces.len()),
         );
     }
-    let mut dir_use: BTreeMap<EdgeId, [u32; 2]> = BTreeMap::new();
-    let mut verts: Vec<VertexId> = Vec::new();
-    let mut across: Vec<Region> = Vec::new();
+    let Scratch {
+        uses,
+        verts,
+        across,
+        ..
+    } = sc;
+    uses.clear();
+    verts.clear();
+    across.clear();
     for (k, &(f, s)) in faces.iter().enumerate() {
         if !m.face_alive(f) {
             return bad(Entity::Cell(c), format!("uses dead {f}"));
@@ -404,16 +458,21 @@ fn check_cell(m: &Mesh, c: CellId, opt: ValidateOptions) -> Result<(), MeshError
             }
         }
         for &(e, se) in m.face_edges(f) {
-            let d = se.times(s);
-            let slot = dir_use.entry(e).or_insert([0, 0]);
-            slot[(d == Sign::Neg) as usize] += 1;
+            uses.push((e, se.times(s) == Sign::Neg));
             let ed = m.edge(e);
             verts.push(ed.tail);
             verts.push(ed.head);
         }
     }
-    for (e, [p, n]) in &dir_use {
-        if *p != 1 || *n != 1 {
+    // Each edge's uses, in ascending edge order: once along it, once against.
+    uses.sort_unstable();
+    let mut n_edges = 0i64;
+    for run in uses.chunk_by(|a, b| a.0 == b.0) {
+        n_edges += 1;
+        let e = run[0].0;
+        let n = run.iter().filter(|u| u.1).count();
+        let p = run.len() - n;
+        if p != 1 || n != 1 {
             let what = if p + n == 1 {
                 format!("is not closed: {e} borders only one of its faces")
             } else if p + n == 2 {
@@ -426,7 +485,7 @@ fn check_cell(m: &Mesh, c: CellId, opt: ValidateOptions) -> Result<(), MeshError
     }
     verts.sort_unstable();
     verts.dedup();
-    let chi = verts.len() as i64 - dir_use.len() as i64 + faces.len() as i64;
+    let chi = verts.len() as i64 - n_edges + faces.len() as i64;
     if chi != 2 {
         return bad(
             Entity::Cell(c),
