@@ -174,7 +174,7 @@ const PROGRESS_EVERY: u64 = 100;
 /// progress reported to `progress` every [`PROGRESS_EVERY`] steps: the
 /// relaxation time covered in units of 10⁻³ τ, out of
 /// [`RelaxOptions::max_time`], and the largest vertex force against the
-/// criterion. At 10⁴ cells and more a relaxation runs for many minutes
+/// criterion; at the end once more, the time covered out of itself. At 10⁴ cells and more a relaxation runs for many minutes
 /// (the README's Relaxed starts), most of it the full `max_time`.
 pub fn relax_with(
     mesh: Mesh,
@@ -263,6 +263,10 @@ pub fn relax_with(
     report.energy = energy;
     report.i_to_h = sim.counters.i_to_h;
     report.h_to_i = sim.counters.h_to_i;
+    // The work done is the time covered (short of `max_time` when the
+    // criterion was met early).
+    let done = milli(report.time);
+    progress.update(done, done, "done");
     progress.finish(&format!(
         "relaxed: {:.3} τ, largest force {:.3}",
         report.time, report.max_force

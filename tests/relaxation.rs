@@ -189,7 +189,8 @@ impl spheroid::run::Progress for Recorder {
 /// `relax_with` on a pool of two threads, large enough for the parallel
 /// force passes (4096 faces and more), gives the serial relaxation's mesh to
 /// the bit and reports its progress: the relaxation time in 10⁻³ τ, rising,
-/// out of `max_time`, every 100 steps, then one `finish`.
+/// out of `max_time`, every 100 steps, then the time covered out of itself
+/// and one `finish`.
 #[test]
 fn relaxing_on_two_threads_gives_the_serial_mesh_and_reports_progress() {
     let m = spheroid::init::generate(900, 3).unwrap();
@@ -211,9 +212,13 @@ fn relaxing_on_two_threads_gives_the_serial_mesh_and_reports_progress() {
     for (a, b) in serial.positions().iter().zip(par.positions()) {
         assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
     }
-    assert_eq!(rec.updates.len() as u64, rs.steps / 100);
+    // Every 100 steps, and at the end the time covered out of itself.
+    assert_eq!(rec.updates.len() as u64, rs.steps / 100 + 1);
+    let (end, periodic) = rec.updates.split_last().unwrap();
+    let covered = (rs.time * 1e3).round() as u64;
+    assert_eq!((end.0, end.1), (covered, covered));
     let mut last = 0;
-    for (pos, total, msg) in &rec.updates {
+    for (pos, total, msg) in periodic {
         assert_eq!(*total, 250);
         assert!(last <= *pos && *pos <= 250, "{pos} after {last}");
         assert!(msg.starts_with("largest force "), "{msg}");
