@@ -103,6 +103,7 @@ pub fn validate_scope(m: &Mesh, scope: Scope<'_>, opt: ValidateOptions) -> Resul
             cells,
         } => (vertices, edges, faces, cells, false),
     };
+    let mut sc = Scratch::default();
     for &v in vs {
         if !m.vertex_alive(v) {
             return bad(Entity::Vertex(v), "is dead");
@@ -113,7 +114,7 @@ pub fn validate_scope(m: &Mesh, scope: Scope<'_>, opt: ValidateOptions) -> Resul
         if !m.edge_alive(e) {
             return bad(Entity::Edge(e), "is dead");
         }
-        check_edge(m, e, opt, all)?;
+        check_edge(m, e, opt, all, &mut sc)?;
     }
     for &f in fs {
         if !m.face_alive(f) {
@@ -121,13 +122,12 @@ pub fn validate_scope(m: &Mesh, scope: Scope<'_>, opt: ValidateOptions) -> Resul
         }
         check_face(m, f, all)?;
     }
-    let mut sc = Scratch::default();
     for &f in fs {
         check_face_pairs(m, f, &mut sc)?;
     }
     if opt.strict_degrees {
         for &v in vs {
-            check_vertex_degrees(m, v)?;
+            check_vertex_degrees(m, v, &mut sc)?;
         }
     }
     for &c in cs {
@@ -149,29 +149,24 @@ struct Scratch {
     verts: Vec<VertexId>,
     across: Vec<Region>,
     others: Vec<FaceId>,
+    /// The distinct regions around an edge or a vertex.
+    regions: Vec<Region>,
 }
 
 /// The number of distinct regions around the faces `fs` (each face counts
-/// its two sides; a face with no cell counts none), without allocating for
-/// up to four faces.
-fn distinct_regions(m: &Mesh, fs: impl Iterator<Item = FaceId>) -> usize {
-    let mut seen = [Region::Exterior; 8];
-    let mut n = 0;
-    let mut more: Vec<Region> = Vec::new();
+/// its two sides; a face with no cell counts none): the length of
+/// [`Mesh::edge_regions`] or [`Mesh::vertex_regions`], counted in `seen`
+/// instead of a new list.
+fn distinct_regions(m: &Mesh, fs: impl Iterator<Item = FaceId>, seen: &mut Vec<Region>) -> usize {
+    seen.clear();
     for f in fs {
         for (r, _) in m.face_regions(f).into_iter().flatten() {
-            if seen[..n].contains(&r) || more.contains(&r) {
-                continue;
-            }
-            if n < seen.len() {
-                seen[n] = r;
-                n += 1;
-            } else {
-                more.push(r);
+            if !seen.contains(&r) {
+                seen.push(r);
             }
         }
     }
-    n + more.len()
+    seen.len()
 }
 
 /// A vertex: finite position; its edge list names live edges that end at it.
@@ -195,7 +190,7 @@ fn check_vertex(m: &Mesh, v: VertexId) -> Result<(), MeshError> {
 }
 
 /// Strict degrees of a vertex: 4 edges and 4 regions.
-fn check_vertex_degrees(m: &Mesh, v: VertexId) -> Result<(), MeshError> {
+fn check_vertex_degrees(m: &Mesh, v: VertexId, sc: &mut Scratch) -> Result<(), MeshError> {
     let ne = m.vertex_edges(v).len();
     if ne != 4 {
         return bad(Entity::Vertex(v), format!("joins {ne} edges (4 expected)"));
@@ -205,6 +200,7 @@ fn check_vertex_degrees(m: &Mesh, v: VertexId) -> Result<(), MeshError> {
         m.vertex_edges(v)
             .iter()
             .flat_map(|&e| m.edge_faces(e).iter().copied()),
+        &mut sc.regions,
     );
     if nr != 4 {
         return bad(
@@ -219,7 +215,13 @@ fn check_vertex_degrees(m: &Mesh, v: VertexId) -> Result<(), MeshError> {
 /// ends, its faces contain it; with strict degrees 3 faces and 3 regions.
 /// With `ordered` (every edge checked in ascending order) a parallel edge is
 /// reported when the larger of the two is reached.
-fn check_edge(m: &Mesh, e: EdgeId, opt: ValidateOptions, ordered: bool) -> Result<(), MeshError> {
+fn check_edge(
+    m: &Mesh,
+    e: EdgeId,
+    opt: ValidateOptions,
+    ordered: bool,
+    sc: &mut Scratch,
+) -> Result<(), MeshError> {
     let ed = m.edge(e);
     for v in [ed.tail, ed.head] {
         if !m.vertex_alive(v) {
@@ -259,7 +261,7 @@ fn check_edge(m: &Mesh, e: EdgeId, opt: ValidateOptions, ordered: bool) -> Resul
         if nf != 3 {
             return bad(Entity::Edge(e), format!("lies in {nf} faces (3 expected)"));
         }
-        let nr = distinct_regions(m, m.edge_faces(e).iter().copied());
+        let nr = distinct_regions(m, m.edge_faces(e).iter().copied(), &mut sc.regions);
         if nr != 3 {
             return bad(
                 Entity::Edge(e),
