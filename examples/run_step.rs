@@ -9,6 +9,11 @@
 //! `run_step/*/grown*_renumbered` benchmark).
 //! Prints the time per step, the counters and a hash of the final positions,
 //! tensions and preferred volumes (equal hashes: the same trajectory).
+//! `RENUMBER_EVERY=N` replaces the configuration's `mesh.renumber_every`
+//! (0: never). `AGED=K` (with
+//! `RENUMBER_EVERY=0`): after the steps, K more steps, alternated in blocks
+//! of 200, of that state as it is numbered and of a copy renumbered along
+//! the Z-order curve (what renumbering gains after that many steps).
 use std::hash::{Hash, Hasher};
 use std::time::Instant;
 
@@ -40,6 +45,13 @@ fn main() {
             (sim, p)
         }
     };
+    let mut p = p;
+    if let Some(n) = std::env::var("RENUMBER_EVERY")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        p.renumber_every = n;
+    }
     let before = sim.counters;
     let cells = sim.tissue.mesh.n_cells();
     sim.set_parallel(threads > 1);
@@ -51,6 +63,32 @@ fn main() {
         }
     });
     let ms = 1e3 * start.elapsed().as_secs_f64() / steps as f64;
+    if let Some(k) = std::env::var("AGED")
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+    {
+        let mut fresh = sim.clone();
+        fresh.renumber_spatially();
+        let (mut aged_s, mut fresh_s) = (0.0, 0.0);
+        pool.install(|| {
+            for _ in 0..k / 200 {
+                for (s, t) in [(&mut sim, &mut aged_s), (&mut fresh, &mut fresh_s)] {
+                    let at = Instant::now();
+                    for _ in 0..200 {
+                        s.step(&p).expect("step");
+                    }
+                    *t += at.elapsed().as_secs_f64();
+                }
+            }
+        });
+        let per = |t: f64| 1e3 * t / (k / 200 * 200) as f64;
+        println!(
+            "after {steps} steps: {:.3} ms per step as numbered, {:.3} renumbered (ratio {:.3})",
+            per(aged_s),
+            per(fresh_s),
+            aged_s / fresh_s
+        );
+    }
     let c = sim.counters;
     let mut h = std::collections::hash_map::DefaultHasher::new();
     let t = &sim.tissue;

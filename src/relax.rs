@@ -29,7 +29,13 @@
 //! accepted when its largest force is at most [`RelaxOptions::accept_force`]
 //! (5) and refused otherwise.
 //!
-//! The relaxed mesh is compacted (elements renumbered densely in order) and
+//! Rearrangements scatter a mesh's numbering: the elements a transition
+//! makes or reuses lie anywhere in memory, and after the 20 τ of a large
+//! relaxation a force evaluation of the 10⁵-cell aggregate took twice as
+//! long as on the same mesh stored along the Z-order curve (196 against
+//! 94 ms). So the relaxation renumbers the tissue spatially every
+//! [`RELAX_RENUMBER_EVERY`] steps, and the relaxed mesh is stored along the
+//! curve too, densely (a run from it starts at the kernel's speed). It
 //! forgets the relaxation: its edges count as old, its time is zero.
 
 use crate::energy::Mechanics;
@@ -149,15 +155,20 @@ pub fn relaxation_params(p: &SimParams) -> SimParams {
     q.proliferation.division_volume = f64::INFINITY;
     q.activity.sigma = 0.0;
     q.scheme = crate::integrate::Scheme::Explicit;
-    // The relaxed mesh is compacted at the end; its trajectory keeps the
-    // start's numbering.
-    q.renumber_every = 0;
+    q.renumber_every = RELAX_RENUMBER_EVERY;
     q
 }
 
+/// Steps between the spatial renumberings of a relaxation (module docs).
+/// A renumbering costs about as much as a few steps; between two, the
+/// transitions of a relaxation age the numbering (at 10⁵ cells a force
+/// evaluation doubled over 20,000 steps).
+pub const RELAX_RENUMBER_EVERY: u64 = 2000;
+
 /// Relax `mesh` to rest under the mechanics of `p` (see the module docs).
-/// Returns the relaxed, compacted mesh and what was done. On one thread,
-/// reporting nothing: [`relax_with`] for the threads and a progress report.
+/// Returns the relaxed mesh, stored densely along the Z-order curve, and
+/// what was done. On one thread, reporting nothing: [`relax_with`] for the
+/// threads and a progress report.
 pub fn relax(
     mesh: Mesh,
     p: &SimParams,
@@ -272,6 +283,7 @@ pub fn relax_with(
         "relaxed: {:.3} τ, largest force {:.3}",
         report.time, report.max_force
     ));
-    let (m, _) = sim.tissue.mesh.compact();
+    let (vs, es, fs) = crate::mesh::morton_order(&sim.tissue.mesh);
+    let (m, _) = sim.tissue.mesh.compact_in_order(&vs, &es, &fs);
     Ok((m, report))
 }

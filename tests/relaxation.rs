@@ -227,3 +227,30 @@ fn relaxing_on_two_threads_gives_the_serial_mesh_and_reports_progress() {
     assert!(last > 0);
     assert_eq!(rec.finished.len(), 1, "{:?}", rec.finished);
 }
+
+/// A relaxation long enough to renumber its tissue on the way
+/// (`RELAX_RENUMBER_EVERY` steps) gives a valid mesh stored along the
+/// Z-order curve: the curve's order of the result is its own numbering (the
+/// order is a function of the positions, so it comes out as the identity).
+#[test]
+fn a_relaxed_mesh_is_stored_along_the_z_order_curve() {
+    let m = spheroid::init::generate(120, 5).unwrap();
+    let p = SimParams::from_config(&Config::default());
+    let opts = spheroid::relax::RelaxOptions {
+        max_force: 1e-9,
+        max_time: 2.5,
+        accept_force: f64::MAX,
+        ..Default::default()
+    };
+    let (m, rep) = spheroid::relax::relax(m, &p, &opts).unwrap();
+    assert!(
+        rep.steps > spheroid::relax::RELAX_RENUMBER_EVERY,
+        "{} steps",
+        rep.steps
+    );
+    spheroid::mesh::validate(&m).unwrap();
+    let (vs, es, fs) = spheroid::mesh::morton_order(&m);
+    assert!(vs.iter().enumerate().all(|(i, v)| v.idx() == i));
+    assert!(es.iter().enumerate().all(|(i, e)| e.idx() == i));
+    assert!(fs.iter().enumerate().all(|(i, f)| f.idx() == i));
+}

@@ -976,6 +976,18 @@ impl Mesh {
         self.rebuilt_in_order(&vs, &es, &fs)
     }
 
+    /// [`Mesh::compact`] with the vertices, edges and faces stored in the
+    /// given orders (each a permutation of the live elements; cells keep
+    /// their relative order), e.g. [`crate::mesh::morton_order`]'s.
+    pub fn compact_in_order(
+        &self,
+        vertices: &[VertexId],
+        edges: &[EdgeId],
+        faces: &[FaceId],
+    ) -> (Mesh, Renumbering) {
+        self.rebuilt_in_order(vertices, edges, faces)
+    }
+
     /// The same tissue with its vertices, edges and faces stored densely in
     /// the given orders (each a permutation of the live elements); the cells
     /// keep their relative order, so with no dead cell slot (a simulation
@@ -990,12 +1002,6 @@ impl Mesh {
         edges: &[EdgeId],
         faces: &[FaceId],
     ) -> (Mesh, Renumbering) {
-        assert!(
-            vertices.len() == self.n_vertices()
-                && edges.len() == self.n_edges()
-                && faces.len() == self.n_faces(),
-            "a renumbering lists every live element once"
-        );
         let (mut m, r) = self.rebuilt_in_order(vertices, edges, faces);
         m.topology_version = self.topology_version + 1;
         m.changes = ChangeLog::default();
@@ -1009,6 +1015,12 @@ impl Mesh {
         edges: &[EdgeId],
         faces: &[FaceId],
     ) -> (Mesh, Renumbering) {
+        assert!(
+            vertices.len() == self.n_vertices()
+                && edges.len() == self.n_edges()
+                && faces.len() == self.n_faces(),
+            "a renumbering lists every live element once"
+        );
         let mut r = Renumbering::default();
         let mut m = Mesh::new();
         r.vertex = vec![None; self.vertex_capacity()];
