@@ -10,10 +10,10 @@
 //! Prints the time per step, the counters and a hash of the final positions,
 //! tensions and preferred volumes (equal hashes: the same trajectory).
 //! `RENUMBER_EVERY=N` replaces the configuration's `mesh.renumber_every`
-//! (0: never). `AGED=K` (with
-//! `RENUMBER_EVERY=0`): after the steps, K more steps, alternated in blocks
-//! of 200, of that state as it is numbered and of a copy renumbered along
-//! the Z-order curve (what renumbering gains after that many steps).
+//! (0: never). `AGED=K` (with `RENUMBER_EVERY=0`): after the steps, K more
+//! steps, alternated in blocks of 200, of that state as it is numbered and
+//! of a copy renumbered along the Z-order curve (what renumbering gains
+//! after that many steps).
 use std::hash::{Hash, Hasher};
 use std::time::Instant;
 

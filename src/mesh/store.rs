@@ -973,7 +973,7 @@ impl Mesh {
         let vs: Vec<VertexId> = self.vertices().collect();
         let es: Vec<EdgeId> = self.edges().collect();
         let fs: Vec<FaceId> = self.faces().collect();
-        self.rebuilt_in_order(&vs, &es, &fs)
+        self.compact_in_order(&vs, &es, &fs)
     }
 
     /// [`Mesh::compact`] with the vertices, edges and faces stored in the
