@@ -517,12 +517,16 @@ impl RunState {
     }
 
     /// Write the checkpoint (durably and atomically: the previous one stays
-    /// until the new one is complete).
-    pub fn checkpoint(&self, folder: &RunFolder) -> Result<(), RunError> {
-        checkpoint::save(self, &folder.path(CHECKPOINT)).map_err(|e| RunError::Write {
+    /// until the new one is complete). The run then lays its topology out
+    /// afresh, as a run resumed from this checkpoint does, so both sum the
+    /// area term in the same order from here on.
+    pub fn checkpoint(&mut self, folder: &RunFolder) -> Result<(), RunError> {
+        checkpoint::save(&*self, &folder.path(CHECKPOINT)).map_err(|e| RunError::Write {
             file: CHECKPOINT.into(),
             source: std::io::Error::other(e.to_string()),
-        })
+        })?;
+        self.sim.forget_layout();
+        Ok(())
     }
 
     /// The summary of the current state.

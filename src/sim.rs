@@ -495,6 +495,12 @@ impl Simulation {
         }
     }
 
+    /// Lay the topology out afresh at the next evaluation (as a simulation
+    /// loaded from a checkpoint does).
+    pub(crate) fn forget_layout(&mut self) {
+        self.mech.forget_layout();
+    }
+
     /// Store the tissue along a space-filling curve for memory locality
     /// ([`Tissue::renumber_spatially`]), with the error controller's warm
     /// start carried to the new vertex handles. Every cache rebuilds from the
@@ -754,4 +760,43 @@ fn new_tension(t: &Tissue, e: crate::mesh::EdgeId, p: &SimParams, rng: &mut Pcg6
         e,
     );
     stationary_draw(p.activity.gamma0, s, rng)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run that writes a checkpoint lays its topology out afresh there
+    /// ([`Simulation::forget_layout`]), as a run loaded from that checkpoint
+    /// (every cache empty) does: from then on both give the same energies,
+    /// bit for bit, although the area term is summed in lane order and the
+    /// run's lanes had moved with its rewrites.
+    #[test]
+    fn after_a_checkpoint_the_run_and_its_resumption_sum_alike() {
+        let mut cfg = crate::io::config::Config::default();
+        cfg.activity.sigma = 0.2;
+        let p = SimParams::from_config(&cfg);
+        let m = crate::init::generate(300, 2).expect("generate");
+        let (m, _) = crate::relax::relax(m, &p, &Default::default()).expect("relax");
+        let (mut run, p) = Simulation::begin(&cfg, m);
+        for _ in 0..300 {
+            run.step(&p).expect("step");
+        }
+        let moved = run.mech.topo.generation - run.mech.topo.full_layouts;
+        assert!(moved >= 5, "{moved} builds moved only what changed");
+        let mut resumed = run.clone();
+        resumed.mech = Mechanics::new();
+        run.forget_layout();
+        let mut builds = 0;
+        for _ in 0..300 {
+            let before = run.mech.topo.generation;
+            run.step(&p).expect("step");
+            resumed.step(&p).expect("step");
+            builds += run.mech.topo.generation - before;
+            let (a, b) = (run.last_energy().unwrap(), resumed.last_energy().unwrap());
+            assert!(a == b, "{a:?} != {b:?}");
+        }
+        assert!(builds >= 5, "{builds} builds");
+        assert!(run.tissue.mesh.positions() == resumed.tissue.mesh.positions());
+    }
 }

@@ -184,9 +184,10 @@ impl Hessian {
         [
             t.mesh.topology_version(),
             t.mesh.vertex_capacity() as u64,
-            mech.topo.corner_vertex.len() as u64,
+            // The layout (faces move between lanes at every build).
+            mech.topo.generation,
             mech.topo.face_tension.len() as u64,
-            mech.topo.cell_face.len() as u64,
+            mech.topo.n_live_faces() as u64,
         ]
     }
 
@@ -211,19 +212,17 @@ impl Hessian {
             let start = self.cell_dof.len();
             if mech.topo.cell_ref[c] != NONE {
                 local.clear();
-                for k in mech.topo.cell_ptr[c] as usize..mech.topo.cell_ptr[c + 1] as usize {
-                    let f = mech.topo.cell_face[k] as usize;
-                    for s in mech.topo.face_ptr[f] as usize..mech.topo.face_ptr[f + 1] as usize {
-                        local.push(dof(mech.topo.corner_vertex[s]));
+                for &f in mech.topo.cell_faces(c).0 {
+                    for &v in mech.topo.face_corners(f as usize) {
+                        local.push(dof(v));
                     }
                 }
                 local.sort_unstable();
                 local.dedup();
                 self.cell_dof.extend_from_slice(&local);
-                for k in mech.topo.cell_ptr[c] as usize..mech.topo.cell_ptr[c + 1] as usize {
-                    let f = mech.topo.cell_face[k] as usize;
-                    for s in mech.topo.face_ptr[f] as usize..mech.topo.face_ptr[f + 1] as usize {
-                        let d = dof(mech.topo.corner_vertex[s]);
+                for &f in mech.topo.cell_faces(c).0 {
+                    for &v in mech.topo.face_corners(f as usize) {
+                        let d = dof(v);
                         let at = self.cell_dof[start..].binary_search(&d).unwrap_or(0);
                         self.cell_corner_local.push(at as u32);
                     }
@@ -244,9 +243,11 @@ impl Hessian {
                 }
             }
         }
-        for &(_, a, b) in &mech.topo.edge_list {
-            let (da, db) = (dof(a), dof(b));
-            pairs.push((da.min(db), da.max(db)));
+        for &(e, a, b) in &mech.topo.edge_list {
+            if e != NONE {
+                let (da, db) = (dof(a), dof(b));
+                pairs.push((da.min(db), da.max(db)));
+            }
         }
         pairs.sort_unstable();
         pairs.dedup();
@@ -278,8 +279,7 @@ impl Hessian {
         self.face_mat_ptr.push(0);
         let nf = mech.topo.face_tension.len();
         for f in 0..nf {
-            let corners = &mech.topo.corner_vertex
-                [mech.topo.face_ptr[f] as usize..mech.topo.face_ptr[f + 1] as usize];
+            let corners = mech.topo.face_corners(f);
             for &va in corners {
                 for &vb in corners {
                     let (da, db) = (dof(va), dof(vb));
@@ -312,7 +312,12 @@ impl Hessian {
             self.cell_pair_ptr.push(self.cell_pair.len());
         }
         self.edge_blocks.clear();
-        for &(_, a, b) in &mech.topo.edge_list {
+        for &(e, a, b) in &mech.topo.edge_list {
+            if e == NONE {
+                // A hole (never read).
+                self.edge_blocks.push([NONE; 3]);
+                continue;
+            }
             let (da, db) = (dof(a), dof(b));
             self.edge_blocks.push([
                 self.diag_block[da as usize],
@@ -350,15 +355,16 @@ impl Hessian {
         // Cell centres (mean of face centres) and pressures.
         self.cell_centre.resize(nc, Vec3::zeros());
         for c in 0..nc {
-            let (s, e) = (
-                mech.topo.cell_ptr[c] as usize,
-                mech.topo.cell_ptr[c + 1] as usize,
-            );
+            let faces = mech.topo.cell_faces(c).0;
             let mut o = Vec3::zeros();
-            for k in s..e {
-                o += mech.face_centre(mech.topo.cell_face[k] as usize).to3();
+            for &f in faces {
+                o += mech.face_centre(f as usize).to3();
             }
-            self.cell_centre[c] = if e > s { o / (e - s) as f64 } else { o };
+            self.cell_centre[c] = if faces.is_empty() {
+                o
+            } else {
+                o / faces.len() as f64
+            };
         }
         // Pass 1: local face matrices, in parallel chunks (no scatter).
         {
@@ -384,7 +390,7 @@ impl Hessian {
                 let (f0, f1) = (job.0, job.1);
                 let mut off = 0;
                 for f in f0..f1 {
-                    let n = (mech.topo.face_ptr[f + 1] - mech.topo.face_ptr[f]) as usize;
+                    let n = mech.topo.face_corners(f).len();
                     let len = 9 * n * n;
                     ctx.face(f, &mut job.2[off..off + len]);
                     off += len;
@@ -402,7 +408,7 @@ impl Hessian {
         }
         let nf = mech.topo.face_tension.len();
         for f in 0..nf {
-            let n = (mech.topo.face_ptr[f + 1] - mech.topo.face_ptr[f]) as usize;
+            let n = mech.topo.face_corners(f).len();
             let m = 3 * n;
             let mat = &self.face_mat[self.face_mat_ptr[f]..self.face_mat_ptr[f + 1]];
             let pairs = &self.face_pair[self.face_pair_ptr[f]..self.face_pair_ptr[f + 1]];
@@ -430,10 +436,9 @@ impl Hessian {
             let nloc = ve - vs;
             self.cell_grad.clear();
             self.cell_grad.resize(nloc, Vec3::zeros());
-            for k in mech.topo.cell_ptr[c] as usize..mech.topo.cell_ptr[c + 1] as usize {
-                let f = mech.topo.cell_face[k] as usize;
-                let sg = mech.topo.cell_sign[k];
-                mech.face_volume_gradient(f, &mut face_grad);
+            let (faces, signs) = mech.topo.cell_faces(c);
+            for (&f, &sg) in faces.iter().zip(signs) {
+                mech.face_volume_gradient(f as usize, &mut face_grad);
                 for gv in &face_grad {
                     let l = self.cell_corner_local[k_corner] as usize;
                     self.cell_grad[l] += sg * gv;
@@ -458,6 +463,9 @@ impl Hessian {
         }
         // Edges at frozen tension.
         for (k, &(e, a, b)) in mech.topo.edge_list.iter().enumerate() {
+            if e == NONE {
+                continue;
+            }
             let mut g = t.edge_tension[e as usize];
             if kind == Approximation::Projected {
                 g = g.max(0.0);
@@ -574,9 +582,12 @@ impl FaceHessCtx<'_> {
     /// onto its positive part if asked.
     fn face(&self, f: usize, out: &mut [f64]) {
         let m = self.mech;
-        let corners =
-            &m.topo.corner_vertex[m.topo.face_ptr[f] as usize..m.topo.face_ptr[f + 1] as usize];
+        let corners = m.topo.face_corners(f);
         let n = corners.len();
+        if n == 0 {
+            // A hole.
+            return;
+        }
         let dim = 3 * n;
         for x in out.iter_mut() {
             *x = 0.0;

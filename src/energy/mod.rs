@@ -187,22 +187,25 @@ impl Buffers {
     /// pressure slot, after the last cell, holds 0).
     fn fit(&mut self, topo: &Topology) {
         let nf = topo.n_faces();
-        let ne = topo.edge_list.len();
         let (ngroup, nrow) = topo.n_groups_rows();
         let ncell = topo.cell_ref.len();
-        self.pos.resize(topo.vert_slots.len(), V4::ZERO);
+        // With the pad vertex of the holes (at zero) after the last slot.
+        let pad = topo.pad() as usize;
+        self.pos.resize(pad + 1, V4::ZERO);
+        self.pos[pad] = V4::ZERO;
         self.area.resize(nf, 0.0);
         self.face_vol.resize(nf, 0.0);
         self.group_centre.resize(ngroup, P4::ZERO);
         self.group_vec_area.resize(ngroup, P4::ZERO);
-        self.grad.resize(nrow + 1, P4::ZERO);
-        self.grad[nrow] = P4::ZERO;
+        self.grad.resize(nrow, P4::ZERO);
+        self.grad[0] = P4::ZERO;
         self.volume.resize(ncell, 0.0);
         self.pressure.clear();
-        self.pressure.resize(ncell + 1, 0.0);
-        self.edge_pull.resize(ne.div_ceil(4) + 1, P4::ZERO);
-        self.edge_pull[ne.div_ceil(4)] = P4::ZERO;
-        self.edge_len.resize(ne, 0.0);
+        self.pressure.resize(topo.exterior() as usize + 1, 0.0);
+        let rows = topo.edge_rows.len();
+        self.edge_pull.resize(rows + 1, P4::ZERO);
+        self.edge_pull[rows] = P4::ZERO;
+        self.edge_len.resize(4 * rows, 0.0);
         self.origin_parts
             .resize(topo.live_vertices.len().div_ceil(CHUNK), V4::ZERO);
         self.cell_parts.resize(ncell.div_ceil(CHUNK), 0.0);
@@ -259,6 +262,13 @@ impl Mechanics {
         terms
     }
 
+    /// Make the next [`Mechanics::prepare`] lay the whole topology out
+    /// again (as a fresh `Mechanics` would): the run loop's checkpoints, so
+    /// a resumed run adds its area term in the same order.
+    pub(crate) fn forget_layout(&mut self) {
+        self.topo.forget();
+    }
+
     /// Volumes of the cells (by slot) from the last evaluation.
     pub fn cell_volumes(&self) -> &[f64] {
         &self.buf.volume
@@ -267,13 +277,12 @@ impl Mechanics {
     /// The length of edge `e` at the last evaluation, if the slot held the
     /// same edge (same ends) then.
     pub fn last_edge_length(&self, m: &crate::mesh::Mesh, e: crate::mesh::EdgeId) -> Option<f64> {
-        let d = *self.topo.edge_dense.get(e.idx())?;
-        if d == NONE || !m.edge_alive(e) {
+        let &(slot, a, b) = self.topo.edge_list.get(e.idx())?;
+        if slot != e.0 || !m.edge_alive(e) {
             return None;
         }
-        let (slot, a, b) = self.topo.edge_list[d as usize];
         let ed = m.edge(e);
-        (slot == e.0 && ed.tail.0 == a && ed.head.0 == b).then(|| self.buf.edge_len[d as usize])
+        (ed.tail.0 == a && ed.head.0 == b).then(|| self.buf.edge_len[e.idx()])
     }
 
     /// The area of face `f` at the last evaluation, if the slot held a face
@@ -284,7 +293,7 @@ impl Mechanics {
         if d == NONE as usize || !m.face_alive(f) {
             return None;
         }
-        let corners = &topo.corner_vertex[topo.face_ptr[d] as usize..topo.face_ptr[d + 1] as usize];
+        let corners = topo.face_corners(d);
         let same = corners.len() == m.face_vertices(f).len()
             && corners
                 .iter()
@@ -296,9 +305,9 @@ impl Mechanics {
     /// The edges shorter than `below` at the last evaluation, in ascending slot order.
     pub fn edges_shorter_than(&self, below: f64, out: &mut Vec<crate::mesh::EdgeId>) {
         out.clear();
-        for (d, &l) in self.buf.edge_len.iter().enumerate() {
-            if l < below {
-                out.push(crate::mesh::EdgeId(self.topo.edge_list[d].0));
+        for (&l, &(e, ..)) in self.buf.edge_len.iter().zip(&self.topo.edge_list) {
+            if l < below && e != NONE {
+                out.push(crate::mesh::EdgeId(e));
             }
         }
     }
@@ -328,7 +337,10 @@ impl Mechanics {
         // live vertices' mean, as the sum of fixed chunks' sums in order.
         let origin = {
             let src = t.mesh.positions();
-            let copy = |(ch, dst): (usize, &mut [V4])| copy_positions(&src[ch * CHUNK..], dst);
+            // (The buffer runs on past the last slot, to the pad vertex.)
+            let copy = |(ch, dst): (usize, &mut [V4])| {
+                copy_positions(&src[(ch * CHUNK).min(src.len())..], dst)
+            };
             let sum = |(live, part): (&[u32], &mut V4)| *part = live_sum(src, live);
             let live = &topo.live_vertices;
             if par {
@@ -396,7 +408,7 @@ impl Mechanics {
         // Pass 2: cells.
         let vol_e = {
             let ctx = CellCtx {
-                cell_ptr: &topo.cell_ptr,
+                cell_span: &topo.cell_span,
                 cell_face: &topo.cell_face,
                 cell_sign: &topo.cell_sign,
                 cell_ref: &topo.cell_ref,
@@ -442,9 +454,8 @@ impl Mechanics {
             let run = |((ch, (grad, area)), part): SumJob<'_, P4, f64>| {
                 *part = corner_chunk(&ctx, chunks[ch], grad, area)
             };
-            // (Without the zero row after the last.)
-            let nrow = buf.grad.len() - 1;
-            let (grad, area) = (&mut buf.grad[..nrow], &mut buf.area[..]);
+            // (Without the zero row, the first.)
+            let (grad, area) = (&mut buf.grad[1..], &mut buf.area[..]);
             let parts = &mut buf.corner_parts[..];
             if par {
                 ParChunksAt::new(grad, row_bounds)
@@ -479,7 +490,7 @@ impl Mechanics {
         let (topo, buf) = (&self.topo, &self.buf);
         let ctx = VertexCtx {
             slots: &topo.vert_slots,
-            more_ptr: &topo.vert_more_ptr,
+            more_span: &topo.vert_more_span,
             more: &topo.vert_more,
             grad: &buf.grad,
             edge_pull: &buf.edge_pull,
@@ -500,8 +511,7 @@ impl Mechanics {
 
     /// The centre of dense face `f` at the last evaluation.
     pub(crate) fn face_centre(&self, f: usize) -> V4 {
-        let q = self.topo.face_lane[f] as usize;
-        self.buf.group_centre[q / 4].lane(q % 4)
+        self.buf.group_centre[f / 4].lane(f % 4)
     }
 
     /// The vector area of face `f` (a live face of the prepared topology)
@@ -519,15 +529,13 @@ impl Mechanics {
 
     /// The vector area of dense face `f` in the buffers `buf`.
     fn vec_area_in(&self, buf: &Buffers, f: usize) -> V4 {
-        let q = self.topo.face_lane[f] as usize;
-        buf.group_vec_area[q / 4].lane(q % 4)
+        buf.group_vec_area[f / 4].lane(f % 4)
     }
 
     /// The volume gradient `∂V_f/∂r_j` of dense face `f` at each of its
     /// corners, at the positions of the last evaluation (for the Hessian).
     pub(crate) fn face_volume_gradient(&self, f: usize, out: &mut Vec<Vec3>) {
-        let topo = &self.topo;
-        let corners = &topo.corner_vertex[topo.face_ptr[f] as usize..topo.face_ptr[f + 1] as usize];
+        let corners = self.topo.face_corners(f);
         let n = corners.len();
         let co = (self.face_centre(f) - self.buf.origin) * (1.0 / 6.0);
         let shared = self.face_vec_area(f) * (1.0 / (3.0 * n as f64));
@@ -839,7 +847,7 @@ struct CornerCtx<'a> {
 }
 
 struct CellCtx<'a> {
-    cell_ptr: &'a [u32],
+    cell_span: &'a [(u32, u32)],
     cell_face: &'a [u32],
     cell_sign: &'a [f64],
     cell_ref: &'a [u32],
@@ -860,7 +868,8 @@ impl CellCtx<'_> {
                 continue;
             }
             let mut v = 0.0;
-            for k in self.cell_ptr[c] as usize..self.cell_ptr[c + 1] as usize {
+            let (at, n) = self.cell_span[c];
+            for k in at as usize..(at + n) as usize {
                 v += self.cell_sign[k] * self.face_vol[self.cell_face[k] as usize];
             }
             v /= 3.0;
@@ -884,7 +893,7 @@ const PREFETCH_AHEAD: usize = 8;
 
 struct VertexCtx<'a> {
     slots: &'a [VertexSlots],
-    more_ptr: &'a [u32],
+    more_span: &'a [(u32, u32)],
     more: &'a [u32],
     grad: &'a [P4],
     edge_pull: &'a [P4],
@@ -919,7 +928,8 @@ impl VertexCtx<'_> {
             for &q in &slots.edges {
                 self.add_edge(&mut g, q);
             }
-            for &q in &self.more[self.more_ptr[v] as usize..self.more_ptr[v + 1] as usize] {
+            let (at, n) = self.more_span[v];
+            for &q in &self.more[at as usize..(at + n) as usize] {
                 if q & EDGE != 0 {
                     self.add_edge(&mut g, q & !EDGE);
                 } else {

@@ -5,12 +5,27 @@
 //! the per-evaluation buffers (positions, areas, volumes, gradients) are
 //! [`super::Buffers`], sized from it.
 //!
-//! Layout (see the module docs of [`super`]): live faces in a dense order (by
-//! vertex count, then slot; in large tissues within blocks of slots), dealt
-//! into lane groups of four faces with the same count; cells by slot with
-//! their faces as dense indices; live edges in a dense order, in rows of
-//! four; per vertex slot its corners and edges in fixed-size slots, the rest
-//! in a list.
+//! Layout (see the module docs of [`super`]): faces dealt into lane groups of
+//! four with the same vertex count, a face's *lane* `4 × group + lane` its
+//! dense index (a lane without a face, a *hole*, has no corners and
+//! contributes nothing); cells by slot with their faces as lanes; edges by
+//! slot (a dead slot is a hole), in rows of four; per vertex slot its corners
+//! and edges in fixed-size slots, the rest in a list, in an order that does
+//! not depend on the layout: corners by face slot, edges by slot.
+//!
+//! A full layout sorts the live faces by vertex count, then slot (in large
+//! tissues within blocks of slots), and deals them out in that order. After
+//! a rewrite only what it touched moves ([`Topology::build`]): a changed face
+//! leaves its lane, which becomes a hole, and takes a hole of its new count
+//! or a lane of a new group at the end; cells and vertices get their lists
+//! again only where a face or edge of theirs changed. The forces do not
+//! depend on where a face sits (every corner's gradient is computed the same
+//! in any lane, and each vertex adds its corners in face-slot order), so they
+//! are bitwise those of a full layout; the area term is summed in lane order,
+//! so its last bits may differ. A full layout is made again when capacities
+//! change, when a quarter of the lanes are holes, when the lists' pools
+//! outgrow twice their contents, and when asked ([`Topology::forget`]: at
+//! every checkpoint, so a resumed run continues from the same layout).
 
 use super::EnergyParams;
 use crate::mesh::FaceId;
@@ -51,12 +66,12 @@ const FACE_BLOCK: usize = 8192;
 pub(crate) const GROUP_CHUNK: usize = CHUNK / 4;
 
 /// Four faces with `n` vertices each, side by side in the lanes of the kernel.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct Group {
     pub(crate) n: u32,
-    /// First dense face; the group's faces are `face..face + used`.
+    /// First lane, `4 × group`; the group's lanes are `face..face + used`.
     pub(crate) face: u32,
-    /// Lanes in use (1 to 4); the others repeat the last face.
+    /// Lanes (4; 0 in the sentinel). A lane without a face is a hole.
     pub(crate) used: u32,
     /// First row in `lane_ring`.
     pub(crate) ring: u32,
@@ -81,9 +96,6 @@ struct PrepareScratch {
     /// (the dense order), and the counting sort's cursor per vertex count.
     order: Vec<u32>,
     size_start: Vec<u32>,
-    /// Per vertex slot: corners and edges placed so far (saturating: past
-    /// the fixed slots only "more" matters).
-    filled: Vec<[u8; 2]>,
     /// Corners and edges beyond a vertex's slots, as (vertex, entry).
     extra: Vec<(u32, u32)>,
     /// Per face slot: where its vertex loop starts in `slot_verts` and its
@@ -175,12 +187,12 @@ impl PrepareScratch {
 }
 
 /// A vertex's next corner or edge `q`: into its fixed `slots` while `placed`
-/// (how many it has so far, saturating) is below their number, else `more`
-/// (the vertex and the entry as its `vert_more` list holds it) into `extra`.
+/// (how many it has so far) is below their number, else `more` (the vertex
+/// and the entry as its `vert_more` list holds it) into `extra`.
 #[inline(always)]
 fn place(
     slots: &mut [u32],
-    placed: &mut u8,
+    placed: &mut u16,
     q: u32,
     more: (u32, u32),
     extra: &mut Vec<(u32, u32)>,
@@ -189,7 +201,7 @@ fn place(
         Some(slot) => *slot = q,
         None => extra.push(more),
     }
-    *placed = placed.saturating_add(1);
+    *placed += 1;
 }
 
 /// The flattened topology and face tensions of one tissue (module docs).
@@ -199,60 +211,108 @@ pub(crate) struct Topology {
     /// tissue's layer version (the face classes) and the parameters (the
     /// tensions).
     key: Option<(u64, u64, u64, EnergyParams)>,
-    // Faces (dense index over live faces, by vertex count, then slot, within
-    // blocks of slots in large tissues); a face's corners are the slots
-    // `face_ptr[i]..face_ptr[i + 1]`.
-    pub(crate) face_ptr: Vec<u32>,
-    pub(crate) corner_vertex: Vec<u32>,
-    // Lane groups: four faces with the same vertex count, handled side by side
-    // (the last group of a count repeats its last face in the unused lanes).
-    // `groups` ends with a sentinel holding the totals.
+    /// The vertex, edge, face and cell capacities of the layout.
+    caps: [usize; 4],
+    /// Room for growth kept by a full layout: the pad vertex (the holes'
+    /// vertex, at zero, after the last vertex slot), the edge slots the
+    /// rows cover, and the exterior's pressure slot (after the last cell).
+    /// Capacities may grow up to them without a full layout.
+    reserve: [usize; 3],
+    /// Builds so far (each may move faces: the Hessian's pattern key).
+    pub(crate) generation: u64,
+    // Lane groups: four lanes of faces with the same vertex count, handled
+    // side by side. `groups` ends with a sentinel holding the totals; corner
+    // rows start at 1 (row 0 is the zero row the vertices' unused slots read).
     pub(crate) groups: Vec<Group>,
-    /// Per group, `n + 1` rows of the lanes' vertices (the loop closed).
+    /// Per group, `n + 1` rows of the lanes' vertices (the loop closed; the
+    /// pad vertex, after the last vertex slot, in holes).
     pub(crate) lane_ring: Vec<[u32; 4]>,
-    /// Per group, the lanes' dense faces.
+    /// Per group, its lanes.
     pub(crate) lane_face: Vec<[u32; 4]>,
-    /// Per dense face: its place `4 × group + lane`.
-    pub(crate) face_lane: Vec<u32>,
     /// Where the chunks of the face passes start and end: group indices, and
-    /// the dense faces and corner rows there.
+    /// the lanes and corner rows there.
     pub(crate) group_chunks: Vec<usize>,
     pub(crate) chunk_faces: Vec<usize>,
     pub(crate) chunk_rows: Vec<usize>,
+    // Per lane.
     pub(crate) face_tension: Vec<f64>,
     /// The (up to two) cells of each face; a missing one (the exterior) is
     /// `cell_capacity`, the pressure slot after the last cell, which holds 0.
     pub(crate) face_cells: Vec<[u32; 2]>,
     pub(crate) face_signs: Vec<[f64; 2]>,
-    // Cells (by slot): their faces as dense face indices with Σ, and whether
-    // the slot holds a cell (`NONE` if not, 0 if so).
-    pub(crate) cell_ptr: Vec<u32>,
+    /// The face slot in each lane (`NONE`: a hole), and its vertex loop in
+    /// `corner_pool`.
+    pub(crate) lane_slot: Vec<u32>,
+    face_span: Vec<(u32, u32)>,
+    corner_pool: Vec<u32>,
+    /// Holes by vertex count (the last one is taken first).
+    free_lanes: Vec<Vec<u32>>,
+    holes: usize,
+    /// Per corner (`4 × row + lane`): its vertex (the pad vertex in holes and
+    /// the zero row) and its face's slot (`NONE`).
+    corner_vertex_of: Vec<u32>,
+    corner_face: Vec<u32>,
+    // Cells (by slot): their faces as lanes with Σ, in `cell_face` and
+    // `cell_sign` from `cell_span`, and whether the slot holds a cell
+    // (`NONE` if not, 0 if so).
+    pub(crate) cell_span: Vec<(u32, u32)>,
     pub(crate) cell_face: Vec<u32>,
     pub(crate) cell_sign: Vec<f64>,
     pub(crate) cell_ref: Vec<u32>,
-    // Edges (dense over live edges): slot, tail, head.
+    /// Edges by slot: slot (`NONE` for a hole), tail, head.
     pub(crate) edge_list: Vec<(u32, u32, u32)>,
-    // Slot → dense index of edges and faces.
-    pub(crate) edge_dense: Vec<u32>,
+    /// Face slot → lane.
     pub(crate) face_dense: Vec<u32>,
     /// Per vertex slot: its first `VERTEX_CORNERS` corners (as
     /// `4 × corner row + lane`) and `VERTEX_EDGES` edges, padded with the
-    /// zero corner row and the zero edge row.
+    /// zero corner row and the zero edge row, and how many of each it has.
     pub(crate) vert_slots: Vec<VertexSlots>,
-    /// Per vertex slot, its further corners and edges (edges flagged `EDGE`).
-    pub(crate) vert_more_ptr: Vec<u32>,
+    vert_count: Vec<[u16; 2]>,
+    /// Per vertex slot, its further corners and edges (edges flagged `EDGE`):
+    /// the span of `vert_more` from `vert_more_span`.
+    pub(crate) vert_more_span: Vec<(u32, u32)>,
     pub(crate) vert_more: Vec<u32>,
-    /// Per row of four dense edges (the last row's unused lanes repeat its
-    /// first edge):
+    /// Per row of four edge slots (past the capacity, the row's first):
     /// their tails, heads and slots.
     pub(crate) edge_rows: Vec<[[u32; 4]; 3]>,
     pub(crate) live_vertices: Vec<u32>,
     scratch: PrepareScratch,
+    /// What the pools hold that is live (at most half: else a full layout).
+    live: [usize; 3],
+    work: Work,
     /// The block of face slots the dense order sorts within (`None`: by
     /// size, `BLOCKED_FACES`; set by tests).
     pub(crate) face_block: Option<usize>,
     /// Builds that read the whole mesh (not only its changes).
     pub(crate) full_reads: u64,
+    /// Builds that laid every face out again.
+    pub(crate) full_layouts: u64,
+}
+
+/// The scratch of an incremental build.
+#[derive(Clone, Debug, Default)]
+struct Work {
+    face_mark: Vec<bool>,
+    cell_mark: Vec<bool>,
+    vert_mark: Vec<bool>,
+    edge_mark: Vec<bool>,
+    faces: Vec<u32>,
+    cells: Vec<u32>,
+    verts: Vec<u32>,
+    edges: Vec<u32>,
+    /// New corners and edge ends, as (vertex, entry).
+    add_corners: Vec<(u32, u32)>,
+    add_edges: Vec<(u32, u32)>,
+    corners: Vec<u32>,
+    ends: Vec<u32>,
+}
+
+/// Push `i` once (marked in `mark`).
+fn mark(mark: &mut [bool], list: &mut Vec<u32>, i: u32) {
+    if !mark[i as usize] {
+        mark[i as usize] = true;
+        list.push(i);
+    }
 }
 
 impl Topology {
@@ -270,33 +330,332 @@ impl Topology {
         )
     }
 
+    /// Make the next build read the whole mesh and lay every face out again.
+    pub(crate) fn forget(&mut self) {
+        self.key = None;
+    }
+
+    /// The vertex loop of lane `d` (empty for a hole).
+    pub(crate) fn face_corners(&self, d: usize) -> &[u32] {
+        let (at, n) = self.face_span[d];
+        &self.corner_pool[at as usize..(at + n) as usize]
+    }
+
+    /// The faces of cell slot `c` as lanes, and their Σ.
+    pub(crate) fn cell_faces(&self, c: usize) -> (&[u32], &[f64]) {
+        let (at, n) = self.cell_span[c];
+        let r = at as usize..(at + n) as usize;
+        (&self.cell_face[r.clone()], &self.cell_sign[r])
+    }
+
+    /// Live faces.
+    pub(crate) fn n_live_faces(&self) -> usize {
+        self.lane_slot.len() - self.holes
+    }
+
     /// Flatten the topology and face tensions of `t` (reusing the arrays).
     /// The mesh is read again only where it changed since the last build
-    /// (the faces and cells its change log names; all of it for a first
-    /// build or another mesh): the result is the same as from a fresh
-    /// topology.
+    /// (the faces, edges and cells its change log names; all of it for a
+    /// first build or another mesh), and only what changed moves (module
+    /// docs).
     pub(crate) fn build(&mut self, t: &Tissue, p: &EnergyParams) {
         let m = &t.mesh;
         let changes = self
             .key
             .and_then(|(lineage, version, ..)| m.changes_since(lineage, version));
         self.key = Some(Self::key_of(t, p));
+        self.generation += 1;
         if changes.is_none() {
             self.full_reads += 1;
         }
         self.scratch.update(m, changes);
-        let rows = self.build_faces(t, p);
-        self.build_cells(m);
-        // Fixed-size slots (the usual bulk vertex: six faces, four edges) keep
-        // the vertex pass free of data-dependent loop exits; a vertex's
-        // corners are in ascending (row, lane) order, its edges in ascending
-        // dense order, and the ones beyond its slots go to its `vert_more`
-        // list (corners, then edges). Unused slots point at the zero corner
-        // row (after the last row) and the zero edge row (after the last
-        // row of edges).
-        let nv_cap = m.vertex_capacity();
-        let zero_corner = 4 * rows;
-        let zero_edge = 4 * m.n_edges().div_ceil(4) as u32;
+        let caps = [
+            m.vertex_capacity(),
+            m.edge_capacity(),
+            m.face_capacity(),
+            m.cell_capacity(),
+        ];
+        let lanes = self.lane_slot.len();
+        let [rv, re, rc] = self.reserve;
+        let incremental = changes.is_some()
+            && caps[0] <= rv
+            && caps[1] <= re
+            && caps[3] <= rc
+            && caps.iter().zip(&self.caps).all(|(new, old)| new >= old)
+            && 4 * self.holes <= lanes
+            && self.corner_pool.len() <= 2 * self.live[0] + 4096
+            && self.cell_face.len() <= 2 * self.live[1] + 4096
+            && self.vert_more.len() <= 2 * self.live[2] + 4096;
+        match changes.filter(|_| incremental) {
+            Some(ch) => {
+                self.grow(caps);
+                self.update(t, ch)
+            }
+            None => {
+                // Room for a little growth (a capacity grows with most
+                // divisions and with an I → H where no slot is free).
+                let room = |n: usize| n + n / 32 + 64;
+                self.reserve = [room(caps[0]), room(caps[1]), room(caps[3])];
+                self.caps = caps;
+                self.full_layouts += 1;
+                self.layout(t);
+            }
+        }
+        // The tensions of every lane (the classes may have changed anywhere).
+        let (class, slots) = (&t.face_class, &self.lane_slot);
+        self.face_tension.clear();
+        self.face_tension.extend(slots.iter().map(|&f| match f {
+            NONE => 0.0,
+            f => p.face_tension(class[f as usize]),
+        }));
+        self.live_vertices.clear();
+        self.live_vertices.extend(m.vertices().map(|v| v.0));
+        self.cut_chunks();
+    }
+
+    /// The pad vertex (after the last vertex slot; its position is zero).
+    pub(crate) fn pad(&self) -> u32 {
+        self.reserve[0] as u32
+    }
+
+    /// The zero edge row's first entry (after the rows of the reserved
+    /// edge slots).
+    fn zero_edge(&self) -> u32 {
+        4 * self.reserve[1].div_ceil(4) as u32
+    }
+
+    /// The exterior's pressure slot.
+    pub(crate) fn exterior(&self) -> u32 {
+        self.reserve[2] as u32
+    }
+
+    /// Grow the per-slot arrays to the capacities `caps` (within the
+    /// reserve); the new slots are empty until the changes fill them.
+    fn grow(&mut self, caps: [usize; 4]) {
+        let [nv_cap, ne_cap, nf_cap, nc_cap] = caps;
+        let (pad, zero_edge) = (self.pad(), self.zero_edge());
+        self.vert_slots.resize(
+            nv_cap,
+            VertexSlots {
+                corners: [0; VERTEX_CORNERS],
+                edges: [zero_edge; VERTEX_EDGES],
+            },
+        );
+        self.vert_count.resize(nv_cap, [0, 0]);
+        self.vert_more_span.resize(nv_cap, (0, 0));
+        self.edge_list.resize(ne_cap, (NONE, pad, pad));
+        self.face_dense.resize(nf_cap, NONE);
+        self.cell_span.resize(nc_cap, (0, 0));
+        self.cell_ref.resize(nc_cap, NONE);
+        self.caps = caps;
+    }
+
+    /// Append a group of `n`-gons, all holes, and return it.
+    fn push_group(&mut self, n: usize) -> usize {
+        let sentinel = self.groups.pop().unwrap_or_default();
+        let g = self.groups.len();
+        let row = sentinel.row.max(1);
+        let pad = self.pad();
+        self.groups.push(Group {
+            n: n as u32,
+            face: 4 * g as u32,
+            used: 4,
+            ring: self.lane_ring.len() as u32,
+            row,
+        });
+        self.lane_ring
+            .extend(std::iter::repeat_n([pad; 4], n + 1));
+        let lane0 = 4 * g as u32;
+        self.lane_face.push([lane0, lane0 + 1, lane0 + 2, lane0 + 3]);
+        self.corner_vertex_of.resize(4 * (row as usize + n), pad);
+        self.corner_face.resize(4 * (row as usize + n), NONE);
+        self.face_cells.resize(4 * (g + 1), [self.exterior(); 2]);
+        self.face_signs.resize(4 * (g + 1), [0.0; 2]);
+        self.lane_slot.resize(4 * (g + 1), NONE);
+        self.face_span.resize(4 * (g + 1), (0, 0));
+        self.groups.push(Group {
+            n: 0,
+            face: 4 * (g + 1) as u32,
+            used: 0,
+            ring: self.lane_ring.len() as u32,
+            row: row + n as u32,
+        });
+        g
+    }
+
+    /// A hole of `n`-gons: the last freed, else one of a new group.
+    fn take_lane(&mut self, n: usize) -> usize {
+        if self.free_lanes.len() <= n {
+            self.free_lanes.resize(n + 1, Vec::new());
+        }
+        if self.free_lanes[n].is_empty() {
+            let g = self.push_group(n);
+            self.free_lanes[n].extend((0..4).rev().map(|l| (4 * g + l) as u32));
+            self.holes += 4;
+        }
+        self.holes -= 1;
+        self.free_lanes[n].pop().expect("a hole") as usize
+    }
+
+    /// Put face slot `f` (read into the scratch) into hole `d`; its corners
+    /// are pushed to `added` as (vertex, corner).
+    fn fill_lane(&mut self, d: usize, f: usize, added: Option<&mut Vec<(u32, u32)>>) {
+        let grp = self.groups[d / 4];
+        let (g, l, n) = (d / 4, d % 4, grp.n as usize);
+        let sc = &self.scratch;
+        let at = sc.slot_ptr[f] as usize;
+        let verts = &sc.slot_verts[at..at + n];
+        debug_assert_eq!(sc.slot_len[f] as usize, n);
+        self.face_span[d] = (self.corner_pool.len() as u32, n as u32);
+        self.corner_pool.extend_from_slice(verts);
+        self.live[0] += n;
+        let ring = grp.ring as usize;
+        for (k, &v) in verts.iter().chain(&verts[..1]).enumerate() {
+            self.lane_ring[ring + k][l] = v;
+        }
+        for (k, &v) in verts.iter().enumerate() {
+            let q = 4 * (grp.row as usize + k) + l;
+            self.corner_vertex_of[q] = v;
+            self.corner_face[q] = f as u32;
+        }
+        if let Some(added) = added {
+            let row = 4 * grp.row as usize + l;
+            added.extend(verts.iter().enumerate().map(|(k, &v)| (v, (row + 4 * k) as u32)));
+        }
+        let sf = &sc.slot_face[f];
+        let exterior = self.exterior();
+        self.face_cells[d] = sf.cells.map(|c| if c == NONE { exterior } else { c });
+        self.face_signs[d] = sf.signs;
+        self.lane_slot[d] = f as u32;
+        self.face_dense[f] = d as u32;
+        let _ = g;
+    }
+
+    /// Make lane `d` a hole.
+    fn vacate(&mut self, d: usize) {
+        let grp = self.groups[d / 4];
+        let (l, n) = (d % 4, grp.n as usize);
+        let pad = self.pad();
+        for k in 0..=n {
+            self.lane_ring[grp.ring as usize + k][l] = pad;
+        }
+        for k in 0..n {
+            let q = 4 * (grp.row as usize + k) + l;
+            self.corner_vertex_of[q] = pad;
+            self.corner_face[q] = NONE;
+        }
+        self.face_cells[d] = [self.exterior(); 2];
+        self.face_signs[d] = [0.0; 2];
+        self.live[0] -= self.face_span[d].1 as usize;
+        self.face_span[d] = (0, 0);
+        self.lane_slot[d] = NONE;
+        if self.free_lanes.len() <= n {
+            self.free_lanes.resize(n + 1, Vec::new());
+        }
+        self.free_lanes[n].push(d as u32);
+        self.holes += 1;
+    }
+
+    /// Every face, cell, edge and vertex laid out again.
+    fn layout(&mut self, t: &Tissue) {
+        let m = &t.mesh;
+        let [nv_cap, ne_cap, nf_cap, nc_cap] = self.caps;
+        let pad = self.pad();
+        self.groups.clear();
+        self.lane_ring.clear();
+        self.lane_face.clear();
+        self.face_cells.clear();
+        self.face_signs.clear();
+        self.lane_slot.clear();
+        self.face_span.clear();
+        self.corner_pool.clear();
+        self.free_lanes.clear();
+        self.holes = 0;
+        self.live = [0; 3];
+        // Row 0: the zero row.
+        self.corner_vertex_of.clear();
+        self.corner_vertex_of.resize(4, pad);
+        self.corner_face.clear();
+        self.corner_face.resize(4, NONE);
+        self.face_dense.clear();
+        self.face_dense.resize(nf_cap, NONE);
+        // The faces by vertex count, then slot, within blocks of slots; each
+        // run of one count dealt into groups of four (a run's last group may
+        // keep holes, which later faces of its count may take).
+        self.sort_faces();
+        let order = std::mem::take(&mut self.scratch.order);
+        let mut run_n = 0;
+        for &f in &order {
+            let n = self.scratch.slot_len[f as usize] as usize;
+            if n != run_n {
+                // A new run starts a new group.
+                for list in &mut self.free_lanes {
+                    list.clear();
+                }
+                run_n = n;
+            }
+            let d = self.take_lane(n);
+            self.fill_lane(d, f as usize, None);
+        }
+        self.scratch.order = order;
+        // Holes left over from earlier runs stay holes, free for their count.
+        self.free_lanes.clear();
+        let slots = std::mem::take(&mut self.lane_slot);
+        for (d, &f) in slots.iter().enumerate() {
+            if f == NONE {
+                let n = self.groups[d / 4].n as usize;
+                if self.free_lanes.len() <= n {
+                    self.free_lanes.resize(n + 1, Vec::new());
+                }
+                self.free_lanes[n].push(d as u32);
+            }
+        }
+        for list in &mut self.free_lanes {
+            list.reverse();
+        }
+        self.lane_slot = slots;
+        if self.groups.is_empty() {
+            self.groups.push(Group {
+                row: 1,
+                ..Group::default()
+            });
+        }
+        // Cells by slot.
+        self.cell_span.clear();
+        self.cell_face.clear();
+        self.cell_sign.clear();
+        self.cell_ref.clear();
+        for c in 0..nc_cap {
+            self.cell_span.push((0, 0));
+            self.cell_ref.push(NONE);
+            self.write_cell(m, c);
+        }
+        // Edges by slot, in rows of four.
+        self.edge_list.clear();
+        self.edge_list.resize(ne_cap, (NONE, pad, pad));
+        for e in m.edges() {
+            let ed = m.edge(e);
+            self.edge_list[e.idx()] = (e.0, ed.tail.0, ed.head.0);
+        }
+        // Rows for the reserved slots; a lane past the capacity reads the
+        // tension of slot 0 (its length is 0).
+        self.edge_rows.clear();
+        for r in 0..self.reserve[1].div_ceil(4) {
+            let mut out = [[pad; 4], [pad; 4], [0; 4]];
+            for l in 0..4 {
+                let e = 4 * r + l;
+                if let Some(&(_, a, b)) = self.edge_list.get(e) {
+                    out[0][l] = a;
+                    out[1][l] = b;
+                    out[2][l] = e as u32;
+                }
+            }
+            self.edge_rows.push(out);
+        }
+        // Every vertex's corners in face-slot order, then its edges in slot
+        // order (fixed slots first; the rest into the list, corners before
+        // edges).
+        let (zero_corner, zero_edge) = (0, self.zero_edge());
         self.vert_slots.clear();
         self.vert_slots.resize(
             nv_cap,
@@ -305,40 +664,82 @@ impl Topology {
                 edges: [zero_edge; VERTEX_EDGES],
             },
         );
-        self.scratch.filled.clear();
-        self.scratch.filled.resize(nv_cap, [0, 0]);
-        self.scratch.extra.clear();
-        self.build_groups();
-        debug_assert_eq!(self.groups.last().map_or(0, |g| g.row), rows);
-        self.build_edges(m);
-        debug_assert_eq!(zero_edge, 4 * self.edge_rows.len() as u32);
+        self.vert_count.clear();
+        self.vert_count.resize(nv_cap, [0, 0]);
+        let mut extra = std::mem::take(&mut self.scratch.extra);
+        extra.clear();
+        for (f, &d) in self.face_dense.iter().enumerate() {
+            if d == NONE {
+                continue;
+            }
+            let _ = f;
+            let d = d as usize;
+            let grp = self.groups[d / 4];
+            let (at, n) = self.face_span[d];
+            for k in 0..n as usize {
+                let v = self.corner_pool[at as usize + k];
+                let q = (4 * (grp.row as usize + k) + d % 4) as u32;
+                let slots = &mut self.vert_slots[v as usize].corners;
+                place(slots, &mut self.vert_count[v as usize][0], q, (v, q), &mut extra);
+            }
+        }
+        for &(e, a, b) in &self.edge_list {
+            if e == NONE {
+                continue;
+            }
+            for (v, q) in [(a, e | TAIL), (b, e)] {
+                let slots = &mut self.vert_slots[v as usize].edges;
+                place(slots, &mut self.vert_count[v as usize][1], q, (v, q | EDGE), &mut extra);
+            }
+        }
         // Stable: per vertex, corners (pushed first) before edges.
-        let extra = &mut self.scratch.extra;
         extra.sort_by_key(|&(v, _)| v);
-        self.vert_more_ptr.clear();
-        self.vert_more_ptr.resize(nv_cap + 1, 0);
-        for &(v, _) in extra.iter() {
-            self.vert_more_ptr[v as usize + 1] += 1;
-        }
-        for i in 0..nv_cap {
-            self.vert_more_ptr[i + 1] += self.vert_more_ptr[i];
-        }
         self.vert_more.clear();
         self.vert_more.extend(extra.iter().map(|&(_, q)| q));
-        self.live_vertices.clear();
-        self.live_vertices.extend(m.vertices().map(|v| v.0));
+        self.vert_more_span.clear();
+        self.vert_more_span.resize(nv_cap, (0, 0));
+        for (i, &(v, _)) in extra.iter().enumerate().rev() {
+            let span = &mut self.vert_more_span[v as usize];
+            *span = (i as u32, span.1 + 1);
+        }
+        self.scratch.extra = extra;
+        self.live[2] = self.vert_more.len();
     }
 
-    /// The faces in dense order (by vertex count, then by slot, within blocks
-    /// of slots in large tissues: runs of faces with the same count keep the
-    /// kernel's inner loops branch-predictable),
-    /// their corners, tensions and cells. Returns the corner rows the lane
-    /// groups will take (`n` per group of up to four `n`-gons).
-    fn build_faces(&mut self, t: &Tissue, p: &EnergyParams) -> u32 {
-        let m = &t.mesh;
+    /// Cell slot `c`'s faces as lanes, appended to the pools (none if dead).
+    fn write_cell(&mut self, m: &crate::mesh::Mesh, c: usize) {
+        self.live[1] -= self.cell_span[c].1 as usize;
+        if !m.cell_alive(crate::mesh::CellId::from_idx(c)) {
+            self.cell_span[c] = (0, 0);
+            self.cell_ref[c] = NONE;
+            return;
+        }
+        let (at, n) = self.scratch.cell_span[c];
+        let faces = &self.scratch.cell_pool[at as usize..(at + n) as usize];
+        self.live[1] += n as usize;
+        let dense = &self.face_dense;
+        let (old, len) = self.cell_span[c];
+        if n <= len {
+            // In place (the span's tail is left unused).
+            let at = old as usize;
+            for (k, &(f, s)) in faces.iter().enumerate() {
+                self.cell_face[at + k] = dense[f as usize];
+                self.cell_sign[at + k] = s;
+            }
+            self.cell_span[c] = (old, n);
+        } else {
+            self.cell_span[c] = (self.cell_face.len() as u32, n);
+            self.cell_face
+                .extend(faces.iter().map(|&(f, _)| dense[f as usize]));
+            self.cell_sign.extend(faces.iter().map(|&(_, s)| s));
+        }
+        self.cell_ref[c] = 0;
+    }
+
+    /// The live face slots by vertex count, then slot, within blocks of
+    /// slots (`BLOCKED_FACES`), into `scratch.order`.
+    fn sort_faces(&mut self) {
         let scratch = &mut self.scratch;
-        // A counting sort of the live slots by vertex count within each
-        // block of slots (`BLOCKED_FACES`).
         let (count, order) = (&mut scratch.size_start, &mut scratch.order);
         order.clear();
         let nslot = scratch.slot_len.len();
@@ -372,168 +773,219 @@ impl Topology {
                 }
             }
         }
-        // The corner rows of the lane groups `build_groups` will make: `n`
-        // per group of up to four in each run of `n`-gons.
-        let (mut rows, mut run, mut run_n) = (0u32, 0u32, 0u32);
-        for &f in order.iter() {
-            let n = scratch.slot_len[f as usize];
-            if n != run_n {
-                rows += run_n * run.div_ceil(4);
-                (run, run_n) = (0, n);
-            }
-            run += 1;
+    }
+
+    /// Move only what the changes `ch` touched (the scratch already holds
+    /// the mesh's new state of the faces and cells named there).
+    fn update(&mut self, t: &Tissue, ch: crate::mesh::Changes<'_>) {
+        let m = &t.mesh;
+        let [nv_cap, ne_cap, nf_cap, nc_cap] = self.caps;
+        let mut w = std::mem::take(&mut self.work);
+        w.face_mark.resize(nf_cap, false);
+        w.cell_mark.resize(self.reserve[2] + 1, false);
+        w.vert_mark.resize(self.reserve[0] + 1, false);
+        w.edge_mark.resize(ne_cap, false);
+        w.add_corners.clear();
+        w.add_edges.clear();
+        for f in ch.faces() {
+            mark(&mut w.face_mark, &mut w.faces, f.0);
         }
-        rows += run_n * run.div_ceil(4);
-        let dense_face = &mut self.face_dense;
-        dense_face.clear();
-        dense_face.resize(m.face_capacity(), NONE);
-        self.face_ptr.clear();
-        self.corner_vertex.clear();
-        self.face_tension.clear();
-        self.face_cells.clear();
-        self.face_signs.clear();
-        self.face_ptr.push(0);
-        let exterior = m.cell_capacity() as u32;
-        for (i, &f) in scratch.order.iter().enumerate() {
+        for c in ch.cells() {
+            mark(&mut w.cell_mark, &mut w.cells, c.0);
+        }
+        for e in ch.edges() {
+            mark(&mut w.edge_mark, &mut w.edges, e.0);
+        }
+        // Faces: those whose loop changed leave their lanes (their cells and
+        // vertices to be written again), then take holes of their new count.
+        let mut moved = Vec::new();
+        for &f in &w.faces {
             let f = f as usize;
-            dense_face[f] = i as u32;
-            let at = scratch.slot_ptr[f] as usize;
-            let n = scratch.slot_len[f] as usize;
-            self.corner_vertex
-                .extend_from_slice(&scratch.slot_verts[at..at + n]);
-            self.face_ptr.push(self.corner_vertex.len() as u32);
-            self.face_tension.push(p.face_tension(t.face_class[f]));
-            let sf = &scratch.slot_face[f];
-            self.face_cells
-                .push(sf.cells.map(|c| if c == NONE { exterior } else { c }));
-            self.face_signs.push(sf.signs);
-        }
-        rows
-    }
-
-    /// Cells by slot: their faces as dense face indices with Σ.
-    fn build_cells(&mut self, m: &crate::mesh::Mesh) {
-        let dense_face = &self.face_dense;
-        self.cell_ptr.clear();
-        self.cell_face.clear();
-        self.cell_sign.clear();
-        self.cell_ref.clear();
-        self.cell_ptr.push(0);
-        for slot in 0..m.cell_capacity() {
-            if m.cell_alive(crate::mesh::CellId::from_idx(slot)) {
-                let (at, n) = self.scratch.cell_span[slot];
-                let faces = &self.scratch.cell_pool[at as usize..(at + n) as usize];
-                self.cell_face
-                    .extend(faces.iter().map(|&(f, _)| dense_face[f as usize]));
-                self.cell_sign.extend(faces.iter().map(|&(_, s)| s));
-                self.cell_ref.push(0);
-            } else {
-                self.cell_ref.push(NONE);
-            }
-            self.cell_ptr.push(self.cell_face.len() as u32);
-        }
-    }
-
-    /// Live edges in slot order, in rows of four (the last row's unused
-    /// lanes repeat its first edge), and into the slots of their two
-    /// vertices (after the corners).
-    fn build_edges(&mut self, m: &crate::mesh::Mesh) {
-        let dense_edge = &mut self.edge_dense;
-        dense_edge.clear();
-        dense_edge.resize(m.edge_capacity(), NONE);
-        self.edge_list.clear();
-        self.edge_rows.clear();
-        let (filled, extra) = (&mut self.scratch.filled, &mut self.scratch.extra);
-        for (d, e) in m.edges().enumerate() {
-            dense_edge[e.idx()] = d as u32;
-            let ed = m.edge(e);
-            let (a, b) = (ed.tail.0, ed.head.0);
-            self.edge_list.push((e.0, a, b));
-            for (v, q) in [(a, d as u32 | TAIL), (b, d as u32)] {
-                let slots = &mut self.vert_slots[v as usize].edges;
-                place(slots, &mut filled[v as usize][1], q, (v, q | EDGE), extra);
-            }
-            // The row is written in place, lane by lane: one assembled on
-            // the stack and copied stalled on its narrow stores before the
-            // wide loads (12 % of a flattening at 10⁵ cells). A new row
-            // holds its first edge in every lane, so the last row's unused
-            // lanes repeat that one.
-            let l = d % 4;
-            if l == 0 {
-                self.edge_rows.push([[a; 4], [b; 4], [e.0; 4]]);
-            } else if let Some(row) = self.edge_rows.last_mut() {
-                row[0][l] = a;
-                row[1][l] = b;
-                row[2][l] = e.0;
-            }
-        }
-    }
-
-    /// Live faces.
-    pub(crate) fn n_faces(&self) -> usize {
-        self.face_tension.len()
-    }
-
-    /// Lane groups (without the sentinel) and corner rows.
-    pub(crate) fn n_groups_rows(&self) -> (usize, usize) {
-        (
-            self.groups.len() - 1,
-            self.groups.last().map_or(0, |g| g.row as usize),
-        )
-    }
-
-    /// The lane groups of the dense faces (already ordered by vertex count),
-    /// and each corner into its vertex's slots (in ascending row and lane).
-    fn build_groups(&mut self) {
-        self.groups.clear();
-        self.lane_ring.clear();
-        self.lane_face.clear();
-        self.face_lane.clear();
-        let (face_ptr, corner) = (&self.face_ptr, &self.corner_vertex);
-        let (filled, extra) = (&mut self.scratch.filled, &mut self.scratch.extra);
-        let nf = self.face_tension.len();
-        let size = |f: usize| (face_ptr[f + 1] - face_ptr[f]) as usize;
-        let mut f = 0;
-        let mut row = 0;
-        while f < nf {
-            let n = size(f);
-            let mut used = 1;
-            while used < 4 && f + used < nf && size(f + used) == n {
-                used += 1;
-            }
-            let lanes: [usize; 4] = std::array::from_fn(|l| f + l.min(used - 1));
-            let first = lanes.map(|lf| face_ptr[lf] as usize);
-            self.groups.push(Group {
-                n: n as u32,
-                face: f as u32,
-                used: used as u32,
-                ring: self.lane_ring.len() as u32,
-                row,
-            });
-            for k in 0..n {
-                let ring = first.map(|c| corner[c + k]);
-                self.lane_ring.push(ring);
-                for (l, &v) in ring.iter().enumerate().take(used) {
-                    let q = 4 * (row + k as u32) + l as u32;
-                    let slots = &mut self.vert_slots[v as usize].corners;
-                    place(slots, &mut filled[v as usize][0], q, (v, q), extra);
+            let d = self.face_dense[f];
+            let n = self.scratch.slot_len[f] as usize;
+            if d != NONE {
+                let d = d as usize;
+                let at = self.scratch.slot_ptr[f] as usize;
+                let same = n > 0 && self.face_corners(d) == &self.scratch.slot_verts[at..at + n];
+                for c in self.face_cells[d] {
+                    mark(&mut w.cell_mark, &mut w.cells, c);
                 }
+                if same {
+                    // Only its cells may have changed.
+                    let sf = &self.scratch.slot_face[f];
+                    let exterior = self.exterior();
+                    self.face_cells[d] = sf.cells.map(|c| if c == NONE { exterior } else { c });
+                    self.face_signs[d] = sf.signs;
+                    for c in self.face_cells[d] {
+                        mark(&mut w.cell_mark, &mut w.cells, c);
+                    }
+                    continue;
+                }
+                for &v in self.face_corners(d) {
+                    mark(&mut w.vert_mark, &mut w.verts, v);
+                }
+                self.vacate(d);
+                self.face_dense[f] = NONE;
             }
-            // The loop closed: the first corners again.
-            self.lane_ring.push(first.map(|c| corner[c]));
-            self.lane_face.push(lanes.map(|lf| lf as u32));
-            let g = self.lane_face.len() as u32 - 1;
-            self.face_lane.extend((0..used as u32).map(|l| 4 * g + l));
-            row += n as u32;
-            f += used;
+            if n > 0 {
+                moved.push(f);
+            }
         }
-        self.groups.push(Group {
-            n: 0,
-            face: nf as u32,
-            used: 0,
-            ring: self.lane_ring.len() as u32,
-            row,
-        });
+        for f in moved {
+            let n = self.scratch.slot_len[f] as usize;
+            let d = self.take_lane(n);
+            self.fill_lane(d, f, Some(&mut w.add_corners));
+            for c in self.face_cells[d] {
+                mark(&mut w.cell_mark, &mut w.cells, c);
+            }
+        }
+        for &(v, _) in &w.add_corners {
+            mark(&mut w.vert_mark, &mut w.verts, v);
+        }
+        // Edges: each changed slot rewritten in its row.
+        for &e in &w.edges {
+            let (old, a, b) = self.edge_list[e as usize];
+            if old != NONE {
+                mark(&mut w.vert_mark, &mut w.verts, a);
+                mark(&mut w.vert_mark, &mut w.verts, b);
+            }
+            let id = crate::mesh::EdgeId(e);
+            let (r, l) = (e as usize / 4, e as usize % 4);
+            if m.edge_alive(id) {
+                let ed = m.edge(id);
+                let (a, b) = (ed.tail.0, ed.head.0);
+                self.edge_list[e as usize] = (e, a, b);
+                self.edge_rows[r][0][l] = a;
+                self.edge_rows[r][1][l] = b;
+                self.edge_rows[r][2][l] = e;
+                w.add_edges.push((a, e | TAIL));
+                w.add_edges.push((b, e));
+                mark(&mut w.vert_mark, &mut w.verts, a);
+                mark(&mut w.vert_mark, &mut w.verts, b);
+            } else {
+                let pad = self.pad();
+                self.edge_list[e as usize] = (NONE, pad, pad);
+                self.edge_rows[r][0][l] = pad;
+                self.edge_rows[r][1][l] = pad;
+                self.edge_rows[r][2][l] = e;
+            }
+        }
+        // Cells: each touched one written again at the end of the pools.
+        for &c in &w.cells {
+            if (c as usize) < nc_cap {
+                self.write_cell(m, c as usize);
+            }
+        }
+        // Vertices: each touched one's lists again, in face-slot and edge-slot
+        // order.
+        w.add_corners.sort_by_key(|&(v, _)| v);
+        w.add_edges.sort_by_key(|&(v, _)| v);
+        w.verts.sort_unstable();
+        let (mut ac, mut ae) = (0, 0);
+        let mut corners = std::mem::take(&mut w.corners);
+        let mut ends = std::mem::take(&mut w.ends);
+        for &v in &w.verts {
+            if v as usize >= nv_cap {
+                continue;
+            }
+            corners.clear();
+            ends.clear();
+            self.vertex_lists(v, &mut corners, &mut ends);
+            // Keep what is still this vertex's, add what became so.
+            corners.retain(|&q| self.corner_vertex_of[q as usize] == v);
+            ends.retain(|&q| {
+                let (e, a, b) = self.edge_list[(q & !TAIL) as usize];
+                e != NONE && if q & TAIL != 0 { a == v } else { b == v }
+            });
+            while ac < w.add_corners.len() && w.add_corners[ac].0 < v {
+                ac += 1;
+            }
+            while ac < w.add_corners.len() && w.add_corners[ac].0 == v {
+                corners.push(w.add_corners[ac].1);
+                ac += 1;
+            }
+            while ae < w.add_edges.len() && w.add_edges[ae].0 < v {
+                ae += 1;
+            }
+            while ae < w.add_edges.len() && w.add_edges[ae].0 == v {
+                ends.push(w.add_edges[ae].1);
+                ae += 1;
+            }
+            let face = &self.corner_face;
+            corners.sort_unstable_by_key(|&q| face[q as usize]);
+            corners.dedup();
+            ends.sort_unstable_by_key(|&q| q & !TAIL);
+            ends.dedup();
+            self.set_vertex_lists(v, &corners, &ends);
+        }
+        for &f in &w.faces {
+            w.face_mark[f as usize] = false;
+        }
+        for &c in &w.cells {
+            w.cell_mark[c as usize] = false;
+        }
+        for &v in &w.verts {
+            w.vert_mark[v as usize] = false;
+        }
+        for &e in &w.edges {
+            w.edge_mark[e as usize] = false;
+        }
+        w.faces.clear();
+        w.cells.clear();
+        w.verts.clear();
+        w.edges.clear();
+        w.corners = corners;
+        w.ends = ends;
+        self.work = w;
+        let _ = ne_cap;
+    }
+
+    /// Vertex `v`'s corners and edges (as its slots and list hold them).
+    fn vertex_lists(&self, v: u32, corners: &mut Vec<u32>, ends: &mut Vec<u32>) {
+        let v = v as usize;
+        let [nc, ne] = self.vert_count[v].map(usize::from);
+        let slots = &self.vert_slots[v];
+        let (at, len) = self.vert_more_span[v];
+        let more = &self.vert_more[at as usize..(at + len) as usize];
+        let (nc0, ne0) = (nc.min(VERTEX_CORNERS), ne.min(VERTEX_EDGES));
+        corners.extend_from_slice(&slots.corners[..nc0]);
+        corners.extend_from_slice(&more[..nc - nc0]);
+        ends.extend_from_slice(&slots.edges[..ne0]);
+        ends.extend(more[nc - nc0..].iter().map(|&q| q & !EDGE));
+        debug_assert_eq!(more.len(), nc - nc0 + ne - ne0);
+    }
+
+    /// Set vertex `v`'s corners and edges (in summation order).
+    fn set_vertex_lists(&mut self, v: u32, corners: &[u32], ends: &[u32]) {
+        let v = v as usize;
+        let zero_edge = self.zero_edge();
+        let (nc0, ne0) = (corners.len().min(VERTEX_CORNERS), ends.len().min(VERTEX_EDGES));
+        let slots = &mut self.vert_slots[v];
+        slots.corners = [0; VERTEX_CORNERS];
+        slots.corners[..nc0].copy_from_slice(&corners[..nc0]);
+        slots.edges = [zero_edge; VERTEX_EDGES];
+        slots.edges[..ne0].copy_from_slice(&ends[..ne0]);
+        self.vert_count[v] = [corners.len() as u16, ends.len() as u16];
+        let more = corners[nc0..]
+            .iter()
+            .copied()
+            .chain(ends[ne0..].iter().map(|&q| q | EDGE));
+        let n = corners.len() - nc0 + ends.len() - ne0;
+        let (at, len) = self.vert_more_span[v];
+        self.live[2] = self.live[2] + n - len as usize;
+        if n <= len as usize {
+            for (i, q) in more.enumerate() {
+                self.vert_more[at as usize + i] = q;
+            }
+            self.vert_more_span[v] = (at, n as u32);
+        } else {
+            self.vert_more_span[v] = (self.vert_more.len() as u32, n as u32);
+            self.vert_more.extend(more);
+        }
+    }
+
+    /// The chunks of the face passes.
+    fn cut_chunks(&mut self) {
         let ngroup = self.groups.len() - 1;
         self.group_chunks.clear();
         self.group_chunks.extend((0..ngroup).step_by(GROUP_CHUNK));
@@ -545,6 +997,20 @@ impl Topology {
             self.chunk_rows.push(self.groups[g].row as usize);
         }
     }
+
+    /// Lanes (holes included).
+    pub(crate) fn n_faces(&self) -> usize {
+        self.lane_slot.len()
+    }
+
+    /// Lane groups (without the sentinel) and corner rows (the zero row
+    /// included).
+    pub(crate) fn n_groups_rows(&self) -> (usize, usize) {
+        (
+            self.groups.len() - 1,
+            self.groups.last().map_or(1, |g| g.row as usize),
+        )
+    }
 }
 
 #[cfg(test)]
@@ -555,48 +1021,124 @@ mod tests {
     use crate::rewrite::{divide_random, h_to_i, i_to_h, near_vertex_eps, PlaneRule};
     use rand::{RngExt, SeedableRng};
 
-    /// Every array a build makes (not the key, not the scratch), by name.
-    fn arrays(t: &Topology) -> Vec<(&'static str, String)> {
-        debug_fields!(
-            t;
-            face_ptr,
-            corner_vertex,
-            groups,
-            lane_ring,
-            lane_face,
-            face_lane,
-            group_chunks,
-            chunk_faces,
-            chunk_rows,
-            face_tension,
-            face_cells,
-            face_signs,
-            cell_ptr,
-            cell_face,
-            cell_sign,
-            cell_ref,
-            edge_list,
-            edge_dense,
-            face_dense,
-            vert_slots,
-            vert_more_ptr,
-            vert_more,
-            edge_rows,
-            live_vertices
-        )
+    /// What a build means, whatever the lanes: per live face slot its loop,
+    /// tension, cells and signs; per cell its faces as slots; per edge slot
+    /// its ends; per vertex its corners (as face slot and vertex) and edges
+    /// in summation order; the live vertices. Also checks that the lanes,
+    /// rings, rows and holes agree with each other.
+    fn canonical(t: &Topology) -> Vec<(&'static str, String)> {
+        let pad = t.pad();
+        let exterior = t.exterior();
+        let mut holes = vec![0usize; t.free_lanes.len().max(1)];
+        let mut faces = Vec::new();
+        for (f, &d) in t.face_dense.iter().enumerate() {
+            if d == NONE {
+                continue;
+            }
+            let d = d as usize;
+            assert_eq!(t.lane_slot[d], f as u32, "lane of face {f}");
+            let grp = t.groups[d / 4];
+            let corners = t.face_corners(d);
+            assert_eq!(corners.len(), grp.n as usize);
+            for (k, &v) in corners.iter().chain(&corners[..1]).enumerate() {
+                assert_eq!(t.lane_ring[grp.ring as usize + k][d % 4], v);
+            }
+            for (k, &v) in corners.iter().enumerate() {
+                let q = 4 * (grp.row as usize + k) + d % 4;
+                assert_eq!((t.corner_vertex_of[q], t.corner_face[q]), (v, f as u32));
+            }
+            let cells = t.face_cells[d].map(|c| if c == exterior { NONE } else { c });
+            faces.push((f, corners.to_vec(), t.face_tension[d], cells, t.face_signs[d]));
+        }
+        for (d, &f) in t.lane_slot.iter().enumerate() {
+            if f == NONE {
+                let grp = t.groups[d / 4];
+                holes[grp.n as usize] += 1;
+                assert!(t.free_lanes[grp.n as usize].contains(&(d as u32)), "hole {d} not free");
+                assert_eq!(t.face_tension[d], 0.0);
+                assert_eq!(t.face_cells[d], [exterior; 2]);
+                for k in 0..=grp.n as usize {
+                    assert_eq!(t.lane_ring[grp.ring as usize + k][d % 4], pad);
+                }
+            } else {
+                assert_eq!(t.face_dense[f as usize], d as u32);
+            }
+        }
+        for (n, list) in t.free_lanes.iter().enumerate() {
+            assert_eq!(list.len(), holes[n], "holes of {n}-gons");
+        }
+        assert_eq!(holes.iter().sum::<usize>(), t.holes);
+        for (g, grp) in t.groups.iter().enumerate() {
+            assert_eq!(grp.face as usize, 4 * g);
+            if g > 0 {
+                let prev = t.groups[g - 1];
+                assert_eq!(grp.row, prev.row + prev.n);
+                assert_eq!(grp.ring, prev.ring + prev.n + 1);
+            } else {
+                assert_eq!(grp.row, 1);
+            }
+        }
+        let cells: Vec<_> = (0..t.cell_span.len())
+            .map(|c| {
+                let (fs, ss) = t.cell_faces(c);
+                let fs: Vec<u32> = fs.iter().map(|&d| t.lane_slot[d as usize]).collect();
+                (t.cell_ref[c], fs, ss.to_vec())
+            })
+            .collect();
+        for (r, row) in t.edge_rows.iter().enumerate() {
+            for l in 0..4 {
+                if let Some(&(e, a, b)) = t.edge_list.get(4 * r + l) {
+                    assert_eq!([row[0][l], row[1][l], row[2][l]], [a, b, (4 * r + l) as u32]);
+                    if e == NONE {
+                        assert_eq!((a, b), (pad, pad));
+                    }
+                }
+            }
+        }
+        let zero_edge = t.zero_edge();
+        let verts: Vec<_> = (0..t.vert_slots.len() as u32)
+            .map(|v| {
+                let (mut corners, mut ends) = (Vec::new(), Vec::new());
+                t.vertex_lists(v, &mut corners, &mut ends);
+                let slots = &t.vert_slots[v as usize];
+                assert!(slots.corners[corners.len().min(VERTEX_CORNERS)..].iter().all(|&q| q == 0));
+                assert!(slots.edges[ends.len().min(VERTEX_EDGES)..].iter().all(|&q| q == zero_edge));
+                let corners: Vec<_> = corners
+                    .iter()
+                    .map(|&q| (t.corner_face[q as usize], t.corner_vertex_of[q as usize]))
+                    .collect();
+                (corners, ends)
+            })
+            .collect();
+        vec![
+            ("faces", format!("{faces:?}")),
+            ("cells", format!("{cells:?}")),
+            (
+                "edges",
+                format!(
+                    "{:?}",
+                    t.edge_list.iter().filter(|e| e.0 != NONE).collect::<Vec<_>>()
+                ),
+            ),
+            ("vertices", format!("{verts:?}")),
+            ("live vertices", format!("{:?}", t.live_vertices)),
+        ]
     }
 
     fn assert_same(a: &Topology, b: &Topology, what: &str) {
-        for ((name, x), (_, y)) in arrays(a).iter().zip(arrays(b)) {
-            assert!(*x == y, "{name} differs {what}");
+        for ((name, x), (_, y)) in canonical(a).iter().zip(canonical(b)) {
+            assert!(*x == y, "{name} differ {what}");
         }
     }
 
     /// Random I → H, H → I and divisions on a generated aggregate: after
     /// each, the layers, face classes and living edges updated from the
-    /// change log equal a full recomputation, and the topology rebuilt from the change log
-    /// equals a fresh build, as do the forces (bitwise), and so does the
-    /// semi-implicit step's layout (its per-cell corners kept across builds).
+    /// change log equal a full recomputation; the topology updated from the
+    /// change log means what a fresh build means (faces, cells, edges, each
+    /// vertex's corners and edges in order), its lanes, rings and holes agree,
+    /// and it gives the forces and the volume and line terms of a fresh build
+    /// bitwise, the area term to rounding; and the semi-implicit step's
+    /// layout (its per-cell corners kept across builds) equals a fresh one.
     #[test]
     fn incremental_layers_and_topology_equal_full_ones_after_random_rewrites() {
         let lambda = 2;
@@ -702,8 +1244,14 @@ mod tests {
             let mut fb = fa.clone();
             let ea = mech.forces(&t, &p, &mut fa);
             let eb = fresh.forces(&t, &p, &mut fb);
-            assert_eq!(ea, eb);
+            assert_eq!((ea.volume, ea.line), (eb.volume, eb.line));
+            assert!((ea.area - eb.area).abs() <= 1e-13 * eb.area, "{ea:?} {eb:?}");
             assert!(fa == fb, "forces after {accepted} rewrites");
+            // The blocked order too.
+            let ec = blocked.forces(&t, &p, &mut fa);
+            let ed = fresh_blocked.forces(&t, &p, &mut fb);
+            assert_eq!((ec.volume, ec.line), (ed.volume, ed.line));
+            assert!(fa == fb, "blocked forces after {accepted} rewrites");
             lay.update(&t);
             let mut fresh_lay = crate::integrate::semi_implicit::Layout::default();
             fresh_lay.update(&t);
@@ -722,9 +1270,17 @@ mod tests {
         // Nearly every build read only the changes (the whole mesh again only
         // when the copies' pools outgrew twice the mesh, or the log was trimmed).
         println!(
-            "{accepted} rewrites, {} full reads, {} full cell reads of the layout",
+            "{accepted} rewrites, {} full reads, {} full layouts, {} full cell reads of the layout",
             mech.topo.full_reads,
+            mech.topo.full_layouts,
             lay.full_cell_reads()
+        );
+        // Most builds moved only what changed (a full layout at the start
+        // and when a division grew a capacity or the holes piled up).
+        assert!(
+            mech.topo.full_layouts <= 1 + divisions as u64 + accepted as u64 / 10,
+            "{} full layouts",
+            mech.topo.full_layouts
         );
         assert!(lay.full_cell_reads() <= 1 + accepted as u64 / 20);
         assert!(
