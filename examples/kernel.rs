@@ -29,16 +29,14 @@ fn main() {
     }
     let whole_steps = args.get(3).map(String::as_str) == Some("step");
     if args.get(3).map(String::as_str) == Some("prepare") {
-        // Full rebuilds of the flat topology (alternating parameters force them).
+        // Full rebuilds of the flat topology: the mesh read and every face
+        // laid out again.
         let mut mech = Mechanics::new();
         let p = EnergyParams::default();
-        let q = EnergyParams {
-            gamma_lni: 9.5,
-            ..EnergyParams::default()
-        };
         let start = Instant::now();
-        for i in 0..steps {
-            mech.prepare(&t, if i % 2 == 0 { &q } else { &p });
+        for _ in 0..steps {
+            mech.forget_layout();
+            mech.prepare(&t, &p);
         }
         let us = 1e6 * start.elapsed().as_secs_f64() / steps as f64;
         println!("{} cells: {us:.1} us per full prepare", t.mesh.n_cells());

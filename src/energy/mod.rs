@@ -38,9 +38,10 @@
 //! when the topology, the face classes or the parameters changed) and the
 //! buffers of one evaluation (positions, areas, volumes, gradients, the
 //! chunks' partial sums), sized from the topology and refilled by every
-//! evaluation, which therefore allocates nothing. The faces are ordered by
-//! vertex count (within blocks of slots in large tissues) and dealt
-//! into *lane groups* of four faces with the same count, which the kernel
+//! evaluation, which therefore allocates nothing. The faces are dealt
+//! into *lane groups* of four faces with the same vertex count (by count,
+//! then slot, at a full layout; after a rewrite only the faces it changed
+//! move, into holes or new groups: `topology.rs`), which the kernel
 //! handles side by side in the four lanes of a SIMD register (structure of
 //! arrays: one register each for x, y and z of four points, so a cross product
 //! is six multiplications and three subtractions with no shuffles, and every
@@ -54,8 +55,9 @@
 //! 4. per lane group: areas and, for forces, each corner's gradient of the
 //!    area and volume terms, the face's shared part included
 //!    (`corner_group`);
-//! 5. per vertex: the sum of its corners' gradients and its edges' pulls,
-//!    in a fixed order.
+//! 5. per vertex: the sum of its corners' gradients (by face slot) and its
+//!    edges' pulls (by edge slot): an order that does not depend on where the
+//!    faces sit, so the forces are the same bits for any layout.
 //!
 //! Passes work on fixed chunks, and each energy term is the sum of its chunks'
 //! parts in chunk order, so the result is bitwise the same for any number of
@@ -262,10 +264,11 @@ impl Mechanics {
         terms
     }
 
-    /// Make the next [`Mechanics::prepare`] lay the whole topology out
-    /// again (as a fresh `Mechanics` would): the run loop's checkpoints, so
-    /// a resumed run adds its area term in the same order.
-    pub(crate) fn forget_layout(&mut self) {
+    /// Make the next [`Mechanics::prepare`] read the whole mesh and lay the
+    /// topology out again, as a fresh `Mechanics` would (the run loop does
+    /// it at every checkpoint, so that a resumed run adds its area term in
+    /// the same order; the forces do not depend on the layout).
+    pub fn forget_layout(&mut self) {
         self.topo.forget();
     }
 

@@ -463,10 +463,10 @@ impl Topology {
             ring: self.lane_ring.len() as u32,
             row,
         });
-        self.lane_ring
-            .extend(std::iter::repeat_n([pad; 4], n + 1));
+        self.lane_ring.extend(std::iter::repeat_n([pad; 4], n + 1));
         let lane0 = 4 * g as u32;
-        self.lane_face.push([lane0, lane0 + 1, lane0 + 2, lane0 + 3]);
+        self.lane_face
+            .push([lane0, lane0 + 1, lane0 + 2, lane0 + 3]);
         self.corner_vertex_of.resize(4 * (row as usize + n), pad);
         self.corner_face.resize(4 * (row as usize + n), NONE);
         self.face_cells.resize(4 * (g + 1), [self.exterior(); 2]);
@@ -520,7 +520,12 @@ impl Topology {
         }
         if let Some(added) = added {
             let row = 4 * grp.row as usize + l;
-            added.extend(verts.iter().enumerate().map(|(k, &v)| (v, (row + 4 * k) as u32)));
+            added.extend(
+                verts
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &v)| (v, (row + 4 * k) as u32)),
+            );
         }
         let sf = &sc.slot_face[f];
         let exterior = self.exterior();
@@ -642,13 +647,11 @@ impl Topology {
         self.edge_rows.clear();
         for r in 0..self.reserve[1].div_ceil(4) {
             let mut out = [[pad; 4], [pad; 4], [0; 4]];
-            for l in 0..4 {
-                let e = 4 * r + l;
-                if let Some(&(_, a, b)) = self.edge_list.get(e) {
-                    out[0][l] = a;
-                    out[1][l] = b;
-                    out[2][l] = e as u32;
-                }
+            let lanes = self.edge_list.iter().skip(4 * r).take(4);
+            for (l, &(_, a, b)) in lanes.enumerate() {
+                out[0][l] = a;
+                out[1][l] = b;
+                out[2][l] = (4 * r + l) as u32;
             }
             self.edge_rows.push(out);
         }
@@ -680,7 +683,13 @@ impl Topology {
                 let v = self.corner_pool[at as usize + k];
                 let q = (4 * (grp.row as usize + k) + d % 4) as u32;
                 let slots = &mut self.vert_slots[v as usize].corners;
-                place(slots, &mut self.vert_count[v as usize][0], q, (v, q), &mut extra);
+                place(
+                    slots,
+                    &mut self.vert_count[v as usize][0],
+                    q,
+                    (v, q),
+                    &mut extra,
+                );
             }
         }
         for &(e, a, b) in &self.edge_list {
@@ -689,7 +698,13 @@ impl Topology {
             }
             for (v, q) in [(a, e | TAIL), (b, e)] {
                 let slots = &mut self.vert_slots[v as usize].edges;
-                place(slots, &mut self.vert_count[v as usize][1], q, (v, q | EDGE), &mut extra);
+                place(
+                    slots,
+                    &mut self.vert_count[v as usize][1],
+                    q,
+                    (v, q | EDGE),
+                    &mut extra,
+                );
             }
         }
         // Stable: per vertex, corners (pushed first) before edges.
@@ -959,7 +974,10 @@ impl Topology {
     fn set_vertex_lists(&mut self, v: u32, corners: &[u32], ends: &[u32]) {
         let v = v as usize;
         let zero_edge = self.zero_edge();
-        let (nc0, ne0) = (corners.len().min(VERTEX_CORNERS), ends.len().min(VERTEX_EDGES));
+        let (nc0, ne0) = (
+            corners.len().min(VERTEX_CORNERS),
+            ends.len().min(VERTEX_EDGES),
+        );
         let slots = &mut self.vert_slots[v];
         slots.corners = [0; VERTEX_CORNERS];
         slots.corners[..nc0].copy_from_slice(&corners[..nc0]);
@@ -1048,13 +1066,22 @@ mod tests {
                 assert_eq!((t.corner_vertex_of[q], t.corner_face[q]), (v, f as u32));
             }
             let cells = t.face_cells[d].map(|c| if c == exterior { NONE } else { c });
-            faces.push((f, corners.to_vec(), t.face_tension[d], cells, t.face_signs[d]));
+            faces.push((
+                f,
+                corners.to_vec(),
+                t.face_tension[d],
+                cells,
+                t.face_signs[d],
+            ));
         }
         for (d, &f) in t.lane_slot.iter().enumerate() {
             if f == NONE {
                 let grp = t.groups[d / 4];
                 holes[grp.n as usize] += 1;
-                assert!(t.free_lanes[grp.n as usize].contains(&(d as u32)), "hole {d} not free");
+                assert!(
+                    t.free_lanes[grp.n as usize].contains(&(d as u32)),
+                    "hole {d} not free"
+                );
                 assert_eq!(t.face_tension[d], 0.0);
                 assert_eq!(t.face_cells[d], [exterior; 2]);
                 for k in 0..=grp.n as usize {
@@ -1086,12 +1113,11 @@ mod tests {
             })
             .collect();
         for (r, row) in t.edge_rows.iter().enumerate() {
-            for l in 0..4 {
-                if let Some(&(e, a, b)) = t.edge_list.get(4 * r + l) {
-                    assert_eq!([row[0][l], row[1][l], row[2][l]], [a, b, (4 * r + l) as u32]);
-                    if e == NONE {
-                        assert_eq!((a, b), (pad, pad));
-                    }
+            for (l, &(e, a, b)) in t.edge_list.iter().skip(4 * r).take(4).enumerate() {
+                let slot = (4 * r + l) as u32;
+                assert_eq!([row[0][l], row[1][l], row[2][l]], [a, b, slot]);
+                if e == NONE {
+                    assert_eq!((a, b), (pad, pad));
                 }
             }
         }
@@ -1101,8 +1127,12 @@ mod tests {
                 let (mut corners, mut ends) = (Vec::new(), Vec::new());
                 t.vertex_lists(v, &mut corners, &mut ends);
                 let slots = &t.vert_slots[v as usize];
-                assert!(slots.corners[corners.len().min(VERTEX_CORNERS)..].iter().all(|&q| q == 0));
-                assert!(slots.edges[ends.len().min(VERTEX_EDGES)..].iter().all(|&q| q == zero_edge));
+                assert!(slots.corners[corners.len().min(VERTEX_CORNERS)..]
+                    .iter()
+                    .all(|&q| q == 0));
+                assert!(slots.edges[ends.len().min(VERTEX_EDGES)..]
+                    .iter()
+                    .all(|&q| q == zero_edge));
                 let corners: Vec<_> = corners
                     .iter()
                     .map(|&q| (t.corner_face[q as usize], t.corner_vertex_of[q as usize]))
@@ -1117,7 +1147,10 @@ mod tests {
                 "edges",
                 format!(
                     "{:?}",
-                    t.edge_list.iter().filter(|e| e.0 != NONE).collect::<Vec<_>>()
+                    t.edge_list
+                        .iter()
+                        .filter(|e| e.0 != NONE)
+                        .collect::<Vec<_>>()
                 ),
             ),
             ("vertices", format!("{verts:?}")),
@@ -1245,7 +1278,10 @@ mod tests {
             let ea = mech.forces(&t, &p, &mut fa);
             let eb = fresh.forces(&t, &p, &mut fb);
             assert_eq!((ea.volume, ea.line), (eb.volume, eb.line));
-            assert!((ea.area - eb.area).abs() <= 1e-13 * eb.area, "{ea:?} {eb:?}");
+            assert!(
+                (ea.area - eb.area).abs() <= 1e-13 * eb.area,
+                "{ea:?} {eb:?}"
+            );
             assert!(fa == fb, "forces after {accepted} rewrites");
             // The blocked order too.
             let ec = blocked.forces(&t, &p, &mut fa);
