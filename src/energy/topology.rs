@@ -501,7 +501,7 @@ impl Topology {
     /// are pushed to `added` as (vertex, corner).
     fn fill_lane(&mut self, d: usize, f: usize, added: Option<&mut Vec<(u32, u32)>>) {
         let grp = self.groups[d / 4];
-        let (g, l, n) = (d / 4, d % 4, grp.n as usize);
+        let (l, n) = (d % 4, grp.n as usize);
         let sc = &self.scratch;
         let at = sc.slot_ptr[f] as usize;
         let verts = &sc.slot_verts[at..at + n];
@@ -533,7 +533,6 @@ impl Topology {
         self.face_signs[d] = sf.signs;
         self.lane_slot[d] = f as u32;
         self.face_dense[f] = d as u32;
-        let _ = g;
     }
 
     /// Make lane `d` a hole.
@@ -671,11 +670,10 @@ impl Topology {
         self.vert_count.resize(nv_cap, [0, 0]);
         let mut extra = std::mem::take(&mut self.scratch.extra);
         extra.clear();
-        for (f, &d) in self.face_dense.iter().enumerate() {
+        for &d in &self.face_dense {
             if d == NONE {
                 continue;
             }
-            let _ = f;
             let d = d as usize;
             let grp = self.groups[d / 4];
             let (at, n) = self.face_span[d];
@@ -952,7 +950,6 @@ impl Topology {
         w.corners = corners;
         w.ends = ends;
         self.work = w;
-        let _ = ne_cap;
     }
 
     /// Vertex `v`'s corners and edges (as its slots and list hold them).
