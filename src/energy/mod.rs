@@ -368,7 +368,6 @@ impl Mechanics {
         let faces = FaceCtx {
             groups: &topo.groups,
             lane_ring: &topo.lane_ring,
-            lane_face: &topo.lane_face,
             pos,
             origin,
             tension: &topo.face_tension,
@@ -618,7 +617,6 @@ simd_fn! {
 simd_fn! {
     /// Pass 1 for one chunk of lane groups.
     fn geometry_chunk<S>(s, ctx: &FaceCtx<'_>, out: &mut GeometryOut<'_>) {
-        let f_base = ctx.groups[out.g0].face as usize;
         let origin = Q4::splat(s, ctx.origin);
         for i in 0..out.group_centre.len() {
             let grp = ctx.groups[out.g0 + i];
@@ -627,9 +625,7 @@ simd_fn! {
             out.group_centre[i] = c.get();
             out.group_vec_area[i] = vec_area.get();
             let vol = (c - origin).dot(vec_area).get();
-            let f0 = grp.face as usize - f_base;
-            let used = grp.used as usize;
-            out.face_vol[f0..f0 + used].copy_from_slice(&vol[..used]);
+            out.face_vol[4 * i..4 * i + 4].copy_from_slice(&vol);
         }
     }
 }
@@ -696,22 +692,22 @@ simd_fn! {
     /// whose faces' areas are `area`; returns their `Σ Γ_f A_f`.
     fn corner_chunk<S>(s, ctx: &CornerCtx<'_>, g0: usize, grad: &mut [P4], area: &mut [f64]) -> f64 {
         let fc = ctx.faces;
-        let (r_base, f_base) = (fc.groups[g0].row as usize, fc.groups[g0].face as usize);
+        let r_base = fc.groups[g0].row as usize;
         let mut energy = 0.0;
         let origin = Q4::splat(s, fc.origin);
         let mut g = g0;
-        while (fc.groups[g].face as usize) - f_base < area.len() {
+        // The chunk's groups: four lanes each, lane `4 × group + l`.
+        while 4 * (g - g0) < area.len() {
             let grp = fc.groups[g];
             let n = grp.n as usize;
             let r0 = grp.row as usize - r_base;
-            let lanes = &fc.lane_face[g];
             // Lane by lane, written out: `array::map` here stayed an
             // out-of-line call per group (4 % of a run step).
-            let tension = |l: usize| fc.tension[lanes[l] as usize];
+            let tension = |l: usize| fc.tension[4 * g + l];
             let gamma = [tension(0), tension(1), tension(2), tension(3)];
             // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
             let pressure = |l: usize| {
-                let f = lanes[l] as usize;
+                let f = 4 * g + l;
                 let ([c0, c1], [s0, s1]) = (ctx.face_cells[f], ctx.face_signs[f]);
                 s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
             };
@@ -731,8 +727,8 @@ simd_fn! {
                 corner_group::<S, false>(s, fc.pos, ring, &face, &mut grad[r0..r0 + n])
             }
             .get();
-            let f0 = grp.face as usize - f_base;
-            for l in 0..grp.used as usize {
+            let f0 = 4 * (g - g0);
+            for l in 0..4 {
                 area[f0 + l] = a[l];
                 energy += gamma[l] * a[l];
             }
@@ -824,7 +820,6 @@ simd_fn! {
 struct FaceCtx<'a> {
     groups: &'a [Group],
     lane_ring: &'a [[u32; 4]],
-    lane_face: &'a [[u32; 4]],
     pos: &'a [V4],
     origin: V4,
     tension: &'a [f64],

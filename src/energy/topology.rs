@@ -66,13 +66,11 @@ const FACE_BLOCK: usize = 8192;
 pub(crate) const GROUP_CHUNK: usize = CHUNK / 4;
 
 /// Four faces with `n` vertices each, side by side in the lanes of the kernel.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// Group `g` holds the lanes `4 g .. 4 g + 4`; a lane without a face is a
+/// hole.
+#[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Group {
     pub(crate) n: u32,
-    /// First lane, `4 × group`; the group's lanes are `face..face + used`.
-    pub(crate) face: u32,
-    /// Lanes (4; 0 in the sentinel). A lane without a face is a hole.
-    pub(crate) used: u32,
     /// First row in `lane_ring`.
     pub(crate) ring: u32,
     /// First corner row (in `grad`).
@@ -227,8 +225,6 @@ pub(crate) struct Topology {
     /// Per group, `n + 1` rows of the lanes' vertices (the loop closed; the
     /// pad vertex, after the last vertex slot, in holes).
     pub(crate) lane_ring: Vec<[u32; 4]>,
-    /// Per group, its lanes.
-    pub(crate) lane_face: Vec<[u32; 4]>,
     /// Where the chunks of the face passes start and end: group indices, and
     /// the lanes and corner rows there.
     pub(crate) group_chunks: Vec<usize>,
@@ -305,6 +301,8 @@ struct Work {
     add_edges: Vec<(u32, u32)>,
     corners: Vec<u32>,
     ends: Vec<u32>,
+    /// Faces to put into lanes.
+    moved: Vec<usize>,
 }
 
 /// Push `i` once (marked in `mark`).
@@ -313,6 +311,14 @@ fn mark(mark: &mut [bool], list: &mut Vec<u32>, i: u32) {
         mark[i as usize] = true;
         list.push(i);
     }
+}
+
+/// Empty `list` and clear its marks.
+fn unmark(mark: &mut [bool], list: &mut Vec<u32>) {
+    for &i in list.iter() {
+        mark[i as usize] = false;
+    }
+    list.clear();
 }
 
 impl Topology {
@@ -429,18 +435,21 @@ impl Topology {
         self.reserve[2] as u32
     }
 
+    /// A vertex's slots with no corners and edges (the zero rows).
+    fn empty_slots(&self) -> VertexSlots {
+        VertexSlots {
+            corners: [0; VERTEX_CORNERS],
+            edges: [self.zero_edge(); VERTEX_EDGES],
+        }
+    }
+
     /// Grow the per-slot arrays to the capacities `caps` (within the
     /// reserve); the new slots are empty until the changes fill them.
     fn grow(&mut self, caps: [usize; 4]) {
         let [nv_cap, ne_cap, nf_cap, nc_cap] = caps;
-        let (pad, zero_edge) = (self.pad(), self.zero_edge());
-        self.vert_slots.resize(
-            nv_cap,
-            VertexSlots {
-                corners: [0; VERTEX_CORNERS],
-                edges: [zero_edge; VERTEX_EDGES],
-            },
-        );
+        let pad = self.pad();
+        let empty = self.empty_slots();
+        self.vert_slots.resize(nv_cap, empty);
         self.vert_count.resize(nv_cap, [0, 0]);
         self.vert_more_span.resize(nv_cap, (0, 0));
         self.edge_list.resize(ne_cap, (NONE, pad, pad));
@@ -458,15 +467,10 @@ impl Topology {
         let pad = self.pad();
         self.groups.push(Group {
             n: n as u32,
-            face: 4 * g as u32,
-            used: 4,
             ring: self.lane_ring.len() as u32,
             row,
         });
         self.lane_ring.extend(std::iter::repeat_n([pad; 4], n + 1));
-        let lane0 = 4 * g as u32;
-        self.lane_face
-            .push([lane0, lane0 + 1, lane0 + 2, lane0 + 3]);
         self.corner_vertex_of.resize(4 * (row as usize + n), pad);
         self.corner_face.resize(4 * (row as usize + n), NONE);
         self.face_cells.resize(4 * (g + 1), [self.exterior(); 2]);
@@ -475,8 +479,6 @@ impl Topology {
         self.face_span.resize(4 * (g + 1), (0, 0));
         self.groups.push(Group {
             n: 0,
-            face: 4 * (g + 1) as u32,
-            used: 0,
             ring: self.lane_ring.len() as u32,
             row: row + n as u32,
         });
@@ -527,12 +529,18 @@ impl Topology {
                     .map(|(k, &v)| (v, (row + 4 * k) as u32)),
             );
         }
-        let sf = &sc.slot_face[f];
+        self.set_cells(d, f);
+        self.lane_slot[d] = f as u32;
+        self.face_dense[f] = d as u32;
+    }
+
+    /// Lane `d`'s cells and signs: those of face slot `f` in the scratch
+    /// (the exterior as its pressure slot).
+    fn set_cells(&mut self, d: usize, f: usize) {
+        let sf = &self.scratch.slot_face[f];
         let exterior = self.exterior();
         self.face_cells[d] = sf.cells.map(|c| if c == NONE { exterior } else { c });
         self.face_signs[d] = sf.signs;
-        self.lane_slot[d] = f as u32;
-        self.face_dense[f] = d as u32;
     }
 
     /// Make lane `d` a hole.
@@ -567,7 +575,6 @@ impl Topology {
         let pad = self.pad();
         self.groups.clear();
         self.lane_ring.clear();
-        self.lane_face.clear();
         self.face_cells.clear();
         self.face_signs.clear();
         self.lane_slot.clear();
@@ -657,15 +664,9 @@ impl Topology {
         // Every vertex's corners in face-slot order, then its edges in slot
         // order (fixed slots first; the rest into the list, corners before
         // edges).
-        let (zero_corner, zero_edge) = (0, self.zero_edge());
+        let empty = self.empty_slots();
         self.vert_slots.clear();
-        self.vert_slots.resize(
-            nv_cap,
-            VertexSlots {
-                corners: [zero_corner; VERTEX_CORNERS],
-                edges: [zero_edge; VERTEX_EDGES],
-            },
-        );
+        self.vert_slots.resize(nv_cap, empty);
         self.vert_count.clear();
         self.vert_count.resize(nv_cap, [0, 0]);
         let mut extra = std::mem::take(&mut self.scratch.extra);
@@ -811,7 +812,7 @@ impl Topology {
         }
         // Faces: those whose loop changed leave their lanes (their cells and
         // vertices to be written again), then take holes of their new count.
-        let mut moved = Vec::new();
+        w.moved.clear();
         for &f in &w.faces {
             let f = f as usize;
             let d = self.face_dense[f];
@@ -825,10 +826,7 @@ impl Topology {
                 }
                 if same {
                     // Only its cells may have changed.
-                    let sf = &self.scratch.slot_face[f];
-                    let exterior = self.exterior();
-                    self.face_cells[d] = sf.cells.map(|c| if c == NONE { exterior } else { c });
-                    self.face_signs[d] = sf.signs;
+                    self.set_cells(d, f);
                     for c in self.face_cells[d] {
                         mark(&mut w.cell_mark, &mut w.cells, c);
                     }
@@ -841,10 +839,10 @@ impl Topology {
                 self.face_dense[f] = NONE;
             }
             if n > 0 {
-                moved.push(f);
+                w.moved.push(f);
             }
         }
-        for f in moved {
+        for &f in &w.moved {
             let n = self.scratch.slot_len[f] as usize;
             let d = self.take_lane(n);
             self.fill_lane(d, f, Some(&mut w.add_corners));
@@ -931,22 +929,10 @@ impl Topology {
             ends.dedup();
             self.set_vertex_lists(v, &corners, &ends);
         }
-        for &f in &w.faces {
-            w.face_mark[f as usize] = false;
-        }
-        for &c in &w.cells {
-            w.cell_mark[c as usize] = false;
-        }
-        for &v in &w.verts {
-            w.vert_mark[v as usize] = false;
-        }
-        for &e in &w.edges {
-            w.edge_mark[e as usize] = false;
-        }
-        w.faces.clear();
-        w.cells.clear();
-        w.verts.clear();
-        w.edges.clear();
+        unmark(&mut w.face_mark, &mut w.faces);
+        unmark(&mut w.cell_mark, &mut w.cells);
+        unmark(&mut w.vert_mark, &mut w.verts);
+        unmark(&mut w.edge_mark, &mut w.edges);
         w.corners = corners;
         w.ends = ends;
         self.work = w;
@@ -970,16 +956,14 @@ impl Topology {
     /// Set vertex `v`'s corners and edges (in summation order).
     fn set_vertex_lists(&mut self, v: u32, corners: &[u32], ends: &[u32]) {
         let v = v as usize;
-        let zero_edge = self.zero_edge();
         let (nc0, ne0) = (
             corners.len().min(VERTEX_CORNERS),
             ends.len().min(VERTEX_EDGES),
         );
-        let slots = &mut self.vert_slots[v];
-        slots.corners = [0; VERTEX_CORNERS];
+        let mut slots = self.empty_slots();
         slots.corners[..nc0].copy_from_slice(&corners[..nc0]);
-        slots.edges = [zero_edge; VERTEX_EDGES];
         slots.edges[..ne0].copy_from_slice(&ends[..ne0]);
+        self.vert_slots[v] = slots;
         self.vert_count[v] = [corners.len() as u16, ends.len() as u16];
         let more = corners[nc0..]
             .iter()
@@ -1008,7 +992,7 @@ impl Topology {
         self.chunk_faces.clear();
         self.chunk_rows.clear();
         for &g in &self.group_chunks {
-            self.chunk_faces.push(self.groups[g].face as usize);
+            self.chunk_faces.push(4 * g);
             self.chunk_rows.push(self.groups[g].row as usize);
         }
     }
@@ -1092,8 +1076,8 @@ mod tests {
             assert_eq!(list.len(), holes[n], "holes of {n}-gons");
         }
         assert_eq!(holes.iter().sum::<usize>(), t.holes);
+        assert_eq!(t.lane_slot.len(), 4 * (t.groups.len() - 1));
         for (g, grp) in t.groups.iter().enumerate() {
-            assert_eq!(grp.face as usize, 4 * g);
             if g > 0 {
                 let prev = t.groups[g - 1];
                 assert_eq!(grp.row, prev.row + prev.n);
