@@ -216,7 +216,7 @@ pub(crate) struct Topology {
     /// rows cover, and the exterior's pressure slot (after the last cell).
     /// Capacities may grow up to them without a full layout.
     reserve: [usize; 3],
-    /// Builds so far (each may move faces: the Hessian's pattern key).
+    /// Builds that may have moved faces (the Hessian's pattern key).
     pub(crate) generation: u64,
     // Lane groups: four lanes of faces with the same vertex count, handled
     // side by side. `groups` ends with a sentinel holding the totals; corner
@@ -370,7 +370,10 @@ impl Topology {
             .key
             .and_then(|(lineage, version, ..)| m.changes_since(lineage, version));
         self.key = Some(Self::key_of(t, p));
-        self.generation += 1;
+        // (A build with no changes, for new classes or tensions, moves nothing.)
+        if changes.is_none_or(|ch| !ch.is_empty()) {
+            self.generation += 1;
+        }
         if changes.is_none() {
             self.full_reads += 1;
         }
