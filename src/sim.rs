@@ -495,9 +495,11 @@ impl Simulation {
         }
     }
 
-    /// Lay the topology out afresh at the next evaluation (as a simulation
-    /// loaded from a checkpoint does).
-    pub(crate) fn forget_layout(&mut self) {
+    /// Lay the topology out afresh at the next evaluation, as a simulation
+    /// loaded from a checkpoint does: a run that goes on after writing a
+    /// checkpoint calls this ([`crate::run::RunState::checkpoint`] does), so
+    /// that it and its resumption add up their forces in the same order.
+    pub fn forget_layout(&mut self) {
         self.mech.forget_layout();
     }
 

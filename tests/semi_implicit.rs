@@ -385,6 +385,9 @@ fn the_controller_state_is_restored_on_resume_bit_for_bit() {
         dt > 0.0 && dt != 1e-3,
         "the controller did not move dt: {dt}"
     );
+    // As `RunState::checkpoint` does: the run goes on from a fresh layout,
+    // as its resumption does.
+    sim.forget_layout();
     let bytes = spheroid::io::checkpoint::encode(&sim).unwrap();
     let mut resumed: Simulation =
         spheroid::io::checkpoint::decode(&bytes, std::path::Path::new("mem")).unwrap();

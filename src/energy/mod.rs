@@ -46,7 +46,7 @@
 //! arrays: one register each for x, y and z of four points, so a cross product
 //! is six multiplications and three subtractions with no shuffles, and every
 //! inner loop runs the same number of times for the four faces). Each
-//! evaluation runs five passes, none of which scatters:
+//! evaluation runs five passes:
 //!
 //! 1. per lane group: centres, vector areas and each face's volume share
 //!    `(c − o)·a_f`;
@@ -55,9 +55,20 @@
 //! 4. per lane group: areas and, for forces, each corner's gradient of the
 //!    area and volume terms, the face's shared part included
 //!    (`corner_group`);
-//! 5. per vertex: the sum of its corners' gradients (by face slot) and its
-//!    edges' pulls (by edge slot): an order that does not depend on where the
-//!    faces sit, so the forces are the same bits for any layout.
+//! 5. per vertex: its force, the sum of its edges' pulls (by edge slot) and
+//!    then of its corners' gradients (by corner row and lane).
+//!
+//! On one thread passes 3 and 4 add each pull and each corner's gradient
+//! into its vertex's sum as soon as it is computed (`Out::Scatter`: the sums,
+//! a padded 3-vector per vertex, stay in the cache, and the 2–3 MB of rows a
+//! gather would write and read again at 2000 cells are never made), so pass 5
+//! only negates them. Threads cannot share those sums: on many threads passes
+//! 3 and 4 store the pulls and gradients in rows (`Out::Rows`) and pass 5
+//! gathers them vertex by vertex, in the order in which the one-thread passes
+//! meet them, so both give the same bits (tested). That order follows the
+//! rows, so a moved face layout (`topology.rs`) may change the forces' last
+//! bits; a full layout at every checkpoint keeps a resumed run bitwise equal
+//! to an uninterrupted one.
 //!
 //! Passes work on fixed chunks, and each energy term is the sum of its chunks'
 //! parts in chunk order, so the result is bitwise the same for any number of
@@ -151,7 +162,26 @@ pub struct Mechanics {
     pub(crate) buf: Buffers,
     /// Evaluate with the rayon pool of the caller (`true`) or on one thread.
     pub parallel: bool,
+    /// Gather the forces from stored rows (the parallel path's way) even on
+    /// one thread: the same bits, for the tests.
+    pub(crate) gather_forces: bool,
 }
+
+/// What passes 3 and 4 make of each edge's pull and each corner's gradient.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Out {
+    /// Nothing (energy only).
+    Energy,
+    /// Added into its vertex's entry of `Buffers::acc` at once (one thread).
+    Scatter,
+    /// Stored in its row, for pass 5 to gather by vertex (many threads).
+    Rows,
+}
+
+/// `Out` as a const parameter of the kernel's inner loops.
+const ENERGY: u8 = 0;
+const SCATTER: u8 = 1;
+const ROWS: u8 = 2;
 
 /// The per-evaluation results and scratch, as padded 3-vectors ([`V4`]),
 /// sized for one [`Topology`] by [`Buffers::fit`].
@@ -168,11 +198,19 @@ pub(crate) struct Buffers {
     group_centre: Vec<P4>,
     group_vec_area: Vec<P4>,
     /// Per corner row: the gradient of `W − Σ γ_e L_e` with respect to the
-    /// corner's vertex, from the corner's face, lane by lane.
+    /// corner's vertex, from the corner's face, lane by lane (`Out::Rows`
+    /// only; empty until then).
     grad: Vec<P4>,
+    /// Per vertex slot (and the pad vertex): the gradient of `W`, summed as
+    /// passes 3 and 4 go (`Out::Scatter`).
+    acc: Vec<V4>,
+    /// One lane group's corner rows while pass 4 adds them up
+    /// (`Out::Scatter`; as many as the largest face has corners).
+    group_rows: Vec<P4>,
     pub(crate) volume: Vec<f64>,
     pub(crate) pressure: Vec<f64>,
-    /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane.
+    /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane
+    /// (`Out::Rows` only).
     edge_pull: Vec<P4>,
     edge_len: Vec<f64>,
     /// Per chunk of a pass: its part of a sum (the origin, the volume, line
@@ -189,7 +227,7 @@ impl Buffers {
     /// pressure slot, after the last cell, holds 0).
     fn fit(&mut self, topo: &Topology) {
         let nf = topo.n_faces();
-        let (ngroup, nrow) = topo.n_groups_rows();
+        let (ngroup, _) = topo.n_groups_rows();
         let ncell = topo.cell_ref.len();
         // With the pad vertex of the holes (at zero) after the last slot.
         let pad = topo.pad() as usize;
@@ -199,14 +237,16 @@ impl Buffers {
         self.face_vol.resize(nf, 0.0);
         self.group_centre.resize(ngroup, P4::ZERO);
         self.group_vec_area.resize(ngroup, P4::ZERO);
-        self.grad.resize(nrow, P4::ZERO);
-        self.grad[0] = P4::ZERO;
+        self.acc.resize(pad + 1, V4::ZERO);
+        let widest = topo.groups.iter().map(|g| g.n as usize).max().unwrap_or(0);
+        self.group_rows.resize(widest, P4::ZERO);
+        if !self.grad.is_empty() {
+            self.fit_rows(topo);
+        }
         self.volume.resize(ncell, 0.0);
         self.pressure.clear();
         self.pressure.resize(topo.exterior() as usize + 1, 0.0);
         let rows = topo.edge_rows.len();
-        self.edge_pull.resize(rows + 1, P4::ZERO);
-        self.edge_pull[rows] = P4::ZERO;
         self.edge_len.resize(4 * rows, 0.0);
         self.origin_parts
             .resize(topo.live_vertices.len().div_ceil(CHUNK), V4::ZERO);
@@ -215,6 +255,17 @@ impl Buffers {
             .resize(topo.edge_rows.len().div_ceil(CHUNK / 4), 0.0);
         self.corner_parts
             .resize(topo.group_chunks.len().saturating_sub(1), 0.0);
+    }
+
+    /// Size the rows of `Out::Rows` for `topo`: the zero corner row first,
+    /// the zero edge row after the last (the padded vertex slots read them).
+    fn fit_rows(&mut self, topo: &Topology) {
+        let (_, nrow) = topo.n_groups_rows();
+        self.grad.resize(nrow, P4::ZERO);
+        self.grad[0] = P4::ZERO;
+        let rows = topo.edge_rows.len();
+        self.edge_pull.resize(rows + 1, P4::ZERO);
+        self.edge_pull[rows] = P4::ZERO;
     }
 }
 
@@ -258,8 +309,10 @@ impl Mechanics {
         std::mem::swap(&mut self.buf, buf);
         self.buf.fit(&self.topo);
         let parallel = std::mem::replace(&mut self.parallel, false);
+        let gather = std::mem::replace(&mut self.gather_forces, false);
         let terms = self.forces(t, p, forces);
         self.parallel = parallel;
+        self.gather_forces = gather;
         std::mem::swap(&mut self.buf, buf);
         terms
     }
@@ -267,7 +320,7 @@ impl Mechanics {
     /// Make the next [`Mechanics::prepare`] read the whole mesh and lay the
     /// topology out again, as a fresh `Mechanics` would (the run loop does
     /// it at every checkpoint, so that a resumed run adds its area term in
-    /// the same order; the forces do not depend on the layout).
+    /// the same order and its forces add their corners in the same order).
     pub fn forget_layout(&mut self) {
         self.topo.forget();
     }
@@ -318,22 +371,29 @@ impl Mechanics {
     /// Energy and forces `F = −∇W` (written into `forces`, by vertex slot;
     /// dead slots get zero). Call [`Mechanics::prepare`] first.
     pub fn forces(&mut self, t: &Tissue, p: &EnergyParams, forces: &mut [Vec3]) -> EnergyTerms {
-        let terms = self.evaluate(t, p, true);
-        self.vertex_pass(forces);
+        let out = if self.par() || self.gather_forces {
+            self.buf.fit_rows(&self.topo);
+            Out::Rows
+        } else {
+            Out::Scatter
+        };
+        let terms = self.evaluate(t, p, out);
+        self.vertex_pass(forces, out);
         terms
     }
 
     /// Energy only (volumes and areas are updated too).
     pub fn energy(&mut self, t: &Tissue, p: &EnergyParams) -> EnergyTerms {
-        self.evaluate(t, p, false)
+        self.evaluate(t, p, Out::Energy)
     }
 
     fn par(&self) -> bool {
         self.parallel && self.topo.n_faces() >= PAR_MIN_FACES
     }
 
-    fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, grads: bool) -> EnergyTerms {
+    fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, out: Out) -> EnergyTerms {
         let par = self.par();
+        debug_assert!(!(par && out == Out::Scatter));
         let topo = &self.topo;
         let buf = &mut self.buf;
         // The positions copied into the padded buffer, and the origin: the
@@ -344,6 +404,9 @@ impl Mechanics {
             let copy = |(ch, dst): (usize, &mut [V4])| {
                 copy_positions(&src[(ch * CHUNK).min(src.len())..], dst)
             };
+            if out == Out::Scatter {
+                buf.acc.fill(V4::ZERO);
+            }
             let sum = |(live, part): (&[u32], &mut V4)| *part = live_sum(src, live);
             let live = &topo.live_vertices;
             if par {
@@ -431,16 +494,45 @@ impl Mechanics {
         let line_e = {
             let rows = &topo.edge_rows;
             let tension = &t.edge_tension;
-            chunked_sum(
-                par,
-                (&mut buf.edge_pull[..rows.len()], CHUNK / 4),
-                (&mut buf.edge_len[..], CHUNK),
-                &mut buf.edge_parts,
-                |ch, pull, len| {
-                    let r0 = ch * CHUNK / 4;
-                    edge_chunk(&rows[r0..r0 + pull.len()], tension, pos, pull, len)
-                },
-            )
+            let chunk_rows =
+                |ch: usize| &rows[ch * CHUNK / 4..((ch + 1) * CHUNK / 4).min(rows.len())];
+            match out {
+                Out::Rows => chunked_sum(
+                    par,
+                    (&mut buf.edge_pull[..rows.len()], CHUNK / 4),
+                    (&mut buf.edge_len[..], CHUNK),
+                    &mut buf.edge_parts,
+                    |ch, pull, len| {
+                        let r = chunk_rows(ch);
+                        edge_chunk(r, tension, pos, len, EdgeOut::Rows(pull))
+                    },
+                ),
+                // One thread adds each pull into its ends at once.
+                Out::Scatter => {
+                    let acc = &mut buf.acc[..];
+                    let chunks = buf.edge_len.chunks_mut(CHUNK);
+                    for (ch, (len, part)) in chunks.zip(&mut buf.edge_parts).enumerate() {
+                        let r = chunk_rows(ch);
+                        *part = edge_chunk(r, tension, pos, len, EdgeOut::Scatter(&mut *acc));
+                    }
+                    in_order_sum(&buf.edge_parts)
+                }
+                Out::Energy => {
+                    let run = |((ch, len), part): ((usize, &mut [f64]), &mut f64)| {
+                        *part = edge_chunk(chunk_rows(ch), tension, pos, len, EdgeOut::Energy)
+                    };
+                    let (len, parts) = (&mut buf.edge_len[..], &mut buf.edge_parts[..]);
+                    if par {
+                        len.par_chunks_mut(CHUNK)
+                            .enumerate()
+                            .zip(parts.par_iter_mut())
+                            .for_each(run);
+                    } else {
+                        len.chunks_mut(CHUNK).enumerate().zip(parts).for_each(run);
+                    }
+                    in_order_sum(&buf.edge_parts)
+                }
+            }
         };
         // Pass 4: face areas and (with `grads`) every corner's gradient.
         let area_e = {
@@ -451,26 +543,57 @@ impl Mechanics {
                 face_cells: &topo.face_cells,
                 face_signs: &topo.face_signs,
                 pressure: &buf.pressure,
-                grads,
             };
-            let run = |((ch, (grad, area)), part): SumJob<'_, P4, f64>| {
-                *part = corner_chunk(&ctx, chunks[ch], grad, area)
-            };
-            // (Without the zero row, the first.)
-            let (grad, area) = (&mut buf.grad[1..], &mut buf.area[..]);
-            let parts = &mut buf.corner_parts[..];
-            if par {
-                ParChunksAt::new(grad, row_bounds)
-                    .zip(ParChunksAt::new(area, face_bounds))
-                    .enumerate()
-                    .zip(parts.par_iter_mut())
-                    .for_each(run);
-            } else {
-                ChunksAt::new(grad, row_bounds)
-                    .zip(ChunksAt::new(area, face_bounds))
-                    .enumerate()
-                    .zip(parts.iter_mut())
-                    .for_each(run);
+            let (area, parts) = (&mut buf.area[..], &mut buf.corner_parts[..]);
+            match out {
+                Out::Rows => {
+                    let run = |((ch, (grad, area)), part): SumJob<'_, P4, f64>| {
+                        *part = corner_chunk(&ctx, chunks[ch], area, CornerOut::Rows(grad))
+                    };
+                    // (Without the zero row, the first.)
+                    let grad = &mut buf.grad[1..];
+                    if par {
+                        ParChunksAt::new(grad, row_bounds)
+                            .zip(ParChunksAt::new(area, face_bounds))
+                            .enumerate()
+                            .zip(parts.par_iter_mut())
+                            .for_each(run);
+                    } else {
+                        ChunksAt::new(grad, row_bounds)
+                            .zip(ChunksAt::new(area, face_bounds))
+                            .enumerate()
+                            .zip(parts.iter_mut())
+                            .for_each(run);
+                    }
+                }
+                // One thread adds each corner's gradient into its vertex at once.
+                Out::Scatter => {
+                    let (acc, rows) = (&mut buf.acc[..], &mut buf.group_rows[..]);
+                    let chunks_at = ChunksAt::new(area, face_bounds).enumerate().zip(parts);
+                    for ((ch, area), part) in chunks_at {
+                        let out = CornerOut::Scatter {
+                            acc: &mut *acc,
+                            rows: &mut *rows,
+                        };
+                        *part = corner_chunk(&ctx, chunks[ch], area, out);
+                    }
+                }
+                Out::Energy => {
+                    let run = |((ch, area), part): ((usize, &mut [f64]), &mut f64)| {
+                        *part = corner_chunk(&ctx, chunks[ch], area, CornerOut::Energy)
+                    };
+                    if par {
+                        ParChunksAt::new(area, face_bounds)
+                            .enumerate()
+                            .zip(parts.par_iter_mut())
+                            .for_each(run);
+                    } else {
+                        ChunksAt::new(area, face_bounds)
+                            .enumerate()
+                            .zip(parts.iter_mut())
+                            .for_each(run);
+                    }
+                }
             }
             in_order_sum(&buf.corner_parts)
         };
@@ -481,7 +604,20 @@ impl Mechanics {
         }
     }
 
-    fn vertex_pass(&mut self, forces: &mut [Vec3]) {
+    /// Pass 5: the forces, from the sums of passes 3 and 4 (`Out::Scatter`)
+    /// or gathered from their rows (`Out::Rows`).
+    fn vertex_pass(&mut self, forces: &mut [Vec3], out: Out) {
+        if out == Out::Scatter {
+            let acc = &self.buf.acc;
+            let n = forces.len().min(self.topo.vert_slots.len());
+            for (f, a) in forces[..n].iter_mut().zip(acc) {
+                *f = Vec3::new(-a.0[0], -a.0[1], -a.0[2]);
+            }
+            for f in forces[n..].iter_mut() {
+                *f = Vec3::zeros();
+            }
+            return;
+        }
         let rows = std::mem::size_of_val(&self.buf.grad[..])
             + std::mem::size_of_val(&self.buf.edge_pull[..]);
         self.vertex_pass_with(forces, rows >= PREFETCH_MIN_BYTES);
@@ -667,75 +803,142 @@ simd_fn! {
         rows: &[[[u32; 4]; 3]],
         tension: &[f64],
         pos: &[V4],
-        pull: &mut [P4],
         len: &mut [f64],
+        out: EdgeOut<'_>,
     ) -> f64 {
-        let mut energy = 0.0;
-        for ((row, pl), ln) in rows.iter().zip(pull.iter_mut()).zip(len.chunks_mut(4)) {
-            let [tail, head, slot] = row;
-            let d = Q4::gather(s, pos, head) - Q4::gather(s, pos, tail);
-            let l = d.dot(d).sqrt();
-            let at = |l: usize| tension[slot[l] as usize];
-            let gamma = L4::new(s, [at(0), at(1), at(2), at(3)]);
-            *pl = d.scale(gamma * l.scaled_inverse(1.0)).get();
-            for ((out, &x), &g) in ln.iter_mut().zip(&l.get()).zip(&gamma.get()) {
-                *out = x;
-                energy += g * x;
+        match out {
+            EdgeOut::Energy => edge_rows::<S, ENERGY>(s, rows, tension, pos, len, &mut [], &mut []),
+            EdgeOut::Scatter(acc) => edge_rows::<S, SCATTER>(s, rows, tension, pos, len, &mut [], acc),
+            EdgeOut::Rows(pull) => edge_rows::<S, ROWS>(s, rows, tension, pos, len, pull, &mut []),
+        }
+    }
+}
+
+/// Where pass 3 puts the edges' pulls (`Out`).
+enum EdgeOut<'a> {
+    Energy,
+    Scatter(&'a mut [V4]),
+    Rows(&'a mut [P4]),
+}
+
+/// Pass 3 for the rows `rows`, with `M` of `ENERGY`, `SCATTER` (each
+/// edge's pull into `acc`, added at its head and subtracted at its tail,
+/// edge by edge) or `ROWS` (into `pull`, row by row).
+#[inline(always)]
+fn edge_rows<S: Lanes, const M: u8>(
+    s: S,
+    rows: &[[[u32; 4]; 3]],
+    tension: &[f64],
+    pos: &[V4],
+    len: &mut [f64],
+    pull: &mut [P4],
+    acc: &mut [V4],
+) -> f64 {
+    let mut energy = 0.0;
+    for (r, (row, ln)) in rows.iter().zip(len.chunks_mut(4)).enumerate() {
+        let [tail, head, slot] = row;
+        let d = Q4::gather(s, pos, head) - Q4::gather(s, pos, tail);
+        let l = d.dot(d).sqrt();
+        let at = |l: usize| tension[slot[l] as usize];
+        let gamma = L4::new(s, [at(0), at(1), at(2), at(3)]);
+        if M != ENERGY {
+            let p = d.scale(gamma * l.scaled_inverse(1.0));
+            if M == SCATTER {
+                p.scatter_ends(acc, head, tail);
+            } else {
+                pull[r] = p.get();
             }
         }
-        energy
+        for ((out, &x), &g) in ln.iter_mut().zip(&l.get()).zip(&gamma.get()) {
+            *out = x;
+            energy += g * x;
+        }
     }
+    energy
 }
 
 simd_fn! {
     /// Pass 4 for the lane groups from `g0` whose corner rows are `grad` and
     /// whose faces' areas are `area`; returns their `Σ Γ_f A_f`.
-    fn corner_chunk<S>(s, ctx: &CornerCtx<'_>, g0: usize, grad: &mut [P4], area: &mut [f64]) -> f64 {
-        let fc = ctx.faces;
-        let r_base = fc.groups[g0].row as usize;
-        let mut energy = 0.0;
-        let origin = Q4::splat(s, fc.origin);
-        let mut g = g0;
-        // The chunk's groups: four lanes each, lane `4 × group + l`.
-        while 4 * (g - g0) < area.len() {
-            let grp = fc.groups[g];
-            let n = grp.n as usize;
-            let r0 = grp.row as usize - r_base;
-            // Lane by lane, written out: `array::map` here stayed an
-            // out-of-line call per group (4 % of a run step).
-            let tension = |l: usize| fc.tension[4 * g + l];
-            let gamma = [tension(0), tension(1), tension(2), tension(3)];
-            // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
-            let pressure = |l: usize| {
-                let f = 4 * g + l;
-                let ([c0, c1], [s0, s1]) = (ctx.face_cells[f], ctx.face_signs[f]);
-                s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
-            };
-            let bf = [pressure(0), pressure(1), pressure(2), pressure(3)];
-            let c = Q4::load(s, &ctx.group_centre[g]);
-            let face = CornerFace {
-                c,
-                co: c - origin,
-                vec_area: Q4::load(s, &ctx.group_vec_area[g]),
-                gamma: L4::new(s, gamma),
-                bf: L4::new(s, bf),
-            };
-            let ring = &fc.lane_ring[grp.ring as usize..grp.ring as usize + n + 1];
-            let a = if ctx.grads {
-                corner_group::<S, true>(s, fc.pos, ring, &face, &mut grad[r0..r0 + n])
-            } else {
-                corner_group::<S, false>(s, fc.pos, ring, &face, &mut grad[r0..r0 + n])
+    fn corner_chunk<S>(s, ctx: &CornerCtx<'_>, g0: usize, area: &mut [f64], out: CornerOut<'_>) -> f64 {
+        match out {
+            CornerOut::Energy => corner_groups::<S, ENERGY>(s, ctx, g0, area, &mut [], &mut []),
+            CornerOut::Scatter { acc, rows } => {
+                corner_groups::<S, SCATTER>(s, ctx, g0, area, rows, acc)
             }
-            .get();
-            let f0 = 4 * (g - g0);
-            for l in 0..4 {
-                area[f0 + l] = a[l];
-                energy += gamma[l] * a[l];
-            }
-            g += 1;
+            CornerOut::Rows(grad) => corner_groups::<S, ROWS>(s, ctx, g0, area, grad, &mut []),
         }
-        energy
     }
+}
+
+/// Where pass 4 puts the corners' gradients (`Out`): with `Scatter`, each
+/// lane group's rows in `rows` until the face's shared part is known, then
+/// into `acc`.
+enum CornerOut<'a> {
+    Energy,
+    Scatter {
+        acc: &'a mut [V4],
+        rows: &'a mut [P4],
+    },
+    Rows(&'a mut [P4]),
+}
+
+/// Pass 4 for the lane groups from `g0` whose faces' areas are `area`, with
+/// `M` of `ENERGY`, `SCATTER` (`grad`: one group's rows, then `acc`) or
+/// `ROWS` (`grad`: the groups' corner rows); returns their `Σ Γ_f A_f`.
+#[inline(always)]
+fn corner_groups<S: Lanes, const M: u8>(
+    s: S,
+    ctx: &CornerCtx<'_>,
+    g0: usize,
+    area: &mut [f64],
+    grad: &mut [P4],
+    acc: &mut [V4],
+) -> f64 {
+    let fc = ctx.faces;
+    let r_base = fc.groups[g0].row as usize;
+    let mut energy = 0.0;
+    let origin = Q4::splat(s, fc.origin);
+    let mut g = g0;
+    // The chunk's groups: four lanes each, lane `4 × group + l`.
+    while 4 * (g - g0) < area.len() {
+        let grp = fc.groups[g];
+        let n = grp.n as usize;
+        let r0 = grp.row as usize - r_base;
+        // Lane by lane, written out: `array::map` here stayed an
+        // out-of-line call per group (4 % of a run step).
+        let tension = |l: usize| fc.tension[4 * g + l];
+        let gamma = [tension(0), tension(1), tension(2), tension(3)];
+        // b_f = Σ_m Σ_mf 2κ(V_m − V0_m) over the face's cells.
+        let pressure = |l: usize| {
+            let f = 4 * g + l;
+            let ([c0, c1], [s0, s1]) = (ctx.face_cells[f], ctx.face_signs[f]);
+            s0 * ctx.pressure[c0 as usize] + s1 * ctx.pressure[c1 as usize]
+        };
+        let bf = [pressure(0), pressure(1), pressure(2), pressure(3)];
+        let c = Q4::load(s, &ctx.group_centre[g]);
+        let face = CornerFace {
+            c,
+            co: c - origin,
+            vec_area: Q4::load(s, &ctx.group_vec_area[g]),
+            gamma: L4::new(s, gamma),
+            bf: L4::new(s, bf),
+        };
+        let ring = &fc.lane_ring[grp.ring as usize..grp.ring as usize + n + 1];
+        let rows = match M {
+            ENERGY => &mut [][..],
+            SCATTER => &mut grad[..n],
+            _ => &mut grad[r0..r0 + n],
+        };
+        let a = corner_group::<S, M>(s, fc.pos, ring, &face, rows, acc).get();
+        let f0 = 4 * (g - g0);
+        for l in 0..4 {
+            area[f0 + l] = a[l];
+            energy += gamma[l] * a[l];
+        }
+        g += 1;
+    }
+    energy
 }
 
 /// A lane group's faces as pass 4 needs them.
@@ -749,8 +952,9 @@ struct CornerFace<S: Lanes> {
     bf: L4<S>,
 }
 
-/// One lane group's areas `½ Σ_k |t_k|` and (with `GRADS`) corner gradients
-/// of `W − Σ γ_e L_e` into `grad`.
+/// One lane group's areas `½ Σ_k |t_k|` and (unless `M` is `ENERGY`) corner
+/// gradients of `W − Σ γ_e L_e` into `grad`, and with `SCATTER` from there
+/// into their vertices' entries of `acc`, corner by corner, lane by lane.
 ///
 /// Triangle `k = (c, r_k, r_{k+1})` has `a = r_k − c`, `b = r_{k+1} − c`,
 /// `t = a × b` and `n̂ = t/|t|`. With `m = Γ n̂/2 + b_f (c − o)/6` it adds
@@ -761,12 +965,13 @@ struct CornerFace<S: Lanes> {
 /// (translation invariance; the `(c − o)` parts sum to zero over the loop)
 /// and `b_f a_f / (3n)`. A degenerate triangle (`t = 0`) adds no area gradient.
 #[inline(always)]
-fn corner_group<S: Lanes, const GRADS: bool>(
+fn corner_group<S: Lanes, const M: u8>(
     s: S,
     pos: &[V4],
     ring: &[[u32; 4]],
     face: &CornerFace<S>,
     grad: &mut [P4],
+    acc: &mut [V4],
 ) -> L4<S> {
     let n = ring.len() - 1;
     let c = face.c;
@@ -778,32 +983,38 @@ fn corner_group<S: Lanes, const GRADS: bool>(
     let mut area = L4::splat(s, 0.0);
     // The corners' gradients, but the shared part and (for corner 0) the
     // last triangle's share, which are added when they are known.
-    for (k, (r, g)) in ring[1..].iter().zip(grad.iter_mut()).enumerate() {
+    for (k, r) in ring[1..].iter().enumerate() {
         let b = Q4::gather(s, pos, r) - c;
         let t = a.cross(b);
         let tn = t.dot(t).sqrt();
         area += tn;
-        if GRADS {
+        if M != ENERGY {
             let m = t.scale(face.gamma * tn.scaled_inverse(0.5)) + cob;
             let mine = b.cross(m);
             let next = m.cross(a);
             if k == 0 {
                 first = mine;
             } else {
-                *g = (mine + carry).get();
+                grad[k] = (mine + carry).get();
             }
             sum += mine + next;
             carry = next;
         }
         a = b;
     }
-    if GRADS {
+    if M != ENERGY {
         let inv_n = 1.0 / n as f64;
         let shared = sum.scale(L4::splat(s, -inv_n))
             + face.vec_area.scale(face.bf * L4::splat(s, inv_n / 3.0));
         grad[0] = (first + carry).get();
-        for g in grad.iter_mut() {
-            *g = (Q4::load(s, g) + shared).get();
+        if M == SCATTER {
+            for (g, r) in grad.iter().zip(ring) {
+                (Q4::load(s, g) + shared).scatter_add(acc, r);
+            }
+        } else {
+            for g in grad.iter_mut() {
+                *g = (Q4::load(s, g) + shared).get();
+            }
         }
     }
     area * L4::splat(s, 0.5)
@@ -841,7 +1052,6 @@ struct CornerCtx<'a> {
     face_cells: &'a [[u32; 2]],
     face_signs: &'a [[f64; 2]],
     pressure: &'a [f64],
-    grads: bool,
 }
 
 struct CellCtx<'a> {
@@ -918,21 +1128,23 @@ impl VertexCtx<'_> {
                     self.prefetch_rows(ahead);
                 }
             }
+            // The order of `Out::Scatter`: the edges by slot (passes 3),
+            // then the corners by row and lane (pass 4).
             let mut g = [0.0; 3];
             let slots = &self.slots[v];
-            for &q in &slots.corners {
-                self.add_corner(&mut g, q);
-            }
+            let (at, n) = self.more_span[v];
+            let more = &self.more[at as usize..(at + n) as usize];
             for &q in &slots.edges {
                 self.add_edge(&mut g, q);
             }
-            let (at, n) = self.more_span[v];
-            for &q in &self.more[at as usize..(at + n) as usize] {
-                if q & EDGE != 0 {
-                    self.add_edge(&mut g, q & !EDGE);
-                } else {
-                    self.add_corner(&mut g, q);
-                }
+            for &q in more.iter().filter(|&&q| q & EDGE != 0) {
+                self.add_edge(&mut g, q & !EDGE);
+            }
+            for &q in &slots.corners {
+                self.add_corner(&mut g, q);
+            }
+            for &q in more.iter().filter(|&&q| q & EDGE == 0) {
+                self.add_corner(&mut g, q);
             }
             *o = Vec3::new(-g[0], -g[1], -g[2]);
         }
@@ -1188,7 +1400,8 @@ mod tests {
         m.prepare(&t, &p);
         let n = t.mesh.vertex_capacity();
         let (mut a, mut b) = (vec![Vec3::zeros(); n], vec![Vec3::zeros(); n]);
-        m.evaluate(&t, &p, true);
+        m.buf.fit_rows(&m.topo);
+        m.evaluate(&t, &p, Out::Rows);
         m.vertex_pass_with(&mut a, false);
         m.vertex_pass_with(&mut b, true);
         assert!(a.iter().any(|f| f.norm() > 0.0));
@@ -1216,5 +1429,35 @@ mod tests {
         let eb = pool.install(|| b.forces(&t, &p, &mut fb));
         assert_eq!(ea, eb);
         assert_eq!(fa, fb);
+    }
+
+    /// One thread adds every pull and corner gradient into its vertex as
+    /// passes 3 and 4 compute them; many threads store them in rows that
+    /// pass 5 gathers vertex by vertex in the same order. The two give the
+    /// same bits (here on one thread), and the energy alone the same terms.
+    #[test]
+    fn scattered_and_gathered_forces_are_the_same_bits() {
+        let mut t = generated(300, 5);
+        crate::testkit::perturb(&mut t, 0.05, 2);
+        let p = EnergyParams::default();
+        let mut a = Mechanics::new();
+        let mut b = Mechanics::new();
+        b.gather_forces = true;
+        a.prepare(&t, &p);
+        b.prepare(&t, &p);
+        let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+        let mut fb = fa.clone();
+        let ea = a.forces(&t, &p, &mut fa);
+        let eb = b.forces(&t, &p, &mut fb);
+        assert!(b.buf.grad.len() > 1 && a.buf.grad.is_empty());
+        assert_eq!(ea, eb);
+        let bits = |f: &[Vec3]| {
+            f.iter()
+                .flat_map(|v| v.iter().map(|x| x.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert!(bits(&fa) == bits(&fb));
+        assert!(fa.iter().any(|f| f.norm() > 0.0));
+        assert_eq!(a.energy(&t, &p), ea);
     }
 }

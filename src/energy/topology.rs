@@ -10,19 +10,21 @@
 //! dense index (a lane without a face, a *hole*, has no corners and
 //! contributes nothing); cells by slot with their faces as lanes; edges by
 //! slot (a dead slot is a hole), in rows of four; per vertex slot its corners
-//! and edges in fixed-size slots, the rest in a list, in an order that does
-//! not depend on the layout: corners by face slot, edges by slot.
+//! and edges in fixed-size slots, the rest in a list, in the order in which
+//! the one-thread evaluation adds them up: edges by slot, corners by row and
+//! lane.
 //!
 //! A full layout sorts the live faces by vertex count, then slot (in large
 //! tissues within blocks of slots), and deals them out in that order. After
 //! a rewrite only what it touched moves ([`Topology::build`]): a changed face
 //! leaves its lane, which becomes a hole, and takes a hole of its new count
 //! or a lane of a new group at the end; cells and vertices get their lists
-//! again only where a face or edge of theirs changed. The forces do not
-//! depend on where a face sits (every corner's gradient is computed the same
-//! in any lane, and each vertex adds its corners in face-slot order), so they
-//! are bitwise those of a full layout; the area term is summed in lane order,
-//! so its last bits may differ. A full layout is made again when capacities
+//! again only where a face or edge of theirs changed. Every corner's gradient
+//! is computed the same in any lane, but a vertex adds its corners in the
+//! order of their rows, and the area term is summed in lane order, so after
+//! faces moved the forces and the area term may differ from a full layout's
+//! in their last bits (the volume and line terms do not). A full layout is
+//! made again when capacities
 //! change, when a quarter of the lanes are holes, when the lists' pools
 //! outgrow twice their contents, and when asked ([`Topology::forget`]: at
 //! every checkpoint, so a resumed run continues from the same layout).
@@ -664,9 +666,9 @@ impl Topology {
             }
             self.edge_rows.push(out);
         }
-        // Every vertex's corners in face-slot order, then its edges in slot
-        // order (fixed slots first; the rest into the list, corners before
-        // edges).
+        // Every vertex's corners by row and lane (the order in which pass 4
+        // meets them), then its edges by slot (fixed slots first; the rest
+        // into the list, corners before edges).
         let empty = self.empty_slots();
         self.vert_slots.clear();
         self.vert_slots.resize(nv_cap, empty);
@@ -674,25 +676,19 @@ impl Topology {
         self.vert_count.resize(nv_cap, [0, 0]);
         let mut extra = std::mem::take(&mut self.scratch.extra);
         extra.clear();
-        for &d in &self.face_dense {
-            if d == NONE {
+        for (q, &v) in self.corner_vertex_of.iter().enumerate() {
+            if v == pad {
                 continue;
             }
-            let d = d as usize;
-            let grp = self.groups[d / 4];
-            let (at, n) = self.face_span[d];
-            for k in 0..n as usize {
-                let v = self.corner_pool[at as usize + k];
-                let q = (4 * (grp.row as usize + k) + d % 4) as u32;
-                let slots = &mut self.vert_slots[v as usize].corners;
-                place(
-                    slots,
-                    &mut self.vert_count[v as usize][0],
-                    q,
-                    (v, q),
-                    &mut extra,
-                );
-            }
+            let q = q as u32;
+            let slots = &mut self.vert_slots[v as usize].corners;
+            place(
+                slots,
+                &mut self.vert_count[v as usize][0],
+                q,
+                (v, q),
+                &mut extra,
+            );
         }
         for &(e, a, b) in &self.edge_list {
             if e == NONE {
@@ -890,8 +886,8 @@ impl Topology {
                 self.write_cell(m, c as usize);
             }
         }
-        // Vertices: each touched one's lists again, in face-slot and edge-slot
-        // order.
+        // Vertices: each touched one's lists again, corners by row and lane,
+        // edges by slot.
         w.add_corners.sort_by_key(|&(v, _)| v);
         w.add_edges.sort_by_key(|&(v, _)| v);
         w.verts.sort_unstable();
@@ -925,8 +921,7 @@ impl Topology {
                 ends.push(w.add_edges[ae].1);
                 ae += 1;
             }
-            let face = &self.corner_face;
-            corners.sort_unstable_by_key(|&q| face[q as usize]);
+            corners.sort_unstable();
             corners.dedup();
             ends.sort_unstable_by_key(|&q| q & !TAIL);
             ends.dedup();
@@ -1025,8 +1020,8 @@ mod tests {
 
     /// What a build means, whatever the lanes: per live face slot its loop,
     /// tension, cells and signs; per cell its faces as slots; per edge slot
-    /// its ends; per vertex its corners (as face slot and vertex) and edges
-    /// in summation order; the live vertices. Also checks that the lanes,
+    /// its ends; per vertex its corners (as face slot and vertex, sorted) and
+    /// edges (in summation order); the live vertices. Also checks that the lanes,
     /// rings, rows and holes agree with each other.
     fn canonical(t: &Topology) -> Vec<(&'static str, String)> {
         let pad = t.pad();
@@ -1117,10 +1112,13 @@ mod tests {
                 assert!(slots.edges[ends.len().min(VERTEX_EDGES)..]
                     .iter()
                     .all(|&q| q == zero_edge));
-                let corners: Vec<_> = corners
+                // Summed by row and lane, edges by slot.
+                assert!(corners.is_sorted() && ends.is_sorted_by_key(|&q| q & !TAIL));
+                let mut corners: Vec<_> = corners
                     .iter()
                     .map(|&q| (t.corner_face[q as usize], t.corner_vertex_of[q as usize]))
                     .collect();
+                corners.sort_unstable();
                 (corners, ends)
             })
             .collect();
@@ -1153,8 +1151,9 @@ mod tests {
     /// change log equal a full recomputation; the topology updated from the
     /// change log means what a fresh build means (faces, cells, edges, each
     /// vertex's corners and edges in order), its lanes, rings and holes agree,
-    /// and it gives the forces and the volume and line terms of a fresh build
-    /// bitwise, the area term to rounding; and the semi-implicit step's
+    /// and it gives the volume and line terms of a fresh build bitwise, the
+    /// area term and the forces to rounding, and forces gathered from rows
+    /// bitwise equal to those added up as computed; and the semi-implicit step's
     /// layout (its per-cell corners kept across builds) equals a fresh one.
     #[test]
     fn incremental_layers_and_topology_equal_full_ones_after_random_rewrites() {
@@ -1266,12 +1265,27 @@ mod tests {
                 (ea.area - eb.area).abs() <= 1e-13 * eb.area,
                 "{ea:?} {eb:?}"
             );
-            assert!(fa == fb, "forces after {accepted} rewrites");
+            // Each vertex adds its corners in the order of their rows: the
+            // same forces to rounding.
+            let close = |fa: &[Vec3], fb: &[Vec3]| {
+                let scale = fb.iter().map(|f| f.amax()).fold(1.0, f64::max);
+                fa.iter()
+                    .zip(fb)
+                    .all(|(a, b)| (a - b).amax() <= 1e-13 * scale)
+            };
+            assert!(close(&fa, &fb), "forces after {accepted} rewrites");
+            // Gathered from rows (as on many threads), bitwise those added
+            // up as computed (one thread), in the moved layout.
+            mech.gather_forces = true;
+            let mut fc = fa.clone();
+            assert_eq!(mech.forces(&t, &p, &mut fc), ea);
+            mech.gather_forces = false;
+            assert!(fa == fc, "gathered forces after {accepted} rewrites");
             // The blocked order too.
             let ec = blocked.forces(&t, &p, &mut fa);
             let ed = fresh_blocked.forces(&t, &p, &mut fb);
             assert_eq!((ec.volume, ec.line), (ed.volume, ed.line));
-            assert!(fa == fb, "blocked forces after {accepted} rewrites");
+            assert!(close(&fa, &fb), "blocked forces after {accepted} rewrites");
             lay.update(&t);
             let mut fresh_lay = crate::integrate::semi_implicit::Layout::default();
             fresh_lay.update(&t);

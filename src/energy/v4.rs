@@ -151,6 +151,8 @@ pub trait Lanes: Copy {
     fn scaled_inverse(self, a: Self::R, h: f64) -> Self::R;
     /// The first three columns of four rows: `[x, y, z]` of four points.
     fn transpose(self, rows: [[f64; 4]; 4]) -> [Self::R; 3];
+    /// The inverse: four rows `[x_l, y_l, z_l, 0]`.
+    fn untranspose(self, xyz: [Self::R; 3]) -> [[f64; 4]; 4];
 }
 
 /// Four lanes as a plain array (any CPU).
@@ -194,6 +196,10 @@ impl Lanes for Portable {
     #[inline(always)]
     fn transpose(self, p: [[f64; 4]; 4]) -> [[f64; 4]; 3] {
         std::array::from_fn(|d| [p[0][d], p[1][d], p[2][d], p[3][d]])
+    }
+    #[inline(always)]
+    fn untranspose(self, [x, y, z]: [[f64; 4]; 3]) -> [[f64; 4]; 4] {
+        std::array::from_fn(|l| [x[l], y[l], z[l], 0.0])
     }
 }
 
@@ -253,6 +259,21 @@ mod avx {
                 a._mm256_permute2f128_pd::<0x20>(t0, t2),
                 a._mm256_permute2f128_pd::<0x20>(t1, t3),
                 a._mm256_permute2f128_pd::<0x31>(t0, t2),
+            ]
+        }
+        #[inline(always)]
+        fn untranspose(self, [x, y, z]: [__m256d; 3]) -> [[f64; 4]; 4] {
+            let a = &self.avx;
+            let zero = a._mm256_setzero_pd();
+            let t0 = a._mm256_unpacklo_pd(x, y); // x0 y0 x2 y2
+            let t1 = a._mm256_unpackhi_pd(x, y); // x1 y1 x3 y3
+            let t2 = a._mm256_unpacklo_pd(z, zero); // z0 0 z2 0
+            let t3 = a._mm256_unpackhi_pd(z, zero); // z1 0 z3 0
+            [
+                cast(a._mm256_permute2f128_pd::<0x20>(t0, t2)),
+                cast(a._mm256_permute2f128_pd::<0x20>(t1, t3)),
+                cast(a._mm256_permute2f128_pd::<0x31>(t0, t2)),
+                cast(a._mm256_permute2f128_pd::<0x31>(t1, t3)),
             ]
         }
     }
@@ -358,6 +379,29 @@ impl<S: Lanes> Q4<S> {
             x: L4 { r: x, s },
             y: L4 { r: y, s },
             z: L4 { r: z, s },
+        }
+    }
+
+    /// Add lane `l` to `acc[idx[l]]`, lane by lane in order.
+    #[inline(always)]
+    pub fn scatter_add(self, acc: &mut [V4], idx: &[u32; 4]) {
+        let rows = self.x.s.untranspose([self.x.r, self.y.r, self.z.r]);
+        for l in 0..4 {
+            let a = &mut acc[idx[l] as usize];
+            *a += V4(rows[l]);
+        }
+    }
+
+    /// Add lane `l` at `acc[head[l]]` and subtract it at `acc[tail[l]]`,
+    /// lane by lane in order.
+    #[inline(always)]
+    pub fn scatter_ends(self, acc: &mut [V4], head: &[u32; 4], tail: &[u32; 4]) {
+        let rows = self.x.s.untranspose([self.x.r, self.y.r, self.z.r]);
+        for l in 0..4 {
+            let p = V4(rows[l]);
+            acc[head[l] as usize] += p;
+            let t = &mut acc[tail[l] as usize];
+            *t = *t - p;
         }
     }
 
