@@ -610,24 +610,12 @@ impl Simulation {
                 &mut unused,
             )?;
             // Explicit Euler moved every vertex by dt·F.
-            let (worst, fmax) = st
-                .forces()
-                .unwrap_or_default()
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| {
-                    self.tissue
-                        .mesh
-                        .vertex_alive(crate::mesh::VertexId::from_idx(*i))
-                })
-                .map(|(i, f)| (i, f.norm_squared()))
-                .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
-            // One square root (`norm` is the root of `norm_squared`).
-            let fmax = fmax.sqrt();
+            let fmax = st.explicit().map_or(0.0, Explicit::largest_force);
             self.last_max_force = fmax;
             if fmax * p.dt > MAX_STEP_DISPLACEMENT {
+                let worst = st.explicit().map(Explicit::largest_force_vertex);
                 return Err(SimError::Exploding {
-                    vertex: crate::mesh::VertexId::from_idx(worst),
+                    vertex: worst.unwrap_or(crate::mesh::VertexId::from_idx(0)),
                     displacement: fmax * p.dt,
                     time,
                 });

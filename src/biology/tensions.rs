@@ -95,8 +95,10 @@ pub fn update_tensions<R: Rng + ?Sized>(
         // No fluctuations anywhere: every tension relaxes deterministically
         // and no random number is drawn (the stream then serves the other
         // random events alone, whatever the topology).
-        for e in mesh.edges() {
-            let g = &mut edge_tension[e.idx()];
+        // Every slot, dead ones too (a slot's tension is set anew when an
+        // edge takes it): one branch-free loop.
+        let _ = mesh;
+        for g in edge_tension.iter_mut() {
             *g = (g0 + (*g - g0) * decay).max(0.0);
         }
         return;

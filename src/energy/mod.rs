@@ -208,6 +208,9 @@ pub(crate) struct Buffers {
     /// (`Out::Scatter`; as many as the largest face has corners).
     group_rows: Vec<P4>,
     pub(crate) volume: Vec<f64>,
+    /// Per cell slot (and the exterior after the last): three times its
+    /// volume, summed by pass 1 on one thread.
+    cell_sum: Vec<f64>,
     pub(crate) pressure: Vec<f64>,
     /// Per edge row: `γ_e (r_head − r_tail) / L_e`, lane by lane
     /// (`Out::Rows` only).
@@ -246,6 +249,7 @@ impl Buffers {
         self.volume.resize(ncell, 0.0);
         self.pressure.clear();
         self.pressure.resize(topo.exterior() as usize + 1, 0.0);
+        self.cell_sum.resize(topo.exterior() as usize + 1, 0.0);
         let rows = topo.edge_rows.len();
         self.edge_len.resize(4 * rows, 0.0);
         self.origin_parts
@@ -358,12 +362,30 @@ impl Mechanics {
         same.then(|| self.buf.area[d])
     }
 
+    /// The number of vertices of face `f` in the flattened topology, if it
+    /// was flattened from the mesh `m` as it is (no topological change since).
+    pub fn face_len(&self, m: &crate::mesh::Mesh, f: crate::mesh::FaceId) -> Option<usize> {
+        let (lineage, version, ..) = self.topo.key?;
+        if (lineage, version) != (m.lineage(), m.topology_version()) {
+            return None;
+        }
+        let d = *self.topo.face_dense.get(f.idx())?;
+        (d != NONE).then(|| self.topo.groups[d as usize / 4].n as usize)
+    }
+
     /// The edges shorter than `below` at the last evaluation, in ascending slot order.
     pub fn edges_shorter_than(&self, below: f64, out: &mut Vec<crate::mesh::EdgeId>) {
         out.clear();
-        for (&l, &(e, ..)) in self.buf.edge_len.iter().zip(&self.topo.edge_list) {
-            if l < below && e != NONE {
-                out.push(crate::mesh::EdgeId(e));
+        let (len, list) = (&self.buf.edge_len, &self.topo.edge_list);
+        let n = len.len().min(list.len());
+        // Four at a time, one branch for the four (nearly every edge is long).
+        for (i, four) in len[..n].chunks(4).enumerate() {
+            if four.iter().fold(false, |a, &l| a | (l < below)) {
+                for (&l, &(e, ..)) in four.iter().zip(&list[4 * i..]) {
+                    if l < below && e != NONE {
+                        out.push(crate::mesh::EdgeId(e));
+                    }
+                }
             }
         }
     }
@@ -438,14 +460,44 @@ impl Mechanics {
         let chunks = &topo.group_chunks;
         let face_bounds = &topo.chunk_faces;
         let row_bounds = &topo.chunk_rows;
-        // Pass 1: face centres, vector areas and volume shares.
-        {
+        // Pass 1: face centres, vector areas and volume shares (on one
+        // thread added into the cells' sums at once, in lane order; on many
+        // stored, for pass 2 to gather in the same order).
+        let sum_cells = !par && !self.gather_forces;
+        if sum_cells {
+            buf.cell_sum.fill(0.0);
+            let (fv, gc, ga) = (
+                &mut buf.face_vol[..],
+                &mut buf.group_centre[..],
+                &mut buf.group_vec_area[..],
+            );
+            let sum = &mut buf.cell_sum[..];
+            let chunks_at = ChunksAt::new(fv, face_bounds)
+                .zip(gc.chunks_mut(GROUP_CHUNK))
+                .zip(ga.chunks_mut(GROUP_CHUNK))
+                .enumerate();
+            for (ch, ((fv, gc), ga)) in chunks_at {
+                let mut out = GeometryOut {
+                    g0: chunks[ch],
+                    face_vol: fv,
+                    group_centre: gc,
+                    group_vec_area: ga,
+                    cells: Some(CellSums {
+                        face_cells: &topo.face_cells,
+                        face_signs: &topo.face_signs,
+                        sum: &mut *sum,
+                    }),
+                };
+                geometry_chunk(&faces, &mut out)
+            }
+        } else {
             let run = |(ch, ((fv, gc), ga)): GeometryJob<'_>| {
                 let mut out = GeometryOut {
                     g0: chunks[ch],
                     face_vol: fv,
                     group_centre: gc,
                     group_vec_area: ga,
+                    cells: None,
                 };
                 geometry_chunk(&faces, &mut out)
             };
@@ -478,6 +530,7 @@ impl Mechanics {
                 cell_sign: &topo.cell_sign,
                 cell_ref: &topo.cell_ref,
                 face_vol: &buf.face_vol,
+                summed: sum_cells.then_some(&buf.cell_sum[..]),
                 target: &t.target_volume,
                 kappa: p.kappa_v,
             };
@@ -761,7 +814,17 @@ simd_fn! {
             out.group_centre[i] = c.get();
             out.group_vec_area[i] = vec_area.get();
             let vol = (c - origin).dot(vec_area).get();
-            out.face_vol[4 * i..4 * i + 4].copy_from_slice(&vol);
+            match &mut out.cells {
+                Some(cs) => {
+                    for (l, &v) in vol.iter().enumerate() {
+                        let f = 4 * (out.g0 + i) + l;
+                        let ([c0, c1], [s0, s1]) = (cs.face_cells[f], cs.face_signs[f]);
+                        cs.sum[c0 as usize] += s0 * v;
+                        cs.sum[c1 as usize] += s1 * v;
+                    }
+                }
+                None => out.face_vol[4 * i..4 * i + 4].copy_from_slice(&vol),
+            }
         }
     }
 }
@@ -838,11 +901,13 @@ fn edge_rows<S: Lanes, const M: u8>(
     for (r, (row, ln)) in rows.iter().zip(len.chunks_mut(4)).enumerate() {
         let [tail, head, slot] = row;
         let d = Q4::gather(s, pos, head) - Q4::gather(s, pos, tail);
-        let l = d.dot(d).sqrt();
+        let dd = d.dot(d);
+        let l = dd.sqrt();
         let at = |l: usize| tension[slot[l] as usize];
         let gamma = L4::new(s, [at(0), at(1), at(2), at(3)]);
         if M != ENERGY {
-            let p = d.scale(gamma * l.scaled_inverse(1.0));
+            // 1/L as L/L², the root and the division side by side.
+            let p = d.scale(gamma * (l * dd.scaled_inverse(1.0)));
             if M == SCATTER {
                 p.scatter_ends(acc, head, tail);
             } else {
@@ -986,10 +1051,12 @@ fn corner_group<S: Lanes, const M: u8>(
     for (k, r) in ring[1..].iter().enumerate() {
         let b = Q4::gather(s, pos, r) - c;
         let t = a.cross(b);
-        let tn = t.dot(t).sqrt();
+        let tt = t.dot(t);
+        let tn = tt.sqrt();
         area += tn;
         if M != ENERGY {
-            let m = t.scale(face.gamma * tn.scaled_inverse(0.5)) + cob;
+            // 1/|t| as |t|/|t|², the root and the division side by side.
+            let m = t.scale(face.gamma * (tn * tt.scaled_inverse(0.5))) + cob;
             let mine = b.cross(m);
             let next = m.cross(a);
             if k == 0 {
@@ -1039,10 +1106,20 @@ struct FaceCtx<'a> {
 /// The outputs of pass 1 for the lane groups from `g0` (of one chunk).
 struct GeometryOut<'a> {
     g0: usize,
-    /// Per face: `(c − o)·a_f`, three times its share of a cell's volume.
+    /// Per face: `(c − o)·a_f`, three times its share of a cell's volume
+    /// (unless `cells`).
     face_vol: &'a mut [f64],
     group_centre: &'a mut [P4],
     group_vec_area: &'a mut [P4],
+    /// On one thread: each face's `(c − o)·a_f` added, with its sign, into
+    /// its two cells' sums (by cell slot, the exterior's after the last).
+    cells: Option<CellSums<'a>>,
+}
+
+struct CellSums<'a> {
+    face_cells: &'a [[u32; 2]],
+    face_signs: &'a [[f64; 2]],
+    sum: &'a mut [f64],
 }
 
 struct CornerCtx<'a> {
@@ -1060,6 +1137,8 @@ struct CellCtx<'a> {
     cell_sign: &'a [f64],
     cell_ref: &'a [u32],
     face_vol: &'a [f64],
+    /// The sums of pass 1 on one thread (`None`: summed here from `face_vol`).
+    summed: Option<&'a [f64]>,
     target: &'a [f64],
     kappa: f64,
 }
@@ -1075,11 +1154,18 @@ impl CellCtx<'_> {
                 pr[i] = 0.0;
                 continue;
             }
-            let mut v = 0.0;
-            let (at, n) = self.cell_span[c];
-            for k in at as usize..(at + n) as usize {
-                v += self.cell_sign[k] * self.face_vol[self.cell_face[k] as usize];
-            }
+            // The faces in lane order, as pass 1 adds them on one thread.
+            let mut v = match self.summed {
+                Some(sum) => sum[c],
+                None => {
+                    let mut v = 0.0;
+                    let (at, n) = self.cell_span[c];
+                    for k in at as usize..(at + n) as usize {
+                        v += self.cell_sign[k] * self.face_vol[self.cell_face[k] as usize];
+                    }
+                    v
+                }
+            };
             v /= 3.0;
             vol[i] = v;
             let d = v - self.target[c];
@@ -1458,6 +1544,7 @@ mod tests {
         };
         assert!(bits(&fa) == bits(&fb));
         assert!(fa.iter().any(|f| f.norm() > 0.0));
+        assert!(a.cell_volumes() == b.cell_volumes());
         assert_eq!(a.energy(&t, &p), ea);
     }
 }

@@ -107,6 +107,8 @@ struct PrepareScratch {
     /// Per cell slot: its faces (slot and Σ) in `cell_pool`, start and length.
     cell_span: Vec<(u32, u32)>,
     cell_pool: Vec<(u32, f64)>,
+    /// One cell's faces as lanes and Σ, sorted by lane (`write_cell`).
+    cell_lanes: Vec<(u32, f64)>,
     /// Live corners and cell faces at the last full read (the pools are read
     /// again in full when they outgrow twice that).
     corners: usize,
@@ -210,7 +212,7 @@ pub(crate) struct Topology {
     /// What it was built for: the mesh's lineage and topology version, the
     /// tissue's layer version (the face classes) and the parameters (the
     /// tensions).
-    key: Option<(u64, u64, u64, EnergyParams)>,
+    pub(crate) key: Option<(u64, u64, u64, EnergyParams)>,
     /// The vertex, edge, face and cell capacities of the layout.
     caps: [usize; 4],
     /// Room for growth kept by a full layout: the pad vertex (the holes'
@@ -730,21 +732,26 @@ impl Topology {
         let (at, n) = self.scratch.cell_span[c];
         let faces = &self.scratch.cell_pool[at as usize..(at + n) as usize];
         self.live[1] += n as usize;
+        // In lane order, the order in which pass 1 adds a cell's faces on
+        // one thread.
         let dense = &self.face_dense;
+        let lanes = &mut self.scratch.cell_lanes;
+        lanes.clear();
+        lanes.extend(faces.iter().map(|&(f, s)| (dense[f as usize], s)));
+        lanes.sort_unstable_by_key(|&(d, _)| d);
         let (old, len) = self.cell_span[c];
         if n <= len {
             // In place (the span's tail is left unused).
             let at = old as usize;
-            for (k, &(f, s)) in faces.iter().enumerate() {
-                self.cell_face[at + k] = dense[f as usize];
+            for (k, &(d, s)) in lanes.iter().enumerate() {
+                self.cell_face[at + k] = d;
                 self.cell_sign[at + k] = s;
             }
             self.cell_span[c] = (old, n);
         } else {
             self.cell_span[c] = (self.cell_face.len() as u32, n);
-            self.cell_face
-                .extend(faces.iter().map(|&(f, _)| dense[f as usize]));
-            self.cell_sign.extend(faces.iter().map(|&(_, s)| s));
+            self.cell_face.extend(lanes.iter().map(|&(d, _)| d));
+            self.cell_sign.extend(lanes.iter().map(|&(_, s)| s));
         }
         self.cell_ref[c] = 0;
     }
@@ -1087,8 +1094,15 @@ mod tests {
         let cells: Vec<_> = (0..t.cell_span.len())
             .map(|c| {
                 let (fs, ss) = t.cell_faces(c);
-                let fs: Vec<u32> = fs.iter().map(|&d| t.lane_slot[d as usize]).collect();
-                (t.cell_ref[c], fs, ss.to_vec())
+                // Summed in lane order.
+                assert!(fs.is_sorted(), "cell {c}'s faces");
+                let mut fs: Vec<(u32, u64)> = fs
+                    .iter()
+                    .zip(ss)
+                    .map(|(&d, s)| (t.lane_slot[d as usize], s.to_bits()))
+                    .collect();
+                fs.sort_unstable();
+                (t.cell_ref[c], fs)
             })
             .collect();
         for (r, row) in t.edge_rows.iter().enumerate() {
@@ -1151,9 +1165,10 @@ mod tests {
     /// change log equal a full recomputation; the topology updated from the
     /// change log means what a fresh build means (faces, cells, edges, each
     /// vertex's corners and edges in order), its lanes, rings and holes agree,
-    /// and it gives the volume and line terms of a fresh build bitwise, the
-    /// area term and the forces to rounding, and forces gathered from rows
-    /// bitwise equal to those added up as computed; and the semi-implicit step's
+    /// and it gives the line term of a fresh build bitwise, the area and
+    /// volume terms and the forces to rounding, and forces and volumes
+    /// gathered from rows bitwise equal to those added up as computed; and
+    /// the semi-implicit step's
     /// layout (its per-cell corners kept across builds) equals a fresh one.
     #[test]
     fn incremental_layers_and_topology_equal_full_ones_after_random_rewrites() {
@@ -1260,11 +1275,10 @@ mod tests {
             let mut fb = fa.clone();
             let ea = mech.forces(&t, &p, &mut fa);
             let eb = fresh.forces(&t, &p, &mut fb);
-            assert_eq!((ea.volume, ea.line), (eb.volume, eb.line));
-            assert!(
-                (ea.area - eb.area).abs() <= 1e-13 * eb.area,
-                "{ea:?} {eb:?}"
-            );
+            assert_eq!(ea.line, eb.line);
+            for (x, y) in [(ea.area, eb.area), (ea.volume, eb.volume)] {
+                assert!((x - y).abs() <= 1e-13 * y.abs().max(1.0), "{ea:?} {eb:?}");
+            }
             // Each vertex adds its corners in the order of their rows: the
             // same forces to rounding.
             let close = |fa: &[Vec3], fb: &[Vec3]| {
@@ -1276,15 +1290,17 @@ mod tests {
             assert!(close(&fa, &fb), "forces after {accepted} rewrites");
             // Gathered from rows (as on many threads), bitwise those added
             // up as computed (one thread), in the moved layout.
+            let volumes = mech.cell_volumes().to_vec();
             mech.gather_forces = true;
             let mut fc = fa.clone();
             assert_eq!(mech.forces(&t, &p, &mut fc), ea);
             mech.gather_forces = false;
             assert!(fa == fc, "gathered forces after {accepted} rewrites");
+            assert!(volumes == mech.cell_volumes(), "gathered volumes");
             // The blocked order too.
             let ec = blocked.forces(&t, &p, &mut fa);
             let ed = fresh_blocked.forces(&t, &p, &mut fb);
-            assert_eq!((ec.volume, ec.line), (ed.volume, ed.line));
+            assert_eq!(ec.line, ed.line);
             assert!(close(&fa, &fb), "blocked forces after {accepted} rewrites");
             lay.update(&t);
             let mut fresh_lay = crate::integrate::semi_implicit::Layout::default();

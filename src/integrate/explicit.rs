@@ -13,6 +13,8 @@ pub enum StepError {
 #[derive(Clone, Debug, Default)]
 pub struct Explicit {
     forces: Vec<Vec3>,
+    /// The squared norm of the largest force of the last step.
+    largest: f64,
 }
 
 impl Explicit {
@@ -23,6 +25,21 @@ impl Explicit {
     /// The forces of the last step (by vertex slot).
     pub fn forces(&self) -> &[Vec3] {
         &self.forces
+    }
+
+    /// The norm of the largest force of the last step.
+    pub fn largest_force(&self) -> f64 {
+        self.largest.sqrt()
+    }
+
+    /// The vertex slot with the largest force of the last step (the first
+    /// of equals).
+    pub fn largest_force_vertex(&self) -> VertexId {
+        let i = self
+            .forces
+            .iter()
+            .position(|f| f.norm_squared() == self.largest);
+        VertexId::from_idx(i.unwrap_or(0))
     }
 
     /// One step of length `dt` (friction `η = 1`). Returns the energy at the
@@ -39,11 +56,18 @@ impl Explicit {
         self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
         let terms = mech.forces(t, p, &mut self.forces);
         // A component is finite iff it times 0 is 0 (inf·0 and NaN·0 are
-        // NaN): one branch-free test over all forces, then the update.
-        let mut probe = 0.0;
-        for f in &self.forces {
-            probe += f.x * 0.0 + f.y * 0.0 + f.z * 0.0;
+        // NaN): one branch-free test over all forces, with the largest
+        // (dead slots have no force), then the update.
+        // (Four vertices side by side: four independent sums and maxima.)
+        let (mut probe, mut largest) = ([0.0; 4], [0.0f64; 4]);
+        for four in self.forces.chunks(4) {
+            for (k, f) in four.iter().enumerate() {
+                probe[k] += f.x * 0.0 + f.y * 0.0 + f.z * 0.0;
+                largest[k] = largest[k].max(f.norm_squared());
+            }
         }
+        let probe = probe.iter().sum::<f64>();
+        self.largest = largest.iter().fold(0.0, |a, &b| a.max(b));
         if probe != 0.0 {
             let bad = self
                 .forces

@@ -110,6 +110,14 @@ impl Stepper {
         }
     }
 
+    /// The explicit stepper (`None` for the semi-implicit ones).
+    pub fn explicit(&self) -> Option<&Explicit> {
+        match self {
+            Stepper::Explicit(s) => Some(s),
+            Stepper::SemiImplicit(_) | Stepper::Controlled(_) => None,
+        }
+    }
+
     /// Counters and timings of the semi-implicit stepper.
     pub fn stats(&self) -> Option<&SolverStats> {
         match self {

@@ -306,13 +306,14 @@ impl Rearranger {
             self.short.dedup();
         }
         self.triangles.clear();
+        let m = &tissue.mesh;
+        // (The face sizes of the flattened topology, which is the mesh's:
+        // flat arrays rather than each face's list.)
+        let len = |f| mech.face_len(m, f).unwrap_or_else(|| m.face_edges(f).len());
         for &e in &self.short {
-            if tissue.mesh.edge_alive(e) {
-                for &f in tissue.mesh.edge_faces(e) {
-                    if tissue.mesh.face_edges(f).len() == 3 {
-                        self.triangles.push(f);
-                    }
-                }
+            if m.edge_alive(e) {
+                self.triangles
+                    .extend(m.edge_faces(e).iter().filter(|&&f| len(f) == 3));
             }
         }
         self.triangles.sort_unstable();
