@@ -906,8 +906,8 @@ fn edge_rows<S: Lanes, const M: u8>(
         let at = |l: usize| tension[slot[l] as usize];
         let gamma = L4::new(s, [at(0), at(1), at(2), at(3)]);
         if M != ENERGY {
-            // 1/L as L/L², the root and the division side by side.
-            let p = d.scale(gamma * (l * dd.scaled_inverse(1.0)));
+            // γ/L as L·(γ/L²): the root and the division side by side.
+            let p = d.scale(l * dd.scaled_inverse(gamma));
             if M == SCATTER {
                 p.scatter_ends(acc, head, tail);
             } else {
@@ -1041,6 +1041,7 @@ fn corner_group<S: Lanes, const M: u8>(
     let n = ring.len() - 1;
     let c = face.c;
     let cob = face.co.scale(face.bf * L4::splat(s, 1.0 / 6.0));
+    let half_gamma = face.gamma * L4::splat(s, 0.5);
     let mut a = Q4::gather(s, pos, &ring[0]) - c;
     let mut carry = Q4::zero(s);
     let mut first = Q4::zero(s);
@@ -1055,8 +1056,8 @@ fn corner_group<S: Lanes, const M: u8>(
         let tn = tt.sqrt();
         area += tn;
         if M != ENERGY {
-            // 1/|t| as |t|/|t|², the root and the division side by side.
-            let m = t.scale(face.gamma * (tn * tt.scaled_inverse(0.5))) + cob;
+            // Γ/(2|t|) as |t|·(Γ/2)/|t|²: the root and the division side by side.
+            let m = t.scale(tn * tt.scaled_inverse(half_gamma)) + cob;
             let mine = b.cross(m);
             let next = m.cross(a);
             if k == 0 {

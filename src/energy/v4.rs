@@ -148,7 +148,7 @@ pub trait Lanes: Copy {
     fn mul(self, a: Self::R, b: Self::R) -> Self::R;
     fn sqrt(self, a: Self::R) -> Self::R;
     /// `h / a` in lanes where `a > 0`, else 0.
-    fn scaled_inverse(self, a: Self::R, h: f64) -> Self::R;
+    fn scaled_inverse(self, a: Self::R, h: Self::R) -> Self::R;
     /// The first three columns of four rows: `[x, y, z]` of four points.
     fn transpose(self, rows: [[f64; 4]; 4]) -> [Self::R; 3];
     /// The inverse: four rows `[x_l, y_l, z_l, 0]`.
@@ -190,8 +190,8 @@ impl Lanes for Portable {
         a.map(f64::sqrt)
     }
     #[inline(always)]
-    fn scaled_inverse(self, a: [f64; 4], h: f64) -> [f64; 4] {
-        a.map(|x| if x > 0.0 { h / x } else { 0.0 })
+    fn scaled_inverse(self, a: [f64; 4], h: [f64; 4]) -> [f64; 4] {
+        std::array::from_fn(|l| if a[l] > 0.0 { h[l] / a[l] } else { 0.0 })
     }
     #[inline(always)]
     fn transpose(self, p: [[f64; 4]; 4]) -> [[f64; 4]; 3] {
@@ -240,8 +240,8 @@ mod avx {
             self.avx._mm256_sqrt_pd(a)
         }
         #[inline(always)]
-        fn scaled_inverse(self, a: __m256d, h: f64) -> __m256d {
-            let q = self.avx._mm256_div_pd(self.avx._mm256_set1_pd(h), a);
+        fn scaled_inverse(self, a: __m256d, h: __m256d) -> __m256d {
+            let q = self.avx._mm256_div_pd(h, a);
             let positive = self
                 .avx
                 ._mm256_cmp_pd::<_CMP_GT_OQ>(a, self.avx._mm256_setzero_pd());
@@ -312,9 +312,9 @@ impl<S: Lanes> L4<S> {
     }
     /// `h / x` in lanes where `x > 0`, else 0.
     #[inline(always)]
-    pub fn scaled_inverse(self, h: f64) -> Self {
+    pub fn scaled_inverse(self, h: L4<S>) -> Self {
         L4 {
-            r: self.s.scaled_inverse(self.r, h),
+            r: self.s.scaled_inverse(self.r, h.r),
             s: self.s,
         }
     }
