@@ -1501,21 +1501,31 @@ mod tests {
         let t = generated(1000, 6);
         assert!(t.mesh.n_faces() >= PAR_MIN_FACES);
         let p = EnergyParams::default();
-        let mut a = Mechanics::new();
-        let mut b = Mechanics::new();
-        b.parallel = true;
-        a.prepare(&t, &p);
-        b.prepare(&t, &p);
-        let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
-        let mut fb = fa.clone();
-        let ea = a.forces(&t, &p, &mut fa);
+        let (_, ea, fa) = forces_of(&t, &p, |m, f| m.forces(&t, &p, f));
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(2)
             .build()
             .unwrap();
-        let eb = pool.install(|| b.forces(&t, &p, &mut fb));
+        let (_, eb, fb) = forces_of(&t, &p, |m, f| {
+            m.parallel = true;
+            pool.install(|| m.forces(&t, &p, f))
+        });
         assert_eq!(ea, eb);
         assert_eq!(fa, fb);
+    }
+
+    /// A fresh `Mechanics` prepared for `t`, and the energy and forces that
+    /// `eval` has it compute.
+    fn forces_of(
+        t: &Tissue,
+        p: &EnergyParams,
+        eval: impl FnOnce(&mut Mechanics, &mut [Vec3]) -> EnergyTerms,
+    ) -> (Mechanics, EnergyTerms, Vec<Vec3>) {
+        let mut m = Mechanics::new();
+        m.prepare(t, p);
+        let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
+        let e = eval(&mut m, &mut f);
+        (m, e, f)
     }
 
     /// One thread adds every pull and corner gradient into its vertex as
@@ -1527,15 +1537,11 @@ mod tests {
         let mut t = generated(300, 5);
         crate::testkit::perturb(&mut t, 0.05, 2);
         let p = EnergyParams::default();
-        let mut a = Mechanics::new();
-        let mut b = Mechanics::new();
-        b.gather_forces = true;
-        a.prepare(&t, &p);
-        b.prepare(&t, &p);
-        let mut fa = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
-        let mut fb = fa.clone();
-        let ea = a.forces(&t, &p, &mut fa);
-        let eb = b.forces(&t, &p, &mut fb);
+        let (mut a, ea, fa) = forces_of(&t, &p, |m, f| m.forces(&t, &p, f));
+        let (b, eb, fb) = forces_of(&t, &p, |m, f| {
+            m.gather_forces = true;
+            m.forces(&t, &p, f)
+        });
         assert!(b.buf.grad.len() > 1 && a.buf.grad.is_empty());
         assert_eq!(ea, eb);
         let bits = |f: &[Vec3]| {
