@@ -58,16 +58,8 @@ impl Explicit {
         // A component is finite iff it times 0 is 0 (inf·0 and NaN·0 are
         // NaN): one branch-free test over all forces, with the largest
         // (dead slots have no force), then the update.
-        // (Four vertices side by side: four independent sums and maxima.)
-        let (mut probe, mut largest) = ([0.0; 4], [0.0f64; 4]);
-        for four in self.forces.chunks(4) {
-            for (k, f) in four.iter().enumerate() {
-                probe[k] += f.x * 0.0 + f.y * 0.0 + f.z * 0.0;
-                largest[k] = largest[k].max(f.norm_squared());
-            }
-        }
-        let probe = probe.iter().sum::<f64>();
-        self.largest = largest.iter().fold(0.0, |a, &b| a.max(b));
+        let (probe, largest) = probe_forces(&self.forces);
+        self.largest = largest;
         if probe != 0.0 {
             let bad = self
                 .forces
@@ -80,11 +72,35 @@ impl Explicit {
                 time: t.time,
             });
         }
-        for (r, f) in t.mesh.positions_mut().iter_mut().zip(&self.forces) {
-            *r += dt * f;
-        }
+        move_by(t.mesh.positions_mut(), &self.forces, dt);
         t.time += dt;
         Ok(terms)
+    }
+}
+
+// The two passes over all forces, compiled for the CPU's best registers too
+// (the same bits: no operation changes).
+crate::energy::v4::simd_fn! {
+    /// The sum of every force component times 0, and the largest squared
+    /// norm; four vertices side by side (four independent sums and maxima).
+    fn probe_forces<S>(_s, forces: &[Vec3]) -> (f64, f64) {
+        let (mut probe, mut largest) = ([0.0; 4], [0.0f64; 4]);
+        for four in forces.chunks(4) {
+            for (k, f) in four.iter().enumerate() {
+                probe[k] += f.x * 0.0 + f.y * 0.0 + f.z * 0.0;
+                largest[k] = largest[k].max(f.norm_squared());
+            }
+        }
+        (probe.iter().sum(), largest.iter().fold(0.0, |a, &b| a.max(b)))
+    }
+}
+
+crate::energy::v4::simd_fn! {
+    /// `r ← r + dt F`, vertex by vertex.
+    fn move_by<S>(_s, pos: &mut [Vec3], forces: &[Vec3], dt: f64) {
+        for (r, f) in pos.iter_mut().zip(forces) {
+            *r += dt * f;
+        }
     }
 }
 
