@@ -50,7 +50,9 @@
 //!
 //! 1. per lane group: centres, vector areas and each face's volume share
 //!    `(c − o)·a_f`;
-//! 2. per cell: volume (sum of its faces' shares) and pressure;
+//! 2. per cell: volume (sum of its faces' shares, in lane order; on one
+//!    thread pass 1 adds each share into its cells' sums as it goes) and
+//!    pressure;
 //! 3. per row of four edges: length and pull `γ_e (r_head − r_tail)/L_e`;
 //! 4. per lane group: areas and, for forces, each corner's gradient of the
 //!    area and volume terms, the face's shared part included

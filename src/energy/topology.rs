@@ -10,9 +10,10 @@
 //! dense index (a lane without a face, a *hole*, has no corners and
 //! contributes nothing); cells by slot with their faces as lanes; edges by
 //! slot (a dead slot is a hole), in rows of four; per vertex slot its corners
-//! and edges in fixed-size slots, the rest in a list, in the order in which
-//! the one-thread evaluation adds them up: edges by slot, corners by row and
-//! lane.
+//! and edges in fixed-size slots, the rest in a list. Cells' faces and
+//! vertices' lists are in the order in which the one-thread evaluation adds
+//! them up: a cell's faces by lane, a vertex's edges by slot and then its
+//! corners by row and lane.
 //!
 //! A full layout sorts the live faces by vertex count, then slot (in large
 //! tissues within blocks of slots), and deals them out in that order. After
@@ -20,14 +21,15 @@
 //! leaves its lane, which becomes a hole, and takes a hole of its new count
 //! or a lane of a new group at the end; cells and vertices get their lists
 //! again only where a face or edge of theirs changed. Every corner's gradient
-//! is computed the same in any lane, but a vertex adds its corners in the
-//! order of their rows, and the area term is summed in lane order, so after
-//! faces moved the forces and the area term may differ from a full layout's
-//! in their last bits (the volume and line terms do not). A full layout is
-//! made again when capacities
-//! change, when a quarter of the lanes are holes, when the lists' pools
-//! outgrow twice their contents, and when asked ([`Topology::forget`]: at
-//! every checkpoint, so a resumed run continues from the same layout).
+//! and face share is computed the same in any lane, but a vertex adds its
+//! corners in the order of their rows, a cell its faces in lane order, and
+//! the area term is summed in lane order, so after faces moved the forces,
+//! the volumes and the area term may differ from a full layout's in their
+//! last bits (the line term does not). A full layout is made again when
+//! capacities change, when a quarter of the lanes are holes, when the lists'
+//! pools outgrow twice their contents, and when asked ([`Topology::forget`]:
+//! at every checkpoint, so a resumed run continues from the same layout and
+//! adds in the same order).
 
 use super::EnergyParams;
 use crate::mesh::FaceId;
