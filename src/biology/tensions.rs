@@ -97,7 +97,6 @@ pub fn update_tensions<R: Rng + ?Sized>(
         // random events alone, whatever the topology).
         // Every slot, dead ones too (a slot's tension is set anew when an
         // edge takes it): one branch-free loop.
-        let _ = mesh;
         for g in edge_tension.iter_mut() {
             *g = (g0 + (*g - g0) * decay).max(0.0);
         }
