@@ -600,6 +600,9 @@ impl Simulation {
             self.last_max_force = f64::NAN;
             self.implicit_step(p)?
         } else {
+            // The sweep's candidates (`Rearranger::sweep`), listed by the
+            // force evaluation as it measures the edges.
+            self.mech.find_short_edges(2.0 * p.rearrangement.l_th);
             let st = stepper_for(&mut self.stepper.0, p);
             let mut unused = ControllerState::default();
             let (terms, _) = st.step(

@@ -218,6 +218,12 @@ pub(crate) struct Buffers {
     /// (`Out::Rows` only).
     edge_pull: Vec<P4>,
     edge_len: Vec<f64>,
+    /// The threshold of [`Mechanics::find_short_edges`] (NaN: none), and the
+    /// one the edges in `short` (dense, ascending) were found below at the
+    /// last evaluation (NaN: none were looked for).
+    short_below: f64,
+    short_found: f64,
+    short: Vec<u32>,
     /// Per chunk of a pass: its part of a sum (the origin, the volume, line
     /// and area terms), added in chunk order afterwards.
     origin_parts: Vec<V4>,
@@ -375,9 +381,26 @@ impl Mechanics {
         (d != NONE).then(|| self.topo.groups[d as usize / 4].n as usize)
     }
 
+    /// Have the one-thread evaluations list the edges shorter than `below`
+    /// as they measure them, for [`Mechanics::edges_shorter_than`] with
+    /// the same threshold (a cache: the same answer either way).
+    pub fn find_short_edges(&mut self, below: f64) {
+        self.buf.short_below = below;
+    }
+
     /// The edges shorter than `below` at the last evaluation, in ascending slot order.
     pub fn edges_shorter_than(&self, below: f64, out: &mut Vec<crate::mesh::EdgeId>) {
         out.clear();
+        let list = &self.topo.edge_list;
+        if below == self.buf.short_found {
+            for &e in &self.buf.short {
+                match list.get(e as usize) {
+                    Some(&(e, ..)) if e != NONE => out.push(crate::mesh::EdgeId(e)),
+                    _ => {}
+                }
+            }
+            return;
+        }
         let (len, list) = (&self.buf.edge_len, &self.topo.edge_list);
         let n = len.len().min(list.len());
         // Four at a time, one branch for the four (nearly every edge is long).
@@ -418,6 +441,7 @@ impl Mechanics {
     fn evaluate(&mut self, t: &Tissue, p: &EnergyParams, out: Out) -> EnergyTerms {
         let par = self.par();
         debug_assert!(!(par && out == Out::Scatter));
+        self.buf.short_found = f64::NAN;
         let topo = &self.topo;
         let buf = &mut self.buf;
         // The positions copied into the padded buffer, and the origin: the
@@ -566,9 +590,17 @@ impl Mechanics {
                 Out::Scatter => {
                     let acc = &mut buf.acc[..];
                     let chunks = buf.edge_len.chunks_mut(CHUNK);
+                    buf.short.clear();
+                    buf.short_found = buf.short_below;
                     for (ch, (len, part)) in chunks.zip(&mut buf.edge_parts).enumerate() {
                         let r = chunk_rows(ch);
-                        *part = edge_chunk(r, tension, pos, len, EdgeOut::Scatter(&mut *acc));
+                        let short = ShortEdges {
+                            below: buf.short_below,
+                            first: (ch * CHUNK) as u32,
+                            list: &mut buf.short,
+                        };
+                        *part =
+                            edge_chunk(r, tension, pos, len, EdgeOut::Scatter(&mut *acc, short));
                     }
                     in_order_sum(&buf.edge_parts)
                 }
@@ -871,10 +903,18 @@ simd_fn! {
         len: &mut [f64],
         out: EdgeOut<'_>,
     ) -> f64 {
+        let mut none = Vec::new();
+        let mut no = ShortEdges { below: f64::NAN, first: 0, list: &mut none };
         match out {
-            EdgeOut::Energy => edge_rows::<S, ENERGY>(s, rows, tension, pos, len, &mut [], &mut []),
-            EdgeOut::Scatter(acc) => edge_rows::<S, SCATTER>(s, rows, tension, pos, len, &mut [], acc),
-            EdgeOut::Rows(pull) => edge_rows::<S, ROWS>(s, rows, tension, pos, len, pull, &mut []),
+            EdgeOut::Energy => {
+                edge_rows::<S, ENERGY>(s, rows, tension, pos, len, &mut [], &mut [], &mut no)
+            }
+            EdgeOut::Scatter(acc, mut short) => {
+                edge_rows::<S, SCATTER>(s, rows, tension, pos, len, &mut [], acc, &mut short)
+            }
+            EdgeOut::Rows(pull) => {
+                edge_rows::<S, ROWS>(s, rows, tension, pos, len, pull, &mut [], &mut no)
+            }
         }
     }
 }
@@ -882,7 +922,8 @@ simd_fn! {
 /// Where pass 3 puts the edges' pulls (`Out`).
 enum EdgeOut<'a> {
     Energy,
-    Scatter(&'a mut [V4]),
+    /// With the short edges found on the way.
+    Scatter(&'a mut [V4], ShortEdges<'a>),
     Rows(&'a mut [P4]),
 }
 
@@ -890,6 +931,7 @@ enum EdgeOut<'a> {
 /// edge's pull into `acc`, added at its head and subtracted at its tail,
 /// edge by edge) or `ROWS` (into `pull`, row by row).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn edge_rows<S: Lanes, const M: u8>(
     s: S,
     rows: &[[[u32; 4]; 3]],
@@ -898,6 +940,7 @@ fn edge_rows<S: Lanes, const M: u8>(
     len: &mut [f64],
     pull: &mut [P4],
     acc: &mut [V4],
+    short: &mut ShortEdges<'_>,
 ) -> f64 {
     let mut energy = 0.0;
     for (r, (row, ln)) in rows.iter().zip(len.chunks_mut(4)).enumerate() {
@@ -916,12 +959,24 @@ fn edge_rows<S: Lanes, const M: u8>(
                 pull[r] = p.get();
             }
         }
-        for ((out, &x), &g) in ln.iter_mut().zip(&l.get()).zip(&gamma.get()) {
+        for (k, ((out, &x), &g)) in ln.iter_mut().zip(&l.get()).zip(&gamma.get()).enumerate() {
             *out = x;
             energy += g * x;
+            // (Never with a NaN threshold.)
+            if x < short.below {
+                short.list.push(short.first + (4 * r + k) as u32);
+            }
         }
     }
     energy
+}
+
+/// The edges (dense indices from `first`) shorter than `below` that pass 3
+/// meets, in order ([`Mechanics::edges_shorter_than`]).
+struct ShortEdges<'a> {
+    below: f64,
+    first: u32,
+    list: &'a mut Vec<u32>,
 }
 
 simd_fn! {
@@ -1539,7 +1594,11 @@ mod tests {
         let mut t = generated(300, 5);
         crate::testkit::perturb(&mut t, 0.05, 2);
         let p = EnergyParams::default();
-        let (mut a, ea, fa) = forces_of(&t, &p, |m, f| m.forces(&t, &p, f));
+        let below = 0.3;
+        let (mut a, ea, fa) = forces_of(&t, &p, |m, f| {
+            m.find_short_edges(below);
+            m.forces(&t, &p, f)
+        });
         let (b, eb, fb) = forces_of(&t, &p, |m, f| {
             m.gather_forces = true;
             m.forces(&t, &p, f)
@@ -1554,6 +1613,12 @@ mod tests {
         assert!(bits(&fa) == bits(&fb));
         assert!(fa.iter().any(|f| f.norm() > 0.0));
         assert!(a.cell_volumes() == b.cell_volumes());
+        // The short edges listed on the way (`a`) and found by a scan (`b`).
+        let (mut sa, mut sb) = (Vec::new(), Vec::new());
+        a.edges_shorter_than(below, &mut sa);
+        b.edges_shorter_than(below, &mut sb);
+        assert!(a.buf.short_found == below && b.buf.short_found.is_nan());
+        assert!(!sa.is_empty() && sa.len() < t.mesh.n_edges() && sa == sb);
         assert_eq!(a.energy(&t, &p), ea);
     }
 }

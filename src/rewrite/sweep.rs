@@ -299,6 +299,7 @@ impl Rearranger {
         reversed: &[EdgeId],
         draw_tension: impl FnMut(&Tissue, EdgeId) -> f64,
     ) -> SweepReport {
+        // (The threshold of `Simulation::step`'s `Mechanics::find_short_edges`.)
         mech.edges_shorter_than(2.0 * params.l_th, &mut self.short);
         if !extra.is_empty() {
             self.short.extend_from_slice(extra);
