@@ -518,8 +518,8 @@ impl RunState {
 
     /// Write the checkpoint (durably and atomically: the previous one stays
     /// until the new one is complete). The run then lays its topology out
-    /// afresh, as a run resumed from this checkpoint does, so both sum the
-    /// area term in the same order from here on.
+    /// afresh, as a run resumed from this checkpoint does, so both add up
+    /// their forces, volumes and area term in the same order from here on.
     pub fn checkpoint(&mut self, folder: &RunFolder) -> Result<(), RunError> {
         checkpoint::save(&*self, &folder.path(CHECKPOINT)).map_err(|e| RunError::Write {
             file: CHECKPOINT.into(),

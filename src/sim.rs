@@ -762,8 +762,9 @@ mod tests {
     /// A run that writes a checkpoint lays its topology out afresh there
     /// ([`Simulation::forget_layout`]), as a run loaded from that checkpoint
     /// (every cache empty) does: from then on both give the same energies,
-    /// bit for bit, although the area term is summed in lane order and the
-    /// run's lanes had moved with its rewrites.
+    /// bit for bit, although forces, volumes and the area term are summed in
+    /// an order that follows the lanes, and the run's lanes had moved with
+    /// its rewrites.
     #[test]
     fn after_a_checkpoint_the_run_and_its_resumption_sum_alike() {
         let mut cfg = crate::io::config::Config::default();

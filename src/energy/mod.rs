@@ -391,7 +391,7 @@ impl Mechanics {
     /// The edges shorter than `below` at the last evaluation, in ascending slot order.
     pub fn edges_shorter_than(&self, below: f64, out: &mut Vec<crate::mesh::EdgeId>) {
         out.clear();
-        let list = &self.topo.edge_list;
+        let (len, list) = (&self.buf.edge_len, &self.topo.edge_list);
         if below == self.buf.short_found {
             for &e in &self.buf.short {
                 match list.get(e as usize) {
@@ -401,7 +401,6 @@ impl Mechanics {
             }
             return;
         }
-        let (len, list) = (&self.buf.edge_len, &self.topo.edge_list);
         let n = len.len().min(list.len());
         // Four at a time, one branch for the four (nearly every edge is long).
         for (i, four) in len[..n].chunks(4).enumerate() {
@@ -490,60 +489,51 @@ impl Mechanics {
         // thread added into the cells' sums at once, in lane order; on many
         // stored, for pass 2 to gather in the same order).
         let sum_cells = !par && !self.gather_forces;
-        if sum_cells {
-            buf.cell_sum.fill(0.0);
-            let (fv, gc, ga) = (
-                &mut buf.face_vol[..],
-                &mut buf.group_centre[..],
-                &mut buf.group_vec_area[..],
-            );
-            let sum = &mut buf.cell_sum[..];
-            let chunks_at = ChunksAt::new(fv, face_bounds)
-                .zip(gc.chunks_mut(GROUP_CHUNK))
-                .zip(ga.chunks_mut(GROUP_CHUNK))
-                .enumerate();
-            for (ch, ((fv, gc), ga)) in chunks_at {
-                let mut out = GeometryOut {
-                    g0: chunks[ch],
-                    face_vol: fv,
-                    group_centre: gc,
-                    group_vec_area: ga,
-                    cells: Some(CellSums {
-                        face_cells: &topo.face_cells,
-                        face_signs: &topo.face_signs,
-                        sum: &mut *sum,
-                    }),
-                };
-                geometry_chunk(&faces, &mut out)
-            }
-        } else {
-            let run = |(ch, ((fv, gc), ga)): GeometryJob<'_>| {
-                let mut out = GeometryOut {
-                    g0: chunks[ch],
-                    face_vol: fv,
-                    group_centre: gc,
-                    group_vec_area: ga,
-                    cells: None,
-                };
-                geometry_chunk(&faces, &mut out)
-            };
+        {
             let (fv, gc, ga) = (
                 &mut buf.face_vol[..],
                 &mut buf.group_centre[..],
                 &mut buf.group_vec_area[..],
             );
             if par {
+                let run = |(ch, ((fv, gc), ga)): GeometryJob<'_>| {
+                    let mut out = GeometryOut {
+                        g0: chunks[ch],
+                        face_vol: fv,
+                        group_centre: gc,
+                        group_vec_area: ga,
+                        cells: None,
+                    };
+                    geometry_chunk(&faces, &mut out)
+                };
                 ParChunksAt::new(fv, face_bounds)
                     .zip(gc.par_chunks_mut(GROUP_CHUNK))
                     .zip(ga.par_chunks_mut(GROUP_CHUNK))
                     .enumerate()
                     .for_each(run);
             } else {
-                ChunksAt::new(fv, face_bounds)
+                let mut sum = sum_cells.then(|| {
+                    buf.cell_sum.fill(0.0);
+                    &mut buf.cell_sum[..]
+                });
+                let chunks_at = ChunksAt::new(fv, face_bounds)
                     .zip(gc.chunks_mut(GROUP_CHUNK))
                     .zip(ga.chunks_mut(GROUP_CHUNK))
-                    .enumerate()
-                    .for_each(run);
+                    .enumerate();
+                for (ch, ((fv, gc), ga)) in chunks_at {
+                    let mut out = GeometryOut {
+                        g0: chunks[ch],
+                        face_vol: fv,
+                        group_centre: gc,
+                        group_vec_area: ga,
+                        cells: sum.as_deref_mut().map(|sum| CellSums {
+                            face_cells: &topo.face_cells,
+                            face_signs: &topo.face_signs,
+                            sum,
+                        }),
+                    };
+                    geometry_chunk(&faces, &mut out)
+                }
             }
         }
         // Each pass below writes its chunks' parts of an energy term, summed
@@ -980,8 +970,9 @@ struct ShortEdges<'a> {
 }
 
 simd_fn! {
-    /// Pass 4 for the lane groups from `g0` whose corner rows are `grad` and
-    /// whose faces' areas are `area`; returns their `Σ Γ_f A_f`.
+    /// Pass 4 for the lane groups from `g0` whose faces' areas are `area`,
+    /// their corners' gradients going where `out` says; returns their
+    /// `Σ Γ_f A_f`.
     fn corner_chunk<S>(s, ctx: &CornerCtx<'_>, g0: usize, area: &mut [f64], out: CornerOut<'_>) -> f64 {
         match out {
             CornerOut::Energy => corner_groups::<S, ENERGY>(s, ctx, g0, area, &mut [], &mut []),

@@ -251,9 +251,8 @@ pub(crate) struct Topology {
     free_lanes: Vec<Vec<u32>>,
     holes: usize,
     /// Per corner (`4 × row + lane`): its vertex (the pad vertex in holes and
-    /// the zero row) and its face's slot (`NONE`).
+    /// the zero row).
     corner_vertex_of: Vec<u32>,
-    corner_face: Vec<u32>,
     // Cells (by slot): their faces as lanes with Σ, in `cell_face` and
     // `cell_sign` from `cell_span`, and whether the slot holds a cell
     // (`NONE` if not, 0 if so).
@@ -481,7 +480,6 @@ impl Topology {
         });
         self.lane_ring.extend(std::iter::repeat_n([pad; 4], n + 1));
         self.corner_vertex_of.resize(4 * (row as usize + n), pad);
-        self.corner_face.resize(4 * (row as usize + n), NONE);
         self.face_cells.resize(4 * (g + 1), [self.exterior(); 2]);
         self.face_signs.resize(4 * (g + 1), [0.0; 2]);
         self.lane_slot.resize(4 * (g + 1), NONE);
@@ -527,7 +525,6 @@ impl Topology {
         for (k, &v) in verts.iter().enumerate() {
             let q = 4 * (grp.row as usize + k) + l;
             self.corner_vertex_of[q] = v;
-            self.corner_face[q] = f as u32;
         }
         if let Some(added) = added {
             let row = 4 * grp.row as usize + l;
@@ -563,7 +560,6 @@ impl Topology {
         for k in 0..n {
             let q = 4 * (grp.row as usize + k) + l;
             self.corner_vertex_of[q] = pad;
-            self.corner_face[q] = NONE;
         }
         self.face_cells[d] = [self.exterior(); 2];
         self.face_signs[d] = [0.0; 2];
@@ -595,8 +591,6 @@ impl Topology {
         // Row 0: the zero row.
         self.corner_vertex_of.clear();
         self.corner_vertex_of.resize(4, pad);
-        self.corner_face.clear();
-        self.corner_face.resize(4, NONE);
         self.face_dense.clear();
         self.face_dense.resize(nf_cap, NONE);
         // The faces by vertex count, then slot, within blocks of slots; each
@@ -1037,6 +1031,8 @@ mod tests {
         let exterior = t.exterior();
         let mut holes = vec![0usize; t.free_lanes.len().max(1)];
         let mut faces = Vec::new();
+        // Each corner's face slot.
+        let mut corner_face = vec![NONE; t.corner_vertex_of.len()];
         for (f, &d) in t.face_dense.iter().enumerate() {
             if d == NONE {
                 continue;
@@ -1051,7 +1047,8 @@ mod tests {
             }
             for (k, &v) in corners.iter().enumerate() {
                 let q = 4 * (grp.row as usize + k) + d % 4;
-                assert_eq!((t.corner_vertex_of[q], t.corner_face[q]), (v, f as u32));
+                assert_eq!(t.corner_vertex_of[q], v);
+                corner_face[q] = f as u32;
             }
             let cells = t.face_cells[d].map(|c| if c == exterior { NONE } else { c });
             faces.push((
@@ -1132,7 +1129,7 @@ mod tests {
                 assert!(corners.is_sorted() && ends.is_sorted_by_key(|&q| q & !TAIL));
                 let mut corners: Vec<_> = corners
                     .iter()
-                    .map(|&q| (t.corner_face[q as usize], t.corner_vertex_of[q as usize]))
+                    .map(|&q| (corner_face[q as usize], t.corner_vertex_of[q as usize]))
                     .collect();
                 corners.sort_unstable();
                 (corners, ends)

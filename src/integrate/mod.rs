@@ -16,7 +16,6 @@ pub use explicit::{relax, Explicit, StepError};
 pub use implicit::{EventLimits, ImplicitError, LinearSolver, SemiImplicit, SolverStats};
 
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
-use crate::mesh::Vec3;
 use crate::tissue::Tissue;
 use semi_implicit::ControllerState;
 
@@ -98,15 +97,6 @@ impl Stepper {
                 Ok((terms, s.last_dt()))
             }
             Stepper::Controlled(s) => s.step(t, mech, p, ctl, dt),
-        }
-    }
-
-    /// The forces of the last explicit step (by vertex slot); `None` for the
-    /// semi-implicit stepper.
-    pub fn forces(&self) -> Option<&[Vec3]> {
-        match self {
-            Stepper::Explicit(s) => Some(s.forces()),
-            Stepper::SemiImplicit(_) | Stepper::Controlled(_) => None,
         }
     }
 
