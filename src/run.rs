@@ -111,8 +111,13 @@ pub struct RunState {
     pub next_output: u64,
     /// Index `k` of the next checkpoint time `k · checkpoint_every`.
     pub next_checkpoint: u64,
-    /// Wall time spent before the current session of this run.
+    /// Wall time spent on this run, over all its sessions (updated at
+    /// checkpoints and at the end).
     pub wall_seconds: f64,
+    /// CPU time (user + system, all threads) spent on this run, over all its
+    /// sessions, updated with `wall_seconds`.
+    #[serde(default)]
+    pub cpu_seconds: f64,
     /// Running, finished, or stopped with a reason.
     pub status: RunStatus,
     /// Why the run failed, if it did.
@@ -123,7 +128,37 @@ pub struct RunState {
     #[serde(default)]
     pub timing: Vec<Timing>,
     #[serde(skip)]
-    session_start: Option<(Instant, f64)>,
+    session: Option<Session>,
+}
+
+/// The clocks at the start of the current session of a run.
+#[derive(Clone, Debug)]
+struct Session {
+    start: Instant,
+    wall0: f64,
+    /// The process's CPU seconds at the start (`None` where `/proc` is missing).
+    process_cpu: Option<f64>,
+    cpu0: f64,
+}
+
+impl Session {
+    fn new(wall0: f64, cpu0: f64) -> Self {
+        Self {
+            start: Instant::now(),
+            wall0,
+            process_cpu: crate::sys::process_cpu_seconds(),
+            cpu0,
+        }
+    }
+
+    /// Wall and CPU seconds of the run so far.
+    fn clocks(&self) -> (f64, f64) {
+        let cpu = match (self.process_cpu, crate::sys::process_cpu_seconds()) {
+            (Some(a), Some(b)) => self.cpu0 + (b - a),
+            _ => self.cpu0,
+        };
+        (self.wall0 + self.start.elapsed().as_secs_f64(), cpu)
+    }
 }
 
 /// Why the loop stopped before its end.
@@ -209,10 +244,11 @@ impl RunState {
             next_output: 0,
             next_checkpoint: 1,
             wall_seconds: 0.0,
+            cpu_seconds: 0.0,
             status: RunStatus::Pending,
             failure: None,
             timing: Vec::new(),
-            session_start: None,
+            session: None,
         }
     }
 
@@ -305,13 +341,11 @@ impl RunState {
         progress: impl FnMut(&RunState),
     ) -> Result<(), RunError> {
         let params = self.params();
-        let start = Instant::now();
-        let wall0 = self.wall_seconds;
-        self.session_start = Some((start, wall0));
-        match self.run_loop(folder, &params, start, wall0, progress) {
+        self.session = Some(Session::new(self.wall_seconds, self.cpu_seconds));
+        match self.run_loop(folder, &params, progress) {
             Ok(()) => {
                 self.status = RunStatus::Finished;
-                self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
+                self.tick();
                 self.finish_files(folder, &params)?;
                 self.checkpoint(folder)?;
                 if self.config.run.movie {
@@ -320,7 +354,17 @@ impl RunState {
                 Ok(())
             }
             Err(Stop::Write(e)) => Err(e),
-            Err(Stop::Sim(e)) => self.fail(folder, e, wall0 + start.elapsed().as_secs_f64()),
+            Err(Stop::Sim(e)) => {
+                self.tick();
+                self.fail(folder, e)
+            }
+        }
+    }
+
+    /// Bring `wall_seconds` and `cpu_seconds` up to now.
+    fn tick(&mut self) {
+        if let Some(s) = &self.session {
+            (self.wall_seconds, self.cpu_seconds) = s.clocks();
         }
     }
 
@@ -345,8 +389,6 @@ impl RunState {
         &mut self,
         folder: &RunFolder,
         params: &SimParams,
-        start: Instant,
-        wall0: f64,
         mut progress: impl FnMut(&RunState),
     ) -> Result<(), Stop> {
         let eps = 0.5 * params.dt;
@@ -385,7 +427,7 @@ impl RunState {
             }
             if ck {
                 self.next_checkpoint += 1;
-                self.wall_seconds = wall0 + start.elapsed().as_secs_f64();
+                self.tick();
                 self.checkpoint(folder)?;
             }
             progress(self);
@@ -400,7 +442,8 @@ impl RunState {
 
     /// Go back to the last good state (the checkpoint on disk), rewrite the
     /// folder's files from it and record the failure (see the module docs).
-    fn fail(&mut self, folder: &RunFolder, e: SimError, wall: f64) -> Result<(), RunError> {
+    fn fail(&mut self, folder: &RunFolder, e: SimError) -> Result<(), RunError> {
+        let (wall, cpu) = (self.wall_seconds, self.cpu_seconds);
         let good = Self::load(&folder.dir).map_err(|ce| RunError::Write {
             file: CHECKPOINT.into(),
             source: std::io::Error::other(format!(
@@ -416,7 +459,7 @@ impl RunState {
             restored_t: good.sim.tissue.time,
         };
         *self = good;
-        self.wall_seconds = wall;
+        (self.wall_seconds, self.cpu_seconds) = (wall, cpu);
         self.status = RunStatus::Failed(format!(
             "failed: {} at t = {} ({}); the folder holds the last good state, t = {}",
             info.cause, info.t, info.entity, info.restored_t
@@ -494,8 +537,9 @@ impl RunState {
             cells: self.sim.tissue.mesh.n_cells(),
             steps: self.sim.counters.steps,
             wall_seconds: self
-                .session_start
-                .map_or(self.wall_seconds, |(s, w0)| w0 + s.elapsed().as_secs_f64()),
+                .session
+                .as_ref()
+                .map_or(self.wall_seconds, |s| s.clocks().0),
         });
         self.write_tables(folder)
     }
@@ -557,6 +601,7 @@ impl RunState {
             "step_retries": c.step_retries,
             "seed": self.config.seed,
             "wall_seconds": self.wall_seconds,
+            "cpu_seconds": self.cpu_seconds,
             "failure": self.failure,
         })
     }

@@ -106,6 +106,7 @@ pub fn run_results(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut summary: serde_json::Value =
         serde_json::from_slice(&read(&dir.join("summary.json"))).unwrap();
     summary.as_object_mut().unwrap().remove("wall_seconds");
+    summary.as_object_mut().unwrap().remove("cpu_seconds");
     out.insert("summary.json".into(), summary.to_string().into_bytes());
     out
 }

@@ -149,6 +149,7 @@ fn a_growing_run_writes_every_output_file() {
         "i_to_h",
         "h_to_i",
         "wall_seconds",
+        "cpu_seconds",
         "steps",
         "t",
     ] {

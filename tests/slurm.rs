@@ -72,6 +72,7 @@ fn check(o: &Output, what: &str) {
 fn summary_without_wall(path: &Path) -> serde_json::Value {
     let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
     v.as_object_mut().unwrap().remove("wall_seconds");
+    v.as_object_mut().unwrap().remove("cpu_seconds");
     v
 }
 

@@ -275,8 +275,10 @@ fn local_run_resume_and_collect() {
                 summary(&out.join(&r.folder)),
                 serde_json::from_slice::<serde_json::Value>(&summaries[i]).unwrap(),
             );
-            a["wall_seconds"] = 0.into();
-            b["wall_seconds"] = 0.into();
+            for k in ["wall_seconds", "cpu_seconds"] {
+                a[k] = 0.into();
+                b[k] = 0.into();
+            }
             assert_eq!(a, b);
         } else {
             assert_eq!(now, summaries[i], "{} was run again", r.folder);
