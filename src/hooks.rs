@@ -1,6 +1,6 @@
 //! Test hooks: the environment variables through which the test suite drives
 //! the program into its failure paths. They are not part of the interface
-//! (INTERFACE.md does not list them); this module is the one place they are
+//! (docs/commands.md does not list them); this module is the one place they are
 //! named and read.
 //!
 //! | variable | read by | effect |

@@ -2,8 +2,8 @@
 //!
 //! Cells are polyhedra with a free outer surface; they grow and divide by a
 //! graph rewrite of the polyhedral mesh, rearrange by 3D topological
-//! transitions, and feel active, fluctuating edge tensions. See the README for
-//! the model and `MODEL.md` for its full statement.
+//! transitions, and feel active, fluctuating edge tensions. `docs/model.md`
+//! states the model and its algorithms.
 //!
 //! Modules follow the model: [`mesh`] (topology store and validation),
 //! [`geometry`] (measures), [`energy`] (terms and forces), [`integrate`]

@@ -15,7 +15,7 @@
 use crate::mesh::{CellId, EdgeId, FaceId, Mesh};
 use serde::{Deserialize, Serialize};
 
-/// The tension class of a face (MODEL.md §2).
+/// The tension class of a face (docs/model.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FaceClass {
     /// Bounds the exterior: tension `Γ`.

@@ -62,7 +62,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
         std::fs::read_to_string(default_path()).unwrap(),
         DEFAULT_TOML
     );
-    // The values of INTERFACE.md and the task.
+    // The published defaults (docs/configuration.md).
     assert_eq!(c.seed, 1);
     assert_eq!(c.mesh.initial, InitialMesh::Generate);
     assert_eq!(c.mesh.cells, 50);

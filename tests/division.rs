@@ -1,4 +1,4 @@
-//! Cell division as a graph rewrite (MODEL.md §6, REWRITES.md "Division").
+//! Cell division as a graph rewrite (docs/model.md §5).
 
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};

@@ -1,4 +1,4 @@
-//! Active OU edge tensions (MODEL.md §5) on the published aggregate.
+//! Active OU edge tensions (docs/model.md §7) on the published aggregate.
 
 use rand::SeedableRng;
 use rand_pcg::Pcg64;

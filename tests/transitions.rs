@@ -1,4 +1,4 @@
-//! I → H and H → I (MODEL.md §7, REWRITES.md) on the published aggregate and
+//! I → H and H → I (docs/model.md §6) on the published aggregate and
 //! on small hand-built configurations for the rarer rejection rules.
 
 use proptest::prelude::*;
@@ -171,7 +171,7 @@ fn perimeter(m: &Mesh, f: FaceId) -> f64 {
 ///   the fan centre and moves by |Δa| ≤ 2δ(P + P'); a removed or added face
 ///   ⅓|c − o| A. The pressure term moves by κ dV (2|V − 1| + dV).
 ///
-/// The face centre is the vertex mean (MODEL.md §1), so a face that gains or
+/// The face centre is the vertex mean (docs/model.md §1), so a face that gains or
 /// loses a vertex has its centre moved by O(size/n) whatever ℓ_th; on
 /// non-planar faces that part of ΔW does not shrink with ℓ_th (see
 /// `energy_change_scales_with_the_threshold`). The bound therefore takes the
@@ -282,7 +282,7 @@ fn fourth(m: &Mesh, e: EdgeId, v: VertexId) -> Region {
     rest[0]
 }
 
-/// Whether REWRITES.md's I → H preconditions hold, decided from scratch.
+/// Whether the I → H preconditions (docs/model.md §6) hold, decided from scratch.
 fn expect_i_to_h_allowed(m: &Mesh, e: EdgeId) -> bool {
     let ed = m.edge(e);
     let (c4, c5) = (fourth(m, e, ed.tail), fourth(m, e, ed.head));

@@ -1,4 +1,4 @@
-//! Shape measures of a spheroid (MODEL.md §9) and pictures of it.
+//! Shape measures of a spheroid (docs/model.md §8) and pictures of it.
 //!
 //! * **Reduced volume** `v = 6 √π V / A^{3/2}` with `V = Σ_m V_m` the tissue's
 //!   volume and `A = Σ_{f exterior} A_f` its exterior area (fan areas, as in

@@ -1,4 +1,4 @@
-//! The cross-section picture (MODEL.md §9): cut cells filled by class, thin cell
+//! The cross-section picture (docs/model.md §8): cut cells filled by class, thin cell
 //! outlines, the spheroid outline and the living–necrotic interface (LNI) thick,
 //! a scale bar and a legend with the run's parameters. Plain SVG text, no
 //! dependencies; coordinates are the plane's `(u, v)` frame with `v` up.

@@ -1,5 +1,5 @@
 //! Biology: layers, living and necrotic cells, proliferation, growth and
-//! active edge tensions (MODEL.md §4–5).
+//! active edge tensions (docs/model.md §4, §5 and §7).
 //!
 //! **Layers.** `l = 1` for a cell that owns an exterior face; `l = n + 1` for a
 //! cell that shares a face with a cell of layer `n` and has no smaller layer:

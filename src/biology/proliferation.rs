@@ -1,5 +1,5 @@
 //! Start of growth, growth of the preferred volume, and the division trigger
-//! (MODEL.md §4).
+//! (docs/model.md §5).
 //!
 //! In each step of length `dt`, a living cell that is not growing starts to
 //! grow with probability `k0 · f(l) · dt`, with `f(l) = 2^−(l−1)` (exponential
@@ -8,8 +8,8 @@
 //! ascending cell order, so a seed fixes the outcome. A growing cell's `V0`
 //! rises at `growth_rate`. A cell divides when its actual volume reaches
 //! `division_volume` (2: two preferred volumes), growing or not (the original
-//! code's rule; MODEL.md §4 names the growing cell, which is the usual case;
-//! docs/fidelity.md). A growing cell that becomes necrotic (its layer
+//! code's rule; in practice it is almost always a growing cell; docs/model.md
+//! §5, docs/fidelity.md). A growing cell that becomes necrotic (its layer
 //! deepens) keeps growing: it committed to its division.
 
 use crate::mesh::CellId;

@@ -1,4 +1,4 @@
-//! Active edge tensions: an Ornstein–Uhlenbeck process per edge (MODEL.md §5).
+//! Active edge tensions: an Ornstein–Uhlenbeck process per edge (docs/model.md §7).
 //!
 //! `dγ_e = −(γ_e − γ0)/τ_m dt + sqrt(2 σ_e²/τ_m) dW_e`, integrated exactly over
 //! a step `dt`:
@@ -37,7 +37,7 @@ pub struct ActivityParams {
 }
 
 impl Default for ActivityParams {
-    /// `σ = 0`, `τ_m = 1`, `γ0 = 1` (MODEL.md §5).
+    /// `σ = 0`, `τ_m = 1`, `γ0 = 1` (docs/model.md §7).
     fn default() -> Self {
         Self {
             sigma: 0.0,

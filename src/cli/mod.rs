@@ -1,4 +1,4 @@
-//! The command-line program (INTERFACE.md, "Commands").
+//! The command-line program (docs/commands.md).
 //!
 //! Errors: bad input (configuration, mesh file, arguments) exits with code 2
 //! and a one-line message naming the file and the problem; any other failure

@@ -1,5 +1,5 @@
 //! The Hessian of the energy and a positive semi-definite approximation of it,
-//! assembled into a fixed block-sparse pattern (MODEL.md §2–3).
+//! assembled into a fixed block-sparse pattern (docs/model.md §2–3).
 //!
 //! # Decomposition
 //!

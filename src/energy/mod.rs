@@ -1,4 +1,4 @@
-//! The energy of the tissue and its forces (MODEL.md §2).
+//! The energy of the tissue and its forces (docs/model.md §2).
 //!
 //! ```text
 //! W = Σ_f Γ_f A_f  +  κ_V Σ_m (V_m − V0_m)²  +  Σ_e γ_e L_e

@@ -1,5 +1,5 @@
 //! Initial conditions: disordered aggregates by Voronoi tessellation
-//! (MODEL.md §8).
+//! (docs/model.md §9).
 //!
 //! # Recipe
 //!

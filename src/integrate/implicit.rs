@@ -1,4 +1,5 @@
-//! Semi-implicit (linearly implicit backward Euler) integration (MODEL.md §3).
+//! Semi-implicit (linearly implicit backward Euler) integration (docs/model.md §3,
+//! docs/integrators.md).
 //!
 //! One step solves
 //! ```text

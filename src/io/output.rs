@@ -1,4 +1,4 @@
-//! A run's folder (INTERFACE.md, "A run's folder").
+//! A run's folder (docs/outputs.md).
 //!
 //! | file | content |
 //! | --- | --- |

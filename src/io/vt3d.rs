@@ -1,4 +1,4 @@
-//! The `.vt3d` text format of the original Python code (MODEL.md §8).
+//! The `.vt3d` text format of the original Python code (docs/outputs.md).
 //!
 //! Blank-line-separated blocks, numbers separated by tabs or spaces:
 //! `Nv Ne Np Nc`; the box size; `Nv` lines `x y z`; `Ne` lines `tail head`

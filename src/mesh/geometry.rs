@@ -1,6 +1,6 @@
 //! Areas, volumes and centres of the tissue's elements.
 //!
-//! Definitions (the standard 3D vertex-model ones, MODEL.md §1):
+//! Definitions (the standard 3D vertex-model ones, docs/model.md §1):
 //!
 //! * face centre `c_f = (1/n) Σ_k r_k`, the mean of the face's vertices;
 //! * face area `A_f = Σ_k |t_k|`, with the fan triangles

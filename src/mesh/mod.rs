@@ -23,7 +23,7 @@ pub use validate::{validate, validate_scope, validate_with, Entity, Scope, Valid
 /// Why a mesh is not a valid tissue.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum MeshError {
-    /// An invariant of MODEL.md §1 fails at the named element.
+    /// An invariant of a valid tissue (docs/model.md §1) fails at the named element.
     #[error("{entity} {what}")]
     Violation { entity: Entity, what: String },
     /// The mesh cannot be built at all.

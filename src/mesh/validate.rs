@@ -1,4 +1,4 @@
-//! Full validation of the invariants of a tissue (MODEL.md §1, REWRITES.md),
+//! Full validation of the invariants of a tissue (docs/model.md §1),
 //! with the exterior counted as a cell.
 
 use super::ids::{CellId, EdgeId, FaceId, Region, Sign, VertexId};

@@ -1,4 +1,4 @@
-//! Cell division as a graph rewrite (MODEL.md §6, REWRITES.md "Division").
+//! Cell division as a graph rewrite (docs/model.md §5).
 //!
 //! # The cut
 //!
@@ -81,7 +81,7 @@
 //! a [`PlaneRule`] (config key `division.plane`): [`PlaneRule::Cube`], the
 //! original code's normal `n = unit(a × w)` with `w` uniform in the cube
 //! `[−1, 1]³` (the run's default; docs/fidelity.md), or [`PlaneRule::Uniform`],
-//! the isotropic rotation of MODEL.md §6, `n = cos θ u + sin θ w`,
+//! the isotropic rotation, `n = cos θ u + sin θ w`,
 //! `θ ~ U[0, 2π)`, for an orthonormal pair `(u, w)` perpendicular to `a`. If
 //! the two centres coincide, `a` is a uniformly random direction.
 //! [`divide_random`] redraws the plane up to a given number of times when it

@@ -1,10 +1,10 @@
-//! H → I: a small triangle becomes an edge (REWRITES.md).
+//! H → I: a small triangle becomes an edge (docs/model.md §6).
 
 use super::transitions::*;
 use crate::geometry::{cell_centre, face_centre};
 use crate::mesh::{EdgeId, Entity, FaceId, Mesh, Region, Sign, Vec3, VertexId};
 
-/// The named neighbourhood of a triangle (REWRITES.md "H → I", 0-based:
+/// The named neighbourhood of a triangle (docs/model.md §6, "H→I", 0-based:
 /// `t[k]` between `C4`, `C5`, `c[k]`; `w[k]` the vertex where `c[k]` and
 /// `c[k+1]` meet `T`; `ea[k]`/`eb[k]` the edges at `w[k]` on the `C4`/`C5`
 /// side; `f[k]` the face at `w[k]` between `c[k]` and `c[k+1]`; `g[k]`/`h[k]`
@@ -128,7 +128,7 @@ fn triangle_star(m: &Mesh, tri: FaceId) -> Result<TriangleStar, TransitionError>
     })
 }
 
-/// Check the H → I preconditions of REWRITES.md on a valid tissue (the age,
+/// Check the H → I preconditions (docs/model.md §6) on a valid tissue (the age,
 /// length and shrinking rules are the trigger's, see [`crate::rewrite::sweep_candidates`]; distinctness
 /// of `C1, C2, C3` holds in every valid tissue and is checked with the shape).
 fn h_to_i_preconditions(m: &Mesh, tri: FaceId, s: &TriangleStar) -> Result<(), TransitionError> {
@@ -165,7 +165,7 @@ pub fn h_to_i_allowed(mesh: &Mesh, t: FaceId) -> Result<(), TransitionError> {
 }
 
 /// Replace the triangle `t` by an edge of length `2 l_new` through its centre
-/// (REWRITES.md "H → I"). On error the mesh is unchanged.
+/// (docs/model.md §6). On error the mesh is unchanged.
 ///
 /// Invalidates `t`, its three edges and its three vertices.
 pub fn h_to_i(mesh: &mut Mesh, t: FaceId, l_new: f64) -> Result<HToI, TransitionError> {

@@ -1,10 +1,10 @@
-//! I → H: an edge shorter than `ℓ_th` becomes a triangle (REWRITES.md).
+//! I → H: an edge shorter than `ℓ_th` becomes a triangle (docs/model.md §6).
 
 use super::transitions::*;
 use crate::geometry::face_centre;
 use crate::mesh::{EdgeId, Entity, FaceId, Mesh, Region, Sign, Vec3, VertexId};
 
-/// The named neighbourhood of an edge (REWRITES.md "I → H", indices 0-based:
+/// The named neighbourhood of an edge (docs/model.md §6, "I→H", indices 0-based:
 /// `c[k]` = `C(k+1)`, `f[k]` between `c[k]` and `c[k+1]`, `ea[k]`/`eb[k]`
 /// between `C4`/`C5`, `c[k]`, `c[k+1]`, `g[k]`/`h[k]` between `C4`/`C5` and `c[k]`).
 struct EdgeStar {
@@ -106,7 +106,7 @@ fn edge_star(m: &Mesh, e: EdgeId) -> Result<EdgeStar, TransitionError> {
     })
 }
 
-/// Check the I → H preconditions of REWRITES.md on a valid tissue (the age,
+/// Check the I → H preconditions (docs/model.md §6) on a valid tissue (the age,
 /// length and shrinking rules are the trigger's, see [`crate::rewrite::sweep_candidates`]).
 ///
 /// The triangle rule comes first: at the ends of an edge of a triangle the
@@ -145,7 +145,7 @@ pub fn i_to_h_allowed(mesh: &Mesh, e: EdgeId) -> Result<(), TransitionError> {
 }
 
 /// Replace the edge `e = (a, b)` by a triangle between the two regions at its
-/// ends (REWRITES.md "I → H"), the new vertices at distance `l_new` from the
+/// ends (docs/model.md §6), the new vertices at distance `l_new` from the
 /// midpoint of `e`. On error the mesh is unchanged.
 ///
 /// Invalidates `e`, `a` and `b`.

@@ -1,8 +1,8 @@
 //! 3D cell rearrangements: I → H (an edge becomes a triangle) and H → I (a
-//! triangle becomes an edge), MODEL.md §7 and REWRITES.md.
+//! triangle becomes an edge), docs/model.md §6.
 //!
 //! **Uniform picture.** The exterior `X` counts as a cell ([`Region::Exterior`]),
-//! so one code path serves the bulk and the surface. Names follow REWRITES.md.
+//! so one code path serves the bulk and the surface. Names follow docs/model.md §6.
 //!
 //! *I → H* on `e = (a, b)`: the three regions around `e` are `C1, C2, C3`
 //! (sorted), `Fij` the face of `e` between `Ci` and `Cj`; `C4` is the fourth
@@ -56,12 +56,12 @@ use crate::mesh::{
 };
 use serde::{Deserialize, Serialize};
 
-/// The rearrangement threshold `ℓ_th` of the published runs (MODEL.md §7;
+/// The rearrangement threshold `ℓ_th` of the published runs (docs/model.md §6;
 /// `rearrangement.l_th` in `configs/default.toml`): the one owner of the
 /// default wherever one is needed without a configuration.
 pub const DEFAULT_L_TH: f64 = 0.01;
 
-/// Thresholds of the rearrangement rules (MODEL.md §7; config section
+/// Thresholds of the rearrangement rules (docs/model.md §6; config section
 /// `[rearrangement]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RearrangementParams {
@@ -137,9 +137,8 @@ pub enum TransitionError {
         face: FaceId,
     },
     /// I → H: a face of the edge is a triangle (it would become a 2-gon; this
-    /// is H → I territory). REWRITES.md lists "every `Fij` has ≥ 4 sides" and
-    /// "`e` lies in no triangle face": the `Fij` are the only faces of `e`, so
-    /// the two rules are one.
+    /// is H → I territory). "Every `Fij` has ≥ 4 sides" and "`e` lies in no
+    /// triangle face" are one rule: the `Fij` are the only faces of `e`.
     #[error("{edge} lies in the triangle {face}")]
     EdgeInTriangle { edge: EdgeId, face: FaceId },
     /// H → I: the face is not a triangle.

@@ -1,6 +1,6 @@
 //! The sweep file and its expansion into runs.
 //!
-//! A sweep file (INTERFACE.md, "Sweep file (TOML)") has `replicas`, a `[base]`
+//! A sweep file (docs/studies.md) has `replicas`, a `[base]`
 //! run configuration, a `[grid]` of dotted keys → lists of values (their
 //! Cartesian product) and optional `[[point]]` extra points, each a table of
 //! dotted keys. An optional `[collect]` table names the plots' x axis

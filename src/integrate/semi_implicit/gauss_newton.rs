@@ -1,5 +1,5 @@
 //! The step matrix `H̃ = B + 2κ G Gᵀ` in pieces that are positive by
-//! construction (MODEL.md §3): no eigendecomposition anywhere.
+//! construction (docs/model.md §3, docs/integrators.md): no eigendecomposition anywhere.
 //!
 //! - **Face area (Gauss–Newton).** A fan triangle `(p0, p1, p2) = (c, r_k,
 //!   r_{k+1})` has vector area `t = ½ (p1 − p0) × (p2 − p0)` and area `|t|`;

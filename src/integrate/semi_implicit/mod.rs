@@ -1,4 +1,4 @@
-//! The semi-implicit step that pays (MODEL.md §3): linearly implicit backward
+//! The semi-implicit step that pays (docs/model.md §3, docs/integrators.md): linearly implicit backward
 //! Euler,
 //! ```text
 //! (η/dt · I + H̃(r_n)) Δr = F(r_n),   H̃ = B + 2κ G Gᵀ,   r_{n+1} = r_n + Δr,
