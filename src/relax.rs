@@ -182,7 +182,7 @@ const PROGRESS_EVERY: u64 = 100;
 
 /// [`relax`], with the force evaluation on the rayon pool of the caller
 /// when `parallel` (the same result to the bit as on one thread) and the
-/// progress reported to `progress` every [`PROGRESS_EVERY`] steps: the
+/// progress reported to `progress` every `PROGRESS_EVERY` (100) steps: the
 /// relaxation time covered in units of 10⁻³ τ, out of
 /// [`RelaxOptions::max_time`], and the largest vertex force against the
 /// criterion; at the end once more, the time covered out of itself. At

@@ -296,7 +296,7 @@ impl Mesh {
         self.trim_log();
     }
     /// The number of entries beyond which the change log is dropped: the
-    /// larger of [`CHANGE_LOG_LIMIT`] and the face, cell and edge slots.
+    /// larger of `CHANGE_LOG_LIMIT` and the face, cell and edge slots.
     pub fn change_log_limit(&self) -> usize {
         CHANGE_LOG_LIMIT.max(self.faces.len() + self.cells.len() + self.edges.len())
     }
