@@ -187,10 +187,17 @@ fn help_items(cmd: &str) -> (BTreeSet<String>, BTreeSet<String>) {
     (flags, args)
 }
 
-/// The sections of `docs/commands.md` under ``## `spheroid CMD` `` headings:
-/// command → (heading line, the section's lines with their numbers).
-fn documented_commands(text: &str) -> BTreeMap<String, (usize, Vec<(usize, &str)>)> {
-    let mut out: BTreeMap<String, (usize, Vec<(usize, &str)>)> = BTreeMap::new();
+/// A command's section of `docs/commands.md`: the line of its heading and
+/// its lines with their numbers.
+struct Section<'a> {
+    heading: usize,
+    lines: Vec<(usize, &'a str)>,
+}
+
+/// The sections of `docs/commands.md` under ``## `spheroid CMD` `` headings,
+/// by command.
+fn documented_commands(text: &str) -> BTreeMap<String, Section<'_>> {
+    let mut out: BTreeMap<String, Section> = BTreeMap::new();
     let mut current: Option<String> = None;
     for (i, line) in text.lines().enumerate() {
         if line.starts_with("## ") {
@@ -204,10 +211,17 @@ fn documented_commands(text: &str) -> BTreeMap<String, (usize, Vec<(usize, &str)
                     "docs/commands.md:{}: `spheroid {cmd}` has a second heading",
                     i + 1
                 );
-                out.insert(cmd.clone(), (i + 1, Vec::new()));
+                let section = Section {
+                    heading: i + 1,
+                    lines: Vec::new(),
+                };
+                out.insert(cmd.clone(), section);
             }
         } else if let Some(cmd) = &current {
-            out.get_mut(cmd).expect("inserted").1.push((i + 1, line));
+            out.get_mut(cmd)
+                .expect("inserted")
+                .lines
+                .push((i + 1, line));
         }
     }
     out
@@ -241,16 +255,17 @@ fn the_commands_doc_names_every_subcommand_and_flag_of_the_help_and_no_other() {
     let documented = documented_commands(&text);
     let commands = subcommands();
     let mut problems = Vec::new();
-    for (cmd, (line, _)) in &documented {
+    for (cmd, section) in &documented {
         if !commands.contains(cmd) {
             problems.push(format!(
-                "docs/commands.md:{line}: `spheroid {cmd}` is not a subcommand of `spheroid --help`"
+                "docs/commands.md:{}: `spheroid {cmd}` is not a subcommand of `spheroid --help`",
+                section.heading
             ));
         }
     }
     let mut flags_seen = 0;
     for cmd in &commands {
-        let Some((_, lines)) = documented.get(cmd) else {
+        let Some(section) = documented.get(cmd) else {
             problems.push(format!(
                 "docs/commands.md has no heading ``## `spheroid {cmd}` ``"
             ));
@@ -258,7 +273,7 @@ fn the_commands_doc_names_every_subcommand_and_flag_of_the_help_and_no_other() {
         };
         let (help_flags, help_args) = help_items(cmd);
         flags_seen += help_flags.len();
-        let (doc_flags, doc_args) = documented_items(lines);
+        let (doc_flags, doc_args) = documented_items(&section.lines);
         for (kind, in_help, in_doc) in [
             ("flag", &help_flags, &doc_flags),
             ("argument", &help_args, &doc_args),
