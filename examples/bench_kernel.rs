@@ -1,4 +1,4 @@
-//! Times the force kernel alone: `cargo run --release --example kernel -- MESH STEPS`
+//! Times the force kernel alone: `cargo run --release --example bench_kernel -- MESH STEPS`
 //! (MESH a `.vt3d`, a snapshot `.vtu`, or `gen:N` for a generated, unrelaxed
 //! aggregate of about N cells),
 //! or whole explicit steps (forces + update, `dt = 1e-7`) with a third argument
@@ -12,7 +12,7 @@ use std::time::Instant;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let path = args.get(1).expect("usage: kernel MESH STEPS");
+    let path = args.get(1).expect("usage: bench_kernel MESH STEPS");
     let steps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(200);
     let gen = path.strip_prefix("gen:").and_then(|n| n.parse().ok());
     let path = std::path::Path::new(path);

@@ -2,7 +2,7 @@
 //! benchmark (a relaxed generated spheroid, default configuration with
 //! σ = 0.2, after 200 warm-up steps), for profiling and for checking that a
 //! change keeps the trajectory's bits:
-//! `cargo run --release --example run_step -- CELLS STEPS [THREADS]`.
+//! `cargo run --release --example bench_run_step -- CELLS STEPS [THREADS]`.
 //! With a run folder instead of `CELLS` (`-- DIR STEPS [THREADS]`), from that
 //! folder's checkpoint renumbered along the Z-order curve, as the run loop
 //! stores it every `mesh.renumber_every` steps (the grown state of the

@@ -1,6 +1,6 @@
-//! Whole run-loop steps (`Simulation::step`) of large spheroids, for issue 15's
-//! scaling table:
-//! `cargo run --release --example scale_step -- CELLS STEPS THREADS [MESH]`.
+//! Whole run-loop steps (`Simulation::step`) of large spheroids, for the
+//! scaling figures of docs/performance.md:
+//! `cargo run --release --example bench_scale_step -- CELLS STEPS THREADS [MESH]`.
 //!
 //! The tissue is a generated aggregate (`init::generate(CELLS, 1)`) after a
 //! brief preparation, the same at every size: `relax::relax` (explicit Euler
@@ -9,7 +9,7 @@
 //! its largest force then. It is **not** at rest. With `MESH`, the mesh is read
 //! instead (a relaxed start such as `spheroid init`'s) and not prepared;
 //! `SAVE=FILE.vt3d` writes the prepared mesh (to time several builds from it).
-//! Then the default configuration with σ = 0.2 (as `examples/run_step.rs`;
+//! Then the default configuration with σ = 0.2 (as `examples/bench_run_step.rs`;
 //! explicit Euler, `integrator.dt` = `DT`, default 1e-3) takes `WARMUP`
 //! (default 50) steps and `STEPS` timed steps inside a rayon pool of `THREADS`.
 //!

@@ -36,7 +36,9 @@ pub mod relax;
 pub mod rewrite;
 pub mod run;
 pub mod sim;
+pub mod start;
 pub mod study;
 pub mod sys;
+#[cfg(any(test, feature = "testkit"))]
 pub mod testkit;
 pub mod tissue;

@@ -24,18 +24,20 @@
 //! a seed fixes the trajectory whatever the thread count. New edges (from
 //! divisions and rearrangements) draw their tension from the stationary law
 //! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
-//! layers after the rewrite (a division's daughters keep the parent's layer
-//! until the layers are recomputed after all of the step's divisions).
+//! layers after the rewrite (a division's new daughter counts with its
+//! parent's layer until the layers are recomputed after all of the step's
+//! divisions).
 
 use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, ActivityParams, LivingEdges};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::semi_implicit::{self, ControllerState};
 use crate::integrate::{Explicit, ImplicitError, Scheme, SemiImplicit, StepError, Stepper};
+use crate::mesh::{CellId, EdgeId};
 use crate::rewrite::{
     divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger, SweepReport,
 };
-use crate::tissue::Tissue;
+use crate::tissue::{Layer, Tissue};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
@@ -660,7 +662,7 @@ impl Simulation {
             lambda,
             extra,
             reversed,
-            |t, e| new_tension(t, e, p, rng),
+            |t, e| new_tension(t, e, p, None, rng),
         );
         self.last_sweep = rep;
         // Divisions after the rearrangements, judged by the volumes after the
@@ -686,7 +688,8 @@ impl Simulation {
                 let tries = p.max_division_tries;
                 match divide_random(&mut t.mesh, c, centre, p.plane, rng, tries, eps) {
                     Ok(d) => {
-                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, rng));
+                        let born = Some((d.daughter, t.layer[d.parent.idx()]));
+                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, born, rng));
                         t.adopt_faces(&d.new_faces);
                         t.adopt_cell(d.parent, 1.0);
                         t.adopt_cell(d.daughter, 1.0);
@@ -743,21 +746,87 @@ fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Step
     st
 }
 
-/// The tension of a new edge: a draw from its stationary law.
-fn new_tension(t: &Tissue, e: crate::mesh::EdgeId, p: &SimParams, rng: &mut Pcg64) -> f64 {
-    let s = edge_sigma(
-        &t.mesh,
-        &t.layer,
-        p.proliferation.lambda,
-        p.activity.sigma,
-        e,
-    );
-    stationary_draw(p.activity.gamma0, s, rng)
+/// The tension of a new edge: a draw from its stationary law (one normal
+/// whatever its `σ_e`), with `σ_e` from [`new_edge_sigma`].
+fn new_tension(
+    t: &Tissue,
+    e: EdgeId,
+    p: &SimParams,
+    born: Option<(CellId, Layer)>,
+    rng: &mut Pcg64,
+) -> f64 {
+    stationary_draw(p.activity.gamma0, new_edge_sigma(t, e, p, born), rng)
+}
+
+/// `σ_e` of an edge a rewrite just made (docs/model.md §7): `σ` when the
+/// edge belongs to a living cell by the current layers. A division's new
+/// daughter has no layer until the layers are recomputed after the step's
+/// divisions; `born = (daughter, parent's layer)` counts it as the half of
+/// its parent that it is.
+fn new_edge_sigma(t: &Tissue, e: EdgeId, p: &SimParams, born: Option<(CellId, Layer)>) -> f64 {
+    let (lambda, sigma) = (p.proliferation.lambda, p.activity.sigma);
+    let s = edge_sigma(&t.mesh, &t.layer, lambda, sigma, e);
+    match born {
+        Some((daughter, layer))
+            if s == 0.0
+                && proliferation::is_living(layer, lambda)
+                && t.mesh
+                    .edge_faces(e)
+                    .iter()
+                    .any(|&f| t.mesh.face_cells(f).iter().any(|&(c, _)| c == daughter)) =>
+        {
+            sigma
+        }
+        _ => s,
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every edge a division makes belongs to one of the two halves of a
+    /// living cell, so it fluctuates (σ_e = σ), even where the new daughter's
+    /// only other neighbours are necrotic and the daughter has no layer yet.
+    #[test]
+    fn a_divisions_new_edges_are_living_edges() {
+        let mut cfg = crate::io::config::Config::default();
+        cfg.activity.sigma = 0.3;
+        let (mut sim, p) = Simulation::begin(&cfg, crate::testkit::fixture50_mesh());
+        let t = &mut sim.tissue;
+        let parent = t
+            .mesh
+            .cells()
+            .find(|c| t.layer[c.idx()] == Layer::SURFACE)
+            .unwrap();
+        // Every other cell necrotic (λ = 1): only the parent's halves live.
+        for c in t.mesh.cells().collect::<Vec<_>>() {
+            if c != parent {
+                t.layer[c.idx()] = Layer::new(2);
+            }
+        }
+        let centre = crate::geometry::tissue_centre(&t.mesh);
+        let mut rng = Pcg64::seed_from_u64(4);
+        let d = divide_random(&mut t.mesh, parent, centre, p.plane, &mut rng, 20, 1e-5).unwrap();
+        t.sync_capacity();
+        let born = Some((d.daughter, t.layer[parent.idx()]));
+        let by_layers_alone = d
+            .new_edges
+            .iter()
+            .filter(|&&e| edge_sigma(&t.mesh, &t.layer, 1, 0.3, e) == 0.0)
+            .count();
+        assert!(by_layers_alone > 0, "the case does not test the daughter");
+        for &e in &d.new_edges {
+            assert_eq!(new_edge_sigma(t, e, &p, born), 0.3, "{e:?}");
+        }
+        // A rearrangement's edge among necrotic cells does not fluctuate.
+        let necrotic_edge = t
+            .mesh
+            .edges()
+            .find(|&e| edge_sigma(&t.mesh, &t.layer, 1, 0.3, e) == 0.0)
+            .unwrap();
+        assert_eq!(new_edge_sigma(t, necrotic_edge, &p, None), 0.0);
+    }
 
     /// A run that writes a checkpoint lays its topology out afresh there
     /// ([`Simulation::forget_layout`]), as a run loaded from that checkpoint

@@ -25,15 +25,15 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// The files named in the first column of the README's "A run's folder"
-/// table (`NNNNN` read as the first snapshot's number).
-fn readme_run_folder_files() -> Vec<String> {
-    let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
-    let section = readme
+/// The files named in the first column of the "A run's folder" table of
+/// docs/outputs.md (`NNNNN` read as the first snapshot's number).
+fn documented_run_folder_files() -> Vec<String> {
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/outputs.md")).unwrap();
+    let section = doc
         .split("\n## A run's folder")
         .nth(1)
-        .expect("README has a run-folder section");
+        .expect("docs/outputs.md has a run-folder section");
     let section = section.split("\n## ").next().unwrap();
     let mut files = Vec::new();
     for row in section.lines().filter(|l| l.starts_with("| `")) {
@@ -81,11 +81,11 @@ fn a_growing_run_writes_every_output_file() {
     ] {
         assert!(out.join(f).is_file(), "missing {f}");
     }
-    // Every file of the README's run-folder table is there.
-    for f in readme_run_folder_files() {
+    // Every file of the documented run folder is there.
+    for f in documented_run_folder_files() {
         assert!(
             out.join(&f).is_file(),
-            "README lists {f}, the run did not write it"
+            "docs/outputs.md lists {f}, the run did not write it"
         );
     }
     // The PNGs are PNGs of their SVG's size (scaled).

@@ -250,7 +250,6 @@ fn the_solver_keys_map_to_linear_solvers_and_bad_values_name_the_key() {
             .with_overrides(&[set.to_string()])
             .unwrap_err();
         assert!(e.to_string().contains(key), "{set}: {e}");
-        assert_eq!(e.exit_code(), 2);
     }
 }
 

@@ -36,7 +36,6 @@ fn file_error(text: &str, key: &str) -> String {
         "no key '{key}' in: {msg}"
     );
     assert!(!msg.contains('\n'), "not one line: {msg}");
-    assert_eq!(e.exit_code(), 2);
     msg
 }
 
@@ -48,7 +47,6 @@ fn set_error(arg: &str, key: &str) -> String {
     assert!(msg.starts_with("--set: "), "no --set in: {msg}");
     assert!(msg.contains(key), "no key {key} in: {msg}");
     assert!(!msg.contains('\n'), "not one line: {msg}");
-    assert_eq!(e.exit_code(), 2);
     msg
 }
 
@@ -469,7 +467,6 @@ fn syntax_errors_name_the_file_and_the_line() {
         "{m}"
     );
     assert!(!m.contains('\n'), "{m}");
-    assert_eq!(e.exit_code(), 2);
     // A duplicate key is a syntax error too.
     let e = Config::from_toml_str("seed = 1\nseed = 2\n", "dup.toml").unwrap_err();
     assert!(matches!(e, ConfigError::Syntax { .. }), "{e}");
@@ -480,7 +477,6 @@ fn syntax_errors_name_the_file_and_the_line() {
 fn a_missing_file_is_named() {
     let e = Config::load(Some(Path::new("/nonexistent/cfg.toml")), &[]).unwrap_err();
     assert!(e.to_string().starts_with("/nonexistent/cfg.toml: "), "{e}");
-    assert_eq!(e.exit_code(), 2);
 }
 
 #[test]

@@ -1,7 +1,7 @@
-//! The crate's layers (issue 13), checked on its sources: the library does
-//! not use the command line's crates, and no import circle joins its modules.
-//! The same graph as `scripts/module_cycles.py`: every `crate::…` path (with
-//! one level of `{…}` groups) and `super::…` path of a library file, outside
+//! The crate's layers, checked on its sources: the library does not use the
+//! command line's crates, and no import circle joins the modules of the
+//! library or of the command line. The graph: every `crate::…` path (with
+//! one level of `{…}` groups) and `super::…` path of a file, outside
 //! comments and `#[cfg(test)] mod … { }` blocks (unit tests may use
 //! `testkit`, which sits above every layer), resolved to the longest module
 //! it names; a parent module declaring its children is not an import.
@@ -12,6 +12,12 @@ use std::path::{Path, PathBuf};
 type Module = Vec<String>;
 
 fn library_files() -> BTreeMap<Module, String> {
+    source_files(false)
+}
+
+/// The binary's files (`src/main.rs`, the crate root, and `src/cli/`) when
+/// `binary`, else the library's.
+fn source_files(binary: bool) -> BTreeMap<Module, String> {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut out = BTreeMap::new();
     let mut stack = vec![src.clone()];
@@ -31,10 +37,14 @@ fn library_files() -> BTreeMap<Module, String> {
                 .iter()
                 .map(|s| s.to_string_lossy().into_owned())
                 .collect();
-            if parts == ["main"] || parts[0] == "cli" {
-                continue; // the binary
+            let in_binary = parts == ["main"] || parts[0] == "cli";
+            if in_binary != binary {
+                continue;
             }
             let mut module = parts;
+            if module == ["main"] {
+                module.pop();
+            }
             if matches!(module.last().map(String::as_str), Some("mod" | "lib")) {
                 module.pop();
             }
@@ -209,19 +219,18 @@ fn find_cycle(graph: &BTreeMap<Module, BTreeSet<Module>>) -> Option<Vec<Module>>
     None
 }
 
-fn graphs() -> (
-    BTreeMap<Module, BTreeSet<Module>>,
-    BTreeMap<Module, BTreeSet<Module>>,
-) {
-    let files = library_files();
+type Graph = BTreeMap<Module, BTreeSet<Module>>;
+
+/// The file graph and the top-level graph of `files`.
+fn graphs(files: &BTreeMap<Module, String>) -> (Graph, Graph) {
     let modules: BTreeSet<Module> = files.keys().cloned().collect();
     let is_child = |a: &Module, b: &Module| b.len() > a.len() && b[..a.len()] == a[..];
     let mut file_graph = BTreeMap::new();
     let mut top_graph: BTreeMap<Module, BTreeSet<Module>> = BTreeMap::new();
-    for (m, text) in &files {
+    for (m, text) in files {
         let refs = references(&modules, m, &code_of(text));
         for r in &refs {
-            if m[..1] != r[..1] {
+            if !m.is_empty() && m[..1] != r[..1] {
                 top_graph
                     .entry(m[..1].to_vec())
                     .or_default()
@@ -239,7 +248,7 @@ fn graphs() -> (
 
 #[test]
 fn no_import_circle_among_the_library_modules() {
-    let (files, top) = graphs();
+    let (files, top) = graphs(&library_files());
     assert!(files.len() > 40, "only {} modules found", files.len());
     // The graph is not empty: energy uses the tissue, sim the integrators.
     assert!(files[&vec!["energy".to_string()]].contains(&vec!["tissue".to_string()]));
@@ -255,6 +264,22 @@ fn no_import_circle_among_the_library_modules() {
     }
     if let Some(c) = find_cycle(&files) {
         panic!("import circle among file modules: {}", name(c));
+    }
+}
+
+#[test]
+fn no_import_circle_among_the_command_line_modules() {
+    let (files, _) = graphs(&source_files(true));
+    let cli = |s: &str| vec!["cli".to_string(), s.to_string()];
+    assert!(files.len() > 6, "only {} modules found", files.len());
+    // The graph is not empty: the commands use the start of a run.
+    assert!(files[&cli("commands")].contains(&cli("start")));
+    if let Some(c) = find_cycle(&files) {
+        let names: Vec<String> = c.iter().map(|m| m.join("::")).collect();
+        panic!(
+            "import circle among the command line's modules: {}",
+            names.join(" -> ")
+        );
     }
 }
 

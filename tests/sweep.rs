@@ -335,6 +335,55 @@ fn local_run_resume_and_collect() {
             );
         }
     }
+    // The tables describe themselves: every run's and point's parameters as
+    // columns under their configuration keys, fixed ones included.
+    let num = |s: &str| {
+        s.parse::<f64>()
+            .unwrap_or_else(|_| panic!("not a number: '{s}'"))
+    };
+    for (p, line) in m.points.iter().zip(&lines[1..]) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(num(f[col("mechanics.kappa_v")]), 100.0, "{line}");
+        assert_eq!(num(f[col("proliferation.k0")]), 0.5, "{line}");
+        assert_eq!(f[col("proliferation.profile")], "exponential", "{line}");
+        for key in ["mechanics.gamma_lni", "proliferation.lambda"] {
+            assert_eq!(
+                num(f[col(key)]),
+                p.values[key].as_f64().unwrap(),
+                "{key}: {line}"
+            );
+        }
+    }
+    let runs_csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let rl: Vec<&str> = runs_csv.lines().collect();
+    assert_eq!(rl.len(), 1 + m.runs.len(), "{runs_csv}");
+    let rh: Vec<&str> = rl[0].split(',').collect();
+    let rcol = |name: &str| {
+        rh.iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("{name} in {rh:?}"))
+    };
+    assert_eq!(rcol("S6_mean"), rcol("S") + 1, "S6_mean beside S: {rh:?}");
+    for r in &m.runs {
+        let line = rl
+            .iter()
+            .find(|l| l.starts_with(&format!("{},", r.folder)))
+            .unwrap();
+        let f: Vec<&str> = line.split(',').collect();
+        let s = summary(&out.join(&r.folder));
+        assert_eq!(f[rcol("seed")], r.seed.to_string(), "{line}");
+        assert_eq!(num(f[rcol("mechanics.gamma_surface")]), 1.0, "{line}");
+        let lni = m.points[r.point].values["mechanics.gamma_lni"]
+            .as_f64()
+            .unwrap();
+        assert_eq!(num(f[rcol("mechanics.gamma_lni")]), lni, "{line}");
+        assert_eq!(
+            num(f[rcol("S6_mean")]),
+            s["S6_mean"].as_f64().unwrap(),
+            "{line}"
+        );
+        assert!(num(f[rcol("cpu_seconds")]) > 0.0, "{line}");
+    }
     for plot in [
         "v.svg",
         "S.svg",

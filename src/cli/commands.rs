@@ -1,9 +1,10 @@
 //! The commands behind the subcommands.
 
+use super::start::{initial_mesh_with_report, relax_mesh, write_start, RelaxHow};
 use super::{Command, Failure, Progress};
 use anyhow::{anyhow, Context};
 use spheroid::energy::Mechanics;
-use spheroid::io::config::{Config, InitialMesh};
+use spheroid::io::config::Config;
 use spheroid::io::lock::{LockError, RunLock, LOCK_FILE};
 use spheroid::io::output::RunFolder;
 use spheroid::io::{mesh_extension, read_mesh, vt3d, vtu};
@@ -82,110 +83,6 @@ fn write_mesh(m: &Mesh, path: &Path) -> Result<(), Failure> {
             path.display()
         ))),
     }
-}
-
-/// The starting tissue of a configuration: a generated aggregate (relaxed to
-/// rest unless `mesh.relax = false`) or the mesh file as given.
-pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
-    initial_mesh_with_report(cfg, &RelaxHow::SILENT).map(|(m, _)| m)
-}
-
-/// Where a relaxation of a start runs and whether it shows its progress
-/// (the runs of a sweep, a study or an ensemble relax their own starts
-/// silently, on their own thread).
-pub struct RelaxHow<'a> {
-    /// The pool of a command's `--threads` (`None`: on the caller's thread).
-    pub pool: Option<&'a rayon::ThreadPool>,
-    pub quiet: bool,
-}
-
-impl RelaxHow<'_> {
-    pub const SILENT: RelaxHow<'static> = RelaxHow {
-        pool: None,
-        quiet: true,
-    };
-}
-
-/// [`initial_mesh`] with the relaxation's report (`None`: a mesh file, or
-/// `mesh.relax = false`).
-pub fn initial_mesh_with_report(
-    cfg: &Config,
-    how: &RelaxHow<'_>,
-) -> Result<(Mesh, Option<spheroid::relax::RelaxReport>), Failure> {
-    match &cfg.mesh.initial {
-        InitialMesh::Generate => {
-            let m = spheroid::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
-                Failure::other(anyhow!(
-                    "generating a {}-cell aggregate: {e}",
-                    cfg.mesh.cells
-                ))
-            })?;
-            if !cfg.mesh.relax {
-                return Ok((m, None));
-            }
-            relax_mesh(m, cfg, cfg.mesh.relax_max_force, how).map(|(m, r)| (m, Some(r)))
-        }
-        InitialMesh::File(p) => Ok((read_mesh(p)?, None)),
-    }
-}
-
-/// `start.json` of a new run in `folder`: where its start `m` came from (a
-/// generated aggregate with its seed and its relaxation's report, or the
-/// mesh file) and its size.
-pub fn write_start(
-    cfg: &Config,
-    m: &Mesh,
-    report: Option<spheroid::relax::RelaxReport>,
-    folder: &RunFolder,
-) -> Result<(), Failure> {
-    let source = match &cfg.mesh.initial {
-        InitialMesh::Generate => serde_json::json!({
-            "generated": { "cells": cfg.mesh.cells, "seed": cfg.seed },
-        }),
-        InitialMesh::File(p) => serde_json::json!({ "file": p.display().to_string() }),
-    };
-    let start = serde_json::json!({
-        "source": source,
-        "cells": m.n_cells(),
-        "vertices": m.n_vertices(),
-        "relaxation": report.map(|r| serde_json::json!({
-            "max_force_criterion": cfg.mesh.relax_max_force,
-            "report": r,
-        })),
-    });
-    let text = serde_json::to_string_pretty(&start).expect("start.json") + "\n";
-    folder
-        .write("start.json", text.as_bytes())
-        .with_context(|| format!("{}: cannot write", folder.path("start.json").display()))
-        .map_err(Failure::Other)
-}
-
-/// Relax a mesh to rest under the mechanics of `cfg` ([`crate::relax`]),
-/// on the pool of `how` (the same mesh on any number of threads), with a
-/// progress bar unless it is quiet.
-fn relax_mesh(
-    m: Mesh,
-    cfg: &Config,
-    max_force: f64,
-    how: &RelaxHow<'_>,
-) -> Result<(Mesh, spheroid::relax::RelaxReport), Failure> {
-    let opts = spheroid::relax::RelaxOptions {
-        max_force,
-        ..Default::default()
-    };
-    let p = SimParams::from_config(cfg);
-    let total = (opts.max_time * 1e3).round() as u64;
-    let mut bar = Progress::new(total, "× 10⁻³ τ relaxed", how.quiet);
-    let parallel = how.pool.is_some_and(|p| p.current_num_threads() > 1);
-    let go = || spheroid::relax::relax_with(m, &p, &opts, parallel, &mut bar);
-    let relaxed = match how.pool {
-        Some(pool) => pool.install(go),
-        None => go(),
-    };
-    relaxed.map_err(|e| match e {
-        spheroid::relax::RelaxError::Option { .. } => Failure::input(anyhow!("--max-force: {e}")),
-        e => Failure::other(anyhow!("relaxing the aggregate: {e}")),
-    })
 }
 
 fn print_relaxation(r: &spheroid::relax::RelaxReport) {

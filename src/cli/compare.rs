@@ -1,7 +1,7 @@
 //! `spheroid compare`: semi-implicit against explicit Euler on the same start
 //! (the library side is [`spheroid::experiments::compare`]).
 
-use super::commands::initial_mesh;
+use super::start::initial_mesh;
 use super::Failure;
 use anyhow::{anyhow, Context};
 use spheroid::experiments::compare::{

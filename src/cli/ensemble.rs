@@ -76,7 +76,7 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
     if base.mesh.initial == InitialMesh::Generate {
         let start = std::path::absolute(out.join("start.vt3d")).map_err(Failure::other)?;
         if !start.exists() {
-            let mesh = super::commands::initial_mesh(&base)?;
+            let mesh = super::start::initial_mesh(&base)?;
             spheroid::io::vt3d::write(&mesh, &start)
                 .with_context(|| format!("{}: cannot write", start.display()))
                 .map_err(Failure::Other)?;

@@ -9,6 +9,7 @@ mod commands;
 mod compare;
 mod ensemble;
 mod progress;
+mod start;
 mod study;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +26,15 @@ pub enum Failure {
 }
 
 impl Failure {
+    /// The process exit code: 2 for bad input, 1 for anything else (the
+    /// one place the codes are chosen).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Failure::Input(_) => 2,
+            Failure::Other(_) => 1,
+        }
+    }
+
     pub fn input(e: impl Into<anyhow::Error>) -> Self {
         Failure::Input(e.into())
     }
@@ -210,13 +220,10 @@ pub fn main() -> ExitCode {
     };
     match commands::dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Input(e)) => {
-            eprintln!("error: {}", one_line(&e));
-            ExitCode::from(2)
-        }
-        Err(Failure::Other(e)) => {
-            eprintln!("error: {}", one_line(&e));
-            ExitCode::from(1)
+        Err(f) => {
+            let (Failure::Input(e) | Failure::Other(e)) = &f;
+            eprintln!("error: {}", one_line(e));
+            ExitCode::from(f.exit_code())
         }
     }
 }

@@ -14,7 +14,7 @@
 //! Re-running the same command skips finished runs (and failed ones unless
 //! `--retry-failed`) and resumes the rest.
 
-use super::commands::{initial_mesh_with_report, write_start, RelaxHow};
+use super::start::{initial_mesh_with_report, write_start, RelaxHow};
 use super::{Failure, Progress};
 use anyhow::{anyhow, Context};
 use spheroid::io::config::Config;

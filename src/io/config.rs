@@ -71,7 +71,7 @@
 //!    the table above is checked.
 //!
 //! Each error names its origin (the file, `--set`, or the caller's source name)
-//! and the dotted key; [`ConfigError::exit_code`] is 2 (bad input).
+//! and the dotted key (the command line exits with code 2 on any of them).
 //! [`Config::to_toml_string`] writes the resolved configuration, every key
 //! included, and reading it back gives the same [`Config`].
 
@@ -141,11 +141,6 @@ pub enum ConfigError {
 }
 
 impl ConfigError {
-    /// The process exit code for this error: 2, bad input.
-    pub fn exit_code(&self) -> i32 {
-        2
-    }
-
     /// The dotted key the error is about, if any.
     pub fn key(&self) -> Option<&str> {
         match self {

@@ -15,7 +15,7 @@
 //!
 //! The hot-loop versions with gradients live in [`crate::energy`].
 
-use super::{CellId, EdgeId, FaceId, Mesh, Vec3};
+use super::{CellId, FaceId, Mesh, Vec3};
 
 /// Mean of the face's vertices.
 pub fn face_centre(m: &Mesh, f: FaceId) -> Vec3 {
@@ -65,11 +65,6 @@ pub fn cell_volume(m: &Mesh, c: CellId) -> f64 {
     vol / 3.0
 }
 
-/// Total area of a cell's faces.
-pub fn cell_area(m: &Mesh, c: CellId) -> f64 {
-    m.cell_faces(c).iter().map(|&(f, _)| face_area(m, f)).sum()
-}
-
 /// Mean of a cell's distinct vertices.
 pub fn cell_centre(m: &Mesh, c: CellId) -> Vec3 {
     let vs = m.cell_vertices(c);
@@ -78,11 +73,6 @@ pub fn cell_centre(m: &Mesh, c: CellId) -> Vec3 {
         s += m.pos(v);
     }
     s / vs.len().max(1) as f64
-}
-
-/// Edge length.
-pub fn edge_length(m: &Mesh, e: EdgeId) -> f64 {
-    m.edge_length(e)
 }
 
 /// Mean of all live vertex positions (the spheroid's centre).

@@ -462,18 +462,6 @@ impl Mesh {
     pub fn is_exterior_face(&self, f: FaceId) -> bool {
         self.face_cells(f).len() == 1
     }
-    /// The faces bounding a region, with their `Σ` for it. For the exterior, every
-    /// exterior face with the sign the exterior sees (opposite to its cell's).
-    pub fn region_faces(&self, r: Region) -> Vec<(FaceId, Sign)> {
-        match r {
-            Region::Cell(c) => self.cell_faces(c).to_vec(),
-            Region::Exterior => self
-                .faces()
-                .filter(|&f| self.is_exterior_face(f))
-                .map(|f| (f, self.face_cells(f)[0].1.flip()))
-                .collect(),
-        }
-    }
     /// A cell's exterior faces (exactly one for a surface cell of a valid tissue).
     pub fn exterior_faces_of(&self, c: CellId) -> impl Iterator<Item = FaceId> + '_ {
         self.cell_faces(c)
@@ -581,17 +569,6 @@ impl Mesh {
             .cell_faces(c)
             .iter()
             .flat_map(|&(f, _)| self.face_vertices(f).iter().copied())
-            .collect();
-        out.sort_unstable();
-        out.dedup();
-        out
-    }
-    /// The distinct edges of a cell.
-    pub fn cell_edges(&self, c: CellId) -> Vec<EdgeId> {
-        let mut out: Vec<EdgeId> = self
-            .cell_faces(c)
-            .iter()
-            .flat_map(|&(f, _)| self.face_edges(f).iter().map(|(e, _)| *e))
             .collect();
         out.sort_unstable();
         out.dedup();

@@ -157,13 +157,6 @@ fn h_to_i_preconditions(m: &Mesh, tri: FaceId, s: &TriangleStar) -> Result<(), T
     Ok(())
 }
 
-/// Check whether [`h_to_i`] would accept the triangle `t` without changing
-/// anything (topological preconditions only).
-pub fn h_to_i_allowed(mesh: &Mesh, t: FaceId) -> Result<(), TransitionError> {
-    let s = triangle_star(mesh, t)?;
-    h_to_i_preconditions(mesh, t, &s)
-}
-
 /// Replace the triangle `t` by an edge of length `2 l_new` through its centre
 /// (docs/model.md §6). On error the mesh is unchanged.
 ///

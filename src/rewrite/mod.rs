@@ -10,7 +10,7 @@ pub use division::{
     divide, divide_random, division_plane, near_vertex_eps, Division, DivisionError, PlaneRule,
     DEFAULT_EPS,
 };
-pub use h_to_i::{h_to_i, h_to_i_allowed};
+pub use h_to_i::h_to_i;
 pub use i_to_h::{i_to_h, i_to_h_allowed};
 pub use sweep::{sweep_candidates, Rearranger, RejectionMemo, SweepReport};
 pub use transitions::{HToI, IToH, RearrangementParams, TransitionError, REJECTION_RULES};

@@ -19,11 +19,16 @@
 //!
 //! Files: `collected.csv` (one row per point), `runs.csv` (one row per run:
 //! its status and final values), `sides.csv` (`point,n,f_mean,f_std`) and
-//! `plots/*.svg`.
+//! `plots/*.svg`. Both tables give every run's or point's parameters
+//! ([`PARAMETER_KEYS`], read from each run's own `config.toml`, plus any
+//! other key the sweep varies) as columns named by their configuration keys,
+//! so they can be read without the sweep file; `runs.csv` has the run's seed
+//! among them, and its wall and CPU seconds at the end.
 
 use super::bars::{BarChart, BarSeries};
 use super::manifest::{Manifest, MANIFEST};
 use crate::analysis::plots::{LinePlot, Series};
+use crate::io::config::Config;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -32,18 +37,48 @@ use std::path::{Path, PathBuf};
 /// The final values aggregated per point, in `collected.csv` column order.
 ///
 /// `S6_mean` and `S6_std` are a run's mean and standard deviation of `S` over
-/// the six central sections of [`crate::analysis::sections`] (appended, so
-/// the older columns keep their places).
+/// the six central sections of [`crate::analysis::sections`].
 pub const METRICS: [&str; 9] = [
     "v",
     "S",
+    "S6_mean",
+    "S6_std",
     "cells",
     "t",
     "divisions",
     "i_to_h",
     "h_to_i",
-    "S6_mean",
-    "S6_std",
+];
+
+/// The configuration keys written as columns of `runs.csv` and
+/// `collected.csv` for every run and point, varied or fixed, so that the
+/// tables describe themselves: the model's parameters (docs/model.md), the
+/// start, the stopping rule and the integrator. A sweep's varied keys that
+/// are not among them follow them.
+pub const PARAMETER_KEYS: [&str; 23] = [
+    "mechanics.kappa_v",
+    "mechanics.gamma_surface",
+    "mechanics.gamma_lni",
+    "mechanics.gamma_bulk",
+    "proliferation.lambda",
+    "proliferation.k0",
+    "proliferation.growth_rate",
+    "proliferation.profile",
+    "proliferation.division_volume",
+    "activity.sigma",
+    "activity.tau_m",
+    "activity.gamma0",
+    "rearrangement.l_th",
+    "rearrangement.l_new",
+    "rearrangement.min_age",
+    "division.plane",
+    "mesh.initial",
+    "mesh.cells",
+    "run.target_cells",
+    "run.t_max",
+    "integrator.kind",
+    "integrator.dt",
+    "seed",
 ];
 
 const PALETTE: [&str; 10] = [
@@ -176,18 +211,51 @@ pub fn read_manifest(dir: &Path) -> Result<Manifest, CollectError> {
     })
 }
 
+/// The resolved configuration of the run in `folder` (its `config.toml`),
+/// if it can be read.
+fn run_config(folder: &Path) -> Option<Config> {
+    Config::load(Some(&folder.join("config.toml")), &[]).ok()
+}
+
+/// The values of `keys` in `cfg` as CSV fields (empty where there is no
+/// configuration or no such key).
+fn parameter_fields(cfg: Option<&Config>, keys: &[String]) -> String {
+    keys.iter()
+        .map(|k| {
+            let v = cfg.and_then(|c| c.value(k));
+            csv_value(&v.map_or(Value::Null, |v| toml_json(&v)))
+        })
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+fn toml_json(v: &toml::Value) -> Value {
+    serde_json::to_value(v).unwrap_or(Value::Null)
+}
+
 /// Aggregate the finished runs under `dir` and write the tables and plots.
 pub fn collect(dir: &Path) -> Result<Collected, CollectError> {
     let man = read_manifest(dir)?;
     let np = man.points.len();
+    let mut columns: Vec<String> = PARAMETER_KEYS.iter().map(|k| k.to_string()).collect();
+    for k in &man.keys {
+        if !columns.contains(k) {
+            columns.push(k.clone());
+        }
+    }
+    // Each point's parameters: those of its first run with a readable configuration.
+    let mut point_config: Vec<Option<Config>> = vec![None; np];
     let mut per_point: Vec<Vec<Value>> = vec![Vec::new(); np];
     let mut counts = vec![(0usize, 0usize, 0usize); np]; // runs, finished, failed
     let (mut finished, mut failed, mut pending) = (0, 0, 0);
-    let mut runs_csv = String::from("folder,point,replica,seed,status");
+    let mut runs_csv = String::from("folder,point,replica,status");
+    for k in &columns {
+        let _ = write!(runs_csv, ",{}", csv_value(&Value::String(k.clone())));
+    }
     for m in METRICS {
         let _ = write!(runs_csv, ",{m}");
     }
-    runs_csv.push_str(",wall_seconds\n");
+    runs_csv.push_str(",wall_seconds,cpu_seconds\n");
     for run in &man.runs {
         let Some(c) = counts.get_mut(run.point) else {
             return Err(CollectError::Manifest {
@@ -197,6 +265,10 @@ pub fn collect(dir: &Path) -> Result<Collected, CollectError> {
         };
         c.0 += 1;
         let res = run_result(&dir.join(&run.folder));
+        let cfg = run_config(&dir.join(&run.folder));
+        if point_config[run.point].is_none() {
+            point_config[run.point] = cfg.clone();
+        }
         let status = match &res.status {
             RunStatus::Finished => {
                 c.1 += 1;
@@ -222,10 +294,10 @@ pub fn collect(dir: &Path) -> Result<Collected, CollectError> {
             csv_value(&Value::String(run.folder.clone())),
             csv_value(&Value::String(man.points[run.point].name.clone())),
             run.replica,
-            run.seed,
-            csv_value(&Value::String(status.replace('\n', " ")))
+            csv_value(&Value::String(status.replace('\n', " "))),
+            parameter_fields(cfg.as_ref(), &columns)
         );
-        for m in METRICS.iter().chain(["wall_seconds"].iter()) {
+        for m in METRICS.iter().chain(["wall_seconds", "cpu_seconds"].iter()) {
             let v = res.summary.as_ref().and_then(|s| s[*m].as_f64());
             let _ = write!(runs_csv, ",{}", v.map(num).unwrap_or_default());
         }
@@ -287,19 +359,21 @@ pub fn collect(dir: &Path) -> Result<Collected, CollectError> {
     let mut files = Vec::new();
     // collected.csv
     let mut csv = String::new();
-    for k in &man.keys {
-        let _ = write!(csv, "{k},");
+    for k in columns.iter().filter(|k| *k != "seed") {
+        let _ = write!(csv, "{},", csv_value(&Value::String(k.clone())));
     }
     csv.push_str("point,runs,replicas,failed");
     for m in METRICS {
         let _ = write!(csv, ",{m}_mean,{m}_std");
     }
     csv.push('\n');
+    let point_columns: Vec<String> = columns.iter().filter(|k| *k != "seed").cloned().collect();
     for (i, p) in points.iter().enumerate() {
-        for k in &man.keys {
-            let v = man.points[i].values.get(k).cloned().unwrap_or(Value::Null);
-            let _ = write!(csv, "{},", csv_value(&v));
-        }
+        let _ = write!(
+            csv,
+            "{},",
+            parameter_fields(point_config[i].as_ref(), &point_columns)
+        );
         let _ = write!(
             csv,
             "{},{},{},{}",

@@ -60,14 +60,6 @@ impl CellValues {
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
-    /// Entry `i` as a float.
-    pub fn get_f64(&self, i: usize) -> Option<f64> {
-        match self {
-            CellValues::Float64(v) => v.get(i).copied(),
-            CellValues::Int64(v) => v.get(i).map(|&x| x as f64),
-            CellValues::UInt8(v) => v.get(i).map(|&x| x as f64),
-        }
-    }
 }
 
 impl From<Vec<f64>> for CellValues {
