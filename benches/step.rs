@@ -2,7 +2,7 @@
 //! whole step of the run loop (`Simulation::step`: forces, move, growth,
 //! tensions, rearrangements, divisions) on relaxed generated spheroids and,
 //! with `SPHEROID_BENCH_RUN=DIR` (a run folder with a checkpoint, e.g. the
-//! README's `spheroid run --out runs/demo`, the published growth to 2000
+//! README's first command, `spheroid run --out runs/demo`, the published growth to 2000
 //! cells), from that grown state, and from the same state renumbered along
 //! the Z-order curve (`mesh.renumber_every`).
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};

@@ -1,8 +1,8 @@
 //! Facts about starting aggregates, side by side: cell count, surface cells,
 //! cell-volume spread, the aggregate's reduced volume `v`, the exterior
 //! faces' side numbers and the largest vertex force under the default
-//! mechanics. Used for the README's table of generated, relaxed aggregates
-//! against a user's reference aggregate.
+//! mechanics. Used for the table of generated, relaxed aggregates in
+//! benches/results/relax/ and to compare them with a user's own aggregate.
 //!
 //! `cargo run --release --example aggregate_stats -- MESH.vt3d [MESH …]`
 use spheroid::analysis::{reduced_volume, side_distribution, side_histogram};

@@ -6,7 +6,7 @@
 //! | variable | read by | effect |
 //! | --- | --- | --- |
 //! | `SPHEROID_INJECT_FAULT=KIND@STEP` | `spheroid run`, `resume` | damages the state at the start of step `STEP` (0-based) the way `KIND` says ([`crate::sim::Fault`]: `nonfinite`, `inverted`, `vanishing`, `exploding`, `factorization`, `factorization-once`) |
-//! | `SPHEROID_MEMORY_LIMIT=BYTES` | `spheroid bench-solver` | the available memory, instead of the machine's |
+//! | `SPHEROID_MEMORY_LIMIT=BYTES` | `spheroid bench-solver`, and the semi-implicit memory check of `run` and `compare` | the available memory, instead of the machine's |
 
 use crate::sim::Fault;
 

@@ -186,8 +186,7 @@ const PROGRESS_EVERY: u64 = 100;
 /// relaxation time covered in units of 10⁻³ τ, out of
 /// [`RelaxOptions::max_time`], and the largest vertex force against the
 /// criterion; at the end once more, the time covered out of itself. At
-/// 10⁴ cells and more a relaxation runs for many minutes (the README's
-/// Relaxed starts), most of it the full `max_time`.
+/// 10⁴ cells and more a relaxation runs for many minutes (benches/results/relax/), most of it the full `max_time`.
 pub fn relax_with(
     mesh: Mesh,
     p: &SimParams,

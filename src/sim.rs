@@ -151,7 +151,7 @@ impl SimError {
             },
         }
     }
-    /// The entity at fault (`v12`, `c3`, …).
+    /// The entity at fault (`vertex 12`, `cell 3`, `tissue`, …).
     pub fn entity(&self) -> String {
         match self {
             SimError::Step(StepError::NonFiniteForce { vertex, .. }) => vertex.to_string(),
@@ -302,7 +302,7 @@ pub struct Simulation {
 impl Simulation {
     /// The start of a run of `cfg` from `mesh`: its parameters, and a
     /// simulation of the fresh tissue (every `V0 = 1`, tensions `γ0`) seeded
-    /// with `run.seed`, prepared by [`Simulation::start`]. The one way a run
+    /// with `seed`, prepared by [`Simulation::start`]. The one way a run
     /// begins (`spheroid run`, `sweep`, `compare`).
     pub fn begin(cfg: &crate::io::config::Config, mesh: crate::mesh::Mesh) -> (Self, SimParams) {
         let params = SimParams::from_config(cfg);

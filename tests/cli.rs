@@ -369,7 +369,7 @@ fn bad_input_exits_with_code_2_and_names_the_problem() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// The acceptance run of the growth issue: the default configuration grown to
+/// A long growth: the default configuration grown to
 /// 300 cells, every invariant checked at every output (and on reading
 /// `final.vt3d` back).
 #[test]

@@ -1,5 +1,5 @@
-//! The force evaluation allocates nothing once its topology is flattened
-//! (issue 13): a counting global allocator counts the heap allocations made
+//! The force evaluation allocates nothing once its topology is flattened:
+//! a counting global allocator counts the heap allocations made
 //! during repeated evaluations of a generated aggregate, on the calling
 //! thread (the serial path, `--threads 1`) and on every thread of a rayon
 //! pool (the parallel path). The pool's own allocations when it starts its

@@ -1,4 +1,4 @@
-//! One process per run folder (issue 15): `run`, `resume` and each run of a
+//! One process per run folder: `run`, `resume` and each run of a
 //! `sweep` hold an OS advisory lock on the folder's `.lock`.
 use spheroid::io::lock::{LockError, RunLock, LOCK_FILE};
 use std::path::Path;

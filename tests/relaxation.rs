@@ -157,7 +157,7 @@ fn twenty_generated_starts_pass_their_first_tau() {
     }
 }
 
-/// The long check of issue 15: 200 seeds at 50 cells and 200 at 500 cells
+/// The long check of the relaxed starts: 200 seeds at 50 cells and 200 at 500 cells
 /// (`cargo test --release --test relaxation -- --ignored`).
 #[test]
 #[ignore]

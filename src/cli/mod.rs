@@ -63,8 +63,9 @@ impl From<spheroid::io::InputError> for Failure {
     long_about = "A fast 3D vertex-model simulator for growing tumor spheroids.\n\n\
         Cells are polyhedra with a free outer surface; they grow and divide by a graph \
         rewrite of the mesh, rearrange by 3D topological transitions (I→H, H→I) and feel \
-        active, fluctuating edge tensions. See README.md for the model, every configuration \
-        key and every output file."
+        active, fluctuating edge tensions. The model, every configuration key, command and output file \
+        are described in the docs/ folder of the source (docs/model.md, docs/configuration.md, \
+        docs/commands.md, docs/outputs.md)."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -103,7 +104,7 @@ pub enum Command {
     },
     /// Generate a disordered aggregate of about N cells.
     Init {
-        /// Number of cells wanted (the result is within about 20%).
+        /// Number of cells wanted (the generator usually gives exactly N; a few percent off at tens of cells).
         #[arg(long)]
         cells: usize,
         /// Random seed.

@@ -1227,7 +1227,7 @@ impl CellCtx<'_> {
 
 /// The rows a vertex reads lie anywhere in the corner and edge arrays, and
 /// once these outgrow the caches (about 5000 cells and more on the 2-core
-/// machine of the README) each read waits for memory: from this many bytes
+/// machine of docs/performance.md) each read waits for memory: from this many bytes
 /// of them on, the vertex pass asks for the rows of the vertex
 /// `PREFETCH_AHEAD` further on while adding up this one's. (Below, the
 /// prefetches cost more than they save.) A hint only: the same forces.

@@ -5,8 +5,8 @@
 //! read every face's corners and every edge's ends by handle, gather from all
 //! over memory. Stored along a Z-order (Morton) curve, elements that are
 //! close in space are close in memory: the same mesh renumbered this way
-//! evaluated its forces 1.6–1.7× faster at 8,536 cells (README → Large
-//! spheroids). [`morton_order`] gives the orders, [`Mesh::renumbered`] applies
+//! evaluated its forces 1.6–1.7× faster at 8,536 cells
+//! (docs/performance.md). [`morton_order`] gives the orders, [`Mesh::renumbered`] applies
 //! them and [`crate::tissue::Tissue::renumber_spatially`] carries the
 //! tissue's properties along.
 

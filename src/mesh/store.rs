@@ -125,7 +125,7 @@ struct ChangeLog {
 /// Scaling with the mesh keeps the full rebuilds (each O(slots)) to one per
 /// O(slots) logged changes whatever the size: a fixed limit was dropped
 /// every few steps at 10⁴–10⁵ cells, whose steps log changes in proportion
-/// to their transitions (`benches/results/scale/`).
+/// to their transitions (docs/performance.md).
 const CHANGE_LOG_LIMIT: usize = 1 << 16;
 
 fn new_lineage() -> u64 {

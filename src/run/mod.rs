@@ -51,13 +51,15 @@ pub const CHECKPOINT: &str = "checkpoint.cbor";
 /// What stopped a failed run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FailureInfo {
-    /// `non-finite force`, `inverted cell`, `vanishing cell`, `exploding step`.
+    /// [`SimError::cause`]: `non-finite force`, `inverted cell`, `vanishing
+    /// cell`, `exploding step`, `invalid tissue`, `failed factorization`,
+    /// `non-finite displacement` or `step too small`.
     pub cause: String,
     /// Simulated time of the failing step.
     pub t: f64,
     /// Steps taken before the failing one.
     pub step: u64,
-    /// The entity at fault (`v12`, `c3`).
+    /// The entity at fault ([`SimError::entity`]: `vertex 12`, `cell 3`, …).
     pub entity: String,
     pub message: String,
     /// Time of the last good state that the folder holds.

@@ -15,7 +15,8 @@
 //! varied keys. Written: `v.svg`, `S.svg`, `S6_mean.svg` (mean ± std over
 //! replicas against x), `bars_v.svg`, `bars_S.svg`, `bars_S6_mean.svg` (the
 //! same as grouped bars, groups = x values)
-//! and `sides_*.svg` (one per curve, one line per x value).
+//! and `sides_*.svg` (one per curve, one line per x value; `sides.svg` when
+//! there is one curve).
 //!
 //! Files: `collected.csv` (one row per point), `runs.csv` (one row per run:
 //! its status and final values), `sides.csv` (`point,n,f_mean,f_std`) and
