@@ -11,8 +11,10 @@
 //! proliferation, growth, active tensions), [`init`] (aggregates),
 //! [`analysis`] (shape measures, cross-sections), [`io`] (files). The
 //! command line is the binary's own module (`src/cli/`), outside the library.
-// One `unsafe` block in the crate: calling the force kernel compiled for AVX2
-// after checking that the CPU has it (`energy::v4::simd`).
+// `unsafe` is allowed in three places only, each with its SAFETY note: calling
+// the force kernel compiled for AVX2/AVX-512 after checking that the CPU has
+// it (`energy::v4::simd_fn`), the cache prefetch hint (`energy::v4::prefetch`)
+// and the thread CPU clock (`sys::thread_cpu_seconds`).
 #![deny(unsafe_code)]
 
 /// For tests: `(name, Debug text)` of the named fields of `$s`, to compare an

@@ -94,14 +94,17 @@ pub struct RelaxReport {
     pub steps: u64,
     /// Relaxation time covered (`τ`).
     pub time: f64,
-    /// Largest vertex force before and after.
+    /// Largest vertex force before the relaxation (`Γ0 ℓ`).
     pub max_force_before: f64,
+    /// Largest vertex force after it (`Γ0 ℓ`).
     pub max_force: f64,
-    /// Energy before and after.
+    /// Energy `W` before the relaxation (`Γ0 ℓ²`).
     pub energy_before: f64,
+    /// Energy `W` after it (`Γ0 ℓ²`).
     pub energy: f64,
-    /// Rearrangements made on the way.
+    /// I→H transitions made on the way.
     pub i_to_h: u64,
+    /// H→I transitions made on the way.
     pub h_to_i: u64,
     /// Whether `max_force` was reached (else the tissue was accepted at
     /// `max_time` within `accept_force`).
@@ -111,19 +114,37 @@ pub struct RelaxReport {
 /// Why a tissue could not be relaxed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RelaxError {
+    /// A step of the relaxation failed.
     #[error("relaxation failed at t = {time}: {source}")]
-    Step { time: f64, source: SimError },
+    Step {
+        /// Relaxation time of the failing step (`τ`).
+        time: f64,
+        /// The step's error.
+        source: SimError,
+    },
+    /// After [`RelaxOptions::max_time`] the largest force is still above
+    /// [`RelaxOptions::accept_force`].
     #[error(
         "not at rest after {time:.3} τ of relaxation ({steps} steps): largest vertex force {max_force:.3} > {threshold}"
     )]
     NotAtRest {
+        /// Relaxation time covered (`τ`).
         time: f64,
+        /// Steps taken.
         steps: u64,
+        /// The largest vertex force at the end (`Γ0 ℓ`).
         max_force: f64,
+        /// The force it had to be at most: `accept_force`.
         threshold: f64,
     },
+    /// An option of [`RelaxOptions`] out of range.
     #[error("relaxation option `{key}`: {msg}")]
-    Option { key: &'static str, msg: String },
+    Option {
+        /// The option's field name.
+        key: &'static str,
+        /// What is wrong with its value.
+        msg: String,
+    },
 }
 
 /// The largest vertex force of a tissue and its energy.

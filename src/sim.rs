@@ -45,6 +45,7 @@ use serde::{Deserialize, Serialize};
 /// Every parameter of the dynamics.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimParams {
+    /// Face tensions and volume stiffness (docs/model.md §2).
     pub energy: EnergyParams,
     /// Growth and division; owns the proliferative depth `λ`.
     pub proliferation: ProliferationParams,
@@ -86,11 +87,15 @@ impl SimParams {
 /// Event counters of a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Counters {
+    /// Steps taken.
     pub steps: u64,
+    /// Cells divided.
     pub divisions: u64,
     /// Divisions put off because no valid cleavage plane was found.
     pub postponed_divisions: u64,
+    /// I→H transitions made (docs/model.md §6).
     pub i_to_h: u64,
+    /// H→I transitions made (docs/model.md §6).
     pub h_to_i: u64,
     /// Triggered transitions that a topological rule rejected.
     pub rejected_transitions: u64,
@@ -103,19 +108,28 @@ pub struct Counters {
 /// Why the simulation stopped mid-step.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum SimError {
+    /// The explicit step failed (a non-finite force).
     #[error(transparent)]
     Step(#[from] StepError),
     /// A cell whose volume is not above [`MIN_CELL_VOLUME`]: inverted
     /// (negative), vanishing, or not finite.
     #[error("{cause}: {cell} has volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
     BadVolume {
+        /// The cell.
         cell: crate::mesh::CellId,
+        /// Its volume, in `V0`.
         volume: f64,
+        /// Simulated time at the start of the step, in `τ`.
         time: f64,
     },
     /// A tissue that breaks an invariant of the mesh (`run.validate_every`).
     #[error("invalid tissue at t = {time}: {msg}")]
-    InvalidTissue { time: f64, msg: String },
+    InvalidTissue {
+        /// Simulated time, in `τ`.
+        time: f64,
+        /// The [`crate::mesh::MeshError`]'s message, naming the element.
+        msg: String,
+    },
     /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
     #[error(
         "exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}{hint}",
@@ -126,10 +140,14 @@ pub enum SimError {
         }
     )]
     Exploding {
+        /// The vertex that moved farthest.
         vertex: crate::mesh::VertexId,
+        /// Its displacement, in `V0^(1/3)`.
         displacement: f64,
+        /// Simulated time at the start of the step, in `τ`.
         time: f64,
     },
+    /// The semi-implicit step failed (after its retries).
     #[error(transparent)]
     Implicit(#[from] ImplicitError),
 }
@@ -266,8 +284,12 @@ impl std::fmt::Debug for StepperSlot {
 /// A running simulation: the tissue, its generator and its counters.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Simulation {
+    /// The state, free to read and change between steps; the caches keyed on
+    /// the mesh's topology version rebuild after a topological change.
     pub tissue: Tissue,
+    /// The one generator of every random draw (docs/model.md §3).
     pub rng: Pcg64,
+    /// Event counts since the start of the run.
     pub counters: Counters,
     #[serde(skip)]
     mech: Mechanics,
@@ -311,6 +333,9 @@ impl Simulation {
         (sim, params)
     }
 
+    /// A simulation of `tissue` with its generator seeded by `seed` and zero
+    /// counters; [`Simulation::start`] prepares a fresh tissue for its first
+    /// step ([`Simulation::begin`] does both).
     pub fn new(tissue: Tissue, seed: u64) -> Self {
         Self {
             tissue,

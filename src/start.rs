@@ -16,7 +16,12 @@ use crate::sim::SimParams;
 pub enum StartError {
     /// The aggregate could not be generated.
     #[error("generating a {cells}-cell aggregate: {source}")]
-    Generate { cells: usize, source: InitError },
+    Generate {
+        /// The requested cell count (`mesh.cells`).
+        cells: usize,
+        /// The generator's error.
+        source: InitError,
+    },
     /// The generated aggregate could not be relaxed to rest.
     #[error("relaxing the aggregate: {0}")]
     Relax(RelaxError),

@@ -19,14 +19,14 @@ fn proc_number(file: &str, field: &str) -> Option<f64> {
     words.next()?.parse().ok()
 }
 
-/// The memory the machine can give a new process: `MemAvailable` of
-/// `/proc/meminfo` (or `MemTotal` if the kernel gives no estimate), in bytes.
 /// A rayon pool of `threads` threads (0: rayon's default), for the run, the
 /// benchmarks and the examples.
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build()
 }
 
+/// The memory the machine can give a new process: `MemAvailable` of
+/// `/proc/meminfo` (or `MemTotal` if the kernel gives no estimate), in bytes.
 pub fn available_memory() -> Option<u64> {
     let kb =
         proc_number("meminfo", "MemAvailable:").or_else(|| proc_number("meminfo", "MemTotal:"))?;

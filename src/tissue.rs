@@ -76,10 +76,15 @@ impl Layer {
     }
 }
 
+/// A tissue's state: its mesh and the properties of its cells, faces and
+/// edges, each array indexed by handle slot. A checkpoint stores it whole
+/// except the face classes and the layer version.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Tissue {
+    /// The topology and vertex positions. After a topological change made
+    /// through it, call [`Tissue::sync_capacity`] or the `adopt_*` methods.
     pub mesh: Mesh,
-    /// Simulated time.
+    /// Simulated time, in `τ`.
     pub time: f64,
     /// Preferred volume `V0` of each cell.
     pub target_volume: Vec<f64>,

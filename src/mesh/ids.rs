@@ -63,11 +63,14 @@ id_type!(
 /// `Σ` (face normal out of/into a cell) in the notation of the Graph Vertex Model.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, Debug, Serialize, Deserialize)]
 pub enum Sign {
+    /// `+1`: head of the edge, loop along the edge, normal out of the cell.
     Pos,
+    /// `−1`: tail of the edge, loop against the edge, normal into the cell.
     Neg,
 }
 
 impl Sign {
+    /// The sign as `±1.0`.
     #[inline(always)]
     pub fn f(self) -> f64 {
         match self {
@@ -75,6 +78,7 @@ impl Sign {
             Sign::Neg => -1.0,
         }
     }
+    /// The opposite sign.
     #[inline(always)]
     pub fn flip(self) -> Sign {
         match self {
@@ -82,6 +86,7 @@ impl Sign {
             Sign::Neg => Sign::Pos,
         }
     }
+    /// `Pos` for `true`, `Neg` for `false`.
     #[inline(always)]
     pub fn from_bool(pos: bool) -> Sign {
         if pos {
@@ -101,17 +106,21 @@ impl Sign {
 /// topological rule treats as one more (virtual) cell.
 #[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Debug, Serialize, Deserialize)]
 pub enum Region {
+    /// A real cell.
     Cell(CellId),
+    /// The outside of the tissue, a virtual cell (docs/model.md §1).
     Exterior,
 }
 
 impl Region {
+    /// The cell, or `None` for the exterior.
     pub fn cell(self) -> Option<CellId> {
         match self {
             Region::Cell(c) => Some(c),
             Region::Exterior => None,
         }
     }
+    /// Whether this is the exterior.
     pub fn is_exterior(self) -> bool {
         matches!(self, Region::Exterior)
     }

@@ -25,7 +25,12 @@ pub use validate::{validate, validate_scope, validate_with, Entity, Scope, Valid
 pub enum MeshError {
     /// An invariant of a valid tissue (docs/model.md §1) fails at the named element.
     #[error("{entity} {what}")]
-    Violation { entity: Entity, what: String },
+    Violation {
+        /// The element at which the invariant fails.
+        entity: Entity,
+        /// The broken invariant, as a phrase about `entity`.
+        what: String,
+    },
     /// The mesh cannot be built at all.
     #[error("{0}")]
     Invalid(String),

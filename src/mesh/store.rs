@@ -19,7 +19,9 @@ pub type Vec3 = Vector3<f64>;
 /// An oriented edge.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Edge {
+    /// The vertex the edge starts from.
     pub tail: VertexId,
+    /// The vertex the edge points to.
     pub head: VertexId,
 }
 
@@ -223,21 +225,26 @@ fn remove_item<T: PartialEq>(v: &mut Vec<T>, x: &T) {
 }
 
 impl Mesh {
+    /// An empty mesh.
     pub fn new() -> Self {
         Self::default()
     }
 
     // ----- sizes and iteration -------------------------------------------------
 
+    /// Number of live vertices.
     pub fn n_vertices(&self) -> usize {
         self.n_live[0]
     }
+    /// Number of live edges.
     pub fn n_edges(&self) -> usize {
         self.n_live[1]
     }
+    /// Number of live faces.
     pub fn n_faces(&self) -> usize {
         self.n_live[2]
     }
+    /// Number of live cells.
     pub fn n_cells(&self) -> usize {
         self.n_live[3]
     }
@@ -245,15 +252,20 @@ impl Mesh {
     pub fn vertex_capacity(&self) -> usize {
         self.positions.len()
     }
+    /// Number of edge slots (live or not): the length of edge property arrays.
     pub fn edge_capacity(&self) -> usize {
         self.edges.len()
     }
+    /// Number of face slots (live or not): the length of face property arrays.
     pub fn face_capacity(&self) -> usize {
         self.faces.len()
     }
+    /// Number of cell slots (live or not): the length of cell property arrays.
     pub fn cell_capacity(&self) -> usize {
         self.cells.len()
     }
+    /// A counter bumped by every topological change (not by moving vertices): caches
+    /// keyed on it rebuild when it changes.
     pub fn topology_version(&self) -> u64 {
         self.topology_version
     }
@@ -338,6 +350,7 @@ impl Mesh {
         }
     }
 
+    /// The live vertices, in ascending slot order.
     pub fn vertices(&self) -> impl Iterator<Item = VertexId> + '_ {
         self.vertex_alive
             .iter()
@@ -345,6 +358,7 @@ impl Mesh {
             .filter(|(_, a)| **a)
             .map(|(i, _)| VertexId::from_idx(i))
     }
+    /// The live edges, in ascending slot order.
     pub fn edges(&self) -> impl Iterator<Item = EdgeId> + '_ {
         self.edges
             .iter()
@@ -352,6 +366,7 @@ impl Mesh {
             .filter(|(_, e)| e.is_some())
             .map(|(i, _)| EdgeId::from_idx(i))
     }
+    /// The live faces, in ascending slot order.
     pub fn faces(&self) -> impl Iterator<Item = FaceId> + '_ {
         self.faces
             .iter()
@@ -359,6 +374,7 @@ impl Mesh {
             .filter(|(_, f)| f.is_some())
             .map(|(i, _)| FaceId::from_idx(i))
     }
+    /// The live cells, in ascending slot order.
     pub fn cells(&self) -> impl Iterator<Item = CellId> + '_ {
         self.cells
             .iter()
@@ -367,21 +383,26 @@ impl Mesh {
             .map(|(i, _)| CellId::from_idx(i))
     }
 
+    /// Whether `v` names a live vertex (`false` for a freed or out-of-range slot).
     pub fn vertex_alive(&self, v: VertexId) -> bool {
         self.vertex_alive.get(v.idx()).copied().unwrap_or(false)
     }
+    /// Whether `e` names a live edge (`false` for a freed or out-of-range slot).
     pub fn edge_alive(&self, e: EdgeId) -> bool {
         matches!(self.edges.get(e.idx()), Some(Some(_)))
     }
+    /// Whether `f` names a live face (`false` for a freed or out-of-range slot).
     pub fn face_alive(&self, f: FaceId) -> bool {
         matches!(self.faces.get(f.idx()), Some(Some(_)))
     }
+    /// Whether `c` names a live cell (`false` for a freed or out-of-range slot).
     pub fn cell_alive(&self, c: CellId) -> bool {
         matches!(self.cells.get(c.idx()), Some(Some(_)))
     }
 
     // ----- element access ----------------------------------------------------------
 
+    /// A vertex's position, in units of `V0^(1/3)`.
     #[inline]
     pub fn pos(&self, v: VertexId) -> Vec3 {
         self.positions[v.idx()]
@@ -396,10 +417,13 @@ impl Mesh {
     pub fn positions_mut(&mut self) -> &mut [Vec3] {
         &mut self.positions
     }
+    /// An edge's ends. Panics on a dead edge.
     #[inline]
     pub fn edge(&self, e: EdgeId) -> Edge {
         self.edges[e.idx()].expect("dead edge")
     }
+    /// A face's loop: its edges in order, each with `σ` (`Pos` when the loop runs
+    /// tail → head). Panics on a dead face.
     #[inline]
     pub fn face_edges(&self, f: FaceId) -> &[(EdgeId, Sign)] {
         &self.faces[f.idx()].as_ref().expect("dead face").edges
@@ -409,14 +433,18 @@ impl Mesh {
     pub fn face_vertices(&self, f: FaceId) -> &[VertexId] {
         &self.faces[f.idx()].as_ref().expect("dead face").verts
     }
+    /// A cell's faces, each with `Σ` (`Pos` when the face's normal points out of
+    /// the cell). Panics on a dead cell.
     #[inline]
     pub fn cell_faces(&self, c: CellId) -> &[(FaceId, Sign)] {
         self.cells[c.idx()].as_ref().expect("dead cell")
     }
+    /// The edges that end at a vertex (4 in a valid tissue), in no particular order.
     #[inline]
     pub fn vertex_edges(&self, v: VertexId) -> &[EdgeId] {
         &self.vertex_edges[v.idx()]
     }
+    /// The faces whose loops use an edge (3 in a valid tissue), in no particular order.
     #[inline]
     pub fn edge_faces(&self, e: EdgeId) -> &[FaceId] {
         &self.edge_faces[e.idx()]
@@ -469,6 +497,7 @@ impl Mesh {
             .map(|(f, _)| *f)
             .filter(|&f| self.is_exterior_face(f))
     }
+    /// Whether a cell has an exterior face (layer 1, docs/model.md §4).
     pub fn is_surface_cell(&self, c: CellId) -> bool {
         self.exterior_faces_of(c).next().is_some()
     }
@@ -585,6 +614,7 @@ impl Mesh {
     pub fn edge_position_in_face(&self, f: FaceId, e: EdgeId) -> Option<usize> {
         self.face_edges(f).iter().position(|(x, _)| *x == e)
     }
+    /// An edge's length `L_e`, in units of `V0^(1/3)`.
     pub fn edge_length(&self, e: EdgeId) -> f64 {
         let ed = self.edge(e);
         (self.pos(ed.head) - self.pos(ed.tail)).norm()
@@ -631,6 +661,7 @@ impl Mesh {
 
     // ----- primitive mutations -----------------------------------------------------
 
+    /// A new vertex at `p` with no edges (journaled); reuses the last freed slot.
     pub fn add_vertex(&mut self, p: Vec3) -> VertexId {
         self.topology_version += 1;
         self.n_live[0] += 1;
@@ -673,6 +704,7 @@ impl Mesh {
         self.topology_version += 1;
     }
 
+    /// A new edge `tail → head` in no face yet (journaled); reuses the last freed slot.
     pub fn add_edge(&mut self, tail: VertexId, head: VertexId) -> EdgeId {
         self.topology_version += 1;
         self.n_live[1] += 1;
@@ -1041,9 +1073,13 @@ impl Mesh {
 /// [`Mesh::renumbered`].
 #[derive(Clone, Debug, Default)]
 pub struct Renumbering {
+    /// Old vertex slot → new handle (`None` for a slot that was dead).
     pub vertex: Vec<Option<VertexId>>,
+    /// Old edge slot → new handle (`None` for a slot that was dead).
     pub edge: Vec<Option<EdgeId>>,
+    /// Old face slot → new handle (`None` for a slot that was dead).
     pub face: Vec<Option<FaceId>>,
+    /// Old cell slot → new handle (`None` for a slot that was dead).
     pub cell: Vec<Option<CellId>>,
 }
 

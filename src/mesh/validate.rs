@@ -9,9 +9,13 @@ use std::fmt;
 /// The element a validation failure is about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Entity {
+    /// A vertex.
     Vertex(VertexId),
+    /// An edge.
     Edge(EdgeId),
+    /// A face.
     Face(FaceId),
+    /// A cell.
     Cell(CellId),
 }
 
@@ -60,9 +64,13 @@ pub enum Scope<'a> {
     /// before the rewrite and the lists hold every element whose incidences
     /// it changed, this certifies the whole mesh.
     Elements {
+        /// Vertices to check.
         vertices: &'a [VertexId],
+        /// Edges to check.
         edges: &'a [EdgeId],
+        /// Faces to check.
         faces: &'a [FaceId],
+        /// Cells to check.
         cells: &'a [CellId],
     },
 }

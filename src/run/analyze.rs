@@ -88,10 +88,14 @@ pub fn analyze_folder(
 /// snapshot collection or a snapshot) or an output it could not write.
 #[derive(Debug, thiserror::Error)]
 pub enum AnalyzeError {
+    /// The folder's `config.toml`, snapshot collection or a snapshot could
+    /// not be read.
     #[error(transparent)]
     Input(#[from] crate::io::InputError),
+    /// The folder's `config.toml` is not a valid configuration.
     #[error(transparent)]
     Config(#[from] crate::io::config::ConfigError),
+    /// An output could not be written.
     #[error(transparent)]
     Write(#[from] RunError),
 }

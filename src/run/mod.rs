@@ -61,6 +61,7 @@ pub struct FailureInfo {
     pub step: u64,
     /// The entity at fault ([`SimError::entity`]: `vertex 12`, `cell 3`, …).
     pub entity: String,
+    /// The error's full message.
     pub message: String,
     /// Time of the last good state that the folder holds.
     pub restored_t: f64,
@@ -75,6 +76,7 @@ pub enum RunStatus {
     /// Not started, running, or interrupted (resumable).
     #[default]
     Pending,
+    /// Reached `run.target_cells` or `run.t_max`.
     Finished,
     /// Stopped, with the reason.
     Failed(String),
@@ -113,8 +115,11 @@ impl<'de> Deserialize<'de> for RunStatus {
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunState {
+    /// The run's resolved configuration.
     pub config: Config,
+    /// The simulation: tissue, generator, counters.
     pub sim: Simulation,
+    /// Every output row so far, one per output time (`timeseries.csv`).
     pub rows: Vec<Observation>,
     /// `(time, file)` of every snapshot written.
     pub snapshots: Vec<(f64, String)>,
@@ -187,9 +192,13 @@ impl From<RunError> for Stop {
 /// The wall-clock time of one output.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Timing {
+    /// Simulated time of the output (`τ`).
     pub t: f64,
+    /// Cells at that time.
     pub cells: usize,
+    /// Steps taken by then.
     pub steps: u64,
+    /// Wall-clock seconds spent on the run by then, over all its sessions.
     pub wall_seconds: f64,
 }
 
@@ -217,11 +226,18 @@ fn timing_csv(rows: &[Timing]) -> String {
 pub enum RunError {
     /// The dynamics failed (the last good state is on disk).
     #[error("the simulation stopped at t = {t}: {reason}")]
-    Numerical { t: f64, reason: String },
+    Numerical {
+        /// Simulated time of the failure (`τ`).
+        t: f64,
+        /// The failure's message.
+        reason: String,
+    },
     /// An output file could not be written.
     #[error("{file}: {source}")]
     Write {
+        /// The file: its name in the run folder, or its path.
         file: String,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -246,6 +262,8 @@ fn werr(file: &str) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 }
 
 impl RunState {
+    /// A run of `config` from `sim`, before its first output: no rows, the
+    /// first checkpoint due at `run.checkpoint_every`, status pending.
     pub fn new(config: Config, sim: Simulation) -> Self {
         Self {
             config,
@@ -334,6 +352,7 @@ impl RunState {
         Ok(())
     }
 
+    /// The dynamics' parameters of the run's configuration.
     pub fn params(&self) -> SimParams {
         SimParams::from_config(&self.config)
     }
