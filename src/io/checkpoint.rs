@@ -23,13 +23,23 @@ const HEADER: usize = 32;
 /// A checkpoint that cannot be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
+    /// The file could not be read or written.
     #[error("{}: {source}", file.display())]
     Io {
+        /// The checkpoint file.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The file is not a whole checkpoint of this state (header, length,
+    /// checksum, decoding, or the state's own consistency).
     #[error("{}: not a valid checkpoint: {msg}", file.display())]
-    Invalid { file: PathBuf, msg: String },
+    Invalid {
+        /// The checkpoint file.
+        file: PathBuf,
+        /// What is wrong.
+        msg: String,
+    },
 }
 
 fn invalid(file: &Path, msg: impl Into<String>) -> CheckpointError {

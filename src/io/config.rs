@@ -103,41 +103,61 @@ pub enum ConfigError {
     /// The file could not be read.
     #[error("{}: cannot read: {source}", file.display())]
     Io {
+        /// The configuration file.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
     /// The text is not valid TOML.
     #[error("{origin}: {}TOML syntax error: {msg}", line.map(|l| format!("line {l}: ")).unwrap_or_default())]
     Syntax {
+        /// Where the text came from: a file, `--set`, or the caller's source name.
         origin: String,
+        /// The line of the error, from 1, when the parser gives one.
         line: Option<usize>,
+        /// The parser's message.
         msg: String,
     },
     /// A key that the schema does not have.
     #[error("{origin}: unknown key '{key}'{}", suggestion.as_ref().map(|s| format!(" (did you mean '{s}'?)")).unwrap_or_default())]
     UnknownKey {
+        /// Where the key was set.
         origin: String,
+        /// The dotted key.
         key: String,
+        /// The nearest key of the schema, if one is close.
         suggestion: Option<String>,
     },
     /// A value of the wrong TOML type.
     #[error("{origin}: key '{key}': expected {expected}, got {found}")]
     WrongType {
+        /// Where the value was set.
         origin: String,
+        /// The dotted key.
         key: String,
+        /// What the schema wants (`a number`, `a string`, …).
         expected: String,
+        /// What was given: its type, and its value when short.
         found: String,
     },
     /// A value of the right type that breaks a rule (range, enum variant, …).
     #[error("{origin}: key '{key}': {msg}")]
     Invalid {
+        /// Where the value was set.
         origin: String,
+        /// The dotted key.
         key: String,
+        /// The rule it breaks.
         msg: String,
     },
     /// A `--set` argument that is not `KEY=VALUE`.
     #[error("--set: '{arg}': {msg}")]
-    BadOverride { arg: String, msg: String },
+    BadOverride {
+        /// The argument as given.
+        arg: String,
+        /// What is wrong with it.
+        msg: String,
+    },
 }
 
 impl ConfigError {
@@ -158,14 +178,23 @@ impl ConfigError {
 pub struct Config {
     /// Seed of the random number generator.
     pub seed: u64,
+    /// `[mesh]`: the starting tissue (docs/model.md §9).
     pub mesh: MeshConfig,
+    /// `[mechanics]`: face tensions and volume stiffness (docs/model.md §2).
     pub mechanics: MechanicsConfig,
+    /// `[proliferation]`: λ, growth and division (docs/model.md §4, §5).
     pub proliferation: ProliferationConfig,
+    /// `[activity]`: the edge tensions (docs/model.md §7).
     pub activity: ActivityConfig,
+    /// `[rearrangement]`: I→H and H→I (docs/model.md §6).
     pub rearrangement: RearrangementConfig,
+    /// `[division]`: the cleavage plane (docs/model.md §5).
     pub division: DivisionConfig,
+    /// `[integrator]`: the time step (docs/model.md §3).
     pub integrator: IntegratorConfig,
+    /// `[run]`: stopping rules and outputs.
     pub run: RunConfig,
+    /// `[analysis]`: the measures (docs/model.md §8).
     pub analysis: AnalysisConfig,
 }
 

@@ -19,10 +19,18 @@ pub const LOCK_FILE: &str = ".lock";
 pub enum LockError {
     /// Another process holds the folder.
     #[error("{}: another process (pid {}) is running this folder", dir.display(), pid.map_or("unknown".to_string(), |p| p.to_string()))]
-    Held { dir: PathBuf, pid: Option<u32> },
+    Held {
+        /// The run folder.
+        dir: PathBuf,
+        /// The holder's process id, as it wrote it (`None` if unreadable).
+        pid: Option<u32>,
+    },
+    /// The lock file could not be opened or locked.
     #[error("{}: cannot lock the folder: {source}", dir.display())]
     Io {
+        /// The run folder.
         dir: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }

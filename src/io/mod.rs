@@ -31,17 +31,30 @@ pub fn read_mesh(path: &Path) -> Result<crate::mesh::Mesh, InputError> {
 /// A problem with a user's input file: names the file and, where known, the line.
 #[derive(Debug, thiserror::Error)]
 pub enum InputError {
+    /// A problem at a line of a text file.
     #[error("{}: line {line}: {msg}", file.display())]
     Line {
+        /// The file.
         file: PathBuf,
+        /// The line, from 1.
         line: usize,
+        /// What is wrong there.
         msg: String,
     },
+    /// A problem with the file as a whole (its format, its mesh).
     #[error("{}: {msg}", file.display())]
-    File { file: PathBuf, msg: String },
+    File {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong with it.
+        msg: String,
+    },
+    /// The file could not be read.
     #[error("{}: {source}", file.display())]
     Io {
+        /// The file.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }

@@ -24,21 +24,33 @@ use std::path::{Path, PathBuf};
 /// The measurements of one output time.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Observation {
+    /// Simulated time (`τ`).
     pub t: f64,
+    /// Steps taken.
     pub steps: u64,
+    /// Number of cells.
     pub cells: usize,
+    /// Living cells, layer `1 ≤ l ≤ λ` (docs/model.md §4).
     pub living: usize,
+    /// Necrotic cells: all others.
     pub necrotic: usize,
+    /// Tissue volume `V = Σ V_m` (`V0`).
     pub volume: f64,
+    /// Total area `A` of the exterior faces (`ℓ²`).
     pub area: f64,
+    /// Reduced volume `v = 6√π V / A^(3/2)` (docs/model.md §8).
     pub v: f64,
     /// `S` of the central section; NaN when undefined (the tables' and the
     /// checkpoint's encoding of [`crate::analysis::ShapeMeasures::s`]'s `None`).
     #[serde(rename = "S")]
     pub s: f64,
+    /// Energy `W` (`Γ0 ℓ²`, docs/model.md §2).
     pub energy: f64,
+    /// Divisions since the start.
     pub divisions: u64,
+    /// I→H transitions since the start.
     pub i_to_h: u64,
+    /// H→I transitions since the start.
     pub h_to_i: u64,
     /// Cells by layer (index 0: layer 1).
     pub layer_census: Vec<usize>,
@@ -118,21 +130,25 @@ pub fn sides_csv(rows: &[Observation]) -> String {
 /// Paths inside a run folder.
 #[derive(Clone, Debug)]
 pub struct RunFolder {
+    /// The folder.
     pub dir: PathBuf,
 }
 
 impl RunFolder {
+    /// The run folder `dir` (nothing is created).
     pub fn new(dir: &Path) -> Self {
         Self {
             dir: dir.to_path_buf(),
         }
     }
+    /// The path of `name` (relative, e.g. `snapshots/snap_00000.vtu`) in the folder.
     pub fn path(&self, name: &str) -> PathBuf {
         self.dir.join(name)
     }
     pub fn snapshot_name(index: usize) -> String {
         format!("snapshots/snap_{index:05}.vtu")
     }
+    /// Write `name` in the folder durably and atomically ([`super::write_durably`]).
     pub fn write(&self, name: &str, bytes: &[u8]) -> std::io::Result<()> {
         super::write_durably(&self.path(name), bytes)
     }

@@ -44,12 +44,16 @@ pub const VTK_POLYHEDRON: u8 = 42;
 /// One column of per-cell data, one entry per live cell in [`Mesh::cells`](crate::mesh::Mesh::cells) order.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CellValues {
+    /// Written as `Float64`.
     Float64(Vec<f64>),
+    /// Written as `Int32` when every value fits, else `Int64`.
     Int64(Vec<i64>),
+    /// Written as `UInt8` (flags: `From<Vec<bool>>` gives 0 and 1).
     UInt8(Vec<u8>),
 }
 
 impl CellValues {
+    /// Number of entries.
     pub fn len(&self) -> usize {
         match self {
             CellValues::Float64(v) => v.len(),
@@ -57,6 +61,7 @@ impl CellValues {
             CellValues::UInt8(v) => v.len(),
         }
     }
+    /// Whether there are no entries.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -96,17 +101,25 @@ impl From<Vec<bool>> for CellValues {
 /// Why a VTU file could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
+    /// A cell array whose length is not the number of live cells.
     #[error("cell array '{name}' has {len} entries but the mesh has {cells} cells")]
     Length {
+        /// The array's name.
         name: String,
+        /// Its number of entries.
         len: usize,
+        /// The mesh's number of live cells.
         cells: usize,
     },
+    /// A cell array name that is empty, `cell_id` (reserved) or repeated.
     #[error("cell array name '{0}' is empty, reserved or used twice")]
     Name(String),
+    /// The file could not be written.
     #[error("{}: {source}", file.display())]
     Io {
+        /// The file.
         file: std::path::PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
