@@ -112,6 +112,7 @@ enum Panel {
 /// How a movie is made.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MovieOptions {
+    /// The view or views drawn side by side in each frame.
     pub view: MovieView,
     /// Frames per second, 1 to 100.
     pub fps: u32,
@@ -139,15 +140,19 @@ impl Default for MovieOptions {
 /// What a movie came out as.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MovieReport {
+    /// The GIF written.
     pub gif: PathBuf,
+    /// Its size, bytes.
     pub gif_bytes: u64,
     /// The MP4, when one was written.
     pub mp4: Option<PathBuf>,
     /// Why there is no MP4 (no `ffmpeg` on the `PATH`, or its error).
     pub mp4_note: Option<String>,
+    /// Frames written: one per snapshot that could be drawn.
     pub frames: usize,
-    /// Frame size, px.
+    /// Frame width, px.
     pub width: u32,
+    /// Frame height, px.
     pub height: u32,
     /// One line per skipped snapshot, naming its file.
     pub warnings: Vec<String>,
@@ -160,16 +165,24 @@ pub struct MovieReport {
 pub enum MovieError {
     /// Bad input: the folder, its configuration or its snapshot list.
     #[error("{}: {msg}", file.display())]
-    Input { file: PathBuf, msg: String },
+    Input {
+        /// The file at fault.
+        file: PathBuf,
+        /// What is wrong with it.
+        msg: String,
+    },
     /// An option out of range.
     #[error("{0}")]
     Option(String),
     /// A frame could not be drawn (not the snapshot's fault).
     #[error("{0}")]
     Draw(String),
+    /// An output could not be written.
     #[error("{}: cannot write: {source}", file.display())]
     Write {
+        /// The file.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -258,6 +271,7 @@ impl Layout {
 /// The fixed frame of a movie and the snapshots it can draw.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunFrame {
+    /// The camera and scale that hold the tissue of every snapshot.
     pub frame: Frame,
     /// `(time, file)` of the readable snapshots, in order.
     pub snapshots: Vec<(f64, String)>,

@@ -26,7 +26,9 @@ use std::path::Path;
 /// A table of numbers with named columns.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TimeSeries {
+    /// The header's column names, in order.
     pub columns: Vec<String>,
+    /// The rows, each as long as `columns` (NaN for an empty or non-numeric field).
     pub rows: Vec<Vec<f64>>,
 }
 
@@ -82,8 +84,11 @@ pub fn read_timeseries(path: &Path) -> Result<TimeSeries, crate::io::InputError>
 /// One line of a plot.
 #[derive(Clone, Debug)]
 pub struct Series {
+    /// The legend's text.
     pub label: String,
+    /// `#rrggbb` or `#rgb` (black if neither).
     pub colour: String,
+    /// `(x, y)` in drawing order.
     pub points: Vec<(f64, f64)>,
     /// Optional half-widths of error bars, one per point.
     pub errors: Option<Vec<f64>>,
@@ -92,6 +97,7 @@ pub struct Series {
 }
 
 impl Series {
+    /// A plain line through `points`: no error bars, no markers.
     pub fn line(label: &str, colour: &str, points: Vec<(f64, f64)>) -> Self {
         Series {
             label: label.into(),
@@ -106,9 +112,13 @@ impl Series {
 /// A line plot.
 #[derive(Clone, Debug)]
 pub struct LinePlot {
+    /// The title above the plot.
     pub title: String,
+    /// The horizontal axis' label.
     pub x_label: String,
+    /// The vertical axis' label.
     pub y_label: String,
+    /// The lines, drawn in order.
     pub series: Vec<Series>,
 }
 

@@ -15,10 +15,19 @@ use std::sync::{Arc, OnceLock};
 /// Why a picture could not be rasterized.
 #[derive(Debug, thiserror::Error)]
 pub enum RasterError {
+    /// The SVG text is not valid SVG (the parser's message).
     #[error("the SVG does not parse: {0}")]
     Parse(String),
+    /// The scaled picture is not finite, smaller than 1 px or larger than
+    /// 16384 px on a side.
     #[error("the picture's size {width} × {height} px cannot be rasterized")]
-    Size { width: f32, height: f32 },
+    Size {
+        /// Scaled width, px.
+        width: f32,
+        /// Scaled height, px.
+        height: f32,
+    },
+    /// The PNG encoder failed (its message).
     #[error("PNG encoding failed: {0}")]
     Encode(String),
 }
@@ -158,14 +167,20 @@ pub fn write_svg_and_png(
 /// Why a picture could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum PictureError {
+    /// The SVG or PNG file could not be written.
     #[error("{}: {source}", file.display())]
     Io {
+        /// The file.
         file: std::path::PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The SVG could not be rasterized to the PNG.
     #[error("{}: {source}", file.display())]
     Raster {
+        /// The PNG that was not written.
         file: std::path::PathBuf,
+        /// The rasterizer's error.
         source: RasterError,
     },
 }

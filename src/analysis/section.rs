@@ -36,9 +36,13 @@ use std::collections::BTreeMap;
 /// A cutting plane with an orthonormal frame `(u, v, normal)`, `u × v = normal`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plane {
+    /// A point of the plane: the origin of the in-plane coordinates.
     pub point: Vec3,
+    /// The unit normal.
     pub normal: Vec3,
+    /// The first in-plane unit axis.
     pub u: Vec3,
+    /// The second in-plane unit axis, `normal × u`.
     pub v: Vec3,
 }
 
@@ -81,6 +85,7 @@ impl Plane {
 /// The cut of one face: its two sides and its segments.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FaceCut {
+    /// The cut face.
     pub face: FaceId,
     /// `[the region the face's normal points out of (Σ = +1), the other one]`.
     pub sides: [Region; 2],
@@ -91,6 +96,7 @@ pub struct FaceCut {
 /// The section of one cell: closed loops (first point not repeated).
 #[derive(Clone, Debug, PartialEq)]
 pub struct CellSection {
+    /// The cut cell.
     pub cell: CellId,
     /// Anticlockwise about the normal for outer boundaries, clockwise for holes.
     pub loops: Vec<Vec<Vec3>>,
@@ -101,6 +107,7 @@ pub struct CellSection {
 /// The cut of a tissue by a plane.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CrossSection {
+    /// The cutting plane.
     pub plane: Plane,
     /// The cut cells, sorted by handle.
     pub cells: Vec<CellSection>,
@@ -114,8 +121,11 @@ pub struct CrossSection {
 /// Why a cross-section could not be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SectionError {
+    /// The plane's point or normal is not finite, or the normal is zero.
     #[error("the cutting plane needs a finite point and a non-zero finite normal")]
     BadPlane,
+    /// The segments of this region (a cell, or the exterior: the outline)
+    /// do not join into closed loops.
     #[error("the cut of {0} does not close into loops (its faces do not form a closed surface)")]
     Open(Region),
 }

@@ -12,8 +12,10 @@ use std::fmt::Write as _;
 pub enum CellClass {
     /// A living cell of the given layer (1 = surface).
     Living {
+        /// The layer `l`, `1 ≤ l ≤ λ`.
         layer: u32,
     },
+    /// A necrotic cell (layer beyond `λ`; docs/model.md §4).
     Necrotic,
 }
 

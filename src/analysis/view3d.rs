@@ -83,7 +83,12 @@ pub enum Part {
     /// Every cell: the tissue's outside.
     Whole,
     /// The cells whose centre has `(x − point)·normal < 0`.
-    CutAway { point: Vec3, normal: Vec3 },
+    CutAway {
+        /// A point of the cutting plane.
+        point: Vec3,
+        /// Its normal, pointing away from the shown half (not necessarily unit).
+        normal: Vec3,
+    },
 }
 
 impl Part {
@@ -99,16 +104,22 @@ impl Part {
 /// Why a view cannot be drawn.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ViewError {
+    /// [`View::eye`], [`View::up`] or [`View::light`] is zero or not finite.
     #[error("the view direction, up direction and light must be finite and non-zero")]
     BadDirection,
+    /// [`View::perspective`]'s `k`, not finite or at most 1.
     #[error("the perspective distance must be finite and more than 1 tissue radius, not {0}")]
     BadPerspective(f64),
+    /// [`View::size`], not finite or below 16 px.
     #[error("the picture size must be finite and at least 16 px, not {0}")]
     BadSize(f64),
+    /// A vertex position is not finite.
     #[error("the tissue has a vertex at a non-finite position")]
     NonFinite,
+    /// [`Part::CutAway`]'s point or normal is not finite, or the normal is zero.
     #[error("the cut-away plane needs a finite point and a non-zero finite normal")]
     BadPlane,
+    /// A [`Frame`] with a non-finite centre or a radius not positive and finite.
     #[error("a fixed frame needs a finite centre and a positive finite radius")]
     BadFrame,
 }
@@ -116,9 +127,11 @@ pub enum ViewError {
 /// One visible face on the screen.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Polygon {
+    /// The face drawn.
     pub face: FaceId,
     /// The shown cell the face belongs to.
     pub cell: CellId,
+    /// That cell's class, which picks the colour (`None`: no layer).
     pub class: Option<CellClass>,
     /// The outward unit normal (out of `cell`).
     pub normal: Vec3,
@@ -133,6 +146,7 @@ pub struct Polygon {
 /// A rendered view: the visible faces in drawing order (back to front).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Render {
+    /// The visible faces, farthest first.
     pub polygons: Vec<Polygon>,
     /// Side of the square drawing area, px.
     pub size: f64,
@@ -164,7 +178,9 @@ fn hex_rgb(s: &str) -> [u8; 3] {
 /// own extent.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Frame {
+    /// The point looked at (`ℓ`).
     pub centre: Vec3,
+    /// The radius of the ball the picture holds (`ℓ`).
     pub radius: f64,
 }
 

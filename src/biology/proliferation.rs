@@ -36,6 +36,7 @@ pub struct ProliferationParams {
     pub k0: f64,
     /// Rate `g` at which a growing cell's `V0` rises.
     pub growth_rate: f64,
+    /// Depth profile `f(l)` of the start-of-growth rate (docs/model.md §5).
     pub profile: Profile,
     /// Actual volume at which a cell divides (growing or not).
     pub division_volume: f64,

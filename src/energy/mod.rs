@@ -144,6 +144,7 @@ pub struct EnergyTerms {
 }
 
 impl EnergyTerms {
+    /// The energy `W`, the sum of the three terms (`Γ0 ℓ²`).
     pub fn total(&self) -> f64 {
         self.area + self.volume + self.line
     }
@@ -282,6 +283,8 @@ impl Buffers {
 }
 
 impl Mechanics {
+    /// An evaluator with nothing laid out yet: call [`Mechanics::prepare`]
+    /// before evaluating.
     pub fn new() -> Self {
         Self::default()
     }

@@ -71,17 +71,30 @@ use rand::{Rng, SeedableRng};
 pub enum InitError {
     /// An option is out of range.
     #[error("aggregate option `{key}`: {msg}")]
-    Option { key: &'static str, msg: String },
+    Option {
+        /// The [`AggregateOptions`] field.
+        key: &'static str,
+        /// What is wrong with its value.
+        msg: String,
+    },
     /// The hard spheres do not fit in the cube.
     #[error("random sequential packing placed only {placed} of {wanted} spheres in {draws} draws")]
     Packing {
+        /// Spheres placed.
         placed: usize,
+        /// Spheres wanted.
         wanted: usize,
+        /// Random positions drawn.
         draws: u64,
     },
     /// Every packing tried was degenerate or gave an unrepairable surface.
     #[error("no valid aggregate after {attempts} packings; last: {last}")]
-    Failed { attempts: usize, last: String },
+    Failed {
+        /// Packings tried ([`AggregateOptions::max_packings`]).
+        attempts: usize,
+        /// Why the last one failed.
+        last: String,
+    },
 }
 
 /// How to generate an aggregate.
@@ -156,8 +169,9 @@ pub struct AggregateInfo {
     pub half_side: f64,
     /// Selection radius `R`, before rescaling.
     pub radius: f64,
-    /// Cells added and dropped by the surface repair.
+    /// Cells added by the surface repair.
     pub added: usize,
+    /// Cells dropped by the surface repair.
     pub dropped: usize,
     /// Length scale applied to reach unit mean cell volume.
     pub scale: f64,
