@@ -142,31 +142,76 @@ pub struct Division {
 /// Why a cell was not divided. In every case the mesh is as before.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum DivisionError {
+    /// The handle names no live cell.
     #[error("{cell} cannot divide: it is not a live cell")]
-    NoSuchCell { cell: CellId },
+    NoSuchCell {
+        /// The cell asked for.
+        cell: CellId,
+    },
+    /// A non-finite point, normal or centre, a zero normal, or a bad `eps`.
     #[error("{cell} cannot divide: bad cleavage plane ({why})")]
-    BadPlane { cell: CellId, why: String },
+    BadPlane {
+        /// The cell.
+        cell: CellId,
+        /// What is wrong with the plane.
+        why: String,
+    },
+    /// A vertex of the cell lies within `eps` of the plane.
     #[error(
         "{cell} cannot divide: {vertex} lies {distance:.3e} from the cleavage plane (within eps = {eps:.3e})"
     )]
     NearVertex {
+        /// The cell.
         cell: CellId,
+        /// Its vertex nearest the plane.
         vertex: VertexId,
+        /// That vertex's distance from the plane (`ℓ`).
         distance: f64,
+        /// The tolerance ([`near_vertex_eps`]).
         eps: f64,
     },
+    /// Every vertex of the cell lies on one side of the plane.
     #[error("{cell} cannot divide: the plane does not cut it (all its vertices lie on one side)")]
-    PlaneMissesCell { cell: CellId },
+    PlaneMissesCell {
+        /// The cell.
+        cell: CellId,
+    },
+    /// The cut of the cell's surface is not one loop of at least three edges
+    /// (a face cut in other than two edges, several loops, …).
     #[error("{cell} cannot divide: the cut is not one simple loop ({why})")]
-    NonSimpleCut { cell: CellId, why: String },
+    NonSimpleCut {
+        /// The cell.
+        cell: CellId,
+        /// How the cut fails to be one simple loop.
+        why: String,
+    },
+    /// A surface cell whose exterior face the plane misses: one daughter
+    /// would lose the exterior.
     #[error("{cell} cannot divide: the plane does not cut its exterior {face}")]
-    ExteriorFaceNotCut { cell: CellId, face: FaceId },
+    ExteriorFaceNotCut {
+        /// The cell.
+        cell: CellId,
+        /// Its exterior face.
+        face: FaceId,
+    },
+    /// The divided neighbourhood failed the local validity check, and the
+    /// division was undone.
     #[error("{cell} division undone: {why}")]
-    CheckFailed { cell: CellId, why: String },
+    CheckFailed {
+        /// The cell.
+        cell: CellId,
+        /// The failed check.
+        why: String,
+    },
+    /// [`divide_random`]: every plane drawn was rejected; the caller
+    /// postpones the division.
     #[error("{cell} cannot divide: no valid plane in {tries} tries{}", last_reason(.last))]
     NoValidPlane {
+        /// The cell.
         cell: CellId,
+        /// Planes drawn (`division.max_tries`).
         tries: usize,
+        /// The last plane's rejection (`None` if no plane was tried).
         last: Option<Box<DivisionError>>,
     },
 }

@@ -36,7 +36,9 @@ impl RejectionMemo {
 /// Counts of one sweep ([`sweep_candidates`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SweepReport {
+    /// I → H transitions made.
     pub i_to_h: usize,
+    /// H → I transitions made.
     pub h_to_i: usize,
     /// Candidates that met the trigger but were rejected by a rule (edges of
     /// triangles are not I → H candidates, so these are the other rules).

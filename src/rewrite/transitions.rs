@@ -115,50 +115,89 @@ pub struct HToI {
 /// Why a transition was not made; the mesh is unchanged in every case.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum TransitionError {
+    /// I → H: the handle names no live edge.
     #[error("{0} is not a live edge")]
     NoSuchEdge(EdgeId),
+    /// H → I: the handle names no live face.
     #[error("{0} is not a live face")]
     NoSuchFace(FaceId),
     /// The neighbourhood is not that of a valid tissue (wrong degrees, missing
     /// faces); a valid mesh never gives this.
     #[error("{entity}: {what}")]
-    Malformed { entity: Entity, what: String },
+    Malformed {
+        /// The element whose neighbourhood is wrong.
+        entity: Entity,
+        /// What is wrong.
+        what: String,
+    },
     /// I → H: both ends of the edge touch the same fourth region (`C4 = C5`;
     /// e.g. an interior edge with both ends on the surface).
     #[error("{edge}: both of its ends touch {region} as fourth region (C4 = C5)")]
-    SameEndRegions { edge: EdgeId, region: Region },
+    SameEndRegions {
+        /// The edge.
+        edge: EdgeId,
+        /// The region both ends touch.
+        region: Region,
+    },
     /// I → H: `C4` and `C5` already share a face (for `C4 = X`: `C5` already
     /// has an exterior face); they would share two.
     #[error("{edge}: the regions at its ends, {c4} and {c5}, already share {face}")]
     EndRegionsShareFace {
+        /// The edge.
         edge: EdgeId,
+        /// The fourth region at its tail.
         c4: Region,
+        /// The fourth region at its head.
         c5: Region,
+        /// The face they already share.
         face: FaceId,
     },
     /// I → H: a face of the edge is a triangle (it would become a 2-gon; this
     /// is H → I territory). "Every `Fij` has ≥ 4 sides" and "`e` lies in no
     /// triangle face" are one rule: the `Fij` are the only faces of `e`.
     #[error("{edge} lies in the triangle {face}")]
-    EdgeInTriangle { edge: EdgeId, face: FaceId },
+    EdgeInTriangle {
+        /// The edge.
+        edge: EdgeId,
+        /// The triangle it lies in.
+        face: FaceId,
+    },
     /// H → I: the face is not a triangle.
     #[error("{face} has {sides} sides (a triangle is needed)")]
-    NotATriangle { face: FaceId, sides: usize },
+    NotATriangle {
+        /// The face.
+        face: FaceId,
+        /// Its number of sides.
+        sides: usize,
+    },
     /// H → I: the three cells around the triangle already share an edge, so
     /// two of the faces `Fij` would share two edges.
     #[error("{triangle}: the regions around it already share {edge}")]
-    RingSharesEdge { triangle: FaceId, edge: EdgeId },
+    RingSharesEdge {
+        /// The triangle.
+        triangle: FaceId,
+        /// The edge the three regions already share.
+        edge: EdgeId,
+    },
     /// H → I: a face `Gi` or `Hi` beside the triangle has fewer than 4 sides
     /// (it would become a 2-gon).
     #[error("{triangle}: the neighbouring {face} has only {sides} sides")]
     NeighbourTooSmall {
+        /// The triangle.
         triangle: FaceId,
+        /// The face beside it.
         face: FaceId,
+        /// That face's number of sides.
         sides: usize,
     },
     /// The new vertices cannot be placed (a zero direction).
     #[error("{entity}: degenerate geometry: {what}")]
-    Degenerate { entity: Entity, what: String },
+    Degenerate {
+        /// The face whose centre gives no direction (a face `Fij`, or the triangle).
+        entity: Entity,
+        /// Why.
+        what: String,
+    },
     /// The rewritten neighbourhood failed the local validity check (e.g. a
     /// cell with non-positive volume); the rewrite was rolled back.
     #[error("rewrite rolled back: {0}")]

@@ -22,19 +22,28 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 /// One series of bars: a value (and error) per group; `NaN` leaves a gap.
 #[derive(Clone, Debug)]
 pub struct BarSeries {
+    /// The legend's text.
     pub label: String,
+    /// `#rrggbb` or `#rgb` (black if neither).
     pub colour: String,
+    /// One value per group.
     pub values: Vec<f64>,
+    /// One half-width error per group (0, `NaN` or missing: no whisker).
     pub errors: Vec<f64>,
 }
 
 /// A grouped bar chart.
 #[derive(Clone, Debug)]
 pub struct BarChart {
+    /// The title above the chart.
     pub title: String,
+    /// The horizontal axis' label.
     pub x_label: String,
+    /// The vertical axis' label.
     pub y_label: String,
+    /// The groups' labels, left to right.
     pub groups: Vec<String>,
+    /// The series, one bar each per group, in this order within a group.
     pub series: Vec<BarSeries>,
 }
 

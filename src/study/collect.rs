@@ -87,18 +87,31 @@ const PALETTE: [&str; 10] = [
     "#bcbd22", "#17becf",
 ];
 
+/// Why [`collect`] stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum CollectError {
+    /// The sweep's manifest could not be read.
     #[error("{}: cannot read: {source} (is this a sweep's output folder?)", file.display())]
     Read {
+        /// The manifest, `DIR/sweep.json`.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The manifest does not parse, or names a point it does not have.
     #[error("{}: not a valid sweep manifest: {msg}", file.display())]
-    Manifest { file: PathBuf, msg: String },
+    Manifest {
+        /// The manifest.
+        file: PathBuf,
+        /// What is wrong with it.
+        msg: String,
+    },
+    /// A table or plot could not be written.
     #[error("{}: cannot write: {source}", file.display())]
     Write {
+        /// The file.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -110,7 +123,9 @@ pub use crate::run::RunStatus;
 /// A run's status and final summary (if any).
 #[derive(Clone, Debug)]
 pub struct RunResult {
+    /// Finished, failed (with the reason) or pending.
     pub status: RunStatus,
+    /// The run's `summary.json`, if it exists and parses.
     pub summary: Option<Value>,
 }
 
@@ -149,9 +164,13 @@ pub fn mean_std(xs: &[f64]) -> (f64, f64) {
 /// The aggregate of one point.
 #[derive(Clone, Debug)]
 pub struct PointStats {
+    /// The point's folder name.
     pub name: String,
+    /// Its runs in the manifest.
     pub runs: usize,
+    /// Of those, finished.
     pub finished: usize,
+    /// Of those, failed.
     pub failed: usize,
     /// Metric → (mean, std), for [`METRICS`].
     pub stats: BTreeMap<String, (f64, f64)>,
@@ -162,10 +181,15 @@ pub struct PointStats {
 /// What `collect` produced.
 #[derive(Clone, Debug)]
 pub struct Collected {
+    /// One aggregate per point, in manifest order.
     pub points: Vec<PointStats>,
+    /// Runs finished, over the whole sweep.
     pub finished: usize,
+    /// Runs failed.
     pub failed: usize,
+    /// Runs not (yet) finished nor failed.
     pub pending: usize,
+    /// The files written, in order.
     pub files: Vec<PathBuf>,
 }
 

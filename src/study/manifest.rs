@@ -26,7 +26,9 @@ pub struct ManifestRun {
     pub folder: String,
     /// Index into [`Manifest::points`].
     pub point: usize,
+    /// Replica index, from 0.
     pub replica: u32,
+    /// The run's derived seed ([`super::derive_seed`]).
     pub seed: u64,
 }
 
@@ -35,7 +37,9 @@ pub struct ManifestRun {
 pub struct Manifest {
     /// The sweep file it was expanded from (absolute).
     pub sweep_file: String,
+    /// Replicas per point.
     pub replicas: u32,
+    /// The `[base]` seed that the runs' seeds derive from.
     pub base_seed: u64,
     /// Every varied key, sorted.
     pub keys: Vec<String>,
@@ -43,7 +47,9 @@ pub struct Manifest {
     pub short: BTreeMap<String, String>,
     /// The plots' x axis from the sweep file's `[collect] x`, if any.
     pub x: Option<String>,
+    /// The points, in expansion order.
     pub points: Vec<ManifestPoint>,
+    /// Every run, point by point, replicas in order.
     pub runs: Vec<ManifestRun>,
 }
 
@@ -52,6 +58,7 @@ fn json(v: &toml::Value) -> serde_json::Value {
 }
 
 impl Manifest {
+    /// The manifest of an expanded sweep.
     pub fn from_sweep(s: &Sweep) -> Manifest {
         let points = (0..s.points.len())
             .map(|i| ManifestPoint {
@@ -93,6 +100,7 @@ impl Manifest {
         }
     }
 
+    /// The text of `sweep.json`: pretty JSON with a final newline.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
     }

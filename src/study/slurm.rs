@@ -21,9 +21,13 @@ pub struct SlurmOptions {
     pub out: String,
     /// Array tasks (shards).
     pub tasks: usize,
+    /// CPUs of each task (`--cpus-per-task`), and its default `--jobs`.
     pub cpus_per_task: usize,
+    /// `--partition`, if given.
     pub partition: Option<String>,
+    /// `--time` limit of each task, in Slurm's format, if given.
     pub time: Option<String>,
+    /// `--mem` of each task, in Slurm's format, if given.
     pub mem: Option<String>,
     /// Re-run failed runs too.
     pub retry_failed: bool,

@@ -35,26 +35,49 @@ use toml::{Table, Value};
 /// there is one, the key.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
+    /// The sweep file could not be read.
     #[error("{}: cannot read: {source}", file.display())]
     Io {
+        /// The sweep file.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The text is not valid TOML.
     #[error("{}: TOML syntax error: {msg}", file.display())]
-    Syntax { file: PathBuf, msg: String },
+    Syntax {
+        /// The sweep file.
+        file: PathBuf,
+        /// The parser's message.
+        msg: String,
+    },
+    /// A key a sweep file does not have (top level or in `[collect]`).
     #[error("{}: unknown key '{key}' (a sweep file has replicas, [base], [grid], [[point]] and [collect])", file.display())]
-    UnknownKey { file: PathBuf, key: String },
+    UnknownKey {
+        /// The sweep file.
+        file: PathBuf,
+        /// The key.
+        key: String,
+    },
     /// A `[grid]`, `[[point]]` or `[collect]` key that is not a run configuration key.
     #[error("{}: '{key}' is not a run configuration key (write dotted keys in quotes, e.g. \"mechanics.gamma_lni\"){}", file.display(), suggestion.as_ref().map(|s| format!("; did you mean '{s}'?")).unwrap_or_default())]
     UnknownRunKey {
+        /// The sweep file.
         file: PathBuf,
+        /// The key as written.
         key: String,
+        /// The nearest configuration key, if one is close.
         suggestion: Option<String>,
     },
+    /// A value of the sweep file's own keys that breaks a rule (`replicas`,
+    /// an empty grid list, a repeated point, …).
     #[error("{}: key '{key}': {msg}", file.display())]
     Invalid {
+        /// The sweep file.
         file: PathBuf,
+        /// The key.
         key: String,
+        /// The rule it breaks.
         msg: String,
     },
     /// A value rejected by the run configuration's rules (the message names the file and key).
@@ -78,9 +101,11 @@ pub struct Point {
 pub struct RunSpec {
     /// Index into [`Sweep::points`].
     pub point: usize,
+    /// Replica index, from 0.
     pub replica: u32,
     /// Folder relative to the sweep's output folder: `POINT/repNN`.
     pub folder: String,
+    /// The run's seed ([`derive_seed`]).
     pub seed: u64,
     /// The run's resolved configuration (with `seed` set).
     pub config: Config,
@@ -89,11 +114,15 @@ pub struct RunSpec {
 /// An expanded sweep file.
 #[derive(Clone, Debug)]
 pub struct Sweep {
+    /// The sweep file it was read from.
     pub file: PathBuf,
+    /// Replicas per point.
     pub replicas: u32,
+    /// `[base]`'s seed, from which every run's seed derives.
     pub base_seed: u64,
     /// Every key that some point sets, sorted.
     pub keys: Vec<String>,
+    /// The points: the grid's product, then the `[[point]]`s.
     pub points: Vec<Point>,
     /// The plots' x axis from `[collect] x`, if given.
     pub x_key: Option<String>,
