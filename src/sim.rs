@@ -614,6 +614,13 @@ impl Simulation {
     /// good checkpoint. Checked: finite forces, cell volumes at the start of
     /// the step (which the force evaluation computes anyway), and the step's
     /// largest displacement.
+    ///
+    /// Handles: the step's rearrangements remove vertices, edges and faces
+    /// and reuse their slots (docs/model.md §6), and every
+    /// [`SimParams::renumber_every`] steps every vertex, edge and face handle
+    /// changes ([`Simulation::renumber_spatially`]); so a vertex, edge or
+    /// face handle held across a step may name another element or none.
+    /// Cells keep their handles (a division adds one).
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
         self.apply_fault();
         self.tissue.mesh.forget_changes_through(self.read_through);
