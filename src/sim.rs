@@ -2,7 +2,8 @@
 //!
 //! A step of length `dt`:
 //!
-//! 1. forces at the current positions and an explicit Euler move (the
+//! 1. forces at the current positions and the integrator's move (explicit
+//!    Euler, or the semi-implicit step of `integrator.kind`; the
 //!    lengths, areas and cell volumes of this evaluation serve the
 //!    candidates of steps 4 and 5);
 //! 2. start of growth (random), then growth of the preferred volumes (a cell

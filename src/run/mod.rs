@@ -431,13 +431,14 @@ impl RunState {
             self.checkpoint(folder)?;
         }
         while !self.done() {
+            let t_before = self.sim.tissue.time;
             self.sim.step(params).map_err(Stop::Sim)?;
             let t = self.sim.tissue.time;
             let out = t >= self.next_output as f64 * out_every - eps;
             let ck = t >= self.next_checkpoint as f64 * ck_every - eps;
             let val_every = self.config.run.validate_every;
             let at_validation =
-                val_every > 0.0 && (t / val_every).floor() > ((t - params.dt) / val_every).floor();
+                val_every > 0.0 && (t / val_every).floor() > (t_before / val_every).floor();
             if out || at_validation {
                 // A full check of every invariant: a broken tissue stops the
                 // run before it is written anywhere.
