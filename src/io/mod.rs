@@ -60,12 +60,14 @@ pub enum InputError {
 }
 
 impl InputError {
+    /// A problem with `file` as a whole.
     pub fn file(file: &Path, msg: impl Into<String>) -> Self {
         InputError::File {
             file: file.to_path_buf(),
             msg: msg.into(),
         }
     }
+    /// A problem at `line` (from 1) of `file`.
     pub fn line(file: &Path, line: usize, msg: impl Into<String>) -> Self {
         InputError::Line {
             file: file.to_path_buf(),

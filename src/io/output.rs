@@ -70,6 +70,7 @@ fn nan() -> f64 {
     f64::NAN
 }
 
+/// The header row of `timeseries.csv`: its columns in order (docs/outputs.md).
 pub const TIMESERIES_HEADER: &str =
     "t,cells,living,necrotic,volume,area,v,S,energy,divisions,i_to_h,h_to_i,steps,layers,S6_mean,S6_std";
 
@@ -145,6 +146,7 @@ impl RunFolder {
     pub fn path(&self, name: &str) -> PathBuf {
         self.dir.join(name)
     }
+    /// The relative path of snapshot number `index` in a run folder.
     pub fn snapshot_name(index: usize) -> String {
         format!("snapshots/snap_{index:05}.vtu")
     }

@@ -1,20 +1,23 @@
-#!/bin/sh
-# The scaling runs of benches/results/scale/README.md, from the repository root
-# after `cargo build --release --example scale_step`; one process per size and
-# thread count (1 then 2 threads back to back), each under /usr/bin/time -v.
-set -e
-B=target/release/examples/scale_step
-O=benches/results/scale
-run() { # NAME ARGS...
-    name=$1; shift
-    echo "$(date +%T) $name: scale_step $* (load $(cut -d' ' -f1-3 /proc/loadavg))" >> $O/log.txt
-    nice -n 10 /usr/bin/time -v $B "$@" > $O/$name.txt 2> $O/$name.time
-    cat $O/$name.txt >> $O/steps.txt
-}
-for spec in "10000 200" "30000 100" "100000 50"; do
-    set -- $spec
-    run c$1_t1 $1 $2 1
-    run c$1_t2 $1 $2 2
+#!/usr/bin/env bash
+# Whole run-loop steps of large spheroids on one and two threads
+# (examples/bench_scale_step: a generated aggregate prepared for 0.2 τ, the
+# default configuration with σ = 0.2, 50 warm-up steps, then timed steps).
+# From the repository root:
+#   benches/results/scale/run.sh
+# Writes benches/results/scale/scale.csv (one row per size and thread count).
+set -euo pipefail
+here=benches/results/scale
+cargo build --release --quiet --example bench_scale_step
+out="$here/scale.csv"
+first=1
+for spec in "2000 400" "10000 200" "30000 60" "100000 20"; do
+  set -- $spec
+  for threads in 1 2; do
+    line=$(target/release/examples/bench_scale_step "$1" "$2" "$threads")
+    echo "$line"
+    if [ $first = 1 ]; then
+      echo "$line" | tr ' ' '\n' | cut -d= -f1 | paste -sd, > "$out"; first=0
+    fi
+    echo "$line" | tr ' ' '\n' | cut -d= -f2 | paste -sd, >> "$out"
+  done
 done
-run relaxed10k_t1 10000 200 1 /work/scale/c10k.vt3d
-run relaxed10k_t2 10000 200 2 /work/scale/c10k.vt3d
