@@ -21,19 +21,22 @@
 //! the previous one (docs/fidelity.md).
 //!
 //! All randomness comes from one seeded generator, consumed in this order, so
-//! a seed fixes the trajectory whatever the thread count. New edges (from
+//! a seed fixes the trajectory whatever the thread count. A simulation that
+//! follows a [`DecisionList`] ([`Simulation::follow`]) takes the growth
+//! starts and the cleavage planes' vectors from it instead. New edges (from
 //! divisions and rearrangements) draw their tension from the stationary law
 //! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
 //! layers after the rewrite (a division's daughters keep the parent's layer
 //! until the layers are recomputed after all of the step's divisions).
 
-use crate::biology::proliferation::{self, ProliferationParams};
+use crate::biology::proliferation::{self, DecisionList, ListedDivision, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, ActivityParams, LivingEdges};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::semi_implicit::{self, ControllerState};
 use crate::integrate::{Explicit, ImplicitError, Scheme, SemiImplicit, StepError, Stepper};
 use crate::rewrite::{
-    divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger, SweepReport,
+    divide_listed, divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger,
+    SweepReport,
 };
 use crate::tissue::Tissue;
 use rand::SeedableRng;
@@ -130,6 +133,9 @@ pub enum SimError {
     },
     #[error(transparent)]
     Implicit(#[from] ImplicitError),
+    /// A followed [`DecisionList`] without the decision the step needs.
+    #[error("{msg} at t = {time}")]
+    Decisions { msg: String, time: f64 },
 }
 
 impl SimError {
@@ -141,6 +147,7 @@ impl SimError {
             SimError::BadVolume { .. } => "vanishing cell",
             SimError::Exploding { .. } => "exploding step",
             SimError::InvalidTissue { .. } => "invalid tissue",
+            SimError::Decisions { .. } => "decision list",
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { .. } => "non-finite force",
                 ImplicitError::Factorization { .. } => "failed factorization",
@@ -157,6 +164,7 @@ impl SimError {
             SimError::Exploding { vertex, .. } => vertex.to_string(),
             // The message names the element.
             SimError::InvalidTissue { .. } => "tissue".into(),
+            SimError::Decisions { .. } => "the decision list".into(),
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { vertex, .. }
                 | ImplicitError::NonFiniteSolution { vertex, .. } => vertex.to_string(),
@@ -171,7 +179,8 @@ impl SimError {
             SimError::Step(StepError::NonFiniteForce { time, .. }) => *time,
             SimError::BadVolume { time, .. }
             | SimError::Exploding { time, .. }
-            | SimError::InvalidTissue { time, .. } => *time,
+            | SimError::InvalidTissue { time, .. }
+            | SimError::Decisions { time, .. } => *time,
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { time, .. }
                 | ImplicitError::NonFiniteSolution { time, .. }
@@ -288,6 +297,11 @@ pub struct Simulation {
     /// and the warm start, so a resumed run equals an uninterrupted one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     controller: Option<ControllerState>,
+    /// The decisions followed instead of the generator's
+    /// ([`Simulation::follow`]; absent from other checkpoints, which keep
+    /// their bytes), with the attempts spent so far.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    decisions: Option<DecisionList>,
     /// The largest vertex force at the start of the last explicit step.
     #[serde(skip)]
     last_max_force: f64,
@@ -323,6 +337,7 @@ impl Simulation {
             fault: None,
             failing_factorizations: 0,
             controller: None,
+            decisions: None,
             last_max_force: f64::NAN,
             read_through: 0,
         }
@@ -522,6 +537,20 @@ impl Simulation {
         self.read_through = self.tissue.mesh.topology_version();
     }
 
+    /// Take the growth starts and the cleavage planes' vectors from `list`
+    /// from now on, instead of drawing them ([`DecisionList`]: which cell
+    /// starts in which step, the vectors `w` each division attempt tries).
+    /// The planes are the cube rule's whatever `division.plane` says; the
+    /// generator still draws the rest (the tensions' noise).
+    pub fn follow(&mut self, list: DecisionList) {
+        self.decisions = Some(list);
+    }
+
+    /// The followed decision list, with the division attempts made.
+    pub fn decisions(&self) -> Option<&DecisionList> {
+        self.decisions.as_ref()
+    }
+
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
     pub fn set_parallel(&mut self, on: bool) {
         self.mech.parallel = on;
@@ -639,7 +668,18 @@ impl Simulation {
         let lambda = p.proliferation.lambda;
         // Start of growth before growth, so a cell grows in the step it
         // starts (the original's `initialize_cell_growth`, `growth_FREE`).
-        proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
+        let step = self.counters.steps;
+        match &self.decisions {
+            None => proliferation::start_growth(
+                t,
+                &p.proliferation,
+                p.dt,
+                proliferation::draw(&mut self.rng),
+            ),
+            Some(list) => {
+                proliferation::start_growth(t, &p.proliferation, p.dt, |c, _| list.starts(step, c))
+            }
+        };
         proliferation::grow(t, &p.proliferation, p.dt);
         self.living_edges
             .update_tensions(t, &p.activity, lambda, p.dt, &mut self.rng);
@@ -684,7 +724,25 @@ impl Simulation {
             let eps = near_vertex_eps(p.rearrangement.l_th);
             for c in ready {
                 let tries = p.max_division_tries;
-                match divide_random(&mut t.mesh, c, centre, p.plane, rng, tries, eps) {
+                let division = match self.decisions.as_mut() {
+                    None => divide_random(&mut t.mesh, c, centre, p.plane, rng, tries, eps),
+                    Some(list) => {
+                        let (attempt, ws) = list
+                            .next_attempt(c)
+                            .map_err(|msg| SimError::Decisions { msg, time })?;
+                        let r = divide_listed(&mut t.mesh, c, centre, &ws, eps);
+                        let done = r.as_ref().ok();
+                        list.record(ListedDivision {
+                            step,
+                            cell: c,
+                            attempt,
+                            taken: done.map(|(_, k)| *k),
+                            daughter: done.map(|(d, _)| d.daughter),
+                        });
+                        r.map(|(d, _)| d)
+                    }
+                };
+                match division {
                     Ok(d) => {
                         t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, rng));
                         t.adopt_faces(&d.new_faces);

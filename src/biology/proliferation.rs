@@ -11,11 +11,15 @@
 //! code's rule; MODEL.md §4 names the growing cell, which is the usual case;
 //! docs/fidelity.md). A growing cell that becomes necrotic (its layer
 //! deepens) keeps growing: it committed to its division.
+//!
+//! The two random decisions, who starts to grow and the cleavage plane's
+//! vector `w`, come from the run's generator, or from a [`DecisionList`]
+//! given in advance (the side-by-side with the original code).
 
-use crate::mesh::CellId;
+use crate::mesh::{CellId, Vec3};
 use crate::tissue::{Layer, Tissue};
-use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
 
 /// The nutrient profile `f(l)`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -70,11 +74,14 @@ pub fn is_living(layer: Layer, lambda: u32) -> bool {
 }
 
 /// Let living, non-growing cells start to grow; returns how many started.
-pub fn start_growth<R: Rng + ?Sized>(
+/// `starts(cell, probability)` decides for each candidate, in ascending cell
+/// order: the generator's draw `u < probability` ([`draw`]), or a
+/// [`DecisionList`]'s entry.
+pub fn start_growth(
     t: &mut Tissue,
     p: &ProliferationParams,
     dt: f64,
-    rng: &mut R,
+    mut starts: impl FnMut(CellId, f64) -> bool,
 ) -> usize {
     let mut started = 0;
     for c in t.mesh.cells() {
@@ -83,13 +90,19 @@ pub fn start_growth<R: Rng + ?Sized>(
             continue;
         }
         let prob = p.k0 * profile_factor(p.profile, t.layer[i], p.lambda) * dt;
-        let u: f64 = rng.random();
-        if u < prob {
+        if starts(c, prob) {
             t.growing[i] = true;
             started += 1;
         }
     }
     started
+}
+
+/// The generator's decision for [`start_growth`]: one uniform number `u` per
+/// candidate, a start when `u < probability`.
+pub fn draw<R: rand::Rng + ?Sized>(rng: &mut R) -> impl FnMut(CellId, f64) -> bool + '_ {
+    use rand::RngExt;
+    move |_, prob| rng.random::<f64>() < prob
 }
 
 /// Raise the preferred volume of growing cells.
@@ -114,6 +127,105 @@ pub fn ready_to_divide(
         .cells()
         .filter(|&c| volume(c) >= p.division_volume)
         .collect()
+}
+
+/// Growth starts and cleavage-plane vectors given in advance: the
+/// alternative to the generator for proliferation's two random decisions
+/// ([`crate::sim::Simulation::follow`]), so that two codes can take the same
+/// ones (the side-by-side with the original code, validation/gvm/; the file
+/// format is [`crate::io::decisions`]'s).
+///
+/// * **Growth starts**: in step `s`, a living, non-growing cell starts to
+///   grow if `(s, cell)` is listed (instead of with probability
+///   `k0 f(l) dt`); a listed cell that is then necrotic or already growing
+///   is passed over, as the generator's draw would pass it over.
+/// * **Planes**: a cell's `K`-th division attempt in the run (counted from
+///   0, postponed attempts included) tries the listed vectors `w` of
+///   `(cell, K)` in order, each giving the plane of the cube rule
+///   ([`crate::rewrite::PlaneRule::Cube`]: normal `a × w`) with `w` given
+///   instead of drawn; the first its rules accept is taken. When all are
+///   rejected the division is postponed (the attempt is spent). An attempt
+///   with no vector listed stops the run.
+///
+/// The list names cells by their handles: a loaded tissue's cells are its
+/// file's cells in order, and a division's new cell takes the next free
+/// handle (the number of cells before it, in a simulation, where no cell
+/// dies); the dividing cell keeps its handle for the daughter on the side
+/// the normal points to. Steps are the simulation's step count when the step
+/// begins ([`crate::sim::Counters::steps`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DecisionList {
+    /// Where the list came from (named in errors).
+    pub source: String,
+    starts: BTreeSet<(u64, CellId)>,
+    planes: BTreeMap<(CellId, u32), Vec<Vec3>>,
+    attempts: BTreeMap<CellId, u32>,
+    divisions: Vec<ListedDivision>,
+}
+
+/// A division attempt made with a [`DecisionList`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ListedDivision {
+    pub step: u64,
+    pub cell: CellId,
+    /// The cell's attempt number `K`.
+    pub attempt: u32,
+    /// The index of the vector taken among the attempt's tries, or `None`
+    /// when all were rejected (postponed).
+    pub taken: Option<usize>,
+    /// The new daughter (`None` when postponed).
+    pub daughter: Option<CellId>,
+}
+
+impl DecisionList {
+    /// An empty list (nothing starts to grow; every division attempt stops
+    /// the run).
+    pub fn new(source: impl Into<String>) -> Self {
+        Self {
+            source: source.into(),
+            ..Default::default()
+        }
+    }
+
+    /// List a growth start of `cell` in step `step`.
+    pub fn add_start(&mut self, step: u64, cell: CellId) {
+        self.starts.insert((step, cell));
+    }
+
+    /// List a further try `w` for `cell`'s division attempt `attempt`.
+    pub fn add_plane(&mut self, cell: CellId, attempt: u32, w: Vec3) {
+        self.planes.entry((cell, attempt)).or_default().push(w);
+    }
+
+    /// Whether `cell` is listed to start growing in step `step`.
+    pub fn starts(&self, step: u64, cell: CellId) -> bool {
+        self.starts.contains(&(step, cell))
+    }
+
+    /// Spend `cell`'s next division attempt: its number and its tries
+    /// (`Err` naming the list when none is listed).
+    pub fn next_attempt(&mut self, cell: CellId) -> Result<(u32, Vec<Vec3>), String> {
+        let k = self.attempts.entry(cell).or_insert(0);
+        let attempt = *k;
+        *k += 1;
+        match self.planes.get(&(cell, attempt)) {
+            Some(ws) => Ok((attempt, ws.clone())),
+            _ => Err(format!(
+                "the decision list {} has no plane for the division of {cell} (its attempt {attempt})",
+                self.source
+            )),
+        }
+    }
+
+    /// Record the outcome of a division attempt.
+    pub fn record(&mut self, d: ListedDivision) {
+        self.divisions.push(d);
+    }
+
+    /// The division attempts made with this list so far, in order.
+    pub fn divisions(&self) -> &[ListedDivision] {
+        &self.divisions
+    }
 }
 
 #[cfg(test)]
@@ -147,7 +259,7 @@ mod tests {
                 for g in t.growing.iter_mut() {
                     *g = false;
                 }
-                start_growth(&mut t, &p, dt, &mut rng);
+                start_growth(&mut t, &p, dt, draw(&mut rng));
                 for c in t.mesh.cells() {
                     let l = t.layer[c.idx()].depth().unwrap_or(0) as usize;
                     tries[l] += 1;
@@ -218,6 +330,29 @@ mod tests {
         let mut want = vec![bulk, surface];
         want.sort();
         assert_eq!(ready_to_divide(&t, |c| volumes[c.idx()], &p), want);
+    }
+
+    /// Each call spends one attempt of the cell: its tries in the order
+    /// listed, then the next attempt's, then an error naming the list.
+    #[test]
+    fn a_decision_list_spends_one_attempt_per_call() {
+        let (a, b) = (CellId::from_idx(3), CellId::from_idx(8));
+        let w = |x: f64| Vec3::new(x, 0.5, -0.5);
+        let mut list = DecisionList::new("my.list");
+        list.add_plane(a, 1, w(0.3));
+        list.add_plane(a, 0, w(0.1));
+        list.add_plane(b, 0, w(0.9));
+        list.add_plane(a, 0, w(0.2));
+        list.add_start(4, b);
+        assert!(list.starts(4, b) && !list.starts(4, a) && !list.starts(5, b));
+        assert_eq!(list.next_attempt(a).unwrap(), (0, vec![w(0.1), w(0.2)]));
+        assert_eq!(list.next_attempt(a).unwrap(), (1, vec![w(0.3)]));
+        let e = list.next_attempt(a).unwrap_err();
+        assert!(
+            e.contains("my.list") && e.contains(&a.to_string()) && e.contains("attempt 2"),
+            "{e}"
+        );
+        assert_eq!(list.next_attempt(b).unwrap(), (0, vec![w(0.9)]));
     }
 
     #[test]

@@ -1,8 +1,9 @@
 //! Input and output: configuration, the `.vt3d` text format, VTK XML files,
-//! run folders and checkpoints.
+//! run folders, checkpoints and decision lists.
 
 pub mod checkpoint;
 pub mod config;
+pub mod decisions;
 pub mod lock;
 pub mod output;
 pub mod vt3d;

@@ -85,7 +85,8 @@
 //! `θ ~ U[0, 2π)`, for an orthonormal pair `(u, w)` perpendicular to `a`. If
 //! the two centres coincide, `a` is a uniformly random direction.
 //! [`divide_random`] redraws the plane up to a given number of times when it
-//! is rejected; then the caller postpones the division.
+//! is rejected; then the caller postpones the division. [`divide_listed`]
+//! tries the cube rule's planes of vectors `w` given in advance instead.
 
 use crate::geometry::{cell_centre, cell_volume, face_area_vector, face_centre};
 use crate::mesh::{CellId, EdgeId, FaceId, Mesh, Region, Sign, Vec3, VertexId};
@@ -712,25 +713,11 @@ pub fn division_plane<R: Rng + ?Sized>(
     rule: PlaneRule,
     rng: &mut R,
 ) -> Result<(Vec3, Vec3), DivisionError> {
-    if !mesh.cell_alive(cell) {
-        return Err(DivisionError::NoSuchCell { cell });
-    }
-    let c = cell_centre(mesh, cell);
-    if !finite(&c) || !finite(&spheroid_centre) {
-        return Err(DivisionError::BadPlane {
-            cell,
-            why: "non-finite cell or spheroid centre".into(),
-        });
-    }
-    let d = c - spheroid_centre;
-    let len = d.norm();
-    // A centre that coincides with the spheroid's (to rounding) gives no axis.
-    let axis = if len > 1e-12 * (1.0 + c.norm()) {
-        d / len
-    } else {
+    let (c, axis) = centre_and_axis(mesh, cell, spheroid_centre)?;
+    let axis = axis.unwrap_or_else(|| {
         let [x, y, z]: [f64; 3] = UnitSphere.sample(rng);
         Vec3::new(x, y, z)
-    };
+    });
     match rule {
         PlaneRule::Uniform => {
             let (u, w) = perpendicular_pair(&axis);
@@ -743,13 +730,40 @@ pub fn division_plane<R: Rng + ?Sized>(
                 rng.random_range(-1.0..1.0),
                 rng.random_range(-1.0..1.0),
             );
-            let n = axis.cross(&w);
-            let len = n.norm();
-            if len > 1e-12 {
-                break Ok((c, n / len));
+            if let Some(n) = cube_normal(&axis, &w) {
+                break Ok((c, n));
             }
         },
     }
+}
+
+/// The cell's centre and the unit axis from the spheroid's centre to it
+/// (`None` when the two centres coincide to rounding).
+fn centre_and_axis(
+    mesh: &Mesh,
+    cell: CellId,
+    spheroid_centre: Vec3,
+) -> Result<(Vec3, Option<Vec3>), DivisionError> {
+    if !mesh.cell_alive(cell) {
+        return Err(DivisionError::NoSuchCell { cell });
+    }
+    let c = cell_centre(mesh, cell);
+    if !finite(&c) || !finite(&spheroid_centre) {
+        return Err(DivisionError::BadPlane {
+            cell,
+            why: "non-finite cell or spheroid centre".into(),
+        });
+    }
+    let d = c - spheroid_centre;
+    let len = d.norm();
+    Ok((c, (len > 1e-12 * (1.0 + c.norm())).then(|| d / len)))
+}
+
+/// The cube rule's normal `unit(a × w)` (`None` in the null event `a × w = 0`).
+fn cube_normal(axis: &Vec3, w: &Vec3) -> Option<Vec3> {
+    let n = axis.cross(w);
+    let len = n.norm();
+    (len > 1e-12).then(|| n / len)
 }
 
 /// Divide `cell` by a random plane drawn by `rule` ([`division_plane`]),
@@ -765,20 +779,59 @@ pub fn divide_random<R: Rng + ?Sized>(
     max_tries: usize,
     eps: f64,
 ) -> Result<Division, DivisionError> {
+    divide_trying(mesh, cell, max_tries, eps, |mesh, _| {
+        division_plane(mesh, cell, spheroid_centre, rule, rng)
+    })
+    .map(|(d, _)| d)
+}
+
+/// Divide `cell` by the planes of the vectors `ws`, tried in order: each the
+/// plane of [`PlaneRule::Cube`] (through the cell's centre, normal
+/// `unit(a × w)`) with `w` given instead of drawn (a
+/// [`crate::biology::proliferation::DecisionList`]'s tries). Returns the
+/// division and the index of the vector taken, or, when every one is
+/// rejected, [`DivisionError::NoValidPlane`]; [`DivisionError::BadPlane`]
+/// when the cell has no radial axis (its centre is the spheroid's) or a `w`
+/// is parallel to it. The mesh is unchanged on every error.
+pub fn divide_listed(
+    mesh: &mut Mesh,
+    cell: CellId,
+    spheroid_centre: Vec3,
+    ws: &[Vec3],
+    eps: f64,
+) -> Result<(Division, usize), DivisionError> {
+    divide_trying(mesh, cell, ws.len(), eps, |mesh, k| {
+        let bad = |why: &str| DivisionError::BadPlane {
+            cell,
+            why: why.into(),
+        };
+        let (c, axis) = centre_and_axis(mesh, cell, spheroid_centre)?;
+        let axis = axis.ok_or_else(|| bad("its centre is the spheroid's: no radial axis"))?;
+        let n =
+            cube_normal(&axis, &ws[k]).ok_or_else(|| bad("w is parallel to the radial axis"))?;
+        Ok((c, n))
+    })
+}
+
+/// Divide `cell` by the planes `plane(mesh, k)`, `k = 0, 1, …`, until one is
+/// accepted (returned with its `k`) or `tries` were rejected.
+fn divide_trying(
+    mesh: &mut Mesh,
+    cell: CellId,
+    tries: usize,
+    eps: f64,
+    mut plane: impl FnMut(&Mesh, usize) -> Result<(Vec3, Vec3), DivisionError>,
+) -> Result<(Division, usize), DivisionError> {
     let mut last = None;
-    for _ in 0..max_tries {
-        let (p, n) = division_plane(mesh, cell, spheroid_centre, rule, rng)?;
+    for k in 0..tries {
+        let (p, n) = plane(mesh, k)?;
         match divide(mesh, cell, p, n, eps) {
-            Ok(d) => return Ok(d),
+            Ok(d) => return Ok((d, k)),
             Err(e) if e.is_plane_specific() => last = Some(Box::new(e)),
             Err(e) => return Err(e),
         }
     }
-    Err(DivisionError::NoValidPlane {
-        cell,
-        tries: max_tries,
-        last,
-    })
+    Err(DivisionError::NoValidPlane { cell, tries, last })
 }
 
 #[cfg(test)]

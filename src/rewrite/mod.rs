@@ -7,8 +7,8 @@ mod sweep;
 pub mod transitions;
 
 pub use division::{
-    divide, divide_random, division_plane, near_vertex_eps, Division, DivisionError, PlaneRule,
-    DEFAULT_EPS,
+    divide, divide_listed, divide_random, division_plane, near_vertex_eps, Division, DivisionError,
+    PlaneRule, DEFAULT_EPS,
 };
 pub use h_to_i::{h_to_i, h_to_i_allowed};
 pub use i_to_h::{i_to_h, i_to_h_allowed};
