@@ -2,8 +2,8 @@
 //!
 //! Cells are polyhedra with a free outer surface; they grow and divide by a
 //! graph rewrite of the polyhedral mesh, rearrange by 3D topological
-//! transitions, and feel active, fluctuating edge tensions. See the README for
-//! the model and `MODEL.md` for its full statement.
+//! transitions, and feel active, fluctuating edge tensions. `docs/model.md`
+//! states the model and its algorithms.
 //!
 //! Modules follow the model: [`mesh`] (topology store and validation),
 //! [`geometry`] (measures), [`energy`] (terms and forces), [`integrate`]
@@ -11,8 +11,10 @@
 //! proliferation, growth, active tensions), [`init`] (aggregates),
 //! [`analysis`] (shape measures, cross-sections), [`io`] (files). The
 //! command line is the binary's own module (`src/cli/`), outside the library.
-// One `unsafe` block in the crate: calling the force kernel compiled for AVX2
-// after checking that the CPU has it (`energy::v4::simd`).
+// `unsafe` is allowed in three places only, each with its SAFETY note: calling
+// the force kernel compiled for AVX2/AVX-512 after checking that the CPU has
+// it (`energy::v4::simd_fn`), the cache prefetch hint (`energy::v4::prefetch`)
+// and the thread CPU clock (`sys::thread_cpu_seconds`).
 #![deny(unsafe_code)]
 
 /// For tests: `(name, Debug text)` of the named fields of `$s`, to compare an
@@ -36,7 +38,9 @@ pub mod relax;
 pub mod rewrite;
 pub mod run;
 pub mod sim;
+pub mod start;
 pub mod study;
 pub mod sys;
+#[cfg(any(test, feature = "testkit"))]
 pub mod testkit;
 pub mod tissue;

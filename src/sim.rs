@@ -2,7 +2,8 @@
 //!
 //! A step of length `dt`:
 //!
-//! 1. forces at the current positions and an explicit Euler move (the
+//! 1. forces at the current positions and the integrator's move (explicit
+//!    Euler, or the semi-implicit step of `integrator.kind`; the
 //!    lengths, areas and cell volumes of this evaluation serve the
 //!    candidates of steps 4 and 5);
 //! 2. start of growth (random), then growth of the preferred volumes (a cell
@@ -26,19 +27,21 @@
 //! starts and the cleavage planes' vectors from it instead. New edges (from
 //! divisions and rearrangements) draw their tension from the stationary law
 //! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
-//! layers after the rewrite (a division's daughters keep the parent's layer
-//! until the layers are recomputed after all of the step's divisions).
+//! layers after the rewrite (a division's new daughter counts with its
+//! parent's layer until the layers are recomputed after all of the step's
+//! divisions).
 
 use crate::biology::proliferation::{self, DecisionList, ListedDivision, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, ActivityParams, LivingEdges};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::semi_implicit::{self, ControllerState};
 use crate::integrate::{Explicit, ImplicitError, Scheme, SemiImplicit, StepError, Stepper};
+use crate::mesh::{CellId, EdgeId};
 use crate::rewrite::{
     divide_listed, divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger,
     SweepReport,
 };
-use crate::tissue::Tissue;
+use crate::tissue::{Layer, Tissue};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
@@ -46,6 +49,7 @@ use serde::{Deserialize, Serialize};
 /// Every parameter of the dynamics.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimParams {
+    /// Face tensions and volume stiffness (docs/model.md §2).
     pub energy: EnergyParams,
     /// Growth and division; owns the proliferative depth `λ`.
     pub proliferation: ProliferationParams,
@@ -87,11 +91,15 @@ impl SimParams {
 /// Event counters of a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Counters {
+    /// Steps taken.
     pub steps: u64,
+    /// Cells divided.
     pub divisions: u64,
     /// Divisions put off because no valid cleavage plane was found.
     pub postponed_divisions: u64,
+    /// I→H transitions made (docs/model.md §6).
     pub i_to_h: u64,
+    /// H→I transitions made (docs/model.md §6).
     pub h_to_i: u64,
     /// Triggered transitions that a topological rule rejected.
     pub rejected_transitions: u64,
@@ -104,19 +112,28 @@ pub struct Counters {
 /// Why the simulation stopped mid-step.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum SimError {
+    /// The explicit step failed (a non-finite force).
     #[error(transparent)]
     Step(#[from] StepError),
     /// A cell whose volume is not above [`MIN_CELL_VOLUME`]: inverted
     /// (negative), vanishing, or not finite.
     #[error("{cause}: {cell} has volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
     BadVolume {
+        /// The cell.
         cell: crate::mesh::CellId,
+        /// Its volume, in `V0`.
         volume: f64,
+        /// Simulated time at the start of the step, in `τ`.
         time: f64,
     },
     /// A tissue that breaks an invariant of the mesh (`run.validate_every`).
     #[error("invalid tissue at t = {time}: {msg}")]
-    InvalidTissue { time: f64, msg: String },
+    InvalidTissue {
+        /// Simulated time, in `τ`.
+        time: f64,
+        /// The [`crate::mesh::MeshError`]'s message, naming the element.
+        msg: String,
+    },
     /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
     #[error(
         "exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}{hint}",
@@ -127,10 +144,14 @@ pub enum SimError {
         }
     )]
     Exploding {
+        /// The vertex that moved farthest.
         vertex: crate::mesh::VertexId,
+        /// Its displacement, in `V0^(1/3)`.
         displacement: f64,
+        /// Simulated time at the start of the step, in `τ`.
         time: f64,
     },
+    /// The semi-implicit step failed (after its retries).
     #[error(transparent)]
     Implicit(#[from] ImplicitError),
     /// A followed [`DecisionList`] without the decision the step needs.
@@ -156,7 +177,7 @@ impl SimError {
             },
         }
     }
-    /// The entity at fault (`v12`, `c3`, …).
+    /// The entity at fault (`vertex 12`, `cell 3`, `tissue`, …).
     pub fn entity(&self) -> String {
         match self {
             SimError::Step(StepError::NonFiniteForce { vertex, .. }) => vertex.to_string(),
@@ -273,8 +294,12 @@ impl std::fmt::Debug for StepperSlot {
 /// A running simulation: the tissue, its generator and its counters.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Simulation {
+    /// The state, free to read and change between steps; the caches keyed on
+    /// the mesh's topology version rebuild after a topological change.
     pub tissue: Tissue,
+    /// The one generator of every random draw (docs/model.md §3).
     pub rng: Pcg64,
+    /// Event counts since the start of the run.
     pub counters: Counters,
     #[serde(skip)]
     mech: Mechanics,
@@ -314,7 +339,7 @@ pub struct Simulation {
 impl Simulation {
     /// The start of a run of `cfg` from `mesh`: its parameters, and a
     /// simulation of the fresh tissue (every `V0 = 1`, tensions `γ0`) seeded
-    /// with `run.seed`, prepared by [`Simulation::start`]. The one way a run
+    /// with `seed`, prepared by [`Simulation::start`]. The one way a run
     /// begins (`spheroid run`, `sweep`, `compare`).
     pub fn begin(cfg: &crate::io::config::Config, mesh: crate::mesh::Mesh) -> (Self, SimParams) {
         let params = SimParams::from_config(cfg);
@@ -323,6 +348,9 @@ impl Simulation {
         (sim, params)
     }
 
+    /// A simulation of `tissue` with its generator seeded by `seed` and zero
+    /// counters; [`Simulation::start`] prepares a fresh tissue for its first
+    /// step ([`Simulation::begin`] does both).
     pub fn new(tissue: Tissue, seed: u64) -> Self {
         Self {
             tissue,
@@ -616,6 +644,13 @@ impl Simulation {
     /// good checkpoint. Checked: finite forces, cell volumes at the start of
     /// the step (which the force evaluation computes anyway), and the step's
     /// largest displacement.
+    ///
+    /// Handles: the step's rearrangements remove vertices, edges and faces
+    /// and reuse their slots (docs/model.md §6), and every
+    /// [`SimParams::renumber_every`] steps every vertex, edge and face handle
+    /// changes ([`Simulation::renumber_spatially`]); so a vertex, edge or
+    /// face handle held across a step may name another element or none.
+    /// Cells keep their handles (a division adds one).
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
         self.apply_fault();
         self.tissue.mesh.forget_changes_through(self.read_through);
@@ -700,7 +735,7 @@ impl Simulation {
             lambda,
             extra,
             reversed,
-            |t, e| new_tension(t, e, p, rng),
+            |t, e| new_tension(t, e, p, None, rng),
         );
         self.last_sweep = rep;
         // Divisions after the rearrangements, judged by the volumes after the
@@ -744,7 +779,8 @@ impl Simulation {
                 };
                 match division {
                     Ok(d) => {
-                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, rng));
+                        let born = Some((d.daughter, t.layer[d.parent.idx()]));
+                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, born, rng));
                         t.adopt_faces(&d.new_faces);
                         t.adopt_cell(d.parent, 1.0);
                         t.adopt_cell(d.daughter, 1.0);
@@ -801,21 +837,87 @@ fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Step
     st
 }
 
-/// The tension of a new edge: a draw from its stationary law.
-fn new_tension(t: &Tissue, e: crate::mesh::EdgeId, p: &SimParams, rng: &mut Pcg64) -> f64 {
-    let s = edge_sigma(
-        &t.mesh,
-        &t.layer,
-        p.proliferation.lambda,
-        p.activity.sigma,
-        e,
-    );
-    stationary_draw(p.activity.gamma0, s, rng)
+/// The tension of a new edge: a draw from its stationary law (one normal
+/// whatever its `σ_e`), with `σ_e` from [`new_edge_sigma`].
+fn new_tension(
+    t: &Tissue,
+    e: EdgeId,
+    p: &SimParams,
+    born: Option<(CellId, Layer)>,
+    rng: &mut Pcg64,
+) -> f64 {
+    stationary_draw(p.activity.gamma0, new_edge_sigma(t, e, p, born), rng)
+}
+
+/// `σ_e` of an edge a rewrite just made (docs/model.md §7): `σ` when the
+/// edge belongs to a living cell by the current layers. A division's new
+/// daughter has no layer until the layers are recomputed after the step's
+/// divisions; `born = (daughter, parent's layer)` counts it as the half of
+/// its parent that it is.
+fn new_edge_sigma(t: &Tissue, e: EdgeId, p: &SimParams, born: Option<(CellId, Layer)>) -> f64 {
+    let (lambda, sigma) = (p.proliferation.lambda, p.activity.sigma);
+    let s = edge_sigma(&t.mesh, &t.layer, lambda, sigma, e);
+    match born {
+        Some((daughter, layer))
+            if s == 0.0
+                && proliferation::is_living(layer, lambda)
+                && t.mesh
+                    .edge_faces(e)
+                    .iter()
+                    .any(|&f| t.mesh.face_cells(f).iter().any(|&(c, _)| c == daughter)) =>
+        {
+            sigma
+        }
+        _ => s,
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every edge a division makes belongs to one of the two halves of a
+    /// living cell, so it fluctuates (σ_e = σ), even where the new daughter's
+    /// only other neighbours are necrotic and the daughter has no layer yet.
+    #[test]
+    fn a_divisions_new_edges_are_living_edges() {
+        let mut cfg = crate::io::config::Config::default();
+        cfg.activity.sigma = 0.3;
+        let (mut sim, p) = Simulation::begin(&cfg, crate::testkit::fixture50_mesh());
+        let t = &mut sim.tissue;
+        let parent = t
+            .mesh
+            .cells()
+            .find(|c| t.layer[c.idx()] == Layer::SURFACE)
+            .unwrap();
+        // Every other cell necrotic (λ = 1): only the parent's halves live.
+        for c in t.mesh.cells().collect::<Vec<_>>() {
+            if c != parent {
+                t.layer[c.idx()] = Layer::new(2);
+            }
+        }
+        let centre = crate::geometry::tissue_centre(&t.mesh);
+        let mut rng = Pcg64::seed_from_u64(4);
+        let d = divide_random(&mut t.mesh, parent, centre, p.plane, &mut rng, 20, 1e-5).unwrap();
+        t.sync_capacity();
+        let born = Some((d.daughter, t.layer[parent.idx()]));
+        let by_layers_alone = d
+            .new_edges
+            .iter()
+            .filter(|&&e| edge_sigma(&t.mesh, &t.layer, 1, 0.3, e) == 0.0)
+            .count();
+        assert!(by_layers_alone > 0, "the case does not test the daughter");
+        for &e in &d.new_edges {
+            assert_eq!(new_edge_sigma(t, e, &p, born), 0.3, "{e:?}");
+        }
+        // A rearrangement's edge among necrotic cells does not fluctuate.
+        let necrotic_edge = t
+            .mesh
+            .edges()
+            .find(|&e| edge_sigma(&t.mesh, &t.layer, 1, 0.3, e) == 0.0)
+            .unwrap();
+        assert_eq!(new_edge_sigma(t, necrotic_edge, &p, None), 0.0);
+    }
 
     /// A run that writes a checkpoint lays its topology out afresh there
     /// ([`Simulation::forget_layout`]), as a run loaded from that checkpoint

@@ -1,4 +1,4 @@
-//! The cross-section picture (MODEL.md §9): cut cells filled by class, thin cell
+//! The cross-section picture (docs/model.md §8): cut cells filled by class, thin cell
 //! outlines, the spheroid outline and the living–necrotic interface (LNI) thick,
 //! a scale bar and a legend with the run's parameters. Plain SVG text, no
 //! dependencies; coordinates are the plane's `(u, v)` frame with `v` up.
@@ -12,8 +12,10 @@ use std::fmt::Write as _;
 pub enum CellClass {
     /// A living cell of the given layer (1 = surface).
     Living {
+        /// The layer `l`, `1 ≤ l ≤ λ`.
         layer: u32,
     },
+    /// A necrotic cell (layer beyond `λ`; docs/model.md §4).
     Necrotic,
 }
 

@@ -36,20 +36,32 @@ use crate::sim::{SimError, SimParams, Simulation};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+mod analyze;
+mod measures;
+mod pictures;
+
+pub use analyze::{analyze_folder, AnalyzeError};
+use measures::{cell_data, measure, or_nan};
+pub use pictures::section_picture;
+use pictures::{cross_section_picture, view_pictures, write_picture};
+
 /// Name of the checkpoint file in a run folder.
 pub const CHECKPOINT: &str = "checkpoint.cbor";
 
 /// What stopped a failed run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FailureInfo {
-    /// `non-finite force`, `inverted cell`, `vanishing cell`, `exploding step`.
+    /// [`SimError::cause`]: `non-finite force`, `inverted cell`, `vanishing
+    /// cell`, `exploding step`, `invalid tissue`, `failed factorization`,
+    /// `non-finite displacement` or `step too small`.
     pub cause: String,
     /// Simulated time of the failing step.
     pub t: f64,
     /// Steps taken before the failing one.
     pub step: u64,
-    /// The entity at fault (`v12`, `c3`).
+    /// The entity at fault ([`SimError::entity`]: `vertex 12`, `cell 3`, …).
     pub entity: String,
+    /// The error's full message.
     pub message: String,
     /// Time of the last good state that the folder holds.
     pub restored_t: f64,
@@ -64,6 +76,7 @@ pub enum RunStatus {
     /// Not started, running, or interrupted (resumable).
     #[default]
     Pending,
+    /// Reached `run.target_cells` or `run.t_max`.
     Finished,
     /// Stopped, with the reason.
     Failed(String),
@@ -102,8 +115,11 @@ impl<'de> Deserialize<'de> for RunStatus {
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunState {
+    /// The run's resolved configuration.
     pub config: Config,
+    /// The simulation: tissue, generator, counters.
     pub sim: Simulation,
+    /// Every output row so far, one per output time (`timeseries.csv`).
     pub rows: Vec<Observation>,
     /// `(time, file)` of every snapshot written.
     pub snapshots: Vec<(f64, String)>,
@@ -176,9 +192,13 @@ impl From<RunError> for Stop {
 /// The wall-clock time of one output.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Timing {
+    /// Simulated time of the output (`τ`).
     pub t: f64,
+    /// Cells at that time.
     pub cells: usize,
+    /// Steps taken by then.
     pub steps: u64,
+    /// Wall-clock seconds spent on the run by then, over all its sessions.
     pub wall_seconds: f64,
 }
 
@@ -206,11 +226,18 @@ fn timing_csv(rows: &[Timing]) -> String {
 pub enum RunError {
     /// The dynamics failed (the last good state is on disk).
     #[error("the simulation stopped at t = {t}: {reason}")]
-    Numerical { t: f64, reason: String },
+    Numerical {
+        /// Simulated time of the failure (`τ`).
+        t: f64,
+        /// The failure's message.
+        reason: String,
+    },
     /// An output file could not be written.
     #[error("{file}: {source}")]
     Write {
+        /// The file: its name in the run folder, or its path.
         file: String,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -235,6 +262,8 @@ fn werr(file: &str) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 }
 
 impl RunState {
+    /// A run of `config` from `sim`, before its first output: no rows, the
+    /// first checkpoint due at `run.checkpoint_every`, status pending.
     pub fn new(config: Config, sim: Simulation) -> Self {
         Self {
             config,
@@ -323,6 +352,7 @@ impl RunState {
         Ok(())
     }
 
+    /// The dynamics' parameters of the run's configuration.
     pub fn params(&self) -> SimParams {
         SimParams::from_config(&self.config)
     }
@@ -401,13 +431,14 @@ impl RunState {
             self.checkpoint(folder)?;
         }
         while !self.done() {
+            let t_before = self.sim.tissue.time;
             self.sim.step(params).map_err(Stop::Sim)?;
             let t = self.sim.tissue.time;
             let out = t >= self.next_output as f64 * out_every - eps;
             let ck = t >= self.next_checkpoint as f64 * ck_every - eps;
             let val_every = self.config.run.validate_every;
             let at_validation =
-                val_every > 0.0 && (t / val_every).floor() > ((t - params.dt) / val_every).floor();
+                val_every > 0.0 && (t / val_every).floor() > (t_before / val_every).floor();
             if out || at_validation {
                 // A full check of every invariant: a broken tissue stops the
                 // run before it is written anywhere.
@@ -619,250 +650,6 @@ impl RunState {
         folder
             .write("summary.json", summary.as_bytes())
             .map_err(werr("summary.json"))
-    }
-}
-
-/// The shape measures of one state; a measure that is undefined is `None`.
-struct Shape {
-    volume: f64,
-    area: f64,
-    reduced_volume: f64,
-    reduced_perimeter: Option<f64>,
-    side_histogram: std::collections::BTreeMap<usize, usize>,
-    /// `S` over the six central sections of [`analysis::sections`]: mean, std.
-    s_mean: Option<f64>,
-    s_std: Option<f64>,
-}
-
-/// An undefined measure as the run's tables and checkpoints record it: NaN
-/// (written `NaN` in the CSV tables, `null` in `summary.json`).
-fn or_nan(x: Option<f64>) -> f64 {
-    x.unwrap_or(f64::NAN)
-}
-
-/// `V`, `A`, `v`, side numbers, `S` of the central section normal to
-/// `normal` (`None` when the section is empty or does not close) and the
-/// mean and standard deviation of `S` over [`analysis::sections`].
-fn measure(m: &crate::mesh::Mesh, normal: crate::mesh::Vec3) -> Shape {
-    let volume = analysis::tissue_volume(m);
-    let area = analysis::exterior_area(m);
-    let s = analysis::central_section(m, normal)
-        .ok()
-        .and_then(|x| x.reduced_perimeter());
-    let (s_mean, s_std) = analysis::sections::s_mean_std(m).unzip();
-    Shape {
-        volume,
-        area,
-        reduced_volume: analysis::reduced_volume_of(volume, area),
-        reduced_perimeter: s,
-        side_histogram: analysis::side_histogram(m),
-        s_mean,
-        s_std,
-    }
-}
-
-/// The per-cell data of a snapshot.
-fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::CellValues)> {
-    use vtu::CellValues::*;
-    let m = &t.mesh;
-    let cells: Vec<_> = m.cells().collect();
-    // The snapshots' `layer` column: the depth, 0 for none.
-    let layer: Vec<i64> = cells
-        .iter()
-        .map(|c| t.layer[c.idx()].depth().map_or(0, i64::from))
-        .collect();
-    let necrotic: Vec<u8> = cells
-        .iter()
-        .map(|c| !crate::biology::proliferation::is_living(t.layer[c.idx()], lambda) as u8)
-        .collect();
-    let volume: Vec<f64> = cells
-        .iter()
-        .map(|&c| crate::geometry::cell_volume(m, c))
-        .collect();
-    let target: Vec<f64> = cells.iter().map(|c| t.target_volume[c.idx()]).collect();
-    let growing: Vec<u8> = cells.iter().map(|c| t.growing[c.idx()] as u8).collect();
-    vec![
-        ("layer", Int64(layer)),
-        ("necrotic", UInt8(necrotic)),
-        ("volume", Float64(volume)),
-        ("target_volume", Float64(target)),
-        ("growing", UInt8(growing)),
-    ]
-}
-
-/// The legend of a cross-section picture: the parameters that shape a spheroid.
-fn legend(config: &Config, m: &crate::mesh::Mesh, time: f64) -> Vec<(String, String)> {
-    vec![
-        ("cells".into(), m.n_cells().to_string()),
-        ("t".into(), format!("{time:.2}")),
-        ("Γ".into(), config.mechanics.gamma_surface.to_string()),
-        ("Γ_LNI".into(), format!("{:.4}", config.mechanics.gamma_lni)),
-        ("λ".into(), config.proliferation.lambda.to_string()),
-        (
-            "profile".into(),
-            format!("{:?}", config.proliferation.profile).to_lowercase(),
-        ),
-        ("σ".into(), config.activity.sigma.to_string()),
-        ("seed".into(), config.seed.to_string()),
-    ]
-}
-
-/// The cross-section picture of a tissue (an SVG; a note in it if the section is empty).
-pub fn section_picture(
-    m: &crate::mesh::Mesh,
-    layers: &[crate::tissue::Layer],
-    lambda: u32,
-    config: &Config,
-    time: f64,
-) -> String {
-    let normal = config.analysis.unit_section_normal();
-    match analysis::central_section(m, normal) {
-        Ok(sec) => analysis::svg::cross_section_svg(
-            &sec,
-            &analysis::svg::classes_from_layers(layers, lambda),
-            &legend(config, m, time),
-        ),
-        Err(e) => format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"600\" height=\"60\"><text x=\"10\" y=\"30\">no cross-section: {e}</text></svg>\n"
-        ),
-    }
-}
-
-fn cross_section_picture(t: &crate::tissue::Tissue, lambda: u32, config: &Config) -> String {
-    section_picture(&t.mesh, &t.layer, lambda, config, t.time)
-}
-
-/// The 3D views `view3d` (the outside) and `view3d_cut` (the cells below the
-/// centre's `z`) as SVG (a note in their place if they cannot be drawn),
-/// framed on the tissue or with the camera and scale of `frame`.
-pub fn view_pictures(
-    m: &crate::mesh::Mesh,
-    layers: &[crate::tissue::Layer],
-    lambda: u32,
-    config: &Config,
-    time: f64,
-    frame: Option<&analysis::view3d::Frame>,
-) -> [(&'static str, String); 2] {
-    analysis::view3d::standard_views_framed(m, layers, lambda, &legend(config, m, time), frame)
-        .unwrap_or_else(
-        |e| {
-            let note = format!(
-                "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"600\" height=\"60\"><text x=\"10\" y=\"30\">no 3D view: {}</text></svg>\n",
-                analysis::svg::escape(&e.to_string())
-            );
-            [("view3d", note.clone()), ("view3d_cut", note)]
-        },
-    )
-}
-
-/// Write a picture as SVG and, beside it, as PNG at `scale` px per SVG unit
-/// (both atomically).
-fn write_picture(path: &std::path::Path, svg: &str, scale: f32) -> Result<(), RunError> {
-    analysis::raster::write_svg_and_png(path, svg, scale).map_err(|e| {
-        let (file, source) = match e {
-            analysis::raster::PictureError::Io { file, source } => (file, source),
-            analysis::raster::PictureError::Raster { file, source } => {
-                (file, std::io::Error::other(source.to_string()))
-            }
-        };
-        RunError::Write {
-            file: file.display().to_string(),
-            source,
-        }
-    })
-}
-
-/// `spheroid analyze DIR`: recompute the measurements of every snapshot of a
-/// run (`analysis.csv`), draw each snapshot's cross-section
-/// (`analysis/section_NNNNN.svg`) and 3D views (`analysis/view3d_NNNNN.svg`,
-/// `analysis/view3d_cut_NNNNN.svg`, with the fixed camera and scale of the
-/// run's movie, [`analysis::movie::fix_frame`]), the 3D views of the last
-/// snapshot framed on it (`analysis/view3d.svg`, `analysis/view3d_cut.svg`)
-/// and the time-series plots (`plots/*.svg`); every picture also as PNG
-/// beside its SVG.
-pub fn analyze_folder(
-    dir: &std::path::Path,
-    progress: &mut dyn Progress,
-) -> Result<(), AnalyzeError> {
-    let cfg_path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path).map_err(|source| crate::io::InputError::Io {
-        file: cfg_path.clone(),
-        source,
-    })?;
-    let config = Config::from_toml_str(&text, &cfg_path.display().to_string())?;
-    let lambda = config.proliferation.lambda;
-    let pvd = dir.join("snapshots.pvd");
-    let snaps = crate::io::output::read_pvd(&pvd)?;
-    let normal = config.analysis.unit_section_normal();
-    let mut csv = String::from("t,file,cells,living,necrotic,volume,area,v,S,S6_mean,S6_std\n");
-    let out_dir = dir.join("analysis");
-    // The movie's fixed camera and scale (every snapshot read once more).
-    let frame = analysis::movie::fix_frame(dir, &snaps, |_, _, _| {})
-        .ok()
-        .map(|r| r.frame);
-    for (k, (t, file)) in snaps.iter().enumerate() {
-        let path = dir.join(file);
-        let m = vtu::read(&path)?;
-        let layers = crate::biology::layers(&m);
-        let living = m
-            .cells()
-            .filter(|c| crate::biology::proliferation::is_living(layers[c.idx()], lambda))
-            .count();
-        let sh = measure(&m, normal);
-        csv.push_str(&format!(
-            "{t},{file},{},{living},{},{},{},{},{},{},{}\n",
-            m.n_cells(),
-            m.n_cells() - living,
-            sh.volume,
-            sh.area,
-            sh.reduced_volume,
-            or_nan(sh.reduced_perimeter),
-            or_nan(sh.s_mean),
-            or_nan(sh.s_std)
-        ));
-        let svg = section_picture(&m, &layers, lambda, &config, *t);
-        let name = out_dir.join(format!("section_{k:05}.svg"));
-        write_picture(&name, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)?;
-        for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t, frame.as_ref()) {
-            let file = out_dir.join(format!("{name}_{k:05}.svg"));
-            write_picture(&file, &svg, analysis::raster::SNAPSHOT_PNG_SCALE)?;
-        }
-        if k + 1 == snaps.len() {
-            for (name, svg) in view_pictures(&m, &layers, lambda, &config, *t, None) {
-                write_picture(&out_dir.join(format!("{name}.svg")), &svg, PNG_SCALE)?;
-            }
-        }
-        progress.update(k as u64 + 1, snaps.len() as u64, file);
-    }
-    let out = dir.join("analysis.csv");
-    crate::io::write_durably(&out, csv.as_bytes()).map_err(werr(&out.display().to_string()))?;
-    let plots =
-        analysis::plots::write_timeseries_plots(&dir.join("timeseries.csv"), &dir.join("plots"))?;
-    progress.finish(&format!(
-        "{} snapshots analysed; {} plots in {}",
-        snaps.len(),
-        plots.len(),
-        dir.join("plots").display()
-    ));
-    Ok(())
-}
-
-/// Why [`analyze_folder`] stopped: a bad input (the folder's configuration,
-/// snapshot collection or a snapshot) or an output it could not write.
-#[derive(Debug, thiserror::Error)]
-pub enum AnalyzeError {
-    #[error(transparent)]
-    Input(#[from] crate::io::InputError),
-    #[error(transparent)]
-    Config(#[from] crate::io::config::ConfigError),
-    #[error(transparent)]
-    Write(#[from] RunError),
-}
-
-impl AnalyzeError {
-    /// Whether the error is the user's input (the command exits with code 2).
-    pub fn is_input(&self) -> bool {
-        matches!(self, AnalyzeError::Input(_) | AnalyzeError::Config(_))
     }
 }
 
