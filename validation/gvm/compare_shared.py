@@ -8,8 +8,8 @@ RUN_DIR holds orig/W_on.csv (+ _events.csv, _divisions.csv) and
 ours/W_on.csv (+ the same), for windows W = A_0, B_0, …, and optionally
 ours/W_on_list{k}.csv: spheroid from the same state with other lists (its
 spread of counts). OUT_DIR gets windows.csv (one row per window and code),
-series/W_{original,spheroid}.csv (the per-step rows of both codes), and
-summary.md.
+series/W_{original,spheroid}{,_events,_divisions}.csv (both codes' per-step
+rows, topological changes and division attempts), and summary.md.
 """
 import csv
 import glob
@@ -89,8 +89,10 @@ def main():
         if n == 0:
             continue
         ro, rs = ro[:n], rs[:n]
-        shutil.copy(o, f"{out}/series/{w}_original.csv")
-        shutil.copy(s, f"{out}/series/{w}_spheroid.csv")
+        for src, code in [(o, "original"), (s, "spheroid")]:
+            for suffix in ["", "_events", "_divisions"]:
+                if os.path.exists(src[:-4] + suffix + ".csv"):
+                    shutil.copy(src[:-4] + suffix + ".csv", f"{out}/series/{w}_{code}{suffix}.csv")
         eo, es = events(o[:-4] + "_events.csv"), events(s[:-4] + "_events.csv")
         k, a, b = first_event_difference(eo, es, n)
         extra = []
@@ -169,10 +171,17 @@ def main():
             hs = [x["h_to_i"] for x in w["extra"]]
             L.append(f"| {w['window']} | {len(xs)} | {st.mean(xs):.1f} ± {st.stdev(xs):.1f} | {w['orig']['i_to_h']} | "
                      f"{st.mean(hs):.1f} ± {st.stdev(hs):.1f} | {w['orig']['h_to_i']} |")
-    L += ["", "First differing topological change per window (step: the original's | spheroid's):", ""]
+    L += ["", "First differing topological change per window, with both codes' changes over the",
+          "steps around it (step: changes; the original's | spheroid's):", ""]
     for w in windows:
-        if w["event_step"] is not None:
-            L.append(f"- {w['window']}, step {w['event_step']}: `{w['event_orig'] or '—'}` | `{w['event_ours'] or '—'}`")
+        k = w["event_step"]
+        if k is None:
+            continue
+        eo = events(f"{run}/orig/{w['window']}_on_events.csv")
+        es = events(f"{run}/ours/{w['window']}_on_events.csv")
+        def near(e):
+            return "; ".join(f"{j}: {e[j]}" for j in range(k - 1, k + 3) if j in e) or "—"
+        L.append(f"- {w['window']}, step {k}: `{near(eo)}` | `{near(es)}`")
     with open(f"{out}/summary.md", "w") as f:
         f.write("\n".join(L) + "\n")
     print("\n".join(L))
