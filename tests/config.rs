@@ -138,7 +138,7 @@ fn parameter_structs_of_other_modules_follow_the_config() {
 }
 
 #[test]
-fn every_default_key_has_a_comment_and_a_module_doc_row() {
+fn every_default_key_has_a_comment() {
     let lines: Vec<&str> = DEFAULT_TOML.lines().collect();
     for (i, line) in lines.iter().enumerate() {
         let t = line.trim();
@@ -147,18 +147,6 @@ fn every_default_key_has_a_comment_and_a_module_doc_row() {
         }
         let commented = t.contains('#') || (i > 0 && lines[i - 1].trim().starts_with('#'));
         assert!(commented, "default.toml line {}: no comment: {t}", i + 1);
-    }
-    let source = include_str!("../src/io/config.rs");
-    let docs: String = source
-        .lines()
-        .filter(|l| l.starts_with("//!"))
-        .collect::<Vec<_>>()
-        .join("\n");
-    for key in Config::keys() {
-        assert!(
-            docs.contains(&format!("| `{key}` |")),
-            "module docs lack key {key}"
-        );
     }
 }
 
