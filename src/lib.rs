@@ -16,6 +16,8 @@
 // it (`energy::v4::simd_fn`), the cache prefetch hint (`energy::v4::prefetch`)
 // and the thread CPU clock (`sys::thread_cpu_seconds`).
 #![deny(unsafe_code)]
+// Every public item is documented (clippy's `-D warnings` in CI makes a gap an error).
+#![warn(missing_docs)]
 
 /// For tests: `(name, Debug text)` of the named fields of `$s`, to compare an
 /// incrementally kept structure with a fresh one field by field.
