@@ -156,7 +156,12 @@ pub enum SimError {
     Implicit(#[from] ImplicitError),
     /// A followed [`DecisionList`] without the decision the step needs.
     #[error("{msg} at t = {time}")]
-    Decisions { msg: String, time: f64 },
+    Decisions {
+        /// What the list lacks (the cell, the step or the attempt).
+        msg: String,
+        /// Simulated time at the start of the step, in `τ`.
+        time: f64,
+    },
 }
 
 impl SimError {

@@ -167,7 +167,9 @@ pub struct DecisionList {
 /// A division attempt made with a [`DecisionList`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ListedDivision {
+    /// The simulation's step count when the step began ([`crate::sim::Counters::steps`]).
     pub step: u64,
+    /// The dividing cell.
     pub cell: CellId,
     /// The cell's attempt number `K`.
     pub attempt: u32,
