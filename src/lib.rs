@@ -36,6 +36,7 @@ pub mod relax;
 pub mod rewrite;
 pub mod run;
 pub mod sim;
+pub mod start;
 pub mod study;
 pub mod sys;
 pub mod testkit;

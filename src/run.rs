@@ -34,6 +34,7 @@ use crate::io::output::{sides_csv, timeseries_csv, Observation, RunFolder};
 use crate::io::{vt3d, vtu};
 use crate::sim::{SimError, SimParams, Simulation};
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// Name of the checkpoint file in a run folder.
@@ -165,6 +166,8 @@ impl Session {
 enum Stop {
     Sim(SimError),
     Write(RunError),
+    /// The caller's progress callback asked to stop.
+    Stopped,
 }
 
 impl From<RunError> for Stop {
@@ -255,7 +258,22 @@ impl RunState {
     /// Read and check the checkpoint of the run in `dir`.
     pub fn load(dir: &std::path::Path) -> Result<RunState, CheckpointError> {
         let file = dir.join(CHECKPOINT);
-        let mut state: RunState = checkpoint::load(&file)?;
+        let bytes = std::fs::read(&file).map_err(|source| CheckpointError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Self::from_checkpoint_bytes(&bytes, &file)
+    }
+
+    /// Decode and check a checkpoint's bytes ([`RunState::checkpoint_bytes`],
+    /// or a `checkpoint.cbor` read from `file`, which errors name), as
+    /// [`RunState::load`] does.
+    pub fn from_checkpoint_bytes(
+        bytes: &[u8],
+        file: &std::path::Path,
+    ) -> Result<RunState, CheckpointError> {
+        let file = file.to_path_buf();
+        let mut state: RunState = checkpoint::decode(bytes, &file)?;
         let bad = |msg: String| CheckpointError::Invalid {
             file: file.clone(),
             msg,
@@ -338,11 +356,33 @@ impl RunState {
     pub fn execute(
         &mut self,
         folder: &RunFolder,
-        progress: impl FnMut(&RunState),
+        mut progress: impl FnMut(&RunState),
     ) -> Result<(), RunError> {
+        self.execute_until(folder, |s| {
+            progress(s);
+            ControlFlow::Continue(())
+        })
+        .map(|_| ())
+    }
+
+    /// [`RunState::execute`], where `progress` may also stop the run after
+    /// any step ([`ControlFlow::Break`]): the state is then at that step's
+    /// end, the folder as a killed run leaves it (its tables up to the last
+    /// output, its checkpoint the last one), and executing again goes on
+    /// exactly as if the run had not been stopped. Returns whether the run
+    /// finished (`false`: it was stopped).
+    pub fn execute_until(
+        &mut self,
+        folder: &RunFolder,
+        progress: impl FnMut(&RunState) -> ControlFlow<()>,
+    ) -> Result<bool, RunError> {
         let params = self.params();
         self.session = Some(Session::new(self.wall_seconds, self.cpu_seconds));
         match self.run_loop(folder, &params, progress) {
+            Err(Stop::Stopped) => {
+                self.tick();
+                Ok(false)
+            }
             Ok(()) => {
                 self.status = RunStatus::Finished;
                 self.tick();
@@ -351,12 +391,12 @@ impl RunState {
                 if self.config.run.movie {
                     self.make_movie(folder)?;
                 }
-                Ok(())
+                Ok(true)
             }
             Err(Stop::Write(e)) => Err(e),
             Err(Stop::Sim(e)) => {
                 self.tick();
-                self.fail(folder, e)
+                self.fail(folder, e).map(|()| false)
             }
         }
     }
@@ -389,7 +429,7 @@ impl RunState {
         &mut self,
         folder: &RunFolder,
         params: &SimParams,
-        mut progress: impl FnMut(&RunState),
+        mut progress: impl FnMut(&RunState) -> ControlFlow<()>,
     ) -> Result<(), Stop> {
         let eps = 0.5 * params.dt;
         let out_every = self.config.run.output_every;
@@ -430,7 +470,9 @@ impl RunState {
                 self.tick();
                 self.checkpoint(folder)?;
             }
-            progress(self);
+            if progress(self).is_break() {
+                return Err(Stop::Stopped);
+            }
         }
         self.sim.check_state().map_err(Stop::Sim)?;
         let last_t = self.rows.last().map(|r| r.t);
@@ -573,6 +615,16 @@ impl RunState {
         Ok(())
     }
 
+    /// The bytes of a checkpoint of this state (those of `checkpoint.cbor`),
+    /// and afterwards a fresh layout, as [`RunState::checkpoint`]: going on
+    /// from here and from [`RunState::from_checkpoint_bytes`] of the bytes
+    /// give the same bits.
+    pub fn checkpoint_bytes(&mut self) -> Result<Vec<u8>, String> {
+        let bytes = checkpoint::encode(&*self)?;
+        self.sim.forget_layout();
+        Ok(bytes)
+    }
+
     /// The summary of the current state.
     pub fn summary(&self) -> serde_json::Value {
         let last = self.rows.last().cloned().unwrap_or_default();
@@ -661,8 +713,9 @@ fn measure(m: &crate::mesh::Mesh, normal: crate::mesh::Vec3) -> Shape {
     }
 }
 
-/// The per-cell data of a snapshot.
-fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::CellValues)> {
+/// The per-cell data of a snapshot, in the mesh's cell order: `layer` (the
+/// depth, 0 for none), `necrotic`, `volume`, `target_volume`, `growing`.
+pub fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::CellValues)> {
     use vtu::CellValues::*;
     let m = &t.mesh;
     let cells: Vec<_> = m.cells().collect();

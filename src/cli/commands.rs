@@ -3,7 +3,7 @@
 use super::{Command, Failure, Progress};
 use anyhow::{anyhow, Context};
 use spheroid::energy::Mechanics;
-use spheroid::io::config::{Config, InitialMesh};
+use spheroid::io::config::Config;
 use spheroid::io::lock::{LockError, RunLock, LOCK_FILE};
 use spheroid::io::output::RunFolder;
 use spheroid::io::{mesh_extension, read_mesh, vt3d, vtu};
@@ -107,52 +107,36 @@ impl RelaxHow<'_> {
 }
 
 /// [`initial_mesh`] with the relaxation's report (`None`: a mesh file, or
-/// `mesh.relax = false`).
+/// `mesh.relax = false`): [`spheroid::start::initial_mesh`] on the pool of
+/// `how`, with a progress bar unless it is quiet.
 pub fn initial_mesh_with_report(
     cfg: &Config,
     how: &RelaxHow<'_>,
 ) -> Result<(Mesh, Option<spheroid::relax::RelaxReport>), Failure> {
-    match &cfg.mesh.initial {
-        InitialMesh::Generate => {
-            let m = spheroid::init::generate(cfg.mesh.cells, cfg.seed).map_err(|e| {
-                Failure::other(anyhow!(
-                    "generating a {}-cell aggregate: {e}",
-                    cfg.mesh.cells
-                ))
-            })?;
-            if !cfg.mesh.relax {
-                return Ok((m, None));
-            }
-            relax_mesh(m, cfg, cfg.mesh.relax_max_force, how).map(|(m, r)| (m, Some(r)))
+    let mut bar = relax_bar(how);
+    let parallel = how.pool.is_some_and(|p| p.current_num_threads() > 1);
+    let mut go = || spheroid::start::initial_mesh(cfg, parallel, &mut bar);
+    let start = match how.pool {
+        Some(pool) => pool.install(go),
+        None => go(),
+    };
+    start.map_err(|e| {
+        if e.is_input() {
+            Failure::input(e)
+        } else {
+            Failure::other(e)
         }
-        InitialMesh::File(p) => Ok((read_mesh(p)?, None)),
-    }
+    })
 }
 
-/// `start.json` of a new run in `folder`: where its start `m` came from (a
-/// generated aggregate with its seed and its relaxation's report, or the
-/// mesh file) and its size.
+/// `start.json` of a new run in `folder` ([`spheroid::start::start_record`]).
 pub fn write_start(
     cfg: &Config,
     m: &Mesh,
     report: Option<spheroid::relax::RelaxReport>,
     folder: &RunFolder,
 ) -> Result<(), Failure> {
-    let source = match &cfg.mesh.initial {
-        InitialMesh::Generate => serde_json::json!({
-            "generated": { "cells": cfg.mesh.cells, "seed": cfg.seed },
-        }),
-        InitialMesh::File(p) => serde_json::json!({ "file": p.display().to_string() }),
-    };
-    let start = serde_json::json!({
-        "source": source,
-        "cells": m.n_cells(),
-        "vertices": m.n_vertices(),
-        "relaxation": report.map(|r| serde_json::json!({
-            "max_force_criterion": cfg.mesh.relax_max_force,
-            "report": r,
-        })),
-    });
+    let start = spheroid::start::start_record(cfg, m, report);
     let text = serde_json::to_string_pretty(&start).expect("start.json") + "\n";
     folder
         .write("start.json", text.as_bytes())
@@ -160,24 +144,24 @@ pub fn write_start(
         .map_err(Failure::Other)
 }
 
-/// Relax a mesh to rest under the mechanics of `cfg` ([`crate::relax`]),
-/// on the pool of `how` (the same mesh on any number of threads), with a
-/// progress bar unless it is quiet.
+/// The progress bar of a relaxation.
+fn relax_bar(how: &RelaxHow<'_>) -> Progress {
+    let total = (spheroid::relax::RelaxOptions::default().max_time * 1e3).round() as u64;
+    Progress::new(total, "× 10⁻³ τ relaxed", how.quiet)
+}
+
+/// Relax a mesh to rest under the mechanics of `cfg`
+/// ([`spheroid::start::relax`]), on the pool of `how` (the same mesh on any
+/// number of threads), with a progress bar unless it is quiet.
 fn relax_mesh(
     m: Mesh,
     cfg: &Config,
     max_force: f64,
     how: &RelaxHow<'_>,
 ) -> Result<(Mesh, spheroid::relax::RelaxReport), Failure> {
-    let opts = spheroid::relax::RelaxOptions {
-        max_force,
-        ..Default::default()
-    };
-    let p = SimParams::from_config(cfg);
-    let total = (opts.max_time * 1e3).round() as u64;
-    let mut bar = Progress::new(total, "× 10⁻³ τ relaxed", how.quiet);
+    let mut bar = relax_bar(how);
     let parallel = how.pool.is_some_and(|p| p.current_num_threads() > 1);
-    let go = || spheroid::relax::relax_with(m, &p, &opts, parallel, &mut bar);
+    let go = || spheroid::start::relax(m, cfg, max_force, parallel, &mut bar);
     let relaxed = match how.pool {
         Some(pool) => pool.install(go),
         None => go(),

@@ -1,0 +1,410 @@
+"""The Python package against the library and the command line."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spheroid
+from conftest import small_config
+
+
+def strip_clocks(summary):
+    s = dict(summary)
+    s.pop("wall_seconds")
+    s.pop("cpu_seconds")
+    return s
+
+
+# ----- configuration ---------------------------------------------------------------
+
+
+def test_config_reads_and_sets_keys_with_the_librarys_checks():
+    cfg = spheroid.Config()
+    assert cfg["mechanics.gamma_lni"] == 9.0
+    assert cfg["mesh.cells"] == 50
+    assert cfg["analysis.section_normal"] == [0.0, 0.0, 1.0]
+    cfg["mechanics.gamma_lni"] = 9  # an integer where a float is expected
+    assert cfg["mechanics.gamma_lni"] == 9.0 and isinstance(cfg["mechanics.gamma_lni"], float)
+    cfg["proliferation.profile"] = "uniform"
+    cfg["analysis.section_normal"] = np.array([1.0, 0.0, 0.0])
+    assert cfg["analysis.section_normal"] == [1.0, 0.0, 0.0]
+    assert "mechanics.kappa_v" in cfg and "mechanics.nope" not in cfg
+    assert len(spheroid.Config.keys()) > 30
+    again = spheroid.Config.from_toml_str(cfg.to_toml())
+    assert again == cfg
+    with pytest.raises(KeyError):
+        cfg["mechanics.nope"]
+
+
+@pytest.mark.parametrize(
+    "key,value,cli_value",
+    [
+        ("mechanics.gamma_lnii", 9, "9"),
+        ("mechanics.kappa_v", -1.0, "-1.0"),
+        ("mesh.cells", "many", "many"),
+        ("proliferation.profile", "cubic", "cubic"),
+        ("rearrangement.l_new", 0.5, "0.5"),
+    ],
+)
+def test_a_bad_key_or_value_raises_value_error_with_the_clis_message(cli, tmp_path, key, value, cli_value):
+    cfg = spheroid.Config()
+    with pytest.raises(ValueError) as e:
+        cfg[key] = value
+    out = subprocess.run(
+        [cli, "run", "--out", str(tmp_path / "run"), "--quiet", "--set", f"{key}={cli_value}"],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 2
+    cli_msg = out.stderr.strip()
+    assert cli_msg.startswith("error: --set: "), cli_msg
+    assert str(e.value) == "Config: " + cli_msg[len("error: --set: ") :]
+    assert cfg == spheroid.Config(), "a refused value leaves the configuration as it was"
+
+
+def test_config_files_and_their_errors(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("[mechanics]\ngamma_lni = 3.0\n")
+    assert spheroid.Config.from_toml(p)["mechanics.gamma_lni"] == 3.0
+    with pytest.raises(FileNotFoundError, match="no.toml"):
+        spheroid.Config.from_toml(tmp_path / "no.toml")
+    p.write_text("[mechanics\n")
+    with pytest.raises(ValueError, match=r"c\.toml: line 1: TOML syntax error"):
+        spheroid.Config.from_toml(p)
+
+
+# ----- the same bits as the command line -----------------------------------------------
+
+
+def test_a_run_from_python_gives_the_summary_of_spheroid_run(cli, tmp_path):
+    cfg = small_config()
+    (tmp_path / "c.toml").write_text(cfg.to_toml())
+    subprocess.run([cli, "run", str(tmp_path / "c.toml"), "--out", str(tmp_path / "cli"), "--quiet"], check=True)
+    sim = spheroid.Simulation(cfg)
+    summary = sim.run(out=tmp_path / "py", progress=False)
+    want = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    got = json.loads((tmp_path / "py" / "summary.json").read_text())
+    assert want["status"] == "finished" and want["steps"] > 300 and want["divisions"] > 0
+    assert strip_clocks(got) == strip_clocks(want)
+    assert strip_clocks(summary) == strip_clocks(want)
+    for f in ["timeseries.csv", "sides.csv", "final.vt3d", "config.toml", "start.json"]:
+        assert (tmp_path / "py" / f).read_bytes() == (tmp_path / "cli" / f).read_bytes(), f
+    # Without a folder: the same run loop, in a temporary folder.
+    mem = spheroid.Simulation(cfg)
+    assert strip_clocks(mem.run(progress=False)) == strip_clocks(want)
+    assert np.array_equal(mem.vertices, sim.vertices)
+    # The run's rows, as the command line's table.
+    ts = mem.timeseries
+    cli_ts = spheroid.load_run(tmp_path / "cli").timeseries
+    for col in ["t", "cells", "v", "S", "energy", "divisions", "S6_mean"]:
+        np.testing.assert_array_equal(np.asarray(ts[col]), np.asarray(cli_ts[col]))
+
+
+def test_measures_are_the_runs(tmp_path):
+    sim = spheroid.Simulation(small_config())
+    s = sim.run(progress=False)
+    assert sim.reduced_volume() == s["v"]
+    assert sim.reduced_perimeter() == s["S"]
+    six = sim.reduced_perimeter(sections=True)
+    assert six["mean"] == s["S6_mean"] and six["std"] == s["S6_std"]
+    assert len(six["values"]) == 6 and six["normals"].shape == (6, 3)
+    assert {str(k): v for k, v in sim.side_histogram().items()} == s["side_histogram"]
+    assert sim.energy()["total"] == s["energy"]
+    assert sim.n_cells == s["cells"] and sim.t == s["t"]
+    c = sim.counters
+    assert (c["divisions"], c["i_to_h"], c["h_to_i"], c["steps"]) == (
+        s["divisions"],
+        s["i_to_h"],
+        s["h_to_i"],
+        s["steps"],
+    )
+    sec = sim.cross_section()
+    assert len(sec["loops"]) == len(sec["cells"]) > 0
+    assert all(a > 0 for a in sec["areas"])
+    outline_area = 0.0
+    for loop in sec["outline"]:
+        q = loop - sec["point"]
+        cr = np.cross(q, np.roll(q, -1, axis=0)) @ sec["normal"]
+        outline_area += 0.5 * cr.sum()
+    assert outline_area == pytest.approx(sum(sec["areas"]), rel=1e-9)
+    with pytest.raises(ValueError, match="non-zero"):
+        sim.cross_section(normal=[0, 0, 0])
+
+
+# ----- arrays ----------------------------------------------------------------------------
+
+
+def test_arrays_describe_the_tissue(sim):
+    x = sim.vertices
+    assert x.shape == (sim.n_vertices, 3) and x.dtype == np.float64
+    offsets, fv, regions = sim.faces()
+    assert offsets.shape == (sim.n_faces + 1,) and offsets[-1] == len(fv)
+    assert regions.shape == (sim.n_faces, 2)
+    assert fv.min() >= 0 and fv.max() < sim.n_vertices
+    # Cell volumes from the arrays alone (each face a fan about its vertex
+    # mean, its normal out of regions[:, 0]) against the library's.
+    vol = np.zeros(sim.n_cells)
+    for f in range(sim.n_faces):
+        p = x[fv[offsets[f] : offsets[f + 1]]]
+        c = p.mean(axis=0)
+        w = sum(np.dot(c, np.cross(p[k], p[(k + 1) % len(p)])) for k in range(len(p))) / 6.0
+        a, b = regions[f]
+        if a >= 0:
+            vol[a] += w
+        if b >= 0:
+            vol[b] -= w
+    np.testing.assert_allclose(vol, sim.cell_volumes, rtol=1e-10)
+    # The surface cells are layer 1; living = layer <= lambda.
+    surface = np.unique(regions[(regions == -1).any(axis=1)].max(axis=1))
+    layers = sim.layers
+    assert (layers[surface] == 1).all() and (np.delete(layers, surface) > 1).all()
+    np.testing.assert_array_equal(sim.living, layers <= sim.config["proliferation.lambda"])
+    # Every side of every face is an edge.
+    edges = {tuple(sorted(e)) for e in sim.edges.tolist()}
+    assert len(edges) == sim.n_edges == len(sim.edge_tensions)
+    for f in range(0, sim.n_faces, 7):
+        loop = fv[offsets[f] : offsets[f + 1]].tolist()
+        for k in range(len(loop)):
+            assert tuple(sorted((loop[k], loop[(k + 1) % len(loop)]))) in edges
+    classes = sim.face_classes
+    np.testing.assert_array_equal(classes == 0, (regions == -1).any(axis=1))
+    assert sim.preferred_volumes.shape == sim.growing.shape == (sim.n_cells,)
+    assert sim.forces().shape == x.shape
+
+
+def test_saved_meshes_read_back_in_the_same_order(sim, tmp_path):
+    for name in ["t.vt3d", "t.vtu"]:
+        sim.save(tmp_path / name)
+        m = spheroid.Mesh.read(tmp_path / name)
+        np.testing.assert_array_equal(m.vertices, sim.vertices)
+        for a, b in zip(m.faces(), sim.faces()):
+            np.testing.assert_array_equal(a, b)
+        assert m.reduced_volume() == sim.reduced_volume()
+    data = spheroid.Mesh.read(tmp_path / "t.vtu").cell_data
+    np.testing.assert_array_equal(data["layer"], sim.layers)
+    np.testing.assert_array_equal(data["volume"], sim.cell_volumes)
+    with pytest.raises(ValueError, match="must end in .vt3d or .vtu"):
+        sim.save(tmp_path / "t.obj")
+
+
+def test_set_vertices_is_checked(sim):
+    x = sim.vertices
+    v = sim.cell_volumes
+    sim.set_vertices(1.01 * x)
+    np.testing.assert_allclose(sim.cell_volumes, 1.01**3 * v, rtol=1e-12)
+    with pytest.raises(ValueError, match=r"shape \(%d, 3\)" % len(x)):
+        sim.set_vertices(x[:-1])
+    bad = x.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="row 3 is not finite"):
+        sim.set_vertices(bad)
+    before = sim.vertices
+    with pytest.raises(ValueError, match="refused"):
+        sim.set_vertices(np.zeros_like(x))
+    np.testing.assert_array_equal(sim.vertices, before)
+    sim.step(5)
+
+
+# ----- checkpoints, files, errors ----------------------------------------------------------
+
+
+def test_checkpoint_and_restore_are_bitwise(sim):
+    sim.step(150)
+    data = sim.checkpoint()
+    assert isinstance(data, bytes) and data.startswith(b"SPHEROID-CKPT-1\n")
+    other = spheroid.Simulation.restore(data)
+    assert other.checkpoint() == data
+    sim.step(250)
+    other.step(250)
+    np.testing.assert_array_equal(sim.vertices, other.vertices)
+    assert sim.counters == other.counters
+    assert sim.checkpoint() == other.checkpoint()
+    with pytest.raises(ValueError, match="checksum"):
+        spheroid.Simulation.restore(data[:-1] + bytes([data[-1] ^ 1]))
+    with pytest.raises(ValueError, match="header"):
+        spheroid.Simulation.restore(b"junk")
+
+
+def test_library_errors_are_python_exceptions(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nothing.vt3d"):
+        spheroid.Mesh.read(tmp_path / "nothing.vt3d")
+    (tmp_path / "bad.vt3d").write_text("this is not a mesh\n")
+    with pytest.raises(ValueError, match="bad.vt3d"):
+        spheroid.Mesh.read(tmp_path / "bad.vt3d")
+    with pytest.raises(ValueError, match="bad.vt3d"):
+        spheroid.Simulation.from_mesh(tmp_path / "bad.vt3d")
+    with pytest.raises(ValueError, match="threads"):
+        spheroid.Simulation.restore(spheroid.Simulation(small_config(**{"mesh.cells": 8})).checkpoint(), threads=0)
+    with pytest.raises(RuntimeError, match="internal error in spheroid.*boom"):
+        spheroid._spheroid._panic_for_test("boom")
+    assert not issubclass(RuntimeError, BaseException) or issubclass(RuntimeError, Exception)
+
+
+def test_a_failing_step_raises_and_the_state_is_refused_until_restored(sim):
+    good = sim.checkpoint()
+    x = sim.vertices
+    # A vertex far out: the next explicit step explodes.
+    x[0] += 50.0
+    try:
+        sim.set_vertices(x)
+    except ValueError:
+        pytest.skip("the moved vertex inverted a cell already")
+    with pytest.raises(spheroid.SimulationError, match="exploding step"):
+        sim.step(10)
+    with pytest.raises(spheroid.SimulationError, match="restore a checkpoint"):
+        sim.step(1)
+    spheroid.Simulation.restore(good).step(3)
+
+
+def test_from_mesh_starts_from_the_file(sim, tmp_path):
+    sim.save(tmp_path / "s.vt3d")
+    other = spheroid.Simulation.from_mesh(tmp_path / "s.vt3d", small_config())
+    np.testing.assert_array_equal(other.vertices, sim.vertices)
+    assert other.config["mesh.initial"] == str(tmp_path / "s.vt3d")
+    assert other.start["source"]["file"] == str(tmp_path / "s.vt3d")
+
+
+def test_load_run_reads_a_run_folder(tmp_path):
+    sim = spheroid.Simulation(small_config())
+    sim.run(out=tmp_path / "r", progress=False)
+    run = spheroid.load_run(tmp_path / "r")
+    assert run.summary["status"] == "finished"
+    assert run.summary["cells"] == sim.n_cells
+    ts = run.timeseries
+    assert list(np.asarray(ts["t"]))[0] == 0.0 and len(ts["t"]) == len(run.snapshots)
+    snap = run.snapshots[-1]
+    assert snap.t == sim.t and snap.mesh.n_cells == sim.n_cells
+    np.testing.assert_array_equal(snap.mesh.cell_data["layer"], sim.layers)
+    assert run.final.n_cells == sim.n_cells
+    np.testing.assert_array_equal(run.final.vertices, sim.vertices)
+    assert run.config == sim.config
+    assert run.resume().t == sim.t
+    with pytest.raises(FileNotFoundError):
+        spheroid.load_run(tmp_path / "none")
+    with pytest.raises(ValueError, match="not empty|already exists"):
+        spheroid.Simulation(small_config()).run(out=tmp_path / "r", progress=False)
+
+
+def test_timeseries_is_a_dataframe_when_pandas_is_installed(tmp_path):
+    sim = spheroid.Simulation(small_config(**{"run.t_max": 0.5}))
+    sim.run(progress=False)
+    ts = sim.timeseries
+    try:
+        import pandas as pd
+    except ImportError:
+        assert isinstance(ts, dict) and isinstance(ts["v"], np.ndarray)
+        return
+    assert isinstance(ts, pd.DataFrame) and list(ts["t"]) == [0.0, 0.25, 0.5]
+
+
+# ----- threads, signals, progress -------------------------------------------------------
+
+
+def test_the_gil_is_released_while_stepping(sim):
+    done = threading.Event()
+    ticks = 0
+
+    def stepping():
+        sim.step(3000)
+        done.set()
+
+    th = threading.Thread(target=stepping)
+    t0 = time.monotonic()
+    th.start()
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    th.join()
+    elapsed = time.monotonic() - t0
+    assert elapsed > 0.2, "the steps took too little time to tell"
+    # With the GIL held, this thread would not run until the steps ended.
+    assert ticks > 0.3 * elapsed / 0.0011, f"{ticks} ticks in {elapsed:.2f} s"
+
+
+CTRL_C = """
+import sys, spheroid
+sys.path.insert(0, {tests!r})
+from conftest import small_config
+sim = spheroid.Simulation.restore(open({start!r}, "rb").read())
+print("ready", flush=True)
+try:
+    if {use_run}:
+        sim.run(target_cells=10**6, t_max=10**6, out={out!r}, progress=False)
+    else:
+        sim.step(10**8)
+    print("not interrupted", flush=True)
+except KeyboardInterrupt:
+    steps = sim.counters["steps"]
+    sim.step(10)
+    assert sim.counters["steps"] == steps + 10
+    if {use_run}:
+        sim.run(t_max=sim.t + 0.05, out={out!r}, progress=False)
+    print("interrupted at step", steps, "and usable", flush=True)
+"""
+
+
+@pytest.mark.parametrize("use_run", [False, True])
+def test_ctrl_c_stops_at_a_step_boundary_and_the_state_stays_usable(start, tmp_path, use_run):
+    (tmp_path / "start.cbor").write_bytes(start)
+    script = CTRL_C.format(
+        tests=str(Path(__file__).parent),
+        start=str(tmp_path / "start.cbor"),
+        use_run=use_run,
+        out=str(tmp_path / "run"),
+    )
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0, err
+    assert "interrupted at step" in out and "usable" in out, out + err
+    assert time.monotonic() - t0 < 10, "Ctrl-C took effect late"
+
+
+class Recorder:
+    def __init__(self):
+        self.updates, self.closed = [], None
+
+    def update(self, pos, total, msg):
+        self.updates.append((pos, total, msg))
+
+    def close(self, msg):
+        self.closed = msg
+
+
+def test_progress_reports_to_an_object_and_to_stderr(sim, capsys, monkeypatch):
+    r = Recorder()
+    sim.run(t_max=sim.t + 0.3, progress=r)
+    assert r.updates and r.closed.startswith("finished")
+    assert all(total == 1000 for _, total, _ in r.updates)
+    # Without tqdm: a plain line on sys.stderr (what Jupyter shows).
+    monkeypatch.setitem(sys.modules, "tqdm", None)
+    monkeypatch.setitem(sys.modules, "tqdm.auto", None)
+    sim.run(t_max=sim.t + 0.3, progress=True)
+    assert "finished" in capsys.readouterr().err
+    with pytest.raises(TypeError):
+        sim.run(progress=42)
+
+
+# ----- optional: PyVista ------------------------------------------------------------------
+
+
+def test_to_pyvista(sim):
+    pv = pytest.importorskip("pyvista", reason="pyvista is not installed: to_pyvista is not checked")
+    grid = sim.to_pyvista()
+    assert isinstance(grid, pv.UnstructuredGrid)
+    assert grid.n_cells == sim.n_cells and grid.n_points == sim.n_vertices
+    np.testing.assert_array_equal(grid.cell_data["layer"], sim.layers)
+    vols = grid.compute_cell_sizes(length=False, area=False, volume=True).cell_data["Volume"]
+    np.testing.assert_allclose(np.abs(vols), sim.cell_volumes, rtol=0.05)
