@@ -26,6 +26,8 @@ use spheroid::run::{RunError, RunState};
 use spheroid::sim::{SimParams, Simulation};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 create_exception!(
@@ -229,10 +231,15 @@ fn helper<'py>(py: Python<'py>, module: &str, name: &str) -> PyResult<Bound<'py,
 /// The progress object for a `progress` argument (`spheroid._progress.make`).
 fn progress_object(
     py: Python<'_>,
-    progress: &Bound<'_, PyAny>,
+    progress: Option<&Bound<'_, PyAny>>,
+    default: bool,
     what: &str,
 ) -> PyResult<Option<Py<PyAny>>> {
-    let p = helper(py, "_progress", "make")?.call1((progress, what))?;
+    let arg = match progress {
+        Some(p) => p.clone(),
+        None => PyBool::new(py, default).to_owned().into_any(),
+    };
+    let p = helper(py, "_progress", "make")?.call1((arg, what))?;
     Ok((!p.is_none()).then(|| p.unbind()))
 }
 
@@ -722,82 +729,99 @@ impl PyMesh {
     }
 }
 
-// ----- progress -------------------------------------------------------------------------
+// ----- driving long work -------------------------------------------------------------
 
-/// Reports a library operation's progress to a Python object with
-/// `update(pos, total, msg)` and `close(msg)`, and takes the GIL back every
-/// few milliseconds to let Python handle signals; an interrupt is kept for
-/// the caller to raise.
-struct PyProgress<'a> {
-    target: Option<&'a Py<PyAny>>,
-    last_signal: Instant,
-    last_report: Option<Instant>,
-    interrupt: Option<PyErr>,
+/// What a long piece of work and the calling thread share: the stop request
+/// (Ctrl-C) and the latest progress report.
+#[derive(Default)]
+struct Control {
+    stop: AtomicBool,
+    report: Mutex<Option<(u64, u64, String)>>,
 }
 
-impl<'a> PyProgress<'a> {
-    fn new(target: Option<&'a Py<PyAny>>) -> Self {
-        PyProgress {
-            target,
-            last_signal: Instant::now(),
-            last_report: None,
-            interrupt: None,
-        }
+impl Control {
+    fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
     }
-
-    /// Every [`SIGNAL_EVERY`]: let Python handle signals; `Break` once one
-    /// raised (the error kept). `report` is called with the GIL every
-    /// [`PROGRESS_EVERY`] (and the first time).
-    fn poll(&mut self, report: impl FnOnce(Python<'_>, &Py<PyAny>)) -> ControlFlow<()> {
-        if self.interrupt.is_some() {
-            return ControlFlow::Break(());
-        }
-        if self.last_signal.elapsed() < SIGNAL_EVERY {
-            return ControlFlow::Continue(());
-        }
-        self.last_signal = Instant::now();
-        let due = self.target.is_some()
-            && self
-                .last_report
-                .is_none_or(|t| t.elapsed() >= PROGRESS_EVERY);
-        Python::attach(|py| {
-            if due {
-                self.last_report = Some(Instant::now());
-                if let Some(t) = self.target {
-                    report(py, t);
-                }
-            }
-            if let Err(e) = py.check_signals() {
-                self.interrupt = Some(e);
-            }
-        });
-        if self.interrupt.is_some() {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
-    }
-
-    fn close(&self, msg: &str) {
-        if let Some(t) = self.target {
-            Python::attach(|py| {
-                let _ = t.call_method1(py, "close", (msg,));
-            });
+    fn report(&self, pos: u64, total: u64, msg: String) {
+        if let Ok(mut r) = self.report.lock() {
+            *r = Some((pos, total, msg));
         }
     }
 }
 
-fn report(py: Python<'_>, target: &Py<PyAny>, pos: u64, total: u64, msg: &str) {
-    // A failing progress object must not stop the simulation.
-    let _ = target.call_method1(py, "update", (pos, total, msg));
-}
+/// The library's progress reports, kept for the calling thread to show.
+struct Reports<'a>(&'a Control);
 
-impl spheroid::run::Progress for PyProgress<'_> {
+impl spheroid::run::Progress for Reports<'_> {
     fn update(&mut self, pos: u64, total: u64, msg: &str) {
-        let _ = self.poll(|py, t| report(py, t, pos, total, msg));
+        self.0.report(pos, total, msg.to_string());
     }
-    fn finish(&mut self, msg: &str) {
-        self.close(msg);
+    fn finish(&mut self, _: &str) {}
+}
+
+/// Run `work` on `pool` with the GIL released, while the calling thread
+/// (Python's main thread, the one that can handle signals) takes the GIL
+/// back every [`SIGNAL_EVERY`] to let Python handle signals and every
+/// [`PROGRESS_EVERY`] to show the latest report on `progress`. A signal
+/// handler that raises (Ctrl-C: `KeyboardInterrupt`) sets the stop request,
+/// which `work` reads at its step boundaries; the error is returned beside
+/// `work`'s result, for the caller to raise once the state is consistent. A
+/// panic in `work` becomes a `RuntimeError`.
+fn drive<T: Send>(
+    py: Python<'_>,
+    pool: &rayon::ThreadPool,
+    progress: Option<&Py<PyAny>>,
+    work: impl FnOnce(&Control) -> PyResult<T> + Send,
+) -> (PyResult<T>, Option<PyErr>) {
+    let ctl = Control::default();
+    let mut interrupt = None;
+    let res = py.detach(|| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        pool.in_place_scope(|s| {
+            let ctl = &ctl;
+            s.spawn(move |_| {
+                let _ = tx.send(guard(|| work(ctl)));
+            });
+            let mut last_report: Option<Instant> = None;
+            loop {
+                match rx.recv_timeout(SIGNAL_EVERY) {
+                    Ok(r) => break r,
+                    Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                        break Err(PyRuntimeError::new_err(
+                            "internal error: the work ended without a result",
+                        ))
+                    }
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                }
+                let due =
+                    progress.is_some() && last_report.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY);
+                Python::attach(|py| {
+                    if due {
+                        last_report = Some(Instant::now());
+                        let latest = ctl.report.lock().ok().and_then(|r| r.clone());
+                        if let (Some(p), Some((pos, total, msg))) = (progress, latest) {
+                            // A failing progress object must not stop the work.
+                            let _ = p.call_method1(py, "update", (pos, total, msg));
+                        }
+                    }
+                    if interrupt.is_none() {
+                        if let Err(e) = py.check_signals() {
+                            interrupt = Some(e);
+                            ctl.stop.store(true, Ordering::Relaxed);
+                        }
+                    }
+                });
+            }
+        })
+    });
+    (res, interrupt)
+}
+
+/// Tell `progress` that the work is done.
+fn close(py: Python<'_>, progress: Option<&Py<PyAny>>, msg: &str) {
+    if let Some(p) = progress {
+        let _ = p.call_method1(py, "close", (msg,));
     }
 }
 
@@ -835,15 +859,11 @@ impl PySimulation {
         let origin = ORIGIN;
         cfg.check_memory(None, None, origin).map_err(config_error)?;
         let pool = pool(threads)?;
-        let (mesh, report, interrupt) = py.detach(|| {
-            guard(|| {
-                let mut bar = PyProgress::new(progress.as_ref());
-                let start = pool
-                    .install(|| spheroid::start::initial_mesh(&cfg, threads > 1, &mut bar))
-                    .map_err(start_error)?;
-                Ok((start.0, start.1, bar.interrupt))
-            })
-        })?;
+        let (res, interrupt) = drive(py, &pool, progress.as_ref(), |ctl| {
+            spheroid::start::initial_mesh(&cfg, threads > 1, &mut Reports(ctl)).map_err(start_error)
+        });
+        close(py, progress.as_ref(), "relaxed");
+        let (mesh, report) = res?;
         if let Some(e) = interrupt {
             return Err(e);
         }
@@ -893,15 +913,15 @@ impl PySimulation {
     /// generated aggregate relaxed to rest, or the mesh file of
     /// `mesh.initial`, exactly as `spheroid run` makes it.
     #[new]
-    #[pyo3(signature = (config=None, *, threads=1, progress=false))]
+    #[pyo3(signature = (config=None, *, threads=1, progress=None))]
     fn new(
         py: Python<'_>,
         config: Option<PyConfig>,
         threads: usize,
-        progress: &Bound<'_, PyAny>,
+        progress: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let cfg = config.map_or_else(Config::default, |c| c.inner);
-        let progress = progress_object(py, progress, "× 10⁻³ τ relaxed")?;
+        let progress = progress_object(py, progress, false, "× 10⁻³ τ relaxed")?;
         Self::begin(py, cfg, threads, progress)
     }
 
@@ -966,27 +986,20 @@ impl PySimulation {
         let params = self.params();
         let threads = self.threads;
         let (pool, state) = (&self.pool, &mut self.state);
-        let res = py.detach(|| {
-            guard(|| {
-                pool.install(|| {
-                    state.sim.set_parallel(threads > 1);
-                    let mut poll = PyProgress::new(None);
-                    for _ in 0..n {
-                        state
-                            .sim
-                            .step(&params)
-                            .map_err(|e| SimulationError::new_err(e.to_string()))?;
-                        if poll.poll(|_, _| {}).is_break() {
-                            break;
-                        }
-                    }
-                    match poll.interrupt {
-                        Some(e) => Err(e),
-                        None => Ok(()),
-                    }
-                })
-            })
+        let (res, interrupt) = drive(py, pool, None, |ctl| {
+            state.sim.set_parallel(threads > 1);
+            for _ in 0..n {
+                state
+                    .sim
+                    .step(&params)
+                    .map_err(|e| SimulationError::new_err(e.to_string()))?;
+                if ctl.stopped() {
+                    break;
+                }
+            }
+            Ok(())
         });
+        let res = res.and(interrupt.map_or(Ok(()), Err));
         if let Err(e) = &res {
             if e.is_instance_of::<SimulationError>(py) || e.is_instance_of::<PyRuntimeError>(py) {
                 self.damaged = Some(e.to_string());
@@ -1004,13 +1017,13 @@ impl PySimulation {
     /// folder removed afterwards. Returns the summary (`summary.json`).
     /// Ctrl-C stops after the step under way (`KeyboardInterrupt`): the state
     /// is at that step's end and usable, and `run` again goes on exactly.
-    #[pyo3(signature = (target_cells=None, t_max=None, *, progress=true, out=None))]
+    #[pyo3(signature = (target_cells=None, t_max=None, *, progress=None, out=None))]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
         target_cells: Option<usize>,
         t_max: Option<f64>,
-        progress: &Bound<'py, PyAny>,
+        progress: Option<&Bound<'py, PyAny>>,
         out: Option<PathBuf>,
     ) -> PyResult<Bound<'py, PyAny>> {
         self.usable()?;
@@ -1025,7 +1038,7 @@ impl PySimulation {
                 .with_value("run.t_max", toml::Value::Float(t), "run()")
                 .map_err(config_error)?;
         }
-        let progress = progress_object(py, progress, "cells")?;
+        let progress = progress_object(py, progress, true, "cells")?;
         let temp;
         let dir = match &out {
             Some(p) => std::path::absolute(p).unwrap_or_else(|_| p.clone()),
@@ -1074,40 +1087,37 @@ impl PySimulation {
         let target = self.state.config.run.target_cells as u64;
         let t_max = self.state.config.run.t_max;
         let (pool, state) = (&self.pool, &mut self.state);
-        let (res, interrupt) = py.detach(|| {
-            guard(|| {
-                let mut bar = PyProgress::new(progress.as_ref());
-                let res = pool.install(|| {
-                    state.sim.set_parallel(threads > 1);
-                    state.execute_until(&folder, |s| {
-                        bar.poll(|py, t| {
-                            let tt = s.sim.tissue.time;
-                            let msg =
-                                format!("t = {tt:.2}, {} divisions", s.sim.counters.divisions);
-                            // By cells, or by time when a time limit is set.
-                            match t_max {
-                                Some(t_max) => {
-                                    report(py, t, (1000.0 * tt / t_max) as u64, 1000, &msg)
-                                }
-                                None => {
-                                    report(py, t, s.sim.tissue.mesh.n_cells() as u64, target, &msg)
-                                }
-                            }
-                        })
-                    })
-                });
-                let msg = match &res {
-                    Ok(true) => format!(
-                        "finished: {} cells at t = {:.3}",
-                        state.sim.tissue.mesh.n_cells(),
-                        state.sim.tissue.time
-                    ),
-                    _ => "stopped".to_string(),
-                };
-                bar.close(&msg);
-                Ok((res, bar.interrupt))
-            })
-        })?;
+        let mut tick = 0u32;
+        let (res, interrupt) = drive(py, pool, progress.as_ref(), |ctl| {
+            state.sim.set_parallel(threads > 1);
+            Ok(state.execute_until(&folder, |s| {
+                tick = tick.wrapping_add(1);
+                if tick.is_multiple_of(64) {
+                    let tt = s.sim.tissue.time;
+                    let msg = format!("t = {tt:.2}, {} divisions", s.sim.counters.divisions);
+                    // By cells, or by time when a time limit is set.
+                    match t_max {
+                        Some(t_max) => ctl.report((1000.0 * tt / t_max) as u64, 1000, msg),
+                        None => ctl.report(s.sim.tissue.mesh.n_cells() as u64, target, msg),
+                    }
+                }
+                if ctl.stopped() {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            }))
+        });
+        let res = res?;
+        let msg = match &res {
+            Ok(true) => format!(
+                "finished: {} cells at t = {:.3}",
+                self.state.sim.tissue.mesh.n_cells(),
+                self.state.sim.tissue.time
+            ),
+            _ => "stopped".to_string(),
+        };
+        close(py, progress.as_ref(), &msg);
         res.map_err(run_error)?;
         if let Some(e) = interrupt {
             return Err(e);
