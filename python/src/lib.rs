@@ -411,14 +411,7 @@ impl Index {
 }
 
 fn vertices_array<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray2<f64>> {
-    let mut flat = Vec::with_capacity(3 * m.n_vertices());
-    for v in m.vertices() {
-        let p = m.pos(v);
-        flat.extend_from_slice(&[p.x, p.y, p.z]);
-    }
-    Array2::from_shape_vec((m.n_vertices(), 3), flat)
-        .expect("3 coordinates per vertex")
-        .into_pyarray(py)
+    points_array(py, m.n_vertices(), m.vertices().map(|v| m.pos(v)))
 }
 
 /// `(offsets, vertices, regions)`: face `k` is `vertices[offsets[k]:offsets[k+1]]`
@@ -528,10 +521,18 @@ fn reduced_perimeter<'py>(
     }
 }
 
-fn points_array<'py>(py: Python<'py>, pts: &[Vec3]) -> Bound<'py, PyArray2<f64>> {
-    let flat: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-    Array2::from_shape_vec((pts.len(), 3), flat)
-        .expect("3 coordinates")
+/// `n` points as an `(n, 3)` array.
+fn points_array<'py>(
+    py: Python<'py>,
+    n: usize,
+    pts: impl Iterator<Item = Vec3>,
+) -> Bound<'py, PyArray2<f64>> {
+    let mut flat = Vec::with_capacity(3 * n);
+    for p in pts {
+        flat.extend_from_slice(&[p.x, p.y, p.z]);
+    }
+    Array2::from_shape_vec((n, 3), flat)
+        .expect("3 coordinates per point")
         .into_pyarray(py)
 }
 
@@ -559,14 +560,18 @@ fn cross_section<'py>(
     for c in &sec.cells {
         for l in &c.loops {
             cells.push(ix.cell[c.cell.idx()]);
-            loops.push(points_array(py, l));
+            loops.push(points_array(py, l.len(), l.iter().copied()));
             areas.push(spheroid::analysis::section::loop_area(p, l));
         }
     }
     d.set_item("cells", PyArray1::from_vec(py, cells))?;
     d.set_item("loops", PyList::new(py, loops)?)?;
     d.set_item("areas", PyArray1::from_vec(py, areas))?;
-    let outline: Vec<_> = sec.outline.iter().map(|l| points_array(py, l)).collect();
+    let outline: Vec<_> = sec
+        .outline
+        .iter()
+        .map(|l| points_array(py, l.len(), l.iter().copied()))
+        .collect();
     d.set_item("outline", PyList::new(py, outline)?)?;
     d.set_item("reduced_perimeter", sec.reduced_perimeter())?;
     Ok(d)
@@ -1419,8 +1424,11 @@ impl PySimulation {
             mech.forces(t, &p.energy, &mut f);
             Ok(f)
         })?;
-        let live: Vec<Vec3> = t.mesh.vertices().map(|v| f[v.idx()]).collect();
-        Ok(points_array(py, &live))
+        Ok(points_array(
+            py,
+            t.mesh.n_vertices(),
+            t.mesh.vertices().map(|v| f[v.idx()]),
+        ))
     }
     /// Write the tissue: `.vt3d`, or `.vtu` with the cells' data of a snapshot.
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
