@@ -1,5 +1,6 @@
 //! The commands behind the subcommands.
 
+use super::start::{initial_mesh_with_report, relax_mesh, write_start, RelaxHow};
 use super::{Command, Failure, Progress};
 use anyhow::{anyhow, Context};
 use spheroid::energy::Mechanics;
@@ -82,94 +83,6 @@ fn write_mesh(m: &Mesh, path: &Path) -> Result<(), Failure> {
             path.display()
         ))),
     }
-}
-
-/// The starting tissue of a configuration: a generated aggregate (relaxed to
-/// rest unless `mesh.relax = false`) or the mesh file as given.
-pub fn initial_mesh(cfg: &Config) -> Result<Mesh, Failure> {
-    initial_mesh_with_report(cfg, &RelaxHow::SILENT).map(|(m, _)| m)
-}
-
-/// Where a relaxation of a start runs and whether it shows its progress
-/// (the runs of a sweep, a study or an ensemble relax their own starts
-/// silently, on their own thread).
-pub struct RelaxHow<'a> {
-    /// The pool of a command's `--threads` (`None`: on the caller's thread).
-    pub pool: Option<&'a rayon::ThreadPool>,
-    pub quiet: bool,
-}
-
-impl RelaxHow<'_> {
-    pub const SILENT: RelaxHow<'static> = RelaxHow {
-        pool: None,
-        quiet: true,
-    };
-}
-
-/// [`initial_mesh`] with the relaxation's report (`None`: a mesh file, or
-/// `mesh.relax = false`): [`spheroid::start::initial_mesh`] on the pool of
-/// `how`, with a progress bar unless it is quiet.
-pub fn initial_mesh_with_report(
-    cfg: &Config,
-    how: &RelaxHow<'_>,
-) -> Result<(Mesh, Option<spheroid::relax::RelaxReport>), Failure> {
-    let mut bar = relax_bar(how);
-    let parallel = how.pool.is_some_and(|p| p.current_num_threads() > 1);
-    let mut go = || spheroid::start::initial_mesh(cfg, parallel, &mut bar);
-    let start = match how.pool {
-        Some(pool) => pool.install(go),
-        None => go(),
-    };
-    start.map_err(|e| {
-        if e.is_input() {
-            Failure::input(e)
-        } else {
-            Failure::other(e)
-        }
-    })
-}
-
-/// `start.json` of a new run in `folder` ([`spheroid::start::start_record`]).
-pub fn write_start(
-    cfg: &Config,
-    m: &Mesh,
-    report: Option<spheroid::relax::RelaxReport>,
-    folder: &RunFolder,
-) -> Result<(), Failure> {
-    let start = spheroid::start::start_record(cfg, m, report);
-    let text = serde_json::to_string_pretty(&start).expect("start.json") + "\n";
-    folder
-        .write("start.json", text.as_bytes())
-        .with_context(|| format!("{}: cannot write", folder.path("start.json").display()))
-        .map_err(Failure::Other)
-}
-
-/// The progress bar of a relaxation.
-fn relax_bar(how: &RelaxHow<'_>) -> Progress {
-    let total = (spheroid::relax::RelaxOptions::default().max_time * 1e3).round() as u64;
-    Progress::new(total, "× 10⁻³ τ relaxed", how.quiet)
-}
-
-/// Relax a mesh to rest under the mechanics of `cfg`
-/// ([`spheroid::start::relax`]), on the pool of `how` (the same mesh on any
-/// number of threads), with a progress bar unless it is quiet.
-fn relax_mesh(
-    m: Mesh,
-    cfg: &Config,
-    max_force: f64,
-    how: &RelaxHow<'_>,
-) -> Result<(Mesh, spheroid::relax::RelaxReport), Failure> {
-    let mut bar = relax_bar(how);
-    let parallel = how.pool.is_some_and(|p| p.current_num_threads() > 1);
-    let go = || spheroid::start::relax(m, cfg, max_force, parallel, &mut bar);
-    let relaxed = match how.pool {
-        Some(pool) => pool.install(go),
-        None => go(),
-    };
-    relaxed.map_err(|e| match e {
-        spheroid::relax::RelaxError::Option { .. } => Failure::input(anyhow!("--max-force: {e}")),
-        e => Failure::other(anyhow!("relaxing the aggregate: {e}")),
-    })
 }
 
 fn print_relaxation(r: &spheroid::relax::RelaxReport) {
