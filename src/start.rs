@@ -5,9 +5,11 @@
 //! A generated aggregate ([`crate::init::generate`], seeded with `seed`) is
 //! relaxed to rest ([`crate::relax`], criterion `mesh.relax_max_force`)
 //! unless `mesh.relax = false`; a mesh file is read and used as given.
-//! [`start_record`] is what a run folder's `start.json` says of it.
+//! [`start_record`] is what a run folder's `start.json` says of it
+//! ([`write_record`] writes it).
 
 use crate::io::config::{Config, InitialMesh};
+use crate::io::output::RunFolder;
 use crate::mesh::Mesh;
 use crate::relax::{RelaxError, RelaxOptions, RelaxReport};
 use crate::run::Progress;
@@ -116,6 +118,16 @@ pub fn start_record(cfg: &Config, mesh: &Mesh, report: Option<RelaxReport>) -> s
     })
 }
 
+/// The file of a run folder that records its start.
+pub const START_FILE: &str = "start.json";
+
+/// Write `record` ([`start_record`]) as `folder`'s `start.json`, durably and
+/// atomically.
+pub fn write_record(folder: &RunFolder, record: &serde_json::Value) -> std::io::Result<()> {
+    let text = serde_json::to_string_pretty(record).expect("a JSON value serializes") + "\n";
+    folder.write(START_FILE, text.as_bytes())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,6 +154,14 @@ mod tests {
         assert_eq!(rec["source"]["generated"]["seed"], cfg.seed);
         assert_eq!(rec["cells"], m.n_cells());
         assert_eq!(rec["relaxation"]["report"]["steps"], report.unwrap().steps);
+        let dir = tempfile::tempdir().unwrap();
+        write_record(&RunFolder::new(dir.path()), &rec).unwrap();
+        let text = std::fs::read_to_string(dir.path().join(START_FILE)).unwrap();
+        assert!(text.ends_with("}\n"), "{text}");
+        assert_eq!(
+            serde_json::from_str::<serde_json::Value>(&text).unwrap(),
+            rec
+        );
     }
 
     #[test]

@@ -1,19 +1,26 @@
 """Speed of the Python package against the command line.
 
-    python python/benches/speed.py WORK_DIR [--cli PATH] [--rounds N] [--big MESH]
+    python python/benches/speed.py WORK_DIR [--cli PATH] [--rounds N] [--big MESH] [--json FILE]
 
-1. ``sim.step(1000)`` against ``spheroid run`` of the same 1000 steps, from the
-   same relaxed 2000-cell start (``spheroid init --cells 2000``, made once in
-   WORK_DIR), one thread each, alternated ``--rounds`` times. The command
-   line's cost of the steps is the CPU time of a 1001-step run minus that of a
-   1-step run (the same start, outputs and final files), so reading the start
-   and writing the files cancel out. Both are CPU times (user + system) of this
-   one script: its own for Python, its children's for the command line.
-2. Reading the arrays of a large tissue (``--big``, default a 10⁵-cell
-   aggregate made in WORK_DIR by ``spheroid init --cells 100000 --no-relax``):
-   wall time of each read, the best of 5.
+1. ``sim.step(1000)`` against the command line's 1000 steps of the same
+   configuration (the default) from the same relaxed 2000-cell start
+   (``spheroid init --cells 2000``, made once in WORK_DIR), one thread each,
+   ``--rounds`` rounds in alternating order. The command line's cost of 1000
+   steps is the CPU time of a ``spheroid run`` of 1001 steps minus that of a
+   run of 1 step (the same start, outputs and final files cancel out), as
+   this script's children's CPU time (user + system); a second estimate
+   takes the difference of the two runs' own ``cpu_seconds`` (their
+   ``summary.json``: the run loop alone, without the program's start and
+   final pictures). Python's is this process's CPU time (every thread) over
+   ``sim.step(1000)``, after one step that flattens the topology (as the
+   runs' first step does in both of theirs).
+2. The array reads of a 10⁵-cell tissue (``--big``, default a 10⁵-cell
+   aggregate that ``spheroid init --cells 100000 --no-relax`` makes in
+   WORK_DIR): the first read after ``Simulation.from_mesh`` (or
+   ``Mesh.read``) and the best of 5 further reads, wall time.
 
-Writes ``WORK_DIR/speed.json`` and prints a Markdown table.
+Writes the raw figures as JSON (``--json``, default WORK_DIR/speed.json) and
+prints a Markdown table.
 """
 
 import argparse
@@ -28,6 +35,8 @@ from pathlib import Path
 
 import spheroid
 
+STEPS = 1000
+
 
 def children_cpu():
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -35,11 +44,11 @@ def children_cpu():
 
 
 def cli_run(cli, start, out, t_max):
-    """CPU seconds of `spheroid run` of the start until t_max."""
+    """(children's CPU seconds, the summary) of `spheroid run` of the start until t_max."""
     cpu0 = children_cpu()
     subprocess.run(
         [
-            cli, "run", "--out", str(out), "--quiet",
+            cli, "run", "--out", str(out), "--quiet", "--threads", "1",
             "--set", f"mesh.initial={start}",
             "--set", f"run.t_max={t_max}",
             "--set", "run.output_every=1000",
@@ -48,97 +57,147 @@ def cli_run(cli, start, out, t_max):
         ],
         check=True,
     )
-    return children_cpu() - cpu0
+    cpu = children_cpu() - cpu0
+    return cpu, json.loads((out / "summary.json").read_text())
+
+
+def cli_steps(cli, start, d):
+    """The command line's CPU seconds of STEPS steps (two estimates) and its step count."""
+    dt = spheroid.Config()["integrator.dt"]
+    one, s1 = cli_run(cli, start, d / "cli_1", dt)
+    many, sn = cli_run(cli, start, d / f"cli_{STEPS + 1}", (STEPS + 1) * dt)
+    steps = sn["steps"] - s1["steps"]
+    assert steps == STEPS, f"{steps} steps"
+    return many - one, sn["cpu_seconds"] - s1["cpu_seconds"]
+
+
+def python_steps(start, cfg):
+    sim = spheroid.Simulation.from_mesh(start, cfg)
+    sim.step(1)
+    c0 = time.process_time()
+    sim.step(STEPS)
+    return time.process_time() - c0
+
+
+def reads(obj, names):
+    """First read and best of 5 further reads (wall ms) of each attribute."""
+    out = {}
+    for name in names:
+        def get():
+            x = getattr(obj, name)
+            return x() if callable(x) else x
+
+        t0 = time.perf_counter()
+        get()
+        first = time.perf_counter() - t0
+        best = float("inf")
+        for _ in range(5):
+            t0 = time.perf_counter()
+            get()
+            best = min(best, time.perf_counter() - t0)
+        out[name] = {"first_ms": 1e3 * first, "best_ms": 1e3 * best}
+    return out
+
+
+SIM_READS = [
+    "vertices", "faces", "edges", "edge_tensions", "face_classes", "cell_volumes",
+    "preferred_volumes", "layers", "living", "growing", "cell_data",
+]
+MESH_READS = ["vertices", "faces", "edges", "cell_volumes"]
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("work", type=Path)
     ap.add_argument("--cli", default=os.environ.get("SPHEROID_BIN", "target/release/spheroid"))
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--big", type=Path)
+    ap.add_argument("--json", type=Path)
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)
     start = a.work / "start2000.vt3d"
     if not start.exists():
         subprocess.run([a.cli, "init", "--cells", "2000", "--out", str(start), "--quiet"], check=True)
     cfg = spheroid.Config()
-    # 1000 steps of dt = 1e-3 (the 1001st lands on t = 1.001 within half a step).
-    steps = 1000
     rounds = []
     for k in range(a.rounds):
         d = a.work / f"round{k}"
-        if d.exists():
-            subprocess.run(["rm", "-rf", str(d)], check=True)
+        subprocess.run(["rm", "-rf", str(d)], check=True)
         d.mkdir()
-        one = cli_run(a.cli, start, d / "cli1", 1e-3)
-        many = cli_run(a.cli, start, d / "cli1001", 1.001)
-        cli_steps = json.loads((d / "cli1001" / "summary.json").read_text())["steps"]
-        sim = spheroid.Simulation.from_mesh(start, cfg)
-        sim.step(1)
-        c0 = time.process_time()
-        sim.step(steps)
-        py = time.process_time() - c0
-        rounds.append(
-            {"cli_cpu_s": many - one, "cli_steps": cli_steps - 1, "python_cpu_s": py, "python_steps": steps}
+        # Alternate which goes first (the machine's load drifts).
+        if k % 2 == 0:
+            cli, cli_loop = cli_steps(a.cli, start, d)
+            py = python_steps(start, cfg)
+        else:
+            py = python_steps(start, cfg)
+            cli, cli_loop = cli_steps(a.cli, start, d)
+        r = {"cli_cpu_s": cli, "cli_run_loop_cpu_s": cli_loop, "python_cpu_s": py}
+        r["ratio"] = py / cli
+        r["ratio_run_loop"] = py / cli_loop
+        rounds.append(r)
+        print(
+            f"round {k}: {STEPS} steps, CPU s: command line {cli:.3f} (run loop {cli_loop:.3f}), "
+            f"Python {py:.3f}: ratio {r['ratio']:.3f} ({r['ratio_run_loop']:.3f})",
+            flush=True,
         )
-        print(f"round {k}: command line {many - one:.3f} s for {cli_steps - 1} steps, Python {py:.3f} s for {steps}")
-    ratio = [r["python_cpu_s"] / r["python_steps"] / (r["cli_cpu_s"] / r["cli_steps"]) for r in rounds]
 
     big = a.big or a.work / "tissue100k.vt3d"
     if not big.exists():
         subprocess.run([a.cli, "init", "--cells", "100000", "--no-relax", "--out", str(big), "--quiet"], check=True)
     t0 = time.perf_counter()
     sim = spheroid.Simulation.from_mesh(big, cfg)
-    load_s = time.perf_counter() - t0
-    reads = {}
-    for name, get in [
-        ("vertices", lambda: sim.vertices),
-        ("faces()", lambda: sim.faces()),
-        ("edges", lambda: sim.edges),
-        ("cell_volumes", lambda: sim.cell_volumes),
-        ("layers", lambda: sim.layers),
-        ("living", lambda: sim.living),
-        ("face_classes", lambda: sim.face_classes),
-        ("edge_tensions", lambda: sim.edge_tensions),
-    ]:
-        best = float("inf")
-        for _ in range(5):
-            t0 = time.perf_counter()
-            get()
-            best = min(best, time.perf_counter() - t0)
-        reads[name] = best * 1e3
+    from_mesh_s = time.perf_counter() - t0
+    sim_reads = reads(sim, SIM_READS)
+    del sim
+    t0 = time.perf_counter()
+    mesh = spheroid.Mesh.read(big)
+    read_s = time.perf_counter() - t0
+    mesh_reads = reads(mesh, MESH_READS)
     result = {
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()}",
+        "load_average_at_end": os.getloadavg(),
         "python": platform.python_version(),
         "spheroid": spheroid.__version__,
+        "steps": STEPS,
+        "start": {"file": start.name, "cells": spheroid.Mesh.read(start).n_cells},
         "step_rounds": rounds,
-        "step_cpu_ratio_python_over_cli": ratio,
-        "step_cpu_ratio_median": statistics.median(ratio),
+        "ratio_median": statistics.median(r["ratio"] for r in rounds),
+        "ratio_run_loop_median": statistics.median(r["ratio_run_loop"] for r in rounds),
         "big_tissue": {
             "file": big.name,
-            "cells": sim.n_cells,
-            "vertices": sim.n_vertices,
-            "faces": sim.n_faces,
-            "edges": sim.n_edges,
-            "from_mesh_s": load_s,
+            "cells": mesh.n_cells,
+            "vertices": mesh.n_vertices,
+            "faces": mesh.n_faces,
+            "edges": mesh.n_edges,
+            "from_mesh_s": from_mesh_s,
+            "mesh_read_s": read_s,
         },
-        "array_read_ms": reads,
+        "simulation_reads": sim_reads,
+        "mesh_reads": mesh_reads,
     }
-    (a.work / "speed.json").write_text(json.dumps(result, indent=2) + "\n")
-    print()
-    print("| measure | value |")
-    print("| --- | --- |")
-    for r, q in zip(rounds, ratio):
-        cli_ms = 1e3 * r["cli_cpu_s"] / r["cli_steps"]
-        py_ms = 1e3 * r["python_cpu_s"] / r["python_steps"]
-        print(f"| step at 2000 cells, CPU ms: command line / Python | {cli_ms:.3f} / {py_ms:.3f} (ratio {q:.3f}) |")
-    print(f"| median ratio Python / command line | {statistics.median(ratio):.3f} |")
+    out = a.json or a.work / "speed.json"
+    out.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"\nwrote {out}\n")
+    print(f"| {STEPS} steps at {result['start']['cells']} cells, CPU s | command line | (its run loop) | Python | Python / command line | (/ run loop) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for k, r in enumerate(rounds):
+        print(
+            f"| round {k} | {r['cli_cpu_s']:.3f} | {r['cli_run_loop_cpu_s']:.3f} | {r['python_cpu_s']:.3f} "
+            f"| {r['ratio']:.3f} | {r['ratio_run_loop']:.3f} |"
+        )
+    print(f"| median | | | | {result['ratio_median']:.3f} | {result['ratio_run_loop_median']:.3f} |")
     b = result["big_tissue"]
-    print(f"| {b['cells']}-cell tissue ({b['vertices']} vertices, {b['faces']} faces): from_mesh | {load_s:.2f} s |")
-    for k, v in reads.items():
-        print(f"| read `{k}` | {v:.1f} ms |")
+    print(f"\n{b['cells']} cells, {b['vertices']} vertices, {b['faces']} faces, {b['edges']} edges: "
+          f"Simulation.from_mesh {from_mesh_s:.1f} s, Mesh.read {read_s:.1f} s\n")
+    print("| read | Simulation: first, ms | best of 5, ms | Mesh: first, ms | best of 5, ms |")
+    print("| --- | --- | --- | --- | --- |")
+    for name in SIM_READS:
+        s = sim_reads[name]
+        m = mesh_reads.get(name)
+        mt = f"{m['first_ms']:.1f} | {m['best_ms']:.1f}" if m else "| "
+        label = f"{name}()" if name == "faces" else name
+        print(f"| `{label}` | {s['first_ms']:.1f} | {s['best_ms']:.1f} | {mt} |")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ See docs/python.md in the repository.
 
 from ._spheroid import Config, Mesh, Simulation, SimulationError, __version__
 from ._run import Run, Snapshot, load_run
-from ._spheroid import collect
+from ._spheroid import collect, sweep
 
 __all__ = [
     "Config",
@@ -27,5 +27,6 @@ __all__ = [
     "Snapshot",
     "collect",
     "load_run",
+    "sweep",
     "__version__",
 ]

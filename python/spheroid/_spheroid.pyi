@@ -148,6 +148,22 @@ class Simulation:
     def to_pyvista(self) -> Any: ...
     def save(self, path: _Path) -> None: ...
 
-def collect(dir: _Path) -> dict[str, Any]: ...
+def sweep(
+    file: _Path,
+    out: _Path,
+    *,
+    jobs: Optional[int] = None,
+    retry_failed: bool = False,
+    progress: _ProgressArg = True,
+) -> dict[str, Any]:
+    """Run a sweep file's runs into ``out`` on ``jobs`` threads (default: one per core), as
+    ``spheroid sweep FILE --out OUT`` does with processes: the same folders and results.
+    Finished runs are skipped (failed ones too unless ``retry_failed``), the others resumed;
+    Ctrl-C stops every run at a step's end (``KeyboardInterrupt``), each resumable. Returns
+    ``{"runs", "finished", "finished_before", "failed": {folder: reason}, "skipped_failed", "held"}``."""
+
+def collect(dir: _Path) -> dict[str, Any]:
+    """Aggregate a sweep's finished runs as ``spheroid collect DIR`` (``collected.csv``,
+    ``runs.csv``, ``sides.csv``, ``plots/``); returns the points and the counts of runs."""
 def read_pvd(path: _Path) -> list[tuple[float, str]]: ...
 def _panic_for_test(msg: str) -> None: ...

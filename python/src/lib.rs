@@ -10,6 +10,8 @@
 //! The Python side (`spheroid/__init__.py`) adds progress bars, run folders
 //! as Python objects, pandas and PyVista.
 
+mod study;
+
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::create_exception;
@@ -21,9 +23,10 @@ use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyInt, PyList, PyString, PyT
 use pyo3::IntoPyObjectExt;
 use spheroid::io::config::Config;
 use spheroid::io::output::RunFolder;
-use spheroid::mesh::{Mesh, Region, Vec3};
+use spheroid::mesh::{Mesh, Vec3};
 use spheroid::run::{RunError, RunState};
 use spheroid::sim::{SimParams, Simulation};
+use spheroid::tissue::Tissue;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -405,9 +408,6 @@ impl Index {
         }
         Index { vertex, cell }
     }
-    fn region(&self, r: Region) -> i64 {
-        r.cell().map_or(-1, |c| self.cell[c.idx()])
-    }
 }
 
 fn vertices_array<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray2<f64>> {
@@ -416,39 +416,44 @@ fn vertices_array<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray2<f64>> {
 
 /// `(offsets, vertices, regions)`: face `k` is `vertices[offsets[k]:offsets[k+1]]`
 /// in loop order; `regions[k]` its two sides `[the cell its normal points
-/// out of, the other one]`, `-1` for the exterior.
+/// out of, the other one]`, `-1` for the exterior. The sides come from the
+/// cells' face lists (one walk over the cells, not one look-up per face).
 fn faces_arrays<'py>(
     py: Python<'py>,
     m: &Mesh,
-) -> PyResult<(
+) -> (
     Bound<'py, PyArray1<i64>>,
     Bound<'py, PyArray1<i64>>,
     Bound<'py, PyArray2<i64>>,
-)> {
+) {
     let ix = Index::new(m);
-    let mut offsets = Vec::with_capacity(m.n_faces() + 1);
-    let mut verts = Vec::new();
-    let mut regions = Vec::with_capacity(2 * m.n_faces());
+    let n = m.n_faces();
+    let mut face = vec![NONE; m.face_capacity()];
+    let mut corners = 0;
+    for (k, f) in m.faces().enumerate() {
+        face[f.idx()] = k as u32;
+        corners += m.face_vertices(f).len();
+    }
+    let mut offsets = Vec::with_capacity(n + 1);
+    let mut verts = Vec::with_capacity(corners);
     offsets.push(0i64);
     for f in m.faces() {
         verts.extend(m.face_vertices(f).iter().map(|v| ix.vertex[v.idx()] as i64));
         offsets.push(verts.len() as i64);
-        let [(a, sa), (b, _)] = m
-            .face_regions(f)
-            .ok_or_else(|| PyRuntimeError::new_err(format!("{f} does not separate two regions")))?;
-        let (out, other) = if sa == spheroid::mesh::Sign::Pos {
-            (a, b)
-        } else {
-            (b, a)
-        };
-        regions.extend_from_slice(&[ix.region(out), ix.region(other)]);
     }
-    let regions = Array2::from_shape_vec((m.n_faces(), 2), regions).expect("two sides per face");
-    Ok((
+    let mut regions = vec![-1i64; 2 * n];
+    for (k, c) in m.cells().enumerate() {
+        for &(f, s) in m.cell_faces(c) {
+            let side = usize::from(s != spheroid::mesh::Sign::Pos);
+            regions[2 * face[f.idx()] as usize + side] = k as i64;
+        }
+    }
+    let regions = Array2::from_shape_vec((n, 2), regions).expect("two sides per face");
+    (
         PyArray1::from_vec(py, offsets),
         PyArray1::from_vec(py, verts),
         regions.into_pyarray(py),
-    ))
+    )
 }
 
 fn edges_array<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray2<i64>> {
@@ -464,13 +469,9 @@ fn edges_array<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray2<i64>> {
         .into_pyarray(py)
 }
 
-fn cell_volumes<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray1<f64>> {
-    PyArray1::from_vec(
-        py,
-        m.cells()
-            .map(|c| spheroid::geometry::cell_volume(m, c))
-            .collect(),
-    )
+/// Per-slot values of the live cells as an array in cell order.
+fn cells_array<'py>(py: Python<'py>, m: &Mesh, by_slot: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_vec(py, m.cells().map(|c| by_slot[c.idx()]).collect())
 }
 
 fn side_histogram<'py>(py: Python<'py>, m: &Mesh) -> PyResult<Bound<'py, PyDict>> {
@@ -612,8 +613,43 @@ fn cell_values<'py>(py: Python<'py>, v: &spheroid::io::vtu::CellValues) -> Bound
 /// the cells' data it holds.
 #[pyclass(module = "spheroid._spheroid", name = "Mesh", subclass)]
 struct PyMesh {
-    mesh: Mesh,
+    /// The mesh, as a tissue of the default configuration (for the force
+    /// kernel's volumes).
+    tissue: Tissue,
     cell_data: spheroid::io::vtu::CellData,
+    /// The force kernel, made at the first read of the volumes.
+    mech: Option<spheroid::energy::Mechanics>,
+}
+
+impl PyMesh {
+    fn new(mesh: Mesh, cell_data: spheroid::io::vtu::CellData) -> Self {
+        PyMesh {
+            tissue: Tissue::new(mesh, Config::default().activity.gamma0),
+            cell_data,
+            mech: None,
+        }
+    }
+
+    fn mesh(&self) -> &Mesh {
+        &self.tissue.mesh
+    }
+
+    /// The cells' volumes by slot, from the force kernel as a simulation's
+    /// (the face tensions, which the volumes do not depend on, are the
+    /// default configuration's).
+    fn volumes(&mut self) -> &[f64] {
+        let p = SimParams::from_config(&Config::default());
+        if self.mech.is_none() {
+            // The face classes the kernel reads.
+            spheroid::biology::update_layers(&mut self.tissue, p.proliferation.lambda);
+        }
+        let mech = self
+            .mech
+            .get_or_insert_with(spheroid::energy::Mechanics::new);
+        mech.prepare(&self.tissue, &p.energy);
+        mech.energy(&self.tissue, &p.energy);
+        mech.cell_volumes()
+    }
 }
 
 #[pymethods]
@@ -629,13 +665,10 @@ impl PyMesh {
                         Some(spheroid::mesh::ValidateOptions::default()),
                     )
                     .map_err(input_error)?;
-                    Ok(PyMesh { mesh, cell_data })
+                    Ok(PyMesh::new(mesh, cell_data))
                 } else {
                     let mesh = spheroid::io::read_mesh(&path).map_err(input_error)?;
-                    Ok(PyMesh {
-                        mesh,
-                        cell_data: Vec::new(),
-                    })
+                    Ok(PyMesh::new(mesh, Vec::new()))
                 }
             })
         })
@@ -643,24 +676,24 @@ impl PyMesh {
 
     #[getter]
     fn n_cells(&self) -> usize {
-        self.mesh.n_cells()
+        self.mesh().n_cells()
     }
     #[getter]
     fn n_vertices(&self) -> usize {
-        self.mesh.n_vertices()
+        self.mesh().n_vertices()
     }
     #[getter]
     fn n_faces(&self) -> usize {
-        self.mesh.n_faces()
+        self.mesh().n_faces()
     }
     #[getter]
     fn n_edges(&self) -> usize {
-        self.mesh.n_edges()
+        self.mesh().n_edges()
     }
     /// Vertex positions, `(n_vertices, 3)`.
     #[getter]
     fn vertices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vertices_array(py, &self.mesh)
+        vertices_array(py, self.mesh())
     }
     /// `(face_offsets, face_vertices, face_regions)` in one pass.
     fn faces<'py>(
@@ -671,17 +704,18 @@ impl PyMesh {
         Bound<'py, PyArray1<i64>>,
         Bound<'py, PyArray2<i64>>,
     )> {
-        faces_arrays(py, &self.mesh)
+        Ok(faces_arrays(py, self.mesh()))
     }
     /// Edge ends `(n_edges, 2)`, tail then head.
     #[getter]
     fn edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
-        edges_array(py, &self.mesh)
+        edges_array(py, self.mesh())
     }
     /// Cell volumes.
     #[getter]
-    fn cell_volumes<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        cell_volumes(py, &self.mesh)
+    fn cell_volumes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = guard(|| Ok(self.volumes().to_vec()))?;
+        Ok(cells_array(py, self.mesh(), &v))
     }
     /// The cells' data of a `.vtu` snapshot (`layer`, `necrotic`, `volume`,
     /// `target_volume`, `growing`); empty for a `.vt3d`.
@@ -694,7 +728,7 @@ impl PyMesh {
         Ok(d)
     }
     fn reduced_volume(&self) -> f64 {
-        spheroid::analysis::reduced_volume(&self.mesh)
+        spheroid::analysis::reduced_volume(self.mesh())
     }
     #[pyo3(signature = (normal=[0.0, 0.0, 1.0], sections=false))]
     fn reduced_perimeter<'py>(
@@ -703,10 +737,10 @@ impl PyMesh {
         normal: [f64; 3],
         sections: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
-        guard(|| reduced_perimeter(py, &self.mesh, vec3(normal), sections))
+        guard(|| reduced_perimeter(py, self.mesh(), vec3(normal), sections))
     }
     fn side_histogram<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        side_histogram(py, &self.mesh)
+        side_histogram(py, self.mesh())
     }
     #[pyo3(signature = (normal=[0.0, 0.0, 1.0], point=None))]
     fn cross_section<'py>(
@@ -715,7 +749,7 @@ impl PyMesh {
         normal: [f64; 3],
         point: Option<[f64; 3]>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        guard(|| cross_section(py, &self.mesh, vec3(normal), point.map(vec3)))
+        guard(|| cross_section(py, self.mesh(), vec3(normal), point.map(vec3)))
     }
     /// The mesh as a PyVista `UnstructuredGrid` of polyhedra with the
     /// cells' data (needs pyvista).
@@ -730,7 +764,7 @@ impl PyMesh {
             .iter()
             .map(|(n, v)| (n.as_str(), v.clone()))
             .collect();
-        py.detach(|| guard(|| save_mesh(&self.mesh, &data, &path)))
+        py.detach(|| guard(|| save_mesh(self.mesh(), &data, &path)))
     }
 }
 
@@ -1081,10 +1115,8 @@ impl PySimulation {
                 .write("config.toml", self.state.config.to_toml_string().as_bytes())
                 .map_err(|e| io(e, &folder.path("config.toml")))?;
             if !self.start.is_null() {
-                let text = serde_json::to_string_pretty(&self.start).unwrap_or_default() + "\n";
-                folder
-                    .write("start.json", text.as_bytes())
-                    .map_err(|e| io(e, &folder.path("start.json")))?;
+                spheroid::start::write_record(&folder, &self.start)
+                    .map_err(|e| io(e, &folder.path(spheroid::start::START_FILE)))?;
             }
         }
         self.folder = out.is_some().then(|| dir.clone());
@@ -1307,7 +1339,7 @@ impl PySimulation {
         Bound<'py, PyArray1<i64>>,
         Bound<'py, PyArray2<i64>>,
     )> {
-        faces_arrays(py, self.mesh())
+        Ok(faces_arrays(py, self.mesh()))
     }
     /// Edge ends `(n_edges, 2)`, tail then head.
     #[getter]
@@ -1343,8 +1375,11 @@ impl PySimulation {
     }
     /// Cell volumes.
     #[getter]
-    fn cell_volumes<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        cell_volumes(py, self.mesh())
+    fn cell_volumes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let p = self.params();
+        let sim = &mut self.state.sim;
+        let v = guard(|| Ok(sim.cell_volumes(&p).to_vec()))?;
+        Ok(cells_array(py, self.mesh(), &v))
     }
     /// Preferred volumes `V0`.
     #[getter]
@@ -1438,50 +1473,7 @@ impl PySimulation {
     }
 }
 
-// ----- studies --------------------------------------------------------------------------
-
-/// Aggregate a sweep's finished runs (`spheroid collect DIR`): writes
-/// `DIR/collected.csv`, `runs.csv`, `sides.csv` and `plots/`, and returns
-/// what it found.
-#[pyfunction]
-fn collect<'py>(py: Python<'py>, dir: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    use spheroid::study::CollectError;
-    let c = py.detach(|| {
-        guard(|| {
-            spheroid::study::collect(&dir).map_err(|e| match &e {
-                CollectError::Write { source, .. } => os_error(source.kind(), e.to_string()),
-                _ => PyValueError::new_err(e.to_string()),
-            })
-        })
-    })?;
-    let d = PyDict::new(py);
-    d.set_item("finished", c.finished)?;
-    d.set_item("failed", c.failed)?;
-    d.set_item("pending", c.pending)?;
-    let files: Vec<String> = c.files.iter().map(|f| f.display().to_string()).collect();
-    d.set_item("files", files)?;
-    let points = PyList::empty(py);
-    for p in &c.points {
-        let pd = PyDict::new(py);
-        pd.set_item("name", &p.name)?;
-        pd.set_item("runs", p.runs)?;
-        pd.set_item("finished", p.finished)?;
-        pd.set_item("failed", p.failed)?;
-        let stats = PyDict::new(py);
-        for (k, (m, s)) in &p.stats {
-            stats.set_item(k, (m, s))?;
-        }
-        pd.set_item("stats", stats)?;
-        let sides = PyDict::new(py);
-        for (k, (m, s)) in &p.sides {
-            sides.set_item(k, (m, s))?;
-        }
-        pd.set_item("sides", sides)?;
-        points.append(pd)?;
-    }
-    d.set_item("points", points)?;
-    Ok(d)
-}
+// ----- run folders ----------------------------------------------------------------------
 
 /// The `(time, file)` entries of a run's `snapshots.pvd`.
 #[pyfunction]
@@ -1495,7 +1487,8 @@ fn _spheroid(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySimulation>()?;
     m.add_class::<PyMesh>()?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
-    m.add_function(wrap_pyfunction!(collect, m)?)?;
+    m.add_function(wrap_pyfunction!(study::collect, m)?)?;
+    m.add_function(wrap_pyfunction!(study::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(read_pvd, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

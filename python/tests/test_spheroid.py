@@ -196,9 +196,14 @@ def test_saved_meshes_read_back_in_the_same_order(sim, tmp_path):
         # The files keep the vertices' order; faces may come in another one.
         assert loops(m) == loops(sim)
         assert m.reduced_volume() == pytest.approx(sim.reduced_volume(), rel=1e-13)
-    data = spheroid.Mesh.read(tmp_path / "t.vtu").cell_data
+    mesh = spheroid.Mesh.read(tmp_path / "t.vtu")
+    data = mesh.cell_data
     np.testing.assert_array_equal(data["layer"], sim.layers)
-    np.testing.assert_array_equal(data["volume"], sim.cell_volumes)
+    # The snapshot's volumes (the geometry module's, cell by cell) and the
+    # force kernel's, a simulation's and a mesh's (its faces in the file's
+    # order, summed in another): equal up to rounding.
+    np.testing.assert_allclose(data["volume"], sim.cell_volumes, rtol=1e-12)
+    np.testing.assert_allclose(mesh.cell_volumes, sim.cell_volumes, rtol=1e-12)
     with pytest.raises(ValueError, match="must end in .vt3d or .vtu"):
         sim.save(tmp_path / "t.obj")
 
@@ -219,6 +224,17 @@ def test_set_vertices_is_checked(sim):
         sim.set_vertices(np.zeros_like(x))
     np.testing.assert_array_equal(sim.vertices, before)
     sim.step(5)
+
+
+def test_reading_arrays_between_steps_changes_nothing(start):
+    alone, read = spheroid.Simulation.restore(start), spheroid.Simulation.restore(start)
+    # Past the first division (after about 1300 steps).
+    for _ in range(60):
+        alone.step(30)
+        read.step(30)
+        read.cell_volumes, read.faces(), read.energy()
+    assert alone.counters == read.counters and alone.counters["divisions"] > 0
+    np.testing.assert_array_equal(alone.vertices, read.vertices)
 
 
 # ----- checkpoints, files, errors ----------------------------------------------------------
@@ -310,15 +326,129 @@ def test_timeseries_is_a_dataframe_when_pandas_is_installed(tmp_path):
     np.testing.assert_allclose(ts["t"], [0.0, 0.25, 0.5], atol=1e-12)
 
 
+# ----- studies ----------------------------------------------------------------------------
+
+SWEEP = """
+replicas = 1
+[base]
+seed = 3
+[base.mesh]
+cells = 20
+[base.activity]
+sigma = 0.2
+[base.proliferation]
+k0 = 0.5
+[base.run]
+target_cells = 10000
+t_max = 3.0
+output_every = 0.25
+checkpoint_every = 0.2
+[grid]
+"mechanics.gamma_lni" = [1.0, 9.0]
+"""
+
+SWEEP_CTRL_C = """
+import spheroid
+try:
+    spheroid.sweep({file!r}, {out!r}, jobs=2, progress=False)
+    print("not interrupted", flush=True)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+"""
+
+
+def test_a_sweep_from_python_is_spheroid_sweep_stops_resumes_and_skips_finished_runs(cli, tmp_path):
+    file, cli_out, py_out = tmp_path / "s.toml", tmp_path / "cli", tmp_path / "py"
+    file.write_text(SWEEP)
+    subprocess.run([cli, "sweep", str(file), "--out", str(cli_out), "--jobs", "2", "--quiet"], check=True)
+    folders = [r["folder"] for r in json.loads((cli_out / "sweep.json").read_text())["runs"]]
+    assert len(folders) == 2
+    # Ctrl-C while both runs are under way (each has written rows)...
+    script = SWEEP_CTRL_C.format(file=str(file), out=str(py_out))
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def rows(f):
+        ts = py_out / f / "timeseries.csv"
+        return len(ts.read_text().splitlines()) - 1 if ts.exists() else 0
+
+    deadline = time.monotonic() + 120
+    while not all(rows(f) >= 2 for f in folders) and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 0 and out.strip() == "interrupted", out + err
+    # ...leaves every run resumable: a checkpoint, no summary.
+    for f in folders:
+        assert (py_out / f / "checkpoint.cbor").is_file() and not (py_out / f / "summary.json").exists(), f
+    # Called again, the sweep goes on: the command line's results.
+    r = spheroid.sweep(file, py_out, jobs=2, progress=False)
+    assert r == {"runs": 2, "finished": 2, "finished_before": 0, "failed": {}, "skipped_failed": 0, "held": []}
+    for f in folders:
+        want = json.loads((cli_out / f / "summary.json").read_text())
+        got = json.loads((py_out / f / "summary.json").read_text())
+        assert want["status"] == "finished" and want["steps"] > 2000, f
+        assert strip_clocks(got) == strip_clocks(want), f
+        for name in ["config.toml", "start.json", "timeseries.csv", "sides.csv", "final.vt3d"]:
+            assert (py_out / f / name).read_bytes() == (cli_out / f / name).read_bytes(), (f, name)
+    # Once more: every run is finished, nothing runs.
+    before = {f: (py_out / f / "summary.json").read_bytes() for f in folders}
+    r = spheroid.sweep(file, py_out, jobs=2, progress=False)
+    assert (r["finished"], r["finished_before"]) == (0, 2)
+    assert {f: (py_out / f / "summary.json").read_bytes() for f in folders} == before
+    # collect, as the command line's.
+    c = spheroid.collect(py_out)
+    assert (c["finished"], c["failed"], c["pending"]) == (2, 0, 0) and len(c["points"]) == 2
+    subprocess.run([cli, "collect", str(cli_out), "--quiet"], check=True)
+    assert (py_out / "collected.csv").read_bytes() == (cli_out / "collected.csv").read_bytes()
+
+
+def test_a_failed_run_of_a_sweep_is_recorded_and_the_others_finish(tmp_path):
+    (tmp_path / "s.toml").write_text(
+        'replicas = 1\n[base]\n[base.mesh]\ncells = 20\n[base.run]\nt_max = 0.1\n'
+        '[grid]\n"mesh.initial" = ["generate", "no/such/mesh.vt3d"]\n'
+    )
+    r = spheroid.sweep(tmp_path / "s.toml", tmp_path / "out", jobs=2, progress=False)
+    assert (r["finished"], len(r["failed"])) == (1, 1), r
+    [(folder, why)] = r["failed"].items()
+    assert "no/such/mesh.vt3d" in why, why
+    assert (tmp_path / "out" / folder / "failed.txt").read_text().strip() == why
+    assert "error: " in (tmp_path / "out" / folder / "log.txt").read_text()
+    # Skipped next time, unless retried.
+    r = spheroid.sweep(tmp_path / "s.toml", tmp_path / "out", progress=False)
+    assert (r["finished_before"], r["skipped_failed"], r["failed"]) == (1, 1, {})
+    r = spheroid.sweep(tmp_path / "s.toml", tmp_path / "out", retry_failed=True, progress=False)
+    assert list(r["failed"]) == [folder]
+
+
+def test_sweep_errors_are_python_exceptions(tmp_path):
+    with pytest.raises(FileNotFoundError, match="none.toml"):
+        spheroid.sweep(tmp_path / "none.toml", tmp_path / "out")
+    (tmp_path / "s.toml").write_text(SWEEP.replace('"mechanics.gamma_lni"', '"mechanics.gamma_lnii"'))
+    with pytest.raises(ValueError, match="gamma_lnii"):
+        spheroid.sweep(tmp_path / "s.toml", tmp_path / "out")
+    (tmp_path / "s.toml").write_text(SWEEP)
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "sweep.json").write_text("{}")
+    with pytest.raises(ValueError, match="not a sweep manifest"):
+        spheroid.sweep(tmp_path / "s.toml", tmp_path / "out")
+    with pytest.raises(ValueError, match="jobs"):
+        spheroid.sweep(tmp_path / "s.toml", tmp_path / "out", jobs=0)
+
+
 # ----- threads, signals, progress -------------------------------------------------------
 
 
-def test_the_gil_is_released_while_stepping(sim):
+def test_the_gil_is_released_while_stepping():
     done = threading.Event()
     ticks = 0
+    # Without growth, every step costs the same: enough for about half a second.
+    sim = spheroid.Simulation(small_config(**{"proliferation.k0": 0.0}))
+    t0 = time.monotonic()
+    sim.step(200)
+    n = int(0.5 * 200 / (time.monotonic() - t0)) + 1
 
     def stepping():
-        sim.step(3000)
+        sim.step(n)
         done.set()
 
     th = threading.Thread(target=stepping)

@@ -80,9 +80,10 @@ pub fn write_start(
     folder: &RunFolder,
 ) -> Result<(), Failure> {
     let start = spheroid::start::start_record(cfg, m, report);
-    let text = serde_json::to_string_pretty(&start).expect("start.json") + "\n";
-    folder
-        .write("start.json", text.as_bytes())
-        .with_context(|| format!("{}: cannot write", folder.path("start.json").display()))
+    spheroid::start::write_record(folder, &start)
+        .with_context(|| {
+            let file = folder.path(spheroid::start::START_FILE);
+            format!("{}: cannot write", file.display())
+        })
         .map_err(Failure::Other)
 }

@@ -6,24 +6,26 @@
 //! Each simulation is a child process of this same program
 //! (`spheroid sweep --run-one FOLDER`, an internal flag), so a crash or an
 //! out-of-memory kill of one run cannot take the others down; its output goes
-//! to `FOLDER/log.txt`. A child starts the run from `config.toml`, or resumes
-//! it from its checkpoint when there is one (starting over, which gives the
-//! same run, if the checkpoint cannot be read), and writes the same files as
-//! `spheroid run`. A failed run gets `FOLDER/failed.txt` with the reason; the
-//! sweep goes on and exits with code 1 at the end if any run failed.
+//! to `FOLDER/log.txt`. A child is the library's one-run worker
+//! ([`spheroid::study::run_one`]): it starts the run from `config.toml`, or
+//! resumes it from its checkpoint when there is one (starting over, which
+//! gives the same run, if the checkpoint cannot be read), and writes the same
+//! files as `spheroid run`. The folders are prepared, and the runs still to do
+//! chosen, by the library too ([`spheroid::study::folders`]). A failed run
+//! gets `FOLDER/failed.txt` with the reason; the sweep goes on and exits with
+//! code 1 at the end if any run failed.
 //! Re-running the same command skips finished runs (and failed ones unless
 //! `--retry-failed`) and resumes the rest.
 
-use super::start::{initial_mesh_with_report, write_start, RelaxHow};
 use super::{Failure, Progress};
 use anyhow::{anyhow, Context};
 use spheroid::io::config::Config;
-use spheroid::io::output::RunFolder;
-use spheroid::run::{RunState, CHECKPOINT};
-use spheroid::sim::Simulation;
 use spheroid::study::collect::{run_result, FAILED};
 use spheroid::study::slurm::{sbatch_script, SlurmOptions};
-use spheroid::study::{parse_shard, shard_indices, Manifest, RunStatus, Sweep, MANIFEST};
+use spheroid::study::{
+    parse_shard, pending, record_failure, shard_indices, Pending, PrepareError, RunStatus, Sweep,
+    Worked,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Proc, Stdio};
 use std::time::{Duration, Instant};
@@ -141,72 +143,27 @@ pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
     run_local(out, &folders, jobs, a.retry_failed, a.quiet, "sweep")
 }
 
-/// Write `DIR/sweep.json` and the selected runs' `config.toml`s; refuse a folder
-/// that holds a different sweep.
+/// The library's folder preparation, its refusals as bad input.
 fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Failure> {
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("{}: cannot create the folder", out.display()))
-        .map_err(Failure::Other)?;
-    let man = Manifest::from_sweep(sweep);
-    let man_path = out.join(MANIFEST);
-    let same_sweep =
-        |old: &Manifest| old.points == man.points && old.runs == man.runs && old.keys == man.keys;
-    match std::fs::read(&man_path) {
-        Ok(bytes) => {
-            let old: Manifest = serde_json::from_slice(&bytes).map_err(|e| {
-                Failure::input(anyhow!("{}: not a sweep manifest: {e}", man_path.display()))
-            })?;
-            if !same_sweep(&old) {
-                return Err(Failure::input(anyhow!(
-                    "{}: holds a different sweep (from {}); choose another --out",
-                    out.display(),
-                    old.sweep_file
-                )));
-            }
-            if old != man {
-                write(&man_path, man.to_json().as_bytes())?;
-            }
-        }
-        Err(_) => write(&man_path, man.to_json().as_bytes())?,
-    }
-    let runs = sweep.runs();
-    for &i in selected {
-        let r = &runs[i];
-        let path = out.join(&r.folder).join("config.toml");
-        write_run_config(
-            &path,
-            &r.config,
-            false,
-            "differs from the sweep's expansion (was the sweep file changed?)",
-        )?;
-    }
-    Ok(())
+    spheroid::study::prepare(sweep, out, selected).map_err(prepare_failure)
 }
 
-/// Write a run's `config.toml`, or keep the one there if it holds the same
-/// text — or, with `accept_equivalent`, text that reads back as the same
-/// configuration (written by another version of the program); any other
-/// content is refused as bad input with `differs` as the reason.
+/// A run's `config.toml` ([`spheroid::study::write_run_config`]).
 pub(super) fn write_run_config(
     path: &Path,
     config: &Config,
     accept_equivalent: bool,
     differs: &str,
 ) -> Result<(), Failure> {
-    let text = config.to_toml_string();
-    match std::fs::read_to_string(path) {
-        Ok(old) if old == text => Ok(()),
-        Ok(old)
-            if accept_equivalent
-                && Config::from_toml_str(&old, "").ok().as_ref() == Some(config) =>
-        {
-            Ok(())
-        }
-        Ok(_) => Err(Failure::input(anyhow!(
-            "{}: {differs}; choose another --out",
-            path.display()
-        ))),
-        Err(_) => write(path, text.as_bytes()),
+    spheroid::study::write_run_config(path, config, accept_equivalent, differs)
+        .map_err(prepare_failure)
+}
+
+fn prepare_failure(e: PrepareError) -> Failure {
+    if e.is_input() {
+        Failure::input(anyhow!("{e}; choose another --out"))
+    } else {
+        Failure::other(e)
     }
 }
 
@@ -247,20 +204,11 @@ pub(super) fn run_local(
     worker: &str,
 ) -> Result<(), Failure> {
     let exe = exe()?;
-    let mut queue: Vec<String> = Vec::new();
-    let (mut before, mut skipped_failed) = (0usize, 0usize);
-    for f in folders {
-        let dir = out.join(f);
-        match run_result(&dir).status {
-            RunStatus::Finished => before += 1,
-            RunStatus::Failed(_) if !retry_failed => skipped_failed += 1,
-            RunStatus::Failed(_) => {
-                let _ = std::fs::remove_file(dir.join(FAILED));
-                queue.push(f.clone());
-            }
-            RunStatus::Pending => queue.push(f.clone()),
-        }
-    }
+    let Pending {
+        mut queue,
+        finished: before,
+        skipped_failed,
+    } = pending(out, folders, retry_failed);
     queue.reverse(); // pop from the end = expanded order
     let total = queue.len();
     let mut bar = Progress::new(total as u64, "runs", quiet);
@@ -320,7 +268,7 @@ pub(super) fn run_local(
                                 ),
                                 (None, _) => "killed by a signal (see log.txt)".to_string(),
                             };
-                            let _ = std::fs::write(dir.join(FAILED), format!("{reason}\n"));
+                            let _ = record_failure(&dir, &reason);
                             failed.push((r.folder, reason));
                         }
                     }
@@ -372,63 +320,26 @@ pub(super) fn run_local(
 /// internal code between the sweep and its workers).
 const HELD_EXIT: u8 = 3;
 
-/// The worker: start (or resume) the run in `folder`, holding its lock; a
-/// folder another process holds exits with [`HELD_EXIT`], untouched.
+/// The worker: the library's [`spheroid::study::run_one`], its log on
+/// standard error (the run's `log.txt`); a folder another process holds
+/// exits with [`HELD_EXIT`], untouched.
 pub(super) fn run_one(folder: &Path) -> Result<(), Failure> {
-    let _lock = match spheroid::io::lock::RunLock::acquire(folder) {
-        Ok(l) => l,
-        Err(e @ spheroid::io::lock::LockError::Held { .. }) => {
+    let worked = spheroid::study::run_one(folder, &mut std::io::stderr(), |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .map_err(|e| {
+        if e.is_input() {
+            Failure::input(e)
+        } else {
+            Failure::other(e)
+        }
+    })?;
+    match worked {
+        Worked::Held(e) => {
             eprintln!("skipped: {e}");
             std::process::exit(i32::from(HELD_EXIT));
         }
-        Err(e) => return Err(Failure::other(e)),
-    };
-    if run_result(folder).status == RunStatus::Finished {
-        return Ok(());
-    }
-    // One line per start in the run's log.txt (this process's stderr).
-    eprintln!("running {} (pid {})", folder.display(), std::process::id());
-    let ck = folder.join(CHECKPOINT);
-    let resumed = if ck.exists() {
-        load_checkpoint(&ck)?
-    } else {
-        None
-    };
-    let mut state = match resumed {
-        Some(s) if s.status == RunStatus::Finished => return Ok(()),
-        Some(mut s) => {
-            s.status = RunStatus::Pending;
-            s.restore_folder(&RunFolder::new(folder))
-                .map_err(Failure::other)?;
-            s
-        }
-        None => {
-            let cfg = Config::load(Some(&folder.join("config.toml")), &[])?;
-            let (mesh, relaxation) = initial_mesh_with_report(&cfg, &RelaxHow::SILENT)?;
-            std::fs::create_dir_all(folder.join("snapshots"))
-                .with_context(|| format!("{}: cannot create snapshots/", folder.display()))
-                .map_err(Failure::Other)?;
-            write_start(&cfg, &mesh, relaxation, &RunFolder::new(folder))?;
-            let (sim, _) = Simulation::begin(&cfg, mesh);
-            RunState::new(cfg, sim)
-        }
-    };
-    state.sim.set_parallel(false);
-    state
-        .execute(&RunFolder::new(folder), |_| {})
-        .map_err(Failure::other)
-}
-
-/// The run state in a checkpoint; `None` (start over, which gives the same
-/// run: runs are deterministic) when the file cannot be read or checked.
-fn load_checkpoint(ck: &Path) -> Result<Option<RunState>, Failure> {
-    let dir = ck.parent().unwrap_or(Path::new("."));
-    match RunState::load(dir) {
-        Ok(s) => Ok(Some(s)),
-        Err(e) => {
-            eprintln!("warning: {e}; starting the run over");
-            Ok(None)
-        }
+        Worked::Finished { .. } | Worked::Stopped => Ok(()),
     }
 }
 
