@@ -21,7 +21,9 @@ pub enum StartError {
     /// The aggregate could not be generated.
     #[error("generating a {cells}-cell aggregate: {source}")]
     Generate {
+        /// The requested cell count (`mesh.cells`).
         cells: usize,
+        /// The generator's error.
         source: crate::init::InitError,
     },
     /// The mesh file could not be read (bad input).

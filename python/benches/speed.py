@@ -17,7 +17,8 @@
 2. The array reads of a 10⁵-cell tissue (``--big``, default a 10⁵-cell
    aggregate that ``spheroid init --cells 100000 --no-relax`` makes in
    WORK_DIR): the first read after ``Simulation.from_mesh`` (or
-   ``Mesh.read``) and the best of 5 further reads, wall time.
+   ``Mesh.read``) and the best of 5 further reads, CPU time of this process
+   (the reads run on its thread; wall time beside it).
 
 Writes the raw figures as JSON (``--json``, default WORK_DIR/speed.json) and
 prints a Markdown table.
@@ -80,22 +81,27 @@ def python_steps(start, cfg):
 
 
 def reads(obj, names):
-    """First read and best of 5 further reads (wall ms) of each attribute."""
+    """First read and best of 5 further reads of each attribute, in ms of
+    this process's CPU time (the reads run on this thread) and of wall time."""
     out = {}
     for name in names:
         def get():
             x = getattr(obj, name)
             return x() if callable(x) else x
 
-        t0 = time.perf_counter()
-        get()
-        first = time.perf_counter() - t0
-        best = float("inf")
-        for _ in range(5):
-            t0 = time.perf_counter()
+        def timed():
+            c0, t0 = time.process_time(), time.perf_counter()
             get()
-            best = min(best, time.perf_counter() - t0)
-        out[name] = {"first_ms": 1e3 * first, "best_ms": 1e3 * best}
+            return 1e3 * (time.process_time() - c0), 1e3 * (time.perf_counter() - t0)
+
+        first_cpu, first_wall = timed()
+        best = [timed() for _ in range(5)]
+        out[name] = {
+            "first_cpu_ms": first_cpu,
+            "best_cpu_ms": min(c for c, _ in best),
+            "first_wall_ms": first_wall,
+            "best_wall_ms": min(w for _, w in best),
+        }
     return out
 
 
@@ -190,14 +196,14 @@ def main():
     b = result["big_tissue"]
     print(f"\n{b['cells']} cells, {b['vertices']} vertices, {b['faces']} faces, {b['edges']} edges: "
           f"Simulation.from_mesh {from_mesh_s:.1f} s, Mesh.read {read_s:.1f} s\n")
-    print("| read | Simulation: first, ms | best of 5, ms | Mesh: first, ms | best of 5, ms |")
+    print("| read, CPU ms | Simulation: first | best of 5 | Mesh: first | best of 5 |")
     print("| --- | --- | --- | --- | --- |")
     for name in SIM_READS:
         s = sim_reads[name]
         m = mesh_reads.get(name)
-        mt = f"{m['first_ms']:.1f} | {m['best_ms']:.1f}" if m else "| "
+        mt = f"{m['first_cpu_ms']:.1f} | {m['best_cpu_ms']:.1f}" if m else "| "
         label = f"{name}()" if name == "faces" else name
-        print(f"| `{label}` | {s['first_ms']:.1f} | {s['best_ms']:.1f} | {mt} |")
+        print(f"| `{label}` | {s['first_cpu_ms']:.1f} | {s['best_cpu_ms']:.1f} | {mt} |")
 
 
 if __name__ == "__main__":

@@ -53,14 +53,17 @@ pub const CHECKPOINT: &str = "checkpoint.cbor";
 /// What stopped a failed run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FailureInfo {
-    /// `non-finite force`, `inverted cell`, `vanishing cell`, `exploding step`.
+    /// [`SimError::cause`]: `non-finite force`, `inverted cell`, `vanishing
+    /// cell`, `exploding step`, `invalid tissue`, `failed factorization`,
+    /// `non-finite displacement` or `step too small`.
     pub cause: String,
     /// Simulated time of the failing step.
     pub t: f64,
     /// Steps taken before the failing one.
     pub step: u64,
-    /// The entity at fault (`v12`, `c3`).
+    /// The entity at fault ([`SimError::entity`]: `vertex 12`, `cell 3`, …).
     pub entity: String,
+    /// The error's full message.
     pub message: String,
     /// Time of the last good state that the folder holds.
     pub restored_t: f64,
@@ -75,6 +78,7 @@ pub enum RunStatus {
     /// Not started, running, or interrupted (resumable).
     #[default]
     Pending,
+    /// Reached `run.target_cells` or `run.t_max`.
     Finished,
     /// Stopped, with the reason.
     Failed(String),
@@ -113,8 +117,11 @@ impl<'de> Deserialize<'de> for RunStatus {
 /// Everything a run needs to continue.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunState {
+    /// The run's resolved configuration.
     pub config: Config,
+    /// The simulation: tissue, generator, counters.
     pub sim: Simulation,
+    /// Every output row so far, one per output time (`timeseries.csv`).
     pub rows: Vec<Observation>,
     /// `(time, file)` of every snapshot written.
     pub snapshots: Vec<(f64, String)>,
@@ -189,9 +196,13 @@ impl From<RunError> for Stop {
 /// The wall-clock time of one output.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Timing {
+    /// Simulated time of the output (`τ`).
     pub t: f64,
+    /// Cells at that time.
     pub cells: usize,
+    /// Steps taken by then.
     pub steps: u64,
+    /// Wall-clock seconds spent on the run by then, over all its sessions.
     pub wall_seconds: f64,
 }
 
@@ -219,11 +230,18 @@ fn timing_csv(rows: &[Timing]) -> String {
 pub enum RunError {
     /// The dynamics failed (the last good state is on disk).
     #[error("the simulation stopped at t = {t}: {reason}")]
-    Numerical { t: f64, reason: String },
+    Numerical {
+        /// Simulated time of the failure (`τ`).
+        t: f64,
+        /// The failure's message.
+        reason: String,
+    },
     /// An output file could not be written.
     #[error("{file}: {source}")]
     Write {
+        /// The file: its name in the run folder, or its path.
         file: String,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -248,6 +266,8 @@ fn werr(file: &str) -> impl FnOnce(std::io::Error) -> RunError + '_ {
 }
 
 impl RunState {
+    /// A run of `config` from `sim`, before its first output: no rows, the
+    /// first checkpoint due at `run.checkpoint_every`, status pending.
     pub fn new(config: Config, sim: Simulation) -> Self {
         Self {
             config,
@@ -351,6 +371,7 @@ impl RunState {
         Ok(())
     }
 
+    /// The dynamics' parameters of the run's configuration.
     pub fn params(&self) -> SimParams {
         SimParams::from_config(&self.config)
     }
@@ -451,13 +472,14 @@ impl RunState {
             self.checkpoint(folder)?;
         }
         while !self.done() {
+            let t_before = self.sim.tissue.time;
             self.sim.step(params).map_err(Stop::Sim)?;
             let t = self.sim.tissue.time;
             let out = t >= self.next_output as f64 * out_every - eps;
             let ck = t >= self.next_checkpoint as f64 * ck_every - eps;
             let val_every = self.config.run.validate_every;
             let at_validation =
-                val_every > 0.0 && (t / val_every).floor() > ((t - params.dt) / val_every).floor();
+                val_every > 0.0 && (t / val_every).floor() > (t_before / val_every).floor();
             if out || at_validation {
                 // A full check of every invariant: a broken tissue stops the
                 // run before it is written anywhere.

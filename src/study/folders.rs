@@ -18,20 +18,38 @@ pub enum PrepareError {
     /// A file or folder could not be written or created.
     #[error("{}: {what}: {source}", file.display())]
     Io {
+        /// The file or folder.
         file: PathBuf,
+        /// What could not be done to it.
         what: &'static str,
+        /// The system's error.
         source: std::io::Error,
     },
     /// `sweep.json` is there but is not a manifest.
     #[error("{}: not a sweep manifest: {msg}", file.display())]
-    NotManifest { file: PathBuf, msg: String },
+    NotManifest {
+        /// The `sweep.json`.
+        file: PathBuf,
+        /// The JSON reader's message.
+        msg: String,
+    },
     /// The folder holds another sweep's runs.
     #[error("{}: holds a different sweep (from {from})", dir.display())]
-    DifferentSweep { dir: PathBuf, from: String },
+    DifferentSweep {
+        /// The study's folder.
+        dir: PathBuf,
+        /// The sweep file its manifest names.
+        from: String,
+    },
     /// A run's `config.toml` holds another configuration; `why` is the
     /// caller's reason.
     #[error("{}: {why}", file.display())]
-    Differs { file: PathBuf, why: String },
+    Differs {
+        /// The run's `config.toml`.
+        file: PathBuf,
+        /// The caller's reason.
+        why: String,
+    },
 }
 
 impl PrepareError {

@@ -20,8 +20,11 @@ use std::path::{Path, PathBuf};
 /// What [`run_one`] did.
 #[derive(Debug)]
 pub enum Worked {
-    /// The run finished (`before`: it had finished before, nothing was run).
-    Finished { before: bool },
+    /// The run finished.
+    Finished {
+        /// It had finished before: nothing was run.
+        before: bool,
+    },
     /// The caller stopped it after a step: the folder is as a killed run
     /// leaves it, and running it again goes on exactly.
     Stopped,
@@ -45,8 +48,11 @@ pub enum RunOneError {
     /// A file of the folder cannot be written.
     #[error("{}: {what}: {source}", file.display())]
     Io {
+        /// The file or folder.
         file: PathBuf,
+        /// What could not be done to it.
         what: &'static str,
+        /// The system's error.
         source: std::io::Error,
     },
     /// The run stopped: the dynamics failed (its `summary.json` says why)
