@@ -1,11 +1,15 @@
-//! The starting tissue of a run (docs/model.md §9): the configuration's
-//! generated aggregate, relaxed to rest unless `mesh.relax = false`, or its
-//! mesh file as given; and the record of where it came from (`start.json`
-//! of a run folder, docs/outputs.md).
+//! The starting tissue of a run: what `mesh.initial` says, made the one way
+//! every caller makes it (`spheroid run`, `sweep`, `ensemble`, `compare` and
+//! the Python package), so a configuration and seed fix the start.
+//!
+//! A generated aggregate ([`crate::init::generate`], seeded with `seed`) is
+//! relaxed to rest ([`crate::relax`], criterion `mesh.relax_max_force`)
+//! unless `mesh.relax = false`; a mesh file is read and used as given.
+//! [`start_record`] is what a run folder's `start.json` says of it
+//! ([`write_record`] writes it).
 
-use crate::init::InitError;
 use crate::io::config::{Config, InitialMesh};
-use crate::io::InputError;
+use crate::io::output::RunFolder;
 use crate::mesh::Mesh;
 use crate::relax::{RelaxError, RelaxOptions, RelaxReport};
 use crate::run::Progress;
@@ -20,47 +24,34 @@ pub enum StartError {
         /// The requested cell count (`mesh.cells`).
         cells: usize,
         /// The generator's error.
-        source: InitError,
+        source: crate::init::InitError,
     },
-    /// The generated aggregate could not be relaxed to rest.
+    /// The mesh file could not be read (bad input).
+    #[error(transparent)]
+    Read(#[from] crate::io::InputError),
+    /// The aggregate could not be relaxed.
     #[error("relaxing the aggregate: {0}")]
     Relax(RelaxError),
-    /// The mesh file could not be read.
-    #[error(transparent)]
-    Read(#[from] InputError),
 }
 
 impl StartError {
-    /// Whether the error is the user's input (a mesh file, an option out of
-    /// range) rather than a failure of the generator or the relaxation.
+    /// Whether the error is the user's input (a command exits with code 2):
+    /// an unreadable or invalid mesh file, or an option out of range.
     pub fn is_input(&self) -> bool {
         match self {
-            StartError::Generate { source, .. } => matches!(source, InitError::Option { .. }),
-            StartError::Relax(e) => matches!(e, RelaxError::Option { .. }),
+            StartError::Generate { source, .. } => {
+                matches!(source, crate::init::InitError::Option { .. })
+            }
             StartError::Read(_) => true,
+            StartError::Relax(e) => matches!(e, RelaxError::Option { .. }),
         }
     }
 }
 
-/// Relax `m` to rest under the mechanics of `cfg` ([`crate::relax`]), until
-/// its largest vertex force is at most `max_force`; `parallel` computes the
-/// forces on the current rayon pool (the same mesh on any number of threads).
-pub fn relax_mesh(
-    m: Mesh,
-    cfg: &Config,
-    max_force: f64,
-    parallel: bool,
-    progress: &mut dyn Progress,
-) -> Result<(Mesh, RelaxReport), RelaxError> {
-    let opts = RelaxOptions {
-        max_force,
-        ..Default::default()
-    };
-    crate::relax::relax_with(m, &SimParams::from_config(cfg), &opts, parallel, progress)
-}
-
-/// The starting tissue of `cfg` and its relaxation's report (`None`: a mesh
-/// file, or `mesh.relax = false`).
+/// The starting tissue of `cfg`, and the report of its relaxation (`None`
+/// for a mesh file, or with `mesh.relax = false`). The relaxation evaluates
+/// its forces on the caller's rayon pool when `parallel` (the same mesh to
+/// the bit) and reports its progress to `progress`.
 pub fn initial_mesh(
     cfg: &Config,
     parallel: bool,
@@ -77,18 +68,41 @@ pub fn initial_mesh(
             if !cfg.mesh.relax {
                 return Ok((m, None));
             }
-            relax_mesh(m, cfg, cfg.mesh.relax_max_force, parallel, progress)
-                .map(|(m, r)| (m, Some(r)))
-                .map_err(StartError::Relax)
+            let (m, r) = relax(m, cfg, cfg.mesh.relax_max_force, parallel, progress)
+                .map_err(StartError::Relax)?;
+            Ok((m, Some(r)))
         }
         InitialMesh::File(p) => Ok((crate::io::read_mesh(p)?, None)),
     }
 }
 
-/// The record of a start `m` of `cfg`: where it came from (a generated
-/// aggregate with its seed and its relaxation's report, or the mesh file) and
-/// its size.
-pub fn start_record(cfg: &Config, m: &Mesh, report: Option<&RelaxReport>) -> serde_json::Value {
+/// Relax `mesh` to rest under the mechanics of `cfg` until no vertex force
+/// exceeds `max_force` ([`crate::relax::relax_with`], the other options at
+/// their defaults).
+pub fn relax(
+    mesh: Mesh,
+    cfg: &Config,
+    max_force: f64,
+    parallel: bool,
+    progress: &mut dyn Progress,
+) -> Result<(Mesh, RelaxReport), RelaxError> {
+    let opts = RelaxOptions {
+        max_force,
+        ..Default::default()
+    };
+    crate::relax::relax_with(
+        mesh,
+        &SimParams::from_config(cfg),
+        &opts,
+        parallel,
+        progress,
+    )
+}
+
+/// `start.json` of a run from `mesh`, the start of `cfg`: where it came from
+/// (a generated aggregate with its seed, or the mesh file), its size, and
+/// its relaxation's `report`.
+pub fn start_record(cfg: &Config, mesh: &Mesh, report: Option<RelaxReport>) -> serde_json::Value {
     let source = match &cfg.mesh.initial {
         InitialMesh::Generate => serde_json::json!({
             "generated": { "cells": cfg.mesh.cells, "seed": cfg.seed },
@@ -97,8 +111,8 @@ pub fn start_record(cfg: &Config, m: &Mesh, report: Option<&RelaxReport>) -> ser
     };
     serde_json::json!({
         "source": source,
-        "cells": m.n_cells(),
-        "vertices": m.n_vertices(),
+        "cells": mesh.n_cells(),
+        "vertices": mesh.n_vertices(),
         "relaxation": report.map(|r| serde_json::json!({
             "max_force_criterion": cfg.mesh.relax_max_force,
             "report": r,
@@ -106,43 +120,82 @@ pub fn start_record(cfg: &Config, m: &Mesh, report: Option<&RelaxReport>) -> ser
     })
 }
 
+/// The file of a run folder that records its start.
+pub const START_FILE: &str = "start.json";
+
+/// Write `record` ([`start_record`]) as `folder`'s `start.json`, durably and
+/// atomically.
+pub fn write_record(folder: &RunFolder, record: &serde_json::Value) -> std::io::Result<()> {
+    let text = serde_json::to_string_pretty(record).expect("a JSON value serializes") + "\n";
+    folder.write(START_FILE, text.as_bytes())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::run::NoProgress;
 
-    #[test]
-    fn a_generated_start_is_relaxed_and_recorded() {
-        let mut cfg = Config::default();
-        cfg.mesh.cells = 20;
-        cfg.seed = 3;
-        let (m, report) = initial_mesh(&cfg, false, &mut NoProgress).unwrap();
-        crate::mesh::validate(&m).unwrap();
-        let r = report.expect("a generated start is relaxed by default");
-        assert!(r.max_force <= cfg.mesh.relax_max_force || !r.reached);
-        let rec = start_record(&cfg, &m, Some(&r));
-        assert_eq!(rec["source"]["generated"]["seed"], 3);
-        assert_eq!(rec["cells"], m.n_cells());
-        assert_eq!(rec["relaxation"]["report"]["steps"], r.steps);
-        // The same configuration gives the same start.
-        let (m2, _) = initial_mesh(&cfg, false, &mut NoProgress).unwrap();
-        assert_eq!(
-            crate::sys::fnv1a(format!("{:?}", m.positions()).as_bytes()),
-            crate::sys::fnv1a(format!("{:?}", m2.positions()).as_bytes())
-        );
-        cfg.mesh.relax = false;
-        assert!(initial_mesh(&cfg, false, &mut NoProgress)
+    fn small(cells: usize, relax: bool) -> Config {
+        Config::default()
+            .with_overrides(&[format!("mesh.cells={cells}"), format!("mesh.relax={relax}")])
             .unwrap()
-            .1
-            .is_none());
     }
 
     #[test]
-    fn a_missing_mesh_file_is_bad_input() {
-        let mut cfg = Config::default();
-        cfg.mesh.initial = InitialMesh::File("/nonexistent/start.vt3d".into());
-        let e = initial_mesh(&cfg, false, &mut NoProgress).unwrap_err();
+    fn a_generated_start_is_the_seeded_aggregate_relaxed() {
+        let cfg = small(20, true);
+        let (m, report) = initial_mesh(&cfg, false, &mut NoProgress).unwrap();
+        let raw = crate::init::generate(20, cfg.seed).unwrap();
+        let (want, want_report) =
+            relax(raw, &cfg, cfg.mesh.relax_max_force, false, &mut NoProgress).unwrap();
+        assert_eq!(report, Some(want_report));
+        assert!(report.unwrap().max_force <= cfg.mesh.relax_max_force || !report.unwrap().reached);
+        assert_eq!(m.positions(), want.positions());
+        crate::mesh::validate(&m).unwrap();
+        let rec = start_record(&cfg, &m, report);
+        assert_eq!(rec["source"]["generated"]["seed"], cfg.seed);
+        assert_eq!(rec["cells"], m.n_cells());
+        assert_eq!(rec["relaxation"]["report"]["steps"], report.unwrap().steps);
+        let dir = tempfile::tempdir().unwrap();
+        write_record(&RunFolder::new(dir.path()), &rec).unwrap();
+        let text = std::fs::read_to_string(dir.path().join(START_FILE)).unwrap();
+        assert!(text.ends_with("}\n"), "{text}");
+        assert_eq!(
+            serde_json::from_str::<serde_json::Value>(&text).unwrap(),
+            rec
+        );
+    }
+
+    #[test]
+    fn without_relaxation_the_start_is_the_aggregate_and_a_file_is_read() {
+        let cfg = small(20, false);
+        let (m, report) = initial_mesh(&cfg, false, &mut NoProgress).unwrap();
+        assert!(report.is_none());
+        assert_eq!(
+            m.positions(),
+            crate::init::generate(20, cfg.seed).unwrap().positions()
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("start.vt3d");
+        crate::io::vt3d::write(&m, &path).unwrap();
+        let cfg = cfg
+            .with_overrides(&[format!("mesh.initial={}", path.display())])
+            .unwrap();
+        let (read, report) = initial_mesh(&cfg, false, &mut NoProgress).unwrap();
+        assert!(report.is_none());
+        assert_eq!(read.n_cells(), m.n_cells());
+        assert_eq!(
+            start_record(&cfg, &read, None)["relaxation"],
+            serde_json::Value::Null
+        );
+        let missing = cfg
+            .with_overrides(&[format!(
+                "mesh.initial={}",
+                dir.path().join("no.vt3d").display()
+            )])
+            .unwrap();
+        let e = initial_mesh(&missing, false, &mut NoProgress).unwrap_err();
         assert!(e.is_input(), "{e}");
-        assert!(e.to_string().contains("/nonexistent/start.vt3d"), "{e}");
+        assert!(e.to_string().contains("no.vt3d"), "{e}");
     }
 }

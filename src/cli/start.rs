@@ -65,7 +65,7 @@ pub fn relax_mesh(
     max_force: f64,
     how: &RelaxHow<'_>,
 ) -> Result<(Mesh, RelaxReport), Failure> {
-    how.install(|parallel, bar| spheroid::start::relax_mesh(m, cfg, max_force, parallel, bar))
+    how.install(|parallel, bar| spheroid::start::relax(m, cfg, max_force, parallel, bar))
         .map_err(|e| match e {
             RelaxError::Option { .. } => Failure::input(anyhow!("--max-force: {e}")),
             e => Failure::other(anyhow!("relaxing the aggregate: {e}")),
@@ -79,10 +79,11 @@ pub fn write_start(
     report: Option<RelaxReport>,
     folder: &RunFolder,
 ) -> Result<(), Failure> {
-    let start = spheroid::start::start_record(cfg, m, report.as_ref());
-    let text = serde_json::to_string_pretty(&start).expect("start.json") + "\n";
-    folder
-        .write("start.json", text.as_bytes())
-        .with_context(|| format!("{}: cannot write", folder.path("start.json").display()))
+    let start = spheroid::start::start_record(cfg, m, report);
+    spheroid::start::write_record(folder, &start)
+        .with_context(|| {
+            let file = folder.path(spheroid::start::START_FILE);
+            format!("{}: cannot write", file.display())
+        })
         .map_err(Failure::Other)
 }

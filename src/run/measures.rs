@@ -43,11 +43,9 @@ pub(super) fn measure(m: &crate::mesh::Mesh, normal: crate::mesh::Vec3) -> Shape
     }
 }
 
-/// The per-cell data of a snapshot.
-pub(super) fn cell_data(
-    t: &crate::tissue::Tissue,
-    lambda: u32,
-) -> Vec<(&'static str, vtu::CellValues)> {
+/// The per-cell data of a snapshot, in the mesh's cell order: `layer` (the
+/// depth, 0 for none), `necrotic`, `volume`, `target_volume`, `growing`.
+pub fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, vtu::CellValues)> {
     use vtu::CellValues::*;
     let m = &t.mesh;
     let cells: Vec<_> = m.cells().collect();
