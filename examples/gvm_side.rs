@@ -39,7 +39,9 @@
 //! `cargo run --release --example gvm_side -- planes STATE TRIES SEED OUT.csv [--set …]`
 //! tries `TRIES` cleavage planes of the cube rule on every surface cell of a
 //! state (each on a copy of the mesh) and counts, per cell, those accepted
-//! and those rejected by each rule.
+//! (and of them those that leave the exterior face whole to one daughter, a
+//! surface and a bulk daughter: the planes the rules before they followed
+//! the original rejected) and those rejected by each rule.
 use rand::SeedableRng;
 use spheroid::analysis::{exterior_area, reduced_volume_of, tissue_volume};
 use spheroid::biology::proliferation::{DecisionList, ListedDivision};
@@ -352,7 +354,7 @@ fn planes(args: &[String]) {
     let mut f = std::fs::File::create(out).expect("create out");
     writeln!(
         f,
-        "cell,tries,accepted,exterior_face_not_cut,near_vertex,non_simple_cut,other"
+        "cell,tries,accepted,accepted_exterior_face_not_cut,near_vertex,non_simple_cut,other"
     )
     .unwrap();
     for c in m.cells().filter(|&c| m.is_surface_cell(c)) {
@@ -360,9 +362,11 @@ fn planes(args: &[String]) {
         for _ in 0..tries {
             let (point, normal) =
                 division_plane(m, c, centre, PlaneRule::Cube, &mut rng).expect("plane");
-            let k = match divide(&mut m.clone(), c, point, normal, eps) {
+            let mut mc = m.clone();
+            let k = match divide(&mut mc, c, point, normal, eps) {
+                // The exterior face went whole to one daughter.
+                Ok(d) if !(mc.is_surface_cell(d.parent) && mc.is_surface_cell(d.daughter)) => 1,
                 Ok(_) => 0,
-                Err(DivisionError::ExteriorFaceNotCut { .. }) => 1,
                 Err(DivisionError::NearVertex { .. }) => 2,
                 Err(DivisionError::NonSimpleCut { .. }) => 3,
                 Err(_) => 4,
@@ -373,7 +377,7 @@ fn planes(args: &[String]) {
             f,
             "{},{tries},{},{},{},{},{}",
             c.idx(),
-            n[0],
+            n[0] + n[1],
             n[1],
             n[2],
             n[3],

@@ -133,14 +133,20 @@ fn check_division_locally(
         .collect();
     assert_eq!(shared.len(), 1);
     assert_eq!(shared[0].0, d.cleavage_face);
-    let expect = usize::from(was_surface);
-    for c in [d.parent, d.daughter] {
-        assert_eq!(
-            m.exterior_faces_of(c).count(),
-            expect,
-            "{c} (parent surface: {was_surface})"
-        );
-    }
+    // A surface parent: one exterior face per daughter when its exterior face
+    // was cut (the upper half keeps its id, a cut face), else one in all.
+    let k = [d.parent, d.daughter].map(|c| m.exterior_faces_of(c).count());
+    let cut_exterior = d.cut_faces.iter().any(|&f| m.face_cells(f).len() == 1);
+    let expect = match (was_surface, cut_exterior) {
+        (true, true) => vec![[1, 1]],
+        (true, false) => vec![[1, 0], [0, 1]],
+        (false, _) => vec![[0, 0]],
+    };
+    assert!(
+        expect.contains(&k),
+        "{}: exterior faces {k:?} (parent surface: {was_surface}, its exterior face cut: {cut_exterior})",
+        d.parent
+    );
     // No new edge is degenerate.
     for &e in d.new_edges.iter().chain(&d.cut_edges) {
         assert!(m.edge_length(e) > 0.0, "{e} has zero length");
@@ -186,7 +192,10 @@ fn every_cell_of_the_aggregate_divides_once() {
         planar > 1e-3,
         "the fixture became planar ({planar:e}): tighten this test"
     );
-    let vol_rtol = Some(0.1);
+    // Faces up to 0.25 from planar: the sum moves by up to 11 % (a plane
+    // that misses a surface cell's exterior face cuts its side faces, the
+    // least planar ones), bounded here at 20 %.
+    let vol_rtol = Some(0.2);
     let mut rng = Pcg64::seed_from_u64(7);
     let originals: Vec<CellId> = m.cells().collect();
     let mut surface_divisions = 0;
@@ -464,9 +473,16 @@ fn a_cut_in_several_loops_is_rejected() {
                 assert_eq!(cell, c);
                 loops += usize::from(why.contains("several loops"));
             }
-            // The moved vertex can also take the exterior face off the
-            // plane, which is rejected for its own reason, as untouched.
-            Err(DivisionError::NearVertex { .. } | DivisionError::ExteriorFaceNotCut { .. }) => {}
+            // The plane may also pass near another vertex, which is rejected
+            // for its own reason, as untouched.
+            Err(DivisionError::NearVertex { .. }) => {}
+            // The moved vertex can take a surface cell's exterior face off
+            // the plane: one loop, a valid cut (one daughter in the bulk).
+            Ok(d) => {
+                assert!(!d.cut_faces.iter().any(|&f| m.face_cells(f).len() == 1));
+                validate(&m).unwrap();
+                continue;
+            }
             other => panic!("{c}: expected NonSimpleCut, got {other:?}"),
         }
         assert_eq!(id_dump(&m), ids);
@@ -499,13 +515,9 @@ fn a_plane_just_beyond_eps_of_a_vertex_divides_cleanly() {
                         }
                         ok += 1;
                     }
-                    // The rotation may miss the exterior face or pass near another vertex.
+                    // The rotation may pass near another vertex
                     // (or, the faces not being planar, cross a face four times).
-                    Err(
-                        DivisionError::ExteriorFaceNotCut { .. }
-                        | DivisionError::NearVertex { .. }
-                        | DivisionError::NonSimpleCut { .. },
-                    ) => {
+                    Err(DivisionError::NearVertex { .. } | DivisionError::NonSimpleCut { .. }) => {
                         assert_eq!(id_dump(&m), id_dump(&base));
                     }
                     Err(e) => panic!("{c}, {v}, offset {off}: {e}"),
@@ -534,11 +546,9 @@ fn a_plane_just_beyond_eps_of_a_vertex_divides_cleanly() {
                 }
                 ok += 1;
             }
-            Err(
-                DivisionError::ExteriorFaceNotCut { .. }
-                | DivisionError::NearVertex { .. }
-                | DivisionError::NonSimpleCut { .. },
-            ) => assert_eq!(id_dump(&m), id_dump(&base)),
+            Err(DivisionError::NearVertex { .. } | DivisionError::NonSimpleCut { .. }) => {
+                assert_eq!(id_dump(&m), id_dump(&base))
+            }
             Err(e) => panic!("{c}, corner cut at {far}: {e}"),
         }
     }
@@ -701,14 +711,15 @@ fn unit(v: [f64; 3]) -> Option<Vec3> {
 
 /// One random plane through a random cell after `pre` random divisions: the
 /// rewrite succeeds with a valid mesh, or fails leaving it unchanged. Returns
-/// the outcome (`Ok` = divided, `Err` = the rejection).
+/// the outcome (`Ok(true)` = divided, a surface cell into a surface and a
+/// bulk daughter; `Ok(false)` = divided otherwise; `Err` = the rejection).
 fn random_plane_trial(
     seed: u64,
     pre: usize,
     pick: (usize, usize),
     n: Vec3,
     offset: f64,
-) -> Result<(), DivisionError> {
+) -> Result<bool, DivisionError> {
     let mut m = aggregate();
     let mut rng = Pcg64::seed_from_u64(seed);
     for _ in 0..pre {
@@ -731,7 +742,7 @@ fn random_plane_trial(
     match divide(&mut m, c, p, n, EPS) {
         Ok(d) => {
             check_division(&m, &d, before, was_surface, None);
-            Ok(())
+            Ok(was_surface && !(m.is_surface_cell(d.parent) && m.is_surface_cell(d.daughter)))
         }
         Err(e) => {
             assert!(e.is_plane_specific(), "{e}");
@@ -759,7 +770,8 @@ fn random_planes_meet_both_outcomes() {
         let pick = (rng.random::<u32>() as usize, rng.random::<u32>() as usize);
         let r = random_plane_trial(rng.random(), rng.random_range(0..4), pick, n, rng.random());
         let key = match r {
-            Ok(()) => "divided".to_string(),
+            Ok(false) => "divided".to_string(),
+            Ok(true) => "divided into a surface and a bulk cell".to_string(),
             Err(e) => format!("{e:?}")
                 .split([' ', '{'])
                 .next()
@@ -774,8 +786,65 @@ fn random_planes_meet_both_outcomes() {
         "{outcomes:?}"
     );
     assert!(
-        outcomes.get("ExteriorFaceNotCut").copied().unwrap_or(0) >= 10,
+        outcomes
+            .get("divided into a surface and a bulk cell")
+            .copied()
+            .unwrap_or(0)
+            >= 10,
         "{outcomes:?}"
+    );
+}
+
+/// The original code's rule: a plane that misses a surface cell's exterior
+/// face is a valid cut. Planes parallel to the exterior face, between it and
+/// the cell's centre, leave it whole to the upper daughter (the parent's
+/// id): a surface cell and a bulk cell, in a valid mesh.
+#[test]
+fn a_plane_missing_the_exterior_face_gives_a_surface_and_a_bulk_daughter() {
+    let base = aggregate();
+    let mut split = 0;
+    for c in base.cells().filter(|&c| base.is_surface_cell(c)) {
+        let x = base.exterior_faces_of(c).next().unwrap();
+        let fv = base.face_vertices(x);
+        let centre = cell_centre(&base, c);
+        let fc = fv.iter().map(|&v| base.pos(v)).sum::<Vec3>() / fv.len() as f64;
+        let n = (fc - centre).normalize();
+        // Halfway between the centre and the exterior face's nearest vertex.
+        let near = fv
+            .iter()
+            .map(|&v| (base.pos(v) - centre).dot(&n))
+            .fold(f64::INFINITY, f64::min);
+        if near <= 4.0 * EPS {
+            continue;
+        }
+        let mut m = base.clone();
+        let before = counts(&m);
+        match divide(&mut m, c, centre + 0.5 * near * n, n, EPS) {
+            Ok(d) => {
+                assert!(!d.cut_faces.contains(&x), "{c}: the exterior face was cut");
+                check_division(&m, &d, before, true, None);
+                assert!(
+                    m.is_surface_cell(d.parent),
+                    "{c}: the upper daughter lost the exterior"
+                );
+                assert!(
+                    !m.is_surface_cell(d.daughter),
+                    "{c}: the lower daughter is on the surface"
+                );
+                assert_eq!(m.exterior_faces_of(d.parent).next(), Some(x));
+                split += 1;
+            }
+            // A non-planar cell may still be cut in several loops, or near a vertex.
+            Err(DivisionError::NonSimpleCut { .. } | DivisionError::NearVertex { .. }) => {
+                assert_eq!(id_dump(&m), id_dump(&base));
+            }
+            Err(e) => panic!("{c}: {e}"),
+        }
+    }
+    eprintln!("{split} surface cells split into a surface and a bulk cell");
+    assert!(
+        split >= 20,
+        "only {split} of the fixture's 45 surface cells"
     );
 }
 

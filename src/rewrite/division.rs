@@ -14,9 +14,12 @@
 //!   edges, and walking from cut edge to cut face to cut edge across the cell's
 //!   surface must visit every cut edge in a single cycle `k_0 f_0 k_1 f_1 …
 //!   k_{m−1} f_{m−1}` (`f_i` holds `k_i` and `k_{i+1}`);
-//! * the cell is a surface cell and its exterior face is not cut (then one
-//!   daughter would lose the exterior; the published plane contains the radial
-//!   axis, so this normally cannot happen).
+//!
+//! A surface cell's exterior face need not be cut: a plane that misses it
+//! leaves it whole on one side, so one daughter is a surface cell and the
+//! other a bulk cell (the original code's rule: its `division_geometry`
+//! checks only the loop). On a folded surface the radial axis in the plane
+//! often leaves the cell through a side face, so this is common there.
 //!
 //! On a closed genus-0 cell one simple loop splits the surface into two discs
 //! (Jordan), one holding the vertices above and the other those below, so each
@@ -53,8 +56,10 @@
 //! removed new elements join the free lists; the next additions reuse them in
 //! the original order). The checks: the two daughters' volumes are positive
 //! and add up, within `1e-12` relative, to the volume enclosed by the parent's
-//! split surface; a surface parent gives two daughters with exactly one
-//! exterior face each, a bulk parent two bulk daughters; and a local
+//! split surface; a surface parent whose exterior face was cut gives two
+//! daughters with exactly one exterior face each, one whose exterior face
+//! was not cut one surface and one bulk daughter, a bulk parent two bulk
+//! daughters; and a local
 //! validation of every element the rewrite touched (the daughters, the
 //! neighbours across the cut faces, their faces, edges and vertices) against
 //! the invariants of [`crate::mesh::validate`]. Builds with debug assertions
@@ -186,15 +191,6 @@ pub enum DivisionError {
         /// How the cut fails to be one simple loop.
         why: String,
     },
-    /// A surface cell whose exterior face the plane misses: one daughter
-    /// would lose the exterior.
-    #[error("{cell} cannot divide: the plane does not cut its exterior {face}")]
-    ExteriorFaceNotCut {
-        /// The cell.
-        cell: CellId,
-        /// Its exterior face.
-        face: FaceId,
-    },
     /// The divided neighbourhood failed the local validity check, and the
     /// division was undone.
     #[error("{cell} division undone: {why}")]
@@ -232,7 +228,6 @@ impl DivisionError {
             DivisionError::NearVertex { .. }
                 | DivisionError::PlaneMissesCell { .. }
                 | DivisionError::NonSimpleCut { .. }
-                | DivisionError::ExteriorFaceNotCut { .. }
                 | DivisionError::CheckFailed { .. }
         )
     }
@@ -249,6 +244,9 @@ struct Cut {
     parent_volume: f64,
     /// Whether the parent owns an exterior face.
     surface: bool,
+    /// Whether its exterior face is among the cut faces (then each daughter
+    /// gets a half; else the daughter on its side gets it whole).
+    exterior_cut: bool,
 }
 
 impl Cut {
@@ -355,6 +353,7 @@ fn plan(
         faces: Vec::new(),
         parent_volume: cell_volume(mesh, cell),
         surface: mesh.is_surface_cell(cell),
+        exterior_cut: false,
     };
     let non_simple = |why: String| DivisionError::NonSimpleCut { cell, why };
     let is_cut = |e: EdgeId| -> Result<bool, DivisionError> {
@@ -425,12 +424,7 @@ fn plan(
             cut.edges.len()
         )));
     }
-    if let Some(face) = mesh
-        .exterior_faces_of(cell)
-        .find(|f| !cut.faces.contains(f))
-    {
-        return Err(DivisionError::ExteriorFaceNotCut { cell, face });
-    }
+    cut.exterior_cut = mesh.exterior_faces_of(cell).any(|f| cut.faces.contains(&f));
     Ok(cut)
 }
 
@@ -652,14 +646,19 @@ fn post_check(mesh: &Mesh, cut: &Cut, d: &Division) -> Result<(), String> {
             "daughter volumes {va:.15e} + {vb:.15e} differ from the enclosed {vs:.15e}"
         ));
     }
-    let expect = usize::from(cut.surface);
-    for c in [d.parent, d.daughter] {
-        let k = mesh.exterior_faces_of(c).count();
-        if k != expect {
-            return Err(format!(
-                "daughter {c} has {k} exterior faces ({expect} expected)"
-            ));
-        }
+    // Exterior faces of (parent, daughter): one each when the exterior face
+    // was cut, one in all when it went whole to one side, none in the bulk.
+    let k = [d.parent, d.daughter].map(|c| mesh.exterior_faces_of(c).count());
+    let ok = match (cut.surface, cut.exterior_cut) {
+        (true, true) => k == [1, 1],
+        (true, false) => k == [1, 0] || k == [0, 1],
+        (false, _) => k == [0, 0],
+    };
+    if !ok {
+        return Err(format!(
+            "daughters {} and {} have {} and {} exterior faces (parent surface: {}, its exterior face cut: {})",
+            d.parent, d.daughter, k[0], k[1], cut.surface, cut.exterior_cut
+        ));
     }
     check_local(mesh, d)?;
     if cfg!(debug_assertions) {
