@@ -17,6 +17,18 @@ for s in gamma1 gamma_half gamma2 uniform sigma; do
   "$bin" collect "$out/$s" --quiet
   mkdir -p "$res/$s"
   cp "$out/$s/collected.csv" "$out/$s/runs.csv" "$out/$s/sides.csv" "$res/$s/"
+  # The record of every finished or failed run (what collect reads, and what
+  # lets run.sh resume from a fresh OUT): its config.toml and summary.json or
+  # failed.txt, and the set's sweep.json.
+  mkdir -p "$res/runs/$s"
+  cp "$out/$s/sweep.json" "$res/runs/$s/"
+  for f in "$out/$s"/*/rep*/summary.json "$out/$s"/*/rep*/failed.txt; do
+    [ -f "$f" ] || continue
+    if [ "$(basename "$f")" = summary.json ] && ! grep -q '"status": "finished"' "$f"; then continue; fi
+    d="$(dirname "$f")"; r="$res/runs/$s/${d#"$out/$s/"}"
+    mkdir -p "$r"
+    cp "$f" "$d/config.toml" "$r/"
+  done
 done
 # One replica per regime (the picture is there once replica 0 has finished).
 mkdir -p "$res/pictures"

@@ -7,11 +7,20 @@
 #   validation/paper/run.sh OUT [JOBS]      # OUT: the sweeps' folders, e.g. /scratch/paper
 #
 # Then `spheroid collect OUT/SET` for each set (validation/paper/collect.sh).
+#
+# The runs finished before, as validation/results/paper/runs/ records them
+# (each run's config.toml and summary.json, each set's sweep.json), are
+# copied into OUT first, so a fresh OUT resumes where the records stop.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 out="${1:?usage: validation/paper/run.sh OUT [JOBS]}"
 jobs="${2:-2}"
 bin="${SPHEROID:-target/release/spheroid}"
+records=validation/results/paper/runs
+if [ -d "$records" ]; then
+  mkdir -p "$out"
+  cp -rn "$records/." "$out/"
+fi
 sets=(gamma1 gamma_half gamma2 uniform sigma)
 for rep in 0 1 2 3 4 5 6 7; do
   for s in "${sets[@]}"; do
