@@ -599,6 +599,7 @@ impl RunState {
             "h_to_i": c.h_to_i,
             "rejected_transitions": c.rejected_transitions,
             "step_retries": c.step_retries,
+            "integrator": self.sim.integrator_summary(),
             "seed": self.config.seed,
             "wall_seconds": self.wall_seconds,
             "cpu_seconds": self.cpu_seconds,

@@ -553,6 +553,29 @@ impl Simulation {
             .map_or(&[], |st| st.reversed())
     }
 
+    /// The integrator's part of a run's `summary.json`: its kind, and the
+    /// semi-implicit step's counters over the whole run (zero for explicit
+    /// Euler): accepted steps, trial steps rejected (by the error estimate,
+    /// for a failure, or retried after a failed factorization), CG
+    /// iterations and factorizations of `S`.
+    pub fn integrator_summary(&self) -> serde_json::Value {
+        let c = self
+            .controller
+            .as_ref()
+            .map(|c| c.counts)
+            .unwrap_or_default();
+        serde_json::json!({
+            "kind": if self.controller.is_some() { "implicit" } else { "explicit" },
+            "semi_implicit_steps": c.steps,
+            "rejected": c.rejected_error + c.rejected_failure + self.counters.step_retries,
+            "rejected_error": c.rejected_error,
+            "rejected_failure": c.rejected_failure,
+            "cg_iterations": c.cg_iterations,
+            "factorizations": c.factorizations,
+            "analyses": c.analyses,
+        })
+    }
+
     /// The step the error controller will try next (`None` before the first).
     pub fn next_dt(&self) -> Option<f64> {
         self.controller.as_ref().map(|c| c.dt)

@@ -1,19 +1,30 @@
 //! `spheroid ensemble` end to end: 2 replicas × 2 methods of a generated
 //! ~60-cell aggregate grown by a few cells (about 1 τ), then the same command
-//! with one more method (only its runs run; the finished ones are skipped).
+//! with one more method (only its runs run; the finished ones are skipped);
+//! a deliberately coarse reference reported as not converged against its
+//! half step.
 
 use std::path::Path;
 use std::process::{Command, Output};
 
 const BIN: &str = env!("CARGO_BIN_EXE_spheroid");
 
+/// The ensemble of the first test: explicit Euler at 1e-3 the reference,
+/// not checked against its half step.
 fn ensemble(out: &Path, methods: &str, extra: &[&str]) -> Output {
+    let mut e = vec!["--reference", "explicit:1e-3", "--no-reference-check"];
+    e.extend_from_slice(extra);
+    ensemble_with(out, methods, 2, &e)
+}
+
+fn ensemble_with(out: &Path, methods: &str, replicas: u32, extra: &[&str]) -> Output {
+    let replicas = replicas.to_string();
     let mut args = vec![
         "ensemble",
         "--out",
         out.to_str().unwrap(),
         "--replicas",
-        "2",
+        &replicas,
         "--methods",
         methods,
         "--jobs",
@@ -82,6 +93,7 @@ fn ensemble_writes_the_comparison_and_resumes() {
     let summary: serde_json::Value =
         serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
     assert_eq!(summary["reference"], "explicit:1e-3");
+    assert!(summary["reference_half_step"].is_null());
     let methods = summary["methods"].as_array().unwrap();
     assert_eq!(methods.len(), 2);
     for m in methods {
@@ -97,8 +109,15 @@ fn ensemble_writes_the_comparison_and_resumes() {
             .sum::<f64>();
         assert!(f > 0.0 && f <= 1.0 + 1e-12);
     }
-    // The reference equals itself.
-    assert_eq!(methods[0]["pass"], true);
+    // The reference equals itself; the integrator's counters are read.
+    assert_eq!(methods[0]["verdict"], "equal");
+    let steps = methods[0]["counters"]["steps"].as_f64().unwrap();
+    let mean_dt = methods[0]["counters"]["mean_dt"].as_f64().unwrap();
+    assert!(
+        steps > 100.0 && (mean_dt - 1e-3).abs() < 1e-9,
+        "{steps} {mean_dt}"
+    );
+    assert_eq!(methods[0]["counters"]["rejected"], 0.0);
     let csv = read(&out.join("ensemble.csv"));
     assert_eq!(csv.lines().count(), 3);
     assert!(csv
@@ -107,7 +126,7 @@ fn ensemble_writes_the_comparison_and_resumes() {
         .unwrap()
         .starts_with("explicit:1e-3,explicit,0.001,2,2,0,0,"));
     let md = read(&out.join("ensemble.md"));
-    assert!(md.contains("| statistic | explicit:1e-3 | explicit:2e-3 |"));
+    assert!(md.contains("| statistic | reference converged | explicit:1e-3 | explicit:2e-3 |"));
     assert!(read(&out.join("ensemble.svg")).contains("<svg"));
 
     // Again with one more method: the finished runs are skipped (their
@@ -162,6 +181,53 @@ fn ensemble_writes_the_comparison_and_resumes() {
     assert!(stderr(&o).contains("config.toml"), "{}", stderr(&o));
 }
 
+/// Explicit Euler at 2e-3 samples the rearrangement rule too coarsely: its
+/// rates differ from those at 1e-3, its half step, by about 4 combined
+/// standard errors (σ = 0.2, 4 replicas, 2 τ). As the reference it is
+/// reported as not converged in them, and no method is called equal or not
+/// on them.
+#[test]
+fn a_coarse_reference_is_reported_as_not_converged() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("coarse");
+    let o = ensemble_with(
+        &out,
+        "explicit:2e-3",
+        4,
+        &[
+            "--reference",
+            "explicit:2e-3",
+            "--set",
+            "activity.sigma=0.2",
+            "--set",
+            "run.target_cells=100000",
+            "--set",
+            "run.t_max=2",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("explicit-1e-3/rep03/summary.json").is_file());
+    let s: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
+    assert_eq!(s["reference"], "explicit:2e-3");
+    assert_eq!(s["reference_half_step"], "explicit:1e-3");
+    for rate in ["i_to_h_rate", "h_to_i_rate"] {
+        assert_eq!(s["reference_converged"][rate], false, "{rate}");
+        let z = s["methods"][1]["stats"][rate]["z"].as_f64().unwrap();
+        assert!(z > 2.0, "{rate}: z = {z}");
+        for m in s["methods"].as_array().unwrap() {
+            assert_eq!(m["stats"][rate]["verdict"], "unconverged", "{rate}");
+            assert_eq!(m["rates_verdict"], "unconverged");
+        }
+    }
+    // No run reaches the target: the time to it is undefined, not a
+    // difference.
+    assert_eq!(s["methods"][1]["stats"]["t_target"]["verdict"], "undefined");
+    assert_eq!(s["cheapest_equal"]["rates"]["any"], serde_json::Value::Null);
+    let md = read(&out.join("ensemble.md"));
+    assert!(md.contains("| I→H per cell per τ | **no** |"), "{md}");
+    assert!(md.contains("explicit:1e-3, by more than 2 combined standard errors"));
+}
+
 #[test]
 fn bad_methods_are_input_errors() {
     let tmp = tempfile::tempdir().unwrap();
@@ -175,4 +241,13 @@ fn bad_methods_are_input_errors() {
         assert_eq!(o.status.code(), Some(2), "{methods}: {}", stderr(&o));
         assert!(stderr(&o).contains(word), "{methods}: {}", stderr(&o));
     }
+    // A reference without a step of its own has no half step.
+    let o = ensemble_with(
+        &tmp.path().join("y"),
+        "explicit:1e-3",
+        2,
+        &["--reference", "implicit:auto"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--reference"), "{}", stderr(&o));
 }

@@ -15,7 +15,7 @@
 
 use super::{study, Failure};
 use anyhow::{anyhow, Context};
-use spheroid::experiments::ensemble::{compare, runs_csv, Method, RunStats, CPU_FILE};
+use spheroid::experiments::ensemble::{compare, runs_csv, Method, RunStats, CPU_FILE, REFERENCE};
 use spheroid::io::config::{Config, InitialMesh};
 use spheroid::study::{derive_seed, Manifest, Sweep, MANIFEST};
 use std::collections::BTreeMap;
@@ -32,9 +32,15 @@ pub struct EnsembleArgs {
     /// Override a base configuration key (repeatable), e.g. --set run.target_cells=1000 --set mesh.initial=start.vt3d.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Comma-separated methods KIND:DT[:KEY=VALUE…] (DT a number or auto); explicit:1e-3, the reference, is added first if absent.
+    /// Comma-separated methods KIND:DT[:KEY=VALUE…] (DT a number or auto), compared with the reference (which need not be listed).
     #[arg(long, default_value = "explicit:1e-3,explicit:2e-3,explicit:3e-3")]
     pub methods: String,
+    /// The reference method KIND:DT[:KEY=VALUE…]; it is run first, and also at half its step (its convergence check).
+    #[arg(long, value_name = "KIND:DT", default_value = REFERENCE)]
+    pub reference: String,
+    /// Do not run the reference at half its step: no statistic is checked for the reference's convergence.
+    #[arg(long)]
+    pub no_reference_check: bool,
     /// Replicas per method.
     #[arg(long, default_value_t = 8)]
     pub replicas: u32,
@@ -66,8 +72,19 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
             a.replicas
         )));
     }
-    let methods =
-        Method::parse_list(&a.methods).map_err(|e| Failure::input(anyhow!("--methods: {e}")))?;
+    let reference =
+        Method::parse(&a.reference).map_err(|e| Failure::input(anyhow!("--reference: {e}")))?;
+    let mut leading = vec![reference.clone()];
+    if !a.no_reference_check {
+        leading.push(reference.half_step().map_err(|e| {
+            Failure::input(anyhow!(
+                "--reference: {e} (give a number, or --no-reference-check)"
+            ))
+        })?);
+    }
+    let check = (leading.len() == 2).then_some(1);
+    let methods = Method::parse_list(&a.methods, &leading)
+        .map_err(|e| Failure::input(anyhow!("--methods: {e}")))?;
     let base = Config::load(a.config.as_deref(), &a.set)?;
     std::fs::create_dir_all(&out)
         .with_context(|| format!("{}: cannot create the folder", out.display()))
@@ -112,9 +129,9 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
                 .collect()
         })
         .collect();
-    let c = compare(&methods, &per_method, target);
+    let c = compare(&methods, &per_method, target, check);
     let title = format!(
-        "{} replicas, start {}, to {} cells, σ = {}",
+        "{} replicas, start {}, to {} cells{}, σ = {}, κ_V = {}",
         a.replicas,
         match &base.mesh.initial {
             InitialMesh::Generate => format!("generated ({} cells)", base.mesh.cells),
@@ -124,7 +141,12 @@ pub fn run(a: EnsembleArgs) -> Result<(), Failure> {
                 .unwrap_or_default(),
         },
         target,
-        base.activity.sigma
+        base.run
+            .t_max
+            .map(|t| format!(" or t = {t}"))
+            .unwrap_or_default(),
+        base.activity.sigma,
+        base.mechanics.kappa_v
     );
     let files = [
         ("ensemble.csv", c.to_csv()),

@@ -8,8 +8,16 @@
 //!
 //! **Methods.** A method string is `KIND:DT[:KEY=VALUE…]`: it sets
 //! `integrator.kind = KIND` and, unless `DT` is `auto`, `integrator.dt = DT`,
-//! then the extra `KEY=VALUE` overrides ([`Method::parse`]). The reference
-//! is explicit Euler at `dt = 1e-3` ([`REFERENCE`]).
+//! then the extra `KEY=VALUE` overrides ([`Method::parse`]).
+//!
+//! **The reference and its convergence.** Every method is judged against one
+//! reference method (`--reference`, default [`REFERENCE`], explicit Euler at
+//! `dt = 5e-4`). A reference is only as good as its own convergence, so the
+//! reference is also run at half its step with the same replica count (its
+//! *half step*, [`Method::half_step`]): a statistic whose reference differs
+//! from its half step by more than 2 combined standard errors is **not
+//! converged**, and no method is called equal or not on it (verdict
+//! [`Verdict::Unconverged`]).
 //!
 //! **Per run** ([`RunStats::read`], from `summary.json`, `timeseries.csv`
 //! and the ensemble's `cpu_seconds.txt`), with `t0` the first time-series
@@ -17,26 +25,35 @@
 //! `[t0, t_end]` by the trapezoidal rule on the time-series rows (every
 //! `run.output_every` and the final state):
 //!
-//! | statistic | definition |
-//! |---|---|
-//! | `v`, `S` | final reduced volume and reduced perimeter of the central section |
-//! | `t_target` | `T` if the run ended with at least `run.target_cells` cells, else missing |
-//! | `i_to_h_rate`, `h_to_i_rate` | I→H (H→I) transitions per cell per τ: the run's count `/ C` |
-//! | `division_rate` | divisions per τ: the count `/ T` |
-//! | `mean_sides` | mean side number of the exterior faces, `Σ n f(n)` |
-//! | `f5`, `f6`, `f7` | fraction of exterior faces with 5, 6, 7 sides |
+//! | statistic | group | definition |
+//! |---|---|---|
+//! | `v`, `S` | shape | final reduced volume and reduced perimeter of the central section |
+//! | `t_target` | shape | `T` if the run ended with at least `run.target_cells` cells, else missing |
+//! | `i_to_h_rate`, `h_to_i_rate` | rates | I→H (H→I) transitions per cell per τ: the run's count `/ C` |
+//! | `division_rate` | shape | divisions per τ: the count `/ T` |
+//! | `mean_sides` | shape | mean side number of the exterior faces, `Σ n f(n)` |
+//! | `f5`, `f6`, `f7` | shape | fraction of exterior faces with 5, 6, 7 sides |
 //!
-//! and its CPU seconds (user + system of the worker processes that ran it;
+//! its CPU seconds (user + system of the worker processes that ran it;
 //! a session killed before its end is not counted, the work it redoes after
-//! resuming from the checkpoint is).
+//! resuming from the checkpoint is), and the integrator's counters
+//! ([`RunCounters`]: steps, mean step, rejected trial steps, CG iterations,
+//! factorizations; from `summary.json`'s `integrator`).
 //!
 //! **Per method**: over its finished replicas, the mean and the standard
 //! error `se = s / √n` (`s` with denominator `n − 1`; missing when `n < 2`).
-//! **Equal** to the reference, statistic by statistic: `|m − m_ref| ≤ 2
-//! √(se² + se_ref²)` ([`equal`]). A method passes overall when every statistic
-//! is equal, at least two replicas finished and none failed (a failed
-//! replica is an unstable method). CPU ratios: the method's mean CPU over the
-//! reference's, and over that of the fastest explicit method that passes.
+//! Statistic by statistic ([`Verdict`]): *equal* when `|m − m_ref| ≤ 2
+//! √(se² + se_ref²)` ([`equal`]) and the reference is converged in it;
+//! *differs* when not equal and the reference is converged; *unconverged*
+//! when the reference is not; *undefined* when neither the method nor the
+//! reference has it (the time to target of runs that stop at `run.t_max`).
+//! A method is equal on a group of statistics (all of them, the shape group,
+//! the rates group) when every defined statistic of it is equal, at least two
+//! replicas finished and none failed (a failed replica is an unstable
+//! method). CPU ratios: the method's mean CPU over the reference's, over
+//! that of the fastest explicit method equal on every statistic, and over
+//! that of the explicit method with the largest stable step (every replica
+//! finished).
 
 use crate::analysis::plots::{LinePlot, Series};
 use serde_json::{json, Value};
@@ -44,21 +61,41 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The reference method: explicit Euler at dt = 1e-3.
-pub const REFERENCE: &str = "explicit:1e-3";
+/// The default reference method: explicit Euler at dt = 5e-4 (the largest
+/// step at which the published model's rearrangement rates are converged).
+pub const REFERENCE: &str = "explicit:5e-4";
 
-/// The compared statistics, in table order: (name, description).
-pub const STATS: [(&str, &str); 10] = [
-    ("v", "final v"),
-    ("S", "final S"),
-    ("t_target", "time to target cells [τ]"),
-    ("i_to_h_rate", "I→H per cell per τ"),
-    ("h_to_i_rate", "H→I per cell per τ"),
-    ("division_rate", "divisions per τ"),
-    ("mean_sides", "surface mean side number"),
-    ("f5", "surface fraction of 5-gons"),
-    ("f6", "surface fraction of 6-gons"),
-    ("f7", "surface fraction of 7-gons"),
+/// The two questions a comparison answers: the tissue's shape and growth,
+/// and its rearrangement rates (the statistic the step size moves most).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Group {
+    Shape,
+    Rates,
+}
+
+impl Group {
+    pub const ALL: [Group; 2] = [Group::Shape, Group::Rates];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Group::Shape => "shape",
+            Group::Rates => "rates",
+        }
+    }
+}
+
+/// The compared statistics, in table order: (name, description, group).
+pub const STATS: [(&str, &str, Group); 10] = [
+    ("v", "final v", Group::Shape),
+    ("S", "final S", Group::Shape),
+    ("t_target", "time to target cells [τ]", Group::Shape),
+    ("i_to_h_rate", "I→H per cell per τ", Group::Rates),
+    ("h_to_i_rate", "H→I per cell per τ", Group::Rates),
+    ("division_rate", "divisions per τ", Group::Shape),
+    ("mean_sides", "surface mean side number", Group::Shape),
+    ("f5", "surface fraction of 5-gons", Group::Shape),
+    ("f6", "surface fraction of 6-gons", Group::Shape),
+    ("f7", "surface fraction of 7-gons", Group::Shape),
 ];
 
 /// The plot's deviations are clipped to ±this many combined standard errors.
@@ -76,7 +113,10 @@ pub struct Method {
     pub kind: String,
     /// `integrator.dt`, or `None` for `auto` (the configuration's own).
     pub dt: Option<f64>,
-    /// The run-configuration overrides this method applies (`KEY=VALUE`).
+    /// The extra `KEY=VALUE` settings after the step.
+    pub extra: Vec<String>,
+    /// The run-configuration overrides this method applies (`KEY=VALUE`):
+    /// the kind, the step and the extra settings.
     pub overrides: Vec<String>,
 }
 
@@ -107,44 +147,68 @@ impl Method {
                 }
             }
         };
+        let mut extra = Vec::new();
+        for e in parts {
+            if !e.contains('=') {
+                return Err(format!(
+                    "method '{s}': '{e}' is not KEY=VALUE (extra settings follow the time step, separated by ':')"
+                ));
+            }
+            extra.push(e.trim().to_string());
+        }
+        Ok(Method::new(s.to_string(), kind, dt, extra))
+    }
+
+    fn new(label: String, kind: &str, dt: Option<f64>, extra: Vec<String>) -> Method {
         let mut overrides = vec![format!("integrator.kind={kind}")];
         if let Some(x) = dt {
             overrides.push(format!("integrator.dt={x:e}"));
         }
-        for extra in parts {
-            if !extra.contains('=') {
-                return Err(format!(
-                    "method '{s}': '{extra}' is not KEY=VALUE (extra settings follow the time step, separated by ':')"
-                ));
-            }
-            overrides.push(extra.trim().to_string());
-        }
-        Ok(Method {
-            label: s.to_string(),
+        overrides.extend(extra.iter().cloned());
+        Method {
+            label,
             kind: kind.to_string(),
             dt,
+            extra,
             overrides,
-        })
+        }
     }
 
-    /// Parse a comma-separated list; the reference is put first (added if
-    /// absent); a method given twice is an error.
-    pub fn parse_list(s: &str) -> Result<Vec<Method>, String> {
-        let mut out: Vec<Method> = Vec::new();
+    /// The same method at half the step (the reference's convergence
+    /// check): `explicit:5e-4` → `explicit:2.5e-4`. An error for a method
+    /// without a step of its own (`auto`).
+    pub fn half_step(&self) -> Result<Method, String> {
+        let Some(dt) = self.dt else {
+            return Err(format!(
+                "method '{}' has no time step of its own to halve",
+                self.label
+            ));
+        };
+        let h = dt / 2.0;
+        let mut label = format!("{}:{h:e}", self.kind);
+        for e in &self.extra {
+            label.push(':');
+            label.push_str(e);
+        }
+        Ok(Method::new(label, &self.kind, Some(h), self.extra.clone()))
+    }
+
+    /// The methods of a comma-separated list after the `leading` ones (the
+    /// reference and its half step, in that order). A listed method equal to
+    /// a leading one (the same overrides) is that one; a method listed twice
+    /// is an error.
+    pub fn parse_list(s: &str, leading: &[Method]) -> Result<Vec<Method>, String> {
+        let mut out: Vec<Method> = leading.to_vec();
+        let mut listed: Vec<Method> = Vec::new();
         for item in s.split(',').filter(|x| !x.trim().is_empty()) {
             let m = Method::parse(item)?;
-            if out.iter().any(|o| o.overrides == m.overrides) {
+            if listed.iter().any(|o| o.overrides == m.overrides) {
                 return Err(format!("method '{}' is given twice", m.label));
             }
-            out.push(m);
-        }
-        let reference = Method::parse(REFERENCE).expect("the reference parses");
-        match out.iter().position(|m| m.overrides == reference.overrides) {
-            Some(i) => {
-                let r = out.remove(i);
-                out.insert(0, r);
+            listed.push(m.clone());
+            if !out.iter().any(|o| o.overrides == m.overrides) {
+                out.push(m);
             }
-            None => out.insert(0, reference),
         }
         Ok(out)
     }
@@ -281,13 +345,80 @@ pub enum ReplicaStatus {
     Pending,
 }
 
-/// One replica's status, statistics and CPU seconds.
+/// The integrator's counters of one run (NaN where the run's summary does
+/// not have them).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RunCounters {
+    /// Accepted steps.
+    pub steps: f64,
+    /// The run's duration over its steps.
+    pub mean_dt: f64,
+    /// Trial steps rejected (by the error estimate or for a failure) or
+    /// retried.
+    pub rejected: f64,
+    /// CG iterations (on `S`, for the semi-implicit step).
+    pub cg_iterations: f64,
+    /// Numeric Cholesky factorizations of `S`.
+    pub factorizations: f64,
+}
+
+impl RunCounters {
+    /// The counters' names, in [`RunCounters::values`] order.
+    pub const NAMES: [&'static str; 5] = [
+        "steps",
+        "mean_dt",
+        "rejected",
+        "cg_iterations",
+        "factorizations",
+    ];
+
+    pub const MISSING: RunCounters = RunCounters {
+        steps: f64::NAN,
+        mean_dt: f64::NAN,
+        rejected: f64::NAN,
+        cg_iterations: f64::NAN,
+        factorizations: f64::NAN,
+    };
+
+    pub fn values(&self) -> [f64; 5] {
+        [
+            self.steps,
+            self.mean_dt,
+            self.rejected,
+            self.cg_iterations,
+            self.factorizations,
+        ]
+    }
+
+    /// From a run's `summary.json` (its `steps` and `t`, and the
+    /// `integrator` object of [`crate::sim::Simulation::integrator_summary`])
+    /// and the time of its first time-series row.
+    pub fn of_summary(s: &Value, t0: f64) -> RunCounters {
+        let steps = num(&s["steps"]);
+        let duration = num(&s["t"]) - t0;
+        let i = &s["integrator"];
+        RunCounters {
+            steps,
+            mean_dt: if steps > 0.0 {
+                duration / steps
+            } else {
+                f64::NAN
+            },
+            rejected: num(&i["rejected"]),
+            cg_iterations: num(&i["cg_iterations"]),
+            factorizations: num(&i["factorizations"]),
+        }
+    }
+}
+
+/// One replica's status, statistics, CPU seconds and counters.
 #[derive(Clone, Debug)]
 pub struct RunStats {
     pub status: ReplicaStatus,
     pub stats: [f64; STATS.len()],
     /// Sum of the recorded worker sessions (NaN if none was recorded).
     pub cpu_seconds: f64,
+    pub counters: RunCounters,
 }
 
 fn num(v: &Value) -> f64 {
@@ -307,22 +438,18 @@ impl RunStats {
             crate::study::RunStatus::Failed(s) => ReplicaStatus::Failed(s),
             crate::study::RunStatus::Pending => ReplicaStatus::Pending,
         };
+        let unread = |status| RunStats {
+            status,
+            stats: nan,
+            cpu_seconds,
+            counters: RunCounters::MISSING,
+        };
         let (ReplicaStatus::Finished, Some(s)) = (&status, r.summary) else {
-            return RunStats {
-                status,
-                stats: nan,
-                cpu_seconds,
-            };
+            return unread(status);
         };
         let ts = match crate::analysis::plots::read_timeseries(&folder.join("timeseries.csv")) {
             Ok(ts) => ts,
-            Err(e) => {
-                return RunStats {
-                    status: ReplicaStatus::Failed(format!("finished, but {e}")),
-                    stats: nan,
-                    cpu_seconds,
-                }
-            }
+            Err(e) => return unread(ReplicaStatus::Failed(format!("finished, but {e}"))),
         };
         let (t, cells) = (
             ts.column("t").unwrap_or_default(),
@@ -349,6 +476,7 @@ impl RunStats {
             status,
             stats: run_statistics(&fin, &t, &cells, target_cells),
             cpu_seconds,
+            counters: RunCounters::of_summary(&s, t.first().copied().unwrap_or(0.0)),
         }
     }
 }
@@ -371,10 +499,13 @@ pub fn read_cpu(folder: &Path) -> f64 {
 }
 
 /// `runs.csv`: one row per replica (`runs[i][r]` = replica `r` of
-/// `methods[i]`): its status, CPU seconds and statistics.
+/// `methods[i]`): its status, CPU seconds, counters and statistics.
 pub fn runs_csv(methods: &[Method], runs: &[Vec<RunStats>]) -> String {
     let mut s = String::from("method,replica,status,cpu_seconds");
-    for (name, _) in STATS {
+    for name in RunCounters::NAMES {
+        let _ = write!(s, ",{name}");
+    }
+    for (name, _, _) in STATS {
         let _ = write!(s, ",{name}");
     }
     s.push('\n');
@@ -391,7 +522,7 @@ pub fn runs_csv(methods: &[Method], runs: &[Vec<RunStats>]) -> String {
                 m.label.replace(',', ";"),
                 csv_num(x.cpu_seconds)
             );
-            for v in x.stats {
+            for v in x.counters.values().into_iter().chain(x.stats) {
                 let _ = write!(s, ",{}", csv_num(v));
             }
             s.push('\n');
@@ -416,6 +547,82 @@ impl Estimate {
     }
 }
 
+/// A method's verdict on one statistic, or on a group of them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Within 2 combined standard errors of a converged reference.
+    Equal,
+    /// Farther than that from a converged reference (on a group: some
+    /// statistic differs, or a replica failed).
+    Differs,
+    /// The reference is not converged in this statistic (it differs from its
+    /// half step): neither equal nor not.
+    Unconverged,
+    /// Neither the method nor the reference has the statistic (e.g. the time
+    /// to target of runs that end at `run.t_max`); on a group: fewer than two
+    /// replicas finished.
+    Undefined,
+}
+
+impl Verdict {
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Equal => "equal",
+            Verdict::Differs => "differs",
+            Verdict::Unconverged => "unconverged",
+            Verdict::Undefined => "undefined",
+        }
+    }
+
+    /// The tables' mark: ✓, ✗, `?` (reference not converged), `n/a`.
+    pub fn mark(self) -> &'static str {
+        match self {
+            Verdict::Equal => "✓",
+            Verdict::Differs => "✗",
+            Verdict::Unconverged => "?",
+            Verdict::Undefined => "n/a",
+        }
+    }
+
+    /// The verdict on one statistic: the method's estimate `a` against the
+    /// reference's `b`, with the reference's convergence (`None`: not
+    /// checked, taken as converged).
+    pub fn of(a: Estimate, b: Estimate, converged: Option<bool>) -> Verdict {
+        if a.n == 0 && b.n == 0 {
+            return Verdict::Undefined;
+        }
+        if converged == Some(false) {
+            return Verdict::Unconverged;
+        }
+        if equal(a.mean, a.se, b.mean, b.se) {
+            Verdict::Equal
+        } else {
+            Verdict::Differs
+        }
+    }
+
+    /// The verdict on a group from its statistics' verdicts and the
+    /// replicas: differs if a replica failed or a statistic differs; else
+    /// unconverged if a statistic is; else equal with at least two finished
+    /// replicas and a defined statistic.
+    pub fn of_group(
+        verdicts: impl Iterator<Item = Verdict>,
+        finished: usize,
+        failed: usize,
+    ) -> Verdict {
+        let vs: Vec<Verdict> = verdicts.collect();
+        if failed > 0 || vs.contains(&Verdict::Differs) {
+            Verdict::Differs
+        } else if vs.contains(&Verdict::Unconverged) {
+            Verdict::Unconverged
+        } else if finished >= 2 && vs.contains(&Verdict::Equal) {
+            Verdict::Equal
+        } else {
+            Verdict::Undefined
+        }
+    }
+}
+
 /// One method's aggregate and its comparison with the reference.
 #[derive(Clone, Debug)]
 pub struct MethodResult {
@@ -425,17 +632,45 @@ pub struct MethodResult {
     pub failed: usize,
     pub pending: usize,
     pub cpu: Estimate,
+    /// The counters' means over the finished replicas ([`RunCounters`] order).
+    pub counters: [f64; 5],
     pub stats: Vec<Estimate>,
     /// Per statistic: `(m − m_ref) / √(se² + se_ref²)` (NaN if undefined).
     pub z: Vec<f64>,
-    /// Per statistic: [`equal`] to the reference.
-    pub pass: Vec<bool>,
-    /// Every statistic equal, ≥ 2 replicas finished, none failed.
-    pub pass_all: bool,
+    /// Per statistic: the verdict against the reference.
+    pub verdict: Vec<Verdict>,
+    /// Per group ([`Group::ALL`] order): the verdict on its statistics.
+    pub group_verdict: [Verdict; 2],
+    /// The verdict on every statistic.
+    pub overall: Verdict,
     /// Mean CPU over the reference's.
     pub cpu_ratio_ref: f64,
-    /// Mean CPU over that of the fastest explicit method that passes.
+    /// Mean CPU over that of the fastest explicit method equal on every
+    /// statistic.
     pub cpu_ratio_fastest: f64,
+    /// Mean CPU over that of the explicit method with the largest stable step.
+    pub cpu_ratio_stable: f64,
+}
+
+impl MethodResult {
+    /// Equal on every statistic.
+    pub fn pass_all(&self) -> bool {
+        self.overall == Verdict::Equal
+    }
+
+    /// The verdict on `g`.
+    pub fn on(&self, g: Group) -> Verdict {
+        self.group_verdict[Group::ALL.iter().position(|&x| x == g).unwrap_or(0)]
+    }
+}
+
+/// The cheapest methods equal to the reference on one group of statistics.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Cheapest {
+    /// Index of the cheapest method of any kind, explicit, and semi-implicit.
+    pub any: Option<usize>,
+    pub explicit: Option<usize>,
+    pub implicit: Option<usize>,
 }
 
 /// The whole comparison; `methods[0]` is the reference.
@@ -443,13 +678,28 @@ pub struct MethodResult {
 pub struct Comparison {
     pub target_cells: usize,
     pub methods: Vec<MethodResult>,
-    /// Index of the fastest explicit method that passes (the reference at least, if it finished).
+    /// Index of the reference's half step, if it was run.
+    pub check: Option<usize>,
+    /// Per statistic: whether the reference is equal to its half step
+    /// (`None` without a half step).
+    pub converged: Vec<Option<bool>>,
+    /// Index of the fastest explicit method equal on every statistic.
     pub fastest_explicit: Option<usize>,
+    /// Index of the explicit method with the largest step whose replicas all
+    /// finished (none failed or pending).
+    pub stable_explicit: Option<usize>,
+    /// Per group ([`Group::ALL`] order).
+    pub cheapest: [Cheapest; 2],
 }
 
 /// Compare the methods (`runs[i]` = the replicas of `methods[i]`; the first
-/// method is the reference).
-pub fn compare(methods: &[Method], runs: &[Vec<RunStats>], target_cells: usize) -> Comparison {
+/// method is the reference; `check` the index of its half step, if any).
+pub fn compare(
+    methods: &[Method],
+    runs: &[Vec<RunStats>],
+    target_cells: usize,
+    check: Option<usize>,
+) -> Comparison {
     let aggregate = |m: &Method, rs: &[RunStats]| {
         let fin: Vec<&RunStats> = rs
             .iter()
@@ -458,6 +708,14 @@ pub fn compare(methods: &[Method], runs: &[Vec<RunStats>], target_cells: usize) 
         let stats: Vec<Estimate> = (0..STATS.len())
             .map(|k| Estimate::of(&fin.iter().map(|r| r.stats[k]).collect::<Vec<_>>()))
             .collect();
+        let counters: [f64; 5] = std::array::from_fn(|k| {
+            Estimate::of(
+                &fin.iter()
+                    .map(|r| r.counters.values()[k])
+                    .collect::<Vec<_>>(),
+            )
+            .mean
+        });
         MethodResult {
             method: m.clone(),
             replicas: rs.len(),
@@ -471,12 +729,15 @@ pub fn compare(methods: &[Method], runs: &[Vec<RunStats>], target_cells: usize) 
                 .filter(|r| r.status == ReplicaStatus::Pending)
                 .count(),
             cpu: Estimate::of(&fin.iter().map(|r| r.cpu_seconds).collect::<Vec<_>>()),
+            counters,
             stats,
             z: Vec::new(),
-            pass: Vec::new(),
-            pass_all: false,
+            verdict: Vec::new(),
+            group_verdict: [Verdict::Undefined; 2],
+            overall: Verdict::Undefined,
             cpu_ratio_ref: f64::NAN,
             cpu_ratio_fastest: f64::NAN,
+            cpu_ratio_stable: f64::NAN,
         }
     };
     let mut out: Vec<MethodResult> = methods
@@ -488,9 +749,22 @@ pub fn compare(methods: &[Method], runs: &[Vec<RunStats>], target_cells: usize) 
         return Comparison {
             target_cells,
             methods: out,
+            check: None,
+            converged: vec![None; STATS.len()],
             fastest_explicit: None,
+            stable_explicit: None,
+            cheapest: Default::default(),
         };
     };
+    let check = check.filter(|&i| i > 0 && i < out.len());
+    let converged: Vec<Option<bool>> = (0..STATS.len())
+        .map(|k| {
+            check.map(|i| {
+                let (a, b) = (out[i].stats[k], reference.stats[k]);
+                (a.n == 0 && b.n == 0) || equal(a.mean, a.se, b.mean, b.se)
+            })
+        })
+        .collect();
     for r in &mut out {
         r.z = (0..STATS.len())
             .map(|k| {
@@ -498,31 +772,74 @@ pub fn compare(methods: &[Method], runs: &[Vec<RunStats>], target_cells: usize) 
                 (a.mean - b.mean) / combined_se(a.se, b.se)
             })
             .collect();
-        r.pass = (0..STATS.len())
-            .map(|k| {
-                let (a, b) = (r.stats[k], reference.stats[k]);
-                equal(a.mean, a.se, b.mean, b.se)
-            })
+        r.verdict = (0..STATS.len())
+            .map(|k| Verdict::of(r.stats[k], reference.stats[k], converged[k]))
             .collect();
-        r.pass_all = r.pass.iter().all(|&p| p) && r.finished >= 2 && r.failed == 0;
+        let (fin, failed) = (r.finished, r.failed);
+        let verdicts = &r.verdict;
+        r.group_verdict = Group::ALL.map(|g| {
+            Verdict::of_group(
+                STATS
+                    .iter()
+                    .zip(verdicts)
+                    .filter(|((_, _, sg), _)| *sg == g)
+                    .map(|(_, &v)| v),
+                fin,
+                failed,
+            )
+        });
+        r.overall = Verdict::of_group(r.verdict.iter().copied(), fin, failed);
         r.cpu_ratio_ref = r.cpu.mean / reference.cpu.mean;
     }
-    let fastest_explicit = out
+    let explicit = |r: &MethodResult| r.method.kind == "explicit" && r.cpu.mean.is_finite();
+    let cheapest_where = |keep: &dyn Fn(&MethodResult) -> bool| {
+        out.iter()
+            .enumerate()
+            .filter(|(_, r)| keep(r) && r.cpu.mean.is_finite())
+            .min_by(|a, b| a.1.cpu.mean.total_cmp(&b.1.cpu.mean))
+            .map(|(i, _)| i)
+    };
+    let fastest_explicit = cheapest_where(&|r| explicit(r) && r.pass_all());
+    let stable_explicit = out
         .iter()
         .enumerate()
-        .filter(|(_, r)| r.method.kind == "explicit" && r.pass_all && r.cpu.mean.is_finite())
-        .min_by(|a, b| a.1.cpu.mean.total_cmp(&b.1.cpu.mean))
+        .filter(|(_, r)| {
+            explicit(r)
+                && r.method.dt.is_some()
+                && r.failed == 0
+                && r.pending == 0
+                && r.finished > 0
+        })
+        .max_by(|a, b| {
+            a.1.method
+                .dt
+                .unwrap_or(0.0)
+                .total_cmp(&b.1.method.dt.unwrap_or(0.0))
+        })
         .map(|(i, _)| i);
-    if let Some(f) = fastest_explicit {
-        let c = out[f].cpu.mean;
-        for r in &mut out {
-            r.cpu_ratio_fastest = r.cpu.mean / c;
-        }
+    let cheapest = Group::ALL.map(|g| Cheapest {
+        any: cheapest_where(&|r| r.on(g) == Verdict::Equal),
+        explicit: cheapest_where(&|r| explicit(r) && r.on(g) == Verdict::Equal),
+        implicit: cheapest_where(&|r| r.method.kind != "explicit" && r.on(g) == Verdict::Equal),
+    });
+    let ratio_to =
+        |b: Option<usize>, r: &MethodResult| b.map_or(f64::NAN, |b| r.cpu.mean / out[b].cpu.mean);
+    let ratios: Vec<(f64, f64)> = out
+        .iter()
+        .map(|r| (ratio_to(fastest_explicit, r), ratio_to(stable_explicit, r)))
+        .collect();
+    for (r, (fastest, stable)) in out.iter_mut().zip(ratios) {
+        r.cpu_ratio_fastest = fastest;
+        r.cpu_ratio_stable = stable;
     }
     Comparison {
         target_cells,
         methods: out,
+        check,
+        converged,
         fastest_explicit,
+        stable_explicit,
+        cheapest,
     }
 }
 
@@ -552,13 +869,23 @@ fn csv_num(x: f64) -> String {
 }
 
 impl Comparison {
+    /// The label of method `i` (empty for none).
+    fn label(&self, i: Option<usize>) -> String {
+        i.map(|i| self.methods[i].method.label.clone())
+            .unwrap_or_default()
+    }
+
     /// `ensemble.csv`: one row per method.
     pub fn to_csv(&self) -> String {
         let mut s = String::from(
-            "method,kind,dt,replicas,finished,failed,pending,cpu_mean,cpu_se,cpu_ratio_ref,cpu_ratio_fastest_explicit,pass",
+            "method,kind,dt,replicas,finished,failed,pending,cpu_mean,cpu_se,cpu_ratio_ref,cpu_ratio_fastest_explicit,cpu_ratio_stable_explicit",
         );
-        for (name, _) in STATS {
-            let _ = write!(s, ",{name}_mean,{name}_se,{name}_n,{name}_z,{name}_pass");
+        for name in RunCounters::NAMES {
+            let _ = write!(s, ",{name}_mean");
+        }
+        s.push_str(",verdict,shape_verdict,rates_verdict");
+        for (name, _, _) in STATS {
+            let _ = write!(s, ",{name}_mean,{name}_se,{name}_n,{name}_z,{name}_verdict");
         }
         s.push('\n');
         for r in &self.methods {
@@ -577,7 +904,17 @@ impl Comparison {
                 csv_num(r.cpu.se),
                 csv_num(r.cpu_ratio_ref),
                 csv_num(r.cpu_ratio_fastest),
-                r.pass_all
+                csv_num(r.cpu_ratio_stable),
+            );
+            for c in r.counters {
+                let _ = write!(s, ",{}", csv_num(c));
+            }
+            let _ = write!(
+                s,
+                ",{},{},{}",
+                r.overall.name(),
+                r.group_verdict[0].name(),
+                r.group_verdict[1].name()
             );
             for k in 0..STATS.len() {
                 let e = r.stats[k];
@@ -588,7 +925,7 @@ impl Comparison {
                     csv_num(e.se),
                     e.n,
                     csv_num(r.z[k]),
-                    r.pass[k]
+                    r.verdict[k].name()
                 );
             }
             s.push('\n');
@@ -596,65 +933,102 @@ impl Comparison {
         s
     }
 
-    /// `ensemble.md`: statistics as rows, methods as columns; `✓` equal to
-    /// the reference within 2 combined standard errors, `✗` not.
+    /// `ensemble.md`: statistics as rows, methods as columns; ✓ equal to
+    /// the reference within 2 combined standard errors, ✗ not, `?` the
+    /// reference not converged in the statistic, `n/a` undefined.
     pub fn to_markdown(&self, title: &str) -> String {
         let mut s = format!("### {title}\n\n");
+        let reference = self.label(Some(0).filter(|_| !self.methods.is_empty()));
         let _ = writeln!(
             s,
             "Mean ± standard error over the finished replicas; ✓ = within 2 combined standard errors \
-             of the reference ({}), ✗ = not. Target: {} cells.\n",
-            self.methods
-                .first()
-                .map(|r| r.method.label.as_str())
-                .unwrap_or("none"),
+             of the reference ({}), ✗ = not, ? = the reference is not converged in this statistic \
+             (it differs from its half step{}), n/a = defined for no run. Target: {} cells.\n",
+            if reference.is_empty() { "none" } else { &reference },
+            match self.check {
+                Some(i) => format!(", {}, by more than 2 combined standard errors", self.label(Some(i))),
+                None => ": not checked".into(),
+            },
             self.target_cells
         );
-        s.push_str("| statistic |");
+        s.push_str("| statistic | reference converged |");
         for r in &self.methods {
             let _ = write!(s, " {} |", r.method.label);
         }
-        s.push_str("\n|---|");
+        s.push_str("\n|---|---|");
         for _ in &self.methods {
             s.push_str("---|");
         }
         s.push('\n');
-        let row = |s: &mut String, name: &str, f: &dyn Fn(&MethodResult) -> String| {
-            let _ = write!(s, "| {name} |");
+        let row = |s: &mut String, name: &str, conv: &str, f: &dyn Fn(&MethodResult) -> String| {
+            let _ = write!(s, "| {name} | {conv} |");
             for r in &self.methods {
                 let _ = write!(s, " {} |", f(r));
             }
             s.push('\n');
         };
-        row(&mut s, "replicas finished / failed / pending", &|r| {
+        row(&mut s, "replicas finished / failed / pending", "", &|r| {
             format!("{} / {} / {}", r.finished, r.failed, r.pending)
         });
-        for (k, (_, desc)) in STATS.iter().enumerate() {
-            row(&mut s, desc, &|r| {
+        for (k, (_, desc, _)) in STATS.iter().enumerate() {
+            let conv = match self.converged[k] {
+                None => "not checked",
+                Some(true) => "yes",
+                Some(false) => "**no**",
+            };
+            row(&mut s, desc, conv, &|r| {
                 let e = r.stats[k];
-                format!(
-                    "{} ± {} {}",
-                    sig(e.mean),
-                    sig(e.se),
-                    if r.pass[k] { "✓" } else { "✗" }
-                )
+                format!("{} ± {} {}", sig(e.mean), sig(e.se), r.verdict[k].mark())
             });
         }
-        row(&mut s, "CPU seconds per replica", &|r| {
+        row(&mut s, "mean step", "", &|r| sig(r.counters[1]));
+        row(&mut s, "steps; rejected trials", "", &|r| {
+            format!("{}; {}", sig(r.counters[0]), sig(r.counters[2]))
+        });
+        row(&mut s, "CG iterations; factorizations", "", &|r| {
+            format!("{}; {}", sig(r.counters[3]), sig(r.counters[4]))
+        });
+        row(&mut s, "CPU seconds per replica", "", &|r| {
             format!("{} ± {}", sig(r.cpu.mean), sig(r.cpu.se))
         });
-        row(&mut s, "CPU / reference", &|r| sig(r.cpu_ratio_ref));
-        row(&mut s, "CPU / fastest equal explicit", &|r| {
+        row(&mut s, "CPU / reference", "", &|r| sig(r.cpu_ratio_ref));
+        row(&mut s, "CPU / fastest equal explicit", "", &|r| {
             sig(r.cpu_ratio_fastest)
         });
-        row(&mut s, "**equal (all statistics)**", &|r| {
-            if r.pass_all { "**yes**" } else { "no" }.to_string()
+        row(&mut s, "CPU / largest stable explicit", "", &|r| {
+            sig(r.cpu_ratio_stable)
         });
-        if let Some(f) = self.fastest_explicit {
+        for (gi, g) in Group::ALL.iter().enumerate() {
+            row(
+                &mut s,
+                &format!("verdict on the {} statistics", g.name()),
+                "",
+                &|r| r.group_verdict[gi].name().to_string(),
+            );
+        }
+        row(&mut s, "**verdict on every statistic**", "", &|r| {
+            format!("**{}**", r.overall.name())
+        });
+        s.push('\n');
+        let name = |i: Option<usize>| match i {
+            Some(i) => self.methods[i].method.label.clone(),
+            None => "none".into(),
+        };
+        let _ = writeln!(
+            s,
+            "Largest stable explicit step: {}. Fastest explicit method equal on every statistic: {}.",
+            name(self.stable_explicit),
+            name(self.fastest_explicit)
+        );
+        for (gi, g) in Group::ALL.iter().enumerate() {
+            let c = &self.cheapest[gi];
             let _ = writeln!(
                 s,
-                "\nFastest equal-accurate explicit method: {}.",
-                self.methods[f].method.label
+                "Cheapest equal on the {} statistics: {} (explicit: {}; semi-implicit: {}).",
+                g.name(),
+                name(c.any),
+                name(c.explicit),
+                name(c.implicit)
             );
         }
         s
@@ -669,14 +1043,20 @@ impl Comparison {
                 let stats: serde_json::Map<String, Value> = STATS
                     .iter()
                     .enumerate()
-                    .map(|(k, (name, _))| {
+                    .map(|(k, (name, _, g))| {
                         let e = r.stats[k];
                         (
                             name.to_string(),
                             json!({"mean": jnum(e.mean), "se": jnum(e.se), "n": e.n,
-                                   "z": jnum(r.z[k]), "pass": r.pass[k]}),
+                                   "z": jnum(r.z[k]), "verdict": r.verdict[k].name(),
+                                   "group": g.name()}),
                         )
                     })
+                    .collect();
+                let counters: serde_json::Map<String, Value> = RunCounters::NAMES
+                    .iter()
+                    .zip(r.counters)
+                    .map(|(n, x)| (n.to_string(), jnum(x)))
                     .collect();
                 json!({
                     "method": r.method.label,
@@ -690,16 +1070,40 @@ impl Comparison {
                     "cpu_seconds": {"mean": jnum(r.cpu.mean), "se": jnum(r.cpu.se), "n": r.cpu.n},
                     "cpu_ratio_ref": jnum(r.cpu_ratio_ref),
                     "cpu_ratio_fastest_explicit": jnum(r.cpu_ratio_fastest),
-                    "pass": r.pass_all,
+                    "cpu_ratio_stable_explicit": jnum(r.cpu_ratio_stable),
+                    "counters": counters,
+                    "verdict": r.overall.name(),
+                    "shape_verdict": r.group_verdict[0].name(),
+                    "rates_verdict": r.group_verdict[1].name(),
                     "stats": stats,
                 })
             })
             .collect();
+        let converged: serde_json::Map<String, Value> = STATS
+            .iter()
+            .zip(&self.converged)
+            .map(|((name, _, _), c)| (name.to_string(), json!(c)))
+            .collect();
+        let opt = |i: Option<usize>| i.map(|i| self.methods[i].method.label.clone());
+        let cheapest: serde_json::Map<String, Value> = Group::ALL
+            .iter()
+            .zip(&self.cheapest)
+            .map(|(g, c)| {
+                (
+                    g.name().to_string(),
+                    json!({"any": opt(c.any), "explicit": opt(c.explicit), "implicit": opt(c.implicit)}),
+                )
+            })
+            .collect();
         json!({
             "reference": self.methods.first().map(|r| r.method.label.clone()),
+            "reference_half_step": opt(self.check),
+            "reference_converged": converged,
             "target_cells": self.target_cells,
-            "rule": "equal: |mean - mean_ref| <= 2 sqrt(se^2 + se_ref^2) for every statistic, >= 2 finished replicas, none failed",
-            "fastest_equal_explicit": self.fastest_explicit.map(|i| self.methods[i].method.label.clone()),
+            "rule": "equal: |mean - mean_ref| <= 2 sqrt(se^2 + se_ref^2) with the reference converged (equal to its half step); a method is equal on a group of statistics when every defined one is equal, >= 2 replicas finished and none failed",
+            "fastest_equal_explicit": opt(self.fastest_explicit),
+            "largest_stable_explicit": opt(self.stable_explicit),
+            "cheapest_equal": cheapest,
             "methods": methods,
         })
     }
@@ -724,11 +1128,7 @@ impl Comparison {
                         .map(|(k, &z)| ((k + 1) as f64, z.clamp(-Z_CLIP, Z_CLIP)))
                         .collect();
                 let mut s = Series::line(
-                    &format!(
-                        "{}{}",
-                        r.method.label,
-                        if r.pass_all { " (equal)" } else { "" }
-                    ),
+                    &format!("{} ({})", r.method.label, r.overall.name()),
                     PALETTE[(i - 1) % PALETTE.len()],
                     pts,
                 );
@@ -756,7 +1156,6 @@ fn jnum(x: f64) -> Value {
         Value::Null
     }
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -829,27 +1228,43 @@ mod tests {
     }
 
     #[test]
-    fn methods_parse_and_the_reference_comes_first() {
-        let ms = Method::parse_list("explicit:2e-3,implicit:auto:integrator.cg_tol=1e-3").unwrap();
+    fn methods_parse_after_the_reference_and_its_half_step() {
+        let reference = Method::parse(REFERENCE).unwrap();
+        let half = reference.half_step().unwrap();
+        assert_eq!(half.label, "explicit:2.5e-4");
+        assert_eq!(half.dt, Some(2.5e-4));
+        assert_eq!(
+            half.overrides,
+            ["integrator.kind=explicit", "integrator.dt=2.5e-4"]
+        );
+        let leading = [reference.clone(), half.clone()];
+        let ms = Method::parse_list(
+            "explicit:2e-3,implicit:auto:integrator.error_tol=1e-4,explicit:0.00025",
+            &leading,
+        )
+        .unwrap();
         let labels: Vec<&str> = ms.iter().map(|m| m.label.as_str()).collect();
         assert_eq!(
             labels,
             [
-                "explicit:1e-3",
+                "explicit:5e-4",
+                "explicit:2.5e-4",
                 "explicit:2e-3",
-                "implicit:auto:integrator.cg_tol=1e-3"
+                "implicit:auto:integrator.error_tol=1e-4"
             ]
         );
-        assert_eq!(ms[1].dt, Some(2e-3));
         assert_eq!(
-            ms[2].overrides,
-            ["integrator.kind=implicit", "integrator.cg_tol=1e-3"]
+            ms[3].overrides,
+            ["integrator.kind=implicit", "integrator.error_tol=1e-4"]
         );
-        assert_eq!(ms[2].folder(), "implicit-auto-integrator.cg-tol-1e-3");
-        let ms = Method::parse_list("explicit:3e-3,explicit:0.001").unwrap();
-        assert_eq!(ms[0].label, "explicit:0.001");
-        assert_eq!(ms.len(), 2);
-        assert!(Method::parse_list("explicit:1e-3,explicit:0.001").is_err());
+        assert_eq!(ms[3].folder(), "implicit-auto-integrator.error-tol-1e-4");
+        assert!(ms[3].half_step().is_err());
+        // Extra settings are kept by the half step.
+        let m = Method::parse("implicit:1e-3:integrator.dt_max=2e-3").unwrap();
+        let h = m.half_step().unwrap();
+        assert_eq!(h.label, "implicit:5e-4:integrator.dt_max=2e-3");
+        assert_eq!(h.overrides[2], "integrator.dt_max=2e-3");
+        assert!(Method::parse_list("explicit:1e-3,explicit:0.001", &leading).is_err());
         assert!(Method::parse("explicit").is_err());
         assert!(Method::parse("explicit:-1").is_err());
         assert!(Method::parse("explicit:1e-3:nokey").is_err());
@@ -860,34 +1275,56 @@ mod tests {
             status: ReplicaStatus::Finished,
             stats,
             cpu_seconds: cpu,
+            counters: RunCounters {
+                steps: 100.0,
+                mean_dt: 1e-3,
+                rejected: 0.0,
+                cg_iterations: 0.0,
+                factorizations: 0.0,
+            },
         }
     }
 
+    fn shifted(k: usize, d: f64) -> [f64; STATS.len()] {
+        let mut s = [1.0; STATS.len()];
+        s[k] += d;
+        s
+    }
+
     #[test]
-    fn comparison_marks_passes_and_cpu_ratios() {
-        let ms = Method::parse_list("explicit:2e-3,explicit:3e-3").unwrap();
-        let base = [1.0; STATS.len()];
-        let shifted = |k: usize, d: f64| {
-            let mut s = base;
-            s[k] += d;
-            s
-        };
+    fn comparison_gives_verdicts_and_cpu_ratios() {
+        let ms = Method::parse_list(
+            "explicit:2e-3,explicit:3e-3",
+            &[Method::parse("explicit:1e-3").unwrap()],
+        )
+        .unwrap();
         // Reference: statistic 0 at 0.9, 1.1 (mean 1, se 0.1); others constant.
         let reference = vec![run(shifted(0, -0.1), 10.0), run(shifted(0, 0.1), 12.0)];
         // explicit:2e-3: statistic 0 at 1.1, 1.3 (mean 1.2, se 0.1): |0.2| ≤ 2·√0.02 ≈ 0.283.
         let m2 = vec![run(shifted(0, 0.1), 5.0), run(shifted(0, 0.3), 7.0)];
-        // explicit:3e-3: statistic 3 off by 0.5 with zero spread on both sides.
+        // explicit:3e-3: statistic 3 (a rate) off by 0.5 with zero spread on both sides.
         let m3 = vec![run(shifted(3, 0.5), 3.0), run(shifted(3, 0.5), 5.0)];
-        let c = compare(&ms, &[reference, m2, m3], 100);
-        assert!(c.methods[0].pass_all);
-        assert!(c.methods[1].pass_all, "{:?}", c.methods[1].pass);
-        assert!(!c.methods[2].pass_all);
-        assert!(!c.methods[2].pass[3] && c.methods[2].pass[0]);
+        let c = compare(&ms, &[reference, m2, m3], 100, None);
+        assert!(c.converged.iter().all(Option::is_none));
+        assert!(c.methods[0].pass_all());
+        assert!(c.methods[1].pass_all(), "{:?}", c.methods[1].verdict);
+        assert!(!c.methods[2].pass_all());
+        assert_eq!(c.methods[2].verdict[3], Verdict::Differs);
+        assert_eq!(c.methods[2].verdict[0], Verdict::Equal);
+        // The rate is off, the shape statistics are equal.
+        assert_eq!(c.methods[2].on(Group::Shape), Verdict::Equal);
+        assert_eq!(c.methods[2].on(Group::Rates), Verdict::Differs);
+        assert_eq!(c.cheapest[0].any, Some(2));
+        assert_eq!(c.cheapest[1].any, Some(1));
+        assert_eq!(c.cheapest[1].implicit, None);
         assert_eq!(c.fastest_explicit, Some(1));
+        assert_eq!(c.stable_explicit, Some(2));
         assert!((c.methods[1].cpu_ratio_ref - 6.0 / 11.0).abs() < 1e-12);
         assert!((c.methods[2].cpu_ratio_fastest - 4.0 / 6.0).abs() < 1e-12);
+        assert!((c.methods[1].cpu_ratio_stable - 6.0 / 4.0).abs() < 1e-12);
         assert!((c.methods[1].z[0] - 0.2 / 0.02f64.sqrt()).abs() < 1e-9);
-        // A failed replica makes the method fail overall, its statistics come from the rest.
+        // A failed replica makes the method differ, its statistics come
+        // from the rest; it is not stable.
         let m2f = vec![
             run(shifted(0, 0.1), 5.0),
             run(shifted(0, 0.3), 7.0),
@@ -895,25 +1332,87 @@ mod tests {
                 status: ReplicaStatus::Failed("exploding step".into()),
                 stats: [f64::NAN; STATS.len()],
                 cpu_seconds: 1.0,
+                counters: RunCounters::MISSING,
             },
         ];
         let reference = vec![run(shifted(0, -0.1), 10.0), run(shifted(0, 0.1), 12.0)];
-        let c = compare(&ms[..2], &[reference, m2f], 100);
-        assert!(c.methods[1].pass.iter().all(|&p| p));
-        assert!(!c.methods[1].pass_all);
+        let c = compare(&ms[..2], &[reference, m2f], 100, None);
+        assert!(c.methods[1].verdict.iter().all(|&v| v == Verdict::Equal));
+        assert_eq!(c.methods[1].overall, Verdict::Differs);
         assert_eq!((c.methods[1].finished, c.methods[1].failed), (2, 1));
+        assert_eq!(c.stable_explicit, Some(0));
         // The outputs name every method and statistic.
         let md = c.to_markdown("t");
         assert!(md.contains("explicit:2e-3") && md.contains("I→H per cell per τ"));
-        let rc = runs_csv(&ms[..2], &[vec![run(base, 1.5)], vec![]]);
+        let rc = runs_csv(&ms[..2], &[vec![run([1.0; STATS.len()], 1.5)], vec![]]);
         assert_eq!(
             rc.lines().nth(1).unwrap(),
-            "explicit:1e-3,0,finished,1.5,1,1,1,1,1,1,1,1,1,1"
+            "explicit:1e-3,0,finished,1.5,100,0.001,0,0,0,1,1,1,1,1,1,1,1,1,1"
         );
         let csv = c.to_csv();
         assert_eq!(csv.lines().count(), 3);
-        assert!(csv.lines().next().unwrap().contains("f7_pass"));
+        assert!(csv.lines().next().unwrap().contains("f7_verdict"));
         assert!(c.to_svg("t").starts_with("<svg"));
         assert_eq!(c.to_json()["methods"][1]["failed"], 1);
+    }
+
+    /// A statistic in which the reference differs from its half step is
+    /// marked unconverged for every method, whether it equals the reference
+    /// or not; a statistic no run has is undefined and leaves the verdict to
+    /// the others.
+    #[test]
+    fn an_unconverged_reference_decides_nothing_on_that_statistic() {
+        let reference = Method::parse("explicit:4e-3").unwrap();
+        let half = reference.half_step().unwrap();
+        let ms = Method::parse_list("implicit:auto", &[reference, half]).unwrap();
+        let with_nan_target = |mut s: [f64; STATS.len()]| {
+            s[2] = f64::NAN;
+            s
+        };
+        // Reference: rate (statistic 3) 1.0 ± 0.01; half step 1.5 ± 0.01 (z ≈ 35).
+        let spread = |k: usize, m: f64| {
+            vec![
+                run(with_nan_target(shifted(k, m - 1.01)), 1.0),
+                run(with_nan_target(shifted(k, m - 0.99)), 1.0),
+            ]
+        };
+        let runs = [spread(3, 1.0), spread(3, 1.5), spread(3, 1.5)];
+        let c = compare(&ms, &runs, 100, Some(1));
+        assert_eq!(c.check, Some(1));
+        assert_eq!(c.converged[3], Some(false));
+        assert_eq!(c.converged[0], Some(true));
+        // The time to target is defined for no run.
+        assert_eq!(c.converged[2], Some(true));
+        for r in &c.methods {
+            assert_eq!(r.verdict[3], Verdict::Unconverged, "{}", r.method.label);
+            assert_eq!(r.verdict[2], Verdict::Undefined);
+            assert_eq!(r.on(Group::Rates), Verdict::Unconverged);
+            assert_eq!(r.on(Group::Shape), Verdict::Equal);
+            assert_eq!(r.overall, Verdict::Unconverged);
+            assert!(!r.pass_all());
+        }
+        assert_eq!(c.cheapest[1], Cheapest::default());
+        assert_eq!(c.cheapest[0].implicit, Some(2));
+        let md = c.to_markdown("t");
+        assert!(md.contains("| I→H per cell per τ | **no** |"), "{md}");
+        assert!(md.contains("1.500 ± 0.01000 ?"), "{md}");
+        assert!(md.contains("n/a"));
+        let j = c.to_json();
+        assert_eq!(j["reference_half_step"], "explicit:2e-3");
+        assert_eq!(j["reference_converged"]["i_to_h_rate"], false);
+        assert_eq!(
+            j["methods"][2]["stats"]["i_to_h_rate"]["verdict"],
+            "unconverged"
+        );
+    }
+
+    #[test]
+    fn counters_come_from_the_summary() {
+        let s = json!({"steps": 200, "t": 3.0, "step_retries": 0,
+            "integrator": {"rejected": 7, "cg_iterations": 1234, "factorizations": 0}});
+        let c = RunCounters::of_summary(&s, 1.0);
+        assert_eq!(c.values(), [200.0, 0.01, 7.0, 1234.0, 0.0]);
+        let c = RunCounters::of_summary(&json!({"steps": 0, "t": 0.0}), 0.0);
+        assert!(c.mean_dt.is_nan() && c.rejected.is_nan());
     }
 }

@@ -32,6 +32,28 @@ pub struct ControllerState {
     /// The last accepted displacement by vertex slot (CG's warm start, scaled
     /// by the ratio of the steps).
     pub warm: Vec<[f64; 3]>,
+    /// What the steps so far did (absent from older checkpoints: zero).
+    #[serde(default)]
+    pub counts: StepCounts,
+}
+
+/// Counters of the semi-implicit steps of a run, kept in its checkpoint so
+/// that a resumed run reports the whole run's.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct StepCounts {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Trial steps rejected by the error estimate.
+    pub rejected_error: u64,
+    /// Trial steps that failed outright (a volume, face or edge check, a
+    /// non-finite value, an unconverged solve).
+    pub rejected_failure: u64,
+    /// CG iterations (on `S`, or on the whole step matrix).
+    pub cg_iterations: u64,
+    /// Numeric Cholesky factorizations of `S`.
+    pub factorizations: u64,
+    /// Symbolic analyses of `S`.
+    pub analyses: u64,
 }
 
 /// The next step after an accepted one with error ratio `rho`.

@@ -49,7 +49,7 @@ pub mod gauss_newton;
 pub mod pcg;
 pub mod woodbury;
 
-pub use controller::ControllerState;
+pub use controller::{ControllerState, StepCounts};
 pub use direct::Direct;
 pub use gauss_newton::{Layout, Pieces, StepMatrix};
 pub use woodbury::Woodbury;
@@ -344,6 +344,7 @@ impl Stepper {
         dt = dt.clamp(par.dt_min, par.dt_max);
         let mut first = true;
         let mut attempts = 0u32;
+        let cg_before = self.stats.cg_iterations;
         loop {
             attempts += 1;
             let shift = 1.0 / dt;
@@ -369,11 +370,14 @@ impl Stepper {
                     ctl.last_dt = dt;
                     t.time += dt;
                     self.stats.steps += 1;
+                    ctl.counts.steps += 1;
+                    ctl.counts.cg_iterations += self.stats.cg_iterations - cg_before;
                     self.stats.checks_s += tc.elapsed().as_secs_f64();
                     return Ok((terms, dt));
                 }
                 Ok(rho) => {
                     self.stats.rejected_error += 1;
+                    ctl.counts.rejected_error += 1;
                     t.mesh.positions_mut().copy_from_slice(&self.old_pos);
                     let reason = format!(
                         "error estimate {:.3e} > integrator.error_tol = {:.3e}",
@@ -384,6 +388,7 @@ impl Stepper {
                 }
                 Err(Failure::Hard(reason)) => {
                     self.stats.rejected_failure += 1;
+                    ctl.counts.rejected_failure += 1;
                     t.mesh.positions_mut().copy_from_slice(&self.old_pos);
                     let next = controller::after_failure(dt);
                     dt = self.next_trial(t, dt, next, attempts, reason)?;
