@@ -1,71 +1,60 @@
-//! Semi-implicit linear solvers side by side (direct LLᵀ every step, a frozen
-//! factor preconditioning CG, block-Jacobi CG) at several spheroid sizes.
-//! `SOLVER_BENCH_SIZES=50,500,2000` picks the sizes (50 is the published
-//! aggregate); `SOLVER_BENCH_STEPS` the steps per run.
-use spheroid::energy::EnergyParams;
-use spheroid::experiments::solver_bench::bench_solvers;
+//! One semi-implicit step (the error-controlled step at its controller's
+//! step, from a warmed-up state) on a relaxed generated 500-cell spheroid,
+//! with `S` solved by CG and by the Cholesky on its kept analysis, at the
+//! published volume stiffness and two stiff ones; and one explicit step on
+//! the same tissue. `spheroid bench-solver` measures the same against size
+//! with the step's parts.
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use spheroid::energy::{EnergyParams, Mechanics};
+use spheroid::integrate::semi_implicit::{self, ControllerState, SSolver, Stepper};
+use spheroid::integrate::Explicit;
 
-fn main() {
-    let sizes: Vec<usize> = std::env::var("SOLVER_BENCH_SIZES")
-        .unwrap_or_else(|_| "50,500".into())
-        .split(',')
-        .filter_map(|s| s.trim().parse().ok())
-        .collect();
-    let steps: usize = std::env::var("SOLVER_BENCH_STEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(10);
-    let p = EnergyParams::default();
-    println!(
-        "{:>6} {:>18} {:>7} {:>8} {:>9} {:>10} {:>5} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>5}",
-        "cells", "solver", "dt", "unknowns", "nnz(A)", "nnz(L)", "fact", "cg it", "asm ms", "sym ms", "num ms",
-        "solve ms", "cg ms", "step ms", "×explicit", "steps"
-    );
-    for n in sizes {
-        let mesh = if n == 50 {
-            spheroid::testkit::fixture50_mesh()
-        } else {
-            spheroid::init::generate(n, 1).expect("generate")
-        };
-        let t = spheroid::biology::new_tissue(mesh, 1.0, 1);
-        {
-            // Fill of the cell-clique pattern against the alternatives.
-            let mut h = spheroid::energy::hessian::Hessian::new();
-            let mut f = vec![spheroid::mesh::Vec3::zeros(); t.mesh.vertex_capacity()];
-            let kind = spheroid::energy::hessian::Approximation::Projected;
-            h.assemble(
-                &t,
-                &mut spheroid::energy::Mechanics::new(),
-                &p,
-                kind,
-                &mut f,
+fn bench_solver(c: &mut Criterion) {
+    let mut g = c.benchmark_group("semi_implicit_step_500cells");
+    g.sample_size(20);
+    let p0 = EnergyParams::default();
+    let mesh = spheroid::init::generate(500, 1).expect("generate");
+    let mut t = spheroid::biology::new_tissue(mesh, 1.0, 1);
+    spheroid::integrate::relax(&mut t, &p0, 1e-3, 0.2).expect("relax");
+    for kappa_v in [1e2, 1e4, 1e6] {
+        let p = EnergyParams { kappa_v, ..p0 };
+        for s_solver in [SSolver::Cg, SSolver::Cholesky] {
+            let mut st = Stepper::new(semi_implicit::Params {
+                s_solver,
+                ..Default::default()
+            });
+            let (mut tt, mut mech, mut ctl) =
+                (t.clone(), Mechanics::new(), ControllerState::default());
+            for _ in 0..10 {
+                st.step(&mut tt, &mut mech, &p, &mut ctl, 1e-3)
+                    .expect("warm-up step");
+            }
+            let id = BenchmarkId::new(
+                format!("{s_solver:?}").to_lowercase(),
+                format!("kappa{kappa_v:e}"),
             );
-            let (face, star) = h.alternative_fill().expect("symbolic analysis");
-            println!(
-                "# {} cells: cell pattern nnz(A) {}; face pattern n {} nnz(A) {} nnz(L) {}; \
-                 cell-star augmented n {} nnz(A) {} nnz(L) {}",
-                t.mesh.n_cells(),
-                h.nnz_lower(),
-                face.unknowns,
-                face.nnz_lower,
-                face.nnz_factor,
-                star.unknowns,
-                star.nnz_lower,
-                star.nnz_factor
-            );
-        }
-        if std::env::var("SOLVER_BENCH_FILL_ONLY").is_ok() {
-            continue;
-        }
-        let rows = bench_solvers(&t, &p, &[1e-2, 1e-1], steps, 1e-8).expect("bench");
-        for r in rows {
-            println!(
-                "{:>6} {:>18} {:>7.0e} {:>8} {:>9} {:>10} {:>5} {:>7.1} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.0} {:>5}{}",
-                r.cells, r.solver, r.dt, r.unknowns, r.nnz_a, r.nnz_l, r.factorizations,
-                r.cg_iterations_per_step, r.assembly_ms, r.symbolic_ms_total, r.numeric_ms, r.solve_ms,
-                r.cg_ms, r.step_ms, r.explicit_steps_per_step, r.steps,
-                r.error.map(|e| format!("  stopped: {e}")).unwrap_or_default()
-            );
+            // Every sample from the warmed-up state (the stepper's caches
+            // kept, as in a run).
+            g.bench_function(id, |b| {
+                b.iter_batched(
+                    || (tt.clone(), ctl.clone()),
+                    |(mut x, mut c)| st.step(&mut x, &mut mech, &p, &mut c, 1e-3).expect("step"),
+                    criterion::BatchSize::SmallInput,
+                )
+            });
         }
     }
+    let mut ex = Explicit::new();
+    let mut mech = Mechanics::new();
+    g.bench_function("explicit", |b| {
+        b.iter_batched(
+            || t.clone(),
+            |mut x| ex.step(&mut x, &mut mech, &p0, 1e-7).expect("step"),
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    g.finish();
 }
+
+criterion_group!(benches, bench_solver);
+criterion_main!(benches);

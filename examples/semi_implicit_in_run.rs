@@ -6,7 +6,11 @@
 //! (the error controller finds its step), then STEPS measured steps, in the
 //! thread's CPU time, single-threaded. Prints per integrator the CPU per
 //! step, the mean dt, the CPU per unit of simulated time, and for the
-//! semi-implicit one its per-step parts (the stepper's timers) and counters.
+//! semi-implicit one its per-step parts (the stepper's timers: forces,
+//! assembly, `D'⁻¹` and `S`, symbolic analysis and numeric factorization of
+//! `S`, the solves, the second evaluation and checks) and counters. The
+//! semi-implicit step solves `S` as the folder's configuration says
+//! (`integrator.s_solver`; `S_SOLVER=cg|cholesky` overrides it).
 //! `implicit-needles` adds the semi-implicit step with
 //! `integrator.allow_needle_flips = true`.
 
@@ -18,7 +22,7 @@ fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let dir = std::path::Path::new(a.first().expect("RUN_FOLDER"));
     let steps: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(500);
-    println!("integrator,cells,steps,cpu_ms_per_step,mean_dt,cpu_s_per_tau,forces_ms,assembly_ms,factor_ms,solve_ms,checks_ms,cg_per_step,rejected_error,rejected_failure,topology_changes");
+    println!("integrator,cells,steps,cpu_ms_per_step,mean_dt,cpu_s_per_tau,forces_ms,assembly_ms,precond_ms,symbolic_ms,numeric_ms,solve_ms,checks_ms,cg_per_solve,rejected_error,rejected_failure,analyses,topology_changes");
     let mut kinds = vec!["explicit", "implicit"];
     if a.get(2).map(String::as_str) == Some("implicit-needles") {
         kinds.push("implicit-needles");
@@ -30,6 +34,13 @@ fn main() {
             _ => spheroid::io::config::IntegratorKind::Implicit,
         };
         st.config.integrator.allow_needle_flips = kind == "implicit-needles";
+        if let Ok(s) = std::env::var("S_SOLVER") {
+            st.config.integrator.s_solver = match s.as_str() {
+                "cg" => spheroid::integrate::semi_implicit::SSolver::Cg,
+                "cholesky" => spheroid::integrate::semi_implicit::SSolver::Cholesky,
+                _ => panic!("S_SOLVER: cg or cholesky, got {s}"),
+            };
+        }
         let p = st.params();
         for _ in 0..steps {
             st.sim.step(&p).expect("step");
@@ -48,7 +59,7 @@ fn main() {
         let s = st.sim.semi_implicit_stats().unwrap_or_default();
         let per = |x: f64, x0: f64| 1e3 * (x - x0) / steps as f64;
         println!(
-            "{kind},{},{steps},{:.3},{:.3e},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{changes}",
+            "{kind},{},{steps},{:.3},{:.3e},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{changes}",
             st.sim.tissue.mesh.n_cells(),
             1e3 * cpu / steps as f64,
             tau / steps as f64,
@@ -56,11 +67,14 @@ fn main() {
             per(s.forces_s, s0.forces_s),
             per(s.assembly_s, s0.assembly_s),
             per(s.precond_s, s0.precond_s),
+            per(s.symbolic_s, s0.symbolic_s),
+            per(s.factor_s, s0.factor_s),
             per(s.solve_s, s0.solve_s),
             per(s.checks_s, s0.checks_s),
-            (s.cg_iterations - s0.cg_iterations) as f64 / steps as f64,
+            (s.cg_iterations - s0.cg_iterations) as f64 / (s.solves - s0.solves).max(1) as f64,
             s.rejected_error - s0.rejected_error,
             s.rejected_failure - s0.rejected_failure,
+            s.analyses - s0.analyses,
         );
     }
 }

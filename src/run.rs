@@ -599,7 +599,9 @@ impl RunState {
             "h_to_i": c.h_to_i,
             "rejected_transitions": c.rejected_transitions,
             "step_retries": c.step_retries,
-            "integrator": self.sim.integrator_summary(),
+            "integrator": self
+                .sim
+                .integrator_summary(self.config.integrator_choice().map(|c| c.to_string())),
             "seed": self.config.seed,
             "wall_seconds": self.wall_seconds,
             "cpu_seconds": self.cpu_seconds,

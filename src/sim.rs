@@ -31,7 +31,7 @@ use crate::biology::proliferation::{self, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, ActivityParams, LivingEdges};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::semi_implicit::{self, ControllerState};
-use crate::integrate::{Explicit, ImplicitError, Scheme, SemiImplicit, StepError, Stepper};
+use crate::integrate::{Explicit, ImplicitError, Scheme, StepError, Stepper};
 use crate::rewrite::{
     divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger, SweepReport,
 };
@@ -74,7 +74,7 @@ impl SimParams {
             rearrangement: c.rearrangement_params(),
             max_division_tries: c.division.max_tries,
             plane: c.division.plane,
-            dt: c.integrator.dt,
+            dt: c.dt(),
             scheme: c.scheme(),
             renumber_every: c.mesh.renumber_every,
         }
@@ -144,7 +144,6 @@ impl SimError {
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { .. } => "non-finite force",
                 ImplicitError::Factorization { .. } => "failed factorization",
-                ImplicitError::NonFiniteSolution { .. } => "non-finite displacement",
                 ImplicitError::StepTooSmall { .. } => "step too small",
             },
         }
@@ -158,8 +157,7 @@ impl SimError {
             // The message names the element.
             SimError::InvalidTissue { .. } => "tissue".into(),
             SimError::Implicit(e) => match e {
-                ImplicitError::NonFiniteForce { vertex, .. }
-                | ImplicitError::NonFiniteSolution { vertex, .. } => vertex.to_string(),
+                ImplicitError::NonFiniteForce { vertex, .. } => vertex.to_string(),
                 ImplicitError::Factorization { .. } => "the step matrix".into(),
                 ImplicitError::StepTooSmall { .. } => "the step".into(),
             },
@@ -174,7 +172,6 @@ impl SimError {
             | SimError::InvalidTissue { time, .. } => *time,
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { time, .. }
-                | ImplicitError::NonFiniteSolution { time, .. }
                 | ImplicitError::Factorization { time, .. }
                 | ImplicitError::StepTooSmall { time, .. } => *time,
             },
@@ -212,15 +209,6 @@ pub enum Fault {
 /// the division volume have it measured again after the move and the sweep,
 /// for the division trigger.
 const DIVISION_REMEASURE: f64 = 0.9;
-
-/// Semi-implicit event limits of the run loop (see [`crate::integrate::EventLimits`]):
-/// edges shorter than `SEEN_BELOW · l_th` at the start of a step are the
-/// sweep's candidates and need no limit; the largest displacement of a vertex
-/// in one step (measured on a relaxing 500-cell aggregate: 2 and 0.2 take
-/// 22 s of CPU over 0.1 τ where 1 and 0.05 took 30 s, at the same accuracy
-/// of `v`).
-const SEEN_BELOW: f64 = 2.0;
-const IMPLICIT_MAX_DISPLACEMENT: f64 = 0.2;
 
 /// Retries of a semi-implicit step whose factorization or solution failed,
 /// each with half the previous step, before the run stops.
@@ -283,9 +271,9 @@ pub struct Simulation {
     fault: Option<(Fault, u64)>,
     #[serde(skip)]
     failing_factorizations: u32,
-    /// The error-controlled step's state (solver `"woodbury"` only; absent
-    /// from other checkpoints, which keep their bytes): the step to try next
-    /// and the warm start, so a resumed run equals an uninterrupted one.
+    /// The semi-implicit step's state (absent from explicit runs'
+    /// checkpoints, which keep their bytes): the step to try next and the
+    /// run's counters, so a resumed run equals an uninterrupted one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     controller: Option<ControllerState>,
     /// The largest vertex force at the start of the last explicit step.
@@ -370,11 +358,11 @@ impl Simulation {
         }
     }
 
-    /// The error-controlled semi-implicit step (it retries internally).
-    /// An injected factorization fault fails trials as a failed
-    /// factorization of `S` would: each retried with half the step, up to
-    /// [`MAX_IMPLICIT_RETRIES`] times. Returns the energy and the step taken.
-    fn controlled_step(&mut self, p: &SimParams) -> Result<(EnergyTerms, f64), SimError> {
+    /// The semi-implicit step (it retries internally). An injected
+    /// factorization fault fails trials as a failed factorization of `S`
+    /// would: each retried with half the step, up to [`MAX_IMPLICIT_RETRIES`]
+    /// times. Returns the energy and the step taken.
+    fn semi_implicit_step(&mut self, p: &SimParams) -> Result<(EnergyTerms, f64), SimError> {
         let ctl = self.controller.get_or_insert_with(ControllerState::default);
         let mut attempt = 0;
         while self.failing_factorizations > 0 {
@@ -394,40 +382,6 @@ impl Simulation {
         }
         let st = stepper_for(&mut self.stepper.0, p);
         Ok(st.step(&mut self.tissue, &mut self.mech, &p.energy, p.dt, ctl)?)
-    }
-
-    /// A semi-implicit step; a failed factorization or a non-finite solution
-    /// is retried from the unchanged state with half the step, up to
-    /// [`MAX_IMPLICIT_RETRIES`] times. Returns the energy and the step taken.
-    fn implicit_step(&mut self, p: &SimParams) -> Result<(EnergyTerms, f64), SimError> {
-        let mut dt = p.dt;
-        let mut attempt = 0;
-        let mut unused = ControllerState::default();
-        loop {
-            let st = stepper_for(&mut self.stepper.0, p);
-            let r = if self.failing_factorizations > 0 {
-                self.failing_factorizations -= 1;
-                Err(ImplicitError::Factorization {
-                    time: self.tissue.time,
-                    dt,
-                    reason: "injected fault".into(),
-                })
-            } else {
-                st.step(&mut self.tissue, &mut self.mech, &p.energy, dt, &mut unused)
-            };
-            match r {
-                Ok(step) => return Ok(step),
-                // Both leave the positions as they were: retry with a smaller step.
-                Err(
-                    ImplicitError::Factorization { .. } | ImplicitError::NonFiniteSolution { .. },
-                ) if attempt < MAX_IMPLICIT_RETRIES => {
-                    attempt += 1;
-                    dt *= 0.5;
-                    self.counters.step_retries += 1;
-                }
-                Err(e) => return Err(e.into()),
-            }
-        }
     }
 
     /// The first cell whose volume is not above [`MIN_CELL_VOLUME`], if any.
@@ -504,21 +458,11 @@ impl Simulation {
     }
 
     /// Store the tissue along a space-filling curve for memory locality
-    /// ([`Tissue::renumber_spatially`]), with the error controller's warm
-    /// start carried to the new vertex handles. Every cache rebuilds from the
+    /// ([`Tissue::renumber_spatially`]). Every cache rebuilds from the
     /// renumbered mesh, as after loading a checkpoint. The run calls it every
     /// `mesh.renumber_every` steps ([`SimParams::renumber_every`]).
     pub fn renumber_spatially(&mut self) {
-        let r = self.tissue.renumber_spatially();
-        if let Some(ctl) = self.controller.as_mut().filter(|c| !c.warm.is_empty()) {
-            let mut warm = vec![[0.0; 3]; self.tissue.mesh.vertex_capacity()];
-            for (old, new) in r.vertex.iter().enumerate() {
-                if let (Some(new), Some(w)) = (new, ctl.warm.get(old)) {
-                    warm[new.idx()] = *w;
-                }
-            }
-            ctl.warm = warm;
-        }
+        self.tissue.renumber_spatially();
         self.read_through = self.tissue.mesh.topology_version();
     }
 
@@ -527,38 +471,40 @@ impl Simulation {
         self.mech.parallel = on;
     }
 
-    /// Counters and timings of the event-limited semi-implicit stepper
-    /// (`None` before its first step; it starts afresh after a checkpoint is
-    /// loaded).
-    pub fn solver_stats(&self) -> Option<crate::integrate::SolverStats> {
-        self.stepper.0.as_ref().and_then(|st| st.stats()).copied()
-    }
-
-    /// Counters and timings of the error-controlled stepper (`None` before
-    /// its first step; they start afresh after a checkpoint is loaded).
+    /// Counters and timings of the semi-implicit stepper (`None` before
+    /// its first step; they start afresh after a checkpoint is loaded, the
+    /// run's own counters are [`Simulation::semi_implicit_counts`]).
     pub fn semi_implicit_stats(&self) -> Option<semi_implicit::Stats> {
         self.stepper
             .0
             .as_ref()
-            .and_then(|st| st.controlled())
+            .and_then(|st| st.semi_implicit())
             .map(|st| *st.stats())
     }
 
-    /// The edges whose direction reversed in the last error-controlled step.
+    /// The semi-implicit steps' counters over the whole run, resumed
+    /// sessions included (`None` before its first semi-implicit step).
+    pub fn semi_implicit_counts(&self) -> Option<semi_implicit::StepCounts> {
+        self.controller.as_ref().map(|c| c.counts)
+    }
+
+    /// The edges whose direction reversed in the last semi-implicit step.
     pub fn semi_implicit_reversed(&self) -> &[crate::mesh::EdgeId] {
         self.stepper
             .0
             .as_ref()
-            .and_then(|st| st.controlled())
+            .and_then(|st| st.semi_implicit())
             .map_or(&[], |st| st.reversed())
     }
 
-    /// The integrator's part of a run's `summary.json`: its kind, and the
-    /// semi-implicit step's counters over the whole run (zero for explicit
-    /// Euler): accepted steps, trial steps rejected (by the error estimate,
-    /// for a failure, or retried after a failed factorization), CG
-    /// iterations and factorizations of `S`.
-    pub fn integrator_summary(&self) -> serde_json::Value {
+    /// The integrator's part of a run's `summary.json`: its kind, what
+    /// `integrator.kind = "auto"` picked and why (`picked`, from
+    /// [`crate::io::config::Config::integrator_choice`]; null for the other
+    /// kinds), and the semi-implicit step's counters over the whole run (zero
+    /// for explicit Euler): accepted steps, trial steps rejected (by the error
+    /// estimate, for a failure, or retried after a failed factorization), CG
+    /// iterations, factorizations and symbolic analyses of `S`.
+    pub fn integrator_summary(&self, picked: Option<String>) -> serde_json::Value {
         let c = self
             .controller
             .as_ref()
@@ -566,6 +512,7 @@ impl Simulation {
             .unwrap_or_default();
         serde_json::json!({
             "kind": if self.controller.is_some() { "implicit" } else { "explicit" },
+            "picked": picked,
             "semi_implicit_steps": c.steps,
             "rejected": c.rejected_error + c.rejected_failure + self.counters.step_retries,
             "rejected_error": c.rejected_error,
@@ -615,13 +562,10 @@ impl Simulation {
         self.tissue.mesh.forget_changes_through(self.read_through);
         self.read_through = self.tissue.mesh.topology_version();
         let time = self.tissue.time;
-        let controlled = matches!(p.scheme, Scheme::Controlled(_));
-        let (terms, h) = if controlled {
+        let implicit = p.scheme.is_implicit();
+        let (terms, h) = if implicit {
             self.last_max_force = f64::NAN;
-            self.controlled_step(p)?
-        } else if p.scheme.is_implicit() {
-            self.last_max_force = f64::NAN;
-            self.implicit_step(p)?
+            self.semi_implicit_step(p)?
         } else {
             // The sweep's candidates (`Rearranger::sweep`), listed by the
             // force evaluation as it measures the edges.
@@ -672,8 +616,8 @@ impl Simulation {
         // error-controlled step also the edges that ended below ℓ_th or
         // reversed, whatever their length at the start (a reversed edge
         // counts as shrinking: its signed length fell through zero).
-        let (extra, reversed) = match self.stepper.0.as_ref().and_then(|s| s.controlled()) {
-            Some(st) if controlled => (st.candidates(), st.reversed()),
+        let (extra, reversed) = match self.stepper.0.as_ref().and_then(|s| s.semi_implicit()) {
+            Some(st) if implicit => (st.candidates(), st.reversed()),
             _ => (&[][..], &[][..]),
         };
         let rep = self.rearranger.sweep(
@@ -738,29 +682,11 @@ fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Step
     }
     let st = slot.get_or_insert_with(|| match p.scheme {
         Scheme::Explicit => Stepper::Explicit(Explicit::new()),
-        Scheme::Controlled(semi) => {
-            Stepper::Controlled(Box::new(semi_implicit::Stepper::new(semi)))
-        }
-        Scheme::EventLimited(solver) => {
-            let mut st = SemiImplicit::new(solver);
-            if let Some(l) = st.limits.as_mut() {
-                l.l_th = p.rearrangement.l_th;
-                // The sweep below examines every edge shorter than
-                // 2 l_th at the start of the step, wherever it lands.
-                l.seen_below = SEEN_BELOW * p.rearrangement.l_th;
-                l.max_displacement = IMPLICIT_MAX_DISPLACEMENT;
-                l.v_div = p.proliferation.division_volume;
-                // An edge that a topological rule keeps from transforming
-                // may shrink towards zero length, where the line tension's
-                // gradient has a kink: requiring W to fall there would
-                // halve the step without end. The event limits stay (they
-                // also cap every vertex's displacement).
-                l.monotone = false;
-            }
-            Stepper::SemiImplicit(Box::new(st))
+        Scheme::SemiImplicit(semi) => {
+            Stepper::SemiImplicit(Box::new(semi_implicit::Stepper::new(semi)))
         }
     });
-    if let (Stepper::Controlled(s), Scheme::Controlled(semi)) = (&mut *st, p.scheme) {
+    if let (Stepper::SemiImplicit(s), Scheme::SemiImplicit(semi)) = (&mut *st, p.scheme) {
         s.params = semi;
     }
     st

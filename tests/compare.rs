@@ -1,16 +1,16 @@
 //! `spheroid compare` and `spheroid bench-solver`: first-order convergence
-//! through the comparison's library function, the growing case, the memory
-//! estimate of the factor, the new configuration keys, and the commands end
-//! to end (files, exit codes, the refusal of a semi-implicit run that would
-//! not fit in memory).
-use spheroid::energy::EnergyParams;
+//! through the comparison's library function, the growing case, the
+//! semi-implicit step's own counters, its stability on the steps it takes,
+//! the integrator keys (`"auto"` among them), and the commands end to end
+//! (files, exit codes, the refusal of a semi-implicit run that would not fit
+//! in memory).
 use spheroid::experiments::compare::{
     case_start, compare, log_slope, max_dev_points, time_to_solution, Case, CompareOptions,
     CompareRow,
 };
-use spheroid::experiments::scaling::estimate_factor;
-use spheroid::integrate::{LinearSolver, Scheme, SemiImplicit};
-use spheroid::io::config::{Config, ImplicitSolver};
+use spheroid::integrate::semi_implicit::{self, SSolver};
+use spheroid::integrate::Scheme;
+use spheroid::io::config::Config;
 use spheroid::sim::SimParams;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -43,14 +43,14 @@ fn smooth_config() -> Config {
 #[test]
 fn the_mechanics_only_deviation_falls_at_first_order_in_dt() {
     let cfg = smooth_config();
-    let dts = vec![2.5e-4, 5e-4, 1e-3, 2e-3];
+    let dts = vec![6.25e-5, 1.25e-4, 2.5e-4, 5e-4];
     let opts = CompareOptions {
         cases: vec![Case::Relax],
         dts: dts.clone(),
         explicit_dts: None,
         t_end: 0.1,
-        ref_dt: 1e-5,
-        methods: vec![Scheme::EventLimited(LinearSolver::Direct)],
+        ref_dt: 2.5e-6,
+        methods: vec![cfg.implicit_scheme()],
         budget_s: None,
     };
     let rows = compare(&cfg, &aggregate(), &opts, &mut |_| {}).unwrap();
@@ -59,30 +59,38 @@ fn the_mechanics_only_deviation_falls_at_first_order_in_dt() {
     for r in &rows[1..] {
         assert!(r.completed && r.topology_match, "{r:?}");
         assert_eq!((r.i_to_h, r.h_to_i, r.divisions), (0, 0, 0));
-        assert_eq!(r.factorizations, r.steps, "direct: one LLᵀ per step");
+        // The step pinned to dt: every step dt long, none rejected; S by CG
+        // (the default at κ_V = 10²), two solves per step.
+        assert_eq!(r.steps, (0.1 / r.dt).round() as u64, "{r:?}");
+        assert!((r.mean_dt - r.dt).abs() < 1e-9 * r.dt, "{r:?}");
+        assert_eq!((r.rejected_failure, r.rejected_error), (0, 0), "{r:?}");
+        assert!(r.cg_iterations >= 2 * r.steps, "{r:?}");
+        assert_eq!((r.factorizations, r.analyses), (0, 0), "{r:?}");
     }
-    // First order in the RMS vertex deviation and in v. (The largest single
-    // vertex deviation is not a smooth function of dt on the fixture: its
-    // shortest edges, 0.0045 and 0.0085 long, make a few vertices stiff, so
-    // the maximum is dominated by them and only bounded below.)
-    let pts = max_dev_points(&rows, "relax", "implicit/direct");
+    // First order in v. (The vertex deviations are not a power of dt on the
+    // fixture: a few vertices by its shortest edges, 0.0045 and 0.0085 long,
+    // deviate by ≈ 2e-6 whatever the step, with explicit Euler as well, so
+    // the RMS and the largest vertex deviation are only bounded and growing.)
+    let pts = max_dev_points(&rows, "relax", "semi-implicit");
     let series = |f: fn(&CompareRow) -> f64| -> Vec<(f64, f64)> {
         rows.iter()
-            .filter(|r| r.method == "implicit/direct")
+            .filter(|r| r.method == "semi-implicit")
             .map(|r| (r.dt, f(r)))
             .collect()
     };
-    for (name, pts) in [
-        ("rms deviation", series(|r| r.rms_dev)),
-        ("v deviation", series(|r| r.v_rel_dev.abs())),
-    ] {
-        let k = log_slope(&pts).unwrap();
-        eprintln!("{name} {pts:?}, slope {k:.3}");
-        assert!(
-            (0.8..=1.2).contains(&k),
-            "{name}: slope {k}, points {pts:?}"
-        );
-    }
+    let v = series(|r| r.v_rel_dev.abs());
+    let k = log_slope(&v).unwrap();
+    eprintln!("v deviation {v:?}, slope {k:.3}");
+    assert!(
+        (0.8..=1.2).contains(&k),
+        "v deviation: slope {k}, points {v:?}"
+    );
+    let rms = series(|r| r.rms_dev);
+    eprintln!("rms deviation {rms:?}");
+    assert!(
+        rms.windows(2).all(|w| w[1].1 > w[0].1),
+        "the RMS deviation does not grow with dt: {rms:?}"
+    );
     eprintln!("max deviation {pts:?}");
     assert!(
         pts.last().unwrap().1 > pts[0].1,
@@ -110,17 +118,11 @@ fn the_growing_case_divides_and_flags_diverging_topologies() {
         .unwrap();
     let opts = CompareOptions {
         cases: vec![Case::Grow],
-        dts: vec![2e-3, 2e-2],
+        dts: vec![1e-3, 2e-3],
         explicit_dts: None,
         t_end: 0.5,
         ref_dt: 1e-3,
-        methods: vec![
-            Scheme::Explicit,
-            Scheme::EventLimited(LinearSolver::BlockJacobiPcg {
-                tol: 1e-8,
-                max_iter: 5000,
-            }),
-        ],
+        methods: vec![Scheme::Explicit, cfg.implicit_scheme()],
         budget_s: None,
     };
     let rows = compare(&cfg, &aggregate(), &opts, &mut |_| {}).unwrap();
@@ -133,14 +135,15 @@ fn the_growing_case_divides_and_flags_diverging_topologies() {
     }
     let semi: Vec<_> = rows
         .iter()
-        .filter(|r| r.method.starts_with("implicit"))
+        .filter(|r| r.method == "semi-implicit")
         .collect();
     assert!(
         semi.iter().all(|r| r.completed && r.divisions > 0),
         "{semi:?}"
     );
-    assert_eq!(semi[0].factorizations, 0, "block Jacobi does not factorize");
-    assert!(semi.iter().all(|r| r.cg_iterations > 0));
+    assert!(semi
+        .iter()
+        .all(|r| r.cg_iterations > 0 && r.factorizations == 0));
     // The same start twice gives the same rows (the comparison is deterministic).
     let again = compare(&cfg, &aggregate(), &opts, &mut |_| {}).unwrap();
     for (a, b) in rows.iter().zip(&again) {
@@ -158,93 +161,163 @@ fn the_growing_case_divides_and_flags_diverging_topologies() {
     }
 }
 
+/// The counters a comparison reports are the semi-implicit step's own, for
+/// either solver of `S`: with the Cholesky one numeric factorization per
+/// step (the step pinned: one trial each) on a kept analysis, and no CG.
 #[test]
-fn the_symbolic_estimate_is_the_factor_the_stepper_allocates() {
-    let t = spheroid::biology::new_tissue(aggregate(), 1.0, 1);
-    let p = EnergyParams::default();
-    let est = estimate_factor(&t, &p).unwrap();
-    let mut st = SemiImplicit::new(LinearSolver::Direct);
-    st.limits = None;
-    let mut tt = t.clone();
-    st.step(&mut tt, &mut spheroid::energy::Mechanics::new(), &p, 1e-2)
+fn the_default_steps_counters_are_its_own() {
+    let cfg = smooth_config();
+    let cholesky = cfg
+        .clone()
+        .with_overrides(&["integrator.s_solver=cholesky".into()])
         .unwrap();
-    assert_eq!(est.nnz_l, st.factor_nnz());
-    assert_eq!(est.nnz_a, st.hessian().nnz_lower());
-    assert!(est.factor_bytes() >= 8 * est.nnz_l as u64);
-    let big = est.scaled_to(10 * est.cells);
-    assert!(
-        big.nnz_l > 10 * est.nnz_l,
-        "fill grows faster than the size"
-    );
-    let bj = LinearSolver::BlockJacobiPcg {
-        tol: 1e-8,
-        max_iter: 10,
+    let opts = |m: Scheme| CompareOptions {
+        cases: vec![Case::Relax],
+        dts: vec![2e-3],
+        explicit_dts: None,
+        t_end: 0.05,
+        ref_dt: 1e-3,
+        methods: vec![m],
+        budget_s: None,
     };
-    let direct = Scheme::EventLimited(LinearSolver::Direct);
-    assert!(est.run_bytes(&Scheme::EventLimited(bj)) < est.run_bytes(&direct));
+    let rows = compare(
+        &cfg,
+        &aggregate(),
+        &opts(cholesky.implicit_scheme()),
+        &mut |_| {},
+    )
+    .unwrap();
+    let r = &rows[1];
+    assert!(r.completed, "{r:?}");
+    assert_eq!(r.steps, 25);
+    assert_eq!(r.factorizations, r.steps, "{r:?}");
+    assert_eq!(r.cg_iterations, 0, "{r:?}");
+    assert!((1..=2).contains(&r.analyses), "the analysis is kept: {r:?}");
+    // Explicit Euler has none of them.
+    let rows = compare(&cfg, &aggregate(), &opts(Scheme::Explicit), &mut |_| {}).unwrap();
+    let r = &rows[1];
+    assert_eq!(
+        (
+            r.rejected_failure,
+            r.rejected_error,
+            r.cg_iterations,
+            r.factorizations
+        ),
+        (0, 0, 0, 0)
+    );
+    assert_eq!(r.steps, 25);
 }
 
+/// The stability claim on the steps actually taken: at κ_V = 10⁴, where the
+/// volume term bounds explicit Euler's step, the semi-implicit step pinned to
+/// 10× and 100× the largest stable explicit step takes every step that long
+/// (the smallest step taken is checked, not the step asked for) and relaxes
+/// the aggregate with the energy falling at every step and no inverted cell.
 #[test]
-fn the_solver_keys_map_to_linear_solvers_and_bad_values_name_the_key() {
-    let c = Config::default();
-    assert_eq!(c.integrator.solver, ImplicitSolver::Woodbury);
-    assert_eq!(c.scheme(), Scheme::Explicit);
-    let event_limited = Scheme::EventLimited;
-    for (name, want) in [
-        // The error-controlled step, its keys' defaults its own.
-        (
-            "woodbury",
-            Scheme::Controlled(spheroid::integrate::semi_implicit::Params::default()),
-        ),
-        (
-            "woodbury_cg",
-            Scheme::Controlled(spheroid::integrate::semi_implicit::Params {
-                direct: false,
-                ..Default::default()
-            }),
-        ),
-        ("direct", event_limited(LinearSolver::Direct)),
-        (
-            "lagged",
-            event_limited(LinearSolver::Lagged { refactor_every: 7 }),
-        ),
-        (
-            "frozen_pcg",
-            event_limited(LinearSolver::FrozenPcg {
-                refactor_every: 7,
-                tol: 1e-6,
-                max_iter: 30,
-            }),
-        ),
-        (
-            "block_jacobi",
-            event_limited(LinearSolver::BlockJacobiPcg {
-                tol: 1e-6,
-                max_iter: 5000,
-            }),
-        ),
-    ] {
-        let c = Config::default()
-            .with_overrides(&[
-                format!("integrator.solver={name}"),
-                "integrator.refactor_every=7".into(),
-                "integrator.cg_tol=1e-6".into(),
-            ])
-            .unwrap();
-        assert_eq!(c.implicit_scheme(), want, "{name}");
-        let implicit = c
-            .clone()
-            .with_overrides(&["integrator.kind=implicit".into()])
-            .unwrap();
-        assert_eq!(implicit.scheme(), want, "{name}");
-        let back = Config::from_toml_str(&c.to_toml_string(), "x").unwrap();
-        assert_eq!(back, c);
+fn the_semi_implicit_step_is_stable_at_10_and_100_times_the_explicit_limit() {
+    let cfg = Config::default()
+        .with_overrides(&["mechanics.kappa_v=1e4".into()])
+        .unwrap();
+    let dts: Vec<f64> = (0..8).map(|k| 1e-5 * 2f64.powi(k)).collect();
+    let (rows, limit) = spheroid::experiments::compare::stability_scan(
+        &cfg,
+        &aggregate(),
+        &dts,
+        cfg.implicit_scheme(),
+        &[10.0, 100.0],
+        0.05,
+        &mut |r| eprintln!("{r:?}"),
+    );
+    let limit = limit.expect("explicit Euler stable at 1e-5");
+    assert!(
+        limit < dts[dts.len() - 1],
+        "no explicit instability found up to {:e}",
+        dts[dts.len() - 1]
+    );
+    let semi: Vec<_> = rows
+        .iter()
+        .filter(|r| r.method == "semi-implicit")
+        .collect();
+    assert_eq!(semi.len(), 2);
+    for (r, k) in semi.iter().zip([10.0, 100.0]) {
+        assert!(r.stable(), "{r:?}");
+        assert!(r.min_volume > 0.0, "{r:?}");
+        assert!(
+            r.min_dt >= k * limit * (1.0 - 1e-9),
+            "{k}× the limit asked, {:e} taken: {r:?}",
+            r.min_dt
+        );
     }
+}
+
+/// `integrator.kind = "auto"` by the map: explicit Euler at the published
+/// κ_V = 10² (at its configured step), explicit Euler at its measured stable
+/// bound where the configured step would be unstable, the semi-implicit step
+/// where the map says it is cheaper; `integrator.s_solver = "auto"` resolves
+/// by κ_V; removed keys and bad values are input errors naming the key.
+#[test]
+fn the_integrator_keys_and_auto_pick_by_the_map() {
+    let c = Config::default();
+    assert_eq!(c.scheme(), Scheme::Explicit);
+    let with = |sets: &[&str]| {
+        Config::default()
+            .with_overrides(&sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+            .unwrap()
+    };
+    let auto = with(&["integrator.kind=auto"]);
+    assert_eq!(auto.scheme(), Scheme::Explicit);
+    assert_eq!(auto.dt(), 1e-3);
+    let line = auto.auto_choice().to_string();
+    assert!(line.contains("picked explicit"), "{line}");
+    let bound = spheroid::integrate::auto::explicit_stable_dt(1e3);
+    let stiff = with(&["integrator.kind=auto", "mechanics.kappa_v=1e3"]);
+    assert_eq!(stiff.scheme(), Scheme::Explicit);
+    assert!(bound < 1e-3 && stiff.dt() == bound, "{}", stiff.dt());
+    let k = spheroid::integrate::auto::SEMI_IMPLICIT_FROM_KAPPA;
+    for kappa in [k, 1e6] {
+        let c = with(&[
+            "integrator.kind=auto",
+            &format!("mechanics.kappa_v={kappa}"),
+        ]);
+        let Scheme::SemiImplicit(p) = c.scheme() else {
+            panic!("κ_V = {kappa}: {:?}", c.scheme())
+        };
+        assert_eq!(p.s_solver, SSolver::Auto.resolve(kappa));
+        assert_eq!(c.dt(), 1e-3);
+        assert!(c.auto_choice().to_string().contains("picked semi-implicit"));
+    }
+    let below = with(&[
+        "integrator.kind=auto",
+        &format!("mechanics.kappa_v={}", 0.99 * k),
+    ]);
+    assert_eq!(below.scheme(), Scheme::Explicit);
+    // The semi-implicit step's keys.
+    let c = with(&[
+        "integrator.kind=implicit",
+        "integrator.s_solver=cholesky",
+        "integrator.error_tol=2e-3",
+    ]);
+    assert_eq!(
+        c.scheme(),
+        Scheme::SemiImplicit(semi_implicit::Params {
+            s_solver: SSolver::Cholesky,
+            error_tol: 2e-3,
+            ..Default::default()
+        })
+    );
+    let back = Config::from_toml_str(&c.to_toml_string(), "x").unwrap();
+    assert_eq!(back, c);
+    assert_eq!(SSolver::Auto.resolve(100.0), SSolver::Cg);
+    assert_eq!(
+        SSolver::Auto.resolve(semi_implicit::CHOLESKY_FROM_KAPPA),
+        SSolver::Cholesky
+    );
+    assert_eq!(SSolver::Cg.resolve(1e9), SSolver::Cg);
     for (set, key) in [
-        ("integrator.solver=cholmod", "integrator.solver"),
-        ("integrator.refactor_every=0", "integrator.refactor_every"),
-        ("integrator.cg_tol=0", "integrator.cg_tol"),
-        ("integrator.cg_tol=1.5", "integrator.cg_tol"),
+        ("integrator.s_solver=lu", "integrator.s_solver"),
+        ("integrator.kind=fast", "integrator.kind"),
+        ("integrator.solver=woodbury", "integrator.solver"),
+        ("integrator.refactor_every=7", "integrator.refactor_every"),
     ] {
         let e = Config::default()
             .with_overrides(&[set.to_string()])
@@ -252,6 +325,59 @@ fn the_solver_keys_map_to_linear_solvers_and_bad_values_name_the_key() {
         assert!(e.to_string().contains(key), "{set}: {e}");
         assert_eq!(e.exit_code(), 2);
     }
+}
+
+/// A stiff configuration that explodes with explicit Euler at the published
+/// dt = 1e-3 runs with `integrator.kind = "auto"`, and its summary and log
+/// say what was picked and why.
+#[test]
+fn auto_runs_a_stiff_configuration_that_explodes_at_the_published_step() {
+    let out = tmp("auto");
+    let init = format!("mesh.initial=\"{}\"", aggregate_path());
+    let run = |kind: &str| {
+        let kind = format!("integrator.kind={kind}");
+        spheroid(
+            &[
+                "run",
+                "--out",
+                out.to_str().unwrap(),
+                "--set",
+                &init,
+                "--set",
+                "mechanics.kappa_v=1e4",
+                "--set",
+                &kind,
+                "--set",
+                "run.t_max=0.05",
+                "--set",
+                "run.output_every=0.05",
+            ],
+            &[],
+        )
+    };
+    let o = run("explicit");
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success(),
+        "explicit Euler at 1e-3 and κ_V = 1e4 ran"
+    );
+    assert!(log.contains("exploding"), "{log}");
+    let _ = std::fs::remove_dir_all(&out);
+    let o = run("auto");
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{log}");
+    assert!(
+        log.contains("integrator.kind = \"auto\" picked semi-implicit"),
+        "{log}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "finished");
+    assert_eq!(s["integrator"]["kind"], "implicit");
+    let picked = s["integrator"]["picked"].as_str().unwrap();
+    assert!(picked.contains("mechanics.kappa_v"), "{s}");
+    assert!(s["integrator"]["semi_implicit_steps"].as_u64().unwrap() > 0);
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 fn spheroid(args: &[&str], env: &[(&str, &str)]) -> Output {
@@ -281,13 +407,11 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
             "--set",
             &init,
             "--dt",
-            "5e-3,2e-2",
+            "1e-3,2e-3",
             "--t-end",
             "0.05",
             "--ref-dt",
             "1e-3",
-            "--solver",
-            "all",
             "--quiet",
         ],
         &[],
@@ -295,7 +419,7 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
     let mut lines = csv.lines();
-    let head = lines.next().unwrap();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     for col in [
         "case",
         "dt",
@@ -304,14 +428,24 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
         "energy_rel_dev",
         "v_rel_dev",
         "wall_s",
+        "steps",
+        "mean_dt",
+        "rejected_failure",
+        "rejected_error",
+        "cg_iterations",
+        "factorizations",
+        "topology_match",
     ] {
-        assert!(head.split(',').any(|c| c == col), "{col} missing: {head}");
+        assert!(head.contains(&col), "{col} missing: {head:?}");
     }
-    for col in ["steps", "factorizations", "cg_iterations", "topology_match"] {
-        assert!(head.split(',').any(|c| c == col), "{col} missing: {head}");
+    // 2 cases × (reference + (explicit + semi-implicit) × 2 dt).
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2 * (1 + 2 * 2));
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    for r in rows.iter().filter(|r| r[col("method")] == "semi-implicit") {
+        let cg: u64 = r[col("cg_iterations")].parse().unwrap();
+        assert!(cg > 0, "the semi-implicit step's CG iterations: {r:?}");
     }
-    // 2 cases × (reference + (explicit + 4 solvers) × 2 dt).
-    assert_eq!(lines.count(), 2 * (1 + 5 * 2));
     let svg = std::fs::read_to_string(out.join("compare.svg")).unwrap();
     assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"));
     assert!(out.join("time_to_solution.csv").exists());
@@ -324,62 +458,19 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
             "--out",
             b.to_str().unwrap(),
             "--sizes",
-            "50,200",
-            "--threads",
-            "1",
-            "--steps",
-            "2",
-            "--quiet",
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let csv = std::fs::read_to_string(b.join("bench_solver.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 3, "{csv}");
-    assert!(
-        csv.lines().skip(1).all(|l| l.ends_with(',')),
-        "nothing skipped: {csv}"
-    );
-    assert!(b.join("bench_solver.svg").exists());
-    // A size whose factor does not fit is skipped with a message, not a crash.
-    let o = spheroid(
-        &[
-            "bench-solver",
-            "--out",
-            b.to_str().unwrap(),
-            "--sizes",
-            "200",
-            "--threads",
-            "1",
-            "--max-memory",
-            "0.02",
-        ],
-        &[],
-    );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("skipped"));
-    let csv = std::fs::read_to_string(b.join("bench_solver.csv")).unwrap();
-    assert!(csv.lines().nth(1).unwrap().contains("more than"), "{csv}");
-    // The error-controlled step's table: one row per size and variant, with
-    // its sizes and a finite cost against the explicit step.
-    let o = spheroid(
-        &[
-            "bench-solver",
-            "--woodbury",
-            "--out",
-            b.to_str().unwrap(),
-            "--sizes",
             "50",
-            "--threads",
-            "1",
+            "--kappa",
+            "1e2,1e6",
             "--steps",
+            "3",
+            "--warmup",
             "2",
             "--quiet",
         ],
         &[],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let csv = std::fs::read_to_string(b.join("woodbury.csv")).unwrap();
+    let csv = std::fs::read_to_string(b.join("bench_solver.csv")).unwrap();
     let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
     let rows: Vec<Vec<&str>> = csv
@@ -387,111 +478,74 @@ fn compare_and_bench_solver_write_their_tables_and_plots() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    assert_eq!(rows.len(), 2, "{csv}");
-    assert_eq!(rows[0][col("variant")], "direct");
-    assert_eq!(rows[1][col("variant")], "cg");
+    // One row per κ_V and solver of S.
+    assert_eq!(rows.len(), 4, "{csv}");
     for r in &rows {
-        let nnz_s: usize = r[col("nnz_s")].parse().unwrap();
-        let per: f64 = r[col("explicit_steps_per_step")].parse().unwrap();
-        assert!(nnz_s >= 50, "{csv}");
+        let num = |c: &str| r[col(c)].parse::<f64>().unwrap();
+        assert!(num("nnz_s") >= 50.0 && num("unknowns") > 0.0, "{csv}");
+        let per = num("explicit_steps_per_step");
         assert!(per.is_finite() && per > 1.0, "{csv}");
+        assert!(num("steps") >= 3.0 && num("peak_rss_mb") > 0.0, "{csv}");
+        match r[col("s_solver")] {
+            "cg" => {
+                assert!(num("cg_per_solve") >= 1.0, "{csv}");
+                assert_eq!((num("nnz_l"), num("factorizations")), (0.0, 0.0), "{csv}");
+            }
+            "cholesky" => {
+                assert_eq!(num("cg_per_solve"), 0.0, "{csv}");
+                assert!(num("nnz_l") >= num("nnz_s"), "{csv}");
+                assert!(num("nnz_p") >= num("nnz_s"), "{csv}");
+                assert!(num("factorizations") >= num("steps"), "{csv}");
+            }
+            s => panic!("solver {s}"),
+        }
     }
-    // The direct step solves S by CG and keeps no factor of it; the CG
-    // variant factorizes S.
-    let cg: f64 = rows[0][col("cg_per_step")].parse().unwrap();
-    assert!(cg >= 1.0, "{csv}");
-    assert_eq!(rows[0][col("nnz_l_s")], "0");
-    assert!(
-        rows[1][col("nnz_l_s")].parse::<usize>().unwrap() > 0,
-        "{csv}"
+    assert!(b.join("bench_solver.svg").exists());
+    // A size that does not fit is skipped with a message, not a crash.
+    let o = spheroid(
+        &[
+            "bench-solver",
+            "--out",
+            b.to_str().unwrap(),
+            "--sizes",
+            "200",
+            "--max-memory",
+            "0.001",
+        ],
+        &[],
     );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("skipped"));
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&b);
 }
 
 #[test]
-fn a_semi_implicit_run_whose_factor_would_not_fit_is_refused_at_start() {
+fn a_semi_implicit_run_that_would_not_fit_is_refused_at_start() {
     let out = tmp("refused");
-    // A semi-implicit run with `sets` under `SPHEROID_MEMORY_LIMIT = limit`.
-    let run = |sets: &[&str], limit: &str| {
-        let mut args = vec![
+    let o = spheroid(
+        &[
             "run",
             "--out",
             out.to_str().unwrap(),
             "--quiet",
             "--set",
             "integrator.kind=implicit",
-        ];
-        for s in sets {
-            args.extend(["--set", s]);
-        }
-        spheroid(&args, &[("SPHEROID_MEMORY_LIMIT", limit)])
-    };
-    // Refused with exit code 2, a message with every one of `words`, and
-    // nothing written.
-    let refused = |o: std::process::Output, words: &[&str]| {
-        let msg = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{msg}");
-        assert!(words.iter().all(|w| msg.contains(w)), "{msg}");
-        assert!(!out.exists(), "nothing written for a refused run");
-    };
-    // 200 MB "available": the default run grows to 2000 cells, whose direct
-    // factor (about 1 GB) does not fit; block Jacobi keeps no factor.
-    refused(
-        run(&["integrator.solver=direct"], "200000000"),
-        &["integrator.kind", "factor"],
-    );
-    let o = run(
-        &[
-            "integrator.solver=block_jacobi",
-            "run.t_max=0.02",
-            "integrator.dt=0.01",
         ],
-        "200000000",
+        &[("SPHEROID_MEMORY_LIMIT", "50000000")],
     );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let _ = std::fs::remove_dir_all(&out);
-    // The default error-controlled step fits in 200 MB at 2000 cells; at
-    // 50 MB it is refused, by its own (linear) estimate.
-    refused(
-        run(&[], "50000000"),
-        &["integrator.kind", "woodbury", "2000 cells"],
+    // The default run grows to 2000 cells: refused at 50 MB by the
+    // semi-implicit step's own (linear) estimate, with exit code 2 and
+    // nothing written.
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{msg}");
+    assert!(
+        msg.contains("integrator.kind") && msg.contains("2000 cells"),
+        "{msg}"
     );
+    assert!(!out.exists(), "nothing written for a refused run");
     assert!(
         spheroid::io::config::memory_for_direct_step(2000) < 200_000_000,
         "the 2000-cell default fits in 200 MB"
     );
-}
-
-/// Issue 8 item 6 at 500 cells (about 2 minutes of CPU in release; the output of
-/// `spheroid compare --stability --set mesh.cells=500 …` is committed in
-/// `benches/results/stability_500/`).
-#[test]
-#[ignore = "about 2 minutes in release"]
-fn semi_implicit_is_stable_at_10_and_100_times_the_explicit_limit_at_500_cells() {
-    let cfg = Config::default()
-        .with_overrides(&["mesh.cells=500".into()])
-        .unwrap();
-    let mesh = spheroid::init::generate(500, cfg.seed).unwrap();
-    let dts = [1e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 6e-3];
-    let (rows, limit) = spheroid::experiments::compare::stability_scan(
-        &cfg,
-        &mesh,
-        &dts,
-        cfg.implicit_scheme(),
-        &[10.0, 100.0],
-        0.2,
-        &mut |r| eprintln!("{r:?}"),
-    );
-    let limit = limit.expect("explicit Euler stable at 1e-3");
-    assert!(limit < 6e-3, "no explicit instability found below 6e-3");
-    let semi: Vec<_> = rows
-        .iter()
-        .filter(|r| r.method.starts_with("implicit"))
-        .collect();
-    assert_eq!(semi.len(), 2);
-    for r in semi {
-        assert!(r.stable(), "{r:?}");
-        assert!(r.min_volume > 0.0, "{r:?}");
-    }
 }

@@ -4,8 +4,8 @@
 use spheroid::biology::proliferation::ProliferationParams;
 use spheroid::energy::EnergyParams;
 use spheroid::io::config::{
-    Config, ConfigError, ImplicitSolver, InitialMesh, IntegratorConfig, IntegratorKind,
-    MechanicsConfig, Profile, DEFAULT_TOML,
+    Config, ConfigError, InitialMesh, IntegratorConfig, IntegratorKind, MechanicsConfig, Profile,
+    DEFAULT_TOML,
 };
 use std::path::{Path, PathBuf};
 
@@ -95,13 +95,13 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert_eq!(c.division.max_tries, 20);
     assert_eq!(c.integrator.kind, IntegratorKind::Explicit);
     assert_eq!(c.integrator.dt, 1e-3);
-    assert_eq!(c.integrator.solver, ImplicitSolver::Woodbury);
-    assert_eq!(c.integrator.refactor_every, 50);
-    assert_eq!(c.integrator.cg_tol, 1e-8);
+    assert_eq!(
+        c.integrator.s_solver,
+        spheroid::integrate::semi_implicit::SSolver::Auto
+    );
     assert_eq!(c.integrator.error_tol, 1e-3);
     assert_eq!(c.integrator.dt_min, 1e-7);
     assert_eq!(c.integrator.dt_max, 4e-3);
-    assert_eq!(c.integrator.pcg_tol, 1e-2);
     assert_eq!(
         c.integrator.error_norm,
         spheroid::integrate::semi_implicit::ErrorNorm::Rms
@@ -115,7 +115,7 @@ fn default_file_equals_compiled_in_default_and_the_published_values() {
     assert!(!c.run.movie);
     assert_eq!(c.analysis.section_normal, [0.0, 0.0, 1.0]);
     assert_eq!(c.division.plane, spheroid::rewrite::PlaneRule::Cube);
-    assert_eq!(Config::keys().len(), 41);
+    assert_eq!(Config::keys().len(), 38);
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! Hessians of every energy term against finite differences of the analytic
-//! forces, and positivity of the projected approximation.
-use spheroid::energy::hessian::{Approximation, Hessian};
+//! forces.
+use spheroid::energy::hessian::Hessian;
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::mesh::Vec3;
 use spheroid::tissue::Tissue;
@@ -50,12 +50,10 @@ fn hessian_error(t: &Tissue, p: &EnergyParams, h: f64) -> f64 {
     let mut mech = Mechanics::new();
     let mut hess = Hessian::new();
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
-    hess.assemble(t, &mut mech, p, Approximation::Exact, &mut f);
+    hess.assemble(t, &mut mech, p, &mut f);
     let n = hess.n_unknowns();
     let mut tt = t.clone();
     let (mut fp, mut fm) = (f.clone(), f.clone());
-    let mut e = vec![0.0; n];
-    let mut col = vec![0.0; n];
     let (mut worst, mut scale): (f64, f64) = (0.0, 0.0);
     for j in 0..n {
         let v = hess.vertices()[j / 3];
@@ -65,16 +63,13 @@ fn hessian_error(t: &Tissue, p: &EnergyParams, h: f64) -> f64 {
         tt.mesh.positions_mut()[v.idx()][j % 3] = x0 - h;
         mech.forces(&tt, p, &mut fm);
         tt.mesh.positions_mut()[v.idx()][j % 3] = x0;
-        e[j] = 1.0;
-        hess.mul_vec(0.0, &e, &mut col);
-        e[j] = 0.0;
         for i in 0..n {
             let w = hess.vertices()[i / 3].idx();
             let fd = -(fp[w][i % 3] - fm[w][i % 3]) / (2.0 * h);
-            worst = worst.max((fd - col[i]).abs());
-            scale = scale.max(col[i].abs());
-            // Stored entries and the product agree (symmetric storage).
-            assert_eq!(hess.entry(i, j), col[i]);
+            // Column j from the symmetric storage (the lower triangle).
+            let x = hess.entry(i, j);
+            worst = worst.max((fd - x).abs());
+            scale = scale.max(x.abs());
         }
     }
     worst / scale.max(1e-300)
@@ -110,44 +105,6 @@ fn every_term_matches_finite_differences_when_perturbed() {
     }
 }
 
-/// The exact Hessian of a stressed tissue is indefinite; its projection is not.
-#[test]
-fn projection_is_positive_semidefinite_where_the_hessian_is_not() {
-    let mut t = aggregate();
-    perturb(&mut t, 0.3, 11);
-    for x in t.target_volume.iter_mut() {
-        *x = 2.0;
-    }
-    let p = EnergyParams {
-        gamma_surface: 9.0,
-        ..EnergyParams::default()
-    };
-    let mut mech = Mechanics::new();
-    let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
-    let mut exact = Hessian::new();
-    let mut proj = Hessian::new();
-    exact.assemble(&t, &mut mech, &p, Approximation::Exact, &mut f);
-    proj.assemble(&t, &mut mech, &p, Approximation::Projected, &mut f);
-    let n = exact.n_unknowns();
-    let dense = |h: &Hessian| nalgebra::DMatrix::from_fn(n, n, |r, c| h.entry(r, c));
-    let eig_exact = nalgebra::SymmetricEigen::new(dense(&exact)).eigenvalues;
-    let eig_proj = nalgebra::SymmetricEigen::new(dense(&proj)).eigenvalues;
-    let max = eig_proj.max();
-    assert!(
-        eig_exact.min() < -0.1 * max,
-        "the exact Hessian looked definite: {}",
-        eig_exact.min()
-    );
-    assert!(
-        eig_proj.min() > -1e-12 * max,
-        "negative eigenvalue {} (largest {max})",
-        eig_proj.min()
-    );
-    // Same pattern, built once each.
-    assert_eq!(exact.nnz_lower(), proj.nnz_lower());
-    assert_eq!(proj.pattern_builds(), 1);
-}
-
 #[test]
 fn one_and_many_threads_give_the_same_matrix() {
     let mut t = aggregate();
@@ -159,15 +116,20 @@ fn one_and_many_threads_give_the_same_matrix() {
     let mut mb = Mechanics::new();
     mb.parallel = true;
     let mut f = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
-    a.assemble(&t, &mut ma, &p, Approximation::Projected, &mut f);
+    a.assemble(&t, &mut ma, &p, &mut f);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    pool.install(|| b.assemble(&t, &mut mb, &p, Approximation::Projected, &mut f));
-    let (va, vb) = (
-        a.lower_csc(0.0).val().to_vec(),
-        b.lower_csc(0.0).val().to_vec(),
-    );
-    assert_eq!(va, vb);
+    pool.install(|| b.assemble(&t, &mut mb, &p, &mut f));
+    let n = a.n_unknowns();
+    assert_eq!(n, b.n_unknowns());
+    let entries = |h: &Hessian| -> Vec<u64> {
+        (0..n)
+            .flat_map(|r| (0..n).map(move |c| (r, c)))
+            .map(|(r, c)| h.entry(r, c).to_bits())
+            .collect()
+    };
+    assert_eq!(entries(&a), entries(&b));
+    assert!(a.n_blocks() > n / 3);
 }

@@ -1,14 +1,15 @@
-//! The error-controlled semi-implicit step (`integrator.solver = "woodbury"`):
-//! its Gauss–Newton pieces, the Woodbury preconditioner, events after a large
+//! The semi-implicit step (`integrator.kind = "implicit"`): its Gauss–Newton
+//! pieces, its matrix and Woodbury solve (with `S` by CG and by the Cholesky
+//! on its kept analysis, also after a rearrangement), events after a large
 //! step, first-order convergence and the controller's state on resume.
 use nalgebra::{DMatrix, DVector};
-use spheroid::energy::hessian::{Approximation, Hessian};
+use spheroid::energy::hessian::Hessian;
 use spheroid::energy::{EnergyParams, Mechanics};
 use spheroid::integrate::semi_implicit::{
-    self, ControllerState, Layout, Pieces, StepMatrix, Stepper, Woodbury,
+    self, ControllerState, Layout, Pieces, SSolver, StepMatrix, Stepper,
 };
 use spheroid::integrate::{Explicit, Scheme};
-use spheroid::io::config::{Config, ImplicitSolver, IntegratorKind};
+use spheroid::io::config::{Config, IntegratorKind};
 use spheroid::mesh::Vec3;
 use spheroid::sim::{SimParams, Simulation};
 use spheroid::tissue::Tissue;
@@ -79,7 +80,7 @@ fn the_step_matrix_is_the_exact_hessian_where_the_dropped_parts_vanish() {
     let mut exact = Hessian::new();
     let mut mech = Mechanics::new();
     let mut forces = vec![Vec3::zeros(); t.mesh.vertex_capacity()];
-    exact.assemble(&t, &mut mech, &p, Approximation::Exact, &mut forces);
+    exact.assemble(&t, &mut mech, &p, &mut forces);
     let scale = h.amax();
     let mut worst: f64 = 0.0;
     for (i, &vi) in lay.vertices().iter().enumerate() {
@@ -125,77 +126,9 @@ fn the_step_matrix_is_the_exact_hessian_where_the_dropped_parts_vanish() {
     assert!(hi > 0.0 && lo >= -1e-10 * hi);
 }
 
-/// A principal submatrix made of the cluster blocks of `shift·I + B`.
-fn dense_d(lay: &Layout, mat: &StepMatrix, pre: &Woodbury, shift: f64) -> DMatrix<f64> {
-    let b = mat.dense_b(lay);
-    let n = lay.n_unknowns();
-    let cl = pre.cluster_of();
-    let mut d = DMatrix::zeros(n, n);
-    for i in 0..n {
-        for j in 0..n {
-            if cl[i / 3] == cl[j / 3] {
-                d[(i, j)] = b[(i, j)];
-            }
-        }
-        d[(i, i)] += shift;
-    }
-    d
-}
-
-#[test]
-fn the_woodbury_preconditioner_is_the_inverse_of_d_plus_2_kappa_g_gt() {
-    let t = small();
-    let p = EnergyParams::default();
-    let (lay, mat) = assemble(&t, &p, Pieces::default());
-    let (_, ends) = lay.edges();
-    let pos = t.mesh.positions();
-    let len: Vec<f64> = ends
-        .iter()
-        .map(|&[a, b]| {
-            (pos[lay.vertices()[b as usize].idx()] - pos[lay.vertices()[a as usize].idx()]).norm()
-        })
-        .collect();
-    // Merge over the shortest tenth of the edges: clusters of several vertices.
-    let mut sorted = len.clone();
-    sorted.sort_by(f64::total_cmp);
-    let cut = sorted[sorted.len() / 10];
-    for dt in [1e-3, 1e-1] {
-        let shift = 1.0 / dt;
-        let mut pre = Woodbury::default();
-        let mut roots = Vec::new();
-        semi_implicit::woodbury::cluster_roots(
-            lay.vertices().len(),
-            ends,
-            |k| len[k] < cut,
-            &mut roots,
-        );
-        pre.build(&lay, &mat, shift, &roots, true).unwrap();
-        assert!(pre.largest_cluster >= 3, "no merged block");
-        let g = mat.dense_g(&lay);
-        let m = dense_d(&lay, &mat, &pre, shift) + &g * g.transpose() * (2.0 * p.kappa_v);
-        let minv = m.clone().cholesky().unwrap().inverse();
-        let n = lay.n_unknowns();
-        let mut worst: f64 = 0.0;
-        for k in [0, 7, n / 2, n - 1] {
-            let mut r = vec![0.0; n];
-            for (i, x) in r.iter_mut().enumerate() {
-                *x = ((i * 31 + k * 17) % 13) as f64 - 6.0;
-            }
-            r[k] += 10.0;
-            let mut z = vec![0.0; n];
-            pre.apply(&lay, &mat, &r, &mut z);
-            let want = &minv * DVector::from_vec(r.clone());
-            let err = (DVector::from_vec(z) - &want).amax() / want.amax();
-            worst = worst.max(err);
-        }
-        assert!(worst < 1e-9, "dt = {dt}: relative difference {worst}");
-    }
-}
-
-fn woodbury_params(dt: f64) -> (Config, SimParams) {
+fn semi_implicit_params(dt: f64) -> (Config, SimParams) {
     let mut c = Config::default();
     c.integrator.kind = IntegratorKind::Implicit;
-    c.integrator.solver = ImplicitSolver::Woodbury;
     c.integrator.dt = dt;
     let mut p = SimParams::from_config(&c);
     p.proliferation.k0 = 0.0;
@@ -221,12 +154,9 @@ fn set_edge(t: &mut Tissue, e: spheroid::mesh::EdgeId, l: f64, gamma: f64) {
 /// out longer than `ℓ_th`, or a face inverted: with the step pinned it cannot
 /// be retried).
 fn drive(gamma: f64, dt: f64) -> Option<(bool, bool, f64)> {
-    let (_, mut p) = woodbury_params(dt);
-    let Scheme::Controlled(semi) = &mut p.scheme else {
-        panic!(
-            "solver woodbury is the error-controlled step: {:?}",
-            p.scheme
-        )
+    let (_, mut p) = semi_implicit_params(dt);
+    let Scheme::SemiImplicit(semi) = &mut p.scheme else {
+        panic!("kind implicit is the semi-implicit step: {:?}", p.scheme)
     };
     semi.dt_min = dt;
     semi.dt_max = dt;
@@ -335,44 +265,37 @@ fn the_default_step_converges_to_explicit_euler_at_first_order() {
     // (At dt = 1e-2 an edge of this relaxation would jump through zero
     // length in one step, which the step refuses; from 5e-3 on it does not.)
     let dts: [f64; 4] = [5e-3, 2.5e-3, 1.25e-3, 6.25e-4];
-    for direct in [true, false] {
-        let mut errs = Vec::new();
-        for dt in dts {
-            let mut t = t0.clone();
-            let mut st = Stepper::new(semi_implicit::Params {
-                direct,
-                dt_min: dt,
-                dt_max: dt,
-                error_tol: 1e9,
-                cg_tol: 1e-6,
-                // No rearrangements in this relaxation: no refusal of a step
-                // that takes an edge through zero (ℓ_th out of reach), the same
-                // merged blocks (merge · ℓ_th = 0.03) and no line tension.
-                l_th: 1e3,
-                merge: 3e-5,
-                cone: 0.0,
-                ..Default::default()
-            });
-            let mut ctl = ControllerState::default();
-            for _ in 0..(t_end / dt).round() as usize {
-                st.step(&mut t, &mut mech, &p, &mut ctl, dt).unwrap();
-            }
-            errs.push(max_deviation(&t, &reference));
+    let mut errs = Vec::new();
+    for dt in dts {
+        let mut t = t0.clone();
+        let mut st = Stepper::new(semi_implicit::Params {
+            dt_min: dt,
+            dt_max: dt,
+            error_tol: 1e9,
+            // No rearrangements in this relaxation: no refusal of a step
+            // that takes an edge through zero (ℓ_th out of reach), the same
+            // merged blocks (merge · ℓ_th = 0.03) and no line tension.
+            l_th: 1e3,
+            merge: 3e-5,
+            cone: 0.0,
+            ..Default::default()
+        });
+        let mut ctl = ControllerState::default();
+        for _ in 0..(t_end / dt).round() as usize {
+            st.step(&mut t, &mut mech, &p, &mut ctl, dt).unwrap();
         }
-        let pts: Vec<(f64, f64)> = dts.iter().copied().zip(errs.iter().copied()).collect();
-        let k = spheroid::experiments::compare::log_slope(&pts).unwrap_or(f64::NAN);
-        eprintln!("direct {direct}: max deviation {errs:?}, slope {k:.3}");
-        assert!(
-            (0.8..=1.2).contains(&k),
-            "direct {direct}: slope {k}, errors {errs:?}"
-        );
-        assert!(max_deviation(&t0, &reference) > 10.0 * errs[3]);
+        errs.push(max_deviation(&t, &reference));
     }
+    let pts: Vec<(f64, f64)> = dts.iter().copied().zip(errs.iter().copied()).collect();
+    let k = spheroid::experiments::compare::log_slope(&pts).unwrap_or(f64::NAN);
+    eprintln!("max deviation {errs:?}, slope {k:.3}");
+    assert!((0.8..=1.2).contains(&k), "slope {k}, errors {errs:?}");
+    assert!(max_deviation(&t0, &reference) > 10.0 * errs[3]);
 }
 
 #[test]
 fn the_controller_state_is_restored_on_resume_bit_for_bit() {
-    let (_, mut p) = woodbury_params(1e-3);
+    let (_, mut p) = semi_implicit_params(1e-3);
     p.proliferation.k0 = 1.0;
     p.activity.sigma = 0.2;
     let mut sim = Simulation::new(spheroid::testkit::fixture50(), 3);
@@ -488,8 +411,9 @@ fn the_direct_matrix_keeps_b_inside_clusters_and_the_edge_diagonal_elsewhere() {
 
 /// The direct step's own assembly (`semi_implicit::Direct`, no `B` pattern)
 /// equals the reference assembly `fill_within` block for block, and its
-/// solve — Woodbury with CG on `S` — equals the dense inverse of
-/// `I/dt + D + 2κGGᵀ` (to CG's tolerance), with clusters of several vertices.
+/// solve — Woodbury with `S` by CG or by its Cholesky — equals the dense
+/// inverse of `I/dt + D + 2κGGᵀ` (to CG's tolerance; to rounding with the
+/// Cholesky), with clusters of several vertices.
 /// One `Direct` goes through several partitions of the same layout (its
 /// partition's part of the pattern rebuilt, the layout's kept): clusters of
 /// two and more vertices, a chain of four whose end cells share no vertex
@@ -587,22 +511,129 @@ fn the_direct_solve_equals_the_dense_inverse_of_its_matrix() {
         }
         let d = reference.dense_b(&lay);
         for dt in [1e-3, 3e-2] {
-            direct.factor(&lay, 1.0 / dt).unwrap();
             let m =
                 &d + &g * g.transpose() * (2.0 * p.kappa_v) + DMatrix::identity(3 * n, 3 * n) / dt;
             let r = DVector::from_fn(3 * n, |i, _| ((i * 37 % 11) as f64 - 5.0) * 0.1);
             let want = m.clone().cholesky().unwrap().solve(&r);
-            let mut z = vec![0.0; 3 * n];
-            let it = direct
-                .apply(&lay, &mat, r.as_slice(), &mut z)
-                .expect("CG on S converges");
-            assert!(it > 0);
-            let err = (DVector::from_vec(z) - &want).amax() / want.amax();
-            assert!(err < 1e-6, "{name}: relative error {err:.2e} at dt = {dt}");
+            for (solver, tol) in [(SSolver::Cg, 1e-6), (SSolver::Cholesky, 1e-10)] {
+                direct.factor(&lay, 1.0 / dt, solver).unwrap();
+                let mut z = vec![0.0; 3 * n];
+                let it = direct
+                    .apply(&lay, &mat, r.as_slice(), &mut z)
+                    .expect("S is solved");
+                assert_eq!(it > 0, solver == SSolver::Cg);
+                let err = (DVector::from_vec(z) - &want).amax() / want.amax();
+                assert!(
+                    err < tol,
+                    "{name}, {solver:?}: relative error {err:.2e} at dt = {dt}"
+                );
+            }
         }
     }
     // The chain couples cells that share no vertex: S has entries beyond
     // the vertex-sharing pattern (every vertex alone).
     assert!(nnz_s[1] > nnz_s[2], "nnz(S): {nnz_s:?}");
     assert_eq!(nnz_s[0], nnz_s[3]);
+}
+
+/// `S`'s Cholesky keeps its symbolic analysis across a rearrangement: after
+/// an I → H (the two cells at the ends of the edge now touch, and the new
+/// triangle's vertices form a cluster of `D`), the pattern of `S` has
+/// changed but lies inside the kept two-ring, so no analysis is redone; the
+/// factor on the kept analysis solves as a fresh analysis's does, to
+/// rounding, and both as the dense inverse.
+#[test]
+fn after_a_rearrangement_the_kept_analysis_factors_s_as_a_fresh_one_does() {
+    let mut t = spheroid::testkit::fixture50();
+    let p = EnergyParams::default();
+    let pieces = Pieces {
+        cone_below: 0.01,
+        ..Pieces::default()
+    };
+    let merge = 0.03;
+    // The step's partition: the vertices joined by edges shorter than 3 ℓ_th.
+    let setup = |t: &Tissue| {
+        let mut lay = Layout::default();
+        lay.update(t);
+        let mut mat = StepMatrix::default();
+        mat.fill_g(&lay, t, &p);
+        let (_, ends) = lay.edges();
+        let pos = |d: u32| t.mesh.pos(lay.vertices()[d as usize]);
+        let mut roots = Vec::new();
+        semi_implicit::clusters::cluster_roots(
+            lay.vertices().len(),
+            ends,
+            |k| (pos(ends[k][1]) - pos(ends[k][0])).norm() < merge,
+            &mut roots,
+        );
+        (lay, mat, roots)
+    };
+    let shift = 1.0 / 3e-3;
+    let (lay, mat, roots) = setup(&t);
+    let mut kept = semi_implicit::Direct::default();
+    kept.assemble(&lay, &mat, &t, &p, pieces, &roots);
+    kept.factor(&lay, shift, SSolver::Cholesky).unwrap();
+    assert_eq!(kept.analyses(), 1);
+    let nnz_s = kept.nnz_s();
+    // I → H on an interior edge in no triangle.
+    let centre = spheroid::geometry::tissue_centre(&t.mesh);
+    let e = t
+        .mesh
+        .edges()
+        .filter(|&e| {
+            t.mesh.edge_faces(e).len() == 3
+                && t.mesh
+                    .edge_faces(e)
+                    .iter()
+                    .all(|&f| t.mesh.face_edges(f).len() > 3)
+        })
+        .min_by(|&a, &b| {
+            let d = |e| (t.mesh.pos(t.mesh.edge(e).tail) - centre).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
+    let r = spheroid::rewrite::i_to_h(&mut t.mesh, e, 1e-3).unwrap();
+    spheroid::biology::update_layers(&mut t, 1);
+    t.adopt_edges(&r.new_edges, |_, _| 1.0);
+    t.adopt_faces(&[r.triangle]);
+    spheroid::mesh::validate(&t.mesh).unwrap();
+    let (lay, mat, roots) = setup(&t);
+    let multi = (0..roots.len()).filter(|&i| roots[i] as usize != i).count();
+    assert!(multi >= 2, "the new triangle is no cluster");
+    kept.assemble(&lay, &mat, &t, &p, pieces, &roots);
+    kept.factor(&lay, shift, SSolver::Cholesky).unwrap();
+    assert_ne!(kept.nnz_s(), nnz_s, "the pattern of S did not change");
+    assert_eq!(
+        kept.analyses(),
+        1,
+        "the rearrangement needed a new analysis"
+    );
+    assert_eq!(kept.factorizations(), 2);
+    let mut fresh = semi_implicit::Direct::default();
+    fresh.assemble(&lay, &mat, &t, &p, pieces, &roots);
+    fresh.factor(&lay, shift, SSolver::Cholesky).unwrap();
+    assert_eq!(fresh.analyses(), 1);
+    let n = lay.n_unknowns();
+    let mut reference = StepMatrix::default();
+    reference.fill_within(&lay, &t, &p, pieces, Some(&roots));
+    let g = mat.dense_g(&lay);
+    let m = reference.dense_b(&lay)
+        + &g * g.transpose() * (2.0 * p.kappa_v)
+        + DMatrix::identity(n, n) * shift;
+    let chol = m.cholesky().unwrap();
+    for k in 0..3 {
+        let r = DVector::from_fn(n, |i, _| (((i + 7 * k) * 37 % 11) as f64 - 5.0) * 0.1);
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        kept.apply(&lay, &mat, r.as_slice(), &mut a).unwrap();
+        fresh.apply(&lay, &mat, r.as_slice(), &mut b).unwrap();
+        let (a, b) = (DVector::from_vec(a), DVector::from_vec(b));
+        let scale = b.amax();
+        assert!(
+            (&a - &b).amax() <= 1e-12 * scale,
+            "kept and fresh analyses differ by {:.2e} (scale {scale:.2e})",
+            (&a - &b).amax()
+        );
+        let want = chol.solve(&r);
+        assert!((&a - &want).amax() <= 1e-9 * want.amax());
+    }
 }

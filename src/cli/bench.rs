@@ -1,15 +1,14 @@
-//! `spheroid bench-solver`: the semi-implicit solver's cost against the
-//! spheroid size (the library side is [`spheroid::experiments::scaling`]), and the
-//! memory check of semi-implicit runs.
+//! `spheroid bench-solver`: the semi-implicit step's cost, with `S` solved by
+//! CG and by the Cholesky on its kept analysis, against the spheroid size and
+//! the volume stiffness (the library side is
+//! [`spheroid::experiments::solver_bench`]), and the memory check of
+//! semi-implicit runs.
 
 use super::Failure;
 use anyhow::{anyhow, Context};
-use spheroid::experiments::scaling::{
-    bench_size, estimate_for, needs_factor, scaling_csv, scaling_svg,
-};
-use spheroid::integrate::{semi_implicit, Scheme};
+use spheroid::experiments::solver_bench::{bench_step, csv, svg};
+use spheroid::integrate::semi_implicit::{self, SSolver};
 use spheroid::io::config::Config;
-use spheroid::mesh::Mesh;
 use spheroid::sim::SimParams;
 use std::path::PathBuf;
 
@@ -19,20 +18,23 @@ pub struct BenchArgs {
     /// Output folder (created if needed; bench_solver.csv and bench_solver.svg in it are overwritten).
     #[arg(long)]
     pub out: PathBuf,
-    /// Cell counts of the generated spheroids (`spheroid init --cells N`), measured in ascending order.
+    /// Cell counts of the generated spheroids (`spheroid init --cells N`: generated and relaxed to rest), measured in ascending order.
     #[arg(
         long,
         value_delimiter = ',',
         default_value = "50,200,500,2000,5000,10000"
     )]
     pub sizes: Vec<usize>,
-    /// Thread counts (faer and the force evaluation).
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
-    pub threads: Vec<usize>,
-    /// Direct semi-implicit steps per size (at least 2; the first, with the pattern build, is not timed).
-    #[arg(long, default_value_t = 3)]
+    /// Volume stiffnesses κ_V (mechanics.kappa_v) at which each size is measured.
+    #[arg(long, value_delimiter = ',', default_value = "1e2,1e4,1e6")]
+    pub kappa: Vec<f64>,
+    /// Semi-implicit steps measured per size, κ_V and solver of S (after --warmup steps that let the error controller find its step).
+    #[arg(long, default_value_t = 10)]
     pub steps: usize,
-    /// Memory (GB) a size may use; a size whose estimated run memory (factor included) exceeds it is skipped (default: the machine's available memory).
+    /// Semi-implicit steps before the measured ones.
+    #[arg(long, default_value_t = 10)]
+    pub warmup: usize,
+    /// Memory (GB) a size may use; a size whose estimated run memory exceeds it is skipped (default: the machine's available memory).
     #[arg(long)]
     pub max_memory: Option<f64>,
     /// Seed of the generated spheroids.
@@ -41,25 +43,19 @@ pub struct BenchArgs {
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
-    /// Instead of the event-limited stepper's table: the error-controlled
-    /// default (`integrator.solver = "woodbury"`, direct and CG variants) per
-    /// size and thread count, each size relaxed 0.2 τ by explicit Euler first,
-    /// into DIR/woodbury.csv (unknowns, nnz(B), nnz(G), nnz(S), nnz(L_S),
-    /// the mean step, rejections, CG iterations, per-step times of forces,
-    /// assembly, D⁻¹ and S, Cholesky of S, solve and checks, the step against
-    /// an explicit step, peak memory).
-    #[arg(long)]
-    pub woodbury: bool,
 }
 
 pub fn run(a: BenchArgs) -> Result<(), Failure> {
     if a.sizes.is_empty() || a.sizes.contains(&0) {
         return Err(Failure::input(anyhow!("--sizes: need cell counts >= 1")));
     }
-    if a.threads.is_empty() || a.threads.contains(&0) {
+    if a.kappa.is_empty() || a.kappa.iter().any(|k| !(k.is_finite() && *k > 0.0)) {
         return Err(Failure::input(anyhow!(
-            "--threads: need thread counts >= 1"
+            "--kappa: need volume stiffnesses > 0"
         )));
+    }
+    if a.steps == 0 {
+        return Err(Failure::input(anyhow!("--steps: must be at least 1")));
     }
     if a.max_memory.is_some_and(|g| !(g.is_finite() && g > 0.0)) {
         return Err(Failure::input(anyhow!(
@@ -69,161 +65,85 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the folder", a.out.display()))
         .map_err(Failure::Other)?;
-    let p = SimParams::from_config(&Config::default()).energy;
+    let d = Config::default();
+    let p0 = SimParams::from_config(&d).energy;
+    let avail = match a.max_memory {
+        Some(g) => Some((g * 1e9) as u64),
+        None => available_memory(),
+    };
     let mut sizes = a.sizes.clone();
     sizes.sort_unstable();
     sizes.dedup();
     let mut rows = Vec::new();
-    let mut woodbury_rows = Vec::new();
+    let write = |name: &str, text: &str| -> Result<(), Failure> {
+        let p = a.out.join(name);
+        spheroid::io::write_durably(&p, text.as_bytes())
+            .with_context(|| format!("{}: cannot write", p.display()))
+            .map_err(Failure::Other)
+    };
     for n in sizes {
-        let need = spheroid::io::config::memory_for_cells(n);
-        if available_memory().is_some_and(|m| need > m) {
-            eprintln!("{n} cells: skipped (the tissue alone would not fit in memory)");
+        let need = spheroid::io::config::memory_for_direct_step(n);
+        if avail.is_some_and(|m| need > m) {
+            eprintln!(
+                "{n} cells: skipped (a semi-implicit run needs about {:.1} GB)",
+                need as f64 / 1e9
+            );
             continue;
         }
+        // The start `spheroid init` makes: generated, relaxed to rest.
         let mesh = spheroid::init::generate(n, a.seed)
             .map_err(|e| Failure::other(anyhow!("generating a {n}-cell spheroid: {e}")))?;
-        let d = Config::default();
-        let mut t = spheroid::biology::new_tissue(mesh, d.activity.gamma0, d.proliferation.lambda);
-        if a.woodbury {
-            spheroid::integrate::relax(&mut t, &p, 1e-3, 0.2)
+        let (mesh, _) =
+            spheroid::relax::relax(mesh, &SimParams::from_config(&d), &Default::default())
                 .map_err(|e| Failure::other(anyhow!("relaxing the {n}-cell spheroid: {e}")))?;
-            for &th in &a.threads {
-                let pool = spheroid::sys::thread_pool(th).map_err(Failure::other)?;
-                for direct in [true, false] {
-                    let params = semi_implicit::Params {
-                        dt_max: 0.05,
-                        direct,
-                        ..Default::default()
-                    };
-                    let r = pool
-                        .install(|| {
-                            spheroid::experiments::solver_bench::bench_semi_implicit(
-                                &t,
-                                &p,
-                                params,
-                                10,
-                                a.steps.max(2),
-                            )
-                        })
-                        .map_err(|e| Failure::other(anyhow!("{n} cells, {th} thread(s): {e}")))?;
-                    let mb = spheroid::sys::peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1e6);
-                    if !a.quiet {
-                        eprintln!(
-                            "{} cells, {th} thread(s), {}: mean dt {:.2e}, {:.1} explicit steps per step, VmHWM {mb:.0} MB",
-                            r.cells,
-                            if direct { "direct" } else { "cg" },
-                            r.dt,
-                            r.force_evaluations_per_step
-                        );
-                    }
-                    woodbury_rows.push((th, r, mb));
-                    let p = a.out.join("woodbury.csv");
-                    spheroid::io::write_durably(
-                        &p,
-                        spheroid::experiments::solver_bench::semi_implicit_csv(&woodbury_rows)
-                            .as_bytes(),
-                    )
-                    .with_context(|| format!("{}: cannot write", p.display()))
-                    .map_err(Failure::Other)?;
+        let t = spheroid::biology::new_tissue(mesh, d.activity.gamma0, d.proliferation.lambda);
+        for &kappa_v in &a.kappa {
+            let p = spheroid::energy::EnergyParams { kappa_v, ..p0 };
+            for s_solver in [SSolver::Cg, SSolver::Cholesky] {
+                let params = semi_implicit::Params {
+                    s_solver,
+                    ..d.integrator
+                        .semi_implicit_params(d.rearrangement.l_th, kappa_v)
+                };
+                let r = bench_step(&t, &p, params, a.warmup, a.steps).map_err(|e| {
+                    Failure::other(anyhow!("{n} cells, κ_V = {kappa_v:e}, {s_solver:?}: {e}"))
+                })?;
+                if !a.quiet {
+                    eprintln!(
+                        "{} cells, κ_V = {kappa_v:e}, {}: mean dt {:.2e}, {:.1} CG it./solve, S {} / P {} / L {}, step {:.2} ms ({:.1} explicit steps: forces {:.2}, assembly {:.2}, D⁻¹ + S {:.2}, symbolic {:.2}, numeric {:.2}, solves {:.2}, checks {:.2}), VmHWM {:.0} MB",
+                        r.cells, r.s_solver, r.mean_dt, r.cg_per_solve, r.nnz_s, r.nnz_p, r.nnz_l,
+                        r.step_ms, r.explicit_steps_per_step, r.forces_ms, r.assembly_ms,
+                        r.precond_ms, r.symbolic_ms, r.numeric_ms, r.solve_ms, r.checks_ms,
+                        r.peak_rss_mb
+                    );
                 }
-            }
-            continue;
-        }
-        for &th in &a.threads {
-            let pool = spheroid::sys::thread_pool(th).map_err(Failure::other)?;
-            let avail = match a.max_memory {
-                Some(g) => Some((g * 1e9) as u64),
-                None => available_memory(),
-            };
-            let row = pool
-                .install(|| bench_size(&t, &p, th, a.steps, avail))
-                .map_err(|e| Failure::other(anyhow!("{n} cells, {th} thread(s): {e}")))?;
-            if let Some(why) = &row.skipped {
-                eprintln!("{} cells, {th} thread(s): skipped: {why}", row.cells);
-            } else if !a.quiet {
-                eprintln!(
-                    "{} cells, {th} thread(s): {} unknowns, nnz(A) {}, nnz(L) {}, assembly {:.1} ms, symbolic {:.1} ms, numeric {:.1} ms, solve {:.2} ms, explicit step {:.3} ms, VmHWM {:.0} MB",
-                    row.cells, row.unknowns, row.nnz_a, row.nnz_l, row.assembly_ms, row.symbolic_ms,
-                    row.numeric_ms, row.solve_ms, row.explicit_step_ms, row.peak_rss_mb
-                );
-            }
-            let skipped = row.skipped.is_some();
-            rows.push(row);
-            let write = |name: &str, text: &str| -> Result<(), Failure> {
-                let p = a.out.join(name);
-                spheroid::io::write_durably(&p, text.as_bytes())
-                    .with_context(|| format!("{}: cannot write", p.display()))
-                    .map_err(Failure::Other)
-            };
-            // Written after every size, so a long benchmark leaves its results so far.
-            write("bench_solver.csv", &scaling_csv(&rows))?;
-            write("bench_solver.svg", &scaling_svg(&rows))?;
-            if skipped {
-                break;
+                rows.push(r);
+                // Written after every measurement, so a long benchmark leaves
+                // its results so far.
+                write("bench_solver.csv", &csv(&rows))?;
+                write("bench_solver.svg", &svg(&rows))?;
             }
         }
     }
     Ok(())
 }
 
-/// Refuse a semi-implicit run whose matrix and factor (estimated from a
-/// symbolic analysis of the start tissue, extrapolated to `peak_cells` for a
-/// growing run) would not fit in the machine's available memory.
-pub fn check_implicit_memory(
-    cfg: &Config,
-    mesh: &Mesh,
-    scheme: &Scheme,
-    peak_cells: usize,
-    origin: &str,
-) -> Result<(), Failure> {
+/// Refuse a semi-implicit run that would not fit in the machine's available
+/// memory: its structures (`D`'s blocks, `G`, `S`, the second evaluation)
+/// are linear in the cells, so the estimate needs no assembly
+/// ([`spheroid::io::config::memory_for_direct_step`] for the largest tissue
+/// of the run, `peak_cells`).
+pub fn check_implicit_memory(peak_cells: usize, origin: &str) -> Result<(), Failure> {
     let Some(avail) = available_memory() else {
         return Ok(());
     };
-    let gb = |b: u64| b as f64 / 1e9;
-    if let Scheme::Controlled(semi) = scheme {
-        if semi.direct {
-            // The direct step holds no matrix beyond D's blocks, G and S:
-            // linear in the cells, no assembly needed to know it.
-            let cells = peak_cells.max(mesh.n_cells());
-            let need = spheroid::io::config::memory_for_direct_step(cells);
-            if need <= avail {
-                return Ok(());
-            }
-            return Err(Failure::input(anyhow!(
-                "{origin}: key 'integrator.kind': a semi-implicit run with integrator.solver = \"woodbury\" on {cells} cells needs about {:.1} GB, more than the {:.1} GB this machine has available (use a smaller tissue)",
-                gb(need),
-                gb(avail)
-            )));
-        }
-    }
-    let p = SimParams::from_config(cfg).energy;
-    let t =
-        spheroid::biology::new_tissue(mesh.clone(), cfg.activity.gamma0, cfg.proliferation.lambda);
-    let est = estimate_for(&t, &p, scheme).map_err(Failure::other)?;
-    let est = if peak_cells > est.cells {
-        est.scaled_to(peak_cells)
-    } else {
-        est
-    };
-    let need = est.run_bytes(scheme);
+    let need = spheroid::io::config::memory_for_direct_step(peak_cells);
     if need <= avail {
         return Ok(());
     }
-    let factor = if needs_factor(scheme) {
-        format!(
-            "its Cholesky factor ({} values of L) needs about {:.1} GB",
-            est.nnz_l,
-            gb(est.factor_bytes())
-        )
-    } else {
-        format!("its matrix needs about {:.1} GB", gb(est.matrix_bytes()))
-    };
+    let gb = |b: u64| b as f64 / 1e9;
     Err(Failure::input(anyhow!(
-        "{origin}: key 'integrator.kind': a semi-implicit run with integrator.solver = {} on {} cells{}: {factor}, about {:.1} GB in all, more than the {:.1} GB this machine has available (use integrator.kind = \"explicit\", integrator.solver = \"block_jacobi\" (no factor), or a smaller tissue)",
-        scheme.solver_name().unwrap_or_default(),
-        est.cells,
-        if est.cells > t.mesh.n_cells() { " (the size the run grows to; nnz(L) extrapolated from the start tissue)" } else { "" },
+        "{origin}: key 'integrator.kind': a semi-implicit run on {peak_cells} cells needs about {:.1} GB, more than the {:.1} GB this machine has available (use a smaller tissue, or integrator.kind = \"explicit\")",
         gb(need),
         gb(avail)
     )))

@@ -305,10 +305,9 @@ fn run(
     };
     let start = initial_mesh_with_report(&cfg, &how).and_then(|(mesh, relaxation)| {
         cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-        let scheme = cfg.scheme();
-        if scheme.is_implicit() {
+        if cfg.scheme().is_implicit() {
             let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
-            super::bench::check_implicit_memory(&cfg, &mesh, &scheme, peak, &origin)?;
+            super::bench::check_implicit_memory(peak.max(mesh.n_cells()), &origin)?;
         }
         Ok((mesh, relaxation))
     });
@@ -322,6 +321,9 @@ fn run(
         }
     };
     let _lock = lock;
+    if let Some(choice) = cfg.integrator_choice() {
+        eprintln!("{choice}");
+    }
     let folder = RunFolder::new(out);
     folder
         .write("config.toml", cfg.to_toml_string().as_bytes())

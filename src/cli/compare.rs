@@ -9,13 +9,13 @@ use spheroid::experiments::compare::{
     time_to_solution_csv, Case, CompareOptions,
 };
 use spheroid::integrate::Scheme;
-use spheroid::io::config::{Config, ImplicitSolver};
+use spheroid::io::config::Config;
 use std::path::{Path, PathBuf};
 
 /// Options of `spheroid compare`.
 #[derive(clap::Args, Debug)]
 pub struct CompareArgs {
-    /// A run configuration (mechanics, start tissue, seed, integrator.solver); none: the built-in default.
+    /// A run configuration (mechanics, start tissue, seed, the semi-implicit step's integrator keys); none: the built-in default.
     pub config: Option<PathBuf>,
     /// Output folder (created if needed; compare.csv, compare.svg, time_to_solution.csv, summary.json and config.toml in it are overwritten).
     #[arg(long)]
@@ -23,7 +23,7 @@ pub struct CompareArgs {
     /// Override a configuration key (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Step sizes of the compared runs (explicit Euler and semi-implicit at each).
+    /// Step sizes of the compared runs (explicit Euler, and the semi-implicit step without error control at most that long).
     #[arg(
         long,
         value_delimiter = ',',
@@ -33,7 +33,7 @@ pub struct CompareArgs {
     /// Step sizes of the explicit runs (default: --dt).
     #[arg(long, value_delimiter = ',')]
     pub explicit_dt: Option<Vec<f64>>,
-    /// Instead of the comparison: the stability scan on the relax case. Explicit Euler at each --explicit-dt (ascending) up to the first unstable one, then the semi-implicit solver at 10× and 100× the largest stable explicit dt; writes DIR/stability.csv.
+    /// Instead of the comparison: the stability scan on the relax case. Explicit Euler at each --explicit-dt (ascending) up to the first unstable one, then the semi-implicit step without error control at most 10× and 100× the largest stable explicit dt (stability.csv gives the smallest and largest step taken); writes DIR/stability.csv.
     #[arg(long)]
     pub stability: bool,
     /// Physical time of every run.
@@ -42,9 +42,6 @@ pub struct CompareArgs {
     /// Step of the explicit Euler reference.
     #[arg(long, default_value_t = 1e-4)]
     pub ref_dt: f64,
-    /// Semi-implicit linear solver: direct, lagged, frozen_pcg, block_jacobi, or all (default: integrator.solver of the configuration).
-    #[arg(long)]
-    pub solver: Option<String>,
     /// Cases: relax (no growth, no noise, rearrangements on) and/or grow (deterministic growth and divisions).
     #[arg(long, value_delimiter = ',', default_value = "relax,grow")]
     pub case: Vec<String>,
@@ -59,40 +56,6 @@ pub struct CompareArgs {
     pub quiet: bool,
 }
 
-/// The semi-implicit schemes of the solvers `--solver` names (`all`: every
-/// candidate), with the configuration's `refactor_every` and `cg_tol`.
-pub fn parse_solvers(name: &str, cfg: &Config) -> Result<Vec<Scheme>, Failure> {
-    let with = |s: ImplicitSolver| {
-        spheroid::io::config::IntegratorConfig {
-            solver: s,
-            ..cfg.integrator.clone()
-        }
-        .implicit_scheme(cfg.rearrangement.l_th)
-    };
-    let one = |n: &str| -> Result<Scheme, Failure> {
-        let s = match n {
-            "direct" => ImplicitSolver::Direct,
-            "lagged" => ImplicitSolver::Lagged,
-            "frozen_pcg" => ImplicitSolver::FrozenPcg,
-            "block_jacobi" => ImplicitSolver::BlockJacobi,
-            _ => {
-                return Err(Failure::input(anyhow!(
-                    "--solver: unknown solver '{n}' (direct, lagged, frozen_pcg, block_jacobi, all)"
-                )))
-            }
-        };
-        Ok(with(s))
-    };
-    if name == "all" {
-        ["direct", "lagged", "frozen_pcg", "block_jacobi"]
-            .iter()
-            .map(|n| one(n))
-            .collect()
-    } else {
-        name.split(',').map(|n| one(n.trim())).collect()
-    }
-}
-
 pub fn run(a: CompareArgs) -> Result<(), Failure> {
     let cfg = Config::load(a.config.as_deref(), &a.set)?;
     let origin = a
@@ -105,10 +68,7 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
         .map(|c| c.trim().parse::<Case>())
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| Failure::input(anyhow!("--case: {e}")))?;
-    let solvers = match &a.solver {
-        Some(s) => parse_solvers(s, &cfg)?,
-        None => vec![cfg.implicit_scheme()],
-    };
+    let semi = cfg.implicit_scheme();
     let bad = |x: f64| !(x.is_finite() && x > 0.0);
     for (what, x) in [
         ("--t-end", a.t_end),
@@ -141,17 +101,14 @@ pub fn run(a: CompareArgs) -> Result<(), Failure> {
     cfg.check_memory(None, None, &origin)?;
     let mesh = initial_mesh(&cfg)?;
     cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-    for s in &solvers {
-        super::bench::check_implicit_memory(&cfg, &mesh, s, mesh.n_cells(), &origin)?;
-    }
+    super::bench::check_implicit_memory(mesh.n_cells(), &origin)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create the folder", a.out.display()))
         .map_err(Failure::Other)?;
     if a.stability {
-        return stability(&a, &cfg, &mesh, solvers[0]);
+        return stability(&a, &cfg, &mesh, semi);
     }
-    let mut methods = vec![Scheme::Explicit];
-    methods.extend_from_slice(&solvers);
+    let methods = vec![Scheme::Explicit, semi];
     let opts = CompareOptions {
         cases,
         dts: a.dt.clone(),
@@ -262,8 +219,8 @@ fn stability(
         &mut |r| {
             if !quiet {
                 eprintln!(
-                    "{} dt {:e}: stable {}, {} steps (mean dt {:.2e}), {} energy rises, W {:.4} -> {:.4}, min volume {:.3e}, {:.1} s CPU{}",
-                    r.method, r.dt, r.stable(), r.steps, r.mean_dt, r.energy_rises, r.energy_start,
+                    "{} dt {:e}: stable {}, {} steps (taken {:.2e} to {:.2e}), {} energy rises, W {:.4} -> {:.4}, min volume {:.3e}, {:.1} s CPU{}",
+                    r.method, r.dt, r.stable(), r.steps, r.min_dt, r.max_dt, r.energy_rises, r.energy_start,
                     r.energy_end, r.min_volume, r.cpu_s,
                     r.error.as_ref().map(|e| format!(" (stopped: {e})")).unwrap_or_default()
                 );

@@ -413,6 +413,9 @@ pub(super) fn run_one(folder: &Path) -> Result<(), Failure> {
             RunState::new(cfg, sim)
         }
     };
+    if let Some(choice) = state.config.integrator_choice() {
+        eprintln!("{choice}");
+    }
     state.sim.set_parallel(false);
     state
         .execute(&RunFolder::new(folder), |_| {})

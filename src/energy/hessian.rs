@@ -1,5 +1,9 @@
-//! The Hessian of the energy and a positive semi-definite approximation of it,
-//! assembled into a fixed block-sparse pattern (MODEL.md §2–3).
+//! The exact Hessian of the energy, assembled into a block-sparse pattern
+//! (docs/model.md §2): the reference that the finite-difference checks
+//! (`tests/hessian.rs`) hold against the analytic forces, and that the
+//! semi-implicit step's Gauss–Newton pieces are checked against
+//! (`tests/semi_implicit.rs`). No integrator uses it: the semi-implicit step
+//! assembles its own PSD pieces ([`crate::integrate::semi_implicit`]).
 //!
 //! # Decomposition
 //!
@@ -30,42 +34,20 @@
 //! rule only spreads the `c` rows and columns evenly (`1/n`) over the face.
 //! Edge: `∇²L = [[Q, −Q], [−Q, Q]]`, `Q = (I − d̂d̂ᵀ)/L`.
 //!
-//! # Positive approximation `H̃`
-//!
-//! [`Approximation::Projected`] replaces each `M_f` by its positive part
-//! (eigen-decomposition, negative eigenvalues set to zero), keeps the
-//! Gauss–Newton terms (PSD by construction) and uses `max(γ_e, 0)` in the
-//! edge blocks (PSD for `γ_e ≥ 0`). A sum of PSD pieces is PSD, so
-//! `η/dt · I + H̃` is SPD for every `dt > 0`. Combining the area and pressure
-//! curvature of a face before projecting lets the (positive) area curvature
-//! absorb part of the (indefinite) pressure curvature, which is closer to the
-//! true Hessian than projecting them apart.
-//!
 //! # Pattern and storage
 //!
 //! Unknowns are the live vertices in slot order, three per vertex. The block
 //! pattern (every vertex pair sharing a cell, lower triangle) is built once
 //! per topology; each assembly refills dense 3×3 block values through maps
-//! precomputed per face, cell and edge, then [`Hessian::lower_csc`] writes the
-//! scalar lower-triangular CSC matrix that faer factorizes. The local face
-//! matrices are computed in parallel chunks and scattered in a fixed order,
-//! so the result does not depend on the number of threads.
+//! precomputed per face, cell and edge. The local face matrices are computed
+//! in parallel chunks and scattered in a fixed order, so the result does not
+//! depend on the number of threads.
 
 use super::{EnergyParams, EnergyTerms, Mechanics, NONE};
 use crate::mesh::{Vec3, VertexId};
 use crate::tissue::Tissue;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use nalgebra::{DMatrix, Matrix3, SymmetricEigen};
+use nalgebra::Matrix3;
 use rayon::prelude::*;
-
-/// Which matrix [`Hessian::assemble`] builds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Approximation {
-    /// The exact Hessian `∇²W` (indefinite in general); for checks.
-    Exact,
-    /// The positive semi-definite approximation `H̃` (see the module docs).
-    Projected,
-}
 
 const FACE_CHUNK: usize = 256;
 
@@ -84,10 +66,6 @@ pub struct Hessian {
     bcol: Vec<u32>,
     bval: Vec<[f64; 9]>,
     diag_block: Vec<u32>,
-    // Scalar lower CSC.
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
-    values: Vec<f64>,
     // Scatter maps: per face the n×n ordered pairs (NONE where the pair lies in
     // the upper triangle), per cell its sorted dofs and its n(n+1)/2 pairs,
     // per edge its three blocks.
@@ -140,29 +118,18 @@ impl Hessian {
         self.assemblies
     }
 
-    /// A key that changes whenever the pattern was rebuilt.
-    pub fn pattern_key(&self) -> Option<[u64; 5]> {
-        self.key
-    }
-
     /// Number of stored 3×3 blocks (lower triangle, diagonal included).
     pub fn n_blocks(&self) -> usize {
         self.brow.len()
     }
 
-    /// Stored nonzeros of the scalar lower-triangular matrix.
-    pub fn nnz_lower(&self) -> usize {
-        self.row_idx.len()
-    }
-
     /// Evaluate energy and forces (into `forces`, by vertex slot) and assemble
-    /// the Hessian or its PSD approximation at the current positions.
+    /// the Hessian at the current positions.
     pub fn assemble(
         &mut self,
         t: &Tissue,
         mech: &mut Mechanics,
         p: &EnergyParams,
-        kind: Approximation,
         forces: &mut [Vec3],
     ) -> EnergyTerms {
         mech.prepare(t, p);
@@ -173,14 +140,14 @@ impl Hessian {
             self.key = Some(key);
             self.pattern_builds += 1;
         }
-        self.fill(t, mech, p, kind);
+        self.fill(t, mech, p);
         self.assemblies += 1;
         terms
     }
 
-    /// The pattern key that `t` (flattened in a prepared `mech`) needs:
-    /// equal to [`Self::pattern_key`] when the stored pattern fits.
-    pub fn key_for(&self, t: &Tissue, mech: &Mechanics) -> [u64; 5] {
+    /// The pattern key that `t` (flattened in a prepared `mech`) needs: equal
+    /// to the stored one when the stored pattern fits.
+    fn key_for(&self, t: &Tissue, mech: &Mechanics) -> [u64; 5] {
         [
             t.mesh.topology_version(),
             t.mesh.vertex_capacity() as u64,
@@ -325,31 +292,10 @@ impl Hessian {
                 find(&self.bcol_ptr, &self.brow, da, db),
             ]);
         }
-        // Scalar lower CSC: column 3j+b holds the lower part of the diagonal
-        // block, then every off-diagonal block of block column j.
-        self.col_ptr.clear();
-        self.row_idx.clear();
-        self.col_ptr.push(0);
-        for j in 0..n {
-            let (s, e) = (self.bcol_ptr[j] as usize, self.bcol_ptr[j + 1] as usize);
-            for b in 0..3 {
-                for r in b..3 {
-                    self.row_idx.push(3 * j + r);
-                }
-                for k in s + 1..e {
-                    let i = self.brow[k] as usize;
-                    for r in 0..3 {
-                        self.row_idx.push(3 * i + r);
-                    }
-                }
-                self.col_ptr.push(self.row_idx.len());
-            }
-        }
-        self.values.resize(self.row_idx.len(), 0.0);
         self.bval.resize(self.brow.len(), [0.0; 9]);
     }
 
-    fn fill(&mut self, t: &Tissue, mech: &Mechanics, p: &EnergyParams, kind: Approximation) {
+    fn fill(&mut self, t: &Tissue, mech: &Mechanics, p: &EnergyParams) {
         let pos = t.mesh.positions();
         let nc = mech.topo.cell_ref.len();
         // Cell centres (mean of face centres) and pressures.
@@ -373,7 +319,6 @@ impl Hessian {
                 mech,
                 pos,
                 cell_centre: &self.cell_centre,
-                project: kind == Approximation::Projected,
             };
             let mut jobs: Vec<(usize, usize, &mut [f64])> = Vec::with_capacity(nf / FACE_CHUNK + 1);
             let mut rest = &mut self.face_mat[..];
@@ -466,10 +411,7 @@ impl Hessian {
             if e == NONE {
                 continue;
             }
-            let mut g = t.edge_tension[e as usize];
-            if kind == Approximation::Projected {
-                g = g.max(0.0);
-            }
+            let g = t.edge_tension[e as usize];
             let d = pos[b as usize] - pos[a as usize];
             let l = d.norm();
             if l <= 0.0 || g == 0.0 {
@@ -489,37 +431,6 @@ impl Hessian {
         }
     }
 
-    /// `y = (H + shift·I) x` over the unknowns (`x`, `y` of length [`Self::n_unknowns`]).
-    pub fn mul_vec(&self, shift: f64, x: &[f64], y: &mut [f64]) {
-        let n = self.vertices.len();
-        for (yi, xi) in y.iter_mut().zip(x) {
-            *yi = shift * xi;
-        }
-        for j in 0..n {
-            let xj = [x[3 * j], x[3 * j + 1], x[3 * j + 2]];
-            for k in self.bcol_ptr[j] as usize..self.bcol_ptr[j + 1] as usize {
-                let i = self.brow[k] as usize;
-                let b = &self.bval[k];
-                let xi = [x[3 * i], x[3 * i + 1], x[3 * i + 2]];
-                for r in 0..3 {
-                    y[3 * i + r] += b[r] * xj[0] + b[3 + r] * xj[1] + b[6 + r] * xj[2];
-                }
-                if i != j {
-                    // The transpose of an off-diagonal block.
-                    for c in 0..3 {
-                        y[3 * j + c] +=
-                            b[3 * c] * xi[0] + b[3 * c + 1] * xi[1] + b[3 * c + 2] * xi[2];
-                    }
-                }
-            }
-        }
-    }
-
-    /// The 3×3 diagonal block of vertex triple `i` (column-major).
-    pub fn diagonal_block(&self, i: usize) -> Matrix3<f64> {
-        Matrix3::from_column_slice(&self.bval[self.diag_block[i] as usize])
-    }
-
     /// Entry `(r, c)` of the matrix (zero outside the pattern).
     pub fn entry(&self, r: usize, c: usize) -> f64 {
         let (bi, bj, rr, cc) = if r / 3 >= c / 3 {
@@ -533,43 +444,12 @@ impl Hessian {
             Err(_) => 0.0,
         }
     }
-
-    /// The symbolic lower-triangular CSC pattern (fixed per topology).
-    pub fn lower_pattern(&self) -> SymbolicSparseColMatRef<'_, usize> {
-        let n = self.n_unknowns();
-        SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx)
-    }
-
-    /// Write `H + shift·I` into the scalar lower CSC values and view it.
-    pub fn lower_csc(&mut self, shift: f64) -> SparseColMatRef<'_, usize, f64> {
-        let n = self.vertices.len();
-        let mut at = 0;
-        for j in 0..n {
-            let (s, e) = (self.bcol_ptr[j] as usize, self.bcol_ptr[j + 1] as usize);
-            for b in 0..3 {
-                let d = &self.bval[s];
-                for r in b..3 {
-                    self.values[at] = d[b * 3 + r] + if r == b { shift } else { 0.0 };
-                    at += 1;
-                }
-                for k in s + 1..e {
-                    let blk = &self.bval[k];
-                    self.values[at..at + 3].copy_from_slice(&blk[b * 3..b * 3 + 3]);
-                    at += 3;
-                }
-            }
-        }
-        let n3 = self.n_unknowns();
-        let sym = SymbolicSparseColMatRef::new_checked(n3, n3, &self.col_ptr, None, &self.row_idx);
-        SparseColMatRef::new(sym, &self.values)
-    }
 }
 
 struct FaceHessCtx<'a> {
     mech: &'a Mechanics,
     pos: &'a [Vec3],
     cell_centre: &'a [Vec3],
-    project: bool,
 }
 
 /// The cross-product matrix `[x]×` (`[x]× y = x × y`).
@@ -578,8 +458,7 @@ fn skew(x: Vec3) -> Matrix3<f64> {
 }
 
 impl FaceHessCtx<'_> {
-    /// The local matrix `M_f` of face `f` (column-major, `3n × 3n`), projected
-    /// onto its positive part if asked.
+    /// The local matrix `M_f` of face `f` (column-major, `3n × 3n`).
     fn face(&self, f: usize, out: &mut [f64]) {
         let m = self.mech;
         let corners = m.topo.face_corners(f);
@@ -676,114 +555,5 @@ impl FaceHessCtx<'_> {
                 add(out, i, j, &b);
             }
         }
-        if self.project {
-            let mat = DMatrix::from_column_slice(dim, dim, out);
-            let eig = SymmetricEigen::new(mat);
-            if eig.eigenvalues.iter().any(|&l| l < 0.0) {
-                for x in out.iter_mut() {
-                    *x = 0.0;
-                }
-                for (q, &l) in eig.eigenvalues.iter().enumerate() {
-                    if l <= 0.0 {
-                        continue;
-                    }
-                    let v = eig.eigenvectors.column(q);
-                    for cc in 0..dim {
-                        let lv = l * v[cc];
-                        for rr in 0..dim {
-                            out[cc * dim + rr] += lv * v[rr];
-                        }
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// Sizes of a sparsity pattern and of its Cholesky factor under AMD.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub struct FillEstimate {
-    pub unknowns: usize,
-    /// Stored nonzeros of the lower triangle.
-    pub nnz_lower: usize,
-    /// Stored values of the factor (faer's symbolic analysis).
-    pub nnz_factor: usize,
-}
-
-impl Hessian {
-    /// Fill of two alternative patterns for the same tissue (run after an
-    /// assembly): `(face, star)`. `face` couples only vertices sharing a face
-    /// (the pattern without the Gauss–Newton volume term); `star` adds one
-    /// unknown `s_m` per cell coupled to the cell's vertices, the pattern of
-    /// the augmented quasi-definite system
-    /// `[[A_face, G], [Gᵀ, −I/(2κ)]]` that is equivalent to the full matrix
-    /// (eliminating `s` gives back `A_face + 2κ G Gᵀ`).
-    pub fn alternative_fill(&self) -> Result<(FillEstimate, FillEstimate), String> {
-        use faer::sparse::linalg::cholesky::{
-            factorize_symbolic_cholesky, CholeskySymbolicParams, SymmetricOrdering,
-        };
-        let nv = self.vertices.len();
-        let nc = self.cell_vptr.len().saturating_sub(1);
-        let mut face_blocks: Vec<(u32, u32)> = (0..nv as u32).map(|i| (i, i)).collect();
-        for k in 0..self.face_pair_ptr.len().saturating_sub(1) {
-            for &b in &self.face_pair[self.face_pair_ptr[k]..self.face_pair_ptr[k + 1]] {
-                if b != NONE {
-                    face_blocks.push((self.bcol[b as usize], self.brow[b as usize]));
-                }
-            }
-        }
-        for &[_, _, b] in &self.edge_blocks {
-            face_blocks.push((self.bcol[b as usize], self.brow[b as usize]));
-        }
-        face_blocks.sort_unstable();
-        face_blocks.dedup();
-        let fill = |n: usize, mut entries: Vec<(usize, usize)>| -> Result<FillEstimate, String> {
-            entries.sort_unstable();
-            entries.dedup();
-            let mut col_ptr = vec![0usize; n + 1];
-            for &(c, _) in &entries {
-                col_ptr[c + 1] += 1;
-            }
-            for j in 0..n {
-                col_ptr[j + 1] += col_ptr[j];
-            }
-            let rows: Vec<usize> = entries.iter().map(|&(_, r)| r).collect();
-            let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &rows);
-            let s = factorize_symbolic_cholesky(
-                sym,
-                faer::Side::Lower,
-                SymmetricOrdering::Amd,
-                CholeskySymbolicParams::default(),
-            )
-            .map_err(|e| format!("{e:?}"))?;
-            Ok(FillEstimate {
-                unknowns: n,
-                nnz_lower: rows.len(),
-                nnz_factor: s.len_val(),
-            })
-        };
-        let mut scalar = Vec::new();
-        for &(c, r) in &face_blocks {
-            let (c, r) = (c as usize, r as usize);
-            for b in 0..3 {
-                for a in 0..3 {
-                    if r != c || a >= b {
-                        scalar.push((3 * c + b, 3 * r + a));
-                    }
-                }
-            }
-        }
-        let face = fill(3 * nv, scalar.clone())?;
-        for m in 0..nc {
-            let s = 3 * nv + m;
-            scalar.push((s, s));
-            for &d in &self.cell_dof[self.cell_vptr[m] as usize..self.cell_vptr[m + 1] as usize] {
-                for a in 0..3 {
-                    scalar.push((3 * d as usize + a, s));
-                }
-            }
-        }
-        let star = fill(3 * nv + nc, scalar)?;
-        Ok((face, star))
     }
 }

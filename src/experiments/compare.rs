@@ -17,6 +17,17 @@
 //!   step in one run and into two in another still draw different planes;
 //!   the trajectories then diverge and the row is flagged.
 //!
+//! # The semi-implicit step at a fixed step
+//!
+//! Here the semi-implicit step is compared at a given `dt`, so its error
+//! control is off and its step bounded by `dt` ([`at_most`]: `dt_max = dt`):
+//! every step it takes is `dt` (the last one shortened to end on `t_end`)
+//! unless a trial fails (a volume, face or edge check), which is retried
+//! with a quarter of the step, the step then growing back to `dt`. Its
+//! counters are its own
+//! ([`crate::integrate::semi_implicit::StepCounts`]: rejected trials, CG
+//! iterations on `S`, factorizations of `S`) and the mean step taken.
+//!
 //! # Deviation
 //!
 //! The reference is explicit Euler at `ref_dt`. A run's end state is compared
@@ -117,16 +128,17 @@ pub struct CompareRow {
     /// NaN for a failed one).
     pub cpu_s_extrapolated: f64,
     pub steps: u64,
-    /// Semi-implicit trial steps rejected by the event limits.
-    pub rejections: u64,
-    /// Rejections by cause (see [`crate::integrate::SolverStats`]).
-    pub rejected_displacement: u64,
-    pub rejected_edge: u64,
-    pub rejected_volume: u64,
-    pub rejected_energy: u64,
-    pub analyses: u64,
-    pub factorizations: u64,
+    /// `t_reached / steps`: the mean step taken.
+    pub mean_dt: f64,
+    /// The semi-implicit step's counters (0 for explicit Euler): trial steps
+    /// that failed (a volume, face or edge check, a non-finite value, a
+    /// solve of `S`) or that the error estimate rejected, CG iterations on
+    /// `S`, and numeric factorizations and symbolic analyses of `S`.
+    pub rejected_failure: u64,
+    pub rejected_error: u64,
     pub cg_iterations: u64,
+    pub factorizations: u64,
+    pub analyses: u64,
     pub divisions: u64,
     pub i_to_h: u64,
     pub h_to_i: u64,
@@ -174,6 +186,28 @@ fn with_method(p: &SimParams, m: Scheme) -> SimParams {
     SimParams { scheme: m, ..*p }
 }
 
+/// `p` with its step `h`; the semi-implicit step bounded by `h` (`dt_max =
+/// h`) with its error control off: every trial is accepted unless it fails,
+/// and a failed one is retried shorter (module docs).
+pub fn at_most(p: &SimParams, h: f64) -> SimParams {
+    let scheme = match p.scheme {
+        Scheme::SemiImplicit(semi) => {
+            Scheme::SemiImplicit(crate::integrate::semi_implicit::Params {
+                dt_min: semi.dt_min.min(h),
+                dt_max: h,
+                error_tol: f64::INFINITY,
+                ..semi
+            })
+        }
+        Scheme::Explicit => Scheme::Explicit,
+    };
+    SimParams {
+        dt: h,
+        scheme,
+        ..*p
+    }
+}
+
 /// How a run to `t_end` ended.
 struct Outcome {
     error: Option<String>,
@@ -205,8 +239,7 @@ fn run_to(
                 break;
             }
         }
-        let h = dt.min(t_end - sim.tissue.time);
-        let ph = SimParams { dt: h, ..*p };
+        let ph = at_most(p, dt.min(t_end - sim.tissue.time));
         let k = sim.counters.divisions;
         sim.rng = Pcg64::seed_from_u64(seed.wrapping_add(k.wrapping_mul(0x9e37_79b9_7f4a_7c15)));
         if let Err(e) = sim.step(&ph) {
@@ -294,13 +327,14 @@ fn row(
             )
         }
     };
-    let st = sim.solver_stats().unwrap_or_default();
+    let st = sim.semi_implicit_counts().unwrap_or_default();
     let c = sim.counters;
+    let t_reached = if completed { t_end } else { sim.tissue.time };
     CompareRow {
         case: case.name().into(),
         method: method.into(),
         dt,
-        t_reached: if completed { t_end } else { sim.tissue.time },
+        t_reached,
         completed,
         error: out.error.clone(),
         topology_match,
@@ -320,14 +354,16 @@ fn row(
             f64::NAN
         },
         steps: c.steps,
-        rejections: st.rejections,
-        rejected_displacement: st.rejected_displacement,
-        rejected_edge: st.rejected_edge,
-        rejected_volume: st.rejected_volume,
-        rejected_energy: st.rejected_energy,
-        analyses: st.analyses,
-        factorizations: st.factorizations,
+        mean_dt: if c.steps > 0 {
+            t_reached / c.steps as f64
+        } else {
+            f64::NAN
+        },
+        rejected_failure: st.rejected_failure,
+        rejected_error: st.rejected_error,
         cg_iterations: st.cg_iterations,
+        factorizations: st.factorizations,
+        analyses: st.analyses,
         divisions: c.divisions,
         i_to_h: c.i_to_h,
         h_to_i: c.h_to_i,
@@ -510,12 +546,12 @@ fn csv_f(x: f64) -> String {
 /// The rows as CSV (header first; an error message has its commas replaced).
 pub fn compare_csv(rows: &[CompareRow]) -> String {
     let mut s = String::from(
-        "case,method,dt,t_reached,completed,topology_match,max_dev,rms_dev,energy,energy_rel_dev,v,v_rel_dev,wall_s,cpu_s,cpu_s_extrapolated,steps,rejections,rej_displacement,rej_edge,rej_volume,rej_energy,analyses,factorizations,cg_iterations,divisions,i_to_h,h_to_i,error\n",
+        "case,method,dt,t_reached,completed,topology_match,max_dev,rms_dev,energy,energy_rel_dev,v,v_rel_dev,wall_s,cpu_s,cpu_s_extrapolated,steps,mean_dt,rejected_failure,rejected_error,cg_iterations,factorizations,analyses,divisions,i_to_h,h_to_i,error\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{:e},{},{},{},{},{},{},{},{},{},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{:e},{},{},{},{},{},{},{},{},{},{:.4},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.case,
             r.method,
             r.dt,
@@ -532,14 +568,12 @@ pub fn compare_csv(rows: &[CompareRow]) -> String {
             csv_f(r.cpu_s),
             csv_f(r.cpu_s_extrapolated),
             r.steps,
-            r.rejections,
-            r.rejected_displacement,
-            r.rejected_edge,
-            r.rejected_volume,
-            r.rejected_energy,
-            r.analyses,
-            r.factorizations,
+            csv_f(r.mean_dt),
+            r.rejected_failure,
+            r.rejected_error,
             r.cg_iterations,
+            r.factorizations,
+            r.analyses,
             r.divisions,
             r.i_to_h,
             r.h_to_i,
@@ -641,8 +675,11 @@ pub struct StabilityRow {
     pub completed: bool,
     pub error: Option<String>,
     pub steps: u64,
-    /// `t_reached / steps`: the mean step taken (event limits shorten it).
+    /// `t_reached / steps`: the mean step taken, and the smallest and
+    /// largest (the last step, shortened to end on `t_end`, aside).
     pub mean_dt: f64,
+    pub min_dt: f64,
+    pub max_dt: f64,
     /// Steps whose start energy was above the previous step's (relative
     /// tolerance 1e-9), and the largest such rise (relative); steps after a
     /// rearrangement or division (which change `W` by themselves) are not
@@ -667,7 +704,9 @@ impl StabilityRow {
 }
 
 /// Run the relaxation case ([`Case::Relax`]: rearrangements on) with
-/// `method` at `dt` to `t_end`, tracking the energy at every step.
+/// `method` at `dt` to `t_end` (the semi-implicit step at most `dt`,
+/// [`at_most`]),
+/// tracking the energy and the step taken at every step.
 pub fn stability_run(
     cfg: &Config,
     mesh: &Mesh,
@@ -676,10 +715,7 @@ pub fn stability_run(
     t_end: f64,
 ) -> StabilityRow {
     let (mut sim, p) = case_start(cfg, mesh, Case::Relax);
-    let p = SimParams {
-        dt,
-        ..with_method(&p, method)
-    };
+    let p = with_method(&p, method);
     let c0 = crate::sys::thread_cpu_seconds();
     let energy_start = sim.energy(&p).total();
     let (mut last, mut rises, mut max_rise, mut min_volume) =
@@ -689,15 +725,20 @@ pub fn stability_run(
     // Whether the previous step ended with a topological change (which
     // changes W by itself; its rise is not the integrator's).
     let mut rewrote = false;
+    let (mut min_dt, mut max_dt) = (f64::INFINITY, 0.0f64);
     while t_end - sim.tissue.time > 1e-9 * dt {
-        let ph = SimParams {
-            dt: dt.min(t_end - sim.tissue.time),
-            ..p
-        };
+        let last_step = t_end - sim.tissue.time <= dt;
+        let ph = at_most(&p, dt.min(t_end - sim.tissue.time));
         let before = events(&sim);
+        let t0 = sim.tissue.time;
         if let Err(e) = sim.step(&ph) {
             error = Some(e.to_string());
             break;
+        }
+        if !last_step {
+            let h = sim.tissue.time - t0;
+            min_dt = min_dt.min(h);
+            max_dt = max_dt.max(h);
         }
         if let Some(e) = sim.last_energy() {
             let w = e.total();
@@ -722,6 +763,8 @@ pub fn stability_run(
         error,
         steps,
         mean_dt: sim.tissue.time / steps.max(1) as f64,
+        min_dt,
+        max_dt,
         energy_rises: rises,
         max_rise,
         energy_start,
@@ -774,19 +817,21 @@ pub fn stability_scan(
 /// Stability rows as CSV.
 pub fn stability_csv(rows: &[StabilityRow], limit: Option<f64>) -> String {
     let mut s = format!(
-        "# largest stable explicit dt: {}\nmethod,dt,stable,completed,steps,mean_dt,energy_rises,max_rise,energy_start,energy_end,min_volume,i_to_h,h_to_i,cpu_s,error\n",
+        "# largest stable explicit dt: {}\nmethod,dt,stable,completed,steps,mean_dt,min_dt,max_dt,energy_rises,max_rise,energy_start,energy_end,min_volume,i_to_h,h_to_i,cpu_s,error\n",
         limit.map_or("none".into(), |d| format!("{d:e}"))
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{:e},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{:e},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.method,
             r.dt,
             r.stable(),
             r.completed,
             r.steps,
             csv_f(r.mean_dt),
+            csv_f(r.min_dt),
+            csv_f(r.max_dt),
             r.energy_rises,
             csv_f(r.max_rise),
             csv_f(r.energy_start),

@@ -1,278 +1,253 @@
-//! Semi-implicit solver candidates against each other on one tissue: sizes
-//! and times per step of each linear solver (`benches/solver.rs`), and the
-//! cost of the error-controlled step against an explicit step
-//! (`bench-solver --woodbury`, `examples/semi_implicit_cost.rs`).
+//! The semi-implicit step's cost against the tissue size and the volume
+//! stiffness, with `S` solved by CG and by the Cholesky on its kept analysis
+//! (`spheroid bench-solver`, `benches/solver.rs`), against an explicit step
+//! on the same tissue.
+//!
+//! # What is timed
+//!
+//! [`bench_step`] takes `warmup` semi-implicit steps on a copy of the tissue
+//! (the error controller finds its step) and then `steps` measured ones,
+//! single-threaded, with the stepper's timers (each part of a step) and its
+//! counters. Times are the calling thread's CPU time where the kernel reports
+//! it ([`thread_clock`]), so other processes on a loaded machine do not
+//! inflate them. Peak memory is the process's `VmHWM` (a high-water mark of
+//! the whole process: the peak of the largest tissue measured so far, so
+//! sizes are measured in ascending order).
 
-use super::scaling::explicit_ms;
 use crate::energy::{EnergyParams, Mechanics};
-use crate::integrate::{semi_implicit, ImplicitError, LinearSolver, SemiImplicit};
+use crate::integrate::{semi_implicit, ImplicitError};
 use crate::tissue::Tissue;
-use std::time::Instant;
+use std::fmt::Write as _;
 
-/// The solvers compared by [`bench_solver`], at relative residual `tol`.
-pub fn solver_candidates(tol: f64) -> Vec<LinearSolver> {
-    vec![
-        LinearSolver::Direct,
-        LinearSolver::FrozenPcg {
-            refactor_every: 10,
-            tol,
-            max_iter: 30,
-        },
-        LinearSolver::FrozenPcg {
-            refactor_every: 50,
-            tol,
-            max_iter: 30,
-        },
-        LinearSolver::BlockJacobiPcg {
-            tol,
-            max_iter: 5000,
-        },
-        LinearSolver::Lagged { refactor_every: 10 },
-        LinearSolver::Lagged { refactor_every: 50 },
-    ]
-}
-
-/// One row of a solver comparison: sizes, and times per step in milliseconds
-/// (the symbolic analysis in total, as it is done once per topology).
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct SolverBenchRow {
-    pub solver: String,
-    pub dt: f64,
-    pub cells: usize,
-    pub unknowns: usize,
-    /// Stored nonzeros of `A` (lower triangle).
-    pub nnz_a: usize,
-    /// Stored values of the Cholesky factor (0 if never factorized).
-    pub nnz_l: usize,
-    /// Steps completed.
-    pub steps: usize,
-    /// Why the run stopped early, if it did.
-    pub error: Option<String>,
-    pub factorizations: u64,
-    pub cg_iterations_per_step: f64,
-    /// Forces and matrix assembly (local Hessians, projection, scatter).
-    pub assembly_ms: f64,
-    pub symbolic_ms_total: f64,
-    pub numeric_ms: f64,
-    /// Triangular solves (direct, or as preconditioner).
-    pub solve_ms: f64,
-    /// CG loops, including their preconditioner solves.
-    pub cg_ms: f64,
-    /// Wall time of a whole step.
-    pub step_ms: f64,
-    /// Wall time of one explicit Euler step on the same tissue.
-    pub explicit_step_ms: f64,
-    /// `step_ms / explicit_step_ms`: explicit steps one semi-implicit step costs.
-    pub explicit_steps_per_step: f64,
-}
-
-/// Run `steps` semi-implicit steps of `dt` (no event limits) on a copy of `t`
-/// with `solver`, single-threaded, and report sizes and timings (per
-/// completed step; a failed step ends the run and is reported in `error`);
-/// `explicit_ms` is the explicit step time to compare with (see
-/// [`explicit_ms`]).
-pub fn bench_solver(
-    t: &Tissue,
-    p: &EnergyParams,
-    solver: LinearSolver,
-    dt: f64,
-    steps: usize,
-    explicit_ms: f64,
-) -> Result<SolverBenchRow, ImplicitError> {
+/// Mean time (ms) of an explicit Euler step on a copy of `t` (over `steps`
+/// steps, at least one, after one untimed step that prepares), in this
+/// thread's CPU time ([`thread_clock`]).
+pub fn explicit_ms(t: &Tissue, p: &EnergyParams, steps: usize) -> Result<f64, ImplicitError> {
     let mut t = t.clone();
     let mut mech = Mechanics::new();
-    let mut st = SemiImplicit::new(solver);
-    st.limits = None;
-    let t0 = Instant::now();
-    let mut error = None;
-    let mut done = 0;
+    let mut ex = crate::integrate::Explicit::new();
+    ex.step(&mut t, &mut mech, p, 1e-7)?;
+    let t0 = thread_clock();
     for _ in 0..steps.max(1) {
-        if let Err(e) = st.step(&mut t, &mut mech, p, dt) {
-            error = Some(e.to_string());
-            break;
-        }
-        done += 1;
+        ex.step(&mut t, &mut mech, p, 1e-7)?;
     }
-    let steps = done.max(1);
-    let wall = t0.elapsed().as_secs_f64() * 1e3;
-    let s = st.stats();
-    let per = |x: f64| x * 1e3 / steps as f64;
-    let step_ms = wall / steps as f64;
-    Ok(SolverBenchRow {
-        solver: solver.to_string(),
-        dt,
-        cells: t.mesh.n_cells(),
-        unknowns: st.hessian().n_unknowns(),
-        nnz_a: st.hessian().nnz_lower(),
-        nnz_l: st.factor_nnz(),
-        steps: done,
-        error,
-        factorizations: s.factorizations,
-        cg_iterations_per_step: s.cg_iterations as f64 / steps as f64,
-        assembly_ms: per(s.assembly_s),
-        symbolic_ms_total: s.symbolic_s * 1e3,
-        numeric_ms: per(s.numeric_s),
-        solve_ms: per(s.solve_s),
-        cg_ms: per(s.cg_s),
-        step_ms,
-        explicit_step_ms: explicit_ms,
-        explicit_steps_per_step: step_ms / explicit_ms,
-    })
+    Ok((thread_clock() - t0) * 1e3 / steps.max(1) as f64)
 }
 
-/// Compare every candidate of [`solver_candidates`] at each `dt`.
-pub fn bench_solvers(
-    t: &Tissue,
-    p: &EnergyParams,
-    dts: &[f64],
-    steps: usize,
-    tol: f64,
-) -> Result<Vec<SolverBenchRow>, ImplicitError> {
-    let explicit_ms = explicit_ms(t, p, false, 20)?;
-    let mut rows = Vec::new();
-    for &dt in dts {
-        for solver in solver_candidates(tol) {
-            rows.push(bench_solver(t, p, solver, dt, steps, explicit_ms)?);
-        }
-    }
-    Ok(rows)
-}
+/// Seconds of this thread's CPU time (the clock of the semi-implicit
+/// step's timers).
+pub use crate::integrate::semi_implicit::now as thread_clock;
 
-/// The cost of the error-controlled step on one tissue (see
-/// [`bench_semi_implicit`]); times in ms
-/// per step.
+/// The cost of the semi-implicit step on one tissue ([`bench_step`]): sizes,
+/// counters, and times in ms per accepted step.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct BenchRow {
+pub struct StepBench {
     pub cells: usize,
-    /// [`semi_implicit::Params::direct`].
-    pub direct: bool,
+    pub kappa_v: f64,
+    /// `"cg"` or `"cholesky"`.
+    pub s_solver: String,
     /// The mean step taken.
-    pub dt: f64,
+    pub mean_dt: f64,
+    /// 3 × the vertices.
     pub unknowns: usize,
-    /// Stored 3×3 blocks of `B` times 9 (lower triangle with the diagonal);
-    /// for the direct step, the stored values of `D`'s cluster blocks.
-    pub nnz_b: usize,
+    /// Stored values of `D`'s cluster blocks.
+    pub nnz_d: usize,
     pub nnz_g: usize,
     /// `S`'s lower triangle with the diagonal.
     pub nnz_s: usize,
-    /// Its Cholesky factor (0 for the direct step, which solves `S` by CG).
-    pub nnz_l_s: usize,
+    /// The Cholesky's kept pattern (the two-ring) and its factor (0 for CG).
+    pub nnz_p: usize,
+    pub nnz_l: usize,
     pub largest_cluster: usize,
     pub steps: u64,
+    /// Trial steps rejected (error estimate or failure).
     pub rejected: u64,
-    pub cg_per_step: f64,
+    /// Solves with `S` and the CG iterations per solve.
+    pub solves: u64,
+    pub cg_per_solve: f64,
+    /// Symbolic analyses and numeric factorizations of `S`.
+    pub analyses: u64,
+    pub factorizations: u64,
     pub forces_ms: f64,
+    /// `G`, `D`'s values and the pattern.
     pub assembly_ms: f64,
-    /// `D⁻¹` blocks and `S` values.
+    /// `D'⁻¹` and `S`'s values.
     pub precond_ms: f64,
-    pub factor_ms: f64,
+    pub symbolic_ms: f64,
+    pub numeric_ms: f64,
+    /// The Woodbury solves (CG or the triangular solves).
     pub solve_ms: f64,
+    /// The second force evaluation, the checks and the candidates.
     pub checks_ms: f64,
     pub step_ms: f64,
     pub explicit_step_ms: f64,
     /// `step_ms / explicit_step_ms`.
-    pub force_evaluations_per_step: f64,
+    pub explicit_steps_per_step: f64,
+    /// `VmHWM` after the measurement, MB.
+    pub peak_rss_mb: f64,
 }
 
-/// Run `steps` steps of the default semi-implicit step (error-controlled,
-/// `dt_max = dt`) on a copy of `t` after `warmup` steps, single threaded, and
-/// report sizes, the mean step taken and the cost per step against an
-/// explicit step.
-pub fn bench_semi_implicit(
+/// Take `warmup` semi-implicit steps with `params` on a copy of `t`, then
+/// measure `steps` more (module docs); `kappa_v` is the one of `p`, recorded.
+pub fn bench_step(
     t: &Tissue,
     p: &EnergyParams,
     params: semi_implicit::Params,
     warmup: usize,
     steps: usize,
-) -> Result<BenchRow, ImplicitError> {
-    let dt = params.dt_max;
+) -> Result<StepBench, ImplicitError> {
+    let dt0 = params.dt_max.min(1e-3);
     let mut tt = t.clone();
     let mut mech = Mechanics::new();
     let mut st = semi_implicit::Stepper::new(params);
     let mut ctl = semi_implicit::ControllerState::default();
     for _ in 0..warmup {
-        st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
+        st.step(&mut tt, &mut mech, p, &mut ctl, dt0)?;
     }
     let s0 = *st.stats();
-    // The step's CPU time on this thread, as the explicit step's below.
-    let t0 = super::scaling::thread_clock();
+    let c0 = thread_clock();
     let time0 = tt.time;
     for _ in 0..steps.max(1) {
-        st.step(&mut tt, &mut mech, p, &mut ctl, dt)?;
+        st.step(&mut tt, &mut mech, p, &mut ctl, dt0)?;
     }
-    let mean_dt = (tt.time - time0) / steps.max(1) as f64;
-    let wall = (super::scaling::thread_clock() - t0) * 1e3;
+    let cpu_ms = (thread_clock() - c0) * 1e3;
     let s = *st.stats();
     let n = (s.steps - s0.steps).max(1) as f64;
     let per = |a: f64, b: f64| (a - b) * 1e3 / n;
-    // One explicit step (a force evaluation and the move) on the same tissue.
-    let explicit_ms = explicit_ms(&tt, p, false, 50)?;
-    let step_ms = wall / n;
-    // The direct step assembles D's cluster blocks only and solves S by CG
-    // (no factor).
-    let (nnz_b, nnz_s, nnz_l_s) = if params.direct {
-        (st.direct().nnz_d(), st.direct().nnz_s(), 0)
-    } else {
-        let pre = st.preconditioner();
-        (9 * st.layout().n_blocks(), pre.nnz_s(), pre.nnz_l())
-    };
-    Ok(BenchRow {
+    let explicit_step_ms = explicit_ms(&tt, p, 50)?;
+    let solves = s.solves - s0.solves;
+    let d = st.direct();
+    Ok(StepBench {
         cells: tt.mesh.n_cells(),
-        direct: params.direct,
-        dt: mean_dt,
+        kappa_v: p.kappa_v,
+        s_solver: format!("{:?}", params.s_solver).to_lowercase(),
+        mean_dt: (tt.time - time0) / n,
         unknowns: st.layout().n_unknowns(),
-        nnz_b,
+        nnz_d: d.nnz_d(),
         nnz_g: st.layout().nnz_g(),
-        nnz_s,
-        nnz_l_s,
+        nnz_s: d.nnz_s(),
+        nnz_p: d.nnz_p(),
+        nnz_l: d.nnz_l(),
         largest_cluster: s.largest_cluster,
         steps: s.steps - s0.steps,
         rejected: (s.rejected_error + s.rejected_failure)
             - (s0.rejected_error + s0.rejected_failure),
-        cg_per_step: (s.cg_iterations - s0.cg_iterations) as f64 / n,
+        solves,
+        cg_per_solve: (s.cg_iterations - s0.cg_iterations) as f64 / solves.max(1) as f64,
+        analyses: s.analyses - s0.analyses,
+        factorizations: s.factorizations - s0.factorizations,
         forces_ms: per(s.forces_s, s0.forces_s),
         assembly_ms: per(s.assembly_s, s0.assembly_s),
         precond_ms: per(s.precond_s, s0.precond_s),
-        factor_ms: per(s.factor_s + s.symbolic_s, s0.factor_s + s0.symbolic_s),
+        symbolic_ms: per(s.symbolic_s, s0.symbolic_s),
+        numeric_ms: per(s.factor_s, s0.factor_s),
         solve_ms: per(s.solve_s, s0.solve_s),
         checks_ms: per(s.checks_s, s0.checks_s),
-        step_ms,
-        explicit_step_ms: explicit_ms,
-        force_evaluations_per_step: step_ms / explicit_ms,
+        step_ms: cpu_ms / n,
+        explicit_step_ms,
+        explicit_steps_per_step: cpu_ms / n / explicit_step_ms,
+        peak_rss_mb: crate::sys::peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1e6),
     })
 }
 
-/// The rows of `bench-solver --woodbury` (thread count, row, peak memory in
-/// MB) as CSV.
-pub fn semi_implicit_csv(rows: &[(usize, BenchRow, f64)]) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::from("cells,threads,variant,mean_dt,unknowns,nnz_b,nnz_g,nnz_s,nnz_l_s,largest_cluster,steps,rejected,cg_per_step,forces_ms,assembly_ms,precond_ms,factor_ms,solve_ms,checks_ms,step_ms,explicit_step_ms,explicit_steps_per_step,peak_rss_mb\n");
-    for (th, r, mb) in rows {
+/// The CSV columns of [`StepBench`] rows, in order.
+pub const CSV_HEADER: &str = "cells,kappa_v,s_solver,mean_dt,unknowns,nnz_d,nnz_g,nnz_s,nnz_p,nnz_l,largest_cluster,steps,rejected,solves,cg_per_solve,analyses,factorizations,forces_ms,assembly_ms,precond_ms,symbolic_ms,numeric_ms,solve_ms,checks_ms,step_ms,explicit_step_ms,explicit_steps_per_step,peak_rss_mb";
+
+/// `bench-solver` rows as CSV.
+pub fn csv(rows: &[StepBench]) -> String {
+    let mut s = format!("{CSV_HEADER}\n");
+    for r in rows {
         let _ = writeln!(
             s,
-            "{},{th},{},{:.4e},{},{},{},{},{},{},{},{},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.2},{mb:.0}",
+            "{},{:e},{},{:.4e},{},{},{},{},{},{},{},{},{},{},{:.2},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.2},{:.0}",
             r.cells,
-            if r.direct { "direct" } else { "cg" },
-            r.dt,
+            r.kappa_v,
+            r.s_solver,
+            r.mean_dt,
             r.unknowns,
-            r.nnz_b,
+            r.nnz_d,
             r.nnz_g,
             r.nnz_s,
-            r.nnz_l_s,
+            r.nnz_p,
+            r.nnz_l,
             r.largest_cluster,
             r.steps,
             r.rejected,
-            r.cg_per_step,
+            r.solves,
+            r.cg_per_solve,
+            r.analyses,
+            r.factorizations,
             r.forces_ms,
             r.assembly_ms,
             r.precond_ms,
-            r.factor_ms,
+            r.symbolic_ms,
+            r.numeric_ms,
             r.solve_ms,
             r.checks_ms,
             r.step_ms,
             r.explicit_step_ms,
-            r.force_evaluations_per_step
+            r.explicit_steps_per_step,
+            r.peak_rss_mb
         );
     }
     s
+}
+
+/// Log-log plot of the time per step against the cell count: the whole
+/// step and `S`'s part (numeric factorization and solves, or CG) for each
+/// solver and volume stiffness, and the explicit step.
+pub fn svg(rows: &[StepBench]) -> String {
+    use crate::analysis::plots::{LinePlot, Series};
+    const PALETTE: [&str; 8] = [
+        "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+    ];
+    let mut keys: Vec<(String, String)> = rows
+        .iter()
+        .map(|r| (format!("{:e}", r.kappa_v), r.s_solver.clone()))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    let log = |pts: Vec<(f64, f64)>| -> Vec<(f64, f64)> {
+        pts.into_iter()
+            .filter(|(x, y)| *x > 0.0 && *y > 0.0 && y.is_finite())
+            .map(|(x, y)| (x.log10(), y.log10()))
+            .collect()
+    };
+    let mut series = Vec::new();
+    for (i, (kappa, solver)) in keys.iter().enumerate() {
+        let of = |r: &&StepBench| format!("{:e}", r.kappa_v) == *kappa && r.s_solver == *solver;
+        let colour = PALETTE[i % PALETTE.len()];
+        let step = log(rows
+            .iter()
+            .filter(of)
+            .map(|r| (r.cells as f64, r.step_ms))
+            .collect());
+        let s_part = log(rows
+            .iter()
+            .filter(of)
+            .map(|r| (r.cells as f64, r.numeric_ms + r.solve_ms))
+            .collect());
+        let mut a = Series::line(&format!("step, κ_V = {kappa}, {solver}"), colour, step);
+        a.markers = true;
+        series.push(a);
+        series.push(Series::line(
+            &format!("S: factor + solves, κ_V = {kappa}, {solver}"),
+            colour,
+            s_part,
+        ));
+    }
+    let mut cells: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (r.cells as f64, r.explicit_step_ms))
+        .collect();
+    cells.sort_by(|a, b| a.0.total_cmp(&b.0));
+    cells.dedup_by(|a, b| a.0 == b.0);
+    series.push(Series::line("explicit step", "#7f7f7f", log(cells)));
+    LinePlot {
+        title: "semi-implicit step against size (log-log; CPU ms per step)".into(),
+        x_label: "log10 cells".into(),
+        y_label: "log10 CPU ms per step".into(),
+        series,
+    }
+    .to_svg()
 }

@@ -1,38 +1,56 @@
-//! Time integration of the overdamped dynamics `η dr_i/dt = −∇_i W` (MODEL.md §3).
+//! Time integration of the overdamped dynamics `η dr_i/dt = −∇_i W`
+//! (docs/model.md §3; units `τ = η/Γ0 = 1`, so `η = 1`), and which
+//! integrator a configuration picks (docs/integrators.md):
 //!
-//! **Explicit Euler** (the reference): `r ← r + (dt/η) F(r)`, `dt = 1e-3` as in
-//! the published runs. Units: `τ = η/Γ0 = 1`, so `η = 1`. The default
-//! semi-implicit step is [`semi_implicit`] (Gauss–Newton pieces,
-//! Woodbury-preconditioned CG, error control); [`SemiImplicit`] is the
-//! full-matrix stepper with event limits kept for cross-validation. This module holds the steppers only; the
-//! experiments on them (cross-validation, time to solution, solver cost) are
-//! in [`crate::experiments`].
+//! - **explicit Euler** ([`Explicit`]): `r ← r + dt F(r)`, `dt = 1e-3` as in
+//!   the published runs; its step is bounded by the volume stiffness
+//!   (`dt ≲ 0.5/κ_V`) and by how often the rearrangement rule samples the
+//!   edge lengths;
+//! - **the semi-implicit step** ([`semi_implicit`]): linearly implicit
+//!   backward Euler on the stiff parts of the energy (volume, short edges),
+//!   solved through Woodbury on the cell graph, with error control;
+//! - [`auto`]: the choice between them by the measured map.
+//!
+//! This module holds the steppers only; the experiments on them
+//! (cross-validation, ensembles, solver cost) are in [`crate::experiments`].
 
+pub mod auto;
 mod explicit;
-mod implicit;
 pub mod semi_implicit;
 
 pub use explicit::{relax, Explicit, StepError};
-pub use implicit::{EventLimits, ImplicitError, LinearSolver, SemiImplicit, SolverStats};
 
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
+use crate::mesh::VertexId;
 use crate::tissue::Tissue;
 use semi_implicit::ControllerState;
 
-/// The time-stepping scheme of a run: the config keys `integrator.kind` and
-/// `integrator.solver` ([`crate::io::config::Config::scheme`]), and a method
-/// of [`crate::experiments::compare`].
+/// Why a step could not be taken. Nothing moves on an error.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum ImplicitError {
+    #[error("non-finite force on {vertex} at t = {time}")]
+    NonFiniteForce { vertex: VertexId, time: f64 },
+    #[error("sparse Cholesky failed at t = {time} (dt = {dt}): {reason}")]
+    Factorization { time: f64, dt: f64, reason: String },
+    #[error("step rejected {halvings} times at t = {time} (last dt = {dt}): {reason}")]
+    StepTooSmall {
+        time: f64,
+        dt: f64,
+        halvings: u32,
+        reason: String,
+    },
+}
+
+/// The time-stepping scheme of a run: the config keys `integrator.*`
+/// ([`crate::io::config::Config::scheme`]), and a method of
+/// [`crate::experiments::compare`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Scheme {
     /// Explicit Euler (`kind = "explicit"`).
     Explicit,
-    /// Linearly implicit backward Euler with event limits, its full matrix
-    /// solved by the given solver ([`SemiImplicit`]; `kind = "implicit"`,
-    /// solver `"direct"`, `"lagged"`, `"frozen_pcg"` or `"block_jacobi"`).
-    EventLimited(LinearSolver),
     /// The error-controlled semi-implicit step with its parameters
-    /// ([`semi_implicit`]; `kind = "implicit"`, solver `"woodbury"`).
-    Controlled(semi_implicit::Params),
+    /// ([`semi_implicit`]; `kind = "implicit"`).
+    SemiImplicit(semi_implicit::Params),
 }
 
 impl Scheme {
@@ -40,24 +58,15 @@ impl Scheme {
     pub fn is_implicit(&self) -> bool {
         !matches!(self, Scheme::Explicit)
     }
-
-    /// The name of its linear solver (`None` for explicit Euler).
-    pub fn solver_name(&self) -> Option<String> {
-        match self {
-            Scheme::Explicit => None,
-            Scheme::EventLimited(s) => Some(s.to_string()),
-            Scheme::Controlled(_) => Some("woodbury".into()),
-        }
-    }
 }
 
-/// `explicit`, or `implicit/` and the solver's name (`implicit/direct`,
-/// `implicit/woodbury`, …): the method column of the comparisons' tables.
+/// `explicit` or `semi-implicit`: the method column of the comparisons'
+/// tables.
 impl std::fmt::Display for Scheme {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.solver_name() {
-            None => write!(f, "explicit"),
-            Some(s) => write!(f, "implicit/{s}"),
+        match self {
+            Scheme::Explicit => write!(f, "explicit"),
+            Scheme::SemiImplicit(_) => write!(f, "semi-implicit"),
         }
     }
 }
@@ -69,19 +78,14 @@ impl std::fmt::Display for Scheme {
 pub enum Stepper {
     /// Explicit Euler.
     Explicit(Explicit),
-    /// Linearly implicit backward Euler with its event limits (the
-    /// full-matrix solvers).
-    SemiImplicit(Box<SemiImplicit>),
-    /// The error-controlled semi-implicit step ([`semi_implicit`], solver
-    /// `"woodbury"`): no event limits, its step from the controller.
-    Controlled(Box<semi_implicit::Stepper>),
+    /// The error-controlled semi-implicit step: its step from the controller.
+    SemiImplicit(Box<semi_implicit::Stepper>),
 }
 
 impl Stepper {
     /// One step: the energy at the start of the step and the step taken.
-    /// Explicit Euler takes `dt`; the event-limited stepper at most `dt`; the
-    /// error-controlled one the step in `ctl` (`dt` when `ctl` holds none) and
-    /// leaves the next one there.
+    /// Explicit Euler takes `dt`; the semi-implicit step the step in `ctl`
+    /// (`dt` when `ctl` holds none) and leaves the next one there.
     pub fn step(
         &mut self,
         t: &mut Tissue,
@@ -92,46 +96,33 @@ impl Stepper {
     ) -> Result<(EnergyTerms, f64), ImplicitError> {
         match self {
             Stepper::Explicit(s) => Ok((s.step(t, mech, p, dt)?, dt)),
-            Stepper::SemiImplicit(s) => {
-                let terms = s.step(t, mech, p, dt)?;
-                Ok((terms, s.last_dt()))
-            }
-            Stepper::Controlled(s) => s.step(t, mech, p, ctl, dt),
+            Stepper::SemiImplicit(s) => s.step(t, mech, p, ctl, dt),
         }
     }
 
-    /// The explicit stepper (`None` for the semi-implicit ones).
+    /// The explicit stepper (`None` for the semi-implicit one).
     pub fn explicit(&self) -> Option<&Explicit> {
         match self {
             Stepper::Explicit(s) => Some(s),
-            Stepper::SemiImplicit(_) | Stepper::Controlled(_) => None,
+            Stepper::SemiImplicit(_) => None,
         }
     }
 
-    /// Counters and timings of the semi-implicit stepper.
-    pub fn stats(&self) -> Option<&SolverStats> {
+    /// The semi-implicit stepper, if this is it.
+    pub fn semi_implicit(&self) -> Option<&semi_implicit::Stepper> {
         match self {
-            Stepper::Explicit(_) | Stepper::Controlled(_) => None,
-            Stepper::SemiImplicit(s) => Some(s.stats()),
+            Stepper::SemiImplicit(s) => Some(s),
+            Stepper::Explicit(_) => None,
         }
     }
 
-    /// The error-controlled stepper, if this is it.
-    pub fn controlled(&self) -> Option<&semi_implicit::Stepper> {
-        match self {
-            Stepper::Controlled(s) => Some(s),
-            _ => None,
-        }
-    }
-
-    /// Whether this stepper is the kind `scheme` selects (its solver and
-    /// parameters aside).
+    /// Whether this stepper is the kind `scheme` selects (its parameters
+    /// aside).
     pub fn is_for(&self, scheme: &Scheme) -> bool {
         matches!(
             (self, scheme),
             (Stepper::Explicit(_), Scheme::Explicit)
-                | (Stepper::SemiImplicit(_), Scheme::EventLimited(_))
-                | (Stepper::Controlled(_), Scheme::Controlled(_))
+                | (Stepper::SemiImplicit(_), Scheme::SemiImplicit(_))
         )
     }
 }

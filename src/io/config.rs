@@ -36,17 +36,14 @@
 //! | `rearrangement.min_age` | `0.02` | minimum age of a new edge or face before it may transform again | `τ`, ≥ 0 |
 //! | `division.max_tries` | `20` | cleavage-plane rotations tried before a division is postponed | integer ≥ 1 |
 //! | `division.plane` | `"cube"` | rotation of the cleavage plane about the radial axis: `"cube"` (the original code's normal `a × w`, `w` uniform in `[−1, 1]³`) or `"uniform"` (uniform angle) | — |
-//! | `integrator.kind` | `"explicit"` | `"explicit"` (explicit Euler) or `"implicit"` (semi-implicit backward Euler) | — |
-//! | `integrator.dt` | `1e-3` | time step (with `"implicit"` and `"woodbury"`: the first step, then the error controller's; with the other solvers: the largest step, event limits may shorten it) | `τ`, > 0 |
-//! | `integrator.solver` | `"woodbury"` | linear solver of the implicit step: `"woodbury"` (error-controlled step; the matrix `M = D + 2κGGᵀ`, `D` the clustered block diagonal, solved directly through Woodbury on the cell graph with faer's Cholesky of `S`; no event limits), `"woodbury_cg"` (the same step with the Gauss–Newton `B + 2κGGᵀ` solved by CG preconditioned with `M`), `"direct"` (LLᵀ every step), `"lagged"` (matrix and factor kept for `refactor_every` steps), `"frozen_pcg"` (CG on the current matrix, preconditioned by a factor kept for `refactor_every` steps), `"block_jacobi"` (CG with 3×3 block-Jacobi, no factorization) | — |
-//! | `integrator.refactor_every` | `50` | steps one factorization serves (`"lagged"`, `"frozen_pcg"`) | integer ≥ 1 |
-//! | `integrator.cg_tol` | `1e-8` | relative residual at which CG stops (`"frozen_pcg"`, `"block_jacobi"`) | `0 < cg_tol < 1` |
-//! | `integrator.error_tol` | `1e-3` | `"woodbury"`: tolerance of the local error estimate of a step, in the norm `error_norm` | `ℓ`, > 0 |
-//! | `integrator.dt_min` | `1e-7` | `"woodbury"`: smallest step (a step that needs less stops the run) | `τ`, > 0 |
-//! | `integrator.dt_max` | `4e-3` | `"woodbury"`: largest step; longer steps than 4e-3 do not resolve fresh edges and triangles and change the rearrangement rates (README → Semi-implicit integrator) | `τ`, ≥ `dt_min` |
-//! | `integrator.error_norm` | `"rms"` | `"woodbury"`: norm of the error estimate, `"max"` (largest vertex error) or `"rms"` (root mean square over the vertices) | — |
-//! | `integrator.allow_needle_flips` | `false` | `"woodbury"`: `true` lets needles flip as explicit Euler does instead of rejecting the step: faces thinner than 2ℓ_th (width `2|a|/L_max`) whose vector area reverses, and reversed edges that started below ℓ_th or belong to a triangle | boolean |
-//! | `integrator.pcg_tol` | `1e-2` | `"woodbury"`: CG stops at `‖r‖ ≤ pcg_tol ‖F‖` | `0 < pcg_tol < 1` |
+//! | `integrator.kind` | `"explicit"` | `"explicit"` (explicit Euler), `"implicit"` (the semi-implicit step: linearly implicit backward Euler on the volume and short-edge terms, error-controlled) or `"auto"` (the one the measured map picks by `mechanics.kappa_v`, with explicit Euler's step lowered to its stable bound where `integrator.dt` would be unstable; the choice is written to the run's log and `summary.json`; docs/integrators.md) | — |
+//! | `integrator.dt` | `1e-3` | time step (semi-implicit: the first step, then the error controller's) | `τ`, > 0 |
+//! | `integrator.s_solver` | `"auto"` | semi-implicit: how the cell-graph system `S` is solved: `"cg"` (conjugate gradients), `"cholesky"` (faer's sparse Cholesky, its symbolic analysis kept across steps) or `"auto"` (Cholesky from `mechanics.kappa_v` = 1e5 on, CG below) | — |
+//! | `integrator.error_tol` | `1e-3` | semi-implicit: tolerance of the local error estimate of a step, in the norm `error_norm` | `ℓ`, > 0 |
+//! | `integrator.dt_min` | `1e-7` | semi-implicit: smallest step (a step that needs less stops the run) | `τ`, > 0 |
+//! | `integrator.dt_max` | `4e-3` | semi-implicit: largest step; longer steps than 4e-3 do not resolve fresh edges and triangles and change the rearrangement rates (docs/integrators.md) | `τ`, ≥ `dt_min` |
+//! | `integrator.error_norm` | `"rms"` | semi-implicit: norm of the error estimate, `"max"` (largest vertex error) or `"rms"` (root mean square over the vertices) | — |
+//! | `integrator.allow_needle_flips` | `false` | semi-implicit: `true` lets needles flip as explicit Euler does instead of rejecting the step: faces thinner than 2ℓ_th (width `2|a|/L_max`) whose vector area reverses, and reversed edges that started below ℓ_th or belong to a triangle | boolean |
 //! | `run.target_cells` | `2000` | stop when the tissue has this many cells | integer ≥ 1 |
 //! | `run.t_max` | `1e9` | stop at this time; values ≥ `1e8` mean no time limit (the default) | `τ`, > 0 |
 //! | `run.output_every` | `10.0` | time between snapshots and time-series rows | `τ`, > 0 |
@@ -301,37 +298,38 @@ fn uniform_plane() -> PlaneRule {
 }
 
 /// `[integrator]`: time stepping.
+///
+/// Unknown fields are not refused here (the TOML schema refuses unknown
+/// keys itself): a checkpoint of an older version may hold keys that were
+/// removed since, and still loads.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct IntegratorConfig {
-    /// Explicit or semi-implicit.
+    /// Explicit, semi-implicit, or the map's choice.
     pub kind: IntegratorKind,
     /// Time step.
     pub dt: f64,
-    /// Linear solver of the semi-implicit step.
-    pub solver: ImplicitSolver,
-    /// Steps one factorization serves (lagged, frozen PCG).
-    pub refactor_every: u32,
-    /// Relative CG residual (frozen PCG, block Jacobi).
-    pub cg_tol: f64,
-    /// `"woodbury"`: tolerance of the local error estimate (in the norm `error_norm`).
+    /// Semi-implicit: how `S` is solved.
+    #[serde(default = "default_s_solver")]
+    pub s_solver: crate::integrate::semi_implicit::SSolver,
+    /// Semi-implicit: tolerance of the local error estimate (in the norm `error_norm`).
     #[serde(default = "default_error_tol")]
     pub error_tol: f64,
-    /// `"woodbury"`: smallest and largest step.
+    /// Semi-implicit: smallest and largest step.
     #[serde(default = "default_dt_min")]
     pub dt_min: f64,
     #[serde(default = "default_dt_max")]
     pub dt_max: f64,
-    /// `"woodbury"`: PCG stops at `‖r‖ ≤ pcg_tol ‖F‖`.
-    #[serde(default = "default_pcg_tol")]
-    pub pcg_tol: f64,
-    /// `"woodbury"`: the norm of the error estimate over the vertices.
+    /// Semi-implicit: the norm of the error estimate over the vertices.
     #[serde(default = "default_error_norm")]
     pub error_norm: crate::integrate::semi_implicit::ErrorNorm,
-    /// `"woodbury"`: needles flip as in the explicit loop instead of
+    /// Semi-implicit: needles flip as in the explicit loop instead of
     /// rejecting the step (absent in older checkpoints: `false`).
     #[serde(default)]
     pub allow_needle_flips: bool,
+}
+
+fn default_s_solver() -> crate::integrate::semi_implicit::SSolver {
+    crate::integrate::semi_implicit::SSolver::Auto
 }
 
 fn default_error_norm() -> crate::integrate::semi_implicit::ErrorNorm {
@@ -347,67 +345,26 @@ fn default_dt_min() -> f64 {
 fn default_dt_max() -> f64 {
     crate::integrate::semi_implicit::DEFAULT_DT_MAX
 }
-fn default_pcg_tol() -> f64 {
-    crate::integrate::semi_implicit::DEFAULT_CG_TOL
-}
-
-/// The linear solver of the semi-implicit step (see
-/// [`crate::integrate::LinearSolver`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ImplicitSolver {
-    /// Numeric `LLᵀ` and a direct solve every step.
-    Direct,
-    /// CG preconditioned by a factor kept over `refactor_every` steps.
-    FrozenPcg,
-    /// CG preconditioned by the 3×3 diagonal blocks.
-    BlockJacobi,
-    /// Matrix and factor kept over `refactor_every` steps (W-method).
-    Lagged,
-    /// The error-controlled step with the matrix `M = D + 2κGGᵀ` solved
-    /// directly through Woodbury on the cell graph (see
-    /// [`crate::integrate::semi_implicit`]).
-    Woodbury,
-    /// The error-controlled step with the Gauss–Newton `B + 2κGGᵀ` solved by
-    /// CG preconditioned with `M`.
-    WoodburyCg,
-}
 
 impl IntegratorConfig {
-    /// The semi-implicit scheme `solver` selects (whatever `kind` says): the
-    /// error-controlled step for `"woodbury"` and `"woodbury_cg"` (its
-    /// rearrangement threshold `l_th` from the rearrangement keys), the
-    /// event-limited one with its linear solver for the others.
-    pub fn implicit_scheme(&self, l_th: f64) -> crate::integrate::Scheme {
-        use crate::integrate::{LinearSolver as L, Scheme};
-        Scheme::EventLimited(match self.solver {
-            ImplicitSolver::Direct => L::Direct,
-            ImplicitSolver::FrozenPcg => L::FrozenPcg {
-                refactor_every: self.refactor_every,
-                tol: self.cg_tol,
-                max_iter: 30,
-            },
-            ImplicitSolver::BlockJacobi => L::BlockJacobiPcg {
-                tol: self.cg_tol,
-                max_iter: 5000,
-            },
-            ImplicitSolver::Lagged => L::Lagged {
-                refactor_every: self.refactor_every,
-            },
-            ImplicitSolver::Woodbury | ImplicitSolver::WoodburyCg => {
-                return Scheme::Controlled(crate::integrate::semi_implicit::Params {
-                    error_tol: self.error_tol,
-                    dt_min: self.dt_min,
-                    dt_max: self.dt_max,
-                    cg_tol: self.pcg_tol,
-                    l_th,
-                    direct: self.solver == ImplicitSolver::Woodbury,
-                    norm: self.error_norm,
-                    allow_needle_flips: self.allow_needle_flips,
-                    ..Default::default()
-                })
-            }
-        })
+    /// The semi-implicit step's parameters (whatever `kind` says), with the
+    /// rearrangement threshold `l_th` and `S`'s solver resolved for the
+    /// volume stiffness `kappa_v`.
+    pub fn semi_implicit_params(
+        &self,
+        l_th: f64,
+        kappa_v: f64,
+    ) -> crate::integrate::semi_implicit::Params {
+        crate::integrate::semi_implicit::Params {
+            error_tol: self.error_tol,
+            dt_min: self.dt_min,
+            dt_max: self.dt_max,
+            l_th,
+            s_solver: self.s_solver.resolve(kappa_v),
+            norm: self.error_norm,
+            allow_needle_flips: self.allow_needle_flips,
+            ..Default::default()
+        }
     }
 }
 
@@ -417,8 +374,10 @@ impl IntegratorConfig {
 pub enum IntegratorKind {
     /// Explicit Euler, `r ← r + dt F`.
     Explicit,
-    /// Linearly implicit backward Euler, `(I/dt + H̃) Δr = F`.
+    /// Linearly implicit backward Euler, `(I/dt + M) Δr = F`.
     Implicit,
+    /// The one [`crate::integrate::auto`] picks.
+    Auto,
 }
 
 /// `run.t_max` values from this one up mean "no time limit" (no run gets
@@ -604,19 +563,48 @@ impl Config {
         }
     }
 
-    /// The time-stepping scheme (`integrator.kind`, `integrator.solver` and
-    /// the solver's keys).
+    /// The time-stepping scheme (`integrator.kind` and the semi-implicit
+    /// step's keys; for `"auto"` the one it picks).
     pub fn scheme(&self) -> crate::integrate::Scheme {
         match self.integrator.kind {
             IntegratorKind::Explicit => crate::integrate::Scheme::Explicit,
             IntegratorKind::Implicit => self.implicit_scheme(),
+            IntegratorKind::Auto => self.auto_choice().scheme,
         }
     }
 
-    /// The semi-implicit scheme `integrator.solver` selects, whatever
+    /// The time step of the run: `integrator.dt`, or the one `"auto"` picks.
+    pub fn dt(&self) -> f64 {
+        match self.integrator.kind {
+            IntegratorKind::Auto => self.auto_choice().dt,
+            _ => self.integrator.dt,
+        }
+    }
+
+    /// The semi-implicit scheme the integrator keys select, whatever
     /// `integrator.kind` says.
     pub fn implicit_scheme(&self) -> crate::integrate::Scheme {
-        self.integrator.implicit_scheme(self.rearrangement.l_th)
+        crate::integrate::Scheme::SemiImplicit(
+            self.integrator
+                .semi_implicit_params(self.rearrangement.l_th, self.mechanics.kappa_v),
+        )
+    }
+
+    /// What `integrator.kind = "auto"` picked, and why (`None` for the other
+    /// kinds): the line a run writes to its log and `summary.json`.
+    pub fn integrator_choice(&self) -> Option<crate::integrate::auto::Choice> {
+        (self.integrator.kind == IntegratorKind::Auto).then(|| self.auto_choice())
+    }
+
+    /// What `integrator.kind = "auto"` picks for this configuration, and why
+    /// (whatever `kind` says).
+    pub fn auto_choice(&self) -> crate::integrate::auto::Choice {
+        crate::integrate::auto::choose(
+            self.mechanics.kappa_v,
+            self.integrator.dt,
+            self.integrator
+                .semi_implicit_params(self.rearrangement.l_th, self.mechanics.kappa_v),
+        )
     }
 
     /// The rearrangement thresholds (`[rearrangement]`).
@@ -750,18 +738,6 @@ impl Config {
         int_ge("division.max_tries", self.division.max_tries as u64, 1)?;
 
         float("integrator.dt", self.integrator.dt, Gt(0.0))?;
-        int_ge(
-            "integrator.refactor_every",
-            u64::from(self.integrator.refactor_every),
-            1,
-        )?;
-        float("integrator.cg_tol", self.integrator.cg_tol, Gt(0.0))?;
-        if self.integrator.cg_tol >= 1.0 {
-            return Err(invalid(
-                "integrator.cg_tol",
-                format!("must be < 1, got {}", self.integrator.cg_tol),
-            ));
-        }
         float("integrator.error_tol", self.integrator.error_tol, Gt(0.0))?;
         float("integrator.dt_min", self.integrator.dt_min, Gt(0.0))?;
         float("integrator.dt_max", self.integrator.dt_max, Gt(0.0))?;
@@ -774,14 +750,6 @@ impl Config {
                 ),
             ));
         }
-        float("integrator.pcg_tol", self.integrator.pcg_tol, Gt(0.0))?;
-        if self.integrator.pcg_tol >= 1.0 {
-            return Err(invalid(
-                "integrator.pcg_tol",
-                format!("must be < 1, got {}", self.integrator.pcg_tol),
-            ));
-        }
-
         let run = &self.run;
         int_ge("run.target_cells", run.target_cells as u64, 1)?;
         if let Some(t_max) = run.t_max {
@@ -1184,7 +1152,7 @@ pub fn memory_for_cells(cells: usize) -> u64 {
 }
 
 /// Estimated peak memory (bytes) of a run with the semi-implicit direct step
-/// (`integrator.solver = "woodbury"`) whose largest tissue has `cells` cells:
+/// (`integrator.kind = "implicit"`) whose largest tissue has `cells` cells:
 /// the explicit run's and
 /// [`crate::integrate::semi_implicit::direct::BYTES_PER_CELL`] per cell.
 pub fn memory_for_direct_step(cells: usize) -> u64 {
@@ -1271,10 +1239,6 @@ mod tests {
         // every default that needs it.
         let l_th = c.rearrangement.l_th;
         assert_eq!(crate::rewrite::transitions::DEFAULT_L_TH, l_th);
-        let limits = crate::integrate::EventLimits::default();
-        assert_eq!(limits.l_th, l_th);
-        assert_eq!(limits.seen_below, l_th);
-        assert_eq!(limits.v_div, c.proliferation.division_volume);
         assert_eq!(
             crate::integrate::semi_implicit::Params::default().l_th,
             l_th

@@ -29,9 +29,6 @@ pub struct ControllerState {
     pub prev_rho: f64,
     /// The last accepted step's length.
     pub last_dt: f64,
-    /// The last accepted displacement by vertex slot (CG's warm start, scaled
-    /// by the ratio of the steps).
-    pub warm: Vec<[f64; 3]>,
     /// What the steps so far did (absent from older checkpoints: zero).
     #[serde(default)]
     pub counts: StepCounts,

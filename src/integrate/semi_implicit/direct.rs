@@ -13,12 +13,10 @@
 //! is formed row by row as a sparse product (Gustavson: a dense accumulator
 //! and the list of touched columns, no sorting) and solved by conjugate
 //! gradients with its diagonal as the preconditioner, to a relative residual
-//! of [`S_TOL`]. A sparse Cholesky of `S` was measured against it (the
-//! `woodbury_cg` variant keeps one, [`super::Woodbury`]): its fill grows
-//! faster than the cells (`nnz(L)/nnz(S)` ≈ 20 at 2000 cells, ≈ 33 at 5000)
-//! and its symbolic analysis is redone at nearly every step of a rearranging
-//! tissue, while CG on `S` costs a few dozen products with ≈ 15 nonzeros per
-//! row (README → Semi-implicit integrator).
+//! of [`S_TOL`] ([`SSolver::Cg`]), or factorized by faer's sparse Cholesky
+//! on a symbolic analysis kept across steps ([`SSolver::Cholesky`],
+//! [`super::cholesky`]). Which one is cheaper is measured by `spheroid
+//! bench-solver` (docs/integrators.md, "Solving S").
 //!
 //! The pattern comes in two parts, so that a step whose partition moved (at
 //! most steps of a growing tissue some edge crosses `merge·ℓ_th`) rebuilds
@@ -38,8 +36,11 @@
 //! Each step refills the values. Every loop runs in a fixed order, so a step
 //! is bitwise reproducible.
 
+use super::cholesky::{SCholesky, SEntries};
+use super::clusters::Clusters;
 use super::gauss_newton::{edge_piece, FaceGn, Layout, Pieces, StepMatrix};
-use super::woodbury::Clusters;
+use super::pcg::Pcg;
+use super::SSolver;
 use crate::energy::EnergyParams;
 use crate::tissue::Tissue;
 use nalgebra::{DMatrix, Matrix3};
@@ -68,7 +69,7 @@ fn add_at(blk: &mut [f64], (at, m): (usize, usize), q: &Matrix3<f64>, scale: f64
 /// blocks, `S`, the second evaluation), on top of an explicit run's
 /// (`io::config::MEMORY_BYTES_PER_CELL`; the sum is
 /// `io::config::memory_for_direct_step`). Measured by
-/// `spheroid bench-solver --woodbury`: a peak resident set of 430 MB at
+/// `spheroid bench-solver` (its `peak_rss_mb` column): a peak resident set of 430 MB at
 /// 10,017 cells for the whole process (generation, relaxation, the tissue's
 /// copies and the step), 43 KB per cell in all; with the explicit run's
 /// 24 KiB, 32 KiB more per cell covers it with room.
@@ -93,7 +94,7 @@ fn group_by_key<T: Copy + Default>(
 }
 
 /// The direct step's matrix and its Woodbury solve.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub struct Direct {
     // The layout's part.
     /// The layout's id the layout's part was built for.
@@ -175,14 +176,20 @@ pub struct Direct {
     w: Vec<f64>,
     u: Vec<f64>,
     v: Vec<f64>,
-    cg: [Vec<f64>; 4],
+    pcg: Pcg,
+    /// The Cholesky of `S` on its kept analysis, and whether it has taken
+    /// the current pattern of `S`.
+    chol: SCholesky,
+    chol_has_pattern: bool,
+    /// How `S` was solved at the last factor.
+    solver: Option<SSolver>,
     /// Largest cluster (vertices) of the last assembly.
     pub largest_cluster: usize,
 }
 
 impl Direct {
-    /// Stored nonzeros of `S`'s lower triangle with the diagonal (as
-    /// [`super::Woodbury::nnz_s`]; both triangles are stored).
+    /// Stored nonzeros of `S`'s lower triangle with the diagonal (both
+    /// triangles are stored).
     pub fn nnz_s(&self) -> usize {
         (self.s_col.len() + self.sx_row.len() + self.nc) / 2
     }
@@ -191,6 +198,26 @@ impl Direct {
     /// clusters').
     pub fn nnz_d(&self) -> usize {
         self.blk.len()
+    }
+
+    /// Stored nonzeros of the kept pattern of `S`'s Cholesky (lower
+    /// triangle; 0 without one).
+    pub fn nnz_p(&self) -> usize {
+        self.chol.nnz_p()
+    }
+
+    /// Stored values of `S`'s Cholesky factor (0 without one).
+    pub fn nnz_l(&self) -> usize {
+        self.chol.nnz_l()
+    }
+
+    /// Symbolic analyses and numeric factorizations of `S` so far.
+    pub fn analyses(&self) -> u64 {
+        self.chol.analyses
+    }
+
+    pub fn factorizations(&self) -> u64 {
+        self.chol.factorizations
     }
 
     fn n_multi(&self) -> usize {
@@ -222,6 +249,7 @@ impl Direct {
             self.pattern_roots.clear();
             self.pattern_roots.extend_from_slice(roots);
             self.pattern_builds += 1;
+            self.chol_has_pattern = false;
         }
         // D's blocks: the edge pieces, and the face-area pieces of the faces
         // with a corner in a multi cluster, inside the clusters.
@@ -585,8 +613,17 @@ impl Direct {
         Matrix3::from_fn(|r, s| self.blk[at + s * m + r])
     }
 
-    /// The per-trial part: `D'⁻¹` and `S` for the step's `shift = 1/dt`.
-    pub fn factor(&mut self, lay: &Layout, shift: f64) -> Result<(), String> {
+    /// The per-trial part: `D'⁻¹` and `S` for the step's `shift = 1/dt`,
+    /// and with [`SSolver::Cholesky`] the factor of `S` (its pattern mapped
+    /// into the kept analysis first, when it changed). Returns the seconds of
+    /// the symbolic analysis of `S` (0 when none was needed) and of its
+    /// numeric factorization.
+    pub fn factor(
+        &mut self,
+        lay: &Layout,
+        shift: f64,
+        solver: SSolver,
+    ) -> Result<(f64, f64), String> {
         let nv = self.nv;
         self.inv.clear();
         self.inv.resize(self.blk.len(), 0.0);
@@ -710,7 +747,24 @@ impl Direct {
             }
             self.s_dinv.push(1.0 / d);
         }
-        Ok(())
+        self.solver = Some(solver);
+        let (mut symbolic_s, mut numeric_s) = (0.0, 0.0);
+        if solver == SSolver::Cholesky {
+            if !self.chol_has_pattern {
+                let entries = SEntries {
+                    ptr: &self.s_ptr,
+                    col: &self.s_col,
+                    extra_row: &self.sx_row,
+                    extra_col: &self.sx_col,
+                };
+                symbolic_s = self.chol.take_pattern(entries, &lay.cells)?;
+                self.chol_has_pattern = true;
+            }
+            let t0 = super::now();
+            self.chol.factor(&self.s_val)?;
+            numeric_s = super::now() - t0;
+        }
+        Ok((symbolic_s, numeric_s))
     }
 
     /// `out ← D'⁻¹ x`.
@@ -719,12 +773,12 @@ impl Direct {
             if self.mcl.of[d] != NONE {
                 continue;
             }
-            super::woodbury::apply_lone_block(d, &self.inv[9 * d..9 * d + 9], x, out);
+            super::clusters::apply_lone_block(d, &self.inv[9 * d..9 * d + 9], x, out);
         }
         for c in 0..self.n_multi() {
             let dofs = &self.mcl.dof[self.mcl.ptr[c] as usize..self.mcl.ptr[c + 1] as usize];
             let inv = &self.inv[self.mblk_ptr[c]..self.mblk_ptr[c + 1]];
-            super::woodbury::apply_dense_block(dofs, inv, x, out);
+            super::clusters::apply_dense_block(dofs, inv, x, out);
         }
     }
 
@@ -744,58 +798,42 @@ impl Direct {
         }
     }
 
-    /// `w ← S⁻¹ u` by CG (diagonal preconditioner, from zero). Returns the
-    /// iterations.
+    /// `w ← S⁻¹ u`: by CG (diagonal preconditioner, from zero), or by the
+    /// factor. Returns the CG iterations (0 with the factor).
     fn solve_s(&mut self, u: &[f64], w: &mut [f64]) -> Result<u32, String> {
-        let n = u.len();
-        let [mut r, mut z, mut d, mut q] = std::mem::take(&mut self.cg);
-        for v in [&mut r, &mut z, &mut d, &mut q] {
-            v.clear();
-            v.resize(n, 0.0);
-        }
-        w.fill(0.0);
-        r.copy_from_slice(u);
-        let norm_u = u.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let mut out = Ok(0);
-        if norm_u > 0.0 {
-            for i in 0..n {
-                z[i] = self.s_dinv[i] * r[i];
+        match self.solver {
+            Some(SSolver::Cholesky) => {
+                w.copy_from_slice(u);
+                self.chol.solve(w);
+                Ok(0)
             }
-            d.copy_from_slice(&z);
-            let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-            let mut it = 0;
-            loop {
-                let rr = r.iter().map(|x| x * x).sum::<f64>().sqrt();
-                if rr <= S_TOL * norm_u {
-                    out = Ok(it);
-                    break;
+            Some(SSolver::Cg) => {
+                let mut pcg = std::mem::take(&mut self.pcg);
+                let dinv = &self.s_dinv;
+                let res = pcg.solve(
+                    |x, y| self.mul_s(x, y),
+                    |r, z| {
+                        for ((z, r), d) in z.iter_mut().zip(r).zip(dinv) {
+                            *z = d * r;
+                        }
+                    },
+                    u,
+                    w,
+                    S_TOL,
+                    S_MAX_ITER,
+                );
+                self.pcg = pcg;
+                if res.converged {
+                    Ok(res.iterations)
+                } else {
+                    Err(format!(
+                        "CG on S did not converge in {} iterations (relative residual {:.2e})",
+                        res.iterations, res.relative_residual
+                    ))
                 }
-                if it >= S_MAX_ITER || !rr.is_finite() {
-                    out = Err(format!(
-                        "CG on S did not converge in {it} iterations (relative residual {:.2e})",
-                        rr / norm_u
-                    ));
-                    break;
-                }
-                self.mul_s(&d, &mut q);
-                let dq: f64 = d.iter().zip(&q).map(|(a, b)| a * b).sum();
-                let alpha = rz / dq;
-                for i in 0..n {
-                    w[i] += alpha * d[i];
-                    r[i] -= alpha * q[i];
-                    z[i] = self.s_dinv[i] * r[i];
-                }
-                let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-                let beta = rz_new / rz;
-                rz = rz_new;
-                for i in 0..n {
-                    d[i] = z[i] + beta * d[i];
-                }
-                it += 1;
             }
+            Some(SSolver::Auto) | None => Err("S solved before it was formed".into()),
         }
-        self.cg = [r, z, d, q];
-        out
     }
 
     /// `z ← (D' + 2κGGᵀ)⁻¹ r`; returns the CG iterations on `S`.

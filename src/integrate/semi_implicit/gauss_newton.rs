@@ -476,7 +476,7 @@ pub(crate) fn offsets_by_key(n: usize, keys: impl Iterator<Item = usize>, ptr: &
 }
 
 /// Marks the unknown triples in clusters of two or more (`root` from
-/// [`super::woodbury::cluster_roots`]).
+/// [`super::clusters::cluster_roots`]).
 pub(crate) fn multi_of(root: &[u32], multi: &mut Vec<bool>) {
     multi.clear();
     multi.resize(root.len(), false);

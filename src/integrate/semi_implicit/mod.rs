@@ -1,17 +1,19 @@
-//! The semi-implicit step that pays (MODEL.md §3): linearly implicit backward
-//! Euler,
+//! The semi-implicit step (docs/model.md §3, docs/integrators.md):
+//! linearly implicit backward Euler on the stiff parts of the energy,
 //! ```text
-//! (η/dt · I + H̃(r_n)) Δr = F(r_n),   H̃ = B + 2κ G Gᵀ,   r_{n+1} = r_n + Δr,
+//! (η/dt · I + M) Δr = F(r_n),   M = D + 2κ G Gᵀ,   r_{n+1} = r_n + Δr,
 //! ```
-//! with `B` the Gauss–Newton face-area and exact edge pieces (PSD by
-//! construction, [`gauss_newton`]) and the volume term as the low-rank
-//! `2κ G Gᵀ`, solved by PCG ([`pcg`]) preconditioned with
-//! `M = D + 2κGGᵀ` applied through Woodbury on the cell graph ([`woodbury`],
-//! faer's sparse Cholesky of `S` every step) — the `"woodbury_cg"` variant.
-//! The default, `"woodbury"`, is the direct step ([`direct`]): it solves with
-//! `M` itself (a W-method), assembling only `D`'s cluster blocks, and solves
-//! `S` by CG. `η/dt · I + H̃` is SPD for every `dt > 0`; any bounded PSD `H̃`
-//! keeps the step first-order consistent with explicit Euler.
+//! `G` the vertices × cells matrix of the volume gradients (the volume term's
+//! Gauss–Newton part, low rank, never multiplied out) and `D` block diagonal
+//! over *clusters* (the vertices joined by edges shorter than `merge · ℓ_th`
+//! share a dense block) with the Gauss–Newton face-area and exact edge pieces
+//! inside each cluster ([`gauss_newton`], PSD by construction). Every coupling
+//! of `B` (the area and edge parts) between clusters is left to the explicit
+//! part: a W-method, first-order for any bounded matrix, and `M` holds exactly
+//! the two stiff parts, volume and short edges. `η/dt · I + M` is SPD for
+//! every `dt > 0`. It is solved directly through Woodbury on the cell graph
+//! ([`direct`]): `S = I/(2κ) + Gᵀ D'⁻¹ G` (cells × cells) by CG or by faer's
+//! sparse Cholesky on a kept symbolic analysis ([`cholesky`], [`SSolver`]).
 //!
 //! # Events and rejections
 //!
@@ -23,42 +25,38 @@
 //! an inverted face (its vector area reversed; faces smaller than
 //! `(2ℓ_th)²` are left to the rearrangements, as explicit Euler leaves them), an edge that reversed and came
 //! out longer than `ℓ_th` (passed through zero farther than the sweep can
-//! catch), a non-finite value, a PCG solve that did not converge — or when the
+//! catch), a non-finite value, a solve of `S` that failed — or when the
 //! error estimate exceeds the tolerance.
 //!
 //! # Error estimate and step size
 //!
-//! The local error of linearly implicit Euler is `≈ dt²/2 · r̈`. With
-//! `"woodbury_cg"` the estimate is `e = ½ A⁻¹ (F − Δr/dt)` (`= ½ A⁻¹ H̃ Δr`,
-//! `A = I/dt + M` the preconditioner: `≈ ½ dt² H̃F` for slow modes, bounded by
-//! `½ Δr` for stiff ones; Shampine's filtered estimate, one more application
-//! of `A⁻¹`, no solve). With the direct step (`"woodbury"`), whose matrix
-//! leaves couplings of `B` out, it is `e = ½ A⁻¹ (F(r + Δr) − F(r))` — the
-//! filtered difference to the trapezoidal step, from one more force
-//! evaluation, which sees every force. `err` is the RMS over the vertices of
-//! `|e_i|` (or the largest, [`ErrorNorm`]) against `error_tol`; the step
-//! size comes from a PI controller ([`controller`]) and is carried from step to
-//! step in the checkpointed [`ControllerState`].
+//! The local error of linearly implicit Euler is `≈ dt²/2 · r̈`. The
+//! estimate is `e = ½ A⁻¹ (F(r + Δr) − F(r))` (`A = I/dt + M`): the filtered
+//! difference to the trapezoidal step (Shampine's filtering by one more
+//! application of `A⁻¹`), from one more force evaluation, which sees every
+//! force, also the couplings `M` leaves out. `err` is the RMS over the
+//! vertices of `|e_i|` (or the largest, [`ErrorNorm`]) against `error_tol`;
+//! the step size comes from a PI controller ([`controller`]) and is carried
+//! from step to step in the checkpointed [`ControllerState`].
 
 // NaN-aware tests (`!(x > 0.0)`) and index loops over parallel vectors.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+pub mod cholesky;
+pub mod clusters;
 pub mod controller;
 pub mod direct;
 pub mod gauss_newton;
 pub mod pcg;
-pub mod woodbury;
 
 pub use controller::{ControllerState, StepCounts};
 pub use direct::Direct;
 pub use gauss_newton::{Layout, Pieces, StepMatrix};
-pub use woodbury::Woodbury;
 
 use super::ImplicitError;
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::mesh::{EdgeId, Vec3};
 use crate::tissue::Tissue;
-use std::time::Instant;
 
 /// Parameters of the semi-implicit step (config keys `integrator.*`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,10 +67,6 @@ pub struct Params {
     /// Bounds of the step.
     pub dt_min: f64,
     pub dt_max: f64,
-    /// PCG stops at `‖r‖ ≤ cg_tol ‖F‖`.
-    pub cg_tol: f64,
-    /// CG iterations before the trial step is rejected.
-    pub max_cg: u32,
     /// Vertices joined by edges shorter than `merge · l_th` share a block of `D`.
     pub merge: f64,
     /// Edges shorter than `cone · l_th` get the isotropic majorant `γI/L`
@@ -80,12 +74,9 @@ pub struct Params {
     pub cone: f64,
     /// Rearrangement threshold `ℓ_th`.
     pub l_th: f64,
-    /// The step matrix: `true` solves with `M = D + 2κGGᵀ` itself (the
-    /// couplings of `B` between clusters are left to the explicit part: a
-    /// W-method, first-order for any bounded matrix), directly by Woodbury,
-    /// with the error estimate from the forces at the end of the step;
-    /// `false` solves `B + 2κGGᵀ` by CG preconditioned with `M`.
-    pub direct: bool,
+    /// How `S` is solved (config key `integrator.s_solver`, resolved: never
+    /// [`SSolver::Auto`] here).
+    pub s_solver: SSolver,
     /// How the vertex errors make one number.
     pub norm: ErrorNorm,
     /// Let needles flip as the explicit loop does (config key
@@ -94,6 +85,37 @@ pub struct Params {
     /// reverses, nor for a reversed edge that started below `l_th` or
     /// belongs to a triangle (no I → H transforms it).
     pub allow_needle_flips: bool,
+}
+
+/// How the cell-graph system `S` of the step is solved (config key
+/// `integrator.s_solver`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SSolver {
+    /// The cheaper of the two for the configuration ([`SSolver::resolve`]).
+    Auto,
+    /// Conjugate gradients with the diagonal of `S` as the preconditioner.
+    Cg,
+    /// faer's sparse Cholesky, its symbolic analysis kept across steps on
+    /// the cell graph's two-ring ([`cholesky`]).
+    Cholesky,
+}
+
+/// From this volume stiffness up, `"auto"` factorizes `S` rather than
+/// iterating on it (measured by `spheroid bench-solver`; docs/integrators.md,
+/// "Solving S").
+pub const CHOLESKY_FROM_KAPPA: f64 = 1e5;
+
+impl SSolver {
+    /// The solver `Auto` stands for at the volume stiffness `kappa_v`; the
+    /// others are themselves.
+    pub fn resolve(self, kappa_v: f64) -> SSolver {
+        match self {
+            SSolver::Auto if kappa_v >= CHOLESKY_FROM_KAPPA => SSolver::Cholesky,
+            SSolver::Auto => SSolver::Cg,
+            s => s,
+        }
+    }
 }
 
 /// The norm of the error estimate over the vertices (config key
@@ -115,22 +137,35 @@ impl Default for Params {
             error_tol: DEFAULT_ERROR_TOL,
             dt_min: DEFAULT_DT_MIN,
             dt_max: DEFAULT_DT_MAX,
-            cg_tol: DEFAULT_CG_TOL,
-            max_cg: 200,
             merge: 3.0,
             cone: 1.0,
             l_th: crate::rewrite::transitions::DEFAULT_L_TH,
-            direct: true,
+            s_solver: SSolver::Cg,
             norm: ErrorNorm::Rms,
             allow_needle_flips: false,
         }
     }
 }
 
+/// Seconds of this thread's CPU time, the clock of the step's timers
+/// ([`Stats`]): other processes on a loaded machine do not inflate it (the
+/// wall clock where the kernel does not report it).
+pub fn now() -> f64 {
+    crate::sys::thread_cpu_seconds().unwrap_or_else(|| {
+        use std::sync::OnceLock;
+        static START: OnceLock<std::time::Instant> = OnceLock::new();
+        START
+            .get_or_init(std::time::Instant::now)
+            .elapsed()
+            .as_secs_f64()
+    })
+}
+
 /// Trial steps before a step gives up.
 pub const MAX_TRIALS: u32 = 60;
 
-/// Defaults of the config keys (see the README for how they were chosen).
+/// Defaults of the config keys (docs/integrators.md says how they were
+/// chosen).
 pub const DEFAULT_ERROR_TOL: f64 = 1e-3;
 pub const DEFAULT_DT_MIN: f64 = 1e-7;
 /// The largest step resolves the life of fresh elements: a new edge is
@@ -141,33 +176,38 @@ pub const DEFAULT_DT_MIN: f64 = 1e-7;
 /// 7–9e-3 (what it allows at κ_V = 10², 10³) one sweep per step makes 14 %
 /// more I → H and H → I, and a lower `v`, than explicit Euler at dt = 1e-4.
 /// `dt_max` = 4e-3 is the largest of 1e-3, 3e-3, 4e-3 and 5e-3 with a margin
-/// at κ_V = 10² (n = 12; 5e-3 sits at the 2-standard-error bound); with it
-/// the counts and `v` are those of the reference at κ_V = 10², 10³ and 10⁴
-/// (README → Semi-implicit integrator, stiff cells).
+/// at κ_V = 10² (docs/integrators.md).
 pub const DEFAULT_DT_MAX: f64 = 4e-3;
-pub const DEFAULT_CG_TOL: f64 = 1e-2;
 
-/// Counters and accumulated timings (seconds).
+/// Counters and accumulated timings (seconds) of one stepper (they start
+/// afresh with it; a run's counters are in its [`ControllerState`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Stats {
     pub steps: u64,
     /// Trial steps rejected by the error estimate.
     pub rejected_error: u64,
-    /// Trial steps that failed outright (volume, face, edge, non-finite, CG).
+    /// Trial steps that failed outright (volume, face, edge, non-finite, S).
     pub rejected_failure: u64,
+    /// CG iterations on `S`, and the solves with `S` (two per trial that
+    /// reaches the error estimate: the step's and the estimate's).
     pub cg_iterations: u64,
+    pub solves: u64,
+    /// Numeric Cholesky factorizations and symbolic analyses of `S`.
+    pub factorizations: u64,
     pub analyses: u64,
     pub forces_s: f64,
-    /// `B` and `G` values.
+    /// `G`, `D`'s values and the pattern.
     pub assembly_s: f64,
-    /// `D⁻¹` blocks and `S` values.
+    /// `D'⁻¹` blocks and `S`'s values.
     pub precond_s: f64,
+    /// Symbolic analyses of `S`.
     pub symbolic_s: f64,
-    /// Numeric Cholesky of `S`.
+    /// Numeric Cholesky factorizations of `S`.
     pub factor_s: f64,
-    /// PCG (products and preconditioner applications).
+    /// The Woodbury solves (CG on `S`, or the triangular solves), the error
+    /// estimate's too.
     pub solve_s: f64,
-    /// Error estimate, checks and candidates.
+    /// The second force evaluation, the checks and the candidates.
     pub checks_s: f64,
     pub largest_cluster: usize,
 }
@@ -178,18 +218,16 @@ enum Failure {
     Hard(String),
 }
 
-/// The semi-implicit stepper: caches (layout, matrix, preconditioner) that a
-/// step rebuilds when needed; its state proper is the [`ControllerState`]
-/// the caller keeps.
+/// The semi-implicit stepper: caches (layout, matrix, factor) that a step
+/// rebuilds when needed; its state proper is the [`ControllerState`] the
+/// caller keeps.
 #[derive(Debug, Default)]
 pub struct Stepper {
     pub params: Params,
     layout: Layout,
     mat: StepMatrix,
-    pre: Woodbury,
-    /// The direct step's matrix and solve.
+    /// The step's matrix and its Woodbury solve.
     direct: Direct,
-    pcg: pcg::Pcg,
     forces: Vec<Vec3>,
     rhs: Vec<f64>,
     x: Vec<f64>,
@@ -199,10 +237,9 @@ pub struct Stepper {
     new_area: Vec<Vec3>,
     /// The positions at the end of a trial, by unknown triple.
     new_pos: Vec<Vec3>,
-    centres: Vec<Vec3>,
     roots: Vec<u32>,
-    /// The evaluation at the end of a trial (direct mode's error estimate),
-    /// with the step's topology.
+    /// The evaluation at the end of a trial (the error estimate's), with the
+    /// step's topology.
     end_buf: crate::energy::Buffers,
     end_forces: Vec<Vec3>,
     diff: Vec<f64>,
@@ -232,13 +269,9 @@ impl Stepper {
         &self.mat
     }
 
-    /// The direct step's matrix (after a direct step).
+    /// The step's matrix and solve (after a step).
     pub fn direct(&self) -> &Direct {
         &self.direct
-    }
-
-    pub fn preconditioner(&self) -> &Woodbury {
-        &self.pre
     }
 
     /// The forces at the start of the last step (by vertex slot).
@@ -264,8 +297,9 @@ impl Stepper {
 
     /// One accepted step from the state in `ctl` (its `dt` the step to try;
     /// 0 takes `dt0`). Returns the energy at the start and the step taken;
-    /// `t.time` advances by it, `ctl` holds the next step. Afterwards `mech`
-    /// holds the evaluation at the start of the step. On an error nothing moves.
+    /// `t.time` advances by it, `ctl` holds the next step and the run's
+    /// counters. Afterwards `mech` holds the evaluation at the start of the
+    /// step. On an error nothing moves.
     pub fn step(
         &mut self,
         t: &mut Tissue,
@@ -275,7 +309,7 @@ impl Stepper {
         dt0: f64,
     ) -> Result<(EnergyTerms, f64), ImplicitError> {
         let par = self.params;
-        let t0 = Instant::now();
+        let t0 = now();
         mech.prepare(t, p);
         self.forces.resize(t.mesh.vertex_capacity(), Vec3::zeros());
         let terms = mech.forces(t, p, &mut self.forces);
@@ -288,96 +322,70 @@ impl Stepper {
                 });
             }
         }
-        let t1 = Instant::now();
-        self.stats.forces_s += (t1 - t0).as_secs_f64();
-        let topo_changed = self.layout.update_for(t, !par.direct);
+        let t1 = now();
+        self.stats.forces_s += t1 - t0;
+        self.layout.update_for(t, false);
         let pieces = Pieces {
             cone_below: par.cone * par.l_th,
             ..Pieces::default()
         };
-        if par.direct {
-            // G, and the positions by unknown triple.
-            self.mat.fill_g(&self.layout, t, p);
-        }
+        // G, and the positions by unknown triple.
+        self.mat.fill_g(&self.layout, t, p);
         let lay = &self.layout;
-        let pos = t.mesh.positions();
         let dof_pos = &self.mat.dof_pos;
         // The clusters of D (one partition for the step's every trial): the
         // vertices joined by edges shorter than merge · ℓ_th.
         let short = |k: usize| {
             let [a, b] = lay.edge_ends[k];
-            let d = if par.direct {
-                dof_pos[b as usize] - dof_pos[a as usize]
-            } else {
-                pos[lay.vertices[b as usize].idx()] - pos[lay.vertices[a as usize].idx()]
-            };
-            d.norm() < par.merge * par.l_th
+            (dof_pos[b as usize] - dof_pos[a as usize]).norm() < par.merge * par.l_th
         };
-        woodbury::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
-        if par.direct {
-            self.direct
-                .assemble(&self.layout, &self.mat, t, p, pieces, &self.roots);
-            self.stats.largest_cluster =
-                self.stats.largest_cluster.max(self.direct.largest_cluster);
-        } else {
-            self.mat.fill(&self.layout, t, p, pieces);
-        }
+        clusters::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
+        self.direct
+            .assemble(&self.layout, &self.mat, t, p, pieces, &self.roots);
+        self.stats.largest_cluster = self.stats.largest_cluster.max(self.direct.largest_cluster);
         let lay = &self.layout;
         self.rhs.clear();
         for &v in &lay.vertices {
             let f = self.forces[v.idx()];
             self.rhs.extend_from_slice(&[f.x, f.y, f.z]);
         }
-        let pos = t.mesh.positions();
         self.old_pos.clear();
-        self.old_pos.extend_from_slice(pos);
-        if par.direct {
-            // The start's vector areas: the force evaluation's.
-            self.old_area.clear();
-            self.old_area
-                .extend(lay.faces.iter().map(|&f| mech.face_vec_area_of(f, None)));
-        } else {
-            face_areas(lay, pos, &mut self.centres, &mut self.old_area);
-        }
-        self.stats.assembly_s += t1.elapsed().as_secs_f64();
+        self.old_pos.extend_from_slice(t.mesh.positions());
+        // The start's vector areas: the force evaluation's.
+        self.old_area.clear();
+        self.old_area
+            .extend(lay.faces.iter().map(|&f| mech.face_vec_area_of(f, None)));
+        self.stats.assembly_s += now() - t1;
         let mut dt = if ctl.dt > 0.0 { ctl.dt } else { dt0 };
         dt = dt.clamp(par.dt_min, par.dt_max);
-        let mut first = true;
         let mut attempts = 0u32;
-        let cg_before = self.stats.cg_iterations;
+        let before = self.stats;
         loop {
             attempts += 1;
-            let shift = 1.0 / dt;
-            let outcome = self.trial(t, mech, p, ctl, dt, shift, first && topo_changed);
-            first = false;
-            match outcome {
+            match self.trial(t, mech, p, dt) {
                 Ok(rho) if rho <= 1.0 => {
                     // Accepted.
-                    let tc = Instant::now();
+                    let tc = now();
                     self.collect_candidates(t);
-                    // The CG variant's warm start (the direct step has none).
-                    ctl.warm.clear();
-                    if !par.direct {
-                        ctl.warm.resize(t.mesh.vertex_capacity(), [0.0; 3]);
-                        for (i, &v) in self.layout.vertices.iter().enumerate() {
-                            ctl.warm[v.idx()] =
-                                [self.x[3 * i], self.x[3 * i + 1], self.x[3 * i + 2]];
-                        }
-                    }
                     let next = controller::after_accept(dt, rho, ctl.prev_rho);
                     ctl.dt = next.clamp(par.dt_min, par.dt_max);
                     ctl.prev_rho = rho.max(1e-4);
                     ctl.last_dt = dt;
                     t.time += dt;
                     self.stats.steps += 1;
-                    ctl.counts.steps += 1;
-                    ctl.counts.cg_iterations += self.stats.cg_iterations - cg_before;
-                    self.stats.checks_s += tc.elapsed().as_secs_f64();
+                    self.stats.checks_s += now() - tc;
+                    let s = &self.stats;
+                    let c = &mut ctl.counts;
+                    c.steps += 1;
+                    c.rejected_error += s.rejected_error - before.rejected_error;
+                    c.rejected_failure += s.rejected_failure - before.rejected_failure;
+                    c.cg_iterations += s.cg_iterations - before.cg_iterations;
+                    c.factorizations += s.factorizations - before.factorizations;
+                    c.analyses += s.analyses - before.analyses;
                     return Ok((terms, dt));
                 }
                 Ok(rho) => {
                     self.stats.rejected_error += 1;
-                    ctl.counts.rejected_error += 1;
                     t.mesh.positions_mut().copy_from_slice(&self.old_pos);
                     let reason = format!(
                         "error estimate {:.3e} > integrator.error_tol = {:.3e}",
@@ -388,7 +396,6 @@ impl Stepper {
                 }
                 Err(Failure::Hard(reason)) => {
                     self.stats.rejected_failure += 1;
-                    ctl.counts.rejected_failure += 1;
                     t.mesh.positions_mut().copy_from_slice(&self.old_pos);
                     let next = controller::after_failure(dt);
                     dt = self.next_trial(t, dt, next, attempts, reason)?;
@@ -418,95 +425,50 @@ impl Stepper {
         Ok(next.max(dt_min))
     }
 
-    /// One trial step of length `dt`: solve, move, check. Returns `ρ`.
-    #[allow(clippy::too_many_arguments)]
+    /// One trial step of length `dt`: `Δr = (I/dt + M)⁻¹ F`, the move, the
+    /// checks and the error estimate. Returns `ρ`.
     fn trial(
         &mut self,
         t: &mut Tissue,
         mech: &mut Mechanics,
         p: &EnergyParams,
-        ctl: &ControllerState,
         dt: f64,
-        shift: f64,
-        topo_changed: bool,
     ) -> Result<f64, Failure> {
-        let par = self.params;
-        if par.direct {
-            // Δr = (I/dt + M)⁻¹ F with M the whole step matrix.
-            let tp = Instant::now();
-            self.direct
-                .factor(&self.layout, shift)
-                .map_err(Failure::Hard)?;
-            let ts = Instant::now();
-            self.stats.precond_s += (ts - tp).as_secs_f64();
-            let n = self.layout.n_unknowns();
-            self.x.clear();
-            self.x.resize(n, 0.0);
-            let it = self
-                .direct
-                .apply(&self.layout, &self.mat, &self.rhs, &mut self.x)
-                .map_err(Failure::Hard)?;
-            self.stats.cg_iterations += it as u64;
-            self.stats.solve_s += ts.elapsed().as_secs_f64();
-            return self.finish_trial(t, mech, p, dt);
-        }
-        let times = self
-            .pre
-            .build(&self.layout, &self.mat, shift, &self.roots, topo_changed)
-            .map_err(|e| Failure::Hard(e.0))?;
-        self.stats.precond_s += times[0];
-        self.stats.symbolic_s += times[1];
-        self.stats.factor_s += times[2];
-        self.stats.analyses = self.pre.analyses;
-        self.stats.largest_cluster = self.stats.largest_cluster.max(self.pre.largest_cluster);
-        let ts = Instant::now();
-        let lay = &self.layout;
-        let n = lay.n_unknowns();
+        let tp = now();
+        let (analyses, factorizations) = (self.direct.analyses(), self.direct.factorizations());
+        let factored = self
+            .direct
+            .factor(&self.layout, 1.0 / dt, self.params.s_solver);
+        self.stats.analyses += self.direct.analyses() - analyses;
+        self.stats.factorizations += self.direct.factorizations() - factorizations;
+        let (symbolic_s, numeric_s) = factored.map_err(Failure::Hard)?;
+        let ts = now();
+        self.stats.symbolic_s += symbolic_s;
+        self.stats.factor_s += numeric_s;
+        self.stats.precond_s += (ts - tp) - symbolic_s - numeric_s;
+        let n = self.layout.n_unknowns();
         self.x.clear();
         self.x.resize(n, 0.0);
-        // Warm start: the last displacement scaled by the ratio of the steps.
-        if ctl.last_dt > 0.0 && !ctl.warm.is_empty() {
-            let s = dt / ctl.last_dt;
-            for (i, &v) in lay.vertices.iter().enumerate() {
-                if let Some(w) = ctl.warm.get(v.idx()) {
-                    for r in 0..3 {
-                        self.x[3 * i + r] = s * w[r];
-                    }
-                }
-            }
-        }
-        let res = self.pcg.solve(
-            lay,
-            &self.mat,
-            &mut self.pre,
-            shift,
-            &self.rhs,
-            &mut self.x,
-            par.cg_tol,
-            par.max_cg,
-        );
-        self.stats.cg_iterations += res.iterations as u64;
-        self.stats.solve_s += ts.elapsed().as_secs_f64();
-        if !res.converged {
-            return Err(Failure::Hard(format!(
-                "PCG did not converge in {} iterations (relative residual {:.2e})",
-                res.iterations, res.relative_residual
-            )));
-        }
-        self.finish_trial(t, mech, p, dt)
+        let it = self
+            .direct
+            .apply(&self.layout, &self.mat, &self.rhs, &mut self.x)
+            .map_err(Failure::Hard)?;
+        self.stats.cg_iterations += it as u64;
+        self.stats.solves += 1;
+        self.stats.solve_s += now() - ts;
+        self.finish_trial(t, mech, p)
     }
 
-    /// The rest of a trial once `x` holds `Δr`: the error estimate, the move
-    /// and the checks of what cannot be repaired. Returns `ρ`.
+    /// The rest of a trial once `x` holds `Δr`: the move, the checks of what
+    /// cannot be repaired and the error estimate. Returns `ρ`.
     fn finish_trial(
         &mut self,
         t: &mut Tissue,
         mech: &mut Mechanics,
         p: &EnergyParams,
-        dt: f64,
     ) -> Result<f64, Failure> {
         let par = self.params;
-        let tc = Instant::now();
+        let tc = now();
         let lay = &self.layout;
         if let Some(i) = self.x.iter().position(|x| !x.is_finite()) {
             return Err(Failure::Hard(format!(
@@ -514,21 +476,6 @@ impl Stepper {
                 lay.vertices[i / 3]
             )));
         }
-        // Error estimate e = ½ M⁻¹ (F − Δr/dt) (= ½ M⁻¹ H̃ Δr); in direct
-        // mode after the move, from the forces there.
-        let mut diff = std::mem::take(&mut self.diff);
-        let mut err: f64 = 0.0;
-        if !par.direct {
-            diff.clear();
-            diff.extend(
-                self.rhs
-                    .iter()
-                    .zip(&self.x)
-                    .map(|(f, x)| 0.5 * (f - x / dt)),
-            );
-            err = self.estimate(&diff).map_err(Failure::Hard)?;
-        }
-        let lay = &self.layout;
         // Move and check what cannot be repaired.
         // (The new positions also by unknown triple, for the checks.)
         self.new_pos.clear();
@@ -567,7 +514,7 @@ impl Stepper {
                 && !exempt(k, &d_old)
             {
                 let (va, vb) = (lay.vertices[a], lay.vertices[b]);
-                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                self.stats.checks_s += now() - tc;
                 return Err(Failure::Hard(format!(
                     "the edge {va}–{vb} would reverse from length {:.3e} and end {:.3e} long (≥ l_th)",
                     d_old.norm(),
@@ -576,23 +523,16 @@ impl Stepper {
             }
         }
         // The faces' vector areas and the cells' volumes at the end: from the
-        // direct step's evaluation there, which computes them anyway; else as
-        // the energy does (fans about the face centres, volumes about the
-        // vertex mean).
-        let pos = t.mesh.positions();
-        if par.direct {
-            self.end_forces
-                .resize(t.mesh.vertex_capacity(), Vec3::zeros());
-            mech.forces_into(t, p, &mut self.end_forces, &mut self.end_buf);
-            self.new_area.clear();
-            self.new_area.extend(
-                lay.faces
-                    .iter()
-                    .map(|&f| mech.face_vec_area_of(f, Some(&self.end_buf))),
-            );
-        } else {
-            face_areas(lay, pos, &mut self.centres, &mut self.new_area);
-        }
+        // evaluation there (the error estimate's), which computes them anyway.
+        self.end_forces
+            .resize(t.mesh.vertex_capacity(), Vec3::zeros());
+        mech.forces_into(t, p, &mut self.end_forces, &mut self.end_buf);
+        self.new_area.clear();
+        self.new_area.extend(
+            lay.faces
+                .iter()
+                .map(|&f| mech.face_vec_area_of(f, Some(&self.end_buf))),
+        );
         // A face whose vector area reversed; faces that were already tiny
         // (below (2 ℓ_th)²: shrinking triangles, fresh faces) are the
         // rearrangements' business, as in the explicit loop.
@@ -601,69 +541,48 @@ impl Stepper {
         // e.g. a triangle with one short edge, flips through zero width and
         // back), as in the explicit loop, which checks no face.
         let small = (2.0 * par.l_th).powi(2);
-        let old_pos = &self.mat.dof_pos;
         for f in 0..lay.faces.len() {
             let area = self.old_area[f].norm();
             if self.new_area[f].dot(&self.old_area[f]) <= 0.0
                 && area > small
-                && !(par.allow_needle_flips && is_thin(old_pos, lay.face(f), area, par.l_th))
+                && !(par.allow_needle_flips && is_thin(old, lay.face(f), area, par.l_th))
             {
-                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                self.stats.checks_s += now() - tc;
                 return Err(Failure::Hard(format!("{:?} would invert", lay.faces[f])));
             }
         }
-        let mut o = Vec3::zeros();
-        if !par.direct {
-            for &v in &lay.vertices {
-                o += pos[v.idx()];
-            }
-            o /= lay.vertices.len().max(1) as f64;
-        }
         for c in 0..lay.cells.len() {
-            let vol = if par.direct {
-                self.end_buf.volume[lay.cells[c].idx()]
-            } else {
-                let mut vol = 0.0;
-                for k in lay.cell_ptr[c] as usize..lay.cell_ptr[c + 1] as usize {
-                    let f = lay.cell_face[k] as usize;
-                    vol += lay.cell_sign[k] * (self.centres[f] - o).dot(&self.new_area[f]);
-                }
-                vol / 3.0
-            };
+            let vol = self.end_buf.volume[lay.cells[c].idx()];
             if !(vol > 0.0) {
-                self.stats.checks_s += tc.elapsed().as_secs_f64();
+                self.stats.checks_s += now() - tc;
                 return Err(Failure::Hard(format!(
                     "{} would get volume {vol:.3e}",
                     lay.cells[c]
                 )));
             }
         }
-        if par.direct {
-            // e = ½ M⁻¹ (F(r + Δr) − F(r)): the filtered difference of the
-            // explicit Euler step to the trapezoidal one, which sees the
-            // couplings M leaves out.
-            diff.clear();
-            for &v in &lay.vertices {
-                let d = 0.5 * (self.end_forces[v.idx()] - self.forces[v.idx()]);
-                diff.extend_from_slice(&[d.x, d.y, d.z]);
-            }
-            if let Some(i) = diff.iter().position(|x| !x.is_finite()) {
-                self.diff = diff;
-                self.stats.checks_s += tc.elapsed().as_secs_f64();
-                return Err(Failure::Hard(format!(
-                    "non-finite force on {} after the step",
-                    lay.vertices[i / 3]
-                )));
-            }
-            let e = self.estimate(&diff);
-            self.diff = diff;
-            err = e.map_err(Failure::Hard)?;
-            self.stats.checks_s += tc.elapsed().as_secs_f64();
-            self.last_error = err;
-            return Ok(err / par.error_tol);
+        // e = ½ A⁻¹ (F(r + Δr) − F(r)): the filtered difference of the
+        // explicit Euler step to the trapezoidal one, which sees the
+        // couplings M leaves out.
+        let mut diff = std::mem::take(&mut self.diff);
+        diff.clear();
+        for &v in &lay.vertices {
+            let d = 0.5 * (self.end_forces[v.idx()] - self.forces[v.idx()]);
+            diff.extend_from_slice(&[d.x, d.y, d.z]);
         }
+        if let Some(i) = diff.iter().position(|x| !x.is_finite()) {
+            self.diff = diff;
+            self.stats.checks_s += now() - tc;
+            return Err(Failure::Hard(format!(
+                "non-finite force on {} after the step",
+                lay.vertices[i / 3]
+            )));
+        }
+        self.stats.checks_s += now() - tc;
+        // (The estimate's solve counts as a solve.)
+        let e = self.estimate(&diff);
         self.diff = diff;
-        self.stats.checks_s += tc.elapsed().as_secs_f64();
+        let err = e.map_err(Failure::Hard)?;
         self.last_error = err;
         Ok(err / par.error_tol)
     }
@@ -673,14 +592,13 @@ impl Stepper {
         let n = d.len();
         self.est.clear();
         self.est.resize(n, 0.0);
-        if self.params.direct {
-            let it = self
-                .direct
-                .apply(&self.layout, &self.mat, d, &mut self.est)?;
-            self.stats.cg_iterations += it as u64;
-        } else {
-            self.pre.apply(&self.layout, &self.mat, d, &mut self.est);
-        }
+        let ts = now();
+        let it = self
+            .direct
+            .apply(&self.layout, &self.mat, d, &mut self.est)?;
+        self.stats.cg_iterations += it as u64;
+        self.stats.solves += 1;
+        self.stats.solve_s += now() - ts;
         let mut err: f64 = 0.0;
         let mut sq = 0.0;
         for i in 0..n / 3 {
@@ -721,35 +639,6 @@ impl Stepper {
         self.candidates.sort_unstable();
         self.reversed.sort_unstable();
     }
-}
-
-/// Face centres and vector areas (fan about the vertex mean) by layout face.
-fn face_areas(lay: &Layout, pos: &[Vec3], centres: &mut Vec<Vec3>, areas: &mut Vec<Vec3>) {
-    centres.clear();
-    areas.clear();
-    for f in 0..lay.faces.len() {
-        let (c, a) = face_area(lay, pos, f);
-        centres.push(c);
-        areas.push(a);
-    }
-}
-
-/// The centre (vertex mean) and vector area (fan about it) of layout face `f`.
-fn face_area(lay: &Layout, pos: &[Vec3], f: usize) -> (Vec3, Vec3) {
-    let d = lay.face(f);
-    let n = d.len();
-    let at = |k: usize| pos[lay.vertices[d[k] as usize].idx()];
-    let mut c = Vec3::zeros();
-    for k in 0..n {
-        c += at(k);
-    }
-    c /= n as f64;
-    let mut a = Vec3::zeros();
-    for k in 0..n {
-        let kn = if k + 1 == n { 0 } else { k + 1 };
-        a += (at(k) - c).cross(&(at(kn) - c));
-    }
-    (c, 0.5 * a)
 }
 
 /// Whether the face with corners `c` (positions `pos`) and area `area` is

@@ -1,0 +1,112 @@
+//! `integrator.kind = "auto"`: the integrator the measured map picks for a
+//! configuration (docs/integrators.md, "The map").
+//!
+//! What the map shows, from ensembles of 8 replicas at σ = 0 and 0.2 on a
+//! relaxed 500-cell start with growth over 2 τ, against a converged explicit
+//! reference:
+//! - the volume stiffness `κ_V` is what decides: explicit Euler's largest
+//!   stable step falls as `≈ 0.5/κ_V` from `κ_V = 10³` on (at the published
+//!   `κ_V = 10²` the fresh edges bound it instead: `2e-3`), while the
+//!   semi-implicit step's mean step stays at 2–4e-3;
+//! - below [`SEMI_IMPLICIT_FROM_KAPPA`] explicit Euler at a step within its
+//!   stable bound is the cheaper of the two at equal accuracy; from it on the
+//!   semi-implicit step is.
+//!
+//! So `"auto"` takes explicit Euler below that stiffness, at the configured
+//! `integrator.dt` or, where that would be unstable, at the measured stable
+//! bound ([`explicit_stable_dt`]); and the semi-implicit step (its
+//! `integrator.*` parameters as configured) from it on. Its choice and the
+//! reason are one line ([`Choice`]'s `Display`) that a run writes to its log
+//! and to `summary.json`.
+
+use super::{semi_implicit, Scheme};
+
+/// From this volume stiffness up `"auto"` takes the semi-implicit step.
+pub const SEMI_IMPLICIT_FROM_KAPPA: f64 = 1e4;
+
+/// Explicit Euler's largest stable step where the fresh edges bound it (the
+/// published `κ_V = 10²`: `4e-3` explodes in one replica of 8, `2e-3` in
+/// none).
+pub const EXPLICIT_FRESH_EDGE_DT: f64 = 2e-3;
+
+/// The volume stiffness times explicit Euler's largest stable step where the
+/// volume term bounds it (`κ_V ≥ 10³`: `dt = 0.5/κ_V` ran in every replica).
+pub const EXPLICIT_VOLUME_DT_KAPPA: f64 = 0.5;
+
+/// Explicit Euler's largest stable step at the volume stiffness `kappa_v`, as
+/// measured (docs/integrators.md): the smaller of the fresh edges' bound and
+/// the volume term's.
+pub fn explicit_stable_dt(kappa_v: f64) -> f64 {
+    if kappa_v > 0.0 {
+        EXPLICIT_FRESH_EDGE_DT.min(EXPLICIT_VOLUME_DT_KAPPA / kappa_v)
+    } else {
+        EXPLICIT_FRESH_EDGE_DT
+    }
+}
+
+/// What `"auto"` picked, with its step and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Choice {
+    pub scheme: Scheme,
+    /// The step: explicit Euler's, or the semi-implicit step's first one.
+    pub dt: f64,
+    pub reason: String,
+}
+
+/// The choice for volume stiffness `kappa_v`, configured step `dt` and the
+/// semi-implicit step's parameters `semi`.
+pub fn choose(kappa_v: f64, dt: f64, semi: semi_implicit::Params) -> Choice {
+    if kappa_v >= SEMI_IMPLICIT_FROM_KAPPA {
+        return Choice {
+            scheme: Scheme::SemiImplicit(semi),
+            dt,
+            reason: format!(
+                "mechanics.kappa_v = {kappa_v:e} ≥ {SEMI_IMPLICIT_FROM_KAPPA:e}: explicit Euler would need dt ≤ {:.2e}, the semi-implicit step is cheaper at equal accuracy",
+                explicit_stable_dt(kappa_v)
+            ),
+        };
+    }
+    let bound = explicit_stable_dt(kappa_v);
+    let (dt, why) = if dt <= bound {
+        (
+            dt,
+            format!("integrator.dt = {dt:e} (within the stable bound {bound:.2e})"),
+        )
+    } else {
+        (
+            bound,
+            format!("dt = {bound:.2e}, the measured stable bound (integrator.dt = {dt:e} would be unstable)"),
+        )
+    };
+    Choice {
+        scheme: Scheme::Explicit,
+        dt,
+        reason: format!(
+            "mechanics.kappa_v = {kappa_v:e} < {SEMI_IMPLICIT_FROM_KAPPA:e}: explicit Euler is cheaper at equal accuracy; {why}"
+        ),
+    }
+}
+
+/// `integrator.kind = "auto" picked …: reason`.
+impl std::fmt::Display for Choice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "integrator.kind = \"auto\" picked {} (dt = {:e}): {}",
+            self.scheme, self.dt, self.reason
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stable_bound_follows_the_volume_term_above_the_published_stiffness() {
+        assert_eq!(explicit_stable_dt(100.0), 2e-3);
+        assert_eq!(explicit_stable_dt(1e3), 5e-4);
+        assert_eq!(explicit_stable_dt(1e6), 5e-7);
+        assert_eq!(explicit_stable_dt(0.0), 2e-3);
+    }
+}
