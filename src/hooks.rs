@@ -1,12 +1,12 @@
 //! Test hooks: the environment variables through which the test suite drives
 //! the program into its failure paths. They are not part of the interface
-//! (INTERFACE.md does not list them); this module is the one place they are
+//! (docs/commands.md does not list them); this module is the one place they are
 //! named and read.
 //!
 //! | variable | read by | effect |
 //! | --- | --- | --- |
 //! | `SPHEROID_INJECT_FAULT=KIND@STEP` | `spheroid run`, `resume` | damages the state at the start of step `STEP` (0-based) the way `KIND` says ([`crate::sim::Fault`]: `nonfinite`, `inverted`, `vanishing`, `exploding`, `factorization`, `factorization-once`) |
-//! | `SPHEROID_MEMORY_LIMIT=BYTES` | `spheroid bench-solver` | the available memory, instead of the machine's |
+//! | `SPHEROID_MEMORY_LIMIT=BYTES` | `spheroid bench-solver`, and the semi-implicit memory check of `run` and `compare` | the available memory, instead of the machine's |
 
 use crate::sim::Fault;
 

@@ -2,7 +2,8 @@
 //!
 //! A step of length `dt`:
 //!
-//! 1. forces at the current positions and an explicit Euler move (the
+//! 1. forces at the current positions and the integrator's move (explicit
+//!    Euler, or the semi-implicit step of `integrator.kind`; the
 //!    lengths, areas and cell volumes of this evaluation serve the
 //!    candidates of steps 4 and 5);
 //! 2. start of growth (random), then growth of the preferred volumes (a cell
@@ -21,21 +22,26 @@
 //! the previous one (docs/fidelity.md).
 //!
 //! All randomness comes from one seeded generator, consumed in this order, so
-//! a seed fixes the trajectory whatever the thread count. New edges (from
+//! a seed fixes the trajectory whatever the thread count. A simulation that
+//! follows a [`DecisionList`] ([`Simulation::follow`]) takes the growth
+//! starts and the cleavage planes' vectors from it instead. New edges (from
 //! divisions and rearrangements) draw their tension from the stationary law
 //! `N(γ0, σ_e²)` of their Ornstein–Uhlenbeck process, `σ_e` judged from the
-//! layers after the rewrite (a division's daughters keep the parent's layer
-//! until the layers are recomputed after all of the step's divisions).
+//! layers after the rewrite (a division's new daughter counts with its
+//! parent's layer until the layers are recomputed after all of the step's
+//! divisions).
 
-use crate::biology::proliferation::{self, ProliferationParams};
+use crate::biology::proliferation::{self, DecisionList, ListedDivision, ProliferationParams};
 use crate::biology::{edge_sigma, stationary_draw, ActivityParams, LivingEdges};
 use crate::energy::{EnergyParams, EnergyTerms, Mechanics};
 use crate::integrate::semi_implicit::{self, ControllerState};
 use crate::integrate::{Explicit, ImplicitError, Scheme, StepError, Stepper};
+use crate::mesh::{CellId, EdgeId};
 use crate::rewrite::{
-    divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger, SweepReport,
+    divide_listed, divide_random, near_vertex_eps, PlaneRule, RearrangementParams, Rearranger,
+    SweepReport,
 };
-use crate::tissue::Tissue;
+use crate::tissue::{Layer, Tissue};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
@@ -43,6 +49,7 @@ use serde::{Deserialize, Serialize};
 /// Every parameter of the dynamics.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimParams {
+    /// Face tensions and volume stiffness (docs/model.md §2).
     pub energy: EnergyParams,
     /// Growth and division; owns the proliferative depth `λ`.
     pub proliferation: ProliferationParams,
@@ -84,11 +91,15 @@ impl SimParams {
 /// Event counters of a run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Counters {
+    /// Steps taken.
     pub steps: u64,
+    /// Cells divided.
     pub divisions: u64,
     /// Divisions put off because no valid cleavage plane was found.
     pub postponed_divisions: u64,
+    /// I→H transitions made (docs/model.md §6).
     pub i_to_h: u64,
+    /// H→I transitions made (docs/model.md §6).
     pub h_to_i: u64,
     /// Triggered transitions that a topological rule rejected.
     pub rejected_transitions: u64,
@@ -101,19 +112,28 @@ pub struct Counters {
 /// Why the simulation stopped mid-step.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum SimError {
+    /// The explicit step failed (a non-finite force).
     #[error(transparent)]
     Step(#[from] StepError),
     /// A cell whose volume is not above [`MIN_CELL_VOLUME`]: inverted
     /// (negative), vanishing, or not finite.
     #[error("{cause}: {cell} has volume {volume:e} at t = {time}", cause = if *volume < 0.0 { "inverted cell" } else { "vanishing cell" })]
     BadVolume {
+        /// The cell.
         cell: crate::mesh::CellId,
+        /// Its volume, in `V0`.
         volume: f64,
+        /// Simulated time at the start of the step, in `τ`.
         time: f64,
     },
     /// A tissue that breaks an invariant of the mesh (`run.validate_every`).
     #[error("invalid tissue at t = {time}: {msg}")]
-    InvalidTissue { time: f64, msg: String },
+    InvalidTissue {
+        /// Simulated time, in `τ`.
+        time: f64,
+        /// The [`crate::mesh::MeshError`]'s message, naming the element.
+        msg: String,
+    },
     /// A step that would move a vertex further than [`MAX_STEP_DISPLACEMENT`].
     #[error(
         "exploding step at t = {time}: {vertex} moved {displacement:e} > {MAX_STEP_DISPLACEMENT}{hint}",
@@ -124,12 +144,24 @@ pub enum SimError {
         }
     )]
     Exploding {
+        /// The vertex that moved farthest.
         vertex: crate::mesh::VertexId,
+        /// Its displacement, in `V0^(1/3)`.
         displacement: f64,
+        /// Simulated time at the start of the step, in `τ`.
         time: f64,
     },
+    /// The semi-implicit step failed (after its retries).
     #[error(transparent)]
     Implicit(#[from] ImplicitError),
+    /// A followed [`DecisionList`] without the decision the step needs.
+    #[error("{msg} at t = {time}")]
+    Decisions {
+        /// What the list lacks (the cell, the step or the attempt).
+        msg: String,
+        /// Simulated time at the start of the step, in `τ`.
+        time: f64,
+    },
 }
 
 impl SimError {
@@ -141,6 +173,7 @@ impl SimError {
             SimError::BadVolume { .. } => "vanishing cell",
             SimError::Exploding { .. } => "exploding step",
             SimError::InvalidTissue { .. } => "invalid tissue",
+            SimError::Decisions { .. } => "decision list",
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { .. } => "non-finite force",
                 ImplicitError::Factorization { .. } => "failed factorization",
@@ -148,7 +181,7 @@ impl SimError {
             },
         }
     }
-    /// The entity at fault (`v12`, `c3`, …).
+    /// The entity at fault (`vertex 12`, `cell 3`, `tissue`, …).
     pub fn entity(&self) -> String {
         match self {
             SimError::Step(StepError::NonFiniteForce { vertex, .. }) => vertex.to_string(),
@@ -156,6 +189,7 @@ impl SimError {
             SimError::Exploding { vertex, .. } => vertex.to_string(),
             // The message names the element.
             SimError::InvalidTissue { .. } => "tissue".into(),
+            SimError::Decisions { .. } => "the decision list".into(),
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { vertex, .. } => vertex.to_string(),
                 ImplicitError::Factorization { .. } => "the step matrix".into(),
@@ -169,7 +203,8 @@ impl SimError {
             SimError::Step(StepError::NonFiniteForce { time, .. }) => *time,
             SimError::BadVolume { time, .. }
             | SimError::Exploding { time, .. }
-            | SimError::InvalidTissue { time, .. } => *time,
+            | SimError::InvalidTissue { time, .. }
+            | SimError::Decisions { time, .. } => *time,
             SimError::Implicit(e) => match e {
                 ImplicitError::NonFiniteForce { time, .. }
                 | ImplicitError::Factorization { time, .. }
@@ -252,8 +287,12 @@ impl std::fmt::Debug for StepperSlot {
 /// A running simulation: the tissue, its generator and its counters.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Simulation {
+    /// The state, free to read and change between steps; the caches keyed on
+    /// the mesh's topology version rebuild after a topological change.
     pub tissue: Tissue,
+    /// The one generator of every random draw (docs/model.md §3).
     pub rng: Pcg64,
+    /// Event counts since the start of the run.
     pub counters: Counters,
     #[serde(skip)]
     mech: Mechanics,
@@ -276,6 +315,11 @@ pub struct Simulation {
     /// run's counters, so a resumed run equals an uninterrupted one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     controller: Option<ControllerState>,
+    /// The decisions followed instead of the generator's
+    /// ([`Simulation::follow`]; absent from other checkpoints, which keep
+    /// their bytes), with the attempts spent so far.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    decisions: Option<DecisionList>,
     /// The largest vertex force at the start of the last explicit step.
     #[serde(skip)]
     last_max_force: f64,
@@ -288,7 +332,7 @@ pub struct Simulation {
 impl Simulation {
     /// The start of a run of `cfg` from `mesh`: its parameters, and a
     /// simulation of the fresh tissue (every `V0 = 1`, tensions `γ0`) seeded
-    /// with `run.seed`, prepared by [`Simulation::start`]. The one way a run
+    /// with `seed`, prepared by [`Simulation::start`]. The one way a run
     /// begins (`spheroid run`, `sweep`, `compare`).
     pub fn begin(cfg: &crate::io::config::Config, mesh: crate::mesh::Mesh) -> (Self, SimParams) {
         let params = SimParams::from_config(cfg);
@@ -297,6 +341,9 @@ impl Simulation {
         (sim, params)
     }
 
+    /// A simulation of `tissue` with its generator seeded by `seed` and zero
+    /// counters; [`Simulation::start`] prepares a fresh tissue for its first
+    /// step ([`Simulation::begin`] does both).
     pub fn new(tissue: Tissue, seed: u64) -> Self {
         Self {
             tissue,
@@ -311,6 +358,7 @@ impl Simulation {
             fault: None,
             failing_factorizations: 0,
             controller: None,
+            decisions: None,
             last_max_force: f64::NAN,
             read_through: 0,
         }
@@ -466,6 +514,20 @@ impl Simulation {
         self.read_through = self.tissue.mesh.topology_version();
     }
 
+    /// Take the growth starts and the cleavage planes' vectors from `list`
+    /// from now on, instead of drawing them ([`DecisionList`]: which cell
+    /// starts in which step, the vectors `w` each division attempt tries).
+    /// The planes are the cube rule's whatever `division.plane` says; the
+    /// generator still draws the rest (the tensions' noise).
+    pub fn follow(&mut self, list: DecisionList) {
+        self.decisions = Some(list);
+    }
+
+    /// The followed decision list, with the division attempts made.
+    pub fn decisions(&self) -> Option<&DecisionList> {
+        self.decisions.as_ref()
+    }
+
     /// Evaluate forces on the rayon pool of the caller (bitwise the same result).
     pub fn set_parallel(&mut self, on: bool) {
         self.mech.parallel = on;
@@ -551,12 +613,28 @@ impl Simulation {
         self.mech.energy(&self.tissue, &p.energy)
     }
 
+    /// The cells' volumes now, by cell slot: the force kernel's, its flat
+    /// topology prepared for the mesh as it is and an energy evaluation at
+    /// the current positions ([`Simulation::energy`]). Read between steps,
+    /// they change nothing of the trajectory.
+    pub fn cell_volumes(&mut self, p: &SimParams) -> &[f64] {
+        self.energy(p);
+        self.mech.cell_volumes()
+    }
+
     /// One step of the full model.
     ///
     /// On an error the state may be damaged: the run goes back to its last
     /// good checkpoint. Checked: finite forces, cell volumes at the start of
     /// the step (which the force evaluation computes anyway), and the step's
     /// largest displacement.
+    ///
+    /// Handles: the step's rearrangements remove vertices, edges and faces
+    /// and reuse their slots (docs/model.md §6), and every
+    /// [`SimParams::renumber_every`] steps every vertex, edge and face handle
+    /// changes ([`Simulation::renumber_spatially`]); so a vertex, edge or
+    /// face handle held across a step may name another element or none.
+    /// Cells keep their handles (a division adds one).
     pub fn step(&mut self, p: &SimParams) -> Result<(), SimError> {
         self.apply_fault();
         self.tissue.mesh.forget_changes_through(self.read_through);
@@ -606,7 +684,18 @@ impl Simulation {
         let lambda = p.proliferation.lambda;
         // Start of growth before growth, so a cell grows in the step it
         // starts (the original's `initialize_cell_growth`, `growth_FREE`).
-        proliferation::start_growth(t, &p.proliferation, p.dt, &mut self.rng);
+        let step = self.counters.steps;
+        match &self.decisions {
+            None => proliferation::start_growth(
+                t,
+                &p.proliferation,
+                p.dt,
+                proliferation::draw(&mut self.rng),
+            ),
+            Some(list) => {
+                proliferation::start_growth(t, &p.proliferation, p.dt, |c, _| list.starts(step, c))
+            }
+        };
         proliferation::grow(t, &p.proliferation, p.dt);
         self.living_edges
             .update_tensions(t, &p.activity, lambda, p.dt, &mut self.rng);
@@ -627,7 +716,7 @@ impl Simulation {
             lambda,
             extra,
             reversed,
-            |t, e| new_tension(t, e, p, rng),
+            |t, e| new_tension(t, e, p, None, rng),
         );
         self.last_sweep = rep;
         // Divisions after the rearrangements, judged by the volumes after the
@@ -651,9 +740,28 @@ impl Simulation {
             let eps = near_vertex_eps(p.rearrangement.l_th);
             for c in ready {
                 let tries = p.max_division_tries;
-                match divide_random(&mut t.mesh, c, centre, p.plane, rng, tries, eps) {
+                let division = match self.decisions.as_mut() {
+                    None => divide_random(&mut t.mesh, c, centre, p.plane, rng, tries, eps),
+                    Some(list) => {
+                        let (attempt, ws) = list
+                            .next_attempt(c)
+                            .map_err(|msg| SimError::Decisions { msg, time })?;
+                        let r = divide_listed(&mut t.mesh, c, centre, &ws, eps);
+                        let done = r.as_ref().ok();
+                        list.record(ListedDivision {
+                            step,
+                            cell: c,
+                            attempt,
+                            taken: done.map(|(_, k)| *k),
+                            daughter: done.map(|(d, _)| d.daughter),
+                        });
+                        r.map(|(d, _)| d)
+                    }
+                };
+                match division {
                     Ok(d) => {
-                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, rng));
+                        let born = Some((d.daughter, t.layer[d.parent.idx()]));
+                        t.adopt_edges(&d.new_edges, |t, e| new_tension(t, e, p, born, rng));
                         t.adopt_faces(&d.new_faces);
                         t.adopt_cell(d.parent, 1.0);
                         t.adopt_cell(d.daughter, 1.0);
@@ -692,21 +800,120 @@ fn stepper_for<'a>(slot: &'a mut Option<Stepper>, p: &SimParams) -> &'a mut Step
     st
 }
 
-/// The tension of a new edge: a draw from its stationary law.
-fn new_tension(t: &Tissue, e: crate::mesh::EdgeId, p: &SimParams, rng: &mut Pcg64) -> f64 {
-    let s = edge_sigma(
-        &t.mesh,
-        &t.layer,
-        p.proliferation.lambda,
-        p.activity.sigma,
-        e,
-    );
-    stationary_draw(p.activity.gamma0, s, rng)
+/// The tension of a new edge: a draw from its stationary law (one normal
+/// whatever its `σ_e`), with `σ_e` from [`new_edge_sigma`].
+fn new_tension(
+    t: &Tissue,
+    e: EdgeId,
+    p: &SimParams,
+    born: Option<(CellId, Layer)>,
+    rng: &mut Pcg64,
+) -> f64 {
+    stationary_draw(p.activity.gamma0, new_edge_sigma(t, e, p, born), rng)
+}
+
+/// `σ_e` of an edge a rewrite just made (docs/model.md §7): `σ` when the
+/// edge belongs to a living cell by the current layers. A division's new
+/// daughter has no layer until the layers are recomputed after the step's
+/// divisions; `born = (daughter, parent's layer)` counts it as the half of
+/// its parent that it is.
+fn new_edge_sigma(t: &Tissue, e: EdgeId, p: &SimParams, born: Option<(CellId, Layer)>) -> f64 {
+    let (lambda, sigma) = (p.proliferation.lambda, p.activity.sigma);
+    let s = edge_sigma(&t.mesh, &t.layer, lambda, sigma, e);
+    match born {
+        Some((daughter, layer))
+            if s == 0.0
+                && proliferation::is_living(layer, lambda)
+                && t.mesh
+                    .edge_faces(e)
+                    .iter()
+                    .any(|&f| t.mesh.face_cells(f).iter().any(|&(c, _)| c == daughter)) =>
+        {
+            sigma
+        }
+        _ => s,
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The kernel's volumes are the cells' volumes (of the geometry module
+    /// up to rounding), and reading them between steps, across divisions and
+    /// rearrangements, leaves the trajectory as it was to the bit.
+    #[test]
+    fn cell_volumes_are_the_volumes_and_reading_them_changes_nothing() {
+        let mut cfg = crate::io::config::Config::default();
+        cfg.activity.sigma = 0.2;
+        // Cells that start growing at once and double within 0.3 τ.
+        cfg.proliferation.k0 = 5.0;
+        cfg.proliferation.growth_rate = 4.0;
+        let (mut alone, p) = Simulation::begin(&cfg, crate::testkit::fixture50_mesh());
+        let (mut read, _) = Simulation::begin(&cfg, crate::testkit::fixture50_mesh());
+        for _ in 0..600 {
+            alone.step(&p).unwrap();
+            read.step(&p).unwrap();
+            let v = read.cell_volumes(&p).to_vec();
+            let m = &read.tissue.mesh;
+            for c in m.cells() {
+                let want = crate::geometry::cell_volume(m, c);
+                assert!(
+                    (v[c.idx()] - want).abs() <= 1e-12 * want,
+                    "{c}: {} vs {want}",
+                    v[c.idx()]
+                );
+            }
+        }
+        let c = &alone.counters;
+        assert!(c.divisions > 0 && c.i_to_h + c.h_to_i > 0, "{c:?}");
+        assert_eq!(alone.counters, read.counters);
+        assert_eq!(alone.tissue.mesh.positions(), read.tissue.mesh.positions());
+        assert_eq!(alone.tissue.edge_tension, read.tissue.edge_tension);
+    }
+
+    /// Every edge a division makes belongs to one of the two halves of a
+    /// living cell, so it fluctuates (σ_e = σ), even where the new daughter's
+    /// only other neighbours are necrotic and the daughter has no layer yet.
+    #[test]
+    fn a_divisions_new_edges_are_living_edges() {
+        let mut cfg = crate::io::config::Config::default();
+        cfg.activity.sigma = 0.3;
+        let (mut sim, p) = Simulation::begin(&cfg, crate::testkit::fixture50_mesh());
+        let t = &mut sim.tissue;
+        let parent = t
+            .mesh
+            .cells()
+            .find(|c| t.layer[c.idx()] == Layer::SURFACE)
+            .unwrap();
+        // Every other cell necrotic (λ = 1): only the parent's halves live.
+        for c in t.mesh.cells().collect::<Vec<_>>() {
+            if c != parent {
+                t.layer[c.idx()] = Layer::new(2);
+            }
+        }
+        let centre = crate::geometry::tissue_centre(&t.mesh);
+        let mut rng = Pcg64::seed_from_u64(4);
+        let d = divide_random(&mut t.mesh, parent, centre, p.plane, &mut rng, 20, 1e-5).unwrap();
+        t.sync_capacity();
+        let born = Some((d.daughter, t.layer[parent.idx()]));
+        let by_layers_alone = d
+            .new_edges
+            .iter()
+            .filter(|&&e| edge_sigma(&t.mesh, &t.layer, 1, 0.3, e) == 0.0)
+            .count();
+        assert!(by_layers_alone > 0, "the case does not test the daughter");
+        for &e in &d.new_edges {
+            assert_eq!(new_edge_sigma(t, e, &p, born), 0.3, "{e:?}");
+        }
+        // A rearrangement's edge among necrotic cells does not fluctuate.
+        let necrotic_edge = t
+            .mesh
+            .edges()
+            .find(|&e| edge_sigma(&t.mesh, &t.layer, 1, 0.3, e) == 0.0)
+            .unwrap();
+        assert_eq!(new_edge_sigma(t, necrotic_edge, &p, None), 0.0);
+    }
 
     /// A run that writes a checkpoint lays its topology out afresh there
     /// ([`Simulation::forget_layout`]), as a run loaded from that checkpoint

@@ -253,8 +253,9 @@ fn the_semi_implicit_step_is_stable_at_10_and_100_times_the_explicit_limit() {
 /// `integrator.kind = "auto"` by the map: explicit Euler at the published
 /// κ_V = 10² (at its configured step), explicit Euler at its measured stable
 /// bound where the configured step would be unstable, the semi-implicit step
-/// where the map says it is cheaper; `integrator.s_solver = "auto"` resolves
-/// by κ_V; removed keys and bad values are input errors naming the key.
+/// where the map says it is cheaper, its `S` by CG (the default of
+/// `integrator.s_solver`); removed keys and bad values are input errors naming
+/// the key.
 #[test]
 fn the_integrator_keys_and_auto_pick_by_the_map() {
     let c = Config::default();
@@ -282,7 +283,7 @@ fn the_integrator_keys_and_auto_pick_by_the_map() {
         let Scheme::SemiImplicit(p) = c.scheme() else {
             panic!("κ_V = {kappa}: {:?}", c.scheme())
         };
-        assert_eq!(p.s_solver, SSolver::Auto.resolve(kappa));
+        assert_eq!(p.s_solver, SSolver::Cg);
         assert_eq!(c.dt(), 1e-3);
         assert!(c.auto_choice().to_string().contains("picked semi-implicit"));
     }
@@ -307,14 +308,9 @@ fn the_integrator_keys_and_auto_pick_by_the_map() {
     );
     let back = Config::from_toml_str(&c.to_toml_string(), "x").unwrap();
     assert_eq!(back, c);
-    assert_eq!(SSolver::Auto.resolve(100.0), SSolver::Cg);
-    assert_eq!(
-        SSolver::Auto.resolve(semi_implicit::CHOLESKY_FROM_KAPPA),
-        SSolver::Cholesky
-    );
-    assert_eq!(SSolver::Cg.resolve(1e9), SSolver::Cg);
     for (set, key) in [
         ("integrator.s_solver=lu", "integrator.s_solver"),
+        ("integrator.s_solver=auto", "integrator.s_solver"),
         ("integrator.kind=fast", "integrator.kind"),
         ("integrator.solver=woodbury", "integrator.solver"),
         ("integrator.refactor_every=7", "integrator.refactor_every"),
@@ -323,7 +319,6 @@ fn the_integrator_keys_and_auto_pick_by_the_map() {
             .with_overrides(&[set.to_string()])
             .unwrap_err();
         assert!(e.to_string().contains(key), "{set}: {e}");
-        assert_eq!(e.exit_code(), 2);
     }
 }
 

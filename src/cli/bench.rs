@@ -103,7 +103,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
                 let params = semi_implicit::Params {
                     s_solver,
                     ..d.integrator
-                        .semi_implicit_params(d.rearrangement.l_th, kappa_v)
+                        .semi_implicit_params(d.rearrangement.l_th)
                 };
                 let r = bench_step(&t, &p, params, a.warmup, a.steps).map_err(|e| {
                     Failure::other(anyhow!("{n} cells, κ_V = {kappa_v:e}, {s_solver:?}: {e}"))

@@ -1,4 +1,4 @@
-//! The command-line program (INTERFACE.md, "Commands").
+//! The command-line program (docs/commands.md).
 //!
 //! Errors: bad input (configuration, mesh file, arguments) exits with code 2
 //! and a one-line message naming the file and the problem; any other failure
@@ -9,6 +9,7 @@ mod commands;
 mod compare;
 mod ensemble;
 mod progress;
+mod start;
 mod study;
 
 use clap::{Parser, Subcommand};
@@ -25,6 +26,15 @@ pub enum Failure {
 }
 
 impl Failure {
+    /// The process exit code: 2 for bad input, 1 for anything else (the
+    /// one place the codes are chosen).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Failure::Input(_) => 2,
+            Failure::Other(_) => 1,
+        }
+    }
+
     pub fn input(e: impl Into<anyhow::Error>) -> Self {
         Failure::Input(e.into())
     }
@@ -53,8 +63,9 @@ impl From<spheroid::io::InputError> for Failure {
     long_about = "A fast 3D vertex-model simulator for growing tumor spheroids.\n\n\
         Cells are polyhedra with a free outer surface; they grow and divide by a graph \
         rewrite of the mesh, rearrange by 3D topological transitions (I→H, H→I) and feel \
-        active, fluctuating edge tensions. See README.md for the model, every configuration \
-        key and every output file."
+        active, fluctuating edge tensions. The model, every configuration key, command and output file \
+        are described in the docs/ folder of the source (docs/model.md, docs/configuration.md, \
+        docs/commands.md, docs/outputs.md)."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -93,7 +104,7 @@ pub enum Command {
     },
     /// Generate a disordered aggregate of about N cells.
     Init {
-        /// Number of cells wanted (the result is within about 20%).
+        /// Number of cells wanted (the generator usually gives exactly N; a few percent off at tens of cells).
         #[arg(long)]
         cells: usize,
         /// Random seed.
@@ -210,13 +221,10 @@ pub fn main() -> ExitCode {
     };
     match commands::dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(Failure::Input(e)) => {
-            eprintln!("error: {}", one_line(&e));
-            ExitCode::from(2)
-        }
-        Err(Failure::Other(e)) => {
-            eprintln!("error: {}", one_line(&e));
-            ExitCode::from(1)
+        Err(f) => {
+            let (Failure::Input(e) | Failure::Other(e)) = &f;
+            eprintln!("error: {}", one_line(e));
+            ExitCode::from(f.exit_code())
         }
     }
 }

@@ -1,4 +1,4 @@
-//! The energy of the tissue and its forces (MODEL.md §2).
+//! The energy of the tissue and its forces (docs/model.md §2).
 //!
 //! ```text
 //! W = Σ_f Γ_f A_f  +  κ_V Σ_m (V_m − V0_m)²  +  Σ_e γ_e L_e
@@ -144,6 +144,7 @@ pub struct EnergyTerms {
 }
 
 impl EnergyTerms {
+    /// The energy `W`, the sum of the three terms (`Γ0 ℓ²`).
     pub fn total(&self) -> f64 {
         self.area + self.volume + self.line
     }
@@ -282,6 +283,8 @@ impl Buffers {
 }
 
 impl Mechanics {
+    /// An evaluator with nothing laid out yet: call [`Mechanics::prepare`]
+    /// before evaluating.
     pub fn new() -> Self {
         Self::default()
     }
@@ -1227,7 +1230,7 @@ impl CellCtx<'_> {
 
 /// The rows a vertex reads lie anywhere in the corner and edge arrays, and
 /// once these outgrow the caches (about 5000 cells and more on the 2-core
-/// machine of the README) each read waits for memory: from this many bytes
+/// machine of docs/performance.md) each read waits for memory: from this many bytes
 /// of them on, the vertex pass asks for the rows of the vertex
 /// `PREFETCH_AHEAD` further on while adding up this one's. (Below, the
 /// prefetches cost more than they save.) A hint only: the same forces.

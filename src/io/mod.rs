@@ -1,8 +1,9 @@
 //! Input and output: configuration, the `.vt3d` text format, VTK XML files,
-//! run folders and checkpoints.
+//! run folders, checkpoints and decision lists.
 
 pub mod checkpoint;
 pub mod config;
+pub mod decisions;
 pub mod lock;
 pub mod output;
 pub mod vt3d;
@@ -31,28 +32,43 @@ pub fn read_mesh(path: &Path) -> Result<crate::mesh::Mesh, InputError> {
 /// A problem with a user's input file: names the file and, where known, the line.
 #[derive(Debug, thiserror::Error)]
 pub enum InputError {
+    /// A problem at a line of a text file.
     #[error("{}: line {line}: {msg}", file.display())]
     Line {
+        /// The file.
         file: PathBuf,
+        /// The line, from 1.
         line: usize,
+        /// What is wrong there.
         msg: String,
     },
+    /// A problem with the file as a whole (its format, its mesh).
     #[error("{}: {msg}", file.display())]
-    File { file: PathBuf, msg: String },
+    File {
+        /// The file.
+        file: PathBuf,
+        /// What is wrong with it.
+        msg: String,
+    },
+    /// The file could not be read.
     #[error("{}: {source}", file.display())]
     Io {
+        /// The file.
         file: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
 
 impl InputError {
+    /// A problem with `file` as a whole.
     pub fn file(file: &Path, msg: impl Into<String>) -> Self {
         InputError::File {
             file: file.to_path_buf(),
             msg: msg.into(),
         }
     }
+    /// A problem at `line` (from 1) of `file`.
     pub fn line(file: &Path, line: usize, msg: impl Into<String>) -> Self {
         InputError::Line {
             file: file.to_path_buf(),

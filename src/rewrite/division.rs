@@ -1,4 +1,4 @@
-//! Cell division as a graph rewrite (MODEL.md §6, REWRITES.md "Division").
+//! Cell division as a graph rewrite (docs/model.md §5).
 //!
 //! # The cut
 //!
@@ -14,9 +14,12 @@
 //!   edges, and walking from cut edge to cut face to cut edge across the cell's
 //!   surface must visit every cut edge in a single cycle `k_0 f_0 k_1 f_1 …
 //!   k_{m−1} f_{m−1}` (`f_i` holds `k_i` and `k_{i+1}`);
-//! * the cell is a surface cell and its exterior face is not cut (then one
-//!   daughter would lose the exterior; the published plane contains the radial
-//!   axis, so this normally cannot happen).
+//!
+//! A surface cell's exterior face need not be cut: a plane that misses it
+//! leaves it whole on one side, so one daughter is a surface cell and the
+//! other a bulk cell (the original code's rule: its `division_geometry`
+//! checks only the loop). On a folded surface the radial axis in the plane
+//! often leaves the cell through a side face, so this is common there.
 //!
 //! On a closed genus-0 cell one simple loop splits the surface into two discs
 //! (Jordan), one holding the vertices above and the other those below, so each
@@ -53,8 +56,10 @@
 //! removed new elements join the free lists; the next additions reuse them in
 //! the original order). The checks: the two daughters' volumes are positive
 //! and add up, within `1e-12` relative, to the volume enclosed by the parent's
-//! split surface; a surface parent gives two daughters with exactly one
-//! exterior face each, a bulk parent two bulk daughters; and a local
+//! split surface; a surface parent whose exterior face was cut gives two
+//! daughters with exactly one exterior face each, one whose exterior face
+//! was not cut one surface and one bulk daughter, a bulk parent two bulk
+//! daughters; and a local
 //! validation of every element the rewrite touched (the daughters, the
 //! neighbours across the cut faces, their faces, edges and vertices) against
 //! the invariants of [`crate::mesh::validate`]. Builds with debug assertions
@@ -81,11 +86,12 @@
 //! a [`PlaneRule`] (config key `division.plane`): [`PlaneRule::Cube`], the
 //! original code's normal `n = unit(a × w)` with `w` uniform in the cube
 //! `[−1, 1]³` (the run's default; docs/fidelity.md), or [`PlaneRule::Uniform`],
-//! the isotropic rotation of MODEL.md §6, `n = cos θ u + sin θ w`,
+//! the isotropic rotation, `n = cos θ u + sin θ w`,
 //! `θ ~ U[0, 2π)`, for an orthonormal pair `(u, w)` perpendicular to `a`. If
 //! the two centres coincide, `a` is a uniformly random direction.
 //! [`divide_random`] redraws the plane up to a given number of times when it
-//! is rejected; then the caller postpones the division.
+//! is rejected; then the caller postpones the division. [`divide_listed`]
+//! tries the cube rule's planes of vectors `w` given in advance instead.
 
 use crate::geometry::{cell_centre, cell_volume, face_area_vector, face_centre};
 use crate::mesh::{CellId, EdgeId, FaceId, Mesh, Region, Sign, Vec3, VertexId};
@@ -142,31 +148,67 @@ pub struct Division {
 /// Why a cell was not divided. In every case the mesh is as before.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum DivisionError {
+    /// The handle names no live cell.
     #[error("{cell} cannot divide: it is not a live cell")]
-    NoSuchCell { cell: CellId },
+    NoSuchCell {
+        /// The cell asked for.
+        cell: CellId,
+    },
+    /// A non-finite point, normal or centre, a zero normal, or a bad `eps`.
     #[error("{cell} cannot divide: bad cleavage plane ({why})")]
-    BadPlane { cell: CellId, why: String },
+    BadPlane {
+        /// The cell.
+        cell: CellId,
+        /// What is wrong with the plane.
+        why: String,
+    },
+    /// A vertex of the cell lies within `eps` of the plane.
     #[error(
         "{cell} cannot divide: {vertex} lies {distance:.3e} from the cleavage plane (within eps = {eps:.3e})"
     )]
     NearVertex {
+        /// The cell.
         cell: CellId,
+        /// Its vertex nearest the plane.
         vertex: VertexId,
+        /// That vertex's distance from the plane (`ℓ`).
         distance: f64,
+        /// The tolerance ([`near_vertex_eps`]).
         eps: f64,
     },
+    /// Every vertex of the cell lies on one side of the plane.
     #[error("{cell} cannot divide: the plane does not cut it (all its vertices lie on one side)")]
-    PlaneMissesCell { cell: CellId },
+    PlaneMissesCell {
+        /// The cell.
+        cell: CellId,
+    },
+    /// The cut of the cell's surface is not one loop of at least three edges
+    /// (a face cut in other than two edges, several loops, …).
     #[error("{cell} cannot divide: the cut is not one simple loop ({why})")]
-    NonSimpleCut { cell: CellId, why: String },
-    #[error("{cell} cannot divide: the plane does not cut its exterior {face}")]
-    ExteriorFaceNotCut { cell: CellId, face: FaceId },
+    NonSimpleCut {
+        /// The cell.
+        cell: CellId,
+        /// How the cut fails to be one simple loop.
+        why: String,
+    },
+    /// The divided neighbourhood failed the local validity check, and the
+    /// division was undone.
     #[error("{cell} division undone: {why}")]
-    CheckFailed { cell: CellId, why: String },
+    CheckFailed {
+        /// The cell.
+        cell: CellId,
+        /// The failed check.
+        why: String,
+    },
+    /// [`divide_random`]: every plane drawn was rejected; the caller
+    /// postpones the division.
     #[error("{cell} cannot divide: no valid plane in {tries} tries{}", last_reason(.last))]
     NoValidPlane {
+        /// The cell.
         cell: CellId,
+        /// Planes drawn (`division.max_tries`).
         tries: usize,
+        /// The last plane's rejection (`None` if no plane was tried).
         last: Option<Box<DivisionError>>,
     },
 }
@@ -186,7 +228,6 @@ impl DivisionError {
             DivisionError::NearVertex { .. }
                 | DivisionError::PlaneMissesCell { .. }
                 | DivisionError::NonSimpleCut { .. }
-                | DivisionError::ExteriorFaceNotCut { .. }
                 | DivisionError::CheckFailed { .. }
         )
     }
@@ -203,6 +244,9 @@ struct Cut {
     parent_volume: f64,
     /// Whether the parent owns an exterior face.
     surface: bool,
+    /// Whether its exterior face is among the cut faces (then each daughter
+    /// gets a half; else the daughter on its side gets it whole).
+    exterior_cut: bool,
 }
 
 impl Cut {
@@ -309,6 +353,7 @@ fn plan(
         faces: Vec::new(),
         parent_volume: cell_volume(mesh, cell),
         surface: mesh.is_surface_cell(cell),
+        exterior_cut: false,
     };
     let non_simple = |why: String| DivisionError::NonSimpleCut { cell, why };
     let is_cut = |e: EdgeId| -> Result<bool, DivisionError> {
@@ -379,12 +424,7 @@ fn plan(
             cut.edges.len()
         )));
     }
-    if let Some(face) = mesh
-        .exterior_faces_of(cell)
-        .find(|f| !cut.faces.contains(f))
-    {
-        return Err(DivisionError::ExteriorFaceNotCut { cell, face });
-    }
+    cut.exterior_cut = mesh.exterior_faces_of(cell).any(|f| cut.faces.contains(&f));
     Ok(cut)
 }
 
@@ -606,14 +646,19 @@ fn post_check(mesh: &Mesh, cut: &Cut, d: &Division) -> Result<(), String> {
             "daughter volumes {va:.15e} + {vb:.15e} differ from the enclosed {vs:.15e}"
         ));
     }
-    let expect = usize::from(cut.surface);
-    for c in [d.parent, d.daughter] {
-        let k = mesh.exterior_faces_of(c).count();
-        if k != expect {
-            return Err(format!(
-                "daughter {c} has {k} exterior faces ({expect} expected)"
-            ));
-        }
+    // Exterior faces of (parent, daughter): one each when the exterior face
+    // was cut, one in all when it went whole to one side, none in the bulk.
+    let k = [d.parent, d.daughter].map(|c| mesh.exterior_faces_of(c).count());
+    let ok = match (cut.surface, cut.exterior_cut) {
+        (true, true) => k == [1, 1],
+        (true, false) => k == [1, 0] || k == [0, 1],
+        (false, _) => k == [0, 0],
+    };
+    if !ok {
+        return Err(format!(
+            "daughters {} and {} have {} and {} exterior faces (parent surface: {}, its exterior face cut: {})",
+            d.parent, d.daughter, k[0], k[1], cut.surface, cut.exterior_cut
+        ));
     }
     check_local(mesh, d)?;
     if cfg!(debug_assertions) {
@@ -712,25 +757,11 @@ pub fn division_plane<R: Rng + ?Sized>(
     rule: PlaneRule,
     rng: &mut R,
 ) -> Result<(Vec3, Vec3), DivisionError> {
-    if !mesh.cell_alive(cell) {
-        return Err(DivisionError::NoSuchCell { cell });
-    }
-    let c = cell_centre(mesh, cell);
-    if !finite(&c) || !finite(&spheroid_centre) {
-        return Err(DivisionError::BadPlane {
-            cell,
-            why: "non-finite cell or spheroid centre".into(),
-        });
-    }
-    let d = c - spheroid_centre;
-    let len = d.norm();
-    // A centre that coincides with the spheroid's (to rounding) gives no axis.
-    let axis = if len > 1e-12 * (1.0 + c.norm()) {
-        d / len
-    } else {
+    let (c, axis) = centre_and_axis(mesh, cell, spheroid_centre)?;
+    let axis = axis.unwrap_or_else(|| {
         let [x, y, z]: [f64; 3] = UnitSphere.sample(rng);
         Vec3::new(x, y, z)
-    };
+    });
     match rule {
         PlaneRule::Uniform => {
             let (u, w) = perpendicular_pair(&axis);
@@ -743,13 +774,40 @@ pub fn division_plane<R: Rng + ?Sized>(
                 rng.random_range(-1.0..1.0),
                 rng.random_range(-1.0..1.0),
             );
-            let n = axis.cross(&w);
-            let len = n.norm();
-            if len > 1e-12 {
-                break Ok((c, n / len));
+            if let Some(n) = cube_normal(&axis, &w) {
+                break Ok((c, n));
             }
         },
     }
+}
+
+/// The cell's centre and the unit axis from the spheroid's centre to it
+/// (`None` when the two centres coincide to rounding).
+fn centre_and_axis(
+    mesh: &Mesh,
+    cell: CellId,
+    spheroid_centre: Vec3,
+) -> Result<(Vec3, Option<Vec3>), DivisionError> {
+    if !mesh.cell_alive(cell) {
+        return Err(DivisionError::NoSuchCell { cell });
+    }
+    let c = cell_centre(mesh, cell);
+    if !finite(&c) || !finite(&spheroid_centre) {
+        return Err(DivisionError::BadPlane {
+            cell,
+            why: "non-finite cell or spheroid centre".into(),
+        });
+    }
+    let d = c - spheroid_centre;
+    let len = d.norm();
+    Ok((c, (len > 1e-12 * (1.0 + c.norm())).then(|| d / len)))
+}
+
+/// The cube rule's normal `unit(a × w)` (`None` in the null event `a × w = 0`).
+fn cube_normal(axis: &Vec3, w: &Vec3) -> Option<Vec3> {
+    let n = axis.cross(w);
+    let len = n.norm();
+    (len > 1e-12).then(|| n / len)
 }
 
 /// Divide `cell` by a random plane drawn by `rule` ([`division_plane`]),
@@ -765,20 +823,59 @@ pub fn divide_random<R: Rng + ?Sized>(
     max_tries: usize,
     eps: f64,
 ) -> Result<Division, DivisionError> {
+    divide_trying(mesh, cell, max_tries, eps, |mesh, _| {
+        division_plane(mesh, cell, spheroid_centre, rule, rng)
+    })
+    .map(|(d, _)| d)
+}
+
+/// Divide `cell` by the planes of the vectors `ws`, tried in order: each the
+/// plane of [`PlaneRule::Cube`] (through the cell's centre, normal
+/// `unit(a × w)`) with `w` given instead of drawn (a
+/// [`crate::biology::proliferation::DecisionList`]'s tries). Returns the
+/// division and the index of the vector taken, or, when every one is
+/// rejected, [`DivisionError::NoValidPlane`]; [`DivisionError::BadPlane`]
+/// when the cell has no radial axis (its centre is the spheroid's) or a `w`
+/// is parallel to it. The mesh is unchanged on every error.
+pub fn divide_listed(
+    mesh: &mut Mesh,
+    cell: CellId,
+    spheroid_centre: Vec3,
+    ws: &[Vec3],
+    eps: f64,
+) -> Result<(Division, usize), DivisionError> {
+    divide_trying(mesh, cell, ws.len(), eps, |mesh, k| {
+        let bad = |why: &str| DivisionError::BadPlane {
+            cell,
+            why: why.into(),
+        };
+        let (c, axis) = centre_and_axis(mesh, cell, spheroid_centre)?;
+        let axis = axis.ok_or_else(|| bad("its centre is the spheroid's: no radial axis"))?;
+        let n =
+            cube_normal(&axis, &ws[k]).ok_or_else(|| bad("w is parallel to the radial axis"))?;
+        Ok((c, n))
+    })
+}
+
+/// Divide `cell` by the planes `plane(mesh, k)`, `k = 0, 1, …`, until one is
+/// accepted (returned with its `k`) or `tries` were rejected.
+fn divide_trying(
+    mesh: &mut Mesh,
+    cell: CellId,
+    tries: usize,
+    eps: f64,
+    mut plane: impl FnMut(&Mesh, usize) -> Result<(Vec3, Vec3), DivisionError>,
+) -> Result<(Division, usize), DivisionError> {
     let mut last = None;
-    for _ in 0..max_tries {
-        let (p, n) = division_plane(mesh, cell, spheroid_centre, rule, rng)?;
+    for k in 0..tries {
+        let (p, n) = plane(mesh, k)?;
         match divide(mesh, cell, p, n, eps) {
-            Ok(d) => return Ok(d),
+            Ok(d) => return Ok((d, k)),
             Err(e) if e.is_plane_specific() => last = Some(Box::new(e)),
             Err(e) => return Err(e),
         }
     }
-    Err(DivisionError::NoValidPlane {
-        cell,
-        tries: max_tries,
-        last,
-    })
+    Err(DivisionError::NoValidPlane { cell, tries, last })
 }
 
 #[cfg(test)]

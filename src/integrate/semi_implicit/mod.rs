@@ -74,8 +74,7 @@ pub struct Params {
     pub cone: f64,
     /// Rearrangement threshold `ℓ_th`.
     pub l_th: f64,
-    /// How `S` is solved (config key `integrator.s_solver`, resolved: never
-    /// [`SSolver::Auto`] here).
+    /// How `S` is solved (config key `integrator.s_solver`).
     pub s_solver: SSolver,
     /// How the vertex errors make one number.
     pub norm: ErrorNorm,
@@ -88,34 +87,16 @@ pub struct Params {
 }
 
 /// How the cell-graph system `S` of the step is solved (config key
-/// `integrator.s_solver`).
+/// `integrator.s_solver`). CG is the default: it was the cheaper at every
+/// size and volume stiffness measured (docs/integrators.md, "Solving S").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SSolver {
-    /// The cheaper of the two for the configuration ([`SSolver::resolve`]).
-    Auto,
     /// Conjugate gradients with the diagonal of `S` as the preconditioner.
     Cg,
     /// faer's sparse Cholesky, its symbolic analysis kept across steps on
     /// the cell graph's two-ring ([`cholesky`]).
     Cholesky,
-}
-
-/// From this volume stiffness up, `"auto"` factorizes `S` rather than
-/// iterating on it (measured by `spheroid bench-solver`; docs/integrators.md,
-/// "Solving S").
-pub const CHOLESKY_FROM_KAPPA: f64 = 1e5;
-
-impl SSolver {
-    /// The solver `Auto` stands for at the volume stiffness `kappa_v`; the
-    /// others are themselves.
-    pub fn resolve(self, kappa_v: f64) -> SSolver {
-        match self {
-            SSolver::Auto if kappa_v >= CHOLESKY_FROM_KAPPA => SSolver::Cholesky,
-            SSolver::Auto => SSolver::Cg,
-            s => s,
-        }
-    }
 }
 
 /// The norm of the error estimate over the vertices (config key
