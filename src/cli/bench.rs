@@ -102,8 +102,7 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
             for s_solver in [SSolver::Cg, SSolver::Cholesky] {
                 let params = semi_implicit::Params {
                     s_solver,
-                    ..d.integrator
-                        .semi_implicit_params(d.rearrangement.l_th)
+                    ..d.integrator.semi_implicit_params(d.rearrangement.l_th)
                 };
                 let r = bench_step(&t, &p, params, a.warmup, a.steps).map_err(|e| {
                     Failure::other(anyhow!("{n} cells, κ_V = {kappa_v:e}, {s_solver:?}: {e}"))

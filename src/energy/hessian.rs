@@ -85,6 +85,7 @@ pub struct Hessian {
 }
 
 impl Hessian {
+    /// An empty Hessian; [`Hessian::assemble`] fills it.
     pub fn new() -> Self {
         Self::default()
     }

@@ -56,11 +56,14 @@ use std::time::Instant;
 /// Which start and dynamics to compare on (module docs).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Case {
+    /// Relaxation of the start, growth off.
     Relax,
+    /// Growth on: divisions and rearrangements.
     Grow,
 }
 
 impl Case {
+    /// The case's name in tables and file names.
     pub fn name(self) -> &'static str {
         match self {
             Case::Relax => "relax",
@@ -83,6 +86,7 @@ impl std::str::FromStr for Case {
 /// What to compare.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CompareOptions {
+    /// The cases to run.
     pub cases: Vec<Case>,
     /// Step sizes of the semi-implicit runs.
     pub dts: Vec<f64>,
@@ -102,24 +106,33 @@ pub struct CompareOptions {
 /// One run's result. Deviations are from the case's reference.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CompareRow {
+    /// The case's name ([`Case::name`]).
     pub case: String,
     /// `reference`, `explicit` or `implicit/SOLVER`.
     pub method: String,
+    /// The requested step (the semi-implicit step's first one).
     pub dt: f64,
     /// Time reached (= `t_end` if the run finished).
     pub t_reached: f64,
+    /// Whether the run reached `t_end`.
     pub completed: bool,
     /// Why the run stopped early.
     pub error: Option<String>,
+    /// Whether its final topology equals the reference's (same cells, faces, edges).
     pub topology_match: bool,
+    /// Largest vertex distance from the reference at the end.
     pub max_dev: f64,
+    /// Root-mean-square vertex distance from the reference at the end.
     pub rms_dev: f64,
+    /// Energy `W` at the end.
     pub energy: f64,
     /// `|W − W_ref| / |W_ref|`.
     pub energy_rel_dev: f64,
+    /// Reduced volume `v` at the end.
     pub v: f64,
     /// `|v − v_ref| / v_ref`.
     pub v_rel_dev: f64,
+    /// Wall-clock seconds of the run.
     pub wall_s: f64,
     /// CPU time of the calling thread.
     pub cpu_s: f64,
@@ -127,6 +140,7 @@ pub struct CompareRow {
     /// would have needed at its pace so far (= `cpu_s` for a finished run,
     /// NaN for a failed one).
     pub cpu_s_extrapolated: f64,
+    /// Steps taken.
     pub steps: u64,
     /// `t_reached / steps`: the mean step taken.
     pub mean_dt: f64,
@@ -135,25 +149,38 @@ pub struct CompareRow {
     /// solve of `S`) or that the error estimate rejected, CG iterations on
     /// `S`, and numeric factorizations and symbolic analyses of `S`.
     pub rejected_failure: u64,
+    /// Trial steps the error estimate rejected.
     pub rejected_error: u64,
+    /// CG iterations on `S`, all solves.
     pub cg_iterations: u64,
+    /// Numeric factorizations of `S`.
     pub factorizations: u64,
+    /// Symbolic analyses of `S`.
     pub analyses: u64,
+    /// Divisions over the run.
     pub divisions: u64,
+    /// I → H transitions over the run.
     pub i_to_h: u64,
+    /// H → I transitions over the run.
     pub h_to_i: u64,
 }
 
 /// Errors of a comparison.
 #[derive(Debug, thiserror::Error)]
 pub enum CompareError {
+    /// The explicit reference run failed.
     #[error("the explicit reference ({case}, dt = {dt}) failed at t = {time}: {msg}")]
     Reference {
+        /// The case.
         case: &'static str,
+        /// Its step.
         dt: f64,
+        /// When it failed.
         time: f64,
+        /// Why.
         msg: String,
     },
+    /// An option out of range.
     #[error("bad comparison option: {0}")]
     Option(String),
 }
@@ -445,13 +472,19 @@ pub fn compare(
 /// The fastest accurate run of one method on one case.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct TimeToSolution {
+    /// The case's name.
     pub case: String,
+    /// The method's name.
     pub method: String,
     /// Largest `dt` that met the accuracy (`None`: none did).
     pub dt: Option<f64>,
+    /// Wall-clock seconds of that run.
     pub wall_s: f64,
+    /// CPU seconds of that run.
     pub cpu_s: f64,
+    /// Its steps.
     pub steps: u64,
+    /// Its `|v − v_ref| / v_ref`.
     pub v_rel_dev: f64,
     /// Explicit Euler's CPU time over this method's (> 1: faster than explicit).
     pub speedup_vs_explicit: f64,
@@ -460,6 +493,7 @@ pub struct TimeToSolution {
     /// relaxation is the hardest, so an estimate, not a bound), and the
     /// speedup it gives.
     pub cpu_s_extrapolated: Option<f64>,
+    /// Explicit Euler's CPU over `cpu_s_extrapolated`.
     pub speedup_extrapolated: Option<f64>,
 }
 
@@ -669,29 +703,41 @@ pub fn compare_svg(rows: &[CompareRow]) -> String {
 /// One run of a stability scan (relaxation case, to `t_end`).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct StabilityRow {
+    /// The method's name.
     pub method: String,
     /// The step asked for.
     pub dt: f64,
+    /// Whether the run reached `t_end`.
     pub completed: bool,
+    /// Why the run stopped early.
     pub error: Option<String>,
+    /// Steps taken.
     pub steps: u64,
     /// `t_reached / steps`: the mean step taken, and the smallest and
     /// largest (the last step, shortened to end on `t_end`, aside).
     pub mean_dt: f64,
+    /// Smallest step taken.
     pub min_dt: f64,
+    /// Largest step taken.
     pub max_dt: f64,
     /// Steps whose start energy was above the previous step's (relative
     /// tolerance 1e-9), and the largest such rise (relative); steps after a
     /// rearrangement or division (which change `W` by themselves) are not
     /// counted.
     pub energy_rises: u64,
+    /// Largest relative energy rise of one step.
     pub max_rise: f64,
+    /// Energy at the start.
     pub energy_start: f64,
+    /// Energy at the end.
     pub energy_end: f64,
     /// Smallest cell volume over the run's steps.
     pub min_volume: f64,
+    /// I → H transitions over the run.
     pub i_to_h: u64,
+    /// H → I transitions over the run.
     pub h_to_i: u64,
+    /// CPU seconds of the run.
     pub cpu_s: f64,
 }
 

@@ -69,13 +69,17 @@ pub const REFERENCE: &str = "explicit:5e-4";
 /// and its rearrangement rates (the statistic the step size moves most).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Group {
+    /// `v`, `S`, time to target, division rate and the side-number fractions.
     Shape,
+    /// The I → H and H → I rates.
     Rates,
 }
 
 impl Group {
+    /// Both groups, in table order.
     pub const ALL: [Group; 2] = [Group::Shape, Group::Rates];
 
+    /// The group's name in tables.
     pub fn name(self) -> &'static str {
         match self {
             Group::Shape => "shape",
@@ -274,11 +278,17 @@ pub fn trapezoid(t: &[f64], y: &[f64]) -> f64 {
 /// The final state's counters and measures a run's statistics come from.
 #[derive(Clone, Debug, Default)]
 pub struct RunFinal {
+    /// Cells at the end.
     pub cells: usize,
+    /// Reduced volume `v` at the end.
     pub v: f64,
+    /// Reduced perimeter `S` at the end.
     pub s: f64,
+    /// Divisions over the run.
     pub divisions: f64,
+    /// I → H transitions over the run.
     pub i_to_h: f64,
+    /// H → I transitions over the run.
     pub h_to_i: f64,
     /// Exterior faces by side number.
     pub sides: BTreeMap<usize, f64>,
@@ -340,8 +350,11 @@ pub fn run_statistics(
 /// Where one replica stands.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ReplicaStatus {
+    /// It reached its end.
     Finished,
+    /// It failed, for this reason.
     Failed(String),
+    /// It has not finished (yet).
     Pending,
 }
 
@@ -372,6 +385,7 @@ impl RunCounters {
         "factorizations",
     ];
 
+    /// The counters of a run that has none (NaN each).
     pub const MISSING: RunCounters = RunCounters {
         steps: f64::NAN,
         mean_dt: f64::NAN,
@@ -380,6 +394,7 @@ impl RunCounters {
         factorizations: f64::NAN,
     };
 
+    /// The counters in [`RunCounters::NAMES`] order.
     pub fn values(&self) -> [f64; 5] {
         [
             self.steps,
@@ -414,10 +429,13 @@ impl RunCounters {
 /// One replica's status, statistics, CPU seconds and counters.
 #[derive(Clone, Debug)]
 pub struct RunStats {
+    /// Finished, failed or pending.
     pub status: ReplicaStatus,
+    /// The statistics, in [`STATS`] order (NaN where undefined).
     pub stats: [f64; STATS.len()],
     /// Sum of the recorded worker sessions (NaN if none was recorded).
     pub cpu_seconds: f64,
+    /// The integrator's counters.
     pub counters: RunCounters,
 }
 
@@ -534,12 +552,16 @@ pub fn runs_csv(methods: &[Method], runs: &[Vec<RunStats>]) -> String {
 /// Mean, standard error and count of one statistic of one method.
 #[derive(Clone, Copy, Debug)]
 pub struct Estimate {
+    /// The mean.
     pub mean: f64,
+    /// Its standard error.
     pub se: f64,
+    /// The number of finite values.
     pub n: usize,
 }
 
 impl Estimate {
+    /// The estimate from the finite values of `xs`.
     pub fn of(xs: &[f64]) -> Estimate {
         let finite: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
         let (mean, se, n) = mean_se(&finite);
@@ -565,6 +587,7 @@ pub enum Verdict {
 }
 
 impl Verdict {
+    /// The verdict's name in tables.
     pub fn name(self) -> &'static str {
         match self {
             Verdict::Equal => "equal",
@@ -626,14 +649,21 @@ impl Verdict {
 /// One method's aggregate and its comparison with the reference.
 #[derive(Clone, Debug)]
 pub struct MethodResult {
+    /// The method.
     pub method: Method,
+    /// Its replicas.
     pub replicas: usize,
+    /// Replicas finished.
     pub finished: usize,
+    /// Replicas failed.
     pub failed: usize,
+    /// Replicas not finished yet.
     pub pending: usize,
+    /// CPU seconds per replica.
     pub cpu: Estimate,
     /// The counters' means over the finished replicas ([`RunCounters`] order).
     pub counters: [f64; 5],
+    /// Per statistic, in [`STATS`] order.
     pub stats: Vec<Estimate>,
     /// Per statistic: `(m − m_ref) / √(se² + se_ref²)` (NaN if undefined).
     pub z: Vec<f64>,
@@ -669,14 +699,18 @@ impl MethodResult {
 pub struct Cheapest {
     /// Index of the cheapest method of any kind, explicit, and semi-implicit.
     pub any: Option<usize>,
+    /// Index of the cheapest explicit method.
     pub explicit: Option<usize>,
+    /// Index of the cheapest semi-implicit method.
     pub implicit: Option<usize>,
 }
 
 /// The whole comparison; `methods[0]` is the reference.
 #[derive(Clone, Debug)]
 pub struct Comparison {
+    /// The tissue size a run stops at.
     pub target_cells: usize,
+    /// Every method's result; the reference first.
     pub methods: Vec<MethodResult>,
     /// Index of the reference's half step, if it was run.
     pub check: Option<usize>,

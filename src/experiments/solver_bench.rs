@@ -42,7 +42,9 @@ pub use crate::integrate::semi_implicit::now as thread_clock;
 /// counters, and times in ms per accepted step.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct StepBench {
+    /// Cells of the tissue.
     pub cells: usize,
+    /// Its volume stiffness `κ_V`.
     pub kappa_v: f64,
     /// `"cg"` or `"cholesky"`.
     pub s_solver: String,
@@ -52,34 +54,45 @@ pub struct StepBench {
     pub unknowns: usize,
     /// Stored values of `D`'s cluster blocks.
     pub nnz_d: usize,
+    /// Stored values of `G` (the cells' volume gradients).
     pub nnz_g: usize,
     /// `S`'s lower triangle with the diagonal.
     pub nnz_s: usize,
     /// The Cholesky's kept pattern (the two-ring) and its factor (0 for CG).
     pub nnz_p: usize,
+    /// Stored values of the Cholesky factor `L_S` (0 for CG).
     pub nnz_l: usize,
+    /// Vertices of the largest cluster block of `D`.
     pub largest_cluster: usize,
+    /// Accepted steps measured.
     pub steps: u64,
     /// Trial steps rejected (error estimate or failure).
     pub rejected: u64,
     /// Solves with `S` and the CG iterations per solve.
     pub solves: u64,
+    /// CG iterations per solve (0 for the Cholesky).
     pub cg_per_solve: f64,
     /// Symbolic analyses and numeric factorizations of `S`.
     pub analyses: u64,
+    /// Numeric factorizations of `S`.
     pub factorizations: u64,
+    /// The force evaluation at the start of the step.
     pub forces_ms: f64,
     /// `G`, `D`'s values and the pattern.
     pub assembly_ms: f64,
     /// `D'⁻¹` and `S`'s values.
     pub precond_ms: f64,
+    /// Symbolic analysis of `S` (0 while the kept one serves).
     pub symbolic_ms: f64,
+    /// Numeric factorization of `S`.
     pub numeric_ms: f64,
     /// The Woodbury solves (CG or the triangular solves).
     pub solve_ms: f64,
     /// The second force evaluation, the checks and the candidates.
     pub checks_ms: f64,
+    /// The whole step.
     pub step_ms: f64,
+    /// One explicit Euler step on the same tissue.
     pub explicit_step_ms: f64,
     /// `step_ms / explicit_step_ms`.
     pub explicit_steps_per_step: f64,

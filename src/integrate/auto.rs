@@ -47,9 +47,11 @@ pub fn explicit_stable_dt(kappa_v: f64) -> f64 {
 /// What `"auto"` picked, with its step and why.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Choice {
+    /// The scheme picked.
     pub scheme: Scheme,
     /// The step: explicit Euler's, or the semi-implicit step's first one.
     pub dt: f64,
+    /// Why, in one line's words.
     pub reason: String,
 }
 

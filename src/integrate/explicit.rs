@@ -5,8 +5,14 @@ use crate::tissue::Tissue;
 /// Why a step could not be taken.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum StepError {
+    /// A force was NaN or infinite.
     #[error("non-finite force on {vertex} at t = {time}")]
-    NonFiniteForce { vertex: VertexId, time: f64 },
+    NonFiniteForce {
+        /// The vertex.
+        vertex: VertexId,
+        /// The time of the step.
+        time: f64,
+    },
 }
 
 /// Explicit Euler stepper with a reusable force buffer.
@@ -18,6 +24,7 @@ pub struct Explicit {
 }
 
 impl Explicit {
+    /// A stepper with an empty force buffer.
     pub fn new() -> Self {
         Self::default()
     }

@@ -28,15 +28,34 @@ use semi_implicit::ControllerState;
 /// Why a step could not be taken. Nothing moves on an error.
 #[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum ImplicitError {
+    /// A force was NaN or infinite.
     #[error("non-finite force on {vertex} at t = {time}")]
-    NonFiniteForce { vertex: VertexId, time: f64 },
+    NonFiniteForce {
+        /// The vertex.
+        vertex: VertexId,
+        /// The time of the step.
+        time: f64,
+    },
+    /// The sparse Cholesky of `S` failed.
     #[error("sparse Cholesky failed at t = {time} (dt = {dt}): {reason}")]
-    Factorization { time: f64, dt: f64, reason: String },
+    Factorization {
+        /// The time of the step.
+        time: f64,
+        /// The step tried.
+        dt: f64,
+        /// faer's reason.
+        reason: String,
+    },
+    /// Every trial was rejected down to `integrator.dt_min`.
     #[error("step rejected {halvings} times at t = {time} (last dt = {dt}): {reason}")]
     StepTooSmall {
+        /// The time of the step.
         time: f64,
+        /// The last step tried.
         dt: f64,
+        /// Rejections.
         halvings: u32,
+        /// Why the last trial was rejected.
         reason: String,
     },
 }

@@ -35,9 +35,13 @@ const NONE: u32 = u32::MAX;
 /// values follow the rows'.
 #[derive(Clone, Copy, Debug)]
 pub struct SEntries<'a> {
+    /// Row starts into `col`.
     pub ptr: &'a [u32],
+    /// Column of each row entry.
     pub col: &'a [u32],
+    /// Rows of the extra entries.
     pub extra_row: &'a [u32],
+    /// Columns of the extra entries.
     pub extra_col: &'a [u32],
 }
 
@@ -78,8 +82,9 @@ pub struct SCholesky {
     /// triangle).
     to_p: Vec<u32>,
     p_values: Vec<f64>,
-    /// Symbolic analyses and numeric factorizations done.
+    /// Symbolic analyses done.
     pub analyses: u64,
+    /// Numeric factorizations done.
     pub factorizations: u64,
 }
 

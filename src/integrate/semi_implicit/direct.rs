@@ -216,6 +216,7 @@ impl Direct {
         self.chol.analyses
     }
 
+    /// Numeric factorizations of `S` so far.
     pub fn factorizations(&self) -> u64 {
         self.chol.factorizations
     }

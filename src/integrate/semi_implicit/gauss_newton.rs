@@ -271,6 +271,7 @@ impl Layout {
         3 * self.vertices.len()
     }
 
+    /// Cells of the step (the columns of `G`).
     pub fn n_cells(&self) -> usize {
         self.cells.len()
     }
@@ -609,7 +610,9 @@ fn add_block(blk: &mut [f64; 9], m: &Matrix3<f64>, scale: f64) {
 /// Which pieces [`StepMatrix::fill`] includes (all, for the integrator).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pieces {
+    /// The Gauss–Newton face-area blocks.
     pub area: bool,
+    /// The edge-tension blocks.
     pub edges: bool,
     /// Edges shorter than this get the isotropic `γ I / L` instead of the exact
     /// `γ (I − d̂d̂ᵀ)/L` (0: none; see [`StepMatrix::fill`]).

@@ -64,8 +64,9 @@ pub struct Params {
     /// Tolerance of the local error estimate (in the norm [`Params::norm`], in
     /// units of `V0^(1/3)`).
     pub error_tol: f64,
-    /// Bounds of the step.
+    /// The smallest step (a step that needs less stops the run).
     pub dt_min: f64,
+    /// The largest step.
     pub dt_max: f64,
     /// Vertices joined by edges shorter than `merge · l_th` share a block of `D`.
     pub merge: f64,
@@ -148,6 +149,7 @@ pub const MAX_TRIALS: u32 = 60;
 /// Defaults of the config keys (docs/integrators.md says how they were
 /// chosen).
 pub const DEFAULT_ERROR_TOL: f64 = 1e-3;
+/// Default of `integrator.dt_min`.
 pub const DEFAULT_DT_MIN: f64 = 1e-7;
 /// The largest step resolves the life of fresh elements: a new edge is
 /// `2ℓ_new = 0.002` long and a new triangle's edges `≈ 0.0017`, they may not
@@ -164,6 +166,7 @@ pub const DEFAULT_DT_MAX: f64 = 4e-3;
 /// afresh with it; a run's counters are in its [`ControllerState`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Stats {
+    /// Accepted steps.
     pub steps: u64,
     /// Trial steps rejected by the error estimate.
     pub rejected_error: u64,
@@ -172,10 +175,13 @@ pub struct Stats {
     /// CG iterations on `S`, and the solves with `S` (two per trial that
     /// reaches the error estimate: the step's and the estimate's).
     pub cg_iterations: u64,
+    /// Solves with `S`.
     pub solves: u64,
-    /// Numeric Cholesky factorizations and symbolic analyses of `S`.
+    /// Numeric Cholesky factorizations of `S`.
     pub factorizations: u64,
+    /// Symbolic analyses of `S`.
     pub analyses: u64,
+    /// The force evaluations at the start of the steps.
     pub forces_s: f64,
     /// `G`, `D`'s values and the pattern.
     pub assembly_s: f64,
@@ -190,6 +196,7 @@ pub struct Stats {
     pub solve_s: f64,
     /// The second force evaluation, the checks and the candidates.
     pub checks_s: f64,
+    /// Vertices of the largest cluster block of `D` so far.
     pub largest_cluster: usize,
 }
 
@@ -204,6 +211,7 @@ enum Failure {
 /// caller keeps.
 #[derive(Debug, Default)]
 pub struct Stepper {
+    /// Its parameters.
     pub params: Params,
     layout: Layout,
     mat: StepMatrix,
@@ -231,6 +239,7 @@ pub struct Stepper {
 }
 
 impl Stepper {
+    /// A stepper with these parameters and empty caches.
     pub fn new(params: Params) -> Self {
         Self {
             params,
@@ -238,14 +247,17 @@ impl Stepper {
         }
     }
 
+    /// Its counters and timings.
     pub fn stats(&self) -> &Stats {
         &self.stats
     }
 
+    /// The unknowns' layout of the last step (clusters, vertex order).
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
 
+    /// The step's matrix `M` of the last step.
     pub fn matrix(&self) -> &StepMatrix {
         &self.mat
     }

@@ -19,7 +19,9 @@ pub struct Pcg {
 /// What a solve did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PcgResult {
+    /// Iterations taken.
     pub iterations: u32,
+    /// Whether the residual reached the tolerance.
     pub converged: bool,
     /// `‖b − A x‖ / ‖b‖` at the end (by the recurrence).
     pub relative_residual: f64,
