@@ -181,9 +181,9 @@ fn ensemble_writes_the_comparison_and_resumes() {
     assert!(stderr(&o).contains("config.toml"), "{}", stderr(&o));
 }
 
-/// Explicit Euler at 2e-3 samples the rearrangement rule too coarsely: its
-/// rates differ from those at 1e-3, its half step, by about 4 combined
-/// standard errors (σ = 0.2, 4 replicas, 2 τ). As the reference it is
+/// Explicit Euler at 3e-3 samples the rearrangement rule too coarsely: its
+/// rates differ from those at 1.5e-3, its half step, by 3.3 (I → H) and 12.7
+/// (H → I) combined standard errors (σ = 0.2, 4 replicas, 2 τ). As the reference it is
 /// reported as not converged in them, and no method is called equal or not
 /// on them.
 #[test]
@@ -192,11 +192,11 @@ fn a_coarse_reference_is_reported_as_not_converged() {
     let out = tmp.path().join("coarse");
     let o = ensemble_with(
         &out,
-        "explicit:2e-3",
+        "explicit:3e-3",
         4,
         &[
             "--reference",
-            "explicit:2e-3",
+            "explicit:3e-3",
             "--set",
             "activity.sigma=0.2",
             "--set",
@@ -206,10 +206,10 @@ fn a_coarse_reference_is_reported_as_not_converged() {
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(out.join("explicit-1e-3/rep03/summary.json").is_file());
+    assert!(out.join("explicit-1.5e-3/rep03/summary.json").is_file());
     let s: serde_json::Value = serde_json::from_str(&read(&out.join("summary.json"))).unwrap();
-    assert_eq!(s["reference"], "explicit:2e-3");
-    assert_eq!(s["reference_half_step"], "explicit:1e-3");
+    assert_eq!(s["reference"], "explicit:3e-3");
+    assert_eq!(s["reference_half_step"], "explicit:1.5e-3");
     for rate in ["i_to_h_rate", "h_to_i_rate"] {
         assert_eq!(s["reference_converged"][rate], false, "{rate}");
         let z = s["methods"][1]["stats"][rate]["z"].as_f64().unwrap();
@@ -225,7 +225,7 @@ fn a_coarse_reference_is_reported_as_not_converged() {
     assert_eq!(s["cheapest_equal"]["rates"]["any"], serde_json::Value::Null);
     let md = read(&out.join("ensemble.md"));
     assert!(md.contains("| I→H per cell per τ | **no** |"), "{md}");
-    assert!(md.contains("explicit:1e-3, by more than 2 combined standard errors"));
+    assert!(md.contains("explicit:1.5e-3, by more than 2 combined standard errors"));
 }
 
 #[test]

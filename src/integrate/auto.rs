@@ -2,15 +2,19 @@
 //! configuration (docs/integrators.md, "The map").
 //!
 //! What the map shows, from ensembles of 8 replicas at σ = 0 and 0.2 on a
-//! relaxed 500-cell start with growth over 2 τ, against a converged explicit
-//! reference:
+//! relaxed 104-cell start with growth over 2 τ, against a converged explicit
+//! reference (`benches/results/integrators/`):
 //! - the volume stiffness `κ_V` is what decides: explicit Euler's largest
-//!   stable step falls as `≈ 0.5/κ_V` from `κ_V = 10³` on (at the published
-//!   `κ_V = 10²` the fresh edges bound it instead: `2e-3`), while the
-//!   semi-implicit step's mean step stays at 2–4e-3;
-//! - below [`SEMI_IMPLICIT_FROM_KAPPA`] explicit Euler at a step within its
-//!   stable bound is the cheaper of the two at equal accuracy; from it on the
-//!   semi-implicit step is.
+//!   step that ran in every replica falls as `0.25/κ_V` from `κ_V = 10³` on
+//!   (`5e-4` exploded in 3 of 8 replicas at `10³`, `5e-5` in 1 of 8 at `10⁴`
+//!   with σ = 0.2), while the semi-implicit step's mean step stays at
+//!   3.4–3.8e-3;
+//! - below [`SEMI_IMPLICIT_FROM_KAPPA`] explicit Euler within that bound is
+//!   as cheap as the semi-implicit step or cheaper, and equal on every
+//!   converged statistic; from it on the semi-implicit step is 5–7× cheaper
+//!   than the cheapest equal explicit step on the shape statistics, but
+//!   without active noise (σ = 0) its rearrangement rates are a third of
+//!   explicit Euler's converged ones.
 //!
 //! So `"auto"` takes explicit Euler below that stiffness, at the configured
 //! `integrator.dt` or, where that would be unstable, at the measured stable
@@ -24,14 +28,16 @@ use super::{semi_implicit, Scheme};
 /// From this volume stiffness up `"auto"` takes the semi-implicit step.
 pub const SEMI_IMPLICIT_FROM_KAPPA: f64 = 1e4;
 
-/// Explicit Euler's largest stable step where the fresh edges bound it (the
-/// published `κ_V = 10²`: `4e-3` explodes in one replica of 8, `2e-3` in
-/// none).
+/// Explicit Euler's largest step where the fresh edges bound it (the
+/// published `κ_V = 10²`: `4e-3` explodes in one replica of 8 on a 500-cell
+/// start; `3e-3` ran in every replica on a 104-cell one but changed the
+/// rearrangement rates, as `2e-3` did).
 pub const EXPLICIT_FRESH_EDGE_DT: f64 = 2e-3;
 
 /// The volume stiffness times explicit Euler's largest stable step where the
-/// volume term bounds it (`κ_V ≥ 10³`: `dt = 0.5/κ_V` ran in every replica).
-pub const EXPLICIT_VOLUME_DT_KAPPA: f64 = 0.5;
+/// volume term bounds it (`κ_V ≥ 10³`: `dt = 0.25/κ_V` ran in every replica,
+/// `0.5/κ_V` exploded in some).
+pub const EXPLICIT_VOLUME_DT_KAPPA: f64 = 0.25;
 
 /// Explicit Euler's largest stable step at the volume stiffness `kappa_v`, as
 /// measured (docs/integrators.md): the smaller of the fresh edges' bound and
@@ -63,7 +69,7 @@ pub fn choose(kappa_v: f64, dt: f64, semi: semi_implicit::Params) -> Choice {
             scheme: Scheme::SemiImplicit(semi),
             dt,
             reason: format!(
-                "mechanics.kappa_v = {kappa_v:e} ≥ {SEMI_IMPLICIT_FROM_KAPPA:e}: explicit Euler would need dt ≤ {:.2e}, the semi-implicit step is cheaper at equal accuracy",
+                "mechanics.kappa_v = {kappa_v:e} ≥ {SEMI_IMPLICIT_FROM_KAPPA:e}: explicit Euler would need dt ≤ {:.2e}, the semi-implicit step is cheaper at equal shapes (without active noise its rearrangement rates are lower than explicit Euler's: docs/integrators.md)",
                 explicit_stable_dt(kappa_v)
             ),
         };
@@ -107,8 +113,8 @@ mod tests {
     #[test]
     fn the_stable_bound_follows_the_volume_term_above_the_published_stiffness() {
         assert_eq!(explicit_stable_dt(100.0), 2e-3);
-        assert_eq!(explicit_stable_dt(1e3), 5e-4);
-        assert_eq!(explicit_stable_dt(1e6), 5e-7);
+        assert_eq!(explicit_stable_dt(1e3), 2.5e-4);
+        assert_eq!(explicit_stable_dt(1e6), 2.5e-7);
         assert_eq!(explicit_stable_dt(0.0), 2e-3);
     }
 }

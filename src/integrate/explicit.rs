@@ -29,11 +29,6 @@ impl Explicit {
         Self::default()
     }
 
-    /// The forces of the last step (by vertex slot).
-    pub fn forces(&self) -> &[Vec3] {
-        &self.forces
-    }
-
     /// The norm of the largest force of the last step.
     pub fn largest_force(&self) -> f64 {
         self.largest.sqrt()

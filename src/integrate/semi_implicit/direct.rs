@@ -225,7 +225,7 @@ impl Direct {
         self.mblk_ptr.len().saturating_sub(1)
     }
 
-    /// The per-step part: the clusters (`roots`, [`super::woodbury::cluster_roots`]),
+    /// The per-step part: the clusters (`roots`, [`super::clusters::cluster_roots`]),
     /// `D`'s blocks without the shift, and `G` by cluster. `mat` holds `G`
     /// ([`StepMatrix::fill_g`]). The layout's part of the pattern is rebuilt
     /// when the layout changed, the partition's part when either changed;

@@ -257,24 +257,9 @@ impl Stepper {
         &self.layout
     }
 
-    /// The step's matrix `M` of the last step.
-    pub fn matrix(&self) -> &StepMatrix {
-        &self.mat
-    }
-
     /// The step's matrix and solve (after a step).
     pub fn direct(&self) -> &Direct {
         &self.direct
-    }
-
-    /// The forces at the start of the last step (by vertex slot).
-    pub fn forces(&self) -> &[Vec3] {
-        &self.forces
-    }
-
-    /// The error estimate of the last accepted step.
-    pub fn last_error(&self) -> f64 {
-        self.last_error
     }
 
     /// Edges of the last accepted step that ended shorter than `ℓ_th` or

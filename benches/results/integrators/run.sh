@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The integrators' map: for each volume stiffness κ_V and noise σ, an ensemble
+# of 8 replicas per method from the relaxed 104-cell start start100.vt3d
+# (`spheroid init --cells 100`), growth on at the published k0, for 2 τ. Each
+# ensemble runs its reference and the reference at half its step (the
+# convergence check), explicit Euler at steps up to and past its stable bound,
+# and the semi-implicit step; its tables are copied into KAPPA_SIGMA/ here.
+#
+#   benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS]
+#   # e.g. run.sh /tmp/integrators "1e2 1e3 1e4" "0 0.2"; the same command resumes
+set -euo pipefail
+cd "$(dirname "$0")/../../.."
+work="${1:?usage: benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS]}"
+kappas="${2:-1e2 1e3 1e4}"
+sigmas="${3:-0 0.2}"
+bin="${SPHEROID:-target/release/spheroid}"
+here=benches/results/integrators
+for k in $kappas; do
+  # The reference is explicit Euler at a quarter of the step the rates
+  # converge at or below; the listed explicit steps end one past the stable
+  # bound 0.5/κ_V (at κ_V = 10², the published 1e-3, 2e-3 and 3e-3).
+  case $k in
+    1e2) ref=explicit:5e-4;    exp=explicit:1e-3,explicit:2e-3,explicit:3e-3 ;;
+    1e3) ref=explicit:1.25e-4; exp=explicit:2.5e-4,explicit:5e-4,explicit:1e-3 ;;
+    1e4) ref=explicit:1.25e-5; exp=explicit:2.5e-5,explicit:5e-5,explicit:1e-4 ;;
+    1e5) ref=explicit:1.25e-6; exp=explicit:2.5e-6,explicit:5e-6,explicit:1e-5 ;;
+    1e6) ref=explicit:1.25e-7; exp=explicit:2.5e-7,explicit:5e-7,explicit:1e-6 ;;
+    *) echo "no methods for kappa_v = $k" >&2; exit 2 ;;
+  esac
+  for s in $sigmas; do
+    name="kappa${k}_sigma${s}"
+    nice -n 10 "$bin" ensemble --out "$work/$name" --replicas 8 --jobs 1 --quiet \
+      --set "mesh.initial=\"$PWD/$here/start100.vt3d\"" --set run.t_max=2 \
+      --set "mechanics.kappa_v=$k" --set "activity.sigma=$s" \
+      --reference "$ref" --methods "$exp,implicit:auto" || true
+    mkdir -p "$here/$name"
+    cp "$work/$name"/{ensemble.md,ensemble.csv,runs.csv} "$here/$name/"
+  done
+done
