@@ -208,7 +208,9 @@ fn original_allows(m: &Mesh, e: EdgeId, c5: Region) -> bool {
     })
 }
 
-fn folded(args: &[String]) {
+/// `PREFIX STEPS SEED on|off OUT [overrides]`: the steps, OUT, the parameters
+/// (growth off: `k0 = 0`) and the simulation loaded from it.
+fn window_setup(args: &[String]) -> (usize, &String, SimParams, Simulation) {
     let prefix = &args[0];
     let steps: usize = args[1].parse().expect("STEPS");
     let seed: u64 = args[2].parse().expect("SEED");
@@ -217,14 +219,18 @@ fn folded(args: &[String]) {
         "off" => false,
         x => panic!("growth must be on or off, not {x}"),
     };
-    let out = &args[4];
     let mut ov = overrides(args);
     if !growth {
         ov.push("proliferation.k0=0".into());
     }
     let cfg = Config::load(None, &ov).expect("config");
     let p = SimParams::from_config(&cfg);
-    let mut sim = load_state(prefix, growth, seed, &p);
+    let sim = load_state(prefix, growth, seed, &p);
+    (steps, &args[4], p, sim)
+}
+
+fn folded(args: &[String]) {
+    let (steps, out, p, mut sim) = window_setup(args);
     let r = p.rearrangement;
     let mut f = std::fs::File::create(out).expect("create out");
     writeln!(
@@ -406,22 +412,7 @@ fn dump_cells(m: &Mesh, path: &str) {
 }
 
 fn window(args: &[String]) {
-    let prefix = &args[0];
-    let steps: usize = args[1].parse().expect("STEPS");
-    let seed: u64 = args[2].parse().expect("SEED");
-    let growth = match args[3].as_str() {
-        "on" => true,
-        "off" => false,
-        x => panic!("growth must be on or off, not {x}"),
-    };
-    let out = &args[4];
-    let mut ov = overrides(args);
-    if !growth {
-        ov.push("proliferation.k0=0".into());
-    }
-    let cfg = Config::load(None, &ov).expect("config");
-    let p = SimParams::from_config(&cfg);
-    let mut sim = load_state(prefix, growth, seed, &p);
+    let (steps, out, p, mut sim) = window_setup(args);
     // The list as read (each attempt's tries), to explain rejected tries.
     let listed = option(args, "--decisions").map(|file| {
         let list = spheroid::io::decisions::read(Path::new(file)).unwrap_or_else(|e| {

@@ -162,23 +162,7 @@ fn drive(gamma: f64, dt: f64) -> Option<(bool, bool, f64)> {
     semi.dt_max = dt;
     semi.error_tol = 1e9;
     let mut t = spheroid::testkit::fixture50();
-    // An interior edge in no triangle, far from the surface.
-    let centre = spheroid::geometry::tissue_centre(&t.mesh);
-    let e = t
-        .mesh
-        .edges()
-        .filter(|&e| {
-            t.mesh.edge_faces(e).len() == 3
-                && t.mesh
-                    .edge_faces(e)
-                    .iter()
-                    .all(|&f| t.mesh.face_edges(f).len() > 3)
-        })
-        .min_by(|&a, &b| {
-            let d = |e| (t.mesh.pos(t.mesh.edge(e).tail) - centre).norm();
-            d(a).total_cmp(&d(b))
-        })
-        .unwrap();
+    let e = central_edge_in_no_triangle(&t);
     let ends = (t.mesh.edge(e).tail, t.mesh.edge(e).head);
     set_edge(&mut t, e, 3.0 * p.rearrangement.l_th, gamma);
     spheroid::mesh::validate(&t.mesh).unwrap();
@@ -576,22 +560,7 @@ fn after_a_rearrangement_the_kept_analysis_factors_s_as_a_fresh_one_does() {
     assert_eq!(kept.analyses(), 1);
     let nnz_s = kept.nnz_s();
     // I → H on an interior edge in no triangle.
-    let centre = spheroid::geometry::tissue_centre(&t.mesh);
-    let e = t
-        .mesh
-        .edges()
-        .filter(|&e| {
-            t.mesh.edge_faces(e).len() == 3
-                && t.mesh
-                    .edge_faces(e)
-                    .iter()
-                    .all(|&f| t.mesh.face_edges(f).len() > 3)
-        })
-        .min_by(|&a, &b| {
-            let d = |e| (t.mesh.pos(t.mesh.edge(e).tail) - centre).norm();
-            d(a).total_cmp(&d(b))
-        })
-        .unwrap();
+    let e = central_edge_in_no_triangle(&t);
     let r = spheroid::rewrite::i_to_h(&mut t.mesh, e, 1e-3).unwrap();
     spheroid::biology::update_layers(&mut t, 1);
     t.adopt_edges(&r.new_edges, |_, _| 1.0);
@@ -636,4 +605,24 @@ fn after_a_rearrangement_the_kept_analysis_factors_s_as_a_fresh_one_does() {
         let want = chol.solve(&r);
         assert!((&a - &want).amax() <= 1e-9 * want.amax());
     }
+}
+
+/// The interior edge in no triangle (three faces, none a triangle) whose tail
+/// is nearest the tissue's centre: far from the surface.
+fn central_edge_in_no_triangle(t: &spheroid::tissue::Tissue) -> spheroid::mesh::EdgeId {
+    let centre = spheroid::geometry::tissue_centre(&t.mesh);
+    t.mesh
+        .edges()
+        .filter(|&e| {
+            t.mesh.edge_faces(e).len() == 3
+                && t.mesh
+                    .edge_faces(e)
+                    .iter()
+                    .all(|&f| t.mesh.face_edges(f).len() > 3)
+        })
+        .min_by(|&a, &b| {
+            let d = |e| (t.mesh.pos(t.mesh.edge(e).tail) - centre).norm();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap()
 }

@@ -417,13 +417,7 @@ fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
 
 fn analyze(dir: &Path, quiet: bool) -> Result<(), Failure> {
     let mut bar = Progress::new(0, "snapshots", quiet);
-    spheroid::run::analyze_folder(dir, &mut bar).map_err(|e| {
-        if e.is_input() {
-            Failure::input(e)
-        } else {
-            Failure::other(e)
-        }
-    })
+    spheroid::run::analyze_folder(dir, &mut bar).map_err(Failure::of)
 }
 
 fn movie(args: &super::MovieArgs) -> Result<(), Failure> {
@@ -439,13 +433,7 @@ fn movie(args: &super::MovieArgs) -> Result<(), Failure> {
     let report = make_movie(&args.dir, &opts, |k, n, file| {
         bar.update(k as u64, n as u64, file)
     })
-    .map_err(|e| {
-        if e.is_input() {
-            Failure::input(e)
-        } else {
-            Failure::other(e)
-        }
-    })?;
+    .map_err(Failure::of)?;
     bar.finish("done");
     for w in &report.warnings {
         eprintln!("warning: {w}");

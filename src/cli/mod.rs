@@ -41,7 +41,37 @@ impl Failure {
     pub fn other(e: impl Into<anyhow::Error>) -> Self {
         Failure::Other(e.into())
     }
+    /// A library error, as bad input when it says it is the input's fault.
+    pub fn of<E: InputFault>(e: E) -> Self {
+        if e.is_input() {
+            Failure::input(e)
+        } else {
+            Failure::other(e)
+        }
+    }
 }
+
+/// The library's errors that tell bad input from other failures.
+pub trait InputFault: std::error::Error + Send + Sync + 'static {
+    /// Whether the input (a file, a key, a folder) is at fault.
+    fn is_input(&self) -> bool;
+}
+
+macro_rules! input_fault {
+    ($($t:ty),*) => {$(
+        impl InputFault for $t {
+            fn is_input(&self) -> bool {
+                <$t>::is_input(self)
+            }
+        }
+    )*};
+}
+input_fault!(
+    spheroid::start::StartError,
+    spheroid::run::AnalyzeError,
+    spheroid::analysis::movie::MovieError,
+    spheroid::study::RunOneError
+);
 
 impl From<spheroid::io::config::ConfigError> for Failure {
     fn from(e: spheroid::io::config::ConfigError) -> Self {

@@ -49,13 +49,7 @@ pub fn initial_mesh_with_report(
     how: &RelaxHow<'_>,
 ) -> Result<(Mesh, Option<RelaxReport>), Failure> {
     how.install(|parallel, bar| spheroid::start::initial_mesh(cfg, parallel, bar))
-        .map_err(|e| {
-            if e.is_input() {
-                Failure::input(e)
-            } else {
-                Failure::other(e)
-            }
-        })
+        .map_err(Failure::of)
 }
 
 /// Relax a mesh to rest under the mechanics of `cfg` on the pool of `how`.

@@ -327,13 +327,7 @@ pub(super) fn run_one(folder: &Path) -> Result<(), Failure> {
     let worked = spheroid::study::run_one(folder, &mut std::io::stderr(), |_| {
         std::ops::ControlFlow::Continue(())
     })
-    .map_err(|e| {
-        if e.is_input() {
-            Failure::input(e)
-        } else {
-            Failure::other(e)
-        }
-    })?;
+    .map_err(Failure::of)?;
     match worked {
         Worked::Held(e) => {
             eprintln!("skipped: {e}");
