@@ -91,16 +91,16 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8], file: &Path) -> Result<T, Check
     ciborium::from_reader(payload).map_err(|e| invalid(file, e.to_string()))
 }
 
-/// Read a checkpoint file.
-pub fn load<T: DeserializeOwned>(file: &Path) -> Result<T, CheckpointError> {
+/// A checkpoint file's bytes, for [`decode`] (a folder in its place is
+/// refused as such).
+pub fn read(file: &Path) -> Result<Vec<u8>, CheckpointError> {
     if file.is_dir() {
         return Err(invalid(file, "is a folder, not a file"));
     }
-    let bytes = std::fs::read(file).map_err(|source| CheckpointError::Io {
+    std::fs::read(file).map_err(|source| CheckpointError::Io {
         file: file.to_path_buf(),
         source,
-    })?;
-    decode(&bytes, file)
+    })
 }
 
 /// Write a checkpoint file durably and atomically (see the module docs).

@@ -288,11 +288,7 @@ impl RunState {
     /// Read and check the checkpoint of the run in `dir`.
     pub fn load(dir: &std::path::Path) -> Result<RunState, CheckpointError> {
         let file = dir.join(CHECKPOINT);
-        let bytes = std::fs::read(&file).map_err(|source| CheckpointError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_checkpoint_bytes(&bytes, &file)
+        Self::from_checkpoint_bytes(&checkpoint::read(&file)?, &file)
     }
 
     /// Decode and check a checkpoint's bytes ([`RunState::checkpoint_bytes`],
