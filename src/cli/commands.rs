@@ -202,10 +202,9 @@ fn run(
     };
     let start = initial_mesh_with_report(&cfg, &how).and_then(|(mesh, relaxation)| {
         cfg.check_memory(Some(mesh.n_cells()), None, &origin)?;
-        let scheme = cfg.scheme();
-        if scheme.is_implicit() {
+        if cfg.scheme().is_implicit() {
             let (peak, _) = cfg.peak_cells(Some(mesh.n_cells()));
-            super::bench::check_implicit_memory(&cfg, &mesh, &scheme, peak, &origin)?;
+            super::bench::check_implicit_memory(peak.max(mesh.n_cells()), &origin)?;
         }
         Ok((mesh, relaxation))
     });
@@ -219,6 +218,9 @@ fn run(
         }
     };
     let _lock = lock;
+    if let Some(choice) = cfg.integrator_choice() {
+        eprintln!("{choice}");
+    }
     let folder = RunFolder::new(out);
     folder
         .write("config.toml", cfg.to_toml_string().as_bytes())
@@ -415,13 +417,7 @@ fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
 
 fn analyze(dir: &Path, quiet: bool) -> Result<(), Failure> {
     let mut bar = Progress::new(0, "snapshots", quiet);
-    spheroid::run::analyze_folder(dir, &mut bar).map_err(|e| {
-        if e.is_input() {
-            Failure::input(e)
-        } else {
-            Failure::other(e)
-        }
-    })
+    spheroid::run::analyze_folder(dir, &mut bar).map_err(Failure::of)
 }
 
 fn movie(args: &super::MovieArgs) -> Result<(), Failure> {
@@ -437,13 +433,7 @@ fn movie(args: &super::MovieArgs) -> Result<(), Failure> {
     let report = make_movie(&args.dir, &opts, |k, n, file| {
         bar.update(k as u64, n as u64, file)
     })
-    .map_err(|e| {
-        if e.is_input() {
-            Failure::input(e)
-        } else {
-            Failure::other(e)
-        }
-    })?;
+    .map_err(Failure::of)?;
     bar.finish("done");
     for w in &report.warnings {
         eprintln!("warning: {w}");

@@ -288,11 +288,7 @@ impl RunState {
     /// Read and check the checkpoint of the run in `dir`.
     pub fn load(dir: &std::path::Path) -> Result<RunState, CheckpointError> {
         let file = dir.join(CHECKPOINT);
-        let bytes = std::fs::read(&file).map_err(|source| CheckpointError::Io {
-            file: file.clone(),
-            source,
-        })?;
-        Self::from_checkpoint_bytes(&bytes, &file)
+        Self::from_checkpoint_bytes(&checkpoint::read(&file)?, &file)
     }
 
     /// Decode and check a checkpoint's bytes ([`RunState::checkpoint_bytes`],
@@ -683,6 +679,9 @@ impl RunState {
             "h_to_i": c.h_to_i,
             "rejected_transitions": c.rejected_transitions,
             "step_retries": c.step_retries,
+            "integrator": self
+                .sim
+                .integrator_summary(self.config.integrator_choice().map(|c| c.to_string())),
             "seed": self.config.seed,
             "wall_seconds": self.wall_seconds,
             "cpu_seconds": self.cpu_seconds,

@@ -138,6 +138,9 @@ pub fn run_one(
             RunState::new(cfg, sim)
         }
     };
+    if let Some(choice) = state.config.integrator_choice() {
+        let _ = writeln!(log, "{choice}");
+    }
     state.sim.set_parallel(false);
     Ok(if state.execute_until(&run_folder, stop)? {
         Worked::Finished { before: false }

@@ -20,7 +20,7 @@ pub fn memory_for_cells(cells: usize) -> u64 {
 }
 
 /// Estimated peak memory (bytes) of a run with the semi-implicit direct step
-/// (`integrator.solver = "woodbury"`) whose largest tissue has `cells` cells:
+/// (`integrator.kind = "implicit"`) whose largest tissue has `cells` cells:
 /// the explicit run's and
 /// [`crate::integrate::semi_implicit::direct::BYTES_PER_CELL`] per cell.
 pub fn memory_for_direct_step(cells: usize) -> u64 {

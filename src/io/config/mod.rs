@@ -186,10 +186,6 @@ mod tests {
         // every default that needs it.
         let l_th = c.rearrangement.l_th;
         assert_eq!(crate::rewrite::transitions::DEFAULT_L_TH, l_th);
-        let limits = crate::integrate::EventLimits::default();
-        assert_eq!(limits.l_th, l_th);
-        assert_eq!(limits.seen_below, l_th);
-        assert_eq!(limits.v_div, c.proliferation.division_volume);
         assert_eq!(
             crate::integrate::semi_implicit::Params::default().l_th,
             l_th

@@ -1,7 +1,7 @@
 //! What a configuration means to the library: the parameter structs of the
 //! energy, the biology and the rewrites, and the time-stepping scheme.
 
-use super::{Config, ImplicitSolver, IntegratorConfig, IntegratorKind};
+use super::{Config, IntegratorConfig, IntegratorKind};
 use crate::biology::proliferation::ProliferationParams;
 use crate::energy::EnergyParams;
 
@@ -27,19 +27,48 @@ impl Config {
         }
     }
 
-    /// The time-stepping scheme (`integrator.kind`, `integrator.solver` and
-    /// the solver's keys).
+    /// The time-stepping scheme (`integrator.kind` and the semi-implicit
+    /// step's keys; for `"auto"` the one it picks).
     pub fn scheme(&self) -> crate::integrate::Scheme {
         match self.integrator.kind {
             IntegratorKind::Explicit => crate::integrate::Scheme::Explicit,
             IntegratorKind::Implicit => self.implicit_scheme(),
+            IntegratorKind::Auto => self.auto_choice().scheme,
         }
     }
 
-    /// The semi-implicit scheme `integrator.solver` selects, whatever
+    /// The time step of the run: `integrator.dt`, or the one `"auto"` picks.
+    pub fn dt(&self) -> f64 {
+        match self.integrator.kind {
+            IntegratorKind::Auto => self.auto_choice().dt,
+            _ => self.integrator.dt,
+        }
+    }
+
+    /// The semi-implicit scheme the integrator keys select, whatever
     /// `integrator.kind` says.
     pub fn implicit_scheme(&self) -> crate::integrate::Scheme {
-        self.integrator.implicit_scheme(self.rearrangement.l_th)
+        crate::integrate::Scheme::SemiImplicit(
+            self.integrator
+                .semi_implicit_params(self.rearrangement.l_th),
+        )
+    }
+
+    /// What `integrator.kind = "auto"` picked, and why (`None` for the other
+    /// kinds): the line a run writes to its log and `summary.json`.
+    pub fn integrator_choice(&self) -> Option<crate::integrate::auto::Choice> {
+        (self.integrator.kind == IntegratorKind::Auto).then(|| self.auto_choice())
+    }
+
+    /// What `integrator.kind = "auto"` picks for this configuration, and why
+    /// (whatever `kind` says).
+    pub fn auto_choice(&self) -> crate::integrate::auto::Choice {
+        crate::integrate::auto::choose(
+            self.mechanics.kappa_v,
+            self.integrator.dt,
+            self.integrator
+                .semi_implicit_params(self.rearrangement.l_th),
+        )
     }
 
     /// The rearrangement thresholds (`[rearrangement]`).
@@ -66,39 +95,18 @@ impl Config {
 }
 
 impl IntegratorConfig {
-    /// The semi-implicit scheme `solver` selects (whatever `kind` says): the
-    /// error-controlled step for `"woodbury"` and `"woodbury_cg"` (its
-    /// rearrangement threshold `l_th` from the rearrangement keys), the
-    /// event-limited one with its linear solver for the others.
-    pub fn implicit_scheme(&self, l_th: f64) -> crate::integrate::Scheme {
-        use crate::integrate::{LinearSolver as L, Scheme};
-        Scheme::EventLimited(match self.solver {
-            ImplicitSolver::Direct => L::Direct,
-            ImplicitSolver::FrozenPcg => L::FrozenPcg {
-                refactor_every: self.refactor_every,
-                tol: self.cg_tol,
-                max_iter: 30,
-            },
-            ImplicitSolver::BlockJacobi => L::BlockJacobiPcg {
-                tol: self.cg_tol,
-                max_iter: 5000,
-            },
-            ImplicitSolver::Lagged => L::Lagged {
-                refactor_every: self.refactor_every,
-            },
-            ImplicitSolver::Woodbury | ImplicitSolver::WoodburyCg => {
-                return Scheme::Controlled(crate::integrate::semi_implicit::Params {
-                    error_tol: self.error_tol,
-                    dt_min: self.dt_min,
-                    dt_max: self.dt_max,
-                    cg_tol: self.pcg_tol,
-                    l_th,
-                    direct: self.solver == ImplicitSolver::Woodbury,
-                    norm: self.error_norm,
-                    allow_needle_flips: self.allow_needle_flips,
-                    ..Default::default()
-                })
-            }
-        })
+    /// The semi-implicit step's parameters (whatever `kind` says), with the
+    /// rearrangement threshold `l_th`.
+    pub fn semi_implicit_params(&self, l_th: f64) -> crate::integrate::semi_implicit::Params {
+        crate::integrate::semi_implicit::Params {
+            error_tol: self.error_tol,
+            dt_min: self.dt_min,
+            dt_max: self.dt_max,
+            l_th,
+            s_solver: self.s_solver,
+            norm: self.error_norm,
+            allow_needle_flips: self.allow_needle_flips,
+            ..Default::default()
+        }
     }
 }

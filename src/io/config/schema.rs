@@ -162,37 +162,39 @@ fn uniform_plane() -> PlaneRule {
 }
 
 /// `[integrator]`: time stepping.
+///
+/// Unknown fields are not refused here (the TOML schema refuses unknown
+/// keys itself): a checkpoint of an older version may hold keys that were
+/// removed since, and still loads.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct IntegratorConfig {
-    /// Explicit or semi-implicit.
+    /// Explicit, semi-implicit, or the map's choice.
     pub kind: IntegratorKind,
     /// Time step.
     pub dt: f64,
-    /// Linear solver of the semi-implicit step.
-    pub solver: ImplicitSolver,
-    /// Steps one factorization serves (lagged, frozen PCG).
-    pub refactor_every: u32,
-    /// Relative CG residual (frozen PCG, block Jacobi).
-    pub cg_tol: f64,
-    /// `"woodbury"`: tolerance of the local error estimate (in the norm `error_norm`).
+    /// Semi-implicit: how `S` is solved.
+    #[serde(default = "default_s_solver")]
+    pub s_solver: crate::integrate::semi_implicit::SSolver,
+    /// Semi-implicit: tolerance of the local error estimate (in the norm `error_norm`).
     #[serde(default = "default_error_tol")]
     pub error_tol: f64,
-    /// `"woodbury"`: smallest and largest step.
+    /// Semi-implicit: smallest step.
     #[serde(default = "default_dt_min")]
     pub dt_min: f64,
+    /// Semi-implicit: largest step.
     #[serde(default = "default_dt_max")]
     pub dt_max: f64,
-    /// `"woodbury"`: PCG stops at `‖r‖ ≤ pcg_tol ‖F‖`.
-    #[serde(default = "default_pcg_tol")]
-    pub pcg_tol: f64,
-    /// `"woodbury"`: the norm of the error estimate over the vertices.
+    /// Semi-implicit: the norm of the error estimate over the vertices.
     #[serde(default = "default_error_norm")]
     pub error_norm: crate::integrate::semi_implicit::ErrorNorm,
-    /// `"woodbury"`: needles flip as in the explicit loop instead of
+    /// Semi-implicit: needles flip as in the explicit loop instead of
     /// rejecting the step (absent in older checkpoints: `false`).
     #[serde(default)]
     pub allow_needle_flips: bool,
+}
+
+fn default_s_solver() -> crate::integrate::semi_implicit::SSolver {
+    crate::integrate::semi_implicit::SSolver::Cg
 }
 
 fn default_error_norm() -> crate::integrate::semi_implicit::ErrorNorm {
@@ -208,31 +210,6 @@ fn default_dt_min() -> f64 {
 fn default_dt_max() -> f64 {
     crate::integrate::semi_implicit::DEFAULT_DT_MAX
 }
-fn default_pcg_tol() -> f64 {
-    crate::integrate::semi_implicit::DEFAULT_CG_TOL
-}
-
-/// The linear solver of the semi-implicit step (see
-/// [`crate::integrate::LinearSolver`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ImplicitSolver {
-    /// Numeric `LLᵀ` and a direct solve every step.
-    Direct,
-    /// CG preconditioned by a factor kept over `refactor_every` steps.
-    FrozenPcg,
-    /// CG preconditioned by the 3×3 diagonal blocks.
-    BlockJacobi,
-    /// Matrix and factor kept over `refactor_every` steps (W-method).
-    Lagged,
-    /// The error-controlled step with the matrix `M = D + 2κGGᵀ` solved
-    /// directly through Woodbury on the cell graph (see
-    /// [`crate::integrate::semi_implicit`]).
-    Woodbury,
-    /// The error-controlled step with the Gauss–Newton `B + 2κGGᵀ` solved by
-    /// CG preconditioned with `M`.
-    WoodburyCg,
-}
 
 /// The time integrator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -240,8 +217,10 @@ pub enum ImplicitSolver {
 pub enum IntegratorKind {
     /// Explicit Euler, `r ← r + dt F`.
     Explicit,
-    /// Linearly implicit backward Euler, `(I/dt + H̃) Δr = F`.
+    /// Linearly implicit backward Euler, `(I/dt + M) Δr = F`.
     Implicit,
+    /// The one [`crate::integrate::auto`] picks.
+    Auto,
 }
 
 /// `run.t_max` values from this one up mean "no time limit" (no run gets

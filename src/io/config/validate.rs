@@ -96,18 +96,6 @@ impl Config {
         int_ge("division.max_tries", self.division.max_tries as u64, 1)?;
 
         float("integrator.dt", self.integrator.dt, Gt(0.0))?;
-        int_ge(
-            "integrator.refactor_every",
-            u64::from(self.integrator.refactor_every),
-            1,
-        )?;
-        float("integrator.cg_tol", self.integrator.cg_tol, Gt(0.0))?;
-        if self.integrator.cg_tol >= 1.0 {
-            return Err(invalid(
-                "integrator.cg_tol",
-                format!("must be < 1, got {}", self.integrator.cg_tol),
-            ));
-        }
         float("integrator.error_tol", self.integrator.error_tol, Gt(0.0))?;
         float("integrator.dt_min", self.integrator.dt_min, Gt(0.0))?;
         float("integrator.dt_max", self.integrator.dt_max, Gt(0.0))?;
@@ -118,13 +106,6 @@ impl Config {
                     "must be ≥ integrator.dt_min (= {}), got {}",
                     self.integrator.dt_min, self.integrator.dt_max
                 ),
-            ));
-        }
-        float("integrator.pcg_tol", self.integrator.pcg_tol, Gt(0.0))?;
-        if self.integrator.pcg_tol >= 1.0 {
-            return Err(invalid(
-                "integrator.pcg_tol",
-                format!("must be < 1, got {}", self.integrator.pcg_tol),
             ));
         }
 
