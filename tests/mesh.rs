@@ -276,3 +276,36 @@ fn the_cell_checks_name_the_first_bad_edge() {
         other => panic!("expected a violation, got {other:?}"),
     }
 }
+
+/// `geometry::cell_volumes` (all cells in one pass) gives each cell the bits
+/// of `geometry::cell_volume`, on a tissue whose divisions and
+/// rearrangements left free face slots among the live ones.
+#[test]
+fn all_cell_volumes_at_once_are_each_cells_volume_to_the_bit() {
+    let mut cfg = spheroid::io::config::Config::default();
+    cfg.activity.sigma = 0.2;
+    // Cells that start growing at once and double within 0.3 τ.
+    cfg.proliferation.k0 = 5.0;
+    cfg.proliferation.growth_rate = 4.0;
+    let (mut sim, p) = spheroid::sim::Simulation::begin(&cfg, aggregate());
+    for _ in 0..600 {
+        sim.step(&p).unwrap();
+    }
+    let c = &sim.counters;
+    assert!(c.divisions > 0 && c.i_to_h + c.h_to_i > 0, "{c:?}");
+    let m = &sim.tissue.mesh;
+    assert!(m.face_capacity() > m.n_faces(), "no free face slot");
+    let all = spheroid::geometry::cell_volumes(m);
+    assert_eq!(all.len(), m.cell_capacity());
+    for c in m.cells() {
+        let one = spheroid::geometry::cell_volume(m, c);
+        assert!(one > 0.0);
+        assert_eq!(all[c.idx()].to_bits(), one.to_bits(), "{c}");
+    }
+    let live: std::collections::HashSet<_> = m.cells().map(|c| c.idx()).collect();
+    for (i, v) in all.iter().enumerate() {
+        if !live.contains(&i) {
+            assert_eq!(*v, 0.0, "free cell slot {i}");
+        }
+    }
+}

@@ -21,10 +21,12 @@
    (the reads run on its thread; wall time beside it).
 
 Writes the raw figures as JSON (``--json``, default WORK_DIR/speed.json) and
-prints a Markdown table.
+as CSV (``--csv``, default WORK_DIR/speed.csv: one figure a row, ``section,
+subject, quantity, value, unit``) and prints the Markdown tables.
 """
 
 import argparse
+import csv
 import json
 import os
 import platform
@@ -112,6 +114,34 @@ SIM_READS = [
 MESH_READS = ["vertices", "faces", "edges", "cell_volumes"]
 
 
+def write_csv(path, result):
+    """One figure a row: section, subject, quantity, value, unit."""
+    rows = []
+    for k, r in enumerate(result["step_rounds"]):
+        subject = f"round {k}"
+        rows.append(("step", subject, "command line CPU", r["cli_cpu_s"], "s"))
+        rows.append(("step", subject, "command line run loop CPU", r["cli_run_loop_cpu_s"], "s"))
+        rows.append(("step", subject, "Python CPU", r["python_cpu_s"], "s"))
+        rows.append(("step", subject, "Python / command line", r["ratio"], ""))
+        rows.append(("step", subject, "Python / command line run loop", r["ratio_run_loop"], ""))
+    rows.append(("step", "median", "Python / command line", result["ratio_median"], ""))
+    rows.append(("step", "median", "Python / command line run loop", result["ratio_run_loop_median"], ""))
+    b = result["big_tissue"]
+    for q in ("cells", "vertices", "faces", "edges"):
+        rows.append(("big tissue", b["file"], q, b[q], ""))
+    rows.append(("big tissue", b["file"], "Simulation.from_mesh wall", b["from_mesh_s"], "s"))
+    rows.append(("big tissue", b["file"], "Mesh.read wall", b["mesh_read_s"], "s"))
+    for cls, reads_ in (("Simulation", result["simulation_reads"]), ("Mesh", result["mesh_reads"])):
+        for name, r in reads_.items():
+            for q in ("first_cpu_ms", "best_cpu_ms", "first_wall_ms", "best_wall_ms"):
+                rows.append(("read", f"{cls}.{name}", q[: -len("_ms")].replace("_", " "), r[q], "ms"))
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["section", "subject", "quantity", "value", "unit"])
+        for row in rows:
+            w.writerow([f"{x:.6g}" if isinstance(x, float) else x for x in row])
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("work", type=Path)
@@ -119,6 +149,7 @@ def main():
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--big", type=Path)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--csv", type=Path)
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)
     start = a.work / "start2000.vt3d"
@@ -184,7 +215,9 @@ def main():
     }
     out = a.json or a.work / "speed.json"
     out.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"\nwrote {out}\n")
+    csv_out = a.csv or a.work / "speed.csv"
+    write_csv(csv_out, result)
+    print(f"\nwrote {out} and {csv_out}\n")
     print(f"| {STEPS} steps at {result['start']['cells']} cells, CPU s | command line | (its run loop) | Python | Python / command line | (/ run loop) |")
     print("| --- | --- | --- | --- | --- | --- |")
     for k, r in enumerate(rounds):

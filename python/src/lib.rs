@@ -26,7 +26,6 @@ use spheroid::io::output::RunFolder;
 use spheroid::mesh::{Mesh, Vec3};
 use spheroid::run::{RunError, RunState};
 use spheroid::sim::{SimParams, Simulation};
-use spheroid::tissue::Tissue;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -613,42 +612,17 @@ fn cell_values<'py>(py: Python<'py>, v: &spheroid::io::vtu::CellValues) -> Bound
 /// the cells' data it holds.
 #[pyclass(module = "spheroid._spheroid", name = "Mesh", subclass)]
 struct PyMesh {
-    /// The mesh, as a tissue of the default configuration (for the force
-    /// kernel's volumes).
-    tissue: Tissue,
+    mesh: Mesh,
     cell_data: spheroid::io::vtu::CellData,
-    /// The force kernel, made at the first read of the volumes.
-    mech: Option<spheroid::energy::Mechanics>,
 }
 
 impl PyMesh {
     fn new(mesh: Mesh, cell_data: spheroid::io::vtu::CellData) -> Self {
-        PyMesh {
-            tissue: Tissue::new(mesh, Config::default().activity.gamma0),
-            cell_data,
-            mech: None,
-        }
+        PyMesh { mesh, cell_data }
     }
 
     fn mesh(&self) -> &Mesh {
-        &self.tissue.mesh
-    }
-
-    /// The cells' volumes by slot, from the force kernel as a simulation's
-    /// (the face tensions, which the volumes do not depend on, are the
-    /// default configuration's).
-    fn volumes(&mut self) -> &[f64] {
-        let p = SimParams::from_config(&Config::default());
-        if self.mech.is_none() {
-            // The face classes the kernel reads.
-            spheroid::biology::update_layers(&mut self.tissue, p.proliferation.lambda);
-        }
-        let mech = self
-            .mech
-            .get_or_insert_with(spheroid::energy::Mechanics::new);
-        mech.prepare(&self.tissue, &p.energy);
-        mech.energy(&self.tissue, &p.energy);
-        mech.cell_volumes()
+        &self.mesh
     }
 }
 
@@ -713,8 +687,8 @@ impl PyMesh {
     }
     /// Cell volumes.
     #[getter]
-    fn cell_volumes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let v = guard(|| Ok(self.volumes().to_vec()))?;
+    fn cell_volumes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = guard(|| Ok(spheroid::geometry::cell_volumes(self.mesh())))?;
         Ok(cells_array(py, self.mesh(), &v))
     }
     /// The cells' data of a `.vtu` snapshot (`layer`, `necrotic`, `volume`,
@@ -1375,10 +1349,8 @@ impl PySimulation {
     }
     /// Cell volumes.
     #[getter]
-    fn cell_volumes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let p = self.params();
-        let sim = &mut self.state.sim;
-        let v = guard(|| Ok(sim.cell_volumes(&p).to_vec()))?;
+    fn cell_volumes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = guard(|| Ok(spheroid::geometry::cell_volumes(self.mesh())))?;
         Ok(cells_array(py, self.mesh(), &v))
     }
     /// Preferred volumes `V0`.

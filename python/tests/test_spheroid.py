@@ -199,10 +199,10 @@ def test_saved_meshes_read_back_in_the_same_order(sim, tmp_path):
     mesh = spheroid.Mesh.read(tmp_path / "t.vtu")
     data = mesh.cell_data
     np.testing.assert_array_equal(data["layer"], sim.layers)
-    # The snapshot's volumes (the geometry module's, cell by cell) and the
-    # force kernel's, a simulation's and a mesh's (its faces in the file's
-    # order, summed in another): equal up to rounding.
-    np.testing.assert_allclose(data["volume"], sim.cell_volumes, rtol=1e-12)
+    # The snapshot's volumes are the simulation's to the bit (the same
+    # computation); the mesh read back (its faces in the file's order, summed
+    # in another) gives them up to rounding.
+    np.testing.assert_array_equal(data["volume"], sim.cell_volumes)
     np.testing.assert_allclose(mesh.cell_volumes, sim.cell_volumes, rtol=1e-12)
     with pytest.raises(ValueError, match="must end in .vt3d or .vtu"):
         sim.save(tmp_path / "t.obj")

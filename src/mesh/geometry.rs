@@ -65,6 +65,51 @@ pub fn cell_volume(m: &Mesh, c: CellId) -> f64 {
     vol / 3.0
 }
 
+/// The face's centre and vector area, as [`face_centre`] and
+/// [`face_area_vector`] compute them (the same operations in the same order).
+fn face_centre_vector_area(m: &Mesh, f: FaceId) -> (Vec3, Vec3) {
+    let vs = m.face_vertices(f);
+    let n = vs.len();
+    let mut c = Vec3::zeros();
+    for &v in vs {
+        c += m.pos(v);
+    }
+    let c = c / n as f64;
+    let mut vec = Vec3::zeros();
+    for k in 0..n {
+        let a = m.pos(vs[k]) - c;
+        let b = m.pos(vs[(k + 1) % n]) - c;
+        vec += 0.5 * a.cross(&b);
+    }
+    (c, vec)
+}
+
+/// The signed volumes of all cells, by cell slot (0 for a free slot): each
+/// the same bits as [`cell_volume`], from one pass over the faces (each
+/// face's centre and vector area computed once, not once per side) and one
+/// over the cells.
+pub fn cell_volumes(m: &Mesh) -> Vec<f64> {
+    let mut face = vec![(Vec3::zeros(), Vec3::zeros()); m.face_capacity()];
+    for f in m.faces() {
+        face[f.idx()] = face_centre_vector_area(m, f);
+    }
+    let mut vol = vec![0.0; m.cell_capacity()];
+    for c in m.cells() {
+        let faces = m.cell_faces(c);
+        let Some(&(f0, _)) = faces.first() else {
+            continue;
+        };
+        let o = face[f0.idx()].0;
+        let mut v = 0.0;
+        for &(f, s) in faces {
+            let (cf, a) = &face[f.idx()];
+            v += s.f() * (cf - o).dot(a);
+        }
+        vol[c.idx()] = v / 3.0;
+    }
+    vol
+}
+
 /// Mean of a cell's distinct vertices.
 pub fn cell_centre(m: &Mesh, c: CellId) -> Vec3 {
     let vs = m.cell_vertices(c);

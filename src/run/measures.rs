@@ -58,10 +58,8 @@ pub fn cell_data(t: &crate::tissue::Tissue, lambda: u32) -> Vec<(&'static str, v
         .iter()
         .map(|c| !crate::biology::proliferation::is_living(t.layer[c.idx()], lambda) as u8)
         .collect();
-    let volume: Vec<f64> = cells
-        .iter()
-        .map(|&c| crate::geometry::cell_volume(m, c))
-        .collect();
+    let by_slot = crate::geometry::cell_volumes(m);
+    let volume: Vec<f64> = cells.iter().map(|c| by_slot[c.idx()]).collect();
     let target: Vec<f64> = cells.iter().map(|c| t.target_volume[c.idx()]).collect();
     let growing: Vec<u8> = cells.iter().map(|c| t.growing[c.idx()] as u8).collect();
     vec![
