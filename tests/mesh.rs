@@ -278,8 +278,9 @@ fn the_cell_checks_name_the_first_bad_edge() {
 }
 
 /// `geometry::cell_volumes` (all cells in one pass) gives each cell the bits
-/// of `geometry::cell_volume`, on a tissue whose divisions and
-/// rearrangements left free face slots among the live ones.
+/// of `geometry::cell_volume` at every step of a growing tissue, free face
+/// slots among the live ones (left by rearrangements until the next
+/// renumbering) included.
 #[test]
 fn all_cell_volumes_at_once_are_each_cells_volume_to_the_bit() {
     let mut cfg = spheroid::io::config::Config::default();
@@ -288,24 +289,25 @@ fn all_cell_volumes_at_once_are_each_cells_volume_to_the_bit() {
     cfg.proliferation.k0 = 5.0;
     cfg.proliferation.growth_rate = 4.0;
     let (mut sim, p) = spheroid::sim::Simulation::begin(&cfg, aggregate());
+    let mut with_holes = 0;
     for _ in 0..600 {
         sim.step(&p).unwrap();
+        let m = &sim.tissue.mesh;
+        with_holes += usize::from(m.face_capacity() > m.n_faces());
+        let all = spheroid::geometry::cell_volumes(m);
+        assert_eq!(all.len(), m.cell_capacity());
+        let mut live = vec![false; m.cell_capacity()];
+        for c in m.cells() {
+            let one = spheroid::geometry::cell_volume(m, c);
+            assert!(one > 0.0);
+            assert_eq!(all[c.idx()].to_bits(), one.to_bits(), "{c}");
+            live[c.idx()] = true;
+        }
+        for (i, v) in all.iter().enumerate() {
+            assert!(live[i] || *v == 0.0, "free cell slot {i}: {v}");
+        }
     }
     let c = &sim.counters;
     assert!(c.divisions > 0 && c.i_to_h + c.h_to_i > 0, "{c:?}");
-    let m = &sim.tissue.mesh;
-    assert!(m.face_capacity() > m.n_faces(), "no free face slot");
-    let all = spheroid::geometry::cell_volumes(m);
-    assert_eq!(all.len(), m.cell_capacity());
-    for c in m.cells() {
-        let one = spheroid::geometry::cell_volume(m, c);
-        assert!(one > 0.0);
-        assert_eq!(all[c.idx()].to_bits(), one.to_bits(), "{c}");
-    }
-    let live: std::collections::HashSet<_> = m.cells().map(|c| c.idx()).collect();
-    for (i, v) in all.iter().enumerate() {
-        if !live.contains(&i) {
-            assert_eq!(*v, 0.0, "free cell slot {i}");
-        }
-    }
+    assert!(with_holes > 0, "never a free face slot");
 }
