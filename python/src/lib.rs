@@ -413,18 +413,18 @@ fn vertices_array<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray2<f64>> {
     points_array(py, m.n_vertices(), m.vertices().map(|v| m.pos(v)))
 }
 
+/// The arrays of `faces()`: offsets, vertices, regions.
+type FaceArrays<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<i64>>,
+);
+
 /// `(offsets, vertices, regions)`: face `k` is `vertices[offsets[k]:offsets[k+1]]`
 /// in loop order; `regions[k]` its two sides `[the cell its normal points
 /// out of, the other one]`, `-1` for the exterior. The sides come from the
 /// cells' face lists (one walk over the cells, not one look-up per face).
-fn faces_arrays<'py>(
-    py: Python<'py>,
-    m: &Mesh,
-) -> (
-    Bound<'py, PyArray1<i64>>,
-    Bound<'py, PyArray1<i64>>,
-    Bound<'py, PyArray2<i64>>,
-) {
+fn faces_arrays<'py>(py: Python<'py>, m: &Mesh) -> FaceArrays<'py> {
     let ix = Index::new(m);
     let n = m.n_faces();
     let mut face = vec![NONE; m.face_capacity()];
@@ -670,14 +670,7 @@ impl PyMesh {
         vertices_array(py, self.mesh())
     }
     /// `(face_offsets, face_vertices, face_regions)` in one pass.
-    fn faces<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray2<i64>>,
-    )> {
+    fn faces<'py>(&self, py: Python<'py>) -> PyResult<FaceArrays<'py>> {
         Ok(faces_arrays(py, self.mesh()))
     }
     /// Edge ends `(n_edges, 2)`, tail then head.
@@ -1305,14 +1298,7 @@ impl PySimulation {
         })
     }
     /// `(face_offsets, face_vertices, face_regions)` in one pass.
-    fn faces<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray2<i64>>,
-    )> {
+    fn faces<'py>(&self, py: Python<'py>) -> PyResult<FaceArrays<'py>> {
         Ok(faces_arrays(py, self.mesh()))
     }
     /// Edge ends `(n_edges, 2)`, tail then head.
