@@ -13,7 +13,10 @@ itself does not).
 import sys
 from pathlib import Path
 
-import matplotlib
+try:
+    import matplotlib
+except ImportError:
+    sys.exit("grow.py plots with matplotlib, which the package does not need: pip install matplotlib")
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
