@@ -26,7 +26,6 @@ use spheroid::io::output::RunFolder;
 use spheroid::mesh::{Mesh, Vec3};
 use spheroid::run::{RunError, RunState};
 use spheroid::sim::{SimParams, Simulation};
-use spheroid::tissue::Tissue;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -414,18 +413,18 @@ fn vertices_array<'py>(py: Python<'py>, m: &Mesh) -> Bound<'py, PyArray2<f64>> {
     points_array(py, m.n_vertices(), m.vertices().map(|v| m.pos(v)))
 }
 
+/// The arrays of `faces()`: offsets, vertices, regions.
+type FaceArrays<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<i64>>,
+);
+
 /// `(offsets, vertices, regions)`: face `k` is `vertices[offsets[k]:offsets[k+1]]`
 /// in loop order; `regions[k]` its two sides `[the cell its normal points
 /// out of, the other one]`, `-1` for the exterior. The sides come from the
 /// cells' face lists (one walk over the cells, not one look-up per face).
-fn faces_arrays<'py>(
-    py: Python<'py>,
-    m: &Mesh,
-) -> (
-    Bound<'py, PyArray1<i64>>,
-    Bound<'py, PyArray1<i64>>,
-    Bound<'py, PyArray2<i64>>,
-) {
+fn faces_arrays<'py>(py: Python<'py>, m: &Mesh) -> FaceArrays<'py> {
     let ix = Index::new(m);
     let n = m.n_faces();
     let mut face = vec![NONE; m.face_capacity()];
@@ -613,42 +612,17 @@ fn cell_values<'py>(py: Python<'py>, v: &spheroid::io::vtu::CellValues) -> Bound
 /// the cells' data it holds.
 #[pyclass(module = "spheroid._spheroid", name = "Mesh", subclass)]
 struct PyMesh {
-    /// The mesh, as a tissue of the default configuration (for the force
-    /// kernel's volumes).
-    tissue: Tissue,
+    mesh: Mesh,
     cell_data: spheroid::io::vtu::CellData,
-    /// The force kernel, made at the first read of the volumes.
-    mech: Option<spheroid::energy::Mechanics>,
 }
 
 impl PyMesh {
     fn new(mesh: Mesh, cell_data: spheroid::io::vtu::CellData) -> Self {
-        PyMesh {
-            tissue: Tissue::new(mesh, Config::default().activity.gamma0),
-            cell_data,
-            mech: None,
-        }
+        PyMesh { mesh, cell_data }
     }
 
     fn mesh(&self) -> &Mesh {
-        &self.tissue.mesh
-    }
-
-    /// The cells' volumes by slot, from the force kernel as a simulation's
-    /// (the face tensions, which the volumes do not depend on, are the
-    /// default configuration's).
-    fn volumes(&mut self) -> &[f64] {
-        let p = SimParams::from_config(&Config::default());
-        if self.mech.is_none() {
-            // The face classes the kernel reads.
-            spheroid::biology::update_layers(&mut self.tissue, p.proliferation.lambda);
-        }
-        let mech = self
-            .mech
-            .get_or_insert_with(spheroid::energy::Mechanics::new);
-        mech.prepare(&self.tissue, &p.energy);
-        mech.energy(&self.tissue, &p.energy);
-        mech.cell_volumes()
+        &self.mesh
     }
 }
 
@@ -696,14 +670,7 @@ impl PyMesh {
         vertices_array(py, self.mesh())
     }
     /// `(face_offsets, face_vertices, face_regions)` in one pass.
-    fn faces<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray2<i64>>,
-    )> {
+    fn faces<'py>(&self, py: Python<'py>) -> PyResult<FaceArrays<'py>> {
         Ok(faces_arrays(py, self.mesh()))
     }
     /// Edge ends `(n_edges, 2)`, tail then head.
@@ -713,8 +680,8 @@ impl PyMesh {
     }
     /// Cell volumes.
     #[getter]
-    fn cell_volumes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let v = guard(|| Ok(self.volumes().to_vec()))?;
+    fn cell_volumes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = guard(|| Ok(spheroid::geometry::cell_volumes(self.mesh())))?;
         Ok(cells_array(py, self.mesh(), &v))
     }
     /// The cells' data of a `.vtu` snapshot (`layer`, `necrotic`, `volume`,
@@ -1331,14 +1298,7 @@ impl PySimulation {
         })
     }
     /// `(face_offsets, face_vertices, face_regions)` in one pass.
-    fn faces<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray2<i64>>,
-    )> {
+    fn faces<'py>(&self, py: Python<'py>) -> PyResult<FaceArrays<'py>> {
         Ok(faces_arrays(py, self.mesh()))
     }
     /// Edge ends `(n_edges, 2)`, tail then head.
@@ -1375,10 +1335,8 @@ impl PySimulation {
     }
     /// Cell volumes.
     #[getter]
-    fn cell_volumes<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let p = self.params();
-        let sim = &mut self.state.sim;
-        let v = guard(|| Ok(sim.cell_volumes(&p).to_vec()))?;
+    fn cell_volumes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let v = guard(|| Ok(spheroid::geometry::cell_volumes(self.mesh())))?;
         Ok(cells_array(py, self.mesh(), &v))
     }
     /// Preferred volumes `V0`.
