@@ -613,15 +613,6 @@ impl Simulation {
         self.mech.energy(&self.tissue, &p.energy)
     }
 
-    /// The cells' volumes now, by cell slot: the force kernel's, its flat
-    /// topology prepared for the mesh as it is and an energy evaluation at
-    /// the current positions ([`Simulation::energy`]). Read between steps,
-    /// they change nothing of the trajectory.
-    pub fn cell_volumes(&mut self, p: &SimParams) -> &[f64] {
-        self.energy(p);
-        self.mech.cell_volumes()
-    }
-
     /// One step of the full model.
     ///
     /// On an error the state may be damaged: the run goes back to its last
@@ -838,39 +829,6 @@ fn new_edge_sigma(t: &Tissue, e: EdgeId, p: &SimParams, born: Option<(CellId, La
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The kernel's volumes are the cells' volumes (of the geometry module
-    /// up to rounding), and reading them between steps, across divisions and
-    /// rearrangements, leaves the trajectory as it was to the bit.
-    #[test]
-    fn cell_volumes_are_the_volumes_and_reading_them_changes_nothing() {
-        let mut cfg = crate::io::config::Config::default();
-        cfg.activity.sigma = 0.2;
-        // Cells that start growing at once and double within 0.3 τ.
-        cfg.proliferation.k0 = 5.0;
-        cfg.proliferation.growth_rate = 4.0;
-        let (mut alone, p) = Simulation::begin(&cfg, crate::testkit::fixture50_mesh());
-        let (mut read, _) = Simulation::begin(&cfg, crate::testkit::fixture50_mesh());
-        for _ in 0..600 {
-            alone.step(&p).unwrap();
-            read.step(&p).unwrap();
-            let v = read.cell_volumes(&p).to_vec();
-            let m = &read.tissue.mesh;
-            for c in m.cells() {
-                let want = crate::geometry::cell_volume(m, c);
-                assert!(
-                    (v[c.idx()] - want).abs() <= 1e-12 * want,
-                    "{c}: {} vs {want}",
-                    v[c.idx()]
-                );
-            }
-        }
-        let c = &alone.counters;
-        assert!(c.divisions > 0 && c.i_to_h + c.h_to_i > 0, "{c:?}");
-        assert_eq!(alone.counters, read.counters);
-        assert_eq!(alone.tissue.mesh.positions(), read.tissue.mesh.positions());
-        assert_eq!(alone.tissue.edge_tension, read.tissue.edge_tension);
-    }
 
     /// Every edge a division makes belongs to one of the two halves of a
     /// living cell, so it fluctuates (σ_e = σ), even where the new daughter's
