@@ -11,10 +11,10 @@
 //!   3.4–3.8e-3;
 //! - below [`SEMI_IMPLICIT_FROM_KAPPA`] explicit Euler within that bound is
 //!   as cheap as the semi-implicit step or cheaper, and equal on every
-//!   converged statistic; from it on the semi-implicit step is 5–7× cheaper
-//!   than the cheapest equal explicit step on the shape statistics, but
-//!   without active noise (σ = 0) its rearrangement rates are a third of
-//!   explicit Euler's converged ones.
+//!   converged statistic; from it on the semi-implicit step is cheaper on the
+//!   shape statistics (5.5–6.8× at `10⁴`, 31× at `10⁵`), but without active
+//!   noise (σ = 0) its rearrangement rates are a third of explicit Euler's
+//!   converged ones.
 //!
 //! So `"auto"` takes explicit Euler below that stiffness, at the configured
 //! `integrator.dt` or, where that would be unstable, at the measured stable
