@@ -773,7 +773,8 @@ impl spheroid::run::Progress for Reports<'_> {
 /// handler that raises (Ctrl-C: `KeyboardInterrupt`) sets the stop request,
 /// which `work` reads at its step boundaries; the error is returned beside
 /// `work`'s result, for the caller to raise once the state is consistent. A
-/// panic in `work` becomes a `RuntimeError`.
+/// panic in `work` becomes a `RuntimeError`. The last report is shown once
+/// more when `work` ends.
 fn drive<T: Send>(
     py: Python<'_>,
     pool: &rayon::ThreadPool,
@@ -821,6 +822,13 @@ fn drive<T: Send>(
             }
         })
     });
+    // The last report, once more: a short run may end before the first
+    // report was due, and a progress bar should end where the work did.
+    if let Some(p) = progress {
+        if let Some((pos, total, msg)) = ctl.report.lock().ok().and_then(|r| r.clone()) {
+            let _ = p.call_method1(py, "update", (pos, total, msg));
+        }
+    }
     (res, interrupt)
 }
 
