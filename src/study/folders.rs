@@ -72,8 +72,8 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), PrepareError> {
 /// indices `selected` (into [`Sweep::runs`]). A folder that holds the same
 /// sweep keeps its files (its manifest is rewritten if only its description
 /// changed, e.g. the sweep file moved); a folder that holds a different
-/// sweep, or a run whose `config.toml` differs from the expansion, is
-/// refused.
+/// sweep, or a run whose `config.toml` reads as another configuration than
+/// the expansion, is refused.
 pub fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), PrepareError> {
     std::fs::create_dir_all(out).map_err(|source| PrepareError::Io {
         file: out.to_path_buf(),
@@ -106,10 +106,13 @@ pub fn prepare(sweep: &Sweep, out: &Path, selected: &[usize]) -> Result<(), Prep
     let runs = sweep.runs();
     for &i in selected {
         let r = &runs[i];
+        // Equivalent text is accepted: a run folder written by an earlier
+        // version, whose configuration lacks a key added since with its
+        // default, belongs to the same sweep.
         write_run_config(
             &out.join(&r.folder).join("config.toml"),
             &r.config,
-            false,
+            true,
             "differs from the sweep's expansion (was the sweep file changed?)",
         )?;
     }

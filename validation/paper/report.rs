@@ -347,7 +347,7 @@ impl Report {
         let word = match pass {
             Some(true) => "**pass**",
             Some(false) => "**fail**",
-            None => "**not checked** (a point it needs has no finished run yet)",
+            None => "**not checked** (a point it needs has fewer than two finished runs)",
         };
         let _ = writeln!(self.md, "- {statement}: {word}. {detail}\n");
         self.verdicts.push((statement.to_string(), pass));
@@ -667,8 +667,11 @@ fn statements(r: &mut Report) {
     r.md.push_str(&format!(
         "## The published statements, checked\n\nCriteria: two means are equal when they differ by at most {Z_EQUAL} combined standard errors (|z| ≤ {Z_EQUAL}); a mean is larger or smaller when z > {Z_EQUAL} or z < −{Z_EQUAL}; a value the paper reads off its figures (\"v ≈ 0.89\") is met within ±{READ_OFF_TOLERANCE}. The largest λ studied here is 6.\n\n"
     ));
+    // A statement is judged on standard errors: each point it needs must
+    // have at least two finished runs.
     let f = |r: &Report, g: f64, lni: f64, l: f64, prof: &str| {
         r.find(g, lni, l, prof, 0.0)
+            .filter(|p| p.runs.len() >= 2)
             .map(|p| (p.stat("v"), p.stat("S")))
     };
     // 1. Convergence at large λ, Γ = 1.
