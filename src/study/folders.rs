@@ -230,6 +230,19 @@ mod tests {
             e.is_input() && e.to_string().contains("different sweep"),
             "{e}"
         );
+        // A run folder of an earlier version, its configuration without a
+        // key added since (which takes its default): the same run, kept.
+        let path = out.join(&runs[0].folder).join("config.toml");
+        let older: String = String::from_utf8(before.clone())
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with("s_solver ="))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(older.as_bytes(), &before[..]);
+        std::fs::write(&path, &older).unwrap();
+        prepare(&s, &out, &[0]).unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), older);
         // A run's configuration changed by hand.
         let path = out.join(&runs[1].folder).join("config.toml");
         std::fs::write(&path, "seed = 1\n").unwrap();
