@@ -325,3 +325,35 @@ fn too_large_a_run_is_refused_before_any_work() {
     assert!(t0.elapsed() < Duration::from_secs(5));
     assert!(!dir.exists() && !out.exists());
 }
+
+#[test]
+fn an_output_mesh_of_unknown_format_is_refused_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("big.obj");
+    let t0 = Instant::now();
+    // Generating 10^5 cells takes about 10 s; the name is refused first.
+    refused(
+        &[
+            os("init"),
+            os("--cells"),
+            os("100000"),
+            os("--no-relax"),
+            os("--out"),
+            out.as_os_str(),
+        ],
+        "big.obj",
+        Some("unknown mesh format"),
+    );
+    assert!(t0.elapsed() < Duration::from_secs(5));
+    // The output's name is checked before the input is read.
+    let input = tmp.path().join("missing.vt3d");
+    for cmd in ["relax", "convert"] {
+        let args: Vec<&std::ffi::OsStr> = if cmd == "relax" {
+            vec![os(cmd), input.as_os_str(), os("--out"), out.as_os_str()]
+        } else {
+            vec![os(cmd), input.as_os_str(), out.as_os_str()]
+        };
+        refused(&args, "big.obj", Some("unknown mesh format"));
+    }
+    assert!(!out.exists());
+}

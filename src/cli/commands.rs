@@ -71,17 +71,32 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
     }
 }
 
-fn write_mesh(m: &Mesh, path: &Path) -> Result<(), Failure> {
+/// The mesh format an output file name asks for, checked before any work
+/// is done for it.
+#[derive(Clone, Copy)]
+enum MeshFormat {
+    Vt3d,
+    Vtu,
+}
+
+fn output_format(path: &Path) -> Result<MeshFormat, Failure> {
     match mesh_extension(path).as_deref() {
-        Some("vt3d") => vt3d::write(m, path)
-            .with_context(|| format!("{}: cannot write", path.display()))
-            .map_err(Failure::Other),
-        Some("vtu") => vtu::write(m, &[], path)
-            .map_err(|e| Failure::Other(anyhow!("{}: cannot write: {e}", path.display()))),
+        Some("vt3d") => Ok(MeshFormat::Vt3d),
+        Some("vtu") => Ok(MeshFormat::Vtu),
         _ => Err(Failure::input(anyhow!(
             "{}: unknown mesh format: the file name must end in .vt3d or .vtu",
             path.display()
         ))),
+    }
+}
+
+fn write_mesh(m: &Mesh, path: &Path, format: MeshFormat) -> Result<(), Failure> {
+    match format {
+        MeshFormat::Vt3d => vt3d::write(m, path)
+            .with_context(|| format!("{}: cannot write", path.display()))
+            .map_err(Failure::Other),
+        MeshFormat::Vtu => vtu::write(m, &[], path)
+            .map_err(|e| Failure::Other(anyhow!("{}: cannot write: {e}", path.display()))),
     }
 }
 
@@ -328,6 +343,7 @@ fn init(
     threads: usize,
     quiet: bool,
 ) -> Result<(), Failure> {
+    let format = output_format(out)?;
     let pool = pool(threads)?;
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
@@ -352,7 +368,7 @@ fn init(
         print_relaxation(&report);
         m = r;
     }
-    write_mesh(&m, out)?;
+    write_mesh(&m, out, format)?;
     eprintln!(
         "{}: {} cells, {} vertices, {} edges, {} faces",
         out.display(),
@@ -397,6 +413,7 @@ fn relax(
     threads: usize,
     quiet: bool,
 ) -> Result<(), Failure> {
+    let format = output_format(out)?;
     let pool = pool(threads)?;
     let cfg = Config::load(config, set)?;
     let m = read_mesh(mesh)?;
@@ -407,12 +424,13 @@ fn relax(
     let max_force = max_force.unwrap_or(cfg.mesh.relax_max_force);
     let (m, report) = relax_mesh(m, &cfg, max_force, &how)?;
     print_relaxation(&report);
-    write_mesh(&m, out)
+    write_mesh(&m, out, format)
 }
 
 fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
+    let format = output_format(output)?;
     let m = read_mesh(input)?;
-    write_mesh(&m, output)
+    write_mesh(&m, output, format)
 }
 
 fn analyze(dir: &Path, quiet: bool) -> Result<(), Failure> {
