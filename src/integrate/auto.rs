@@ -14,7 +14,8 @@
 //!   converged statistic; from it on the semi-implicit step is cheaper on the
 //!   shape statistics (5.5–6.8× at `10⁴`, 31× at `10⁵`), but without active
 //!   noise (σ = 0) its rearrangement rates are a third of explicit Euler's
-//!   converged ones.
+//!   converged ones (it does not enter a cycle of rearrangements at one
+//!   junction that explicit Euler enters: docs/integrators.md).
 //!
 //! So `"auto"` takes explicit Euler below that stiffness, at the configured
 //! `integrator.dt` or, where that would be unstable, at the measured stable
