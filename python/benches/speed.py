@@ -18,7 +18,13 @@
    aggregate that ``spheroid init --cells 100000 --no-relax`` makes in
    WORK_DIR): the first read after ``Simulation.from_mesh`` (or
    ``Mesh.read``) and the best of 5 further reads, CPU time of this process
-   (the reads run on its thread; wall time beside it).
+   (the reads run on its thread; wall time beside it). Beside them, in the
+   same run, three NumPy operations on the arrays already read, as the
+   floor of what walking the faces costs on this machine: a copy of
+   ``face_vertices`` (writing as many bytes as ``faces()`` returns),
+   ``vertices[face_vertices]`` (the corners' positions gathered in face
+   order, as every face measure must read them) and the face centres from
+   that gather (``np.add.reduceat``).
 
 Writes the raw figures as JSON (``--json``, default WORK_DIR/speed.json) and
 as CSV (``--csv``, default WORK_DIR/speed.csv: one figure a row, ``section,
@@ -35,6 +41,8 @@ import statistics
 import subprocess
 import time
 from pathlib import Path
+
+import numpy as np
 
 import spheroid
 
@@ -114,6 +122,33 @@ SIM_READS = [
 MESH_READS = ["vertices", "faces", "edges", "cell_volumes"]
 
 
+def numpy_floor(mesh):
+    """The NumPy operations of the floor (see the module's docstring) on a
+    mesh's arrays, timed as the reads are."""
+    pos = mesh.vertices
+    off, fv, _ = mesh.faces()
+    counts = np.diff(off)[:, None]
+
+    class Ops:
+        def copy_of_face_vertices(self):
+            return fv.copy()
+
+        def gather_corner_positions(self):
+            return pos[fv]
+
+        def face_centres_from_the_gather(self):
+            return np.add.reduceat(pos[fv], off[:-1], axis=0) / counts
+
+    return reads(Ops(), list(NUMPY_FLOOR))
+
+
+NUMPY_FLOOR = {
+    "copy_of_face_vertices": "`face_vertices.copy()`",
+    "gather_corner_positions": "`vertices[face_vertices]`",
+    "face_centres_from_the_gather": "face centres, `np.add.reduceat` of the gather",
+}
+
+
 def write_csv(path, result):
     """One figure a row: section, subject, quantity, value, unit."""
     rows = []
@@ -131,7 +166,11 @@ def write_csv(path, result):
         rows.append(("big tissue", b["file"], q, b[q], ""))
     rows.append(("big tissue", b["file"], "Simulation.from_mesh wall", b["from_mesh_s"], "s"))
     rows.append(("big tissue", b["file"], "Mesh.read wall", b["mesh_read_s"], "s"))
-    for cls, reads_ in (("Simulation", result["simulation_reads"]), ("Mesh", result["mesh_reads"])):
+    for cls, reads_ in (
+        ("Simulation", result["simulation_reads"]),
+        ("Mesh", result["mesh_reads"]),
+        ("NumPy", result["numpy_floor"]),
+    ):
         for name, r in reads_.items():
             for q in ("first_cpu_ms", "best_cpu_ms", "first_wall_ms", "best_wall_ms"):
                 rows.append(("read", f"{cls}.{name}", q[: -len("_ms")].replace("_", " "), r[q], "ms"))
@@ -190,6 +229,7 @@ def main():
     mesh = spheroid.Mesh.read(big)
     read_s = time.perf_counter() - t0
     mesh_reads = reads(mesh, MESH_READS)
+    floor = numpy_floor(mesh)
     result = {
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, {platform.system()}",
@@ -212,6 +252,7 @@ def main():
         },
         "simulation_reads": sim_reads,
         "mesh_reads": mesh_reads,
+        "numpy_floor": floor,
     }
     out = a.json or a.work / "speed.json"
     out.write_text(json.dumps(result, indent=2) + "\n")
@@ -237,6 +278,11 @@ def main():
         mt = f"{m['first_cpu_ms']:.1f} | {m['best_cpu_ms']:.1f}" if m else "| "
         label = f"{name}()" if name == "faces" else name
         print(f"| `{label}` | {s['first_cpu_ms']:.1f} | {s['best_cpu_ms']:.1f} | {mt} |")
+    print("\n| NumPy on the arrays read, CPU ms | first | best of 5 |")
+    print("| --- | --- | --- |")
+    for name, label in NUMPY_FLOOR.items():
+        r = floor[name]
+        print(f"| {label} | {r['first_cpu_ms']:.1f} | {r['best_cpu_ms']:.1f} |")
 
 
 if __name__ == "__main__":
