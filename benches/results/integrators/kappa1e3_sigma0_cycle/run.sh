@@ -11,7 +11,8 @@
 # 2. small_steps/: explicit Euler and the semi-implicit step at steps
 #    down to 3.125e-5;
 # 3. sites.txt: where one run's rearrangements happen, explicit Euler and
-#    the semi-implicit step at the same step 1.25e-4 (the Python package:
+#    the semi-implicit step at the same step 1.25e-4, then the short edges
+#    at the cycle's junction step by step (the Python package:
 #    `pip install ./python`).
 set -euo pipefail
 cd "$(dirname "$0")/../../../.."
@@ -33,4 +34,8 @@ done
   python3 "$here/sites.py" "$start" explicit 1.25e-4
   echo
   python3 "$here/sites.py" "$start" implicit 1.25e-4
+  echo
+  python3 "$here/sites.py" "$start" explicit 1.25e-4 --track 0.62 0.75 0.6 0.4 -1.25
+  echo
+  python3 "$here/sites.py" "$start" implicit 1.25e-4 --track 0.62 0.75 0.6 0.4 -1.25
 } > "$here/sites.txt"
