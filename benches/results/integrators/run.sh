@@ -1,20 +1,31 @@
 #!/usr/bin/env bash
 # The integrators' map: for each volume stiffness κ_V and noise σ, an ensemble
-# of 8 replicas per method from the relaxed 104-cell start start100.vt3d
-# (`spheroid init --cells 100`), growth on at the published k0, for 2 τ. Each
-# ensemble runs its reference and the reference at half its step (the
-# convergence check), explicit Euler at steps up to and past its stable bound,
-# and the semi-implicit step; its tables are copied into KAPPA_SIGMA/ here.
+# of 8 replicas per method from a relaxed start, growth on at the published
+# k0, for 2 τ. The start is start100.vt3d here (104 cells, `spheroid init
+# --cells 100`), or with CELLS a start made by `spheroid init --cells CELLS`
+# in WORK (the folders then end in _cellsCELLS). Each ensemble runs its
+# reference and the reference at half its step (the convergence check),
+# explicit Euler at steps up to and past its stable bound, and the
+# semi-implicit step; its tables are copied into KAPPA_SIGMA[_cellsCELLS]/ here.
 #
-#   benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS]
+#   benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS] [CELLS]
 #   # e.g. run.sh /tmp/integrators "1e2 1e3 1e4" "0 0.2"; the same command resumes
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-work="${1:?usage: benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS]}"
+work="${1:?usage: benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS] [CELLS]}"
 kappas="${2:-1e2 1e3 1e4}"
 sigmas="${3:-0 0.2}"
+cells="${4:-}"
 bin="${SPHEROID:-target/release/spheroid}"
 here=benches/results/integrators
+start="$PWD/$here/start100.vt3d"
+suffix=""
+if [ -n "$cells" ]; then
+  mkdir -p "$work"
+  start="$(cd "$work" && pwd)/start$cells.vt3d"
+  [ -f "$start" ] || "$bin" init --cells "$cells" --seed 1 --out "$start" --quiet
+  suffix="_cells$cells"
+fi
 for k in $kappas; do
   # The reference is explicit Euler at a quarter of the step the rates
   # converge at or below; the listed explicit steps end one past the stable
@@ -28,12 +39,12 @@ for k in $kappas; do
     *) echo "no methods for kappa_v = $k" >&2; exit 2 ;;
   esac
   for s in $sigmas; do
-    name="kappa${k}_sigma${s}"
+    name="kappa${k}_sigma${s}${suffix}"
     nice -n 10 "$bin" ensemble --out "$work/$name" --replicas 8 --jobs 1 --quiet \
-      --set "mesh.initial=\"$PWD/$here/start100.vt3d\"" --set run.t_max=2 \
+      --set "mesh.initial=\"$start\"" --set run.t_max=2 \
       --set "mechanics.kappa_v=$k" --set "activity.sigma=$s" \
       --reference "$ref" --methods "$exp,implicit:auto" || true
     mkdir -p "$here/$name"
-    cp "$work/$name"/{ensemble.md,ensemble.csv,runs.csv} "$here/$name/"
+    cp "$work/$name"/{ensemble.md,runs.csv} "$here/$name/"
   done
 done
