@@ -3,7 +3,8 @@
 # of 8 replicas per method from a relaxed start, growth on at the published
 # k0, for 2 τ. The start is start100.vt3d here (104 cells, `spheroid init
 # --cells 100`), or with CELLS a start made by `spheroid init --cells CELLS`
-# in WORK (the folders then end in _cellsCELLS). Each ensemble runs its
+# in WORK (the folders then end in _cellsCELLS, and the semi-implicit step
+# runs also at dt_max = 8e-3). Each ensemble runs its
 # reference and the reference at half its step (the convergence check),
 # explicit Euler at steps up to and past its stable bound, and the
 # semi-implicit step; its tables are copied into KAPPA_SIGMA[_cellsCELLS]/ here.
@@ -20,7 +21,11 @@ bin="${SPHEROID:-target/release/spheroid}"
 here=benches/results/integrators
 start="$PWD/$here/start100.vt3d"
 suffix=""
+extra=""
 if [ -n "$cells" ]; then
+  # From a generated start also the semi-implicit step at twice its step
+  # bound (docs/integrators.md, "What limits its step").
+  extra=",implicit:auto:integrator.dt_max=8e-3"
   mkdir -p "$work"
   start="$(cd "$work" && pwd)/start$cells.vt3d"
   [ -f "$start" ] || "$bin" init --cells "$cells" --seed 1 --out "$start" --quiet
@@ -43,7 +48,7 @@ for k in $kappas; do
     nice -n 10 "$bin" ensemble --out "$work/$name" --replicas 8 --jobs 1 --quiet \
       --set "mesh.initial=\"$start\"" --set run.t_max=2 \
       --set "mechanics.kappa_v=$k" --set "activity.sigma=$s" \
-      --reference "$ref" --methods "$exp,implicit:auto" || true
+      --reference "$ref" --methods "$exp,implicit:auto$extra" || true
     mkdir -p "$here/$name"
     cp "$work/$name"/{ensemble.md,runs.csv} "$here/$name/"
   done
