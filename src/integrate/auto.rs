@@ -12,7 +12,7 @@
 //! - below [`SEMI_IMPLICIT_FROM_KAPPA`] explicit Euler within that bound is
 //!   as cheap as the semi-implicit step or cheaper, and equal on every
 //!   converged statistic; from it on the semi-implicit step is cheaper on the
-//!   shape statistics (5.5–6.8× at `10⁴`, 31× at `10⁵`), but without active
+//!   shape statistics (5.5–7.3× at `10⁴`, 31–65× at `10⁵`), but without active
 //!   noise (σ = 0) its rearrangement rates are a third of explicit Euler's
 //!   converged ones (it does not enter a cycle of rearrangements at one
 //!   junction that explicit Euler enters: docs/integrators.md).
