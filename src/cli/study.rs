@@ -322,18 +322,57 @@ const HELD_EXIT: u8 = 3;
 
 /// The worker: the library's [`spheroid::study::run_one`], its log on
 /// standard error (the run's `log.txt`); a folder another process holds
-/// exits with [`HELD_EXIT`], untouched.
+/// exits with [`HELD_EXIT`], untouched but for one line of its log.
 pub(super) fn run_one(folder: &Path) -> Result<(), Failure> {
-    let worked = spheroid::study::run_one(folder, &mut std::io::stderr(), |_| {
-        std::ops::ControlFlow::Continue(())
-    })
-    .map_err(Failure::of)?;
-    match worked {
+    use std::io::Write;
+    let mut log = LinesAtOnce::new(std::io::stderr());
+    let worked =
+        spheroid::study::run_one(folder, &mut log, |_| std::ops::ControlFlow::Continue(()))
+            .map_err(Failure::of);
+    let _ = log.flush();
+    match worked? {
         Worked::Held(e) => {
-            eprintln!("skipped: {e}");
+            let _ = writeln!(log, "skipped: {e}");
+            let _ = log.flush();
             std::process::exit(i32::from(HELD_EXIT));
         }
         Worked::Finished { .. } | Worked::Stopped => Ok(()),
+    }
+}
+
+/// A writer that passes whole lines on, each batch of complete lines in one
+/// write. Two workers of two sweeps can append to one `log.txt` at once (the
+/// one that holds the folder and the one that finds it held); a formatted
+/// line written in pieces, as unbuffered standard error does (and
+/// `std::io::LineWriter` for a line's last piece), could be split by the
+/// other's pieces.
+struct LinesAtOnce<W: std::io::Write> {
+    inner: W,
+    pending: Vec<u8>,
+}
+
+impl<W: std::io::Write> LinesAtOnce<W> {
+    fn new(inner: W) -> Self {
+        LinesAtOnce {
+            inner,
+            pending: Vec::new(),
+        }
+    }
+}
+
+impl<W: std::io::Write> std::io::Write for LinesAtOnce<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.pending.extend_from_slice(buf);
+        if let Some(end) = self.pending.iter().rposition(|&b| b == b'\n') {
+            self.inner.write_all(&self.pending[..=end])?;
+            self.pending.drain(..=end);
+        }
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.write_all(&self.pending)?;
+        self.pending.clear();
+        self.inner.flush()
     }
 }
 
@@ -429,4 +468,42 @@ pub fn collect(a: CollectArgs) -> Result<(), Failure> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LinesAtOnce;
+    use std::io::Write;
+
+    /// Records each write the inner writer receives.
+    #[derive(Default)]
+    struct Writes(Vec<Vec<u8>>);
+
+    impl Write for Writes {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.push(buf.to_vec());
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_line_written_in_pieces_reaches_the_log_in_one_write() {
+        let mut w = LinesAtOnce::new(Writes::default());
+        let folder = "out/lambda=1/rep02";
+        writeln!(w, "running {folder} (pid {})", 14811).unwrap();
+        write!(w, "step {}", 3).unwrap();
+        assert_eq!(
+            w.inner.0,
+            vec![b"running out/lambda=1/rep02 (pid 14811)\n".to_vec()]
+        );
+        writeln!(w, " of {}", 5).unwrap();
+        assert_eq!(w.inner.0.last().unwrap(), b"step 3 of 5\n");
+        write!(w, "partial").unwrap();
+        w.flush().unwrap();
+        assert_eq!(w.inner.0.len(), 3);
+        assert_eq!(w.inner.0.last().unwrap(), b"partial");
+    }
 }
