@@ -341,7 +341,7 @@ k0 = 0.5
 [base.run]
 target_cells = 10000
 t_max = 3.0
-output_every = 0.25
+output_every = 0.05
 checkpoint_every = 0.2
 [grid]
 "mechanics.gamma_lni" = [1.0, 9.0]
@@ -363,7 +363,9 @@ def test_a_sweep_from_python_is_spheroid_sweep_stops_resumes_and_skips_finished_
     subprocess.run([cli, "sweep", str(file), "--out", str(cli_out), "--jobs", "2", "--quiet"], check=True)
     folders = [r["folder"] for r in json.loads((cli_out / "sweep.json").read_text())["runs"]]
     assert len(folders) == 2
-    # Ctrl-C while both runs are under way (each has written rows)...
+    # Ctrl-C while both runs are under way (each has written rows; a row every
+    # 0.05 τ of 3 τ, so that neither can have finished when the other has
+    # begun: on an idle machine a run takes well under a second)...
     script = SWEEP_CTRL_C.format(file=str(file), out=str(py_out))
     p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
