@@ -347,13 +347,9 @@ fn an_output_mesh_of_unknown_format_is_refused_before_any_work() {
     assert!(t0.elapsed() < Duration::from_secs(5));
     // The output's name is checked before the input is read.
     let input = tmp.path().join("missing.vt3d");
-    for cmd in ["relax", "convert"] {
-        let args: Vec<&std::ffi::OsStr> = if cmd == "relax" {
-            vec![os(cmd), input.as_os_str(), os("--out"), out.as_os_str()]
-        } else {
-            vec![os(cmd), input.as_os_str(), out.as_os_str()]
-        };
-        refused(&args, "big.obj", Some("unknown mesh format"));
-    }
+    let relax = [os("relax"), input.as_os_str(), os("--out"), out.as_os_str()];
+    refused(&relax, "big.obj", Some("unknown mesh format"));
+    let convert = [os("convert"), input.as_os_str(), out.as_os_str()];
+    refused(&convert, "big.obj", Some("unknown mesh format"));
     assert!(!out.exists());
 }

@@ -585,14 +585,11 @@ fn save_mesh(
 ) -> PyResult<()> {
     let io =
         |e: std::io::Error| os_error(e.kind(), format!("{}: cannot write: {e}", path.display()));
-    match spheroid::io::mesh_extension(path).as_deref() {
-        Some("vt3d") => spheroid::io::vt3d::write(m, path).map_err(io),
-        Some("vtu") => spheroid::io::vtu::write(m, cell_data, path)
+    use spheroid::io::MeshFormat;
+    match MeshFormat::of(path).map_err(input_error)? {
+        MeshFormat::Vt3d => spheroid::io::vt3d::write(m, path).map_err(io),
+        MeshFormat::Vtu => spheroid::io::vtu::write(m, cell_data, path)
             .map_err(|e| PyOSError::new_err(format!("{}: cannot write: {e}", path.display()))),
-        _ => Err(PyValueError::new_err(format!(
-            "{}: unknown mesh format: the file name must end in .vt3d or .vtu",
-            path.display()
-        ))),
     }
 }
 
@@ -633,7 +630,7 @@ impl PyMesh {
     fn read(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         py.detach(|| {
             guard(|| {
-                if spheroid::io::mesh_extension(&path).as_deref() == Some("vtu") {
+                if spheroid::io::MeshFormat::of(&path).ok() == Some(spheroid::io::MeshFormat::Vtu) {
                     let (mesh, cell_data) = spheroid::io::vtu::read_with(
                         &path,
                         Some(spheroid::mesh::ValidateOptions::default()),

@@ -7,7 +7,7 @@ use spheroid::energy::Mechanics;
 use spheroid::io::config::Config;
 use spheroid::io::lock::{LockError, RunLock, LOCK_FILE};
 use spheroid::io::output::RunFolder;
-use spheroid::io::{mesh_extension, read_mesh, vt3d, vtu};
+use spheroid::io::{read_mesh, vt3d, vtu, MeshFormat};
 use spheroid::mesh::{Mesh, Vec3};
 use spheroid::run::{RunState, RunStatus};
 use spheroid::sim::{SimParams, Simulation};
@@ -68,25 +68,6 @@ pub fn dispatch(cmd: Command) -> Result<(), Failure> {
         Command::Compare(args) => super::compare::run(args),
         Command::Ensemble(args) => super::ensemble::run(args),
         Command::BenchSolver(args) => super::bench::run(args),
-    }
-}
-
-/// The mesh format an output file name asks for, checked before any work
-/// is done for it.
-#[derive(Clone, Copy)]
-enum MeshFormat {
-    Vt3d,
-    Vtu,
-}
-
-fn output_format(path: &Path) -> Result<MeshFormat, Failure> {
-    match mesh_extension(path).as_deref() {
-        Some("vt3d") => Ok(MeshFormat::Vt3d),
-        Some("vtu") => Ok(MeshFormat::Vtu),
-        _ => Err(Failure::input(anyhow!(
-            "{}: unknown mesh format: the file name must end in .vt3d or .vtu",
-            path.display()
-        ))),
     }
 }
 
@@ -343,7 +324,7 @@ fn init(
     threads: usize,
     quiet: bool,
 ) -> Result<(), Failure> {
-    let format = output_format(out)?;
+    let format = MeshFormat::of(out)?;
     let pool = pool(threads)?;
     if cells == 0 {
         return Err(Failure::input(anyhow!("--cells: must be at least 1")));
@@ -413,7 +394,7 @@ fn relax(
     threads: usize,
     quiet: bool,
 ) -> Result<(), Failure> {
-    let format = output_format(out)?;
+    let format = MeshFormat::of(out)?;
     let pool = pool(threads)?;
     let cfg = Config::load(config, set)?;
     let m = read_mesh(mesh)?;
@@ -428,7 +409,7 @@ fn relax(
 }
 
 fn convert(input: &Path, output: &Path) -> Result<(), Failure> {
-    let format = output_format(output)?;
+    let format = MeshFormat::of(output)?;
     let m = read_mesh(input)?;
     write_mesh(&m, output, format)
 }

@@ -11,21 +11,39 @@ pub mod vtu;
 
 use std::path::{Path, PathBuf};
 
-/// A mesh file's extension, in lower case (`vt3d`, `vtu`, …).
-pub fn mesh_extension(path: &Path) -> Option<String> {
-    path.extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+/// The mesh file formats, named by a file's extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// The `.vt3d` text format ([`vt3d`]).
+    Vt3d,
+    /// VTK XML unstructured grid, `.vtu` ([`vtu`]).
+    Vtu,
+}
+
+impl MeshFormat {
+    /// The format a file name asks for by its extension (any case); an
+    /// error naming the file for any other name, so that a writer can check
+    /// it before doing the work.
+    pub fn of(path: &Path) -> Result<Self, InputError> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("vt3d") => Ok(MeshFormat::Vt3d),
+            Some("vtu") => Ok(MeshFormat::Vtu),
+            _ => Err(InputError::file(
+                path,
+                "unknown mesh format: the file name must end in .vt3d or .vtu",
+            )),
+        }
+    }
 }
 
 /// Read a mesh by extension (`.vt3d` or `.vtu`).
 pub fn read_mesh(path: &Path) -> Result<crate::mesh::Mesh, InputError> {
-    match mesh_extension(path).as_deref() {
-        Some("vt3d") => vt3d::read(path),
-        Some("vtu") => vtu::read(path),
-        _ => Err(InputError::file(
-            path,
-            "unknown mesh format: the file name must end in .vt3d or .vtu",
-        )),
+    match MeshFormat::of(path)? {
+        MeshFormat::Vt3d => vt3d::read(path),
+        MeshFormat::Vtu => vtu::read(path),
     }
 }
 
