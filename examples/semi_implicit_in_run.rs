@@ -7,8 +7,9 @@
 //! thread's CPU time, single-threaded. Prints per integrator the CPU per
 //! step, the mean dt, the CPU per unit of simulated time, and for the
 //! semi-implicit one its per-step parts (the stepper's timers: forces,
-//! assembly, `D'⁻¹` and `S`, symbolic analysis and numeric factorization of
-//! `S`, the solves, the second evaluation and checks) and counters. The
+//! the rebuilds after a change of topology or clusters, the assembly, `D'⁻¹` and `S`, symbolic analysis and numeric factorization of
+//! `S`, the solves, the second evaluation and checks) and counters, with
+//! the steps whose topology changed and the transitions made. The
 //! semi-implicit step solves `S` as the folder's configuration says
 //! (`integrator.s_solver`; `S_SOLVER=cg|cholesky` overrides it).
 //! `implicit-needles` adds the semi-implicit step with
@@ -22,7 +23,7 @@ fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let dir = std::path::Path::new(a.first().expect("RUN_FOLDER"));
     let steps: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(500);
-    println!("integrator,cells,steps,cpu_ms_per_step,mean_dt,cpu_s_per_tau,forces_ms,assembly_ms,precond_ms,symbolic_ms,numeric_ms,solve_ms,checks_ms,cg_per_solve,rejected_error,rejected_failure,analyses,topology_changes");
+    println!("integrator,cells,steps,cpu_ms_per_step,mean_dt,cpu_s_per_tau,forces_ms,topology_ms,assembly_ms,precond_ms,symbolic_ms,numeric_ms,solve_ms,checks_ms,cg_per_solve,rejected_error,rejected_failure,analyses,layouts,topology_changes,transitions");
     let mut kinds = vec!["explicit", "implicit"];
     if a.get(2).map(String::as_str) == Some("implicit-needles") {
         kinds.push("implicit-needles");
@@ -48,6 +49,7 @@ fn main() {
         let s0 = st.sim.semi_implicit_stats().unwrap_or_default();
         let t0 = st.sim.tissue.time;
         let mut changes = 0;
+        let n0 = st.sim.counters.i_to_h + st.sim.counters.h_to_i;
         let c0 = thread_cpu();
         for _ in 0..steps {
             let v = st.sim.tissue.mesh.topology_version();
@@ -59,12 +61,13 @@ fn main() {
         let s = st.sim.semi_implicit_stats().unwrap_or_default();
         let per = |x: f64, x0: f64| 1e3 * (x - x0) / steps as f64;
         println!(
-            "{kind},{},{steps},{:.3},{:.3e},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{changes}",
+            "{kind},{},{steps},{:.3},{:.3e},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{changes},{}",
             st.sim.tissue.mesh.n_cells(),
             1e3 * cpu / steps as f64,
             tau / steps as f64,
             cpu / tau,
             per(s.forces_s, s0.forces_s),
+            per(s.topology_s, s0.topology_s),
             per(s.assembly_s, s0.assembly_s),
             per(s.precond_s, s0.precond_s),
             per(s.symbolic_s, s0.symbolic_s),
@@ -75,6 +78,8 @@ fn main() {
             s.rejected_error - s0.rejected_error,
             s.rejected_failure - s0.rejected_failure,
             s.analyses - s0.analyses,
+            s.layouts - s0.layouts,
+            st.sim.counters.i_to_h + st.sim.counters.h_to_i - n0,
         );
     }
 }

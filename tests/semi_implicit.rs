@@ -626,3 +626,45 @@ fn central_edge_in_no_triangle(t: &spheroid::tissue::Tissue) -> spheroid::mesh::
         })
         .unwrap()
 }
+
+/// The stepper's timers split a step whose topology changed: the layout is
+/// built again only after a rearrangement (`layouts`), and the time of the
+/// rebuilds (`topology_s`) is apart from the assembly's; the parts add up to
+/// no more than the step.
+#[test]
+fn the_layout_is_built_again_only_after_a_change_of_topology() {
+    let mut t = spheroid::testkit::fixture50();
+    let p = EnergyParams::default();
+    let mut st = Stepper::new(semi_implicit::Params::default());
+    let mut mech = Mechanics::new();
+    let mut ctl = ControllerState::default();
+    let clock = semi_implicit::now();
+    for _ in 0..3 {
+        st.step(&mut t, &mut mech, &p, &mut ctl, 1e-3).unwrap();
+    }
+    assert_eq!(st.stats().layouts, 1, "a step on the same topology rebuilt");
+    let e = central_edge_in_no_triangle(&t);
+    let r = spheroid::rewrite::i_to_h(&mut t.mesh, e, 1e-3).unwrap();
+    spheroid::biology::update_layers(&mut t, 1);
+    t.adopt_edges(&r.new_edges, |_, _| 1.0);
+    t.adopt_faces(&[r.triangle]);
+    spheroid::mesh::validate(&t.mesh).unwrap();
+    let before = *st.stats();
+    st.step(&mut t, &mut mech, &p, &mut ctl, 1e-3).unwrap();
+    let s = *st.stats();
+    let elapsed = semi_implicit::now() - clock;
+    assert_eq!(s.layouts, 2, "the rearranged tissue kept the old layout");
+    assert!(s.topology_s > before.topology_s);
+    let parts = s.forces_s
+        + s.topology_s
+        + s.assembly_s
+        + s.precond_s
+        + s.symbolic_s
+        + s.factor_s
+        + s.solve_s
+        + s.checks_s;
+    assert!(
+        s.assembly_s > 0.0 && parts <= elapsed,
+        "parts {parts} s, steps {elapsed} s"
+    );
+}

@@ -109,9 +109,9 @@ pub fn run(a: BenchArgs) -> Result<(), Failure> {
                 })?;
                 if !a.quiet {
                     eprintln!(
-                        "{} cells, κ_V = {kappa_v:e}, {}: mean dt {:.2e}, {:.1} CG it./solve, S {} / P {} / L {}, step {:.2} ms ({:.1} explicit steps: forces {:.2}, assembly {:.2}, D⁻¹ + S {:.2}, symbolic {:.2}, numeric {:.2}, solves {:.2}, checks {:.2}), VmHWM {:.0} MB",
+                        "{} cells, κ_V = {kappa_v:e}, {}: mean dt {:.2e}, {:.1} CG it./solve, S {} / P {} / L {}, step {:.2} ms ({:.1} explicit steps: forces {:.2}, topology {:.2}, assembly {:.2}, D⁻¹ + S {:.2}, symbolic {:.2}, numeric {:.2}, solves {:.2}, checks {:.2}), VmHWM {:.0} MB",
                         r.cells, r.s_solver, r.mean_dt, r.cg_per_solve, r.nnz_s, r.nnz_p, r.nnz_l,
-                        r.step_ms, r.explicit_steps_per_step, r.forces_ms, r.assembly_ms,
+                        r.step_ms, r.explicit_steps_per_step, r.forces_ms, r.topology_ms, r.assembly_ms,
                         r.precond_ms, r.symbolic_ms, r.numeric_ms, r.solve_ms, r.checks_ms,
                         r.peak_rss_mb
                     );

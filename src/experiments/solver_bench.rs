@@ -78,7 +78,10 @@ pub struct StepBench {
     pub factorizations: u64,
     /// The force evaluation at the start of the step.
     pub forces_ms: f64,
-    /// `G`, `D`'s values and the pattern.
+    /// The layout and the patterns of `D` and `S`, rebuilt when the
+    /// topology or the clusters changed.
+    pub topology_ms: f64,
+    /// `G`, the clusters and `D`'s values.
     pub assembly_ms: f64,
     /// `D'⁻¹` and `S`'s values.
     pub precond_ms: f64,
@@ -150,6 +153,7 @@ pub fn bench_step(
         analyses: s.analyses - s0.analyses,
         factorizations: s.factorizations - s0.factorizations,
         forces_ms: per(s.forces_s, s0.forces_s),
+        topology_ms: per(s.topology_s, s0.topology_s),
         assembly_ms: per(s.assembly_s, s0.assembly_s),
         precond_ms: per(s.precond_s, s0.precond_s),
         symbolic_ms: per(s.symbolic_s, s0.symbolic_s),
@@ -164,7 +168,7 @@ pub fn bench_step(
 }
 
 /// The CSV columns of [`StepBench`] rows, in order.
-pub const CSV_HEADER: &str = "cells,kappa_v,s_solver,mean_dt,unknowns,nnz_d,nnz_g,nnz_s,nnz_p,nnz_l,largest_cluster,steps,rejected,solves,cg_per_solve,analyses,factorizations,forces_ms,assembly_ms,precond_ms,symbolic_ms,numeric_ms,solve_ms,checks_ms,step_ms,explicit_step_ms,explicit_steps_per_step,peak_rss_mb";
+pub const CSV_HEADER: &str = "cells,kappa_v,s_solver,mean_dt,unknowns,nnz_d,nnz_g,nnz_s,nnz_p,nnz_l,largest_cluster,steps,rejected,solves,cg_per_solve,analyses,factorizations,forces_ms,topology_ms,assembly_ms,precond_ms,symbolic_ms,numeric_ms,solve_ms,checks_ms,step_ms,explicit_step_ms,explicit_steps_per_step,peak_rss_mb";
 
 /// `bench-solver` rows as CSV.
 pub fn csv(rows: &[StepBench]) -> String {
@@ -172,7 +176,7 @@ pub fn csv(rows: &[StepBench]) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{:e},{},{:.4e},{},{},{},{},{},{},{},{},{},{},{:.2},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.2},{:.0}",
+            "{},{:e},{},{:.4e},{},{},{},{},{},{},{},{},{},{},{:.2},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.2},{:.0}",
             r.cells,
             r.kappa_v,
             r.s_solver,
@@ -191,6 +195,7 @@ pub fn csv(rows: &[StepBench]) -> String {
             r.analyses,
             r.factorizations,
             r.forces_ms,
+            r.topology_ms,
             r.assembly_ms,
             r.precond_ms,
             r.symbolic_ms,

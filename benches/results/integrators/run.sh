@@ -40,7 +40,10 @@ for k in $kappas; do
     1e3) ref=explicit:1.25e-4; exp=explicit:2.5e-4,explicit:5e-4,explicit:1e-3 ;;
     1e4) ref=explicit:1.25e-5; exp=explicit:2.5e-5,explicit:5e-5,explicit:1e-4 ;;
     1e5) ref=explicit:1.25e-6; exp=explicit:2.5e-6,explicit:5e-6,explicit:1e-5 ;;
-    1e6) ref=explicit:1.25e-7; exp=explicit:2.5e-7,explicit:5e-7,explicit:1e-6 ;;
+    # At 10⁶ a quarter of the bound costs 16 million steps per replica; the
+    # reference is half the bound instead (at 10⁵ half the bound was equal to
+    # the reference on every statistic), its half step checks it.
+    1e6) ref=explicit:2.5e-7;  exp=explicit:5e-7,explicit:1e-6 ;;
     *) echo "no methods for kappa_v = $k" >&2; exit 2 ;;
   esac
   for s in $sigmas; do

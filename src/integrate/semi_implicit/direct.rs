@@ -225,21 +225,11 @@ impl Direct {
         self.mblk_ptr.len().saturating_sub(1)
     }
 
-    /// The per-step part: the clusters (`roots`, [`super::clusters::cluster_roots`]),
-    /// `D`'s blocks without the shift, and `G` by cluster. `mat` holds `G`
-    /// ([`StepMatrix::fill_g`]). The layout's part of the pattern is rebuilt
-    /// when the layout changed, the partition's part when either changed;
-    /// the values are refilled every call.
-    pub fn assemble(
-        &mut self,
-        lay: &Layout,
-        mat: &StepMatrix,
-        t: &Tissue,
-        p: &EnergyParams,
-        pieces: Pieces,
-        roots: &[u32],
-    ) {
-        self.two_kappa = mat.two_kappa;
+    /// The pattern for the layout `lay` and the clusters `roots`
+    /// ([`super::clusters::cluster_roots`]): the layout's part rebuilt when
+    /// the layout changed, the partition's part when either changed, nothing
+    /// when neither did ([`Direct::assemble`] calls it too).
+    pub fn update_pattern(&mut self, lay: &Layout, roots: &[u32]) {
         let new_layout = self.base_of != Some(lay.id());
         if new_layout {
             self.build_base(lay);
@@ -252,6 +242,23 @@ impl Direct {
             self.pattern_builds += 1;
             self.chol_has_pattern = false;
         }
+    }
+
+    /// The per-step part: the clusters (`roots`), `D`'s blocks without the
+    /// shift, and `G` by cluster. `mat` holds `G` ([`StepMatrix::fill_g`]).
+    /// The pattern is brought up to date first ([`Direct::update_pattern`]);
+    /// the values are refilled every call.
+    pub fn assemble(
+        &mut self,
+        lay: &Layout,
+        mat: &StepMatrix,
+        t: &Tissue,
+        p: &EnergyParams,
+        pieces: Pieces,
+        roots: &[u32],
+    ) {
+        self.two_kappa = mat.two_kappa;
+        self.update_pattern(lay, roots);
         // D's blocks: the edge pieces, and the face-area pieces of the faces
         // with a corner in a multi cluster, inside the clusters.
         self.blk.fill(0.0);

@@ -183,7 +183,12 @@ pub struct Stats {
     pub analyses: u64,
     /// The force evaluations at the start of the steps.
     pub forces_s: f64,
-    /// `G`, `D`'s values and the pattern.
+    /// What a change of topology or of the clusters rebuilds: the layout
+    /// (the flattened topology) and the patterns of `D` and `S`.
+    pub topology_s: f64,
+    /// Layouts built (one per step whose topology changed).
+    pub layouts: u64,
+    /// `G`, the clusters and `D`'s values.
     pub assembly_s: f64,
     /// `D'⁻¹` blocks and `S`'s values.
     pub precond_s: f64,
@@ -302,7 +307,8 @@ impl Stepper {
         }
         let t1 = now();
         self.stats.forces_s += t1 - t0;
-        self.layout.update_for(t, false);
+        self.stats.layouts += u64::from(self.layout.update_for(t, false));
+        let tl = now();
         let pieces = Pieces {
             cone_below: par.cone * par.l_th,
             ..Pieces::default()
@@ -318,6 +324,10 @@ impl Stepper {
             (dof_pos[b as usize] - dof_pos[a as usize]).norm() < par.merge * par.l_th
         };
         clusters::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
+        let tp = now();
+        self.direct.update_pattern(&self.layout, &self.roots);
+        let topology = now() - tp + (tl - t1);
+        self.stats.topology_s += topology;
         self.direct
             .assemble(&self.layout, &self.mat, t, p, pieces, &self.roots);
         self.stats.largest_cluster = self.stats.largest_cluster.max(self.direct.largest_cluster);
@@ -333,7 +343,7 @@ impl Stepper {
         self.old_area.clear();
         self.old_area
             .extend(lay.faces.iter().map(|&f| mech.face_vec_area_of(f, None)));
-        self.stats.assembly_s += now() - t1;
+        self.stats.assembly_s += now() - t1 - topology;
         let mut dt = if ctl.dt > 0.0 { ctl.dt } else { dt0 };
         dt = dt.clamp(par.dt_min, par.dt_max);
         let mut attempts = 0u32;
