@@ -559,13 +559,7 @@ fn after_a_rearrangement_the_kept_analysis_factors_s_as_a_fresh_one_does() {
     kept.factor(&lay, shift, SSolver::Cholesky).unwrap();
     assert_eq!(kept.analyses(), 1);
     let nnz_s = kept.nnz_s();
-    // I → H on an interior edge in no triangle.
-    let e = central_edge_in_no_triangle(&t);
-    let r = spheroid::rewrite::i_to_h(&mut t.mesh, e, 1e-3).unwrap();
-    spheroid::biology::update_layers(&mut t, 1);
-    t.adopt_edges(&r.new_edges, |_, _| 1.0);
-    t.adopt_faces(&[r.triangle]);
-    spheroid::mesh::validate(&t.mesh).unwrap();
+    rearrange_centre(&mut t);
     let (lay, mat, roots) = setup(&t);
     let multi = (0..roots.len()).filter(|&i| roots[i] as usize != i).count();
     assert!(multi >= 2, "the new triangle is no cluster");
@@ -609,6 +603,17 @@ fn after_a_rearrangement_the_kept_analysis_factors_s_as_a_fresh_one_does() {
 
 /// The interior edge in no triangle (three faces, none a triangle) whose tail
 /// is nearest the tissue's centre: far from the surface.
+/// I → H on an interior edge in no triangle, the tissue's layers and new
+/// elements brought up to date, the mesh validated.
+fn rearrange_centre(t: &mut Tissue) {
+    let e = central_edge_in_no_triangle(t);
+    let r = spheroid::rewrite::i_to_h(&mut t.mesh, e, 1e-3).unwrap();
+    spheroid::biology::update_layers(t, 1);
+    t.adopt_edges(&r.new_edges, |_, _| 1.0);
+    t.adopt_faces(&[r.triangle]);
+    spheroid::mesh::validate(&t.mesh).unwrap();
+}
+
 fn central_edge_in_no_triangle(t: &spheroid::tissue::Tissue) -> spheroid::mesh::EdgeId {
     let centre = spheroid::geometry::tissue_centre(&t.mesh);
     t.mesh
@@ -643,12 +648,7 @@ fn the_layout_is_built_again_only_after_a_change_of_topology() {
         st.step(&mut t, &mut mech, &p, &mut ctl, 1e-3).unwrap();
     }
     assert_eq!(st.stats().layouts, 1, "a step on the same topology rebuilt");
-    let e = central_edge_in_no_triangle(&t);
-    let r = spheroid::rewrite::i_to_h(&mut t.mesh, e, 1e-3).unwrap();
-    spheroid::biology::update_layers(&mut t, 1);
-    t.adopt_edges(&r.new_edges, |_, _| 1.0);
-    t.adopt_faces(&[r.triangle]);
-    spheroid::mesh::validate(&t.mesh).unwrap();
+    rearrange_centre(&mut t);
     let before = *st.stats();
     st.step(&mut t, &mut mech, &p, &mut ctl, 1e-3).unwrap();
     let s = *st.stats();
