@@ -35,6 +35,7 @@ for k in $kappas; do
   # The reference is explicit Euler at a quarter of the step the rates
   # converge at or below; the listed explicit steps end one past the stable
   # bound 0.5/κ_V (at κ_V = 10², the published 1e-3, 2e-3 and 3e-3).
+  more=""
   case $k in
     1e2) ref=explicit:5e-4;    exp=explicit:1e-3,explicit:2e-3,explicit:3e-3 ;;
     1e3) ref=explicit:1.25e-4; exp=explicit:2.5e-4,explicit:5e-4,explicit:1e-3 ;;
@@ -43,7 +44,10 @@ for k in $kappas; do
     # At 10⁶ a quarter of the bound costs 16 million steps per replica; the
     # reference is half the bound instead (at 10⁵ half the bound was equal to
     # the reference on every statistic), its half step checks it.
-    1e6) ref=explicit:2.5e-7;  exp=explicit:5e-7,explicit:1e-6 ;;
+    # (At 10⁶ also the semi-implicit step with dt_min = 1e-9: at the default
+    # 1e-7, not far below 1/κ_V, one replica of 8 stopped on an edge that the
+    # volumes' relaxation after a division throws through zero length.)
+    1e6) ref=explicit:2.5e-7;  exp=explicit:5e-7,explicit:1e-6; more=",implicit:auto:integrator.dt_min=1e-9" ;;
     *) echo "no methods for kappa_v = $k" >&2; exit 2 ;;
   esac
   for s in $sigmas; do
@@ -51,7 +55,7 @@ for k in $kappas; do
     nice -n 10 "$bin" ensemble --out "$work/$name" --replicas 8 --jobs 1 --quiet \
       --set "mesh.initial=\"$start\"" --set run.t_max=2 \
       --set "mechanics.kappa_v=$k" --set "activity.sigma=$s" \
-      --reference "$ref" --methods "$exp,implicit:auto$extra" || true
+      --reference "$ref" --methods "$exp,implicit:auto$extra$more" || true
     mkdir -p "$here/$name"
     cp "$work/$name"/{ensemble.md,runs.csv} "$here/$name/"
   done
