@@ -285,8 +285,26 @@ fn the_integrator_keys_and_auto_pick_by_the_map() {
         };
         assert_eq!(p.s_solver, SSolver::Cg);
         assert_eq!(c.dt(), 1e-3);
-        assert!(c.auto_choice().to_string().contains("picked semi-implicit"));
+        let line = c.auto_choice().to_string();
+        assert!(line.contains("picked semi-implicit"), "{line}");
+        // dt_min at most 1e-3/κ_V: the default 1e-7 at 10⁴, 1e-9 at 10⁶.
+        let floor = spheroid::integrate::auto::DT_MIN_KAPPA / kappa;
+        assert_eq!(p.dt_min, semi_implicit::DEFAULT_DT_MIN.min(floor));
+        assert_eq!(
+            line.contains("lowered"),
+            floor < semi_implicit::DEFAULT_DT_MIN,
+            "{line}"
+        );
     }
+    let c = with(&[
+        "integrator.kind=auto",
+        "mechanics.kappa_v=1e6",
+        "integrator.dt_min=1e-10",
+    ]);
+    let Scheme::SemiImplicit(p) = c.scheme() else {
+        panic!("{:?}", c.scheme())
+    };
+    assert_eq!(p.dt_min, 1e-10, "a smaller configured dt_min was raised");
     let below = with(&[
         "integrator.kind=auto",
         &format!("mechanics.kappa_v={}", 0.99 * k),

@@ -20,7 +20,8 @@
 //! So `"auto"` takes explicit Euler below that stiffness, at the configured
 //! `integrator.dt` or, where that would be unstable, at the measured stable
 //! bound ([`explicit_stable_dt`]); and the semi-implicit step (its
-//! `integrator.*` parameters as configured) from it on. Its choice and the
+//! `integrator.*` parameters as configured, `dt_min` at most
+//! [`DT_MIN_KAPPA`]`/κ_V`) from it on. Its choice and the
 //! reason are one line ([`Choice`]'s `Display`) that a run writes to its log
 //! and to `summary.json`.
 
@@ -28,6 +29,15 @@ use super::{semi_implicit, Scheme};
 
 /// From this volume stiffness up `"auto"` takes the semi-implicit step.
 pub const SEMI_IMPLICIT_FROM_KAPPA: f64 = 1e4;
+
+/// The semi-implicit step's smallest step times `κ_V`, at most: `"auto"`
+/// lowers `integrator.dt_min` to `DT_MIN_KAPPA/κ_V` where that is smaller
+/// (below `κ_V = 10⁴` it is not). At `κ_V = 10⁶` the default `1e-7`, only
+/// 10× below the volumes' relaxation time `1/κ_V`, stopped one run of 8
+/// after a division (the relaxation threw an edge through zero length
+/// farther than `ℓ_th` at every step down to `1e-7`); with `1e-9` all 8 ran
+/// (docs/integrators.md, "The map").
+pub const DT_MIN_KAPPA: f64 = 1e-3;
 
 /// Explicit Euler's largest step where the fresh edges bound it (the
 /// published `κ_V = 10²`: `4e-3` explodes in one replica of 8 on a 500-cell
@@ -66,11 +76,27 @@ pub struct Choice {
 /// semi-implicit step's parameters `semi`.
 pub fn choose(kappa_v: f64, dt: f64, semi: semi_implicit::Params) -> Choice {
     if kappa_v >= SEMI_IMPLICIT_FROM_KAPPA {
+        let floor = DT_MIN_KAPPA / kappa_v;
+        let (semi, lowered) = if semi.dt_min > floor {
+            let why = format!(
+                "; integrator.dt_min = {:e} lowered to {floor:e} (1e-3/κ_V)",
+                semi.dt_min
+            );
+            (
+                semi_implicit::Params {
+                    dt_min: floor,
+                    ..semi
+                },
+                why,
+            )
+        } else {
+            (semi, String::new())
+        };
         return Choice {
             scheme: Scheme::SemiImplicit(semi),
             dt,
             reason: format!(
-                "mechanics.kappa_v = {kappa_v:e} ≥ {SEMI_IMPLICIT_FROM_KAPPA:e}: explicit Euler would need dt ≤ {:.2e}, the semi-implicit step is cheaper at equal shapes (without active noise its rearrangement rates are lower than explicit Euler's: docs/integrators.md)",
+                "mechanics.kappa_v = {kappa_v:e} ≥ {SEMI_IMPLICIT_FROM_KAPPA:e}: explicit Euler would need dt ≤ {:.2e}, the semi-implicit step is cheaper at equal shapes (its rearrangement rates are lower than explicit Euler's: docs/integrators.md){lowered}",
                 explicit_stable_dt(kappa_v)
             ),
         };
