@@ -347,6 +347,20 @@ checkpoint_every = 0.2
 "mechanics.gamma_lni" = [1.0, 9.0]
 """
 
+def python_taking_ctrl_c(script):
+    """`python -c script` with SIGINT's default disposition, so that Python
+    installs its KeyboardInterrupt handler: it leaves SIGINT ignored when the
+    process inherits it ignored (a job started in the background of a
+    non-interactive shell, as CI may be)."""
+    return subprocess.Popen(
+        [sys.executable, "-c", script],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
 SWEEP_CTRL_C = """
 import spheroid
 try:
@@ -367,17 +381,20 @@ def test_a_sweep_from_python_is_spheroid_sweep_stops_resumes_and_skips_finished_
     # 0.05 τ of 3 τ, so that neither can have finished when the other has
     # begun: on an idle machine a run takes well under a second)...
     script = SWEEP_CTRL_C.format(file=str(file), out=str(py_out))
-    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = python_taking_ctrl_c(script)
 
     def rows(f):
         ts = py_out / f / "timeseries.csv"
         return len(ts.read_text().splitlines()) - 1 if ts.exists() else 0
 
-    deadline = time.monotonic() + 120
-    while not all(rows(f) >= 2 for f in folders) and time.monotonic() < deadline and p.poll() is None:
-        time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
+    try:
+        deadline = time.monotonic() + 120
+        while not all(rows(f) >= 2 for f in folders) and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        p.kill()
     assert p.returncode == 0 and out.strip() == "interrupted", out + err
     # ...leaves every run resumable: a checkpoint, no summary.
     for f in folders:
@@ -498,13 +515,16 @@ def test_ctrl_c_stops_at_a_step_boundary_and_the_state_stays_usable(start, tmp_p
         use_run=use_run,
         out=str(tmp_path / "run"),
     )
-    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert p.stdout.readline().strip() == "ready"
-    time.sleep(1.0)
-    p.send_signal(signal.SIGINT)
-    # Uninterrupted, the stepping would go on for hours: within the timeout,
-    # only a Ctrl-C that took effect lets the process print and end.
-    out, err = p.communicate(timeout=180)
+    p = python_taking_ctrl_c(script)
+    try:
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+        p.send_signal(signal.SIGINT)
+        # Uninterrupted, the stepping would go on for hours: within the
+        # timeout, only a Ctrl-C that took effect lets the process print and end.
+        out, err = p.communicate(timeout=180)
+    finally:
+        p.kill()
     assert p.returncode == 0, err
     assert "interrupted at step" in out and "usable" in out, out + err
 
