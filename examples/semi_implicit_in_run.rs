@@ -6,10 +6,11 @@
 //! (the error controller finds its step), then STEPS measured steps, in the
 //! thread's CPU time, single-threaded. Prints per integrator the CPU per
 //! step, the mean dt, the CPU per unit of simulated time, and for the
-//! semi-implicit one its per-step parts (the stepper's timers: forces,
-//! the rebuilds after a change of topology or clusters, the assembly, `D'⁻¹` and `S`, symbolic analysis and numeric factorization of
-//! `S`, the solves, the second evaluation and checks) and counters, with
-//! the steps whose topology changed and the transitions made. The
+//! semi-implicit one its per-step parts (the stepper's timers: forces, the
+//! rebuilds after a change of topology or clusters, the assembly, `D'⁻¹`
+//! and `S`, symbolic analysis and numeric factorization of `S`, the solves,
+//! the second evaluation and checks) and counters, with the steps whose
+//! topology changed and the transitions made. The
 //! semi-implicit step solves `S` as the folder's configuration says
 //! (`integrator.s_solver`; `S_SOLVER=cg|cholesky` overrides it).
 //! `implicit-needles` adds the semi-implicit step with

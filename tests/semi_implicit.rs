@@ -601,8 +601,6 @@ fn after_a_rearrangement_the_kept_analysis_factors_s_as_a_fresh_one_does() {
     }
 }
 
-/// The interior edge in no triangle (three faces, none a triangle) whose tail
-/// is nearest the tissue's centre: far from the surface.
 /// I → H on an interior edge in no triangle, the tissue's layers and new
 /// elements brought up to date, the mesh validated.
 fn rearrange_centre(t: &mut Tissue) {
@@ -614,6 +612,8 @@ fn rearrange_centre(t: &mut Tissue) {
     spheroid::mesh::validate(&t.mesh).unwrap();
 }
 
+/// The interior edge in no triangle (three faces, none a triangle) whose tail
+/// is nearest the tissue's centre: far from the surface.
 fn central_edge_in_no_triangle(t: &spheroid::tissue::Tissue) -> spheroid::mesh::EdgeId {
     let centre = spheroid::geometry::tissue_centre(&t.mesh);
     t.mesh

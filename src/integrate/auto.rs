@@ -77,20 +77,17 @@ pub struct Choice {
 pub fn choose(kappa_v: f64, dt: f64, semi: semi_implicit::Params) -> Choice {
     if kappa_v >= SEMI_IMPLICIT_FROM_KAPPA {
         let floor = DT_MIN_KAPPA / kappa_v;
-        let (semi, lowered) = if semi.dt_min > floor {
-            let why = format!(
-                "; integrator.dt_min = {:e} lowered to {floor:e} (1e-3/κ_V)",
+        let lowered = if semi.dt_min > floor {
+            format!(
+                "; integrator.dt_min = {:e} lowered to {floor:e} ({DT_MIN_KAPPA:e}/κ_V)",
                 semi.dt_min
-            );
-            (
-                semi_implicit::Params {
-                    dt_min: floor,
-                    ..semi
-                },
-                why,
             )
         } else {
-            (semi, String::new())
+            String::new()
+        };
+        let semi = semi_implicit::Params {
+            dt_min: semi.dt_min.min(floor),
+            ..semi
         };
         return Choice {
             scheme: Scheme::SemiImplicit(semi),
