@@ -409,10 +409,16 @@ fn main() -> Result<(), Error> {
     // The verdicts' summary goes right after the introduction.
     let count = |want: Option<bool>| r.verdicts.iter().filter(|v| v.1 == want).count();
     let passed = count(Some(true));
+    let short = r.points.iter().any(|p| p.runs.len() < REPLICAS);
     let mut summary = format!(
-        "**The published statements: {passed} pass, {} fail, {} not checked yet** (details below, in [the published statements, checked](#the-published-statements-checked)). A verdict on points with fewer than {REPLICAS} finished replicas is provisional.",
+        "**The published statements: {passed} pass, {} fail, {} not checked yet** (details below, in [the published statements, checked](#the-published-statements-checked)).{}",
         count(Some(false)),
         count(None),
+        if short {
+            format!(" A verdict on points with fewer than {REPLICAS} finished replicas is provisional.")
+        } else {
+            String::new()
+        },
     );
     for (s, p) in &r.verdicts {
         let word = match p {
