@@ -171,6 +171,11 @@ struct Point {
 }
 
 impl Point {
+    /// Whether all `REPLICAS` replicas of the point have finished.
+    fn complete(&self) -> bool {
+        self.runs.len() >= REPLICAS
+    }
+
     fn stat(&self, m: &str) -> Stat {
         let xs: Vec<f64> = self
             .runs
@@ -409,7 +414,7 @@ fn main() -> Result<(), Error> {
     // The verdicts' summary goes right after the introduction.
     let count = |want: Option<bool>| r.verdicts.iter().filter(|v| v.1 == want).count();
     let passed = count(Some(true));
-    let short = r.points.iter().any(|p| p.runs.len() < REPLICAS);
+    let short = !r.points.iter().all(Point::complete);
     let mut summary = format!(
         "**The published statements: {passed} pass, {} fail, {} not checked yet** (details below, in [the published statements, checked](#the-published-statements-checked)).{}",
         count(Some(false)),
@@ -460,7 +465,7 @@ fn relative(path: &Path, from: &Path) -> String {
 fn intro(r: &mut Report, results: &Path) {
     let finished: usize = r.points.iter().map(|p| p.runs.len()).sum();
     let planned: usize = r.points.iter().map(|p| p.planned).sum();
-    let complete = r.points.iter().filter(|p| p.runs.len() >= REPLICAS).count();
+    let complete = r.points.iter().filter(|p| p.complete()).count();
     let below: Vec<f64> = r
         .points
         .iter()
