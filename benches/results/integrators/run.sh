@@ -11,12 +11,14 @@
 #
 #   benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS] [CELLS]
 #   # e.g. run.sh /tmp/integrators "1e2 1e3 1e4" "0 0.2"; the same command resumes
+#   # JOBS=2 runs two replicas at a time (CPU seconds are per process)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 work="${1:?usage: benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS] [CELLS]}"
 kappas="${2:-1e2 1e3 1e4}"
 sigmas="${3:-0 0.2}"
 cells="${4:-}"
+jobs="${JOBS:-1}"
 bin="${SPHEROID:-target/release/spheroid}"
 here=benches/results/integrators
 start="$PWD/$here/start100.vt3d"
@@ -52,7 +54,7 @@ for k in $kappas; do
   esac
   for s in $sigmas; do
     name="kappa${k}_sigma${s}${suffix}"
-    nice -n 10 "$bin" ensemble --out "$work/$name" --replicas 8 --jobs 1 --quiet \
+    nice -n 10 "$bin" ensemble --out "$work/$name" --replicas 8 --jobs "$jobs" --quiet \
       --set "mesh.initial=\"$start\"" --set run.t_max=2 \
       --set "mechanics.kappa_v=$k" --set "activity.sigma=$s" \
       --reference "$ref" --methods "$exp,implicit:auto$extra$more" || true

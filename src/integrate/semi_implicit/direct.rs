@@ -24,14 +24,15 @@
 //! - **the layout's part**, kept while the layout stays: every vertex's own
 //!   3×3 block (at `9d` in `blk`), `G` restricted to a lone vertex (its row of
 //!   `G` as it is), `S`'s pattern (two cells coupled where they share a
-//!   vertex, both triangles by rows, the diagonal first), the entries of each
-//!   vertex's cell pairs, and the vertices' edges and faces;
+//!   vertex, both triangles by rows, the diagonal first) and the entries of
+//!   each vertex's cell pairs;
 //! - **the partition's part**: the clusters of two or more vertices (*multi*
 //!   clusters), their dense blocks after the lone ones in `blk`, their cells
 //!   and `G` restricted to them, their cell pairs' entries (in `S`'s pattern,
 //!   or extra entries for the cells they couple that share no vertex), the
-//!   edges and faces with a vertex in one. A vertex in a multi cluster keeps
-//!   its lone slots, unused while it is there.
+//!   edges and faces with a vertex in one (found from the mesh's incidences,
+//!   so the layout's part holds no per-vertex lists). A vertex in a multi
+//!   cluster keeps its lone slots, unused while it is there.
 //!
 //! Each step refills the values. Every loop runs in a fixed order, so a step
 //! is bitwise reproducible.
@@ -42,6 +43,7 @@ use super::gauss_newton::{edge_piece, FaceGn, Layout, Pieces, StepMatrix};
 use super::pcg::Pcg;
 use super::SSolver;
 use crate::energy::EnergyParams;
+use crate::mesh::Mesh;
 use crate::tissue::Tissue;
 use nalgebra::{DMatrix, Matrix3};
 use std::collections::HashMap;
@@ -75,24 +77,6 @@ fn add_at(blk: &mut [f64], (at, m): (usize, usize), q: &Matrix3<f64>, scale: f64
 /// 24 KiB, 32 KiB more per cell covers it with room.
 pub const BYTES_PER_CELL: u64 = 32 * 1024;
 
-/// `ptr`/`val` (CSR) of the pairs `(key, value)` grouped by key, `n` keys,
-/// in the pairs' order within a key.
-fn group_by_key<T: Copy + Default>(
-    n: usize,
-    pairs: impl Iterator<Item = (usize, T)> + Clone,
-    ptr: &mut Vec<u32>,
-    val: &mut Vec<T>,
-) {
-    super::gauss_newton::offsets_by_key(n, pairs.clone().map(|(k, _)| k), ptr);
-    val.clear();
-    val.resize(ptr[n] as usize, T::default());
-    let mut fill: Vec<u32> = ptr[..n].to_vec();
-    for (k, v) in pairs {
-        val[fill[k] as usize] = v;
-        fill[k] += 1;
-    }
-}
-
 /// The direct step's matrix and its Woodbury solve.
 #[derive(Debug, Default)]
 pub struct Direct {
@@ -106,20 +90,10 @@ pub struct Direct {
     /// first), both triangles.
     s_ptr: Vec<u32>,
     s_col: Vec<u32>,
-    /// The transposed entry of each entry of `S`'s pattern.
-    s_tr: Vec<u32>,
     /// Per vertex, for each pair `a ≤ b` of its cells (row-major upper, in
     /// the order of its row of `G`), the entries `(a, b)` and `(b, a)`.
     lpair_ptr: Vec<usize>,
     lpair: Vec<[u32; 2]>,
-    /// Per value of `G`: its triple in `gc`'s lone part (the triples of `gc`
-    /// are `vg`'s entries: lone vertex `d`'s columns at `vg_ptr[d]..`).
-    gc_dst: Vec<u32>,
-    /// Per vertex its edges and faces (layout indices).
-    vedge_ptr: Vec<u32>,
-    vedge: Vec<u32>,
-    vface_ptr: Vec<u32>,
-    vface: Vec<u32>,
     // The partition's part.
     pattern_roots: Vec<u32>,
     /// The multi clusters (per vertex its cluster and place, `NONE` for a
@@ -229,14 +203,14 @@ impl Direct {
     /// ([`super::clusters::cluster_roots`]): the layout's part rebuilt when
     /// the layout changed, the partition's part when either changed, nothing
     /// when neither did ([`Direct::assemble`] calls it too).
-    pub fn update_pattern(&mut self, lay: &Layout, roots: &[u32]) {
+    pub fn update_pattern(&mut self, lay: &Layout, mesh: &Mesh, roots: &[u32]) {
         let new_layout = self.base_of != Some(lay.id());
         if new_layout {
             self.build_base(lay);
             self.base_of = Some(lay.id());
         }
         if new_layout || self.pattern_roots != roots {
-            self.build_multi(lay, roots, new_layout);
+            self.build_multi(lay, mesh, roots, new_layout);
             self.pattern_roots.clear();
             self.pattern_roots.extend_from_slice(roots);
             self.pattern_builds += 1;
@@ -258,7 +232,7 @@ impl Direct {
         roots: &[u32],
     ) {
         self.two_kappa = mat.two_kappa;
-        self.update_pattern(lay, roots);
+        self.update_pattern(lay, &t.mesh, roots);
         // D's blocks: the edge pieces, and the face-area pieces of the faces
         // with a corner in a multi cluster, inside the clusters.
         self.blk.fill(0.0);
@@ -308,7 +282,7 @@ impl Direct {
         }
         // G by cluster: every value of G to its lone vertex's place, then the
         // multi clusters' (the pattern's other entries stay zero).
-        for (g, &at) in mat.gval.iter().zip(&self.gc_dst) {
+        for (g, &at) in mat.gval.iter().zip(&lay.g_at) {
             let at = 3 * at as usize;
             self.gc[at..at + 3].copy_from_slice(g.as_slice());
         }
@@ -324,43 +298,6 @@ impl Direct {
         self.nv = nv;
         self.nc = nc;
         let row = |d: usize| &lay.vg[lay.vg_ptr[d] as usize..lay.vg_ptr[d + 1] as usize];
-        // Per value of G its triple in the lone part (vg's order).
-        self.gc_dst.clear();
-        self.gc_dst.resize(lay.g_row.len(), 0);
-        for (i, &(_, gk)) in lay.vg.iter().enumerate() {
-            self.gc_dst[gk as usize] = i as u32;
-        }
-        // The vertices' edges and faces.
-        let ends = &lay.edge_ends;
-        group_by_key(
-            nv,
-            ends.iter()
-                .enumerate()
-                .flat_map(|(k, &[a, b])| [(a as usize, k as u32), (b as usize, k as u32)]),
-            &mut self.vedge_ptr,
-            &mut self.vedge,
-        );
-        group_by_key(
-            nv,
-            (0..lay.faces.len())
-                .flat_map(|f| lay.face(f).iter().map(move |&d| (d as usize, f as u32))),
-            &mut self.vface_ptr,
-            &mut self.vface,
-        );
-        // Per cell its vertices with its place in each vertex's row of G.
-        let mut cv_ptr = Vec::new();
-        let mut cv: Vec<(u32, u32)> = Vec::new();
-        group_by_key(
-            nc,
-            (0..nv).flat_map(|d| {
-                row(d)
-                    .iter()
-                    .enumerate()
-                    .map(move |(j, &(cell, _))| (cell as usize, (d as u32, j as u32)))
-            }),
-            &mut cv_ptr,
-            &mut cv,
-        );
         // S's pattern row by row (Gustavson: a marker per column, no
         // sorting), the diagonal first; the entries of every vertex's pairs.
         self.lpair_ptr.clear();
@@ -380,8 +317,11 @@ impl Direct {
             let row0 = self.s_col.len();
             self.at_col[a] = row0 as u32;
             self.s_col.push(a as u32);
-            for &(d, ja) in &cv[cv_ptr[a] as usize..cv_ptr[a + 1] as usize] {
-                let (d, ja) = (d as usize, ja as usize);
+            // (Cell a's vertices ascending, with a's place in each one's
+            // row of G.)
+            for k in lay.g_ptr[a] as usize..lay.g_ptr[a + 1] as usize {
+                let d = lay.g_row[k] as usize;
+                let ja = (lay.g_at[k] - lay.vg_ptr[d]) as usize;
                 let cells = row(d);
                 for (jb, &(b, _)) in cells.iter().enumerate() {
                     let mut slot = self.at_col[b as usize];
@@ -391,8 +331,8 @@ impl Direct {
                         self.s_col.push(b);
                     }
                     let (lo, hi, side) = if ja <= jb { (ja, jb, 0) } else { (jb, ja, 1) };
-                    let k = self.lpair_ptr[d] + lo * cells.len() - lo * (lo + 1) / 2 + hi;
-                    self.lpair[k][side] = slot;
+                    let p = self.lpair_ptr[d] + lo * cells.len() - lo * (lo + 1) / 2 + hi;
+                    self.lpair[p][side] = slot;
                 }
             }
             for &b in &self.s_col[row0..] {
@@ -400,19 +340,15 @@ impl Direct {
             }
             self.s_ptr.push(self.s_col.len() as u32);
         }
-        // Every off-diagonal entry is some vertex's pair: its transpose.
-        self.s_tr.clear();
-        self.s_tr.resize(self.s_col.len(), NONE);
-        for &[s0, s1] in &self.lpair {
-            self.s_tr[s0 as usize] = s1;
-            self.s_tr[s1 as usize] = s0;
-        }
         // Every vertex's own block; the edges' lone entries.
         self.blk.clear();
         self.blk.resize(9 * nv, 0.0);
         self.edge_at.clear();
-        self.edge_at
-            .extend(ends.iter().map(|&[a, b]| [9 * a, 9 * b, NONE, NONE, 3, 3]));
+        self.edge_at.extend(
+            lay.edge_ends
+                .iter()
+                .map(|&[a, b]| [9 * a, 9 * b, NONE, NONE, 3, 3]),
+        );
         self.edge_patched.clear();
         self.gc.clear();
         self.gc.resize(3 * lay.vg.len(), 0.0);
@@ -439,7 +375,7 @@ impl Direct {
     }
 
     /// The partition's part of the pattern for `roots` (see the module docs).
-    fn build_multi(&mut self, lay: &Layout, roots: &[u32], new_layout: bool) {
+    fn build_multi(&mut self, lay: &Layout, mesh: &Mesh, roots: &[u32], new_layout: bool) {
         let nv = self.nv;
         let row = |d: usize| &lay.vg[lay.vg_ptr[d] as usize..lay.vg_ptr[d + 1] as usize];
         // The multi clusters, numbered by their smallest vertex (its root).
@@ -464,31 +400,29 @@ impl Direct {
             }
         }
         self.edge_patched.clear();
+        // (A multi vertex's edges and faces from the mesh the layout was
+        // built from.)
+        self.area_faces.clear();
         for i in 0..self.mcl.dof.len() {
-            let d = self.mcl.dof[i] as usize;
-            for j in self.vedge_ptr[d] as usize..self.vedge_ptr[d + 1] as usize {
-                let k = self.vedge[j];
-                let [a, b] = lay.edge_ends[k as usize];
+            let v = lay.vertices[self.mcl.dof[i] as usize];
+            for &e in mesh.vertex_edges(v) {
+                let k = lay.edge_index(e);
+                self.area_faces
+                    .extend(mesh.edge_faces(e).iter().map(|&f| lay.face_index(f)));
+                let [a, b] = lay.edge_ends[k];
                 let (da, db) = (self.diag(a), self.diag(b));
                 let (ab, ba) = if self.together(a, b) {
                     (self.off(a, b).0 as u32, self.off(b, a).0 as u32)
                 } else {
                     (NONE, NONE)
                 };
-                self.edge_at[k as usize] =
-                    [da.0 as u32, db.0 as u32, ab, ba, da.1 as u32, db.1 as u32];
-                self.edge_patched.push(k);
+                self.edge_at[k] = [da.0 as u32, db.0 as u32, ab, ba, da.1 as u32, db.1 as u32];
+                self.edge_patched.push(k as u32);
             }
         }
-        // The faces with a corner in a multi cluster, in the layout's order,
-        // and their corner pairs within one cluster.
-        self.area_faces.clear();
-        for &d in &self.mcl.dof {
-            let d = d as usize;
-            self.area_faces.extend_from_slice(
-                &self.vface[self.vface_ptr[d] as usize..self.vface_ptr[d + 1] as usize],
-            );
-        }
+        // The faces with a corner in a multi cluster (every face at a vertex
+        // holds one of its edges), in the layout's order, and their corner
+        // pairs within one cluster.
         self.area_faces.sort_unstable();
         self.area_faces.dedup();
         self.area_ptr.clear();
@@ -571,7 +505,7 @@ impl Direct {
                     let pair = if ab != NONE {
                         // (a = b only on the diagonal, whose second entry is
                         // not used.)
-                        [ab, if a == b { ab } else { self.s_tr[ab as usize] }]
+                        [ab, if a == b { ab } else { self.entry(b, a) }]
                     } else {
                         let key = (a.min(b), a.max(b));
                         let x = *extra.entry(key).or_insert_with(|| {
@@ -595,6 +529,17 @@ impl Direct {
             }
             self.mpair_ptr.push(self.mpair.len());
         }
+    }
+
+    /// The place of entry `(a, b)` in `S`'s pattern (symmetric: it holds
+    /// `(a, b)` wherever it holds `(b, a)`).
+    fn entry(&self, a: u32, b: u32) -> u32 {
+        let (s, e) = (
+            self.s_ptr[a as usize] as usize,
+            self.s_ptr[a as usize + 1] as usize,
+        );
+        let k = self.s_col[s..e].iter().position(|&c| c == b);
+        (s + k.expect("S's pattern is symmetric")) as u32
     }
 
     /// Where `D`'s block `(a, b)` (two triples of one cluster) starts in

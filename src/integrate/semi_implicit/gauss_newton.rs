@@ -72,6 +72,9 @@ pub struct Layout {
     /// Per dof the G entries in its row: `(cell, index into g_row)`.
     pub(crate) vg_ptr: Vec<u32>,
     pub(crate) vg: Vec<(u32, u32)>,
+    /// Per entry of `g_row` its place in `vg` (the inverse of `vg`'s second
+    /// part).
+    pub(crate) g_at: Vec<u32>,
     /// Per cell slot, kept across builds: its corners ([`CellCorners`]).
     cells_cache: CellCorners,
     // Scratch of `build`: the layout face of each face slot.
@@ -240,7 +243,8 @@ impl Layout {
             g_row,
             g_corner,
             vg_ptr,
-            vg
+            vg,
+            g_at
         )
     }
 
@@ -289,6 +293,19 @@ impl Layout {
     /// The corners (unknown triples) of layout face `f`.
     pub(crate) fn face(&self, f: usize) -> &[u32] {
         &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize]
+    }
+
+    /// The layout index of a live edge of the mesh it was built from.
+    pub(crate) fn edge_index(&self, e: EdgeId) -> usize {
+        // (The edges are in slot order.)
+        self.edges
+            .binary_search(&e)
+            .expect("an edge of the layout's mesh")
+    }
+
+    /// The layout index of a live face of the mesh it was built from.
+    pub(crate) fn face_index(&self, f: FaceId) -> u32 {
+        self.face_index[f.idx()]
     }
 
     /// The block index of `(row, col)` in `B` (either order), if stored.
@@ -435,10 +452,13 @@ impl Layout {
         let mut fill = self.vg_ptr.clone();
         self.vg.clear();
         self.vg.resize(self.g_row.len(), (0, 0));
+        self.g_at.clear();
+        self.g_at.resize(self.g_row.len(), 0);
         for c in 0..self.cells.len() {
             for k in self.g_ptr[c] as usize..self.g_ptr[c + 1] as usize {
                 let r = self.g_row[k] as usize;
                 self.vg[fill[r] as usize] = (c as u32, k as u32);
+                self.g_at[k] = fill[r];
                 fill[r] += 1;
             }
         }

@@ -325,7 +325,8 @@ impl Stepper {
         };
         clusters::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
         let tp = now();
-        self.direct.update_pattern(&self.layout, &self.roots);
+        self.direct
+            .update_pattern(&self.layout, &t.mesh, &self.roots);
         let topology = now() - tp + (tl - t1);
         self.stats.topology_s += topology;
         self.direct
