@@ -30,9 +30,8 @@
 //!   clusters), their dense blocks after the lone ones in `blk`, their cells
 //!   and `G` restricted to them, their cell pairs' entries (in `S`'s pattern,
 //!   or extra entries for the cells they couple that share no vertex), the
-//!   edges and faces with a vertex in one (found from the mesh's incidences,
-//!   so the layout's part holds no per-vertex lists). A vertex in a multi
-//!   cluster keeps its lone slots, unused while it is there.
+//!   edges and faces with a vertex in one. A vertex in a multi cluster keeps
+//!   its lone slots, unused while it is there.
 //!
 //! Each step refills the values. Every loop runs in a fixed order, so a step
 //! is bitwise reproducible.
@@ -43,7 +42,6 @@ use super::gauss_newton::{edge_piece, FaceGn, Layout, Pieces, StepMatrix};
 use super::pcg::Pcg;
 use super::SSolver;
 use crate::energy::EnergyParams;
-use crate::mesh::Mesh;
 use crate::tissue::Tissue;
 use nalgebra::{DMatrix, Matrix3};
 use std::collections::HashMap;
@@ -203,14 +201,14 @@ impl Direct {
     /// ([`super::clusters::cluster_roots`]): the layout's part rebuilt when
     /// the layout changed, the partition's part when either changed, nothing
     /// when neither did ([`Direct::assemble`] calls it too).
-    pub fn update_pattern(&mut self, lay: &Layout, mesh: &Mesh, roots: &[u32]) {
+    pub fn update_pattern(&mut self, lay: &Layout, roots: &[u32]) {
         let new_layout = self.base_of != Some(lay.id());
         if new_layout {
             self.build_base(lay);
             self.base_of = Some(lay.id());
         }
         if new_layout || self.pattern_roots != roots {
-            self.build_multi(lay, mesh, roots, new_layout);
+            self.build_multi(lay, roots, new_layout);
             self.pattern_roots.clear();
             self.pattern_roots.extend_from_slice(roots);
             self.pattern_builds += 1;
@@ -232,7 +230,7 @@ impl Direct {
         roots: &[u32],
     ) {
         self.two_kappa = mat.two_kappa;
-        self.update_pattern(lay, &t.mesh, roots);
+        self.update_pattern(lay, roots);
         // D's blocks: the edge pieces, and the face-area pieces of the faces
         // with a corner in a multi cluster, inside the clusters.
         self.blk.fill(0.0);
@@ -375,7 +373,7 @@ impl Direct {
     }
 
     /// The partition's part of the pattern for `roots` (see the module docs).
-    fn build_multi(&mut self, lay: &Layout, mesh: &Mesh, roots: &[u32], new_layout: bool) {
+    fn build_multi(&mut self, lay: &Layout, roots: &[u32], new_layout: bool) {
         let nv = self.nv;
         let row = |d: usize| &lay.vg[lay.vg_ptr[d] as usize..lay.vg_ptr[d + 1] as usize];
         // The multi clusters, numbered by their smallest vertex (its root).
@@ -400,31 +398,30 @@ impl Direct {
             }
         }
         self.edge_patched.clear();
-        // (A multi vertex's edges and faces from the mesh the layout was
-        // built from.)
+        // (One pass over the edges and one over the faces' corners find
+        // what touches a multi vertex: cheaper than per-vertex lists.)
+        let multi = |d: u32| self.mcl.of[d as usize] != NONE;
+        for (k, &[a, b]) in lay.edge_ends.iter().enumerate() {
+            if !(multi(a) || multi(b)) {
+                continue;
+            }
+            let (da, db) = (self.diag(a), self.diag(b));
+            let (ab, ba) = if self.together(a, b) {
+                (self.off(a, b).0 as u32, self.off(b, a).0 as u32)
+            } else {
+                (NONE, NONE)
+            };
+            self.edge_at[k] = [da.0 as u32, db.0 as u32, ab, ba, da.1 as u32, db.1 as u32];
+            self.edge_patched.push(k as u32);
+        }
+        // The faces with a corner in a multi cluster, in the layout's order,
+        // and their corner pairs within one cluster.
         self.area_faces.clear();
-        for i in 0..self.mcl.dof.len() {
-            let v = lay.vertices[self.mcl.dof[i] as usize];
-            for &e in mesh.vertex_edges(v) {
-                let k = lay.edge_index(e);
-                self.area_faces
-                    .extend(mesh.edge_faces(e).iter().map(|&f| lay.face_index(f)));
-                let [a, b] = lay.edge_ends[k];
-                let (da, db) = (self.diag(a), self.diag(b));
-                let (ab, ba) = if self.together(a, b) {
-                    (self.off(a, b).0 as u32, self.off(b, a).0 as u32)
-                } else {
-                    (NONE, NONE)
-                };
-                self.edge_at[k] = [da.0 as u32, db.0 as u32, ab, ba, da.1 as u32, db.1 as u32];
-                self.edge_patched.push(k as u32);
+        for f in 0..lay.faces.len() {
+            if lay.face(f).iter().any(|&d| multi(d)) {
+                self.area_faces.push(f as u32);
             }
         }
-        // The faces with a corner in a multi cluster (every face at a vertex
-        // holds one of its edges), in the layout's order, and their corner
-        // pairs within one cluster.
-        self.area_faces.sort_unstable();
-        self.area_faces.dedup();
         self.area_ptr.clear();
         self.area_ptr.push(0);
         self.area_at.clear();

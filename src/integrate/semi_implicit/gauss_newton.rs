@@ -295,19 +295,6 @@ impl Layout {
         &self.face_dof[self.face_ptr[f] as usize..self.face_ptr[f + 1] as usize]
     }
 
-    /// The layout index of a live edge of the mesh it was built from.
-    pub(crate) fn edge_index(&self, e: EdgeId) -> usize {
-        // (The edges are in slot order.)
-        self.edges
-            .binary_search(&e)
-            .expect("an edge of the layout's mesh")
-    }
-
-    /// The layout index of a live face of the mesh it was built from.
-    pub(crate) fn face_index(&self, f: FaceId) -> u32 {
-        self.face_index[f.idx()]
-    }
-
     /// The block index of `(row, col)` in `B` (either order), if stored.
     pub(crate) fn block(&self, a: u32, b: u32) -> Option<(usize, bool)> {
         let (r, c, tr) = if a >= b { (a, b, false) } else { (b, a, true) };

@@ -325,8 +325,7 @@ impl Stepper {
         };
         clusters::cluster_roots(lay.vertices.len(), &lay.edge_ends, short, &mut self.roots);
         let tp = now();
-        self.direct
-            .update_pattern(&self.layout, &t.mesh, &self.roots);
+        self.direct.update_pattern(&self.layout, &self.roots);
         let topology = now() - tp + (tl - t1);
         self.stats.topology_s += topology;
         self.direct
