@@ -4,7 +4,9 @@
 //! checkpoint: `cargo run --release --example semi_implicit_in_run --
 //! RUN_FOLDER STEPS [implicit-needles]`. Each integrator first takes STEPS steps to warm up
 //! (the error controller finds its step), then STEPS measured steps, in the
-//! thread's CPU time, single-threaded. Prints per integrator the CPU per
+//! thread's CPU time, single-threaded; the measured steps are taken in
+//! [`ROUNDS`] rounds with the integrators in turn, so that a shared machine
+//! whose speed drifts during the measurement slows them alike. Prints per integrator the CPU per
 //! step, the mean dt, the CPU per unit of simulated time, and for the
 //! semi-implicit one its per-step parts (the stepper's timers: forces, the
 //! rebuilds after a change of topology or clusters, the assembly, `D'⁻¹`
@@ -20,6 +22,22 @@ fn thread_cpu() -> f64 {
     spheroid::sys::thread_cpu_seconds().expect("the thread's CPU time")
 }
 
+/// The measured steps are taken in this many rounds, the integrators in turn.
+const ROUNDS: usize = 8;
+
+/// One integrator's run from the checkpoint, with its counters at the start
+/// of the measurement and its measured CPU.
+struct Case {
+    kind: &'static str,
+    st: spheroid::run::RunState,
+    p: spheroid::sim::SimParams,
+    s0: spheroid::integrate::semi_implicit::Stats,
+    t0: f64,
+    n0: u64,
+    cpu: f64,
+    changes: usize,
+}
+
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let dir = std::path::Path::new(a.first().expect("RUN_FOLDER"));
@@ -29,40 +47,58 @@ fn main() {
     if a.get(2).map(String::as_str) == Some("implicit-needles") {
         kinds.push("implicit-needles");
     }
-    for kind in kinds {
-        let mut st = spheroid::run::RunState::load(dir).expect("run folder");
-        st.config.integrator.kind = match kind {
-            "explicit" => spheroid::io::config::IntegratorKind::Explicit,
-            _ => spheroid::io::config::IntegratorKind::Implicit,
-        };
-        st.config.integrator.allow_needle_flips = kind == "implicit-needles";
-        if let Ok(s) = std::env::var("S_SOLVER") {
-            st.config.integrator.s_solver = match s.as_str() {
-                "cg" => spheroid::integrate::semi_implicit::SSolver::Cg,
-                "cholesky" => spheroid::integrate::semi_implicit::SSolver::Cholesky,
-                _ => panic!("S_SOLVER: cg or cholesky, got {s}"),
+    let mut cases: Vec<Case> = kinds
+        .into_iter()
+        .map(|kind| {
+            let mut st = spheroid::run::RunState::load(dir).expect("run folder");
+            st.config.integrator.kind = match kind {
+                "explicit" => spheroid::io::config::IntegratorKind::Explicit,
+                _ => spheroid::io::config::IntegratorKind::Implicit,
             };
+            st.config.integrator.allow_needle_flips = kind == "implicit-needles";
+            if let Ok(s) = std::env::var("S_SOLVER") {
+                st.config.integrator.s_solver = match s.as_str() {
+                    "cg" => spheroid::integrate::semi_implicit::SSolver::Cg,
+                    "cholesky" => spheroid::integrate::semi_implicit::SSolver::Cholesky,
+                    _ => panic!("S_SOLVER: cg or cholesky, got {s}"),
+                };
+            }
+            let p = st.params();
+            for _ in 0..steps {
+                st.sim.step(&p).expect("step");
+            }
+            Case {
+                kind,
+                s0: st.sim.semi_implicit_stats().unwrap_or_default(),
+                t0: st.sim.tissue.time,
+                n0: st.sim.counters.i_to_h + st.sim.counters.h_to_i,
+                cpu: 0.0,
+                changes: 0,
+                st,
+                p,
+            }
+        })
+        .collect();
+    for r in 0..ROUNDS {
+        let n = steps * (r + 1) / ROUNDS - steps * r / ROUNDS;
+        for c in &mut cases {
+            let c0 = thread_cpu();
+            for _ in 0..n {
+                let v = c.st.sim.tissue.mesh.topology_version();
+                c.st.sim.step(&c.p).expect("step");
+                c.changes += usize::from(c.st.sim.tissue.mesh.topology_version() != v);
+            }
+            c.cpu += thread_cpu() - c0;
         }
-        let p = st.params();
-        for _ in 0..steps {
-            st.sim.step(&p).expect("step");
-        }
-        let s0 = st.sim.semi_implicit_stats().unwrap_or_default();
-        let t0 = st.sim.tissue.time;
-        let mut changes = 0;
-        let n0 = st.sim.counters.i_to_h + st.sim.counters.h_to_i;
-        let c0 = thread_cpu();
-        for _ in 0..steps {
-            let v = st.sim.tissue.mesh.topology_version();
-            st.sim.step(&p).expect("step");
-            changes += usize::from(st.sim.tissue.mesh.topology_version() != v);
-        }
-        let cpu = thread_cpu() - c0;
-        let tau = st.sim.tissue.time - t0;
+    }
+    for c in &cases {
+        let (st, s0, cpu) = (&c.st, &c.s0, c.cpu);
+        let tau = st.sim.tissue.time - c.t0;
         let s = st.sim.semi_implicit_stats().unwrap_or_default();
         let per = |x: f64, x0: f64| 1e3 * (x - x0) / steps as f64;
         println!(
-            "{kind},{},{steps},{:.3},{:.3e},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{changes},{}",
+            "{},{},{steps},{:.3},{:.3e},{:.2},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{},{}",
+            c.kind,
             st.sim.tissue.mesh.n_cells(),
             1e3 * cpu / steps as f64,
             tau / steps as f64,
@@ -80,7 +116,8 @@ fn main() {
             s.rejected_failure - s0.rejected_failure,
             s.analyses - s0.analyses,
             s.layouts - s0.layouts,
-            st.sim.counters.i_to_h + st.sim.counters.h_to_i - n0,
+            c.changes,
+            st.sim.counters.i_to_h + st.sim.counters.h_to_i - c.n0,
         );
     }
 }
