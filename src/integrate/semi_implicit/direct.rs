@@ -400,9 +400,8 @@ impl Direct {
         self.edge_patched.clear();
         // (One pass over the edges and one over the faces' corners find
         // what touches a multi vertex: cheaper than per-vertex lists.)
-        let multi = |d: u32| self.mcl.of[d as usize] != NONE;
         for (k, &[a, b]) in lay.edge_ends.iter().enumerate() {
-            if !(multi(a) || multi(b)) {
+            if !(multi[a as usize] || multi[b as usize]) {
                 continue;
             }
             let (da, db) = (self.diag(a), self.diag(b));
@@ -418,7 +417,7 @@ impl Direct {
         // and their corner pairs within one cluster.
         self.area_faces.clear();
         for f in 0..lay.faces.len() {
-            if lay.face(f).iter().any(|&d| multi(d)) {
+            if lay.face(f).iter().any(|&d| multi[d as usize]) {
                 self.area_faces.push(f as u32);
             }
         }
