@@ -258,10 +258,12 @@ fn the_default_step_converges_to_explicit_euler_at_first_order() {
             error_tol: 1e9,
             // No rearrangements in this relaxation: no refusal of a step
             // that takes an edge through zero (ℓ_th out of reach), the same
-            // merged blocks (merge · ℓ_th = 0.03) and no line tension.
+            // merged blocks (merge · ℓ_th = 0.03), no edge or face
+            // majorant.
             l_th: 1e3,
             merge: 3e-5,
             cone: 0.0,
+            thin: 0.0,
             ..Default::default()
         });
         let mut ctl = ControllerState::default();
@@ -407,8 +409,30 @@ fn the_direct_matrix_keeps_b_inside_clusters_and_the_edge_diagonal_elsewhere() {
 fn the_direct_solve_equals_the_dense_inverse_of_its_matrix() {
     let t = small();
     let p = EnergyParams::default();
+    // Half the faces (those narrower than the median width) with the area's
+    // majorant.
+    let mut widths: Vec<f64> = t
+        .mesh
+        .faces()
+        .map(|f| {
+            let v: Vec<Vec3> = t
+                .mesh
+                .face_vertices(f)
+                .iter()
+                .map(|&v| t.mesh.positions()[v.idx()])
+                .collect();
+            let n = v.len();
+            let area: Vec3 = (0..n).map(|k| v[k].cross(&v[(k + 1) % n])).sum();
+            let longest = (0..n)
+                .map(|k| (v[(k + 1) % n] - v[k]).norm())
+                .fold(0.0, f64::max);
+            area.norm() / longest
+        })
+        .collect();
+    widths.sort_by(f64::total_cmp);
     let pieces = Pieces {
         cone_below: 0.01,
+        thin_below: widths[widths.len() / 2],
         ..Pieces::default()
     };
     let mut lay = Layout::default();
@@ -518,6 +542,16 @@ fn the_direct_solve_equals_the_dense_inverse_of_its_matrix() {
     // the vertex-sharing pattern (every vertex alone).
     assert!(nnz_s[1] > nnz_s[2], "nnz(S): {nnz_s:?}");
     assert_eq!(nnz_s[0], nnz_s[3]);
+    // The thin faces' majorant is in the compared blocks.
+    let mut plain = StepMatrix::default();
+    let without = Pieces {
+        thin_below: 0.0,
+        ..pieces
+    };
+    plain.fill_within(&lay, &t, &p, without, Some(&first));
+    let mut with = StepMatrix::default();
+    with.fill_within(&lay, &t, &p, pieces, Some(&first));
+    assert!((0..n as u32).any(|i| with.b_block(&lay, i, i) != plain.b_block(&lay, i, i)));
 }
 
 /// `S`'s Cholesky keeps its symbolic analysis across a rearrangement: after

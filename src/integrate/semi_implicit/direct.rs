@@ -267,7 +267,7 @@ impl Direct {
                 let f = f as usize;
                 let corners = lay.face(f);
                 let gamma = p.face_tension(t.face_class[lay.faces[f].idx()]);
-                if !gn.compute(corners.len(), |k| at(corners[k]), gamma) {
+                if !gn.compute(corners.len(), |k| at(corners[k]), gamma, pieces.thin_below) {
                     continue;
                 }
                 let (s, e) = (self.area_ptr[w] as usize, self.area_ptr[w + 1] as usize);

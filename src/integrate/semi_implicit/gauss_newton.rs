@@ -7,6 +7,15 @@
 //!   `½ [e_a]×`, `e_a = p_{a−1} − p_{a+1}`), `P = I − n̂n̂ᵀ`. The first part is
 //!   PSD; the second (bilinear in the points, indefinite) is dropped. The chain
 //!   rule through `c = Σ_j r_j / n` is linear, so the face's sum stays PSD.
+//!   On a *thin* face (width `2|a|/L_max` below `thin_below`, `|a|` its area,
+//!   `L_max` its longest side: a needle) the area is near the tip of its
+//!   cone, as a short edge's length is near its own: `P` removes the
+//!   curvature along `n̂`, so a corner moving in the face's plane across its
+//!   opposite side meets no resistance in the linearized step, which throws
+//!   it through and inverts the face. Thin faces get `Jᵀ J / |t|` instead,
+//!   the Hessian of the quadratic majorant `|t|²/(2|t₀|) + |t₀|/2` of `|t|`
+//!   (the edges' reweighting, below, for the area): PSD, and at least the
+//!   Gauss–Newton part (`P ⪯ I`).
 //! - **Edge.** `γ_e ∇²L_e = γ_e [[Q, −Q], [−Q, Q]]`, `Q = (I − d̂d̂ᵀ)/L`: exact
 //!   and PSD for `γ_e ≥ 0` (negative tensions are clamped at 0, as the model
 //!   never has them). On a *short* edge (`L < cone_below`) the line energy is
@@ -533,16 +542,33 @@ pub(crate) struct FaceGn {
 impl FaceGn {
     /// The pieces of a face with `n` corners at `at(k)` and tension `gamma`;
     /// `false` where they vanish.
-    pub(crate) fn compute(&mut self, n: usize, at: impl Fn(usize) -> Vec3, gamma: f64) -> bool {
+    /// Faces narrower than `thin_below` get the majorant (module docs).
+    pub(crate) fn compute(
+        &mut self,
+        n: usize,
+        at: impl Fn(usize) -> Vec3,
+        gamma: f64,
+        thin_below: f64,
+    ) -> bool {
         if gamma == 0.0 {
             return false;
         }
         self.n = n;
         let mut c = Vec3::zeros();
+        let (mut area, mut longest) = (Vec3::zeros(), 0.0f64);
         for k in 0..n {
-            c += at(k);
+            let (p, q) = (at(k), at(if k + 1 == n { 0 } else { k + 1 }));
+            c += p;
+            area += p.cross(&q);
+            longest = longest.max((q - p).norm());
         }
         c /= n as f64;
+        // (P's part: 1 on a face of usual width, 0 on a thin one.)
+        let keep_p = if narrower_than(0.5 * area.norm(), longest, thin_below) {
+            0.0
+        } else {
+            1.0
+        };
         self.diag.clear();
         self.diag.resize(n, Matrix3::zeros());
         self.next.clear();
@@ -567,7 +593,7 @@ impl FaceGn {
             let h = |a: usize, b: usize| {
                 (Matrix3::identity() * e[a].dot(&e[b])
                     - e[b] * e[a].transpose()
-                    - u[a] * u[b].transpose())
+                    - u[a] * u[b].transpose() * keep_p)
                     * w
             };
             s_cc += h(0, 0);
@@ -600,6 +626,13 @@ impl FaceGn {
     }
 }
 
+/// Whether a face of area `area` and longest side `longest` is narrower
+/// than `width` (its width `2 area / longest`: for a triangle the height on
+/// its longest side, for a rectangle twice its width).
+pub(crate) fn narrower_than(area: f64, longest: f64, width: f64) -> bool {
+    2.0 * area < width * longest
+}
+
 /// The cross-product matrix `[x]×` (`[x]× y = x × y`).
 #[cfg(test)]
 fn skew(x: Vec3) -> Matrix3<f64> {
@@ -624,6 +657,10 @@ pub struct Pieces {
     /// Edges shorter than this get the isotropic `γ I / L` instead of the exact
     /// `γ (I − d̂d̂ᵀ)/L` (0: none; see [`StepMatrix::fill`]).
     pub cone_below: f64,
+    /// Faces narrower than this (width `2|a|/L_max`) get the majorant
+    /// `Γ JᵀJ/|t|` instead of the Gauss–Newton `Γ JᵀPJ/|t|` (0: none; see
+    /// the module docs).
+    pub thin_below: f64,
 }
 
 impl Default for Pieces {
@@ -632,6 +669,7 @@ impl Default for Pieces {
             area: true,
             edges: true,
             cone_below: 0.0,
+            thin_below: 0.0,
         }
     }
 }
@@ -674,7 +712,7 @@ impl StepMatrix {
                     continue;
                 }
                 let gamma = p.face_tension(t.face_class[fid.idx()]);
-                if !gn.compute(corners.len(), |k| at(corners[k]), gamma) {
+                if !gn.compute(corners.len(), |k| at(corners[k]), gamma, pieces.thin_below) {
                     continue;
                 }
                 let n = corners.len();
@@ -910,5 +948,70 @@ mod tests {
                 assert!((want - got).amax() < 1e-14, "{a}{b}: {want} vs {got}");
             }
         }
+    }
+
+    /// A face's pieces as one dense `3n × 3n` matrix.
+    fn dense(p: &[Vec3], gamma: f64, thin_below: f64) -> nalgebra::DMatrix<f64> {
+        let n = p.len();
+        let mut gn = FaceGn::default();
+        assert!(gn.compute(n, |k| p[k], gamma, thin_below));
+        nalgebra::DMatrix::from_fn(3 * n, 3 * n, |r, c| gn.block(r / 3, c / 3)[(r % 3, c % 3)])
+    }
+
+    /// On a needle (a triangle 0.0046 wide and 0.48 long) the Gauss–Newton
+    /// piece has no curvature along the motion that closes it in its plane
+    /// (its short side's ends moving towards each other across the long
+    /// axis), which is why a long linearized step throws them through; the
+    /// majorant has, and its curvature there is `Γ Σ |dt_k/ds|² / |t_k|`
+    /// over the fan triangles (by central differences of the `t_k`). Both
+    /// are PSD, the majorant exceeds the Gauss–Newton piece by a PSD
+    /// matrix, and a face of usual width keeps the Gauss–Newton piece.
+    #[test]
+    fn a_thin_face_gets_the_area_majorant_with_curvature_along_its_closing() {
+        let gamma = 1.3;
+        let needle = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.48, 0.0023, 0.01),
+            Vec3::new(0.48, -0.0023, 0.01),
+        ];
+        let x = nalgebra::DVector::from_vec(vec![0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0]);
+        let gn = dense(&needle, gamma, 0.0);
+        let maj = dense(&needle, gamma, 0.02);
+        let eig = |a: &nalgebra::DMatrix<f64>| a.clone().symmetric_eigen().eigenvalues;
+        let scale = maj.amax();
+        assert!(eig(&gn).min() >= -1e-12 * scale);
+        assert!(eig(&maj).min() >= -1e-12 * scale);
+        let extra = &maj - &gn;
+        assert!(extra.amax() > 1e-3 * scale);
+        assert!(eig(&extra).min() >= -1e-12 * scale);
+        let along = |a: &nalgebra::DMatrix<f64>| (x.transpose() * a * &x)[(0, 0)];
+        assert!(along(&gn).abs() <= 1e-12 * scale, "{}", along(&gn));
+        // Σ_k Γ |dt_k/ds|² / |t_k| along x.
+        let fan = |s: f64| -> Vec<Vec3> {
+            let q: Vec<Vec3> = (0..3)
+                .map(|k| needle[k] + s * Vec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]))
+                .collect();
+            let c = (q[0] + q[1] + q[2]) / 3.0;
+            (0..3)
+                .map(|k| 0.5 * (q[k] - c).cross(&(q[(k + 1) % 3] - c)))
+                .collect()
+        };
+        let h = 1e-7;
+        let (t0, tp, tm) = (fan(0.0), fan(h), fan(-h));
+        let want: f64 = (0..3)
+            .map(|k| gamma * ((tp[k] - tm[k]) / (2.0 * h)).norm_squared() / t0[k].norm())
+            .sum();
+        assert!(want > 0.0);
+        assert!(
+            (along(&maj) - want).abs() <= 1e-6 * want,
+            "{} vs {want}",
+            along(&maj)
+        );
+        let wide = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(0.3, 0.0, 0.0),
+            Vec3::new(0.15, 0.26, 0.0),
+        ];
+        assert_eq!(dense(&wide, gamma, 0.02), dense(&wide, gamma, 0.0));
     }
 }

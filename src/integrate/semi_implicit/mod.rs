@@ -73,6 +73,9 @@ pub struct Params {
     /// Edges shorter than `cone · l_th` get the isotropic majorant `γI/L`
     /// (see [`gauss_newton`]).
     pub cone: f64,
+    /// Faces narrower than `thin · l_th` (width `2|a|/L_max`) get the area's
+    /// majorant `Γ JᵀJ/|t|` (see [`gauss_newton`]).
+    pub thin: f64,
     /// Rearrangement threshold `ℓ_th`.
     pub l_th: f64,
     /// How `S` is solved (config key `integrator.s_solver`).
@@ -121,6 +124,7 @@ impl Default for Params {
             dt_max: DEFAULT_DT_MAX,
             merge: 3.0,
             cone: 1.0,
+            thin: 2.0,
             l_th: crate::rewrite::transitions::DEFAULT_L_TH,
             s_solver: SSolver::Cg,
             norm: ErrorNorm::Rms,
@@ -311,6 +315,7 @@ impl Stepper {
         let tl = now();
         let pieces = Pieces {
             cone_below: par.cone * par.l_th,
+            thin_below: par.thin * par.l_th,
             ..Pieces::default()
         };
         // G, and the positions by unknown triple.
@@ -640,7 +645,7 @@ fn is_thin(pos: &[Vec3], c: &[u32], area: f64, l_th: f64) -> bool {
             (pos[c[next] as usize] - pos[c[k] as usize]).norm()
         })
         .fold(0.0, f64::max);
-    2.0 * area < 2.0 * l_th * longest
+    gauss_newton::narrower_than(area, longest, 2.0 * l_th)
 }
 
 #[cfg(test)]
