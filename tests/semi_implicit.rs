@@ -33,29 +33,36 @@ fn min_eig(a: &DMatrix<f64>) -> (f64, f64) {
     (e.min(), e.max())
 }
 
+/// (With the Gauss–Newton face pieces, and with every face's majorant.)
 #[test]
 fn the_gauss_newton_pieces_are_psd_and_the_step_matrix_spd_at_every_dt() {
     let t = small();
     let p = EnergyParams::default();
-    let (lay, mat) = assemble(
-        &t,
-        &p,
-        Pieces {
-            cone_below: 0.01,
-            ..Pieces::default()
-        },
-    );
-    let b = mat.dense_b(&lay);
-    let g = mat.dense_g(&lay);
-    let (lo, hi) = min_eig(&b);
-    assert!(hi > 0.0);
-    assert!(lo >= -1e-10 * hi, "B has eigenvalue {lo} (largest {hi})");
-    let h = &b + &g * g.transpose() * (2.0 * p.kappa_v);
-    for dt in [1e-4, 1e-2, 1.0, 1e2] {
-        let a = &h + DMatrix::identity(h.nrows(), h.nrows()) / dt;
-        assert!(a.clone().cholesky().is_some(), "not SPD at dt = {dt}");
-        let (lo, _) = min_eig(&a);
-        assert!(lo >= 0.99 / dt, "smallest eigenvalue {lo} at dt = {dt}");
+    for thin_below in [0.0, 1e3] {
+        let (lay, mat) = assemble(
+            &t,
+            &p,
+            Pieces {
+                cone_below: 0.01,
+                thin_below,
+                ..Pieces::default()
+            },
+        );
+        let b = mat.dense_b(&lay);
+        let g = mat.dense_g(&lay);
+        let (lo, hi) = min_eig(&b);
+        assert!(hi > 0.0);
+        assert!(
+            lo >= -1e-10 * hi,
+            "B has eigenvalue {lo} (largest {hi}), thin below {thin_below}"
+        );
+        let h = &b + &g * g.transpose() * (2.0 * p.kappa_v);
+        for dt in [1e-4, 1e-2, 1.0, 1e2] {
+            let a = &h + DMatrix::identity(h.nrows(), h.nrows()) / dt;
+            assert!(a.clone().cholesky().is_some(), "not SPD at dt = {dt}");
+            let (lo, _) = min_eig(&a);
+            assert!(lo >= 0.99 / dt, "smallest eigenvalue {lo} at dt = {dt}");
+        }
     }
 }
 

@@ -11,7 +11,9 @@
 #
 #   benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS] [CELLS]
 #   # e.g. run.sh /tmp/integrators "1e2 1e3 1e4" "0 0.2"; the same command resumes
-#   # JOBS=2 runs two replicas at a time (CPU seconds are per process)
+#   # JOBS=2 runs two replicas at a time (CPU seconds are per process);
+#   # REPLICAS=16 runs 16 replicas per method (the default 8; more resumes
+#   # an ensemble with its first replicas kept)
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
 work="${1:?usage: benches/results/integrators/run.sh WORK [KAPPAS] [SIGMAS] [CELLS]}"
@@ -19,6 +21,7 @@ kappas="${2:-1e2 1e3 1e4}"
 sigmas="${3:-0 0.2}"
 cells="${4:-}"
 jobs="${JOBS:-1}"
+replicas="${REPLICAS:-8}"
 bin="${SPHEROID:-target/release/spheroid}"
 here=benches/results/integrators
 start="$PWD/$here/start100.vt3d"
@@ -54,7 +57,7 @@ for k in $kappas; do
   esac
   for s in $sigmas; do
     name="kappa${k}_sigma${s}${suffix}"
-    nice -n 10 "$bin" ensemble --out "$work/$name" --replicas 8 --jobs "$jobs" --quiet \
+    nice -n 10 "$bin" ensemble --out "$work/$name" --replicas "$replicas" --jobs "$jobs" --quiet \
       --set "mesh.initial=\"$start\"" --set run.t_max=2 \
       --set "mechanics.kappa_v=$k" --set "activity.sigma=$s" \
       --reference "$ref" --methods "$exp,implicit:auto$extra$more" || true
